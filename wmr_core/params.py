@@ -1,0 +1,193 @@
+"""Vehicle parameters of the tricycle and the constants derived from them (spec §0, §2, §4, §9).
+
+Symbols follow the paper:
+
+========  =====================================================================
+``m1``     mass of the vehicle frame [kg]
+``J1``     yaw inertia of the frame about its mass centre c [kg m²]
+``m_f``    front (steered, driven) wheel mass, fork lumped in [kg]
+``m_r``    right rear wheel mass [kg];  ``m_l`` left rear wheel mass [kg]
+``I_f``    front wheel spin inertia [kg m²]; ``I_r``, ``I_l`` rear wheels
+``J_f1``   front wheel yaw inertia (about a diameter) [kg m²]; ``J_r1``, ``J_l1``
+``r_f``    front wheel radius [m];  ``r_w`` rear wheel radius [m]
+``l_f``    c to front wheel centre along the body axis [m]
+``l_r``    c to rear axle midpoint along the body axis [m]
+``d``      half track: rear axle midpoint to each rear wheel [m]
+========  =====================================================================
+
+Derived constants are read-only properties. Where the paper assumes equal rear wheels
+(``I = I_r = I_l``), the general forms of spec §9 are used, which reduce to the paper's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+__all__ = ["VehicleParams", "PaperModelError"]
+
+
+class PaperModelError(ValueError):
+    """The paper's model was asked for a vehicle it does not describe (spec §3, §9)."""
+
+
+def _positive(description: str, default: float) -> float:
+    return Field(default, gt=0.0, allow_inf_nan=False, description=f"{description} (must be > 0)")
+
+
+def _non_negative(description: str, default: float) -> float:
+    return Field(default, ge=0.0, allow_inf_nan=False, description=f"{description} (must be >= 0)")
+
+
+class VehicleParams(BaseModel):
+    """The tricycle's physical parameters; defaults are the spec's §0 parameter set (a small AGV)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    m1: float = _positive("frame mass [kg]", 50.0)
+    J1: float = _non_negative("frame yaw inertia about c [kg m^2]", 50.0 * (1.0**2 + 0.6**2) / 12.0)
+    m_f: float = _positive("front wheel mass [kg]", 2.0)
+    m_r: float = _positive("right rear wheel mass [kg]", 2.0)
+    m_l: float = _positive("left rear wheel mass [kg]", 2.0)
+    I_f: float = _non_negative("front wheel spin inertia [kg m^2]", 0.01)
+    I_r: float = _non_negative("right rear wheel spin inertia [kg m^2]", 0.01)
+    I_l: float = _non_negative("left rear wheel spin inertia [kg m^2]", 0.01)
+    J_f1: float = _positive("front wheel yaw inertia [kg m^2] (M_r is singular at 0, spec §9)", 0.005)
+    J_r1: float = _non_negative("right rear wheel yaw inertia [kg m^2]", 0.005)
+    J_l1: float = _non_negative("left rear wheel yaw inertia [kg m^2]", 0.005)
+    r_f: float = _positive("front wheel radius [m]", 0.1)
+    r_w: float = _positive("rear wheel radius [m]", 0.1)
+    l_f: float = _positive("c to front wheel centre [m]", 0.4)
+    l_r: float = _positive("c to rear axle midpoint [m]", 0.3)
+    d: float = _positive("half track of the rear axle [m]", 0.25)
+
+    # ---- symmetry -------------------------------------------------------------------------
+    @property
+    def rear_wheels_equal(self) -> bool:
+        """True when ``m_r == m_l`` and ``I_r == I_l``, the paper model's assumption (spec §2, §9)."""
+        return self.m_r == self.m_l and self.I_r == self.I_l
+
+    def require_paper_model(self) -> None:
+        """Raise :class:`PaperModelError` unless the paper's model describes this vehicle."""
+        if not self.rear_wheels_equal:
+            raise PaperModelError(
+                "the paper's model needs equal rear wheels (m_r == m_l and I_r == I_l); "
+                f"got m_r={self.m_r}, m_l={self.m_l}, I_r={self.I_r}, I_l={self.I_l}. "
+                "Use the exact model for unequal rear wheels (spec §3, §9)."
+            )
+
+    # ---- derived constants (spec §0) ------------------------------------------------------
+    @property
+    def m(self) -> float:
+        """Total mass ``m = m1 + m_f + m_r + m_l``."""
+        return self.m1 + self.m_f + self.m_r + self.m_l
+
+    @property
+    def l_a(self) -> float:
+        """Wheelbase ``l_a = l_f + l_r``."""
+        return self.l_f + self.l_r
+
+    @property
+    def I(self) -> float:  # noqa: E743 - the paper's symbol
+        """Rear spin inertia ``I``; the mean of ``I_r`` and ``I_l`` (equal for the paper's model)."""
+        return 0.5 * (self.I_r + self.I_l)
+
+    @property
+    def k(self) -> float:
+        """Wheel mass moment about c along the body axis, ``k = m_f l_f - (m_r + m_l) l_r`` (§0)."""
+        return self.m_f * self.l_f - (self.m_r + self.m_l) * self.l_r
+
+    @property
+    def J(self) -> float:
+        """Yaw inertia about c, ``J = J1 + m_f l_f² + J_f1 + (m_r+m_l)(l_r²+d²) + J_r1 + J_l1`` (§2)."""
+        return (
+            self.J1
+            + self.m_f * self.l_f**2
+            + self.J_f1
+            + (self.m_r + self.m_l) * (self.l_r**2 + self.d**2)
+            + self.J_r1
+            + self.J_l1
+        )
+
+    @property
+    def J_prime(self) -> float:
+        """The paper's ``J' = J + 2 l_r k`` (§2; the paper's print assumes m_r = m_l, erratum 6)."""
+        return self.J + 2.0 * self.l_r * self.k
+
+    @property
+    def J_P(self) -> float:
+        """Yaw inertia about the rear-axle midpoint, ``J_P = J' + m l_r²`` (§0, §3)."""
+        return self.J_prime + self.m * self.l_r**2
+
+    @property
+    def m_e(self) -> float:
+        """Effective mass ``m_e = m + (I_r + I_l)/r_w²`` (§4, general form of §9)."""
+        return self.m + (self.I_r + self.I_l) / self.r_w**2
+
+    @property
+    def J_e(self) -> float:
+        """Effective yaw inertia ``J_e = J + 2 l_r k + m l_r² + (I_r + I_l) d²/r_w²`` (§4, §9)."""
+        return self.J_P + (self.I_r + self.I_l) * self.d**2 / self.r_w**2
+
+    @property
+    def rear_asymmetry(self) -> float:
+        """``(m_r - m_l) + (I_r - I_l)/r_w²``, the unequal-rear-wheel term of ``M_uu`` (§9); 0 for the paper."""
+        return (self.m_r - self.m_l) + (self.I_r - self.I_l) / self.r_w**2
+
+    @property
+    def c1(self) -> float:
+        """``c1 = J' + 2 I d²/r_w²`` (§2)."""
+        return self.J_prime + 2.0 * self.I * self.d**2 / self.r_w**2
+
+    @property
+    def c2(self) -> float:
+        """``c2 = l_f m + 2 I l_a/r_w²`` (§2)."""
+        return self.l_f * self.m + 2.0 * self.I * self.l_a / self.r_w**2
+
+    @property
+    def c3(self) -> float:
+        """``c3 = 2 I l_a l_r/r_w²`` (§2)."""
+        return 2.0 * self.I * self.l_a * self.l_r / self.r_w**2
+
+    @property
+    def c4(self) -> float:
+        """``c4 = (r_f/l_a) l_r m + I_f/r_f`` (§2, eq. (20))."""
+        return self.r_f / self.l_a * self.l_r * self.m + self.I_f / self.r_f
+
+    @property
+    def c5(self) -> float:
+        """``c5 = (I_f/r_f) l_f + (r_f/l_a) c1`` (§2, eq. (20))."""
+        return self.I_f / self.r_f * self.l_f + self.r_f / self.l_a * self.c1
+
+    @property
+    def c6(self) -> float:
+        """``c6 = -(I_f/r_f) l_f + (r_f/l_a) c3`` (§2, eq. (20))."""
+        return -self.I_f / self.r_f * self.l_f + self.r_f / self.l_a * self.c3
+
+    # ---- variants -------------------------------------------------------------------------
+    def with_payload(self, mass: float) -> "VehicleParams":
+        """The vehicle carrying ``mass`` kg at c: added to ``m1``, ``J1`` scaled in proportion (§9)."""
+        if not math.isfinite(mass) or mass < 0.0:
+            raise ValueError(f"payload must be a finite mass >= 0 kg, got {mass}")
+        scale = (self.m1 + mass) / self.m1
+        return self.model_copy(update={"m1": self.m1 + mass, "J1": self.J1 * scale})
+
+    def reduced_constants(self) -> np.ndarray:
+        """The constants the reduced model and the kernel read, in the order of :data:`wmr_core.reduced.RC`."""
+        from .reduced import RC  # local: reduced imports nothing from here
+
+        values = {
+            "m_e": self.m_e,
+            "J_e": self.J_e,
+            "I_f": self.I_f,
+            "J_f1": self.J_f1,
+            "r_f": self.r_f,
+            "r_w": self.r_w,
+            "l_a": self.l_a,
+            "l_r": self.l_r,
+            "d": self.d,
+            "asym": self.rear_asymmetry,
+        }
+        return np.array([values[name] for name in RC._fields], dtype=np.float64)
