@@ -1,0 +1,1 @@
+"""Benchmarks and load tools for the WMR Trajectory Lab (see issue 4)."""
