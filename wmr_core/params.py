@@ -180,14 +180,17 @@ class VehicleParams(BaseModel):
 
         values = {
             "m_e": self.m_e,
-            "J_e": self.J_e,
-            "I_f": self.I_f,
+            "if_rf2": self.I_f / self.r_f**2,
+            "je_la2": self.J_e / self.l_a**2,
+            "asym_la": 2.0 * self.d * self.rear_asymmetry / self.l_a,
             "J_f1": self.J_f1,
+            "jf1_la": self.J_f1 / self.l_a,
             "r_f": self.r_f,
-            "r_w": self.r_w,
+            "inv_r_f": 1.0 / self.r_f,
+            "inv_r_w": 1.0 / self.r_w,
             "l_a": self.l_a,
+            "inv_l_a": 1.0 / self.l_a,
             "l_r": self.l_r,
             "d": self.d,
-            "asym": self.rear_asymmetry,
         }
         return np.array([values[name] for name in RC._fields], dtype=np.float64)

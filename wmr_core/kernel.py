@@ -1,0 +1,177 @@
+"""The compiled closed loop: controller at the control rate, zero-order hold, RK4 plant (spec §9).
+
+One numba function runs the whole loop over preallocated arrays, so a 20 s run at 1 kHz costs a
+few milliseconds. It knows nothing of pydantic models or trajectories: the caller
+(:mod:`wmr_core.simulation`) samples the reference at the control instants and reads the records.
+
+Plant state (9 floats): ``x, y, theta, alpha, u, alpha_dot, phi_f, phi_r, phi_l``. The plant is the
+reduced dynamics of spec §4 (``ν̇ = M_r⁻¹(Bτ - h)``, kinematic map of §1); both dynamic models share
+it for equal rear wheels, and the §9 general terms cover unequal ones.
+
+Set ``NUMBA_DISABLE_JIT=1`` to run the same source as plain Python (debugging, coverage).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._sincos import sincos
+from .control import tracking_law
+from .reduced import accelerations_from_trig, rates_from_trig, reduced_accelerations
+
+__all__ = [
+    "STATE_FIELDS",
+    "MODE_TRACKING",
+    "MODE_OPEN_LOOP",
+    "STATUS_COMPLETED",
+    "STATUS_NOT_FINITE",
+    "STATUS_STEERING_LIMIT",
+    "run_closed_loop",
+]
+
+STATE_FIELDS = ("x", "y", "theta", "alpha", "u", "alpha_dot", "phi_f", "phi_r", "phi_l")
+N_STATE = 9
+
+MODE_TRACKING = 0  # spec §6.2 law on the measured state
+MODE_OPEN_LOOP = 1  # the paper's route: law on the planned state, torques fed forward (spec §9)
+
+STATUS_COMPLETED = 0
+STATUS_NOT_FINITE = 1
+STATUS_STEERING_LIMIT = 2
+
+
+@njit(cache=True, nogil=True)
+def _state_rates(c, s, tau_f, tau_alpha, out):
+    """Right-hand side of the reduced plant for held torques (spec §1, §4)."""
+    # trig once per stage: it dominates the cost of a step
+    sin_a, cos_a = sincos(s[3])
+    sin_t, cos_t = sincos(s[2])
+    inv_cos_a = 1.0 / cos_a
+    T = sin_a * inv_cos_a
+    x_dot, y_dot, theta_dot, alpha_dot, pf_dot, pr_dot, pl_dot = rates_from_trig(
+        c, cos_t, sin_t, T, inv_cos_a, s[4], s[5]
+    )
+    u_dot, alpha_ddot = accelerations_from_trig(c, T, inv_cos_a, s[4], s[5], tau_f, tau_alpha)
+    out[0] = x_dot
+    out[1] = y_dot
+    out[2] = theta_dot
+    out[3] = alpha_dot
+    out[4] = u_dot
+    out[5] = alpha_ddot
+    out[6] = pf_dot
+    out[7] = pr_dot
+    out[8] = pl_dot
+
+
+@njit(cache=True, nogil=True)
+def _rk4_step(c, s, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp):
+    """One classical RK4 step of length ``h``, in place on ``s``."""
+    _state_rates(c, s, tau_f, tau_alpha, k1)
+    for i in range(N_STATE):
+        tmp[i] = s[i] + 0.5 * h * k1[i]
+    _state_rates(c, tmp, tau_f, tau_alpha, k2)
+    for i in range(N_STATE):
+        tmp[i] = s[i] + 0.5 * h * k2[i]
+    _state_rates(c, tmp, tau_f, tau_alpha, k3)
+    for i in range(N_STATE):
+        tmp[i] = s[i] + h * k3[i]
+    _state_rates(c, tmp, tau_f, tau_alpha, k4)
+    for i in range(N_STATE):
+        s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True, nogil=True)
+def run_closed_loop(
+    c_plant,
+    c_ctrl,
+    mode,
+    lam,
+    k_s,
+    eps,
+    ref,
+    state0,
+    dt,
+    n_sub,
+    alpha_limit,
+    out_state,
+    out_tau,
+    out_nu_dot,
+):
+    """Run the loop for ``len(ref) - 1`` control periods of ``dt``.
+
+    Parameters
+    ----------
+    c_plant, c_ctrl : ndarray
+        Reduced constants of the plant and of the controller's model.
+    mode : int
+        :data:`MODE_TRACKING` or :data:`MODE_OPEN_LOOP`.
+    lam, k_s, eps : float
+        Controller gains (see :func:`wmr_core.control.tracking_law`).
+    ref : ndarray, shape (n + 1, 8)
+        Reference ``r, r', r'', r'''`` at each control instant; for the open-loop route the
+        planned path ``r_c`` of eq. (19).
+    state0 : ndarray, shape (9,)
+        Initial plant state (also the planned state's start in open-loop mode).
+    dt : float
+        Control period; torques are held over it (zero-order hold).
+    n_sub : int
+        RK4 steps per control period.
+    alpha_limit : float
+        Steering limit: ``|alpha|`` beyond it ends the run.
+    out_state, out_tau, out_nu_dot : ndarray
+        Preallocated records, shapes (n + 1, 9), (n + 1, 2), (n + 1, 2). Row k holds the state at
+        ``t_k``, the torques held from ``t_k`` and the resulting accelerations at ``t_k``.
+
+    Returns
+    -------
+    n_recorded, status : int
+        How many rows were written, and a ``STATUS_*`` code.
+    """
+    n = ref.shape[0] - 1
+    h = dt / n_sub
+    s = state0.copy()
+    planned = state0.copy()
+    k1 = np.empty(N_STATE)
+    k2 = np.empty(N_STATE)
+    k3 = np.empty(N_STATE)
+    k4 = np.empty(N_STATE)
+    tmp = np.empty(N_STATE)
+    for k in range(n + 1):
+        for i in range(N_STATE):
+            out_state[k, i] = s[i]
+        finite = True
+        for i in range(N_STATE):
+            if not np.isfinite(s[i]):
+                finite = False
+        if not finite:
+            return k, STATUS_NOT_FINITE
+        if abs(s[3]) > alpha_limit:
+            return k, STATUS_STEERING_LIMIT
+        if mode == MODE_TRACKING:
+            tau_f, tau_alpha, _ = tracking_law(
+                c_ctrl, lam, k_s, eps, s[0], s[1], s[2], s[3], s[4], s[5], ref[k]
+            )
+        else:
+            tau_f, tau_alpha, _ = tracking_law(
+                c_ctrl, lam, 0.0, 0.0, planned[0], planned[1], planned[2], planned[3],
+                planned[4], planned[5], ref[k],
+            )
+        if not (np.isfinite(tau_f) and np.isfinite(tau_alpha)):
+            return k, STATUS_NOT_FINITE
+        out_tau[k, 0] = tau_f
+        out_tau[k, 1] = tau_alpha
+        if k == n:
+            u_dot, alpha_ddot = reduced_accelerations(c_plant, s[3], s[4], s[5], tau_f, tau_alpha)
+            out_nu_dot[k, 0] = u_dot
+            out_nu_dot[k, 1] = alpha_ddot
+            break
+        for j in range(n_sub):
+            _rk4_step(c_plant, s, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp)
+            if j == 0:  # the first stage's rates are the accelerations at t_k
+                out_nu_dot[k, 0] = k1[4]
+                out_nu_dot[k, 1] = k1[5]
+        if mode == MODE_OPEN_LOOP:
+            for j in range(n_sub):
+                _rk4_step(c_ctrl, planned, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp)
+    return n + 1, STATUS_COMPLETED
