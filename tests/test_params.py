@@ -1,0 +1,132 @@
+"""Vehicle parameters and the derived constants of spec §0 (and their validation)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from wmr_core.params import PaperModelError, VehicleParams
+from wmr_core.reduced import RC
+
+# spec §0 table (printed to 6-7 significant figures)
+DERIVED = {
+    "m": 56.0,
+    "l_a": 0.7,
+    "J": 6.611667,
+    "J_prime": 6.371667,
+    "k": -0.4,
+    "c1": 6.496667,
+    "c2": 23.8,
+    "c3": 0.42,
+    "c4": 2.5,
+    "c5": 0.968095,
+    "c6": 0.02,
+    "m_e": 58.0,
+    "J_P": 11.411667,
+    "J_e": 11.536667,
+}
+
+POSITIVE = ["m1", "m_f", "m_r", "m_l", "J_f1", "r_f", "r_w", "l_f", "l_r", "d"]
+NON_NEGATIVE = ["J1", "I_f", "I_r", "I_l", "J_r1", "J_l1"]
+
+
+@pytest.mark.parametrize("name,value", DERIVED.items())
+def test_derived_constants_of_spec_section_0(name: str, value: float) -> None:
+    # printed values have 6 decimals: 5e-7 absolute is the printing resolution
+    assert getattr(VehicleParams(), name) == pytest.approx(value, abs=5e-7)
+
+
+def test_derived_constants_exact_identities() -> None:
+    v = VehicleParams()
+    assert v.J1 == pytest.approx(50.0 * (1.0 + 0.36) / 12.0, rel=1e-15)
+    assert v.J_prime == pytest.approx(v.J - 2 * v.l_r * (2 * v.m_r * v.l_r - v.m_f * v.l_f), rel=1e-14)  # paper's print
+    assert v.J_P == pytest.approx(v.J_prime + v.m * v.l_r**2, rel=1e-14)
+    assert v.c4 + v.r_f / v.l_a * v.c2 == pytest.approx(v.r_f * v.m + v.I_f / v.r_f + 2 * v.I * v.r_f / v.r_w**2)
+    assert v.rear_asymmetry == 0.0
+    assert v.rear_wheels_equal
+
+
+def test_reduced_constants_vector() -> None:
+    """Layout is owned by wmr_core.reduced.RC; only check what every layout must satisfy."""
+    for v in (VehicleParams(), VehicleParams(m_r=2.0, m_l=3.0)):
+        c = v.reduced_constants()
+        assert c.dtype == np.float64 and c.shape == (len(RC),) and np.isfinite(c).all()
+    assert not np.array_equal(VehicleParams().reduced_constants(), VehicleParams(m_l=3.0).reduced_constants())
+
+
+@pytest.mark.parametrize("field", POSITIVE)
+@pytest.mark.parametrize("value", [0.0, -1.0])
+def test_non_positive_rejected(field: str, value: float) -> None:
+    with pytest.raises(ValidationError) as err:
+        VehicleParams(**{field: value})
+    msg = str(err.value)
+    assert field in msg and "greater than 0" in msg
+
+
+@pytest.mark.parametrize("field", NON_NEGATIVE)
+def test_negative_inertia_rejected(field: str) -> None:
+    with pytest.raises(ValidationError) as err:
+        VehicleParams(**{field: -1e-3})
+    msg = str(err.value)
+    assert field in msg and "greater than or equal to 0" in msg
+
+
+@pytest.mark.parametrize("field", NON_NEGATIVE)
+def test_zero_inertia_allowed(field: str) -> None:
+    assert getattr(VehicleParams(**{field: 0.0}), field) == 0.0
+
+
+@pytest.mark.parametrize("field", POSITIVE + NON_NEGATIVE)
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf])
+def test_non_finite_rejected(field: str, value: float) -> None:
+    with pytest.raises(ValidationError) as err:
+        VehicleParams(**{field: value})
+    msg = str(err.value)
+    assert field in msg and "finite" in msg
+
+
+def test_unknown_field_rejected() -> None:
+    with pytest.raises(ValidationError, match="mass"):
+        VehicleParams(mass=3.0)
+
+
+def test_paper_model_requires_equal_rear_wheels() -> None:
+    VehicleParams().require_paper_model()  # no error
+    with pytest.raises(PaperModelError, match="m_r") as err:
+        VehicleParams(m_r=2.0, m_l=3.0).require_paper_model()
+    assert "m_l" in str(err.value)
+    assert isinstance(err.value, ValueError)
+    with pytest.raises(PaperModelError, match="I_r"):
+        VehicleParams(I_l=0.02).require_paper_model()
+
+
+def test_unequal_rear_wheels_general_forms() -> None:
+    v = VehicleParams(m_r=2.0, m_l=3.0, I_r=0.01, I_l=0.03)
+    assert v.k == pytest.approx(0.8 - 5.0 * 0.3)
+    assert v.m_e == pytest.approx(v.m + 0.04 / 0.01)
+    assert v.J_e == pytest.approx(v.J + 2 * v.l_r * v.k + v.m * v.l_r**2 + 0.04 * v.d**2 / v.r_w**2)
+    assert v.rear_asymmetry == pytest.approx(-1.0 - 0.02 / 0.01)
+
+
+def test_with_payload() -> None:
+    v = VehicleParams()
+    p = v.with_payload(10.0)
+    assert p.m1 == 60.0
+    assert p.J1 == pytest.approx(v.J1 * 1.2, rel=1e-15)
+    assert p.m == 66.0
+    assert p.model_dump(exclude={"m1", "J1"}) == v.model_dump(exclude={"m1", "J1"})
+    assert v.m1 == 50.0  # the original is untouched
+    assert v.with_payload(0.0) == v
+    for bad in (-1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="payload"):
+            v.with_payload(bad)
+
+
+def test_frozen() -> None:
+    v = VehicleParams()
+    with pytest.raises(ValidationError, match="frozen"):
+        v.m1 = 10.0  # type: ignore[misc]
+    assert hash(v) == hash(VehicleParams())
