@@ -52,6 +52,7 @@ class _Session:
         self.worker.start()
         self.player = threading.Thread(target=self._play_loop, daemon=True)
         self.player.start()
+        self.submit(self.slider.value)  # the lab computes the default run at connect
 
     def _set_play(self, v: bool) -> None:
         self.playing = bool(v)

@@ -1,0 +1,290 @@
+"""Shared pieces of the benchmark scripts: starting the server under test,
+watching its CPU and memory, choosing slider values, printing figures."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import math
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any, Dict, Iterator, List, Optional, Sequence
+
+import psutil
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: How each target is started; ``{port}`` is replaced by a free port.
+TARGETS: Dict[str, List[str]] = {
+    # The real lab (``wmr-lab = app.cli:main`` in pyproject.toml).
+    "lab": [sys.executable, "-m", "app.cli", "--host", "127.0.0.1", "--port", "{port}"],
+    # The stand-in used to develop these tools (bench/mini_app.py).
+    "mini": [sys.executable, "-m", "bench.mini_app", "--port", "{port}"],
+}
+
+
+def add_server_args(ap: argparse.ArgumentParser) -> None:
+    g = ap.add_argument_group("server under test")
+    g.add_argument("--target", choices=sorted(TARGETS), default="lab",
+                   help="which server to start (default: the real lab)")
+    g.add_argument("--url", default=None,
+                   help="attach to an already running server instead (ws://127.0.0.1:PORT)")
+    g.add_argument("--server-pid", type=int, default=None,
+                   help="with --url: the server's pid, for CPU/RSS figures")
+    g.add_argument("--server-arg", action="append", default=[],
+                   help="extra argument passed to the started server (repeatable)")
+    g.add_argument("--start-timeout", type=float, default=90.0,
+                   help="seconds to wait for the started server to listen")
+    ap.add_argument("--no-check", action="store_true",
+                    help="report the figures only; always exit 0")
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _listening_ports(pid: int) -> List[int]:
+    try:
+        proc = psutil.Process(pid)
+        procs = [proc] + proc.children(recursive=True)
+    except psutil.Error:
+        return []
+    ports = []
+    for p in procs:
+        try:
+            conns = p.net_connections(kind="tcp")
+        except (psutil.Error, AttributeError):
+            try:
+                conns = p.connections(kind="tcp")  # psutil < 6
+            except psutil.Error:
+                continue
+        for c in conns:
+            if c.status == psutil.CONN_LISTEN and c.laddr and c.laddr.ip in ("127.0.0.1", "0.0.0.0", "::", "::1"):
+                ports.append(c.laddr.port)
+    return ports
+
+
+@dataclasses.dataclass
+class ServerUnderTest:
+    url: str
+    pid: Optional[int]
+    proc: Optional[subprocess.Popen] = None
+    log_path: Optional[str] = None
+    started_in: float = math.nan
+
+    @property
+    def port(self) -> int:
+        return int(self.url.rsplit(":", 1)[1].strip("/"))
+
+    def log_tail(self, n: int = 40) -> str:
+        if not self.log_path:
+            return ""
+        try:
+            lines = Path(self.log_path).read_text(errors="replace").splitlines()
+        except OSError:
+            return ""
+        return "\n".join(lines[-n:])
+
+    def alive(self) -> bool:
+        return self.proc is None or self.proc.poll() is None
+
+    def stop(self) -> None:
+        if self.proc is None or self.proc.poll() is not None:
+            return
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
+
+
+@contextlib.contextmanager
+def server_under_test(args: argparse.Namespace) -> Iterator[ServerUnderTest]:
+    """Start the target server on a free loopback port (or attach to --url)."""
+    if args.url:
+        if not args.url.startswith("ws://127.0.0.1:") and not args.url.startswith("ws://localhost:"):
+            raise SystemExit("--url must point at 127.0.0.1 (benchmarks are loopback-only)")
+        yield ServerUnderTest(args.url, args.server_pid)
+        return
+    port = free_port()
+    cmd = [c.replace("{port}", str(port)) for c in TARGETS[args.target]] + list(args.server_arg)
+    fd, log_path = tempfile.mkstemp(prefix=f"bench-{args.target}-", suffix=".log")
+    env = dict(os.environ)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    t0 = time.perf_counter()
+    with os.fdopen(fd, "wb") as log:
+        proc = subprocess.Popen(cmd, cwd=REPO, stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, env=env)
+    sut = ServerUnderTest(f"ws://127.0.0.1:{port}", proc.pid, proc, log_path)
+    try:
+        deadline = time.monotonic() + args.start_timeout
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError(
+                    f"server exited with {proc.returncode} before listening: {' '.join(cmd)}\n"
+                    + sut.log_tail()
+                )
+            ports = _listening_ports(proc.pid)
+            if ports:
+                # viser silently moves to the next port when one is busy.
+                chosen = port if port in ports else min(ports)
+                sut.url = f"ws://127.0.0.1:{chosen}"
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"server did not listen within {args.start_timeout} s\n" + sut.log_tail())
+            time.sleep(0.1)
+        sut.started_in = time.perf_counter() - t0
+        yield sut
+    finally:
+        sut.stop()
+
+
+class ProcMonitor:
+    """Samples a process's CPU% (of one core; 200% = both cores here), RSS and
+    thread count every ``interval`` s on a background thread."""
+
+    def __init__(self, pid: Optional[int], interval: float = 0.5) -> None:
+        self.pid = pid
+        self.interval = interval
+        self.samples: List[Dict[str, float]] = []
+        self._stop = threading.Event()
+        self._thread: Optional[threading.Thread] = None
+        self._proc: Optional[psutil.Process] = None
+        if pid is not None:
+            with contextlib.suppress(psutil.Error):
+                self._proc = psutil.Process(pid)
+
+    def __enter__(self) -> "ProcMonitor":
+        if self._proc is not None:
+            with contextlib.suppress(psutil.Error):
+                self._proc.cpu_percent(None)
+            self._thread = threading.Thread(target=self._run, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+
+    def sample_now(self) -> Optional[Dict[str, float]]:
+        if self._proc is None:
+            return None
+        try:
+            with self._proc.oneshot():
+                s = {
+                    "t": time.perf_counter(),
+                    "cpu": self._proc.cpu_percent(None),
+                    "rss": float(self._proc.memory_info().rss),
+                    "threads": float(self._proc.num_threads()),
+                }
+        except psutil.Error:
+            return None
+        return s
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.interval):
+            s = self.sample_now()
+            if s is not None:
+                self.samples.append(s)
+
+    def window(self, t0: float, t1: float) -> List[Dict[str, float]]:
+        return [s for s in self.samples if t0 <= s["t"] <= t1]
+
+    def summary(self, t0: float = -math.inf, t1: float = math.inf) -> Dict[str, float]:
+        w = self.window(t0, t1)
+        if not w:
+            return {}
+        cpu = [s["cpu"] for s in w]
+        rss = [s["rss"] for s in w]
+        return {
+            "cpu_mean": sum(cpu) / len(cpu),
+            "cpu_max": max(cpu),
+            "rss_first_mb": rss[0] / 2**20,
+            "rss_last_mb": rss[-1] / 2**20,
+            "rss_max_mb": max(rss) / 2**20,
+            "threads_max": max(s["threads"] for s in w),
+        }
+
+    def rss_mb(self) -> float:
+        s = self.sample_now()
+        return s["rss"] / 2**20 if s else math.nan
+
+    def threads(self) -> int:
+        s = self.sample_now()
+        return int(s["threads"]) if s else -1
+
+
+def count_established(pid: Optional[int], port: int) -> int:
+    """TCP connections the server process holds on its listening port."""
+    if pid is None:
+        return -1
+    try:
+        conns = psutil.Process(pid).net_connections(kind="tcp")
+    except psutil.Error:
+        return -1
+    return sum(1 for c in conns if c.status == psutil.CONN_ESTABLISHED and c.laddr and c.laddr.port == port)
+
+
+def slider_values(el: Any, count: int, *, offset: int = 0, stride: int = 1,
+                  margin: float = 0.05) -> List[float]:
+    """``count`` distinct values inside the slider's range, on its step grid,
+    spread as widely as possible; value j of this list is grid point
+    ``offset + j*stride`` of a grid of at most ``count*stride`` points (so
+    different offsets give disjoint sets).  Consecutive values differ."""
+    props = el.props
+    lo = float(props.get("min", 0.0))
+    hi = float(props.get("max", 1.0))
+    step = float(props.get("step") or 0.0)
+    span = hi - lo
+    lo_m, hi_m = lo + margin * span, hi - margin * span
+    total = count * stride
+    if step > 0:
+        n_grid = int(math.floor((hi_m - lo_m) / step)) + 1
+        if n_grid < total:
+            raise ValueError(f"slider {props.get('label')!r} has only {n_grid} grid points; need {total}")
+        spacing = max(1, (n_grid - 1) // max(1, total - 1))
+        prec = max(0, -int(math.floor(math.log10(step))) + 1) if step < 1 else 0
+        vals = [round(lo_m + (offset + j * stride) * spacing * step, prec) for j in range(count)]
+    else:
+        vals = [lo_m + (offset + j * stride) * (hi_m - lo_m) / max(1, total - 1) for j in range(count)]
+    # Interleave halves so that consecutive values are far apart.
+    half = (count + 1) // 2
+    order = [vals[i // 2] if i % 2 == 0 else vals[half + i // 2] for i in range(count)]
+    assert len(set(order)) == len(order)
+    return order
+
+
+def values_match(marker_value: float, sent: float, el: Any) -> bool:
+    step = float(el.props.get("step") or 0.0)
+    tol = max(step / 2.0 if step > 0 else 0.0, 1e-9 * max(1.0, abs(sent)))
+    return abs(marker_value - sent) <= tol
+
+
+def fmt_block(title: str, rows: Sequence[tuple]) -> str:
+    width = max((len(str(k)) for k, _ in rows), default=10)
+    lines = [f"=== {title} ==="]
+    for k, v in rows:
+        if isinstance(v, float):
+            v = "nan" if math.isnan(v) else f"{v:.1f}"
+        lines.append(f"  {str(k).ljust(width)} : {v}")
+    lines.append("=" * (len(title) + 8))
+    return "\n".join(lines)
+
+
+def fmt_pcts(s: Dict[str, float]) -> str:
+    def f(x: float) -> str:
+        return "nan" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.1f}"
+
+    return (f"p50 {f(s.get('p50'))}  p95 {f(s.get('p95'))}  p99 {f(s.get('p99'))}  "
+            f"max {f(s.get('max'))} ms  (n={s.get('n', 0)})")
