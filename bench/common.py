@@ -236,39 +236,68 @@ def count_established(pid: Optional[int], port: int) -> int:
     return sum(1 for c in conns if c.status == psutil.CONN_ESTABLISHED and c.laddr and c.laddr.port == port)
 
 
-def slider_values(el: Any, count: int, *, offset: int = 0, stride: int = 1,
-                  margin: float = 0.05) -> List[float]:
-    """``count`` distinct values inside the slider's range, on its step grid,
-    spread as widely as possible; value j of this list is grid point
-    ``offset + j*stride`` of a grid of at most ``count*stride`` points (so
-    different offsets give disjoint sets).  Consecutive values differ."""
+def _slider_range(el: Any, margin: float) -> tuple:
     props = el.props
     lo = float(props.get("min", 0.0))
     hi = float(props.get("max", 1.0))
     step = float(props.get("step") or 0.0)
     span = hi - lo
-    lo_m, hi_m = lo + margin * span, hi - margin * span
-    total = count * stride
+    return lo + margin * span, hi - margin * span, step
+
+
+def _decimals(step: float) -> int:
+    return max(0, -int(math.floor(math.log10(step)))) if 0 < step < 1 else 0
+
+
+def grid_values(el: Any, count: int, *, margin: float = 0.05) -> List[float]:
+    """``count`` values on the slider's step grid (what a browser can send),
+    spread over its range, far apart from one another in consecutive order;
+    the grid is cycled when it has fewer than ``count`` points, so values
+    repeat but two consecutive values always differ."""
+    lo, hi, step = _slider_range(el, margin)
     if step > 0:
-        n_grid = int(math.floor((hi_m - lo_m) / step)) + 1
-        if n_grid < total:
-            raise ValueError(f"slider {props.get('label')!r} has only {n_grid} grid points; need {total}")
-        spacing = max(1, (n_grid - 1) // max(1, total - 1))
-        prec = max(0, -int(math.floor(math.log10(step))) + 1) if step < 1 else 0
-        vals = [round(lo_m + (offset + j * stride) * spacing * step, prec) for j in range(count)]
+        n_grid = int(math.floor((hi - lo) / step + 1e-9)) + 1
+        m = max(2, min(n_grid, count))
+        spacing = max(1, (n_grid - 1) // max(1, m - 1))
+        start = math.ceil(lo / step - 1e-9)
+        d = _decimals(step)
+        grid = [round((start + j * spacing) * step, d) for j in range(m)]
     else:
-        vals = [lo_m + (offset + j * stride) * (hi_m - lo_m) / max(1, total - 1) for j in range(count)]
-    # Interleave halves so that consecutive values are far apart.
-    half = (count + 1) // 2
-    order = [vals[i // 2] if i % 2 == 0 else vals[half + i // 2] for i in range(count)]
-    assert len(set(order)) == len(order)
-    return order
+        m = max(2, count)
+        grid = [lo + j * (hi - lo) / (m - 1) for j in range(m)]
+    half = (len(grid) + 1) // 2
+    order = [grid[i // 2] if i % 2 == 0 else grid[half + i // 2] for i in range(len(grid))]
+    out = [order[i % len(order)] for i in range(count)]
+    return out
 
 
-def values_match(marker_value: float, sent: float, el: Any) -> bool:
-    step = float(el.props.get("step") or 0.0)
-    tol = max(step / 2.0 if step > 0 else 0.0, 1e-9 * max(1.0, abs(sent)))
-    return abs(marker_value - sent) <= tol
+def distinct_values(el: Any, n_sets: int, per_set: int, *, margin: float = 0.05,
+                    decimals: int = 4, seed: int = 1) -> List[List[float]]:
+    """``n_sets`` pairwise disjoint lists of ``per_set`` distinct values in the
+    slider's range, with ``decimals`` decimals (finer than the slider's step:
+    a websocket client may send any float, and the lab prints λ with ``:g``,
+    six significant digits).  Used to tell sessions' results apart."""
+    import random
+
+    lo, hi, _ = _slider_range(el, margin)
+    total = n_sets * per_set
+    q = 10.0 ** -decimals
+    n_avail = int(math.floor((hi - lo) / q))
+    if n_avail < total:
+        raise ValueError(f"range [{lo}, {hi}] holds only {n_avail} values at {decimals} decimals; need {total}")
+    spacing = n_avail // total
+    start = math.ceil(lo / q)
+    pool = [round((start + j * spacing) * q, decimals) for j in range(total)]
+    rng = random.Random(seed)
+    rng.shuffle(pool)
+    sets = [pool[i * per_set:(i + 1) * per_set] for i in range(n_sets)]
+    assert len({v for s in sets for v in s}) == total
+    return sets
+
+
+def values_match(marker_value: float, sent: float, el: Any = None) -> bool:
+    """The marker prints λ with ``:g`` (6 significant digits)."""
+    return abs(marker_value - sent) <= 5e-6 * max(1.0, abs(sent))
 
 
 def fmt_block(title: str, rows: Sequence[tuple]) -> str:

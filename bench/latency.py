@@ -34,7 +34,7 @@ from bench.common import (  # noqa: E402
     fmt_block,
     fmt_pcts,
     server_under_test,
-    slider_values,
+    grid_values,
     values_match,
 )
 from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms  # noqa: E402
@@ -61,8 +61,8 @@ async def measure(url: str, *, changes: int, warmup: int, pause: float, timeout:
         first = await wait_first_run(c, timeout=60)
         t_first = time.perf_counter() - t_conn
         cur = slider.value
-        vals = [v for v in slider_values(slider, warmup + changes + 2)
-                if not (isinstance(cur, (int, float)) and values_match(v, float(cur), slider))]
+        vals = [v for v in grid_values(slider, warmup + changes + 2)
+                if not (isinstance(cur, (int, float)) and values_match(v, float(cur)))]
         vals = vals[: warmup + changes]
         lat: List[float] = []
         server_part: List[float] = []
