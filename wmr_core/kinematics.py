@@ -105,10 +105,10 @@ def constraint_bias(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike) -> A
 
     Exact time derivative of the rows of :func:`constraint_matrix` (no constraint substituted):
 
-    * (2): ``(theta_dot+alpha_dot)(-x_dot sin(theta+alpha) + y_dot cos(theta+alpha)) + l_f theta_dot alpha_dot cos(alpha)``
-    * (3): ``(theta_dot+alpha_dot)(x_dot cos(theta+alpha) + y_dot sin(theta+alpha)) + l_f theta_dot alpha_dot sin(alpha)``
-    * (4), (5): ``theta_dot (-x_dot sin(theta) + y_dot cos(theta))``
-    * (1): ``-theta_dot (x_dot cos(theta) + y_dot sin(theta))``
+    * (2): ``(θ̇ + α̇)(−ẋ sin(θ+α) + ẏ cos(θ+α)) + l_f θ̇ α̇ cos α``
+    * (3): ``(θ̇ + α̇)(ẋ cos(θ+α) + ẏ sin(θ+α)) + l_f θ̇ α̇ sin α``
+    * (4), (5): ``θ̇ (−ẋ sin θ + ẏ cos θ)``
+    * (1): ``−θ̇ (ẋ cos θ + ẏ sin θ)``
 
     On admissible velocities ``A q_ddot + bias = 0`` is exactly (7), (8), (9), (10), (6) of spec §1: there
     (6)-(10) are these identities simplified with (1), (2), (3).
