@@ -49,6 +49,8 @@ _RTOL, _ATOL = 1e-11, 1e-12
 #: Step cap [s]. On smooth paths DOP853 takes ~0.5 s steps whose dense-output interpolant is far
 #: less accurate than the steps (circle: 4e-9 rad vs 1e-10); 0.2 s brings it to ~1e-14.
 _MAX_STEP = 0.2
+# The cap is also held below the heading's relaxation time l_r/u (the linearised rate of (18),
+# spec §5b): steps near DOP853's stability edge (h u/l_r ≈ 7) cost 1e-8 in α on a short wheelbase.
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,7 +102,7 @@ def initial_heading(trajectory: Any, vehicle: VehicleParams, t0: float = 0.0) ->
     """``θ_d(t0) = ψ(t0) − asin(l_r ψ̇(t0)/|ṙ_d(t0)|)`` (spec §9; exact on a circle, §5b).
 
     ``ψ̇ = (x'y'' − y'x'')/|r'|²``. At rest ψ is the direction of ``r''`` and the asin term is 0.
-    The asin argument ``l_r κ`` is clipped to [−1, 1] (a curvature radius below l_r at t0).
+    The result is wrapped into (−π, π]. The asin argument ``l_r κ`` is clipped to [−1, 1] (a curvature radius below l_r at t0).
     """
     derivs = trajectory.evaluate(np.array([float(t0)]))[:, 0]
     tangent, order = _direction(derivs)
@@ -110,7 +112,7 @@ def initial_heading(trajectory: Any, vehicle: VehicleParams, t0: float = 0.0) ->
     v, a = derivs[1], derivs[2]
     speed = math.hypot(v[0], v[1])
     psi_dot = (v[0] * a[1] - v[1] * a[0]) / speed**2
-    return psi - math.asin(min(1.0, max(-1.0, vehicle.l_r * psi_dot / speed)))
+    return _wrap(psi - math.asin(min(1.0, max(-1.0, vehicle.l_r * psi_dot / speed))))
 
 
 # ------------------------------------------------------------------------------------------------
@@ -126,18 +128,32 @@ def _velocity_function(trajectory: Any):
     return lambda s: trajectory.evaluate(np.array([s]))[1, 0]
 
 
+def _wrap(angle: float) -> float:
+    """``angle`` in (−π, π]."""
+    if -math.pi < angle <= math.pi:
+        return angle  # untouched: no rounding for the common case
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+def _max_step(trajectory: Any, l_r: float, t0: float, t1: float) -> float:
+    """Step cap ``min(_MAX_STEP, l_r/max speed)``: keeps ``h u/l_r <= 1`` (see ``_MAX_STEP``)."""
+    speed = float(np.linalg.norm(trajectory.evaluate(np.linspace(t0, t1, 201))[1], axis=-1).max())
+    return _MAX_STEP if speed * _MAX_STEP <= l_r else l_r / speed
+
+
 def _integrate_heading(trajectory: Any, l_r: float, t: np.ndarray, theta0: float) -> np.ndarray:
     """θ_d(t) from ``l_r θ̇ = −ẋ_d sinθ + ẏ_d cosθ`` (eq. (18), i.e. constraint (1)), DOP853."""
     if t[-1] == t[0]:
         return np.full(t.shape, theta0)
     velocity = _velocity_function(trajectory)
+    max_step = _max_step(trajectory, l_r, float(t[0]), float(t[-1]))
 
     def rhs(s: float, y: np.ndarray) -> np.ndarray:
         v = velocity(s)
         return np.array([(-v[0] * math.sin(y[0]) + v[1] * math.cos(y[0])) / l_r])
 
     sol = solve_ivp(
-        rhs, (t[0], t[-1]), [theta0], method="DOP853", rtol=_RTOL, atol=_ATOL, max_step=_MAX_STEP, dense_output=True
+        rhs, (t[0], t[-1]), [theta0], method="DOP853", rtol=_RTOL, atol=_ATOL, max_step=max_step, dense_output=True
     )
     if not sol.success:  # pragma: no cover - a smooth scalar ODE; kept for a clear message
         raise ReferenceInvalid(f"integrating the reference heading (eq. (18)) failed: {sol.message}")
@@ -192,14 +208,17 @@ def _pose_from_heading(t: np.ndarray, derivs: np.ndarray, theta: np.ndarray, veh
 def _closed_form_heading(trajectory: Any, vehicle: VehicleParams, t: np.ndarray) -> Optional[np.ndarray]:
     """θ_d in closed form for the line (θ = heading) and the circle (spec §5b), else None."""
     if isinstance(trajectory, LineTrajectory):
-        return np.full(t.shape, trajectory.heading)
-    if isinstance(trajectory, CircleTrajectory):
+        theta = np.full(t.shape, trajectory.heading)
+    elif isinstance(trajectory, CircleTrajectory):
         if trajectory.radius <= vehicle.l_r:
             return None  # no steady solution (spec §5b); the integration still gives a pose
         # θ = ±(π/2 + θ0) − ωt with sin θ0 = l_r/R; the sign follows ω (mirror image for ω < 0).
         theta0 = math.asin(vehicle.l_r / trajectory.radius)
-        return math.copysign(0.5 * math.pi + theta0, trajectory.omega) - trajectory.omega * t
-    return None
+        theta = math.copysign(0.5 * math.pi + theta0, trajectory.omega) - trajectory.omega * t
+    else:
+        return None
+    # Same branch as the integrated path: θ_d(t[0]) in (−π, π], continuous after.
+    return theta + (_wrap(float(theta[0])) - float(theta[0]))
 
 
 def reference_pose(
@@ -221,8 +240,9 @@ def reference_pose(
     t
         1-D, non-decreasing, finite times [s]; the heading starts at ``t[0]``.
     theta0
-        Start heading θ_d(t[0]) [rad]; default :func:`initial_heading`. A different value shows the
-        forward branch converging (rate u/l_r, spec §5b). Forces the integration.
+        Start heading θ_d(t[0]) [rad], used as given; default :func:`initial_heading`, in (−π, π]
+        (θ_d is continuous, not wrapped, after t[0]). A different value shows the forward branch
+        converging (rate u/l_r, spec §5b). Forces the integration.
     method
         ``"auto"``: closed forms for the line and the circle, eq. (18) integrated otherwise;
         ``"integrate"``: always integrate.

@@ -153,7 +153,8 @@ class LineTrajectory(_TrajectoryBase):
         """Raise :class:`ReferenceInvalid` if the speed reaches zero in ``(0, duration]``.
 
         Starting from rest (``v0 = 0``) is allowed when ``accel > 0`` (example (a), spec §5a):
-        the speed is zero only at t = 0. The tracking law then needs ε ≳ 0.05 (spec §6.2, §9).
+        the speed is zero only at t = 0. The speed ``v0 + a t`` is monotone, so the test is on its
+        end value: a run that ends below ``MIN_SPEED`` is rejected (stopping, or never starting). The tracking law then needs ε ≳ 0.05 (spec §6.2, §9).
         """
         duration = _check_duration(duration)
         if self.v0 == 0.0 and self.accel <= 0.0:
@@ -161,11 +162,18 @@ class LineTrajectory(_TrajectoryBase):
                 f"line reference starts from rest with accel={self.accel:g} m/s^2 <= 0: it never moves "
                 "forward; give v0 > 0 or accel > 0 (spec §9)"
             )
-        if duration > 0.0 and self.v0 + self.accel * duration < MIN_SPEED and self.accel < 0.0:
+        v_end = self.v0 + self.accel * duration
+        if duration > 0.0 and v_end < MIN_SPEED:
+            if self.accel < 0.0:
+                raise ReferenceInvalid(
+                    f"line reference stops at t={self.stop_time():.4g} s (v0={self.v0:g} m/s, "
+                    f"accel={self.accel:g} m/s^2) within the run of {duration:g} s and would then reverse; "
+                    "shorten the run or reduce the deceleration (spec §6.1, §9)"
+                )
+            # accel >= 0: the speed only grows, and still never reaches a trackable value
             raise ReferenceInvalid(
-                f"line reference stops at t={self.stop_time():.4g} s (v0={self.v0:g} m/s, "
-                f"accel={self.accel:g} m/s^2) within the run of {duration:g} s and would then reverse; "
-                "shorten the run or reduce the deceleration (spec §6.1, §9)"
+                f"line reference speed reaches only {v_end:.3g} m/s by the end of the run (t={duration:g} s), "
+                f"below {MIN_SPEED:g} m/s; increase v0 or accel (spec §6.1, §9)"
             )
 
 
