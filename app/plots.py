@@ -1,0 +1,150 @@
+"""uPlot panels: torques, tracking error vs ideal, constraint forces, steering and speed.
+
+Each run sends a *decimated* copy of its series (min/max per bucket, so peaks survive) within a
+point budget. The playback time is shown by a separate, tiny "playhead" chart with the same
+x range, so moving the marker sends 4 numbers and never resends the data of the big charts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+import viser.uplot as uplot
+
+__all__ = ["decimate_indices", "PlotData", "plot_data_from_result", "PlotsPanel", "POINT_BUDGET"]
+
+POINT_BUDGET = 2000  # points per series sent to the browser
+
+# Physical meaning of the multipliers (physics spec §0, §3).
+MULTIPLIER_LABELS = (
+    "λ1 front traction along e_w [N]",
+    "λ2 front lateral force along e_wn [N]",
+    "λ3 right rear rolling [N]",
+    "λ4 left rear rolling [N]",
+    "λ5 (−λ5 = rear lateral force) [N]",
+)
+COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd")
+
+
+def decimate_indices(t: np.ndarray, ys: list[np.ndarray], budget: int = POINT_BUDGET) -> np.ndarray:
+    """Sorted sample indices (at most ~``budget``) keeping each bucket's first sample and each
+    series' min and max in that bucket, plus the last sample. Non-finite values are ignored."""
+    n = int(len(t))
+    if n <= budget:
+        return np.arange(n)
+    per_bucket = 1 + 2 * max(len(ys), 1)
+    buckets = max(budget // per_bucket, 2)
+    size = int(np.ceil(n / buckets))
+    m = (n // size) * size
+    idx = [np.arange(0, n, size), np.array([n - 1])]
+    base = np.arange(0, m, size)
+    for y in ys:
+        y = np.asarray(y, dtype=np.float64)
+        block = np.where(np.isfinite(y[:m]), y[:m], 0.0).reshape(-1, size)
+        idx.append(base + np.argmin(block, axis=1))
+        idx.append(base + np.argmax(block, axis=1))
+    return np.unique(np.concatenate(idx))
+
+
+def _clean(a: np.ndarray) -> np.ndarray:
+    """float64, with non-finite values replaced by NaN (shown as gaps)."""
+    a = np.asarray(a, dtype=np.float64).copy()
+    a[~np.isfinite(a)] = np.nan
+    return a
+
+
+@dataclass(frozen=True)
+class PlotData:
+    """Decimated arrays for every chart of one run (prepared off the GUI, sent together)."""
+
+    torques: tuple[np.ndarray, ...]
+    error: tuple[np.ndarray, ...]
+    multipliers: tuple[np.ndarray, ...]
+    steering: tuple[np.ndarray, ...]
+    duration: float
+    n_points: int  # largest series length sent
+
+    def all(self) -> dict[str, tuple[np.ndarray, ...]]:
+        return {"torques": self.torques, "error": self.error, "multipliers": self.multipliers, "steering": self.steering}
+
+
+def plot_data_from_result(result, budget: int = POINT_BUDGET) -> PlotData:
+    t = np.asarray(result.t, dtype=np.float64)
+    groups = {
+        "torques": [result.tau[:, 0], result.tau[:, 1]],
+        "error": [result.error_norm, result.ideal_error_norm],
+        "multipliers": [result.multipliers[:, i] for i in range(5)],
+        "steering": [result.q[:, 3], result.nu[:, 0]],
+    }
+    out = {}
+    n_max = 0
+    for key, ys in groups.items():
+        idx = decimate_indices(t, ys, budget)
+        out[key] = (t[idx].copy(),) + tuple(_clean(np.asarray(y)[idx]) for y in ys)
+        n_max = max(n_max, len(idx))
+    duration = float(t[-1]) if len(t) else 0.0
+    return PlotData(duration=duration, n_points=n_max, **out)
+
+
+def _series(labels: tuple[str, ...], colors: tuple[str, ...] = COLORS, dashed: tuple[int, ...] = ()) -> tuple:
+    s = [uplot.Series(label="t [s]")]
+    for i, label in enumerate(labels):
+        entry = uplot.Series(label=label, stroke=colors[i % len(colors)], width=2)
+        if i in dashed:
+            entry["dash"] = [6, 4]
+        s.append(entry)
+    return tuple(s)
+
+
+_EMPTY2 = (np.array([0.0, 1.0]),)
+
+
+class PlotsPanel:
+    """The uPlot charts of one client, created under the current GUI container."""
+
+    SPECS = {
+        "torques": ("Torques [N m]", ("τ_f drive", "τ_α steering")),
+        "error": ("Tracking error [m]", ("|e| simulated", "ideal e(t) (19)")),
+        "multipliers": ("Constraint forces: multipliers λ1..λ5 [N]", MULTIPLIER_LABELS),
+        "steering": ("Steering angle α [rad] and speed u [m/s]", ("α steering [rad]", "u speed [m/s]")),
+    }
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        x_scale = {"x": uplot.Scale(time=False, auto=True)}
+        self.handles: dict[str, viser.GuiUplotHandle] = {}
+        for key, (title, labels) in self.SPECS.items():
+            data = _EMPTY2 + tuple(np.zeros(2) for _ in labels)
+            self.handles[key] = gui.add_uplot(
+                data=data,
+                series=_series(labels, dashed=(1,) if key == "error" else ()),
+                title=title,
+                scales=x_scale,
+                legend=uplot.Legend(show=True),
+                aspect=1.6,
+            )
+        self._duration = 1.0
+        self.playhead = gui.add_uplot(
+            data=(np.array([0.0, 0.0]), np.array([0.0, 1.0])),
+            series=(uplot.Series(label="t [s]"), uplot.Series(label="playback time", stroke="#e03131", width=3)),
+            title="Playback time",
+            scales={"x": uplot.Scale(time=False, range=(0.0, 1.0)), "y": uplot.Scale(range=(0.0, 1.0))},
+            legend=uplot.Legend(show=False),
+            height=70,
+        )
+
+    def show(self, data: PlotData) -> None:
+        for key, arrays in data.all().items():
+            self.handles[key].data = arrays
+        if data.duration != self._duration and data.duration > 0:
+            self._duration = data.duration
+            self.playhead.scales = {
+                "x": uplot.Scale(time=False, range=(0.0, float(data.duration))),
+                "y": uplot.Scale(range=(0.0, 1.0)),
+            }
+
+    def set_time(self, t: float) -> None:
+        """Move the playback marker: a 2-point vertical line (4 floats on the wire)."""
+        t = float(t)
+        self.playhead.data = (np.array([t, t]), np.array([0.0, 1.0]))

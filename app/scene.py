@@ -1,0 +1,206 @@
+"""The 3D scene of one client: ground grid, tricycle, desired and actual paths, ghost, markers,
+spline waypoint gizmos.
+
+World frame: x, y on the ground (the paper's plane), z up. The tricycle node sits at the frame
+centre c with yaw theta; the steering node turns by alpha; every wheel node spins by its phi
+about its axle (a spoke makes the spin visible). Geometry is rebuilt only when the vehicle's
+dimensions change; a run updates two line nodes; a playback frame updates a handful of poses.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+__all__ = [
+    "DESIRED_RGB",
+    "ACTUAL_RGB",
+    "GHOST_RGB",
+    "SceneView",
+    "PathData",
+    "path_data_from_result",
+    "quat_z",
+    "tricycle_poses",
+]
+
+DESIRED_RGB = (30, 110, 255)  # blue: the desired path r_d(t)
+ACTUAL_RGB = (255, 100, 0)  # orange: the path of c actually driven
+GHOST_RGB = (120, 170, 255)
+PATH_BUDGET = 1500  # points per path sent to the browser
+
+
+def quat_z(angle: float) -> np.ndarray:
+    return np.array([math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)])
+
+
+def quat_y(angle: float) -> np.ndarray:
+    return np.array([math.cos(angle / 2), 0.0, math.sin(angle / 2), 0.0])
+
+
+_Q_AXLE = np.array([math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0])  # cylinder z -> -y
+
+
+def _path_points(xy: np.ndarray, z: float, budget: int = PATH_BUDGET) -> np.ndarray:
+    """(N-1, 2, 3) segments of a decimated polyline, non-finite samples dropped."""
+    xy = np.asarray(xy, dtype=np.float64)
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    if len(xy) < 2:
+        xy = np.zeros((2, 2))
+    if len(xy) > budget:
+        idx = np.unique(np.r_[np.linspace(0, len(xy) - 1, budget).astype(int), len(xy) - 1])
+        xy = xy[idx]
+    p = np.column_stack([xy, np.full(len(xy), z)]).astype(np.float32)
+    return np.stack([p[:-1], p[1:]], axis=1)
+
+
+@dataclass(frozen=True)
+class PathData:
+    desired: np.ndarray  # (K, 2, 3) segments
+    actual: np.ndarray
+    center: tuple[float, float]
+    extent: float
+
+
+def path_data_from_result(result) -> PathData:
+    desired = _path_points(result.r_d, 0.004)
+    actual = _path_points(result.q[:, :2], 0.008)
+    allp = np.concatenate([desired.reshape(-1, 3), actual.reshape(-1, 3)])
+    lo, hi = allp[:, :2].min(axis=0), allp[:, :2].max(axis=0)
+    center = (float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2))
+    extent = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
+    return PathData(desired, actual, center, extent)
+
+
+def tricycle_poses(q_row: np.ndarray) -> dict[str, tuple[np.ndarray | None, np.ndarray]]:
+    """Node name -> (position or None, wxyz) for one sample q = (x, y, theta, alpha, phi_f, phi_r, phi_l)."""
+    x, y, theta, alpha, phi_f, phi_r, phi_l = (float(v) for v in q_row[:7])
+    return {
+        "/tricycle": (np.array([x, y, 0.0]), quat_z(theta)),
+        "/tricycle/steer": (None, quat_z(alpha)),
+        "/tricycle/steer/wheel": (None, quat_y(phi_f)),
+        "/tricycle/rear_right": (None, quat_y(phi_r)),
+        "/tricycle/rear_left": (None, quat_y(phi_l)),
+    }
+
+
+def _geometry_key(vehicle) -> tuple[float, ...]:
+    return (vehicle.r_f, vehicle.r_w, vehicle.l_f, vehicle.l_r, vehicle.d)
+
+
+class SceneView:
+    """Owns every scene node of one client (all under client.scene)."""
+
+    def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
+        self.nodes: dict[str, object] = {}
+        self._geometry: tuple[float, ...] | None = None
+        self.waypoint_handles: list[viser.TransformControlsHandle] = []
+        self._add("/grid", scene.add_grid("/grid", width=40.0, height=40.0, cell_size=0.5, section_size=2.0, position=(0.0, 0.0, -0.002)))
+        seg = np.zeros((1, 2, 3), dtype=np.float32)
+        self.desired = self._add("/paths/desired", scene.add_line_segments("/paths/desired", seg, DESIRED_RGB, thickness=4.0, thickness_units="screen"))
+        self.actual = self._add("/paths/actual", scene.add_line_segments("/paths/actual", seg, ACTUAL_RGB, thickness=4.0, thickness_units="screen"))
+        self.desired_point = self._add("/markers/desired", scene.add_icosphere("/markers/desired", radius=0.06, color=DESIRED_RGB))
+        self.actual_point = self._add("/markers/actual", scene.add_icosphere("/markers/actual", radius=0.06, color=ACTUAL_RGB))
+        self.pose_nodes: dict[str, object] = {}
+
+    def _add(self, name: str, handle):
+        self.nodes[name] = handle
+        return handle
+
+    # -- tricycle geometry ----------------------------------------------------------------
+    def ensure_vehicle(self, vehicle) -> None:
+        key = _geometry_key(vehicle)
+        if key == self._geometry:
+            return
+        old = [n for n in self.nodes if n.startswith("/tricycle") or n.startswith("/ghost")]
+        for name in sorted(old, key=len, reverse=True):  # children first
+            self.nodes.pop(name).remove()
+        self._geometry = key
+        s = self.scene
+        r_f, r_w, l_f, l_r, d = key
+        body_len, body_w, body_h = l_f + l_r + 0.2, max(2 * d - 0.12, 0.1), 0.08
+        z_body = max(r_f, r_w) + 0.06
+        self._add("/tricycle", s.add_frame("/tricycle", show_axes=False))
+        self._add("/tricycle/body", s.add_box("/tricycle/body", dimensions=(body_len, body_w, body_h), color=(90, 95, 110), position=((l_f - l_r) / 2, 0.0, z_body)))
+        self._add("/tricycle/axle", s.add_box("/tricycle/axle", dimensions=(0.04, 2 * d, 0.04), color=(60, 60, 60), position=(-l_r, 0.0, r_w)))
+        self._add("/tricycle/fork", s.add_box("/tricycle/fork", dimensions=(0.04, 0.04, z_body - r_f + 0.02), color=(60, 60, 60), position=(l_f, 0.0, (z_body + r_f) / 2)))
+        self._add("/tricycle/c", s.add_icosphere("/tricycle/c", radius=0.035, color=ACTUAL_RGB, position=(0.0, 0.0, z_body + body_h / 2 + 0.01)))
+        self._add("/tricycle/steer", s.add_frame("/tricycle/steer", show_axes=False, position=(l_f, 0.0, r_f)))
+        self._wheel("/tricycle/steer/wheel", (0.0, 0.0, 0.0), r_f, (40, 40, 40))
+        self._wheel("/tricycle/rear_right", (-l_r, -d, r_w), r_w, (40, 40, 40))
+        self._wheel("/tricycle/rear_left", (-l_r, d, r_w), r_w, (40, 40, 40))
+        # Ghost: the reference pose (desired position and heading), translucent.
+        self._add("/ghost", s.add_frame("/ghost", show_axes=False))
+        self._add("/ghost/body", s.add_box("/ghost/body", dimensions=(body_len, body_w, body_h), color=GHOST_RGB, opacity=0.35, position=((l_f - l_r) / 2, 0.0, z_body)))
+        self._add("/ghost/steer", s.add_frame("/ghost/steer", show_axes=False, position=(l_f, 0.0, r_f)))
+        self._add("/ghost/steer/tire", s.add_cylinder("/ghost/steer/tire", radius=r_f, height=0.04, color=GHOST_RGB, opacity=0.35, wxyz=_Q_AXLE))
+        self.pose_nodes = {n: self.nodes[n] for n in ("/tricycle", "/tricycle/steer", "/tricycle/steer/wheel", "/tricycle/rear_right", "/tricycle/rear_left")}
+
+    def _wheel(self, name: str, position, radius: float, color) -> None:
+        s = self.scene
+        self._add(name, s.add_frame(name, show_axes=False, position=position))
+        self._add(name + "/tire", s.add_cylinder(name + "/tire", radius=radius, height=0.05, color=color, wxyz=_Q_AXLE))
+        self._add(name + "/spoke", s.add_box(name + "/spoke", dimensions=(1.8 * radius, 0.056, 0.03), color=(230, 200, 40)))
+
+    # -- per run --------------------------------------------------------------------------
+    def show_paths(self, paths: PathData) -> None:
+        self.desired.points = paths.desired
+        self.actual.points = paths.actual
+
+    def show_pose(self, q_row, r_d_row, ref_theta: float, ref_alpha: float) -> None:
+        """One playback frame: 5 tricycle poses, the ghost, and the two path markers."""
+        for name, (pos, wxyz) in tricycle_poses(q_row).items():
+            node = self.pose_nodes.get(name)
+            if node is None:
+                continue
+            if pos is not None:
+                node.position = pos
+            node.wxyz = wxyz
+        gx, gy = float(r_d_row[0]), float(r_d_row[1])
+        if math.isfinite(gx) and math.isfinite(gy):
+            ghost = self.nodes.get("/ghost")
+            if ghost is not None:
+                ghost.position = np.array([gx, gy, 0.0])
+                if math.isfinite(ref_theta):
+                    ghost.wxyz = quat_z(ref_theta)
+                gs = self.nodes.get("/ghost/steer")
+                if gs is not None and math.isfinite(ref_alpha):
+                    gs.wxyz = quat_z(ref_alpha)
+            self.desired_point.position = np.array([gx, gy, 0.06])
+        self.actual_point.position = np.array([float(q_row[0]), float(q_row[1]), 0.06])
+
+    # -- spline waypoints -----------------------------------------------------------------
+    def set_waypoints(self, points: list[tuple[float, float]], on_moved) -> None:
+        """Show one translate-only gizmo per waypoint (recreated when their count changes)."""
+        if len(points) != len(self.waypoint_handles):
+            self.clear_waypoints()
+            for i, (x, y) in enumerate(points):
+                handle = self.scene.add_transform_controls(
+                    f"/waypoints/wp{i}", scale=0.6, disable_rotations=True,
+                    active_axes=(True, True, False), position=(x, y, 0.0), depth_test=False,
+                )
+                handle.on_update(lambda event, i=i: on_moved(i, event))
+                self.waypoint_handles.append(handle)
+        else:
+            for handle, (x, y) in zip(self.waypoint_handles, points):
+                pos = handle.position
+                if abs(pos[0] - x) > 1e-9 or abs(pos[1] - y) > 1e-9:
+                    handle.position = (x, y, 0.0)
+
+    def clear_waypoints(self) -> None:
+        for handle in self.waypoint_handles:
+            handle.remove()
+        self.waypoint_handles = []
+
+    def remove_all(self) -> None:
+        self.clear_waypoints()
+        for name in sorted(self.nodes, key=len, reverse=True):
+            try:
+                self.nodes[name].remove()
+            except Exception:  # noqa: BLE001 - already gone with the client
+                pass
+        self.nodes.clear()
+        self.pose_nodes = {}
