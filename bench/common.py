@@ -25,8 +25,11 @@ REPO = Path(__file__).resolve().parents[1]
 TARGETS: Dict[str, List[str]] = {
     # The real lab (``wmr-lab = app.cli:main`` in pyproject.toml).
     "lab": [sys.executable, "-m", "app.cli", "--host", "127.0.0.1", "--port", "{port}"],
+    # The real lab's LabServer plus a server-side counts file (bench/lab_harness.py).
+    "lab-stats": [sys.executable, "-m", "bench.lab_harness", "--host", "127.0.0.1", "--port", "{port}",
+                  "--stats-file", "{stats}"],
     # The stand-in used to develop these tools (bench/mini_app.py).
-    "mini": [sys.executable, "-m", "bench.mini_app", "--port", "{port}"],
+    "mini": [sys.executable, "-m", "bench.mini_app", "--port", "{port}", "--stats-file", "{stats}"],
 }
 
 
@@ -80,6 +83,29 @@ class ServerUnderTest:
     proc: Optional[subprocess.Popen] = None
     log_path: Optional[str] = None
     started_in: float = math.nan
+    stats_path: Optional[str] = None
+
+    def stats(self) -> Optional[Dict[str, Any]]:
+        """The server-side counts written by targets that have them, else None."""
+        if not self.stats_path:
+            return None
+        import json
+
+        try:
+            return json.loads(Path(self.stats_path).read_text())
+        except (OSError, ValueError):
+            return None
+
+    def wait_stats(self, pred, timeout: float) -> Optional[Dict[str, Any]]:
+        """Poll stats() until pred(stats) holds or timeout; returns the last stats."""
+        deadline = time.monotonic() + timeout
+        st = self.stats()
+        while time.monotonic() < deadline:
+            st = self.stats()
+            if st is not None and pred(st):
+                return st
+            time.sleep(0.1)
+        return st
 
     @property
     def port(self) -> int:
@@ -117,15 +143,18 @@ def server_under_test(args: argparse.Namespace) -> Iterator[ServerUnderTest]:
         yield ServerUnderTest(args.url, args.server_pid)
         return
     port = free_port()
-    cmd = [c.replace("{port}", str(port)) for c in TARGETS[args.target]] + list(args.server_arg)
     fd, log_path = tempfile.mkstemp(prefix=f"bench-{args.target}-", suffix=".log")
+    stats_path = log_path[:-4] + ".stats.json"
+    cmd = [c.replace("{port}", str(port)).replace("{stats}", stats_path)
+           for c in TARGETS[args.target]] + list(args.server_arg)
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
     t0 = time.perf_counter()
     with os.fdopen(fd, "wb") as log:
         proc = subprocess.Popen(cmd, cwd=REPO, stdout=log, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL, env=env)
-    sut = ServerUnderTest(f"ws://127.0.0.1:{port}", proc.pid, proc, log_path)
+    sut = ServerUnderTest(f"ws://127.0.0.1:{port}", proc.pid, proc, log_path,
+                          stats_path=stats_path if "{stats}" in TARGETS[args.target] else None)
     try:
         deadline = time.monotonic() + args.start_timeout
         while True:
@@ -147,6 +176,10 @@ def server_under_test(args: argparse.Namespace) -> Iterator[ServerUnderTest]:
         yield sut
     finally:
         sut.stop()
+        if sut.stats_path:
+            for p in (sut.stats_path, sut.stats_path + ".tmp"):
+                with contextlib.suppress(OSError):
+                    os.unlink(p)
 
 
 class ProcMonitor:

@@ -132,13 +132,28 @@ def main() -> None:
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=8099)
     ap.add_argument("--work-ms", type=float, default=20.0)
+    ap.add_argument("--stats-file", default=None)
     a = ap.parse_args()
     server = viser.ViserServer(host=a.host, port=a.port, verbose=False)
-    build(server, a.work_ms / 1000.0)
+    sessions = build(server, a.work_ms / 1000.0)
     print(f"mini app on port {server.get_port()}", flush=True)
     try:
         while True:
-            time.sleep(3600)
+            time.sleep(0.25)
+            if a.stats_file:
+                import json
+                import os
+
+                snap = {
+                    "t": time.perf_counter(),
+                    "sessions": len(sessions),
+                    "viser_clients": len(server.get_clients()),
+                    "threads": threading.active_count(),
+                    "session_nodes": 2 * len(sessions),
+                }
+                with open(a.stats_file + ".tmp", "w") as f:
+                    json.dump(snap, f)
+                os.replace(a.stats_file + ".tmp", a.stats_file)
     except KeyboardInterrupt:
         server.stop()
 

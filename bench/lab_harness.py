@@ -1,0 +1,88 @@
+"""Run the real lab (``app.server.LabServer``, exactly what ``wmr-lab`` serves)
+and, next to it, write server-side counts to a JSON file every 0.25 s, so the
+load and soak tools can check that sessions, threads, scene nodes and viser's
+message buffers return to their baseline when clients leave.  Nothing in the
+lab is changed; this only reads its public attributes (plus the size of
+viser's broadcast buffer).
+
+    python -m bench.lab_harness --port 8080 --stats-file /tmp/lab-stats.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+
+def snapshot(lab, closed_stats: dict) -> dict:
+    with lab._lock:
+        sessions = list(lab.sessions.values())
+    names = [t.name for t in threading.enumerate()]
+    out = {
+        "t": time.perf_counter(),
+        "sessions": len(sessions),
+        "sessions_closed": lab.sessions_closed,
+        "viser_clients": len(lab.server.get_clients()),
+        "threads": len(names),
+        "sim_threads": sum(1 for n in names if n.startswith("wmr-sim-")),
+        "play_threads": sum(1 for n in names if n.startswith("wmr-play-")),
+        "runs": sum(getattr(s, "run_count", 0) for s in sessions),
+        "stale_dropped": sum(getattr(s, "stale_dropped", 0) for s in sessions),
+        "failed_runs": sum(getattr(s, "failed_runs", 0) for s in sessions),
+        "session_nodes": sum(s.node_count() for s in sessions if hasattr(s, "node_count")),
+        "sessions_with_threads": sum(1 for s in sessions if getattr(s, "threads_alive", False)),
+    }
+    try:
+        ws = lab.server._websock_server
+        out["broadcast_buffer_msgs"] = len(ws._broadcast_buffer.message_from_id)
+        states = list(ws._client_state_from_id.values())
+        out["ws_connections"] = len(states)
+        out["client_buffer_msgs_max"] = max((len(s.message_buffer.message_from_id) for s in states), default=0)
+        out["client_buffer_msgs_sum"] = sum(len(s.message_buffer.message_from_id) for s in states)
+    except Exception as exc:  # noqa: BLE001 - viser internals may move
+        out["buffer_error"] = repr(exc)
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--host", default="127.0.0.1")
+    ap.add_argument("--port", type=int, default=8080)
+    ap.add_argument("--stats-file", required=True)
+    ap.add_argument("--interval", type=float, default=0.25)
+    a = ap.parse_args(argv)
+
+    from app.server import LabServer
+
+    lab = LabServer(a.host, a.port, verbose=False)
+    print(f"lab harness: {lab.url} stats -> {a.stats_file}", flush=True)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    tmp = a.stats_file + ".tmp"
+    closed: dict = {}
+    try:
+        while not stop.wait(a.interval):
+            try:
+                snap = snapshot(lab, closed)
+            except Exception as exc:  # noqa: BLE001
+                snap = {"t": time.perf_counter(), "error": repr(exc)}
+            with open(tmp, "w") as f:
+                json.dump(snap, f)
+            os.replace(tmp, a.stats_file)
+    finally:
+        lab.stop()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
