@@ -305,6 +305,17 @@ def test_model_copy_revalidates_and_rebuilds():
     assert s.model_copy() == s and s.model_copy(update={}) == SplineTrajectory()
 
 
+def test_cached_spline_is_not_shared_or_leaked():
+    s = SplineTrajectory()
+    s.evaluate(np.array([1.0]))
+    assert s == SplineTrajectory() and hash(s) == hash(SplineTrajectory())  # the cache is not a field
+    v = s.velocity(30.0)
+    v[:] = 9.0
+    np.testing.assert_array_equal(s.velocity(30.0), [1.0, 0.0])
+    np.testing.assert_array_equal(s.evaluate(np.array([30.0]))[1, 0], [1.0, 0.0])
+    np.testing.assert_allclose(s.velocity(7.3), s.evaluate(np.array([7.3]))[1, 0], atol=1e-15)
+
+
 def test_discriminated_union_round_trip():
     adapter = TypeAdapter(Trajectory)
     for traj in (LineTrajectory(v0=0, accel=0.5), CircleTrajectory(radius=3, omega=-0.5), SplineTrajectory()):

@@ -383,9 +383,9 @@ class SplineTrajectory(_TrajectoryBase):
         """``r'(t)`` at one time: the cheap call the heading integration (eq. (18)) makes."""
         data = self._data
         if t > data.knots[-1]:
-            return data.v_end
+            return data.v_end.copy()  # copies: callers must not be able to edit the cached spline
         if t < data.knots[0]:
-            return data.v_start
+            return data.v_start.copy()
         return np.asarray(data.splines[1](t))
 
     def check_forward(self, duration: float, vehicle: VehicleParams) -> None:
