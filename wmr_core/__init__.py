@@ -1,0 +1,31 @@
+"""wmr_core: dynamics and tracking control of Deng & Brady's tricycle robot (no GUI).
+
+The derivation followed is the project's physics spec (``shared/docs/physics-spec.md``); docstrings
+cite its sections and equation numbers. Data flows one way:
+:class:`Scenario` -> :func:`simulate` -> :class:`SimulationResult`.
+"""
+
+from .dynamics import DynamicsResult, forward_dynamics, inverse_dynamics
+from .params import PaperModelError, VehicleParams
+from .results import SimulationResult
+from .scenario import ControllerConfig, InitialError, Scenario
+from .simulation import simulate, warm_up
+from .trajectories import CircleTrajectory, LineTrajectory, ReferenceInvalid, SplineTrajectory
+
+__all__ = [
+    "VehicleParams",
+    "PaperModelError",
+    "DynamicsResult",
+    "inverse_dynamics",
+    "forward_dynamics",
+    "LineTrajectory",
+    "CircleTrajectory",
+    "SplineTrajectory",
+    "ReferenceInvalid",
+    "ControllerConfig",
+    "InitialError",
+    "Scenario",
+    "SimulationResult",
+    "simulate",
+    "warm_up",
+]

@@ -12,6 +12,7 @@ import math
 
 from llvmlite import ir
 from numba import types
+from numba.core import cgutils
 from numba.core.extending import intrinsic, overload
 
 __all__ = ["sincos"]
@@ -26,7 +27,6 @@ def sincos(x: float) -> tuple[float, float]:
 def _libm_sincos(typingctx, x):
     if not isinstance(x, types.Float):
         return None
-    sig = types.UniTuple(types.float64, 2)(types.float64)
 
     def codegen(context, builder, signature, args):
         (value,) = args
@@ -34,8 +34,9 @@ def _libm_sincos(typingctx, x):
         double = ir.DoubleType()
         fnty = ir.FunctionType(ir.VoidType(), [double, double.as_pointer(), double.as_pointer()])
         fn = builder.module.globals.get("sincos") or ir.Function(builder.module, fnty, name="sincos")
-        sin_ptr = builder.alloca(double)
-        cos_ptr = builder.alloca(double)
+        # entry-block allocas, so that LLVM keeps the results in registers
+        sin_ptr = cgutils.alloca_once(builder, double)
+        cos_ptr = cgutils.alloca_once(builder, double)
         builder.call(fn, [value, sin_ptr, cos_ptr])
         return context.make_tuple(
             builder, signature.return_type, [builder.load(sin_ptr), builder.load(cos_ptr)]
@@ -49,3 +50,4 @@ def _sincos_overload(x):
     if isinstance(x, types.Float):
         return lambda x: _libm_sincos(x)
     return None
+

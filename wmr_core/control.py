@@ -24,7 +24,7 @@ from numba import njit
 from ._sincos import sincos
 from .reduced import RC, torques_from_trig
 
-__all__ = ["tracking_law", "planned_error", "ideal_error_norm"]
+__all__ = ["tracking_law", "tracking_law_trig", "planned_error", "ideal_error_norm"]
 
 _INV_L_A = RC.inv_l_a
 _L_R = RC.l_r
@@ -42,33 +42,39 @@ def tracking_law(c, lam, k_s, eps, x, y, theta, alpha, u, alpha_dot, ref):
         Gains λ, k_s and the regulariser ε.
     x, y, theta, alpha, u, alpha_dot : float
         The measured state (``u`` is line 1's ``ẋ cosθ + ẏ sinθ``).
-    ref : ndarray, shape (8,)
-        ``(x_d, y_d, x_d', y_d', x_d'', y_d'', x_d''', y_d''')`` at this instant.
+    ref : ndarray, shape (4, 2)
+        Rows ``r_d``, its first, second and third derivatives at this instant.
 
     Returns
     -------
     tau_f, tau_alpha, alpha_dot_star : float
         Line 11's torques and line 4's steering-rate target α̇*.
     """
+    sin_t, cos_t = sincos(theta)
+    sin_a, cos_a = sincos(alpha)
+    return tracking_law_trig(c, lam, k_s, eps, x, y, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, ref)
+
+
+@njit(cache=True, nogil=True)
+def tracking_law_trig(c, lam, k_s, eps, x, y, st, ct, sin_a, cos_a, u, alpha_dot, ref):
+    """:func:`tracking_law` given sin θ, cos θ, sin α, cos α (the kernel shares them with RK4)."""
     inv_l_a = c[_INV_L_A]
     l_r = c[_L_R]
     lr_la = l_r * inv_l_a
     # line 1
-    sin_a, cos_a = sincos(alpha)
     inv_cos_a = 1.0 / cos_a
     T = sin_a * inv_cos_a
     s2 = 1.0 + T * T
     theta_dot = u * T * inv_l_a
-    st, ct = sincos(theta)
     # line 2: e, e', a = r_d'' - 2λe' - λ²e, resolved in the body frame (e_t, e_n)
     x_dot = u * ct - l_r * theta_dot * st
     y_dot = u * st + l_r * theta_dot * ct
-    ex = x - ref[0]
-    ey = y - ref[1]
-    edx = x_dot - ref[2]
-    edy = y_dot - ref[3]
-    ax = ref[4] - 2.0 * lam * edx - lam * lam * ex
-    ay = ref[5] - 2.0 * lam * edy - lam * lam * ey
+    ex = x - ref[0, 0]
+    ey = y - ref[0, 1]
+    edx = x_dot - ref[1, 0]
+    edy = y_dot - ref[1, 1]
+    ax = ref[2, 0] - 2.0 * lam * edx - lam * lam * ex
+    ay = ref[2, 1] - 2.0 * lam * edy - lam * lam * ey
     a_t = ax * ct + ay * st
     a_n = -ax * st + ay * ct
     # line 3: tangential part of c'' = a
@@ -76,8 +82,8 @@ def tracking_law(c, lam, k_s, eps, x, y, theta, alpha, u, alpha_dot, ref):
     # line 4: lateral part, damped inverse
     N = a_n - u * u * T * inv_l_a - lr_la * T * u_dot_star
     D = lr_la * u * s2
-    den = D * D + eps * eps
-    alpha_dot_star = N * D / den
+    inv_den = 1.0 / (D * D + eps * eps)
+    alpha_dot_star = N * D * inv_den
     # line 5: c'' with the MEASURED steering rate
     theta_ddot = (u_dot_star * T + u * alpha_dot * s2) * inv_l_a
     cdd_t = u_dot_star - l_r * theta_dot * theta_dot
@@ -85,8 +91,8 @@ def tracking_law(c, lam, k_s, eps, x, y, theta, alpha, u, alpha_dot, ref):
     cddx = cdd_t * ct - cdd_n * st
     cddy = cdd_t * st + cdd_n * ct
     # line 6: a' and its body-frame components (the frame rotates at θ')
-    adx = ref[6] - 2.0 * lam * (cddx - ref[4]) - lam * lam * edx
-    ady = ref[7] - 2.0 * lam * (cddy - ref[5]) - lam * lam * edy
+    adx = ref[3, 0] - 2.0 * lam * (cddx - ref[2, 0]) - lam * lam * edx
+    ady = ref[3, 1] - 2.0 * lam * (cddy - ref[2, 1]) - lam * lam * edy
     ad_t = adx * ct + ady * st + theta_dot * a_n
     ad_n = -adx * st + ady * ct - theta_dot * a_t
     # line 7
@@ -101,7 +107,7 @@ def tracking_law(c, lam, k_s, eps, x, y, theta, alpha, u, alpha_dot, ref):
     )
     D_dot = lr_la * (u_dot_star * s2 + 2.0 * u * T * s2 * alpha_dot)
     # line 9: d/dt of α̇* = N D/(D² + ε²)
-    alpha_dot_star_dot = (N_dot * D + N * D_dot) / den - 2.0 * N * D * D * D_dot / (den * den)
+    alpha_dot_star_dot = (N_dot * D + N * D_dot - 2.0 * N * D * D * D_dot * inv_den) * inv_den
     # line 10: backstepping on the steering rate
     alpha_ddot_star = alpha_dot_star_dot + k_s * (alpha_dot_star - alpha_dot)
     # line 11: τ = B⁻¹ (M_r ν̇* + h) with the controller's model

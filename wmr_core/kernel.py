@@ -8,6 +8,10 @@ Plant state (9 floats): ``x, y, theta, alpha, u, alpha_dot, phi_f, phi_r, phi_l`
 reduced dynamics of spec §4 (``ν̇ = M_r⁻¹(Bτ - h)``, kinematic map of §1); both dynamic models share
 it for equal rear wheels, and the §9 general terms cover unequal ones.
 
+Cost: trigonometry and divisions dominate a step. Constant quotients are precomputed in the
+constants vector, sin and cos of an angle come from one libm ``sincos`` call, and the controller
+shares the step's sines and cosines with the first RK4 stage.
+
 Set ``NUMBA_DISABLE_JIT=1`` to run the same source as plain Python (debugging, coverage).
 """
 
@@ -17,11 +21,12 @@ import numpy as np
 from numba import njit
 
 from ._sincos import sincos
-from .control import tracking_law
-from .reduced import accelerations_from_trig, rates_from_trig, reduced_accelerations
+from .control import tracking_law, tracking_law_trig
+from .reduced import accelerations_from_trig, rates_from_trig
 
 __all__ = [
     "STATE_FIELDS",
+    "N_STATE",
     "MODE_TRACKING",
     "MODE_OPEN_LOOP",
     "STATUS_COMPLETED",
@@ -42,11 +47,8 @@ STATUS_STEERING_LIMIT = 2
 
 
 @njit(cache=True, nogil=True)
-def _state_rates(c, s, tau_f, tau_alpha, out):
-    """Right-hand side of the reduced plant for held torques (spec §1, §4)."""
-    # trig once per stage: it dominates the cost of a step
-    sin_a, cos_a = sincos(s[3])
-    sin_t, cos_t = sincos(s[2])
+def _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, out):
+    """Right-hand side of the reduced plant for held torques (spec §1, §4), trig of ``s`` given."""
     inv_cos_a = 1.0 / cos_a
     T = sin_a * inv_cos_a
     x_dot, y_dot, theta_dot, alpha_dot, pf_dot, pr_dot, pl_dot = rates_from_trig(
@@ -65,20 +67,44 @@ def _state_rates(c, s, tau_f, tau_alpha, out):
 
 
 @njit(cache=True, nogil=True)
-def _rk4_step(c, s, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp):
-    """One classical RK4 step of length ``h``, in place on ``s``."""
-    _state_rates(c, s, tau_f, tau_alpha, k1)
+def _stage_at(c, s, tau_f, tau_alpha, out):
+    """:func:`_stage`, computing the trig of ``s`` (one fused sincos per angle)."""
+    sin_t, cos_t = sincos(s[2])
+    sin_a, cos_a = sincos(s[3])
+    _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, out)
+
+
+@njit(cache=True, nogil=True)
+def _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp):
+    """One classical RK4 step of length ``h``, in place on ``s`` (trig of ``s`` given)."""
+    _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, k1)
     for i in range(N_STATE):
         tmp[i] = s[i] + 0.5 * h * k1[i]
-    _state_rates(c, tmp, tau_f, tau_alpha, k2)
+    _stage_at(c, tmp, tau_f, tau_alpha, k2)
     for i in range(N_STATE):
         tmp[i] = s[i] + 0.5 * h * k2[i]
-    _state_rates(c, tmp, tau_f, tau_alpha, k3)
+    _stage_at(c, tmp, tau_f, tau_alpha, k3)
     for i in range(N_STATE):
         tmp[i] = s[i] + h * k3[i]
-    _state_rates(c, tmp, tau_f, tau_alpha, k4)
+    _stage_at(c, tmp, tau_f, tau_alpha, k4)
     for i in range(N_STATE):
         s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True, nogil=True)
+def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1, k2, k3, k4, tmp):
+    """``n_sub`` RK4 steps under held torques; the first uses the given trig of ``s``.
+
+    On return ``k1`` holds the first stage's rates of the first step (the rates at the start).
+    """
+    _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp)
+    u_dot, alpha_ddot = k1[4], k1[5]
+    for _ in range(n_sub - 1):
+        sin_t, cos_t = sincos(s[2])
+        sin_a, cos_a = sincos(s[3])
+        _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp)
+    k1[4] = u_dot
+    k1[5] = alpha_ddot
 
 
 @njit(cache=True, nogil=True)
@@ -98,7 +124,7 @@ def run_closed_loop(
     out_tau,
     out_nu_dot,
 ):
-    """Run the loop for ``len(ref) - 1`` control periods of ``dt``.
+    """Run the loop over the ``ref.shape[1] - 1`` control periods of length ``dt``.
 
     Parameters
     ----------
@@ -108,9 +134,9 @@ def run_closed_loop(
         :data:`MODE_TRACKING` or :data:`MODE_OPEN_LOOP`.
     lam, k_s, eps : float
         Controller gains (see :func:`wmr_core.control.tracking_law`).
-    ref : ndarray, shape (n + 1, 8)
-        Reference ``r, r', r'', r'''`` at each control instant; for the open-loop route the
-        planned path ``r_c`` of eq. (19).
+    ref : ndarray, shape (4, n + 1, 2)
+        Reference position and its first three derivatives at each control instant; for the
+        open-loop route the planned path ``r_c`` of eq. (19).
     state0 : ndarray, shape (9,)
         Initial plant state (also the planned state's start in open-loop mode).
     dt : float
@@ -126,9 +152,9 @@ def run_closed_loop(
     Returns
     -------
     n_recorded, status : int
-        How many rows were written, and a ``STATUS_*`` code.
+        How many complete rows were written, and a ``STATUS_*`` code.
     """
-    n = ref.shape[0] - 1
+    n = ref.shape[1] - 1
     h = dt / n_sub
     s = state0.copy()
     planned = state0.copy()
@@ -140,38 +166,33 @@ def run_closed_loop(
     for k in range(n + 1):
         for i in range(N_STATE):
             out_state[k, i] = s[i]
-        finite = True
-        for i in range(N_STATE):
             if not np.isfinite(s[i]):
-                finite = False
-        if not finite:
-            return k, STATUS_NOT_FINITE
+                return k, STATUS_NOT_FINITE
         if abs(s[3]) > alpha_limit:
             return k, STATUS_STEERING_LIMIT
+        sin_t, cos_t = sincos(s[2])
+        sin_a, cos_a = sincos(s[3])
         if mode == MODE_TRACKING:
-            tau_f, tau_alpha, _ = tracking_law(
-                c_ctrl, lam, k_s, eps, s[0], s[1], s[2], s[3], s[4], s[5], ref[k]
+            tau_f, tau_alpha, _ = tracking_law_trig(
+                c_ctrl, lam, k_s, eps, s[0], s[1], sin_t, cos_t, sin_a, cos_a, s[4], s[5], ref[:, k]
             )
         else:
             tau_f, tau_alpha, _ = tracking_law(
                 c_ctrl, lam, 0.0, 0.0, planned[0], planned[1], planned[2], planned[3],
-                planned[4], planned[5], ref[k],
+                planned[4], planned[5], ref[:, k],
             )
         if not (np.isfinite(tau_f) and np.isfinite(tau_alpha)):
             return k, STATUS_NOT_FINITE
         out_tau[k, 0] = tau_f
         out_tau[k, 1] = tau_alpha
-        if k == n:
-            u_dot, alpha_ddot = reduced_accelerations(c_plant, s[3], s[4], s[5], tau_f, tau_alpha)
-            out_nu_dot[k, 0] = u_dot
-            out_nu_dot[k, 1] = alpha_ddot
-            break
-        for j in range(n_sub):
-            _rk4_step(c_plant, s, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp)
-            if j == 0:  # the first stage's rates are the accelerations at t_k
-                out_nu_dot[k, 0] = k1[4]
-                out_nu_dot[k, 1] = k1[5]
-        if mode == MODE_OPEN_LOOP:
-            for j in range(n_sub):
-                _rk4_step(c_ctrl, planned, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp)
+        if k == n:  # last sample: its accelerations only
+            _stage(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, k1)
+        else:
+            _rk4_steps(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1, k2, k3, k4, tmp)
+        out_nu_dot[k, 0] = k1[4]
+        out_nu_dot[k, 1] = k1[5]
+        if k < n and mode == MODE_OPEN_LOOP:
+            sin_t, cos_t = sincos(planned[2])
+            sin_a, cos_a = sincos(planned[3])
+            _rk4_steps(c_ctrl, planned, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1, k2, k3, k4, tmp)
     return n + 1, STATUS_COMPLETED

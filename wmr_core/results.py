@@ -1,0 +1,169 @@
+"""The outcome of one closed-loop run: time series, derived quantities and a summary.
+
+The kernel records the state, the held torques and the accelerations at every control instant;
+everything else (tracking error, the ideal error curve (19), the five multipliers, the exact
+kinetic energy, the input power, the reference pose for the ghost vehicle) is derived from those
+records by vectorised formulas, computed once on first access and cached.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Optional
+
+import numpy as np
+
+from . import dynamics, kinematics
+from .control import ideal_error_norm
+from .reference import reference_pose
+from .scenario import Scenario
+
+__all__ = ["SimulationResult"]
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """One run. Arrays share the time axis ``t`` (N samples at the control instants).
+
+    Attributes
+    ----------
+    scenario : Scenario
+        What was run.
+    t : ndarray, shape (N,)
+        Time [s].
+    state : ndarray, shape (N, 9)
+        ``x, y, theta, alpha, u, alpha_dot, phi_f, phi_r, phi_l`` (see :mod:`wmr_core.kernel`).
+    tau : ndarray, shape (N, 2)
+        ``tau_f, tau_alpha`` held from ``t_k`` to ``t_{k+1}`` [N m].
+    nu_dot : ndarray, shape (N, 2)
+        ``u_dot, alpha_ddot`` at ``t_k`` under those torques.
+    reference : ndarray, shape (4, N, 2)
+        ``r_d, r_d', r_d'', r_d'''`` at ``t``.
+    e0, e0_dot : ndarray, shape (2,)
+        Initial tracking error and its rate (they fix the ideal curve (19)).
+    status : str
+        ``"completed"``, ``"not_finite"``, ``"steering_limit"``.
+    reason : str or None
+        Why the run ended early, in words; None when it completed.
+    wall_time : float
+        Seconds spent in :func:`wmr_core.simulate`.
+    """
+
+    scenario: Scenario
+    t: np.ndarray
+    state: np.ndarray
+    tau: np.ndarray
+    nu_dot: np.ndarray
+    reference: np.ndarray
+    e0: np.ndarray
+    e0_dot: np.ndarray
+    status: str
+    reason: Optional[str]
+    wall_time: float
+
+    # ---- recorded coordinates -------------------------------------------------------------
+    @property
+    def ended_early(self) -> bool:
+        return self.status != "completed"
+
+    @property
+    def q(self) -> np.ndarray:
+        """Generalised coordinates ``(x, y, theta, alpha, phi_f, phi_r, phi_l)``, shape (N, 7)."""
+        return self.state[:, [0, 1, 2, 3, 6, 7, 8]]
+
+    @property
+    def nu(self) -> np.ndarray:
+        """Minimal velocities ``(u, alpha_dot)``, shape (N, 2)."""
+        return self.state[:, 4:6]
+
+    @property
+    def tau_f(self) -> np.ndarray:
+        return self.tau[:, 0]
+
+    @property
+    def tau_alpha(self) -> np.ndarray:
+        return self.tau[:, 1]
+
+    @property
+    def r_d(self) -> np.ndarray:
+        """Desired position of c, shape (N, 2)."""
+        return self.reference[0]
+
+    # ---- derived series (cached) ----------------------------------------------------------
+    @cached_property
+    def q_dot(self) -> np.ndarray:
+        """``q_dot = S(q) nu`` (spec §1), shape (N, 7)."""
+        return kinematics.q_dot_from_nu(self.scenario.plant_vehicle(), self.q, self.nu)
+
+    @cached_property
+    def q_ddot(self) -> np.ndarray:
+        """``q_ddot = S nu_dot + S_dot nu`` (spec §4), shape (N, 7)."""
+        return kinematics.q_ddot_from_nu(self.scenario.plant_vehicle(), self.q, self.nu, self.nu_dot)
+
+    @cached_property
+    def error(self) -> np.ndarray:
+        """Tracking error ``e = r - r_d``, shape (N, 2)."""
+        return self.state[:, :2] - self.r_d
+
+    @cached_property
+    def error_norm(self) -> np.ndarray:
+        """``|e|`` [m]."""
+        return np.hypot(self.error[:, 0], self.error[:, 1])
+
+    @cached_property
+    def ideal_error_norm(self) -> np.ndarray:
+        """``|e(t)|`` of the paper's closed-loop reference (19): ``e0(1+λt)e^(-λt)`` when ė0 = 0."""
+        return ideal_error_norm(self.t, self.scenario.controller.lam, self.e0, self.e0_dot)
+
+    @cached_property
+    def multipliers(self) -> np.ndarray:
+        """``lambda_1..lambda_5`` of constraints (2), (3), (4), (5), (1) [N], shape (N, 5).
+
+        From the closed forms of the plant's model (spec §2; §3 shifts for ``"exact"``).
+        """
+        return dynamics.multipliers(
+            self.scenario.plant_vehicle(), self.q, self.q_dot, self.q_ddot, self.scenario.plant_model
+        )
+
+    @cached_property
+    def kinetic_energy(self) -> np.ndarray:
+        """Full exact kinetic energy ``T_ex`` of spec §3 with ``q_dot = S nu`` [J]."""
+        return dynamics.kinetic_energy_exact(self.scenario.plant_vehicle(), self.q, self.q_dot)
+
+    @cached_property
+    def power(self) -> np.ndarray:
+        """Input power ``tau_f phi_f_dot + tau_alpha alpha_dot`` [W] (spec §4 energy balance)."""
+        return self.tau[:, 0] * self.q_dot[:, 4] + self.tau[:, 1] * self.nu[:, 1]
+
+    @cached_property
+    def _reference_pose(self):
+        return reference_pose(self.scenario.trajectory, self.scenario.vehicle, self.t)
+
+    @property
+    def ref_theta(self) -> np.ndarray:
+        """Reference heading θ_d (the ghost vehicle, spec §9)."""
+        return self._reference_pose.theta
+
+    @property
+    def ref_alpha(self) -> np.ndarray:
+        """Reference steering angle α_d (the ghost vehicle, spec §9)."""
+        return self._reference_pose.alpha
+
+    # ---- summary ----------------------------------------------------------------------------
+    def summary(self) -> dict:
+        """Final and peak tracking error, peak torques, and how the run ended."""
+        e = self.error_norm
+        return {
+            "status": self.status,
+            "ended_early": self.ended_early,
+            "reason": self.reason,
+            "t_end": float(self.t[-1]),
+            "samples": int(self.t.size),
+            "final_error": float(e[-1]),
+            "peak_error": float(e.max()),
+            "peak_tau_f": float(np.abs(self.tau[:, 0]).max()),
+            "peak_tau_alpha": float(np.abs(self.tau[:, 1]).max()),
+            "peak_alpha": float(np.abs(self.state[:, 3]).max()),
+            "wall_time": float(self.wall_time),
+        }

@@ -1,0 +1,114 @@
+"""What a user sets up: the scenario of one closed-loop run (spec §6.3, §9).
+
+Everything a user types or a file holds passes through these pydantic models, so a bad value
+is rejected at the edge with a message naming the field. ``Scenario()`` is the lab's default run:
+20 s on the paper's circle (R = 2 m) from a lateral offset of +0.3 m, λ = 2, k_s = 30,
+ε = 1e-3, 1 kHz control, ``reference`` initial steering rate, exact plant.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from .params import VehicleParams
+from .trajectories import CircleTrajectory, Trajectory
+
+__all__ = ["ControllerConfig", "InitialError", "Scenario", "MAX_SAMPLES", "MAX_PLANT_STEPS"]
+
+#: Budget of recorded samples (duration × control rate) of one run: bounds memory and time.
+MAX_SAMPLES = 1_000_000
+#: Budget of RK4 steps of one run (the plant step is at most 1 ms, spec §6.3).
+MAX_PLANT_STEPS = 2_000_000
+#: Longest RK4 step of the plant [s].
+MAX_PLANT_STEP = 1e-3
+
+ModelName = Literal["paper", "exact"]
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+class ControllerConfig(_Frozen):
+    """The controller (spec §6.2) or the paper's open-loop route (spec §9).
+
+    ``kind="tracking"`` is the spec's law; ``kind="open_loop"`` plans eq. (19) once and feeds
+    forward the torques computed on the planned state. ``model`` is the dynamic model inside the
+    controller; with equal rear wheels both give the same torques (spec §3, §4).
+    """
+
+    kind: Literal["tracking", "open_loop"] = "tracking"
+    lam: float = Field(2.0, gt=0.0, le=50.0, allow_inf_nan=False, description="the paper's λ [1/s]")
+    k_s: float = Field(30.0, ge=0.0, le=1000.0, allow_inf_nan=False, description="steering-rate gain [1/s]")
+    eps: float = Field(1e-3, ge=0.0, le=10.0, allow_inf_nan=False, description="regulariser ε near u = 0 [m/s²]")
+    rate_hz: float = Field(1000.0, ge=10.0, le=10000.0, allow_inf_nan=False, description="control rate [Hz]")
+    model: ModelName = "paper"
+
+
+class InitialError(_Frozen):
+    """The start state's offset from the reference, in the path frame at t0 (spec §9).
+
+    ``steering_rate``: ``"reference"`` (the reference's α̇_d(t0)), ``"consistent"`` (α̇*(t0) of
+    §6.2 line 4, which reproduces the ideal error curve exactly) or a number [rad/s].
+    """
+
+    lateral: float = Field(0.3, ge=-10.0, le=10.0, allow_inf_nan=False, description="along the left normal [m]")
+    longitudinal: float = Field(0.0, ge=-10.0, le=10.0, allow_inf_nan=False, description="along the tangent [m]")
+    heading: float = Field(0.0, ge=-1.5, le=1.5, allow_inf_nan=False, description="heading error [rad]")
+    steering_rate: Union[Literal["reference", "consistent"], float] = "reference"
+
+    @model_validator(mode="after")
+    def _finite_rate(self) -> "InitialError":
+        rate = self.steering_rate
+        if not isinstance(rate, str) and not (math.isfinite(rate) and abs(rate) <= 100.0):
+            raise ValueError(f"steering_rate must be 'reference', 'consistent' or a number within ±100 rad/s, got {rate}")
+        return self
+
+
+class Scenario(_Frozen):
+    """One closed-loop run: vehicle, reference, controller, start, plant, payload and limits."""
+
+    vehicle: VehicleParams = VehicleParams()
+    trajectory: Trajectory = CircleTrajectory()
+    controller: ControllerConfig = ControllerConfig()
+    initial: InitialError = InitialError()
+    duration: float = Field(20.0, gt=0.0, le=600.0, allow_inf_nan=False, description="run length [s]")
+    plant_model: ModelName = "exact"
+    payload: float = Field(0.0, ge=0.0, le=1000.0, allow_inf_nan=False, description="mass at c unknown to the controller [kg]")
+    steering_limit: float = Field(1.55, gt=0.0, lt=math.pi / 2, allow_inf_nan=False, description="|α| limit [rad]")
+
+    @model_validator(mode="after")
+    def _within_budget(self) -> "Scenario":
+        samples = self.n_control_steps + 1
+        if samples > MAX_SAMPLES:
+            raise ValueError(
+                f"duration × control rate = {samples} samples exceeds the budget of {MAX_SAMPLES}: "
+                "shorten the run or lower the control rate"
+            )
+        if self.n_control_steps * self.substeps > MAX_PLANT_STEPS:
+            raise ValueError(f"the run needs more than {MAX_PLANT_STEPS} plant steps: shorten it")
+        if self.controller.kind == "open_loop" and self.controller.lam <= 0:
+            raise ValueError("the open-loop route needs λ > 0")
+        return self
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.controller.rate_hz
+
+    @property
+    def n_control_steps(self) -> int:
+        """Number of control periods in the run."""
+        return max(1, int(math.floor(self.duration * self.controller.rate_hz + 1e-9)))
+
+    @property
+    def substeps(self) -> int:
+        """RK4 steps per control period, so that the plant step is at most 1 ms."""
+        return max(1, int(math.ceil(self.dt / MAX_PLANT_STEP - 1e-9)))
+
+    def plant_vehicle(self) -> VehicleParams:
+        """The vehicle the plant simulates: the scenario's vehicle carrying the payload (§9)."""
+        return self.vehicle.with_payload(self.payload) if self.payload > 0.0 else self.vehicle

@@ -1,0 +1,184 @@
+"""Closed-loop simulation: scenario -> start state and sampled reference -> kernel -> result (spec §9).
+
+:func:`simulate` never raises for a run that goes wrong (a non-finite state, the steering limit):
+such a run ends early and the result says why. It raises ``ValueError`` (pydantic's
+``ValidationError``, :class:`~wmr_core.trajectories.ReferenceInvalid`,
+:class:`~wmr_core.params.PaperModelError`) only for a scenario that cannot be run at all.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .control import planned_error, tracking_law
+from .kernel import (
+    MODE_OPEN_LOOP,
+    MODE_TRACKING,
+    N_STATE,
+    STATUS_COMPLETED,
+    STATUS_NOT_FINITE,
+    STATUS_STEERING_LIMIT,
+    run_closed_loop,
+)
+from .reduced import coordinate_rates
+from .reference import path_frame, reference_pose
+from .results import SimulationResult
+from .scenario import Scenario
+
+__all__ = ["simulate", "warm_up", "initial_conditions"]
+
+_STATUS_NAMES = {
+    STATUS_COMPLETED: "completed",
+    STATUS_NOT_FINITE: "not_finite",
+    STATUS_STEERING_LIMIT: "steering_limit",
+}
+
+
+def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The start state on the reference's kinematic state, displaced in the path frame (spec §9).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    ref0 : ndarray, shape (4, 2)
+        ``r_d, r_d', r_d'', r_d'''`` at t0.
+
+    Returns
+    -------
+    state0 : ndarray, shape (9,)
+        ``x, y, theta, alpha, u, alpha_dot, phi_f, phi_r, phi_l`` at t0 (wheel angles 0).
+    e0, e0_dot : ndarray, shape (2,)
+        The initial error ``r - r_d`` and its rate (non-zero with a heading error).
+    """
+    vehicle = scenario.vehicle
+    init = scenario.initial
+    pose = reference_pose(scenario.trajectory, vehicle, np.zeros(1))
+    tangent, normal = path_frame(scenario.trajectory, 0.0)
+    position = ref0[0] + init.longitudinal * tangent + init.lateral * normal
+    theta = float(pose.theta[0]) + init.heading
+    alpha = float(pose.alpha[0])
+    u = float(pose.u[0])
+    state0 = np.array([position[0], position[1], theta, alpha, u, 0.0, 0.0, 0.0, 0.0])
+
+    if init.steering_rate == "reference":
+        state0[5] = float(pose.alpha_dot[0])
+    elif init.steering_rate == "consistent":
+        # α̇*(t0) of §6.2 line 4 (it does not depend on the measured α̇); for the open-loop
+        # route the plan (19) starts on this state with the same target and ε = 0.
+        ctrl = scenario.controller
+        eps = 0.0 if ctrl.kind == "open_loop" else ctrl.eps
+        _, _, alpha_dot_star = tracking_law(
+            vehicle.reduced_constants(), ctrl.lam, ctrl.k_s, eps, *state0[:6], np.ascontiguousarray(ref0)
+        )
+        state0[5] = alpha_dot_star
+    else:
+        state0[5] = float(init.steering_rate)
+
+    x_dot, y_dot = coordinate_rates(scenario.plant_vehicle().reduced_constants(), theta, alpha, u, state0[5])[:2]
+    e0 = position - ref0[0]
+    e0_dot = np.array([x_dot, y_dot]) - ref0[1]
+    return state0, e0, e0_dot
+
+
+def _reason(status: int, t_end: float, scenario: Scenario) -> str | None:
+    if status == STATUS_NOT_FINITE:
+        return f"the state or the torques became non-finite at t = {t_end:.3f} s: the run diverged"
+    if status == STATUS_STEERING_LIMIT:
+        return (
+            f"|alpha| exceeded the steering limit of {scenario.steering_limit:.3f} rad "
+            f"at t = {t_end:.3f} s: the run was stopped"
+        )
+    return None
+
+
+def simulate(scenario: Scenario) -> SimulationResult:
+    """Run one closed-loop simulation of ``scenario`` (spec §6.3, §9).
+
+    The plant is the reduced dynamics with the plant vehicle (payload included); the controller
+    uses the scenario's vehicle (it does not know the payload). Torques are computed at the control
+    rate and held (zero-order hold) over each period; the plant steps with RK4 at most 1 ms long.
+
+    Returns
+    -------
+    SimulationResult
+        Records at every control instant up to the end or to the first bad sample.
+    """
+    started = time.perf_counter()
+    if not isinstance(scenario, Scenario):
+        scenario = Scenario.model_validate(scenario)
+    ctrl = scenario.controller
+    plant_vehicle = scenario.plant_vehicle()
+    if scenario.plant_model == "paper":
+        plant_vehicle.require_paper_model()
+    if ctrl.model == "paper":
+        scenario.vehicle.require_paper_model()
+    scenario.trajectory.check_forward(scenario.duration, scenario.vehicle)
+
+    n = scenario.n_control_steps
+    dt = scenario.dt
+    t = np.arange(n + 1) * dt
+    derivs = scenario.trajectory.evaluate(t)
+    state0, e0, e0_dot = initial_conditions(scenario, derivs[:, 0])
+
+    if ctrl.kind == "tracking":
+        mode, eps, kernel_ref = MODE_TRACKING, ctrl.eps, derivs
+    else:  # the paper's route: the law runs along the planned closed-loop path (19)
+        mode, eps = MODE_OPEN_LOOP, 0.0
+        kernel_ref = derivs + planned_error(t, ctrl.lam, e0, e0_dot)
+
+    out_state = np.empty((n + 1, N_STATE))
+    out_tau = np.empty((n + 1, 2))
+    out_nu_dot = np.empty((n + 1, 2))
+    n_recorded, status = run_closed_loop(
+        plant_vehicle.reduced_constants(),
+        scenario.vehicle.reduced_constants(),
+        mode,
+        ctrl.lam,
+        ctrl.k_s,
+        eps,
+        kernel_ref,
+        state0,
+        dt,
+        scenario.substeps,
+        scenario.steering_limit,
+        out_state,
+        out_tau,
+        out_nu_dot,
+    )
+    # A run that fails at its first sample still reports that sample.
+    keep = max(int(n_recorded), 1)
+    if n_recorded == 0:
+        out_tau[0] = np.nan
+        out_nu_dot[0] = np.nan
+    return SimulationResult(
+        scenario=scenario,
+        t=t[:keep],
+        state=out_state[:keep],
+        tau=out_tau[:keep],
+        nu_dot=out_nu_dot[:keep],
+        reference=derivs[:, :keep],
+        e0=e0,
+        e0_dot=e0_dot,
+        status=_STATUS_NAMES[int(status)],
+        reason=_reason(int(status), float(t[min(int(n_recorded), n)]), scenario),
+        wall_time=time.perf_counter() - started,
+    )
+
+
+def warm_up() -> float:
+    """Compile (or load from numba's cache) every kernel path; returns the seconds it took."""
+    from .trajectories import LineTrajectory
+
+    started = time.perf_counter()
+    simulate(Scenario(duration=0.01))
+    simulate(
+        Scenario(
+            duration=0.01,
+            trajectory=LineTrajectory(),
+            controller={"kind": "open_loop"},
+            initial={"steering_rate": "consistent"},
+        )
+    )
+    return time.perf_counter() - started
