@@ -65,8 +65,10 @@ class PathData:
 
 
 def path_data_from_result(result) -> PathData:
+    # The desired path is drawn wide and low, the actual one thin on top: both stay visible
+    # where they coincide.
     desired = _path_points(result.r_d, 0.004)
-    actual = _path_points(result.q[:, :2], 0.008)
+    actual = _path_points(result.q[:, :2], 0.012)
     allp = np.concatenate([desired.reshape(-1, 3), actual.reshape(-1, 3)])
     lo, hi = allp[:, :2].min(axis=0), allp[:, :2].max(axis=0)
     center = (float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2))
@@ -100,8 +102,8 @@ class SceneView:
         self.waypoint_handles: list[viser.TransformControlsHandle] = []
         self._add("/grid", scene.add_grid("/grid", width=40.0, height=40.0, cell_size=0.5, section_size=2.0, position=(0.0, 0.0, -0.002)))
         seg = np.zeros((1, 2, 3), dtype=np.float32)
-        self.desired = self._add("/paths/desired", scene.add_line_segments("/paths/desired", seg, DESIRED_RGB, thickness=4.0, thickness_units="screen"))
-        self.actual = self._add("/paths/actual", scene.add_line_segments("/paths/actual", seg, ACTUAL_RGB, thickness=4.0, thickness_units="screen"))
+        self.desired = self._add("/paths/desired", scene.add_line_segments("/paths/desired", seg, DESIRED_RGB, thickness=9.0, thickness_units="screen"))
+        self.actual = self._add("/paths/actual", scene.add_line_segments("/paths/actual", seg, ACTUAL_RGB, thickness=3.0, thickness_units="screen"))
         self.desired_point = self._add("/markers/desired", scene.add_icosphere("/markers/desired", radius=0.06, color=DESIRED_RGB))
         self.actual_point = self._add("/markers/actual", scene.add_icosphere("/markers/actual", radius=0.06, color=ACTUAL_RGB))
         self.pose_nodes: dict[str, object] = {}

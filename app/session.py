@@ -238,9 +238,9 @@ class Session:
         r = paths.extent
         try:
             cam = self.client.camera
-            cam.look_at = (cx, cy, 0.0)
-            cam.position = (cx - 0.15 * r, cy - 0.75 * r, 0.6 * r)
             cam.up_direction = (0.0, 0.0, 1.0)
+            cam.position = (cx - 0.1 * r, cy - 0.8 * r, 0.7 * r)
+            cam.look_at = (cx, cy, 0.0)  # after the position: viser keeps the offset otherwise
         except Exception:  # noqa: BLE001 - a client without a camera (tests)
             log.debug("camera not set", exc_info=True)
 

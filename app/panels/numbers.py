@@ -19,8 +19,8 @@ def _fmt(v, unit: str) -> str:
 
 def numbers_markdown(summary: dict, status: str | None = None) -> str:
     rows = [
-        ("Final error |e|", _fmt(summary.get("final_error"), "m")),
-        ("Peak error |e|", _fmt(summary.get("peak_error"), "m")),
+        ("Final error \\|e\\|", _fmt(summary.get("final_error"), "m")),
+        ("Peak error \\|e\\|", _fmt(summary.get("peak_error"), "m")),
         ("Peak drive torque τ_f", _fmt(summary.get("peak_tau_f"), "N m")),
         ("Peak steering torque τ_α", _fmt(summary.get("peak_tau_alpha"), "N m")),
     ]

@@ -18,7 +18,7 @@ class TrajectoryPanel:
     def __init__(self, gui: viser.GuiApi, form: ScenarioForm, guard, on_waypoints: Callable[[], None]) -> None:
         self._form = form
         self._on_waypoints = on_waypoints
-        with gui.add_folder("Trajectory"):
+        with gui.add_folder("Path"):  # not "Trajectory": that label belongs to the dropdown
             self.kind = gui.add_dropdown("Trajectory", options=TRAJECTORY_KINDS, initial_value=form.kind)
             self.duration = form.bind(gui.add_slider("Duration [s]", min=1.0, max=60.0, step=0.5, initial_value=20.0),
                                       "duration", guard=guard)
