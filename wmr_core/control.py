@@ -18,13 +18,15 @@ with ``r_d`` replaced by the planned closed-loop path (19), ``eps = 0`` and ``k_
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
 from ._sincos import sincos
 from .reduced import RC, torques_from_trig
 
-__all__ = ["tracking_law", "tracking_law_trig", "planned_error", "ideal_error_norm"]
+__all__ = ["tracking_law", "tracking_law_trig", "planned_error", "ideal_error_norm", "PlannedPath"]
 
 _INV_L_A = RC.inv_l_a
 _L_R = RC.l_r
@@ -136,3 +138,31 @@ def planned_error(t: np.ndarray, lam: float, e0: np.ndarray, e0_dot: np.ndarray)
 def ideal_error_norm(t: np.ndarray, lam: float, e0: np.ndarray, e0_dot: np.ndarray) -> np.ndarray:
     """``|e(t)|`` of eq. (19); ``e0 (1 + λt) exp(-λt)`` when ``ė0 = 0`` (spec §9)."""
     return np.linalg.norm(planned_error(t, lam, e0, e0_dot)[0], axis=-1)
+
+
+class PlannedPath:
+    """The paper's closed-loop reference (19): ``r_c(t) = r_d(t) + e(t)``, planned once at t0.
+
+    It has the trajectories' ``evaluate(t) -> (4, N, 2)``, so the reference pose
+    (:func:`wmr_core.reference.reference_pose`) integrates the kinematics (1)-(5) along it: that is
+    the planned state of the paper's open-loop route (spec §9, erratum 9).
+    """
+
+    def __init__(self, reference, lam: float, e0: np.ndarray, e0_dot: np.ndarray):
+        self.reference = reference
+        self.lam = float(lam)
+        self.e0 = np.asarray(e0, dtype=float)
+        self.e0_dot = np.asarray(e0_dot, dtype=float)
+
+    def evaluate(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        flat = t.reshape(-1)
+        out = self.reference.evaluate(flat) + planned_error(flat, self.lam, self.e0, self.e0_dot)
+        return out.reshape((4,) + t.shape + (2,))
+
+    def velocity(self, t: float) -> np.ndarray:
+        """``r_c'(t)`` at one time (the heading integration's cheap call)."""
+        base = getattr(self.reference, "velocity", None)
+        v = base(t) if callable(base) else self.reference.evaluate(np.array([t]))[1, 0]
+        A, B, lam = self.e0, self.e0_dot + self.lam * self.e0, self.lam
+        return v + math.exp(-lam * t) * (B - lam * A - lam * B * t)

@@ -39,7 +39,7 @@ STATE_FIELDS = ("x", "y", "theta", "alpha", "u", "alpha_dot", "phi_f", "phi_r", 
 N_STATE = 9
 
 MODE_TRACKING = 0  # spec §6.2 law on the measured state
-MODE_OPEN_LOOP = 1  # the paper's route: law on the planned state, torques fed forward (spec §9)
+MODE_OPEN_LOOP = 1  # the paper's route: torques computed on the planned state, fed forward (spec §9)
 
 STATUS_COMPLETED = 0
 STATUS_NOT_FINITE = 1
@@ -108,6 +108,30 @@ def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1,
 
 
 @njit(cache=True, nogil=True)
+def _plan_torque_at(c, lam, planned, ref, j):
+    """Spec §9: lines 1-9 and 11 on the planned state ``planned[j]`` (ε = 0, no k_s term)."""
+    p = planned[j]
+    tau_f, tau_alpha, _ = tracking_law(c, lam, 0.0, 0.0, p[0], p[1], p[2], p[3], p[4], p[5], ref[:, j])
+    return tau_f, tau_alpha
+
+
+@njit(cache=True, nogil=True)
+def _planned_torque(c, lam, planned, ref, k, n):
+    """The feed-forward torque held over period k: the plan's mean over it (Simpson's rule).
+
+    ``planned`` and ``ref`` hold the plan at the period ends and midpoints (rows 2k, 2k+1, 2k+2).
+    Holding the mean, not the start value, keeps the velocity increments of the open loop
+    exact to high order; with no feedback any bias of the hold would accumulate.
+    """
+    f0, a0 = _plan_torque_at(c, lam, planned, ref, 2 * k)
+    if k == n:
+        return f0, a0
+    f1, a1 = _plan_torque_at(c, lam, planned, ref, 2 * k + 1)
+    f2, a2 = _plan_torque_at(c, lam, planned, ref, 2 * k + 2)
+    return (f0 + 4.0 * f1 + f2) / 6.0, (a0 + 4.0 * a1 + a2) / 6.0
+
+
+@njit(cache=True, nogil=True)
 def run_closed_loop(
     c_plant,
     c_ctrl,
@@ -117,6 +141,7 @@ def run_closed_loop(
     eps,
     ref,
     state0,
+    planned,
     dt,
     n_sub,
     alpha_limit,
@@ -124,7 +149,7 @@ def run_closed_loop(
     out_tau,
     out_nu_dot,
 ):
-    """Run the loop over the ``ref.shape[1] - 1`` control periods of length ``dt``.
+    """Run the loop over the ``out_state.shape[0] - 1`` control periods of length ``dt``.
 
     Parameters
     ----------
@@ -138,7 +163,11 @@ def run_closed_loop(
         Reference position and its first three derivatives at each control instant; for the
         open-loop route the planned path ``r_c`` of eq. (19).
     state0 : ndarray, shape (9,)
-        Initial plant state (also the planned state's start in open-loop mode).
+        Initial plant state.
+    planned : ndarray, shape (2n + 1, 6)
+        Open-loop mode: the planned state ``x, y, theta, alpha, u, alpha_dot`` along eq. (19),
+        from the kinematics (1)-(5), at the control instants and the midpoints between them
+        (``ref`` then holds the plan at the same 2n + 1 times). Ignored in tracking mode.
     dt : float
         Control period; torques are held over it (zero-order hold).
     n_sub : int
@@ -154,10 +183,9 @@ def run_closed_loop(
     n_recorded, status : int
         How many complete rows were written, and a ``STATUS_*`` code.
     """
-    n = ref.shape[1] - 1
+    n = out_state.shape[0] - 1
     h = dt / n_sub
     s = state0.copy()
-    planned = state0.copy()
     k1 = np.empty(N_STATE)
     k2 = np.empty(N_STATE)
     k3 = np.empty(N_STATE)
@@ -177,10 +205,7 @@ def run_closed_loop(
                 c_ctrl, lam, k_s, eps, s[0], s[1], sin_t, cos_t, sin_a, cos_a, s[4], s[5], ref[:, k]
             )
         else:
-            tau_f, tau_alpha, _ = tracking_law(
-                c_ctrl, lam, 0.0, 0.0, planned[0], planned[1], planned[2], planned[3],
-                planned[4], planned[5], ref[:, k],
-            )
+            tau_f, tau_alpha = _planned_torque(c_ctrl, lam, planned, ref, k, n)
         if not (np.isfinite(tau_f) and np.isfinite(tau_alpha)):
             return k, STATUS_NOT_FINITE
         out_tau[k, 0] = tau_f
@@ -191,8 +216,4 @@ def run_closed_loop(
             _rk4_steps(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1, k2, k3, k4, tmp)
         out_nu_dot[k, 0] = k1[4]
         out_nu_dot[k, 1] = k1[5]
-        if k < n and mode == MODE_OPEN_LOOP:
-            sin_t, cos_t = sincos(planned[2])
-            sin_a, cos_a = sincos(planned[3])
-            _rk4_steps(c_ctrl, planned, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1, k2, k3, k4, tmp)
     return n + 1, STATUS_COMPLETED

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from .control import planned_error, tracking_law
+from .control import PlannedPath, tracking_law
 from .kernel import (
     MODE_OPEN_LOOP,
     MODE_TRACKING,
@@ -36,14 +36,14 @@ _STATUS_NAMES = {
 }
 
 
-def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """The start state on the reference's kinematic state, displaced in the path frame (spec §9).
 
     Parameters
     ----------
     scenario : Scenario
     ref0 : ndarray, shape (4, 2)
-        ``r_d, r_d', r_d'', r_d'''`` at t0.
+        The reference position and its first three derivatives at t0.
 
     Returns
     -------
@@ -51,9 +51,13 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
         ``x, y, theta, alpha, u, alpha_dot, phi_f, phi_r, phi_l`` at t0 (wheel angles 0).
     e0, e0_dot : ndarray, shape (2,)
         The initial error ``r - r_d`` and its rate (non-zero with a heading error).
+    alpha_dot_star : float
+        The steering-rate target α̇*(t0) of §6.2 line 4 (with ε = 0 for the open-loop route):
+        the ``consistent`` start, and the planned state's steering rate in the open-loop route.
     """
     vehicle = scenario.vehicle
     init = scenario.initial
+    ctrl = scenario.controller
     pose = reference_pose(scenario.trajectory, vehicle, np.zeros(1))
     tangent, normal = path_frame(scenario.trajectory, 0.0)
     position = ref0[0] + init.longitudinal * tangent + init.lateral * normal
@@ -62,16 +66,15 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     u = float(pose.u[0])
     state0 = np.array([position[0], position[1], theta, alpha, u, 0.0, 0.0, 0.0, 0.0])
 
+    # α̇* does not depend on the measured α̇; at t0 the plan (19) and the reference give the same
+    # a = r_d'' - 2λė0 - λ²e0, so one evaluation serves both controller kinds.
+    eps = 0.0 if ctrl.kind == "open_loop" else ctrl.eps
+    _, _, alpha_dot_star = tracking_law(
+        vehicle.reduced_constants(), ctrl.lam, ctrl.k_s, eps, *state0[:6], np.ascontiguousarray(ref0)
+    )
     if init.steering_rate == "reference":
         state0[5] = float(pose.alpha_dot[0])
     elif init.steering_rate == "consistent":
-        # α̇*(t0) of §6.2 line 4 (it does not depend on the measured α̇); for the open-loop
-        # route the plan (19) starts on this state with the same target and ε = 0.
-        ctrl = scenario.controller
-        eps = 0.0 if ctrl.kind == "open_loop" else ctrl.eps
-        _, _, alpha_dot_star = tracking_law(
-            vehicle.reduced_constants(), ctrl.lam, ctrl.k_s, eps, *state0[:6], np.ascontiguousarray(ref0)
-        )
         state0[5] = alpha_dot_star
     else:
         state0[5] = float(init.steering_rate)
@@ -79,7 +82,7 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     x_dot, y_dot = coordinate_rates(scenario.plant_vehicle().reduced_constants(), theta, alpha, u, state0[5])[:2]
     e0 = position - ref0[0]
     e0_dot = np.array([x_dot, y_dot]) - ref0[1]
-    return state0, e0, e0_dot
+    return state0, e0, e0_dot, float(alpha_dot_star)
 
 
 def _reason(status: int, t_end: float, scenario: Scenario) -> str | None:
@@ -120,13 +123,20 @@ def simulate(scenario: Scenario) -> SimulationResult:
     dt = scenario.dt
     t = np.arange(n + 1) * dt
     derivs = scenario.trajectory.evaluate(t)
-    state0, e0, e0_dot = initial_conditions(scenario, derivs[:, 0])
+    state0, e0, e0_dot, _ = initial_conditions(scenario, derivs[:, 0])
 
     if ctrl.kind == "tracking":
         mode, eps, kernel_ref = MODE_TRACKING, ctrl.eps, derivs
-    else:  # the paper's route: the law runs along the planned closed-loop path (19)
+        planned = np.empty((1, 6))
+    else:  # the paper's route: plan (19) once, integrate the kinematics along it (spec §9)
         mode, eps = MODE_OPEN_LOOP, 0.0
-        kernel_ref = derivs + planned_error(t, ctrl.lam, e0, e0_dot)
+        plan = PlannedPath(scenario.trajectory, ctrl.lam, e0, e0_dot)
+        # A feed-forward is known in advance: the kernel holds over each period the plan's mean
+        # torque, from the plan at the period's ends and midpoint.
+        t_plan = np.arange(2 * n + 1) * (0.5 * dt)
+        kernel_ref = plan.evaluate(t_plan)
+        pose = reference_pose(plan, scenario.vehicle, t_plan, theta0=float(state0[2]))
+        planned = np.column_stack([pose.r, pose.theta, pose.alpha, pose.u, pose.alpha_dot])
 
     out_state = np.empty((n + 1, N_STATE))
     out_tau = np.empty((n + 1, 2))
@@ -140,6 +150,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
         eps,
         kernel_ref,
         state0,
+        planned,
         dt,
         scenario.substeps,
         scenario.steering_limit,

@@ -141,6 +141,11 @@ class LineTrajectory(_TrajectoryBase):
         r2 = np.broadcast_to(self.accel * e, r.shape).copy()
         return _stack(r, r1, r2, np.zeros_like(r))
 
+    def velocity(self, t: float) -> np.ndarray:
+        """``r'(t)`` at one time (the cheap call the heading integration, eq. (18), makes)."""
+        speed = self.v0 + self.accel * t
+        return np.array([speed * math.cos(self.heading), speed * math.sin(self.heading)])
+
     def stop_time(self) -> float:
         """First t > 0 at which the speed ``v0 + a t`` is zero (``inf`` if never, 0 if at rest)."""
         if self.accel < 0.0:
@@ -222,6 +227,11 @@ class CircleTrajectory(_TrajectoryBase):
         r2 = np.stack([R * w**2 * c, -R * w**2 * s], axis=-1)
         r3 = np.stack([-R * w**3 * s, -R * w**3 * c], axis=-1)
         return _stack(r, r1, r2, r3)
+
+    def velocity(self, t: float) -> np.ndarray:
+        """``r'(t)`` at one time (the cheap call the heading integration, eq. (18), makes)."""
+        R, w = self.radius, self.omega
+        return np.array([R * w * math.sin(w * t), R * w * math.cos(w * t)])
 
     def check_forward(self, duration: float, vehicle: VehicleParams) -> None:
         """Raise :class:`ReferenceInvalid` unless ``R > l_r`` (spec §5b) and the speed is not ~0.

@@ -1,0 +1,161 @@
+"""Import and export: scenarios as JSON (with a JSON Schema), results as CSV and JSON.
+
+Reading is strict: a file that is not valid JSON, names an unknown field or holds an impossible
+value raises :class:`ScenarioFileError` (a ``ValueError``) whose message says what and where.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+from pydantic import ValidationError
+
+from .results import SimulationResult
+from .scenario import Scenario
+
+__all__ = [
+    "ScenarioFileError",
+    "MAX_SCENARIO_BYTES",
+    "scenario_to_json",
+    "scenario_from_json",
+    "load_scenario",
+    "save_scenario",
+    "scenario_json_schema",
+    "RESULT_COLUMNS",
+    "result_table",
+    "result_to_csv",
+    "result_to_json",
+]
+
+#: Largest scenario file accepted [bytes]; the default scenario is about 1 kB.
+MAX_SCENARIO_BYTES = 1_000_000
+
+
+class ScenarioFileError(ValueError):
+    """A scenario file or text that cannot be read; the message says why."""
+
+
+def _describe(error: ValidationError) -> str:
+    parts = []
+    for item in error.errors()[:8]:
+        where = ".".join(str(p) for p in item["loc"]) or "(top level)"
+        parts.append(f"{where}: {item['msg']}")
+    more = error.error_count() - len(parts)
+    return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
+
+
+def scenario_to_json(scenario: Scenario, indent: int | None = 2) -> str:
+    """The scenario as JSON text (every field written, so the file documents itself)."""
+    return scenario.model_dump_json(indent=indent)
+
+
+def scenario_from_json(text: str | bytes) -> Scenario:
+    """Parse and validate a scenario from JSON text.
+
+    Raises
+    ------
+    ScenarioFileError
+        Too large, not JSON, not an object, or invalid values (the message lists the fields).
+    """
+    if len(text) > MAX_SCENARIO_BYTES:
+        raise ScenarioFileError(
+            f"scenario file is {len(text)} bytes, more than the limit of {MAX_SCENARIO_BYTES} bytes"
+        )
+    if isinstance(text, bytes):
+        try:
+            text = text.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise ScenarioFileError(f"scenario file is not UTF-8 text: {exc}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ScenarioFileError(f"scenario file is not valid JSON: {exc}") from None
+    except RecursionError:
+        raise ScenarioFileError("scenario file is nested too deeply") from None
+    if not isinstance(data, dict):
+        raise ScenarioFileError(f"a scenario must be a JSON object, got {type(data).__name__}")
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioFileError(f"invalid scenario: {_describe(exc)}") from None
+    except ValueError as exc:  # a validator's own message
+        raise ScenarioFileError(f"invalid scenario: {exc}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario file (see :func:`scenario_from_json`)."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size > MAX_SCENARIO_BYTES:
+            raise ScenarioFileError(f"{path}: {size} bytes, more than the limit of {MAX_SCENARIO_BYTES}")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioFileError(f"cannot read {path}: {exc.strerror or exc}") from None
+    try:
+        return scenario_from_json(data)
+    except ScenarioFileError as exc:
+        raise ScenarioFileError(f"{path}: {exc}") from None
+
+
+def save_scenario(scenario: Scenario, path: str | Path) -> None:
+    """Write the scenario as JSON."""
+    Path(path).write_text(scenario_to_json(scenario) + "\n", encoding="utf-8")
+
+
+def scenario_json_schema() -> dict:
+    """JSON Schema of a scenario file (from pydantic)."""
+    return Scenario.model_json_schema()
+
+
+#: Columns of the CSV export, in order (SI units, angles in radians).
+RESULT_COLUMNS = (
+    "t", "x", "y", "theta", "alpha", "phi_f", "phi_r", "phi_l", "u", "alpha_dot",
+    "x_d", "y_d", "e_x", "e_y", "e_norm", "e_ideal", "tau_f", "tau_alpha",
+    "lambda_1", "lambda_2", "lambda_3", "lambda_4", "lambda_5", "kinetic_energy", "power",
+)
+
+
+def result_table(result: SimulationResult) -> np.ndarray:
+    """The result's time series as one (N, len(RESULT_COLUMNS)) array."""
+    return np.column_stack(
+        [
+            result.t,
+            result.q,
+            result.nu,
+            result.r_d,
+            result.error,
+            result.error_norm,
+            result.ideal_error_norm,
+            result.tau,
+            result.multipliers,
+            result.kinetic_energy,
+            result.power,
+        ]
+    )
+
+
+def result_to_csv(result: SimulationResult) -> str:
+    """The run as CSV: a header row of :data:`RESULT_COLUMNS`, then one row per sample."""
+    buffer = io.StringIO()
+    np.savetxt(buffer, result_table(result), delimiter=",", header=",".join(RESULT_COLUMNS), comments="", fmt="%.12g")
+    return buffer.getvalue()
+
+
+def result_to_json(result: SimulationResult) -> str:
+    """The run as JSON: the scenario, the summary and every column of the CSV as a list."""
+    table = result_table(result)
+    document = {
+        "scenario": json.loads(result.scenario.model_dump_json()),
+        "summary": result.summary(),
+        "series": {name: _finite_or_null(table[:, i]) for i, name in enumerate(RESULT_COLUMNS)},
+    }
+    return json.dumps(document, allow_nan=False)
+
+
+def _finite_or_null(column: np.ndarray) -> list:
+    """Strict JSON has no NaN: a missing value (a run that failed at its first step) is null."""
+    return [v if np.isfinite(v) else None for v in column.tolist()] if not np.isfinite(column).all() else column.tolist()
