@@ -15,6 +15,8 @@ from numba import types
 from numba.core import cgutils
 from numba.core.extending import intrinsic, overload
 
+from ._jit import JIT_OPTIONS
+
 __all__ = ["sincos"]
 
 
@@ -45,7 +47,7 @@ def _libm_sincos(typingctx, x):
     return types.UniTuple(types.float64, 2)(x), codegen
 
 
-@overload(sincos, jit_options={"cache": True, "nogil": True})
+@overload(sincos, jit_options=JIT_OPTIONS)
 def _sincos_overload(x):
     if isinstance(x, types.Float):
         return lambda x: _libm_sincos(x)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from ._jit import compiled
 
 from ._sincos import sincos
 from .reduced import RC, torques_from_trig
@@ -32,7 +32,7 @@ _INV_L_A = RC.inv_l_a
 _L_R = RC.l_r
 
 
-@njit(cache=True, nogil=True)
+@compiled
 def tracking_law(c, lam, k_s, eps, x, y, theta, alpha, u, alpha_dot, ref):
     """Spec §6.2, lines 1-11: the torques and the steering-rate target.
 
@@ -57,7 +57,7 @@ def tracking_law(c, lam, k_s, eps, x, y, theta, alpha, u, alpha_dot, ref):
     return tracking_law_trig(c, lam, k_s, eps, x, y, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, ref)
 
 
-@njit(cache=True, nogil=True)
+@compiled
 def tracking_law_trig(c, lam, k_s, eps, x, y, st, ct, sin_a, cos_a, u, alpha_dot, ref):
     """:func:`tracking_law` given sin θ, cos θ, sin α, cos α (the kernel shares them with RK4)."""
     inv_l_a = c[_INV_L_A]

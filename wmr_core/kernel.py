@@ -18,7 +18,7 @@ Set ``NUMBA_DISABLE_JIT=1`` to run the same source as plain Python (debugging, c
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from ._jit import compiled
 
 from ._sincos import sincos
 from .control import tracking_law, tracking_law_trig
@@ -46,7 +46,7 @@ STATUS_NOT_FINITE = 1
 STATUS_STEERING_LIMIT = 2
 
 
-@njit(cache=True, nogil=True)
+@compiled
 def _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, out):
     """Right-hand side of the reduced plant for held torques (spec §1, §4), trig of ``s`` given."""
     inv_cos_a = 1.0 / cos_a
@@ -66,7 +66,7 @@ def _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, out):
     out[8] = pl_dot
 
 
-@njit(cache=True, nogil=True)
+@compiled
 def _stage_at(c, s, tau_f, tau_alpha, out):
     """:func:`_stage`, computing the trig of ``s`` (one fused sincos per angle)."""
     sin_t, cos_t = sincos(s[2])
@@ -74,7 +74,7 @@ def _stage_at(c, s, tau_f, tau_alpha, out):
     _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, out)
 
 
-@njit(cache=True, nogil=True)
+@compiled
 def _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp):
     """One classical RK4 step of length ``h``, in place on ``s`` (trig of ``s`` given)."""
     _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, k1)
@@ -91,7 +91,7 @@ def _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, k1, k2, k3,
         s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@njit(cache=True, nogil=True)
+@compiled
 def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1, k2, k3, k4, tmp):
     """``n_sub`` RK4 steps under held torques; the first uses the given trig of ``s``.
 
@@ -107,31 +107,31 @@ def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1,
     k1[5] = alpha_ddot
 
 
-@njit(cache=True, nogil=True)
-def _plan_torque_at(c, lam, planned, ref, j):
-    """Spec §9: lines 1-9 and 11 on the planned state ``planned[j]`` (ε = 0, no k_s term)."""
+@compiled
+def _plan_torque_at(c, lam, eps, planned, ref, j):
+    """Spec §9: lines 1-9 and 11 on the planned state ``planned[j]`` (ε ≈ 0, no k_s term)."""
     p = planned[j]
-    tau_f, tau_alpha, _ = tracking_law(c, lam, 0.0, 0.0, p[0], p[1], p[2], p[3], p[4], p[5], ref[:, j])
+    tau_f, tau_alpha, _ = tracking_law(c, lam, 0.0, eps, p[0], p[1], p[2], p[3], p[4], p[5], ref[:, j])
     return tau_f, tau_alpha
 
 
-@njit(cache=True, nogil=True)
-def _planned_torque(c, lam, planned, ref, k, n):
+@compiled
+def _planned_torque(c, lam, eps, planned, ref, k, n):
     """The feed-forward torque held over period k: the plan's mean over it (Simpson's rule).
 
     ``planned`` and ``ref`` hold the plan at the period ends and midpoints (rows 2k, 2k+1, 2k+2).
     Holding the mean, not the start value, keeps the velocity increments of the open loop
     exact to high order; with no feedback any bias of the hold would accumulate.
     """
-    f0, a0 = _plan_torque_at(c, lam, planned, ref, 2 * k)
+    f0, a0 = _plan_torque_at(c, lam, eps, planned, ref, 2 * k)
     if k == n:
         return f0, a0
-    f1, a1 = _plan_torque_at(c, lam, planned, ref, 2 * k + 1)
-    f2, a2 = _plan_torque_at(c, lam, planned, ref, 2 * k + 2)
+    f1, a1 = _plan_torque_at(c, lam, eps, planned, ref, 2 * k + 1)
+    f2, a2 = _plan_torque_at(c, lam, eps, planned, ref, 2 * k + 2)
     return (f0 + 4.0 * f1 + f2) / 6.0, (a0 + 4.0 * a1 + a2) / 6.0
 
 
-@njit(cache=True, nogil=True)
+@compiled
 def run_closed_loop(
     c_plant,
     c_ctrl,
@@ -205,7 +205,7 @@ def run_closed_loop(
                 c_ctrl, lam, k_s, eps, s[0], s[1], sin_t, cos_t, sin_a, cos_a, s[4], s[5], ref[:, k]
             )
         else:
-            tau_f, tau_alpha = _planned_torque(c_ctrl, lam, planned, ref, k, n)
+            tau_f, tau_alpha = _planned_torque(c_ctrl, lam, eps, planned, ref, k, n)
         if not (np.isfinite(tau_f) and np.isfinite(tau_alpha)):
             return k, STATUS_NOT_FINITE
         out_tau[k, 0] = tau_f

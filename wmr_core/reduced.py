@@ -16,7 +16,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from ._jit import compiled
 
 __all__ = [
     "RC",
@@ -54,10 +54,10 @@ RC = _ReducedConstantIndex(*range(13))
 # numba reads module-level ints as compile-time constants.
 (_M_E, _IF_RF2, _JE_LA2, _ASYM_LA, _J_F1, _JF1_LA, _R_F, _INV_R_F, _INV_R_W, _L_A, _INV_L_A, _L_R, _D) = RC
 
-_jit = njit(cache=True, nogil=True, fastmath=False)
 
 
-@_jit
+
+@compiled
 def rates_from_trig(c, cos_t, sin_t, T, inv_cos_a, u, alpha_dot):
     """``q_dot = S(q) nu`` (spec §1) from ``cos θ, sin θ, T = tan α, 1/cos α``.
 
@@ -74,7 +74,7 @@ def rates_from_trig(c, cos_t, sin_t, T, inv_cos_a, u, alpha_dot):
     return x_dot, y_dot, theta_dot, alpha_dot, phi_f_dot, phi_r_dot, phi_l_dot
 
 
-@_jit
+@compiled
 def terms_from_trig(c, T, inv_cos_a, u, alpha_dot):
     """``M_r``, ``h`` and ``B_11`` (spec §4, §9) from ``T = tan α`` and ``1/cos α``.
 
@@ -92,7 +92,7 @@ def terms_from_trig(c, T, inv_cos_a, u, alpha_dot):
     return M_uu, M_ua, M_aa, h_1, h_2, B_11
 
 
-@_jit
+@compiled
 def accelerations_from_trig(c, T, inv_cos_a, u, alpha_dot, tau_f, tau_alpha):
     """Forward dynamics ``nu_dot = M_r⁻¹ (B tau - h)`` (spec §4) from ``tan α`` and ``1/cos α``."""
     M_uu, M_ua, M_aa, h_1, h_2, B_11 = terms_from_trig(c, T, inv_cos_a, u, alpha_dot)
@@ -102,7 +102,7 @@ def accelerations_from_trig(c, T, inv_cos_a, u, alpha_dot, tau_f, tau_alpha):
     return (M_aa * f_1 - M_ua * f_2) * inv_det, (M_uu * f_2 - M_ua * f_1) * inv_det
 
 
-@_jit
+@compiled
 def torques_from_trig(c, T, inv_cos_a, u, alpha_dot, u_dot, alpha_ddot):
     """Inverse dynamics ``tau = B⁻¹ (M_r nu_dot + h)`` (spec §4, §6.2 line 11) from ``tan α``, ``1/cos α``."""
     M_uu, M_ua, M_aa, h_1, h_2, B_11 = terms_from_trig(c, T, inv_cos_a, u, alpha_dot)
@@ -112,28 +112,28 @@ def torques_from_trig(c, T, inv_cos_a, u, alpha_dot, u_dot, alpha_ddot):
 
 
 # ---- the same formulas, taking the angles ------------------------------------------------
-@_jit
+@compiled
 def coordinate_rates(c, theta, alpha, u, alpha_dot):
     """``q_dot = S(q) nu`` (spec §1): the rates of ``(x, y, theta, alpha, phi_f, phi_r, phi_l)``."""
     inv_cos_a = 1.0 / np.cos(alpha)
     return rates_from_trig(c, np.cos(theta), np.sin(theta), np.sin(alpha) * inv_cos_a, inv_cos_a, u, alpha_dot)
 
 
-@_jit
+@compiled
 def reduced_terms(c, alpha, u, alpha_dot):
     """``(M_uu, M_ua, M_aa, h_1, h_2, B_11)`` of spec §4 (general rear wheels, §9)."""
     inv_cos_a = 1.0 / np.cos(alpha)
     return terms_from_trig(c, np.sin(alpha) * inv_cos_a, inv_cos_a, u, alpha_dot)
 
 
-@_jit
+@compiled
 def reduced_accelerations(c, alpha, u, alpha_dot, tau_f, tau_alpha):
     """Forward dynamics ``nu_dot = M_r⁻¹ (B tau - h)`` (spec §4): returns ``(u_dot, alpha_ddot)``."""
     inv_cos_a = 1.0 / np.cos(alpha)
     return accelerations_from_trig(c, np.sin(alpha) * inv_cos_a, inv_cos_a, u, alpha_dot, tau_f, tau_alpha)
 
 
-@_jit
+@compiled
 def reduced_torques(c, alpha, u, alpha_dot, u_dot, alpha_ddot):
     """Inverse dynamics ``tau = B⁻¹ (M_r nu_dot + h)`` (spec §4, §6.2 line 11): ``(tau_f, tau_alpha)``."""
     inv_cos_a = 1.0 / np.cos(alpha)

@@ -29,6 +29,10 @@ from .scenario import Scenario
 
 __all__ = ["simulate", "warm_up", "initial_conditions"]
 
+#: The open-loop route's regulariser: the spec's ε = 0, except that α̇* = N D/(D² + ε²) is then
+#: 0/0 at rest (the paper's example 1); 1e-9 changes nothing where D is not ~0.
+OPEN_LOOP_EPS = 1e-9
+
 _STATUS_NAMES = {
     STATUS_COMPLETED: "completed",
     STATUS_NOT_FINITE: "not_finite",
@@ -52,7 +56,7 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     e0, e0_dot : ndarray, shape (2,)
         The initial error ``r - r_d`` and its rate (non-zero with a heading error).
     alpha_dot_star : float
-        The steering-rate target α̇*(t0) of §6.2 line 4 (with ε = 0 for the open-loop route):
+        The steering-rate target α̇*(t0) of §6.2 line 4 (with ε ≈ 0 for the open-loop route):
         the ``consistent`` start, and the planned state's steering rate in the open-loop route.
     """
     vehicle = scenario.vehicle
@@ -68,7 +72,7 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
 
     # α̇* does not depend on the measured α̇; at t0 the plan (19) and the reference give the same
     # a = r_d'' - 2λė0 - λ²e0, so one evaluation serves both controller kinds.
-    eps = 0.0 if ctrl.kind == "open_loop" else ctrl.eps
+    eps = OPEN_LOOP_EPS if ctrl.kind == "open_loop" else ctrl.eps
     _, _, alpha_dot_star = tracking_law(
         vehicle.reduced_constants(), ctrl.lam, ctrl.k_s, eps, *state0[:6], np.ascontiguousarray(ref0)
     )
@@ -129,7 +133,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
         mode, eps, kernel_ref = MODE_TRACKING, ctrl.eps, derivs
         planned = np.empty((1, 6))
     else:  # the paper's route: plan (19) once, integrate the kinematics along it (spec §9)
-        mode, eps = MODE_OPEN_LOOP, 0.0
+        mode, eps = MODE_OPEN_LOOP, OPEN_LOOP_EPS
         plan = PlannedPath(scenario.trajectory, ctrl.lam, e0, e0_dot)
         # A feed-forward is known in advance: the kernel holds over each period the plan's mean
         # torque, from the plan at the period's ends and midpoint.
