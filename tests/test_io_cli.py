@@ -1,0 +1,172 @@
+"""Import/export (scenario JSON + schema, result CSV/JSON) and the headless command line."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from wmr_core import ControllerConfig, InitialError, LineTrajectory, Scenario, SplineTrajectory, simulate
+from wmr_core.io import (
+    MAX_SCENARIO_BYTES,
+    RESULT_COLUMNS,
+    ScenarioFileError,
+    load_scenario,
+    result_to_csv,
+    result_to_json,
+    save_scenario,
+    scenario_from_json,
+    scenario_json_schema,
+    scenario_to_json,
+)
+
+
+@pytest.fixture(scope="module")
+def short_result():
+    return simulate(Scenario(duration=2.0, trajectory=SplineTrajectory()))
+
+
+def test_scenario_round_trips_through_json(tmp_path):
+    s = Scenario(
+        trajectory=SplineTrajectory(waypoints=[(0, 0), (2, 1), (4, 0)], times=None, speed=1.5),
+        controller=ControllerConfig(lam=3.0, kind="open_loop"),
+        initial=InitialError(lateral=-0.1, heading=0.05, steering_rate=0.2),
+        payload=4.0,
+    )
+    assert scenario_from_json(scenario_to_json(s)) == s
+    path = tmp_path / "s.json"
+    save_scenario(s, path)
+    assert load_scenario(path) == s
+
+
+def test_schema_describes_the_scenario():
+    schema = scenario_json_schema()
+    assert {"vehicle", "trajectory", "controller", "initial", "duration"} <= set(schema["properties"])
+    text = json.dumps(schema)
+    assert "spline" in text and "lam" in text
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("{nope", "not valid JSON"),
+        ("[1, 2]", "must be a JSON object"),
+        ('{"duration": -1}', "duration"),
+        ('{"controller": {"lam": "fast"}}', "controller.lam"),
+        ('{"vehicle": {"m1": 0}}', "vehicle.m1"),
+        ('{"unknown": 1}', "unknown"),
+        ('{"trajectory": {"kind": "spline", "waypoints": [[0, 0]]}}', "waypoints"),
+        ('{"trajectory": {"kind": "zigzag"}}', "trajectory"),
+        ('{"duration": NaN}', "duration"),
+        pytest.param("[" * 100000 + "]" * 100000, "nested too deeply|not valid JSON", id="deeply-nested"),
+    ],
+)
+def test_bad_scenario_text_gives_a_clear_message(text, message):
+    with pytest.raises(ScenarioFileError, match=message):
+        scenario_from_json(text)
+
+
+def test_oversized_scenario_is_refused_before_parsing():
+    with pytest.raises(ScenarioFileError, match="limit"):
+        scenario_from_json(" " * (MAX_SCENARIO_BYTES + 1))
+    with pytest.raises(ScenarioFileError, match="UTF-8"):
+        scenario_from_json(b"\xff\xfe{}")
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.recursive(st.none() | st.booleans() | st.floats() | st.integers() | st.text(max_size=5),
+                    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+                    max_leaves=20))
+def test_any_json_value_gives_a_scenario_or_a_clear_error(value):
+    try:
+        text = json.dumps({"trajectory": value}) if isinstance(value, dict) else json.dumps(value)
+    except ValueError:
+        return
+    try:
+        assert isinstance(scenario_from_json(text), Scenario)
+    except ScenarioFileError as exc:
+        assert str(exc)
+
+
+def test_csv_rows_match_the_run(short_result):
+    r = short_result
+    rows = list(csv.reader(io.StringIO(result_to_csv(r))))
+    assert tuple(rows[0]) == RESULT_COLUMNS
+    table = np.array(rows[1:], dtype=float)
+    assert table.shape == (r.t.size, len(RESULT_COLUMNS))
+    col = {name: table[:, i] for i, name in enumerate(RESULT_COLUMNS)}
+    assert col["t"] == pytest.approx(r.t, abs=1e-12)
+    assert col["x"] == pytest.approx(r.state[:, 0], rel=1e-11, abs=1e-12)
+    assert col["tau_alpha"] == pytest.approx(r.tau[:, 1], rel=1e-11, abs=1e-12)
+    assert col["lambda_5"] == pytest.approx(r.multipliers[:, 4], rel=1e-11, abs=1e-12)
+    assert col["e_ideal"] == pytest.approx(r.ideal_error_norm, rel=1e-11, abs=1e-12)
+
+
+def test_json_export_is_strict_json(short_result):
+    doc = json.loads(result_to_json(short_result))
+    assert doc["summary"]["status"] == "completed"
+    assert Scenario.model_validate(doc["scenario"]) == short_result.scenario
+    assert doc["series"]["power"] == pytest.approx(short_result.power.tolist())
+
+
+# ---- command line ------------------------------------------------------------------------------
+def wmr(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "wmr_core", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_cli_simulates_the_default_scenario_and_writes_csv(tmp_path):
+    out = tmp_path / "r.csv"
+    proc = wmr("simulate", "--out", str(out), "--duration", "3")
+    assert proc.returncode == 0, proc.stderr
+    assert "final |e|" in proc.stdout and "peak |tau_f|" in proc.stdout
+    lines = out.read_text().splitlines()
+    assert lines[0].split(",")[0] == "t" and len(lines) == 3002
+
+
+def test_cli_flags_and_scenario_file(tmp_path):
+    path = tmp_path / "s.json"
+    save_scenario(Scenario(trajectory=LineTrajectory(), duration=2.0), path)
+    proc = wmr("simulate", str(path), "--lam", "5", "--json", "--save-scenario", str(tmp_path / "ran.json"))
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary["t_end"] == pytest.approx(2.0) and summary["status"] == "completed"
+    ran = load_scenario(tmp_path / "ran.json")
+    assert ran.controller.lam == 5.0 and ran.trajectory.kind == "line"
+
+
+@pytest.mark.parametrize(
+    "content, args, message",
+    [
+        ("{nope", (), "not valid JSON"),
+        ('{"duration": -1}', (), "duration"),
+        ('{"trajectory": {"kind": "circle", "radius": 0.2}}', (), "l_r"),
+        ("{}", ("--lam", "-1"), "lam"),
+    ],
+)
+def test_cli_rejects_bad_input_without_a_traceback(tmp_path, content, args, message):
+    path = tmp_path / "bad.json"
+    path.write_text(content)
+    proc = wmr("simulate", str(path), *args)
+    assert proc.returncode == 2
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_cli_reports_a_run_that_ended_early(tmp_path):
+    path = tmp_path / "rest.json"
+    save_scenario(Scenario(trajectory=LineTrajectory(v0=0.0, accel=0.5), duration=3.0), path)
+    proc = wmr("simulate", str(path))
+    assert proc.returncode == 3 and "steering limit" in proc.stdout + proc.stderr or "non-finite" in proc.stdout
+
+
+def test_cli_missing_file_and_schema(tmp_path):
+    proc = wmr("simulate", str(tmp_path / "missing.json"))
+    assert proc.returncode == 2 and "cannot read" in proc.stderr and "Traceback" not in proc.stderr
+    schema = wmr("schema")
+    assert schema.returncode == 0 and json.loads(schema.stdout)["title"] == "Scenario"
