@@ -52,7 +52,6 @@ class LabServer:
         self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         self.server.gui.configure_theme(
             titlebar_content=None,
-            control_layout="collapsible",
             control_width="large",
             show_share_button=False,
             brand_color=(30, 110, 255),

@@ -1,0 +1,297 @@
+"""The lab in a real headless Chromium (Debian's package) against the real LabServer.
+
+Waits are on conditions (server state, DOM), never fixed sleeps. Software WebGL renders at a
+few frames per second, so pixel checks poll screenshots until the colours appear.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.browser
+
+playwright_sync = pytest.importorskip("playwright.sync_api")
+CHROMIUM = "/usr/bin/chromium"
+if not Path(CHROMIUM).exists():  # pragma: no cover
+    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
+
+FLAGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--enable-unsafe-swiftshader",
+]
+VIEWPORT = {"width": 1400, "height": 900}
+
+
+def wait_for(pred, timeout=20.0, what="condition", interval=0.02):
+    deadline = time.monotonic() + timeout
+    last = None
+    while time.monotonic() < deadline:
+        try:
+            last = pred()
+        except Exception as exc:  # noqa: BLE001 - retried until the deadline
+            last = exc
+        else:
+            if last:
+                return last
+        time.sleep(interval)
+    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
+
+
+# -- fixtures ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def lab():
+    from app.server import LabServer
+
+    server = LabServer("127.0.0.1", 0)
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright_sync.sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
+        ctx = p.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, args=FLAGS, headless=True, viewport=VIEWPORT, accept_downloads=True,
+        )
+        yield ctx
+        ctx.close()
+
+
+class Tab:
+    """One page and its server-side session."""
+
+    def __init__(self, lab, browser):
+        self.lab = lab
+        before = set(lab.sessions)
+        self.page = browser.new_page()
+        self.page.goto(lab.url)
+        self.session = wait_for(lambda: next((lab.sessions[k] for k in lab.sessions if k not in before), None),
+                                30, "a new session")
+        wait_for(lambda: self.session.current is not None, 20, "the first run")
+        self.row("Run").wait_for(timeout=30_000)
+        wait_for(lambda: self.run_marker().startswith("#"), 20, "the Run marker in the page")
+
+    def row(self, label: str):
+        """The GUI row whose label is exactly ``label`` (viser: <label for=...> in a Flex row)."""
+        xpath = f"//label[normalize-space(.)='{label}']/ancestor::div[contains(@class,'mantine-Flex-root')][1]"
+        return self.page.locator(f"xpath={xpath}").first
+
+    def run_marker(self) -> str:
+        return self.row("Run").locator("input").input_value()
+
+    def expand(self, folder: str) -> None:
+        self.page.get_by_text(folder, exact=True).first.click()
+
+    def uplot_series(self, index: int = 0) -> list[list[float]]:
+        return self.page.evaluate(
+            """(i) => { const u = Object.values(window.__viserTestpoints.uplots)[i].chart;
+                        return u.data.map(a => Array.from(a).slice(0, 400)); }""", index)
+
+    def send_ws(self, message: dict) -> None:
+        """Deliver the bytes the browser would send over its websocket, through viser's own
+        decoding and dispatch (what ``handle_incoming`` in viser/infra/_infra.py does with
+        every received frame). viser's client keeps its socket inside a web worker, out of
+        the page's reach, so the bytes enter at the server's receive step."""
+        import asyncio
+
+        import msgspec
+        from viser.infra._messages import Message
+
+        decoded = Message.deserialize(msgspec.msgpack.encode(message))
+        server = self.lab.server
+        client = self.session.client
+        loop = server._event_loop
+        for target in (server._websock_server, client._websock_connection):
+            asyncio.run_coroutine_threadsafe(target._handle_incoming_message(client.client_id, decoded), loop).result(10)
+
+    def close(self):
+        self.page.close()
+
+
+@pytest.fixture()
+def tab(lab, browser):
+    t = Tab(lab, browser)
+    yield t
+    t.close()
+    wait_for(lambda: t.session.id not in lab.sessions, 15, "session cleanup")
+
+
+def colour_mask(png: bytes, rgb, tol=40, right=None):
+    """Pixels of colour ``rgb``, ignoring the overlays in the canvas corners (the axes widget
+    bottom left, the software-rendering toast top left)."""
+    from PIL import Image  # noqa: PLC0415
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    mask = np.all(np.abs(img - np.array(rgb)) <= tol, axis=-1)
+    h, w = mask.shape
+    mask[h - 110:, :110] = False
+    mask[:170, :340] = False
+    if right is not None:  # the control panel floats over the canvas
+        mask[:, int(right):] = False
+    return mask
+
+
+# -- tests ------------------------------------------------------------------------------
+def test_page_shows_tricycle_paths_folders_and_plots(tab):
+    from app.scene import ACTUAL_RGB, DESIRED_RGB
+
+    page = tab.page
+    for folder in ("Numbers", "Path", "Controller", "Initial error", "Vehicle", "Playback", "Plots", "Teaching", "Export"):
+        assert page.get_by_text(folder, exact=True).first.is_visible(), folder
+    wait_for(lambda: page.locator(".uplot").count() >= 5, 20, "five uPlot charts")
+    assert page.locator("canvas").first.is_visible()
+
+    canvas = page.locator("canvas").first
+    box = canvas.bounding_box()
+    right = page.get_by_text("Connected", exact=True).first.bounding_box()["x"] - 40 - box["x"]
+
+    def painted():
+        png = canvas.screenshot()
+        blue, orange = colour_mask(png, DESIRED_RGB, 45, right), colour_mask(png, ACTUAL_RGB, 45, right)
+        grey = colour_mask(png, (90, 95, 110), 25, right)  # the tricycle's frame
+        return (blue.sum() > 200 and orange.sum() > 200 and grey.sum() > 50) and (blue, orange, grey)
+
+    blue, orange, grey = wait_for(painted, 40, "desired (blue) and actual (orange) paths and the tricycle on the canvas", 0.3)
+    # Where they should be: the paths overlap (the robot converges onto the path), and the
+    # tricycle (at the start, 0.3 m outside the circle) sits next to them.
+    by, bx = np.nonzero(blue)
+    oy, ox = np.nonzero(orange)
+    gy, gx = np.nonzero(grey)
+    # (bounding boxes: the thin actual path is drawn over the wide desired one)
+    for a, b, size in ((bx, ox, right), (by, oy, box["height"])):
+        assert abs(np.percentile(a, 2) - np.percentile(b, 2)) < 0.06 * size
+        assert abs(np.percentile(a, 98) - np.percentile(b, 98)) < 0.06 * size
+    assert bx.min() - 0.1 * right < np.median(gx) < bx.max() + 0.1 * right
+
+
+def test_lambda_slider_from_browser_resimulates(tab):
+    session = tab.session
+    before_n = session.current.n
+    before_data = tab.uplot_series(0)
+    slider = tab.row("λ").locator("div[role=slider]")
+    assert slider.get_attribute("aria-valuenow") == "2"
+    slider.focus()
+    slider.press("ArrowRight")
+    wait_for(lambda: session.current.scenario.controller.lam == pytest.approx(2.1), 15, "a run with λ = 2.1")
+    assert session.current.n > before_n
+    wait_for(lambda: tab.run_marker() == f"#{session.current.n} λ=2.1", 15, "the Run marker of the new run")
+    wait_for(lambda: tab.uplot_series(0) != before_data, 15, "new torque data in the plot")
+    assert slider.get_attribute("aria-valuenow") == "2.1"
+
+
+def test_spline_choice_then_waypoint_message_changes_paths(tab):
+    session = tab.session
+    page = tab.page
+    circle_paths = session.current.paths.desired.copy()
+    tab.page.get_by_role("combobox", name="Trajectory").click()
+    page.get_by_role("option", name="spline").click()
+    wait_for(lambda: session.current.scenario.trajectory.kind == "spline", 15, "a spline run")
+    spline_paths = session.current.paths.desired.copy()
+    assert spline_paths.shape != circle_paths.shape or not np.allclose(spline_paths, circle_paths)
+    wait_for(lambda: len(session.scene.waypoint_handles) == 6, 10, "six waypoint gizmos")
+
+    # Move waypoint 2 through the message the browser sends while a gizmo is dragged.
+    n = session.current.n
+    tab.send_ws({
+        "type": "TransformControlsUpdateMessage", "name": "/waypoints/wp2",
+        "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [8.0, -2.5, 0.0],
+        "owner": session.client.scene._owner_id,
+    })
+    wait_for(lambda: session.current.n > n and tuple(session.current.scenario.trajectory.waypoints[2]) == (8.0, -2.5),
+             15, "a run with the moved waypoint")
+    assert not np.allclose(session.current.paths.desired[:, :, :2].min(axis=(0, 1)), spline_paths[:, :, :2].min(axis=(0, 1)))
+    wait_for(lambda: tab.run_marker() == f"#{session.current.n} λ=2", 10, "the Run marker")
+
+
+def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
+    session = tab.session
+    page = tab.page
+    tab.page.get_by_role("combobox", name="Trajectory").click()
+    page.get_by_role("option", name="spline").click()
+    wait_for(lambda: session.current.scenario.trajectory.kind == "spline" and len(session.scene.waypoint_handles) == 6,
+             15, "a spline run with gizmos")
+    x0, y0 = session.trajectory.waypoints[1]
+    # Look straight down on waypoint 1 so world -> pixel is a plain scale.
+    height = 6.0
+    cam = session.client.camera
+    cam.up_direction = (0.0, 1.0, 0.0)
+    cam.position = (x0, y0, height)
+    cam.look_at = (x0, y0, 0.0)
+    wait_for(lambda: abs(cam.position[2] - height) < 1e-3 and abs(cam.position[0] - x0) < 1e-3, 10, "the camera update")
+    box = page.locator("canvas").first.bounding_box()
+    px_per_m = (box["height"] / 2) / (height * math.tan(cam.fov / 2))
+    cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+    scale = 0.6  # SceneView's gizmo scale (world units)
+    moved = None
+    for frac in (0.75, 0.55, 0.9, 0.4):  # grab the gizmo's x arrow somewhere along its length
+        gx = cx + frac * scale * px_per_m
+        page.mouse.move(gx, cy)
+        page.mouse.down()
+        page.mouse.move(gx + 40, cy, steps=4)
+        page.mouse.move(gx + 80, cy, steps=4)
+        page.mouse.up()
+        try:
+            moved = wait_for(lambda: session.trajectory.waypoints[1][0] > x0 + 0.05 and session.trajectory.waypoints[1], 4, "drag")
+            break
+        except AssertionError:
+            continue
+    assert moved, "the gizmo did not move under the mouse"
+    assert moved[1] == pytest.approx(y0, abs=0.05)  # dragged along x only
+    wait_for(lambda: session.current.scenario.trajectory.waypoints[1][0] > x0 + 0.05, 15, "a run with the dragged waypoint")
+
+
+def test_two_pages_are_independent_sessions(lab, browser, tab):
+    other = Tab(lab, browser)
+    try:
+        assert other.session is not tab.session
+        n_other = other.session.current.n
+        slider = tab.row("λ").locator("div[role=slider]")
+        slider.focus()
+        slider.press("ArrowLeft")
+        wait_for(lambda: tab.session.current.scenario.controller.lam == pytest.approx(1.9), 15, "tab 1 at λ = 1.9")
+        wait_for(lambda: tab.run_marker().endswith("λ=1.9"), 10, "tab 1's marker")
+        assert other.session.current.n == n_other
+        assert other.session.current.scenario.controller.lam == 2.0
+        assert other.run_marker() == f"#{n_other} λ=2"
+        assert other.row("λ").locator("div[role=slider]").get_attribute("aria-valuenow") == "2"
+    finally:
+        other.close()
+        wait_for(lambda: other.session.id not in lab.sessions, 15, "second session cleanup")
+    assert other.session.closed and not other.session.threads_alive
+
+
+def test_export_csv_download_matches_run(tab):
+    wio = pytest.importorskip("wmr_core.io")
+    tab.expand("Export")
+    button = tab.page.get_by_role("button", name="Download run CSV")
+    button.wait_for()
+    with tab.page.expect_download(timeout=20_000) as info:
+        button.click()
+    text = Path(info.value.path()).read_text()
+    expected = wio.result_to_csv(tab.session.current.result)
+    got_rows, exp_rows = text.strip().splitlines(), expected.strip().splitlines()
+    assert got_rows[0] == exp_rows[0]
+    assert len(got_rows) == len(exp_rows) == len(tab.session.current.result.t) + (len(exp_rows) - len(tab.session.current.result.t))
+    assert got_rows[1] == exp_rows[1] and got_rows[-1] == exp_rows[-1]
+
+
+def test_broken_upload_notifies_and_keeps_run(tab, tmp_path):
+    session = tab.session
+    before = session.current
+    marker = tab.run_marker()
+    tab.expand("Export")
+    bad = tmp_path / "broken.json"
+    bad.write_text('{"trajectory": {"kind": "circle", "radius": ')
+    tab.page.locator("input[type=file]").set_input_files(str(bad))
+    tab.page.get_by_text(re.compile("not a valid scenario")).first.wait_for(timeout=15_000)
+    assert session.current is before
+    assert tab.run_marker() == marker
