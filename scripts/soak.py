@@ -100,7 +100,7 @@ class Steady:
         self.changes = 0
 
     def on_value(self, label, el, ev) -> None:
-        if label != "Run":
+        if label != "Run" or self.changes == 0:
             return
         p = parse_run_marker(ev.value)
         if p is None:
@@ -193,7 +193,7 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> Dict[str, Any]:
         await asyncio.get_running_loop().run_in_executor(
             None, lambda: sut.wait_stats(lambda s: s.get("sessions") == 0, a.settle))
     duration = a.minutes * 60.0
-    warmup = max(30.0, 0.1 * duration) if duration >= 60 else max(10.0, duration / 3)
+    warmup = max(30.0, 0.1 * duration) if duration > 60 else max(10.0, duration / 3)
     # Each steady client cycles through its own 200 values; churn clients use a separate set.
     c0 = ViserClient(url, name="range", replay_timeout=60)
     await c0.connect()
@@ -201,7 +201,10 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> Dict[str, Any]:
         slider = await c0.wait_for_gui("λ", timeout=60)
     finally:
         await c0.close()
-    sets = distinct_values(slider, a.clients + 1, 200, seed=7)
+    sets = distinct_values(slider, a.clients + 1, 210, seed=7)
+    init = float(slider.value) if isinstance(slider.value, (int, float)) else None
+    if init is not None:  # the start value is every session's first marker, and a no-op to send
+        sets = [[v for v in s if abs(v - init) > 1e-4][:200] for s in sets]
     owner_of = {v: i for i, s in enumerate(sets[: a.clients]) for v in s}
     owner_of.update({v: -1 for v in sets[-1]})
     steady = [Steady(i, url, sets[i], owner_of, a.interval, a.marker_timeout) for i in range(a.clients)]

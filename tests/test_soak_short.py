@@ -1,0 +1,27 @@
+"""A one-minute soak of the real lab (scripts/soak.py --minutes 1): continuous
+slider changes from 4 clients plus a client joining and leaving every 2 s
+(clean close, dropped TCP connection, and leaving while the session is being
+built). Same checks as the 10-minute soak; the RSS limit is looser (20 %)
+because one minute leaves a short warm-up (20 s) in which the allocator's
+high-water mark is still settling after the first runs of each session."""
+
+from __future__ import annotations
+
+import pathlib
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_soak_one_minute():
+    cmd = [sys.executable, str(ROOT / "scripts" / "soak.py"), "--minutes", "1", "--clients", "4",
+           "--churn-every", "2", "--rss-limit", "0.20", "--settle", "15", "--quiet"]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=420)
+    print(proc.stdout)
+    print(proc.stderr[-4000:], file=sys.stderr)
+    assert "=== soak ===" in proc.stdout, proc.stderr[-2000:]
+    assert proc.returncode == 0, "soak checks failed:\n" + proc.stdout
