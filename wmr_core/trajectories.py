@@ -222,11 +222,14 @@ class CircleTrajectory(_TrajectoryBase):
         t = _as_time_array(t)
         R, w = self.radius, self.omega
         c, s = np.cos(w * t), np.sin(w * t)
-        r = np.stack([R * (1.0 - c), R * s], axis=-1)
-        r1 = np.stack([R * w * s, R * w * c], axis=-1)
-        r2 = np.stack([R * w**2 * c, -R * w**2 * s], axis=-1)
-        r3 = np.stack([-R * w**3 * s, -R * w**3 * c], axis=-1)
-        return _stack(r, r1, r2, r3)
+        # written into one preallocated array: the kernel samples 20 001 instants per run
+        out = np.empty((4,) + t.shape + (2,))
+        np.multiply(R, 1.0 - c, out=out[0, ..., 0])
+        np.multiply(R, s, out=out[0, ..., 1])
+        for n, (x_term, y_term) in enumerate(((s, c), (c, -s), (-s, -c)), start=1):
+            np.multiply(R * w**n, x_term, out=out[n, ..., 0])  # the n-th derivatives
+            np.multiply(R * w**n, y_term, out=out[n, ..., 1])
+        return out
 
     def velocity(self, t: float) -> np.ndarray:
         """``r'(t)`` at one time (the cheap call the heading integration, eq. (18), makes)."""
