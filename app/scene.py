@@ -102,7 +102,7 @@ class SceneView:
         self.waypoint_handles: list[viser.TransformControlsHandle] = []
         self._add("/grid", scene.add_grid("/grid", width=40.0, height=40.0, cell_size=0.5, section_size=2.0, position=(0.0, 0.0, -0.002)))
         seg = np.zeros((1, 2, 3), dtype=np.float32)
-        self.desired = self._add("/paths/desired", scene.add_line_segments("/paths/desired", seg, DESIRED_RGB, thickness=9.0, thickness_units="screen"))
+        self.desired = self._add("/paths/desired", scene.add_line_segments("/paths/desired", seg, DESIRED_RGB, thickness=6.0, thickness_units="screen"))
         self.actual = self._add("/paths/actual", scene.add_line_segments("/paths/actual", seg, ACTUAL_RGB, thickness=3.0, thickness_units="screen"))
         self.desired_point = self._add("/markers/desired", scene.add_icosphere("/markers/desired", radius=0.06, color=DESIRED_RGB))
         self.actual_point = self._add("/markers/actual", scene.add_icosphere("/markers/actual", radius=0.06, color=ACTUAL_RGB))

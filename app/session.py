@@ -239,8 +239,9 @@ class Session:
         try:
             cam = self.client.camera
             cam.up_direction = (0.0, 0.0, 1.0)
-            cam.position = (cx - 0.1 * r, cy - 0.8 * r, 0.7 * r)
-            cam.look_at = (cx, cy, 0.0)  # after the position: viser keeps the offset otherwise
+            # Framed a little to the right: the control panel floats over the right edge.
+            cam.position = (cx + 0.2 * r, cy - 0.75 * r, 0.6 * r)
+            cam.look_at = (cx + 0.2 * r, cy, 0.0)  # after the position: viser keeps the offset otherwise
         except Exception:  # noqa: BLE001 - a client without a camera (tests)
             log.debug("camera not set", exc_info=True)
 

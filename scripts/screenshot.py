@@ -1,0 +1,84 @@
+#!/usr/bin/env python
+"""Take the README screenshot of the lab from a real (headless) Chromium.
+
+    python scripts/screenshot.py                       # -> static/screenshot.png
+    python scripts/screenshot.py --out shot.png --trajectory spline --width 1600 --height 950
+
+Starts the lab in-process on a free loopback port, opens it in Debian's Chromium, waits until
+the run is on screen and the 3D view has painted the paths, optionally starts playback, and
+saves a full-window PNG.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+FLAGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--enable-unsafe-swiftshader",
+]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=str(REPO / "static" / "screenshot.png"))
+    ap.add_argument("--trajectory", choices=("line", "circle", "spline"), default="spline")
+    ap.add_argument("--width", type=int, default=1500)
+    ap.add_argument("--height", type=int, default=950)
+    ap.add_argument("--time", type=float, default=2.5, help="playback time shown [s]")
+    ap.add_argument("--chromium", default="/usr/bin/chromium")
+    args = ap.parse_args()
+
+    from playwright.sync_api import sync_playwright
+
+    from app.server import LabServer
+
+    lab = LabServer("127.0.0.1", 0)
+    try:
+        with sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
+            ctx = p.chromium.launch_persistent_context(profile, executable_path=args.chromium, args=FLAGS, headless=True,
+                                                       viewport={"width": args.width, "height": args.height})
+            page = ctx.new_page()
+            page.goto(lab.url)
+            session = lab.wait_for_sessions(1, 60)[0]
+            session.wait_idle(20)
+            if args.trajectory != session.form.kind:
+                session.trajectory.kind.value = args.trajectory
+                session.wait_idle(20)
+            session._camera_kind = None  # re-frame the camera on the chosen path
+            session.form.changed()
+            session.wait_idle(20)
+            session.scrub(args.time)
+            page.get_by_text("Connected", exact=True).first.wait_for(timeout=60_000)
+            page.wait_for_function("Object.keys((window.__viserTestpoints||{}).uplots||{}).length >= 5", timeout=60_000)
+            # Close the software-rendering toast, then let SwiftShader paint a few frames.
+            for button in page.locator("button.mantine-Notification-closeButton").all():
+                try:
+                    button.click(timeout=2000)
+                except Exception:  # noqa: BLE001
+                    pass
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline:
+                page.wait_for_timeout(500)
+                if page.evaluate("document.querySelectorAll('.mantine-Notification-root').length") == 0:
+                    break
+            page.wait_for_timeout(3000)
+            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            page.screenshot(path=args.out)
+            ctx.close()
+    finally:
+        lab.stop()
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
