@@ -8,9 +8,10 @@ Plant state (9 floats): ``x, y, theta, alpha, u, alpha_dot, phi_f, phi_r, phi_l`
 reduced dynamics of spec §4 (``ν̇ = M_r⁻¹(Bτ - h)``, kinematic map of §1); both dynamic models share
 it for equal rear wheels, and the §9 general terms cover unequal ones.
 
-Cost: trigonometry and divisions dominate a step. Constant quotients are precomputed in the
-constants vector, sin and cos of an angle come from one libm ``sincos`` call, and the controller
-shares the step's sines and cosines with the first RK4 stage.
+Cost: a step is bound by trigonometry, divisions and memory traffic. Constant quotients are
+precomputed in the constants vector, sin and cos of an angle come from one libm ``sincos`` call,
+the controller shares the step's sines and cosines with the first RK4 stage, and the RK4 stages
+are scalars and tuples (kept in registers), not scratch arrays.
 
 Set ``NUMBA_DISABLE_JIT=1`` to run the same source as plain Python (debugging, coverage).
 """
@@ -18,6 +19,8 @@ Set ``NUMBA_DISABLE_JIT=1`` to run the same source as plain Python (debugging, c
 from __future__ import annotations
 
 import numpy as np
+from numba import literal_unroll
+
 from ._jit import compiled
 
 from ._sincos import sincos
@@ -47,64 +50,58 @@ STATUS_STEERING_LIMIT = 2
 
 
 @compiled
-def _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, out):
-    """Right-hand side of the reduced plant for held torques (spec §1, §4), trig of ``s`` given."""
+def _rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha):
+    """Right-hand side of the reduced plant under held torques (spec §1, §4).
+
+    Only ``theta, alpha, u, alpha_dot`` (here through their trig) drive the rates; ``x, y`` and the
+    wheel angles are quadratures. Returns the rates of the 9 state entries as a tuple (scalars
+    stay in registers: no scratch arrays in the step).
+    """
     inv_cos_a = 1.0 / cos_a
     T = sin_a * inv_cos_a
-    x_dot, y_dot, theta_dot, alpha_dot, pf_dot, pr_dot, pl_dot = rates_from_trig(
-        c, cos_t, sin_t, T, inv_cos_a, s[4], s[5]
-    )
-    u_dot, alpha_ddot = accelerations_from_trig(c, T, inv_cos_a, s[4], s[5], tau_f, tau_alpha)
-    out[0] = x_dot
-    out[1] = y_dot
-    out[2] = theta_dot
-    out[3] = alpha_dot
-    out[4] = u_dot
-    out[5] = alpha_ddot
-    out[6] = pf_dot
-    out[7] = pr_dot
-    out[8] = pl_dot
+    x_dot, y_dot, theta_dot, _, pf_dot, pr_dot, pl_dot = rates_from_trig(c, cos_t, sin_t, T, inv_cos_a, u, alpha_dot)
+    u_dot, alpha_ddot = accelerations_from_trig(c, T, inv_cos_a, u, alpha_dot, tau_f, tau_alpha)
+    return x_dot, y_dot, theta_dot, alpha_dot, u_dot, alpha_ddot, pf_dot, pr_dot, pl_dot
 
 
 @compiled
-def _stage_at(c, s, tau_f, tau_alpha, out):
-    """:func:`_stage`, computing the trig of ``s`` (one fused sincos per angle)."""
-    sin_t, cos_t = sincos(s[2])
-    sin_a, cos_a = sincos(s[3])
-    _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, out)
+def _rates_at(c, theta, alpha, u, alpha_dot, tau_f, tau_alpha):
+    """:func:`_rates` at the given angles (one fused sincos per angle)."""
+    sin_t, cos_t = sincos(theta)
+    sin_a, cos_a = sincos(alpha)
+    return _rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha)
 
 
 @compiled
-def _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp):
-    """One classical RK4 step of length ``h``, in place on ``s`` (trig of ``s`` given)."""
-    _stage(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, k1)
-    for i in range(N_STATE):
-        tmp[i] = s[i] + 0.5 * h * k1[i]
-    _stage_at(c, tmp, tau_f, tau_alpha, k2)
-    for i in range(N_STATE):
-        tmp[i] = s[i] + 0.5 * h * k2[i]
-    _stage_at(c, tmp, tau_f, tau_alpha, k3)
-    for i in range(N_STATE):
-        tmp[i] = s[i] + h * k3[i]
-    _stage_at(c, tmp, tau_f, tau_alpha, k4)
-    for i in range(N_STATE):
-        s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+def _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h):
+    """One classical RK4 step of length ``h``, in place on the state ``s`` (trig of ``s`` given).
+
+    Returns the first stage's ``(u_dot, alpha_ddot)``: the accelerations at the start of the step.
+    """
+    theta, alpha, u, alpha_dot = s[2], s[3], s[4], s[5]
+    k1 = _rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha)
+    g = 0.5 * h
+    k2 = _rates_at(c, theta + g * k1[2], alpha + g * k1[3], u + g * k1[4], alpha_dot + g * k1[5], tau_f, tau_alpha)
+    k3 = _rates_at(c, theta + g * k2[2], alpha + g * k2[3], u + g * k2[4], alpha_dot + g * k2[5], tau_f, tau_alpha)
+    k4 = _rates_at(c, theta + h * k3[2], alpha + h * k3[3], u + h * k3[4], alpha_dot + h * k3[5], tau_f, tau_alpha)
+    w = h / 6.0
+    for i in literal_unroll((0, 1, 2, 3, 4, 5, 6, 7, 8)):
+        s[i] += w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return k1[4], k1[5]
 
 
 @compiled
-def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1, k2, k3, k4, tmp):
+def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub):
     """``n_sub`` RK4 steps under held torques; the first uses the given trig of ``s``.
 
-    On return ``k1`` holds the first stage's rates of the first step (the rates at the start).
+    Returns the accelerations at the start (the first stage's ``u_dot, alpha_ddot``).
     """
-    _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp)
-    u_dot, alpha_ddot = k1[4], k1[5]
+    u_dot, alpha_ddot = _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h)
     for _ in range(n_sub - 1):
         sin_t, cos_t = sincos(s[2])
         sin_a, cos_a = sincos(s[3])
-        _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, k1, k2, k3, k4, tmp)
-    k1[4] = u_dot
-    k1[5] = alpha_ddot
+        _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h)
+    return u_dot, alpha_ddot
 
 
 @compiled
@@ -186,11 +183,6 @@ def run_closed_loop(
     n = out_state.shape[0] - 1
     h = dt / n_sub
     s = state0.copy()
-    k1 = np.empty(N_STATE)
-    k2 = np.empty(N_STATE)
-    k3 = np.empty(N_STATE)
-    k4 = np.empty(N_STATE)
-    tmp = np.empty(N_STATE)
     for k in range(n + 1):
         for i in range(N_STATE):
             out_state[k, i] = s[i]
@@ -211,9 +203,10 @@ def run_closed_loop(
         out_tau[k, 0] = tau_f
         out_tau[k, 1] = tau_alpha
         if k == n:  # last sample: its accelerations only
-            _stage(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, k1)
+            rates = _rates(c_plant, sin_t, cos_t, sin_a, cos_a, s[4], s[5], tau_f, tau_alpha)
+            u_dot, alpha_ddot = rates[4], rates[5]
         else:
-            _rk4_steps(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, k1, k2, k3, k4, tmp)
-        out_nu_dot[k, 0] = k1[4]
-        out_nu_dot[k, 1] = k1[5]
+            u_dot, alpha_ddot = _rk4_steps(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub)
+        out_nu_dot[k, 0] = u_dot
+        out_nu_dot[k, 1] = alpha_ddot
     return n + 1, STATUS_COMPLETED

@@ -22,6 +22,7 @@ from .kernel import (
     STATUS_STEERING_LIMIT,
     run_closed_loop,
 )
+from .memory import keep_freed_memory
 from .reduced import coordinate_rates
 from .reference import path_frame, reference_pose
 from .results import SimulationResult
@@ -182,11 +183,17 @@ def simulate(scenario: Scenario) -> SimulationResult:
     )
 
 
-def warm_up() -> float:
-    """Compile (or load from numba's cache) every kernel path; returns the seconds it took."""
+def warm_up(keep_memory: bool = True) -> float:
+    """Prepare the process for fast repeated runs; returns the seconds it took.
+
+    Compiles (or loads from numba's on-disk cache) every kernel path and, with ``keep_memory``,
+    asks glibc to keep freed memory for reuse (:func:`wmr_core.memory.keep_freed_memory`).
+    """
     from .trajectories import LineTrajectory
 
     started = time.perf_counter()
+    if keep_memory:
+        keep_freed_memory()
     simulate(Scenario(duration=0.01))
     simulate(
         Scenario(

@@ -1,0 +1,37 @@
+"""Keep freed memory in the process for reuse (glibc): a run costs about 1.9 ms less here.
+
+Why: one default run allocates about 3.5 MB of arrays (the sampled reference and the records)
+and frees the previous run's as many. glibc returns such memory to the operating system, so every
+run touches fresh pages, and page faults are expensive in a virtual machine: measured on this
+2-core VM, ``simulate(Scenario())`` takes 7.2 ms median with the default settings and 5.3 ms
+when freed memory is kept (``bench/bench_simulate.py`` prints both). The lab server re-simulates
+on every slider event, so it asks for this at start-up (via :func:`wmr_core.warm_up`).
+
+The cost is that memory freed after a burst is not handed back to the system; resident memory
+stays at its working-set peak instead of oscillating. Outside glibc this is a no-op.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import platform
+
+__all__ = ["keep_freed_memory"]
+
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+
+
+def keep_freed_memory(mmap_threshold: int = 64 * 2**20, trim_threshold: int = 512 * 2**20) -> bool:
+    """Ask glibc to serve arrays below ``mmap_threshold`` from the heap and to keep up to
+    ``trim_threshold`` bytes of freed heap for reuse. Returns True if glibc accepted both."""
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        return bool(libc.mallopt(_M_MMAP_THRESHOLD, int(mmap_threshold))) and bool(
+            libc.mallopt(_M_TRIM_THRESHOLD, int(trim_threshold))
+        )
+    except (OSError, AttributeError):
+        return False
