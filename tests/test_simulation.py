@@ -276,3 +276,18 @@ def test_impossible_scenarios_raise_clear_errors():
         Scenario(duration=float("nan"))
     with pytest.raises(ValueError, match="steering_rate"):
         InitialError(steering_rate=float("inf"))
+
+
+def test_subsampled_result_derives_the_same_values():
+    full = run("spline", 2.0)
+    idx = np.unique(np.r_[0, np.linspace(0, full.t.size - 1, 500).astype(int)])
+    part = full.subsample(idx)
+    for name in ("error_norm", "ideal_error_norm", "multipliers", "kinetic_energy", "power", "ref_theta", "ref_alpha"):
+        assert getattr(part, name) == pytest.approx(getattr(full, name)[idx], rel=1e-9, abs=1e-12), name
+    with pytest.raises(ValueError, match="indices"):
+        full.subsample([3, 2])
+
+
+def test_derived_series_are_computed_once_per_result():
+    r = run("circle", 2.0)
+    assert r.multipliers is r.multipliers and r.q is r.q

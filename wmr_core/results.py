@@ -8,9 +8,9 @@ records by vectorised formulas, computed once on first access and cached.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from functools import cached_property
-from typing import Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
@@ -20,6 +20,29 @@ from .reference import reference_pose
 from .scenario import Scenario
 
 __all__ = ["SimulationResult"]
+
+
+class _derived:
+    """A series computed on first access and stored on the instance (``cached_property`` minus its lock).
+
+    Why not ``functools.cached_property``: before Python 3.12 it holds one lock per class, so the
+    derived series of every session's result would be computed one at a time. Two threads racing
+    on one result at worst compute the same pure value twice.
+    """
+
+    def __init__(self, compute: Callable[[Any], Any]):
+        self.compute = compute
+        self.__doc__ = compute.__doc__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, instance: Any, owner: type | None = None) -> Any:
+        if instance is None:
+            return self
+        value = self.compute(instance)
+        instance.__dict__[self.name] = value  # shadows this non-data descriptor from now on
+        return value
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,12 +90,12 @@ class SimulationResult:
     def ended_early(self) -> bool:
         return self.status != "completed"
 
-    @property
+    @_derived
     def q(self) -> np.ndarray:
         """Generalised coordinates ``(x, y, theta, alpha, phi_f, phi_r, phi_l)``, shape (N, 7)."""
         return self.state[:, [0, 1, 2, 3, 6, 7, 8]]
 
-    @property
+    @_derived
     def nu(self) -> np.ndarray:
         """Minimal velocities ``(u, alpha_dot)``, shape (N, 2)."""
         return self.state[:, 4:6]
@@ -91,32 +114,32 @@ class SimulationResult:
         return self.reference[0]
 
     # ---- derived series (cached) ----------------------------------------------------------
-    @cached_property
+    @_derived
     def q_dot(self) -> np.ndarray:
         """``q_dot = S(q) nu`` (spec §1), shape (N, 7)."""
         return kinematics.q_dot_from_nu(self.scenario.plant_vehicle(), self.q, self.nu)
 
-    @cached_property
+    @_derived
     def q_ddot(self) -> np.ndarray:
         """``q_ddot = S nu_dot + S_dot nu`` (spec §4), shape (N, 7)."""
         return kinematics.q_ddot_from_nu(self.scenario.plant_vehicle(), self.q, self.nu, self.nu_dot)
 
-    @cached_property
+    @_derived
     def error(self) -> np.ndarray:
         """Tracking error ``e = r - r_d``, shape (N, 2)."""
         return self.state[:, :2] - self.r_d
 
-    @cached_property
+    @_derived
     def error_norm(self) -> np.ndarray:
         """``|e|`` [m]."""
         return np.hypot(self.error[:, 0], self.error[:, 1])
 
-    @cached_property
+    @_derived
     def ideal_error_norm(self) -> np.ndarray:
         """``|e(t)|`` of the paper's closed-loop reference (19): ``e0(1+λt)e^(-λt)`` when ė0 = 0."""
         return ideal_error_norm(self.t, self.scenario.controller.lam, self.e0, self.e0_dot)
 
-    @cached_property
+    @_derived
     def multipliers(self) -> np.ndarray:
         """``lambda_1..lambda_5`` of constraints (2), (3), (4), (5), (1) [N], shape (N, 5).
 
@@ -126,17 +149,17 @@ class SimulationResult:
             self.scenario.plant_vehicle(), self.q, self.q_dot, self.q_ddot, self.scenario.plant_model
         )
 
-    @cached_property
+    @_derived
     def kinetic_energy(self) -> np.ndarray:
         """Full exact kinetic energy ``T_ex`` of spec §3 with ``q_dot = S nu`` [J]."""
         return dynamics.kinetic_energy_exact(self.scenario.plant_vehicle(), self.q, self.q_dot)
 
-    @cached_property
+    @_derived
     def power(self) -> np.ndarray:
         """Input power ``tau_f phi_f_dot + tau_alpha alpha_dot`` [W] (spec §4 energy balance)."""
         return self.tau[:, 0] * self.q_dot[:, 4] + self.tau[:, 1] * self.nu[:, 1]
 
-    @cached_property
+    @_derived
     def _reference_pose(self):
         return reference_pose(self.scenario.trajectory, self.scenario.vehicle, self.t)
 
@@ -149,6 +172,25 @@ class SimulationResult:
     def ref_alpha(self) -> np.ndarray:
         """Reference steering angle α_d (the ghost vehicle, spec §9)."""
         return self._reference_pose.alpha
+
+    # ---- views ----------------------------------------------------------------------------
+    def subsample(self, indices: np.ndarray) -> "SimulationResult":
+        """The same run at the given samples only (sorted indices, the first one 0).
+
+        Every derived series is pointwise in time, so a display that shows a few thousand samples
+        can subsample first and derive only those (the ghost pose integrates from ``t[0]``).
+        """
+        idx = np.asarray(indices, dtype=np.intp)
+        if idx.ndim != 1 or idx.size == 0 or idx[0] != 0 or np.any(np.diff(idx) <= 0) or idx[-1] >= self.t.size:
+            raise ValueError("indices must be strictly increasing sample indices starting at 0")
+        return dataclasses.replace(
+            self,
+            t=self.t[idx],
+            state=self.state[idx],
+            tau=self.tau[idx],
+            nu_dot=self.nu_dot[idx],
+            reference=self.reference[:, idx],
+        )
 
     # ---- summary ----------------------------------------------------------------------------
     def summary(self) -> dict:
