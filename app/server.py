@@ -47,6 +47,7 @@ class LabServer:
         self.initial_run_s = time.perf_counter() - t0
 
         self.sessions: dict[int, Session] = {}
+        self._gone: set[int] = set()  # clients that left while their session was being built
         self._lock = threading.Lock()
         self.sessions_closed = 0
         self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
@@ -70,13 +71,27 @@ class LabServer:
                 client.add_notification("Internal error", "The lab could not start this session; see the server log.", color="red")
             except Exception:  # noqa: BLE001
                 pass
+            with self._lock:
+                self._gone.discard(client.client_id)
             return
+        cid = client.client_id
         with self._lock:
-            self.sessions[client.client_id] = session
+            # The client may have left while the session was being built (a disconnect
+            # callback can run before this one finishes): then close it at once.
+            left = cid in self._gone or cid not in self.server.get_clients()
+            self._gone.discard(cid)
+            if not left:
+                self.sessions[cid] = session
+        if left:
+            session.close()
+            with self._lock:
+                self.sessions_closed += 1
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
             session = self.sessions.pop(client.client_id, None)
+            if session is None:
+                self._gone.add(client.client_id)
         if session is not None:
             try:
                 session.close()

@@ -254,3 +254,16 @@ def test_close_stops_threads_and_removes_nodes(server):
     # A late request after close is ignored, nothing raises.
     session.form.set(("controller", "lam"), 3.0)
     assert len(fake.calls) == 1
+
+
+def test_client_leaving_while_its_session_is_built_leaves_nothing():
+    from app.server import LabServer
+
+    lab = LabServer("127.0.0.1", 0, simulate_fn=FakeSimulate(), warm_up=False)
+    try:
+        client = FakeClient(lab.server)
+        lab._on_disconnect(client)  # the disconnect callback ran first ...
+        lab._on_connect(client)  # ... then the connect callback finished building
+        assert lab.sessions == {} and lab.sessions_closed == 1 and not lab._gone
+    finally:
+        lab.stop()
