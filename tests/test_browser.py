@@ -223,10 +223,21 @@ def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
     # Look straight down on waypoint 1 so world -> pixel is a plain scale.
     height = 6.0
     cam = session.client.camera
+    canvas = page.locator("canvas").first
+    before = np.frombuffer(canvas.screenshot(), dtype=np.uint8)
     cam.up_direction = (0.0, 1.0, 0.0)
     cam.position = (x0, y0, height)
     cam.look_at = (x0, y0, 0.0)
-    wait_for(lambda: abs(cam.position[2] - height) < 1e-3 and abs(cam.position[0] - x0) < 1e-3, 10, "the camera update")
+
+    def repainted():  # the view from above looks nothing like the oblique start view
+        from PIL import Image  # noqa: PLC0415
+
+        a = np.asarray(Image.open(io.BytesIO(before.tobytes())).convert("L"), dtype=float)
+        b = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("L"), dtype=float)
+        return a.shape == b.shape and np.mean(np.abs(a - b)) > 3.0
+
+    wait_for(repainted, 20, "the canvas repainted from the new camera", 0.3)
+    canvas.screenshot()  # and one more frame with it
     box = page.locator("canvas").first.bounding_box()
     px_per_m = (box["height"] / 2) / (height * math.tan(cam.fov / 2))
     cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
