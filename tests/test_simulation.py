@@ -73,6 +73,28 @@ def test_example_2_circle_needs_no_torque_and_stays_on_the_circle():
     assert r.multipliers[-1] == pytest.approx([0, -49.144, 0, 0, 64.406], abs=2e-3)
 
 
+def test_example_2_with_exactly_zero_torque_follows_the_circle():
+    """§5(b): from the consistent state (θ = π/2 + θ0, α, u = R cos θ0, α̇ = 0) and τ = 0, the plant's
+    RK4 step (the kernel's own) follows the circle: |r - centre| = R to 1e-9 m over 20 s."""
+    from wmr_core._sincos import sincos
+    from wmr_core.kernel import _rk4_steps
+
+    v = VehicleParams()
+    c = v.reduced_constants()
+    theta0 = math.asin(v.l_r / 2.0)
+    alpha = math.atan(-v.l_a / (2.0 * math.cos(theta0)))
+    s = np.array([0.0, 0.0, math.pi / 2 + theta0, alpha, 2.0 * math.cos(theta0), 0.0, 0.0, 0.0, 0.0])
+    worst = 0.0
+    for _ in range(20000):
+        sin_t, cos_t = sincos(s[2])
+        sin_a, cos_a = sincos(s[3])
+        _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, 0.0, 0.0, 1e-3, 1)
+        worst = max(worst, abs(math.hypot(s[0] - 2.0, s[1]) - 2.0))
+    assert worst < 1e-9
+    assert s[3] == pytest.approx(alpha, abs=1e-12) and s[5] == pytest.approx(0.0, abs=1e-12)
+    assert s[2] == pytest.approx(math.pi / 2 + theta0 - 20.0, abs=1e-9)  # θ = π/2 + θ0 − t
+
+
 def test_example_1_line_from_rest_with_constant_drive_torque():
     """§5(a): x_d = a t²/2 from rest needs tau_f = 2.95 N m for a = 0.5 and tau_alpha = 0."""
     line = LineTrajectory(v0=0.0, accel=0.5)
