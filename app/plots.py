@@ -70,13 +70,30 @@ class PlotData:
         return {"torques": self.torques, "error": self.error, "multipliers": self.multipliers, "steering": self.steering}
 
 
+def _drivers(result):
+    """Cheap recorded series whose extremes the multipliers follow: the accelerations (they jump
+    where the torques jump), the steering rate and the torques."""
+    nu_dot = getattr(result, "nu_dot", None)
+    nu = np.asarray(result.nu)
+    ys = [result.tau[:, 0], result.tau[:, 1], nu[:, 1]]
+    if nu_dot is not None:
+        ys = [nu_dot[:, 0], nu_dot[:, 1]] + ys
+    return ys
+
+
 def plot_data_from_result(result, budget: int = POINT_BUDGET) -> PlotData:
+    """Decimated chart data of one run.
+
+    Only recorded (or cheap) series are read at full length. The multipliers (closed forms on
+    q, q_dot, q_ddot) are computed on ``result.subsample(idx)`` only, where ``idx`` keeps a uniform
+    grid plus each bucket's extremes of the series the multipliers follow (see ``_drivers``).
+    """
     t = np.asarray(result.t, dtype=np.float64)
+    q = result.q
+    nu = result.nu
     groups = {
         "torques": [result.tau[:, 0], result.tau[:, 1]],
-        "error": [result.error_norm, result.ideal_error_norm],
-        "multipliers": [result.multipliers[:, i] for i in range(5)],
-        "steering": [result.q[:, 3], result.nu[:, 0]],
+        "steering": [q[:, 3], nu[:, 0]],
     }
     out = {}
     n_max = 0
@@ -84,6 +101,20 @@ def plot_data_from_result(result, budget: int = POINT_BUDGET) -> PlotData:
         idx = decimate_indices(t, ys, budget)
         out[key] = (t[idx].copy(),) + tuple(_clean(np.asarray(y)[idx]) for y in ys)
         n_max = max(n_max, len(idx))
+    subsample = getattr(result, "subsample", None) if len(t) > 0 else None
+    # Tracking error: decimated by |e| (recorded); the ideal curve (19), a smooth closed form in
+    # t, only on those samples.
+    idx = decimate_indices(t, [result.error_norm], budget)
+    ideal = subsample(idx).ideal_error_norm if subsample else np.asarray(result.ideal_error_norm)[idx]
+    out["error"] = (t[idx].copy(), _clean(result.error_norm[idx]), _clean(ideal))
+    n_max = max(n_max, len(idx))
+    # Multipliers: a uniform grid plus the extremes of what they follow, derived there only.
+    idx = decimate_indices(t, _drivers(result), budget // 2)
+    if len(t) > budget // 2:
+        idx = np.union1d(idx, np.linspace(0, len(t) - 1, budget // 2).astype(np.intp))
+    mult = np.asarray(subsample(idx).multipliers if subsample else np.asarray(result.multipliers)[idx])
+    out["multipliers"] = (t[idx].copy(),) + tuple(_clean(mult[:, i]) for i in range(mult.shape[1]))
+    n_max = max(n_max, len(idx))
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(duration=duration, n_points=n_max, **out)
 
