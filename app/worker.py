@@ -1,17 +1,27 @@
-"""A latest-wins background worker: one thread, at most one pending job.
+"""Latest-wins simulation workers: at most one pending job per session.
 
 While a job runs, new submissions replace the pending one (the replaced job is counted as
 ``dropped`` and never runs), so a dragged slider never builds a queue of stale simulations.
+
+``LatestWinsWorker``: one dedicated thread for one session (tests, tools).
+``SimPool`` + ``PoolQueue``: the server's shared, bounded pool (one thread per core by default)
+serving every session's latest-wins slot in turn. The ready list holds each session at most once
+(so it is bounded by the number of sessions), sessions are served first come first served and a
+session that submits again while running goes to the back, and a session never runs two jobs at
+once (its runs are published in order). A session's newest request always runs eventually: a
+pending job keeps its session in the ready list (or re-enters it when the running job ends).
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import threading
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Callable
 
-__all__ = ["LatestWinsWorker", "WorkerStats"]
+__all__ = ["LatestWinsWorker", "PoolQueue", "SimPool", "WorkerStats"]
 
 log = logging.getLogger(__name__)
 
@@ -112,10 +122,157 @@ class LatestWinsWorker:
                         self._on_error(job, exc)
                     except Exception:  # noqa: BLE001
                         log.exception("worker error handler failed")
+            job = None  # do not keep the last job (and its result) alive while idle
             with self._cond:
                 self._busy = False
                 if ok:
                     self.stats.completed += 1
                 else:
                     self.stats.failed += 1
+                self._cond.notify_all()
+
+
+def _call(handler, on_error, job) -> bool:
+    try:
+        handler(job)
+        return True
+    except BaseException as exc:  # noqa: BLE001 - reported, never lost
+        log.exception("worker job failed")
+        if on_error is not None:
+            try:
+                on_error(job, exc)
+            except Exception:  # noqa: BLE001
+                log.exception("worker error handler failed")
+        return False
+
+
+class PoolQueue:
+    """One session's latest-wins slot in a :class:`SimPool` (same interface as LatestWinsWorker)."""
+
+    def __init__(self, pool: "SimPool", handler, on_error=None, name: str = "") -> None:
+        self._pool = pool
+        self._cond = pool._cond
+        self._handler = handler
+        self._on_error = on_error
+        self.name = name
+        self._pending: Any = None
+        self._has_pending = False
+        self._busy = False
+        self._queued = False
+        self._stopped = False
+        self.stats = WorkerStats()
+
+    def submit(self, job: Any) -> None:
+        with self._cond:
+            if self._stopped or self._pool._stopped:
+                return
+            if self._has_pending:
+                self.stats.dropped += 1
+            self._pending = job
+            self._has_pending = True
+            self.stats.submitted += 1
+            if not self._busy and not self._queued:
+                self._queued = True
+                self._pool._ready.append(self)
+            self._cond.notify_all()
+
+    def has_pending(self) -> bool:
+        with self._cond:
+            return self._has_pending
+
+    def idle(self) -> bool:
+        with self._cond:
+            return not self._has_pending and not self._busy
+
+    def wait_idle(self, timeout: float | None = None) -> bool:
+        with self._cond:
+            return self._cond.wait_for(lambda: self._stopped or (not self._has_pending and not self._busy), timeout)
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Drop the pending job, leave the ready list, wait (bounded) for a running job to end."""
+        with self._cond:
+            self._stopped = True
+            self._has_pending = False
+            self._pending = None
+            if self._queued:
+                self._queued = False
+                try:
+                    self._pool._ready.remove(self)
+                except ValueError:
+                    pass
+            self._cond.notify_all()
+            if threading.current_thread() not in self._pool._threads:
+                self._cond.wait_for(lambda: not self._busy, timeout)
+
+    @property
+    def alive(self) -> bool:
+        """True while this slot can still run jobs (not stopped) or one is running."""
+        with self._cond:
+            return not self._stopped or self._busy
+
+
+class SimPool:
+    """A bounded pool of simulation threads shared by every session of a server."""
+
+    def __init__(self, size: int | None = None, name: str = "wmr-pool") -> None:
+        self.size = max(1, int(size or os.cpu_count() or 2))
+        self._cond = threading.Condition()
+        self._ready: deque[PoolQueue] = deque()
+        self._stopped = False
+        self.busy = 0
+        self._threads = [
+            threading.Thread(target=self._loop, name=f"{name}-{i}", daemon=True) for i in range(self.size)
+        ]
+        for t in self._threads:
+            t.start()
+
+    def queue(self, handler, on_error=None, name: str = "") -> PoolQueue:
+        return PoolQueue(self, handler, on_error, name)
+
+    @property
+    def ready_len(self) -> int:
+        with self._cond:
+            return len(self._ready)
+
+    @property
+    def threads_alive(self) -> int:
+        return sum(1 for t in self._threads if t.is_alive())
+
+    def stop(self, timeout: float = 5.0) -> None:
+        with self._cond:
+            self._stopped = True
+            for q in self._ready:
+                q._queued = False
+            self._ready.clear()
+            self._cond.notify_all()
+        for t in self._threads:
+            if t is not threading.current_thread():
+                t.join(timeout)
+
+    def _loop(self) -> None:
+        while True:
+            with self._cond:
+                self._cond.wait_for(lambda: self._stopped or self._ready)
+                if self._stopped:
+                    return
+                q = self._ready.popleft()
+                q._queued = False
+                job = q._pending
+                q._pending = None
+                q._has_pending = False
+                q._busy = True
+                q.stats.started += 1
+                self.busy += 1
+            ok = _call(q._handler, q._on_error, job)
+            del job
+            with self._cond:
+                self.busy -= 1
+                q._busy = False
+                if ok:
+                    q.stats.completed += 1
+                else:
+                    q.stats.failed += 1
+                if q._has_pending and not q._stopped and not q._queued and not self._stopped:
+                    q._queued = True
+                    self._ready.append(q)
                 self._cond.notify_all()
