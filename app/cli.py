@@ -41,6 +41,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; use 0.0.0.0 for all)")
     parser.add_argument("--port", type=int, default=8080, help="TCP port (default 8080); a busy port is an error")
     parser.add_argument("--scenario", metavar="FILE.json", help="scenario every new session starts with")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="simulation threads shared by all sessions (default: one per core; 0: one per session)")
+    parser.add_argument("--stats-file", metavar="PATH",
+                        help="write server-side counts (sessions, scene nodes, threads, runs) as JSON to PATH every 0.25 s")
     parser.add_argument("-v", "--verbose", action="store_true", help="log more")
     sub = parser.add_subparsers(dest="command")
     sim = sub.add_parser("simulate", help="simulate a scenario file without a browser (wmr_core.cli)")
@@ -55,6 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _serve(args) -> int:
+    if args.workers is not None and not 0 <= args.workers <= 64:
+        print(f"wmr-lab: --workers must be between 0 and 64, got {args.workers}", file=sys.stderr)
+        return 2
     if not 0 <= args.port <= 65535:
         print(f"wmr-lab: invalid port {args.port}", file=sys.stderr)
         return 2
@@ -77,7 +84,7 @@ def _serve(args) -> int:
     from .server import LabServer
 
     try:
-        lab = LabServer(args.host, args.port, scenario, verbose=args.verbose)
+        lab = LabServer(args.host, args.port, scenario, verbose=args.verbose, workers=args.workers)
     except ValueError as exc:
         print(f"wmr-lab: the start scenario is not possible: {exc}", file=sys.stderr)
         return EXIT_BAD_SCENARIO
@@ -87,6 +94,8 @@ def _serve(args) -> int:
         print(f"wmr-lab: port {args.port} on {args.host} is already in use (viser offered {got}); "
               "stop the other process or choose another --port.", file=sys.stderr)
         return EXIT_PORT_BUSY
+    if args.stats_file:
+        lab.write_stats_periodically(args.stats_file)
     print(f"WMR Trajectory Lab: {lab.url}  (default run in {lab.initial_run_s * 1e3:.0f} ms; Ctrl+C to stop)", flush=True)
 
     stop = threading.Event()

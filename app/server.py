@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 import threading
 import time
 from typing import Callable
@@ -10,6 +12,7 @@ from typing import Callable
 import viser
 
 from .session import Session
+from .worker import SimPool
 
 __all__ = ["LabServer"]
 
@@ -32,7 +35,10 @@ class LabServer:
         simulate_fn: Callable | None = None,
         warm_up: bool = True,
         verbose: bool = False,
+        workers: int | None = None,
     ) -> None:
+        """``workers``: simulation threads shared by all sessions (default: one per core);
+        0 gives every session its own thread instead."""
         import wmr_core
         from wmr_core import Scenario
 
@@ -50,6 +56,10 @@ class LabServer:
         self._gone: set[int] = set()  # clients that left while their session was being built
         self._lock = threading.Lock()
         self.sessions_closed = 0
+        self._closed_totals = {"runs": 0, "stale_dropped": 0, "failed_runs": 0}
+        self._stats_stop = threading.Event()
+        self._stats_thread: threading.Thread | None = None
+        self.pool = SimPool(workers) if workers != 0 else None
         self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         self.server.gui.configure_theme(
             titlebar_content=None,
@@ -64,7 +74,7 @@ class LabServer:
     def _on_connect(self, client: viser.ClientHandle) -> None:
         try:
             session = Session(client, self.scenario, simulate_fn=self.simulate_fn,
-                              precomputed=(self.scenario, self.initial_result))
+                              precomputed=(self.scenario, self.initial_result), pool=self.pool)
         except Exception:  # noqa: BLE001 - never lose it; the server stays up
             log.exception("could not build a session for client %s", client.client_id)
             try:
@@ -84,8 +94,7 @@ class LabServer:
                 self.sessions[cid] = session
         if left:
             session.close()
-            with self._lock:
-                self.sessions_closed += 1
+            self._count_closed(session)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
@@ -97,8 +106,14 @@ class LabServer:
                 session.close()
             except Exception:  # noqa: BLE001
                 log.exception("cleanup of session %s failed", client.client_id)
-            with self._lock:
-                self.sessions_closed += 1
+            self._count_closed(session)
+
+    def _count_closed(self, session: Session) -> None:
+        with self._lock:
+            self.sessions_closed += 1
+            self._closed_totals["runs"] += session.run_count
+            self._closed_totals["stale_dropped"] += session.stale_dropped
+            self._closed_totals["failed_runs"] += session.failed_runs
 
     def session(self, client_id: int) -> Session | None:
         with self._lock:
@@ -114,6 +129,73 @@ class LabServer:
             time.sleep(0.02)
         raise TimeoutError(f"expected {count} sessions, have {len(self.sessions)}")
 
+    # -- counts ---------------------------------------------------------------------------
+    def stats(self) -> dict:
+        """Server-side counts for tools (load, soak) and operators; cheap, thread-safe.
+
+        ``runs`` / ``stale_dropped`` / ``failed_runs`` are totals over the server's life (open
+        and closed sessions); ``*_open`` over the open sessions only.
+        """
+        with self._lock:
+            sessions = list(self.sessions.values())
+            closed = dict(self._closed_totals)
+            n_closed = self.sessions_closed
+            gone = len(self._gone)
+        names = [t.name for t in threading.enumerate()]
+        runs_open = sum(s.run_count for s in sessions)
+        dropped_open = sum(s.stale_dropped for s in sessions)
+        failed_open = sum(s.failed_runs for s in sessions)
+        lat = [s.last_latency_s for s in sessions if s.last_latency_s is not None]
+        out = {
+            "t": time.time(),
+            "pid": os.getpid(),
+            "sessions": len(sessions),
+            "sessions_closed": n_closed,
+            "sessions_pending_close": gone,
+            "viser_clients": len(self.server.get_clients()),
+            "scene_nodes": sum(s.node_count() for s in sessions),
+            "session_nodes": sum(s.node_count() for s in sessions),
+            "threads": len(names),
+            "pool_size": self.pool.size if self.pool is not None else 0,
+            "pool_threads_alive": self.pool.threads_alive if self.pool is not None else 0,
+            "pool_ready": self.pool.ready_len if self.pool is not None else 0,
+            "pool_busy": self.pool.busy if self.pool is not None else 0,
+            "sim_threads": sum(1 for n in names if n.startswith("wmr-sim-")),
+            "play_threads": sum(1 for n in names if n.startswith("wmr-play-")),
+            "sessions_with_threads": sum(1 for s in sessions if s.threads_alive),
+            "runs": runs_open + closed["runs"],
+            "stale_dropped": dropped_open + closed["stale_dropped"],
+            "failed_runs": failed_open + closed["failed_runs"],
+            "runs_open": runs_open,
+            "stale_dropped_open": dropped_open,
+            "last_latency_ms_max": round(1e3 * max(lat), 1) if lat else None,
+        }
+        return out
+
+    def write_stats_periodically(self, path: str, interval: float = 0.25) -> None:
+        """Write :meth:`stats` as JSON to ``path`` every ``interval`` s (atomically, via a
+        temporary file) on a daemon thread, until :meth:`stop`."""
+        interval = max(0.05, float(interval))
+
+        def loop() -> None:
+            tmp = f"{path}.tmp"
+            while True:
+                try:
+                    snap = self.stats()
+                except Exception as exc:  # noqa: BLE001 - keep writing; say what failed
+                    snap = {"t": time.time(), "error": repr(exc)}
+                try:
+                    with open(tmp, "w") as f:
+                        json.dump(snap, f)
+                    os.replace(tmp, path)
+                except OSError:
+                    log.exception("cannot write stats to %s", path)
+                if self._stats_stop.wait(interval):
+                    return
+
+        self._stats_thread = threading.Thread(target=loop, name="wmr-stats", daemon=True)
+        self._stats_thread.start()
+
     # -- server ---------------------------------------------------------------------------
     @property
     def port(self) -> int:
@@ -127,9 +209,12 @@ class LabServer:
         return f"http://{host}:{self.port}/"
 
     def stop(self) -> None:
+        self._stats_stop.set()
         with self._lock:
             sessions = list(self.sessions.values())
             self.sessions.clear()
         for s in sessions:
             s.close()
+        if self.pool is not None:
+            self.pool.stop()
         self.server.stop()

@@ -10,6 +10,7 @@ screen. A failed run (impossible scenario) notifies the user and leaves the last
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import math
@@ -32,12 +33,11 @@ from .panels import (
     TrajectoryPanel,
     VehiclePanel,
 )
-from .panels.export import MAX_UPLOAD_BYTES
 from .panels.numbers import numbers_markdown
 from .panels.teaching import comparison_markdown, paper_example
 from .plots import PlotData, PlotsPanel, plot_data_from_result
 from .scene import PathData, SceneView, path_data_from_result
-from .worker import LatestWinsWorker
+from .worker import LatestWinsWorker, SimPool
 
 __all__ = ["Session", "PublishedRun", "describe_error", "run_marker"]
 
@@ -76,13 +76,63 @@ class Job:
 
 
 @dataclass(frozen=True)
+class PlaybackTrack:
+    """What playback and scrubbing draw: the poses at (a subsample of) the run's samples."""
+
+    t: np.ndarray
+    q: np.ndarray
+    r_d: np.ndarray
+    ref_theta: np.ndarray
+    ref_alpha: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+
+PLAYBACK_TRACK_HZ = 240.0  # track samples per simulated second: 4 per frame at 0.25x
+
+
+def playback_track(result, hz: float = PLAYBACK_TRACK_HZ) -> PlaybackTrack:
+    """Every k-th sample (and the last) so that the track has about ``hz`` samples per second;
+    the ghost pose is derived on those samples only."""
+    t = np.asarray(result.t)
+    n = len(t)
+    sub = result
+    if n > 2 and hasattr(result, "subsample"):
+        dt = (float(t[-1]) - float(t[0])) / (n - 1)
+        k = int(max(1, math.floor(1.0 / (hz * dt)))) if dt > 0 and math.isfinite(dt) else 1
+        if k > 1:
+            idx = np.arange(0, n, k)
+            if idx[-1] != n - 1:
+                idx = np.append(idx, n - 1)
+            sub = result.subsample(idx)
+    return PlaybackTrack(
+        np.asarray(sub.t), np.ascontiguousarray(sub.q), np.ascontiguousarray(sub.r_d),
+        np.asarray(sub.ref_theta), np.asarray(sub.ref_alpha),
+    )
+
+
+def lean_result(result):
+    """The same run without its cached derived series (they are recomputed on demand, e.g. for
+    an export), so a session keeps only the recorded arrays of its run."""
+    if dataclasses.is_dataclass(result) and not isinstance(result, type):
+        try:
+            return dataclasses.replace(result)
+        except Exception:  # noqa: BLE001
+            return result
+    return result
+
+
+@dataclass(frozen=True)
 class PublishedRun:
     n: int
     scenario: Any
-    result: Any
+    result: Any  # the recorded run (for export), derived caches dropped
     plots: PlotData
     paths: PathData
     latency_s: float  # from the request to the Run marker being queued
+    track: PlaybackTrack | None = None
 
 
 class Session:
@@ -97,6 +147,7 @@ class Session:
         precomputed: tuple[Any, Any] | None = None,
         on_published: Callable[["Session", PublishedRun], None] | None = None,
         playback_fps: float = PLAYBACK_FPS,
+        pool: SimPool | None = None,
     ) -> None:
         if simulate_fn is None:
             from wmr_core import simulate as simulate_fn
@@ -134,10 +185,15 @@ class Session:
         # Playback state (guarded by self._lock).
         self.playing = False
         self.play_time = 0.0
+        self.frames_sent = 0
+        self.last_latency_s: float | None = None
         self._play_event = threading.Event()
         self._playback_thread = threading.Thread(target=self._playback_loop, name=f"wmr-play-{self.id}", daemon=True)
 
-        self.worker = LatestWinsWorker(self._run_job, self._job_crashed, name=f"wmr-sim-{self.id}")
+        if pool is not None:  # the server's shared pool
+            self.worker = pool.queue(self._run_job, self._job_crashed, name=f"wmr-sim-{self.id}")
+        else:  # a dedicated thread
+            self.worker = LatestWinsWorker(self._run_job, self._job_crashed, name=f"wmr-sim-{self.id}")
         self._playback_thread.start()
         if precomputed is not None and precomputed[0] == scenario:
             self.worker.submit(Job(scenario, precomputed=precomputed[1]))
@@ -200,6 +256,9 @@ class Session:
         plots = plot_data_from_result(result)
         paths = path_data_from_result(result)
         numbers = numbers_markdown(result.summary(), getattr(result, "status", None))
+        track = playback_track(result)
+        ended_early, reason = bool(result.ended_early), str(result.reason or result.status)
+        result = lean_result(result)
         lam = float(job.scenario.controller.lam)
         with self._lock:
             if self.closed:
@@ -209,19 +268,20 @@ class Session:
                 self.scene.show_paths(paths)
                 self.plots.show(plots)
                 self.numbers.show(numbers)
-                duration = float(result.t[-1]) if len(result.t) else 0.0
+                duration = track.duration
                 self.playback.set_duration(duration)
                 self.play_time = min(self.play_time, duration)
-                self.current = PublishedRun(n, job.scenario, result, plots, paths, 0.0)
+                self.current = PublishedRun(n, job.scenario, result, plots, paths, 0.0, track)
                 self._show_frame(self.play_time, slow_ui=True)
                 self._frame_camera(job.scenario, paths)
             # Everything of run n is queued (in order); the marker goes last.
             self.run_text.value = run_marker(n, lam)
             self.client.flush()
             latency = time.perf_counter() - job.submitted
-            self.current = PublishedRun(n, job.scenario, result, plots, paths, latency)
-        if result.ended_early:
-            self.notify("Run ended early", str(result.reason or result.status), color="yellow")
+            self.current = PublishedRun(n, job.scenario, result, plots, paths, latency, track)
+            self.last_latency_s = latency
+        if ended_early:
+            self.notify("Run ended early", reason, color="yellow")
         if self._on_published is not None:
             self._on_published(self, self.current)
 
@@ -272,11 +332,11 @@ class Session:
     # -- playback -------------------------------------------------------------------------
     def _show_frame(self, t: float, slow_ui: bool) -> None:
         run = self.current
-        if run is None:
+        if run is None or run.track is None:
             return
-        res = run.result
-        i = int(np.clip(np.searchsorted(res.t, t), 0, len(res.t) - 1))
-        self.scene.show_pose(res.q[i], res.r_d[i], float(res.ref_theta[i]), float(res.ref_alpha[i]))
+        tr = run.track
+        i = int(np.clip(np.searchsorted(tr.t, t), 0, len(tr.t) - 1))
+        self.scene.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]))
         if slow_ui:
             self.plots.set_time(t)
             self.playback.set_time(t)
@@ -284,7 +344,7 @@ class Session:
     def toggle_play(self) -> None:
         with self._lock:
             self.playing = not self.playing
-            if self.playing and self.current is not None and self.play_time >= float(self.current.result.t[-1]) - 1e-9:
+            if self.playing and self.current is not None and self.play_time >= self.current.track.duration - 1e-9:
                 self.play_time = 0.0
             self.playback.set_playing(self.playing)
         if self.playing:
@@ -314,7 +374,7 @@ class Session:
                 with self._lock:
                     run = self.current
                     if run is not None and self.playing:
-                        duration = float(run.result.t[-1])
+                        duration = run.track.duration
                         self.play_time += self._frame_dt * self.playback.speed
                         if self.play_time > duration:
                             if self.playback.looping:
@@ -327,6 +387,10 @@ class Session:
                         frame += 1
                         with self.client.atomic():
                             self._show_frame(self.play_time, slow_ui=(frame % SLOW_UI_EVERY == 0) or not self.playing)
+                        # Send the frame now: viser otherwise batches every 1/60 s, which beats
+                        # against this loop's clock and drops frames.
+                        self.client.flush()
+                        self.frames_sent += 1
             except Exception:  # noqa: BLE001
                 log.exception("session %s: playback frame failed", self.id)
                 self.playing = False
@@ -357,16 +421,12 @@ class Session:
         self.client.send_file_download(name, data.encode("utf-8"), save_immediately=True)
 
     def upload(self, name: str, content: bytes) -> None:
-        if len(content) > MAX_UPLOAD_BYTES:
-            raise ValueError(f"{name or 'file'} is {len(content):,} bytes; the limit is {MAX_UPLOAD_BYTES:,} bytes. Nothing changed.")
-        try:
-            text = content.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise ValueError(f"{name or 'file'} is not UTF-8 text ({exc.reason}). Nothing changed.") from None
         from wmr_core import io as wio
 
+        # scenario_from_json checks the size limit (wmr_core.io.MAX_SCENARIO_BYTES) before
+        # decoding, then UTF-8, JSON and the schema, each with a clear message.
         try:
-            scenario = wio.scenario_from_json(text)
+            scenario = wio.scenario_from_json(bytes(content))
         except ValueError as exc:
             raise ValueError(f"{name or 'file'} is not a valid scenario: {describe_error(exc)}. Nothing changed.") from None
         self.form.load(scenario)

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import viser
-
-MAX_UPLOAD_BYTES = 1_000_000
+from wmr_core.io import MAX_SCENARIO_BYTES as MAX_UPLOAD_BYTES  # checked by scenario_from_json
 
 
 class ExportPanel:
