@@ -24,7 +24,8 @@ REPO = Path(__file__).resolve().parents[1]
 #: How each target is started; ``{port}`` is replaced by a free port.
 TARGETS: Dict[str, List[str]] = {
     # The real lab (``wmr-lab = app.cli:main`` in pyproject.toml).
-    "lab": [sys.executable, "-m", "app.cli", "--host", "127.0.0.1", "--port", "{port}"],
+    # ``--stats-file`` is the lab's supported counts hook (LabServer.stats()).
+    "lab": [sys.executable, "-m", "app.cli", "--host", "127.0.0.1", "--port", "{port}", "--stats-file", "{stats}"],
     # The real lab's LabServer plus a server-side counts file (bench/lab_harness.py).
     "lab-stats": [sys.executable, "-m", "bench.lab_harness", "--host", "127.0.0.1", "--port", "{port}",
                   "--stats-file", "{stats}"],

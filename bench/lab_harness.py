@@ -2,8 +2,9 @@
 and, next to it, write server-side counts to a JSON file every 0.25 s, so the
 load and soak tools can check that sessions, threads, scene nodes and viser's
 message buffers return to their baseline when clients leave.  Nothing in the
-lab is changed; this only reads its public attributes (plus the size of
-viser's broadcast buffer).
+lab is changed; the lab's counts come from ``LabServer.stats()`` (what
+``wmr-lab --stats-file PATH`` writes too); only the sizes of viser's message
+buffers are read from viser's internals.
 
     python -m bench.lab_harness --port 8080 --stats-file /tmp/lab-stats.json
 """
@@ -23,24 +24,11 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def snapshot(lab, closed_stats: dict) -> dict:
-    with lab._lock:
-        sessions = list(lab.sessions.values())
-    names = [t.name for t in threading.enumerate()]
-    out = {
-        "t": time.perf_counter(),
-        "sessions": len(sessions),
-        "sessions_closed": lab.sessions_closed,
-        "viser_clients": len(lab.server.get_clients()),
-        "threads": len(names),
-        "sim_threads": sum(1 for n in names if n.startswith("wmr-sim-")),
-        "play_threads": sum(1 for n in names if n.startswith("wmr-play-")),
-        "runs": sum(getattr(s, "run_count", 0) for s in sessions),
-        "stale_dropped": sum(getattr(s, "stale_dropped", 0) for s in sessions),
-        "failed_runs": sum(getattr(s, "failed_runs", 0) for s in sessions),
-        "session_nodes": sum(s.node_count() for s in sessions if hasattr(s, "node_count")),
-        "sessions_with_threads": sum(1 for s in sessions if getattr(s, "threads_alive", False)),
-    }
+def snapshot(lab, closed_stats: dict | None = None) -> dict:
+    """The lab's own counts (``LabServer.stats()``, the supported hook) plus the sizes of
+    viser's message buffers, which only viser's internals can tell."""
+    out = lab.stats()
+    out["t"] = time.perf_counter()
     try:
         ws = lab.server._websock_server
         out["broadcast_buffer_msgs"] = len(ws._broadcast_buffer.message_from_id)
@@ -59,11 +47,12 @@ def main(argv=None) -> int:
     ap.add_argument("--port", type=int, default=8080)
     ap.add_argument("--stats-file", required=True)
     ap.add_argument("--interval", type=float, default=0.25)
+    ap.add_argument("--workers", type=int, default=None)
     a = ap.parse_args(argv)
 
     from app.server import LabServer
 
-    lab = LabServer(a.host, a.port, verbose=False)
+    lab = LabServer(a.host, a.port, verbose=False, workers=a.workers)
     print(f"lab harness: {lab.url} stats -> {a.stats_file}", flush=True)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
