@@ -418,6 +418,8 @@ class Session:
             name, data = "wmr-scenario.json", wio.scenario_to_json(scenario)
         else:
             raise ValueError(f"unknown export {what!r}")
+        if self.closed:  # the client left while the file was being prepared
+            return
         self.client.send_file_download(name, data.encode("utf-8"), save_immediately=True)
 
     def upload(self, name: str, content: bytes) -> None:

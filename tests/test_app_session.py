@@ -267,3 +267,57 @@ def test_client_leaving_while_its_session_is_built_leaves_nothing():
         assert lab.sessions == {} and lab.sessions_closed == 1 and not lab._gone
     finally:
         lab.stop()
+
+
+# -- decimation of derived series, shared pool --------------------------------------------
+@pytest.mark.parametrize("kind", ["circle", "spline"])
+def test_decimated_multipliers_keep_their_peaks(kind):
+    import wmr_core
+
+    scenario = Scenario.model_validate({"trajectory": {"kind": kind}})
+    result = wmr_core.simulate(scenario)
+    full = result.multipliers
+    data = plot_data_from_result(wmr_core.simulate(scenario))  # a fresh result: nothing cached
+    dec = np.column_stack(data.multipliers[1:])
+    assert len(data.multipliers[0]) <= 2 * POINT_BUDGET
+    scale = np.abs(full).max(axis=0)
+    assert np.all(np.abs(dec.max(axis=0) - full.max(axis=0)) <= 0.03 * scale)
+    assert np.all(np.abs(dec.min(axis=0) - full.min(axis=0)) <= 0.03 * scale)
+    # The decimated curve is the full one at those samples (derived on the subsample).
+    idx = np.searchsorted(result.t, data.multipliers[0])
+    np.testing.assert_allclose(dec, full[idx], rtol=1e-9, atol=1e-9)
+
+
+def test_pool_serves_sessions_in_turn_newest_wins_bounded():
+    from app.worker import SimPool
+
+    pool = SimPool(2)
+    gate = threading.Event()
+    done: dict[int, list] = {i: [] for i in range(6)}
+
+    def handler_for(i):
+        def handler(job):
+            gate.wait(5)
+            done[i].append(job)
+        return handler
+
+    queues = [pool.queue(handler_for(i)) for i in range(6)]
+    try:
+        for k in range(50):  # every session floods its slot while the pool is blocked
+            for q in queues:
+                q.submit(k)
+        assert pool.ready_len <= len(queues)  # bounded: each session at most once
+        gate.set()
+        for q in queues:
+            assert q.wait_idle(5)
+        for i, q in enumerate(queues):
+            assert done[i][-1] == 49  # the newest request always ran
+            assert len(done[i]) <= 2  # stale ones were dropped
+            assert q.stats.dropped == 50 - len(done[i])
+        queues[0].stop()
+        queues[0].submit(99)
+        assert done[0][-1] == 49 and not queues[0].alive
+        assert pool.threads_alive == 2 and pool.ready_len == 0
+    finally:
+        gate.set()
+        pool.stop()
