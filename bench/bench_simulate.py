@@ -56,7 +56,7 @@ def main() -> int:
     # the compiled loop alone, on the inputs simulate() prepares
     t = np.arange(n + 1) * scenario.dt
     derivs = scenario.trajectory.evaluate(t)
-    state0, _, _, _ = initial_conditions(scenario, derivs[:, 0])
+    state0, _, _ = initial_conditions(scenario, derivs[:, 0])
     c = scenario.vehicle.reduced_constants()
     out = (np.empty((n + 1, N_STATE)), np.empty((n + 1, 2)), np.empty((n + 1, 2)))
     ctrl = scenario.controller

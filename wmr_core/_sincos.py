@@ -3,7 +3,7 @@
 Why: the simulation step is bound by trigonometry (four angles per RK4 stage). C compilers fuse
 ``sin(x)`` and ``cos(x)`` into one ``sincos`` call; numba emits two separate calls, which costs
 about twice as much. This module gives compiled code the fused call and plain Python (and
-``NUMBA_DISABLE_JIT=1``) the obvious two-call version, so results agree to the last bit with libm.
+``NUMBA_DISABLE_JIT=1``) the obvious two-call version; both are libm's.
 """
 
 from __future__ import annotations

@@ -41,7 +41,7 @@ _STATUS_NAMES = {
 }
 
 
-def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The start state on the reference's kinematic state, displaced in the path frame (spec §9).
 
     Parameters
@@ -56,9 +56,6 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
         ``x, y, theta, alpha, u, alpha_dot, phi_f, phi_r, phi_l`` at t0 (wheel angles 0).
     e0, e0_dot : ndarray, shape (2,)
         The initial error ``r - r_d`` and its rate (non-zero with a heading error).
-    alpha_dot_star : float
-        The steering-rate target α̇*(t0) of §6.2 line 4 (with ε ≈ 0 for the open-loop route):
-        the ``consistent`` start, and the planned state's steering rate in the open-loop route.
     """
     vehicle = scenario.vehicle
     init = scenario.initial
@@ -71,23 +68,21 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     u = float(pose.u[0])
     state0 = np.array([position[0], position[1], theta, alpha, u, 0.0, 0.0, 0.0, 0.0])
 
-    # α̇* does not depend on the measured α̇; at t0 the plan (19) and the reference give the same
-    # a = r_d'' - 2λė0 - λ²e0, so one evaluation serves both controller kinds.
-    eps = OPEN_LOOP_EPS if ctrl.kind == "open_loop" else ctrl.eps
-    _, _, alpha_dot_star = tracking_law(
-        vehicle.reduced_constants(), ctrl.lam, ctrl.k_s, eps, *state0[:6], np.ascontiguousarray(ref0)
-    )
     if init.steering_rate == "reference":
         state0[5] = float(pose.alpha_dot[0])
     elif init.steering_rate == "consistent":
-        state0[5] = alpha_dot_star
+        # α̇*(t0) of §6.2 line 4 (it does not depend on the measured α̇); at t0 the plan (19) gives
+        # the same a = r_d'' - 2λė0 - λ²e0 as the reference, so this serves both controller kinds.
+        eps = OPEN_LOOP_EPS if ctrl.kind == "open_loop" else ctrl.eps
+        ref0_c = np.ascontiguousarray(ref0)
+        state0[5] = tracking_law(vehicle.reduced_constants(), ctrl.lam, ctrl.k_s, eps, *state0[:6], ref0_c)[2]
     else:
         state0[5] = float(init.steering_rate)
 
     x_dot, y_dot = coordinate_rates(scenario.plant_vehicle().reduced_constants(), theta, alpha, u, state0[5])[:2]
     e0 = position - ref0[0]
     e0_dot = np.array([x_dot, y_dot]) - ref0[1]
-    return state0, e0, e0_dot, float(alpha_dot_star)
+    return state0, e0, e0_dot
 
 
 def _reason(status: int, t_end: float, scenario: Scenario) -> str | None:
@@ -128,7 +123,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
     dt = scenario.dt
     t = np.arange(n + 1) * dt
     derivs = scenario.trajectory.evaluate(t)
-    state0, e0, e0_dot, _ = initial_conditions(scenario, derivs[:, 0])
+    state0, e0, e0_dot = initial_conditions(scenario, derivs[:, 0])
 
     if ctrl.kind == "tracking":
         mode, eps, kernel_ref = MODE_TRACKING, ctrl.eps, derivs
