@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wmr_core import VehicleParams
+from wmr_core._jit import uncompiled
 from wmr_core.control import planned_error, tracking_law
 from wmr_core.kinematics import q_ddot_from_nu, q_dot_from_nu
 from wmr_core.reduced import reduced_accelerations
@@ -92,7 +93,7 @@ def test_uncompiled_law_equals_compiled_law():
     """One source: the Python function numba compiles gives the same torques."""
     ref = np.array([[0.1, -0.2], [1.0, 0.3], [0.2, -0.4], [0.05, 0.1]])
     args = (C, 2.0, 30.0, 1e-3, 0.2, 0.1, 0.3, -0.2, 1.2, 0.4, ref)
-    assert tracking_law.py_func(*args) == pytest.approx(tracking_law(*args), rel=1e-13, abs=1e-15)
+    assert uncompiled(tracking_law)(*args) == pytest.approx(tracking_law(*args), rel=1e-13, abs=1e-15)
 
 
 @settings(max_examples=50, deadline=None)

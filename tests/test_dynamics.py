@@ -25,6 +25,7 @@ from wmr_core.dynamics import (
     velocity_terms,
 )
 from wmr_core.kinematics import constraint_matrix, constraint_residuals, q_ddot_from_nu, q_dot_from_nu
+from wmr_core._jit import uncompiled
 from wmr_core.params import PaperModelError, VehicleParams
 from wmr_core.reduced import reduced_terms
 
@@ -344,7 +345,7 @@ def test_kinetic_energies() -> None:
     q, nu, _ = random_states(22)
     for vehicle in (V, HEAVY_FRONT):
         q_dot = q_dot_from_nu(vehicle, q, nu)
-        M_uu, M_ua, M_aa = reduced_terms.py_func(vehicle.reduced_constants(), q[:, 3], nu[:, 0], nu[:, 1])[:3]
+        M_uu, M_ua, M_aa = uncompiled(reduced_terms)(vehicle.reduced_constants(), q[:, 3], nu[:, 0], nu[:, 1])[:3]
         T_star = 0.5 * M_uu * nu[:, 0] ** 2 + M_ua * nu[:, 0] * nu[:, 1] + 0.5 * M_aa * nu[:, 1] ** 2
         np.testing.assert_allclose(kinetic_energy_exact(vehicle, q, q_dot), T_star, rtol=1e-12)
         np.testing.assert_allclose(kinetic_energy_paper(vehicle, q, q_dot), T_star, rtol=1e-12)

@@ -15,6 +15,7 @@ from wmr_core.kinematics import (
     q_ddot_from_nu,
     q_dot_from_nu,
 )
+from wmr_core._jit import uncompiled
 from wmr_core.params import VehicleParams
 from wmr_core.reduced import reduced_terms
 
@@ -199,7 +200,7 @@ def reduced_from_full(vehicle: VehicleParams, q: np.ndarray, nu: np.ndarray, mod
 def test_reduced_terms_equal_projection_of_full_model(vehicle: VehicleParams, model: str) -> None:
     q, nu, _ = random_states(9)
     M_r, h, B = reduced_from_full(vehicle, q, nu, model)
-    M_uu, M_ua, M_aa, h_1, h_2, B_11 = reduced_terms.py_func(vehicle.reduced_constants(), q[:, 3], nu[:, 0], nu[:, 1])
+    M_uu, M_ua, M_aa, h_1, h_2, B_11 = uncompiled(reduced_terms)(vehicle.reduced_constants(), q[:, 3], nu[:, 0], nu[:, 1])
     np.testing.assert_allclose(M_r[:, 0, 0], M_uu, rtol=1e-12)
     np.testing.assert_allclose(M_r[:, 0, 1], M_ua, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(M_r[:, 1, 0], M_ua, rtol=1e-12, atol=1e-15)
@@ -230,7 +231,7 @@ def test_unequal_wheel_term_of_section_9_is_needed() -> None:
 
 def test_section_4_nominal_numbers() -> None:
     c = V.reduced_constants()
-    M_uu, M_ua, M_aa, h_1, h_2, B_11 = reduced_terms.py_func(c, 0.0, 1.0, 0.0)
+    M_uu, M_ua, M_aa, h_1, h_2, B_11 = uncompiled(reduced_terms)(c, 0.0, 1.0, 0.0)
     np.testing.assert_allclose([M_uu, M_ua, M_aa, B_11], [59.0, 0.0, 0.005, 10.0], rtol=1e-14, atol=1e-16)
     assert h_1 == 0.0 and h_2 == 0.0
     M_r, _, B = reduced_from_full(V, np.zeros(7), np.array([1.0, 0.0]), "paper")

@@ -313,3 +313,24 @@ def test_subsampled_result_derives_the_same_values():
 def test_derived_series_are_computed_once_per_result():
     r = run("circle", 2.0)
     assert r.multipliers is r.multipliers and r.q is r.q
+
+
+def test_the_same_source_runs_uncompiled():
+    """NUMBA_DISABLE_JIT=1 runs the kernel as plain Python (debugging, coverage): same numbers."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json; from wmr_core import *; "
+        "r = simulate(Scenario(duration=0.5, trajectory=SplineTrajectory())); "
+        "print(json.dumps([r.state[-1].tolist(), r.tau[-1].tolist(), r.multipliers[-1].tolist()]))"
+    )
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300, check=True)
+    state, tau, lam = (np.array(a) for a in json.loads(out.stdout))
+    r = simulate(Scenario(duration=0.5, trajectory=SplineTrajectory()))
+    assert state == pytest.approx(r.state[-1], rel=1e-12, abs=1e-12)
+    assert tau == pytest.approx(r.tau[-1], rel=1e-10, abs=1e-12)
+    assert lam == pytest.approx(r.multipliers[-1], rel=1e-10, abs=1e-10)

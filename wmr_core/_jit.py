@@ -12,8 +12,17 @@ from __future__ import annotations
 
 from numba import njit
 
-__all__ = ["compiled", "JIT_OPTIONS"]
+__all__ = ["compiled", "uncompiled", "JIT_OPTIONS"]
 
 JIT_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}
 
 compiled = njit(**JIT_OPTIONS)
+
+
+def uncompiled(function):
+    """The plain Python source of a compiled formula (it runs on whole numpy arrays).
+
+    ``function.py_func`` for a numba dispatcher; the function itself under ``NUMBA_DISABLE_JIT=1``,
+    where numba hands back plain functions.
+    """
+    return getattr(function, "py_func", function)

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .kinematics import as_last_axis, constraint_bias, constraint_matrix, q_ddot_from_nu, q_dot_from_nu
+from ._jit import uncompiled
 from .params import VehicleParams
 from .reduced import reduced_accelerations, reduced_torques
 
@@ -520,7 +521,7 @@ def inverse_dynamics(
     """
     check_model(vehicle, model)
     q, nu, nu_dot = _single(q, 7, "q"), _single(nu, 2, "nu"), _single(nu_dot, 2, "nu_dot")
-    tau = np.array(reduced_torques.py_func(vehicle.reduced_constants(), q[3], nu[0], nu[1], nu_dot[0], nu_dot[1]))
+    tau = np.array(uncompiled(reduced_torques)(vehicle.reduced_constants(), q[3], nu[0], nu[1], nu_dot[0], nu_dot[1]))
     return _result(vehicle, q, nu, nu_dot, tau, model)
 
 
@@ -553,5 +554,5 @@ def forward_dynamics(
     """
     check_model(vehicle, model)
     q, nu, tau = _single(q, 7, "q"), _single(nu, 2, "nu"), _single(tau, 2, "tau")
-    nu_dot = np.array(reduced_accelerations.py_func(vehicle.reduced_constants(), q[3], nu[0], nu[1], tau[0], tau[1]))
+    nu_dot = np.array(uncompiled(reduced_accelerations)(vehicle.reduced_constants(), q[3], nu[0], nu[1], tau[0], tau[1]))
     return _result(vehicle, q, nu, nu_dot, tau, model)

@@ -5,7 +5,7 @@ Every function is vectorised over leading axes: ``q`` has shape ``(..., 7)``, ``
 and the leading axes broadcast against each other.
 
 The kinematic map ``q_dot = S(q) nu`` has a single implementation, :func:`wmr_core.reduced.coordinate_rates`
-(its uncompiled ``py_func`` runs on arrays); ``S`` and ``S nu_dot`` are read off it, because the map is linear
+(its uncompiled source runs on arrays); ``S`` and ``S nu_dot`` are read off it, because the map is linear
 in ``nu``. Only the derivative ``S_dot nu`` is written out here.
 """
 
@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._jit import uncompiled
 from .params import VehicleParams
 from .reduced import coordinate_rates
 
@@ -44,7 +45,7 @@ def as_last_axis(value: ArrayLike, n: int, name: str) -> Array:
 
 def _rates(vehicle: VehicleParams, q: Array, u: ArrayLike, alpha_dot: ArrayLike) -> Array:
     """``S(q) (u, alpha_dot)`` stacked on a last axis of 7 (spec §1, minimal velocities)."""
-    rates = coordinate_rates.py_func(vehicle.reduced_constants(), q[..., 2], q[..., 3], u, alpha_dot)
+    rates = uncompiled(coordinate_rates)(vehicle.reduced_constants(), q[..., 2], q[..., 3], u, alpha_dot)
     return np.stack(np.broadcast_arrays(*rates), axis=-1)
 
 

@@ -5,7 +5,7 @@ The state is reduced to ``q`` plus the minimal velocities ``nu = (u, alpha_dot)`
 
 Every function here is compiled with numba (``cache=True, nogil=True``) because the simulation
 kernel calls them at every RK4 stage. They are branch-free and use only numpy ufuncs, so the
-original Python function (``f.py_func``) also runs on whole numpy arrays: the result post-processing
+original Python function (``_jit.uncompiled(f)``) also runs on whole numpy arrays: the result post-processing
 calls it that way, which keeps one implementation of each formula.
 
 ``c`` is the constants vector from :meth:`VehicleParams.reduced_constants`, indexed by :data:`RC`.
