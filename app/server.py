@@ -11,6 +11,7 @@ from typing import Callable
 
 import viser
 
+from .memory import Trimmer
 from .session import Session
 from .worker import SimPool
 
@@ -60,6 +61,7 @@ class LabServer:
         self._stats_stop = threading.Event()
         self._stats_thread: threading.Thread | None = None
         self.pool = SimPool(workers) if workers != 0 else None
+        self.trimmer = Trimmer()  # returns freed heap to the OS (see app/memory.py)
         self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         self.server.gui.configure_theme(
             titlebar_content=None,
@@ -114,6 +116,7 @@ class LabServer:
             self._closed_totals["runs"] += session.run_count
             self._closed_totals["stale_dropped"] += session.stale_dropped
             self._closed_totals["failed_runs"] += session.failed_runs
+        self.trimmer.request()
 
     def session(self, client_id: int) -> Session | None:
         with self._lock:
@@ -163,6 +166,7 @@ class LabServer:
             "sim_threads": sum(1 for n in names if n.startswith("wmr-sim-")),
             "play_threads": sum(1 for n in names if n.startswith("wmr-play-")),
             "sessions_with_threads": sum(1 for s in sessions if s.threads_alive),
+            "memory_trims": self.trimmer.count,
             "runs": runs_open + closed["runs"],
             "stale_dropped": dropped_open + closed["stale_dropped"],
             "failed_runs": failed_open + closed["failed_runs"],
@@ -217,4 +221,5 @@ class LabServer:
             s.close()
         if self.pool is not None:
             self.pool.stop()
+        self.trimmer.stop()
         self.server.stop()

@@ -1,0 +1,72 @@
+"""Hand freed memory back to the operating system now and then (glibc ``malloc_trim``).
+
+``wmr_core.warm_up()`` asks glibc to keep up to 512 MB of freed heap for reuse (a run is ~1.9 ms
+faster without fresh page faults). In a long-running server with many threads (viser's pool,
+the simulation pool), every malloc arena then keeps its own high-water mark, and resident memory
+creeps up with clients coming and going (the 10-minute soak: +18.6 % after warm-up, although
+no Python object leaked). ``malloc_trim(0)`` releases the free pages of every arena; the lab calls
+it every few seconds and after a session closes (throttled), so a run pays at most one round of
+page faults per interval. Outside glibc this is a no-op.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import platform
+import threading
+import time
+
+__all__ = ["trim", "Trimmer"]
+
+_libc = None
+if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
+    try:
+        _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        _libc.malloc_trim.argtypes = [ctypes.c_size_t]
+    except (OSError, AttributeError):
+        _libc = None
+
+
+def trim() -> bool:
+    """Release free heap pages to the OS; True if glibc released any."""
+    if _libc is None:
+        return False
+    return bool(_libc.malloc_trim(0))
+
+
+class Trimmer:
+    """``trim()`` every ``interval`` s on a daemon thread, and on request (at most every
+    ``min_gap`` s)."""
+
+    def __init__(self, interval: float = 10.0, min_gap: float = 1.0) -> None:
+        self.interval = interval
+        self.min_gap = min_gap
+        self.count = 0
+        self._last = 0.0
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="wmr-trim", daemon=True)
+        if _libc is not None:
+            self._thread.start()
+
+    def request(self) -> None:
+        self._wake.set()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._wake.set()
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            self._wake.wait(self.interval)
+            self._wake.clear()
+            if self._stop.is_set():
+                return
+            gap = self.min_gap - (time.monotonic() - self._last)
+            if gap > 0 and self._stop.wait(gap):
+                return
+            trim()
+            self._last = time.monotonic()
+            self.count += 1
