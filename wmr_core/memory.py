@@ -7,8 +7,10 @@ run touches fresh pages, and page faults are expensive in a virtual machine: mea
 when freed memory is kept (``bench/bench_simulate.py`` prints both). The lab server re-simulates
 on every slider event, so it asks for this at start-up (via :func:`wmr_core.warm_up`).
 
-The cost is that memory freed after a burst is not handed back to the system; resident memory
-stays at its working-set peak instead of oscillating. Outside glibc this is a no-op.
+The trim threshold is 32 MB, about ten runs' worth: enough that a run reuses the memory the last
+one freed (thresholds from 16 MB to 512 MB measured the same), small enough that every thread's
+heap hands back anything beyond it (with 512 MB the 10-minute soak's memory grew 14.5 %).
+Outside glibc this is a no-op.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
 
 
-def keep_freed_memory(mmap_threshold: int = 64 * 2**20, trim_threshold: int = 512 * 2**20) -> bool:
+def keep_freed_memory(mmap_threshold: int = 64 * 2**20, trim_threshold: int = 32 * 2**20) -> bool:
     """Ask glibc to serve arrays below ``mmap_threshold`` from the heap and to keep up to
     ``trim_threshold`` bytes of freed heap for reuse. Returns True if glibc accepted both."""
     if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
