@@ -1,38 +1,20 @@
 """Hand freed memory back to the operating system now and then (glibc ``malloc_trim``).
 
-``wmr_core.warm_up()`` asks glibc to keep up to 512 MB of freed heap for reuse (a run is ~1.9 ms
-faster without fresh page faults). In a long-running server with many threads (viser's pool,
-the simulation pool), every malloc arena then keeps its own high-water mark, and resident memory
-creeps up with clients coming and going (the 10-minute soak: +18.6 % after warm-up, although
-no Python object leaked). ``malloc_trim(0)`` releases the free pages of every arena; the lab calls
-it every few seconds and after a session closes (throttled), so a run pays at most one round of
-page faults per interval. Outside glibc this is a no-op.
+``wmr_core.warm_up()`` asks glibc to keep freed heap for reuse (a run is ~1.9 ms faster without
+fresh page faults; see ``wmr_core.memory``). In a long-running server with many threads (viser's
+pool, the simulation pool) every malloc arena keeps its own high-water mark, so the lab also
+releases free pages every few seconds and after a session closes (throttled): a run pays at most
+one round of page faults per interval. Outside glibc this is a no-op.
 """
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
-import platform
 import threading
 import time
 
+from wmr_core.memory import release_freed_memory as trim
+
 __all__ = ["trim", "Trimmer"]
-
-_libc = None
-if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
-    try:
-        _libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        _libc.malloc_trim.argtypes = [ctypes.c_size_t]
-    except (OSError, AttributeError):
-        _libc = None
-
-
-def trim() -> bool:
-    """Release free heap pages to the OS; True if glibc released any."""
-    if _libc is None:
-        return False
-    return bool(_libc.malloc_trim(0))
 
 
 class Trimmer:
@@ -48,8 +30,7 @@ class Trimmer:
         self._stop = threading.Event()
         self._wake = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="wmr-trim", daemon=True)
-        if _libc is not None:
-            self._thread.start()
+        self._thread.start()
 
     def request(self) -> None:
         self._wake.set()

@@ -19,17 +19,40 @@ import ctypes
 import ctypes.util
 import platform
 
-__all__ = ["keep_freed_memory"]
+__all__ = ["keep_freed_memory", "release_freed_memory"]
 
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
 
 
+def _glibc():
+    """glibc through ctypes, or None elsewhere."""
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return None
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.malloc_trim.argtypes = [ctypes.c_size_t]
+        return libc
+    except (OSError, AttributeError):
+        return None
+
+
+_LIBC = _glibc()
+
+
 def keep_freed_memory(mmap_threshold: int = 64 * 2**20, trim_threshold: int = 32 * 2**20) -> bool:
     """Ask glibc to serve arrays below ``mmap_threshold`` from the heap and to keep up to
     ``trim_threshold`` bytes of freed heap for reuse. Returns True if glibc accepted both."""
-    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+    if _LIBC is None:
         return False
+    return bool(_LIBC.mallopt(_M_MMAP_THRESHOLD, int(mmap_threshold))) and bool(
+        _LIBC.mallopt(_M_TRIM_THRESHOLD, int(trim_threshold))
+    )
+
+
+def release_freed_memory() -> bool:
+    """Hand every arena's free pages back to the system now (``malloc_trim``); True if any were."""
+    return False if _LIBC is None else bool(_LIBC.malloc_trim(0))
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
         return bool(libc.mallopt(_M_MMAP_THRESHOLD, int(mmap_threshold))) and bool(
