@@ -35,6 +35,21 @@ class WorkerStats:
     dropped: int = 0  # replaced while pending: stale, never computed
 
 
+def _call(handler, on_error, job) -> bool:
+    """Run one job; an exception goes to ``on_error`` (and the log), never lost. True if it ran."""
+    try:
+        handler(job)
+        return True
+    except BaseException as exc:  # noqa: BLE001 - reported, never lost
+        log.exception("worker job failed")
+        if on_error is not None:
+            try:
+                on_error(job, exc)
+            except Exception:  # noqa: BLE001
+                log.exception("worker error handler failed")
+        return False
+
+
 class LatestWinsWorker:
     """Run ``handler(job)`` on a dedicated thread, newest job first, stale ones dropped.
 
@@ -111,17 +126,7 @@ class LatestWinsWorker:
                 self._has_pending = False
                 self._busy = True
                 self.stats.started += 1
-            try:
-                self._handler(job)
-                ok = True
-            except BaseException as exc:  # noqa: BLE001 - reported, never lost
-                ok = False
-                log.exception("worker job failed")
-                if self._on_error is not None:
-                    try:
-                        self._on_error(job, exc)
-                    except Exception:  # noqa: BLE001
-                        log.exception("worker error handler failed")
+            ok = _call(self._handler, self._on_error, job)
             job = None  # do not keep the last job (and its result) alive while idle
             with self._cond:
                 self._busy = False
@@ -130,20 +135,6 @@ class LatestWinsWorker:
                 else:
                     self.stats.failed += 1
                 self._cond.notify_all()
-
-
-def _call(handler, on_error, job) -> bool:
-    try:
-        handler(job)
-        return True
-    except BaseException as exc:  # noqa: BLE001 - reported, never lost
-        log.exception("worker job failed")
-        if on_error is not None:
-            try:
-                on_error(job, exc)
-            except Exception:  # noqa: BLE001
-                log.exception("worker error handler failed")
-        return False
 
 
 class PoolQueue:
