@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import re
 import tempfile
 import time
@@ -18,10 +19,15 @@ import pytest
 
 pytestmark = pytest.mark.browser
 
-playwright_sync = pytest.importorskip("playwright.sync_api")
 CHROMIUM = "/usr/bin/chromium"
-if not Path(CHROMIUM).exists():  # pragma: no cover
-    pytest.skip("Debian's chromium is not installed", allow_module_level=True)
+if os.environ.get("CI"):  # CI must run them: a missing browser is a failure there, not a skip
+    import playwright.sync_api as playwright_sync
+
+    assert Path(CHROMIUM).exists(), "CI needs Debian's chromium at /usr/bin/chromium (scripts/test.sh installs it)"
+else:
+    playwright_sync = pytest.importorskip("playwright.sync_api")
+    if not Path(CHROMIUM).exists():  # pragma: no cover
+        pytest.skip("Debian's chromium is not installed (scripts/test.sh installs it)", allow_module_level=True)
 
 FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -281,7 +287,8 @@ def test_two_pages_are_independent_sessions(lab, browser, tab):
 
 
 def test_export_csv_download_matches_run(tab):
-    wio = pytest.importorskip("wmr_core.io")
+    from wmr_core import io as wio
+
     tab.expand("Export")
     button = tab.page.get_by_role("button", name="Download run CSV")
     button.wait_for()
@@ -290,9 +297,8 @@ def test_export_csv_download_matches_run(tab):
     text = Path(info.value.path()).read_text()
     expected = wio.result_to_csv(tab.session.current.result)
     got_rows, exp_rows = text.strip().splitlines(), expected.strip().splitlines()
-    assert got_rows[0] == exp_rows[0]
-    assert len(got_rows) == len(exp_rows) == len(tab.session.current.result.t) + (len(exp_rows) - len(tab.session.current.result.t))
-    assert got_rows[1] == exp_rows[1] and got_rows[-1] == exp_rows[-1]
+    assert len(got_rows) == len(tab.session.current.result.t) + 1  # a header, then one row per sample
+    assert got_rows == exp_rows
 
 
 def test_broken_upload_notifies_and_keeps_run(tab, tmp_path):
