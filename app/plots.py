@@ -132,6 +132,11 @@ def _series(labels: tuple[str, ...], colors: tuple[str, ...] = COLORS, dashed: t
 _EMPTY2 = (np.array([0.0, 1.0]),)
 
 
+def _x_scale(duration: float) -> dict:
+    """The charts' time axis: seconds, from 0 to the run's end."""
+    return {"x": uplot.Scale(time=False, auto=False, range=(0.0, float(duration)))}
+
+
 class PlotsPanel:
     """The uPlot charts of one client, created under the current GUI container."""
 
@@ -143,7 +148,10 @@ class PlotsPanel:
     }
 
     def __init__(self, gui: viser.GuiApi) -> None:
-        x_scale = {"x": uplot.Scale(time=False, auto=True)}
+        # An explicit x range (the run's time span), not an auto one: viser's client keeps an auto
+        # x range *relative* to the data, and a chart re-created after a layout change could keep
+        # showing the placeholder's [0, 1] window of a 20 s run.
+        x_scale = _x_scale(1.0)
         self.handles: dict[str, viser.GuiUplotHandle] = {}
         for key, (title, labels) in self.SPECS.items():
             data = _EMPTY2 + tuple(np.zeros(2) for _ in labels)
@@ -166,9 +174,12 @@ class PlotsPanel:
         )
 
     def show(self, data: PlotData) -> None:
+        new_span = data.duration != self._duration and data.duration > 0
         for key, arrays in data.all().items():
+            if new_span:
+                self.handles[key].scales = _x_scale(data.duration)
             self.handles[key].data = arrays
-        if data.duration != self._duration and data.duration > 0:
+        if new_span:
             self._duration = data.duration
             self.playhead.scales = {
                 "x": uplot.Scale(time=False, range=(0.0, float(data.duration))),

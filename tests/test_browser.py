@@ -179,6 +179,26 @@ def test_page_shows_tricycle_paths_folders_and_plots(tab):
     assert bx.min() - 0.1 * right < np.median(gx) < bx.max() + 0.1 * right
 
 
+def test_every_chart_spans_the_whole_run(tab):
+    """The charts' time axis runs from 0 to the run's end, also after runs that replace each other
+    while the page is still laying out (it once kept the placeholder's 0..1 s window)."""
+    session = tab.session
+    session.trajectory.kind.value = "line"
+    session.wait_idle(20)
+    session.form.changed()
+    session.wait_idle(20)
+    tab.expand("Plots")
+    duration = float(session.current.result.t[-1])
+
+    def spans():
+        got = tab.page.evaluate(
+            "() => Object.values(window.__viserTestpoints.uplots).map(w => [w.chart.scales.x.min, w.chart.scales.x.max])"
+        )
+        return len(got) >= 5 and all(lo == 0 and hi == pytest.approx(duration) for lo, hi in got) and got
+
+    wait_for(spans, 20, f"every chart's x axis spanning 0..{duration} s")
+
+
 def test_lambda_slider_from_browser_resimulates(tab):
     session = tab.session
     before_n = session.current.n
