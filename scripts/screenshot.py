@@ -2,7 +2,7 @@
 """Take the README screenshot of the lab from a real (headless) Chromium.
 
     python scripts/screenshot.py                       # -> static/screenshot.png
-    python scripts/screenshot.py --out shot.png --trajectory spline --width 1600 --height 950
+    python scripts/screenshot.py --out shot.png --trajectory spline --width 1600 --height 1300
 
 Starts the lab in-process on a free loopback port, opens it in Debian's Chromium, waits until
 the run is on screen and the 3D view has painted the paths, optionally starts playback, and
@@ -32,7 +32,7 @@ def main() -> int:
     ap.add_argument("--out", default=str(REPO / "static" / "screenshot.png"))
     ap.add_argument("--trajectory", choices=("line", "circle", "spline"), default="spline")
     ap.add_argument("--width", type=int, default=1500)
-    ap.add_argument("--height", type=int, default=950)
+    ap.add_argument("--height", type=int, default=1300)  # tall enough to show the first chart
     ap.add_argument("--time", type=float, default=2.5, help="playback time shown [s]")
     ap.add_argument("--chromium", default="/usr/bin/chromium")
     args = ap.parse_args()
