@@ -3,13 +3,13 @@
 While a job runs, new submissions replace the pending one (the replaced job is counted as
 ``dropped`` and never runs), so a dragged slider never builds a queue of stale simulations.
 
-``LatestWinsWorker``: one dedicated thread for one session (tests, tools).
 ``SimPool`` + ``PoolQueue``: the server's shared, bounded pool (one thread per core by default)
 serving every session's latest-wins slot in turn. The ready list holds each session at most once
 (so it is bounded by the number of sessions), sessions are served first come first served and a
 session that submits again while running goes to the back, and a session never runs two jobs at
 once (its runs are published in order). A session's newest request always runs eventually: a
 pending job keeps its session in the ready list (or re-enters it when the running job ends).
+``LatestWinsWorker``: one session's slot on a one-thread pool of its own (tests, tools).
 """
 
 from __future__ import annotations
@@ -48,93 +48,6 @@ def _call(handler, on_error, job) -> bool:
             except Exception:  # noqa: BLE001
                 log.exception("worker error handler failed")
         return False
-
-
-class LatestWinsWorker:
-    """Run ``handler(job)`` on a dedicated thread, newest job first, stale ones dropped.
-
-    ``handler`` exceptions are passed to ``on_error(job, exc)`` (and logged), never lost.
-    """
-
-    def __init__(
-        self,
-        handler: Callable[[Any], None],
-        on_error: Callable[[Any, BaseException], None] | None = None,
-        name: str = "wmr-worker",
-    ) -> None:
-        self._handler = handler
-        self._on_error = on_error
-        self._cond = threading.Condition()
-        self._pending: Any = None
-        self._has_pending = False
-        self._busy = False
-        self._stopped = False
-        self.stats = WorkerStats()
-        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
-        self._thread.start()
-
-    # -- public ---------------------------------------------------------------------------
-    def submit(self, job: Any) -> None:
-        with self._cond:
-            if self._stopped:
-                return
-            if self._has_pending:
-                self.stats.dropped += 1
-            self._pending = job
-            self._has_pending = True
-            self.stats.submitted += 1
-            self._cond.notify_all()
-
-    def has_pending(self) -> bool:
-        with self._cond:
-            return self._has_pending
-
-    def idle(self) -> bool:
-        with self._cond:
-            return not self._has_pending and not self._busy
-
-    def wait_idle(self, timeout: float | None = None) -> bool:
-        """Block until nothing is pending or running; True if that happened in time."""
-        with self._cond:
-            return self._cond.wait_for(
-                lambda: self._stopped or (not self._has_pending and not self._busy), timeout
-            )
-
-    def stop(self, timeout: float = 5.0) -> None:
-        with self._cond:
-            self._stopped = True
-            self._has_pending = False
-            self._pending = None
-            self._cond.notify_all()
-        if threading.current_thread() is not self._thread:
-            self._thread.join(timeout)
-
-    @property
-    def alive(self) -> bool:
-        return self._thread.is_alive()
-
-    # -- thread ---------------------------------------------------------------------------
-    def _loop(self) -> None:
-        while True:
-            with self._cond:
-                self._cond.wait_for(lambda: self._stopped or self._has_pending)
-                if self._stopped:
-                    self._cond.notify_all()
-                    return
-                job = self._pending
-                self._pending = None
-                self._has_pending = False
-                self._busy = True
-                self.stats.started += 1
-            ok = _call(self._handler, self._on_error, job)
-            job = None  # do not keep the last job (and its result) alive while idle
-            with self._cond:
-                self._busy = False
-                if ok:
-                    self.stats.completed += 1
-                else:
-                    self.stats.failed += 1
-                self._cond.notify_all()
 
 
 class PoolQueue:
@@ -267,3 +180,25 @@ class SimPool:
                     q._queued = True
                     self._ready.append(q)
                 self._cond.notify_all()
+
+
+class LatestWinsWorker(PoolQueue):
+    """Run ``handler(job)`` on a dedicated thread, newest job first, stale ones dropped.
+
+    One session's slot on a pool of its own with one thread (``--workers 0``, tests, tools), so
+    the latest-wins rules are the pool's. ``handler`` exceptions go to ``on_error(job, exc)`` (and
+    the log), never lost.
+    """
+
+    def __init__(self, handler: Callable[[Any], None], on_error: Callable[[Any, BaseException], None] | None = None,
+                 name: str = "wmr-worker") -> None:
+        super().__init__(SimPool(1, name=name), handler, on_error, name)
+
+    def stop(self, timeout: float = 5.0) -> None:
+        super().stop(timeout)
+        self._pool.stop(timeout)
+
+    @property
+    def alive(self) -> bool:
+        """True while the worker's thread runs."""
+        return self._pool.threads_alive > 0
