@@ -57,6 +57,7 @@ class LabServer:
         self._gone: set[int] = set()  # clients that left while their session was being built
         self._lock = threading.Lock()
         self.sessions_closed = 0
+        self._closing = 0  # sessions whose client left and whose close() has not finished
         self._closed_totals = {"runs": 0, "stale_dropped": 0, "failed_runs": 0}
         self._stats_stop = threading.Event()
         self._stats_thread: threading.Thread | None = None
@@ -94,6 +95,8 @@ class LabServer:
             self._gone.discard(cid)
             if not left:
                 self.sessions[cid] = session
+            else:
+                self._closing += 1
         if left:
             session.close()
             self._count_closed(session)
@@ -103,6 +106,8 @@ class LabServer:
             session = self.sessions.pop(client.client_id, None)
             if session is None:
                 self._gone.add(client.client_id)
+            else:
+                self._closing += 1  # out of `sessions`, not yet closed: stats still count it
         if session is not None:
             try:
                 session.close()
@@ -112,6 +117,7 @@ class LabServer:
 
     def _count_closed(self, session: Session) -> None:
         with self._lock:
+            self._closing -= 1
             self.sessions_closed += 1
             self._closed_totals["runs"] += session.run_count
             self._closed_totals["stale_dropped"] += session.stale_dropped
@@ -143,6 +149,7 @@ class LabServer:
             sessions = list(self.sessions.values())
             closed = dict(self._closed_totals)
             n_closed = self.sessions_closed
+            closing = self._closing
             gone = len(self._gone)
         names = [t.name for t in threading.enumerate()]
         runs_open = sum(s.run_count for s in sessions)
@@ -154,6 +161,7 @@ class LabServer:
             "pid": os.getpid(),
             "sessions": len(sessions),
             "sessions_closed": n_closed,
+            "sessions_closing": closing,
             "sessions_pending_close": gone,
             "viser_clients": len(self.server.get_clients()),
             "scene_nodes": sum(s.node_count() for s in sessions),

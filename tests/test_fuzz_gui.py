@@ -302,7 +302,7 @@ def _settled(lab, timeout=15.0):
     st_ = lab.stats()
     while time.monotonic() < deadline:
         st_ = lab.stats()
-        if (st_["sessions"] == 0 and st_["viser_clients"] == 0 and st_["scene_nodes"] == 0
+        if (st_["sessions"] == 0 and st_["sessions_closing"] == 0 and st_["viser_clients"] == 0 and st_["scene_nodes"] == 0
                 and st_["sessions_with_threads"] == 0 and st_["pool_ready"] == 0 and st_["pool_busy"] == 0):
             return st_
         time.sleep(0.05)
