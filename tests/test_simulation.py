@@ -13,6 +13,7 @@ from wmr_core import (
     InitialError,
     LineTrajectory,
     Scenario,
+    SimulationResult,
     SplineTrajectory,
     VehicleParams,
     simulate,
@@ -22,7 +23,7 @@ from wmr_core.kinematics import constraint_residuals
 TRAJECTORIES = {"line": LineTrajectory(), "circle": CircleTrajectory(), "spline": SplineTrajectory()}
 
 
-def run(traj: str = "circle", lam: float = 2.0, start: str | float = "reference", **kw) -> "SimulationResult":  # noqa: F821
+def run(traj: str = "circle", lam: float = 2.0, start: str | float = "reference", **kw) -> SimulationResult:
     controller = kw.pop("controller", {})
     return simulate(
         Scenario(
