@@ -180,6 +180,7 @@ class SimPool:
                     q._queued = True
                     self._ready.append(q)
                 self._cond.notify_all()
+            del q  # an idle thread must not keep the last session alive (it holds its handler)
 
 
 class LatestWinsWorker(PoolQueue):
