@@ -442,7 +442,7 @@ class Session:
 
     # -- lifecycle ------------------------------------------------------------------------
     def close(self) -> None:
-        """Stop the worker and playback threads and remove this client's scene nodes."""
+        """Stop the worker and playback threads, remove this client's scene nodes, drop the run."""
         if self.closed:
             return
         self.closed = True
@@ -454,6 +454,9 @@ class Session:
                 self.scene.remove_all()
             except Exception:  # noqa: BLE001 - the connection may be gone
                 log.debug("scene cleanup for %s failed", self.id, exc_info=True)
+            # Handles and session refer to each other, so the session itself waits for the
+            # cyclic collector (app/memory.py); its run need not wait with it.
+            self.current = None
 
     @property
     def threads_alive(self) -> bool:
