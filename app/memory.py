@@ -1,24 +1,51 @@
-"""Hand freed memory back to the operating system now and then (glibc ``malloc_trim``).
+"""Hand the memory of closed sessions and finished runs back to the operating system.
 
-``wmr_core.warm_up()`` asks glibc to keep freed heap for reuse (a run is ~1.9 ms faster without
-fresh page faults; see ``wmr_core.memory``). In a long-running server with many threads (viser's
-pool, the simulation pool) every malloc arena keeps its own high-water mark, so the lab also
-releases free pages every few seconds and after a session closes (throttled): a run pays at most
-one round of page faults per interval. Outside glibc this is a no-op.
+Two things keep memory that is no longer used:
+
+* **Reference cycles.** A session and its GUI handles refer to each other (the handles' callbacks
+  are the session's methods), so a closed session is freed only by Python's cyclic garbage
+  collector. Left to itself, the collector's full pass came every two minutes or so in the soak,
+  and by then some sixty closed sessions (about 0.6 MB each after ``Session.close`` has dropped
+  its run) had piled up: a sawtooth of tens of MB. So :func:`release` runs the collector first.
+  The server freezes its start-up objects (:func:`freeze_startup_objects`), which makes a full
+  pass cheap: 2 ms with seven live sessions, against 100 ms unfrozen (measured, 2-core VM).
+* **glibc's heaps.** ``wmr_core.warm_up()`` asks glibc to keep freed heap for reuse (a run is
+  ~1.9 ms faster without fresh page faults; see ``wmr_core.memory``). In a long-running server
+  with many threads every malloc arena keeps its own high-water mark, so :func:`release` then
+  calls ``malloc_trim`` (a no-op outside glibc).
+
+The :class:`Trimmer` releases every few seconds and after a session closes (throttled), so a run
+pays at most one round of page faults per interval.
 """
 
 from __future__ import annotations
 
+import gc
 import threading
 import time
 
-from wmr_core.memory import release_freed_memory as trim
+from wmr_core.memory import release_freed_memory
 
-__all__ = ["trim", "Trimmer"]
+__all__ = ["freeze_startup_objects", "release", "Trimmer"]
+
+
+def freeze_startup_objects() -> int:
+    """Move every object alive now (modules, compiled kernels, the warm-up run) out of the cyclic
+    collector's reach for good: they never become garbage, and later full passes then only walk
+    what sessions allocate. Returns how many objects were frozen."""
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
+
+
+def release() -> None:
+    """Free unreachable cycles (closed sessions) now, then return free heap pages to the OS."""
+    gc.collect()
+    release_freed_memory()
 
 
 class Trimmer:
-    """``trim()`` every ``interval`` s on a daemon thread, and on request (at most every
+    """:func:`release` every ``interval`` s on a daemon thread, and on request (at most every
     ``min_gap`` s)."""
 
     def __init__(self, interval: float = 10.0, min_gap: float = 1.0) -> None:
@@ -48,6 +75,6 @@ class Trimmer:
             gap = self.min_gap - (time.monotonic() - self._last)
             if gap > 0 and self._stop.wait(gap):
                 return
-            trim()
+            release()
             self._last = time.monotonic()
             self.count += 1

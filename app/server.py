@@ -11,7 +11,7 @@ from typing import Callable
 
 import viser
 
-from .memory import Trimmer
+from .memory import Trimmer, freeze_startup_objects
 from .session import Session
 from .worker import SimPool
 
@@ -62,7 +62,7 @@ class LabServer:
         self._stats_stop = threading.Event()
         self._stats_thread: threading.Thread | None = None
         self.pool = SimPool(workers) if workers != 0 else None
-        self.trimmer = Trimmer()  # returns freed heap to the OS (see app/memory.py)
+        self.trimmer = Trimmer()  # frees closed sessions and returns freed heap to the OS (app/memory.py)
         self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         self.server.gui.configure_theme(
             titlebar_content=None,
@@ -72,6 +72,7 @@ class LabServer:
         )
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
+        self.frozen_objects = freeze_startup_objects()  # keeps the Trimmer's gc passes short
 
     # -- clients --------------------------------------------------------------------------
     def _on_connect(self, client: viser.ClientHandle) -> None:
