@@ -53,10 +53,3 @@ def keep_freed_memory(mmap_threshold: int = 64 * 2**20, trim_threshold: int = 32
 def release_freed_memory() -> bool:
     """Hand every arena's free pages back to the system now (``malloc_trim``); True if any were."""
     return False if _LIBC is None else bool(_LIBC.malloc_trim(0))
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        return bool(libc.mallopt(_M_MMAP_THRESHOLD, int(mmap_threshold))) and bool(
-            libc.mallopt(_M_TRIM_THRESHOLD, int(trim_threshold))
-        )
-    except (OSError, AttributeError):
-        return False
