@@ -1,0 +1,62 @@
+"""A client that leaves takes its memory with it: the session drops its run on close, no pool
+thread keeps it alive, and app.memory.release() frees the rest (real LabServer, real websocket
+clients). The soak (tests/test_soak_short.py, scripts/soak.py) measures the same over time."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+import weakref
+
+import pytest
+
+from app.memory import release
+from tests.app_fakes import FakeSimulate
+
+
+@pytest.fixture()
+def lab():
+    from app.server import LabServer
+
+    lab = LabServer("127.0.0.1", 0, simulate_fn=FakeSimulate(), warm_up=False)
+    yield lab
+    lab.stop()
+
+
+def _wait_closed(lab, n: int, timeout: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        st = lab.stats()
+        if st["sessions"] == 0 and st["sessions_closing"] == 0 and st["sessions_closed"] >= n:
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"sessions did not close: {lab.stats()}")
+
+
+def test_a_client_that_left_is_freed_with_its_run(lab):
+    from bench.viser_ws import ViserClient, parse_run_marker
+
+    url = f"ws://127.0.0.1:{lab.port}"
+    refs: list[tuple[weakref.ref, weakref.ref]] = []
+
+    async def visit(lam: float) -> None:
+        c = ViserClient(url, name=f"visitor-{lam}")
+        await c.connect()
+        await c.wait_for_value("Run", lambda v: parse_run_marker(v) is not None, timeout=30)
+        await c.set_value("λ", lam)  # a run of its own, not the server's shared first run
+        await c.wait_for_value("Run", lambda v: (parse_run_marker(v) or (0, 0))[1] == pytest.approx(lam), timeout=30)
+        (session,) = lab.sessions.values()
+        refs.append((weakref.ref(session), weakref.ref(session.current.result)))
+        del session
+        await c.close()
+
+    async def visits() -> None:
+        for lam in (2.5, 3.5, 4.5):  # more visitors than pool threads
+            await visit(lam)
+
+    asyncio.run(visits())
+    _wait_closed(lab, 3)
+    # close() let go of the run at once; the session itself is part of a reference cycle.
+    assert all(result() is None for _, result in refs)
+    release()
+    assert [session() is None for session, _ in refs] == [True, True, True]
