@@ -7,6 +7,7 @@ import logging
 import os
 import threading
 import time
+import weakref
 from typing import Callable
 
 import viser
@@ -54,6 +55,8 @@ class LabServer:
         self.initial_run_s = time.perf_counter() - t0
 
         self.sessions: dict[int, Session] = {}
+        # Every Session object still in memory (open, closing, or closed and not yet freed).
+        self._session_objects: weakref.WeakSet[Session] = weakref.WeakSet()
         self._gone: set[int] = set()  # clients that left while their session was being built
         self._lock = threading.Lock()
         self.sessions_closed = 0
@@ -89,6 +92,7 @@ class LabServer:
                 self._gone.discard(client.client_id)
             return
         cid = client.client_id
+        self._session_objects.add(session)
         with self._lock:
             # The client may have left while the session was being built (a disconnect
             # callback can run before this one finishes): then close it at once.
@@ -164,6 +168,7 @@ class LabServer:
             "sessions_closed": n_closed,
             "sessions_closing": closing,
             "sessions_pending_close": gone,
+            "session_objects": len(self._session_objects),  # back to 0 once closed ones are freed
             "viser_clients": len(self.server.get_clients()),
             "scene_nodes": sum(s.node_count() for s in sessions),
             "session_nodes": sum(s.node_count() for s in sessions),

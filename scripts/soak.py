@@ -22,7 +22,8 @@ Checks (exit 0 when all hold):
   less than 10 % above RSS after warm-up (median over the 10 s before the
   warm-up ends; warm-up = max(30 s, 10 % of the run));
 * when every client has left, the server returns to its baseline: sessions
-  (server-side count, with ``--target lab-stats``), its threads, its TCP
+  (server-side counts, with ``--target lab-stats``: open sessions, and Session
+  objects still in memory, i.e. closed ones not yet freed), its threads, its TCP
   connections, and what a fresh client is sent (GUI elements, scene nodes,
   replay size) -- within ``--settle`` seconds;
 * no isolation violation, no steady client stalls (a marker not arriving in
@@ -236,7 +237,8 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> Dict[str, Any]:
     end_stats = None
     if sut.stats_path:
         end_stats = await asyncio.get_running_loop().run_in_executor(
-            None, lambda: sut.wait_stats(lambda s: s.get("sessions") == 0 and s.get("viser_clients") == 0, a.settle))
+            None, lambda: sut.wait_stats(lambda s: s.get("sessions") == 0 and s.get("viser_clients") == 0
+                                         and s.get("session_objects", 0) == 0, a.settle))
     deadline = time.monotonic() + a.settle
     while time.monotonic() < deadline and (mon.threads() > threads0 or count_established(sut.pid, sut.port) > conns0):
         await asyncio.sleep(0.2)
@@ -308,7 +310,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     ok_threads = ok_threads and r["conns1"] <= r["conns0"]
     ok_sessions = True
     if es is not None:
-        ok_sessions = es.get("sessions") == 0 and es.get("viser_clients") == 0 and es.get("session_nodes", 0) == 0
+        ok_sessions = (es.get("sessions") == 0 and es.get("viser_clients") == 0 and es.get("session_nodes", 0) == 0
+                       and es.get("session_objects", 0) == 0)
         if bs is not None and "broadcast_buffer_msgs" in bs:
             ok_sessions = ok_sessions and es.get("broadcast_buffer_msgs") == bs.get("broadcast_buffer_msgs")
     stalls = sum(s.stalls for s in steady)
@@ -316,8 +319,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     errs = [e for s in steady for e in s.errors] + r["churn_errors"]
     ok_clients = stalls == 0 and cross == 0 and not errs
     ok = ok_rss and ok_probe and ok_threads and ok_sessions and ok_clients and alive
-    st_keys = ("sessions", "viser_clients", "sessions_closed", "threads", "sim_threads", "play_threads",
-               "session_nodes", "broadcast_buffer_msgs")
+    st_keys = ("sessions", "viser_clients", "sessions_closed", "session_objects", "threads", "sim_threads",
+               "play_threads", "session_nodes", "broadcast_buffer_msgs")
     rows = [
         ("server", f"{a.url or a.target} ({sut.url})"),
         ("run", f"{r['duration'] / 60:.1f} min, {a.clients} steady clients, churn every {a.churn_every:g} s "

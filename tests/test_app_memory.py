@@ -60,3 +60,4 @@ def test_a_client_that_left_is_freed_with_its_run(lab):
     assert all(result() is None for _, result in refs)
     release()
     assert [session() is None for session, _ in refs] == [True, True, True]
+    assert lab.stats()["session_objects"] == 0
