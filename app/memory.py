@@ -32,7 +32,8 @@ __all__ = ["freeze_startup_objects", "release", "Trimmer"]
 def freeze_startup_objects() -> int:
     """Move every object alive now (modules, compiled kernels, the warm-up run) out of the cyclic
     collector's reach for good: they never become garbage, and later full passes then only walk
-    what sessions allocate. Returns how many objects were frozen."""
+    what sessions allocate. Process-wide: an object frozen here is never collected, so call it at
+    start-up, once the long-lived objects exist (``LabServer`` does). Returns how many were frozen."""
     gc.collect()
     gc.freeze()
     return gc.get_freeze_count()

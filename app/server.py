@@ -92,8 +92,8 @@ class LabServer:
                 self._gone.discard(client.client_id)
             return
         cid = client.client_id
-        self._session_objects.add(session)
         with self._lock:
+            self._session_objects.add(session)
             # The client may have left while the session was being built (a disconnect
             # callback can run before this one finishes): then close it at once.
             left = cid in self._gone or cid not in self.server.get_clients()
