@@ -303,7 +303,8 @@ def _settled(lab, timeout=15.0):
     while time.monotonic() < deadline:
         st_ = lab.stats()
         if (st_["sessions"] == 0 and st_["sessions_closing"] == 0 and st_["viser_clients"] == 0 and st_["scene_nodes"] == 0
-                and st_["sessions_with_threads"] == 0 and st_["pool_ready"] == 0 and st_["pool_busy"] == 0):
+                and st_["sessions_with_threads"] == 0 and st_["pool_ready"] == 0 and st_["pool_busy"] == 0
+                and st_["session_objects"] == 0):  # freed too, not only closed (app/memory.py)
             return st_
         time.sleep(0.05)
     raise AssertionError(f"lab did not return to baseline: {st_}")
