@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import json
 import math
 import os
 import socket
@@ -343,6 +344,18 @@ def fmt_block(title: str, rows: Sequence[tuple]) -> str:
         lines.append(f"  {str(k).ljust(width)} : {v}")
     lines.append("=" * (len(title) + 8))
     return "\n".join(lines)
+
+
+def finish(a: argparse.Namespace, title: str, rows: Sequence[tuple], payload: Any, *,
+           ok: bool, alive: bool, log_tail: str) -> int:
+    """Print the figures, write ``payload`` to ``--json`` if asked, show the server's log if it
+    died; the exit status is 0 when every target held (or ``--no-check``), else 1."""
+    print(fmt_block(title, rows), flush=True)
+    if a.json:
+        Path(a.json).write_text(json.dumps(payload, indent=2, default=str))
+    if not alive:
+        print("server died during the run:\n" + log_tail, file=sys.stderr)
+    return 0 if (ok or a.no_check) else 1
 
 
 def fmt_pcts(s: Dict[str, float]) -> str:

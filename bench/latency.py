@@ -31,7 +31,7 @@ if __package__ in (None, ""):
 from bench.common import (  # noqa: E402
     ProcMonitor,
     add_server_args,
-    fmt_block,
+    finish,
     fmt_pcts,
     server_under_test,
     grid_values,
@@ -152,12 +152,8 @@ def main(argv: List[str] | None = None) -> int:
         ("target p50 <= 50 ms", "PASS" if ok50 else "FAIL"),
         ("target p95 <= 100 ms", "PASS" if ok95 else "FAIL"),
     ]
-    print(fmt_block("slider-to-screen latency, 1 client", rows), flush=True)
-    if a.json:
-        Path(a.json).write_text(json.dumps({"summary": s, **{k: v for k, v in r.items() if k not in ("lat", "server_part", "wire_part")}}, indent=2))
-    if not alive:
-        print("server died during the run:\n" + sut.log_tail(), file=sys.stderr)
-    return 0 if (ok or a.no_check) else 1
+    payload = {"summary": s, **{k: v for k, v in r.items() if k not in ("lat", "server_part", "wire_part")}}
+    return finish(a, "slider-to-screen latency, 1 client", rows, payload, ok=ok, alive=alive, log_tail=sut.log_tail())
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ from bench.common import (  # noqa: E402
     ProcMonitor,
     add_server_args,
     distinct_values,
-    fmt_block,
+    finish,
     fmt_pcts,
     server_under_test,
 )
@@ -390,12 +390,7 @@ def main(argv: List[str] | None = None) -> int:
         ("target no unbounded queue", "PASS" if ok_bound else "FAIL"),
         ("target isolation", "PASS" if ok_iso else "FAIL"),
     ]
-    print(fmt_block(f"load: {a.sessions} sessions", rows), flush=True)
-    if a.json:
-        Path(a.json).write_text(json.dumps(s, indent=2, default=str))
-    if not alive:
-        print("server died:\n" + sut.log_tail(), file=sys.stderr)
-    return 0 if (ok or a.no_check) else 1
+    return finish(a, f"load: {a.sessions} sessions", rows, s, ok=ok, alive=alive, log_tail=sut.log_tail())
 
 
 if __name__ == "__main__":

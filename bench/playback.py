@@ -32,7 +32,7 @@ from typing import Any, Dict, List, Optional
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import ProcMonitor, add_server_args, fmt_block, server_under_test  # noqa: E402
+from bench.common import ProcMonitor, add_server_args, finish, server_under_test  # noqa: E402
 from bench.viser_ws import (  # noqa: E402
     GuiElement,
     ViserClient,
@@ -170,12 +170,7 @@ def main(argv: List[str] | None = None) -> int:
         (f"target median <= {TARGET_MEDIAN_BYTES} B", "PASS" if ok_small else "FAIL"),
         (f"target p95 <= {TARGET_P95_OVER_MEDIAN:.0f}x median", "PASS" if ok_const else "FAIL"),
     ]
-    print(fmt_block("playback stream, 1 client", rows), flush=True)
-    if a.json:
-        Path(a.json).write_text(json.dumps(r, indent=2, default=str))
-    if not alive:
-        print("server died:\n" + sut.log_tail(), file=sys.stderr)
-    return 0 if (ok or a.no_check) else 1
+    return finish(a, "playback stream, 1 client", rows, r, ok=ok, alive=alive, log_tail=sut.log_tail())
 
 
 if __name__ == "__main__":

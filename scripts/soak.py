@@ -53,7 +53,7 @@ from bench.common import (  # noqa: E402
     add_server_args,
     count_established,
     distinct_values,
-    fmt_block,
+    finish,
     fmt_pcts,
     server_under_test,
 )
@@ -346,12 +346,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         ("target sessions/nodes back to baseline", "PASS" if (ok_sessions and ok_probe and ok_threads) else "FAIL"),
         ("target clients served, isolated", "PASS" if ok_clients else "FAIL"),
     ]
-    print(fmt_block("soak", rows), flush=True)
-    if a.json:
-        Path(a.json).write_text(json.dumps({k: v for k, v in r.items() if k != "steady"}, indent=2, default=str))
-    if not alive:
-        print("server died:\n" + log_tail, file=sys.stderr)
-    return 0 if (ok or a.no_check) else 1
+    payload = {k: v for k, v in r.items() if k != "steady"}
+    return finish(a, "soak", rows, payload, ok=ok, alive=alive, log_tail=log_tail)
 
 
 if __name__ == "__main__":
