@@ -131,7 +131,6 @@ class PublishedRun:
     result: Any  # the recorded run (for export), derived caches dropped
     plots: PlotData
     paths: PathData
-    latency_s: float  # from the request to the Run marker being queued
     track: PlaybackTrack | None = None
 
 
@@ -145,7 +144,6 @@ class Session:
         *,
         simulate_fn: Callable | None = None,
         precomputed: tuple[Any, Any] | None = None,
-        on_published: Callable[["Session", PublishedRun], None] | None = None,
         playback_fps: float = PLAYBACK_FPS,
         pool: SimPool | None = None,
     ) -> None:
@@ -154,7 +152,6 @@ class Session:
         self.client = client
         self.id = client.client_id
         self._simulate = simulate_fn
-        self._on_published = on_published
         self._lock = threading.RLock()  # guards publishing and playback frames
         self.closed = False
         self.run_count = 0  # runs computed by the worker
@@ -271,19 +268,15 @@ class Session:
                 duration = track.duration
                 self.playback.set_duration(duration)
                 self.play_time = min(self.play_time, duration)
-                self.current = PublishedRun(n, job.scenario, result, plots, paths, 0.0, track)
+                self.current = PublishedRun(n, job.scenario, result, plots, paths, track)
                 self._show_frame(self.play_time, slow_ui=True)
                 self._frame_camera(job.scenario, paths)
             # Everything of run n is queued (in order); the marker goes last.
             self.run_text.value = run_marker(n, lam)
             self.client.flush()
-            latency = time.perf_counter() - job.submitted
-            self.current = PublishedRun(n, job.scenario, result, plots, paths, latency, track)
-            self.last_latency_s = latency
+            self.last_latency_s = time.perf_counter() - job.submitted  # request -> marker queued
         if ended_early:
             self.notify("Run ended early", reason, color="yellow")
-        if self._on_published is not None:
-            self._on_published(self, self.current)
 
     def _job_crashed(self, job: Job, exc: BaseException) -> None:
         self.failed_runs += 1
