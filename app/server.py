@@ -161,6 +161,7 @@ class LabServer:
         dropped_open = sum(s.stale_dropped for s in sessions)
         failed_open = sum(s.failed_runs for s in sessions)
         lat = [s.last_latency_s for s in sessions if s.last_latency_s is not None]
+        nodes = sum(s.node_count() for s in sessions)
         out = {
             "t": time.time(),
             "pid": os.getpid(),
@@ -170,8 +171,8 @@ class LabServer:
             "sessions_pending_close": gone,
             "session_objects": len(self._session_objects),  # back to 0 once closed ones are freed
             "viser_clients": len(self.server.get_clients()),
-            "scene_nodes": sum(s.node_count() for s in sessions),
-            "session_nodes": sum(s.node_count() for s in sessions),
+            "scene_nodes": nodes,
+            "session_nodes": nodes,  # the same count under the name the soak and load scripts read
             "threads": len(names),
             "pool_size": self.pool.size if self.pool is not None else 0,
             "pool_threads_alive": self.pool.threads_alive if self.pool is not None else 0,
