@@ -73,12 +73,8 @@ class PlotData:
 def _drivers(result):
     """Cheap recorded series whose extremes the multipliers follow: the accelerations (they jump
     where the torques jump), the steering rate and the torques."""
-    nu_dot = getattr(result, "nu_dot", None)
-    nu = np.asarray(result.nu)
-    ys = [result.tau[:, 0], result.tau[:, 1], nu[:, 1]]
-    if nu_dot is not None:
-        ys = [nu_dot[:, 0], nu_dot[:, 1]] + ys
-    return ys
+    nu_dot, nu = np.asarray(result.nu_dot), np.asarray(result.nu)
+    return [nu_dot[:, 0], nu_dot[:, 1], result.tau[:, 0], result.tau[:, 1], nu[:, 1]]
 
 
 def plot_data_from_result(result, budget: int = POINT_BUDGET) -> PlotData:
@@ -101,18 +97,17 @@ def plot_data_from_result(result, budget: int = POINT_BUDGET) -> PlotData:
         idx = decimate_indices(t, ys, budget)
         out[key] = (t[idx].copy(),) + tuple(_clean(np.asarray(y)[idx]) for y in ys)
         n_max = max(n_max, len(idx))
-    subsample = getattr(result, "subsample", None) if len(t) > 0 else None
     # Tracking error: decimated by |e| (recorded); the ideal curve (19), a smooth closed form in
     # t, only on those samples.
     idx = decimate_indices(t, [result.error_norm], budget)
-    ideal = subsample(idx).ideal_error_norm if subsample else np.asarray(result.ideal_error_norm)[idx]
+    ideal = result.subsample(idx).ideal_error_norm
     out["error"] = (t[idx].copy(), _clean(result.error_norm[idx]), _clean(ideal))
     n_max = max(n_max, len(idx))
     # Multipliers: a uniform grid plus the extremes of what they follow, derived there only.
     idx = decimate_indices(t, _drivers(result), budget // 2)
     if len(t) > budget // 2:
         idx = np.union1d(idx, np.linspace(0, len(t) - 1, budget // 2).astype(np.intp))
-    mult = np.asarray(subsample(idx).multipliers if subsample else np.asarray(result.multipliers)[idx])
+    mult = np.asarray(result.subsample(idx).multipliers)
     out["multipliers"] = (t[idx].copy(),) + tuple(_clean(mult[:, i]) for i in range(mult.shape[1]))
     n_max = max(n_max, len(idx))
     duration = float(t[-1]) if len(t) else 0.0

@@ -48,7 +48,7 @@ class LabServer:
             simulate_fn = wmr_core.simulate
         self.simulate_fn = simulate_fn
         self.scenario = scenario if scenario is not None else Scenario()
-        if warm_up and hasattr(wmr_core, "warm_up"):
+        if warm_up:
             wmr_core.warm_up()
         t0 = time.perf_counter()
         self.initial_result = simulate_fn(self.scenario)  # raises for an impossible start scenario

@@ -99,7 +99,7 @@ def playback_track(result, hz: float = PLAYBACK_TRACK_HZ) -> PlaybackTrack:
     t = np.asarray(result.t)
     n = len(t)
     sub = result
-    if n > 2 and hasattr(result, "subsample"):
+    if n > 2:
         dt = (float(t[-1]) - float(t[0])) / (n - 1)
         k = int(max(1, math.floor(1.0 / (hz * dt)))) if dt > 0 and math.isfinite(dt) else 1
         if k > 1:
@@ -252,7 +252,7 @@ class Session:
             return
         plots = plot_data_from_result(result)
         paths = path_data_from_result(result)
-        numbers = numbers_markdown(result.summary(), getattr(result, "status", None))
+        numbers = numbers_markdown(result.summary(), result.status)
         track = playback_track(result)
         ended_early, reason = bool(result.ended_early), str(result.reason or result.status)
         result = lean_result(result)

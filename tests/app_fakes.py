@@ -3,6 +3,7 @@ ViserServer with no browser) and a controllable fake simulate()."""
 
 from __future__ import annotations
 
+import copy
 import threading
 import time
 from dataclasses import dataclass, field
@@ -26,6 +27,7 @@ class FakeResult:
         q[:, 4:] = t[:, None] * 10
         self.q = q
         self.nu = np.column_stack([np.ones(n), 0.1 * np.cos(t)])
+        self.nu_dot = np.column_stack([np.zeros(n), -0.1 * np.sin(t)])
         self.tau = np.column_stack([lam * np.exp(-t), 0.1 * lam * np.sin(3 * t)])
         self.r_d = np.column_stack([t, np.zeros(n)])
         self.ref_theta = np.zeros(n)
@@ -39,6 +41,16 @@ class FakeResult:
         self.status = "completed"
         self.reason = None
         self.ended_early = False
+
+    def subsample(self, indices) -> "FakeResult":
+        """The same run at the given samples only, as SimulationResult.subsample."""
+        idx = np.asarray(indices, dtype=np.intp)
+        n = len(self.t)
+        out = copy.copy(self)
+        for name, value in vars(self).items():
+            if isinstance(value, np.ndarray) and len(value) == n:
+                setattr(out, name, value[idx])
+        return out
 
     def summary(self) -> dict:
         return {
