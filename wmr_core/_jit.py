@@ -1,7 +1,13 @@
 """The one numba decorator of the library's compiled formulas and kernel.
 
-* ``cache=True``: compiled code is kept on disk beside the sources (about 1 s to compile once,
-  about 0.3 s to load), so the lab starts quickly after its first run.
+* ``cache=True``: compiled code is kept on disk (about 1 s to compile once, about 0.3 s to load),
+  so the lab starts quickly after its first run. numba needs a *writable* place for it: the
+  ``NUMBA_CACHE_DIR`` directory, ``__pycache__`` beside the sources, or the user's cache
+  directory. When none is writable (``docker run --read-only``, another UID, a read-only
+  site-packages), decorating with ``cache=True`` would raise numba's ``RuntimeError: cannot cache
+  function ... no locator available`` at import. :func:`_choose_cache` then points numba at this
+  user's private directory under the temporary directory, or, when even that cannot be written,
+  compiles without a cache; it logs one line saying which.
 * ``nogil=True``: two sessions of the lab can simulate on two cores at once.
 * ``error_model="numpy"``: a division by zero gives inf or nan, as in numpy, instead of raising
   from compiled code; the kernel turns a non-finite state or torque into a clear end-of-run
@@ -10,16 +16,80 @@
 
 from __future__ import annotations
 
+import logging
+import os
+import stat
+import tempfile
+from typing import Any, Callable
+
+from numba import config as numba_config
 from numba import njit
 
-__all__ = ["compiled", "uncompiled", "JIT_OPTIONS"]
+__all__ = ["compiled", "uncompiled", "JIT_OPTIONS", "CACHE_FALLBACK"]
 
-JIT_OPTIONS = {"cache": True, "nogil": True, "error_model": "numpy"}
+_log = logging.getLogger(__name__)
+
+
+def _probe() -> int:  # pragma: no cover - only decorated, never run
+    """A function of this package's directory: numba finds a cache place for it or for none."""
+    return 0
+
+
+def _cache_is_available() -> bool:
+    """Whether numba has a writable cache place for functions defined beside this file."""
+    try:
+        njit(cache=True)(_probe)
+    except RuntimeError:  # numba's "cannot cache function ... no locator available"
+        return False
+    return True
+
+
+_NO_CACHE = "numba has no writable cache directory, not even a temporary one; compiling without a cache"
+
+
+def _private_temp_dir() -> str | None:
+    """This user's own cache directory under the temporary directory, or ``None``.
+
+    It is reused across starts. numba's cache files are pickles, so the directory must be a real
+    directory owned by this user that nobody else can write; a path someone else prepared is refused.
+    """
+    uid = os.getuid()
+    try:
+        path = os.path.join(tempfile.gettempdir(), f"wmr-lab-numba-{uid}")
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        info = os.lstat(path)
+    except OSError:  # no writable temporary directory either
+        return None
+    if not stat.S_ISDIR(info.st_mode) or info.st_uid != uid or info.st_mode & 0o022:
+        return None
+    return path
+
+
+def _choose_cache() -> tuple[bool, str | None]:
+    """``(cache, fallback)``: whether to cache, and the one-line reason when not numba's usual place."""
+    if _cache_is_available():
+        return True, None
+    path = _private_temp_dir()
+    if path is not None:
+        numba_config.CACHE_DIR = path
+        if _cache_is_available():
+            return True, f"numba has no writable cache directory; caching compiled code in {path} instead"
+    numba_config.CACHE_DIR = ""
+    return False, _NO_CACHE
+
+
+_cache, CACHE_FALLBACK = _choose_cache()
+if CACHE_FALLBACK:
+    _log.warning(CACHE_FALLBACK)
+
+#: The options of every compiled function; ``CACHE_FALLBACK`` is the logged reason when ``cache``
+#: is not numba's usual place (``None`` when it is).
+JIT_OPTIONS: dict[str, Any] = {"cache": _cache, "nogil": True, "error_model": "numpy"}
 
 compiled = njit(**JIT_OPTIONS)
 
 
-def uncompiled(function):
+def uncompiled(function: Callable[..., Any]) -> Callable[..., Any]:
     """The plain Python source of a compiled formula (it runs on whole numpy arrays).
 
     ``function.py_func`` for a numba dispatcher; the function itself under ``NUMBA_DISABLE_JIT=1``,
