@@ -181,21 +181,30 @@ def simulate(scenario: Scenario) -> SimulationResult:
 def warm_up(keep_memory: bool = True) -> float:
     """Prepare the process for fast repeated runs; returns the seconds it took.
 
-    Compiles (or loads from numba's on-disk cache) every kernel path and, with ``keep_memory``,
-    asks glibc to keep freed memory for reuse (:func:`wmr_core.memory.keep_freed_memory`).
+    Compiles (or loads from numba's on-disk cache) every signature a run of the lab reaches, so
+    that no first run compiles (or writes to the cache): both kernel paths, and the array
+    signatures of the compiled formulas that the derived series call through their uncompiled
+    sources (``q_dot`` reaches ``rates_from_trig`` on arrays). ``tests/test_warm_up.py`` checks
+    that nothing is left. With ``keep_memory``, asks glibc to keep freed memory for reuse
+    (:func:`wmr_core.memory.keep_freed_memory`).
     """
     from .trajectories import LineTrajectory
 
     started = time.perf_counter()
     if keep_memory:
         keep_freed_memory()
-    simulate(Scenario(duration=0.01))
-    simulate(
-        Scenario(
-            duration=0.01,
-            trajectory=LineTrajectory(),
-            controller={"kind": "open_loop"},
-            initial={"steering_rate": "consistent"},
-        )
+    runs = (
+        simulate(Scenario(duration=0.01)),
+        simulate(
+            Scenario(
+                duration=0.01,
+                trajectory=LineTrajectory(),
+                controller={"kind": "open_loop"},
+                initial={"steering_rate": "consistent"},
+            )
+        ),
     )
+    for result in runs:
+        for series in ("q_dot", "q_ddot", "multipliers", "kinetic_energy", "power", "ref_theta"):
+            getattr(result, series)
     return time.perf_counter() - started
