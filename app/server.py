@@ -198,6 +198,7 @@ class LabServer:
 
         def loop() -> None:
             tmp = f"{path}.tmp"
+            failing = False  # one log line when writing starts to fail, not four a second
             while True:
                 try:
                     snap = self.stats()
@@ -207,8 +208,13 @@ class LabServer:
                     with open(tmp, "w") as f:
                         json.dump(snap, f)
                     os.replace(tmp, path)
-                except OSError:
-                    log.exception("cannot write stats to %s", path)
+                    if failing:
+                        log.warning("writing stats to %s again", path)
+                    failing = False
+                except OSError as exc:
+                    if not failing:
+                        log.warning("cannot write stats to %s: %s (retrying quietly)", path, exc.strerror or exc)
+                    failing = True
                 if self._stats_stop.wait(interval):
                     return
 
