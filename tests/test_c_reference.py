@@ -15,14 +15,14 @@ import pytest
 from bench.c_reference import CReferenceLoop, compile_library, gcc_path, max_relative_difference, prepare, run_numba
 from wmr_core import Scenario, simulate
 
-pytestmark = pytest.mark.skipif(gcc_path() is None, reason="gcc is not installed: the C reference loop cannot be built")
-
 #: Per column, relative to max(1, the column's largest magnitude).
 TOLERANCE = 1e-9
 
 
 @pytest.fixture(scope="module")
 def c_loop() -> CReferenceLoop:
+    if gcc_path() is None:
+        pytest.skip("gcc is not installed: the C reference loop cannot be built")
     library, _ = compile_library()
     return CReferenceLoop(library)
 

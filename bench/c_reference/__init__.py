@@ -79,8 +79,15 @@ def _writable_build_dir() -> Path:
     return Path(tempfile.gettempdir())  # a read-only checkout still builds
 
 
-def compile_library(gcc: str | None = None) -> tuple[Path, list[str] | None]:
-    """Build the shared library unless this source's build exists.
+def compile_library(gcc: str | None = None, force: bool = False) -> tuple[Path, list[str] | None]:
+    """Build the shared library unless this source's build exists (or ``force``).
+
+    Parameters
+    ----------
+    gcc : str, optional
+        The compiler; default the ``gcc`` on ``PATH``.
+    force : bool
+        Rebuild even when a build of this source and these flags exists.
 
     Returns
     -------
@@ -101,7 +108,7 @@ def compile_library(gcc: str | None = None) -> tuple[Path, list[str] | None]:
         raise FileNotFoundError("gcc")
     out_dir = _writable_build_dir()
     target = out_dir / _library_name(gcc)
-    if target.exists():
+    if target.exists() and not force:
         return target, None
     fd, tmp_name = tempfile.mkstemp(prefix=".wmr_loop-", suffix=".so", dir=out_dir)
     os.close(fd)
