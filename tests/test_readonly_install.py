@@ -1,0 +1,92 @@
+"""The lab starts from a read-only install (``docker run --read-only``, another UID, a read-only
+site-packages), where numba's ``cache=True`` has no writable place for its cache.
+
+Tests run as root, so permission bits restrict nothing: each start runs in a private mount namespace
+(``unshare -m``) where the package sources and ``HOME`` are read-only bind mounts, with
+``NUMBA_CACHE_DIR`` unset. With a writable temporary directory the lab caches there; with none
+(``/tmp`` and ``/var/tmp`` read-only too) it compiles without a cache. Either way it serves HTTP and
+says so in one log line.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.slow
+
+REPO = Path(__file__).resolve().parents[1]
+FALLBACK = "numba has no writable cache directory"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _unshare_works() -> str | None:
+    """``None`` when this process may make a private mount namespace, else why not."""
+    if shutil.which("unshare") is None:
+        return "util-linux's unshare is not installed"
+    probe = subprocess.run(["unshare", "-m", "mount", "--bind", "/tmp", "/tmp"],
+                           capture_output=True, text=True, timeout=30)
+    if probe.returncode != 0:
+        return f"unshare -m with bind mounts is not permitted here: {probe.stderr.strip()}"
+    return None
+
+
+def _serves(port: int, proc: subprocess.Popen, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as reply:
+                return reply.status == 200 and b"<html" in reply.read().lower()
+        except OSError:
+            time.sleep(0.2)
+    return False
+
+
+@pytest.mark.parametrize("writable_tmp", [True, False], ids=["temporary-cache", "no-cache"])
+def test_lab_starts_from_a_read_only_install(tmp_path, writable_tmp):
+    why_not = _unshare_works()
+    if why_not:
+        pytest.skip(why_not)
+    home = Path(os.path.expanduser("~"))
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    read_only = [REPO, home] + ([] if writable_tmp else [Path("/tmp"), Path("/var/tmp")])
+    mounts = " && ".join(f"mount --bind {shlex.quote(str(p))} {shlex.quote(str(p))} && "
+                         f"mount -o remount,ro,bind {shlex.quote(str(p))}" for p in read_only)
+    port = _free_port()
+    # The check that the mounts really are read-only runs inside the namespace, before the lab.
+    check = f"! touch {shlex.quote(str(REPO / 'wmr_core' / '.probe'))} 2>/dev/null"
+    serve = f"exec {shlex.quote(sys.executable)} -m app.cli --host 127.0.0.1 --port {port}"
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONDONTWRITEBYTECODE")}
+    env["TMPDIR"] = str(tmpdir)
+    proc = subprocess.Popen(["unshare", "-m", "sh", "-c", f"{mounts} && {check} && {serve}"], cwd=REPO, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        served = _serves(port, proc, timeout=120)
+    finally:
+        proc.terminate()
+        out, err = proc.communicate(timeout=30)
+    assert served, f"the lab did not serve from a read-only install; rc={proc.returncode}\n{err}"
+    assert "cannot cache function" not in err
+    lines = [line for line in err.splitlines() if FALLBACK in line]
+    assert len(lines) == 1, err
+    if writable_tmp:
+        assert str(tmpdir / f"wmr-lab-numba-{os.getuid()}") in lines[0]
+        assert any((tmpdir / f"wmr-lab-numba-{os.getuid()}").rglob("*.nbi")), "nothing was cached"
+    else:
+        assert "without a cache" in lines[0]
+    assert proc.returncode == 0, err
