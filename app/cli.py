@@ -4,6 +4,25 @@
     wmr-lab --host 0.0.0.0 --port 8080      # all interfaces (the Docker command)
     wmr-lab --scenario my.json              # start sessions from a saved scenario
     wmr-lab simulate SCENARIO.json --out result.csv
+
+Every start-up problem is found before the server runs and printed as one line on stderr, with
+advice that fits it.
+
+Exit statuses of the server
+---------------------------
+0
+    Stopped with Ctrl+C or SIGTERM after it had started.
+2
+    Invalid input: a bad ``--scenario`` file or an option value out of range.
+4
+    The server cannot start: the port is in use, the host cannot be bound (unknown name, not an
+    address of this machine, a port below 1024 without the right), or ``--stats-file`` cannot
+    be written.
+130
+    Interrupted (Ctrl+C) during start-up, before the lab was serving.
+
+``wmr-lab simulate`` has its own statuses (0 completed, 2 invalid input, 3 the run did not
+complete as a valid run): see :mod:`wmr_core.cli`.
 """
 
 from __future__ import annotations
@@ -11,19 +30,46 @@ from __future__ import annotations
 import argparse
 import errno
 import logging
+import os
 import signal
 import socket
 import sys
 import threading
 
-__all__ = ["main", "build_parser", "port_is_free"]
+__all__ = ["main", "build_parser", "port_is_free", "bind_advice", "check_stats_file"]
 
-EXIT_PORT_BUSY = 3
+EXIT_OK = 0
 EXIT_BAD_SCENARIO = 2
+EXIT_CANNOT_START = 4
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for Ctrl+C
+
+EXIT_STATUSES = (
+    "exit status: 0 stopped after start; 2 invalid input (scenario file, option value); "
+    "4 the server cannot start (port in use, host cannot be bound, --stats-file not writable); "
+    "130 interrupted during start-up. 'wmr-lab simulate --help' lists the simulate statuses."
+)
+
+# getaddrinfo's "this name does not resolve" codes; socket.gaierror carries them as errno.
+_UNKNOWN_NAME = {getattr(socket, n) for n in ("EAI_NONAME", "EAI_AGAIN", "EAI_FAIL", "EAI_NODATA") if hasattr(socket, n)}
+
+
+def bind_advice(exc: OSError, port: int) -> str:
+    """What to do about ``exc``, raised by binding ``port``: advice that fits the error.
+
+    A busy port calls for another port; an unknown or foreign host for another ``--host``; a
+    refused low port for a port >= 1024. Anything else gets the general advice of both.
+    """
+    if exc.errno == errno.EADDRINUSE:
+        return "stop the other process or choose another --port"
+    if isinstance(exc, socket.gaierror) or exc.errno in _UNKNOWN_NAME or exc.errno == errno.EADDRNOTAVAIL:
+        return "check the --host value, e.g. 127.0.0.1 or 0.0.0.0"
+    if exc.errno == errno.EACCES and 0 < port < 1024:
+        return "choose a --port >= 1024 (lower ports need administrator rights)"
+    return "check the --host and --port values"
 
 
 def port_is_free(host: str, port: int) -> tuple[bool, str]:
-    """Try to bind (host, port) like the server will; (False, reason) if that fails."""
+    """Try to bind (host, port) like the server will; ``(False, "reason; advice")`` if that fails."""
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     with socket.socket(family, socket.SOCK_STREAM) as sock:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -31,13 +77,37 @@ def port_is_free(host: str, port: int) -> tuple[bool, str]:
             sock.bind((host, port))
         except OSError as exc:
             if exc.errno == errno.EADDRINUSE:
-                return False, f"port {port} on {host} is already in use"
-            return False, f"cannot bind {host}:{port}: {exc.strerror or exc}"
+                reason = f"port {port} on {host} is already in use"
+            else:
+                reason = f"cannot bind {host}:{port}: {exc.strerror or exc}"
+            return False, f"{reason}; {bind_advice(exc, port)}"
     return True, ""
 
 
+def check_stats_file(path: str) -> str | None:
+    """Why the server could not write its counts to ``path``, or ``None`` if it can.
+
+    Checked once at start-up, the same way the writer works (a temporary file beside ``path``,
+    then a rename), so a typo is one line at start and not a failure four times a second.
+    """
+    directory = os.path.dirname(os.path.abspath(path))
+    if os.path.isdir(path):
+        return f"--stats-file: {path} is a directory; give a file name"
+    if not os.path.isdir(directory):
+        return f"--stats-file: the directory {directory} does not exist"
+    probe = f"{path}.tmp"
+    try:
+        with open(probe, "w", encoding="utf-8"):
+            pass
+        os.remove(probe)
+    except OSError as exc:
+        return f"--stats-file: cannot write {path}: {exc.strerror or exc}"
+    return None
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="wmr-lab", description="WMR Trajectory Lab: the tricycle robot in the browser.")
+    parser = argparse.ArgumentParser(prog="wmr-lab", description="WMR Trajectory Lab: the tricycle robot in the browser.",
+                                     epilog=EXIT_STATUSES)
     parser.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; use 0.0.0.0 for all)")
     parser.add_argument("--port", type=int, default=8080, help="TCP port (default 8080); a busy port is an error")
     parser.add_argument("--scenario", metavar="FILE.json", help="scenario every new session starts with")
@@ -47,24 +117,36 @@ def build_parser() -> argparse.ArgumentParser:
                         help="write server-side counts (sessions, scene nodes, threads, runs) as JSON to PATH every 0.25 s")
     parser.add_argument("-v", "--verbose", action="store_true", help="log more")
     sub = parser.add_subparsers(dest="command")
-    sim = sub.add_parser("simulate", help="simulate a scenario file without a browser (wmr_core.cli)")
     try:
+        from wmr_core.cli import EXIT_STATUSES as SIMULATE_STATUSES
         from wmr_core.cli import add_simulate_arguments
 
+        sim = sub.add_parser("simulate", help="simulate a scenario file without a browser (wmr_core.cli)",
+                             epilog=SIMULATE_STATUSES)
         add_simulate_arguments(sim)
     except ImportError as exc:  # the core's CLI is not installed: say so when used
+        sim = sub.add_parser("simulate", help="simulate a scenario file without a browser (wmr_core.cli)")
         sim.add_argument("args", nargs=argparse.REMAINDER)
         sim.set_defaults(_cli_missing=str(exc))
     return parser
 
 
-def _serve(args) -> int:
+def _fail(message: str, status: int) -> int:
+    """Print one line on stderr and return ``status``."""
+    print(f"wmr-lab: {message}", file=sys.stderr)
+    return status
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from wmr_core.errors import ScenarioError, describe_error
+
+    def invalid(field: str, reason: str) -> int:
+        return _fail(f"invalid value: {describe_error(ScenarioError(field, reason))}", EXIT_BAD_SCENARIO)
+
     if args.workers is not None and not 0 <= args.workers <= 64:
-        print(f"wmr-lab: --workers must be between 0 and 64, got {args.workers}", file=sys.stderr)
-        return 2
+        return invalid("--workers", f"must be between 0 and 64, got {args.workers}")
     if not 0 <= args.port <= 65535:
-        print(f"wmr-lab: invalid port {args.port}", file=sys.stderr)
-        return 2
+        return invalid("--port", f"must be between 0 and 65535, got {args.port}")
     scenario = None
     if args.scenario:
         from wmr_core.io import scenario_from_json
@@ -72,43 +154,53 @@ def _serve(args) -> int:
         try:
             with open(args.scenario, encoding="utf-8") as f:
                 scenario = scenario_from_json(f.read())
-        except (OSError, ValueError) as exc:
-            print(f"wmr-lab: cannot use scenario {args.scenario}: {exc}", file=sys.stderr)
-            return EXIT_BAD_SCENARIO
-    if args.port != 0:
-        free, reason = port_is_free(args.host, args.port)
-        if not free:
-            print(f"wmr-lab: {reason}; stop the other process or choose another --port.", file=sys.stderr)
-            return EXIT_PORT_BUSY
+        except OSError as exc:
+            return _fail(f"cannot use scenario {args.scenario}: {exc.strerror or exc}", EXIT_BAD_SCENARIO)
+        except ValueError as exc:
+            return _fail(f"cannot use scenario {args.scenario}: {describe_error(exc)}", EXIT_BAD_SCENARIO)
+    if args.stats_file:  # before the seconds of warm-up, so a typo shows at once
+        problem = check_stats_file(args.stats_file)
+        if problem:
+            return _fail(problem, EXIT_CANNOT_START)
+    free, reason = port_is_free(args.host, args.port)  # port 0 too: the host must be bindable
+    if not free:
+        return _fail(f"{reason}.", EXIT_CANNOT_START)
 
     from .server import LabServer
 
     try:
         lab = LabServer(args.host, args.port, scenario, verbose=args.verbose, workers=args.workers)
     except ValueError as exc:
-        print(f"wmr-lab: the start scenario is not possible: {exc}", file=sys.stderr)
-        return EXIT_BAD_SCENARIO
-    if args.port != 0 and lab.port != args.port:  # viser moved to another port: refuse
-        got = lab.port
-        lab.stop()
-        print(f"wmr-lab: port {args.port} on {args.host} is already in use (viser offered {got}); "
-              "stop the other process or choose another --port.", file=sys.stderr)
-        return EXIT_PORT_BUSY
-    if args.stats_file:
-        lab.write_stats_periodically(args.stats_file)
-    print(f"WMR Trajectory Lab: {lab.url}  (default run in {lab.initial_run_s * 1e3:.0f} ms; Ctrl+C to stop)", flush=True)
-
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        return _fail(f"the start scenario is not possible: {describe_error(exc)}", EXIT_BAD_SCENARIO)
+    except OSError as exc:  # the bind failed after all (a race with another process)
+        return _fail(f"cannot start the server on {args.host}:{args.port}: {exc.strerror or exc}; "
+                     f"{bind_advice(exc, args.port)}.", EXIT_CANNOT_START)
     try:
+        if args.port != 0 and lab.port != args.port:  # viser moved to another port: refuse
+            return _fail(f"port {args.port} on {args.host} is already in use (viser offered {lab.port}); "
+                         "stop the other process or choose another --port.", EXIT_CANNOT_START)
+        stop = threading.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+        if args.stats_file:
+            lab.write_stats_periodically(args.stats_file)
+        print(f"WMR Trajectory Lab: {lab.url}  (default run in {lab.initial_run_s * 1e3:.0f} ms; Ctrl+C to stop)",
+              flush=True)
         stop.wait()
-    finally:
+    finally:  # also on a Ctrl+C that came before the handlers above were installed
         lab.stop()
-    return 0
+    return EXIT_OK
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``wmr-lab``: returns the exit status (see the module docstring)."""
+    try:  # the parser already imports the core (numba): all of start-up is under this guard
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl+C during start-up (imports, kernel warm-up): no traceback
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -116,9 +208,9 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "_cli_missing", None):
             print(f"wmr-lab simulate: wmr_core.cli is not available ({args._cli_missing})", file=sys.stderr)
             return 2
-        from wmr_core.cli import run_simulate
+        from wmr_core.cli import run_quietly, run_simulate
 
-        return int(run_simulate(args) or 0)
+        return run_quietly(lambda: int(run_simulate(args) or 0))
     return _serve(args)
 
 

@@ -1,28 +1,157 @@
-"""wmr-lab's command line: busy port, bad scenario file, the simulate subcommand, static files."""
+"""wmr-lab's command line: start-up failures (one line, advice that fits, their own exit status),
+Ctrl+C during start-up, bad scenario file, the simulate subcommand, static files.
+
+The start-up tests run the real command in a subprocess and bind only loopback addresses; an
+unknown host is a ``.invalid`` name, which never resolves (RFC 2606).
+"""
 
 from __future__ import annotations
 
+import errno
+import logging
+import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
-from app.cli import EXIT_BAD_SCENARIO, EXIT_PORT_BUSY, main, port_is_free
+from app.cli import EXIT_BAD_SCENARIO, EXIT_CANNOT_START, EXIT_INTERRUPTED, bind_advice, check_stats_file, main, port_is_free
 
 REPO = Path(__file__).resolve().parents[1]
+BUSY_PORT_ADVICE = "stop the other process or choose another --port"
+HOST_ADVICE = "check the --host value"
 
 
-def test_busy_port_exits_with_clear_message(capsys):
+def wait_until(predicate, timeout: float, what: str):
+    """Poll ``predicate`` until truthy (returned) or fail after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while not (value := predicate()):
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.005)
+    return value
+
+
+def wmr_lab(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "app.cli", *args], cwd=REPO, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def assert_one_clear_line(proc: subprocess.CompletedProcess, status: int) -> str:
+    """The process exited with ``status`` and said why in exactly one line, without a traceback."""
+    assert proc.returncode == status, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("wmr-lab: "), proc.stderr
+    return lines[0]
+
+
+def test_busy_port_exits_with_clear_message():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         s.listen()
         port = s.getsockname()[1]
         assert port_is_free("127.0.0.1", port)[0] is False
-        assert main(["--host", "127.0.0.1", "--port", str(port)]) == EXIT_PORT_BUSY
-    err = capsys.readouterr().err
-    assert "already in use" in err and str(port) in err
+        line = assert_one_clear_line(wmr_lab("--host", "127.0.0.1", "--port", str(port)), EXIT_CANNOT_START)
+    assert "already in use" in line and str(port) in line and BUSY_PORT_ADVICE in line
+
+
+def test_unknown_host_gets_host_advice_not_port_advice():
+    line = assert_one_clear_line(wmr_lab("--host", "no-such-host.invalid", "--port", "0"), EXIT_CANNOT_START)
+    assert "no-such-host.invalid" in line and HOST_ADVICE in line
+    assert "another --port" not in line
+
+
+@pytest.mark.parametrize(
+    "exc, port, advice",
+    [
+        (OSError(errno.EADDRINUSE, "Address already in use"), 8080, BUSY_PORT_ADVICE),
+        (OSError(errno.EADDRNOTAVAIL, "Cannot assign requested address"), 8080, HOST_ADVICE),
+        (socket.gaierror(socket.EAI_NONAME, "Name or service not known"), 8080, HOST_ADVICE),
+        (PermissionError(errno.EACCES, "Permission denied"), 80, "choose a --port >= 1024"),
+    ],
+    ids=["busy", "not-this-machine", "unknown-name", "low-port"],
+)
+def test_bind_advice_fits_the_error(exc, port, advice):
+    # Root may bind low ports and only loopback may be bound here, so these errors are built.
+    assert advice in bind_advice(exc, port)
+    for other in {BUSY_PORT_ADVICE, HOST_ADVICE, "choose a --port >= 1024"} - {advice}:
+        assert other not in bind_advice(exc, port)
+
+
+@pytest.mark.parametrize("where", ["missing-dir", "is-a-dir"])
+def test_unusable_stats_file_is_one_line_at_start_up(tmp_path, where):
+    path = tmp_path / "no-such-dir" / "stats.json" if where == "missing-dir" else tmp_path
+    assert check_stats_file(str(path)) is not None
+    line = assert_one_clear_line(wmr_lab("--port", "0", "--stats-file", str(path)), EXIT_CANNOT_START)
+    assert "--stats-file" in line and str(path.parent if where == "missing-dir" else path) in line
+    assert check_stats_file(str(tmp_path / "stats.json")) is None
+    assert not list(tmp_path.iterdir()), "the check leaves no file behind"
+
+
+def test_stats_writer_logs_a_failure_once_not_every_interval(tmp_path, caplog):
+    from app.server import LabServer
+    from wmr_core import Scenario
+
+    folder = tmp_path / "stats"
+    folder.mkdir()
+    path = folder / "s.json"
+    lab = LabServer("127.0.0.1", 0, Scenario(duration=1.0))
+    calls = []
+    stats = lab.stats
+    lab.stats = lambda: calls.append(1) or stats()  # counts the writer's loops
+    try:
+        with caplog.at_level(logging.WARNING, logger="app.server"):
+            lab.write_stats_periodically(str(path), interval=0.05)
+            wait_until(path.exists, 20, "the first stats file")
+            path.unlink()
+            folder.rmdir()  # from now on every write fails
+            wait_until(lambda: any("cannot write stats" in r.getMessage() for r in caplog.records), 20, "the warning")
+            seen = len(calls)
+            wait_until(lambda: len(calls) >= seen + 5, 20, "five more failed writes")
+            folder.mkdir()
+            wait_until(path.exists, 20, "the stats file written again")
+    finally:
+        lab.stop()
+    failures = [r for r in caplog.records if "cannot write stats" in r.getMessage()]
+    assert len(failures) == 1 and failures[0].exc_info is None
+    assert any("again" in r.getMessage() for r in caplog.records)
+
+
+def _start_lab(*args: str) -> subprocess.Popen:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen([sys.executable, "-m", "app.cli", "--port", "0", *args], cwd=REPO, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_ctrl_c_during_start_up_exits_quietly():
+    proc = _start_lab()
+    try:
+        # numba's LLVM library is mapped once the start-up has begun (imports, then warm-up and
+        # the first run, most of a second): interrupt there, before the lab serves.
+        wait_until(lambda: "llvmlite" in Path(f"/proc/{proc.pid}/maps").read_text(), 60, "the start-up to begin")
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert "WMR Trajectory Lab: http" not in out, "interrupted too late: the lab was already serving"
+    assert proc.returncode == EXIT_INTERRUPTED, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+
+
+def test_ctrl_c_after_start_up_stops_with_status_0():
+    proc = _start_lab()
+    try:
+        wait_until(lambda: "WMR Trajectory Lab: http" in proc.stdout.readline(), 120, "the lab to serve")
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0 and "Traceback" not in err, err
 
 
 def test_bad_scenario_file_exits_clearly(tmp_path, capsys):
@@ -30,6 +159,17 @@ def test_bad_scenario_file_exits_clearly(tmp_path, capsys):
     bad.write_text("{ nope")
     assert main(["--port", "0", "--scenario", str(bad)]) == EXIT_BAD_SCENARIO
     assert "cannot use scenario" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, field", [(("--workers", "99"), "--workers"), (("--port", "70000"), "--port")])
+def test_bad_option_is_invalid_input_naming_it(args, field):
+    line = assert_one_clear_line(wmr_lab(*args), EXIT_BAD_SCENARIO)
+    assert line.startswith(f"wmr-lab: invalid value: {field}: must be between")
+
+
+def test_help_lists_the_exit_statuses():
+    text = wmr_lab("--help").stdout
+    assert all(f"{code} " in text for code in ("0", "2", "4", "130"))
 
 
 def test_simulate_subcommand_is_delegated_to_wmr_core(tmp_path):
