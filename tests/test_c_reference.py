@@ -14,6 +14,7 @@ import pytest
 
 from bench.c_reference import CReferenceLoop, compile_library, gcc_path, max_relative_difference, prepare, run_numba
 from wmr_core import Scenario, simulate
+from wmr_core.trajectories import LineTrajectory
 
 #: Per column, relative to max(1, the column's largest magnitude).
 TOLERANCE = 1e-9
@@ -51,6 +52,22 @@ def test_c_loop_records_what_the_kernel_records(c_loop: CReferenceLoop, name: st
     for label, a, b in zip(("state", "torques", "nu_dot"), numba_out, c_out):
         diff = max_relative_difference(a[:c_rows], b[:c_rows])
         assert diff <= TOLERANCE, f"{name}: {label} differs by {diff:.3g} (relative)"
+
+
+def test_c_loop_flushes_what_the_kernel_flushes(c_loop: CReferenceLoop) -> None:
+    """A long line: the decaying error falls below the kernel's flush threshold, and both loops
+    set the same entries to exactly zero (a relative tolerance alone cannot see a value of 1e-200)."""
+    inputs = prepare(Scenario(duration=200.0, trajectory=LineTrajectory()))
+    numba_out, c_out = inputs.outputs(), inputs.outputs()
+    numba_rows, _ = run_numba(inputs, numba_out)
+    c_rows, _ = c_loop.run(inputs, c_out)
+
+    assert c_rows == numba_rows
+    # precondition: the steering angle decays to zero and is flushed there
+    assert np.any(numba_out[0][:, 3] == 0.0), "the scenario no longer reaches the flush threshold"
+    for label, a, b in zip(("state", "torques", "nu_dot"), numba_out, c_out):
+        assert max_relative_difference(a, b) <= TOLERANCE, label
+        assert np.array_equal(a == 0.0, b == 0.0), f"{label}: the loops flush different entries to zero"
 
 
 def test_c_loop_on_simulate_inputs_reproduces_simulate(c_loop: CReferenceLoop) -> None:

@@ -24,7 +24,7 @@ import numpy as np
 
 from wmr_core import Scenario
 from wmr_core.kernel import MODE_TRACKING, N_STATE, STATUS_COMPLETED, STATUS_NOT_FINITE, STATUS_STEERING_LIMIT
-from wmr_core.kernel import run_closed_loop
+from wmr_core.kernel import FLUSH_BELOW, flush_tiny, run_closed_loop
 from wmr_core.reduced import RC
 from wmr_core.simulation import initial_conditions
 
@@ -164,6 +164,7 @@ def prepare(scenario: Scenario) -> LoopInputs:
     n = scenario.n_control_steps
     t = np.arange(n + 1) * scenario.dt
     derivs = np.ascontiguousarray(scenario.trajectory.evaluate(t), dtype=np.float64)
+    flush_tiny(derivs.reshape(-1))  # as simulate() hands the kernel its reference
     state0, _, _ = initial_conditions(scenario, derivs[:, 0])
     return LoopInputs(
         c_plant=np.ascontiguousarray(scenario.plant_vehicle().reduced_constants()),
@@ -211,7 +212,7 @@ class CReferenceLoop:
         fn.restype = ctypes.c_long
         fn.argtypes = [
             _DOUBLES, _DOUBLES, ctypes.c_double, ctypes.c_double, ctypes.c_double,
-            _DOUBLES, _DOUBLES, ctypes.c_double, ctypes.c_long, ctypes.c_double,
+            _DOUBLES, _DOUBLES, ctypes.c_double, ctypes.c_long, ctypes.c_double, ctypes.c_double,
             ctypes.c_long, _DOUBLES, _DOUBLES, _DOUBLES, ctypes.POINTER(ctypes.c_int),
         ]
         self._fn = fn
@@ -228,7 +229,7 @@ class CReferenceLoop:
         n_recorded = self._fn(
             _ptr(inputs.c_plant, len(RC)), _ptr(inputs.c_ctrl, len(RC)), inputs.lam, inputs.k_s, inputs.eps,
             _ptr(inputs.ref.reshape(-1), 4 * rows * 2), _ptr(inputs.state0, N_STATE), inputs.dt, inputs.n_sub,
-            inputs.alpha_limit, inputs.n, _ptr(out_state, rows, N_STATE), _ptr(out_tau, rows, 2),
+            inputs.alpha_limit, FLUSH_BELOW, inputs.n, _ptr(out_state, rows, N_STATE), _ptr(out_tau, rows, 2),
             _ptr(out_nu_dot, rows, 2), ctypes.byref(self._status),
         )
         status = self._status.value

@@ -15,6 +15,10 @@
  * gcc -O2 fuses them into one glibc sincos call, as wmr_core/_sincos.py does by hand.
  *
  * Plant state (9 doubles): x, y, theta, alpha, u, alpha_dot, phi_f, phi_r, phi_l.
+ *
+ * Like the kernel, the loop sets values below flush_below (wmr_core.kernel.FLUSH_BELOW) to
+ * exactly zero where the kernel does: the state after each RK4 step, the torques and the
+ * recorded accelerations, so that a decaying error never reaches the slow subnormal floats.
  */
 #include <math.h>
 
@@ -32,6 +36,9 @@ enum { N_STATE = 9 };
 /* The number of reduced constants and state entries this build expects (checked by Python). */
 int wmr_n_constants(void) { return C_COUNT; }
 int wmr_n_state(void) { return N_STATE; }
+
+/* v, or exactly 0.0 when |v| < below (NaN and inf pass unchanged): the kernel's _flushed. */
+static double flushed(double v, double below) { return fabs(v) < below ? 0.0 : v; }
 
 /* ---- reduced dynamics (wmr_core/reduced.py) ----------------------------------------------- */
 
@@ -104,7 +111,7 @@ static void rates_at(const double *c, double theta, double alpha, double u, doub
 /* _rk4_step: one classical RK4 step of length h, in place on s (trig of s given).
  * Writes the first stage's (u_dot, alpha_ddot): the accelerations at the start of the step. */
 static void rk4_step(const double *c, double *s, double sin_t, double cos_t, double sin_a, double cos_a,
-                     double tau_f, double tau_alpha, double h, double *u_dot, double *alpha_ddot)
+                     double tau_f, double tau_alpha, double h, double below, double *u_dot, double *alpha_ddot)
 {
     double k1[N_STATE], k2[N_STATE], k3[N_STATE], k4[N_STATE];
     double theta = s[2], alpha = s[3], u = s[4], alpha_dot = s[5];
@@ -115,7 +122,7 @@ static void rk4_step(const double *c, double *s, double sin_t, double cos_t, dou
     rates_at(c, theta + h * k3[2], alpha + h * k3[3], u + h * k3[4], alpha_dot + h * k3[5], tau_f, tau_alpha, k4);
     double w = h / 6.0;
     for (int i = 0; i < N_STATE; i++)
-        s[i] += w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        s[i] = flushed(s[i] + w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]), below);
     *u_dot = k1[4];
     *alpha_ddot = k1[5];
 }
@@ -188,17 +195,19 @@ static void tracking_law_trig(const double *c, double lam, double k_s, double ep
  * ref: (4, n + 1, 2) C order, the reference and its first three derivatives at t_k = k dt.
  * state0: (9,). out_state (n + 1, 9), out_tau (n + 1, 2), out_nu_dot (n + 1, 2): row k holds
  * the state at t_k, the torques held from t_k and the accelerations at t_k.
+ * flush_below: FLUSH_BELOW of the kernel (0.0 flushes nothing). The caller flushes ref.
  * Returns the number of complete rows written; *status gets a STATUS_* code.
  */
 long wmr_run_tracking(const double *c_plant, const double *c_ctrl, double lam, double k_s, double eps,
                       const double *ref, const double *state0, double dt, long n_sub, double alpha_limit,
-                      long n, double *out_state, double *out_tau, double *out_nu_dot, int *status)
+                      double flush_below, long n, double *out_state, double *out_tau, double *out_nu_dot,
+                      int *status)
 {
     double s[N_STATE];
     double h = dt / (double)n_sub;
     long stride = 2 * (n + 1); /* from one derivative's rows to the next */
     for (int i = 0; i < N_STATE; i++)
-        s[i] = state0[i];
+        s[i] = flushed(state0[i], flush_below);
     for (long k = 0; k <= n; k++) {
         for (int i = 0; i < N_STATE; i++) {
             out_state[k * N_STATE + i] = s[i];
@@ -220,6 +229,8 @@ long wmr_run_tracking(const double *c_plant, const double *c_ctrl, double lam, d
             *status = STATUS_NOT_FINITE;
             return k;
         }
+        tau_f = flushed(tau_f, flush_below);
+        tau_alpha = flushed(tau_alpha, flush_below);
         out_tau[2 * k] = tau_f;
         out_tau[2 * k + 1] = tau_alpha;
         double u_dot, alpha_ddot;
@@ -230,13 +241,13 @@ long wmr_run_tracking(const double *c_plant, const double *c_ctrl, double lam, d
             alpha_ddot = r[5];
         } else {
             double ignored_u, ignored_a;
-            rk4_step(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, &u_dot, &alpha_ddot);
+            rk4_step(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, flush_below, &u_dot, &alpha_ddot);
             for (long j = 1; j < n_sub; j++)
-                rk4_step(c_plant, s, sin(s[2]), cos(s[2]), sin(s[3]), cos(s[3]), tau_f, tau_alpha, h, &ignored_u,
-                         &ignored_a);
+                rk4_step(c_plant, s, sin(s[2]), cos(s[2]), sin(s[3]), cos(s[3]), tau_f, tau_alpha, h, flush_below,
+                         &ignored_u, &ignored_a);
         }
-        out_nu_dot[2 * k] = u_dot;
-        out_nu_dot[2 * k + 1] = alpha_ddot;
+        out_nu_dot[2 * k] = flushed(u_dot, flush_below);
+        out_nu_dot[2 * k + 1] = flushed(alpha_ddot, flush_below);
     }
     *status = STATUS_COMPLETED;
     return n + 1;
