@@ -83,7 +83,8 @@ def main() -> int:
         print(f"bench_c_reference: {exc}", file=sys.stderr)
         return 1
     print(f"compiler: {_gcc_version(gcc)}")
-    print("compiled: " + " ".join(command))
+    print("compiled: " + " ".join(command))  # into a temporary name, then renamed atomically
+    print(f"library: {library}")
 
     compile_s = warm_up(keep_memory=False)
     kept = keep_freed_memory()  # as the lab server runs
