@@ -13,18 +13,23 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-__all__ = ["decimate_indices", "PlotData", "plot_data_from_result", "PlotsPanel", "POINT_BUDGET"]
+__all__ = ["decimate_indices", "PlotData", "plot_data_from_result", "PlotsPanel", "POINT_BUDGET", "FORCE_SIGNS"]
 
 POINT_BUDGET = 2000  # points per series sent to the browser
 
-# Physical meaning of the multipliers (physics spec §0, §3).
-MULTIPLIER_LABELS = (
-    "λ1 front traction along e_w [N]",
-    "λ2 front lateral force along e_wn [N]",
-    "λ3 right rear rolling [N]",
-    "λ4 left rear rolling [N]",
-    "λ5 (−λ5 = rear lateral force) [N]",
+# The chart shows the contact forces, not the bare multipliers: the ground's force is −Aᵀλ, so
+# each force is ± its multiplier (docs/physics.md §2 "Signs of the multipliers"). Sign and label
+# sit in one table so that they cannot drift apart; CSV/JSON exports keep the multipliers λ.
+MULTIPLIER_SERIES = (
+    (-1.0, "front traction −λ1, along e_w [N]"),
+    (+1.0, "front lateral λ2, along e_wn (left +) [N]"),
+    (-1.0, "right rear rolling −λ3, along e_t [N]"),
+    (-1.0, "left rear rolling −λ4, along e_t [N]"),
+    (-1.0, "rear lateral −λ5, along e_n (left +) [N]"),
 )
+MULTIPLIER_LABELS = tuple(label for _, label in MULTIPLIER_SERIES)
+#: Multiply the columns of ``SimulationResult.multipliers`` by these to get the plotted forces.
+FORCE_SIGNS = np.array([sign for sign, _ in MULTIPLIER_SERIES])
 COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd")
 
 
@@ -61,7 +66,7 @@ class PlotData:
 
     torques: tuple[np.ndarray, ...]
     error: tuple[np.ndarray, ...]
-    multipliers: tuple[np.ndarray, ...]
+    multipliers: tuple[np.ndarray, ...]  # t, then the contact forces ``FORCE_SIGNS * λ`` [N]
     steering: tuple[np.ndarray, ...]
     duration: float
     n_points: int  # largest series length sent
@@ -80,6 +85,8 @@ def _drivers(result):
 def plot_data_from_result(result, budget: int = POINT_BUDGET) -> PlotData:
     """Decimated chart data of one run.
 
+    The multipliers chart holds the contact forces ``FORCE_SIGNS * λ`` (front traction −λ1, front
+    lateral λ2, rear rolling −λ3, −λ4, rear lateral −λ5), each labelled with its sign.
     Only recorded (or cheap) series are read at full length. The multipliers (closed forms on
     q, q_dot, q_ddot) are computed on ``result.subsample(idx)`` only, where ``idx`` keeps a uniform
     grid plus each bucket's extremes of the series the multipliers follow (see ``_drivers``).
@@ -107,8 +114,8 @@ def plot_data_from_result(result, budget: int = POINT_BUDGET) -> PlotData:
     idx = decimate_indices(t, _drivers(result), budget // 2)
     if len(t) > budget // 2:
         idx = np.union1d(idx, np.linspace(0, len(t) - 1, budget // 2).astype(np.intp))
-    mult = np.asarray(result.subsample(idx).multipliers)
-    out["multipliers"] = (t[idx].copy(),) + tuple(_clean(mult[:, i]) for i in range(mult.shape[1]))
+    forces = np.asarray(result.subsample(idx).multipliers) * FORCE_SIGNS
+    out["multipliers"] = (t[idx].copy(),) + tuple(_clean(forces[:, i]) for i in range(forces.shape[1]))
     n_max = max(n_max, len(idx))
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(duration=duration, n_points=n_max, **out)
@@ -138,7 +145,7 @@ class PlotsPanel:
     SPECS = {
         "torques": ("Torques [N m]", ("τ_f drive", "τ_α steering")),
         "error": ("Tracking error [m]", ("|e| simulated", "ideal e(t) (19)")),
-        "multipliers": ("Constraint forces: multipliers λ1..λ5 [N]", MULTIPLIER_LABELS),
+        "multipliers": ("Contact forces from the multipliers λ1..λ5 [N]", MULTIPLIER_LABELS),
         "steering": ("Steering angle α [rad] and speed u [m/s]", ("α steering [rad]", "u speed [m/s]")),
     }
 

@@ -8,7 +8,7 @@ import viser
 
 from ..static_files import read_static_text
 
-# Paper's predictions (physics spec §5): example 1 tau_f = r_f M_uu(0) a, tau_alpha = 0; example 2 zero torques.
+# Paper's predictions (docs/physics.md §5a, §5b): example 1 tau_f = r_f M_uu(0) a, tau_alpha = 0; example 2 zero torques.
 PAPER_TORQUES = {"Example 1": (2.95, 0.0), "Example 2": (0.0, 0.0)}
 EXAMPLES = {
     "Example 1": "line from rest, a = 0.5 m/s² (ε = 0.05)",
@@ -23,7 +23,7 @@ def paper_example(name: str):
 
     initial = InitialError(lateral=0.0, longitudinal=0.0, heading=0.0)
     if name == "Example 1":
-        # From rest the tracking law needs eps >= 0.05 (spec §6.2, §9).
+        # From rest the tracking law needs eps >= 0.05 (docs/physics.md §6.2, §9 "Trajectories").
         return Scenario(trajectory=LineTrajectory(v0=0.0, accel=0.5), initial=initial,
                         controller=ControllerConfig(eps=0.05), duration=10.0)
     if name == "Example 2":
