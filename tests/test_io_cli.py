@@ -117,8 +117,17 @@ def test_json_export_is_strict_json(short_result):
 
 
 # ---- command line ------------------------------------------------------------------------------
-def wmr(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "wmr_core", *args], capture_output=True, text=True, timeout=120)
+def wmr(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "wmr_core", *args], capture_output=True, text=True, timeout=120,
+                          cwd=cwd)
+
+
+def assert_one_clear_line(proc: subprocess.CompletedProcess, status: int) -> str:
+    """Exit ``status`` and exactly one line on stderr, without a traceback."""
+    assert proc.returncode == status, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    return lines[0]
 
 
 def test_cli_simulates_the_default_scenario_and_writes_csv(tmp_path):
@@ -162,7 +171,55 @@ def test_cli_reports_a_run_that_ended_early(tmp_path):
     path = tmp_path / "rest.json"
     save_scenario(Scenario(trajectory=LineTrajectory(v0=0.0, accel=0.5), duration=3.0), path)
     proc = wmr("simulate", str(path))
-    assert proc.returncode == 3 and "steering limit" in proc.stdout + proc.stderr or "non-finite" in proc.stdout
+    assert proc.returncode == 3, proc.stderr
+    assert "steering limit" in proc.stdout or "non-finite" in proc.stdout
+
+
+@pytest.mark.parametrize("status, code", [("completed", 0), ("steering_limit", 3), ("reversed", 3), ("anything_new", 3)])
+def test_cli_status_3_for_every_run_that_did_not_complete(monkeypatch, capsys, status, code):
+    # Any status but "completed" is 3, including ones added later (a run that drove backwards).
+    import dataclasses
+
+    import wmr_core.cli as cli
+
+    real = cli.simulate
+    monkeypatch.setattr(cli, "simulate", lambda s: dataclasses.replace(real(s), status=status))
+    assert cli.main(["simulate", "--duration", "0.5"]) == code
+    assert status in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["run.txt", "run.html", "run"])
+def test_cli_rejects_an_unknown_output_extension(tmp_path, name):
+    proc = wmr("simulate", "--duration", "0.5", "--out", name, cwd=tmp_path)
+    line = assert_one_clear_line(proc, 2)
+    assert line.startswith("wmr-lab: invalid value: --out:") and ".csv" in line and ".json" in line
+    assert not list(tmp_path.iterdir()), "nothing is written"
+
+
+def test_cli_out_dash_is_csv_on_stdout_and_the_summary_on_stderr(tmp_path):
+    proc = wmr("simulate", "--duration", "2", "--out", "-", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    rows = list(csv.reader(io.StringIO(proc.stdout)))
+    assert tuple(rows[0]) == RESULT_COLUMNS
+    table = np.array(rows[1:], dtype=float)
+    assert table.shape[1] == len(RESULT_COLUMNS) and table[-1, 0] == pytest.approx(2.0)
+    assert "final |e|" in proc.stderr and "final |e|" not in proc.stdout
+    assert not list(tmp_path.iterdir()), "no file named '-'"
+
+
+@pytest.mark.parametrize("args", [("schema",), ("simulate", "--duration", "2", "--out", "-")], ids=["schema", "simulate"])
+def test_cli_closed_stdout_exits_quietly(args):
+    # The reader is gone before the child writes (it still imports numba): a sure broken pipe.
+    proc = subprocess.Popen([sys.executable, "-m", "wmr_core", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "BrokenPipe" not in err
+
+
+def test_cli_help_lists_the_exit_statuses():
+    text = wmr("simulate", "--help").stdout + wmr("--help").stdout
+    assert all(f"{code} " in text for code in ("0", "2", "3", "130", "141"))
 
 
 def test_cli_missing_file_and_schema(tmp_path):

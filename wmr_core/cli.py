@@ -4,29 +4,70 @@ Runs one closed-loop simulation and prints a short summary (final and peak error
 The browser lab's entry point (:mod:`app.cli`) adds this as its ``simulate`` subcommand;
 ``python -m wmr_core simulate ...`` runs it without the app.
 
-Bad files or values print one clear line on stderr and exit with status 2; a run that ends early
-(diverged, steering limit) still writes its output and exits with status 3.
+``--out`` takes a ``.csv`` or ``.json`` file, or ``-`` for CSV on standard output (the summary then
+goes to standard error, so the CSV can be piped).
+
+Exit statuses
+-------------
+0
+    The run completed (or the schema was printed).
+2
+    Invalid input: a file that cannot be read, a value out of range, an unknown ``--out``
+    extension, an output that cannot be written. One line on stderr names the field.
+3
+    The run did not complete as a valid run (its status is not ``completed``: it diverged, hit
+    the steering limit, drove backwards, ...). Its output is still written.
+130
+    Interrupted (Ctrl+C).
+141
+    Standard output was closed early (``... | head``): the rest is dropped quietly.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
+from typing import Callable
 
 from pydantic import ValidationError
 
+from .errors import ScenarioError, describe_error
 from .io import ScenarioFileError, load_scenario, result_to_csv, result_to_json, save_scenario, scenario_json_schema
 from .scenario import Scenario
 from .simulation import simulate
 from .trajectories import CircleTrajectory, LineTrajectory, SplineTrajectory
 
-__all__ = ["add_simulate_arguments", "run_simulate", "add_schema_arguments", "run_schema", "build_parser", "main"]
+__all__ = [
+    "add_simulate_arguments",
+    "run_simulate",
+    "add_schema_arguments",
+    "run_schema",
+    "build_parser",
+    "main",
+    "run_quietly",
+    "output_format",
+    "EXIT_STATUSES",
+]
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
-EXIT_ENDED_EARLY = 3
+EXIT_NOT_COMPLETED = 3
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for Ctrl+C
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a reader that left early
+
+#: ``--out`` suffixes and what they write; ``-`` is CSV on standard output.
+OUTPUT_FORMATS = {".csv": "csv", ".json": "json"}
+STDOUT = "-"
+
+#: The ``--help`` epilog; the module docstring says the same at more length.
+EXIT_STATUSES = (
+    "exit status: 0 the run completed; 2 invalid input (one line on stderr names the field); "
+    "3 the run did not complete as a valid run (status other than 'completed'; output still written); "
+    "130 interrupted; 141 standard output closed early"
+)
 
 _TRAJECTORIES = {"line": LineTrajectory, "circle": CircleTrajectory, "spline": SplineTrajectory}
 
@@ -34,11 +75,12 @@ _TRAJECTORIES = {"line": LineTrajectory, "circle": CircleTrajectory, "spline": S
 def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``simulate`` subcommand's arguments."""
     parser.add_argument("scenario", nargs="?", type=Path, help="scenario JSON file (default: the lab's default scenario)")
-    parser.add_argument("--out", "-o", type=Path, help="write the time series here (.csv, or .json for JSON)")
+    parser.add_argument("--out", "-o", metavar="FILE|-",
+                        help="write the time series here: FILE.csv, FILE.json, or - for CSV on stdout (summary on stderr)")
     parser.add_argument("--trajectory", choices=sorted(_TRAJECTORIES), help="replace the trajectory by this kind with its defaults")
     parser.add_argument("--lam", "--lambda", dest="lam", type=float, help="the controller's λ [1/s]")
     parser.add_argument("--duration", type=float, help="run length [s]")
-    parser.add_argument("--controller", choices=["tracking", "open_loop"], help="tracking law (spec §6.2) or the paper's open-loop route")
+    parser.add_argument("--controller", choices=["tracking", "open_loop"], help="tracking law (docs/physics.md §6) or the paper's open-loop route")
     parser.add_argument("--rate", type=float, help="control rate [Hz]")
     parser.add_argument("--payload", type=float, help="mass at c unknown to the controller [kg]")
     parser.add_argument("--steering-rate", help="initial steering rate: reference, consistent or a number [rad/s]")
@@ -82,35 +124,62 @@ def _format_summary(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def output_format(out: str) -> str:
+    """``"csv"`` or ``"json"`` for an ``--out`` value; raises :class:`ScenarioError` otherwise.
+
+    ``-`` is CSV on standard output. A file's format follows its extension, never a guess:
+    writing CSV into ``run.txt`` or ``run.html`` would hide a typo.
+    """
+    if out == STDOUT:
+        return "csv"
+    suffix = Path(out).suffix.lower()
+    if suffix in OUTPUT_FORMATS:
+        return OUTPUT_FORMATS[suffix]
+    known = ", ".join(OUTPUT_FORMATS)
+    got = f"'{suffix}'" if suffix else "none"
+    raise ScenarioError("--out", f"extension must be one of {known}, or - for CSV on standard output; got {got}")
+
+
+def _input_error(exc: BaseException) -> int:
+    """Print the one line of an input error; returns :data:`EXIT_BAD_INPUT`."""
+    if isinstance(exc, ScenarioFileError):  # already says which file and why
+        print(f"wmr-lab: {exc}".replace("\n", " "), file=sys.stderr)
+    else:
+        print(f"wmr-lab: invalid value: {describe_error(exc)}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
 def run_simulate(args: argparse.Namespace) -> int:
-    """Run the ``simulate`` subcommand; returns the exit status."""
+    """Run the ``simulate`` subcommand; returns the exit status (see the module docstring)."""
     try:
+        fmt = output_format(args.out) if args.out else None
         scenario = _scenario_from_args(args)
         result = simulate(scenario)
-    except ScenarioFileError as exc:
-        print(f"wmr-lab: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except ValidationError as exc:
-        errors = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()[:8])
-        print(f"wmr-lab: invalid value: {errors}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except (ScenarioFileError, ScenarioError, ValidationError) as exc:
+        return _input_error(exc)
     except ValueError as exc:  # ReferenceInvalid, PaperModelError, budgets
-        print(f"wmr-lab: cannot run this scenario: {exc}", file=sys.stderr)
+        print(f"wmr-lab: cannot run this scenario: {describe_error(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    to_stdout = args.out == STDOUT
+    text = (result_to_json(result) if fmt == "json" else result_to_csv(result)) if fmt else None
     try:
-        if args.out:
-            text = result_to_json(result) if args.out.suffix.lower() == ".json" else result_to_csv(result)
-            args.out.write_text(text, encoding="utf-8")
+        if text is not None and not to_stdout:
+            Path(args.out).write_text(text, encoding="utf-8")
         if args.save_scenario:
             save_scenario(scenario, args.save_scenario)
     except OSError as exc:
         print(f"wmr-lab: cannot write output: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     summary = result.summary()
-    print(json.dumps(summary, indent=2) if args.json else _format_summary(summary))
-    if args.out:
+    # With the CSV on stdout the summary must not mix into it: it goes to stderr.
+    report = sys.stderr if to_stdout else sys.stdout
+    if to_stdout:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    print(json.dumps(summary, indent=2) if args.json else _format_summary(summary), file=report)
+    if args.out and not to_stdout:
         print(f"wrote {args.out}", file=sys.stderr)
-    return EXIT_ENDED_EARLY if result.ended_early else EXIT_OK
+    return EXIT_OK if result.status == "completed" else EXIT_NOT_COMPLETED
 
 
 def add_schema_arguments(parser: argparse.ArgumentParser) -> None:
@@ -130,13 +199,34 @@ def run_schema(args: argparse.Namespace) -> int:
 
 def build_parser(prog: str = "python -m wmr_core") -> argparse.ArgumentParser:
     """The headless parser (``simulate`` and ``schema``)."""
-    parser = argparse.ArgumentParser(prog=prog, description="WMR Trajectory Lab, headless.")
+    parser = argparse.ArgumentParser(prog=prog, description="WMR Trajectory Lab, headless.", epilog=EXIT_STATUSES)
     sub = parser.add_subparsers(dest="command", required=True)
-    add_simulate_arguments(sub.add_parser("simulate", help="run one closed-loop simulation"))
+    add_simulate_arguments(sub.add_parser("simulate", help="run one closed-loop simulation", epilog=EXIT_STATUSES))
     add_schema_arguments(sub.add_parser("schema", help="print the JSON Schema of scenario files"))
     return parser
 
 
+def run_quietly(command: Callable[[], int]) -> int:
+    """Run a command-line ``command`` and return its status, turning the two ways a terminal
+    user ends a command early into a quiet exit instead of a traceback.
+
+    Ctrl+C gives :data:`EXIT_INTERRUPTED`. A closed standard output (``... | head``) gives
+    :data:`EXIT_BROKEN_PIPE`; as the ``signal`` module's "Note on SIGPIPE" advises, stdout is
+    pointed at devnull first, so the interpreter's own flush at exit cannot fail again.
+    """
+    try:
+        status = command()
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at exit
+        return status
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
+
+
 def main(argv: list[str] | None = None) -> int:
+    """``python -m wmr_core``: returns the exit status (see the module docstring)."""
     args = build_parser().parse_args(argv)
-    return run_simulate(args) if args.command == "simulate" else run_schema(args)
+    return run_quietly(lambda: run_simulate(args) if args.command == "simulate" else run_schema(args))
