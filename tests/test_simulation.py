@@ -265,6 +265,38 @@ def test_open_loop_route_with_a_payload_keeps_a_steady_error():
         assert r.error_norm[at(r, 10.0):].max() == pytest.approx(expected, rel=0.05)
 
 
+# ---- long runs: the kernel's cost does not depend on how small the error has become -------------
+def _subnormal_count(x: np.ndarray) -> int:
+    return int(np.count_nonzero((np.abs(x) < np.finfo(float).tiny) & (x != 0)))
+
+
+@pytest.mark.parametrize(
+    "scenario",
+    [
+        Scenario(trajectory=LineTrajectory(), duration=600.0),
+        Scenario(
+            trajectory=LineTrajectory(),
+            duration=400.0,
+            controller=ControllerConfig(kind="open_loop"),
+            initial=InitialError(steering_rate="consistent"),
+        ),
+    ],
+    ids=["tracking", "open_loop"],
+)
+def test_long_line_run_records_no_subnormal_floats(scenario):
+    """On a line the error decays as e^(-λt) towards exact zeros: after ~350 s it would reach the
+    subnormal floats, on which every operation is a slow CPU assist. The kernel flushes values
+    below FLUSH_BELOW (far below any physical scale) to zero, so none is ever recorded."""
+    from wmr_core.kernel import FLUSH_BELOW
+
+    r = simulate(scenario)
+    assert r.status == "completed"
+    # precondition: the decaying steering angle did get below the flush threshold
+    assert np.any(r.state[:, 3] == 0.0) and np.abs(r.state[: at(r, 10.0), 3]).max() > FLUSH_BELOW
+    for name in ("state", "tau", "nu_dot"):
+        assert _subnormal_count(getattr(r, name)) == 0, name
+
+
 # ---- runs that go wrong end with a reason --------------------------------------------------------
 def test_from_rest_with_small_eps_diverges_with_a_reason():
     """§6.2: from rest with a 0.3 m offset, ε = 1e-3 demands huge steering torque and diverges."""

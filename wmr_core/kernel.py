@@ -35,6 +35,8 @@ __all__ = [
     "STATUS_COMPLETED",
     "STATUS_NOT_FINITE",
     "STATUS_STEERING_LIMIT",
+    "FLUSH_BELOW",
+    "flush_tiny",
     "run_closed_loop",
 ]
 
@@ -47,6 +49,35 @@ MODE_OPEN_LOOP = 1  # the paper's route: torques computed on the planned state, 
 STATUS_COMPLETED = 0
 STATUS_NOT_FINITE = 1
 STATUS_STEERING_LIMIT = 2
+
+#: Magnitude below which the kernel sets a value to exactly zero (SI units: m, rad, m/s, rad/s,
+#: N m, m/s², rad/s²). Why: a decaying tracking error reaches the subnormal floats (below
+#: 2.2e-308) after a few hundred seconds, and every operation on a subnormal costs a CPU
+#: microcode assist, which made a 600 s line 10x slower than thirty 20 s ones. Why this value
+#: cannot change the physics: 1e-100 is 65 orders of magnitude below the Planck length, and it
+#: is 84 orders below the rounding error of any O(1) quantity, so it vanishes from every sum
+#: with such a quantity anyway; a value this small matters only in products of such values,
+#: terms that are zero in every sense. Why not 1e-300: the formulas multiply up to three small
+#: quantities (``u u̇* T²`` in line 7 of the law, docs/physics.md §6.2), and
+#: (1e-100)³ = 1e-300 is still a normal float, so no intermediate goes subnormal either.
+FLUSH_BELOW = 1e-100
+
+
+@compiled
+def _flushed(v):
+    """``v``, or exactly 0.0 when ``|v| <`` :data:`FLUSH_BELOW` (NaN and inf pass unchanged)."""
+    return 0.0 if abs(v) < FLUSH_BELOW else v
+
+
+@compiled
+def flush_tiny(a):
+    """Set the entries of the 1-D array ``a`` below :data:`FLUSH_BELOW` to zero, in place.
+
+    The caller flushes the kernel's input arrays (reference, plan) once, so that the loop never
+    reads a subnormal float either.
+    """
+    for i in range(a.shape[0]):
+        a[i] = _flushed(a[i])
 
 
 @compiled
@@ -86,7 +117,7 @@ def _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h):
     k4 = _rates_at(c, theta + h * k3[2], alpha + h * k3[3], u + h * k3[4], alpha_dot + h * k3[5], tau_f, tau_alpha)
     w = h / 6.0
     for i in literal_unroll((0, 1, 2, 3, 4, 5, 6, 7, 8)):
-        s[i] += w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        s[i] = _flushed(s[i] + w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
     return k1[4], k1[5]
 
 
@@ -183,6 +214,8 @@ def run_closed_loop(
     n = out_state.shape[0] - 1
     h = dt / n_sub
     s = state0.copy()
+    for i in range(N_STATE):
+        s[i] = _flushed(s[i])
     for k in range(n + 1):
         for i in range(N_STATE):
             out_state[k, i] = s[i]
@@ -200,6 +233,8 @@ def run_closed_loop(
             tau_f, tau_alpha = _planned_torque(c_ctrl, lam, eps, planned, ref, k, n)
         if not (np.isfinite(tau_f) and np.isfinite(tau_alpha)):
             return k, STATUS_NOT_FINITE
+        tau_f = _flushed(tau_f)
+        tau_alpha = _flushed(tau_alpha)
         out_tau[k, 0] = tau_f
         out_tau[k, 1] = tau_alpha
         if k == n:  # last sample: its accelerations only
@@ -207,6 +242,6 @@ def run_closed_loop(
             u_dot, alpha_ddot = rates[4], rates[5]
         else:
             u_dot, alpha_ddot = _rk4_steps(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub)
-        out_nu_dot[k, 0] = u_dot
-        out_nu_dot[k, 1] = alpha_ddot
+        out_nu_dot[k, 0] = _flushed(u_dot)
+        out_nu_dot[k, 1] = _flushed(alpha_ddot)
     return n + 1, STATUS_COMPLETED

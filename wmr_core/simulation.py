@@ -20,6 +20,7 @@ from .kernel import (
     STATUS_COMPLETED,
     STATUS_NOT_FINITE,
     STATUS_STEERING_LIMIT,
+    flush_tiny,
     run_closed_loop,
 )
 from .memory import keep_freed_memory
@@ -85,6 +86,14 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     return state0, e0, e0_dot
 
 
+def _kernel_input(a: np.ndarray) -> np.ndarray:
+    """``a`` as a C-contiguous float array with its tiny entries set to zero (see
+    :data:`wmr_core.kernel.FLUSH_BELOW`): the compiled loop then never reads a subnormal float."""
+    a = np.ascontiguousarray(a, dtype=float)
+    flush_tiny(a.reshape(-1))  # a view of the contiguous array: flushes ``a`` itself
+    return a
+
+
 def _reason(status: int, t_end: float, scenario: Scenario) -> str | None:
     if status == STATUS_NOT_FINITE:
         return f"the state or the torques became non-finite at t = {t_end:.3f} s: the run diverged"
@@ -138,6 +147,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
         pose = reference_pose(plan, scenario.vehicle, t_plan, theta0=float(state0[2]))
         planned = np.column_stack([pose.r, pose.theta, pose.alpha, pose.u, pose.alpha_dot])
 
+    kernel_ref, planned = _kernel_input(kernel_ref), _kernel_input(planned)
     out_state = np.empty((n + 1, N_STATE))
     out_tau = np.empty((n + 1, 2))
     out_nu_dot = np.empty((n + 1, 2))
