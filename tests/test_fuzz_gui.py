@@ -6,6 +6,9 @@ the handle's type, then the update callbacks run synchronously, so an exception 
 handler fails the example). Afterwards the session must be idle within a bounded time, every
 notification must be one of the expected, user-facing kinds (no "Internal error", no crashed
 simulation), and the run on screen must match its Run marker.
+
+Every test gets its own server and session (function-scoped ``lab``): a run that failed in one
+test must not be counted against the next (it once was, with one session per module).
 """
 
 from __future__ import annotations
@@ -13,8 +16,9 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+import os
 import pathlib
-import sys
+import textwrap
 import time
 from types import SimpleNamespace
 
@@ -24,11 +28,11 @@ import viser
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # for `bench`
-
-from app.session import Session, run_marker  # noqa: E402
-from tests.app_fakes import FakeClient  # noqa: E402
-from wmr_core import Scenario, simulate  # noqa: E402
+from app.session import Session, run_marker
+from bench.viser_ws import ViserClient, parse_run_marker
+from tests.app_fakes import FakeClient
+from tests.helpers import lab_at_baseline, wait_for
+from wmr_core import Scenario, simulate
 
 IDLE_TIMEOUT = 30.0  # s: every case ends (a result or a message) well within this
 EXPECTED_TITLES = {"Invalid input", "Invalid scenario", "Scenario not possible", "Run ended early", "Scenario loaded"}
@@ -46,17 +50,16 @@ EXTREME_FLOATS = st.sampled_from(
 ANY_FLOAT = st.one_of(EXTREME_FLOATS, st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6))
 
 
-@pytest.fixture(scope="module")
-def lab():
-    """One viser server, one Session with the real simulate(); handles by label."""
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    client = FakeClient(server)
+@pytest.fixture()
+def lab(viser_server):
+    """This test's own viser server and Session with the real simulate(); handles by label."""
+    client = FakeClient(viser_server)
     session = Session(client, Scenario(), simulate_fn=simulate, playback_fps=120.0)
     assert session.wait_idle(60)
-    handles = {h.label: h for h in server.gui._gui_input_handle_from_uuid.values()}
-    yield SimpleNamespace(server=server, client=client, session=session, handles=handles)
+    handles = {h.label: h for h in viser_server.gui._gui_input_handle_from_uuid.values()}
+    yield SimpleNamespace(server=viser_server, client=client, session=session, handles=handles,
+                          scenario=Scenario())
     session.close()
-    server.stop()
 
 
 def _inputs(handles, kind):
@@ -99,8 +102,8 @@ def _check(lab, n_notes_before: int) -> None:
 def _restore(lab) -> None:
     s = lab.session
     with s.form.quietly():
-        s.form.load(Scenario())
-    s.wait_idle(IDLE_TIMEOUT)
+        s.form.load(lab.scenario)
+    assert s.wait_idle(IDLE_TIMEOUT), "session did not settle after the restore"
 
 
 def _ops(handles):
@@ -119,11 +122,6 @@ def _ops(handles):
                "Download run CSV", "Download run JSON", "Save scenario JSON"]
     button_op = st.tuples(st.just("click"), st.sampled_from(buttons), st.none())
     return st.lists(st.one_of(slider_op, slider_op, dropdown_op, checkbox_op, button_op), min_size=1, max_size=8)
-
-
-@pytest.fixture(scope="module")
-def ops(lab):
-    return _ops(lab.handles)
 
 
 def test_fuzz_controls(lab):
@@ -284,37 +282,23 @@ def test_fuzz_scrub(lab):
 
 # -- clients leaving mid-run and mid-download (real LabServer, real websocket clients) ----
 def _slow_simulate(scenario):
-    time.sleep(0.25)
+    time.sleep(0.25)  # a run long enough to leave in the middle of it
     return simulate(scenario)
 
 
-@pytest.fixture()
-def real_lab():
-    from app.server import LabServer
-
-    lab = LabServer("127.0.0.1", 0, simulate_fn=_slow_simulate, warm_up=False)
-    yield lab
-    lab.stop()
-
-
-def _settled(lab, timeout=15.0):
-    deadline = time.monotonic() + timeout
-    st_ = lab.stats()
-    while time.monotonic() < deadline:
-        st_ = lab.stats()
-        if (st_["sessions"] == 0 and st_["sessions_closing"] == 0 and st_["viser_clients"] == 0 and st_["scene_nodes"] == 0
-                and st_["sessions_with_threads"] == 0 and st_["pool_ready"] == 0 and st_["pool_busy"] == 0
-                and st_["session_objects"] == 0):  # freed too, not only closed (app/memory.py)
-            return st_
-        time.sleep(0.05)
-    raise AssertionError(f"lab did not return to baseline: {st_}")
-
-
 @pytest.mark.parametrize("how", ["close", "abort"])
-def test_client_leaving_mid_run_and_mid_download_leaves_nothing(real_lab, how):
-    from bench.viser_ws import ViserClient, parse_run_marker
-
+def test_client_leaving_mid_run_and_mid_download_leaves_nothing(make_lab, how):
+    real_lab = make_lab(simulate_fn=_slow_simulate)
     url = f"ws://127.0.0.1:{real_lab.port}"
+
+    def runs_started() -> int:
+        return sum(s.worker.stats.started for s in list(real_lab.sessions.values()))
+
+    async def until(pred, what: str, timeout: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout
+        while not pred():
+            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            await asyncio.sleep(0.005)
 
     async def scenario():
         other = ViserClient(url, name="other")
@@ -325,13 +309,14 @@ def test_client_leaving_mid_run_and_mid_download_leaves_nothing(real_lab, how):
             await c.connect()
             await c.wait_for_value("Run", lambda v: parse_run_marker(v) is not None, timeout=30)
             if step == "run":
+                started = runs_started()
                 await c.set_value("λ", 3.3)  # a 0.25 s run starts ...
-                await asyncio.sleep(0.05)
+                await until(lambda: runs_started() > started, "the run to start")
             else:
                 await c.set_value("Duration [s]", 60.0)
                 await c.wait_for_value("Run", lambda v: (parse_run_marker(v) or (0,))[0] >= 2, timeout=30)
                 await c.click("Download run JSON")  # a large download starts ...
-                await asyncio.sleep(0.01)
+                await asyncio.sleep(0.01)  # an offset into the download, not a wait for a state
             await (c.abort() if how == "abort" else c.close())  # ... and the client leaves
         # The other client is undisturbed: its next change is answered.
         await other.set_value("λ", 4.4)
@@ -340,5 +325,40 @@ def test_client_leaving_mid_run_and_mid_download_leaves_nothing(real_lab, how):
         await other.close()
 
     asyncio.run(scenario())
-    st_ = _settled(real_lab)
+    st_ = wait_for(lambda: (lambda st: lab_at_baseline(st) and st)(real_lab.stats()), 15,
+                   "the lab back at its baseline")
     assert st_["sessions_closed"] == 3 and st_["pool_threads_alive"] == st_["pool_size"]
+
+
+# -- test isolation -----------------------------------------------------------------------
+LEAK_PROBE = textwrap.dedent(
+    """
+    import viser
+    from tests.test_fuzz_gui import _check, _click, lab  # the real fixture, with its real scope
+
+    def test_1_a_run_fails(lab, monkeypatch):
+        def overflow(scenario):
+            raise OverflowError("injected")  # as a huge omega once did, before the core checked it
+
+        monkeypatch.setattr(lab.session, "_simulate", overflow)  # undone after this test
+        upload = lab.handles["Load scenario JSON"]
+        upload._impl.value = viser.UploadedFile(name="x.json", content=b'{"controller": {"lam": 3.0}}')
+        _click(upload)
+        assert lab.session.wait_idle(30)
+        assert lab.session.worker.stats.failed == 1
+
+    def test_2_starts_clean(lab):
+        _check(lab, 0)
+    """
+)
+
+
+def test_a_failed_run_does_not_leak_into_the_next_test(pytester, monkeypatch):
+    """Two tests in a row on the real ``lab`` fixture: the second sees none of the first's
+    failed run (with a module-scoped session it saw ``worker.stats.failed == 1``)."""
+    root = str(pathlib.Path(__file__).resolve().parents[1])
+    monkeypatch.setenv("PYTHONPATH", root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    pytester.makepyfile(test_leak_probe=LEAK_PROBE)
+    result = pytester.runpytest_subprocess("-p", "tests.conftest", "-p", "no:cacheprovider", "-q",
+                                           "-p", "no:random_order")
+    result.assert_outcomes(passed=2)

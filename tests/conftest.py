@@ -1,0 +1,93 @@
+"""Fixtures shared by the test modules. Each is function-scoped unless it holds nothing a test
+can change: every test gets its own servers and sessions, so no test depends on which ran
+before it (the suite can run shuffled: ``pytest -p random_order --random-order``)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import pytest
+import viser
+
+from bench.browser import CHROMIUM
+if TYPE_CHECKING:
+    from app.server import LabServer
+
+pytest_plugins = ["pytester"]  # runs a small suite in a subprocess (test isolation checks)
+
+
+@pytest.fixture()
+def viser_server() -> Iterator[viser.ViserServer]:
+    """A fresh viser server on a free loopback port (a few ms to start)."""
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield server
+    server.stop()
+
+
+@pytest.fixture()
+def make_lab() -> Iterator[Callable[..., LabServer]]:
+    """Factory of real ``LabServer``\\ s on free loopback ports, all stopped after the test.
+
+    Keyword arguments go to ``LabServer``; ``warm_up`` defaults to False (the kernels are
+    compiled once per process by the first run anyway)."""
+    from app.server import LabServer
+
+    labs: list[LabServer] = []
+
+    def make(**kw) -> LabServer:
+        kw.setdefault("warm_up", False)
+        lab = LabServer("127.0.0.1", 0, **kw)
+        labs.append(lab)
+        return lab
+
+    yield make
+    for lab in labs:
+        lab.stop()
+
+
+# -- the browser ---------------------------------------------------------------------------
+def _playwright_sync():
+    """playwright's sync API; on CI a missing browser or package fails, elsewhere it skips."""
+    if os.environ.get("CI"):
+        import playwright.sync_api as sync_api
+
+        assert Path(CHROMIUM).exists(), f"CI needs Debian's chromium at {CHROMIUM} (scripts/test.sh installs it)"
+        return sync_api
+    sync_api = pytest.importorskip("playwright.sync_api")
+    if not Path(CHROMIUM).exists():  # pragma: no cover
+        pytest.skip(f"Debian's chromium is not installed at {CHROMIUM} (scripts/test.sh installs it)")
+    return sync_api
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """One headless Chromium context per module. It keeps no state a test relies on: each test
+    opens its own pages (``new_page``) on its own server."""
+    from bench.browser import launch_chromium
+
+    sync_api = _playwright_sync()
+    with sync_api.sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
+        ctx = launch_chromium(p, profile, viewport={"width": 1400, "height": 900}, accept_downloads=True)
+        yield ctx
+        ctx.close()
+
+
+@pytest.fixture()
+def new_page(browser):
+    """Factory of browser pages at a URL, all closed after the test."""
+    pages = []
+
+    def open_page(url: str):
+        page = browser.new_page()
+        pages.append(page)
+        page.goto(url)
+        return page
+
+    yield open_page
+    for page in pages:
+        if not page.is_closed():
+            page.close()

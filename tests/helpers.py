@@ -1,0 +1,59 @@
+"""Helpers shared by the app tests (imported by ``tests/conftest.py`` and the test modules).
+
+Every wait in the tests is :func:`wait_for`: a condition polled until a deadline, never a
+fixed sleep, so a slow or busy machine only makes a test slower, not wrong.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+
+def wait_for(predicate: Callable[[], Any], timeout: float = 10.0, what: str = "condition",
+             interval: float = 0.02) -> Any:
+    """Poll ``predicate`` until it returns something truthy, and return that.
+
+    Parameters
+    ----------
+    predicate
+        Called repeatedly; an exception counts as "not yet" (state that is still being built,
+        a DOM node not yet there) and is shown if the deadline passes.
+    timeout
+        Seconds until the wait fails.
+    what
+        What is waited for, for the failure message.
+    interval
+        Seconds between polls.
+
+    Returns
+    -------
+    Any
+        The first truthy value of ``predicate()``.
+
+    Raises
+    ------
+    AssertionError
+        When the deadline passes first; the message names ``what`` and the last value seen.
+    """
+    deadline = time.monotonic() + timeout
+    last: Any = None
+    while True:
+        try:
+            last = predicate()
+        except Exception as exc:  # noqa: BLE001 - retried until the deadline, then reported
+            last = exc
+        else:
+            if last:
+                return last
+        if time.monotonic() >= deadline:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what} (last: {last!r})")
+        time.sleep(interval)
+
+
+def lab_at_baseline(stats: dict) -> bool:
+    """True when a LabServer's ``stats()`` show no session left: none open, closing or still in
+    memory, no viser client, scene node, session thread or queued simulation."""
+    return (stats["sessions"] == 0 and stats["sessions_closing"] == 0 and stats["viser_clients"] == 0
+            and stats["scene_nodes"] == 0 and stats["sessions_with_threads"] == 0 and stats["pool_ready"] == 0
+            and stats["pool_busy"] == 0 and stats["session_objects"] == 0)
