@@ -1,0 +1,60 @@
+# The README's two set-up commands:
+#   make run                 # creates .venv, installs the lab, starts it on its default scenario
+#   make test                # installs the test extras (and Debian's chromium), runs the checks and the suite
+# Pass options through ARGS:  make run ARGS="--port 9000"   make test ARGS="-q tests/test_params.py"
+#
+# Why a virtual environment: current distributions (Debian 12, Ubuntu 23.04+, Fedora 38+) refuse
+# `pip install` into the system Python (PEP 668, "externally-managed-environment").
+# Why stamps and --no-build-isolation: pip's build isolation downloads the build backend on every
+# install. The backend is installed into .venv once; the package is reinstalled only when
+# pyproject.toml is newer than its stamp. So once installed, both commands work offline.
+
+PYTHON ?= python3
+VENV ?= .venv
+ARGS ?=
+
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip --disable-pip-version-check
+# pyproject.toml's [build-system] requires (tests/test_make.py keeps the two equal)
+BUILD_REQUIRES := "setuptools>=68" "wheel"
+CHROMIUM := /usr/bin/chromium
+
+.PHONY: run test check
+
+run: $(VENV)/.installed
+	$(VENV)/bin/wmr-lab $(ARGS)
+
+# numba keeps compiled kernels in .numba_cache, not in __pycache__ beside the sources.
+test: $(VENV)/.installed-test $(CHROMIUM) check
+	NUMBA_CACHE_DIR="$${NUMBA_CACHE_DIR:-$(CURDIR)/.numba_cache}" $(PY) -m pytest $(ARGS)
+
+# The static checks that `make test` runs before the suite. The lint and type checks go here.
+check: $(VENV)/.installed-test
+	@:
+
+$(PY):
+	$(PYTHON) -m venv $(VENV) || { rm -rf $(VENV); \
+	  echo "make: '$(PYTHON) -m venv' failed; on Debian or Ubuntu: sudo apt-get install python3-venv" >&2; exit 1; }
+
+$(VENV)/.build-backend: | $(PY)
+	$(PIP) install -q $(BUILD_REQUIRES)
+	touch $@
+
+$(VENV)/.installed: pyproject.toml $(VENV)/.build-backend
+	$(PIP) install -q --no-build-isolation -e .
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml $(VENV)/.build-backend
+	$(PIP) install -q --no-build-isolation -e ".[test]"
+	touch $@ $(VENV)/.installed
+
+# The browser tests drive Debian's Chromium; playwright's own browser download is never used.
+$(CHROMIUM):
+	@if command -v apt-get >/dev/null; then \
+	  echo "installing Debian's chromium for the browser tests"; \
+	  SUDO=""; [ "$$(id -u)" -eq 0 ] || SUDO="sudo"; \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium >/dev/null; \
+	else \
+	  echo "make: no apt-get; install Chromium as $(CHROMIUM) to run the browser tests" >&2; \
+	fi

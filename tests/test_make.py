@@ -1,0 +1,94 @@
+"""The README's set-up commands (``make run``, ``make test``) and their offline promise.
+
+The Makefile installs into a virtual environment (current distributions refuse ``pip install`` into
+the system Python), reinstalls only when ``pyproject.toml`` is newer than its stamp, and installs
+without build isolation, so that once installed nothing needs the network. The real check runs
+``make test`` on a clone: once to install, then with pip's index disabled (``PIP_NO_INDEX=1``).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+MAKEFILE = (REPO / "Makefile").read_text()
+INNER_ARGS = "ARGS=-q -p no:cacheprovider tests/test_params.py"
+
+needs_make = pytest.mark.skipif(shutil.which("make") is None, reason="GNU make is not installed")
+
+
+def _make(cwd: Path, *args: str, **env: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["make", "--no-print-directory", *args], cwd=cwd, env={**os.environ, **env},
+                          capture_output=True, text=True, timeout=900)
+
+
+def test_build_requires_are_pyproject_s():
+    tomllib = pytest.importorskip("tomllib")
+    declared = tomllib.loads((REPO / "pyproject.toml").read_text())["build-system"]["requires"]
+    line = re.search(r"^BUILD_REQUIRES := (.*)$", MAKEFILE, re.M).group(1)
+    assert sorted(re.findall(r'"([^"]+)"', line)) == sorted(declared)
+
+
+def test_ci_runs_the_readme_test_command():
+    ci = (REPO / ".ci" / "run").read_text()
+    assert re.search(r"^exec make test\b", ci, re.M), ci
+    start_here = (REPO / "README.md").read_text().split("## Start here", 1)[1].split("\n## ", 1)[0]
+    commands = re.findall(r"```bash\n(.*?)```", start_here, re.S)
+    assert [c.strip() for c in commands] == ["make run", "make test"]
+
+
+@pytest.fixture(scope="module")
+def clone(tmp_path_factory) -> Path:
+    """A git clone with this tree's Makefile and a venv that sees the installed dependencies."""
+    base = tmp_path_factory.mktemp("make")
+    clone = base / "repo"
+    subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True, timeout=120)
+    shutil.copy(REPO / "Makefile", clone / "Makefile")
+    # --system-site-packages: the dependencies are already on this machine, so the test needs no
+    # download but the build backend's; a fresh `python3 -m venv` is what the Makefile itself makes.
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(clone / ".venv")],
+                   check=True, timeout=120)
+    return clone
+
+
+@needs_make
+@pytest.mark.slow
+def test_second_run_installs_nothing_and_needs_no_network(clone):
+    first = _make(clone, "test", INNER_ARGS)
+    assert first.returncode == 0, first.stdout + first.stderr
+    assert "--no-build-isolation" in first.stdout
+    stamp = clone / ".venv" / ".installed-test"
+    installed_at = stamp.stat().st_mtime_ns
+
+    second = _make(clone, "test", INNER_ARGS, PIP_NO_INDEX="1")
+    assert second.returncode == 0, second.stdout + second.stderr
+    assert "pip" not in second.stdout, second.stdout  # no install at all
+    assert "passed" in second.stdout
+    assert stamp.stat().st_mtime_ns == installed_at
+
+    # A changed pyproject.toml reinstalls, still offline: the build backend is in the venv.
+    os.utime(clone / "pyproject.toml")
+    again = _make(clone, "test", INNER_ARGS, PIP_NO_INDEX="1")
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "install -q --no-build-isolation -e" in again.stdout
+    assert stamp.stat().st_mtime_ns > installed_at
+
+
+@needs_make
+def test_run_starts_the_lab_from_the_venv_and_passes_args(tmp_path):
+    (tmp_path / "Makefile").write_text(MAKEFILE)
+    (tmp_path / "pyproject.toml").write_text("")
+    venv = tmp_path / ".venv"
+    (venv / "bin").mkdir(parents=True)
+    for name in ("python", ".build-backend", ".installed"):
+        (venv / ("bin" if name == "python" else "") / name).touch()
+    dry = _make(tmp_path, "-n", "run", "ARGS=--port 9000")
+    assert dry.returncode == 0, dry.stderr
+    assert dry.stdout.split() == [".venv/bin/wmr-lab", "--port", "9000"]  # installed: no pip
