@@ -20,6 +20,8 @@ import time
 import numpy as np
 import viser
 
+from app.session import run_marker
+
 
 def _spin(seconds: float) -> None:
     end = time.perf_counter() + seconds
@@ -81,7 +83,7 @@ class _Session:
             self.n += 1
             try:
                 self.path.points = segs
-                self.run.value = f"#{self.n} λ={v:g}"
+                self.run.value = run_marker(self.n, v)
             except Exception:
                 return
 

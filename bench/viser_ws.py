@@ -53,6 +53,8 @@ import websockets.exceptions
 import zstandard
 from websockets.typing import Subprotocol
 
+from app.session import run_marker  # noqa: F401 - re-exported: the one marker format, parsed below
+
 try:  # Used only to derive message-type sets and the protocol version.
     import viser
     import viser._messages as _vm
@@ -653,14 +655,9 @@ def summarize_ms(values_s: List[float]) -> Dict[str, float]:
     }
 
 
-def format_run_marker_value(v: float) -> str:
-    """Best guess at how the app prints λ in its Run marker; the benchmarks
-    parse the marker back to a float rather than relying on this."""
-    return f"{v:g}"
-
-
 def parse_run_marker(text: Any) -> Optional[Tuple[int, float]]:
-    """Parse ``#<n> λ=<value>`` (extra text after the value is tolerated)."""
+    """Invert :func:`app.session.run_marker` (``#<n> λ=<value>``), the app's one definition of
+    the marker; extra text after the value is tolerated. None for anything else."""
     if not isinstance(text, str) or not text.startswith("#"):
         return None
     try:
