@@ -1,1 +1,1 @@
-"""Benchmarks and load tools for the WMR Trajectory Lab (see issue 4)."""
+"""Benchmarks and load tools for the WMR Trajectory Lab (run from the repository root as `python -m bench.<tool>`)."""

@@ -18,10 +18,7 @@ import signal
 import sys
 import threading
 import time
-from pathlib import Path
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def snapshot(lab, closed_stats: dict | None = None) -> dict:

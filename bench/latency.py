@@ -11,7 +11,7 @@ the marker after every other scene and plot message of the run).
     python -m bench.latency --target mini   # the stand-in app
     python -m bench.latency --url ws://127.0.0.1:8080 --server-pid 1234
 
-Targets (issue 4): p50 <= 50 ms, p95 <= 100 ms.  Exit status 0 when met.
+Targets: p50 <= 50 ms, p95 <= 100 ms.  Exit status 0 when met.
 """
 
 from __future__ import annotations
@@ -22,13 +22,10 @@ import collections
 import json
 import sys
 import time
-from pathlib import Path
 from typing import Any, Dict, List
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import (  # noqa: E402
+from bench.common import (
     ProcMonitor,
     add_server_args,
     finish,
@@ -37,7 +34,7 @@ from bench.common import (  # noqa: E402
     grid_values,
     values_match,
 )
-from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms  # noqa: E402
+from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms
 
 TARGET_P50_MS = 50.0
 TARGET_P95_MS = 100.0

@@ -23,7 +23,7 @@ CPU% (100 % = one core) and RSS come from psutil on the server pid.
     python -m bench.load --sessions 10 --seconds 10
     python -m bench.load --target lab-stats    # + server-side counts
 
-Targets (issue 4): pooled p95 send->marker <= 500 ms with N = 30; nothing
+Targets: pooled p95 send->marker <= 500 ms with N = 30; nothing
 queues without bound (latency in the last third of the run not above
 2x the first third + 100 ms; every session drains within 2 s; no change lost);
 no session ever sees another's values.
@@ -40,15 +40,12 @@ import os
 import random
 import sys
 import time
-from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 import psutil
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import (  # noqa: E402
+from bench.common import (
     ProcMonitor,
     add_server_args,
     distinct_values,
@@ -56,7 +53,7 @@ from bench.common import (  # noqa: E402
     fmt_pcts,
     server_under_test,
 )
-from bench.viser_ws import ViserClient, parse_run_marker, percentile, summarize_ms  # noqa: E402
+from bench.viser_ws import ViserClient, parse_run_marker, percentile, summarize_ms
 
 TARGET_P95_MS = 500.0
 DRAIN_LIMIT_S = 2.0

@@ -12,7 +12,7 @@ presses the button again (Pause).
     python -m bench.playback               # the real lab, 5 s
     python -m bench.playback --target mini
 
-Targets (issue 4: "pose updates streamed at 60 frames per second with a small,
+Targets ("pose updates streamed at 60 frames per second with a small,
 constant message size"): pose frames/s >= 54 (90 % of 60), median bytes per
 pose frame <= 4 KiB, and the 95th percentile <= 3x the median (constant size).
 """
@@ -26,14 +26,11 @@ import json
 import re
 import sys
 import time
-from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import ProcMonitor, add_server_args, finish, server_under_test  # noqa: E402
-from bench.viser_ws import (  # noqa: E402
+from bench.common import ProcMonitor, add_server_args, finish, server_under_test
+from bench.viser_ws import (
     GuiElement,
     ViserClient,
     parse_run_marker,

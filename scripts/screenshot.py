@@ -1,8 +1,9 @@
-#!/usr/bin/env python
 """Take the README screenshot of the lab from a real (headless) Chromium.
 
-    python scripts/screenshot.py                       # -> static/screenshot.png
-    python scripts/screenshot.py --out shot.png --trajectory spline --width 1600 --height 1300
+Run from the repository root (it imports ``bench``):
+
+    python -m scripts.screenshot                       # -> static/screenshot.png
+    python -m scripts.screenshot --out shot.png --trajectory spline --width 1600 --height 1300
 
 Starts the lab in-process on a free loopback port, opens it in Debian's Chromium, waits until
 the run is on screen and the 3D view has painted the paths, optionally starts playback, and
@@ -17,14 +18,9 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+from bench.browser import CHROMIUM, launch_chromium
 
-FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--enable-unsafe-swiftshader",
-]
+REPO = Path(__file__).resolve().parents[1]
 
 
 def main() -> int:
@@ -34,7 +30,7 @@ def main() -> int:
     ap.add_argument("--width", type=int, default=1500)
     ap.add_argument("--height", type=int, default=1300)  # tall enough to show the first chart
     ap.add_argument("--time", type=float, default=2.5, help="playback time shown [s]")
-    ap.add_argument("--chromium", default="/usr/bin/chromium")
+    ap.add_argument("--chromium", default=CHROMIUM)
     args = ap.parse_args()
 
     from playwright.sync_api import sync_playwright
@@ -44,8 +40,8 @@ def main() -> int:
     lab = LabServer("127.0.0.1", 0)
     try:
         with sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
-            ctx = p.chromium.launch_persistent_context(profile, executable_path=args.chromium, args=FLAGS, headless=True,
-                                                       viewport={"width": args.width, "height": args.height})
+            ctx = launch_chromium(p, profile, executable=args.chromium,
+                                  viewport={"width": args.width, "height": args.height})
             page = ctx.new_page()
             page.goto(lab.url)
             session = lab.wait_for_sessions(1, 60)[0]

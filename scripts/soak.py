@@ -1,8 +1,10 @@
 """Soak: a long run of continuous slider changes with clients coming and going.
 
-    python scripts/soak.py                      # 10 minutes, the real lab (LabServer + counts file)
-    python scripts/soak.py --minutes 3
-    python scripts/soak.py --target lab         # app.cli only: thread / connection counts instead
+Run from the repository root (``bench`` is imported from there):
+
+    python -m scripts.soak                      # 10 minutes, the real lab (LabServer + counts file)
+    python -m scripts.soak --minutes 3
+    python -m scripts.soak --target lab         # app.cli only: thread / connection counts instead
 
 ``--clients`` steady sessions change ``λ`` in a closed loop (send, wait for its
 ``Run`` marker, pause ``--interval``), each with its own λ values (a marker
@@ -41,14 +43,9 @@ import random
 import statistics
 import sys
 import time
-from pathlib import Path
 from typing import Any, Dict, List, Optional
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from bench.common import (  # noqa: E402
+from bench.common import (
     ProcMonitor,
     add_server_args,
     count_established,
@@ -57,7 +54,7 @@ from bench.common import (  # noqa: E402
     fmt_pcts,
     server_under_test,
 )
-from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms  # noqa: E402
+from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms
 
 RSS_GROWTH_LIMIT = 0.10
 
