@@ -5,37 +5,23 @@ clients). The soak (tests/test_soak_short.py, scripts/soak.py) measures the same
 from __future__ import annotations
 
 import asyncio
-import time
 import weakref
 
 import pytest
 
 from app.memory import release
+from bench.viser_ws import ViserClient, parse_run_marker
 from tests.app_fakes import FakeSimulate
+from tests.helpers import wait_for
 
 
-@pytest.fixture()
-def lab():
-    from app.server import LabServer
-
-    lab = LabServer("127.0.0.1", 0, simulate_fn=FakeSimulate(), warm_up=False)
-    yield lab
-    lab.stop()
+def _all_closed(lab, n: int) -> bool:
+    st = lab.stats()
+    return st["sessions"] == 0 and st["sessions_closing"] == 0 and st["sessions_closed"] >= n
 
 
-def _wait_closed(lab, n: int, timeout: float = 15.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        st = lab.stats()
-        if st["sessions"] == 0 and st["sessions_closing"] == 0 and st["sessions_closed"] >= n:
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"sessions did not close: {lab.stats()}")
-
-
-def test_a_client_that_left_is_freed_with_its_run(lab):
-    from bench.viser_ws import ViserClient, parse_run_marker
-
+def test_a_client_that_left_is_freed_with_its_run(make_lab):
+    lab = make_lab(simulate_fn=FakeSimulate())
     url = f"ws://127.0.0.1:{lab.port}"
     refs: list[tuple[weakref.ref, weakref.ref]] = []
 
@@ -55,7 +41,7 @@ def test_a_client_that_left_is_freed_with_its_run(lab):
             await visit(lam)
 
     asyncio.run(visits())
-    _wait_closed(lab, 3)
+    wait_for(lambda: _all_closed(lab, 3), 15, "the three sessions to close")
     # close() let go of the run at once; the session itself is part of a reference cycle.
     assert all(result() is None for _, result in refs)
     release()

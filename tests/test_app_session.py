@@ -3,25 +3,22 @@
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 import pytest
-import viser
 
-from app.plots import POINT_BUDGET, decimate_indices, plot_data_from_result
+from app.plots import FORCE_SIGNS, POINT_BUDGET, decimate_indices, plot_data_from_result
 from app.session import Session, run_marker
 from app.worker import LatestWinsWorker
 from tests.app_fakes import FakeClient, FakeResult, FakeSimulate
-
+from tests.helpers import wait_for
 from wmr_core import Scenario
 
 
-@pytest.fixture(scope="module")
-def server():
-    s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    yield s
-    s.stop()
+@pytest.fixture()
+def server(viser_server):
+    """This test's own viser server (the fake client shares its server-wide GUI and scene)."""
+    return viser_server
 
 
 def make_session(server, **kw):
@@ -32,15 +29,6 @@ def make_session(server, **kw):
     return session, client, fake
 
 
-def wait_for(pred, timeout=10.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.005)
-    raise AssertionError("condition not met in time")
-
-
 # -- worker -----------------------------------------------------------------------------
 def test_worker_latest_wins_drops_stale_jobs():
     gate = threading.Event()
@@ -48,7 +36,7 @@ def test_worker_latest_wins_drops_stale_jobs():
     w = LatestWinsWorker(lambda job: (gate.wait(5), done.append(job)))
     try:
         w.submit(0)
-        wait_for(lambda: w.stats.started == 1)
+        wait_for(lambda: w.stats.started == 1, 5, "job 0 to start")
         for i in range(1, 11):  # ten requests while job 0 runs
             w.submit(i)
         gate.set()
@@ -233,7 +221,7 @@ def test_playback_streams_and_scrub(server):
     session, client, fake = make_session(server, playback_fps=200.0)
     try:
         session.toggle_play()
-        wait_for(lambda: session.play_time > 0.2)
+        wait_for(lambda: session.play_time > 0.2, 10, "playback past 0.2 s")
         session.toggle_play()
         assert not session.playing
         session.scrub(3.0)
@@ -249,24 +237,19 @@ def test_close_stops_threads_and_removes_nodes(server):
     session, client, fake = make_session(server)
     assert session.node_count() > 5
     session.close()
-    assert not session.threads_alive
+    wait_for(lambda: not session.threads_alive, 10, "the session's threads to end")  # joined with a timeout
     assert session.node_count() == 0
     # A late request after close is ignored, nothing raises.
     session.form.set(("controller", "lam"), 3.0)
     assert len(fake.calls) == 1
 
 
-def test_client_leaving_while_its_session_is_built_leaves_nothing():
-    from app.server import LabServer
-
-    lab = LabServer("127.0.0.1", 0, simulate_fn=FakeSimulate(), warm_up=False)
-    try:
-        client = FakeClient(lab.server)
-        lab._on_disconnect(client)  # the disconnect callback ran first ...
-        lab._on_connect(client)  # ... then the connect callback finished building
-        assert lab.sessions == {} and lab.sessions_closed == 1 and not lab._gone
-    finally:
-        lab.stop()
+def test_client_leaving_while_its_session_is_built_leaves_nothing(make_lab):
+    lab = make_lab(simulate_fn=FakeSimulate())
+    client = FakeClient(lab.server)
+    lab._on_disconnect(client)  # the disconnect callback ran first ...
+    lab._on_connect(client)  # ... then the connect callback finished building
+    assert lab.sessions == {} and lab.sessions_closed == 1 and not lab._gone
 
 
 # -- decimation of derived series, shared pool --------------------------------------------
@@ -276,7 +259,7 @@ def test_decimated_multipliers_keep_their_peaks(kind):
 
     scenario = Scenario.model_validate({"trajectory": {"kind": kind}})
     result = wmr_core.simulate(scenario)
-    full = result.multipliers
+    full = result.multipliers * FORCE_SIGNS  # the chart shows the contact forces, ±λ (docs/physics.md §2)
     data = plot_data_from_result(wmr_core.simulate(scenario))  # a fresh result: nothing cached
     dec = np.column_stack(data.multipliers[1:])
     assert len(data.multipliers[0]) <= 2 * POINT_BUDGET

@@ -8,78 +8,32 @@ from __future__ import annotations
 
 import io
 import math
-import os
 import re
-import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from app.session import run_marker
+from tests.helpers import wait_for
+
 pytestmark = pytest.mark.browser
 
-CHROMIUM = "/usr/bin/chromium"
-if os.environ.get("CI"):  # CI must run them: a missing browser is a failure there, not a skip
-    import playwright.sync_api as playwright_sync
 
-    assert Path(CHROMIUM).exists(), "CI needs Debian's chromium at /usr/bin/chromium (scripts/test.sh installs it)"
-else:
-    playwright_sync = pytest.importorskip("playwright.sync_api")
-    if not Path(CHROMIUM).exists():  # pragma: no cover
-        pytest.skip("Debian's chromium is not installed (scripts/test.sh installs it)", allow_module_level=True)
-
-FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--enable-unsafe-swiftshader",
-]
-VIEWPORT = {"width": 1400, "height": 900}
-
-
-def wait_for(pred, timeout=20.0, what="condition", interval=0.02):
-    deadline = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < deadline:
-        try:
-            last = pred()
-        except Exception as exc:  # noqa: BLE001 - retried until the deadline
-            last = exc
-        else:
-            if last:
-                return last
-        time.sleep(interval)
-    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
-
-
-# -- fixtures ---------------------------------------------------------------------------
-@pytest.fixture(scope="module")
-def lab():
-    from app.server import LabServer
-
-    server = LabServer("127.0.0.1", 0)
-    yield server
-    server.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with playwright_sync.sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
-        ctx = p.chromium.launch_persistent_context(
-            profile, executable_path=CHROMIUM, args=FLAGS, headless=True, viewport=VIEWPORT, accept_downloads=True,
-        )
-        yield ctx
-        ctx.close()
+# -- fixtures (the browser and the page factory are in tests/conftest.py) ------------------
+@pytest.fixture()
+def lab(make_lab):
+    """This test's own real LabServer (real simulate) on a free loopback port."""
+    return make_lab()
 
 
 class Tab:
     """One page and its server-side session."""
 
-    def __init__(self, lab, browser):
+    def __init__(self, lab, new_page):
         self.lab = lab
         before = set(lab.sessions)
-        self.page = browser.new_page()
-        self.page.goto(lab.url)
+        self.page = new_page(lab.url)
         self.session = wait_for(lambda: next((lab.sessions[k] for k in lab.sessions if k not in before), None),
                                 30, "a new session")
         wait_for(lambda: self.session.current is not None, 20, "the first run")
@@ -119,16 +73,18 @@ class Tab:
         for target in (server._websock_server, client._websock_connection):
             asyncio.run_coroutine_threadsafe(target._handle_incoming_message(client.client_id, decoded), loop).result(10)
 
-    def close(self):
+    def close(self) -> None:
+        """Close the page and wait until the server has closed its session and its threads ended."""
         self.page.close()
+        wait_for(lambda: self.session.id not in self.lab.sessions and self.session.closed
+                 and not self.session.threads_alive, 15, "the session's cleanup")
 
 
 @pytest.fixture()
-def tab(lab, browser):
-    t = Tab(lab, browser)
+def tab(lab, new_page):
+    t = Tab(lab, new_page)
     yield t
     t.close()
-    wait_for(lambda: t.session.id not in lab.sessions, 15, "session cleanup")
 
 
 def colour_mask(png: bytes, rgb, tol=40, right=None):
@@ -209,7 +165,7 @@ def test_lambda_slider_from_browser_resimulates(tab):
     slider.press("ArrowRight")
     wait_for(lambda: session.current.scenario.controller.lam == pytest.approx(2.1), 15, "a run with λ = 2.1")
     assert session.current.n > before_n
-    wait_for(lambda: tab.run_marker() == f"#{session.current.n} λ=2.1", 15, "the Run marker of the new run")
+    wait_for(lambda: tab.run_marker() == run_marker(session.current.n, 2.1), 15, "the Run marker of the new run")
     wait_for(lambda: tab.uplot_series(0) != before_data, 15, "new torque data in the plot")
     assert slider.get_attribute("aria-valuenow") == "2.1"
 
@@ -235,7 +191,7 @@ def test_spline_choice_then_waypoint_message_changes_paths(tab):
     wait_for(lambda: session.current.n > n and tuple(session.current.scenario.trajectory.waypoints[2]) == (8.0, -2.5),
              15, "a run with the moved waypoint")
     assert not np.allclose(session.current.paths.desired[:, :, :2].min(axis=(0, 1)), spline_paths[:, :, :2].min(axis=(0, 1)))
-    wait_for(lambda: tab.run_marker() == f"#{session.current.n} λ=2", 10, "the Run marker")
+    wait_for(lambda: tab.run_marker() == run_marker(session.current.n, 2.0), 10, "the Run marker")
 
 
 def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
@@ -286,8 +242,8 @@ def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
     wait_for(lambda: session.current.scenario.trajectory.waypoints[1][0] > x0 + 0.05, 15, "a run with the dragged waypoint")
 
 
-def test_two_pages_are_independent_sessions(lab, browser, tab):
-    other = Tab(lab, browser)
+def test_two_pages_are_independent_sessions(lab, new_page, tab):
+    other = Tab(lab, new_page)
     try:
         assert other.session is not tab.session
         n_other = other.session.current.n
@@ -295,14 +251,13 @@ def test_two_pages_are_independent_sessions(lab, browser, tab):
         slider.focus()
         slider.press("ArrowLeft")
         wait_for(lambda: tab.session.current.scenario.controller.lam == pytest.approx(1.9), 15, "tab 1 at λ = 1.9")
-        wait_for(lambda: tab.run_marker().endswith("λ=1.9"), 10, "tab 1's marker")
+        wait_for(lambda: tab.run_marker() == run_marker(tab.session.current.n, 1.9), 10, "tab 1's marker")
         assert other.session.current.n == n_other
         assert other.session.current.scenario.controller.lam == 2.0
-        assert other.run_marker() == f"#{n_other} λ=2"
+        assert other.run_marker() == run_marker(n_other, 2.0)
         assert other.row("λ").locator("div[role=slider]").get_attribute("aria-valuenow") == "2"
     finally:
-        other.close()
-        wait_for(lambda: other.session.id not in lab.sessions, 15, "second session cleanup")
+        other.close()  # waits until its session is closed and its threads are gone
     assert other.session.closed and not other.session.threads_alive
 
 

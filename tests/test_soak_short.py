@@ -1,4 +1,4 @@
-"""A one-minute soak of the real lab (scripts/soak.py --minutes 1): continuous
+"""A one-minute soak of the real lab (python -m scripts.soak --minutes 1): continuous
 slider changes from 4 clients plus a client joining and leaving every 2 s
 (clean close, dropped TCP connection, and leaving while the session is being
 built). Same checks as the 10-minute soak, with the same RSS limit (< 10 %
@@ -19,7 +19,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 @pytest.mark.slow
 def test_soak_one_minute():
-    cmd = [sys.executable, str(ROOT / "scripts" / "soak.py"), "--minutes", "1", "--clients", "4",
+    cmd = [sys.executable, "-m", "scripts.soak", "--minutes", "1", "--clients", "4",
            "--churn-every", "2", "--settle", "15", "--quiet"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=420)
     print(proc.stdout)

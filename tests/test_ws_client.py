@@ -3,25 +3,20 @@
 from __future__ import annotations
 
 import asyncio
-import pathlib
-import sys
 import threading
 import time
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 import viser
 import websockets.asyncio.client
 import websockets.exceptions
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))  # for `bench`
-
-from bench.viser_ws import (  # noqa: E402
-    ViserClient,
-    decode_frame,
-    parse_run_marker,
-    summarize_ms,
-)
+from app.session import run_marker
+from bench.viser_ws import ViserClient, decode_frame, parse_run_marker, summarize_ms
+from tests.helpers import wait_for
 
 
 @pytest.fixture()
@@ -67,15 +62,6 @@ def _url(server: viser.ViserServer) -> str:
     return f"ws://127.0.0.1:{server.get_port()}"
 
 
-def _wait(pred, timeout=5.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
-
-
 def run(coro, timeout=15.0):
     return asyncio.run(asyncio.wait_for(coro, timeout))
 
@@ -89,10 +75,10 @@ def test_connect_sees_shared_and_per_client_gui_and_scene(mini_server):
             assert slider.type == "GuiSliderMessage" and slider.value == 1.0
             await c.wait_for_gui("echo", timeout=5)
             await c.wait_until(lambda: any(k[1] == "/mine" for k in c.scene), timeout=5)
-            assert _wait(lambda: len(mini_server.get_clients()) == 1, 2)
+            wait_for(lambda: len(mini_server.get_clients()) == 1, 2, "the server to register the client")
             assert c.n_frames > 0 and c.n_bytes > 0
             assert all(f.nbytes > 16 for f in c.frames)
-        assert _wait(lambda: len(mini_server.get_clients()) == 0, 5), "client did not close cleanly"
+        wait_for(lambda: len(mini_server.get_clients()) == 0, 5, "the client to close cleanly")
 
     run(main())
 
@@ -160,14 +146,14 @@ def test_two_clients_have_separate_per_client_gui(mini_server):
             await a.wait_for_value("echo", lambda s: s == "got 4", timeout=5)
             await b.set_value("x", 6.0)
             await b.wait_for_value("echo", lambda s: s == "got 6", timeout=5)
-            await asyncio.sleep(0.2)
+            await asyncio.sleep(0.2)  # a window for cross-talk to show up (an absence has no event to wait on)
             assert a.value("echo") == "got 4" and b.value("echo") == "got 6"
             # Each client holds its own /mine node, under its own owner scope.
             owners_a = {k[0] for k in a.scene if k[1] == "/mine"}
             owners_b = {k[0] for k in b.scene if k[1] == "/mine"}
             assert len(owners_a) == len(owners_b) == 1 and owners_a != owners_b
-            assert _wait(lambda: len(mini_server.get_clients()) == 2, 2)
-        assert _wait(lambda: len(mini_server.get_clients()) == 0, 5)
+            wait_for(lambda: len(mini_server.get_clients()) == 2, 2, "the server to register both clients")
+        wait_for(lambda: len(mini_server.get_clients()) == 0, 5, "both clients to close")
 
     run(main())
 
@@ -207,7 +193,7 @@ def test_unregistered_client_gets_no_per_client_gui(mini_server):
         c = ViserClient(_url(mini_server))
         await c.connect(register=False)
         try:
-            await asyncio.sleep(0.3)
+            await asyncio.sleep(0.3)  # a window for per-client GUI to (wrongly) arrive; absence has no event
             assert c.find("x") == [] and c.value("shared") == "hello"
             assert len(mini_server.get_clients()) == 0
             await c.register()
@@ -240,3 +226,11 @@ def test_parse_run_marker_and_frame_guards():
     assert parse_run_marker(None) is None
     with pytest.raises(Exception):
         decode_frame(b"\x00" * 8)
+
+
+@given(n=st.integers(1, 10**9), lam=st.floats(1e-6, 50.0, allow_nan=False))
+def test_parse_run_marker_inverts_the_apps_marker(n, lam):
+    """bench parses the marker the app writes (app.session.run_marker, its one definition)."""
+    got_n, got_lam = parse_run_marker(run_marker(n, lam))
+    assert got_n == n
+    assert got_lam == pytest.approx(lam, rel=5e-6)  # the marker shows λ to 6 significant digits
