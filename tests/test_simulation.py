@@ -308,6 +308,65 @@ def test_from_rest_with_small_eps_diverges_with_a_reason():
     assert ok.status == "completed" and ok.error_norm[-1] < 1e-3
 
 
+# ---- driving backwards: the law assumes forward motion (docs/physics.md §6.1) ----------------------
+def _ahead_on_the_line(lam: float = 10.0, longitudinal: float = 1.0, lateral: float = 0.0) -> SimulationResult:
+    """The robot starts ahead of the reference; with a large λ the law backs it up to wait."""
+    return simulate(
+        Scenario(
+            trajectory=LineTrajectory(),
+            duration=5.0,
+            controller=ControllerConfig(lam=lam),
+            initial=InitialError(longitudinal=longitudinal, lateral=lateral),
+        )
+    )
+
+
+def test_a_run_that_drives_backwards_is_reported_reversed_with_the_time():
+    from app.panels.numbers import numbers_markdown
+    from wmr_core.simulation import REVERSE_TOLERANCE
+
+    r = _ahead_on_the_line()
+    u = r.nu[:, 0]
+    assert u.min() < -1.0  # precondition: it really drove backwards, fast
+    assert r.status == "reversed" and not r.ended_early
+    assert r.t[-1] == pytest.approx(r.scenario.duration)  # the run went on to its end
+    # when: the recorded u crosses zero (interpolated) less than one control period before
+    k = int(np.flatnonzero(u < 0.0)[0])
+    t_zero = r.t[k - 1] + (r.t[k] - r.t[k - 1]) * u[k - 1] / (u[k - 1] - u[k])
+    assert 0.0 <= r.reversed_at - t_zero <= r.scenario.dt
+    assert u[r.t <= r.reversed_at - r.scenario.dt / 2].min() >= -REVERSE_TOLERANCE
+    summary = r.summary()
+    assert (summary["status"], summary["ended_early"], summary["reversed_at"]) == ("reversed", False, r.reversed_at)
+    assert "backwards" in r.reason and "forward motion" in r.reason
+    assert f"t = {r.reversed_at:.3f} s" in r.reason and f"{u.min():.3g} m/s" in r.reason
+    shown = numbers_markdown(summary, r.status)
+    assert "Reversed" in shown and r.reason in shown and "Run completed" not in shown
+    assert r.subsample(np.arange(0, r.t.size, 10)).reversed_at == r.reversed_at
+
+
+def test_an_early_end_wins_over_a_reversal():
+    r = _ahead_on_the_line(longitudinal=2.0, lateral=0.01)
+    assert r.nu[:, 0].min() < -0.1  # precondition: it drove backwards before it stopped
+    assert r.status == "steering_limit" and r.ended_early and r.reversed_at is not None
+    assert r.reason.startswith("|alpha| exceeded") and "backwards" in r.reason
+
+
+def test_runs_from_rest_do_not_count_as_reversed():
+    """The paper's example (a) starts at exactly u = 0: rounding there is not driving backwards."""
+    line = LineTrajectory(v0=0.0, accel=0.5)
+    tracking = simulate(Scenario(trajectory=line, duration=5.0, controller=ControllerConfig(eps=0.1)))
+    open_loop = simulate(
+        Scenario(trajectory=line, duration=5.0, controller=ControllerConfig(kind="open_loop"), initial=InitialError(lateral=0.0))
+    )
+    for r in (tracking, open_loop):
+        assert r.nu[0, 0] == 0.0
+        assert r.status == "completed" and r.reversed_at is None and r.summary()["reversed_at"] is None
+    from wmr_core.simulation import first_reversal
+
+    assert first_reversal(np.array([0.0, -1e-12, 0.5])) is None  # a rounding error below u = 0
+    assert first_reversal(np.array([0.0, 0.1, -0.01, np.nan])) == 2
+
+
 def test_unequal_rear_wheels_need_the_exact_models():
     from wmr_core import PaperModelError
 

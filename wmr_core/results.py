@@ -19,7 +19,14 @@ from .control import ideal_error_norm
 from .reference import reference_pose
 from .scenario import Scenario
 
-__all__ = ["SimulationResult"]
+__all__ = ["SimulationResult", "STATUSES", "ENDED_EARLY_STATUSES"]
+
+#: Every status a run can have. ``"completed"``: ran to its duration, nothing wrong;
+#: ``"reversed"``: ran to its duration but drove backwards, where the tracking law does not hold
+#: (docs/physics.md §6.1); ``"not_finite"``, ``"steering_limit"``: stopped before its duration.
+STATUSES = ("completed", "reversed", "not_finite", "steering_limit")
+#: The statuses of a run that stopped before its duration (they win over ``"reversed"``).
+ENDED_EARLY_STATUSES = frozenset({"not_finite", "steering_limit"})
 
 
 class _derived:
@@ -66,11 +73,15 @@ class SimulationResult:
     e0, e0_dot : ndarray, shape (2,)
         Initial tracking error and its rate (they fix the ideal curve (19)).
     status : str
-        ``"completed"``, ``"not_finite"``, ``"steering_limit"``.
+        One of :data:`STATUSES`: ``"completed"``, ``"reversed"``, ``"not_finite"``,
+        ``"steering_limit"``.
     reason : str or None
-        Why the run ended early, in words; None when it completed.
+        Why the run ended early or drove backwards, in words; None when it completed.
     wall_time : float
         Seconds spent in :func:`wmr_core.simulate`.
+    reversed_at : float or None
+        First recorded time with the speed ``u`` below ``-REVERSE_TOLERANCE`` (driving
+        backwards, :mod:`wmr_core.simulation`), also when the run then ended early; None if never.
     """
 
     scenario: Scenario
@@ -84,11 +95,13 @@ class SimulationResult:
     status: str
     reason: Optional[str]
     wall_time: float
+    reversed_at: Optional[float] = None
 
     # ---- recorded coordinates -------------------------------------------------------------
     @property
     def ended_early(self) -> bool:
-        return self.status != "completed"
+        """Whether the run stopped before its duration (a reversed run did not)."""
+        return self.status in ENDED_EARLY_STATUSES
 
     @_derived
     def q(self) -> np.ndarray:
@@ -194,12 +207,18 @@ class SimulationResult:
 
     # ---- summary ----------------------------------------------------------------------------
     def summary(self) -> dict:
-        """Final and peak tracking error, peak torques, and how the run ended."""
+        """Final and peak tracking error, peak torques, and how the run ended.
+
+        ``status`` is one of :data:`STATUSES`; ``ended_early`` says whether the run stopped before
+        its duration; ``reason`` is the words for any status but ``"completed"``; ``reversed_at``
+        is the time the robot started driving backwards [s], or None.
+        """
         e = self.error_norm
         return {
             "status": self.status,
             "ended_early": self.ended_early,
             "reason": self.reason,
+            "reversed_at": self.reversed_at,
             "t_end": float(self.t[-1]),
             "samples": int(self.t.size),
             "final_error": float(e[-1]),

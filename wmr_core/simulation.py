@@ -1,9 +1,11 @@
 """Closed-loop simulation: scenario -> start state and sampled reference -> kernel -> result (spec §9).
 
 :func:`simulate` never raises for a run that goes wrong (a non-finite state, the steering limit):
-such a run ends early and the result says why. It raises ``ValueError`` (pydantic's
-``ValidationError``, :class:`~wmr_core.trajectories.ReferenceInvalid`,
-:class:`~wmr_core.params.PaperModelError`) only for a scenario that cannot be run at all.
+such a run ends early and the result says why. A run that drives backwards goes on to its end
+(the tracking law assumes forward motion) and is reported as ``"reversed"``, with the time. It
+raises ``ValueError`` (pydantic's ``ValidationError``,
+:class:`~wmr_core.trajectories.ReferenceInvalid`, :class:`~wmr_core.params.PaperModelError`) only
+for a scenario that cannot be run at all.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from .reference import path_frame, reference_pose
 from .results import SimulationResult
 from .scenario import Scenario
 
-__all__ = ["simulate", "warm_up", "initial_conditions"]
+__all__ = ["simulate", "warm_up", "initial_conditions", "first_reversal", "REVERSE_TOLERANCE"]
 
 #: The open-loop route's regulariser: the spec's ε = 0, except that α̇* = N D/(D² + ε²) is then
 #: 0/0 at rest (the paper's example 1); 1e-9 changes nothing where D is not ~0.
@@ -40,6 +42,14 @@ _STATUS_NAMES = {
     STATUS_NOT_FINITE: "not_finite",
     STATUS_STEERING_LIMIT: "steering_limit",
 }
+
+#: How far below zero the forward speed ``u`` may go before a run counts as driving backwards
+#: [m/s]. The tracking law holds only for forward motion: in reverse the heading dynamics are
+#: unstable (docs/physics.md §6.1, §8). Runs from rest (the paper's example (a)) start at exactly
+#: u = 0, where rounding can leave u a few ulps of the step's increment below zero (~1e-19 m/s);
+#: 1e-6 m/s is far above that and far below any real reversal: backing at it for the longest
+#: run (600 s) moves the robot 0.6 mm.
+REVERSE_TOLERANCE = 1e-6
 
 
 def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -94,15 +104,43 @@ def _kernel_input(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _reason(status: int, t_end: float, scenario: Scenario) -> str | None:
+def first_reversal(u: np.ndarray) -> int | None:
+    """Index of the first sample with ``u < -REVERSE_TOLERANCE`` (driving backwards), or None.
+
+    Parameters
+    ----------
+    u : ndarray, shape (N,)
+        The recorded forward speed [m/s] (a non-finite last sample never counts).
+    """
+    below = u < -REVERSE_TOLERANCE
+    return int(np.argmax(below)) if below.any() else None
+
+
+def _reversal_words(t: np.ndarray, u: np.ndarray, k: int) -> str:
+    """``drove backwards from t = … s (u down to … m/s at t = … s)``, from the recorded ``u``."""
+    lowest = k + int(np.nanargmin(u[k:]))
+    return (
+        f"drove backwards from t = {t[k]:.3f} s (u down to {u[lowest]:.3g} m/s at t = {t[lowest]:.3f} s)"
+    )
+
+
+def _reason(status: int, t_end: float, scenario: Scenario, reversal: str | None) -> str | None:
+    """Why the run ended early or went wrong, in words; None for a clean run.
+
+    An early end wins over a reversal (the reversal is then told as what happened before it).
+    """
     if status == STATUS_NOT_FINITE:
-        return f"the state or the torques became non-finite at t = {t_end:.3f} s: the run diverged"
-    if status == STATUS_STEERING_LIMIT:
-        return (
+        reason = f"the state or the torques became non-finite at t = {t_end:.3f} s: the run diverged"
+    elif status == STATUS_STEERING_LIMIT:
+        reason = (
             f"|alpha| exceeded the steering limit of {scenario.steering_limit:.3f} rad "
             f"at t = {t_end:.3f} s: the run was stopped"
         )
-    return None
+    elif reversal is not None:
+        return f"{reversal}: the tracking law assumes forward motion (docs/physics.md §6.1)"
+    else:
+        return None
+    return reason if reversal is None else f"{reason}; before that it {reversal}"
 
 
 def simulate(scenario: Scenario) -> SimulationResult:
@@ -173,6 +211,13 @@ def simulate(scenario: Scenario) -> SimulationResult:
     if n_recorded == 0:
         out_tau[0] = np.nan
         out_nu_dot[0] = np.nan
+    # The run goes on in reverse (the plots show what happened), but its status says so.
+    u = out_state[:keep, 4]
+    k_rev = first_reversal(u)
+    status_name = _STATUS_NAMES[int(status)]
+    if status == STATUS_COMPLETED and k_rev is not None:
+        status_name = "reversed"
+    reversal = None if k_rev is None else _reversal_words(t, u, k_rev)
     return SimulationResult(
         scenario=scenario,
         t=t[:keep],
@@ -182,9 +227,10 @@ def simulate(scenario: Scenario) -> SimulationResult:
         reference=derivs[:, :keep],
         e0=e0,
         e0_dot=e0_dot,
-        status=_STATUS_NAMES[int(status)],
-        reason=_reason(int(status), float(t[min(int(n_recorded), n)]), scenario),
+        status=status_name,
+        reason=_reason(int(status), float(t[min(int(n_recorded), n)]), scenario, reversal),
         wall_time=time.perf_counter() - started,
+        reversed_at=None if k_rev is None else float(t[k_rev]),
     )
 
 

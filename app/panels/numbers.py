@@ -1,4 +1,4 @@
-"""Numbers: peak and final error, peak torques, and why a run ended early."""
+"""Numbers: peak and final error, peak torques, and why a run ended early or drove backwards."""
 
 from __future__ import annotations
 
@@ -25,11 +25,18 @@ def numbers_markdown(summary: dict, status: str | None = None) -> str:
         ("Peak steering torque τ_α", _fmt(summary.get("peak_tau_alpha"), "N m")),
     ]
     md = "| | |\n|---|---|\n" + "\n".join(f"| {a} | {b} |" for a, b in rows)
+    return md + "\n\n" + _status_line(summary, status)
+
+
+def _status_line(summary: dict, status: str | None) -> str:
+    """How the run ended, in plain words: completed, drove backwards, or stopped early."""
+    status = summary.get("status") or status
+    reason = summary.get("reason") or status or "unknown reason"
     if summary.get("ended_early"):
-        md += f"\n\n**Ended early:** {summary.get('reason') or status or 'unknown reason'}"
-    else:
-        md += "\n\nRun completed."
-    return md
+        return f"**Ended early:** {reason}"
+    if status == "reversed":
+        return f"**Reversed (ran to the end, outside the law's validity):** {reason}"
+    return "Run completed."
 
 
 class NumbersPanel:
