@@ -9,10 +9,18 @@ Each run allocates about 3.5 MB of fresh arrays; with glibc's defaults that memo
 system between runs and page-faults in again (about 1.9 ms per run in this VM). The lab server keeps
 freed memory for reuse (``wmr_core.memory``); the script reports both and checks the second.
 
-Target (issue 2): at most 6.7 ms for the default run (within 2x of a C implementation of the same
-loop, about 3.3 ms on this kind of machine), at least 3000x real time.
+Long runs: a 600 s line against thirty 20 s lines (the same simulated time). On a line the error
+decays towards exact zeros, and without the kernel's flush to zero (``wmr_core.kernel.FLUSH_BELOW``)
+it reached the subnormal floats after ~350 s, where every operation is a slow CPU assist: the
+600 s line cost 3-10x more than thirty short ones. The script also times the largest runs the
+limits allow (600 s of tracking at 1.67 kHz, the open-loop route on a 600 s spline), the
+figures the README quotes.
 
-Usage: ``python bench/bench_simulate.py [--repeats N]``
+Targets: at most 6.7 ms for the default run (within 2x of a C implementation of the same loop,
+about 3.3 ms on this kind of machine), at least 3000x real time; a 600 s line at most 1.6x thirty
+20 s lines (best of ``--long-repeats``, which a loaded machine disturbs least).
+
+Usage: ``python bench/bench_simulate.py [--repeats N] [--long-repeats N] [--no-check]``
 """
 
 from __future__ import annotations
@@ -23,12 +31,18 @@ import time
 
 import numpy as np
 
-from wmr_core import Scenario, simulate, warm_up
+from wmr_core import LineTrajectory, Scenario, SplineTrajectory, simulate, warm_up
 from wmr_core.kernel import MODE_TRACKING, N_STATE, run_closed_loop
 from wmr_core.memory import keep_freed_memory
+from wmr_core.scenario import MAX_SAMPLES
 from wmr_core.simulation import initial_conditions
 
 TARGET_MS = 6.7
+#: A 600 s line may cost at most this many times thirty 20 s lines.
+LONG_RATIO_TARGET = 1.6
+#: The longest run and the highest control rate its sample budget allows (about 1.67 kHz).
+LONGEST_S = 600.0
+TOP_RATE_HZ = (MAX_SAMPLES - 1) / LONGEST_S
 
 
 def _time(fn, repeats: int) -> list[float]:
@@ -40,9 +54,39 @@ def _time(fn, repeats: int) -> list[float]:
     return times
 
 
+def long_against_short(repeats: int) -> tuple[float, float]:
+    """Best wall times [s] of thirty 20 s lines in a row and of one 600 s line (interleaved)."""
+    short = Scenario(trajectory=LineTrajectory(), duration=LONGEST_S / 30)
+    long = Scenario(trajectory=LineTrajectory(), duration=LONGEST_S)
+    thirty, single = [], []
+    for _ in range(repeats):
+        thirty += _time(lambda: [simulate(short) for _ in range(30)], 1)
+        single += _time(lambda: simulate(long), 1)
+    return min(thirty), min(single)
+
+
+def worst_cases() -> list[tuple[str, Scenario]]:
+    """The largest runs the limits allow (the README's worst cases)."""
+    top = {"rate_hz": TOP_RATE_HZ}
+    return [
+        ("600 s of tracking at 1.67 kHz, circle", Scenario(duration=LONGEST_S, controller=top)),
+        ("600 s of tracking at 1.67 kHz, line", Scenario(trajectory=LineTrajectory(), duration=LONGEST_S, controller=top)),
+        (
+            "open-loop route, 600 s spline at 1.67 kHz",
+            Scenario(
+                trajectory=SplineTrajectory(),
+                duration=LONGEST_S,
+                controller={"kind": "open_loop", **top},
+                initial={"steering_rate": "consistent"},  # it runs to the end (else it stops at ~1 s)
+            ),
+        ),
+    ]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=200)
+    parser.add_argument("--long-repeats", type=int, default=5, help="repeats of the long-run comparison (best is used)")
     parser.add_argument("--no-check", action="store_true", help="report only, exit 0")
     args = parser.parse_args()
 
@@ -85,7 +129,20 @@ def main() -> int:
     print(f"  compiled loop alone        median {statistics.median(loop) * 1e3:7.3f} ms   best {min(loop) * 1e3:7.3f} ms")
     print(f"  simulate + all derived series  median {statistics.median(full) * 1e3:7.3f} ms")
     print(f"  target: <= {TARGET_MS} ms median -> {'met' if med <= TARGET_MS else 'MISSED'}")
-    return 0 if (args.no_check or med <= TARGET_MS) else 1
+
+    thirty, single = long_against_short(args.long_repeats)
+    ratio = single / thirty
+    print(f"long runs: a {LONGEST_S:.0f} s line against thirty {LONGEST_S / 30:.0f} s lines (best of {args.long_repeats})")
+    print(f"  thirty 20 s lines {thirty:7.3f} s   one 600 s line {single:7.3f} s   ratio {ratio:5.2f}")
+    print(f"  target: ratio <= {LONG_RATIO_TARGET} -> {'met' if ratio <= LONG_RATIO_TARGET else 'MISSED'}")
+
+    print("worst cases (the README's limits; one run each)")
+    for label, worst in worst_cases():
+        start = time.perf_counter()
+        r = simulate(worst)
+        print(f"  {label:44s} {time.perf_counter() - start:7.3f} s   {r.t.size} samples, {r.status}")
+    ok = med <= TARGET_MS and ratio <= LONG_RATIO_TARGET
+    return 0 if (args.no_check or ok) else 1
 
 
 if __name__ == "__main__":
