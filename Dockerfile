@@ -1,6 +1,8 @@
 # WMR Trajectory Lab in a container:
 #   docker build -t wmr-lab .
 #   docker run --rm -p 8080:8080 wmr-lab      # then open http://localhost:8080/
+# It also starts with --read-only (or another --user): numba's cache then falls back to a private
+# directory in /tmp (give it one with --tmpfs /tmp), or to no cache (wmr_core/_jit.py).
 FROM python:3.11-slim
 
 ENV PYTHONDONTWRITEBYTECODE=1 \
@@ -16,7 +18,8 @@ COPY pyproject.toml README.md ./
 COPY wmr_core ./wmr_core
 COPY app ./app
 COPY static ./static
-RUN pip install . && cd / && rm -rf /src
+# The users' install (Makefile): the build backend of pyproject.toml, then no build isolation.
+RUN pip install "setuptools>=68" "wheel" && pip install --no-build-isolation . && cd / && rm -rf /src
 
 USER lab
 WORKDIR /home/lab

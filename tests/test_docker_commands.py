@@ -3,7 +3,9 @@
 From a ``git clone`` of the repository (what the image's build context holds): build the wheel
 that ``pip install .`` installs, check it carries the app, the core and the static files,
 install it into a scratch directory, start ``wmr-lab`` from there on a free port, probe it like
-the HEALTHCHECK, and check that a busy port makes it exit with a clear message.
+the HEALTHCHECK, and check that a busy port makes it exit with a clear message. Then the same
+start as under ``docker run --read-only``: read-only mounts of the install, HOME, the image's
+numba cache and the temporary directories.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import os
 import re
 import shlex
+import shutil
 import socket
 import subprocess
 import sys
@@ -37,7 +40,12 @@ def test_dockerfile_shape():
     assert re.search(r"^FROM python:3\.11-slim\b", DOCKERFILE, re.M)
     users = re.findall(r"^USER\s+(\S+)", DOCKERFILE, re.M)
     assert users and users[-1] not in ("root", "0")
-    assert re.search(r"^RUN pip install \.", DOCKERFILE, re.M)
+    # The users' install (the Makefile's): pyproject's build backend, then no build isolation.
+    install = re.search(r'^RUN pip install ((?:"[^"]+" ?)+) && pip install --no-build-isolation \. ', DOCKERFILE, re.M)
+    assert install, "the image installs like the Makefile"
+    tomllib = pytest.importorskip("tomllib")
+    declared = tomllib.loads((REPO / "pyproject.toml").read_text())["build-system"]["requires"]
+    assert sorted(re.findall(r'"([^"]+)"', install.group(1))) == sorted(declared)
     assert "NUMBA_CACHE_DIR" in DOCKERFILE and "warm_up()" in DOCKERFILE
     assert re.search(r"^EXPOSE 8080$", DOCKERFILE, re.M)
     assert re.search(r"^HEALTHCHECK ", DOCKERFILE, re.M)
@@ -119,3 +127,41 @@ def test_start_command_serves_and_passes_healthcheck(installed):
         out, err = proc.communicate(timeout=20)
     assert f"http://127.0.0.1:{port}/" in out
     assert proc.returncode == 0, err
+
+
+def test_start_command_under_read_only(installed):
+    """``docker run --read-only``: the installed package, HOME, the image's NUMBA_CACHE_DIR and every
+    temporary directory are read-only (a private mount namespace; tests run as root, so permission
+    bits would restrict nothing). The lab compiles without a cache, says so once, and passes the
+    health check."""
+    if shutil.which("unshare") is None or subprocess.run(
+            ["unshare", "-m", "mount", "--bind", "/tmp", "/tmp"], capture_output=True, timeout=30).returncode:
+        pytest.skip("unshare -m with bind mounts is not permitted here")
+    cache = installed["base"] / "numba"
+    env = dict(os.environ, PYTHONPATH=str(installed["site"]), NUMBA_CACHE_DIR=str(cache))
+    env.pop("WMR_LAB_STATIC", None)
+    # the image's build step: compile into NUMBA_CACHE_DIR while it is writable
+    subprocess.run([sys.executable, "-c", "import wmr_core; wmr_core.warm_up()"], cwd=installed["base"], env=env,
+                   check=True, timeout=300)
+    read_only = [installed["site"], cache, Path.home(), Path("/tmp"), Path("/var/tmp")]
+    mounts = " && ".join(f"mount --bind {shlex.quote(str(p))} {shlex.quote(str(p))} && "
+                         f"mount -o remount,ro,bind {shlex.quote(str(p))}" for p in read_only)
+    port = free_port()
+    serve = f"exec {shlex.quote(sys.executable)} -m app.cli --host 127.0.0.1 --port {port}"
+    proc = subprocess.Popen(["unshare", "-m", "sh", "-c", f"{mounts} && {serve}"], cwd=installed["base"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        ok = False
+        while time.monotonic() < deadline and proc.poll() is None:
+            if subprocess.run(_healthcheck_command(port), capture_output=True, timeout=10).returncode == 0:
+                ok = True
+                break
+            time.sleep(0.25)
+        alive = proc.poll() is None  # still serving: it did not die after answering
+    finally:
+        proc.terminate()
+        out, err = proc.communicate(timeout=30)
+    assert ok and alive, f"healthcheck never passed under read-only mounts; rc={proc.returncode}\n{err}"
+    fallback = [line for line in err.splitlines() if "numba has no writable cache directory" in line]
+    assert len(fallback) == 1 and "without a cache" in fallback[0], err

@@ -77,10 +77,11 @@ def test_lab_starts_from_a_read_only_install(tmp_path, writable_tmp):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         served = _serves(port, proc, timeout=120)
+        alive = proc.poll() is None  # still serving: it did not die after answering
     finally:
         proc.terminate()
         out, err = proc.communicate(timeout=30)
-    assert served, f"the lab did not serve from a read-only install; rc={proc.returncode}\n{err}"
+    assert served and alive, f"the lab did not serve from a read-only install; rc={proc.returncode}\n{err}"
     assert "cannot cache function" not in err
     lines = [line for line in err.splitlines() if FALLBACK in line]
     assert len(lines) == 1, err
@@ -89,4 +90,3 @@ def test_lab_starts_from_a_read_only_install(tmp_path, writable_tmp):
         assert any((tmpdir / f"wmr-lab-numba-{os.getuid()}").rglob("*.nbi")), "nothing was cached"
     else:
         assert "without a cache" in lines[0]
-    assert proc.returncode == 0, err
