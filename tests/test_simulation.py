@@ -364,7 +364,7 @@ def test_runs_from_rest_do_not_count_as_reversed():
     from wmr_core.simulation import first_reversal
 
     assert first_reversal(np.array([0.0, -1e-12, 0.5])) is None  # a rounding error below u = 0
-    assert first_reversal(np.array([0.0, 0.1, -0.01, np.nan])) == 2
+    assert first_reversal(np.array([0.0, -np.inf, 0.1, -0.01, np.nan])) == 3
 
 
 def test_unequal_rear_wheels_need_the_exact_models():

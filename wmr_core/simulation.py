@@ -110,9 +110,9 @@ def first_reversal(u: np.ndarray) -> int | None:
     Parameters
     ----------
     u : ndarray, shape (N,)
-        The recorded forward speed [m/s] (a non-finite last sample never counts).
+        The recorded forward speed [m/s]; non-finite samples never count.
     """
-    below = u < -REVERSE_TOLERANCE
+    below = np.isfinite(u) & (u < -REVERSE_TOLERANCE)  # a diverged -inf is not a reversal
     return int(np.argmax(below)) if below.any() else None
 
 
@@ -211,8 +211,9 @@ def simulate(scenario: Scenario) -> SimulationResult:
     if n_recorded == 0:
         out_tau[0] = np.nan
         out_nu_dot[0] = np.nan
-    # The run goes on in reverse (the plots show what happened), but its status says so.
-    u = out_state[:keep, 4]
+    # The run goes on in reverse (the plots show what happened), but its status says so. Only the
+    # rows the kernel accepted count (a failed first sample is kept for the record, not judged).
+    u = out_state[: int(n_recorded), 4]
     k_rev = first_reversal(u)
     status_name = _STATUS_NAMES[int(status)]
     if status == STATUS_COMPLETED and k_rev is not None:
