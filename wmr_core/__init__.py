@@ -1,11 +1,12 @@
 """wmr_core: dynamics and tracking control of Deng & Brady's tricycle robot (no GUI).
 
-The derivation followed is the project's physics spec (``shared/docs/physics-spec.md``); docstrings
-cite its sections and equation numbers. Data flows one way:
-:class:`Scenario` -> :func:`simulate` -> :class:`SimulationResult`.
+The derivation followed is ``docs/physics.md``; docstrings cite its sections and equation numbers.
+Every input error is a :class:`ScenarioError` (or pydantic's own check) naming the field.
+Data flows one way: :class:`Scenario` -> :func:`simulate` -> :class:`SimulationResult`.
 """
 
 from .dynamics import DynamicsResult, forward_dynamics, inverse_dynamics
+from .errors import ScenarioError, describe_error
 from .params import PaperModelError, VehicleParams
 from .results import SimulationResult
 from .scenario import ControllerConfig, InitialError, Scenario
@@ -13,6 +14,8 @@ from .simulation import simulate, warm_up
 from .trajectories import CircleTrajectory, LineTrajectory, ReferenceInvalid, SplineTrajectory
 
 __all__ = [
+    "ScenarioError",
+    "describe_error",
     "VehicleParams",
     "PaperModelError",
     "DynamicsResult",

@@ -50,13 +50,25 @@ def error_fields(exc: BaseException) -> list[tuple[str, str]]:
             loc = ".".join(str(p) for p in err.get("loc", ()))
             inner = (err.get("ctx") or {}).get("error")
             if isinstance(inner, ScenarioError):
-                field = ".".join(p for p in (loc, inner.field) if p)
-                pairs.append((field, inner.reason))
+                pairs.append((_join_field(loc, inner.field), inner.reason))
             else:
                 msg = str(err.get("msg", ""))
                 pairs.append((loc, msg.removeprefix("Value error, ")))
         return pairs
     return [("", str(exc) or type(exc).__name__)]
+
+
+def _join_field(loc: str, field: str) -> str:
+    """``loc.field``, without repeating ``field`` when pydantic's location already ends with it.
+
+    A field validator's location names its field already (``trajectory.circle.omega``); a model
+    validator's names only the model (``trajectory.spline``), so its error's field is appended.
+    """
+    if not field:
+        return loc
+    if not loc or loc == field or loc.endswith("." + field):
+        return loc or field
+    return f"{loc}.{field}"
 
 
 def describe_error(exc: BaseException, limit: int = 4) -> str:
