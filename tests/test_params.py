@@ -1,4 +1,4 @@
-"""Vehicle parameters and the derived constants of spec §0 (and their validation)."""
+"""Vehicle parameters and the derived constants of docs/physics.md §0 (and their validation)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pydantic import ValidationError
 from wmr_core.params import PaperModelError, VehicleParams
 from wmr_core.reduced import RC
 
-# spec §0 table (printed to 6-7 significant figures)
+# docs/physics.md §0 table (printed to 6-7 significant figures)
 DERIVED = {
     "m": 56.0,
     "l_a": 0.7,
@@ -57,13 +57,61 @@ def test_reduced_constants_vector() -> None:
     assert not np.array_equal(VehicleParams().reduced_constants(), VehicleParams(m_l=3.0).reduced_constants())
 
 
+def _bounds(field: str) -> tuple[float, float]:
+    """The (lo, hi) a field's schema declares."""
+    schema = VehicleParams.model_json_schema()["properties"][field]
+    return schema["minimum"], schema["maximum"]
+
+
 @pytest.mark.parametrize("field", POSITIVE)
-@pytest.mark.parametrize("value", [0.0, -1.0])
+@pytest.mark.parametrize("value", [0.0, -1.0, 5e-324])
 def test_non_positive_rejected(field: str, value: float) -> None:
+    lo, _ = _bounds(field)
+    assert lo > 0.0
     with pytest.raises(ValidationError) as err:
         VehicleParams(**{field: value})
-    msg = str(err.value)
-    assert field in msg and "greater than 0" in msg
+    (entry,) = err.value.errors()
+    assert entry["loc"] == (field,) and entry["type"] == "greater_than_equal" and entry["ctx"]["ge"] == lo
+
+
+@pytest.mark.parametrize("field", POSITIVE + NON_NEGATIVE)
+@pytest.mark.parametrize("value", [1e5, 1e300])
+def test_huge_rejected(field: str, value: float) -> None:
+    _, hi = _bounds(field)
+    with pytest.raises(ValidationError) as err:
+        VehicleParams(**{field: value})
+    (entry,) = err.value.errors()
+    assert entry["loc"] == (field,) and entry["type"] == "less_than_equal" and entry["ctx"]["le"] == hi
+
+
+@pytest.mark.parametrize("end", [0, 1])
+def test_every_vehicle_within_the_bounds_has_finite_normal_constants(end: int) -> None:
+    """At the corners of the schema (all fields at one end) the derived constants neither overflow
+    nor underflow: no warning, every constant finite and non-zero where it divides (1/r_w, 1/l_a)."""
+    import warnings
+
+    fields = {name: _bounds(name)[end] for name in POSITIVE + NON_NEGATIVE}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        v = VehicleParams(**fields)
+        c = v.reduced_constants()
+        assert np.isfinite(c).all()
+        assert all(math.isfinite(getattr(v, name)) for name in DERIVED)
+
+
+def test_errors_are_scenario_errors_naming_the_field() -> None:
+    from wmr_core import ScenarioError
+
+    with pytest.raises(ScenarioError) as err:
+        VehicleParams(m_l=3.0).require_paper_model()
+    assert err.value.field == "vehicle.m_l" and "m_r == m_l" in err.value.reason
+    with pytest.raises(ScenarioError) as err:
+        VehicleParams(I_l=0.02).require_paper_model()
+    assert err.value.field == "vehicle.I_l"
+    with pytest.raises(ScenarioError) as err:
+        VehicleParams().with_payload(math.nan)
+    assert err.value.field == "payload"
+    assert issubclass(PaperModelError, ScenarioError) and PaperModelError("why").field == "vehicle"
 
 
 @pytest.mark.parametrize("field", NON_NEGATIVE)

@@ -1,4 +1,4 @@
-"""Vehicle parameters of the tricycle and the constants derived from them (spec §0, §2, §4, §9).
+"""Vehicle parameters of the tricycle and the constants derived from them (docs/physics.md §0, §2, §4, §9).
 
 Symbols follow the paper:
 
@@ -16,69 +16,112 @@ Symbols follow the paper:
 ========  =====================================================================
 
 Derived constants are read-only properties. Where the paper assumes equal rear wheels
-(``I = I_r = I_l``), the general forms of spec §9 are used, which reduce to the paper's.
+(``I = I_r = I_l``), the general forms of docs/physics.md §9 are used, which reduce to the paper's.
+
+Every field is bounded (:data:`MASS_RANGE`, :data:`LENGTH_RANGE`, :data:`MAX_INERTIA`): the ranges
+hold any wheeled robot, from a toy to a loaded vehicle, and keep every derived constant (which
+divides by ``r_w²``, ``r_f`` and ``l_a``) a finite, normal float.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["VehicleParams", "PaperModelError"]
+from .errors import ScenarioError
+
+__all__ = ["VehicleParams", "PaperModelError", "MASS_RANGE", "LENGTH_RANGE", "MAX_INERTIA", "MIN_J_F1"]
 
 
-class PaperModelError(ValueError):
-    """The paper's model was asked for a vehicle it does not describe (spec §3, §9)."""
+class PaperModelError(ScenarioError):
+    """The paper's model was asked for a vehicle it does not describe (docs/physics.md §3, §9).
+
+    Parameters
+    ----------
+    field : str
+        The vehicle field that breaks the paper's assumption (``"vehicle.m_l"``); with one
+        argument, that argument is the reason and the field is ``"vehicle"``.
+    reason : str, optional
+        What is wrong and what is allowed.
+    """
+
+    def __init__(self, field: str, reason: Optional[str] = None) -> None:
+        if reason is None:
+            field, reason = "vehicle", field
+        super().__init__(field, reason)
 
 
-def _positive(description: str, default: float) -> float:
-    return Field(default, gt=0.0, allow_inf_nan=False, description=f"{description} (must be > 0)")
+#: Allowed masses [kg]: a gram to ten tonnes (a wheel to a loaded vehicle).
+MASS_RANGE = (1e-3, 1e4)
+#: Allowed lengths [m]: a millimetre to ten metres (a wheel radius to a wheelbase).
+LENGTH_RANGE = (1e-3, 10.0)
+#: Largest inertia [kg m²]: ten tonnes at one metre.
+MAX_INERTIA = 1e4
+#: Smallest front-wheel yaw inertia [kg m²]: ``M_r`` is singular at ``J_f1 = 0`` (docs/physics.md §9).
+MIN_J_F1 = 1e-6
 
 
-def _non_negative(description: str, default: float) -> float:
-    return Field(default, ge=0.0, allow_inf_nan=False, description=f"{description} (must be >= 0)")
+def _bounded(description: str, default: float, lo: float, hi: float) -> float:
+    return Field(default, ge=lo, le=hi, allow_inf_nan=False, description=f"{description} ({lo:g} to {hi:g})")
+
+
+def _mass(description: str, default: float) -> float:
+    return _bounded(description, default, *MASS_RANGE)
+
+
+def _length(description: str, default: float) -> float:
+    return _bounded(description, default, *LENGTH_RANGE)
+
+
+def _inertia(description: str, default: float, lo: float = 0.0) -> float:
+    return _bounded(description, default, lo, MAX_INERTIA)
 
 
 class VehicleParams(BaseModel):
-    """The tricycle's physical parameters; defaults are the spec's §0 parameter set (a small AGV)."""
+    """The tricycle's physical parameters; defaults are the parameter set of docs/physics.md §0 (a small AGV)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    m1: float = _positive("frame mass [kg]", 50.0)
-    J1: float = _non_negative("frame yaw inertia about c [kg m^2]", 50.0 * (1.0**2 + 0.6**2) / 12.0)
-    m_f: float = _positive("front wheel mass [kg]", 2.0)
-    m_r: float = _positive("right rear wheel mass [kg]", 2.0)
-    m_l: float = _positive("left rear wheel mass [kg]", 2.0)
-    I_f: float = _non_negative("front wheel spin inertia [kg m^2]", 0.01)
-    I_r: float = _non_negative("right rear wheel spin inertia [kg m^2]", 0.01)
-    I_l: float = _non_negative("left rear wheel spin inertia [kg m^2]", 0.01)
-    J_f1: float = _positive("front wheel yaw inertia [kg m^2] (M_r is singular at 0, spec §9)", 0.005)
-    J_r1: float = _non_negative("right rear wheel yaw inertia [kg m^2]", 0.005)
-    J_l1: float = _non_negative("left rear wheel yaw inertia [kg m^2]", 0.005)
-    r_f: float = _positive("front wheel radius [m]", 0.1)
-    r_w: float = _positive("rear wheel radius [m]", 0.1)
-    l_f: float = _positive("c to front wheel centre [m]", 0.4)
-    l_r: float = _positive("c to rear axle midpoint [m]", 0.3)
-    d: float = _positive("half track of the rear axle [m]", 0.25)
+    m1: float = _mass("frame mass [kg]", 50.0)
+    J1: float = _inertia("frame yaw inertia about c [kg m^2]", 50.0 * (1.0**2 + 0.6**2) / 12.0)
+    m_f: float = _mass("front wheel mass [kg]", 2.0)
+    m_r: float = _mass("right rear wheel mass [kg]", 2.0)
+    m_l: float = _mass("left rear wheel mass [kg]", 2.0)
+    I_f: float = _inertia("front wheel spin inertia [kg m^2]", 0.01)
+    I_r: float = _inertia("right rear wheel spin inertia [kg m^2]", 0.01)
+    I_l: float = _inertia("left rear wheel spin inertia [kg m^2]", 0.01)
+    J_f1: float = _inertia(
+        "front wheel yaw inertia [kg m^2] (M_r is singular at 0, docs/physics.md §9)", 0.005, lo=MIN_J_F1
+    )
+    J_r1: float = _inertia("right rear wheel yaw inertia [kg m^2]", 0.005)
+    J_l1: float = _inertia("left rear wheel yaw inertia [kg m^2]", 0.005)
+    r_f: float = _length("front wheel radius [m]", 0.1)
+    r_w: float = _length("rear wheel radius [m]", 0.1)
+    l_f: float = _length("c to front wheel centre [m]", 0.4)
+    l_r: float = _length("c to rear axle midpoint [m]", 0.3)
+    d: float = _length("half track of the rear axle [m]", 0.25)
 
     # ---- symmetry -------------------------------------------------------------------------
     @property
     def rear_wheels_equal(self) -> bool:
-        """True when ``m_r == m_l`` and ``I_r == I_l``, the paper model's assumption (spec §2, §9)."""
+        """True when ``m_r == m_l`` and ``I_r == I_l``, the paper model's assumption (docs/physics.md §2, §9)."""
         return self.m_r == self.m_l and self.I_r == self.I_l
 
     def require_paper_model(self) -> None:
         """Raise :class:`PaperModelError` unless the paper's model describes this vehicle."""
-        if not self.rear_wheels_equal:
+        if self.m_r != self.m_l or self.I_r != self.I_l:
+            field = "vehicle.m_l" if self.m_r != self.m_l else "vehicle.I_l"
             raise PaperModelError(
+                field,
                 "the paper's model needs equal rear wheels (m_r == m_l and I_r == I_l); "
                 f"got m_r={self.m_r}, m_l={self.m_l}, I_r={self.I_r}, I_l={self.I_l}. "
-                "Use the exact model for unequal rear wheels (spec §3, §9)."
+                "Use the exact model for unequal rear wheels (docs/physics.md §3, §9).",
             )
 
-    # ---- derived constants (spec §0) ------------------------------------------------------
+    # ---- derived constants (docs/physics.md §0) ------------------------------------------------------
     @property
     def m(self) -> float:
         """Total mass ``m = m1 + m_f + m_r + m_l``."""
@@ -170,7 +213,7 @@ class VehicleParams(BaseModel):
     def with_payload(self, mass: float) -> "VehicleParams":
         """The vehicle carrying ``mass`` kg at c: added to ``m1``, ``J1`` scaled in proportion (§9)."""
         if not math.isfinite(mass) or mass < 0.0:
-            raise ValueError(f"payload must be a finite mass >= 0 kg, got {mass}")
+            raise ScenarioError("payload", f"must be a finite mass >= 0 kg, got {mass}")
         scale = (self.m1 + mass) / self.m1
         return self.model_copy(update={"m1": self.m1 + mass, "J1": self.J1 * scale})
 
