@@ -93,7 +93,10 @@ def test_circle_valid_passes_check():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        ({"omega": 0.0}, "omega must be nonzero"),
+        ({"omega": 0.0}, "omega: must be nonzero"),
+        ({"omega": 1e200}, r"omega\n.*less than or equal to 100"),
+        ({"radius": 1e300}, r"radius\n.*less than or equal to 10000"),
+        ({"radius": 2.0, "omega": 30.0}, r"R\|omega\| = 60 m/s must be within 0.001 to 50 m/s.*allowed \|omega\| is 0.0005 to 25 rad/s"),
         ({"radius": 0.0}, "greater than 0"),
         ({"radius": -1.0}, "greater than 0"),
         ({"radius": float("nan")}, "finite"),
@@ -271,18 +274,25 @@ def test_spline_stop_found_between_samples():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        ({"waypoints": ((0, 0),), "times": (0,)}, "at least 2 waypoints, got 1"),
-        ({"waypoints": (), "times": None}, "at least 2 waypoints, got 0"),
+        ({"waypoints": ((0, 0),), "times": (0,)}, "2 to 200 waypoints, got 1"),
+        ({"waypoints": (), "times": None}, "2 to 200 waypoints, got 0"),
+        ({"waypoints": ((0, 0), (1e300, 1))}, r"waypoints\.1\.0\n.*less than or equal to 10000"),
+        ({"waypoints": ((0, 0), (1e-300, 0), (1, 0))}, r"waypoints 0 and 1 are 1e-300 m apart.*at least 0.001 m"),
+        ({"waypoints": ((0, 0), (1, 0)), "times": (0, 1e-300)}, r"times: waypoints 0 and 1 are 1 m apart.*allowed times\[1\] >= 0.02 s"),
+        ({"waypoints": ((0, 0), (1, 0)), "times": (0, 1e300)}, r"times\.1\n.*less than or equal to 86400"),
+        ({"waypoints": ((0, 0), (1, 0)), "speed": 1e-300}, r"speed: the knot times .* end at 1e\+300 s.*allowed speed >= 1.16e-05 m/s"),
+        ({"speed": 1e300}, r"speed\n.*less than or equal to 50"),
+        ({"start_velocity": (40.0, 40.0)}, r"start_velocity: \|start_velocity\| = 56.57 m/s must be at most 50 m/s"),
         ({"waypoints": ((0, 0), (1, 1), (1, 1)), "times": (0, 1, 2)}, r"waypoints 1 and 2 are identical"),
         ({"waypoints": ((0, 0), (float("nan"), 1)), "times": (0, 1)}, r"waypoints\.1\.0\n.*finite number"),
         ({"waypoints": ((0, 0), (1, float("inf"))), "times": None}, "finite number"),
         ({"waypoints": ((0, 0), (1, 1)), "times": (0, 1, 2)}, "got 3 times for 2 waypoints"),
-        ({"waypoints": ((0, 0), (1, 1)), "times": (1, 2)}, "times must start at 0"),
+        ({"waypoints": ((0, 0), (1, 1)), "times": (1, 2)}, "times: must start at 0"),
         ({"waypoints": ((0, 0), (1, 1), (2, 0)), "times": (0, 2, 2)}, "strictly increasing"),
         ({"waypoints": ((0, 0), (1, 1), (2, 0)), "times": (0, 2, 1)}, "strictly increasing"),
         ({"times": None, "speed": 0.0}, "greater than 0"),
         ({"times": None, "speed": -1.0}, "greater than 0"),
-        ({"waypoints": tuple((float(i), 0.0) for i in range(201)), "times": None}, "at most 200 waypoints"),
+        ({"waypoints": tuple((float(i), 0.0) for i in range(201)), "times": None}, "2 to 200 waypoints, got 201"),
         ({"start_velocity": (1.0, float("nan"))}, "finite"),
         ({"knots": 3}, "Extra inputs are not permitted"),
     ],
@@ -296,13 +306,67 @@ def test_model_copy_revalidates_and_rebuilds():
     s = SplineTrajectory()
     s.evaluate(np.array([1.0]))  # build and cache the spline
     moved = s.model_copy(update={"waypoints": ((0, 0), (4, 2), (8, -1), (12, 0.5), (16, -0.5), (20, 0))})
-    np.testing.assert_allclose(moved.evaluate(np.array([4.0]))[0, 0], [4.0, 2.0], atol=1e-12)  # no stale cache
+    t1 = moved.knot_times[1]
+    np.testing.assert_allclose(moved.evaluate(np.array([t1]))[0, 0], [4.0, 2.0], atol=1e-12)  # no stale cache
     np.testing.assert_allclose(s.evaluate(np.array([4.0]))[0, 0], [4.0, 1.0], atol=1e-12)
     with pytest.raises(ValidationError, match="identical"):
         s.model_copy(update={"waypoints": ((0, 0), (0, 0), (8, -1), (12, 0.5), (16, -0.5), (20, 0))})
     with pytest.raises(ValidationError, match="2 times for 6 waypoints|6 times for 2 waypoints"):
-        s.model_copy(update={"waypoints": ((0, 0), (1, 0))})
+        s.model_copy(update={"waypoints": ((0, 0), (1, 0)), "times": SPEC_TIMES.tolist()})  # given: kept, checked
     assert s.model_copy() == s and s.model_copy(update={}) == SplineTrajectory()
+
+
+# ---- a user's waypoints without knot times (docs/physics.md §9) -------------------------------
+
+USER_WAYPOINTS = [[0.0, 0.0], [3.0, 4.0], [9.0, 12.0]]  # chords 5 and 10 m, straight along (0.6, 0.8)
+
+
+def assert_times_from_chords(spline: SplineTrajectory, pts, speed: float) -> None:
+    """Knot times are cumulative chord lengths / speed, and the spline passes the points then."""
+    chords = np.linalg.norm(np.diff(np.asarray(pts, dtype=float), axis=0), axis=1)
+    want = np.concatenate([[0.0], np.cumsum(chords) / speed])
+    np.testing.assert_allclose(spline.knot_times, want, rtol=1e-14)
+    np.testing.assert_allclose(spline.evaluate(spline.knot_times)[0], pts, atol=1e-9)
+    # the end velocities follow the end chords too (the default (1, 0) belongs to the §6.3 waypoints)
+    v0, v1 = spline.boundary_velocities
+    np.testing.assert_allclose(v0, speed * np.subtract(pts[1], pts[0]) / chords[0], atol=1e-14)
+    np.testing.assert_allclose(v1, speed * np.subtract(pts[-1], pts[-2]) / chords[-1], atol=1e-14)
+
+
+def test_three_waypoints_without_times_from_a_scenario_file():
+    from wmr_core import Scenario, simulate
+
+    for extra, speed in (({}, 1.0), ({"speed": 2.5}, 2.5)):
+        data = {"trajectory": {"kind": "spline", "waypoints": USER_WAYPOINTS, **extra}, "duration": 2.0}
+        scenario = Scenario.model_validate(data)
+        assert scenario.trajectory.times is None
+        assert_times_from_chords(scenario.trajectory, USER_WAYPOINTS, speed)
+    result = simulate(scenario)  # it runs: the reference is tracked forward
+    assert result.status == "completed"
+    assert Scenario.model_validate_json(scenario.model_dump_json()) == scenario  # a saved file reads back
+
+
+def test_waypoints_replaced_by_model_copy_as_the_gui_does():
+    default = SplineTrajectory()
+    moved = default.model_copy(update={"waypoints": USER_WAYPOINTS})
+    assert moved.times is None
+    assert_times_from_chords(moved, USER_WAYPOINTS, 1.0)
+    # a second edit still derives (the first copy did not freeze the §6.3 times or velocities in)
+    again = moved.model_copy(update={"waypoints": USER_WAYPOINTS[:2]})
+    assert_times_from_chords(again, USER_WAYPOINTS[:2], 1.0)
+    faster = default.model_copy(update={"speed": 2.0}).model_copy(update={"waypoints": USER_WAYPOINTS})
+    assert_times_from_chords(faster, USER_WAYPOINTS, 2.0)
+    # velocities the user gave are kept across waypoint edits
+    kept = SplineTrajectory(waypoints=USER_WAYPOINTS, start_velocity=(0.0, 1.0)).model_copy(
+        update={"waypoints": USER_WAYPOINTS[:2]}
+    )
+    np.testing.assert_array_equal(kept.boundary_velocities[0], [0.0, 1.0])
+
+
+def test_the_default_spline_keeps_its_knot_times():
+    for spline in (SplineTrajectory(), SplineTrajectory.model_validate({}), SplineTrajectory.model_validate({"speed": 1.0})):
+        np.testing.assert_array_equal(spline.knot_times, SPEC_TIMES)  # the §6.3 tracking table depends on them
+        np.testing.assert_array_equal(spline.boundary_velocities, [[1.0, 0.0], [1.0, 0.0]])
 
 
 def test_cached_spline_is_not_shared_or_leaked():
@@ -334,8 +398,8 @@ finite = dict(allow_nan=False, allow_infinity=False)
 
 @settings(max_examples=40, deadline=None)
 @given(
-    radius=st.floats(0.35, 20.0, **finite),
-    omega=st.floats(0.05, 3.0, **finite),
+    radius=st.floats(0.35, 16.0, **finite),
+    omega=st.floats(0.05, 3.0, **finite),  # R|ω| <= 48 m/s, within MAX_SPEED
     sign=st.sampled_from([-1.0, 1.0]),
     t=st.floats(0.0, 30.0, **finite),
 )

@@ -1,14 +1,14 @@
-"""The reference pose along a trajectory: θ_d, α_d and their rates (spec §9 "Reference pose along a path").
+"""The reference pose along a trajectory: θ_d, α_d and their rates (docs/physics.md §9 "Reference pose along a path").
 
 Along a path ``r_d(t)`` the vehicle frame centre must satisfy the rear-axle constraint (1),
 ``l_r θ̇ = −ẋ sinθ + ẏ cosθ`` (the paper's eq. (18) along the reference), and the front wheel the
-lateral constraint (3), which with (1) is ``tan α = l_a θ̇ / u`` (spec §1, ``u = ċ·e_t``).
+lateral constraint (3), which with (1) is ``tan α = l_a θ̇ / u`` (docs/physics.md §1, ``u = ċ·e_t``).
 
 * The start heading is ``θ_d(t0) = ψ(t0) − asin(l_r ψ̇(t0)/|ṙ_d(t0)|)`` with ψ the tangent angle;
-  it is exact on a circle (θ0 of spec §5b). At rest (the line of example (a)) the direction of
+  it is exact on a circle (θ0 of docs/physics.md §5b). At rest (the line of example (a)) the direction of
   ``r̈_d`` is used and there is no asin term.
 * θ_d is then integrated forward with (18); on the forward branch (u > 0) a start-heading error
-  decays at the rate u/l_r (spec §5b, erratum 8).
+  decays at the rate u/l_r (docs/physics.md §5b, erratum 8).
 * Everything else follows analytically from θ_d and ``r', r'', r'''`` (``c̈_t = r̈·e_t``,
   ``c̈_n = r̈·e_n``):
 
@@ -36,26 +36,29 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .params import VehicleParams
-from .trajectories import CircleTrajectory, LineTrajectory, ReferenceInvalid
+from .trajectories import MAX_HEADING_STEPS, CircleTrajectory, LineTrajectory, ReferenceInvalid
 
 __all__ = ["ReferencePose", "reference_pose", "path_frame", "initial_heading"]
 
 #: Below this speed [m/s] the path's tangent is taken from r'' (then r''') instead of r'.
 _REST_SPEED = 1e-9
 
-#: Integration tolerances for eq. (18) (spec §9: DOP853, rtol 1e-11).
+#: Integration tolerances for eq. (18) (docs/physics.md §9: DOP853, rtol 1e-11).
 _RTOL, _ATOL = 1e-11, 1e-12
+
+#: Heading rates below this [rad/s] are exactly zero in the integration of eq. (18).
+_ZERO_RATE = 1e-100
 
 #: Step cap [s]. On smooth paths DOP853 takes ~0.5 s steps whose dense-output interpolant is far
 #: less accurate than the steps (circle: 4e-9 rad vs 1e-10); 0.2 s brings it to ~1e-14.
 _MAX_STEP = 0.2
 # The cap is also held below the heading's relaxation time l_r/u (the linearised rate of (18),
-# spec §5b): steps near DOP853's stability edge (h u/l_r ≈ 7) cost 1e-8 in α on a short wheelbase.
+# docs/physics.md §5b): steps near DOP853's stability edge (h u/l_r ≈ 7) cost 1e-8 in α on a short wheelbase.
 
 
 @dataclass(frozen=True, eq=False)
 class ReferencePose:
-    """The reference's kinematic state at times ``t`` (spec §9), all float64 arrays of length N.
+    """The reference's kinematic state at times ``t`` (docs/physics.md §9), all float64 arrays of length N.
 
     ``r``, ``r_dot`` are (N, 2); ``u = ṙ_d·e_t(θ_d)`` is the forward speed along the body axis.
     """
@@ -85,11 +88,11 @@ def _direction(derivs: np.ndarray) -> tuple[np.ndarray, int]:
         n = float(np.hypot(v[0], v[1]))
         if n > _REST_SPEED:
             return v / n, order
-    raise ReferenceInvalid("the reference has no direction of motion at t0 (r', r'', r''' all zero)")
+    raise ReferenceInvalid("trajectory", "the reference has no direction of motion at t0 (r', r'', r''' all zero)")
 
 
 def path_frame(trajectory: Any, t0: float) -> tuple[np.ndarray, np.ndarray]:
-    """Unit tangent and left unit normal of the path at ``t0`` (spec §9 "Offsets").
+    """Unit tangent and left unit normal of the path at ``t0`` (docs/physics.md §9 "Offsets").
 
     Offsets of the start state are measured in this frame: longitudinal along the tangent,
     lateral along the left normal. At rest the tangent is the direction of ``r''`` (then ``r'''``).
@@ -99,7 +102,7 @@ def path_frame(trajectory: Any, t0: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def initial_heading(trajectory: Any, vehicle: VehicleParams, t0: float = 0.0) -> float:
-    """``θ_d(t0) = ψ(t0) − asin(l_r ψ̇(t0)/|ṙ_d(t0)|)`` (spec §9; exact on a circle, §5b).
+    """``θ_d(t0) = ψ(t0) − asin(l_r ψ̇(t0)/|ṙ_d(t0)|)`` (docs/physics.md §9; exact on a circle, §5b).
 
     ``ψ̇ = (x'y'' − y'x'')/|r'|²``. At rest ψ is the direction of ``r''`` and the asin term is 0.
     The result is wrapped into (−π, π]. The asin argument ``l_r κ`` is clipped to [−1, 1] (a curvature radius below l_r at t0).
@@ -136,9 +139,24 @@ def _wrap(angle: float) -> float:
 
 
 def _max_step(trajectory: Any, l_r: float, t0: float, t1: float) -> float:
-    """Step cap ``min(_MAX_STEP, l_r/max speed)``: keeps ``h u/l_r <= 1`` (see ``_MAX_STEP``)."""
-    speed = float(np.linalg.norm(trajectory.evaluate(np.linspace(t0, t1, 201))[1], axis=-1).max())
-    return _MAX_STEP if speed * _MAX_STEP <= l_r else l_r / speed
+    """Step cap ``min(_MAX_STEP, l_r/max speed)``: keeps ``h u/l_r <= 1`` (see ``_MAX_STEP``).
+
+    Raises :class:`ReferenceInvalid` when the cap would take more than ``MAX_HEADING_STEPS`` steps:
+    the heading relaxes in ``l_r/u`` (docs/physics.md §5b), and a run of very many relaxation
+    times would take minutes to integrate.
+    """
+    vel = trajectory.evaluate(np.linspace(t0, t1, 201))[1]
+    speed = float(np.hypot(vel[:, 0], vel[:, 1]).max())
+    if speed * _MAX_STEP <= l_r:
+        return _MAX_STEP
+    if (t1 - t0) * speed > MAX_HEADING_STEPS * l_r:
+        raise ReferenceInvalid(
+            "duration",
+            f"the reference heading relaxes in l_r/u = {l_r / speed:.3g} s (docs/physics.md §5b), "
+            f"{(t1 - t0) * speed / l_r:.3g} times in {t1 - t0:.4g} s, more than the {MAX_HEADING_STEPS} allowed: "
+            f"allowed duration <= {MAX_HEADING_STEPS * l_r / speed:.4g} s (or a slower reference, a longer l_r)",
+        )
+    return l_r / speed
 
 
 def _integrate_heading(trajectory: Any, l_r: float, t: np.ndarray, theta0: float) -> np.ndarray:
@@ -150,13 +168,16 @@ def _integrate_heading(trajectory: Any, l_r: float, t: np.ndarray, theta0: float
 
     def rhs(s: float, y: np.ndarray) -> np.ndarray:
         v = velocity(s)
-        return np.array([(-v[0] * math.sin(y[0]) + v[1] * math.cos(y[0])) / l_r])
+        rate = (-v[0] * math.sin(y[0]) + v[1] * math.cos(y[0])) / l_r
+        # Physically zero: once the heading has converged (long straight runs), rates of 1e-160
+        # would underflow DOP853's squared error norms to 0/0 (a RuntimeWarning, a stalled step).
+        return np.array([rate if abs(rate) > _ZERO_RATE else 0.0])
 
     sol = solve_ivp(
         rhs, (t[0], t[-1]), [theta0], method="DOP853", rtol=_RTOL, atol=_ATOL, max_step=max_step, dense_output=True
     )
     if not sol.success:  # pragma: no cover - a smooth scalar ODE; kept for a clear message
-        raise ReferenceInvalid(f"integrating the reference heading (eq. (18)) failed: {sol.message}")
+        raise ReferenceInvalid("trajectory", f"integrating the reference heading (eq. (18)) failed: {sol.message}")
     theta = sol.sol(t)[0]
     theta[0] = theta0
     return theta
@@ -206,12 +227,12 @@ def _pose_from_heading(t: np.ndarray, derivs: np.ndarray, theta: np.ndarray, veh
 
 
 def _closed_form_heading(trajectory: Any, vehicle: VehicleParams, t: np.ndarray) -> Optional[np.ndarray]:
-    """θ_d in closed form for the line (θ = heading) and the circle (spec §5b), else None."""
+    """θ_d in closed form for the line (θ = heading) and the circle (docs/physics.md §5b), else None."""
     if isinstance(trajectory, LineTrajectory):
         theta = np.full(t.shape, trajectory.heading)
     elif isinstance(trajectory, CircleTrajectory):
         if trajectory.radius <= vehicle.l_r:
-            return None  # no steady solution (spec §5b); the integration still gives a pose
+            return None  # no steady solution (docs/physics.md §5b); the integration still gives a pose
         # θ = ±(π/2 + θ0) − ωt with sin θ0 = l_r/R; the sign follows ω (mirror image for ω < 0).
         theta0 = math.asin(vehicle.l_r / trajectory.radius)
         theta = math.copysign(0.5 * math.pi + theta0, trajectory.omega) - trajectory.omega * t
@@ -229,7 +250,7 @@ def reference_pose(
     theta0: Optional[float] = None,
     method: Literal["auto", "integrate"] = "auto",
 ) -> ReferencePose:
-    """The reference pose (θ_d, α_d and rates) along ``trajectory`` at sorted times ``t`` (spec §9).
+    """The reference pose (θ_d, α_d and rates) along ``trajectory`` at sorted times ``t`` (docs/physics.md §9).
 
     Parameters
     ----------
@@ -242,7 +263,7 @@ def reference_pose(
     theta0
         Start heading θ_d(t[0]) [rad], used as given; default :func:`initial_heading`, in (−π, π]
         (θ_d is continuous, not wrapped, after t[0]). A different value shows the forward branch
-        converging (rate u/l_r, spec §5b). Forces the integration.
+        converging (rate u/l_r, docs/physics.md §5b). Forces the integration.
     method
         ``"auto"``: closed forms for the line and the circle, eq. (18) integrated otherwise;
         ``"integrate"``: always integrate.

@@ -1,18 +1,18 @@
-"""Reference trajectories r_d(t) with analytic derivatives up to the third (spec §9 "Trajectories").
+"""Reference trajectories r_d(t) with analytic derivatives up to the third (docs/physics.md §9 "Trajectories").
 
-The tracking law of spec §6.2 needs ``r_d, ṙ_d, r̈_d, r⃛_d`` at every control step, so every
+The tracking law of docs/physics.md §6.2 needs ``r_d, ṙ_d, r̈_d, r⃛_d`` at every control step, so every
 trajectory here evaluates all four at once: ``traj.evaluate(t)`` returns an array of shape
 ``(4, *t.shape, 2)`` holding ``r, r', r'', r'''``.
 
 Three kinds, told apart by the ``kind`` field (the discriminator of :data:`Trajectory`):
 
 * :class:`LineTrajectory`: start point, heading, initial speed, constant acceleration. The paper's
-  example (a) (spec §5a) is the one from rest, ``v0 = 0, accel = 0.5``.
-* :class:`CircleTrajectory`: the paper's example (b) (spec §5b): centre ``(R, 0)``, start at the
+  example (a) (docs/physics.md §5a) is the one from rest, ``v0 = 0, accel = 0.5``.
+* :class:`CircleTrajectory`: the paper's example (b) (docs/physics.md §5b): centre ``(R, 0)``, start at the
   origin; ``ω > 0`` heads +y and turns clockwise, ``ω < 0`` is its mirror image about the x axis.
 * :class:`SplineTrajectory`: a quintic interpolating spline through waypoints (scipy
   ``make_interp_spline``, k = 5) with given end velocities and zero end accelerations; the default
-  is the spline of spec §6.3. Past its last knot it continues straight at its end velocity.
+  is the spline of docs/physics.md §6.3. Past its last knot it continues straight at its end velocity.
 
 The models are frozen pydantic models. ``model_copy(update=...)`` re-validates (pydantic's own
 skips validation and would also carry over a cached spline built for the old waypoints), so the
@@ -20,7 +20,14 @@ GUI can edit a trajectory by copying it.
 
 A reference whose speed reaches zero or reverses inside a run is rejected by
 ``check_forward(duration, vehicle)`` with :class:`ReferenceInvalid`: the zero dynamics, the heading
-equation (1), are unstable in reverse (spec §6.1, erratum 8).
+equation (1), are unstable in reverse (docs/physics.md §6.1, erratum 8).
+
+Every number is bounded where it is declared: coordinates within ±:data:`MAX_EXTENT`, speeds up to
+:data:`MAX_SPEED`, |ω| up to :data:`MAX_OMEGA`, knot times up to :data:`MAX_KNOT_TIME`; quantities
+derived from several fields (a circle's speed ``R|ω|``, a line's speed at the end of the run, a
+spline's chord speeds) are checked too. Anything outside raises :class:`ReferenceInvalid`, a
+:class:`~wmr_core.errors.ScenarioError` naming the field and the allowed range, so no overflow,
+underflow or NaN reaches the formulas.
 """
 
 from __future__ import annotations
@@ -31,11 +38,12 @@ from functools import cached_property
 from typing import Annotated, Any, Literal, Optional, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from scipy.interpolate import BSpline, make_interp_spline
 from scipy.optimize import minimize_scalar
 from typing_extensions import Self
 
+from .errors import ScenarioError
 from .params import VehicleParams
 
 __all__ = [
@@ -45,24 +53,81 @@ __all__ = [
     "SplineTrajectory",
     "Trajectory",
     "MIN_SPEED",
+    "MAX_SPEED",
+    "MAX_ACCEL",
+    "MAX_OMEGA",
+    "MAX_RADIUS",
+    "MAX_EXTENT",
+    "MAX_HEADING",
+    "MIN_CHORD",
+    "MAX_KNOT_TIME",
+    "MAX_HEADING_STEPS",
     "MAX_WAYPOINTS",
 ]
 
 #: Reference speeds below this [m/s] count as "stopped" in :meth:`check_forward`: the tracking law
-#: loses lateral authority at u = 0 (spec §6.1) and needs a large regulariser near it (spec §6.2).
+#: loses lateral authority at u = 0 (docs/physics.md §6.1) and needs a large regulariser near it (docs/physics.md §6.2).
 MIN_SPEED = 1e-3
+
+#: Fastest reference [m/s] (180 km/h, far beyond any wheeled robot the lab models): bounds every
+#: derivative the controller sees, so its torques stay finite floats.
+MAX_SPEED = 50.0
+
+#: Largest line acceleration [m/s²] (about 5 g).
+MAX_ACCEL = 50.0
+
+#: Largest circle rate |ω| [rad/s]; ``R|ω|`` is bounded by ``MAX_SPEED`` as well.
+MAX_OMEGA = 100.0
+
+#: Largest circle radius [m].
+MAX_RADIUS = 1e4
+
+#: Largest |x|, |y| of a start point or waypoint [m] (10 km: far from floats' precision limits).
+MAX_EXTENT = 1e4
+
+#: Largest |heading| of a line [rad]: every direction lies within ±π, and an angle up to 100 rad
+#: still carries its direction to 1e-14 rad (at 1e300 rad a float cannot tell directions apart).
+MAX_HEADING = 100.0
+
+#: Shortest distance between consecutive waypoints [m]: closer ones would make coincident knots.
+MIN_CHORD = 1e-3
+
+#: Latest knot time of a spline [s] (a day): the run itself lasts at most 600 s.
+MAX_KNOT_TIME = 86_400.0
+
+#: Most heading relaxation times ``l_r/u`` in one run (docs/physics.md §5b): the reference heading
+#: is integrated with steps no longer than that, at about 1 ms of wall time each.
+MAX_HEADING_STEPS = 20_000
 
 #: Upper bound on the spline's waypoint count (keeps the GUI's rebuild-per-edit cheap).
 MAX_WAYPOINTS = 200
 
-#: Samples per knot interval when a spline's speed is checked (spec §9: reject stops/reversals).
+#: Samples per knot interval when a spline's speed is checked (docs/physics.md §9: reject stops/reversals).
 _SAMPLES_PER_INTERVAL = 50
 
-Point = tuple[FiniteFloat, FiniteFloat]
+Coordinate = Annotated[float, Field(ge=-MAX_EXTENT, le=MAX_EXTENT, allow_inf_nan=False)]
+Point = tuple[Coordinate, Coordinate]
+VelocityComponent = Annotated[float, Field(ge=-MAX_SPEED, le=MAX_SPEED, allow_inf_nan=False)]
+Velocity = tuple[VelocityComponent, VelocityComponent]
+KnotTime = Annotated[float, Field(ge=0.0, le=MAX_KNOT_TIME, allow_inf_nan=False)]
 
 
-class ReferenceInvalid(ValueError):
-    """The reference cannot be tracked forward: it stops, reverses, or is geometrically impossible."""
+class ReferenceInvalid(ScenarioError):
+    """The reference cannot be tracked forward: it stops, reverses, or is geometrically impossible.
+
+    Parameters
+    ----------
+    field : str
+        The scenario field to change (``"trajectory.radius"``); with one argument, that argument is
+        the reason and the field is ``"trajectory"``.
+    reason : str, optional
+        What is wrong and what is allowed.
+    """
+
+    def __init__(self, field: str, reason: Optional[str] = None) -> None:
+        if reason is None:
+            field, reason = "trajectory", field
+        super().__init__(field, reason)
 
 
 def _as_time_array(t: Any) -> np.ndarray:
@@ -76,7 +141,7 @@ def _as_time_array(t: Any) -> np.ndarray:
 def _check_duration(duration: float) -> float:
     d = float(duration)
     if not math.isfinite(d) or d < 0.0:
-        raise ValueError(f"duration must be a finite number of seconds >= 0, got {duration!r}")
+        raise ScenarioError("duration", f"must be a finite number of seconds >= 0, got {duration!r}")
     return d
 
 
@@ -109,21 +174,29 @@ class _TrajectoryBase(BaseModel):
 
 
 # ------------------------------------------------------------------------------------------------
-# Line (spec §5a, §9)
+# Line (docs/physics.md §5a, §9)
 # ------------------------------------------------------------------------------------------------
 
 
 class LineTrajectory(_TrajectoryBase):
-    """Straight line ``r(t) = start + (v0 t + a t²/2) (cos h, sin h)`` (spec §9 "Trajectories").
+    """Straight line ``r(t) = start + (v0 t + a t²/2) (cos h, sin h)`` (docs/physics.md §9 "Trajectories").
 
-    The paper's example (a) (spec §5a) is ``v0 = 0, accel = 0.5``: from rest, ``x_d = ½ a t²``.
+    The paper's example (a) (docs/physics.md §5a) is ``v0 = 0, accel = 0.5``: from rest, ``x_d = ½ a t²``.
     """
 
     kind: Literal["line"] = "line"
-    start: Point = Field((0.0, 0.0), description="start point (x, y) [m]")
-    heading: FiniteFloat = Field(0.0, description="direction of travel [rad]")
-    v0: FiniteFloat = Field(1.0, ge=0.0, description="initial speed [m/s] (must be >= 0)")
-    accel: FiniteFloat = Field(0.0, description="constant acceleration along the line [m/s²]")
+    start: Point = Field((0.0, 0.0), description=f"start point (x, y) [m], each within ±{MAX_EXTENT:g}")
+    heading: float = Field(
+        0.0, ge=-MAX_HEADING, le=MAX_HEADING, allow_inf_nan=False, description=f"direction of travel [rad], within ±{MAX_HEADING:g}"
+    )
+    v0: float = Field(
+        1.0, ge=0.0, le=MAX_SPEED, allow_inf_nan=False, description=f"initial speed [m/s], 0 to {MAX_SPEED:g}"
+    )
+    accel: float = Field(
+        0.0, ge=-MAX_ACCEL, le=MAX_ACCEL, allow_inf_nan=False,
+        description=f"constant acceleration along the line [m/s²], within ±{MAX_ACCEL:g}; "
+        f"the speed v0 + accel·duration must stay within {MAX_SPEED:g} m/s",
+    )
 
     @property
     def end_time_hint(self) -> Optional[float]:
@@ -157,38 +230,48 @@ class LineTrajectory(_TrajectoryBase):
     def check_forward(self, duration: float, vehicle: VehicleParams) -> None:
         """Raise :class:`ReferenceInvalid` if the speed reaches zero in ``(0, duration]``.
 
-        Starting from rest (``v0 = 0``) is allowed when ``accel > 0`` (example (a), spec §5a):
+        Starting from rest (``v0 = 0``) is allowed when ``accel > 0`` (example (a), docs/physics.md §5a):
         the speed is zero only at t = 0. The speed ``v0 + a t`` is monotone, so the test is on its
-        end value: a run that ends below ``MIN_SPEED`` is rejected (stopping, or never starting). The tracking law then needs ε ≳ 0.05 (spec §6.2, §9).
+        end value: a run that ends below ``MIN_SPEED`` is rejected (stopping, or never starting). The tracking law then needs ε ≳ 0.05 (docs/physics.md §6.2, §9).
         """
         duration = _check_duration(duration)
         if self.v0 == 0.0 and self.accel <= 0.0:
             raise ReferenceInvalid(
+                "trajectory.accel",
                 f"line reference starts from rest with accel={self.accel:g} m/s^2 <= 0: it never moves "
-                "forward; give v0 > 0 or accel > 0 (spec §9)"
+                "forward; give v0 > 0 or accel > 0 (docs/physics.md §9)"
             )
         v_end = self.v0 + self.accel * duration
+        if v_end > MAX_SPEED:
+            raise ReferenceInvalid(
+                "trajectory.accel",
+                f"line reference speed reaches {v_end:.4g} m/s by the end of the run (t={duration:g} s), "
+                f"above the allowed {MAX_SPEED:g} m/s; allowed accel <= {(MAX_SPEED - self.v0) / duration:.4g} m/s^2 "
+                "for this run (docs/physics.md §9)",
+            )
         if duration > 0.0 and v_end < MIN_SPEED:
             if self.accel < 0.0:
                 raise ReferenceInvalid(
+                    "trajectory.accel",
                     f"line reference stops at t={self.stop_time():.4g} s (v0={self.v0:g} m/s, "
                     f"accel={self.accel:g} m/s^2) within the run of {duration:g} s and would then reverse; "
-                    "shorten the run or reduce the deceleration (spec §6.1, §9)"
+                    "shorten the run or reduce the deceleration (docs/physics.md §6.1, §9)"
                 )
             # accel >= 0: the speed only grows, and still never reaches a trackable value
             raise ReferenceInvalid(
+                "trajectory.accel",
                 f"line reference speed reaches only {v_end:.3g} m/s by the end of the run (t={duration:g} s), "
-                f"below {MIN_SPEED:g} m/s; increase v0 or accel (spec §6.1, §9)"
+                f"below {MIN_SPEED:g} m/s; increase v0 or accel (docs/physics.md §6.1, §9)"
             )
 
 
 # ------------------------------------------------------------------------------------------------
-# Circle (spec §5b, §9)
+# Circle (docs/physics.md §5b, §9)
 # ------------------------------------------------------------------------------------------------
 
 
 class CircleTrajectory(_TrajectoryBase):
-    """The paper's circle: ``x = R(1 − cos ωt)``, ``y = R sin ωt`` (spec §5b, §9).
+    """The paper's circle: ``x = R(1 − cos ωt)``, ``y = R sin ωt`` (docs/physics.md §5b, §9).
 
     Centre ``(R, 0)``, start at the origin. For ``ω > 0`` the path heads +y and runs clockwise
     (the paper's case: θ0 > 0, α < 0); ``ω < 0`` is the mirror image about the x axis (heads −y,
@@ -197,15 +280,37 @@ class CircleTrajectory(_TrajectoryBase):
     """
 
     kind: Literal["circle"] = "circle"
-    radius: FiniteFloat = Field(2.0, gt=0.0, description="radius R [m] (must be > 0; > l_r to be tracked)")
-    omega: FiniteFloat = Field(1.0, description="angular rate ω [rad/s] (nonzero; > 0 is clockwise)")
+    radius: float = Field(
+        2.0, gt=0.0, le=MAX_RADIUS, allow_inf_nan=False,
+        description=f"radius R [m], > 0 (> l_r to be tracked) and <= {MAX_RADIUS:g}",
+    )
+    omega: float = Field(
+        1.0, ge=-MAX_OMEGA, le=MAX_OMEGA, allow_inf_nan=False,
+        description=f"angular rate ω [rad/s], nonzero, within ±{MAX_OMEGA:g} (> 0 is clockwise); "
+        f"the speed R|ω| must be {MIN_SPEED:g} to {MAX_SPEED:g} m/s",
+    )
 
     @field_validator("omega")
     @classmethod
     def _omega_nonzero(cls, value: float) -> float:
         if value == 0.0:
-            raise ValueError("omega must be nonzero: a circle with omega = 0 never moves")
+            raise ScenarioError(
+                "omega", f"must be nonzero (a circle with omega = 0 never moves); allowed 0 < |omega| <= {MAX_OMEGA:g} rad/s"
+            )
         return value
+
+    @model_validator(mode="after")
+    def _speed_in_range(self) -> Self:
+        # Derived bound: R and ω are each bounded, their product (the speed) must be too.
+        speed = self.speed
+        if not MIN_SPEED <= speed <= MAX_SPEED:
+            lo, hi = MIN_SPEED / self.radius, min(MAX_OMEGA, MAX_SPEED / self.radius)
+            raise ScenarioError(
+                "omega",
+                f"the speed R|omega| = {speed:.3g} m/s must be within {MIN_SPEED:g} to {MAX_SPEED:g} m/s: "
+                f"with R = {self.radius:g} m, allowed |omega| is {lo:.3g} to {hi:.3g} rad/s",
+            )
+        return self
 
     @property
     def speed(self) -> float:
@@ -237,25 +342,27 @@ class CircleTrajectory(_TrajectoryBase):
         return np.array([R * w * math.sin(w * t), R * w * math.cos(w * t)])
 
     def check_forward(self, duration: float, vehicle: VehicleParams) -> None:
-        """Raise :class:`ReferenceInvalid` unless ``R > l_r`` (spec §5b) and the speed is not ~0.
+        """Raise :class:`ReferenceInvalid` unless ``R > l_r`` (docs/physics.md §5b) and the speed is not ~0.
 
         On the circle ``sin θ0 = l_r/R``: the centre is the instantaneous centre of rotation on the
-        rear-axle line, at distance ``√(R² − l_r²)`` from the axle midpoint (spec §5b).
+        rear-axle line, at distance ``√(R² − l_r²)`` from the axle midpoint (docs/physics.md §5b).
         """
         _check_duration(duration)
         if self.radius <= vehicle.l_r:
             raise ReferenceInvalid(
-                f"circle radius R={self.radius:g} m must exceed l_r={vehicle.l_r:g} m (spec §5b): "
+                "trajectory.radius",
+                f"circle radius R={self.radius:g} m must exceed l_r={vehicle.l_r:g} m (docs/physics.md §5b): "
                 "the heading equation (1) needs sin(theta0) = l_r/R < 1"
             )
         if self.speed < MIN_SPEED:
             raise ReferenceInvalid(
-                f"circle reference speed R|omega|={self.speed:.3g} m/s is below {MIN_SPEED:g} m/s (spec §6.1)"
+                "trajectory.omega",
+                f"circle reference speed R|omega|={self.speed:.3g} m/s is below {MIN_SPEED:g} m/s (docs/physics.md §6.1)"
             )
 
 
 # ------------------------------------------------------------------------------------------------
-# Quintic spline (spec §6.3, §9)
+# Quintic spline (docs/physics.md §6.3, §9)
 # ------------------------------------------------------------------------------------------------
 
 _SPEC_WAYPOINTS: tuple[Point, ...] = ((0.0, 0.0), (4.0, 1.0), (8.0, -1.0), (12.0, 0.5), (16.0, -0.5), (20.0, 0.0))
@@ -277,16 +384,21 @@ class _SplineData:
 
 
 class SplineTrajectory(_TrajectoryBase):
-    """Quintic interpolating spline through waypoints (spec §6.3, §9 "Trajectories").
+    """Quintic interpolating spline through waypoints (docs/physics.md §6.3, §9 "Trajectories").
 
     Built with ``make_interp_spline(t_knots, waypoints, k=5, bc_type=([(1, v_start), (2, 0)],
     [(1, v_end), (2, 0)]))``: given end velocities, zero acceleration at both ends. The default is
-    the spline of spec §6.3 (knots 0, 4, …, 20 s; starts and ends straight at 1 m/s). Interior knots
+    the spline of docs/physics.md §6.3 (knots 0, 4, …, 20 s; starts and ends straight at 1 m/s). Interior knots
     are simple, so the curve is C⁴ there (the controller needs C³).
 
     * ``times=None``: knot times are cumulative chord lengths divided by ``speed`` (1 m/s if none).
     * ``start_velocity``/``end_velocity=None``: ``speed`` times the unit direction of the first/last
       chord, where the speed is ``speed`` or, with given times, total chord length / total time.
+    * The defaults of ``times``, ``start_velocity`` and ``end_velocity`` belong to the default
+      waypoints: waypoints given without them (in a dict, a file, or ``model_copy(update=...)``)
+      get them from the waypoints as above, since the §6.3 knot times and end velocities do not fit
+      other waypoints (docs/physics.md §9). ``model_copy`` with new waypoints also drops the old
+      knot times, which belong to the old waypoints.
     * For ``t`` past the last knot the reference continues straight at its end velocity
       (``r'' = r''' = 0``; it is C² there, r''' jumps). Before t = 0 it is the straight line at
       the start velocity, for symmetry (the lab never asks).
@@ -294,44 +406,120 @@ class SplineTrajectory(_TrajectoryBase):
 
     kind: Literal["spline"] = "spline"
     waypoints: tuple[Point, ...] = Field(
-        _SPEC_WAYPOINTS, description=f"points (x, y) [m] to pass through, 2 to {MAX_WAYPOINTS}"
+        _SPEC_WAYPOINTS,
+        description=f"points (x, y) [m] to pass through, 2 to {MAX_WAYPOINTS}, each coordinate within "
+        f"±{MAX_EXTENT:g}, consecutive ones at least {MIN_CHORD:g} m apart",
     )
-    times: Optional[tuple[FiniteFloat, ...]] = Field(
-        _SPEC_TIMES, description="knot time of each waypoint [s], from 0, strictly increasing; None: from speed"
+    times: Optional[tuple[KnotTime, ...]] = Field(
+        _SPEC_TIMES,
+        description="knot time of each waypoint [s], from 0, strictly increasing, at most "
+        f"{MAX_KNOT_TIME:g}, chord speeds at most {MAX_SPEED:g} m/s; None: chord lengths / speed. "
+        "The default goes with the default waypoints only: waypoints given without times get None",
     )
-    speed: Optional[FiniteFloat] = Field(None, gt=0.0, description="nominal speed [m/s] (> 0)")
-    start_velocity: Optional[Point] = Field((1.0, 0.0), description="r'(0) [m/s]; None: along the first chord")
-    end_velocity: Optional[Point] = Field((1.0, 0.0), description="r'(T) [m/s]; None: along the last chord")
+    speed: Optional[float] = Field(
+        None, gt=0.0, le=MAX_SPEED, allow_inf_nan=False, description=f"nominal speed [m/s], > 0 and <= {MAX_SPEED:g}"
+    )
+    start_velocity: Optional[Velocity] = Field(
+        (1.0, 0.0),
+        description=f"r'(0) [m/s], |r'(0)| <= {MAX_SPEED:g}; None: along the first chord. "
+        "The default goes with the default waypoints only",
+    )
+    end_velocity: Optional[Velocity] = Field(
+        (1.0, 0.0),
+        description=f"r'(T) [m/s], |r'(T)| <= {MAX_SPEED:g}; None: along the last chord. "
+        "The default goes with the default waypoints only",
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _defaults_follow_waypoints(cls, data: Any) -> Any:
+        # The §6.3 knot times and end velocities fit the §6.3 waypoints only (docs/physics.md §9).
+        if isinstance(data, Mapping) and "waypoints" in data:
+            missing = [name for name in ("times", "start_velocity", "end_velocity") if name not in data]
+            if missing:
+                data = {**data, **{name: None for name in missing}}
+        return data
 
     @field_validator("waypoints")
     @classmethod
     def _check_waypoints(cls, pts: tuple[Point, ...]) -> tuple[Point, ...]:
-        if len(pts) < 2:
-            raise ValueError(f"a spline needs at least 2 waypoints, got {len(pts)}")
-        if len(pts) > MAX_WAYPOINTS:
-            raise ValueError(f"a spline takes at most {MAX_WAYPOINTS} waypoints, got {len(pts)}")
+        if not 2 <= len(pts) <= MAX_WAYPOINTS:
+            raise ScenarioError("waypoints", f"a spline takes 2 to {MAX_WAYPOINTS} waypoints, got {len(pts)}")
         for i in range(len(pts) - 1):
             if pts[i] == pts[i + 1]:
-                raise ValueError(
-                    f"waypoints {i} and {i + 1} are identical {tuple(pts[i])}: consecutive waypoints must differ"
+                raise ScenarioError(
+                    "waypoints",
+                    f"waypoints {i} and {i + 1} are identical {tuple(pts[i])}: consecutive waypoints must differ",
+                )
+            chord = math.hypot(pts[i + 1][0] - pts[i][0], pts[i + 1][1] - pts[i][1])
+            if chord < MIN_CHORD:
+                raise ScenarioError(
+                    "waypoints",
+                    f"waypoints {i} and {i + 1} are {chord:.3g} m apart: consecutive waypoints must be at least "
+                    f"{MIN_CHORD:g} m apart",
                 )
         return pts
 
     @model_validator(mode="after")
-    def _check_times(self) -> Self:
+    def _check_knots(self) -> Self:
+        chords = _chords(self.waypoints)
         if self.times is None:
-            return self
+            end = float(chords.sum()) / (1.0 if self.speed is None else self.speed)
+            if end > MAX_KNOT_TIME:
+                raise ScenarioError(
+                    "speed",
+                    f"the knot times from chord lengths / speed end at {end:.4g} s, after the allowed "
+                    f"{MAX_KNOT_TIME:g} s: allowed speed >= {chords.sum() / MAX_KNOT_TIME:.3g} m/s",
+                )
+        else:
+            self._check_given_times(chords)
+        for name in ("start_velocity", "end_velocity"):
+            v = getattr(self, name)
+            if v is not None and math.hypot(*v) > MAX_SPEED:
+                raise ScenarioError(name, f"|{name}| = {math.hypot(*v):.4g} m/s must be at most {MAX_SPEED:g} m/s")
+        data = self._data  # build it now: a spline that cannot be built is an input error, not a crash
+        if not all(np.all(np.isfinite(spl.c)) for spl in data.splines):
+            raise ScenarioError("times", "the spline through these waypoints and times is not finite: "
+                                "spread the knot times more evenly")
+        return self
+
+    def _check_given_times(self, chords: np.ndarray) -> None:
+        """Knot times: one per waypoint, from 0, strictly increasing, chord speeds at most ``MAX_SPEED``."""
         n, times = len(self.waypoints), self.times
         if len(times) != n:
-            raise ValueError(f"times must have one entry per waypoint: got {len(times)} times for {n} waypoints")
+            raise ScenarioError(
+                "times", f"must have one entry per waypoint: got {len(times)} times for {n} waypoints"
+            )
         if times[0] != 0.0:
-            raise ValueError(f"times must start at 0, got times[0]={times[0]:g}")
+            raise ScenarioError("times", f"must start at 0, got times[0]={times[0]:g}")
         for i in range(n - 1):
             if not times[i + 1] > times[i]:
-                raise ValueError(
-                    f"times must be strictly increasing: times[{i}]={times[i]:g} >= times[{i + 1}]={times[i + 1]:g}"
+                raise ScenarioError(
+                    "times",
+                    f"must be strictly increasing: times[{i}]={times[i]:g} >= times[{i + 1}]={times[i + 1]:g}",
                 )
-        return self
+            # a chord crossed faster than MAX_SPEED on average: the spline is faster still somewhere
+            if chords[i] > MAX_SPEED * (times[i + 1] - times[i]):
+                raise ScenarioError(
+                    "times",
+                    f"waypoints {i} and {i + 1} are {chords[i]:.4g} m apart and {times[i + 1] - times[i]:.4g} s apart "
+                    f"(a mean speed above {MAX_SPEED:g} m/s): allowed times[{i + 1}] >= "
+                    f"{times[i] + chords[i] / MAX_SPEED:.6g} s",
+                )
+
+    def model_copy(self, *, update: Optional[Mapping[str, Any]] = None, deep: bool = False) -> Self:
+        """A validated copy; new ``waypoints`` without ``times`` get knot times from chords / speed.
+
+        Fields left at their defaults stay defaulted (so the §6.3 end velocities do not follow new
+        waypoints either, see the class docstring).
+        """
+        if not update:
+            return super().model_copy(deep=deep)
+        data = self.model_dump(include=self.model_fields_set)
+        data.update(update)
+        if "waypoints" in update and "times" not in update:
+            data.pop("times", None)  # the old knot times belong to the old waypoints
+        return type(self).model_validate(data)
 
     # ---- construction -------------------------------------------------------------------------
     @cached_property
@@ -339,7 +527,7 @@ class SplineTrajectory(_TrajectoryBase):
         # Built on first use, cached on this (immutable) instance; model_copy re-validates, so a
         # copy with new waypoints never sees this cache.
         pts = np.asarray(self.waypoints, dtype=np.float64)
-        chords = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        chords = _chords(self.waypoints)
         if self.times is None:
             speed = 1.0 if self.speed is None else self.speed
             knots = np.concatenate([[0.0], np.cumsum(chords) / speed])
@@ -382,7 +570,7 @@ class SplineTrajectory(_TrajectoryBase):
         tin = t[inside]
         for n, spl in enumerate(data.splines):
             out[n][inside] = spl(tin)
-        # Straight continuation at the end velocities (spec §9): r'' = r''' = 0 outside [0, T].
+        # Straight continuation at the end velocities (docs/physics.md §9): r'' = r''' = 0 outside [0, T].
         for mask, t_ref, r_ref, v_ref in ((t > t1, t1, data.r_end, data.v_end), (t < t0, t0, data.r_start, data.v_start)):
             if np.any(mask):
                 dt = t[mask] - t_ref
@@ -402,7 +590,7 @@ class SplineTrajectory(_TrajectoryBase):
         return np.asarray(data.splines[1](t))
 
     def check_forward(self, duration: float, vehicle: VehicleParams) -> None:
-        """Raise :class:`ReferenceInvalid` if the speed gets below ``MIN_SPEED`` or reverses in [0, duration].
+        """Raise :class:`ReferenceInvalid` if the speed leaves ``[MIN_SPEED, MAX_SPEED]`` or reverses in [0, duration].
 
         The speed is sampled at 50 points per knot interval (knots included); the minimum is then
         refined locally. A reversal is two consecutive samples whose velocities have a negative dot
@@ -419,24 +607,46 @@ class SplineTrajectory(_TrajectoryBase):
         if grid[-1] < duration:  # the end of the run (on the straight continuation if past T)
             grid = np.concatenate([grid, [duration]])
         vel = self.evaluate(grid)[1]
-        speed = np.linalg.norm(vel, axis=1)
+        speed = np.hypot(vel[:, 0], vel[:, 1])
 
+        i_max = int(np.argmax(speed))
+        if speed[i_max] > MAX_SPEED:
+            raise ReferenceInvalid(
+                "trajectory.times",
+                f"spline reference speed reaches {speed[i_max]:.4g} m/s at t={grid[i_max]:.4g} s, above the allowed "
+                f"{MAX_SPEED:g} m/s; give more time between the waypoints (docs/physics.md §9)",
+            )
+        if duration * speed[i_max] > MAX_HEADING_STEPS * vehicle.l_r:  # the reference pose integrates (18)
+            raise ReferenceInvalid(
+                "duration",
+                f"the reference heading relaxes in l_r/u = {vehicle.l_r / speed[i_max]:.3g} s (docs/physics.md §5b), "
+                f"{duration * speed[i_max] / vehicle.l_r:.3g} times in the run, more than the {MAX_HEADING_STEPS} "
+                f"allowed: allowed duration <= {MAX_HEADING_STEPS * vehicle.l_r / speed[i_max]:.4g} s "
+                "(or a slower reference, a longer l_r)",
+            )
         t_min, v_min = _refine_min_speed(self.velocity, grid, speed)
         if v_min < MIN_SPEED:
             where = "at the start" if t_min == 0.0 else f"at t={t_min:.4g} s"
             raise ReferenceInvalid(
+                "trajectory.start_velocity" if t_min == 0.0 else "trajectory.times",
                 f"spline reference speed falls to {v_min:.3g} m/s {where} (below {MIN_SPEED:g} m/s) within the "
-                f"run of {duration:g} s; spread the waypoints or give more time between them (spec §6.1, §9)"
+                f"run of {duration:g} s; spread the waypoints or give more time between them (docs/physics.md §6.1, §9)"
             )
         dots = np.einsum("ij,ij->i", vel[:-1], vel[1:])
         bad = np.nonzero(dots < 0.0)[0]
         if bad.size:
             j = int(bad[0])
             raise ReferenceInvalid(
+                "trajectory.waypoints",
                 f"spline reference reverses direction between t={grid[j]:.4g} s and t={grid[j + 1]:.4g} s "
                 "(consecutive velocities point in opposite directions); spread the waypoints or give more "
-                "time between them (spec §6.1, §9)"
+                "time between them (docs/physics.md §6.1, §9)"
             )
+
+
+def _chords(waypoints: tuple[Point, ...]) -> np.ndarray:
+    """Lengths of the straight segments between consecutive waypoints [m]."""
+    return np.hypot(*np.diff(np.asarray(waypoints, dtype=np.float64), axis=0).T)
 
 
 def _refine_min_speed(velocity: Any, grid: np.ndarray, speed: np.ndarray) -> tuple[float, float]:
