@@ -1,4 +1,4 @@
-"""What a user sets up: the scenario of one closed-loop run (spec §6.3, §9).
+"""What a user sets up: the scenario of one closed-loop run (docs/physics.md §6.3, §9).
 
 Everything a user types or a file holds passes through these pydantic models, so a bad value
 is rejected at the edge with a message naming the field. ``Scenario()`` is the lab's default run:
@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 from typing import Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from .errors import ScenarioError
 from .params import VehicleParams
 from .trajectories import CircleTrajectory, Trajectory
 
@@ -20,10 +21,12 @@ __all__ = ["ControllerConfig", "InitialError", "Scenario", "MAX_SAMPLES", "MAX_P
 
 #: Budget of recorded samples (duration × control rate) of one run: bounds memory and time.
 MAX_SAMPLES = 1_000_000
-#: Budget of RK4 steps of one run (the plant step is at most 1 ms, spec §6.3).
+#: Budget of RK4 steps of one run (the plant step is at most 1 ms, docs/physics.md §6.3).
 MAX_PLANT_STEPS = 2_000_000
 #: Longest RK4 step of the plant [s].
 MAX_PLANT_STEP = 1e-3
+#: Largest initial steering rate |α̇(t0)| a user may give [rad/s].
+MAX_STEERING_RATE = 100.0
 
 ModelName = Literal["paper", "exact"]
 
@@ -33,23 +36,26 @@ class _Frozen(BaseModel):
 
 
 class ControllerConfig(_Frozen):
-    """The controller (spec §6.2) or the paper's open-loop route (spec §9).
+    """The controller (docs/physics.md §6.2) or the paper's open-loop route (docs/physics.md §9).
 
     ``kind="tracking"`` is the spec's law; ``kind="open_loop"`` plans eq. (19) once and feeds
     forward the torques computed on the planned state. ``model`` is the dynamic model inside the
-    controller; with equal rear wheels both give the same torques (spec §3, §4).
+    controller; with equal rear wheels both give the same torques (docs/physics.md §3, §4).
     """
 
     kind: Literal["tracking", "open_loop"] = "tracking"
     lam: float = Field(2.0, gt=0.0, le=50.0, allow_inf_nan=False, description="the paper's λ [1/s]")
     k_s: float = Field(30.0, ge=0.0, le=1000.0, allow_inf_nan=False, description="steering-rate gain [1/s]")
-    eps: float = Field(1e-3, ge=0.0, le=10.0, allow_inf_nan=False, description="regulariser ε near u = 0 [m/s²]")
+    eps: float = Field(
+        1e-3, ge=0.0, le=10.0, allow_inf_nan=False,
+        description="regulariser ε [m/s] of the damped inverse near u = 0 (it is added to a speed, D = (l_r/l_a) u (1+T²): docs/physics.md §6.2)",
+    )
     rate_hz: float = Field(1000.0, ge=10.0, le=10000.0, allow_inf_nan=False, description="control rate [Hz]")
     model: ModelName = "paper"
 
 
 class InitialError(_Frozen):
-    """The start state's offset from the reference, in the path frame at t0 (spec §9).
+    """The start state's offset from the reference, in the path frame at t0 (docs/physics.md §9).
 
     ``steering_rate``: ``"reference"`` (the reference's α̇_d(t0)), ``"consistent"`` (α̇*(t0) of
     §6.2 line 4, which reproduces the ideal error curve exactly) or a number [rad/s].
@@ -58,14 +64,20 @@ class InitialError(_Frozen):
     lateral: float = Field(0.3, ge=-10.0, le=10.0, allow_inf_nan=False, description="along the left normal [m]")
     longitudinal: float = Field(0.0, ge=-10.0, le=10.0, allow_inf_nan=False, description="along the tangent [m]")
     heading: float = Field(0.0, ge=-1.5, le=1.5, allow_inf_nan=False, description="heading error [rad]")
-    steering_rate: Union[Literal["reference", "consistent"], float] = "reference"
+    steering_rate: Union[Literal["reference", "consistent"], float] = Field(
+        "reference",
+        description=f"'reference', 'consistent' or a number [rad/s] within ±{MAX_STEERING_RATE:g}",
+    )
 
-    @model_validator(mode="after")
-    def _finite_rate(self) -> "InitialError":
-        rate = self.steering_rate
-        if not isinstance(rate, str) and not (math.isfinite(rate) and abs(rate) <= 100.0):
-            raise ValueError(f"steering_rate must be 'reference', 'consistent' or a number within ±100 rad/s, got {rate}")
-        return self
+    @field_validator("steering_rate")
+    @classmethod
+    def _finite_rate(cls, rate: Union[str, float]) -> Union[str, float]:
+        if not isinstance(rate, str) and not (math.isfinite(rate) and abs(rate) <= MAX_STEERING_RATE):
+            raise ScenarioError(
+                "steering_rate",
+                f"must be 'reference', 'consistent' or a number within ±{MAX_STEERING_RATE:g} rad/s, got {rate}",
+            )
+        return rate
 
 
 class Scenario(_Frozen):
@@ -84,14 +96,17 @@ class Scenario(_Frozen):
     def _within_budget(self) -> "Scenario":
         samples = self.n_control_steps + 1
         if samples > MAX_SAMPLES:
-            raise ValueError(
-                f"duration × control rate = {samples} samples exceeds the budget of {MAX_SAMPLES}: "
-                "shorten the run or lower the control rate"
+            raise ScenarioError(
+                "duration",
+                f"duration × control rate = {samples} samples exceeds the budget of {MAX_SAMPLES}: allowed "
+                f"duration <= {MAX_SAMPLES / self.controller.rate_hz:g} s at {self.controller.rate_hz:g} Hz",
             )
         if self.n_control_steps * self.substeps > MAX_PLANT_STEPS:
-            raise ValueError(f"the run needs more than {MAX_PLANT_STEPS} plant steps: shorten it")
+            raise ScenarioError(
+                "duration", f"the run needs more than {MAX_PLANT_STEPS} plant steps (of at most 1 ms): shorten it"
+            )
         if self.controller.kind == "open_loop" and self.controller.lam <= 0:
-            raise ValueError("the open-loop route needs λ > 0")
+            raise ScenarioError("controller.lam", "the open-loop route needs λ > 0")
         return self
 
     @property

@@ -1,0 +1,61 @@
+"""The scenario schema: units it documents, and the one error type its validators raise."""
+
+from __future__ import annotations
+
+import pytest
+from pydantic import ValidationError
+
+import wmr_core
+from wmr_core import PaperModelError, ReferenceInvalid, Scenario, ScenarioError, simulate
+from wmr_core.errors import describe_error, error_fields
+from wmr_core.io import scenario_json_schema
+
+
+def test_eps_is_documented_in_metres_per_second():
+    """ε is added to D = (l_r/l_a) u (1+T²), a speed (docs/physics.md §6.2): its unit is m/s."""
+    eps = scenario_json_schema()["$defs"]["ControllerConfig"]["properties"]["eps"]
+    assert "[m/s]" in eps["description"] and "m/s²" not in eps["description"]
+
+
+def test_scenario_error_is_the_public_error_type():
+    assert wmr_core.ScenarioError is ScenarioError
+    assert issubclass(ReferenceInvalid, ScenarioError) and issubclass(PaperModelError, ScenarioError)
+    err = ReferenceInvalid("trajectory.radius", "must exceed l_r")
+    assert (err.field, err.reason, str(err)) == ("trajectory.radius", "must exceed l_r", "trajectory.radius: must exceed l_r")
+    assert ReferenceInvalid("no direction").field == "trajectory"  # the one-argument form still works
+
+
+@pytest.mark.parametrize("rate", [1e300, -101.0, float("nan"), float("inf")])
+def test_steering_rate_out_of_range_is_a_scenario_error(rate):
+    with pytest.raises(ValidationError) as err:
+        Scenario.model_validate({"initial": {"steering_rate": rate}})
+    entries = [e for e in err.value.errors() if isinstance((e.get("ctx") or {}).get("error"), ScenarioError)]
+    assert entries, err.value.errors()
+    assert ("initial.steering_rate", entries[0]["ctx"]["error"].reason) in error_fields(err.value)
+    assert "±100 rad/s" in describe_error(err.value)
+
+
+def test_budget_errors_name_the_duration_and_the_allowed_range():
+    with pytest.raises(ValidationError) as err:
+        Scenario.model_validate({"duration": 600.0, "controller": {"rate_hz": 10000.0}})
+    ((field, reason),) = error_fields(err.value)
+    assert field == "duration" and "allowed duration <= 100 s at 10000 Hz" in reason
+
+
+def test_simulate_raises_only_scenario_errors_naming_a_field():
+    cases = [
+        ({"trajectory": {"kind": "circle", "radius": 0.2}}, "trajectory.radius"),
+        ({"vehicle": {"m_l": 3.0}, "plant_model": "paper"}, "vehicle.m_l"),
+        ({"trajectory": {"kind": "line", "v0": 0.0, "accel": 0.0}}, "trajectory.accel"),
+        ({"trajectory": {"kind": "line", "v0": 40.0, "accel": 1.0}}, "trajectory.accel"),  # 60 m/s at 20 s
+    ]
+    for data, field in cases:
+        with pytest.raises(ScenarioError) as err:
+            simulate(Scenario.model_validate(data))
+        assert err.value.field == field, (data, err.value)
+
+
+def test_field_of_a_field_validator_is_not_repeated():
+    with pytest.raises(ValidationError) as err:
+        Scenario.model_validate({"trajectory": {"kind": "circle", "omega": 0.0}})
+    assert describe_error(err.value).startswith("trajectory.circle.omega: must be nonzero")
