@@ -59,3 +59,15 @@ def test_field_of_a_field_validator_is_not_repeated():
     with pytest.raises(ValidationError) as err:
         Scenario.model_validate({"trajectory": {"kind": "circle", "omega": 0.0}})
     assert describe_error(err.value).startswith("trajectory.circle.omega: must be nonzero")
+
+
+def test_a_scenario_file_with_a_huge_omega_gives_one_line_naming_the_field():
+    from wmr_core.io import ScenarioFileError, scenario_from_json
+
+    with pytest.raises(ScenarioFileError) as err:
+        scenario_from_json('{"trajectory": {"kind": "circle", "radius": 2, "omega": 1e200}}')
+    text = str(err.value)
+    assert "\n" not in text and "trajectory.circle.omega" in text and "100" in text
+    with pytest.raises(ScenarioFileError) as err:
+        scenario_from_json('{"trajectory": {"kind": "circle", "omega": 0}}')
+    assert "omega: must be nonzero" in str(err.value) and "omega: Value error" not in str(err.value)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import ValidationError
 
+from .errors import ScenarioError, describe_error
 from .results import SimulationResult
 from .scenario import Scenario
 
@@ -36,15 +37,6 @@ MAX_SCENARIO_BYTES = 1_000_000
 
 class ScenarioFileError(ValueError):
     """A scenario file or text that cannot be read; the message says why."""
-
-
-def _describe(error: ValidationError) -> str:
-    parts = []
-    for item in error.errors()[:8]:
-        where = ".".join(str(p) for p in item["loc"]) or "(top level)"
-        parts.append(f"{where}: {item['msg']}")
-    more = error.error_count() - len(parts)
-    return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
 
 
 def scenario_to_json(scenario: Scenario, indent: int | None = 2) -> str:
@@ -79,10 +71,8 @@ def scenario_from_json(text: str | bytes) -> Scenario:
         raise ScenarioFileError(f"a scenario must be a JSON object, got {type(data).__name__}")
     try:
         return Scenario.model_validate(data)
-    except ValidationError as exc:
-        raise ScenarioFileError(f"invalid scenario: {_describe(exc)}") from None
-    except ValueError as exc:  # a validator's own message
-        raise ScenarioFileError(f"invalid scenario: {exc}") from None
+    except (ValidationError, ScenarioError) as exc:  # one line: field: reason (wmr_core.errors)
+        raise ScenarioFileError(f"invalid scenario: {describe_error(exc, limit=8)}") from None
 
 
 def load_scenario(path: str | Path) -> Scenario:
