@@ -1,4 +1,4 @@
-"""The tracking law (spec §6.2) and the planned error curve (19), state by state."""
+"""The tracking law (docs/physics.md §6.2) and the planned error curve (19), state by state."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Reference pose along a path (spec §9, eq. (18) with constraints (1) and (3); numbers of §5, §6.3)."""
+"""Reference pose along a path (docs/physics.md §9, eq. (18) with constraints (1) and (3); numbers of §5, §6.3)."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from wmr_core.trajectories import CircleTrajectory, LineTrajectory, SplineTrajec
 
 VEHICLE = VehicleParams()
 L_R, L_A = VEHICLE.l_r, VEHICLE.l_a
-THETA0 = 0.15056827  # spec §5b: asin(l_r/R), R = 2 m
-ALPHA = -0.34023848  # spec §5b: atan(-l_a/(R cos θ0))
-U_CIRCLE = 1.977372  # spec §5b: R cos θ0
+THETA0 = 0.15056827  # docs/physics.md §5b: asin(l_r/R), R = 2 m
+ALPHA = -0.34023848  # docs/physics.md §5b: atan(-l_a/(R cos θ0))
+U_CIRCLE = 1.977372  # docs/physics.md §5b: R cos θ0
 
 
 def fd(y: np.ndarray, h: float) -> np.ndarray:
@@ -25,7 +25,7 @@ def fd(y: np.ndarray, h: float) -> np.ndarray:
     return (-y[4:] + 8 * y[3:-1] - 8 * y[1:-3] + y[:-4]) / (12 * h)
 
 
-# ---- circle (spec §5b) ------------------------------------------------------------------------
+# ---- circle (docs/physics.md §5b) ------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("method", ["auto", "integrate"])
@@ -35,7 +35,7 @@ def test_circle_pose_is_paper_example_b(method):
     assert math.isclose(math.asin(L_R / 2.0), THETA0, abs_tol=5e-9)
     np.testing.assert_allclose(p.theta, math.pi / 2 + math.asin(0.15) - t, rtol=0, atol=1e-9)
     np.testing.assert_allclose(p.theta_dot, -1.0, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(p.alpha, ALPHA, rtol=0, atol=1e-8)  # the spec prints 8 digits
+    np.testing.assert_allclose(p.alpha, ALPHA, rtol=0, atol=1e-8)  # docs/physics.md prints 8 digits
     np.testing.assert_allclose(p.alpha, math.atan(-L_A / math.sqrt(4.0 - L_R**2)), rtol=0, atol=1e-9)
     np.testing.assert_allclose(p.alpha_dot, 0.0, rtol=0, atol=1e-9)
     np.testing.assert_allclose(p.alpha_ddot, 0.0, rtol=0, atol=1e-8)
@@ -83,7 +83,7 @@ def test_circle_forward_branch_attracts_start_errors():
         assert rate == pytest.approx(U_CIRCLE / L_R, rel=1e-3)
 
 
-# ---- line (spec §5a) --------------------------------------------------------------------------
+# ---- line (docs/physics.md §5a) --------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("method", ["auto", "integrate"])
@@ -111,7 +111,7 @@ def test_line_start_error_converges_forward():
     np.testing.assert_allclose(p.theta, 2 * np.arctan(math.tan(0.2) * np.exp(-t / L_R)), atol=1e-10)
 
 
-# ---- spline (spec §6.3) -----------------------------------------------------------------------
+# ---- spline (docs/physics.md §6.3) -----------------------------------------------------------------------
 
 H = 1e-3
 
@@ -189,7 +189,7 @@ def test_spline_forward_branch_converges_from_a_perturbed_heading():
 
 
 def test_initial_heading_formula_on_a_curving_start():
-    """θ_d(t0) = ψ − asin(l_r ψ̇/|ṙ|) (spec §9), checked at an interior time of the spline."""
+    """θ_d(t0) = ψ − asin(l_r ψ̇/|ṙ|) (docs/physics.md §9), checked at an interior time of the spline."""
     s = SplineTrajectory()
     t0 = 6.0
     _, v, a, _ = s.evaluate(np.array([t0]))[:, 0]
@@ -208,7 +208,7 @@ def test_path_frame_on_the_circle_gives_spec_offset_convention():
     tangent, normal = path_frame(CircleTrajectory(), 0.0)
     np.testing.assert_allclose(tangent, [0.0, 1.0], atol=1e-15)
     np.testing.assert_allclose(normal, [-1.0, 0.0], atol=1e-15)
-    # spec §9: "lateral +0.3 m" on the circle is x0 = -0.3, radially outward
+    # docs/physics.md §9: "lateral +0.3 m" on the circle is x0 = -0.3, radially outward
     np.testing.assert_allclose(0.3 * normal, [-0.3, 0.0], atol=1e-15)
     tangent, normal = path_frame(CircleTrajectory(omega=-1.0), 0.0)
     np.testing.assert_allclose(tangent, [0.0, -1.0], atol=1e-15)

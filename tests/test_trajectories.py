@@ -1,4 +1,4 @@
-"""Trajectories of spec §9: closed forms, derivative consistency, the §6.3 spline, validation."""
+"""Trajectories of docs/physics.md §9: closed forms, derivative consistency, the §6.3 spline, validation."""
 
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ def assert_derivatives_consistent(traj, t: np.ndarray, h: float = 1e-3, rtol: fl
         np.testing.assert_allclose(fd, d[k + 1], rtol=0, atol=rtol * scale, err_msg=f"r^({k + 1}) vs FD of r^({k})")
 
 
-# ---- circle (spec §5b) ------------------------------------------------------------------------
+# ---- circle (docs/physics.md §5b) ------------------------------------------------------------------------
 
 
 def test_circle_default_is_paper_example_b():
@@ -109,7 +109,7 @@ def test_circle_invalid_fields(kwargs, match):
         CircleTrajectory(**kwargs)
 
 
-# ---- line (spec §5a) --------------------------------------------------------------------------
+# ---- line (docs/physics.md §5a) --------------------------------------------------------------------------
 
 
 def test_line_from_rest_is_paper_example_a():
@@ -179,7 +179,7 @@ def test_evaluate_shapes_and_bad_times():
             traj.evaluate(np.array([0.0, np.nan]))
 
 
-# ---- spline (spec §6.3) -----------------------------------------------------------------------
+# ---- spline (docs/physics.md §6.3) -----------------------------------------------------------------------
 
 
 def test_spline_default_is_spec_6_3():

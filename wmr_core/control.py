@@ -1,6 +1,6 @@
-"""The tracking controller (spec §6.2) and the paper's planned error curve (eq. (19)).
+"""The tracking controller (docs/physics.md §6.2) and the paper's planned error curve (eq. (19)).
 
-``tracking_law`` is the spec's recommended law, backstepping on the steering rate ("DE"). It is
+``tracking_law`` is the recommended law of docs/physics.md §6.2, backstepping on the steering rate ("DE"). It is
 a static state feedback evaluated at the control instants from the measured
 ``(x, y, theta, alpha, u, alpha_dot)`` and the reference ``r_d, r_d', r_d'', r_d'''``, with gains
 
@@ -12,7 +12,7 @@ a static state feedback evaluated at the control instants from the measured
 The torques come from the controller's own model (its constants vector ``c``, see
 :func:`wmr_core.reduced.reduced_torques`), which may differ from the plant's.
 
-The paper's own open-loop route (spec §9) reuses the same law: lines 1-9 on the *planned* state,
+The paper's own open-loop route (docs/physics.md §9) reuses the same law: lines 1-9 on the *planned* state,
 with ``r_d`` replaced by the planned closed-loop path (19), ``eps = 0`` and ``k_s = 0``.
 """
 
@@ -136,7 +136,7 @@ def planned_error(t: np.ndarray, lam: float, e0: np.ndarray, e0_dot: np.ndarray)
 
 
 def ideal_error_norm(t: np.ndarray, lam: float, e0: np.ndarray, e0_dot: np.ndarray) -> np.ndarray:
-    """``|e(t)|`` of eq. (19); ``e0 (1 + λt) exp(-λt)`` when ``ė0 = 0`` (spec §9)."""
+    """``|e(t)|`` of eq. (19); ``e0 (1 + λt) exp(-λt)`` when ``ė0 = 0`` (docs/physics.md §9)."""
     return np.linalg.norm(planned_error(t, lam, e0, e0_dot)[0], axis=-1)
 
 
@@ -145,7 +145,7 @@ class PlannedPath:
 
     It has the trajectories' ``evaluate(t) -> (4, N, 2)``, so the reference pose
     (:func:`wmr_core.reference.reference_pose`) integrates the kinematics (1)-(5) along it: that is
-    the planned state of the paper's open-loop route (spec §9, erratum 9).
+    the planned state of the paper's open-loop route (docs/physics.md §9, erratum 9).
     """
 
     def __init__(self, reference, lam: float, e0: np.ndarray, e0_dot: np.ndarray):

@@ -38,7 +38,7 @@ class _Frozen(BaseModel):
 class ControllerConfig(_Frozen):
     """The controller (docs/physics.md §6.2) or the paper's open-loop route (docs/physics.md §9).
 
-    ``kind="tracking"`` is the spec's law; ``kind="open_loop"`` plans eq. (19) once and feeds
+    ``kind="tracking"`` is the law of docs/physics.md §6.2; ``kind="open_loop"`` plans eq. (19) once and feeds
     forward the torques computed on the planned state. ``model`` is the dynamic model inside the
     controller; with equal rear wheels both give the same torques (docs/physics.md §3, §4).
     """
