@@ -130,8 +130,10 @@ class ScenarioForm:
                 return
             self.set(b.path, b.to_model(handle.value))
 
-        handle.on_update(guard(on_update) if guard is not None else on_update)
+        # Push the value first: viser runs update callbacks on a server-side assignment too, and
+        # a session still being built must not re-run from inside its own constructor.
         self._push(b)
+        handle.on_update(guard(on_update) if guard is not None else on_update)
         return handle
 
     def _push(self, b: Binding) -> None:

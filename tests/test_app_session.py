@@ -304,3 +304,20 @@ def test_pool_serves_sessions_in_turn_newest_wins_bounded():
     finally:
         gate.set()
         pool.stop()
+
+
+def test_a_session_built_from_a_non_default_scenario_starts_cleanly(viser_server):
+    """Values that differ from the controls' defaults are pushed without re-running from inside
+    the constructor (which used to notify "Internal error: ... no attribute 'worker'")."""
+    from wmr_core import simulate
+
+    scenario = Scenario(duration=4.0, controller={"lam": 3.5, "k_s": 12.0}, initial={"lateral": -0.2})
+    client = FakeClient(viser_server)
+    session = Session(client, scenario, simulate_fn=simulate)
+    try:
+        assert session.wait_idle(30)
+        assert session.notifications == []
+        assert session.run_count == 1
+        assert session.current is not None and session.current.scenario == scenario
+    finally:
+        session.close()
