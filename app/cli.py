@@ -143,6 +143,9 @@ def _serve(args: argparse.Namespace) -> int:
     def invalid(field: str, reason: str) -> int:
         return _fail(f"invalid value: {describe_error(ScenarioError(field, reason))}", EXIT_BAD_SCENARIO)
 
+    # Until the server is up, SIGTERM ends start-up like Ctrl+C (quietly, through main's guard);
+    # the server may already answer HTTP before the handlers below are installed.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     if args.workers is not None and not 0 <= args.workers <= 64:
         return invalid("--workers", f"must be between 0 and 64, got {args.workers}")
     if not 0 <= args.port <= 65535:
