@@ -254,7 +254,7 @@ class Session:
         paths = path_data_from_result(result)
         numbers = numbers_markdown(result.summary(), result.status)
         track = playback_track(result)
-        ended_early, reason = bool(result.ended_early), str(result.reason or result.status)
+        ended_early, reversed_, reason = bool(result.ended_early), result.status == "reversed", str(result.reason or result.status)
         result = lean_result(result)
         lam = float(job.scenario.controller.lam)
         with self._lock:
@@ -277,6 +277,8 @@ class Session:
             self.last_latency_s = time.perf_counter() - job.submitted  # request -> marker queued
         if ended_early:
             self.notify("Run ended early", reason, color="yellow")
+        elif reversed_:  # it ran to the end, but outside the tracking law's validity
+            self.notify("Run drove backwards", reason, color="yellow")
 
     def _job_crashed(self, job: Job, exc: BaseException) -> None:
         self.failed_runs += 1

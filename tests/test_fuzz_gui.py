@@ -35,7 +35,7 @@ from tests.helpers import lab_at_baseline, wait_for
 from wmr_core import Scenario, simulate
 
 IDLE_TIMEOUT = 30.0  # s: every case ends (a result or a message) well within this
-EXPECTED_TITLES = {"Invalid input", "Invalid scenario", "Scenario not possible", "Run ended early", "Scenario loaded"}
+EXPECTED_TITLES = {"Invalid input", "Invalid scenario", "Scenario not possible", "Run ended early", "Run drove backwards", "Scenario loaded"}
 
 FUZZ = settings(
     max_examples=40,
