@@ -55,11 +55,11 @@ def _playwright_sync():
     if os.environ.get("CI"):
         import playwright.sync_api as sync_api
 
-        assert Path(CHROMIUM).exists(), f"CI needs Debian's chromium at {CHROMIUM} (scripts/test.sh installs it)"
+        assert Path(CHROMIUM).exists(), f"CI needs Debian's chromium at {CHROMIUM} (make test installs it)"
         return sync_api
     sync_api = pytest.importorskip("playwright.sync_api")
     if not Path(CHROMIUM).exists():  # pragma: no cover
-        pytest.skip(f"Debian's chromium is not installed at {CHROMIUM} (scripts/test.sh installs it)")
+        pytest.skip(f"Debian's chromium is not installed at {CHROMIUM} (make test installs it)")
     return sync_api
 
 

@@ -1,4 +1,4 @@
-"""Dynamics: the paper's model (12) and the exact model of spec §3, their closed forms and examples (§2-§5)."""
+"""Dynamics: the paper's model (12) and the exact model of docs/physics.md §3, their closed forms and examples (§2-§5)."""
 
 from __future__ import annotations
 
@@ -30,8 +30,8 @@ from wmr_core.params import PaperModelError, VehicleParams
 from wmr_core.reduced import reduced_terms
 
 V = VehicleParams()
-HEAVY_FRONT = VehicleParams(m_f=15.0, m_r=3.0, m_l=3.0)  # k = +4.2 kg m (spec §3)
-K_ZERO = VehicleParams(m_f=3.0)  # m_f l_f = (m_r + m_l) l_r, k = 0 (spec §3)
+HEAVY_FRONT = VehicleParams(m_f=15.0, m_r=3.0, m_l=3.0)  # k = +4.2 kg m (docs/physics.md §3)
+K_ZERO = VehicleParams(m_f=3.0)  # m_f l_f = (m_r + m_l) l_r, k = 0 (docs/physics.md §3)
 UNEQUAL = VehicleParams(m_r=2.0, m_l=3.0)
 UNEQUAL_I = VehicleParams(m_r=2.0, m_l=3.0, I_r=0.01, I_l=0.03)
 N = 300
@@ -71,7 +71,7 @@ def paper_eq13_as_printed(vehicle: VehicleParams, q, q_dot, q_ddot) -> np.ndarra
     return np.stack([f * (base + vehicle.d * q_ddot[..., 2]), f * (base - vehicle.d * q_ddot[..., 2])], axis=-1)
 
 
-# ---- the paper's examples (spec §5) --------------------------------------------------------
+# ---- the paper's examples (docs/physics.md §5) --------------------------------------------------------
 
 
 @pytest.mark.parametrize("model", ["paper", "exact"])
@@ -92,7 +92,7 @@ def test_example_a_constant_acceleration(model: str, u: float) -> None:
 
 
 def test_example_a_from_rest_follows_the_parabola() -> None:
-    """Constant torque 2.95 N m from rest: x = a t²/2, y = theta = alpha = 0 (spec §5a)."""
+    """Constant torque 2.95 N m from rest: x = a t²/2, y = theta = alpha = 0 (docs/physics.md §5a)."""
 
     def rhs(_t: float, s: np.ndarray) -> np.ndarray:
         res = forward_dynamics(V, s[:7], s[7:], [2.95, 0.0], "exact")
@@ -187,7 +187,7 @@ def test_reduced_forward_and_inverse_dynamics_match_kkt(vehicle: VehicleParams, 
         assert_close_rel(inv.multipliers, lam[i])
 
 
-# ---- paper vs exact (spec §3) --------------------------------------------------------------
+# ---- paper vs exact (docs/physics.md §3) --------------------------------------------------------------
 
 
 @pytest.mark.parametrize("vehicle", [V, HEAVY_FRONT], ids=["default", "heavy-front"])
@@ -244,7 +244,7 @@ def test_k_zero_all_multipliers_coincide() -> None:
     assert np.abs(lp - le).max() > 0.1
 
 
-# ---- unequal rear wheels (spec §3, §9) -----------------------------------------------------
+# ---- unequal rear wheels (docs/physics.md §3, §9) -----------------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -275,7 +275,7 @@ def test_exact_model_unequal_rear_wheels_differs_from_symmetric_formulas() -> No
     assert np.abs(qdd_u - qdd_s).max() > 1e-2
 
 
-# ---- energy (spec §3, §4) ------------------------------------------------------------------
+# ---- energy (docs/physics.md §3, §4) ------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
@@ -284,7 +284,7 @@ def test_exact_model_unequal_rear_wheels_differs_from_symmetric_formulas() -> No
     ids=["paper", "exact", "exact-heavy-front", "exact-unequal"],
 )
 def test_power_balance_along_forward_dynamics(vehicle: VehicleParams, model: str) -> None:
-    """dT/dt = q_dot^T M q_ddot + ½ q_dot^T M_dot q_dot equals tau_f phi_f_dot + tau_alpha alpha_dot (spec §4)."""
+    """dT/dt = q_dot^T M q_ddot + ½ q_dot^T M_dot q_dot equals tau_f phi_f_dot + tau_alpha alpha_dot (docs/physics.md §4)."""
     q, nu, tau = random_states(20, 100)
     q_dot = q_dot_from_nu(vehicle, q, nu)
     q_ddot = np.array([forward_dynamics(vehicle, q[i], nu[i], tau[i], model).q_ddot for i in range(len(q))])

@@ -1,4 +1,4 @@
-"""Rolling constraints, the kinematic map S(q) and the reduced model built from them (spec §1, §2, §4)."""
+"""Rolling constraints, the kinematic map S(q) and the reduced model built from them (docs/physics.md §1, §2, §4)."""
 
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ def matvec(M: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def test_residuals_are_the_printed_constraints() -> None:
-    """Residual order (1)..(5) and the printed equations of spec §1 for an arbitrary (inadmissible) q_dot."""
+    """Residual order (1)..(5) and the printed equations of docs/physics.md §1 for an arbitrary (inadmissible) q_dot."""
     rng = np.random.default_rng(0)
     q, qd = rng.normal(size=7), rng.normal(size=7)
     x, y, th, al = q[:4]
@@ -64,7 +64,7 @@ def test_S_columns_satisfy_the_constraints(vehicle: VehicleParams) -> None:
     for j in range(2):
         assert np.abs(constraint_residuals(vehicle, q, S[..., j])).max() < 1e-14
     assert np.abs(constraint_matrix(vehicle, q) @ S).max() < 1e-14
-    # the printed first column (spec §1) and q_dot = S nu
+    # the printed first column (docs/physics.md §1) and q_dot = S nu
     T, th, al = np.tan(q[:, 3]), q[:, 2], q[:, 3]
     v = vehicle
     col1 = np.stack(
@@ -100,7 +100,7 @@ def test_q_ddot_satisfies_the_acceleration_constraints() -> None:
 
 
 def test_bias_matches_printed_derivatives_6_to_10() -> None:
-    """On constrained motion ``A q_ddot + bias = 0`` is (7), (8), (9), (10), (6) of spec §1."""
+    """On constrained motion ``A q_ddot + bias = 0`` is (7), (8), (9), (10), (6) of docs/physics.md §1."""
     q, nu, nu_dot = random_states(4)
     v = V
     qd, qdd = q_dot_from_nu(v, q, nu), q_ddot_from_nu(v, q, nu, nu_dot)
@@ -178,11 +178,11 @@ def test_bad_shapes_raise_clear_value_errors(call) -> None:
         call()
 
 
-# ---- the reduced model of spec §4 from the full one ---------------------------------------
+# ---- the reduced model of docs/physics.md §4 from the full one ---------------------------------------
 
 
 def reduced_from_full(vehicle: VehicleParams, q: np.ndarray, nu: np.ndarray, model: str):
-    """``M_r = S^T M S``, ``h = S^T (M S_dot nu + C)``, ``B = S^T E`` (spec §4)."""
+    """``M_r = S^T M S``, ``h = S^T (M S_dot nu + C)``, ``B = S^T E`` (docs/physics.md §4)."""
     S = S_matrix(vehicle, q)
     St = np.swapaxes(S, -1, -2)
     M = mass_matrix(vehicle, q, model)

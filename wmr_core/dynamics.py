@@ -1,18 +1,18 @@
-"""Dynamics of the tricycle: the paper's model (12) and the exact multibody model (spec §2, §3, §4).
+"""Dynamics of the tricycle: the paper's model (12) and the exact multibody model (docs/physics.md §2, §3, §4).
 
 Two models behind one interface, selected by name:
 
 ``"paper"``
-    Deng & Brady's (12): ``M_p q_ddot + A^T lambda = E tau`` with ``C = 0`` and ``M_thth = J'`` (spec §2).
+    Deng & Brady's (12): ``M_p q_ddot + A^T lambda = E tau`` with ``C = 0`` and ``M_thth = J'`` (docs/physics.md §2).
     Needs equal rear wheels (``m_r == m_l``, ``I_r == I_l``); anything else raises
-    :class:`~wmr_core.params.PaperModelError` (spec §3, §9).
+    :class:`~wmr_core.params.PaperModelError` (docs/physics.md §3, §9).
 ``"exact"``
-    The Lagrange-d'Alembert model of the full kinetic energy ``T_ex`` (spec §3):
+    The Lagrange-d'Alembert model of the full kinetic energy ``T_ex`` (docs/physics.md §3):
     ``M_ex q_ddot + C_ex + A^T lambda = E tau``; valid for unequal rear wheels too.
 
-Both have the same reduced dynamics for equal rear wheels (spec §3, §4), so the public
+Both have the same reduced dynamics for equal rear wheels (docs/physics.md §3, §4), so the public
 :func:`inverse_dynamics` / :func:`forward_dynamics` use the reduced model of :mod:`wmr_core.reduced`
-(which also covers unequal rear wheels, spec §9) for the torques and accelerations, and closed forms
+(which also covers unequal rear wheels, docs/physics.md §9) for the torques and accelerations, and closed forms
 for the multipliers. The full 12x12 KKT solve (:func:`kkt_solve`) is the reference they are tested
 against.
 
@@ -66,10 +66,10 @@ def check_model(vehicle: VehicleParams, model: str) -> str:
     ValueError
         ``model`` is not one of :data:`MODELS`.
     PaperModelError
-        ``model == "paper"`` for a vehicle with unequal rear wheels (spec §3, §9).
+        ``model == "paper"`` for a vehicle with unequal rear wheels (docs/physics.md §3, §9).
     """
     if not isinstance(model, str) or model not in MODELS:
-        raise ValueError(f"unknown model {model!r}: expected one of {MODELS} ('paper' = eq. (12), 'exact' = spec §3)")
+        raise ValueError(f"unknown model {model!r}: expected one of {MODELS} ('paper' = eq. (12), 'exact' = docs/physics.md §3)")
     if model == "paper":
         vehicle.require_paper_model()
     return model
@@ -86,7 +86,7 @@ def _single(value: ArrayLike, n: int, name: str) -> Array:
 
 
 def _w_components(vehicle: VehicleParams) -> tuple[float, float]:
-    """Body-frame components of the coupling ``w(theta) = k e_n + (m_r - m_l) d e_t`` (spec §3): ``(w·e_t, w·e_n)``."""
+    """Body-frame components of the coupling ``w(theta) = k e_n + (m_r - m_l) d e_t`` (docs/physics.md §3): ``(w·e_t, w·e_n)``."""
     return (vehicle.m_r - vehicle.m_l) * vehicle.d, vehicle.k
 
 
@@ -100,7 +100,7 @@ def _body(vec_x: Array, vec_y: Array, theta: Array) -> tuple[Array, Array]:
 
 
 def mass_matrix(vehicle: VehicleParams, q: ArrayLike, model: str) -> Array:
-    """Mass matrix ``M_p`` (spec §2) or ``M_ex`` (spec §3).
+    """Mass matrix ``M_p`` (docs/physics.md §2) or ``M_ex`` (docs/physics.md §3).
 
     ``M_p = blockdiag(m, m, [[J', J_f1], [J_f1, J_f1]], I_f, I_r, I_l)``. ``M_ex`` equals ``M_p`` except
     ``M_thth = J`` and the coupling ``M_xth = w_x(θ)``, ``M_yth = w_y(θ)`` with
@@ -136,7 +136,7 @@ def mass_matrix(vehicle: VehicleParams, q: ArrayLike, model: str) -> Array:
 
 
 def velocity_terms(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike, model: str) -> Array:
-    """Velocity-dependent generalised forces ``C``: 0 for the paper (spec §2), ``C_ex`` for the exact model (§3).
+    """Velocity-dependent generalised forces ``C``: 0 for the paper (docs/physics.md §2), ``C_ex`` for the exact model (§3).
 
     ``C_ex = θ̇² (dw/dθ, 0, 0, 0, 0, 0)`` i.e. ``C_xy = −k θ̇² e_t + (m_r − m_l) d θ̇² e_n``, ``C_θ = 0``.
 
@@ -166,7 +166,7 @@ def velocity_terms(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike, model
 
 
 def input_matrix() -> Array:
-    """Input matrix ``E`` (7, 2) with ``Q = E tau``: ``Q_alpha = tau_alpha``, ``Q_phi_f = tau_f`` (spec §0)."""
+    """Input matrix ``E`` (7, 2) with ``Q = E tau``: ``Q_alpha = tau_alpha``, ``Q_phi_f = tau_f`` (docs/physics.md §0)."""
     E = np.zeros((7, 2))
     E[4, 0] = 1.0  # tau_f drives the front wheel spin
     E[3, 1] = 1.0  # tau_alpha acts on the relative steering angle, not on theta
@@ -176,7 +176,7 @@ def input_matrix() -> Array:
 def kkt_solve(
     vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike, tau: ArrayLike, model: str
 ) -> tuple[Array, Array]:
-    """Solve (12) with the acceleration constraints as one linear system (spec §2).
+    """Solve (12) with the acceleration constraints as one linear system (docs/physics.md §2).
 
     ``[[M, A^T], [A, 0]] [q_ddot; lambda] = [E tau − C; −A_dot q_dot]`` with :func:`numpy.linalg.solve`
     (batched over leading axes).
@@ -217,7 +217,7 @@ def kkt_solve(
 
 
 def _multipliers_paper(vehicle: VehicleParams, q: Array, q_dot: Array, q_ddot: Array) -> Array:
-    """(13) corrected (erratum 2), (15), and the spec's lambda_2, lambda_5 (spec §2 table)."""
+    """(13) corrected (erratum 2), (15), and the spec's lambda_2, lambda_5 (docs/physics.md §2 table)."""
     v = vehicle
     theta, alpha = q[..., 2], q[..., 3]
     thd = q_dot[..., 2]
@@ -238,7 +238,7 @@ def _multipliers_paper(vehicle: VehicleParams, q: Array, q_dot: Array, q_ddot: A
         - (v.c3 / l_a) * thd**2 * ca
         - (J_f1 / l_a) * add * sa
     )
-    # spec §2, "lambda_2, lambda_5 (not in paper)"
+    # docs/physics.md §2, "lambda_2, lambda_5 (not in paper)"
     moment = v.c1 * thdd + J_f1 * add
     lam2 = (ca / l_a) * (l_r * m * cdd_n + moment) - sa * (m * cdd_t + 2.0 * rear * (cdd_t + l_r * thd**2))
     lam5 = (-l_f * m * cdd_n + moment) / l_a
@@ -246,7 +246,7 @@ def _multipliers_paper(vehicle: VehicleParams, q: Array, q_dot: Array, q_ddot: A
 
 
 def _exact_shift(vehicle: VehicleParams, q: Array, q_dot: Array, q_ddot: Array) -> Array:
-    """``lambda_ex − lambda_p`` for ``m_r == m_l`` (spec §3, "Relation"):
+    """``lambda_ex − lambda_p`` for ``m_r == m_l`` (docs/physics.md §3, "Relation"):
 
     ``Δλ2 = k θ̇ u/(l_a cos α)``, ``Δλ5 = −k θ̈ + k θ̇ u/l_a``, the others 0, with ``u = ċ·e_t``.
     """
@@ -263,7 +263,7 @@ def _exact_shift(vehicle: VehicleParams, q: Array, q_dot: Array, q_ddot: Array) 
 def _multipliers_exact_general(vehicle: VehicleParams, q: Array, q_dot: Array, q_ddot: Array) -> Array:
     """Exact multipliers for any rear wheels, by eliminating lambda from the τ-free rows of the exact model.
 
-    The rows x, y, θ, φ_r, φ_l of ``M_ex q̈ + C_ex + A^T λ = E τ`` (spec §3) contain no torque. With the
+    The rows x, y, θ, φ_r, φ_l of ``M_ex q̈ + C_ex + A^T λ = E τ`` (docs/physics.md §3) contain no torque. With the
     inertial force ``F = −(M_ex q̈ + C_ex)`` in body components (``δ = (m_r − m_l) d``):
     ``F_t = −(m c̈_t + δ θ̈ − k θ̇²)``, ``F_n = −(m c̈_n + k θ̈ + δ θ̇²)``, ``F_θ = −(δ c̈_t + k c̈_n + J θ̈ + J_f1 α̈)``,
     and those rows read (the exact analogue of (13), (14) and the third row of (12)):
@@ -297,9 +297,9 @@ def _multipliers_exact_general(vehicle: VehicleParams, q: Array, q_dot: Array, q
 def multipliers(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike, q_ddot: ArrayLike, model: str) -> Array:
     """Lagrange multipliers ``lambda_1..lambda_5`` (of constraints (2), (3), (4), (5), (1)) in closed form.
 
-    ``"paper"``: (13) corrected (erratum 2), (15), and the spec's λ2, λ5 (spec §2).
+    ``"paper"``: (13) corrected (erratum 2), (15), and the spec's λ2, λ5 (docs/physics.md §2).
     ``"exact"``, equal rear wheels: the paper's values plus the §3 shifts
-    ``λ2 + k θ̇ u/(l_a cos α)`` and ``λ5 − k θ̈ + k θ̇ u/l_a`` (spec §3, §9).
+    ``λ2 + k θ̇ u/(l_a cos α)`` and ``λ5 − k θ̈ + k θ̇ u/l_a`` (docs/physics.md §3, §9).
     ``"exact"``, unequal rear wheels: explicit elimination from the torque-free rows of the exact model
     (see :func:`_multipliers_exact_general`; it agrees with the shifted form when the wheels are equal).
 
@@ -332,7 +332,7 @@ def torques_eq16(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike, q_ddot:
     """The paper's torques (16): ``τ_f = I_f φ̈_f − λ1 r_f`` with φ̈_f from (7), ``τ_α = J_f1(θ̈ + α̈)``.
 
     (7): ``r_f φ̈_f = ẍ cos(θ+α) + ÿ sin(θ+α) − l_f θ̇² cos α + l_f θ̈ sin α``; λ1 from (15).
-    Paper model only (equal rear wheels); for those the torques are exact (spec §3).
+    Paper model only (equal rear wheels); for those the torques are exact (docs/physics.md §3).
 
     Parameters
     ----------
@@ -363,7 +363,7 @@ def torques_eq16(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike, q_ddot:
 
 
 def torques_eq20(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike, q_ddot: ArrayLike) -> Array:
-    """The paper's torques (20) as printed (correct, spec §2): (16) with θ̈ eliminated by (6).
+    """The paper's torques (20) as printed (correct, docs/physics.md §2): (16) with θ̈ eliminated by (6).
 
     ``τ_f = ẍ[c4 cos(θ+α) + (r_f/l_a) c2 cos θ cos α − (c5/l_r) sin θ sin α]
     + ÿ[c4 sin(θ+α) + (r_f/l_a) c2 sin θ cos α + (c5/l_r) cos θ sin α] + θ̇² c6 cos α
@@ -418,7 +418,7 @@ def _kinetic_energy(vehicle: VehicleParams, q_dot: Array, c_dot_w: Array, yaw_in
 
 
 def kinetic_energy_exact(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike) -> Array:
-    """Full kinetic energy ``T_ex = ½ q̇ᵀ M_ex q̇`` of spec §3 (no constraint substituted), vectorised.
+    """Full kinetic energy ``T_ex = ½ q̇ᵀ M_ex q̇`` of docs/physics.md §3 (no constraint substituted), vectorised.
 
     ``T_ex = ½ m|ċ|² + θ̇ ċ·w(θ) + ½ J θ̇² + J_f1 θ̇ α̇ + ½ J_f1 α̇² + ½(I_f φ̇_f² + I_r φ̇_r² + I_l φ̇_l²)``,
     ``w = k e_n + (m_r − m_l) d e_t``. Valid for unequal rear wheels.
@@ -440,9 +440,9 @@ def kinetic_energy_exact(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike)
 
 
 def kinetic_energy_paper(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike) -> Array:
-    """The paper's kinetic energy ``T_p = ½ q̇ᵀ M_p q̇`` (spec §2, §3): no coupling, yaw inertia ``J'``.
+    """The paper's kinetic energy ``T_p = ½ q̇ᵀ M_p q̇`` (docs/physics.md §2, §3): no coupling, yaw inertia ``J'``.
 
-    Equals :func:`kinetic_energy_exact` on admissible velocities (spec §3: ``T_ex − T_p = k θ̇ g1``).
+    Equals :func:`kinetic_energy_exact` on admissible velocities (docs/physics.md §3: ``T_ex − T_p = k θ̇ g1``).
     Paper model only (equal rear wheels).
 
     Parameters
@@ -476,7 +476,7 @@ class DynamicsResult:
     multipliers : ndarray, shape (5,)
         ``lambda_1..lambda_5`` of constraints (2), (3), (4), (5), (1) [N].
     q_ddot : ndarray, shape (7,)
-        ``S nu_dot + S_dot nu`` (spec §4).
+        ``S nu_dot + S_dot nu`` (docs/physics.md §4).
     """
 
     tau: Array
@@ -497,7 +497,7 @@ def inverse_dynamics(
 ) -> DynamicsResult:
     """Torques and multipliers that produce ``nu_dot`` at ``(q, nu)``.
 
-    ``tau = B⁻¹(M_r nu_dot + h)`` from the reduced model (spec §4; unequal rear wheels per §9), the
+    ``tau = B⁻¹(M_r nu_dot + h)`` from the reduced model (docs/physics.md §4; unequal rear wheels per §9), the
     multipliers from :func:`multipliers`.
 
     Parameters
@@ -530,7 +530,7 @@ def forward_dynamics(
 ) -> DynamicsResult:
     """Accelerations and multipliers under the torques ``tau`` at ``(q, nu)``.
 
-    ``nu_dot = M_r⁻¹(B tau − h)`` from the reduced model (spec §4; unequal rear wheels per §9), the
+    ``nu_dot = M_r⁻¹(B tau − h)`` from the reduced model (docs/physics.md §4; unequal rear wheels per §9), the
     multipliers from :func:`multipliers`.
 
     Parameters

@@ -1,11 +1,11 @@
-"""The compiled closed loop: controller at the control rate, zero-order hold, RK4 plant (spec §9).
+"""The compiled closed loop: controller at the control rate, zero-order hold, RK4 plant (docs/physics.md §9).
 
 One numba function runs the whole loop over preallocated arrays, so a 20 s run at 1 kHz costs a
 few milliseconds. It knows nothing of pydantic models or trajectories: the caller
 (:mod:`wmr_core.simulation`) samples the reference at the control instants and reads the records.
 
 Plant state (9 floats): ``x, y, theta, alpha, u, alpha_dot, phi_f, phi_r, phi_l``. The plant is the
-reduced dynamics of spec §4 (``ν̇ = M_r⁻¹(Bτ - h)``, kinematic map of §1); both dynamic models share
+reduced dynamics of docs/physics.md §4 (``ν̇ = M_r⁻¹(Bτ - h)``, kinematic map of §1); both dynamic models share
 it for equal rear wheels, and the §9 general terms cover unequal ones.
 
 Cost: a step is bound by trigonometry, divisions and memory traffic. Constant quotients are
@@ -43,8 +43,8 @@ __all__ = [
 STATE_FIELDS = ("x", "y", "theta", "alpha", "u", "alpha_dot", "phi_f", "phi_r", "phi_l")
 N_STATE = 9
 
-MODE_TRACKING = 0  # spec §6.2 law on the measured state
-MODE_OPEN_LOOP = 1  # the paper's route: torques computed on the planned state, fed forward (spec §9)
+MODE_TRACKING = 0  # docs/physics.md §6.2 law on the measured state
+MODE_OPEN_LOOP = 1  # the paper's route: torques computed on the planned state, fed forward (docs/physics.md §9)
 
 STATUS_COMPLETED = 0
 STATUS_NOT_FINITE = 1
@@ -82,7 +82,7 @@ def flush_tiny(a):
 
 @compiled
 def _rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha):
-    """Right-hand side of the reduced plant under held torques (spec §1, §4).
+    """Right-hand side of the reduced plant under held torques (docs/physics.md §1, §4).
 
     Only ``theta, alpha, u, alpha_dot`` (here through their trig) drive the rates; ``x, y`` and the
     wheel angles are quadratures. Returns the rates of the 9 state entries as a tuple (scalars

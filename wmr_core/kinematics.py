@@ -1,4 +1,4 @@
-"""Rolling constraints and the kinematic map of the tricycle (spec §1, §2).
+"""Rolling constraints and the kinematic map of the tricycle (docs/physics.md §1, §2).
 
 Coordinates ``q = (x, y, theta, alpha, phi_f, phi_r, phi_l)``, minimal velocities ``nu = (u, alpha_dot)``.
 Every function is vectorised over leading axes: ``q`` has shape ``(..., 7)``, ``nu`` shape ``(..., 2)``,
@@ -44,15 +44,15 @@ def as_last_axis(value: ArrayLike, n: int, name: str) -> Array:
 
 
 def _rates(vehicle: VehicleParams, q: Array, u: ArrayLike, alpha_dot: ArrayLike) -> Array:
-    """``S(q) (u, alpha_dot)`` stacked on a last axis of 7 (spec §1, minimal velocities)."""
+    """``S(q) (u, alpha_dot)`` stacked on a last axis of 7 (docs/physics.md §1, minimal velocities)."""
     rates = uncompiled(coordinate_rates)(vehicle.reduced_constants(), q[..., 2], q[..., 3], u, alpha_dot)
     return np.stack(np.broadcast_arrays(*rates), axis=-1)
 
 
 def constraint_residuals(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike) -> Array:
-    """Residuals of the rolling constraints (1), (2), (3), (4), (5), in that order (spec §1).
+    """Residuals of the rolling constraints (1), (2), (3), (4), (5), in that order (docs/physics.md §1).
 
-    Each residual is the corresponding row of ``A(q) q_dot`` (spec §2), e.g.
+    Each residual is the corresponding row of ``A(q) q_dot`` (docs/physics.md §2), e.g.
     (1) ``-x_dot sin(theta) + y_dot cos(theta) - l_r theta_dot`` (the ``g1`` of §3) and
     (2) ``x_dot cos(theta+alpha) + y_dot sin(theta+alpha) + l_f theta_dot sin(alpha) - r_f phi_f_dot``.
 
@@ -73,7 +73,7 @@ def constraint_residuals(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike)
 
 
 def constraint_matrix(vehicle: VehicleParams, q: ArrayLike) -> Array:
-    """The constraint matrix ``A(q)`` of spec §2, rows in the multiplier order (2), (3), (4), (5), (1).
+    """The constraint matrix ``A(q)`` of docs/physics.md §2, rows in the multiplier order (2), (3), (4), (5), (1).
 
     ``A(q) q_dot = 0`` restates (1)-(5); ``A^T lambda`` is the constraint force in (12).
 
@@ -102,7 +102,7 @@ def constraint_matrix(vehicle: VehicleParams, q: ArrayLike) -> Array:
 
 
 def constraint_bias(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike) -> Array:
-    """``A_dot(q, q_dot) q_dot``, so that the acceleration constraints read ``A q_ddot = -bias`` (spec §2).
+    """``A_dot(q, q_dot) q_dot``, so that the acceleration constraints read ``A q_ddot = -bias`` (docs/physics.md §2).
 
     Exact time derivative of the rows of :func:`constraint_matrix` (no constraint substituted):
 
@@ -111,7 +111,7 @@ def constraint_bias(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike) -> A
     * (4), (5): ``θ̇ (−ẋ sin θ + ẏ cos θ)``
     * (1): ``−θ̇ (ẋ cos θ + ẏ sin θ)``
 
-    On admissible velocities ``A q_ddot + bias = 0`` is exactly (7), (8), (9), (10), (6) of spec §1: there
+    On admissible velocities ``A q_ddot + bias = 0`` is exactly (7), (8), (9), (10), (6) of docs/physics.md §1: there
     (6)-(10) are these identities simplified with (1), (2), (3).
 
     Parameters
@@ -147,7 +147,7 @@ def constraint_bias(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike) -> A
 
 
 def S_matrix(vehicle: VehicleParams, q: ArrayLike) -> Array:
-    """The kinematic map ``S(q)`` with ``q_dot = S(q) nu`` (spec §1, "Minimal velocities").
+    """The kinematic map ``S(q)`` with ``q_dot = S(q) nu`` (docs/physics.md §1, "Minimal velocities").
 
     Column 1 (``u``): ``[cos θ − (l_r T/l_a) sin θ, sin θ + (l_r T/l_a) cos θ, T/l_a, 0, 1/(r_f cos α),
     (1 + dT/l_a)/r_w, (1 − dT/l_a)/r_w]`` with ``T = tan α``; column 2 (``alpha_dot``): ``e_4``.
@@ -167,7 +167,7 @@ def S_matrix(vehicle: VehicleParams, q: ArrayLike) -> Array:
 
 
 def q_dot_from_nu(vehicle: VehicleParams, q: ArrayLike, nu: ArrayLike) -> Array:
-    """Generalised velocities ``q_dot = S(q) nu`` (spec §1).
+    """Generalised velocities ``q_dot = S(q) nu`` (docs/physics.md §1).
 
     Parameters
     ----------
@@ -233,7 +233,7 @@ def S_dot_nu(vehicle: VehicleParams, q: ArrayLike, nu: ArrayLike) -> Array:
 
 
 def q_ddot_from_nu(vehicle: VehicleParams, q: ArrayLike, nu: ArrayLike, nu_dot: ArrayLike) -> Array:
-    """Generalised accelerations ``q_ddot = S(q) nu_dot + S_dot nu`` (spec §4, "Reconstruct").
+    """Generalised accelerations ``q_ddot = S(q) nu_dot + S_dot nu`` (docs/physics.md §4, "Reconstruct").
 
     Satisfies the acceleration constraints (6)-(10), i.e. ``A q_ddot + A_dot q_dot = 0``.
 

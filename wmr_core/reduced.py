@@ -1,4 +1,4 @@
-"""Reduced (minimal) dynamics and the kinematic map, as tight scalar formulas (spec §1, §4, §9).
+"""Reduced (minimal) dynamics and the kinematic map, as tight scalar formulas (docs/physics.md §1, §4, §9).
 
 The state is reduced to ``q`` plus the minimal velocities ``nu = (u, alpha_dot)``:
 ``u`` is the frame centre's speed along the body axis, ``alpha_dot`` the steering rate.
@@ -59,7 +59,7 @@ RC = _ReducedConstantIndex(*range(13))
 
 @compiled
 def rates_from_trig(c, cos_t, sin_t, T, inv_cos_a, u, alpha_dot):
-    """``q_dot = S(q) nu`` (spec §1) from ``cos θ, sin θ, T = tan α, 1/cos α``.
+    """``q_dot = S(q) nu`` (docs/physics.md §1) from ``cos θ, sin θ, T = tan α, 1/cos α``.
 
     ``theta_dot = u T/l_a``, ``c_dot = u e_t + l_r theta_dot e_n``,
     ``phi_f_dot = u/(r_f cos alpha)``, ``phi_{r,l}_dot = (u ± d theta_dot)/r_w``.
@@ -76,7 +76,7 @@ def rates_from_trig(c, cos_t, sin_t, T, inv_cos_a, u, alpha_dot):
 
 @compiled
 def terms_from_trig(c, T, inv_cos_a, u, alpha_dot):
-    """``M_r``, ``h`` and ``B_11`` (spec §4, §9) from ``T = tan α`` and ``1/cos α``.
+    """``M_r``, ``h`` and ``B_11`` (docs/physics.md §4, §9) from ``T = tan α`` and ``1/cos α``.
 
     ``M_uu = m_e + I_f/(r_f² cos²α) + J_e T²/l_a² + 2 d T asym/l_a``, ``M_ua = J_f1 T/l_a``,
     ``M_aa = J_f1``, ``h_1 = ½ M_uu'(α) u α̇``, ``h_2 = J_f1 u α̇/(l_a cos²α)``, ``B = diag(1/(r_f cosα), 1)``.
@@ -94,7 +94,7 @@ def terms_from_trig(c, T, inv_cos_a, u, alpha_dot):
 
 @compiled
 def accelerations_from_trig(c, T, inv_cos_a, u, alpha_dot, tau_f, tau_alpha):
-    """Forward dynamics ``nu_dot = M_r⁻¹ (B tau - h)`` (spec §4) from ``tan α`` and ``1/cos α``."""
+    """Forward dynamics ``nu_dot = M_r⁻¹ (B tau - h)`` (docs/physics.md §4) from ``tan α`` and ``1/cos α``."""
     M_uu, M_ua, M_aa, h_1, h_2, B_11 = terms_from_trig(c, T, inv_cos_a, u, alpha_dot)
     f_1 = B_11 * tau_f - h_1
     f_2 = tau_alpha - h_2
@@ -104,7 +104,7 @@ def accelerations_from_trig(c, T, inv_cos_a, u, alpha_dot, tau_f, tau_alpha):
 
 @compiled
 def torques_from_trig(c, T, inv_cos_a, u, alpha_dot, u_dot, alpha_ddot):
-    """Inverse dynamics ``tau = B⁻¹ (M_r nu_dot + h)`` (spec §4, §6.2 line 11) from ``tan α``, ``1/cos α``."""
+    """Inverse dynamics ``tau = B⁻¹ (M_r nu_dot + h)`` (docs/physics.md §4, §6.2 line 11) from ``tan α``, ``1/cos α``."""
     M_uu, M_ua, M_aa, h_1, h_2, B_11 = terms_from_trig(c, T, inv_cos_a, u, alpha_dot)
     tau_f = (M_uu * u_dot + M_ua * alpha_ddot + h_1) / B_11
     tau_alpha = M_ua * u_dot + M_aa * alpha_ddot + h_2
@@ -114,27 +114,27 @@ def torques_from_trig(c, T, inv_cos_a, u, alpha_dot, u_dot, alpha_ddot):
 # ---- the same formulas, taking the angles ------------------------------------------------
 @compiled
 def coordinate_rates(c, theta, alpha, u, alpha_dot):
-    """``q_dot = S(q) nu`` (spec §1): the rates of ``(x, y, theta, alpha, phi_f, phi_r, phi_l)``."""
+    """``q_dot = S(q) nu`` (docs/physics.md §1): the rates of ``(x, y, theta, alpha, phi_f, phi_r, phi_l)``."""
     inv_cos_a = 1.0 / np.cos(alpha)
     return rates_from_trig(c, np.cos(theta), np.sin(theta), np.sin(alpha) * inv_cos_a, inv_cos_a, u, alpha_dot)
 
 
 @compiled
 def reduced_terms(c, alpha, u, alpha_dot):
-    """``(M_uu, M_ua, M_aa, h_1, h_2, B_11)`` of spec §4 (general rear wheels, §9)."""
+    """``(M_uu, M_ua, M_aa, h_1, h_2, B_11)`` of docs/physics.md §4 (general rear wheels, §9)."""
     inv_cos_a = 1.0 / np.cos(alpha)
     return terms_from_trig(c, np.sin(alpha) * inv_cos_a, inv_cos_a, u, alpha_dot)
 
 
 @compiled
 def reduced_accelerations(c, alpha, u, alpha_dot, tau_f, tau_alpha):
-    """Forward dynamics ``nu_dot = M_r⁻¹ (B tau - h)`` (spec §4): returns ``(u_dot, alpha_ddot)``."""
+    """Forward dynamics ``nu_dot = M_r⁻¹ (B tau - h)`` (docs/physics.md §4): returns ``(u_dot, alpha_ddot)``."""
     inv_cos_a = 1.0 / np.cos(alpha)
     return accelerations_from_trig(c, np.sin(alpha) * inv_cos_a, inv_cos_a, u, alpha_dot, tau_f, tau_alpha)
 
 
 @compiled
 def reduced_torques(c, alpha, u, alpha_dot, u_dot, alpha_ddot):
-    """Inverse dynamics ``tau = B⁻¹ (M_r nu_dot + h)`` (spec §4, §6.2 line 11): ``(tau_f, tau_alpha)``."""
+    """Inverse dynamics ``tau = B⁻¹ (M_r nu_dot + h)`` (docs/physics.md §4, §6.2 line 11): ``(tau_f, tau_alpha)``."""
     inv_cos_a = 1.0 / np.cos(alpha)
     return torques_from_trig(c, np.sin(alpha) * inv_cos_a, inv_cos_a, u, alpha_dot, u_dot, alpha_ddot)

@@ -129,12 +129,12 @@ class SimulationResult:
     # ---- derived series (cached) ----------------------------------------------------------
     @_derived
     def q_dot(self) -> np.ndarray:
-        """``q_dot = S(q) nu`` (spec §1), shape (N, 7)."""
+        """``q_dot = S(q) nu`` (docs/physics.md §1), shape (N, 7)."""
         return kinematics.q_dot_from_nu(self.scenario.plant_vehicle(), self.q, self.nu)
 
     @_derived
     def q_ddot(self) -> np.ndarray:
-        """``q_ddot = S nu_dot + S_dot nu`` (spec §4), shape (N, 7)."""
+        """``q_ddot = S nu_dot + S_dot nu`` (docs/physics.md §4), shape (N, 7)."""
         return kinematics.q_ddot_from_nu(self.scenario.plant_vehicle(), self.q, self.nu, self.nu_dot)
 
     @_derived
@@ -156,7 +156,7 @@ class SimulationResult:
     def multipliers(self) -> np.ndarray:
         """``lambda_1..lambda_5`` of constraints (2), (3), (4), (5), (1) [N], shape (N, 5).
 
-        From the closed forms of the plant's model (spec §2; §3 shifts for ``"exact"``).
+        From the closed forms of the plant's model (docs/physics.md §2; §3 shifts for ``"exact"``).
         """
         return dynamics.multipliers(
             self.scenario.plant_vehicle(), self.q, self.q_dot, self.q_ddot, self.scenario.plant_model
@@ -164,12 +164,12 @@ class SimulationResult:
 
     @_derived
     def kinetic_energy(self) -> np.ndarray:
-        """Full exact kinetic energy ``T_ex`` of spec §3 with ``q_dot = S nu`` [J]."""
+        """Full exact kinetic energy ``T_ex`` of docs/physics.md §3 with ``q_dot = S nu`` [J]."""
         return dynamics.kinetic_energy_exact(self.scenario.plant_vehicle(), self.q, self.q_dot)
 
     @_derived
     def power(self) -> np.ndarray:
-        """Input power ``tau_f phi_f_dot + tau_alpha alpha_dot`` [W] (spec §4 energy balance)."""
+        """Input power ``tau_f phi_f_dot + tau_alpha alpha_dot`` [W] (docs/physics.md §4 energy balance)."""
         return self.tau[:, 0] * self.q_dot[:, 4] + self.tau[:, 1] * self.nu[:, 1]
 
     @_derived
@@ -178,12 +178,12 @@ class SimulationResult:
 
     @property
     def ref_theta(self) -> np.ndarray:
-        """Reference heading θ_d (the ghost vehicle, spec §9)."""
+        """Reference heading θ_d (the ghost vehicle, docs/physics.md §9)."""
         return self._reference_pose.theta
 
     @property
     def ref_alpha(self) -> np.ndarray:
-        """Reference steering angle α_d (the ghost vehicle, spec §9)."""
+        """Reference steering angle α_d (the ghost vehicle, docs/physics.md §9)."""
         return self._reference_pose.alpha
 
     # ---- views ----------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Closed-loop simulation: scenario -> start state and sampled reference -> kernel -> result (spec §9).
+"""Closed-loop simulation: scenario -> start state and sampled reference -> kernel -> result (docs/physics.md §9).
 
 :func:`simulate` never raises for a run that goes wrong (a non-finite state, the steering limit):
 such a run ends early and the result says why. A run that drives backwards goes on to its end
@@ -33,7 +33,7 @@ from .scenario import Scenario
 
 __all__ = ["simulate", "warm_up", "initial_conditions", "first_reversal", "REVERSE_TOLERANCE"]
 
-#: The open-loop route's regulariser: the spec's ε = 0, except that α̇* = N D/(D² + ε²) is then
+#: The open-loop route's regulariser: the ε = 0 of docs/physics.md §9, except that α̇* = N D/(D² + ε²) is then
 #: 0/0 at rest (the paper's example 1); 1e-9 changes nothing where D is not ~0.
 OPEN_LOOP_EPS = 1e-9
 
@@ -53,7 +53,7 @@ REVERSE_TOLERANCE = 1e-6
 
 
 def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The start state on the reference's kinematic state, displaced in the path frame (spec §9).
+    """The start state on the reference's kinematic state, displaced in the path frame (docs/physics.md §9).
 
     Parameters
     ----------
@@ -144,7 +144,7 @@ def _reason(status: int, t_end: float, scenario: Scenario, reversal: str | None)
 
 
 def simulate(scenario: Scenario) -> SimulationResult:
-    """Run one closed-loop simulation of ``scenario`` (spec §6.3, §9).
+    """Run one closed-loop simulation of ``scenario`` (docs/physics.md §6.3, §9).
 
     The plant is the reduced dynamics with the plant vehicle (payload included); the controller
     uses the scenario's vehicle (it does not know the payload). Torques are computed at the control
@@ -175,7 +175,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
     if ctrl.kind == "tracking":
         mode, eps, kernel_ref = MODE_TRACKING, ctrl.eps, derivs
         planned = np.empty((1, 6))
-    else:  # the paper's route: plan (19) once, integrate the kinematics along it (spec §9)
+    else:  # the paper's route: plan (19) once, integrate the kinematics along it (docs/physics.md §9)
         mode, eps = MODE_OPEN_LOOP, OPEN_LOOP_EPS
         plan = PlannedPath(scenario.trajectory, ctrl.lam, e0, e0_dot)
         # A feed-forward is known in advance: the kernel holds over each period the plan's mean
