@@ -50,7 +50,9 @@ EXIT_STATUSES = (
 )
 
 # getaddrinfo's "this name does not resolve" codes; socket.gaierror carries them as errno.
-_UNKNOWN_NAME = {getattr(socket, n) for n in ("EAI_NONAME", "EAI_AGAIN", "EAI_FAIL", "EAI_NODATA") if hasattr(socket, n)}
+_UNKNOWN_NAME = {
+    getattr(socket, n) for n in ("EAI_NONAME", "EAI_AGAIN", "EAI_FAIL", "EAI_NODATA") if hasattr(socket, n)
+}
 
 
 def bind_advice(exc: OSError, port: int) -> str:
@@ -106,23 +108,35 @@ def check_stats_file(path: str) -> str | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="wmr-lab", description="WMR Trajectory Lab: the tricycle robot in the browser.",
-                                     epilog=EXIT_STATUSES)
-    parser.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; use 0.0.0.0 for all)")
+    parser = argparse.ArgumentParser(
+        prog="wmr-lab", description="WMR Trajectory Lab: the tricycle robot in the browser.", epilog=EXIT_STATUSES
+    )
+    parser.add_argument(
+        "--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; use 0.0.0.0 for all)"
+    )
     parser.add_argument("--port", type=int, default=8080, help="TCP port (default 8080); a busy port is an error")
     parser.add_argument("--scenario", metavar="FILE.json", help="scenario every new session starts with")
-    parser.add_argument("--workers", type=int, default=None, metavar="N",
-                        help="simulation threads shared by all sessions (default: one per core; 0: one per session)")
-    parser.add_argument("--stats-file", metavar="PATH",
-                        help="write server-side counts (sessions, scene nodes, threads, runs) as JSON to PATH every 0.25 s")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="simulation threads shared by all sessions (default: one per core; 0: one per session)",
+    )
+    parser.add_argument(
+        "--stats-file",
+        metavar="PATH",
+        help="write server-side counts (sessions, scene nodes, threads, runs) as JSON to PATH every 0.25 s",
+    )
     parser.add_argument("-v", "--verbose", action="store_true", help="log more")
     sub = parser.add_subparsers(dest="command")
     try:
         from wmr_core.cli import EXIT_STATUSES as SIMULATE_STATUSES
         from wmr_core.cli import add_simulate_arguments
 
-        sim = sub.add_parser("simulate", help="simulate a scenario file without a browser (wmr_core.cli)",
-                             epilog=SIMULATE_STATUSES)
+        sim = sub.add_parser(
+            "simulate", help="simulate a scenario file without a browser (wmr_core.cli)", epilog=SIMULATE_STATUSES
+        )
         add_simulate_arguments(sim)
     except ImportError as exc:  # the core's CLI is not installed: say so when used
         sim = sub.add_parser("simulate", help="simulate a scenario file without a browser (wmr_core.cli)")
@@ -176,19 +190,27 @@ def _serve(args: argparse.Namespace) -> int:
     except ValueError as exc:
         return _fail(f"the start scenario is not possible: {describe_error(exc)}", EXIT_BAD_SCENARIO)
     except OSError as exc:  # the bind failed after all (a race with another process)
-        return _fail(f"cannot start the server on {args.host}:{args.port}: {exc.strerror or exc}; "
-                     f"{bind_advice(exc, args.port)}.", EXIT_CANNOT_START)
+        return _fail(
+            f"cannot start the server on {args.host}:{args.port}: {exc.strerror or exc}; "
+            f"{bind_advice(exc, args.port)}.",
+            EXIT_CANNOT_START,
+        )
     try:
         if args.port != 0 and lab.port != args.port:  # viser moved to another port: refuse
-            return _fail(f"port {args.port} on {args.host} is already in use (viser offered {lab.port}); "
-                         "stop the other process or choose another --port.", EXIT_CANNOT_START)
+            return _fail(
+                f"port {args.port} on {args.host} is already in use (viser offered {lab.port}); "
+                "stop the other process or choose another --port.",
+                EXIT_CANNOT_START,
+            )
         stop = threading.Event()
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())
         if args.stats_file:
             lab.write_stats_periodically(args.stats_file)
-        print(f"WMR Trajectory Lab: {lab.url}  (default run in {lab.initial_run_s * 1e3:.0f} ms; Ctrl+C to stop)",
-              flush=True)
+        print(
+            f"WMR Trajectory Lab: {lab.url}  (default run in {lab.initial_run_s * 1e3:.0f} ms; Ctrl+C to stop)",
+            flush=True,
+        )
         stop.wait()
     finally:  # also on a Ctrl+C that came before the handlers above were installed
         lab.stop()
@@ -205,8 +227,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
     if args.command == "simulate":
         if getattr(args, "_cli_missing", None):
             print(f"wmr-lab simulate: wmr_core.cli is not available ({args._cli_missing})", file=sys.stderr)

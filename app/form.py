@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import copy
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 __all__ = ["ScenarioForm", "Binding", "TRAJECTORY_KINDS"]
 

@@ -72,7 +72,12 @@ class PlotData:
     n_points: int  # largest series length sent
 
     def all(self) -> dict[str, tuple[np.ndarray, ...]]:
-        return {"torques": self.torques, "error": self.error, "multipliers": self.multipliers, "steering": self.steering}
+        return {
+            "torques": self.torques,
+            "error": self.error,
+            "multipliers": self.multipliers,
+            "steering": self.steering,
+        }
 
 
 def _drivers(result):

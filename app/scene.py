@@ -100,12 +100,27 @@ class SceneView:
         self.nodes: dict[str, object] = {}
         self._geometry: tuple[float, ...] | None = None
         self.waypoint_handles: list[viser.TransformControlsHandle] = []
-        self._add("/grid", scene.add_grid("/grid", width=40.0, height=40.0, cell_size=0.5, section_size=2.0, position=(0.0, 0.0, -0.002)))
+        self._add(
+            "/grid",
+            scene.add_grid(
+                "/grid", width=40.0, height=40.0, cell_size=0.5, section_size=2.0, position=(0.0, 0.0, -0.002)
+            ),
+        )
         seg = np.zeros((1, 2, 3), dtype=np.float32)
-        self.desired = self._add("/paths/desired", scene.add_line_segments("/paths/desired", seg, DESIRED_RGB, thickness=6.0, thickness_units="screen"))
-        self.actual = self._add("/paths/actual", scene.add_line_segments("/paths/actual", seg, ACTUAL_RGB, thickness=3.0, thickness_units="screen"))
-        self.desired_point = self._add("/markers/desired", scene.add_icosphere("/markers/desired", radius=0.06, color=DESIRED_RGB))
-        self.actual_point = self._add("/markers/actual", scene.add_icosphere("/markers/actual", radius=0.06, color=ACTUAL_RGB))
+        self.desired = self._add(
+            "/paths/desired",
+            scene.add_line_segments("/paths/desired", seg, DESIRED_RGB, thickness=6.0, thickness_units="screen"),
+        )
+        self.actual = self._add(
+            "/paths/actual",
+            scene.add_line_segments("/paths/actual", seg, ACTUAL_RGB, thickness=3.0, thickness_units="screen"),
+        )
+        self.desired_point = self._add(
+            "/markers/desired", scene.add_icosphere("/markers/desired", radius=0.06, color=DESIRED_RGB)
+        )
+        self.actual_point = self._add(
+            "/markers/actual", scene.add_icosphere("/markers/actual", radius=0.06, color=ACTUAL_RGB)
+        )
         self.pose_nodes: dict[str, object] = {}
 
     def _add(self, name: str, handle):
@@ -126,26 +141,73 @@ class SceneView:
         body_len, body_w, body_h = l_f + l_r + 0.2, max(2 * d - 0.12, 0.1), 0.08
         z_body = max(r_f, r_w) + 0.06
         self._add("/tricycle", s.add_frame("/tricycle", show_axes=False))
-        self._add("/tricycle/body", s.add_box("/tricycle/body", dimensions=(body_len, body_w, body_h), color=(90, 95, 110), position=((l_f - l_r) / 2, 0.0, z_body)))
-        self._add("/tricycle/axle", s.add_box("/tricycle/axle", dimensions=(0.04, 2 * d, 0.04), color=(60, 60, 60), position=(-l_r, 0.0, r_w)))
-        self._add("/tricycle/fork", s.add_box("/tricycle/fork", dimensions=(0.04, 0.04, z_body - r_f + 0.02), color=(60, 60, 60), position=(l_f, 0.0, (z_body + r_f) / 2)))
-        self._add("/tricycle/c", s.add_icosphere("/tricycle/c", radius=0.035, color=ACTUAL_RGB, position=(0.0, 0.0, z_body + body_h / 2 + 0.01)))
+        self._add(
+            "/tricycle/body",
+            s.add_box(
+                "/tricycle/body",
+                dimensions=(body_len, body_w, body_h),
+                color=(90, 95, 110),
+                position=((l_f - l_r) / 2, 0.0, z_body),
+            ),
+        )
+        self._add(
+            "/tricycle/axle",
+            s.add_box("/tricycle/axle", dimensions=(0.04, 2 * d, 0.04), color=(60, 60, 60), position=(-l_r, 0.0, r_w)),
+        )
+        self._add(
+            "/tricycle/fork",
+            s.add_box(
+                "/tricycle/fork",
+                dimensions=(0.04, 0.04, z_body - r_f + 0.02),
+                color=(60, 60, 60),
+                position=(l_f, 0.0, (z_body + r_f) / 2),
+            ),
+        )
+        self._add(
+            "/tricycle/c",
+            s.add_icosphere(
+                "/tricycle/c", radius=0.035, color=ACTUAL_RGB, position=(0.0, 0.0, z_body + body_h / 2 + 0.01)
+            ),
+        )
         self._add("/tricycle/steer", s.add_frame("/tricycle/steer", show_axes=False, position=(l_f, 0.0, r_f)))
         self._wheel("/tricycle/steer/wheel", (0.0, 0.0, 0.0), r_f, (40, 40, 40))
         self._wheel("/tricycle/rear_right", (-l_r, -d, r_w), r_w, (40, 40, 40))
         self._wheel("/tricycle/rear_left", (-l_r, d, r_w), r_w, (40, 40, 40))
         # Ghost: the reference pose (desired position and heading), translucent.
         self._add("/ghost", s.add_frame("/ghost", show_axes=False))
-        self._add("/ghost/body", s.add_box("/ghost/body", dimensions=(body_len, body_w, body_h), color=GHOST_RGB, opacity=0.35, position=((l_f - l_r) / 2, 0.0, z_body)))
+        self._add(
+            "/ghost/body",
+            s.add_box(
+                "/ghost/body",
+                dimensions=(body_len, body_w, body_h),
+                color=GHOST_RGB,
+                opacity=0.35,
+                position=((l_f - l_r) / 2, 0.0, z_body),
+            ),
+        )
         self._add("/ghost/steer", s.add_frame("/ghost/steer", show_axes=False, position=(l_f, 0.0, r_f)))
-        self._add("/ghost/steer/tire", s.add_cylinder("/ghost/steer/tire", radius=r_f, height=0.04, color=GHOST_RGB, opacity=0.35, wxyz=_Q_AXLE))
-        self.pose_nodes = {n: self.nodes[n] for n in ("/tricycle", "/tricycle/steer", "/tricycle/steer/wheel", "/tricycle/rear_right", "/tricycle/rear_left")}
+        self._add(
+            "/ghost/steer/tire",
+            s.add_cylinder("/ghost/steer/tire", radius=r_f, height=0.04, color=GHOST_RGB, opacity=0.35, wxyz=_Q_AXLE),
+        )
+        self.pose_nodes = {
+            n: self.nodes[n]
+            for n in (
+                "/tricycle",
+                "/tricycle/steer",
+                "/tricycle/steer/wheel",
+                "/tricycle/rear_right",
+                "/tricycle/rear_left",
+            )
+        }
 
     def _wheel(self, name: str, position, radius: float, color) -> None:
         s = self.scene
         self._add(name, s.add_frame(name, show_axes=False, position=position))
         self._add(name + "/tire", s.add_cylinder(name + "/tire", radius=radius, height=0.05, color=color, wxyz=_Q_AXLE))
-        self._add(name + "/spoke", s.add_box(name + "/spoke", dimensions=(1.8 * radius, 0.056, 0.03), color=(230, 200, 40)))
+        self._add(
+            name + "/spoke", s.add_box(name + "/spoke", dimensions=(1.8 * radius, 0.056, 0.03), color=(230, 200, 40))
+        )
 
     # -- per run --------------------------------------------------------------------------
     def show_paths(self, paths: PathData) -> None:
@@ -181,8 +243,12 @@ class SceneView:
             self.clear_waypoints()
             for i, (x, y) in enumerate(points):
                 handle = self.scene.add_transform_controls(
-                    f"/waypoints/wp{i}", scale=0.6, disable_rotations=True,
-                    active_axes=(True, True, False), position=(x, y, 0.0), depth_test=False,
+                    f"/waypoints/wp{i}",
+                    scale=0.6,
+                    disable_rotations=True,
+                    active_axes=(True, True, False),
+                    position=(x, y, 0.0),
+                    depth_test=False,
                 )
                 handle.on_update(lambda event, i=i: on_moved(i, event))
                 self.waypoint_handles.append(handle)

@@ -8,7 +8,7 @@ import os
 import threading
 import time
 import weakref
-from typing import Callable
+from collections.abc import Callable
 
 import viser
 
@@ -80,12 +80,19 @@ class LabServer:
     # -- clients --------------------------------------------------------------------------
     def _on_connect(self, client: viser.ClientHandle) -> None:
         try:
-            session = Session(client, self.scenario, simulate_fn=self.simulate_fn,
-                              precomputed=(self.scenario, self.initial_result), pool=self.pool)
-        except Exception:  # noqa: BLE001 - never lose it; the server stays up
+            session = Session(
+                client,
+                self.scenario,
+                simulate_fn=self.simulate_fn,
+                precomputed=(self.scenario, self.initial_result),
+                pool=self.pool,
+            )
+        except Exception:
             log.exception("could not build a session for client %s", client.client_id)
             try:
-                client.add_notification("Internal error", "The lab could not start this session; see the server log.", color="red")
+                client.add_notification(
+                    "Internal error", "The lab could not start this session; see the server log.", color="red"
+                )
             except Exception:  # noqa: BLE001
                 pass
             with self._lock:
@@ -116,7 +123,7 @@ class LabServer:
         if session is not None:
             try:
                 session.close()
-            except Exception:  # noqa: BLE001
+            except Exception:
                 log.exception("cleanup of session %s failed", client.client_id)
             self._count_closed(session)
 

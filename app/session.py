@@ -16,11 +16,11 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
-import viser
 
 from .form import ScenarioForm
 from .panels import (
@@ -108,8 +108,11 @@ def playback_track(result, hz: float = PLAYBACK_TRACK_HZ) -> PlaybackTrack:
                 idx = np.append(idx, n - 1)
             sub = result.subsample(idx)
     return PlaybackTrack(
-        np.asarray(sub.t), np.ascontiguousarray(sub.q), np.ascontiguousarray(sub.r_d),
-        np.asarray(sub.ref_theta), np.asarray(sub.ref_alpha),
+        np.asarray(sub.t),
+        np.ascontiguousarray(sub.q),
+        np.ascontiguousarray(sub.r_d),
+        np.asarray(sub.ref_theta),
+        np.asarray(sub.ref_alpha),
     )
 
 
@@ -165,8 +168,9 @@ class Session:
         gui = client.gui
         g = self.guard
         self.form = ScenarioForm(scenario, self._request_run)
-        self.run_text = gui.add_text("Run", initial_value="(computing)", disabled=True,
-                                     hint="the run on screen: #<n> λ=<value>")
+        self.run_text = gui.add_text(
+            "Run", initial_value="(computing)", disabled=True, hint="the run on screen: #<n> λ=<value>"
+        )
         self.numbers = NumbersPanel(gui)
         self.scene = SceneView(client.scene)
         self.trajectory = TrajectoryPanel(gui, self.form, g, on_waypoints=self._sync_waypoints)
@@ -205,7 +209,7 @@ class Session:
             return
         try:
             self.client.add_notification(title, body, auto_close_seconds=10.0, color=color)
-        except Exception:  # noqa: BLE001 - the client may have just left
+        except Exception:
             log.debug("notification to client %s failed", self.id, exc_info=True)
 
     def guard(self, fn: Callable) -> Callable:
@@ -219,7 +223,7 @@ class Session:
                 self.invalid_inputs += 1
                 log.info("session %s: invalid input: %s", self.id, exc)
                 self.notify("Invalid input", describe_error(exc))
-            except Exception as exc:  # noqa: BLE001 - shown, logged, never lost
+            except Exception as exc:
                 log.exception("session %s: callback %s failed", self.id, getattr(fn, "__name__", fn))
                 self.notify("Internal error", f"{type(exc).__name__}: {describe_error(exc)}")
             return None
@@ -254,7 +258,11 @@ class Session:
         paths = path_data_from_result(result)
         numbers = numbers_markdown(result.summary(), result.status)
         track = playback_track(result)
-        ended_early, reversed_, reason = bool(result.ended_early), result.status == "reversed", str(result.reason or result.status)
+        ended_early, reversed_, reason = (
+            bool(result.ended_early),
+            result.status == "reversed",
+            str(result.reason or result.status),
+        )
         result = lean_result(result)
         lam = float(job.scenario.controller.lam)
         with self._lock:
@@ -282,7 +290,9 @@ class Session:
 
     def _job_crashed(self, job: Job, exc: BaseException) -> None:
         self.failed_runs += 1
-        self.notify("Simulation failed", f"{type(exc).__name__}: {describe_error(exc)} (the last good run stays on screen)")
+        self.notify(
+            "Simulation failed", f"{type(exc).__name__}: {describe_error(exc)} (the last good run stays on screen)"
+        )
 
     def _frame_camera(self, scenario, paths: PathData) -> None:
         kind = scenario.trajectory.kind
@@ -297,7 +307,7 @@ class Session:
             # Framed a little to the right: the control panel floats over the right edge.
             cam.position = (cx + 0.2 * r, cy - 0.75 * r, 0.6 * r)
             cam.look_at = (cx + 0.2 * r, cy, 0.0)  # after the position: viser keeps the offset otherwise
-        except Exception:  # noqa: BLE001 - a client without a camera (tests)
+        except Exception:
             log.debug("camera not set", exc_info=True)
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
@@ -386,7 +396,7 @@ class Session:
                         # against this loop's clock and drops frames.
                         self.client.flush()
                         self.frames_sent += 1
-            except Exception:  # noqa: BLE001
+            except Exception:
                 log.exception("session %s: playback frame failed", self.id)
                 self.playing = False
                 self._play_event.clear()
@@ -425,7 +435,9 @@ class Session:
         try:
             scenario = wio.scenario_from_json(bytes(content))
         except ValueError as exc:
-            raise ValueError(f"{name or 'file'} is not a valid scenario: {describe_error(exc)}. Nothing changed.") from None
+            raise ValueError(
+                f"{name or 'file'} is not a valid scenario: {describe_error(exc)}. Nothing changed."
+            ) from None
         self.form.load(scenario)
         self.notify("Scenario loaded", f"{name or 'file'}", color="green")
 
@@ -447,7 +459,7 @@ class Session:
         with self._lock:
             try:
                 self.scene.remove_all()
-            except Exception:  # noqa: BLE001 - the connection may be gone
+            except Exception:
                 log.debug("scene cleanup for %s failed", self.id, exc_info=True)
             # Handles and session refer to each other, so the session itself waits for the
             # cyclic collector (app/memory.py); its run need not wait with it.

@@ -18,8 +18,9 @@ import logging
 import os
 import threading
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 __all__ = ["LatestWinsWorker", "PoolQueue", "SimPool", "WorkerStats"]
 
@@ -40,12 +41,12 @@ def _call(handler, on_error, job) -> bool:
     try:
         handler(job)
         return True
-    except BaseException as exc:  # noqa: BLE001 - reported, never lost
+    except BaseException as exc:
         log.exception("worker job failed")
         if on_error is not None:
             try:
                 on_error(job, exc)
-            except Exception:  # noqa: BLE001
+            except Exception:
                 log.exception("worker error handler failed")
         return False
 
@@ -53,7 +54,7 @@ def _call(handler, on_error, job) -> bool:
 class PoolQueue:
     """One session's latest-wins slot in a :class:`SimPool` (same interface as LatestWinsWorker)."""
 
-    def __init__(self, pool: "SimPool", handler, on_error=None, name: str = "") -> None:
+    def __init__(self, pool: SimPool, handler, on_error=None, name: str = "") -> None:
         self._pool = pool
         self._cond = pool._cond
         self._handler = handler
@@ -124,9 +125,7 @@ class SimPool:
         self._ready: deque[PoolQueue] = deque()
         self._stopped = False
         self.busy = 0
-        self._threads = [
-            threading.Thread(target=self._loop, name=f"{name}-{i}", daemon=True) for i in range(self.size)
-        ]
+        self._threads = [threading.Thread(target=self._loop, name=f"{name}-{i}", daemon=True) for i in range(self.size)]
         for t in self._threads:
             t.start()
 
@@ -191,8 +190,12 @@ class LatestWinsWorker(PoolQueue):
     the log), never lost.
     """
 
-    def __init__(self, handler: Callable[[Any], None], on_error: Callable[[Any, BaseException], None] | None = None,
-                 name: str = "wmr-worker") -> None:
+    def __init__(
+        self,
+        handler: Callable[[Any], None],
+        on_error: Callable[[Any, BaseException], None] | None = None,
+        name: str = "wmr-worker",
+    ) -> None:
         super().__init__(SimPool(1, name=name), handler, on_error, name)
 
     def stop(self, timeout: float = 5.0) -> None:

@@ -25,7 +25,7 @@ import statistics
 import subprocess
 import sys
 import time
-from typing import Callable, Dict, List
+from collections.abc import Callable
 
 from bench.c_reference import (
     CompileError,
@@ -49,15 +49,15 @@ def _gcc_version(gcc: str) -> str:
     return done.stdout.splitlines()[0] if done.returncode == 0 and done.stdout else gcc
 
 
-def _interleaved(fns: Dict[str, Callable[[], object]], repeats: int) -> Dict[str, List[float]]:
+def _interleaved(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
     """``repeats`` timed calls of each function, one of each per round, in a rotating order.
 
     Interleaving spreads the VM's slow spells over all three instead of one.
     """
     names = list(fns)
-    times: Dict[str, List[float]] = {name: [] for name in names}
+    times: dict[str, list[float]] = {name: [] for name in names}
     for i in range(repeats):
-        for name in names[i % len(names):] + names[:i % len(names)]:
+        for name in names[i % len(names) :] + names[: i % len(names)]:
             start = time.perf_counter()
             fns[name]()
             times[name].append(time.perf_counter() - start)
@@ -74,8 +74,10 @@ def main() -> int:
 
     gcc = gcc_path()
     if gcc is None:
-        print("bench_c_reference: gcc not found on PATH; install a C compiler (e.g. apt-get install gcc) to build the C loop",
-              file=sys.stderr)
+        print(
+            "bench_c_reference: gcc not found on PATH; install a C compiler (e.g. apt-get install gcc) to build the C loop",
+            file=sys.stderr,
+        )
         return 0 if args.no_check else 1
     try:
         library, command = compile_library(gcc, force=True)
@@ -99,8 +101,10 @@ def main() -> int:
     diffs = [max_relative_difference(a, b) for a, b in zip(numba_out, c_out)]
     same = numba_run == c_run and diffs[0] <= MATCH_TOLERANCE
     print(f"rows and status: numba {numba_run}, C {c_run}")
-    print(f"max difference, C against numba (relative per column): state {diffs[0]:.3g}, "
-          f"torques {diffs[1]:.3g}, nu_dot {diffs[2]:.3g}  (tolerance {MATCH_TOLERANCE:g} on the state)")
+    print(
+        f"max difference, C against numba (relative per column): state {diffs[0]:.3g}, "
+        f"torques {diffs[1]:.3g}, nu_dot {diffs[2]:.3g}  (tolerance {MATCH_TOLERANCE:g} on the state)"
+    )
 
     loop_out, c_loop_out = inputs.outputs(), inputs.outputs()
     fns = {

@@ -70,7 +70,10 @@ def worst_cases() -> list[tuple[str, Scenario]]:
     top = {"rate_hz": TOP_RATE_HZ}
     return [
         ("600 s of tracking at 1.67 kHz, circle", Scenario(duration=LONGEST_S, controller=top)),
-        ("600 s of tracking at 1.67 kHz, line", Scenario(trajectory=LineTrajectory(), duration=LONGEST_S, controller=top)),
+        (
+            "600 s of tracking at 1.67 kHz, line",
+            Scenario(trajectory=LineTrajectory(), duration=LONGEST_S, controller=top),
+        ),
         (
             "open-loop route, 600 s spline at 1.67 kHz",
             Scenario(
@@ -106,8 +109,21 @@ def main() -> int:
     ctrl = scenario.controller
 
     def loop_only():
-        run_closed_loop(c, c, MODE_TRACKING, ctrl.lam, ctrl.k_s, ctrl.eps, derivs, state0, np.empty((1, 6)),
-                        scenario.dt, scenario.substeps, scenario.steering_limit, *out)
+        run_closed_loop(
+            c,
+            c,
+            MODE_TRACKING,
+            ctrl.lam,
+            ctrl.k_s,
+            ctrl.eps,
+            derivs,
+            state0,
+            np.empty((1, 6)),
+            scenario.dt,
+            scenario.substeps,
+            scenario.steering_limit,
+            *out,
+        )
 
     loop = _time(loop_only, args.repeats)
     sim = _time(lambda: simulate(scenario), args.repeats)
@@ -121,18 +137,24 @@ def main() -> int:
     med = statistics.median(sim) * 1e3
     print("simulate(Scenario()): 20 s on the circle, 1 kHz control, exact plant, RK4 at 1 ms")
     print(f"  compile or cache load (warm_up): {compile_s:8.3f} s")
-    print(f"  simulate, default malloc   median {statistics.median(default_malloc) * 1e3:7.3f} ms   best {min(default_malloc) * 1e3:7.3f} ms")
+    print(
+        f"  simulate, default malloc   median {statistics.median(default_malloc) * 1e3:7.3f} ms   best {min(default_malloc) * 1e3:7.3f} ms"
+    )
     print(f"  freed memory kept for reuse (as the lab server runs): {kept}")
     print(f"  simulate   median {med:7.3f} ms   best {min(sim) * 1e3:7.3f} ms   ({args.repeats} calls)")
     print(f"  real-time factor (median): {scenario.duration / (med / 1e3):8.0f}x")
     print(f"  per control step (median): {med / n * 1e6:8.1f} ns")
-    print(f"  compiled loop alone        median {statistics.median(loop) * 1e3:7.3f} ms   best {min(loop) * 1e3:7.3f} ms")
+    print(
+        f"  compiled loop alone        median {statistics.median(loop) * 1e3:7.3f} ms   best {min(loop) * 1e3:7.3f} ms"
+    )
     print(f"  simulate + all derived series  median {statistics.median(full) * 1e3:7.3f} ms")
     print(f"  target: <= {TARGET_MS} ms median -> {'met' if med <= TARGET_MS else 'MISSED'}")
 
     thirty, single = long_against_short(args.long_repeats)
     ratio = single / thirty
-    print(f"long runs: a {LONGEST_S:.0f} s line against thirty {LONGEST_S / 30:.0f} s lines (best of {args.long_repeats})")
+    print(
+        f"long runs: a {LONGEST_S:.0f} s line against thirty {LONGEST_S / 30:.0f} s lines (best of {args.long_repeats})"
+    )
     print(f"  thirty 20 s lines {thirty:7.3f} s   one 600 s line {single:7.3f} s   ratio {ratio:5.2f}")
     print(f"  target: ratio <= {LONG_RATIO_TARGET} -> {'met' if ratio <= LONG_RATIO_TARGET else 'MISSED'}")
 

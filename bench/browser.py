@@ -12,8 +12,14 @@ CHROMIUM = "/usr/bin/chromium"
 
 # Software rendering in a container: no GPU, no sandbox (root), no background traffic.
 CHROMIUM_FLAGS: list[str] = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
     "--enable-unsafe-swiftshader",
 ]
 

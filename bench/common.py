@@ -15,21 +15,31 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, Dict, Iterator, List, Optional, Sequence
+from typing import Any
 
 import psutil
 
 REPO = Path(__file__).resolve().parents[1]
 
 #: How each target is started; ``{port}`` is replaced by a free port.
-TARGETS: Dict[str, List[str]] = {
+TARGETS: dict[str, list[str]] = {
     # The real lab (``wmr-lab = app.cli:main`` in pyproject.toml).
     # ``--stats-file`` is the lab's supported counts hook (LabServer.stats()).
     "lab": [sys.executable, "-m", "app.cli", "--host", "127.0.0.1", "--port", "{port}", "--stats-file", "{stats}"],
     # The real lab's LabServer plus a server-side counts file (bench/lab_harness.py).
-    "lab-stats": [sys.executable, "-m", "bench.lab_harness", "--host", "127.0.0.1", "--port", "{port}",
-                  "--stats-file", "{stats}"],
+    "lab-stats": [
+        sys.executable,
+        "-m",
+        "bench.lab_harness",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        "{port}",
+        "--stats-file",
+        "{stats}",
+    ],
     # The stand-in used to develop these tools (bench/mini_app.py).
     "mini": [sys.executable, "-m", "bench.mini_app", "--port", "{port}", "--stats-file", "{stats}"],
 }
@@ -37,18 +47,16 @@ TARGETS: Dict[str, List[str]] = {
 
 def add_server_args(ap: argparse.ArgumentParser) -> None:
     g = ap.add_argument_group("server under test")
-    g.add_argument("--target", choices=sorted(TARGETS), default="lab",
-                   help="which server to start (default: the real lab)")
-    g.add_argument("--url", default=None,
-                   help="attach to an already running server instead (ws://127.0.0.1:PORT)")
-    g.add_argument("--server-pid", type=int, default=None,
-                   help="with --url: the server's pid, for CPU/RSS figures")
-    g.add_argument("--server-arg", action="append", default=[],
-                   help="extra argument passed to the started server (repeatable)")
-    g.add_argument("--start-timeout", type=float, default=90.0,
-                   help="seconds to wait for the started server to listen")
-    ap.add_argument("--no-check", action="store_true",
-                    help="report the figures only; always exit 0")
+    g.add_argument(
+        "--target", choices=sorted(TARGETS), default="lab", help="which server to start (default: the real lab)"
+    )
+    g.add_argument("--url", default=None, help="attach to an already running server instead (ws://127.0.0.1:PORT)")
+    g.add_argument("--server-pid", type=int, default=None, help="with --url: the server's pid, for CPU/RSS figures")
+    g.add_argument(
+        "--server-arg", action="append", default=[], help="extra argument passed to the started server (repeatable)"
+    )
+    g.add_argument("--start-timeout", type=float, default=90.0, help="seconds to wait for the started server to listen")
+    ap.add_argument("--no-check", action="store_true", help="report the figures only; always exit 0")
 
 
 def free_port() -> int:
@@ -57,7 +65,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def _listening_ports(pid: int) -> List[int]:
+def _listening_ports(pid: int) -> list[int]:
     try:
         proc = psutil.Process(pid)
         procs = [proc] + proc.children(recursive=True)
@@ -81,13 +89,13 @@ def _listening_ports(pid: int) -> List[int]:
 @dataclasses.dataclass
 class ServerUnderTest:
     url: str
-    pid: Optional[int]
-    proc: Optional[subprocess.Popen] = None
-    log_path: Optional[str] = None
+    pid: int | None
+    proc: subprocess.Popen | None = None
+    log_path: str | None = None
     started_in: float = math.nan
-    stats_path: Optional[str] = None
+    stats_path: str | None = None
 
-    def stats(self) -> Optional[Dict[str, Any]]:
+    def stats(self) -> dict[str, Any] | None:
         """The server-side counts written by targets that have them, else None."""
         if not self.stats_path:
             return None
@@ -98,7 +106,7 @@ class ServerUnderTest:
         except (OSError, ValueError):
             return None
 
-    def wait_stats(self, pred, timeout: float) -> Optional[Dict[str, Any]]:
+    def wait_stats(self, pred, timeout: float) -> dict[str, Any] | None:
         """Poll stats() until pred(stats) holds or timeout; returns the last stats."""
         deadline = time.monotonic() + timeout
         st = self.stats()
@@ -147,23 +155,27 @@ def server_under_test(args: argparse.Namespace) -> Iterator[ServerUnderTest]:
     port = free_port()
     fd, log_path = tempfile.mkstemp(prefix=f"bench-{args.target}-", suffix=".log")
     stats_path = log_path[:-4] + ".stats.json"
-    cmd = [c.replace("{port}", str(port)).replace("{stats}", stats_path)
-           for c in TARGETS[args.target]] + list(args.server_arg)
+    cmd = [c.replace("{port}", str(port)).replace("{stats}", stats_path) for c in TARGETS[args.target]] + list(
+        args.server_arg
+    )
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
     t0 = time.perf_counter()
     with os.fdopen(fd, "wb") as log:
-        proc = subprocess.Popen(cmd, cwd=REPO, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, env=env)
-    sut = ServerUnderTest(f"ws://127.0.0.1:{port}", proc.pid, proc, log_path,
-                          stats_path=stats_path if "{stats}" in TARGETS[args.target] else None)
+        proc = subprocess.Popen(cmd, cwd=REPO, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
+    sut = ServerUnderTest(
+        f"ws://127.0.0.1:{port}",
+        proc.pid,
+        proc,
+        log_path,
+        stats_path=stats_path if "{stats}" in TARGETS[args.target] else None,
+    )
     try:
         deadline = time.monotonic() + args.start_timeout
         while True:
             if proc.poll() is not None:
                 raise RuntimeError(
-                    f"server exited with {proc.returncode} before listening: {' '.join(cmd)}\n"
-                    + sut.log_tail()
+                    f"server exited with {proc.returncode} before listening: {' '.join(cmd)}\n" + sut.log_tail()
                 )
             ports = _listening_ports(proc.pid)
             if ports:
@@ -188,18 +200,18 @@ class ProcMonitor:
     """Samples a process's CPU% (of one core; 200% = both cores here), RSS and
     thread count every ``interval`` s on a background thread."""
 
-    def __init__(self, pid: Optional[int], interval: float = 0.5) -> None:
+    def __init__(self, pid: int | None, interval: float = 0.5) -> None:
         self.pid = pid
         self.interval = interval
-        self.samples: List[Dict[str, float]] = []
+        self.samples: list[dict[str, float]] = []
         self._stop = threading.Event()
-        self._thread: Optional[threading.Thread] = None
-        self._proc: Optional[psutil.Process] = None
+        self._thread: threading.Thread | None = None
+        self._proc: psutil.Process | None = None
         if pid is not None:
             with contextlib.suppress(psutil.Error):
                 self._proc = psutil.Process(pid)
 
-    def __enter__(self) -> "ProcMonitor":
+    def __enter__(self) -> ProcMonitor:
         if self._proc is not None:
             with contextlib.suppress(psutil.Error):
                 self._proc.cpu_percent(None)
@@ -212,7 +224,7 @@ class ProcMonitor:
         if self._thread is not None:
             self._thread.join(timeout=5)
 
-    def sample_now(self) -> Optional[Dict[str, float]]:
+    def sample_now(self) -> dict[str, float] | None:
         if self._proc is None:
             return None
         try:
@@ -233,10 +245,10 @@ class ProcMonitor:
             if s is not None:
                 self.samples.append(s)
 
-    def window(self, t0: float, t1: float) -> List[Dict[str, float]]:
+    def window(self, t0: float, t1: float) -> list[dict[str, float]]:
         return [s for s in self.samples if t0 <= s["t"] <= t1]
 
-    def summary(self, t0: float = -math.inf, t1: float = math.inf) -> Dict[str, float]:
+    def summary(self, t0: float = -math.inf, t1: float = math.inf) -> dict[str, float]:
         w = self.window(t0, t1)
         if not w:
             return {}
@@ -260,7 +272,7 @@ class ProcMonitor:
         return int(s["threads"]) if s else -1
 
 
-def count_established(pid: Optional[int], port: int) -> int:
+def count_established(pid: int | None, port: int) -> int:
     """TCP connections the server process holds on its listening port."""
     if pid is None:
         return -1
@@ -284,7 +296,7 @@ def _decimals(step: float) -> int:
     return max(0, -int(math.floor(math.log10(step)))) if 0 < step < 1 else 0
 
 
-def grid_values(el: Any, count: int, *, margin: float = 0.05) -> List[float]:
+def grid_values(el: Any, count: int, *, margin: float = 0.05) -> list[float]:
     """``count`` values on the slider's step grid (what a browser can send),
     spread over its range, far apart from one another in consecutive order;
     the grid is cycled when it has fewer than ``count`` points, so values
@@ -306,8 +318,9 @@ def grid_values(el: Any, count: int, *, margin: float = 0.05) -> List[float]:
     return out
 
 
-def distinct_values(el: Any, n_sets: int, per_set: int, *, margin: float = 0.05,
-                    decimals: int = 4, seed: int = 1) -> List[List[float]]:
+def distinct_values(
+    el: Any, n_sets: int, per_set: int, *, margin: float = 0.05, decimals: int = 4, seed: int = 1
+) -> list[list[float]]:
     """``n_sets`` pairwise disjoint lists of ``per_set`` distinct values in the
     slider's range, with ``decimals`` decimals (finer than the slider's step:
     a websocket client may send any float, and the lab prints λ with ``:g``,
@@ -316,7 +329,7 @@ def distinct_values(el: Any, n_sets: int, per_set: int, *, margin: float = 0.05,
 
     lo, hi, _ = _slider_range(el, margin)
     total = n_sets * per_set
-    q = 10.0 ** -decimals
+    q = 10.0**-decimals
     n_avail = int(math.floor((hi - lo) / q))
     if n_avail < total:
         raise ValueError(f"range [{lo}, {hi}] holds only {n_avail} values at {decimals} decimals; need {total}")
@@ -325,7 +338,7 @@ def distinct_values(el: Any, n_sets: int, per_set: int, *, margin: float = 0.05,
     pool = [round((start + j * spacing) * q, decimals) for j in range(total)]
     rng = random.Random(seed)
     rng.shuffle(pool)
-    sets = [pool[i * per_set:(i + 1) * per_set] for i in range(n_sets)]
+    sets = [pool[i * per_set : (i + 1) * per_set] for i in range(n_sets)]
     assert len({v for s in sets for v in s}) == total
     return sets
 
@@ -346,8 +359,9 @@ def fmt_block(title: str, rows: Sequence[tuple]) -> str:
     return "\n".join(lines)
 
 
-def finish(a: argparse.Namespace, title: str, rows: Sequence[tuple], payload: Any, *,
-           ok: bool, alive: bool, log_tail: str) -> int:
+def finish(
+    a: argparse.Namespace, title: str, rows: Sequence[tuple], payload: Any, *, ok: bool, alive: bool, log_tail: str
+) -> int:
     """Print the figures, write ``payload`` to ``--json`` if asked, show the server's log if it
     died; the exit status is 0 when every target held (or ``--no-check``), else 1."""
     print(fmt_block(title, rows), flush=True)
@@ -358,9 +372,11 @@ def finish(a: argparse.Namespace, title: str, rows: Sequence[tuple], payload: An
     return 0 if (ok or a.no_check) else 1
 
 
-def fmt_pcts(s: Dict[str, float]) -> str:
+def fmt_pcts(s: dict[str, float]) -> str:
     def f(x: float) -> str:
         return "nan" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.1f}"
 
-    return (f"p50 {f(s.get('p50'))}  p95 {f(s.get('p95'))}  p99 {f(s.get('p99'))}  "
-            f"max {f(s.get('max'))} ms  (n={s.get('n', 0)})")
+    return (
+        f"p50 {f(s.get('p50'))}  p95 {f(s.get('p95'))}  p99 {f(s.get('p99'))}  "
+        f"max {f(s.get('max'))} ms  (n={s.get('n', 0)})"
+    )

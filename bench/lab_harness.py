@@ -20,7 +20,6 @@ import threading
 import time
 
 
-
 def snapshot(lab, closed_stats: dict | None = None) -> dict:
     """The lab's own counts (``LabServer.stats()``, the supported hook) plus the sizes of
     viser's message buffers, which only viser's internals can tell."""

@@ -22,16 +22,15 @@ import collections
 import json
 import sys
 import time
-from typing import Any, Dict, List
-
+from typing import Any
 
 from bench.common import (
     ProcMonitor,
     add_server_args,
     finish,
     fmt_pcts,
-    server_under_test,
     grid_values,
+    server_under_test,
     values_match,
 )
 from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms
@@ -49,8 +48,16 @@ async def wait_first_run(c: ViserClient, timeout: float) -> Any:
         return None
 
 
-async def measure(url: str, *, changes: int, warmup: int, pause: float, timeout: float,
-                  slider_label: str = "λ", run_label: str = "Run") -> Dict[str, Any]:
+async def measure(
+    url: str,
+    *,
+    changes: int,
+    warmup: int,
+    pause: float,
+    timeout: float,
+    slider_label: str = "λ",
+    run_label: str = "Run",
+) -> dict[str, Any]:
     async with ViserClient(url, name="latency", replay_timeout=60) as c:
         t_conn = time.perf_counter()
         slider = await c.wait_for_gui(slider_label, timeout=60)
@@ -58,19 +65,23 @@ async def measure(url: str, *, changes: int, warmup: int, pause: float, timeout:
         first = await wait_first_run(c, timeout=60)
         t_first = time.perf_counter() - t_conn
         cur = slider.value
-        vals = [v for v in grid_values(slider, warmup + changes + 2)
-                if not (isinstance(cur, (int, float)) and values_match(v, float(cur)))]
+        vals = [
+            v
+            for v in grid_values(slider, warmup + changes + 2)
+            if not (isinstance(cur, (int, float)) and values_match(v, float(cur)))
+        ]
         vals = vals[: warmup + changes]
-        lat: List[float] = []
-        server_part: List[float] = []
-        wire_part: List[float] = []
-        frames_per_run: List[int] = []
-        bytes_per_run: List[int] = []
+        lat: list[float] = []
+        server_part: list[float] = []
+        wire_part: list[float] = []
+        frames_per_run: list[int] = []
+        bytes_per_run: list[int] = []
         types_per_run: collections.Counter = collections.Counter()
         timeouts = 0
         last_n = parse_run_marker(c.value(run_label))
         last_n = last_n[0] if last_n else -1
         for i, v in enumerate(vals):
+
             def matches(text: Any, v: float = v) -> bool:
                 p = parse_run_marker(text)
                 return p is not None and p[0] > last_n and values_match(p[1], v, slider)
@@ -110,7 +121,7 @@ async def measure(url: str, *, changes: int, warmup: int, pause: float, timeout:
         }
 
 
-def main(argv: List[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_server_args(ap)
     ap.add_argument("--changes", type=int, default=100, help="measured changes (default 100)")
@@ -123,9 +134,12 @@ def main(argv: List[str] | None = None) -> int:
 
     with server_under_test(a) as sut, ProcMonitor(sut.pid) as mon:
         t0 = time.perf_counter()
-        r = asyncio.run(asyncio.wait_for(
-            measure(sut.url, changes=a.changes, warmup=a.warmup, pause=a.pause, timeout=a.timeout),
-            timeout=120 + (a.changes + a.warmup) * (a.timeout + a.pause)))
+        r = asyncio.run(
+            asyncio.wait_for(
+                measure(sut.url, changes=a.changes, warmup=a.warmup, pause=a.pause, timeout=a.timeout),
+                timeout=120 + (a.changes + a.warmup) * (a.timeout + a.pause),
+            )
+        )
         t1 = time.perf_counter()
         alive = sut.alive()
         proc = mon.summary(t0, t1)
@@ -144,7 +158,10 @@ def main(argv: List[str] | None = None) -> int:
         ("frames per run", f"{r['frames_per_run']:.1f}"),
         ("bytes per run", f"{r['bytes_per_run'] / 1024:.1f} KiB"),
         ("messages per run", json.dumps(r["types_per_run"], ensure_ascii=False)),
-        ("server CPU", f"mean {proc.get('cpu_mean', float('nan')):.0f}%  max {proc.get('cpu_max', float('nan')):.0f}% (100% = one core)"),
+        (
+            "server CPU",
+            f"mean {proc.get('cpu_mean', float('nan')):.0f}%  max {proc.get('cpu_max', float('nan')):.0f}% (100% = one core)",
+        ),
         ("server RSS", f"{proc.get('rss_last_mb', float('nan')):.0f} MiB"),
         ("target p50 <= 50 ms", "PASS" if ok50 else "FAIL"),
         ("target p95 <= 100 ms", "PASS" if ok95 else "FAIL"),

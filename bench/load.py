@@ -40,10 +40,9 @@ import os
 import random
 import sys
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any
 
 import psutil
-
 
 from bench.common import (
     ProcMonitor,
@@ -59,7 +58,7 @@ TARGET_P95_MS = 500.0
 DRAIN_LIMIT_S = 2.0
 
 
-def _lookup(d: Dict[float, int], v: float) -> Optional[int]:
+def _lookup(d: dict[float, int], v: float) -> int | None:
     """d[v], tolerating the marker's float formatting (:g, 6 significant digits)."""
     k = d.get(v)
     if k is not None:
@@ -74,29 +73,37 @@ def _lookup(d: Dict[float, int], v: float) -> Optional[int]:
 class SessionDriver:
     """One session: sends its λ values and accounts for every Run marker."""
 
-    def __init__(self, idx: int, url: str, values: List[float], owner_of: Dict[float, int],
-                 *, slider_label: str = "λ", run_label: str = "Run") -> None:
+    def __init__(
+        self,
+        idx: int,
+        url: str,
+        values: list[float],
+        owner_of: dict[float, int],
+        *,
+        slider_label: str = "λ",
+        run_label: str = "Run",
+    ) -> None:
         self.idx = idx
         self.url = url
         self.values = values
         self.owner_of = owner_of
         self.slider_label = slider_label
         self.run_label = run_label
-        self.client: Optional[ViserClient] = None
+        self.client: ViserClient | None = None
         self.index_of = {v: i for i, v in enumerate(values)}
-        self.t_send: List[float] = []  # per sent index
-        self.status: List[str] = []  # "pending" | "done" | "stale"
-        self.lat: List[float] = []  # completed: arrival - send
-        self.lat_t: List[float] = []  # send time of each completed change
-        self.fresh: List[float] = []  # every send: time to a marker at least as new
-        self.cross: List[tuple] = []  # (value, other session)
-        self.unknown: List[Any] = []
+        self.t_send: list[float] = []  # per sent index
+        self.status: list[str] = []  # "pending" | "done" | "stale"
+        self.lat: list[float] = []  # completed: arrival - send
+        self.lat_t: list[float] = []  # send time of each completed change
+        self.fresh: list[float] = []  # every send: time to a marker at least as new
+        self.cross: list[tuple] = []  # (value, other session)
+        self.unknown: list[Any] = []
         self.out_of_order = 0
         self.markers = 0
-        self.n_first: Optional[int] = None
-        self.n_last: Optional[int] = None
+        self.n_first: int | None = None
+        self.n_last: int | None = None
         self.last_done = -1
-        self.errors: List[str] = []
+        self.errors: list[str] = []
         self.t_connect = math.nan
         self.drain_s = math.nan
         self.collecting = False
@@ -138,8 +145,7 @@ class SessionDriver:
         self.last_done = max(self.last_done, k)
 
     async def connect(self, timeout: float) -> None:
-        c = ViserClient(self.url, name=f"s{self.idx}", replay_timeout=timeout, keep_frames=2000,
-                        open_timeout=timeout)
+        c = ViserClient(self.url, name=f"s{self.idx}", replay_timeout=timeout, keep_frames=2000, open_timeout=timeout)
         c.add_listener(self.on_value)
         t0 = time.perf_counter()
         await c.connect()
@@ -210,15 +216,16 @@ class SessionDriver:
         return self.status.count("pending")
 
 
-async def loop_lag_probe(samples: List[float], stop: asyncio.Event, period: float = 0.01) -> None:
+async def loop_lag_probe(samples: list[float], stop: asyncio.Event, period: float = 0.01) -> None:
     while not stop.is_set():
         t = time.perf_counter()
         await asyncio.sleep(period)
         samples.append(time.perf_counter() - t - period)
 
 
-async def run_load(url: str, n: int, seconds: float, interval: float, connect_timeout: float,
-                   seed: int) -> Dict[str, Any]:
+async def run_load(
+    url: str, n: int, seconds: float, interval: float, connect_timeout: float, seed: int
+) -> dict[str, Any]:
     rng = random.Random(seed)
     # Probe the slider's range with one client (then it stays as session 0).
     per_set = int(math.ceil(seconds / interval)) + 5
@@ -248,7 +255,7 @@ async def run_load(url: str, n: int, seconds: float, interval: float, connect_ti
     await asyncio.gather(*(connect(d) for d in drivers))
     connect_s = time.perf_counter() - t_c0
     live = [d for d in drivers if d.client is not None and not d.client.closed]
-    lag: List[float] = []
+    lag: list[float] = []
     stop = asyncio.Event()
     lag_task = asyncio.get_running_loop().create_task(loop_lag_probe(lag, stop))
     me = psutil.Process(os.getpid())
@@ -275,8 +282,8 @@ async def run_load(url: str, n: int, seconds: float, interval: float, connect_ti
     }
 
 
-def analyse(r: Dict[str, Any], seconds: float) -> Dict[str, Any]:
-    ds: List[SessionDriver] = r["drivers"]
+def analyse(r: dict[str, Any], seconds: float) -> dict[str, Any]:
+    ds: list[SessionDriver] = r["drivers"]
     pooled = [x for d in ds for x in d.lat]
     fresh = [x for d in ds for x in d.fresh]
     third = seconds / 3.0
@@ -317,7 +324,7 @@ def analyse(r: Dict[str, Any], seconds: float) -> Dict[str, Any]:
     }
 
 
-def main(argv: List[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_server_args(ap)
     ap.add_argument("--sessions", "-n", type=int, default=30)
@@ -334,9 +341,12 @@ def main(argv: List[str] | None = None) -> int:
     with server_under_test(a) as sut, ProcMonitor(sut.pid, interval=0.5) as mon:
         rss0 = mon.rss_mb()
         stats0 = sut.wait_stats(lambda s: True, 5.0) if sut.stats_path else None
-        r = asyncio.run(asyncio.wait_for(
-            run_load(sut.url, a.sessions, a.seconds, a.interval, a.connect_timeout, a.seed),
-            timeout=a.connect_timeout * 3 + a.seconds + 60))
+        r = asyncio.run(
+            asyncio.wait_for(
+                run_load(sut.url, a.sessions, a.seconds, a.interval, a.connect_timeout, a.seed),
+                timeout=a.connect_timeout * 3 + a.seconds + 60,
+            )
+        )
         proc = mon.summary(r["t_start"], r["t_end"])
         stats_end = sut.wait_stats(lambda s: s.get("sessions") == 0, 10.0) if sut.stats_path else None
         rss_after = mon.rss_mb()
@@ -344,8 +354,12 @@ def main(argv: List[str] | None = None) -> int:
     s = analyse(r, a.seconds)
     p95 = s["pooled"]["p95"]
     ok_p95 = p95 <= TARGET_P95_MS
-    ok_bound = (s["lost"] == 0 and s["drained"] == r["live"] and s["drain_max"] <= DRAIN_LIMIT_S
-                and (math.isnan(s["late"]["p95"]) or s["late"]["p95"] <= 2 * s["early"]["p95"] + 100))
+    ok_bound = (
+        s["lost"] == 0
+        and s["drained"] == r["live"]
+        and s["drain_max"] <= DRAIN_LIMIT_S
+        and (math.isnan(s["late"]["p95"]) or s["late"]["p95"] <= 2 * s["early"]["p95"] + 100)
+    )
     ok_iso = s["cross"] == 0 and s["unknown"] == 0
     ok = ok_p95 and ok_bound and ok_iso and alive and r["live"] == a.sessions and s["n_errors"] == 0
 
@@ -354,7 +368,10 @@ def main(argv: List[str] | None = None) -> int:
 
     rows = [
         ("server", f"{a.url or a.target} ({sut.url})"),
-        ("sessions", f"{r['live']}/{a.sessions} connected in {r['connect_s']:.1f} s (slowest {s['connect_max']:.1f} s)"),
+        (
+            "sessions",
+            f"{r['live']}/{a.sessions} connected in {r['connect_s']:.1f} s (slowest {s['connect_max']:.1f} s)",
+        ),
         ("load", f"λ change every {a.interval * 1e3:.0f} ms per session for {a.seconds:.0f} s"),
         ("changes sent", s["sent"]),
         ("  completed (own marker)", s["done"]),
@@ -369,11 +386,20 @@ def main(argv: List[str] | None = None) -> int:
         ("send->screen as new", fmt_pcts(s["fresh"]) + "  (incl. stale ones)"),
         ("drain after last change", f"max {s['drain_max']:.2f} s, {s['drained']}/{r['live']} drained"),
         ("isolation", f"{s['cross']} foreign markers, {s['unknown']} unknown, {s['out_of_order']} out of order"),
-        ("server CPU", f"mean {proc.get('cpu_mean', math.nan):.0f}%  max {proc.get('cpu_max', math.nan):.0f}% (200% = both cores)"),
-        ("server RSS", f"{rss0:.0f} MiB before, max {proc.get('rss_max_mb', math.nan):.0f} MiB, {rss_after:.0f} MiB after"),
+        (
+            "server CPU",
+            f"mean {proc.get('cpu_mean', math.nan):.0f}%  max {proc.get('cpu_max', math.nan):.0f}% (200% = both cores)",
+        ),
+        (
+            "server RSS",
+            f"{rss0:.0f} MiB before, max {proc.get('rss_max_mb', math.nan):.0f} MiB, {rss_after:.0f} MiB after",
+        ),
         ("server threads", f"max {proc.get('threads_max', math.nan):.0f}"),
-        ("traffic to clients", f"{s['bytes_in'] / 2**20:.1f} MiB in {s['frames_in']} frames "
-                               f"({s['bytes_in'] / 2**20 / max(1e-9, r['t_end'] - r['t_start']):.1f} MiB/s)"),
+        (
+            "traffic to clients",
+            f"{s['bytes_in'] / 2**20:.1f} MiB in {s['frames_in']} frames "
+            f"({s['bytes_in'] / 2**20 / max(1e-9, r['t_end'] - r['t_start']):.1f} MiB/s)",
+        ),
         ("load generator", f"CPU {r['gen_cpu']:.0f}%, loop lag p99 {s['lag_p99_ms']:.1f} max {s['lag_max_ms']:.1f} ms"),
     ]
     if stats0 is not None or stats_end is not None:

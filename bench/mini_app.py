@@ -44,9 +44,7 @@ class _Session:
         self.slider = gui.add_slider("λ", min=0.0, max=100.0, step=0.0001, initial_value=1.0)
         self.run = gui.add_text("Run", initial_value="", disabled=True)
         self.play = gui.add_checkbox("Play", initial_value=False)
-        self.path = client.scene.add_line_segments(
-            "/path", points=np.zeros((50, 2, 3), np.float32), colors=(255, 0, 0)
-        )
+        self.path = client.scene.add_line_segments("/path", points=np.zeros((50, 2, 3), np.float32), colors=(255, 0, 0))
         self.body = client.scene.add_box("/tricycle", dimensions=(0.4, 0.3, 0.2))
         self.slider.on_update(lambda _: self.submit(self.slider.value))
         self.play.on_update(lambda _: self._set_play(self.play.value))

@@ -26,8 +26,7 @@ import json
 import re
 import sys
 import time
-from typing import Any, Dict, List, Optional
-
+from typing import Any
 
 from bench.common import ProcMonitor, add_server_args, finish, server_under_test
 from bench.viser_ws import (
@@ -44,10 +43,12 @@ TARGET_MEDIAN_BYTES = 4096
 TARGET_P95_OVER_MEDIAN = 3.0
 
 
-def find_play(c: ViserClient) -> Optional[GuiElement]:
-    cands = [e for e in c.gui.values()
-             if e.label and PLAY_RE.match(e.label)
-             and e.type in ("GuiButtonMessage", "GuiCheckboxMessage")]
+def find_play(c: ViserClient) -> GuiElement | None:
+    cands = [
+        e
+        for e in c.gui.values()
+        if e.label and PLAY_RE.match(e.label) and e.type in ("GuiButtonMessage", "GuiCheckboxMessage")
+    ]
     cands.sort(key=lambda e: e.t_added, reverse=True)
     return cands[0] if cands else None
 
@@ -58,7 +59,7 @@ async def press(c: ViserClient, el: GuiElement, on: bool) -> float:
     return await c.click(el.uuid)
 
 
-async def measure(url: str, seconds: float, settle: float, root: str) -> Dict[str, Any]:
+async def measure(url: str, seconds: float, settle: float, root: str) -> dict[str, Any]:
     async with ViserClient(url, name="playback", replay_timeout=60) as c:
         await c.wait_for_gui("Run", timeout=60)
         try:
@@ -66,7 +67,7 @@ async def measure(url: str, seconds: float, settle: float, root: str) -> Dict[st
         except TimeoutError:
             pass
         play = await c.wait_until(lambda: find_play(c), timeout=30, what="a Play button/checkbox")
-        records: List[Dict[str, Any]] = []
+        records: list[dict[str, Any]] = []
 
         def on_frame(info, messages) -> None:
             n_pose = 0
@@ -74,22 +75,33 @@ async def measure(url: str, seconds: float, settle: float, root: str) -> Dict[st
             other = collections.Counter()
             for m in messages:
                 t = m.get("type")
-                if t in POSE_TYPES or (t == "SceneNodeUpdateMessage"
-                                       and set(m.get("updates", {})) & {"position", "wxyz"}):
+                if t in POSE_TYPES or (
+                    t == "SceneNodeUpdateMessage" and set(m.get("updates", {})) & {"position", "wxyz"}
+                ):
                     n_pose += 1
                     if m.get("name") == root:
                         root_pose = True
                 else:
                     other[t] += 1
-            records.append({"t": info.t_arrival, "ts": info.server_ts, "bytes": info.nbytes,
-                            "n_pose": n_pose, "root": root_pose, "n": info.n_messages,
-                            "other": other})
+            records.append(
+                {
+                    "t": info.t_arrival,
+                    "ts": info.server_ts,
+                    "bytes": info.nbytes,
+                    "n_pose": n_pose,
+                    "root": root_pose,
+                    "n": info.n_messages,
+                    "other": other,
+                }
+            )
 
         c.add_frame_listener(on_frame)
         t_press = await press(c, play, True)
         first = await c.wait_until(
             lambda: next((r for r in records if r["t"] >= t_press and r["n_pose"]), None),
-            timeout=10, what="the first pose frame after Play")
+            timeout=10,
+            what="the first pose frame after Play",
+        )
         t_start = first["t"] + settle
         await asyncio.sleep(settle + seconds)
         t_end = t_start + seconds
@@ -128,7 +140,7 @@ async def measure(url: str, seconds: float, settle: float, root: str) -> Dict[st
         }
 
 
-def main(argv: List[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_server_args(ap)
     ap.add_argument("--seconds", type=float, default=5.0, help="measurement window (default 5 s)")
@@ -140,8 +152,7 @@ def main(argv: List[str] | None = None) -> int:
 
     with server_under_test(a) as sut, ProcMonitor(sut.pid) as mon:
         t0 = time.perf_counter()
-        r = asyncio.run(asyncio.wait_for(measure(sut.url, a.seconds, a.settle, a.root),
-                                         timeout=180 + a.seconds))
+        r = asyncio.run(asyncio.wait_for(measure(sut.url, a.seconds, a.settle, a.root), timeout=180 + a.seconds))
         proc = mon.summary(t0 + 1.0, time.perf_counter())
         alive = sut.alive()
     ok_fps = r["fps"] >= TARGET_FPS
@@ -150,19 +161,28 @@ def main(argv: List[str] | None = None) -> int:
     ok = ok_fps and ok_small and ok_const and alive and r["pose_frames_after_pause"] == 0
     rows = [
         ("server", f"{a.url or a.target} ({sut.url})"),
-        ("play control", f"{r['play']['type']} {r['play']['label']!r} -> {r['play']['label_while_playing']!r} while playing"),
+        (
+            "play control",
+            f"{r['play']['type']} {r['play']['label']!r} -> {r['play']['label_while_playing']!r} while playing",
+        ),
         ("first pose frame", f"{r['first_frame_s'] * 1e3:.0f} ms after the press"),
         ("window", f"{r['seconds']:.1f} s, {r['frames']} frames, {r['pose_frames']} with poses"),
         ("pose frames per second", f"{r['fps']:.1f}"),
         ("vehicle root updates/s", f"{r['root_updates_per_s']:.1f}"),
         ("pose msgs per frame", f"{r['pose_msgs_per_frame']:.1f}"),
         ("inter-frame gap", f"p50 {r['gap_p50_ms']:.1f}  p95 {r['gap_p95_ms']:.1f}  max {r['gap_max_ms']:.1f} ms"),
-        ("bytes per pose frame", f"mean {r['bytes_mean']:.0f}  p5 {r['bytes_p5']:.0f}  p50 {r['bytes_p50']:.0f}  "
-                                 f"p95 {r['bytes_p95']:.0f}  max {r['bytes_max']:.0f}"),
+        (
+            "bytes per pose frame",
+            f"mean {r['bytes_mean']:.0f}  p5 {r['bytes_p5']:.0f}  p50 {r['bytes_p50']:.0f}  "
+            f"p95 {r['bytes_p95']:.0f}  max {r['bytes_max']:.0f}",
+        ),
         ("stream", f"{r['bytes_per_s'] / 1024:.1f} KiB/s"),
         ("other msgs in pose frames/s", json.dumps(r["other_msgs_per_s"])),
         ("pose frames after Pause", r["pose_frames_after_pause"]),
-        ("server CPU while playing", f"mean {proc.get('cpu_mean', float('nan')):.0f}%  max {proc.get('cpu_max', float('nan')):.0f}%"),
+        (
+            "server CPU while playing",
+            f"mean {proc.get('cpu_mean', float('nan')):.0f}%  max {proc.get('cpu_max', float('nan')):.0f}%",
+        ),
         (f"target fps >= {TARGET_FPS:.0f}", "PASS" if ok_fps else "FAIL"),
         (f"target median <= {TARGET_MEDIAN_BYTES} B", "PASS" if ok_small else "FAIL"),
         (f"target p95 <= {TARGET_P95_OVER_MEDIAN:.0f}x median", "PASS" if ok_const else "FAIL"),

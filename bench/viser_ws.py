@@ -43,7 +43,8 @@ import contextlib
 import dataclasses
 import math
 import time
-from typing import Any, Callable, Deque, Dict, Iterable, List, Optional, Tuple
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import msgspec
 import numpy as np
@@ -80,9 +81,7 @@ except Exception:  # pragma: no cover - the lab always has viser installed
     GUI_CREATE_TYPES = frozenset()
 
 #: Message types that move an existing scene node (what playback streams).
-POSE_UPDATE_TYPES = frozenset(
-    {"SetPositionMessage", "SetOrientationMessage", "SceneNodeUpdateMessage"}
-)
+POSE_UPDATE_TYPES = frozenset({"SetPositionMessage", "SetOrientationMessage", "SceneNodeUpdateMessage"})
 
 _HEADER = 16
 
@@ -96,7 +95,7 @@ class ProtocolError(RuntimeError):
 # --------------------------------------------------------------------------- #
 
 
-def _resolve_placeholders(obj: Any, arrays: List[np.ndarray]) -> Any:
+def _resolve_placeholders(obj: Any, arrays: list[np.ndarray]) -> Any:
     if isinstance(obj, dict):
         if "__binary_index" in obj and "dtype" in obj and len(obj) == 2:
             return arrays[obj["__binary_index"]]
@@ -106,7 +105,7 @@ def _resolve_placeholders(obj: Any, arrays: List[np.ndarray]) -> Any:
     return obj
 
 
-def _collect_dtypes(obj: Any, out: Dict[int, str]) -> None:
+def _collect_dtypes(obj: Any, out: dict[int, str]) -> None:
     if isinstance(obj, dict):
         if "__binary_index" in obj and "dtype" in obj and len(obj) == 2:
             out[obj["__binary_index"]] = obj["dtype"]
@@ -122,7 +121,7 @@ _dctx = zstandard.ZstdDecompressor()
 _msgpack_decoder = msgspec.msgpack.Decoder()
 
 
-def decode_frame(data: bytes, resolve_arrays: bool = True) -> Tuple[List[dict], float]:
+def decode_frame(data: bytes, resolve_arrays: bool = True) -> tuple[list[dict], float]:
     """Decode one server->client websocket message.
 
     Returns ``(messages, timestampSec)``.  With ``resolve_arrays`` binary
@@ -133,9 +132,7 @@ def decode_frame(data: bytes, resolve_arrays: bool = True) -> Tuple[List[dict], 
     raw_len = int.from_bytes(data[0:8], "little")
     z_len = int.from_bytes(data[8:16], "little")
     if _HEADER + z_len > len(data):
-        raise ProtocolError(
-            f"frame claims {z_len} compressed bytes but has {len(data) - _HEADER}"
-        )
+        raise ProtocolError(f"frame claims {z_len} compressed bytes but has {len(data) - _HEADER}")
     inner = _dctx.decompress(data[_HEADER : _HEADER + z_len], max_output_size=raw_len)
     if len(inner) != raw_len:
         raise ProtocolError(f"decompressed {len(inner)} bytes, header said {raw_len}")
@@ -151,11 +148,9 @@ def decode_frame(data: bytes, resolve_arrays: bool = True) -> Tuple[List[dict], 
             spans.append((offset, n))
             offset += n
         if offset > len(data):
-            raise ProtocolError(
-                f"binary buffers need {offset} bytes, frame has {len(data)}"
-            )
+            raise ProtocolError(f"binary buffers need {offset} bytes, frame has {len(data)}")
         if resolve_arrays:
-            dtypes: Dict[int, str] = {}
+            dtypes: dict[int, str] = {}
             _collect_dtypes(messages, dtypes)
             mv = memoryview(data)
             arrays = []
@@ -166,13 +161,13 @@ def decode_frame(data: bytes, resolve_arrays: bool = True) -> Tuple[List[dict], 
     return messages, ts
 
 
-def encode_client_message(msg: Dict[str, Any]) -> bytes:
+def encode_client_message(msg: dict[str, Any]) -> bytes:
     """Encode one client->server message (a plain msgpack map with ``type``)."""
     assert "type" in msg
     return msgspec.msgpack.encode(msg)
 
 
-def default_camera_message() -> Dict[str, Any]:
+def default_camera_message() -> dict[str, Any]:
     """A valid ``ViewerCameraMessage`` (fields as in ``viser/_messages.py``)."""
     return {
         "type": "ViewerCameraMessage",
@@ -197,10 +192,10 @@ def default_camera_message() -> Dict[str, Any]:
 class GuiElement:
     uuid: str
     type: str
-    label: Optional[str]
+    label: str | None
     value: Any
-    props: Dict[str, Any]
-    container_uuid: Optional[str]
+    props: dict[str, Any]
+    container_uuid: str | None
     t_added: float
     t_updated: float
     n_updates: int = 0
@@ -212,7 +207,7 @@ class FrameInfo:
     server_ts: float  # the server's timestampSec (perf_counter at encode)
     nbytes: int  # websocket payload size
     n_messages: int
-    types: Tuple[str, ...]  # message type of each message, in order
+    types: tuple[str, ...]  # message type of each message, in order
 
 
 @dataclasses.dataclass
@@ -249,7 +244,7 @@ class ViserClient:
         open_timeout: float = 10.0,
         replay_timeout: float = 30.0,
         close_timeout: float = 3.0,
-        camera: Optional[Dict[str, Any]] = None,
+        camera: dict[str, Any] | None = None,
         resolve_arrays: bool = False,
         keep_frames: int = 100_000,
         watch_labels: Iterable[str] = (),
@@ -266,9 +261,9 @@ class ViserClient:
         self.camera = camera or default_camera_message()
         self.resolve_arrays = resolve_arrays
 
-        self.gui: Dict[str, GuiElement] = {}
-        self.scene: Dict[Tuple[str, str], Dict[str, Any]] = {}
-        self.frames: Deque[FrameInfo] = collections.deque(maxlen=keep_frames)
+        self.gui: dict[str, GuiElement] = {}
+        self.scene: dict[tuple[str, str], dict[str, Any]] = {}
+        self.frames: collections.deque[FrameInfo] = collections.deque(maxlen=keep_frames)
         self.n_frames = 0
         self.n_bytes = 0
         self.n_messages = 0
@@ -278,28 +273,28 @@ class ViserClient:
         self.t_replay_done = math.nan
         self.t_registered = math.nan
         self.closed = False
-        self.close_reason: Optional[str] = None
-        self.error: Optional[BaseException] = None
+        self.close_reason: str | None = None
+        self.error: BaseException | None = None
         self.n_sent = 0
-        self.notifications: List[Dict[str, Any]] = []
+        self.notifications: list[dict[str, Any]] = []
 
         # Per-label value histories (label -> deque of ValueEvent), for labels
         # asked for up front or via watch().
         self._keep_history = keep_history
-        self.history: Dict[str, Deque[ValueEvent]] = {}
+        self.history: dict[str, collections.deque[ValueEvent]] = {}
         for lab in watch_labels:
             self.watch(lab)
-        self._listeners: List[Callable[[str, GuiElement, ValueEvent], None]] = []
-        self._frame_listeners: List[Callable[[FrameInfo, List[dict]], None]] = []
+        self._listeners: list[Callable[[str, GuiElement, ValueEvent], None]] = []
+        self._frame_listeners: list[Callable[[FrameInfo, list[dict]], None]] = []
 
-        self._ws: Optional[websockets.asyncio.client.ClientConnection] = None
-        self._reader: Optional[asyncio.Task] = None
-        self._waiters: List[_Waiter] = []
-        self._send_lock: Optional[asyncio.Lock] = None
+        self._ws: websockets.asyncio.client.ClientConnection | None = None
+        self._reader: asyncio.Task | None = None
+        self._waiters: list[_Waiter] = []
+        self._send_lock: asyncio.Lock | None = None
 
     # -- lifecycle ---------------------------------------------------------- #
 
-    async def __aenter__(self) -> "ViserClient":
+    async def __aenter__(self) -> ViserClient:
         await self.connect()
         return self
 
@@ -325,8 +320,7 @@ class ViserClient:
         self.t_connected = time.perf_counter()
         self._reader = asyncio.get_running_loop().create_task(self._read_loop())
         try:
-            await self.wait_until(lambda: self.replay_done, timeout=self.replay_timeout,
-                                  what="ReplayDoneMessage")
+            await self.wait_until(lambda: self.replay_done, timeout=self.replay_timeout, what="ReplayDoneMessage")
             if register:
                 await self.register()
         except BaseException:
@@ -358,7 +352,7 @@ class ViserClient:
 
     # -- sending ------------------------------------------------------------ #
 
-    async def send(self, msg: Dict[str, Any]) -> float:
+    async def send(self, msg: dict[str, Any]) -> float:
         """Send one message; returns perf_counter() just before sending."""
         if self._ws is None or self.closed:
             raise ConnectionError("not connected")
@@ -370,7 +364,7 @@ class ViserClient:
         self.n_sent += 1
         return t
 
-    async def set_value(self, label_or_uuid: str, value: Any, *, type: Optional[str] = None) -> float:
+    async def set_value(self, label_or_uuid: str, value: Any, *, type: str | None = None) -> float:
         """Send a GUI value change, as the browser does; returns the send time.
 
         The local model is updated too (the browser shows its own value at
@@ -380,9 +374,7 @@ class ViserClient:
             value = value.item()
         if isinstance(value, tuple):
             value = list(value)
-        t = await self.send(
-            {"type": "GuiUpdateMessage", "uuid": el.uuid, "updates": {"value": value}}
-        )
+        t = await self.send({"type": "GuiUpdateMessage", "uuid": el.uuid, "updates": {"value": value}})
         el.value = value
         return t
 
@@ -390,24 +382,18 @@ class ViserClient:
         """Press a button (a ``value: True`` update, which the server always
         dispatches for buttons)."""
         el = self.element(label_or_uuid, type="GuiButtonMessage")
-        return await self.send(
-            {"type": "GuiUpdateMessage", "uuid": el.uuid, "updates": {"value": True}}
-        )
+        return await self.send({"type": "GuiUpdateMessage", "uuid": el.uuid, "updates": {"value": True}})
 
     # -- model queries ------------------------------------------------------ #
 
-    def find(self, label: str, *, type: Optional[str] = None) -> List[GuiElement]:
+    def find(self, label: str, *, type: str | None = None) -> list[GuiElement]:
         """Elements with this label (newest first; per-client GUI is newer
         than the shared GUI replayed at connect)."""
-        out = [
-            e
-            for e in self.gui.values()
-            if e.label == label and (type is None or e.type == type)
-        ]
+        out = [e for e in self.gui.values() if e.label == label and (type is None or e.type == type)]
         out.sort(key=lambda e: e.t_added, reverse=True)
         return out
 
-    def element(self, label_or_uuid: str, *, type: Optional[str] = None) -> GuiElement:
+    def element(self, label_or_uuid: str, *, type: str | None = None) -> GuiElement:
         el = self.gui.get(label_or_uuid)
         if el is not None and (type is None or el.type == type):
             return el
@@ -423,7 +409,7 @@ class ViserClient:
     def value(self, label_or_uuid: str) -> Any:
         return self.element(label_or_uuid).value
 
-    def labels(self) -> List[str]:
+    def labels(self) -> list[str]:
         return sorted({e.label for e in self.gui.values() if e.label is not None})
 
     @property
@@ -435,7 +421,7 @@ class ViserClient:
     def n_scene_nodes_all(self) -> int:
         return len(self.scene)
 
-    def watch(self, label: str) -> Deque[ValueEvent]:
+    def watch(self, label: str) -> collections.deque[ValueEvent]:
         """Keep a history of every value a GUI element with this label takes."""
         if label not in self.history:
             self.history[label] = collections.deque(maxlen=self._keep_history)
@@ -446,22 +432,19 @@ class ViserClient:
         from the server (called on the event loop, keep it cheap)."""
         self._listeners.append(cb)
 
-    def add_frame_listener(self, cb: Callable[[FrameInfo, List[dict]], None]) -> None:
+    def add_frame_listener(self, cb: Callable[[FrameInfo, list[dict]], None]) -> None:
         self._frame_listeners.append(cb)
 
     # -- waiting ------------------------------------------------------------ #
 
-    async def wait_until(self, pred: Callable[[], Any], timeout: float = 10.0,
-                         what: str = "condition") -> Any:
+    async def wait_until(self, pred: Callable[[], Any], timeout: float = 10.0, what: str = "condition") -> Any:
         """Wait until ``pred()`` is truthy (checked after every frame);
         returns its value.  Raises ``TimeoutError`` after ``timeout`` s."""
         r = pred()
         if r:
             return r
         if self.closed or (self._reader is not None and self._reader.done()):
-            raise ConnectionError(
-                f"{self.name}: connection closed ({self.close_reason}) while waiting for {what}"
-            )
+            raise ConnectionError(f"{self.name}: connection closed ({self.close_reason}) while waiting for {what}")
         fut = asyncio.get_running_loop().create_future()
         w = _Waiter(pred, fut)
         self._waiters.append(w)
@@ -473,21 +456,19 @@ class ViserClient:
             with contextlib.suppress(ValueError):
                 self._waiters.remove(w)
 
-    async def wait_for_gui(self, label: str, timeout: float = 10.0, *,
-                           type: Optional[str] = None) -> GuiElement:
+    async def wait_for_gui(self, label: str, timeout: float = 10.0, *, type: str | None = None) -> GuiElement:
         return await self.wait_until(
             lambda: (self.find(label, type=type) or [None])[0],
             timeout=timeout,
             what=f"GUI element {label!r}",
         )
 
-    async def wait_for_value(self, label: str, pred: Callable[[Any], bool],
-                             timeout: float = 10.0) -> ValueEvent:
+    async def wait_for_value(self, label: str, pred: Callable[[Any], bool], timeout: float = 10.0) -> ValueEvent:
         """Wait until the GUI element ``label`` holds a value satisfying
         ``pred``; returns the value and the arrival time of the frame that
         brought it (or now, if it already holds)."""
 
-        def check() -> Optional[ValueEvent]:
+        def check() -> ValueEvent | None:
             found = self.find(label)
             if not found:
                 return None
@@ -544,9 +525,7 @@ class ViserClient:
             if self.close_reason is None:
                 rc = getattr(self._ws, "close_code", None)
                 self.close_reason = f"closed ({rc})"
-            self._fail_waiters(
-                ConnectionError(f"{self.name}: connection closed: {self.close_reason}")
-            )
+            self._fail_waiters(ConnectionError(f"{self.name}: connection closed: {self.close_reason}"))
 
     def _handle_frame(self, data: bytes, t: float) -> None:
         messages, ts = decode_frame(data, resolve_arrays=self.resolve_arrays)
@@ -571,7 +550,7 @@ class ViserClient:
         for cb in self._listeners:
             cb(el.label or "", el, ev)
 
-    def _apply(self, m: Dict[str, Any], t: float, idx: int) -> None:
+    def _apply(self, m: dict[str, Any], t: float, idx: int) -> None:
         typ = m.get("type", "?")
         self.type_counts[typ] += 1
         if typ in GUI_CREATE_TYPES:
@@ -627,7 +606,7 @@ class ViserClient:
 
     # -- statistics --------------------------------------------------------- #
 
-    def frames_since(self, t0: float) -> List[FrameInfo]:
+    def frames_since(self, t0: float) -> list[FrameInfo]:
         return [f for f in self.frames if f.t_arrival >= t0]
 
 
@@ -636,14 +615,14 @@ class ViserClient:
 # --------------------------------------------------------------------------- #
 
 
-def percentile(values: List[float], q: float) -> float:
+def percentile(values: list[float], q: float) -> float:
     """Nearest-rank-interpolated percentile (numpy's default), NaN if empty."""
     if not values:
         return math.nan
     return float(np.percentile(np.asarray(values, dtype=float), q))
 
 
-def summarize_ms(values_s: List[float]) -> Dict[str, float]:
+def summarize_ms(values_s: list[float]) -> dict[str, float]:
     ms = [v * 1000.0 for v in values_s]
     return {
         "n": len(ms),
@@ -655,7 +634,7 @@ def summarize_ms(values_s: List[float]) -> Dict[str, float]:
     }
 
 
-def parse_run_marker(text: Any) -> Optional[Tuple[int, float]]:
+def parse_run_marker(text: Any) -> tuple[int, float] | None:
     """Invert :func:`app.session.run_marker` (``#<n> λ=<value>``), the app's one definition of
     the marker; extra text after the value is tolerated. None for anything else."""
     if not isinstance(text, str) or not text.startswith("#"):

@@ -40,8 +40,9 @@ def main() -> int:
     lab = LabServer("127.0.0.1", 0)
     try:
         with sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
-            ctx = launch_chromium(p, profile, executable=args.chromium,
-                                  viewport={"width": args.width, "height": args.height})
+            ctx = launch_chromium(
+                p, profile, executable=args.chromium, viewport={"width": args.width, "height": args.height}
+            )
             page = ctx.new_page()
             page.goto(lab.url)
             session = lab.wait_for_sessions(1, 60)[0]

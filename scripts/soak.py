@@ -43,7 +43,7 @@ import random
 import statistics
 import sys
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any
 
 from bench.common import (
     ProcMonitor,
@@ -59,7 +59,7 @@ from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms
 RSS_GROWTH_LIMIT = 0.10
 
 
-async def probe(url: str, timeout: float = 60.0) -> Dict[str, Any]:
+async def probe(url: str, timeout: float = 60.0) -> dict[str, Any]:
     """What a fresh client is sent: replay size, GUI elements, scene nodes
     (once its per-client GUI is complete, i.e. the first Run marker)."""
     c = ViserClient(url, name="probe", replay_timeout=timeout)
@@ -86,15 +86,22 @@ async def probe(url: str, timeout: float = 60.0) -> Dict[str, Any]:
 
 
 class Steady:
-    def __init__(self, idx: int, url: str, values: List[float], owner_of: Dict[float, int],
-                 interval: float, marker_timeout: float) -> None:
+    def __init__(
+        self,
+        idx: int,
+        url: str,
+        values: list[float],
+        owner_of: dict[float, int],
+        interval: float,
+        marker_timeout: float,
+    ) -> None:
         self.idx, self.url, self.values, self.owner_of = idx, url, values, owner_of
         self.interval, self.marker_timeout = interval, marker_timeout
-        self.lat: List[float] = []
-        self.lat_t: List[float] = []
+        self.lat: list[float] = []
+        self.lat_t: list[float] = []
         self.stalls = 0
         self.cross = 0
-        self.errors: List[str] = []
+        self.errors: list[str] = []
         self.changes = 0
 
     def on_value(self, label, el, ev) -> None:
@@ -131,8 +138,11 @@ class Steady:
                 try:
                     ev = await c.wait_for_value(
                         "Run",
-                        lambda s, v=v: (lambda p: p is not None and p[0] > last_n and abs(p[1] - v) < 5e-6 * max(1, abs(v)))(parse_run_marker(s)),
-                        timeout=self.marker_timeout)
+                        lambda s, v=v: (
+                            lambda p: p is not None and p[0] > last_n and abs(p[1] - v) < 5e-6 * max(1, abs(v))
+                        )(parse_run_marker(s)),
+                        timeout=self.marker_timeout,
+                    )
                     self.lat.append(ev.t - t0)
                     self.lat_t.append(t0)
                 except TimeoutError:
@@ -145,8 +155,16 @@ class Steady:
             await c.close()
 
 
-async def churn(url: str, stop: asyncio.Event, every: float, modes: List[str], values: List[float],
-                counts: Dict[str, int], errors: List[str], rng: random.Random) -> None:
+async def churn(
+    url: str,
+    stop: asyncio.Event,
+    every: float,
+    modes: list[str],
+    values: list[float],
+    counts: dict[str, int],
+    errors: list[str],
+    rng: random.Random,
+) -> None:
     i = 0
     while not stop.is_set():
         mode = modes[i % len(modes)]
@@ -179,7 +197,7 @@ def median_rss(mon: ProcMonitor, t0: float, t1: float) -> float:
     return statistics.median(s["rss"] for s in w) / 2**20 if w else math.nan
 
 
-async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> Dict[str, Any]:
+async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> dict[str, Any]:
     url = sut.url
     base_stats = sut.wait_stats(lambda s: "sessions" in s, 10.0) if sut.stats_path else None
     await asyncio.sleep(1.0)
@@ -189,7 +207,8 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> Dict[str, Any]:
     # The probe itself must go away again before the run.
     if sut.stats_path:
         await asyncio.get_running_loop().run_in_executor(
-            None, lambda: sut.wait_stats(lambda s: s.get("sessions") == 0, a.settle))
+            None, lambda: sut.wait_stats(lambda s: s.get("sessions") == 0, a.settle)
+        )
     duration = a.minutes * 60.0
     warmup = max(30.0, 0.1 * duration) if duration > 60 else max(10.0, duration / 3)
     # Each steady client cycles through its own 200 values; churn clients use a separate set.
@@ -207,13 +226,16 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> Dict[str, Any]:
     owner_of.update({v: -1 for v in sets[-1]})
     steady = [Steady(i, url, sets[i], owner_of, a.interval, a.marker_timeout) for i in range(a.clients)]
     stop = asyncio.Event()
-    counts: Dict[str, int] = {}
-    churn_errors: List[str] = []
+    counts: dict[str, int] = {}
+    churn_errors: list[str] = []
     rng = random.Random(a.seed)
     t_start = time.perf_counter()
     tasks = [asyncio.get_running_loop().create_task(s.run(stop)) for s in steady]
-    tasks.append(asyncio.get_running_loop().create_task(
-        churn(url, stop, a.churn_every, a.churn_modes, sets[-1], counts, churn_errors, rng)))
+    tasks.append(
+        asyncio.get_running_loop().create_task(
+            churn(url, stop, a.churn_every, a.churn_modes, sets[-1], counts, churn_errors, rng)
+        )
+    )
     progress_every = max(10.0, duration / 10)
     next_report = t_start + progress_every
     while time.perf_counter() - t_start < duration:
@@ -223,9 +245,12 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> Dict[str, Any]:
         if time.perf_counter() >= next_report and not a.quiet:
             next_report += progress_every
             st = sut.stats() or {}
-            print(f"  [{time.perf_counter() - t_start:6.0f} s] rss {mon.rss_mb():.0f} MiB, "
-                  f"sessions {st.get('sessions', '?')}, threads {mon.threads()}, "
-                  f"changes {sum(s.changes for s in steady)}, churned {sum(counts.values())}", flush=True)
+            print(
+                f"  [{time.perf_counter() - t_start:6.0f} s] rss {mon.rss_mb():.0f} MiB, "
+                f"sessions {st.get('sessions', '?')}, threads {mon.threads()}, "
+                f"changes {sum(s.changes for s in steady)}, churned {sum(counts.values())}",
+                flush=True,
+            )
     t_end = time.perf_counter()
     stop.set()
     await asyncio.wait_for(asyncio.gather(*tasks, return_exceptions=True), timeout=120)
@@ -234,8 +259,12 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> Dict[str, Any]:
     end_stats = None
     if sut.stats_path:
         end_stats = await asyncio.get_running_loop().run_in_executor(
-            None, lambda: sut.wait_stats(lambda s: s.get("sessions") == 0 and s.get("viser_clients") == 0
-                                         and s.get("session_objects", 0) == 0, a.settle))
+            None,
+            lambda: sut.wait_stats(
+                lambda s: s.get("sessions") == 0 and s.get("viser_clients") == 0 and s.get("session_objects", 0) == 0,
+                a.settle,
+            ),
+        )
     deadline = time.monotonic() + a.settle
     while time.monotonic() < deadline and (mon.threads() > threads0 or count_established(sut.pid, sut.port) > conns0):
         await asyncio.sleep(0.2)
@@ -250,18 +279,23 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> Dict[str, Any]:
         "rss_end": median_rss(mon, t_end - max(10.0, 0.1 * duration), t_end),
         "rss_max": max((s["rss"] for s in mon.window(t_start, t_end)), default=math.nan) / 2**20,
         "rss_left": rss_left,
-        "threads0": threads0, "threads1": threads1,
-        "conns0": conns0, "conns1": conns1,
-        "base_stats": base_stats, "end_stats": end_stats,
-        "p0": p0, "p1": p1,
+        "threads0": threads0,
+        "threads1": threads1,
+        "conns0": conns0,
+        "conns1": conns1,
+        "base_stats": base_stats,
+        "end_stats": end_stats,
+        "p0": p0,
+        "p1": p1,
         "steady": steady,
-        "churn": counts, "churn_errors": churn_errors,
+        "churn": counts,
+        "churn_errors": churn_errors,
         "left_in": t_left - t_end,
         "cpu": mon.summary(t_start, t_end),
     }
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_server_args(ap)
     ap.set_defaults(target="lab-stats")
@@ -269,8 +303,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--clients", type=int, default=6, help="steady sessions (default 6)")
     ap.add_argument("--interval", type=float, default=0.05, help="pause after each steady change's marker")
     ap.add_argument("--churn-every", type=float, default=2.0, help="seconds between churn clients")
-    ap.add_argument("--churn-modes", default="close,abort,early",
-                    type=lambda s: [m for m in s.split(",") if m in ("close", "abort", "early")])
+    ap.add_argument(
+        "--churn-modes",
+        default="close,abort,early",
+        type=lambda s: [m for m in s.split(",") if m in ("close", "abort", "early")],
+    )
     ap.add_argument("--marker-timeout", type=float, default=10.0)
     ap.add_argument("--settle", type=float, default=20.0, help="seconds allowed to return to baseline")
     ap.add_argument("--rss-limit", type=float, default=RSS_GROWTH_LIMIT, help="allowed RSS growth (0.10 = 10 %%)")
@@ -286,7 +323,7 @@ def main(argv: Optional[List[str]] = None) -> int:
         r = asyncio.run(asyncio.wait_for(soak(a, sut, mon), timeout=a.minutes * 60 + 600))
         alive = sut.alive()
         log_tail = sut.log_tail(60)
-    steady: List[Steady] = r["steady"]
+    steady: list[Steady] = r["steady"]
     lat = [x for s in steady for x in s.lat]
     growth = (r["rss_end"] - r["rss_warm"]) / r["rss_warm"] if r["rss_warm"] else math.nan
     ok_rss = growth < a.rss_limit
@@ -294,8 +331,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     keys = ("replay_bytes", "replay_gui", "replay_nodes", "gui", "nodes", "shared_nodes")
     # Replay size: a leaked shared node or GUI element adds >= ~100 bytes; the
     # values of shared elements (and zstd) may move it by a few bytes.
-    ok_probe = bool(p1) and all(p0[k] == p1[k] for k in keys if k != "replay_bytes") \
+    ok_probe = (
+        bool(p1)
+        and all(p0[k] == p1[k] for k in keys if k != "replay_bytes")
         and abs(p1["replay_bytes"] - p0["replay_bytes"]) <= 32
+    )
     es, bs = r["end_stats"], r["base_stats"]
     # viser's callback pool (up to 32 threads) is created lazily and kept, so
     # the process's thread count alone may legitimately rise by up to 32; the
@@ -307,8 +347,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     ok_threads = ok_threads and r["conns1"] <= r["conns0"]
     ok_sessions = True
     if es is not None:
-        ok_sessions = (es.get("sessions") == 0 and es.get("viser_clients") == 0 and es.get("session_nodes", 0) == 0
-                       and es.get("session_objects", 0) == 0)
+        ok_sessions = (
+            es.get("sessions") == 0
+            and es.get("viser_clients") == 0
+            and es.get("session_nodes", 0) == 0
+            and es.get("session_objects", 0) == 0
+        )
         if bs is not None and "broadcast_buffer_msgs" in bs:
             ok_sessions = ok_sessions and es.get("broadcast_buffer_msgs") == bs.get("broadcast_buffer_msgs")
     stalls = sum(s.stalls for s in steady)
@@ -316,12 +360,24 @@ def main(argv: Optional[List[str]] = None) -> int:
     errs = [e for s in steady for e in s.errors] + r["churn_errors"]
     ok_clients = stalls == 0 and cross == 0 and not errs
     ok = ok_rss and ok_probe and ok_threads and ok_sessions and ok_clients and alive
-    st_keys = ("sessions", "viser_clients", "sessions_closed", "session_objects", "threads", "sim_threads",
-               "play_threads", "session_nodes", "broadcast_buffer_msgs")
+    st_keys = (
+        "sessions",
+        "viser_clients",
+        "sessions_closed",
+        "session_objects",
+        "threads",
+        "sim_threads",
+        "play_threads",
+        "session_nodes",
+        "broadcast_buffer_msgs",
+    )
     rows = [
         ("server", f"{a.url or a.target} ({sut.url})"),
-        ("run", f"{r['duration'] / 60:.1f} min, {a.clients} steady clients, churn every {a.churn_every:g} s "
-                f"({json.dumps(r['churn'])})"),
+        (
+            "run",
+            f"{r['duration'] / 60:.1f} min, {a.clients} steady clients, churn every {a.churn_every:g} s "
+            f"({json.dumps(r['churn'])})",
+        ),
         ("steady changes", f"{sum(s.changes for s in steady)}, stalls {stalls}, foreign markers {cross}"),
         ("steady latency", fmt_pcts(summarize_ms(lat))),
         ("server CPU", f"mean {r['cpu'].get('cpu_mean', math.nan):.0f}%  max {r['cpu'].get('cpu_max', math.nan):.0f}%"),

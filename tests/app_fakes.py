@@ -42,7 +42,7 @@ class FakeResult:
         self.reason = None
         self.ended_early = False
 
-    def subsample(self, indices) -> "FakeResult":
+    def subsample(self, indices) -> FakeResult:
         """The same run at the given samples only, as SimulationResult.subsample."""
         idx = np.asarray(indices, dtype=np.intp)
         n = len(self.t)

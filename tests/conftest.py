@@ -14,6 +14,7 @@ import pytest
 import viser
 
 from bench.browser import CHROMIUM
+
 if TYPE_CHECKING:
     from app.server import LabServer
 

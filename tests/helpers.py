@@ -7,11 +7,13 @@ fixed sleep, so a slow or busy machine only makes a test slower, not wrong.
 from __future__ import annotations
 
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 
-def wait_for(predicate: Callable[[], Any], timeout: float = 10.0, what: str = "condition",
-             interval: float = 0.02) -> Any:
+def wait_for(
+    predicate: Callable[[], Any], timeout: float = 10.0, what: str = "condition", interval: float = 0.02
+) -> Any:
     """Poll ``predicate`` until it returns something truthy, and return that.
 
     Parameters
@@ -54,6 +56,13 @@ def wait_for(predicate: Callable[[], Any], timeout: float = 10.0, what: str = "c
 def lab_at_baseline(stats: dict) -> bool:
     """True when a LabServer's ``stats()`` show no session left: none open, closing or still in
     memory, no viser client, scene node, session thread or queued simulation."""
-    return (stats["sessions"] == 0 and stats["sessions_closing"] == 0 and stats["viser_clients"] == 0
-            and stats["scene_nodes"] == 0 and stats["sessions_with_threads"] == 0 and stats["pool_ready"] == 0
-            and stats["pool_busy"] == 0 and stats["session_objects"] == 0)
+    return (
+        stats["sessions"] == 0
+        and stats["sessions_closing"] == 0
+        and stats["viser_clients"] == 0
+        and stats["scene_nodes"] == 0
+        and stats["sessions_with_threads"] == 0
+        and stats["pool_ready"] == 0
+        and stats["pool_busy"] == 0
+        and stats["session_objects"] == 0
+    )

@@ -19,7 +19,15 @@ from pathlib import Path
 
 import pytest
 
-from app.cli import EXIT_BAD_SCENARIO, EXIT_CANNOT_START, EXIT_INTERRUPTED, bind_advice, check_stats_file, main, port_is_free
+from app.cli import (
+    EXIT_BAD_SCENARIO,
+    EXIT_CANNOT_START,
+    EXIT_INTERRUPTED,
+    bind_advice,
+    check_stats_file,
+    main,
+    port_is_free,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 BUSY_PORT_ADVICE = "stop the other process or choose another --port"
@@ -37,8 +45,9 @@ def wait_until(predicate, timeout: float, what: str):
 
 
 def wmr_lab(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], cwd=REPO, capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "app.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout
+    )
 
 
 def assert_one_clear_line(proc: subprocess.CompletedProcess, status: int) -> str:
@@ -124,8 +133,14 @@ def test_stats_writer_logs_a_failure_once_not_every_interval(tmp_path, caplog):
 
 def _start_lab(*args: str) -> subprocess.Popen:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen([sys.executable, "-m", "app.cli", "--port", "0", *args], cwd=REPO, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "--port", "0", *args],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def test_ctrl_c_during_start_up_exits_quietly():
@@ -174,8 +189,13 @@ def test_help_lists_the_exit_statuses():
 
 def test_simulate_subcommand_is_delegated_to_wmr_core(tmp_path):
     out = tmp_path / "run.csv"
-    proc = subprocess.run([sys.executable, "-m", "app.cli", "simulate", "--duration", "2", "--out", str(out)],
-                          cwd=REPO, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "app.cli", "simulate", "--duration", "2", "--out", str(out)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     lines = out.read_text().strip().splitlines()
     assert len(lines) > 100 and lines[0].startswith("t")

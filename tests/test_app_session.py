@@ -282,6 +282,7 @@ def test_pool_serves_sessions_in_turn_newest_wins_bounded():
         def handler(job):
             gate.wait(5)
             done[i].append(job)
+
         return handler
 
     queues = [pool.queue(handler_for(i)) for i in range(6)]

@@ -34,8 +34,9 @@ class Tab:
         self.lab = lab
         before = set(lab.sessions)
         self.page = new_page(lab.url)
-        self.session = wait_for(lambda: next((lab.sessions[k] for k in lab.sessions if k not in before), None),
-                                30, "a new session")
+        self.session = wait_for(
+            lambda: next((lab.sessions[k] for k in lab.sessions if k not in before), None), 30, "a new session"
+        )
         wait_for(lambda: self.session.current is not None, 20, "the first run")
         self.row("Run").wait_for(timeout=30_000)
         wait_for(lambda: self.run_marker().startswith("#"), 20, "the Run marker in the page")
@@ -54,7 +55,9 @@ class Tab:
     def uplot_series(self, index: int = 0) -> list[list[float]]:
         return self.page.evaluate(
             """(i) => { const u = Object.values(window.__viserTestpoints.uplots)[i].chart;
-                        return u.data.map(a => Array.from(a).slice(0, 400)); }""", index)
+                        return u.data.map(a => Array.from(a).slice(0, 400)); }""",
+            index,
+        )
 
     def send_ws(self, message: dict) -> None:
         """Deliver the bytes the browser would send over its websocket, through viser's own
@@ -71,13 +74,18 @@ class Tab:
         client = self.session.client
         loop = server._event_loop
         for target in (server._websock_server, client._websock_connection):
-            asyncio.run_coroutine_threadsafe(target._handle_incoming_message(client.client_id, decoded), loop).result(10)
+            asyncio.run_coroutine_threadsafe(target._handle_incoming_message(client.client_id, decoded), loop).result(
+                10
+            )
 
     def close(self) -> None:
         """Close the page and wait until the server has closed its session and its threads ended."""
         self.page.close()
-        wait_for(lambda: self.session.id not in self.lab.sessions and self.session.closed
-                 and not self.session.threads_alive, 15, "the session's cleanup")
+        wait_for(
+            lambda: self.session.id not in self.lab.sessions and self.session.closed and not self.session.threads_alive,
+            15,
+            "the session's cleanup",
+        )
 
 
 @pytest.fixture()
@@ -90,15 +98,15 @@ def tab(lab, new_page):
 def colour_mask(png: bytes, rgb, tol=40, right=None):
     """Pixels of colour ``rgb``, ignoring the overlays in the canvas corners (the axes widget
     bottom left, the software-rendering toast top left)."""
-    from PIL import Image  # noqa: PLC0415
+    from PIL import Image
 
     img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
     mask = np.all(np.abs(img - np.array(rgb)) <= tol, axis=-1)
     h, w = mask.shape
-    mask[h - 110:, :110] = False
+    mask[h - 110 :, :110] = False
     mask[:170, :340] = False
     if right is not None:  # the control panel floats over the canvas
-        mask[:, int(right):] = False
+        mask[:, int(right) :] = False
     return mask
 
 
@@ -107,7 +115,17 @@ def test_page_shows_tricycle_paths_folders_and_plots(tab):
     from app.scene import ACTUAL_RGB, DESIRED_RGB
 
     page = tab.page
-    for folder in ("Numbers", "Path", "Controller", "Initial error", "Vehicle", "Playback", "Plots", "Teaching", "Export"):
+    for folder in (
+        "Numbers",
+        "Path",
+        "Controller",
+        "Initial error",
+        "Vehicle",
+        "Playback",
+        "Plots",
+        "Teaching",
+        "Export",
+    ):
         assert page.get_by_text(folder, exact=True).first.is_visible(), folder
     wait_for(lambda: page.locator(".uplot").count() >= 5, 20, "five uPlot charts")
     assert page.locator("canvas").first.is_visible()
@@ -122,7 +140,9 @@ def test_page_shows_tricycle_paths_folders_and_plots(tab):
         grey = colour_mask(png, (90, 95, 110), 25, right)  # the tricycle's frame
         return (blue.sum() > 200 and orange.sum() > 200 and grey.sum() > 50) and (blue, orange, grey)
 
-    blue, orange, grey = wait_for(painted, 40, "desired (blue) and actual (orange) paths and the tricycle on the canvas", 0.3)
+    blue, orange, grey = wait_for(
+        painted, 40, "desired (blue) and actual (orange) paths and the tricycle on the canvas", 0.3
+    )
     # Where they should be: the paths overlap (the robot converges onto the path), and the
     # tricycle (at the start, 0.3 m outside the circle) sits next to them.
     by, bx = np.nonzero(blue)
@@ -183,14 +203,23 @@ def test_spline_choice_then_waypoint_message_changes_paths(tab):
 
     # Move waypoint 2 through the message the browser sends while a gizmo is dragged.
     n = session.current.n
-    tab.send_ws({
-        "type": "TransformControlsUpdateMessage", "name": "/waypoints/wp2",
-        "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [8.0, -2.5, 0.0],
-        "owner": session.client.scene._owner_id,
-    })
-    wait_for(lambda: session.current.n > n and tuple(session.current.scenario.trajectory.waypoints[2]) == (8.0, -2.5),
-             15, "a run with the moved waypoint")
-    assert not np.allclose(session.current.paths.desired[:, :, :2].min(axis=(0, 1)), spline_paths[:, :, :2].min(axis=(0, 1)))
+    tab.send_ws(
+        {
+            "type": "TransformControlsUpdateMessage",
+            "name": "/waypoints/wp2",
+            "wxyz": [1.0, 0.0, 0.0, 0.0],
+            "position": [8.0, -2.5, 0.0],
+            "owner": session.client.scene._owner_id,
+        }
+    )
+    wait_for(
+        lambda: session.current.n > n and tuple(session.current.scenario.trajectory.waypoints[2]) == (8.0, -2.5),
+        15,
+        "a run with the moved waypoint",
+    )
+    assert not np.allclose(
+        session.current.paths.desired[:, :, :2].min(axis=(0, 1)), spline_paths[:, :, :2].min(axis=(0, 1))
+    )
     wait_for(lambda: tab.run_marker() == run_marker(session.current.n, 2.0), 10, "the Run marker")
 
 
@@ -199,8 +228,11 @@ def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
     page = tab.page
     tab.page.get_by_role("combobox", name="Trajectory").click()
     page.get_by_role("option", name="spline").click()
-    wait_for(lambda: session.current.scenario.trajectory.kind == "spline" and len(session.scene.waypoint_handles) == 6,
-             15, "a spline run with gizmos")
+    wait_for(
+        lambda: session.current.scenario.trajectory.kind == "spline" and len(session.scene.waypoint_handles) == 6,
+        15,
+        "a spline run with gizmos",
+    )
     x0, y0 = session.trajectory.waypoints[1]
     # Look straight down on waypoint 1 so world -> pixel is a plain scale.
     height = 6.0
@@ -212,7 +244,7 @@ def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
     cam.look_at = (x0, y0, 0.0)
 
     def repainted():  # the view from above looks nothing like the oblique start view
-        from PIL import Image  # noqa: PLC0415
+        from PIL import Image
 
         a = np.asarray(Image.open(io.BytesIO(before.tobytes())).convert("L"), dtype=float)
         b = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("L"), dtype=float)
@@ -233,13 +265,17 @@ def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
         page.mouse.move(gx + 80, cy, steps=4)
         page.mouse.up()
         try:
-            moved = wait_for(lambda: session.trajectory.waypoints[1][0] > x0 + 0.05 and session.trajectory.waypoints[1], 4, "drag")
+            moved = wait_for(
+                lambda: session.trajectory.waypoints[1][0] > x0 + 0.05 and session.trajectory.waypoints[1], 4, "drag"
+            )
             break
         except AssertionError:
             continue
     assert moved, "the gizmo did not move under the mouse"
     assert moved[1] == pytest.approx(y0, abs=0.05)  # dragged along x only
-    wait_for(lambda: session.current.scenario.trajectory.waypoints[1][0] > x0 + 0.05, 15, "a run with the dragged waypoint")
+    wait_for(
+        lambda: session.current.scenario.trajectory.waypoints[1][0] > x0 + 0.05, 15, "a run with the dragged waypoint"
+    )
 
 
 def test_two_pages_are_independent_sessions(lab, new_page, tab):

@@ -73,19 +73,32 @@ def installed(tmp_path_factory):
     if not (clone / "README.md").exists():  # the image's COPY needs it; pyproject names it
         pytest.skip("README.md is not committed yet (the image's build needs it)")
     wheels = base / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), "."],
-                   cwd=clone, check=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(wheels), "."],
+        cwd=clone,
+        check=True,
+        timeout=300,
+    )
     (wheel,) = wheels.glob("wmr_lab-*.whl")
     site = base / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
-                   check=True, timeout=120)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site), str(wheel)],
+        check=True,
+        timeout=120,
+    )
     return {"clone": clone, "wheel": wheel, "site": site, "base": base}
 
 
 def test_wheel_contains_app_core_and_static(installed):
     names = set(zipfile.ZipFile(installed["wheel"]).namelist())
-    for required in ("app/cli.py", "app/server.py", "app/session.py", "app/_static/teaching.md",
-                     "wmr_core/__init__.py", "wmr_core/simulation.py"):
+    for required in (
+        "app/cli.py",
+        "app/server.py",
+        "app/session.py",
+        "app/_static/teaching.md",
+        "wmr_core/__init__.py",
+        "wmr_core/simulation.py",
+    ):
         assert required in names, required
     entry = [n for n in names if n.endswith("entry_points.txt")]
     text = zipfile.ZipFile(installed["wheel"]).read(entry[0]).decode()
@@ -97,8 +110,14 @@ def _start(installed, port: int, *extra: str) -> subprocess.Popen:
     env.pop("WMR_LAB_STATIC", None)
     script = installed["site"] / "bin" / "wmr-lab"
     cmd = [sys.executable, str(script)] if script.exists() else [sys.executable, "-m", "app.cli"]
-    return subprocess.Popen(cmd + ["--host", "127.0.0.1", "--port", str(port), *extra], cwd=installed["base"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        cmd + ["--host", "127.0.0.1", "--port", str(port), *extra],
+        cwd=installed["base"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def test_start_command_serves_and_passes_healthcheck(installed):
@@ -112,7 +131,9 @@ def test_start_command_serves_and_passes_healthcheck(installed):
                 ok = True
                 break
             time.sleep(0.25)
-        assert ok, f"healthcheck never passed; rc={proc.poll()} stderr={proc.stderr.read() if proc.poll() is not None else ''}"
+        assert ok, (
+            f"healthcheck never passed; rc={proc.poll()} stderr={proc.stderr.read() if proc.poll() is not None else ''}"
+        )
         # It serves the app from the installed package, not from the clone.
         html = urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5).read().decode()
         assert "<html" in html.lower()
@@ -134,22 +155,39 @@ def test_start_command_under_read_only(installed):
     temporary directory are read-only (a private mount namespace; tests run as root, so permission
     bits would restrict nothing). The lab compiles without a cache, says so once, and passes the
     health check."""
-    if shutil.which("unshare") is None or subprocess.run(
-            ["unshare", "-m", "mount", "--bind", "/tmp", "/tmp"], capture_output=True, timeout=30).returncode:
+    if (
+        shutil.which("unshare") is None
+        or subprocess.run(
+            ["unshare", "-m", "mount", "--bind", "/tmp", "/tmp"], capture_output=True, timeout=30
+        ).returncode
+    ):
         pytest.skip("unshare -m with bind mounts is not permitted here")
     cache = installed["base"] / "numba"
     env = dict(os.environ, PYTHONPATH=str(installed["site"]), NUMBA_CACHE_DIR=str(cache))
     env.pop("WMR_LAB_STATIC", None)
     # the image's build step: compile into NUMBA_CACHE_DIR while it is writable
-    subprocess.run([sys.executable, "-c", "import wmr_core; wmr_core.warm_up()"], cwd=installed["base"], env=env,
-                   check=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-c", "import wmr_core; wmr_core.warm_up()"],
+        cwd=installed["base"],
+        env=env,
+        check=True,
+        timeout=300,
+    )
     read_only = [installed["site"], cache, Path.home(), Path("/tmp"), Path("/var/tmp")]
-    mounts = " && ".join(f"mount --bind {shlex.quote(str(p))} {shlex.quote(str(p))} && "
-                         f"mount -o remount,ro,bind {shlex.quote(str(p))}" for p in read_only)
+    mounts = " && ".join(
+        f"mount --bind {shlex.quote(str(p))} {shlex.quote(str(p))} && mount -o remount,ro,bind {shlex.quote(str(p))}"
+        for p in read_only
+    )
     port = free_port()
     serve = f"exec {shlex.quote(sys.executable)} -m app.cli --host 127.0.0.1 --port {port}"
-    proc = subprocess.Popen(["unshare", "-m", "sh", "-c", f"{mounts} && {serve}"], cwd=installed["base"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        ["unshare", "-m", "sh", "-c", f"{mounts} && {serve}"],
+        cwd=installed["base"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 120
         ok = False

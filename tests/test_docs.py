@@ -25,7 +25,22 @@ ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "physics.md"
 SCANNED_DIRS = ("wmr_core", "app", "bench", "scripts", "tests", "static")
 SCANNED_FILES = ("README.md",)
-TEXT_SUFFIXES = {".py", ".md", ".txt", ".toml", ".json", ".html", ".js", ".sh", ".c", ".h", ".cfg", ".ini", ".yml", ".yaml"}
+TEXT_SUFFIXES = {
+    ".py",
+    ".md",
+    ".txt",
+    ".toml",
+    ".json",
+    ".html",
+    ".js",
+    ".sh",
+    ".c",
+    ".h",
+    ".cfg",
+    ".ini",
+    ".yml",
+    ".yaml",
+}
 # This file holds deliberately broken citations in its own tests; it checks itself by other means.
 SELF = Path(__file__).resolve()
 
@@ -135,8 +150,16 @@ def sections() -> dict[str, list[str]]:
 def test_the_doc_has_the_sections_the_code_relies_on(sections):
     for sid in [str(n) for n in range(10)] + ["5a", "5b", "6.1", "6.2", "6.3"]:
         assert sid in sections, f"docs/physics.md has no heading starting with §{sid}"
-    for name in ("Plant", "Offsets", "Reference pose", "Trajectories", "The paper's open-loop route",
-                 "Limits and aborts", "Payload", "What tests should compare"):
+    for name in (
+        "Plant",
+        "Offsets",
+        "Reference pose",
+        "Trajectories",
+        "The paper's open-loop route",
+        "Limits and aborts",
+        "Payload",
+        "What tests should compare",
+    ):
         assert any(t.startswith(_norm(name)) for t in sections["9"]), f'§9 has no paragraph "{name}"'
 
 
@@ -213,8 +236,12 @@ def test_the_force_chart_shows_a_forward_traction_when_accelerating():
     assert forces[0] == pytest.approx(v.m * a + 2 * v.I * a / v.r_w**2, rel=1e-6)
     assert forces[2] == pytest.approx(-v.I * a / v.r_w**2, rel=1e-6)
     assert forces[3] == pytest.approx(-v.I * a / v.r_w**2, rel=1e-6)
-    assert ("traction" in MULTIPLIER_LABELS[0] and "−λ1" in MULTIPLIER_LABELS[0]
-            and "−λ3" in MULTIPLIER_LABELS[2] and "−λ4" in MULTIPLIER_LABELS[3])
+    assert (
+        "traction" in MULTIPLIER_LABELS[0]
+        and "−λ1" in MULTIPLIER_LABELS[0]
+        and "−λ3" in MULTIPLIER_LABELS[2]
+        and "−λ4" in MULTIPLIER_LABELS[3]
+    )
 
 
 def test_the_plotted_forces_add_up_to_mass_times_the_mass_centres_acceleration():

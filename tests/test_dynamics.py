@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
+from wmr_core._jit import uncompiled
 from wmr_core.dynamics import (
     DynamicsResult,
     forward_dynamics,
@@ -25,7 +26,6 @@ from wmr_core.dynamics import (
     velocity_terms,
 )
 from wmr_core.kinematics import constraint_matrix, constraint_residuals, q_ddot_from_nu, q_dot_from_nu
-from wmr_core._jit import uncompiled
 from wmr_core.params import PaperModelError, VehicleParams
 from wmr_core.reduced import reduced_terms
 
@@ -111,9 +111,9 @@ Q_B = np.array([0.0, 0.0, np.pi / 2 + THETA0, ALPHA_B, 0.0, 0.0, 0.0])
 
 
 def test_example_b_geometry() -> None:
-    assert THETA0 == pytest.approx(0.15056827, abs=5e-9)
-    assert ALPHA_B == pytest.approx(-0.34023848, abs=5e-9)
-    assert U_B == pytest.approx(1.977372, abs=5e-7)
+    assert pytest.approx(0.15056827, abs=5e-9) == THETA0
+    assert pytest.approx(-0.34023848, abs=5e-9) == ALPHA_B
+    assert pytest.approx(1.977372, abs=5e-7) == U_B
     q_dot = q_dot_from_nu(V, Q_B, [U_B, 0.0])
     # on the circle x = R(1 - cos t), y = R sin t at t = 0: c_dot = (0, R), theta_dot = -1
     np.testing.assert_allclose(q_dot[:4], [0.0, CIRCLE_R, -1.0, 0.0], atol=1e-14)

@@ -35,7 +35,14 @@ from tests.helpers import lab_at_baseline, wait_for
 from wmr_core import Scenario, simulate
 
 IDLE_TIMEOUT = 30.0  # s: every case ends (a result or a message) well within this
-EXPECTED_TITLES = {"Invalid input", "Invalid scenario", "Scenario not possible", "Run ended early", "Run drove backwards", "Scenario loaded"}
+EXPECTED_TITLES = {
+    "Invalid input",
+    "Invalid scenario",
+    "Scenario not possible",
+    "Run ended early",
+    "Run drove backwards",
+    "Scenario loaded",
+}
 
 FUZZ = settings(
     max_examples=40,
@@ -47,7 +54,7 @@ FUZZ = settings(
 EXTREME_FLOATS = st.sampled_from(
     [math.nan, math.inf, -math.inf, 0.0, -0.0, 1e308, -1e308, 5e-324, -5e-324, 1e-12, 1e12, -1e12]
 )
-ANY_FLOAT = st.one_of(EXTREME_FLOATS, st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6))
+ANY_FLOAT = st.one_of(EXTREME_FLOATS, st.floats(allow_nan=True, allow_infinity=True), st.integers(-(10**6), 10**6))
 
 
 @pytest.fixture()
@@ -57,8 +64,7 @@ def lab(viser_server):
     session = Session(client, Scenario(), simulate_fn=simulate, playback_fps=120.0)
     assert session.wait_idle(60)
     handles = {h.label: h for h in viser_server.gui._gui_input_handle_from_uuid.values()}
-    yield SimpleNamespace(server=viser_server, client=client, session=session, handles=handles,
-                          scenario=Scenario())
+    yield SimpleNamespace(server=viser_server, client=client, session=session, handles=handles, scenario=Scenario())
     session.close()
 
 
@@ -114,12 +120,21 @@ def _ops(handles):
     dropdown_op = st.tuples(
         st.just("value"),
         st.sampled_from(dropdowns),
-        st.one_of(st.sampled_from(["line", "circle", "spline", "tracking", "paper", "exact", "0.25x", "4x"]),
-                  st.text(max_size=30)),
+        st.one_of(
+            st.sampled_from(["line", "circle", "spline", "tracking", "paper", "exact", "0.25x", "4x"]),
+            st.text(max_size=30),
+        ),
     )
     checkbox_op = st.tuples(st.just("value"), st.sampled_from(checkboxes), st.booleans())
-    buttons = ["Add waypoint", "Remove last waypoint", "Reset vehicle to defaults", "Play",
-               "Download run CSV", "Download run JSON", "Save scenario JSON"]
+    buttons = [
+        "Add waypoint",
+        "Remove last waypoint",
+        "Reset vehicle to defaults",
+        "Play",
+        "Download run CSV",
+        "Download run JSON",
+        "Save scenario JSON",
+    ]
     button_op = st.tuples(st.just("click"), st.sampled_from(buttons), st.none())
     return st.lists(st.one_of(slider_op, slider_op, dropdown_op, checkbox_op, button_op), min_size=1, max_size=8)
 
@@ -190,9 +205,15 @@ def test_fuzz_waypoints(lab):
 
 def _json_values():
     return st.recursive(
-        st.one_of(st.none(), st.booleans(), ANY_FLOAT.filter(lambda v: not isinstance(v, float) or math.isfinite(v)),
-                  st.text(max_size=10)),
-        lambda children: st.one_of(st.lists(children, max_size=4), st.dictionaries(st.text(max_size=8), children, max_size=4)),
+        st.one_of(
+            st.none(),
+            st.booleans(),
+            ANY_FLOAT.filter(lambda v: not isinstance(v, float) or math.isfinite(v)),
+            st.text(max_size=10),
+        ),
+        lambda children: st.one_of(
+            st.lists(children, max_size=4), st.dictionaries(st.text(max_size=8), children, max_size=4)
+        ),
         max_leaves=12,
     )
 
@@ -212,8 +233,12 @@ def _scenario_like():
     )
     return st.fixed_dictionaries(
         {"trajectory": traj},
-        optional={"duration": ANY_FLOAT, "controller": st.fixed_dictionaries({"lam": ANY_FLOAT}),
-                  "payload": ANY_FLOAT, "junk": _json_values()},
+        optional={
+            "duration": ANY_FLOAT,
+            "controller": st.fixed_dictionaries({"lam": ANY_FLOAT}),
+            "payload": ANY_FLOAT,
+            "junk": _json_values(),
+        },
     )
 
 
@@ -232,8 +257,9 @@ UPLOADS = st.one_of(
 BIG = {
     "deep": lambda: b"[" * 5000 + b"]" * 5000,  # nested too deeply
     "oversized": lambda: b" " * 1_000_001,  # over the 1 MB limit
-    "huge-waypoints": lambda: b'{"trajectory": {"kind": "spline", "waypoints": '
-    + _encode([[i, i] for i in range(60000)]) + b"}}",
+    "huge-waypoints": lambda: (
+        b'{"trajectory": {"kind": "spline", "waypoints": ' + _encode([[i, i] for i in range(60000)]) + b"}}"
+    ),
 }
 
 
@@ -320,13 +346,16 @@ def test_client_leaving_mid_run_and_mid_download_leaves_nothing(make_lab, how):
             await (c.abort() if how == "abort" else c.close())  # ... and the client leaves
         # The other client is undisturbed: its next change is answered.
         await other.set_value("λ", 4.4)
-        await other.wait_for_value("Run", lambda v: (parse_run_marker(v) or (0, 0))[1] == pytest.approx(4.4), timeout=30)
+        await other.wait_for_value(
+            "Run", lambda v: (parse_run_marker(v) or (0, 0))[1] == pytest.approx(4.4), timeout=30
+        )
         assert real_lab.stats()["sessions"] == 1
         await other.close()
 
     asyncio.run(scenario())
-    st_ = wait_for(lambda: (lambda st: lab_at_baseline(st) and st)(real_lab.stats()), 15,
-                   "the lab back at its baseline")
+    st_ = wait_for(
+        lambda: (lambda st: lab_at_baseline(st) and st)(real_lab.stats()), 15, "the lab back at its baseline"
+    )
     assert st_["sessions_closed"] == 3 and st_["pool_threads_alive"] == st_["pool_size"]
 
 
@@ -359,6 +388,7 @@ def test_a_failed_run_does_not_leak_into_the_next_test(pytester, monkeypatch):
     root = str(pathlib.Path(__file__).resolve().parents[1])
     monkeypatch.setenv("PYTHONPATH", root + os.pathsep + os.environ.get("PYTHONPATH", ""))
     pytester.makepyfile(test_leak_probe=LEAK_PROBE)
-    result = pytester.runpytest_subprocess("-p", "tests.conftest", "-p", "no:cacheprovider", "-q",
-                                           "-p", "no:random_order")
+    result = pytester.runpytest_subprocess(
+        "-p", "tests.conftest", "-p", "no:cacheprovider", "-q", "-p", "no:random_order"
+    )
     result.assert_outcomes(passed=2)

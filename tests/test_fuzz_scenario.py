@@ -27,7 +27,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from wmr_core import ScenarioError, Scenario, simulate
+from wmr_core import Scenario, ScenarioError, simulate
 from wmr_core.errors import describe_error, error_fields
 from wmr_core.scenario import MAX_SAMPLES
 
@@ -36,7 +36,7 @@ EXTREME_FLOATS = st.one_of(
     st.sampled_from([0.0, -0.0, 5e-324, 1e-300, -1e-300, 1e300, -1e300, 1e-9, 1e9, 1e200, float("nan"), float("inf")]),
     st.floats(-10, 10),
 )
-ANY_VALUE = st.one_of(EXTREME_FLOATS, st.integers(-10**12, 10**12), st.text(max_size=4), st.none(), st.booleans())
+ANY_VALUE = st.one_of(EXTREME_FLOATS, st.integers(-(10**12), 10**12), st.text(max_size=4), st.none(), st.booleans())
 POINT = st.tuples(EXTREME_FLOATS, EXTREME_FLOATS)
 SAFE_POINT = st.tuples(st.floats(-20, 20), st.floats(-20, 20))
 
@@ -98,7 +98,24 @@ SCENARIO = st.fixed_dictionaries(
         ),
         "vehicle": st.dictionaries(
             st.sampled_from(
-                ["m1", "J1", "m_f", "m_r", "m_l", "I_f", "I_r", "I_l", "J_f1", "J_r1", "J_l1", "r_f", "r_w", "l_f", "l_r", "d"]
+                [
+                    "m1",
+                    "J1",
+                    "m_f",
+                    "m_r",
+                    "m_l",
+                    "I_f",
+                    "I_r",
+                    "I_l",
+                    "J_f1",
+                    "J_r1",
+                    "J_l1",
+                    "r_f",
+                    "r_w",
+                    "l_f",
+                    "l_r",
+                    "d",
+                ]
             ),
             st.one_of(EXTREME_FLOATS, st.floats(0.001, 100.0)),
             max_size=4,
@@ -172,8 +189,12 @@ REGRESSIONS = [
     {"payload": 1000.0, "vehicle": {"m1": 1e-300}},
     {"initial": {"steering_rate": 1e300}},
     {"initial": {"steering_rate": float("nan")}},
-    {"controller": {"kind": "open_loop"}, "trajectory": {"kind": "line", "v0": 50.0}, "duration": 600.0,
-     "vehicle": {"l_r": 0.001}},  # the heading integration would take hours
+    {
+        "controller": {"kind": "open_loop"},
+        "trajectory": {"kind": "line", "v0": 50.0},
+        "duration": 600.0,
+        "vehicle": {"l_r": 0.001},
+    },  # the heading integration would take hours
     {"controller": {"kind": "open_loop"}, "trajectory": {"kind": "line"}, "duration": 600.0},  # 0/0 in DOP853
 ]
 
@@ -202,7 +223,7 @@ def test_circle_speed_out_of_range_names_omega(trajectory, field):
     with pytest.raises(ValidationError) as err:
         Scenario.model_validate({"trajectory": trajectory})
     assert_clear(err.value)
-    (where, reason), = error_fields(err.value)
+    ((where, reason),) = error_fields(err.value)
     assert where.endswith(field) and "m/s" in reason and "rad/s" in reason
 
 
@@ -217,7 +238,7 @@ def test_steering_rate_error_is_a_scenario_error_naming_the_field():
     with pytest.raises(ValidationError) as err:
         Scenario.model_validate({"initial": {"steering_rate": 1e300}})
     assert_clear(err.value)
-    (where, reason), = error_fields(err.value)
+    ((where, reason),) = error_fields(err.value)
     assert where == "initial.steering_rate" and "100" in reason
 
 

@@ -81,9 +81,13 @@ def test_oversized_scenario_is_refused_before_parsing():
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.recursive(st.none() | st.booleans() | st.floats() | st.integers() | st.text(max_size=5),
-                    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
-                    max_leaves=20))
+@given(
+    st.recursive(
+        st.none() | st.booleans() | st.floats() | st.integers() | st.text(max_size=5),
+        lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+        max_leaves=20,
+    )
+)
 def test_any_json_value_gives_a_scenario_or_a_clear_error(value):
     try:
         text = json.dumps({"trajectory": value}) if isinstance(value, dict) else json.dumps(value)
@@ -118,8 +122,9 @@ def test_json_export_is_strict_json(short_result):
 
 # ---- command line ------------------------------------------------------------------------------
 def wmr(*args: str, cwd=None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "wmr_core", *args], capture_output=True, text=True, timeout=120,
-                          cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "wmr_core", *args], capture_output=True, text=True, timeout=120, cwd=cwd
+    )
 
 
 def assert_one_clear_line(proc: subprocess.CompletedProcess, status: int) -> str:
@@ -175,7 +180,9 @@ def test_cli_reports_a_run_that_ended_early(tmp_path):
     assert "steering limit" in proc.stdout or "non-finite" in proc.stdout
 
 
-@pytest.mark.parametrize("status, code", [("completed", 0), ("steering_limit", 3), ("reversed", 3), ("anything_new", 3)])
+@pytest.mark.parametrize(
+    "status, code", [("completed", 0), ("steering_limit", 3), ("reversed", 3), ("anything_new", 3)]
+)
 def test_cli_status_3_for_every_run_that_did_not_complete(monkeypatch, capsys, status, code):
     # Any status but "completed" is 3, including ones added later (a run that drove backwards).
     import dataclasses
@@ -207,7 +214,9 @@ def test_cli_out_dash_is_csv_on_stdout_and_the_summary_on_stderr(tmp_path):
     assert not list(tmp_path.iterdir()), "no file named '-'"
 
 
-@pytest.mark.parametrize("args", [("schema",), ("simulate", "--duration", "2", "--out", "-")], ids=["schema", "simulate"])
+@pytest.mark.parametrize(
+    "args", [("schema",), ("simulate", "--duration", "2", "--out", "-")], ids=["schema", "simulate"]
+)
 def test_cli_closed_stdout_exits_quietly(args):
     # The reader is gone before the child writes (it still imports numba): a sure broken pipe.
     proc = subprocess.Popen([sys.executable, "-m", "wmr_core", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE)

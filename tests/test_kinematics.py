@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from wmr_core._jit import uncompiled
 from wmr_core.dynamics import input_matrix, mass_matrix, velocity_terms
 from wmr_core.kinematics import (
     S_dot_nu,
@@ -15,7 +16,6 @@ from wmr_core.kinematics import (
     q_ddot_from_nu,
     q_dot_from_nu,
 )
-from wmr_core._jit import uncompiled
 from wmr_core.params import VehicleParams
 from wmr_core.reduced import reduced_terms
 
@@ -200,7 +200,9 @@ def reduced_from_full(vehicle: VehicleParams, q: np.ndarray, nu: np.ndarray, mod
 def test_reduced_terms_equal_projection_of_full_model(vehicle: VehicleParams, model: str) -> None:
     q, nu, _ = random_states(9)
     M_r, h, B = reduced_from_full(vehicle, q, nu, model)
-    M_uu, M_ua, M_aa, h_1, h_2, B_11 = uncompiled(reduced_terms)(vehicle.reduced_constants(), q[:, 3], nu[:, 0], nu[:, 1])
+    M_uu, M_ua, M_aa, h_1, h_2, B_11 = uncompiled(reduced_terms)(
+        vehicle.reduced_constants(), q[:, 3], nu[:, 0], nu[:, 1]
+    )
     np.testing.assert_allclose(M_r[:, 0, 0], M_uu, rtol=1e-12)
     np.testing.assert_allclose(M_r[:, 0, 1], M_ua, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(M_r[:, 1, 0], M_ua, rtol=1e-12, atol=1e-15)

@@ -25,8 +25,14 @@ needs_make = pytest.mark.skipif(shutil.which("make") is None, reason="GNU make i
 
 
 def _make(cwd: Path, *args: str, **env: str) -> subprocess.CompletedProcess:
-    return subprocess.run(["make", "--no-print-directory", *args], cwd=cwd, env={**os.environ, **env},
-                          capture_output=True, text=True, timeout=900)
+    return subprocess.run(
+        ["make", "--no-print-directory", *args],
+        cwd=cwd,
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
 
 
 def test_build_requires_are_pyproject_s():
@@ -53,8 +59,9 @@ def clone(tmp_path_factory) -> Path:
     shutil.copy(REPO / "Makefile", clone / "Makefile")
     # --system-site-packages: the dependencies are already on this machine, so the test needs no
     # download but the build backend's; a fresh `python3 -m venv` is what the Makefile itself makes.
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(clone / ".venv")],
-                   check=True, timeout=120)
+    subprocess.run(
+        [sys.executable, "-m", "venv", "--system-site-packages", str(clone / ".venv")], check=True, timeout=120
+    )
     return clone
 
 

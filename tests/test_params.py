@@ -41,9 +41,9 @@ def test_derived_constants_of_spec_section_0(name: str, value: float) -> None:
 
 def test_derived_constants_exact_identities() -> None:
     v = VehicleParams()
-    assert v.J1 == pytest.approx(50.0 * (1.0 + 0.36) / 12.0, rel=1e-15)
+    assert pytest.approx(50.0 * (1.0 + 0.36) / 12.0, rel=1e-15) == v.J1
     assert v.J_prime == pytest.approx(v.J - 2 * v.l_r * (2 * v.m_r * v.l_r - v.m_f * v.l_f), rel=1e-14)  # paper's print
-    assert v.J_P == pytest.approx(v.J_prime + v.m * v.l_r**2, rel=1e-14)
+    assert pytest.approx(v.J_prime + v.m * v.l_r**2, rel=1e-14) == v.J_P
     assert v.c4 + v.r_f / v.l_a * v.c2 == pytest.approx(v.r_f * v.m + v.I_f / v.r_f + 2 * v.I * v.r_f / v.r_w**2)
     assert v.rear_asymmetry == 0.0
     assert v.rear_wheels_equal
@@ -163,7 +163,7 @@ def test_with_payload() -> None:
     v = VehicleParams()
     p = v.with_payload(10.0)
     assert p.m1 == 60.0
-    assert p.J1 == pytest.approx(v.J1 * 1.2, rel=1e-15)
+    assert pytest.approx(v.J1 * 1.2, rel=1e-15) == p.J1
     assert p.m == 66.0
     assert p.model_dump(exclude={"m1", "J1"}) == v.model_dump(exclude={"m1", "J1"})
     assert v.m1 == 50.0  # the original is untouched

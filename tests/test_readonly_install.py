@@ -38,8 +38,9 @@ def _unshare_works() -> str | None:
     """``None`` when this process may make a private mount namespace, else why not."""
     if shutil.which("unshare") is None:
         return "util-linux's unshare is not installed"
-    probe = subprocess.run(["unshare", "-m", "mount", "--bind", "/tmp", "/tmp"],
-                           capture_output=True, text=True, timeout=30)
+    probe = subprocess.run(
+        ["unshare", "-m", "mount", "--bind", "/tmp", "/tmp"], capture_output=True, text=True, timeout=30
+    )
     if probe.returncode != 0:
         return f"unshare -m with bind mounts is not permitted here: {probe.stderr.strip()}"
     return None
@@ -65,16 +66,24 @@ def test_lab_starts_from_a_read_only_install(tmp_path, writable_tmp):
     tmpdir = tmp_path / "tmp"
     tmpdir.mkdir()
     read_only = [REPO, home] + ([] if writable_tmp else [Path("/tmp"), Path("/var/tmp")])
-    mounts = " && ".join(f"mount --bind {shlex.quote(str(p))} {shlex.quote(str(p))} && "
-                         f"mount -o remount,ro,bind {shlex.quote(str(p))}" for p in read_only)
+    mounts = " && ".join(
+        f"mount --bind {shlex.quote(str(p))} {shlex.quote(str(p))} && mount -o remount,ro,bind {shlex.quote(str(p))}"
+        for p in read_only
+    )
     port = _free_port()
     # The check that the mounts really are read-only runs inside the namespace, before the lab.
     check = f"! touch {shlex.quote(str(REPO / 'wmr_core' / '.probe'))} 2>/dev/null"
     serve = f"exec {shlex.quote(sys.executable)} -m app.cli --host 127.0.0.1 --port {port}"
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONDONTWRITEBYTECODE")}
     env["TMPDIR"] = str(tmpdir)
-    proc = subprocess.Popen(["unshare", "-m", "sh", "-c", f"{mounts} && {check} && {serve}"], cwd=REPO, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        ["unshare", "-m", "sh", "-c", f"{mounts} && {check} && {serve}"],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         served = _serves(port, proc, timeout=120)
         alive = proc.poll() is None  # still serving: it did not die after answering

@@ -273,7 +273,9 @@ def test_random_circles_closed_form_equals_integration(radius, omega, sign, l_r,
 )
 def test_random_splines_pose_satisfies_constraints(ys, speed):
     pts = tuple((4.0 * (i + 1), y) for i, y in enumerate(ys))
-    traj = SplineTrajectory(waypoints=((0.0, 0.0), *pts), times=None, speed=speed, start_velocity=None, end_velocity=None)
+    traj = SplineTrajectory(
+        waypoints=((0.0, 0.0), *pts), times=None, speed=speed, start_velocity=None, end_velocity=None
+    )
     t, h = np.linspace(0.0, traj.end_time_hint, 5001, retstep=True)  # stop at T, where r''' jumps
     p = reference_pose(traj, VEHICLE, t)
     assert all(np.all(np.isfinite(getattr(p, n))) for n in ("theta", "alpha", "alpha_dot", "alpha_ddot"))

@@ -21,7 +21,11 @@ def test_scenario_error_is_the_public_error_type():
     assert wmr_core.ScenarioError is ScenarioError
     assert issubclass(ReferenceInvalid, ScenarioError) and issubclass(PaperModelError, ScenarioError)
     err = ReferenceInvalid("trajectory.radius", "must exceed l_r")
-    assert (err.field, err.reason, str(err)) == ("trajectory.radius", "must exceed l_r", "trajectory.radius: must exceed l_r")
+    assert (err.field, err.reason, str(err)) == (
+        "trajectory.radius",
+        "must exceed l_r",
+        "trajectory.radius: must exceed l_r",
+    )
     assert ReferenceInvalid("no direction").field == "trajectory"  # the one-argument form still works
 
 

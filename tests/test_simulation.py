@@ -48,7 +48,13 @@ def five_point_derivative(f: np.ndarray, h: float) -> np.ndarray:
 def test_default_scenario_is_the_labs_default():
     s = Scenario()
     assert isinstance(s.trajectory, CircleTrajectory) and s.trajectory.radius == 2.0
-    assert (s.duration, s.controller.lam, s.controller.k_s, s.controller.eps, s.controller.rate_hz) == (20.0, 2.0, 30.0, 1e-3, 1000.0)
+    assert (s.duration, s.controller.lam, s.controller.k_s, s.controller.eps, s.controller.rate_hz) == (
+        20.0,
+        2.0,
+        30.0,
+        1e-3,
+        1000.0,
+    )
     assert s.initial.lateral == 0.3 and s.initial.steering_rate == "reference" and s.plant_model == "exact"
     r = simulate(s)
     assert r.status == "completed" and r.reason is None
@@ -140,7 +146,9 @@ def test_energy_balance_with_held_torques(spline_run):
     work = np.concatenate([[0.0], np.cumsum(r.tau[:-1, 0] * np.diff(r.q[:, 4]) + r.tau[:-1, 1] * np.diff(r.q[:, 3]))])
     assert np.abs(T - T[0] - work).max() < 1e-6 * T.max()
     # the tempting tau_alpha (theta_dot + alpha_dot) of §4 does not balance
-    wrong = np.concatenate([[0.0], np.cumsum(r.tau[:-1, 0] * np.diff(r.q[:, 4]) + r.tau[:-1, 1] * np.diff(r.q[:, 3] + r.q[:, 2]))])
+    wrong = np.concatenate(
+        [[0.0], np.cumsum(r.tau[:-1, 0] * np.diff(r.q[:, 4]) + r.tau[:-1, 1] * np.diff(r.q[:, 3] + r.q[:, 2]))]
+    )
     assert np.abs(T - T[0] - wrong).max() > 1e3 * np.abs(T - T[0] - work).max()
     # the power series: over each period, dT/dt is the mean power of the held torque at its ends
     held_at_end = r.tau[:-1, 0] * r.q_dot[1:, 4] + r.tau[:-1, 1] * r.nu[1:, 1]
@@ -229,14 +237,14 @@ def test_payload_the_controller_does_not_know():
     """§6.3 robustness: +20 % frame mass, nominal controller, λ = 2: max |e| over 10-20 s."""
     for traj, expected, tol in (("line", 1.4e-8, 0.2), ("circle", 2.4e-8, 0.2), ("spline", 3.2e-3, 0.05)):
         r = run(traj, 2.0, payload=10.0)
-        assert r.error_norm[at(r, 10.0):].max() == pytest.approx(expected, rel=tol)
+        assert r.error_norm[at(r, 10.0) :].max() == pytest.approx(expected, rel=tol)
 
 
 def test_control_rate_changes_the_zoh_error_only():
     slow = run("spline", 2.0, start="consistent", controller={"rate_hz": 100.0})
     assert slow.status == "completed" and slow.t.size == 2001 and slow.scenario.substeps == 10
     # §6.2 practical notes: half-sample ZOH delay ≈ 1.35e-4 m steady error at 100 Hz on the spline
-    assert slow.error_norm[at(slow, 10.0):].max() == pytest.approx(1.35e-4, rel=0.35)
+    assert slow.error_norm[at(slow, 10.0) :].max() == pytest.approx(1.35e-4, rel=0.35)
 
 
 # ---- the paper's open-loop route (§6.3, §9) --------------------------------------------------------
@@ -262,7 +270,7 @@ def test_open_loop_route_with_a_payload_keeps_a_steady_error():
     """§6.3: 3.8 mm (line), 2.5 cm (circle), 17 cm (spline) with +20 % payload."""
     for traj, expected in (("line", 3.8e-3), ("circle", 2.5e-2), ("spline", 0.17)):
         r = run(traj, 2.0, start="consistent", payload=10.0, controller={"kind": "open_loop"})
-        assert r.error_norm[at(r, 10.0):].max() == pytest.approx(expected, rel=0.05)
+        assert r.error_norm[at(r, 10.0) :].max() == pytest.approx(expected, rel=0.05)
 
 
 # ---- long runs: the kernel's cost does not depend on how small the error has become -------------
@@ -304,7 +312,9 @@ def test_from_rest_with_small_eps_diverges_with_a_reason():
     assert r.ended_early and r.status in {"steering_limit", "not_finite"}
     assert r.t[-1] < 0.5 and r.reason
     assert np.isfinite(r.state).all()
-    ok = simulate(Scenario(trajectory=LineTrajectory(v0=0.0, accel=0.5), duration=5.0, controller=ControllerConfig(eps=0.1)))
+    ok = simulate(
+        Scenario(trajectory=LineTrajectory(v0=0.0, accel=0.5), duration=5.0, controller=ControllerConfig(eps=0.1))
+    )
     assert ok.status == "completed" and ok.error_norm[-1] < 1e-3
 
 
@@ -356,7 +366,12 @@ def test_runs_from_rest_do_not_count_as_reversed():
     line = LineTrajectory(v0=0.0, accel=0.5)
     tracking = simulate(Scenario(trajectory=line, duration=5.0, controller=ControllerConfig(eps=0.1)))
     open_loop = simulate(
-        Scenario(trajectory=line, duration=5.0, controller=ControllerConfig(kind="open_loop"), initial=InitialError(lateral=0.0))
+        Scenario(
+            trajectory=line,
+            duration=5.0,
+            controller=ControllerConfig(kind="open_loop"),
+            initial=InitialError(lateral=0.0),
+        )
     )
     for r in (tracking, open_loop):
         assert r.nu[0, 0] == 0.0
@@ -373,7 +388,11 @@ def test_unequal_rear_wheels_need_the_exact_models():
     v = VehicleParams(m_r=2.0, m_l=3.0)
     with pytest.raises(PaperModelError, match="m_r"):
         simulate(Scenario(vehicle=v))  # the controller's model is the paper's by default
-    r = simulate(Scenario(vehicle=v, controller=ControllerConfig(model="exact"), initial=InitialError(steering_rate="consistent")))
+    r = simulate(
+        Scenario(
+            vehicle=v, controller=ControllerConfig(model="exact"), initial=InitialError(steering_rate="consistent")
+        )
+    )
     assert r.status == "completed"
     # the controller uses the same exact reduced model as the plant: the ideal curve holds
     assert np.abs(r.error_norm - r.ideal_error_norm).max() < 3e-4

@@ -19,8 +19,20 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 @pytest.mark.slow
 def test_soak_one_minute():
-    cmd = [sys.executable, "-m", "scripts.soak", "--minutes", "1", "--clients", "4",
-           "--churn-every", "2", "--settle", "15", "--quiet"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "scripts.soak",
+        "--minutes",
+        "1",
+        "--clients",
+        "4",
+        "--churn-every",
+        "2",
+        "--settle",
+        "15",
+        "--quiet",
+    ]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=420)
     print(proc.stdout)
     print(proc.stderr[-4000:], file=sys.stderr)

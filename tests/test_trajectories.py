@@ -96,7 +96,10 @@ def test_circle_valid_passes_check():
         ({"omega": 0.0}, "omega: must be nonzero"),
         ({"omega": 1e200}, r"omega\n.*less than or equal to 100"),
         ({"radius": 1e300}, r"radius\n.*less than or equal to 10000"),
-        ({"radius": 2.0, "omega": 30.0}, r"R\|omega\| = 60 m/s must be within 0.001 to 50 m/s.*allowed \|omega\| is 0.0005 to 25 rad/s"),
+        (
+            {"radius": 2.0, "omega": 30.0},
+            r"R\|omega\| = 60 m/s must be within 0.001 to 50 m/s.*allowed \|omega\| is 0.0005 to 25 rad/s",
+        ),
         ({"radius": 0.0}, "greater than 0"),
         ({"radius": -1.0}, "greater than 0"),
         ({"radius": float("nan")}, "finite"),
@@ -278,9 +281,15 @@ def test_spline_stop_found_between_samples():
         ({"waypoints": (), "times": None}, "2 to 200 waypoints, got 0"),
         ({"waypoints": ((0, 0), (1e300, 1))}, r"waypoints\.1\.0\n.*less than or equal to 10000"),
         ({"waypoints": ((0, 0), (1e-300, 0), (1, 0))}, r"waypoints 0 and 1 are 1e-300 m apart.*at least 0.001 m"),
-        ({"waypoints": ((0, 0), (1, 0)), "times": (0, 1e-300)}, r"times: waypoints 0 and 1 are 1 m apart.*allowed times\[1\] >= 0.02 s"),
+        (
+            {"waypoints": ((0, 0), (1, 0)), "times": (0, 1e-300)},
+            r"times: waypoints 0 and 1 are 1 m apart.*allowed times\[1\] >= 0.02 s",
+        ),
         ({"waypoints": ((0, 0), (1, 0)), "times": (0, 1e300)}, r"times\.1\n.*less than or equal to 86400"),
-        ({"waypoints": ((0, 0), (1, 0)), "speed": 1e-300}, r"speed: the knot times .* end at 1e\+300 s.*allowed speed >= 1.16e-05 m/s"),
+        (
+            {"waypoints": ((0, 0), (1, 0)), "speed": 1e-300},
+            r"speed: the knot times .* end at 1e\+300 s.*allowed speed >= 1.16e-05 m/s",
+        ),
         ({"speed": 1e300}, r"speed\n.*less than or equal to 50"),
         ({"start_velocity": (40.0, 40.0)}, r"start_velocity: \|start_velocity\| = 56.57 m/s must be at most 50 m/s"),
         ({"waypoints": ((0, 0), (1, 1), (1, 1)), "times": (0, 1, 2)}, r"waypoints 1 and 2 are identical"),
@@ -364,7 +373,11 @@ def test_waypoints_replaced_by_model_copy_as_the_gui_does():
 
 
 def test_the_default_spline_keeps_its_knot_times():
-    for spline in (SplineTrajectory(), SplineTrajectory.model_validate({}), SplineTrajectory.model_validate({"speed": 1.0})):
+    for spline in (
+        SplineTrajectory(),
+        SplineTrajectory.model_validate({}),
+        SplineTrajectory.model_validate({"speed": 1.0}),
+    ):
         np.testing.assert_array_equal(spline.knot_times, SPEC_TIMES)  # the §6.3 tracking table depends on them
         np.testing.assert_array_equal(spline.boundary_velocities, [[1.0, 0.0], [1.0, 0.0]])
 

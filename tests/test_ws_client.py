@@ -8,11 +8,11 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 import viser
 import websockets.asyncio.client
 import websockets.exceptions
+from hypothesis import given
+from hypothesis import strategies as st
 
 from app.session import run_marker
 from bench.viser_ws import ViserClient, decode_frame, parse_run_marker, summarize_ms
@@ -95,8 +95,7 @@ def test_binary_buffers_decode_to_the_sent_arrays(mini_server):
             entry["node"].points = pts
             got = await c.wait_until(
                 lambda: next(
-                    (m for m in frames if m.get("type") == "SceneNodeUpdateMessage"
-                     and m.get("name") == "/mine"),
+                    (m for m in frames if m.get("type") == "SceneNodeUpdateMessage" and m.get("name") == "/mine"),
                     None,
                 ),
                 timeout=5,
@@ -133,9 +132,7 @@ def test_set_value_and_observe_the_echo(mini_server):
 
 def test_two_clients_have_separate_per_client_gui(mini_server):
     async def main():
-        async with ViserClient(_url(mini_server), name="a") as a, ViserClient(
-            _url(mini_server), name="b"
-        ) as b:
+        async with ViserClient(_url(mini_server), name="a") as a, ViserClient(_url(mini_server), name="b") as b:
             ea = await a.wait_for_gui("x", timeout=5)
             eb = await b.wait_for_gui("x", timeout=5)
             assert ea.uuid != eb.uuid
@@ -206,9 +203,7 @@ def test_unregistered_client_gets_no_per_client_gui(mini_server):
 
 def test_wrong_subprotocol_is_rejected(mini_server):
     async def main():
-        ws = await websockets.asyncio.client.connect(
-            _url(mini_server), subprotocols=["viser-v0.0.0"], open_timeout=5
-        )
+        ws = await websockets.asyncio.client.connect(_url(mini_server), subprotocols=["viser-v0.0.0"], open_timeout=5)
         try:
             with pytest.raises(websockets.exceptions.ConnectionClosed) as e:
                 await asyncio.wait_for(ws.recv(), 5)

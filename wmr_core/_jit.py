@@ -20,7 +20,8 @@ import logging
 import os
 import stat
 import tempfile
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from numba import config as numba_config
 from numba import njit

@@ -40,9 +40,7 @@ def _libm_sincos(typingctx, x):
         sin_ptr = cgutils.alloca_once(builder, double)
         cos_ptr = cgutils.alloca_once(builder, double)
         builder.call(fn, [value, sin_ptr, cos_ptr])
-        return context.make_tuple(
-            builder, signature.return_type, [builder.load(sin_ptr), builder.load(cos_ptr)]
-        )
+        return context.make_tuple(builder, signature.return_type, [builder.load(sin_ptr), builder.load(cos_ptr)])
 
     return types.UniTuple(types.float64, 2)(x), codegen
 
@@ -52,4 +50,3 @@ def _sincos_overload(x):
     if isinstance(x, types.Float):
         return lambda x: _libm_sincos(x)
     return None
-

@@ -29,8 +29,8 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from pydantic import ValidationError
 
@@ -74,13 +74,25 @@ _TRAJECTORIES = {"line": LineTrajectory, "circle": CircleTrajectory, "spline": S
 
 def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``simulate`` subcommand's arguments."""
-    parser.add_argument("scenario", nargs="?", type=Path, help="scenario JSON file (default: the lab's default scenario)")
-    parser.add_argument("--out", "-o", metavar="FILE|-",
-                        help="write the time series here: FILE.csv, FILE.json, or - for CSV on stdout (summary on stderr)")
-    parser.add_argument("--trajectory", choices=sorted(_TRAJECTORIES), help="replace the trajectory by this kind with its defaults")
+    parser.add_argument(
+        "scenario", nargs="?", type=Path, help="scenario JSON file (default: the lab's default scenario)"
+    )
+    parser.add_argument(
+        "--out",
+        "-o",
+        metavar="FILE|-",
+        help="write the time series here: FILE.csv, FILE.json, or - for CSV on stdout (summary on stderr)",
+    )
+    parser.add_argument(
+        "--trajectory", choices=sorted(_TRAJECTORIES), help="replace the trajectory by this kind with its defaults"
+    )
     parser.add_argument("--lam", "--lambda", dest="lam", type=float, help="the controller's λ [1/s]")
     parser.add_argument("--duration", type=float, help="run length [s]")
-    parser.add_argument("--controller", choices=["tracking", "open_loop"], help="tracking law (docs/physics.md §6) or the paper's open-loop route")
+    parser.add_argument(
+        "--controller",
+        choices=["tracking", "open_loop"],
+        help="tracking law (docs/physics.md §6) or the paper's open-loop route",
+    )
     parser.add_argument("--rate", type=float, help="control rate [Hz]")
     parser.add_argument("--payload", type=float, help="mass at c unknown to the controller [kg]")
     parser.add_argument("--steering-rate", help="initial steering rate: reference, consistent or a number [rad/s]")

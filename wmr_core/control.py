@@ -21,8 +21,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from ._jit import compiled
 
+from ._jit import compiled
 from ._sincos import sincos
 from .reduced import RC, torques_from_trig
 
@@ -98,9 +98,7 @@ def tracking_law_trig(c, lam, k_s, eps, x, y, st, ct, sin_a, cos_a, u, alpha_dot
     ad_t = adx * ct + ady * st + theta_dot * a_n
     ad_n = -adx * st + ady * ct - theta_dot * a_t
     # line 7
-    u_ddot_star = ad_t + lr_la * inv_l_a * (
-        2.0 * u * u_dot_star * T * T + 2.0 * u * u * T * s2 * alpha_dot
-    )
+    u_ddot_star = ad_t + lr_la * inv_l_a * (2.0 * u * u_dot_star * T * T + 2.0 * u * u * T * s2 * alpha_dot)
     # line 8
     N_dot = (
         ad_n

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .kinematics import as_last_axis, constraint_bias, constraint_matrix, q_ddot_from_nu, q_dot_from_nu
 from ._jit import uncompiled
+from .kinematics import as_last_axis, constraint_bias, constraint_matrix, q_ddot_from_nu, q_dot_from_nu
 from .params import VehicleParams
 from .reduced import reduced_accelerations, reduced_torques
 
@@ -69,7 +69,9 @@ def check_model(vehicle: VehicleParams, model: str) -> str:
         ``model == "paper"`` for a vehicle with unequal rear wheels (docs/physics.md §3, §9).
     """
     if not isinstance(model, str) or model not in MODELS:
-        raise ValueError(f"unknown model {model!r}: expected one of {MODELS} ('paper' = eq. (12), 'exact' = docs/physics.md §3)")
+        raise ValueError(
+            f"unknown model {model!r}: expected one of {MODELS} ('paper' = eq. (12), 'exact' = docs/physics.md §3)"
+        )
     if model == "paper":
         vehicle.require_paper_model()
     return model
@@ -554,5 +556,7 @@ def forward_dynamics(
     """
     check_model(vehicle, model)
     q, nu, tau = _single(q, 7, "q"), _single(nu, 2, "nu"), _single(tau, 2, "tau")
-    nu_dot = np.array(uncompiled(reduced_accelerations)(vehicle.reduced_constants(), q[3], nu[0], nu[1], tau[0], tau[1]))
+    nu_dot = np.array(
+        uncompiled(reduced_accelerations)(vehicle.reduced_constants(), q[3], nu[0], nu[1], tau[0], tau[1])
+    )
     return _result(vehicle, q, nu, nu_dot, tau, model)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 import annotated_types
 from pydantic import BaseModel, Field
@@ -30,13 +30,13 @@ def quantity(
     label: str,
     unit: str = "",
     hint: str = "",
-    ge: Optional[float] = None,
-    gt: Optional[float] = None,
-    le: Optional[float] = None,
-    lt: Optional[float] = None,
-    gui_min: Optional[float] = None,
-    gui_max: Optional[float] = None,
-    step: Optional[float] = None,
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+    gui_min: float | None = None,
+    gui_max: float | None = None,
+    step: float | None = None,
 ) -> Any:
     """A finite float field with its range, label, unit and GUI range (see the module docstring)."""
     extra = {"label": label, "unit": unit}
@@ -62,7 +62,7 @@ class FieldSpec:
     maximum: float
     gui_min: float  # the control's span: the GUI range where declared, else the model's bounds
     gui_max: float
-    step: Optional[float]
+    step: float | None
 
     @property
     def title(self) -> str:

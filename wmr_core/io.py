@@ -103,9 +103,31 @@ def scenario_json_schema() -> dict:
 
 #: Columns of the CSV export, in order (SI units, angles in radians).
 RESULT_COLUMNS = (
-    "t", "x", "y", "theta", "alpha", "phi_f", "phi_r", "phi_l", "u", "alpha_dot",
-    "x_d", "y_d", "e_x", "e_y", "e_norm", "e_ideal", "tau_f", "tau_alpha",
-    "lambda_1", "lambda_2", "lambda_3", "lambda_4", "lambda_5", "kinetic_energy", "power",
+    "t",
+    "x",
+    "y",
+    "theta",
+    "alpha",
+    "phi_f",
+    "phi_r",
+    "phi_l",
+    "u",
+    "alpha_dot",
+    "x_d",
+    "y_d",
+    "e_x",
+    "e_y",
+    "e_norm",
+    "e_ideal",
+    "tau_f",
+    "tau_alpha",
+    "lambda_1",
+    "lambda_2",
+    "lambda_3",
+    "lambda_4",
+    "lambda_5",
+    "kinetic_energy",
+    "power",
 )
 
 
@@ -148,4 +170,6 @@ def result_to_json(result: SimulationResult) -> str:
 
 def _finite_or_null(column: np.ndarray) -> list:
     """Strict JSON has no NaN: a missing value (a run that failed at its first step) is null."""
-    return [v if np.isfinite(v) else None for v in column.tolist()] if not np.isfinite(column).all() else column.tolist()
+    return (
+        [v if np.isfinite(v) else None for v in column.tolist()] if not np.isfinite(column).all() else column.tolist()
+    )

@@ -22,7 +22,6 @@ import numpy as np
 from numba import literal_unroll
 
 from ._jit import compiled
-
 from ._sincos import sincos
 from .control import tracking_law, tracking_law_trig
 from .reduced import accelerations_from_trig, rates_from_trig

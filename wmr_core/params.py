@@ -26,7 +26,6 @@ divides by ``r_w²``, ``r_f`` and ``l_a``) a finite, normal float.
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -48,7 +47,7 @@ class PaperModelError(ScenarioError):
         What is wrong and what is allowed.
     """
 
-    def __init__(self, field: str, reason: Optional[str] = None) -> None:
+    def __init__(self, field: str, reason: str | None = None) -> None:
         if reason is None:
             field, reason = "vehicle", field
         super().__init__(field, reason)
@@ -210,7 +209,7 @@ class VehicleParams(BaseModel):
         return -self.I_f / self.r_f * self.l_f + self.r_f / self.l_a * self.c3
 
     # ---- variants -------------------------------------------------------------------------
-    def with_payload(self, mass: float) -> "VehicleParams":
+    def with_payload(self, mass: float) -> VehicleParams:
         """The vehicle carrying ``mass`` kg at c: added to ``m1``, ``J1`` scaled in proportion (§9)."""
         if not math.isfinite(mass) or mass < 0.0:
             raise ScenarioError("payload", f"must be a finite mass >= 0 kg, got {mass}")

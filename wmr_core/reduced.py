@@ -16,6 +16,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+
 from ._jit import compiled
 
 __all__ = [
@@ -53,8 +54,6 @@ RC = _ReducedConstantIndex(*range(13))
 
 # numba reads module-level ints as compile-time constants.
 (_M_E, _IF_RF2, _JE_LA2, _ASYM_LA, _J_F1, _JF1_LA, _R_F, _INV_R_F, _INV_R_W, _L_A, _INV_L_A, _L_R, _D) = RC
-
-
 
 
 @compiled

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal, Optional
+from typing import Any, Literal
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -221,12 +221,21 @@ def _pose_from_heading(t: np.ndarray, derivs: np.ndarray, theta: np.ndarray, veh
     alpha_ddot = np.where(ok, num_dot / den_safe - num * 2.0 * (p * p1 + q * q1) / den_safe**2, 0.0)
 
     return ReferencePose(
-        t=t, r=r, r_dot=r1, theta=theta, theta_dot=theta_dot, alpha=alpha, alpha_dot=alpha_dot,
-        alpha_ddot=alpha_ddot, u=u, u_dot=u_dot, theta_ddot=theta_ddot,
+        t=t,
+        r=r,
+        r_dot=r1,
+        theta=theta,
+        theta_dot=theta_dot,
+        alpha=alpha,
+        alpha_dot=alpha_dot,
+        alpha_ddot=alpha_ddot,
+        u=u,
+        u_dot=u_dot,
+        theta_ddot=theta_ddot,
     )
 
 
-def _closed_form_heading(trajectory: Any, vehicle: VehicleParams, t: np.ndarray) -> Optional[np.ndarray]:
+def _closed_form_heading(trajectory: Any, vehicle: VehicleParams, t: np.ndarray) -> np.ndarray | None:
     """θ_d in closed form for the line (θ = heading) and the circle (docs/physics.md §5b), else None."""
     if isinstance(trajectory, LineTrajectory):
         theta = np.full(t.shape, trajectory.heading)
@@ -247,7 +256,7 @@ def reference_pose(
     vehicle: VehicleParams,
     t: Any,
     *,
-    theta0: Optional[float] = None,
+    theta0: float | None = None,
     method: Literal["auto", "integrate"] = "auto",
 ) -> ReferencePose:
     """The reference pose (θ_d, α_d and rates) along ``trajectory`` at sorted times ``t`` (docs/physics.md §9).

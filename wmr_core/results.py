@@ -9,8 +9,9 @@ records by vectorised formulas, computed once on first access and cached.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable, Optional
+from typing import Any
 
 import numpy as np
 
@@ -93,9 +94,9 @@ class SimulationResult:
     e0: np.ndarray
     e0_dot: np.ndarray
     status: str
-    reason: Optional[str]
+    reason: str | None
     wall_time: float
-    reversed_at: Optional[float] = None
+    reversed_at: float | None = None
 
     # ---- recorded coordinates -------------------------------------------------------------
     @property
@@ -187,7 +188,7 @@ class SimulationResult:
         return self._reference_pose.alpha
 
     # ---- views ----------------------------------------------------------------------------
-    def subsample(self, indices: np.ndarray) -> "SimulationResult":
+    def subsample(self, indices: np.ndarray) -> SimulationResult:
         """The same run at the given samples only (sorted indices, the first one 0).
 
         Every derived series is pointwise in time, so a display that shows a few thousand samples

@@ -9,7 +9,7 @@ is rejected at the edge with a message naming the field. ``Scenario()`` is the l
 from __future__ import annotations
 
 import math
-from typing import Literal, Union
+from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -47,7 +47,10 @@ class ControllerConfig(_Frozen):
     lam: float = Field(2.0, gt=0.0, le=50.0, allow_inf_nan=False, description="the paper's λ [1/s]")
     k_s: float = Field(30.0, ge=0.0, le=1000.0, allow_inf_nan=False, description="steering-rate gain [1/s]")
     eps: float = Field(
-        1e-3, ge=0.0, le=10.0, allow_inf_nan=False,
+        1e-3,
+        ge=0.0,
+        le=10.0,
+        allow_inf_nan=False,
         description="regulariser ε [m/s] of the damped inverse near u = 0 (it is added to a speed, D = (l_r/l_a) u (1+T²): docs/physics.md §6.2)",
     )
     rate_hz: float = Field(1000.0, ge=10.0, le=10000.0, allow_inf_nan=False, description="control rate [Hz]")
@@ -64,14 +67,14 @@ class InitialError(_Frozen):
     lateral: float = Field(0.3, ge=-10.0, le=10.0, allow_inf_nan=False, description="along the left normal [m]")
     longitudinal: float = Field(0.0, ge=-10.0, le=10.0, allow_inf_nan=False, description="along the tangent [m]")
     heading: float = Field(0.0, ge=-1.5, le=1.5, allow_inf_nan=False, description="heading error [rad]")
-    steering_rate: Union[Literal["reference", "consistent"], float] = Field(
+    steering_rate: Literal["reference", "consistent"] | float = Field(
         "reference",
         description=f"'reference', 'consistent' or a number [rad/s] within ±{MAX_STEERING_RATE:g}",
     )
 
     @field_validator("steering_rate")
     @classmethod
-    def _finite_rate(cls, rate: Union[str, float]) -> Union[str, float]:
+    def _finite_rate(cls, rate: str | float) -> str | float:
         if not isinstance(rate, str) and not (math.isfinite(rate) and abs(rate) <= MAX_STEERING_RATE):
             raise ScenarioError(
                 "steering_rate",
@@ -89,11 +92,13 @@ class Scenario(_Frozen):
     initial: InitialError = InitialError()
     duration: float = Field(20.0, gt=0.0, le=600.0, allow_inf_nan=False, description="run length [s]")
     plant_model: ModelName = "exact"
-    payload: float = Field(0.0, ge=0.0, le=1000.0, allow_inf_nan=False, description="mass at c unknown to the controller [kg]")
+    payload: float = Field(
+        0.0, ge=0.0, le=1000.0, allow_inf_nan=False, description="mass at c unknown to the controller [kg]"
+    )
     steering_limit: float = Field(1.55, gt=0.0, lt=math.pi / 2, allow_inf_nan=False, description="|α| limit [rad]")
 
     @model_validator(mode="after")
-    def _within_budget(self) -> "Scenario":
+    def _within_budget(self) -> Scenario:
         samples = self.n_control_steps + 1
         if samples > MAX_SAMPLES:
             raise ScenarioError(

@@ -119,9 +119,7 @@ def first_reversal(u: np.ndarray) -> int | None:
 def _reversal_words(t: np.ndarray, u: np.ndarray, k: int) -> str:
     """``drove backwards from t = … s (u down to … m/s at t = … s)``, from the recorded ``u``."""
     lowest = k + int(np.nanargmin(u[k:]))
-    return (
-        f"drove backwards from t = {t[k]:.3f} s (u down to {u[lowest]:.3g} m/s at t = {t[lowest]:.3f} s)"
-    )
+    return f"drove backwards from t = {t[k]:.3f} s (u down to {u[lowest]:.3g} m/s at t = {t[lowest]:.3f} s)"
 
 
 def _reason(status: int, t_end: float, scenario: Scenario, reversal: str | None) -> str | None:

@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from functools import cached_property
-from typing import Annotated, Any, Literal, Optional, Union
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -124,7 +124,7 @@ class ReferenceInvalid(ScenarioError):
         What is wrong and what is allowed.
     """
 
-    def __init__(self, field: str, reason: Optional[str] = None) -> None:
+    def __init__(self, field: str, reason: str | None = None) -> None:
         if reason is None:
             field, reason = "trajectory", field
         super().__init__(field, reason)
@@ -154,7 +154,7 @@ class _TrajectoryBase(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
-    def model_copy(self, *, update: Optional[Mapping[str, Any]] = None, deep: bool = False) -> Self:
+    def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> Self:
         """A copy with ``update`` applied and **validated** (unlike pydantic's default).
 
         Re-validating also drops any cached, derived object (the spline) of the original.
@@ -187,19 +187,26 @@ class LineTrajectory(_TrajectoryBase):
     kind: Literal["line"] = "line"
     start: Point = Field((0.0, 0.0), description=f"start point (x, y) [m], each within ±{MAX_EXTENT:g}")
     heading: float = Field(
-        0.0, ge=-MAX_HEADING, le=MAX_HEADING, allow_inf_nan=False, description=f"direction of travel [rad], within ±{MAX_HEADING:g}"
+        0.0,
+        ge=-MAX_HEADING,
+        le=MAX_HEADING,
+        allow_inf_nan=False,
+        description=f"direction of travel [rad], within ±{MAX_HEADING:g}",
     )
     v0: float = Field(
         1.0, ge=0.0, le=MAX_SPEED, allow_inf_nan=False, description=f"initial speed [m/s], 0 to {MAX_SPEED:g}"
     )
     accel: float = Field(
-        0.0, ge=-MAX_ACCEL, le=MAX_ACCEL, allow_inf_nan=False,
+        0.0,
+        ge=-MAX_ACCEL,
+        le=MAX_ACCEL,
+        allow_inf_nan=False,
         description=f"constant acceleration along the line [m/s²], within ±{MAX_ACCEL:g}; "
         f"the speed v0 + accel·duration must stay within {MAX_SPEED:g} m/s",
     )
 
     @property
-    def end_time_hint(self) -> Optional[float]:
+    def end_time_hint(self) -> float | None:
         """A line has no natural end."""
         return None
 
@@ -239,7 +246,7 @@ class LineTrajectory(_TrajectoryBase):
             raise ReferenceInvalid(
                 "trajectory.accel",
                 f"line reference starts from rest with accel={self.accel:g} m/s^2 <= 0: it never moves "
-                "forward; give v0 > 0 or accel > 0 (docs/physics.md §9)"
+                "forward; give v0 > 0 or accel > 0 (docs/physics.md §9)",
             )
         v_end = self.v0 + self.accel * duration
         if v_end > MAX_SPEED:
@@ -255,13 +262,13 @@ class LineTrajectory(_TrajectoryBase):
                     "trajectory.accel",
                     f"line reference stops at t={self.stop_time():.4g} s (v0={self.v0:g} m/s, "
                     f"accel={self.accel:g} m/s^2) within the run of {duration:g} s and would then reverse; "
-                    "shorten the run or reduce the deceleration (docs/physics.md §6.1, §9)"
+                    "shorten the run or reduce the deceleration (docs/physics.md §6.1, §9)",
                 )
             # accel >= 0: the speed only grows, and still never reaches a trackable value
             raise ReferenceInvalid(
                 "trajectory.accel",
                 f"line reference speed reaches only {v_end:.3g} m/s by the end of the run (t={duration:g} s), "
-                f"below {MIN_SPEED:g} m/s; increase v0 or accel (docs/physics.md §6.1, §9)"
+                f"below {MIN_SPEED:g} m/s; increase v0 or accel (docs/physics.md §6.1, §9)",
             )
 
 
@@ -281,11 +288,17 @@ class CircleTrajectory(_TrajectoryBase):
 
     kind: Literal["circle"] = "circle"
     radius: float = Field(
-        2.0, gt=0.0, le=MAX_RADIUS, allow_inf_nan=False,
+        2.0,
+        gt=0.0,
+        le=MAX_RADIUS,
+        allow_inf_nan=False,
         description=f"radius R [m], > 0 (> l_r to be tracked) and <= {MAX_RADIUS:g}",
     )
     omega: float = Field(
-        1.0, ge=-MAX_OMEGA, le=MAX_OMEGA, allow_inf_nan=False,
+        1.0,
+        ge=-MAX_OMEGA,
+        le=MAX_OMEGA,
+        allow_inf_nan=False,
         description=f"angular rate ω [rad/s], nonzero, within ±{MAX_OMEGA:g} (> 0 is clockwise); "
         f"the speed R|ω| must be {MIN_SPEED:g} to {MAX_SPEED:g} m/s",
     )
@@ -295,7 +308,8 @@ class CircleTrajectory(_TrajectoryBase):
     def _omega_nonzero(cls, value: float) -> float:
         if value == 0.0:
             raise ScenarioError(
-                "omega", f"must be nonzero (a circle with omega = 0 never moves); allowed 0 < |omega| <= {MAX_OMEGA:g} rad/s"
+                "omega",
+                f"must be nonzero (a circle with omega = 0 never moves); allowed 0 < |omega| <= {MAX_OMEGA:g} rad/s",
             )
         return value
 
@@ -318,7 +332,7 @@ class CircleTrajectory(_TrajectoryBase):
         return self.radius * abs(self.omega)
 
     @property
-    def end_time_hint(self) -> Optional[float]:
+    def end_time_hint(self) -> float | None:
         """Time for one lap, ``2π/|ω|``."""
         return 2.0 * math.pi / abs(self.omega)
 
@@ -352,12 +366,12 @@ class CircleTrajectory(_TrajectoryBase):
             raise ReferenceInvalid(
                 "trajectory.radius",
                 f"circle radius R={self.radius:g} m must exceed l_r={vehicle.l_r:g} m (docs/physics.md §5b): "
-                "the heading equation (1) needs sin(theta0) = l_r/R < 1"
+                "the heading equation (1) needs sin(theta0) = l_r/R < 1",
             )
         if self.speed < MIN_SPEED:
             raise ReferenceInvalid(
                 "trajectory.omega",
-                f"circle reference speed R|omega|={self.speed:.3g} m/s is below {MIN_SPEED:g} m/s (docs/physics.md §6.1)"
+                f"circle reference speed R|omega|={self.speed:.3g} m/s is below {MIN_SPEED:g} m/s (docs/physics.md §6.1)",
             )
 
 
@@ -410,21 +424,21 @@ class SplineTrajectory(_TrajectoryBase):
         description=f"points (x, y) [m] to pass through, 2 to {MAX_WAYPOINTS}, each coordinate within "
         f"±{MAX_EXTENT:g}, consecutive ones at least {MIN_CHORD:g} m apart",
     )
-    times: Optional[tuple[KnotTime, ...]] = Field(
+    times: tuple[KnotTime, ...] | None = Field(
         _SPEC_TIMES,
         description="knot time of each waypoint [s], from 0, strictly increasing, at most "
         f"{MAX_KNOT_TIME:g}, chord speeds at most {MAX_SPEED:g} m/s; None: chord lengths / speed. "
         "The default goes with the default waypoints only: waypoints given without times get None",
     )
-    speed: Optional[float] = Field(
+    speed: float | None = Field(
         None, gt=0.0, le=MAX_SPEED, allow_inf_nan=False, description=f"nominal speed [m/s], > 0 and <= {MAX_SPEED:g}"
     )
-    start_velocity: Optional[Velocity] = Field(
+    start_velocity: Velocity | None = Field(
         (1.0, 0.0),
         description=f"r'(0) [m/s], |r'(0)| <= {MAX_SPEED:g}; None: along the first chord. "
         "The default goes with the default waypoints only",
     )
-    end_velocity: Optional[Velocity] = Field(
+    end_velocity: Velocity | None = Field(
         (1.0, 0.0),
         description=f"r'(T) [m/s], |r'(T)| <= {MAX_SPEED:g}; None: along the last chord. "
         "The default goes with the default waypoints only",
@@ -479,17 +493,16 @@ class SplineTrajectory(_TrajectoryBase):
                 raise ScenarioError(name, f"|{name}| = {math.hypot(*v):.4g} m/s must be at most {MAX_SPEED:g} m/s")
         data = self._data  # build it now: a spline that cannot be built is an input error, not a crash
         if not all(np.all(np.isfinite(spl.c)) for spl in data.splines):
-            raise ScenarioError("times", "the spline through these waypoints and times is not finite: "
-                                "spread the knot times more evenly")
+            raise ScenarioError(
+                "times", "the spline through these waypoints and times is not finite: spread the knot times more evenly"
+            )
         return self
 
     def _check_given_times(self, chords: np.ndarray) -> None:
         """Knot times: one per waypoint, from 0, strictly increasing, chord speeds at most ``MAX_SPEED``."""
         n, times = len(self.waypoints), self.times
         if len(times) != n:
-            raise ScenarioError(
-                "times", f"must have one entry per waypoint: got {len(times)} times for {n} waypoints"
-            )
+            raise ScenarioError("times", f"must have one entry per waypoint: got {len(times)} times for {n} waypoints")
         if times[0] != 0.0:
             raise ScenarioError("times", f"must start at 0, got times[0]={times[0]:g}")
         for i in range(n - 1):
@@ -507,7 +520,7 @@ class SplineTrajectory(_TrajectoryBase):
                     f"{times[i] + chords[i] / MAX_SPEED:.6g} s",
                 )
 
-    def model_copy(self, *, update: Optional[Mapping[str, Any]] = None, deep: bool = False) -> Self:
+    def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> Self:
         """A validated copy; new ``waypoints`` without ``times`` get knot times from chords / speed.
 
         Fields left at their defaults stay defaulted (so the §6.3 end velocities do not follow new
@@ -539,9 +552,7 @@ class SplineTrajectory(_TrajectoryBase):
         )
         v_end = speed * (pts[-1] - pts[-2]) / chords[-1] if self.end_velocity is None else np.asarray(self.end_velocity)
         zero = np.zeros(2)
-        spline = make_interp_spline(
-            knots, pts, k=5, bc_type=([(1, v_start), (2, zero)], [(1, v_end), (2, zero)])
-        )
+        spline = make_interp_spline(knots, pts, k=5, bc_type=([(1, v_start), (2, zero)], [(1, v_end), (2, zero)]))
         return _SplineData(knots, spline, v_start.astype(np.float64), v_end.astype(np.float64))
 
     @property
@@ -550,7 +561,7 @@ class SplineTrajectory(_TrajectoryBase):
         return self._data.knots.copy()
 
     @property
-    def end_time_hint(self) -> Optional[float]:
+    def end_time_hint(self) -> float | None:
         """Time of the last knot [s]; past it the reference runs straight."""
         return float(self._data.knots[-1])
 
@@ -571,7 +582,10 @@ class SplineTrajectory(_TrajectoryBase):
         for n, spl in enumerate(data.splines):
             out[n][inside] = spl(tin)
         # Straight continuation at the end velocities (docs/physics.md §9): r'' = r''' = 0 outside [0, T].
-        for mask, t_ref, r_ref, v_ref in ((t > t1, t1, data.r_end, data.v_end), (t < t0, t0, data.r_start, data.v_start)):
+        for mask, t_ref, r_ref, v_ref in (
+            (t > t1, t1, data.r_end, data.v_end),
+            (t < t0, t0, data.r_start, data.v_start),
+        ):
             if np.any(mask):
                 dt = t[mask] - t_ref
                 out[0][mask] = r_ref + dt[:, None] * v_ref
@@ -630,7 +644,7 @@ class SplineTrajectory(_TrajectoryBase):
             raise ReferenceInvalid(
                 "trajectory.start_velocity" if t_min == 0.0 else "trajectory.times",
                 f"spline reference speed falls to {v_min:.3g} m/s {where} (below {MIN_SPEED:g} m/s) within the "
-                f"run of {duration:g} s; spread the waypoints or give more time between them (docs/physics.md §6.1, §9)"
+                f"run of {duration:g} s; spread the waypoints or give more time between them (docs/physics.md §6.1, §9)",
             )
         dots = np.einsum("ij,ij->i", vel[:-1], vel[1:])
         bad = np.nonzero(dots < 0.0)[0]
@@ -640,7 +654,7 @@ class SplineTrajectory(_TrajectoryBase):
                 "trajectory.waypoints",
                 f"spline reference reverses direction between t={grid[j]:.4g} s and t={grid[j + 1]:.4g} s "
                 "(consecutive velocities point in opposite directions); spread the waypoints or give more "
-                "time between them (docs/physics.md §6.1, §9)"
+                "time between them (docs/physics.md §6.1, §9)",
             )
 
 
@@ -664,4 +678,4 @@ def _refine_min_speed(velocity: Any, grid: np.ndarray, speed: np.ndarray) -> tup
 
 
 #: Any trajectory, told apart by ``kind`` (for scenario files and the GUI).
-Trajectory = Annotated[Union[LineTrajectory, CircleTrajectory, SplineTrajectory], Field(discriminator="kind")]
+Trajectory = Annotated[LineTrajectory | CircleTrajectory | SplineTrajectory, Field(discriminator="kind")]

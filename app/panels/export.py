@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import viser
-from wmr_core.io import MAX_SCENARIO_BYTES as MAX_UPLOAD_BYTES  # checked by scenario_from_json
 
 
 class ExportPanel:
@@ -12,7 +11,9 @@ class ExportPanel:
             self.csv = gui.add_button("Download run CSV", icon=viser.Icon.DOWNLOAD)
             self.json = gui.add_button("Download run JSON", icon=viser.Icon.DOWNLOAD)
             self.scenario = gui.add_button("Save scenario JSON", icon=viser.Icon.DEVICE_FLOPPY)
-            self.upload = gui.add_upload_button("Load scenario JSON", icon=viser.Icon.UPLOAD, mime_type="application/json")
+            self.upload = gui.add_upload_button(
+                "Load scenario JSON", icon=viser.Icon.UPLOAD, mime_type="application/json"
+            )
 
         for button, what in ((self.csv, "csv"), (self.json, "json"), (self.scenario, "scenario")):
             button.on_click(guard(lambda _event, what=what: on_download(what)))

@@ -24,8 +24,12 @@ def paper_example(name: str):
     initial = InitialError(lateral=0.0, longitudinal=0.0, heading=0.0)
     if name == "Example 1":
         # From rest the tracking law needs eps >= 0.05 (docs/physics.md §6.2, §9 "Trajectories").
-        return Scenario(trajectory=LineTrajectory(v0=0.0, accel=0.5), initial=initial,
-                        controller=ControllerConfig(eps=0.05), duration=10.0)
+        return Scenario(
+            trajectory=LineTrajectory(v0=0.0, accel=0.5),
+            initial=initial,
+            controller=ControllerConfig(eps=0.05),
+            duration=10.0,
+        )
     if name == "Example 2":
         return Scenario(trajectory=CircleTrajectory(radius=2.0, omega=1.0), initial=initial, duration=20.0)
     raise ValueError(f"unknown paper example {name!r}")
@@ -34,7 +38,7 @@ def paper_example(name: str):
 def comparison_markdown(name: str, result) -> str:
     tau = np.asarray(result.tau, dtype=float)
     n = len(tau)
-    core = tau[n // 10:] if n > 10 else tau  # skip the first 10 % (start-up transient)
+    core = tau[n // 10 :] if n > 10 else tau  # skip the first 10 % (start-up transient)
     sim_f = float(np.median(core[:, 0])) if n else float("nan")
     sim_a = float(np.max(np.abs(core[:, 1]))) if n else float("nan")
     pf, pa = PAPER_TORQUES[name]
@@ -56,8 +60,11 @@ class TeachingPanel:
                 notes = f"_teaching notes not found: {exc}_"
             self.notes = gui.add_markdown(notes)
             self.example = gui.add_dropdown("Paper example", options=tuple(EXAMPLES), initial_value="Example 1")
-            self.button = gui.add_button("Paper examples", icon=viser.Icon.BOOK,
-                                         hint="load the chosen example and compare the paper's torques with the simulation")
+            self.button = gui.add_button(
+                "Paper examples",
+                icon=viser.Icon.BOOK,
+                hint="load the chosen example and compare the paper's torques with the simulation",
+            )
             self.comparison = gui.add_markdown("")
 
         @self.button.on_click

@@ -5,7 +5,7 @@ with buttons here)."""
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import viser
 
@@ -20,29 +20,63 @@ class TrajectoryPanel:
         self._on_waypoints = on_waypoints
         with gui.add_folder("Path"):  # not "Trajectory": that label belongs to the dropdown
             self.kind = gui.add_dropdown("Trajectory", options=TRAJECTORY_KINDS, initial_value=form.kind)
-            self.duration = form.bind(gui.add_slider("Duration [s]", min=1.0, max=60.0, step=0.5, initial_value=20.0),
-                                      "duration", guard=guard)
+            self.duration = form.bind(
+                gui.add_slider("Duration [s]", min=1.0, max=60.0, step=0.5, initial_value=20.0), "duration", guard=guard
+            )
             self.folders: dict[str, viser.GuiFolderHandle] = {}
             with gui.add_folder("Line parameters") as f:
                 self.folders["line"] = f
-                self.v0 = form.bind(gui.add_slider("Initial speed v0 [m/s]", min=0.0, max=5.0, step=0.05, initial_value=1.0),
-                                    "trajectory:line", "v0", guard=guard)
-                self.accel = form.bind(gui.add_slider("Acceleration a [m/s²]", min=-1.0, max=2.0, step=0.05, initial_value=0.0),
-                                       "trajectory:line", "accel", guard=guard)
-                self.heading = form.bind(gui.add_slider("Line heading [rad]", min=-math.pi, max=math.pi, step=0.01, initial_value=0.0),
-                                         "trajectory:line", "heading", guard=guard)
+                self.v0 = form.bind(
+                    gui.add_slider("Initial speed v0 [m/s]", min=0.0, max=5.0, step=0.05, initial_value=1.0),
+                    "trajectory:line",
+                    "v0",
+                    guard=guard,
+                )
+                self.accel = form.bind(
+                    gui.add_slider("Acceleration a [m/s²]", min=-1.0, max=2.0, step=0.05, initial_value=0.0),
+                    "trajectory:line",
+                    "accel",
+                    guard=guard,
+                )
+                self.heading = form.bind(
+                    gui.add_slider("Line heading [rad]", min=-math.pi, max=math.pi, step=0.01, initial_value=0.0),
+                    "trajectory:line",
+                    "heading",
+                    guard=guard,
+                )
             with gui.add_folder("Circle parameters") as f:
                 self.folders["circle"] = f
-                self.radius = form.bind(gui.add_slider("Radius R [m]", min=0.1, max=10.0, step=0.05, initial_value=2.0,
-                                                       hint="R must exceed l_r"),
-                                        "trajectory:circle", "radius", guard=guard)
-                self.omega = form.bind(gui.add_slider("Angular rate ω [rad/s]", min=-3.0, max=3.0, step=0.05, initial_value=1.0,
-                                                      hint="> 0 clockwise (the paper's case), < 0 mirrored; 0 is invalid"),
-                                       "trajectory:circle", "omega", guard=guard)
+                self.radius = form.bind(
+                    gui.add_slider(
+                        "Radius R [m]", min=0.1, max=10.0, step=0.05, initial_value=2.0, hint="R must exceed l_r"
+                    ),
+                    "trajectory:circle",
+                    "radius",
+                    guard=guard,
+                )
+                self.omega = form.bind(
+                    gui.add_slider(
+                        "Angular rate ω [rad/s]",
+                        min=-3.0,
+                        max=3.0,
+                        step=0.05,
+                        initial_value=1.0,
+                        hint="> 0 clockwise (the paper's case), < 0 mirrored; 0 is invalid",
+                    ),
+                    "trajectory:circle",
+                    "omega",
+                    guard=guard,
+                )
             with gui.add_folder("Spline parameters") as f:
                 self.folders["spline"] = f
-                self.speed = gui.add_slider("Spline speed [m/s]", min=0.1, max=3.0, step=0.05, initial_value=1.0,
-                                            hint="knot times from chord lengths / speed (replaces given knot times)")
+                self.speed = gui.add_slider(
+                    "Spline speed [m/s]",
+                    min=0.1,
+                    max=3.0,
+                    step=0.05,
+                    initial_value=1.0,
+                    hint="knot times from chord lengths / speed (replaces given knot times)",
+                )
                 self.waypoint_text = gui.add_markdown("")
                 self.add_wp = gui.add_button("Add waypoint", icon=viser.Icon.PLUS)
                 self.remove_wp = gui.add_button("Remove last waypoint", icon=viser.Icon.MINUS)

@@ -23,8 +23,16 @@ from pathlib import Path
 import numpy as np
 
 from wmr_core import Scenario
-from wmr_core.kernel import MODE_TRACKING, N_STATE, STATUS_COMPLETED, STATUS_NOT_FINITE, STATUS_STEERING_LIMIT
-from wmr_core.kernel import FLUSH_BELOW, flush_tiny, run_closed_loop
+from wmr_core.kernel import (
+    FLUSH_BELOW,
+    MODE_TRACKING,
+    N_STATE,
+    STATUS_COMPLETED,
+    STATUS_NOT_FINITE,
+    STATUS_STEERING_LIMIT,
+    flush_tiny,
+    run_closed_loop,
+)
 from wmr_core.reduced import RC
 from wmr_core.simulation import initial_conditions
 
@@ -186,8 +194,19 @@ _NO_PLAN = np.empty((1, 6))  # tracking mode ignores the open-loop plan
 def run_numba(inputs: LoopInputs, out: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[int, int]:
     """The numba kernel on ``inputs``, recording into ``out``; returns ``(n_recorded, status)``."""
     n_recorded, status = run_closed_loop(
-        inputs.c_plant, inputs.c_ctrl, MODE_TRACKING, inputs.lam, inputs.k_s, inputs.eps, inputs.ref,
-        inputs.state0, _NO_PLAN, inputs.dt, inputs.n_sub, inputs.alpha_limit, *out,
+        inputs.c_plant,
+        inputs.c_ctrl,
+        MODE_TRACKING,
+        inputs.lam,
+        inputs.k_s,
+        inputs.eps,
+        inputs.ref,
+        inputs.state0,
+        _NO_PLAN,
+        inputs.dt,
+        inputs.n_sub,
+        inputs.alpha_limit,
+        *out,
     )
     return int(n_recorded), int(status)
 
@@ -195,7 +214,7 @@ def run_numba(inputs: LoopInputs, out: tuple[np.ndarray, np.ndarray, np.ndarray]
 _DOUBLES = ctypes.POINTER(ctypes.c_double)
 
 
-def _ptr(array: np.ndarray, rows: int, cols: int | None = None) -> "ctypes._Pointer":
+def _ptr(array: np.ndarray, rows: int, cols: int | None = None) -> ctypes._Pointer:
     # The C side indexes flat C-order memory: refuse anything else rather than read garbage.
     shape = (rows,) if cols is None else (rows, cols)
     if array.dtype != np.float64 or not array.flags.c_contiguous or array.shape != shape:
@@ -211,9 +230,22 @@ class CReferenceLoop:
         fn = self._lib.wmr_run_tracking
         fn.restype = ctypes.c_long
         fn.argtypes = [
-            _DOUBLES, _DOUBLES, ctypes.c_double, ctypes.c_double, ctypes.c_double,
-            _DOUBLES, _DOUBLES, ctypes.c_double, ctypes.c_long, ctypes.c_double, ctypes.c_double,
-            ctypes.c_long, _DOUBLES, _DOUBLES, _DOUBLES, ctypes.POINTER(ctypes.c_int),
+            _DOUBLES,
+            _DOUBLES,
+            ctypes.c_double,
+            ctypes.c_double,
+            ctypes.c_double,
+            _DOUBLES,
+            _DOUBLES,
+            ctypes.c_double,
+            ctypes.c_long,
+            ctypes.c_double,
+            ctypes.c_double,
+            ctypes.c_long,
+            _DOUBLES,
+            _DOUBLES,
+            _DOUBLES,
+            ctypes.POINTER(ctypes.c_int),
         ]
         self._fn = fn
         # The C enums must match the Python layout they mirror.
@@ -227,10 +259,22 @@ class CReferenceLoop:
         rows = inputs.n + 1
         out_state, out_tau, out_nu_dot = out
         n_recorded = self._fn(
-            _ptr(inputs.c_plant, len(RC)), _ptr(inputs.c_ctrl, len(RC)), inputs.lam, inputs.k_s, inputs.eps,
-            _ptr(inputs.ref.reshape(-1), 4 * rows * 2), _ptr(inputs.state0, N_STATE), inputs.dt, inputs.n_sub,
-            inputs.alpha_limit, FLUSH_BELOW, inputs.n, _ptr(out_state, rows, N_STATE), _ptr(out_tau, rows, 2),
-            _ptr(out_nu_dot, rows, 2), ctypes.byref(self._status),
+            _ptr(inputs.c_plant, len(RC)),
+            _ptr(inputs.c_ctrl, len(RC)),
+            inputs.lam,
+            inputs.k_s,
+            inputs.eps,
+            _ptr(inputs.ref.reshape(-1), 4 * rows * 2),
+            _ptr(inputs.state0, N_STATE),
+            inputs.dt,
+            inputs.n_sub,
+            inputs.alpha_limit,
+            FLUSH_BELOW,
+            inputs.n,
+            _ptr(out_state, rows, N_STATE),
+            _ptr(out_tau, rows, 2),
+            _ptr(out_nu_dot, rows, 2),
+            ctypes.byref(self._status),
         )
         status = self._status.value
         if status not in self._known:
