@@ -426,6 +426,15 @@ def test_derived_series_are_computed_once_per_result():
     assert r.multipliers is r.multipliers and r.q is r.q
 
 
+def test_a_lean_result_drops_the_cached_series_but_derives_the_same_values():
+    r = run("circle", 2.0)
+    cached = r.multipliers
+    lean = r.lean()
+    assert "multipliers" in vars(r) and "multipliers" not in vars(lean)  # the cache stayed behind
+    assert lean.state is r.state and lean.scenario is r.scenario  # the records are shared, not copied
+    assert lean.multipliers is not cached and lean.multipliers == pytest.approx(cached, rel=0, abs=0)
+
+
 def test_the_same_source_runs_uncompiled():
     """NUMBA_DISABLE_JIT=1 runs the kernel as plain Python (debugging, coverage): same numbers."""
     import json

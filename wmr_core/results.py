@@ -206,6 +206,13 @@ class SimulationResult:
             reference=self.reference[:, idx],
         )
 
+    def lean(self) -> SimulationResult:
+        """The same run without its cached derived series (recomputed on demand, e.g. for an export).
+
+        A holder that keeps a run for long (a session of the lab) keeps only the recorded arrays.
+        """
+        return dataclasses.replace(self)  # a fresh instance: the cache lives in the old one's __dict__
+
     # ---- summary ----------------------------------------------------------------------------
     def summary(self) -> dict:
         """Final and peak tracking error, peak torques, and how the run ended.
