@@ -192,7 +192,7 @@ class Session:
         self._playback_thread = threading.Thread(target=self._playback_loop, name=f"wmr-play-{self.id}", daemon=True)
 
         if pool is not None:  # the server's shared pool
-            self.worker = pool.queue(self._run_job, self._job_crashed, name=f"wmr-sim-{self.id}")
+            self.worker = pool.slot(self._run_job, self._job_crashed, name=f"wmr-sim-{self.id}")
         else:  # a dedicated thread
             self.worker = LatestWinsWorker(self._run_job, self._job_crashed, name=f"wmr-sim-{self.id}")
         self._playback_thread.start()

@@ -3,8 +3,8 @@
 While a job runs, new submissions replace the pending one (the replaced job is counted as
 ``dropped`` and never runs), so a dragged slider never builds a queue of stale simulations.
 
-``SimPool`` + ``PoolQueue``: the server's shared, bounded pool (one thread per core by default)
-serving every session's latest-wins slot in turn. The ready list holds each session at most once
+``SimPool`` + ``SessionSlot``: the server's shared, bounded pool (one thread per core by default)
+serving every session's latest-wins slot (one pending job at most) in turn. The ready list holds each session at most once
 (so it is bounded by the number of sessions), sessions are served first come first served and a
 session that submits again while running goes to the back, and a session never runs two jobs at
 once (its runs are published in order). A session's newest request always runs eventually: a
@@ -22,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["LatestWinsWorker", "PoolQueue", "SimPool", "WorkerStats"]
+__all__ = ["LatestWinsWorker", "SessionSlot", "SimPool", "WorkerStats"]
 
 log = logging.getLogger(__name__)
 
@@ -36,7 +36,11 @@ class WorkerStats:
     dropped: int = 0  # replaced while pending: stale, never computed
 
 
-def _call(handler, on_error, job) -> bool:
+Handler = Callable[[Any], None]
+ErrorHandler = Callable[[Any, BaseException], None]
+
+
+def _call(handler: Handler, on_error: ErrorHandler | None, job: Any) -> bool:
     """Run one job; an exception goes to ``on_error`` (and the log), never lost. True if it ran."""
     try:
         handler(job)
@@ -51,10 +55,13 @@ def _call(handler, on_error, job) -> bool:
         return False
 
 
-class PoolQueue:
-    """One session's latest-wins slot in a :class:`SimPool` (same interface as LatestWinsWorker)."""
+class SessionSlot:
+    """One session's latest-wins slot in a :class:`SimPool`: holds at most one pending job.
 
-    def __init__(self, pool: SimPool, handler, on_error=None, name: str = "") -> None:
+    A job submitted while another is pending replaces it (counted in ``stats.dropped``).
+    """
+
+    def __init__(self, pool: SimPool, handler: Handler, on_error: ErrorHandler | None = None, name: str = "") -> None:
         self._pool = pool
         self._cond = pool._cond
         self._handler = handler
@@ -68,6 +75,7 @@ class PoolQueue:
         self.stats = WorkerStats()
 
     def submit(self, job: Any) -> None:
+        """Make ``job`` the pending one (replacing any other) and queue the slot for a thread."""
         with self._cond:
             if self._stopped or self._pool._stopped:
                 return
@@ -81,15 +89,8 @@ class PoolQueue:
                 self._pool._ready.append(self)
             self._cond.notify_all()
 
-    def has_pending(self) -> bool:
-        with self._cond:
-            return self._has_pending
-
-    def idle(self) -> bool:
-        with self._cond:
-            return not self._has_pending and not self._busy
-
     def wait_idle(self, timeout: float | None = None) -> bool:
+        """Wait until no job is pending or running (or the slot stopped); False on timeout."""
         with self._cond:
             return self._cond.wait_for(lambda: self._stopped or (not self._has_pending and not self._busy), timeout)
 
@@ -122,26 +123,30 @@ class SimPool:
     def __init__(self, size: int | None = None, name: str = "wmr-pool") -> None:
         self.size = max(1, int(size or os.cpu_count() or 2))
         self._cond = threading.Condition()
-        self._ready: deque[PoolQueue] = deque()
+        self._ready: deque[SessionSlot] = deque()
         self._stopped = False
         self.busy = 0
         self._threads = [threading.Thread(target=self._loop, name=f"{name}-{i}", daemon=True) for i in range(self.size)]
         for t in self._threads:
             t.start()
 
-    def queue(self, handler, on_error=None, name: str = "") -> PoolQueue:
-        return PoolQueue(self, handler, on_error, name)
+    def slot(self, handler: Handler, on_error: ErrorHandler | None = None, name: str = "") -> SessionSlot:
+        """A new session's latest-wins slot served by this pool's threads."""
+        return SessionSlot(self, handler, on_error, name)
 
     @property
     def ready_len(self) -> int:
+        """Slots waiting for a thread (each at most once)."""
         with self._cond:
             return len(self._ready)
 
     @property
     def threads_alive(self) -> int:
+        """The pool's threads still running (all of them until :meth:`stop`)."""
         return sum(1 for t in self._threads if t.is_alive())
 
     def stop(self, timeout: float = 5.0) -> None:
+        """End the threads once their running jobs return; pending jobs never run."""
         with self._cond:
             self._stopped = True
             for q in self._ready:
@@ -182,7 +187,7 @@ class SimPool:
             del q  # an idle thread must not keep the last session alive (it holds its handler)
 
 
-class LatestWinsWorker(PoolQueue):
+class LatestWinsWorker(SessionSlot):
     """Run ``handler(job)`` on a dedicated thread, newest job first, stale ones dropped.
 
     One session's slot on a pool of its own with one thread (``--workers 0``, tests, tools), so
@@ -192,8 +197,8 @@ class LatestWinsWorker(PoolQueue):
 
     def __init__(
         self,
-        handler: Callable[[Any], None],
-        on_error: Callable[[Any, BaseException], None] | None = None,
+        handler: Handler,
+        on_error: ErrorHandler | None = None,
         name: str = "wmr-worker",
     ) -> None:
         super().__init__(SimPool(1, name=name), handler, on_error, name)

@@ -285,7 +285,7 @@ def test_pool_serves_sessions_in_turn_newest_wins_bounded():
 
         return handler
 
-    queues = [pool.queue(handler_for(i)) for i in range(6)]
+    queues = [pool.slot(handler_for(i)) for i in range(6)]
     try:
         for k in range(50):  # every session floods its slot while the pool is blocked
             for q in queues:
