@@ -9,12 +9,16 @@ import threading
 import time
 import weakref
 from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import viser
 
-from .memory import Trimmer, freeze_startup_objects
 from .session import Session
+from .trimmer import Trimmer, freeze_startup_objects
 from .worker import SimPool
+
+if TYPE_CHECKING:
+    from wmr_core import Scenario, SimulationResult
 
 __all__ = ["LabServer"]
 
@@ -25,16 +29,18 @@ class LabServer:
     """The lab on one port. ``scenario``: what a new session starts with (default: Scenario()).
 
     The default scenario is simulated once here (compiling the kernel) and handed to every new
-    session, so a tab shows a run immediately.
+    session, so a tab shows a run immediately. A server re-simulates on every slider event, so it
+    opts in to keeping freed memory for reuse (:func:`wmr_core.memory.keep_freed_memory`): the
+    library itself never changes its host process's allocator.
     """
 
     def __init__(
         self,
         host: str = "127.0.0.1",
         port: int = 8080,
-        scenario=None,
+        scenario: Scenario | None = None,
         *,
-        simulate_fn: Callable | None = None,
+        simulate_fn: Callable[[Scenario], SimulationResult] | None = None,
         warm_up: bool = True,
         verbose: bool = False,
         workers: int | None = None,
@@ -42,8 +48,10 @@ class LabServer:
         """``workers``: simulation threads shared by all sessions (default: one per core);
         0 gives every session its own thread instead."""
         import wmr_core
+        import wmr_core.memory
         from wmr_core import Scenario
 
+        wmr_core.memory.keep_freed_memory()  # before the first run, which then reuses its pages
         if simulate_fn is None:
             simulate_fn = wmr_core.simulate
         self.simulate_fn = simulate_fn
@@ -65,7 +73,7 @@ class LabServer:
         self._stats_stop = threading.Event()
         self._stats_thread: threading.Thread | None = None
         self.pool = SimPool(workers) if workers != 0 else None
-        self.trimmer = Trimmer()  # frees closed sessions and returns freed heap to the OS (app/memory.py)
+        self.trimmer = Trimmer()  # frees closed sessions and returns freed heap to the OS
         self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         self.server.gui.configure_theme(
             titlebar_content=None,
@@ -75,7 +83,7 @@ class LabServer:
         )
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
-        self.frozen_objects = freeze_startup_objects()  # keeps the Trimmer's gc passes short
+        freeze_startup_objects()  # keeps the Trimmer's gc passes short
 
     # -- clients --------------------------------------------------------------------------
     def _on_connect(self, client: viser.ClientHandle) -> None:
@@ -151,7 +159,7 @@ class LabServer:
         raise TimeoutError(f"expected {count} sessions, have {len(self.sessions)}")
 
     # -- counts ---------------------------------------------------------------------------
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, Any]:
         """Server-side counts for tools (load, soak) and operators; cheap, thread-safe.
 
         ``runs`` / ``stale_dropped`` / ``failed_runs`` are totals over the server's life (open
@@ -167,7 +175,6 @@ class LabServer:
         runs_open = sum(s.run_count for s in sessions)
         dropped_open = sum(s.stale_dropped for s in sessions)
         failed_open = sum(s.failed_runs for s in sessions)
-        lat = [s.last_latency_s for s in sessions if s.last_latency_s is not None]
         nodes = sum(s.node_count() for s in sessions)
         out = {
             "t": time.time(),
@@ -178,8 +185,7 @@ class LabServer:
             "sessions_pending_close": gone,
             "session_objects": len(self._session_objects),  # back to 0 once closed ones are freed
             "viser_clients": len(self.server.get_clients()),
-            "scene_nodes": nodes,
-            "session_nodes": nodes,  # the same count under the name the soak and load scripts read
+            "scene_nodes": nodes,  # the open sessions' own scene nodes (the shared ones are not counted)
             "threads": len(names),
             "pool_size": self.pool.size if self.pool is not None else 0,
             "pool_threads_alive": self.pool.threads_alive if self.pool is not None else 0,
@@ -194,7 +200,6 @@ class LabServer:
             "failed_runs": failed_open + closed["failed_runs"],
             "runs_open": runs_open,
             "stale_dropped_open": dropped_open,
-            "last_latency_ms_max": round(1e3 * max(lat), 1) if lat else None,
         }
         return out
 

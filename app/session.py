@@ -462,7 +462,7 @@ class Session:
             except Exception:
                 log.debug("scene cleanup for %s failed", self.id, exc_info=True)
             # Handles and session refer to each other, so the session itself waits for the
-            # cyclic collector (app/memory.py); its run need not wait with it.
+            # cyclic collector (app/trimmer.py); its run need not wait with it.
             self.current = None
 
     @property

@@ -1,5 +1,5 @@
 """A client that leaves takes its memory with it: the session drops its run on close, no pool
-thread keeps it alive, and app.memory.release() frees the rest (real LabServer, real websocket
+thread keeps it alive, and app.trimmer.release() frees the rest (real LabServer, real websocket
 clients). The soak (tests/test_soak_short.py, scripts/soak.py) measures the same over time."""
 
 from __future__ import annotations
@@ -9,7 +9,8 @@ import weakref
 
 import pytest
 
-from app.memory import release
+import wmr_core.memory
+from app.trimmer import release
 from bench.viser_ws import ViserClient, parse_run_marker
 from tests.app_fakes import FakeSimulate
 from tests.helpers import wait_for
@@ -47,3 +48,13 @@ def test_a_client_that_left_is_freed_with_its_run(make_lab):
     release()
     assert [session() is None for session, _ in refs] == [True, True, True]
     assert lab.stats()["session_objects"] == 0
+
+
+def test_the_lab_server_opts_in_to_keeping_freed_memory(make_lab, monkeypatch):
+    # The library leaves its host's allocator alone; the server asks for the setting itself,
+    # with or without the warm-up.
+    calls: list[tuple] = []
+    real = wmr_core.memory.keep_freed_memory
+    monkeypatch.setattr(wmr_core.memory, "keep_freed_memory", lambda *a, **k: calls.append(a) or real(*a, **k))
+    make_lab(simulate_fn=FakeSimulate(), warm_up=False)
+    assert calls, "LabServer did not call wmr_core.memory.keep_freed_memory()"

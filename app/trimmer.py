@@ -1,4 +1,4 @@
-"""Hand the memory of closed sessions and finished runs back to the operating system.
+"""The periodic trimmer: hand the memory of closed sessions and finished runs back to the OS.
 
 Two things keep memory that is no longer used:
 
@@ -9,10 +9,10 @@ Two things keep memory that is no longer used:
   its run) had piled up: a sawtooth of tens of MB. So :func:`release` runs the collector first.
   The server freezes its start-up objects (:func:`freeze_startup_objects`), which makes a full
   pass cheap: 2 ms with seven live sessions, against 100 ms unfrozen (measured, 2-core VM).
-* **glibc's heaps.** ``wmr_core.warm_up()`` asks glibc to keep freed heap for reuse (a run is
-  ~1.9 ms faster without fresh page faults; see ``wmr_core.memory``). In a long-running server
-  with many threads every malloc arena keeps its own high-water mark, so :func:`release` then
-  calls ``malloc_trim`` (a no-op outside glibc).
+* **glibc's heaps.** The lab server opts in to keeping freed heap for reuse
+  (:func:`wmr_core.memory.keep_freed_memory`: a run is ~1.9 ms faster without fresh page
+  faults). In a long-running server with many threads every malloc arena keeps its own
+  high-water mark, so :func:`release` then calls ``malloc_trim`` (a no-op outside glibc).
 
 The :class:`Trimmer` releases every few seconds and after a session closes (throttled), so a run
 pays at most one round of page faults per interval.
