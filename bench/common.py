@@ -40,8 +40,6 @@ TARGETS: dict[str, list[str]] = {
         "--stats-file",
         "{stats}",
     ],
-    # The stand-in used to develop these tools (bench/mini_app.py).
-    "mini": [sys.executable, "-m", "bench.mini_app", "--port", "{port}", "--stats-file", "{stats}"],
 }
 
 
@@ -343,7 +341,7 @@ def distinct_values(
     return sets
 
 
-def values_match(marker_value: float, sent: float, el: Any = None) -> bool:
+def values_match(marker_value: float, sent: float) -> bool:
     """The marker prints λ with ``:g`` (6 significant digits)."""
     return abs(marker_value - sent) <= 5e-6 * max(1.0, abs(sent))
 
@@ -373,7 +371,7 @@ def finish(
 
 
 def fmt_pcts(s: dict[str, float]) -> str:
-    def f(x: float) -> str:
+    def f(x: float | None) -> str:
         return "nan" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.1f}"
 
     return (

@@ -18,9 +18,13 @@ import signal
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from app.server import LabServer
 
 
-def snapshot(lab, closed_stats: dict | None = None) -> dict:
+def snapshot(lab: LabServer) -> dict[str, Any]:
     """The lab's own counts (``LabServer.stats()``, the supported hook) plus the sizes of
     viser's message buffers, which only viser's internals can tell."""
     out = lab.stats()
@@ -37,7 +41,7 @@ def snapshot(lab, closed_stats: dict | None = None) -> dict:
     return out
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=8080)
@@ -54,12 +58,11 @@ def main(argv=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     tmp = a.stats_file + ".tmp"
-    closed: dict = {}
     try:
         while not stop.wait(a.interval):
             try:
-                snap = snapshot(lab, closed)
-            except Exception as exc:  # noqa: BLE001
+                snap = snapshot(lab)
+            except Exception as exc:  # noqa: BLE001 - the counts file says what failed; the lab keeps serving
                 snap = {"t": time.perf_counter(), "error": repr(exc)}
             with open(tmp, "w") as f:
                 json.dump(snap, f)

@@ -8,7 +8,6 @@ carries the ``Run`` marker ``#<n> λ=<value>`` for that value (the app updates
 the marker after every other scene and plot message of the run).
 
     python -m bench.latency                 # the real lab, 100 changes
-    python -m bench.latency --target mini   # the stand-in app
     python -m bench.latency --url ws://127.0.0.1:8080 --server-pid 1234
 
 Targets: p50 <= 50 ms, p95 <= 100 ms.  Exit status 0 when met.
@@ -78,13 +77,13 @@ async def measure(
         bytes_per_run: list[int] = []
         types_per_run: collections.Counter = collections.Counter()
         timeouts = 0
-        last_n = parse_run_marker(c.value(run_label))
-        last_n = last_n[0] if last_n else -1
+        start = parse_run_marker(c.value(run_label))
+        last_n = start[0] if start else -1
         for i, v in enumerate(vals):
 
-            def matches(text: Any, v: float = v) -> bool:
+            def matches(text: Any, v: float = v, after: int = last_n) -> bool:
                 p = parse_run_marker(text)
-                return p is not None and p[0] > last_n and values_match(p[1], v, slider)
+                return p is not None and p[0] > after and values_match(p[1], v)
 
             t0 = await c.set_value(slider.uuid, v)
             try:
@@ -92,7 +91,9 @@ async def measure(
             except TimeoutError:
                 timeouts += 1
                 continue
-            last_n = parse_run_marker(ev.value)[0]
+            marker = parse_run_marker(ev.value)
+            assert marker is not None  # matches() accepted it
+            last_n = marker[0]
             if i >= warmup:
                 lat.append(ev.t - t0)
                 fr = [f for f in c.frames if t0 <= f.t_arrival <= ev.t]

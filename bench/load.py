@@ -403,7 +403,7 @@ def main(argv: list[str] | None = None) -> int:
         ("load generator", f"CPU {r['gen_cpu']:.0f}%, loop lag p99 {s['lag_p99_ms']:.1f} max {s['lag_max_ms']:.1f} ms"),
     ]
     if stats0 is not None or stats_end is not None:
-        keys = ("sessions", "threads", "session_nodes", "broadcast_buffer_msgs", "stale_dropped", "runs")
+        keys = ("sessions", "threads", "scene_nodes", "broadcast_buffer_msgs", "stale_dropped", "runs")
         rows.append(("server counts before", json.dumps({k: (stats0 or {}).get(k) for k in keys})))
         rows.append(("server counts after", json.dumps({k: (stats_end or {}).get(k) for k in keys})))
     if s["errors"]:

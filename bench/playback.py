@@ -10,7 +10,6 @@ vehicle-root pose updates, inter-arrival jitter and bytes per frame, then
 presses the button again (Pause).
 
     python -m bench.playback               # the real lab, 5 s
-    python -m bench.playback --target mini
 
 Targets ("pose updates streamed at 60 frames per second with a small,
 constant message size"): pose frames/s >= 54 (90 % of 60), median bytes per
@@ -72,7 +71,7 @@ async def measure(url: str, seconds: float, settle: float, root: str) -> dict[st
         def on_frame(info, messages) -> None:
             n_pose = 0
             root_pose = False
-            other = collections.Counter()
+            other: collections.Counter[str] = collections.Counter()
             for m in messages:
                 t = m.get("type")
                 if t in POSE_TYPES or (
@@ -113,7 +112,7 @@ async def measure(url: str, seconds: float, settle: float, root: str) -> dict[st
         pose = [r for r in win if r["n_pose"]]
         gaps = [b["t"] - a["t"] for a, b in zip(pose, pose[1:])]
         sizes = [r["bytes"] for r in pose]
-        other = collections.Counter()
+        other: collections.Counter[str] = collections.Counter()
         for r in pose:
             other.update(r["other"])
         after = [r for r in records if r["t"] > t_end + 0.3 and r["n_pose"]]

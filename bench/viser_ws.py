@@ -62,12 +62,12 @@ try:  # Used only to derive message-type sets and the protocol version.
 
     VISER_VERSION: str = viser.__version__
 
-    def _subclass_names(cls: type) -> frozenset:
-        out = set()
-        stack = [cls]
+    def _subclass_names(cls: type) -> frozenset[str]:
+        out: set[str] = set()
+        stack: list[type] = [cls]
         while stack:
-            c = stack.pop()
-            for s in c.__subclasses__():
+            subclasses: list[type] = stack.pop().__subclasses__()
+            for s in subclasses:
                 if not s.__name__.startswith("_"):
                     out.add(s.__name__)
                 stack.append(s)
@@ -75,7 +75,7 @@ try:  # Used only to derive message-type sets and the protocol version.
 
     SCENE_CREATE_TYPES = _subclass_names(_vm._CreateSceneNodeMessage)
     GUI_CREATE_TYPES = _subclass_names(_vm._CreateGuiComponentMessage)
-except Exception:  # pragma: no cover - the lab always has viser installed
+except (ImportError, AttributeError):  # pragma: no cover - the lab always has viser (and these internals)
     VISER_VERSION = "1.1.1"
     SCENE_CREATE_TYPES = frozenset()
     GUI_CREATE_TYPES = frozenset()
@@ -458,7 +458,7 @@ class ViserClient:
 
     async def wait_for_gui(self, label: str, timeout: float = 10.0, *, type: str | None = None) -> GuiElement:
         return await self.wait_until(
-            lambda: (self.find(label, type=type) or [None])[0],
+            lambda: next(iter(self.find(label, type=type)), None),
             timeout=timeout,
             what=f"GUI element {label!r}",
         )
@@ -475,7 +475,7 @@ class ViserClient:
             el = found[0]
             try:
                 ok = pred(el.value)
-            except Exception:
+            except Exception:  # noqa: BLE001 - a value the predicate cannot read yet is "not yet"
                 ok = False
             if ok:
                 return ValueEvent(el.t_updated, el.value, self.n_frames)
@@ -491,7 +491,7 @@ class ViserClient:
                 continue
             try:
                 r = w.pred()
-            except Exception as e:  # a broken predicate fails its waiter
+            except Exception as e:  # noqa: BLE001 - a broken predicate fails its own waiter, not the reader
                 w.fut.set_exception(e)
                 continue
             if r:
@@ -518,7 +518,7 @@ class ViserClient:
         except asyncio.CancelledError:
             self.close_reason = self.close_reason or "cancelled"
             raise
-        except BaseException as e:  # decoding bug: remember it, stop reading
+        except Exception as e:  # noqa: BLE001 - a decoding bug: remember it, stop reading, fail the waiters
             self.error = e
             self.close_reason = f"error: {e!r}"
         finally:
@@ -569,9 +569,10 @@ class ViserClient:
             if "value" in m:
                 self._value_event(el, t, idx)
         elif typ == "GuiUpdateMessage":
-            el = self.gui.get(m.get("uuid"))
-            if el is None:
+            found = self.gui.get(str(m.get("uuid")))
+            if found is None:
                 return
+            el = found
             updates = m.get("updates") or {}
             for k, v in updates.items():
                 if k == "value":
@@ -585,7 +586,7 @@ class ViserClient:
             if "value" in updates:
                 self._value_event(el, t, idx)
         elif typ == "GuiRemoveMessage":
-            self.gui.pop(m.get("uuid"), None)
+            self.gui.pop(str(m.get("uuid")), None)
         elif typ == "ResetGuiMessage":
             self.gui.clear()
         elif typ in SCENE_CREATE_TYPES:
@@ -595,7 +596,7 @@ class ViserClient:
                 "t": t,
             }
         elif typ == "RemoveSceneNodeMessage":
-            self.scene.pop((m.get("owner", ""), m.get("name")), None)
+            self.scene.pop((str(m.get("owner", "")), str(m.get("name"))), None)
         elif typ == "ReplayDoneMessage":
             if not self.replay_done:
                 self.replay_done = True

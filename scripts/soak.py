@@ -37,6 +37,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import functools
 import json
 import math
 import random
@@ -53,6 +54,7 @@ from bench.common import (
     finish,
     fmt_pcts,
     server_under_test,
+    values_match,
 )
 from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms
 
@@ -83,6 +85,12 @@ async def probe(url: str, timeout: float = 60.0) -> dict[str, Any]:
         }
     finally:
         await c.close()
+
+
+def _is_marker_of(text: Any, *, v: float, after: int) -> bool:
+    """``text`` is a ``Run`` marker newer than run ``after`` for the value ``v`` (printed with ``:g``)."""
+    p = parse_run_marker(text)
+    return p is not None and p[0] > after and values_match(p[1], v)
 
 
 class Steady:
@@ -137,11 +145,7 @@ class Steady:
                 self.changes += 1
                 try:
                     ev = await c.wait_for_value(
-                        "Run",
-                        lambda s, v=v: (
-                            lambda p: p is not None and p[0] > last_n and abs(p[1] - v) < 5e-6 * max(1, abs(v))
-                        )(parse_run_marker(s)),
-                        timeout=self.marker_timeout,
+                        "Run", functools.partial(_is_marker_of, v=v, after=last_n), timeout=self.marker_timeout
                     )
                     self.lat.append(ev.t - t0)
                     self.lat_t.append(t0)
@@ -350,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
         ok_sessions = (
             es.get("sessions") == 0
             and es.get("viser_clients") == 0
-            and es.get("session_nodes", 0) == 0
+            and es.get("scene_nodes", 0) == 0
             and es.get("session_objects", 0) == 0
         )
         if bs is not None and "broadcast_buffer_msgs" in bs:
@@ -368,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
         "threads",
         "sim_threads",
         "play_threads",
-        "session_nodes",
+        "scene_nodes",
         "broadcast_buffer_msgs",
     )
     rows = [

@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from app.session import run_marker
-from bench.viser_ws import ViserClient, decode_frame, parse_run_marker, summarize_ms
+from bench.viser_ws import ProtocolError, ViserClient, decode_frame, parse_run_marker, summarize_ms
 from tests.helpers import wait_for
 
 
@@ -219,7 +219,7 @@ def test_parse_run_marker_and_frame_guards():
     assert parse_run_marker("#3 λ=1e-05 extra") == (3, 1e-05)
     assert parse_run_marker("") is None and parse_run_marker("#x λ=1") is None
     assert parse_run_marker(None) is None
-    with pytest.raises(Exception):
+    with pytest.raises(ProtocolError, match="shorter than its header"):
         decode_frame(b"\x00" * 8)
 
 
