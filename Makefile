@@ -1,6 +1,7 @@
 # The README's two set-up commands:
 #   make run                 # creates .venv, installs the lab, starts it on its default scenario
-#   make test                # installs the test extras (and Debian's chromium), runs the checks and the suite
+#   make test                # installs the test extras (and Debian's chromium), runs `make check` and the suite
+# `make check` alone runs the lint, format and type checks.
 # Pass options through ARGS:  make run ARGS="--port 9000"   make test ARGS="-q tests/test_params.py"
 #
 # Why a virtual environment: current distributions (Debian 12, Ubuntu 23.04+, Fedora 38+) refuse
@@ -28,9 +29,12 @@ run: $(VENV)/.installed
 test: $(VENV)/.installed-test $(CHROMIUM) check
 	NUMBA_CACHE_DIR="$${NUMBA_CACHE_DIR:-$(CURDIR)/.numba_cache}" $(PY) -m pytest $(ARGS)
 
-# The static checks that `make test` runs before the suite. The lint and type checks go here.
+# The static checks that `make test` (and so CI) runs before the suite: ruff's lint and format
+# checks and mypy, all configured in pyproject.toml ([tool.ruff], [tool.mypy]).
 check: $(VENV)/.installed-test
-	@:
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	$(PY) -m mypy
 
 $(PY):
 	$(PYTHON) -m venv $(VENV) || { rm -rf $(VENV); \

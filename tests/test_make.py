@@ -99,3 +99,27 @@ def test_run_starts_the_lab_from_the_venv_and_passes_args(tmp_path):
     dry = _make(tmp_path, "-n", "run", "ARGS=--port 9000")
     assert dry.returncode == 0, dry.stderr
     assert dry.stdout.split() == [".venv/bin/wmr-lab", "--port", "9000"]  # installed: no pip
+
+
+@needs_make
+def test_test_runs_the_lint_format_and_type_checks_before_the_suite(tmp_path):
+    tomllib = pytest.importorskip("tomllib")
+    (tmp_path / "Makefile").write_text(MAKEFILE)
+    (tmp_path / "pyproject.toml").write_text("")
+    venv = tmp_path / ".venv"
+    (venv / "bin").mkdir(parents=True)
+    for name in ("bin/python", ".build-backend", ".installed", ".installed-test"):
+        (venv / name).touch()
+    dry = _make(tmp_path, "-n", "test", "CHROMIUM=/bin/sh")  # an existing file: no browser install
+    assert dry.returncode == 0, dry.stderr
+    lines = dry.stdout.splitlines()
+    checks = [
+        ".venv/bin/python -m ruff check .",
+        ".venv/bin/python -m ruff format --check .",
+        ".venv/bin/python -m mypy",
+    ]
+    assert [line for line in lines if line in checks] == checks
+    assert lines.index(checks[-1]) < next(i for i, line in enumerate(lines) if "-m pytest" in line)
+    # The checkers are in the test extras, which make installs for `make check`.
+    extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]["test"]
+    assert {re.split(r"[<>=]", e)[0] for e in extras} >= {"ruff", "mypy"}
