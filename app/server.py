@@ -101,7 +101,7 @@ class LabServer:
                 client.add_notification(
                     "Internal error", "The lab could not start this session; see the server log.", color="red"
                 )
-            except Exception:  # noqa: BLE001
+            except Exception:  # noqa: BLE001 - the client may be gone already; the log has the cause
                 pass
             with self._lock:
                 self._gone.discard(client.client_id)

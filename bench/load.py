@@ -177,7 +177,7 @@ class SessionDriver:
             self.status.append("pending")
             try:
                 self.t_send[k] = await c.set_value(slider.uuid, self.values[k])
-            except Exception as e:  # noqa: BLE001
+            except Exception as e:  # noqa: BLE001 - counted as this change's error in the report
                 self.errors.append(repr(e))
                 self.status[k] = "error"
                 return
@@ -249,7 +249,7 @@ async def run_load(
         async with sem:
             try:
                 await d.connect(connect_timeout)
-            except Exception as e:  # noqa: BLE001
+            except Exception as e:  # noqa: BLE001 - a failed connect is this session's error in the report
                 d.errors.append(f"connect: {e!r}")
 
     await asyncio.gather(*(connect(d) for d in drivers))

@@ -127,7 +127,7 @@ class Steady:
             c = ViserClient(self.url, name=f"steady{self.idx}", replay_timeout=60, keep_frames=500)
             c.add_listener(self.on_value)
             await c.connect()
-        except Exception as e:  # noqa: BLE001
+        except Exception as e:  # noqa: BLE001 - a failed connect is this client's error in the report
             self.errors.append(f"connect: {e!r}")
             return
         try:
@@ -153,7 +153,7 @@ class Steady:
                     self.stalls += 1
                 with contextlib.suppress(asyncio.TimeoutError):
                     await asyncio.wait_for(stop.wait(), timeout=self.interval)
-        except Exception as e:  # noqa: BLE001
+        except Exception as e:  # noqa: BLE001 - reported as this client's error; the soak fails on it
             self.errors.append(repr(e))
         finally:
             await c.close()
@@ -189,7 +189,7 @@ async def churn(
             else:
                 await c.close()
             counts[mode] = counts.get(mode, 0) + 1
-        except Exception as e:  # noqa: BLE001
+        except Exception as e:  # noqa: BLE001 - reported as a churn error; the soak fails on it
             errors.append(f"{mode}: {e!r}")
             await c.close()
         with contextlib.suppress(asyncio.TimeoutError):
