@@ -11,6 +11,7 @@ from .params import PaperModelError, VehicleParams
 from .results import SimulationResult
 from .scenario import ControllerConfig, InitialError, Scenario
 from .simulation import simulate, warm_up
+from .sweep import sweep
 from .trajectories import CircleTrajectory, LineTrajectory, ReferenceInvalid, SplineTrajectory
 
 __all__ = [
@@ -31,4 +32,5 @@ __all__ = [
     "SimulationResult",
     "simulate",
     "warm_up",
+    "sweep",
 ]
