@@ -20,7 +20,7 @@ import pytest
 from tests.helpers import wait_for
 from wmr_core import Scenario, describe_error, simulate
 from wmr_core.errors import ScenarioError
-from wmr_core.sweep import METRICS, Metric, SweepDefinition, ideal_settling_lambda_t, start_sweep, sweep
+from wmr_core.sweep import METRICS, Metric, SweepDefinition, engines, ideal_settling_lambda_t, start_sweep, sweep
 from wmr_core.sweep.definition import point_data
 
 SHORT = Scenario(duration=1.0)
@@ -73,7 +73,7 @@ def test_invalid_point_and_failed_run_are_rows_with_reasons() -> None:
     assert by_point[(2.0, 1.55)]["status"] == "completed" and by_point[(2.0, 1.55)]["reason"] == ""
     for limit in (1.55, 0.01):
         invalid = by_point[(-1.0, limit)]
-        assert invalid["status"] == "invalid" and "controller.lam" in invalid["reason"]
+        assert invalid["status"] == "invalid" and "controller." in invalid["reason"] and "lam" in invalid["reason"]
         assert math.isnan(invalid["peak_error"])
     stopped = by_point[(2.0, 0.01)]  # the circle needs more steering than 0.01 rad
     assert stopped["status"] == "steering_limit" and "steering limit" in stopped["reason"]
@@ -96,7 +96,7 @@ def test_invalid_point_and_failed_run_are_rows_with_reasons() -> None:
 )
 def test_malformed_definition_refused_before_running(grid_or_samples: dict, field: str, monkeypatch) -> None:
     ran = []
-    monkeypatch.setattr("wmr_core.sweep.engines.simulate", lambda s: ran.append(s))
+    monkeypatch.setattr(engines, "simulate", lambda s: ran.append(s))
     with pytest.raises((ScenarioError, ValueError)) as exc:
         sweep(SHORT, grid_or_samples)
     line = _refusal(exc)
@@ -118,7 +118,7 @@ def test_seeded_samples_are_reproducible_and_follow_their_distributions() -> Non
         "fields": {
             "payload": {"kind": "uniform", "low": 0.0, "high": 10.0},
             "initial.lateral": {"kind": "normal", "mean": 0.3, "std": 0.05},
-            "plant_model": {"kind": "choice", "values": ["paper", "exact"]},
+            "initial.steering_rate": {"kind": "choice", "values": ["reference", "consistent"]},
         },
     }
     a = SweepDefinition(samples=samples)
@@ -130,7 +130,7 @@ def test_seeded_samples_are_reproducible_and_follow_their_distributions() -> Non
     lateral = np.array([v["initial.lateral"] for _, v in pa])
     assert payload.min() >= 0 and payload.max() < 10 and abs(payload.mean() - 5) < 0.6
     assert abs(lateral.mean() - 0.3) < 0.01 and abs(lateral.std() - 0.05) < 0.01
-    assert {v["plant_model"] for _, v in pa} == {"paper", "exact"}
+    assert {v["initial.steering_rate"] for _, v in pa} == {"reference", "consistent"}
     small = {**samples, "n": 6}
     t1 = sweep(SHORT, small, engine="threads")
     t2 = sweep(SHORT, small, engine="serial")

@@ -7,7 +7,7 @@ A sweep file (``SWEEP.json``) holds one of::
     {"base": {...}, "samples": {"n": 1000, "seed": 1,
                                 "fields": {"payload": {"kind": "uniform", "low": 0, "high": 10},
                                            "initial.lateral": {"kind": "normal", "mean": 0.3, "std": 0.05},
-                                           "plant_model": {"kind": "choice", "values": ["paper", "exact"]}}}}
+                                           "initial.steering_rate": {"kind": "choice", "values": ["reference", "consistent"]}}}}
 
 with optional ``"metrics": [names]`` and ``"series": points``. A grid axis is a list of values or a
 ``linspace`` (``start``, ``stop``, ``num``); the grid is the cartesian product of its axes, the
