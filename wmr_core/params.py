@@ -13,6 +13,9 @@ Symbols follow the paper:
 ``l_f``    c to front wheel centre along the body axis [m]
 ``l_r``    c to rear axle midpoint along the body axis [m]
 ``d``      half track: rear axle midpoint to each rear wheel [m]
+``h``      height of the robot's mass centre above the ground [m] (docs/physics.md §10)
+``mu``     friction coefficient of every wheel; ``mu_front``, ``mu_rear`` override it per wheel
+``g``      gravity [m/s²]
 ========  =====================================================================
 
 Derived constants are read-only properties. Where the paper assumes equal rear wheels
@@ -20,19 +23,32 @@ Derived constants are read-only properties. Where the paper assumes equal rear w
 
 Every field is bounded (:data:`MASS_RANGE`, :data:`LENGTH_RANGE`, :data:`MAX_INERTIA`): the ranges
 hold any wheeled robot, from a toy to a loaded vehicle, and keep every derived constant (which
-divides by ``r_w²``, ``r_f`` and ``l_a``) a finite, normal float.
+divides by ``r_w²``, ``r_f`` and ``l_a``) a finite, normal float. The contact parameters ``h``,
+``mu`` (``mu_front``, ``mu_rear``) and ``g`` do not enter the motion; they decide the wheel loads,
+the friction demand and tipping (:mod:`wmr_core.contact`, docs/physics.md §10).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from .errors import ScenarioError
+from .fields import quantity
 
-__all__ = ["VehicleParams", "PaperModelError", "MASS_RANGE", "LENGTH_RANGE", "MAX_INERTIA", "MIN_J_F1"]
+__all__ = [
+    "VehicleParams",
+    "PaperModelError",
+    "MASS_RANGE",
+    "LENGTH_RANGE",
+    "MAX_INERTIA",
+    "MIN_J_F1",
+    "MU_RANGE",
+    "GRAVITY_RANGE",
+]
 
 
 class PaperModelError(ScenarioError):
@@ -61,6 +77,16 @@ LENGTH_RANGE = (1e-3, 10.0)
 MAX_INERTIA = 1e4
 #: Smallest front-wheel yaw inertia [kg m²]: ``M_r`` is singular at ``J_f1 = 0`` (docs/physics.md §9).
 MIN_J_F1 = 1e-6
+#: Allowed friction coefficients: ice (about 0.05) is well inside, racing rubber (about 1.7) too.
+MU_RANGE = (1e-3, 5.0)
+#: Allowed gravity [m/s²]: from a small moon to several times the Earth's.
+GRAVITY_RANGE = (0.1, 100.0)
+
+
+def _mu(label: str, default: float | None, hint: str) -> Any:
+    return quantity(
+        default, label=label, hint=hint, ge=MU_RANGE[0], le=MU_RANGE[1], gui_min=0.05, gui_max=2.0, step=0.05
+    )
 
 
 def _bounded(description: str, default: float, lo: float, hi: float) -> float:
@@ -102,6 +128,32 @@ class VehicleParams(BaseModel):
     l_f: float = _length("c to front wheel centre [m]", 0.4)
     l_r: float = _length("c to rear axle midpoint [m]", 0.3)
     d: float = _length("half track of the rear axle [m]", 0.25)
+    # ---- contact (docs/physics.md §10): loads, friction demand, tipping; the motion ignores them ----
+    h: float = quantity(
+        0.3,
+        label="Mass centre height h",
+        unit="m",
+        hint="height of the robot's mass centre above the ground (load transfer, tipping)",
+        ge=0.0,
+        le=LENGTH_RANGE[1],
+        gui_min=0.0,
+        gui_max=1.5,
+        step=0.01,
+    )
+    mu: float = _mu("Friction μ", 0.7, "friction coefficient of every wheel (unless mu_front/mu_rear set)")
+    mu_front: float | None = _mu("Friction μ front", None, "front wheel's friction coefficient; None: mu")
+    mu_rear: float | None = _mu("Friction μ rear", None, "both rear wheels' friction coefficient; None: mu")
+    g: float = quantity(
+        9.81,
+        label="Gravity g",
+        unit="m/s²",
+        hint="gravitational acceleration",
+        ge=GRAVITY_RANGE[0],
+        le=GRAVITY_RANGE[1],
+        gui_min=1.0,
+        gui_max=25.0,
+        step=0.01,
+    )
 
     # ---- symmetry -------------------------------------------------------------------------
     @property
@@ -119,6 +171,13 @@ class VehicleParams(BaseModel):
                 f"got m_r={self.m_r}, m_l={self.m_l}, I_r={self.I_r}, I_l={self.I_l}. "
                 "Use the exact model for unequal rear wheels (docs/physics.md §3, §9).",
             )
+
+    @property
+    def wheel_mu(self) -> tuple[float, float, float]:
+        """Friction coefficients of the (front, right rear, left rear) wheels (docs/physics.md §10)."""
+        front = self.mu if self.mu_front is None else self.mu_front
+        rear = self.mu if self.mu_rear is None else self.mu_rear
+        return front, rear, rear
 
     # ---- derived constants (docs/physics.md §0) ------------------------------------------------------
     @property
