@@ -130,18 +130,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="log more")
     sub = parser.add_subparsers(dest="command")
-    try:
-        from wmr_core.cli import EXIT_STATUSES as SIMULATE_STATUSES
-        from wmr_core.cli import add_simulate_arguments
+    from wmr_core.cli import EXIT_STATUSES as SIMULATE_STATUSES
+    from wmr_core.cli import add_simulate_arguments
 
-        sim = sub.add_parser(
-            "simulate", help="simulate a scenario file without a browser (wmr_core.cli)", epilog=SIMULATE_STATUSES
-        )
-        add_simulate_arguments(sim)
-    except ImportError as exc:  # the core's CLI is not installed: say so when used
-        sim = sub.add_parser("simulate", help="simulate a scenario file without a browser (wmr_core.cli)")
-        sim.add_argument("args", nargs=argparse.REMAINDER)
-        sim.set_defaults(_cli_missing=str(exc))
+    sim = sub.add_parser(
+        "simulate", help="simulate a scenario file without a browser (wmr_core.cli)", epilog=SIMULATE_STATUSES
+    )
+    add_simulate_arguments(sim)
     return parser
 
 
@@ -232,9 +227,6 @@ def _main(argv: list[str] | None) -> int:
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
     if args.command == "simulate":
-        if getattr(args, "_cli_missing", None):
-            print(f"wmr-lab simulate: wmr_core.cli is not available ({args._cli_missing})", file=sys.stderr)
-            return 2
         from wmr_core.cli import run_quietly, run_simulate
 
         return run_quietly(lambda: int(run_simulate(args) or 0))
