@@ -7,11 +7,11 @@ exact plant, RK4 at 1 ms, zero-order hold; docs/physics.md §9), then times, int
 process after a warm-up:
 
 * ``simulate(Scenario())``, the whole call the lab makes;
-* the compiled numba loop alone (``run_closed_loop`` on the prepared inputs);
+* the compiled numba loop alone (``run_loop`` on the prepared inputs);
 * the C loop alone (the same inputs, through ctypes; a call costs a few microseconds).
 
 The loops write into preallocated records; freed memory is kept for reuse as the lab server runs
-(``wmr_core.memory.keep_freed_memory``). Prints medians, best times and the ratios simulate/C and
+(the process opts in with ``wmr_core.keep_freed_memory()``). Prints medians, best times and the ratios simulate/C and
 loop/C. The exit status is 1 only when the C loop disagrees with the kernel (there is no speed
 target here: ``bench/bench_simulate.py`` has it).
 
@@ -37,8 +37,7 @@ from bench.c_reference import (
     run_numba,
 )
 from bench.common import finish
-from wmr_core import Scenario, simulate, warm_up
-from wmr_core.memory import keep_freed_memory
+from wmr_core import Scenario, keep_freed_memory, simulate, warm_up
 
 #: Largest accepted difference of the recorded state, per column relative to max(1, its magnitude).
 MATCH_TOLERANCE = 1e-9
@@ -85,11 +84,11 @@ def main() -> int:
         print(f"bench_c_reference: {exc}", file=sys.stderr)
         return 1
     print(f"compiler: {_gcc_version(gcc)}")
-    print("compiled: " + " ".join(command))  # into a temporary name, then renamed atomically
+    print("compiled: " + " ".join(command or []))  # into a temporary name, then renamed atomically
     print(f"library: {library}")
 
-    compile_s = warm_up(keep_memory=False)
-    kept = keep_freed_memory()  # as the lab server runs
+    compile_s = warm_up()
+    kept = keep_freed_memory()  # as the lab server runs (warm_up leaves the allocator alone)
     c_loop = CReferenceLoop(library)
     scenario = Scenario()
     inputs = prepare(scenario)

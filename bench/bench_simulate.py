@@ -6,8 +6,9 @@ control step, and a breakdown: the compiled loop alone, and the derived series (
 energy, power, ghost pose) that the result computes on first access.
 
 Each run allocates about 3.5 MB of fresh arrays; with glibc's defaults that memory goes back to the
-system between runs and page-faults in again (about 1.9 ms per run in this VM). The lab server keeps
-freed memory for reuse (``wmr_core.memory``); the script reports both and checks the second.
+system between runs and page-faults in again (about 1.9 ms per run in this VM). The lab server opts in
+to keeping freed memory for reuse (``wmr_core.keep_freed_memory()``); the script reports both and checks
+the second.
 
 Long runs: a 600 s line against thirty 20 s lines (the same simulated time). On a line the error
 decays towards exact zeros, and without the kernel's flush to zero (``wmr_core.kernel.FLUSH_BELOW``)
@@ -31,9 +32,8 @@ import time
 
 import numpy as np
 
-from wmr_core import LineTrajectory, Scenario, SplineTrajectory, simulate, warm_up
-from wmr_core.kernel import MODE_TRACKING, N_STATE, run_closed_loop
-from wmr_core.memory import keep_freed_memory
+from wmr_core import LineTrajectory, Scenario, SplineTrajectory, keep_freed_memory, simulate, warm_up
+from wmr_core.kernel import N_STATE, run_loop
 from wmr_core.scenario import MAX_SAMPLES
 from wmr_core.simulation import initial_conditions
 
@@ -93,7 +93,7 @@ def main() -> int:
     parser.add_argument("--no-check", action="store_true", help="report only, exit 0")
     args = parser.parse_args()
 
-    compile_s = warm_up(keep_memory=False)
+    compile_s = warm_up()  # it leaves the allocator alone: this script opts in below
     scenario = Scenario()
     # first with the allocator's defaults, then as the lab server runs (freed memory kept)
     default_malloc = _time(lambda: simulate(scenario), args.repeats)
@@ -103,22 +103,22 @@ def main() -> int:
     # the compiled loop alone, on the inputs simulate() prepares
     t = np.arange(n + 1) * scenario.dt
     derivs = scenario.trajectory.evaluate(t)
-    state0, _, _ = initial_conditions(scenario, derivs[:, 0])
+    state0, e0, e0_dot = initial_conditions(scenario, derivs[:, 0])
     c = scenario.vehicle.reduced_constants()
     out = (np.empty((n + 1, N_STATE)), np.empty((n + 1, 2)), np.empty((n + 1, 2)))
-    ctrl = scenario.controller
+    inputs = scenario.controller.kernel_inputs(scenario, t, derivs, state0, e0, e0_dot)
 
     def loop_only():
-        run_closed_loop(
+        run_loop(
             c,
             c,
-            MODE_TRACKING,
-            ctrl.lam,
-            ctrl.k_s,
-            ctrl.eps,
-            derivs,
+            inputs.mode,
+            inputs.lam,
+            inputs.k_s,
+            inputs.eps,
+            inputs.ref,
             state0,
-            np.empty((1, 6)),
+            inputs.planned,
             scenario.dt,
             scenario.substeps,
             scenario.steering_limit,

@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 
 from wmr_core import VehicleParams
 from wmr_core._jit import uncompiled
-from wmr_core.control import planned_error, tracking_law
+from wmr_core.controllers.open_loop import planned_error
+from wmr_core.controllers.tracking import tracking_law
 from wmr_core.kinematics import q_ddot_from_nu, q_dot_from_nu
 from wmr_core.reduced import reduced_accelerations
 

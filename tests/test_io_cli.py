@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wmr_core import ControllerConfig, InitialError, LineTrajectory, Scenario, SplineTrajectory, simulate
+from wmr_core import InitialError, LineTrajectory, OpenLoopController, Scenario, SplineTrajectory, simulate
 from wmr_core.io import (
     MAX_SCENARIO_BYTES,
     RESULT_COLUMNS,
@@ -36,7 +36,7 @@ def short_result():
 def test_scenario_round_trips_through_json(tmp_path):
     s = Scenario(
         trajectory=SplineTrajectory(waypoints=[(0, 0), (2, 1), (4, 0)], times=None, speed=1.5),
-        controller=ControllerConfig(lam=3.0, kind="open_loop"),
+        controller=OpenLoopController(lam=3.0),
         initial=InitialError(lateral=-0.1, heading=0.05, steering_rate=0.2),
         payload=4.0,
     )
@@ -59,7 +59,7 @@ def test_schema_describes_the_scenario():
         ("{nope", "not valid JSON"),
         ("[1, 2]", "must be a JSON object"),
         ('{"duration": -1}', "duration"),
-        ('{"controller": {"lam": "fast"}}', "controller.lam"),
+        ('{"controller": {"lam": "fast"}}', r"controller\.tracking\.lam"),  # the kind tags the location
         ('{"vehicle": {"m1": 0}}', "vehicle.m1"),
         ('{"unknown": 1}', "unknown"),
         ('{"trajectory": {"kind": "spline", "waypoints": [[0, 0]]}}', "waypoints"),

@@ -9,12 +9,13 @@ import pytest
 
 from wmr_core import (
     CircleTrajectory,
-    ControllerConfig,
     InitialError,
     LineTrajectory,
+    OpenLoopController,
     Scenario,
     SimulationResult,
     SplineTrajectory,
+    TrackingController,
     VehicleParams,
     simulate,
 )
@@ -28,7 +29,7 @@ def run(traj: str = "circle", lam: float = 2.0, start: str | float = "reference"
     return simulate(
         Scenario(
             trajectory=TRAJECTORIES[traj],
-            controller=ControllerConfig(lam=lam, **controller),
+            controller={"lam": lam, **controller},
             initial=InitialError(steering_rate=start, **kw.pop("initial", {})),
             **kw,
         )
@@ -109,7 +110,7 @@ def test_example_1_line_from_rest_with_constant_drive_torque():
         Scenario(
             trajectory=line,
             duration=5.0,
-            controller=ControllerConfig(kind="open_loop"),
+            controller=OpenLoopController(),
             initial=InitialError(lateral=0.0),
         )
     )
@@ -158,8 +159,8 @@ def test_energy_balance_with_held_torques(spline_run):
 
 def test_energy_of_exact_and_paper_plants_agree():
     """Both plant models share the reduced dynamics (§3, §4): same motion, different λ2, λ5 only."""
-    exact = run("circle", plant_model="exact")
-    paper = run("circle", plant_model="paper")
+    exact = run("circle", plant={"model": "exact"})
+    paper = run("circle", plant={"model": "paper"})
     assert np.array_equal(exact.state, paper.state)
     diff = exact.multipliers - paper.multipliers
     assert np.abs(diff[:, [0, 2, 3]]).max() < 1e-9
@@ -285,7 +286,7 @@ def _subnormal_count(x: np.ndarray) -> int:
         Scenario(
             trajectory=LineTrajectory(),
             duration=400.0,
-            controller=ControllerConfig(kind="open_loop"),
+            controller=OpenLoopController(),
             initial=InitialError(steering_rate="consistent"),
         ),
     ],
@@ -313,7 +314,7 @@ def test_from_rest_with_small_eps_diverges_with_a_reason():
     assert r.t[-1] < 0.5 and r.reason
     assert np.isfinite(r.state).all()
     ok = simulate(
-        Scenario(trajectory=LineTrajectory(v0=0.0, accel=0.5), duration=5.0, controller=ControllerConfig(eps=0.1))
+        Scenario(trajectory=LineTrajectory(v0=0.0, accel=0.5), duration=5.0, controller=TrackingController(eps=0.1))
     )
     assert ok.status == "completed" and ok.error_norm[-1] < 1e-3
 
@@ -325,7 +326,7 @@ def _ahead_on_the_line(lam: float = 10.0, longitudinal: float = 1.0, lateral: fl
         Scenario(
             trajectory=LineTrajectory(),
             duration=5.0,
-            controller=ControllerConfig(lam=lam),
+            controller=TrackingController(lam=lam),
             initial=InitialError(longitudinal=longitudinal, lateral=lateral),
         )
     )
@@ -364,12 +365,12 @@ def test_an_early_end_wins_over_a_reversal():
 def test_runs_from_rest_do_not_count_as_reversed():
     """The paper's example (a) starts at exactly u = 0: rounding there is not driving backwards."""
     line = LineTrajectory(v0=0.0, accel=0.5)
-    tracking = simulate(Scenario(trajectory=line, duration=5.0, controller=ControllerConfig(eps=0.1)))
+    tracking = simulate(Scenario(trajectory=line, duration=5.0, controller=TrackingController(eps=0.1)))
     open_loop = simulate(
         Scenario(
             trajectory=line,
             duration=5.0,
-            controller=ControllerConfig(kind="open_loop"),
+            controller=OpenLoopController(),
             initial=InitialError(lateral=0.0),
         )
     )
@@ -390,7 +391,7 @@ def test_unequal_rear_wheels_need_the_exact_models():
         simulate(Scenario(vehicle=v))  # the controller's model is the paper's by default
     r = simulate(
         Scenario(
-            vehicle=v, controller=ControllerConfig(model="exact"), initial=InitialError(steering_rate="consistent")
+            vehicle=v, controller=TrackingController(model="exact"), initial=InitialError(steering_rate="consistent")
         )
     )
     assert r.status == "completed"
@@ -404,7 +405,7 @@ def test_impossible_scenarios_raise_clear_errors():
     with pytest.raises(ReferenceInvalid, match="l_r"):
         simulate(Scenario(trajectory=CircleTrajectory(radius=0.2)))
     with pytest.raises(ValueError, match="budget"):
-        Scenario(duration=600.0, controller=ControllerConfig(rate_hz=10000.0))
+        Scenario(duration=600.0, controller=TrackingController(rate_hz=10000.0))
     with pytest.raises(ValueError, match="duration"):
         Scenario(duration=float("nan"))
     with pytest.raises(ValueError, match="steering_rate"):

@@ -62,7 +62,7 @@ before = signatures(found)
 kinds = [{"kind": "line"}, {"kind": "circle"}, {"kind": "spline"}]
 for trajectory, controller, plant, model, start in itertools.product(
         kinds, ("tracking", "open_loop"), ("exact", "paper"), ("paper", "exact"), ("reference", "consistent", 0.1)):
-    scenario = Scenario(duration=0.05, trajectory=trajectory, plant_model=plant,
+    scenario = Scenario(duration=0.05, trajectory=trajectory, plant={"model": plant},
                         controller={"kind": controller, "model": model}, initial={"steering_rate": start})
     result = simulate(scenario)
     touch(result)
@@ -84,3 +84,22 @@ def test_warm_up_covers_every_compiled_signature():
     assert any(name.startswith("wmr_core.kernel.") for name in report["dispatchers"]), report
     assert "wmr_core.reduced.rates_from_trig" in report["dispatchers"], report
     assert report["new"] == {}, f"signatures compiled after warm_up(): {report['new']}"
+
+
+def test_warm_up_leaves_the_allocator_alone(monkeypatch):
+    """A library must not change its host process behind its back: only an explicit
+    ``wmr_core.keep_freed_memory()`` sets glibc's options (docs: wmr_core/memory.py)."""
+    import wmr_core
+    from wmr_core import memory
+
+    calls = []
+
+    class RecordingLibc:
+        def mallopt(self, option, value):
+            calls.append((option, value))
+            return 1
+
+    monkeypatch.setattr(memory, "_LIBC", RecordingLibc())
+    wmr_core.warm_up()
+    assert calls == []
+    assert wmr_core.keep_freed_memory() is True and len(calls) == 2

@@ -5,11 +5,14 @@ Every input error is a :class:`ScenarioError` (or pydantic's own check) naming t
 Data flows one way: :class:`Scenario` -> :func:`simulate` -> :class:`SimulationResult`.
 """
 
+from .controllers import CONTROLLERS, OpenLoopController, TrackingController
 from .dynamics import DynamicsResult, forward_dynamics, inverse_dynamics
 from .errors import ScenarioError, describe_error
+from .memory import keep_freed_memory
 from .params import PaperModelError, VehicleParams
+from .plants import PLANTS, RigidPlant
 from .results import SimulationResult
-from .scenario import ControllerConfig, InitialError, Scenario
+from .scenario import ControllerConfig, InitialError, PlantConfig, Scenario
 from .simulation import simulate, warm_up
 from .sweep import sweep
 from .trajectories import CircleTrajectory, LineTrajectory, ReferenceInvalid, SplineTrajectory
@@ -27,10 +30,17 @@ __all__ = [
     "SplineTrajectory",
     "ReferenceInvalid",
     "ControllerConfig",
+    "CONTROLLERS",
+    "TrackingController",
+    "OpenLoopController",
+    "PlantConfig",
+    "PLANTS",
+    "RigidPlant",
     "InitialError",
     "Scenario",
     "SimulationResult",
     "simulate",
     "warm_up",
     "sweep",
+    "keep_freed_memory",
 ]

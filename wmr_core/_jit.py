@@ -72,10 +72,10 @@ def _choose_cache() -> tuple[bool, str | None]:
         return True, None
     path = _private_temp_dir()
     if path is not None:
-        numba_config.CACHE_DIR = path
+        numba_config.CACHE_DIR = path  # type: ignore[attr-defined]  # numba.config sets its names at run time
         if _cache_is_available():
             return True, f"numba has no writable cache directory; caching compiled code in {path} instead"
-    numba_config.CACHE_DIR = ""
+    numba_config.CACHE_DIR = ""  # type: ignore[attr-defined]  # numba.config sets its names at run time
     return False, _NO_CACHE
 
 

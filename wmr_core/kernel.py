@@ -23,7 +23,8 @@ from numba import literal_unroll
 
 from ._jit import compiled
 from ._sincos import sincos
-from .control import tracking_law, tracking_law_trig
+from .controllers.open_loop import MODE_OPEN_LOOP, planned_torque
+from .controllers.tracking import MODE_TRACKING, tracking_law_trig
 from .reduced import accelerations_from_trig, rates_from_trig
 
 __all__ = [
@@ -36,18 +37,22 @@ __all__ = [
     "STATUS_STEERING_LIMIT",
     "FLUSH_BELOW",
     "flush_tiny",
-    "run_closed_loop",
+    "STATUS_UNKNOWN_MODE",
+    "run_loop",
 ]
 
 STATE_FIELDS = ("x", "y", "theta", "alpha", "u", "alpha_dot", "phi_f", "phi_r", "phi_l")
 N_STATE = 9
 
-MODE_TRACKING = 0  # docs/physics.md §6.2 law on the measured state
-MODE_OPEN_LOOP = 1  # the paper's route: torques computed on the planned state, fed forward (docs/physics.md §9)
+# The controllers' compiled steps, one mode each, are declared in their modules (wmr_core.controllers):
+# MODE_TRACKING (the docs/physics.md §6.2 law on the measured state) and MODE_OPEN_LOOP (the paper's
+# route: torques computed on the planned state, fed forward, docs/physics.md §9).
 
 STATUS_COMPLETED = 0
 STATUS_NOT_FINITE = 1
 STATUS_STEERING_LIMIT = 2
+#: The ``mode`` names no compiled step: nothing ran (never a silent fallback to another controller).
+STATUS_UNKNOWN_MODE = 3
 
 #: Magnitude below which the kernel sets a value to exactly zero (SI units: m, rad, m/s, rad/s,
 #: N m, m/s², rad/s²). Why: a decaying tracking error reaches the subnormal floats (below
@@ -80,7 +85,7 @@ def flush_tiny(a):
 
 
 @compiled
-def _rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha):
+def _plant_rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha):
     """Right-hand side of the reduced plant under held torques (docs/physics.md §1, §4).
 
     Only ``theta, alpha, u, alpha_dot`` (here through their trig) drive the rates; ``x, y`` and the
@@ -95,11 +100,11 @@ def _rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha):
 
 
 @compiled
-def _rates_at(c, theta, alpha, u, alpha_dot, tau_f, tau_alpha):
-    """:func:`_rates` at the given angles (one fused sincos per angle)."""
+def _plant_rates_at(c, theta, alpha, u, alpha_dot, tau_f, tau_alpha):
+    """:func:`_plant_rates` at the given angles (one fused sincos per angle)."""
     sin_t, cos_t = sincos(theta)
     sin_a, cos_a = sincos(alpha)
-    return _rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha)
+    return _plant_rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha)
 
 
 @compiled
@@ -109,11 +114,17 @@ def _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h):
     Returns the first stage's ``(u_dot, alpha_ddot)``: the accelerations at the start of the step.
     """
     theta, alpha, u, alpha_dot = s[2], s[3], s[4], s[5]
-    k1 = _rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha)
+    k1 = _plant_rates(c, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, tau_f, tau_alpha)
     g = 0.5 * h
-    k2 = _rates_at(c, theta + g * k1[2], alpha + g * k1[3], u + g * k1[4], alpha_dot + g * k1[5], tau_f, tau_alpha)
-    k3 = _rates_at(c, theta + g * k2[2], alpha + g * k2[3], u + g * k2[4], alpha_dot + g * k2[5], tau_f, tau_alpha)
-    k4 = _rates_at(c, theta + h * k3[2], alpha + h * k3[3], u + h * k3[4], alpha_dot + h * k3[5], tau_f, tau_alpha)
+    k2 = _plant_rates_at(
+        c, theta + g * k1[2], alpha + g * k1[3], u + g * k1[4], alpha_dot + g * k1[5], tau_f, tau_alpha
+    )
+    k3 = _plant_rates_at(
+        c, theta + g * k2[2], alpha + g * k2[3], u + g * k2[4], alpha_dot + g * k2[5], tau_f, tau_alpha
+    )
+    k4 = _plant_rates_at(
+        c, theta + h * k3[2], alpha + h * k3[3], u + h * k3[4], alpha_dot + h * k3[5], tau_f, tau_alpha
+    )
     w = h / 6.0
     for i in literal_unroll((0, 1, 2, 3, 4, 5, 6, 7, 8)):
         s[i] = _flushed(s[i] + w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
@@ -135,31 +146,7 @@ def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub):
 
 
 @compiled
-def _plan_torque_at(c, lam, eps, planned, ref, j):
-    """Spec §9: lines 1-9 and 11 on the planned state ``planned[j]`` (ε ≈ 0, no k_s term)."""
-    p = planned[j]
-    tau_f, tau_alpha, _ = tracking_law(c, lam, 0.0, eps, p[0], p[1], p[2], p[3], p[4], p[5], ref[:, j])
-    return tau_f, tau_alpha
-
-
-@compiled
-def _planned_torque(c, lam, eps, planned, ref, k, n):
-    """The feed-forward torque held over period k: the plan's mean over it (Simpson's rule).
-
-    ``planned`` and ``ref`` hold the plan at the period ends and midpoints (rows 2k, 2k+1, 2k+2).
-    Holding the mean, not the start value, keeps the velocity increments of the open loop
-    exact to high order; with no feedback any bias of the hold would accumulate.
-    """
-    f0, a0 = _plan_torque_at(c, lam, eps, planned, ref, 2 * k)
-    if k == n:
-        return f0, a0
-    f1, a1 = _plan_torque_at(c, lam, eps, planned, ref, 2 * k + 1)
-    f2, a2 = _plan_torque_at(c, lam, eps, planned, ref, 2 * k + 2)
-    return (f0 + 4.0 * f1 + f2) / 6.0, (a0 + 4.0 * a1 + a2) / 6.0
-
-
-@compiled
-def run_closed_loop(
+def run_loop(
     c_plant,
     c_ctrl,
     mode,
@@ -183,9 +170,10 @@ def run_closed_loop(
     c_plant, c_ctrl : ndarray
         Reduced constants of the plant and of the controller's model.
     mode : int
-        :data:`MODE_TRACKING` or :data:`MODE_OPEN_LOOP`.
+        The controller's compiled step: :data:`MODE_TRACKING` or :data:`MODE_OPEN_LOOP`; any other
+        value records nothing and returns :data:`STATUS_UNKNOWN_MODE`.
     lam, k_s, eps : float
-        Controller gains (see :func:`wmr_core.control.tracking_law`).
+        Controller gains (see :func:`wmr_core.controllers.tracking.tracking_law`).
     ref : ndarray, shape (4, n + 1, 2)
         Reference position and its first three derivatives at each control instant; for the
         open-loop route the planned path ``r_c`` of eq. (19).
@@ -224,12 +212,15 @@ def run_closed_loop(
             return k, STATUS_STEERING_LIMIT
         sin_t, cos_t = sincos(s[2])
         sin_a, cos_a = sincos(s[3])
+        # One dispatch line per controller kind's compiled step (wmr_core.controllers).
         if mode == MODE_TRACKING:
             tau_f, tau_alpha, _ = tracking_law_trig(
                 c_ctrl, lam, k_s, eps, s[0], s[1], sin_t, cos_t, sin_a, cos_a, s[4], s[5], ref[:, k]
             )
+        elif mode == MODE_OPEN_LOOP:
+            tau_f, tau_alpha = planned_torque(c_ctrl, lam, eps, planned, ref, k, n)
         else:
-            tau_f, tau_alpha = _planned_torque(c_ctrl, lam, eps, planned, ref, k, n)
+            return 0, STATUS_UNKNOWN_MODE
         if not (np.isfinite(tau_f) and np.isfinite(tau_alpha)):
             return k, STATUS_NOT_FINITE
         tau_f = _flushed(tau_f)
@@ -237,7 +228,7 @@ def run_closed_loop(
         out_tau[k, 0] = tau_f
         out_tau[k, 1] = tau_alpha
         if k == n:  # last sample: its accelerations only
-            rates = _rates(c_plant, sin_t, cos_t, sin_a, cos_a, s[4], s[5], tau_f, tau_alpha)
+            rates = _plant_rates(c_plant, sin_t, cos_t, sin_a, cos_a, s[4], s[5], tau_f, tau_alpha)
             u_dot, alpha_ddot = rates[4], rates[5]
         else:
             u_dot, alpha_ddot = _rk4_steps(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub)

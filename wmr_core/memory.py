@@ -4,8 +4,12 @@ Why: one default run allocates about 3.5 MB of arrays (the sampled reference and
 and frees the previous run's as many. glibc returns such memory to the operating system, so every
 run touches fresh pages, and page faults are expensive in a virtual machine: measured on this
 2-core VM, ``simulate(Scenario())`` takes 7.2 ms median with the default settings and 5.3 ms
-when freed memory is kept (``bench/bench_simulate.py`` prints both). The lab server re-simulates
-on every slider event, so it asks for this at start-up (via :func:`wmr_core.warm_up`).
+when freed memory is kept (``bench/bench_simulate.py`` prints both).
+
+It is an explicit opt-in for the whole process: a library must not change its host's allocator
+behind its back, so nothing in :mod:`wmr_core` calls :func:`keep_freed_memory` (not even
+:func:`wmr_core.warm_up`). Whoever owns the process and runs many simulations calls it once: the
+lab server (it re-simulates on every slider event), the benchmarks, a sweep, a library user.
 
 The trim threshold is 32 MB, about ten runs' worth: enough that a run reuses the memory the last
 one freed (thresholds from 16 MB to 512 MB measured the same), small enough that every thread's

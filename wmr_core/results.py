@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import dynamics, kinematics
-from .control import ideal_error_norm
+from .controllers.open_loop import ideal_error_norm
 from .reference import reference_pose
 from .scenario import Scenario
 
@@ -150,17 +150,23 @@ class SimulationResult:
 
     @_derived
     def ideal_error_norm(self) -> np.ndarray:
-        """``|e(t)|`` of the paper's closed-loop reference (19): ``e0(1+λt)e^(-λt)`` when ė0 = 0."""
-        return ideal_error_norm(self.t, self.scenario.controller.lam, self.e0, self.e0_dot)
+        """``|e(t)|`` of the paper's closed-loop reference (19): ``e0(1+λt)e^(-λt)`` when ė0 = 0.
+
+        NaN for a controller that designs no such error curve (its ``ideal_lambda()`` is None).
+        """
+        lam = self.scenario.controller.ideal_lambda()
+        if lam is None:
+            return np.full(self.t.shape, np.nan)
+        return ideal_error_norm(self.t, lam, self.e0, self.e0_dot)
 
     @_derived
     def multipliers(self) -> np.ndarray:
         """``lambda_1..lambda_5`` of constraints (2), (3), (4), (5), (1) [N], shape (N, 5).
 
-        From the closed forms of the plant's model (docs/physics.md §2; §3 shifts for ``"exact"``).
+        From the closed forms of the plant's reported model (docs/physics.md §2; §3 shifts for ``"exact"``).
         """
         return dynamics.multipliers(
-            self.scenario.plant_vehicle(), self.q, self.q_dot, self.q_ddot, self.scenario.plant_model
+            self.scenario.plant_vehicle(), self.q, self.q_dot, self.q_ddot, self.scenario.plant.reported_model
         )
 
     @_derived

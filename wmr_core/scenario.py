@@ -3,21 +3,29 @@
 Everything a user types or a file holds passes through these pydantic models, so a bad value
 is rejected at the edge with a message naming the field. ``Scenario()`` is the lab's default run:
 20 s on the paper's circle (R = 2 m) from a lateral offset of +0.3 m, λ = 2, k_s = 30,
-ε = 1e-3, 1 kHz control, ``reference`` initial steering rate, exact plant.
+ε = 1e-3, 1 kHz control, ``reference`` initial steering rate, rigid plant reporting the exact model.
+
+The controller and the plant are each one of the registered kinds (:mod:`wmr_core.controllers`,
+:mod:`wmr_core.plants`), tagged by ``kind``. Older files load unchanged: a controller without
+``kind`` is ``"tracking"``, an open-loop controller's unused ``k_s`` and ``eps`` are dropped
+(:data:`wmr_core.controllers.open_loop.LEGACY_KEYS`), and ``"plant_model": m`` is
+``"plant": {"kind": "rigid", "model": m}``.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from .controllers import CONTROLLERS, ControllerConfig, ModelName, TrackingController, with_default_kind
 from .errors import ScenarioError
 from .params import VehicleParams
+from .plants import PLANTS, PlantConfig, RigidPlant
 from .trajectories import CircleTrajectory, Trajectory
 
-__all__ = ["ControllerConfig", "InitialError", "Scenario", "MAX_SAMPLES", "MAX_PLANT_STEPS"]
+__all__ = ["ControllerConfig", "PlantConfig", "InitialError", "Scenario", "MAX_SAMPLES", "MAX_PLANT_STEPS"]
 
 #: Budget of recorded samples (duration × control rate) of one run: bounds memory and time.
 MAX_SAMPLES = 1_000_000
@@ -28,33 +36,12 @@ MAX_PLANT_STEP = 1e-3
 #: Largest initial steering rate |α̇(t0)| a user may give [rad/s].
 MAX_STEERING_RATE = 100.0
 
-ModelName = Literal["paper", "exact"]
+#: The plant kind a plant given without ``kind`` is.
+DEFAULT_PLANT_KIND = "rigid"
 
 
 class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
-
-
-class ControllerConfig(_Frozen):
-    """The controller (docs/physics.md §6.2) or the paper's open-loop route (docs/physics.md §9).
-
-    ``kind="tracking"`` is the law of docs/physics.md §6.2; ``kind="open_loop"`` plans eq. (19) once and feeds
-    forward the torques computed on the planned state. ``model`` is the dynamic model inside the
-    controller; with equal rear wheels both give the same torques (docs/physics.md §3, §4).
-    """
-
-    kind: Literal["tracking", "open_loop"] = "tracking"
-    lam: float = Field(2.0, gt=0.0, le=50.0, allow_inf_nan=False, description="the paper's λ [1/s]")
-    k_s: float = Field(30.0, ge=0.0, le=1000.0, allow_inf_nan=False, description="steering-rate gain [1/s]")
-    eps: float = Field(
-        1e-3,
-        ge=0.0,
-        le=10.0,
-        allow_inf_nan=False,
-        description="regulariser ε [m/s] of the damped inverse near u = 0 (it is added to a speed, D = (l_r/l_a) u (1+T²): docs/physics.md §6.2)",
-    )
-    rate_hz: float = Field(1000.0, ge=10.0, le=10000.0, allow_inf_nan=False, description="control rate [Hz]")
-    model: ModelName = "paper"
 
 
 class InitialError(_Frozen):
@@ -83,19 +70,45 @@ class InitialError(_Frozen):
         return rate
 
 
+@CONTROLLERS.depends
+@PLANTS.depends
 class Scenario(_Frozen):
     """One closed-loop run: vehicle, reference, controller, start, plant, payload and limits."""
 
     vehicle: VehicleParams = VehicleParams()
     trajectory: Trajectory = CircleTrajectory()
-    controller: ControllerConfig = ControllerConfig()
+    controller: ControllerConfig = TrackingController()
     initial: InitialError = InitialError()
     duration: float = Field(20.0, gt=0.0, le=600.0, allow_inf_nan=False, description="run length [s]")
-    plant_model: ModelName = "exact"
+    plant: PlantConfig = RigidPlant()
     payload: float = Field(
         0.0, ge=0.0, le=1000.0, allow_inf_nan=False, description="mass at c unknown to the controller [kg]"
     )
     steering_limit: float = Field(1.55, gt=0.0, lt=math.pi / 2, allow_inf_nan=False, description="|α| limit [rad]")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _plant_model_key(cls, data: Any) -> Any:
+        """Files from before the plant kinds say ``"plant_model": m``: that is the rigid plant reporting ``m``."""
+        if isinstance(data, dict) and "plant_model" in data:
+            if "plant" in data:
+                raise ScenarioError("plant_model", "give either plant or the older plant_model, not both")
+            model = data["plant_model"]
+            data = {key: value for key, value in data.items() if key != "plant_model"}
+            data["plant"] = {"kind": DEFAULT_PLANT_KIND, "model": model}
+        return data
+
+    @field_validator("controller", mode="before")
+    @classmethod
+    def _controller_kind(cls, value: Any) -> Any:
+        return with_default_kind(value)
+
+    @field_validator("plant", mode="before")
+    @classmethod
+    def _plant_kind(cls, value: Any) -> Any:
+        if isinstance(value, dict) and "kind" not in value:
+            return {"kind": DEFAULT_PLANT_KIND, **value}
+        return value
 
     @model_validator(mode="after")
     def _within_budget(self) -> Scenario:
@@ -110,9 +123,12 @@ class Scenario(_Frozen):
             raise ScenarioError(
                 "duration", f"the run needs more than {MAX_PLANT_STEPS} plant steps (of at most 1 ms): shorten it"
             )
-        if self.controller.kind == "open_loop" and self.controller.lam <= 0:
-            raise ScenarioError("controller.lam", "the open-loop route needs λ > 0")
         return self
+
+    @property
+    def plant_model(self) -> ModelName:
+        """The model that reports the plant's multipliers (read-only; the field is ``plant``)."""
+        return self.plant.reported_model
 
     @property
     def dt(self) -> float:
@@ -130,5 +146,6 @@ class Scenario(_Frozen):
         return max(1, int(math.ceil(self.dt / MAX_PLANT_STEP - 1e-9)))
 
     def plant_vehicle(self) -> VehicleParams:
-        """The vehicle the plant simulates: the scenario's vehicle carrying the payload (§9)."""
-        return self.vehicle.with_payload(self.payload) if self.payload > 0.0 else self.vehicle
+        """The vehicle the plant simulates: the scenario's vehicle with the payload as the plant
+        carries it (docs/physics.md §9)."""
+        return self.plant.vehicle(self.vehicle, self.payload)

@@ -5,7 +5,12 @@ such a run ends early and the result says why. A run that drives backwards goes 
 (the tracking law assumes forward motion) and is reported as ``"reversed"``, with the time. It
 raises ``ValueError`` (pydantic's ``ValidationError``,
 :class:`~wmr_core.trajectories.ReferenceInvalid`, :class:`~wmr_core.params.PaperModelError`) only
-for a scenario that cannot be run at all.
+for a scenario that cannot be run at all, and :class:`~wmr_core.errors.ScenarioError` for a
+controller kind whose mode the kernel has no step for.
+
+The controller is dispatched once: its config prepares the kernel's inputs
+(:meth:`~wmr_core.controllers.ControllerBase.kernel_inputs`); the plant gives its constants
+(:meth:`~wmr_core.plants.PlantBase.constants`). Nothing here asks which kind either is.
 """
 
 from __future__ import annotations
@@ -14,28 +19,22 @@ import time
 
 import numpy as np
 
-from .control import PlannedPath, tracking_law
+from .errors import ScenarioError
 from .kernel import (
-    MODE_OPEN_LOOP,
-    MODE_TRACKING,
     N_STATE,
     STATUS_COMPLETED,
     STATUS_NOT_FINITE,
     STATUS_STEERING_LIMIT,
+    STATUS_UNKNOWN_MODE,
     flush_tiny,
-    run_closed_loop,
+    run_loop,
 )
-from .memory import keep_freed_memory
 from .reduced import coordinate_rates
 from .reference import path_frame, reference_pose
 from .results import SimulationResult
 from .scenario import Scenario
 
 __all__ = ["simulate", "warm_up", "initial_conditions", "first_reversal", "REVERSE_TOLERANCE"]
-
-#: The open-loop route's regulariser: the ε = 0 of docs/physics.md §9, except that α̇* = N D/(D² + ε²) is then
-#: 0/0 at rest (the paper's example 1); 1e-9 changes nothing where D is not ~0.
-OPEN_LOOP_EPS = 1e-9
 
 _STATUS_NAMES = {
     STATUS_COMPLETED: "completed",
@@ -70,7 +69,6 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     """
     vehicle = scenario.vehicle
     init = scenario.initial
-    ctrl = scenario.controller
     pose = reference_pose(scenario.trajectory, vehicle, np.zeros(1))
     tangent, normal = path_frame(scenario.trajectory, 0.0)
     position = ref0[0] + init.longitudinal * tangent + init.lateral * normal
@@ -81,16 +79,13 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
 
     if init.steering_rate == "reference":
         state0[5] = float(pose.alpha_dot[0])
-    elif init.steering_rate == "consistent":
-        # α̇*(t0) of §6.2 line 4 (it does not depend on the measured α̇); at t0 the plan (19) gives
-        # the same a = r_d'' - 2λė0 - λ²e0 as the reference, so this serves both controller kinds.
-        eps = OPEN_LOOP_EPS if ctrl.kind == "open_loop" else ctrl.eps
-        ref0_c = np.ascontiguousarray(ref0)
-        state0[5] = tracking_law(vehicle.reduced_constants(), ctrl.lam, ctrl.k_s, eps, *state0[:6], ref0_c)[2]
+    elif init.steering_rate == "consistent":  # the controller's own α̇*(t0) (docs/physics.md §6.2 line 4)
+        state0[5] = scenario.controller.steering_rate_target(vehicle.reduced_constants(), state0, ref0)
     else:
         state0[5] = float(init.steering_rate)
 
-    x_dot, y_dot = coordinate_rates(scenario.plant_vehicle().reduced_constants(), theta, alpha, u, state0[5])[:2]
+    c_plant = scenario.plant.constants(vehicle, scenario.payload)
+    x_dot, y_dot = coordinate_rates(c_plant, theta, alpha, u, state0[5])[:2]
     e0 = position - ref0[0]
     e0_dot = np.array([x_dot, y_dot]) - ref0[1]
     return state0, e0, e0_dot
@@ -157,9 +152,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
     if not isinstance(scenario, Scenario):
         scenario = Scenario.model_validate(scenario)
     ctrl = scenario.controller
-    plant_vehicle = scenario.plant_vehicle()
-    if scenario.plant_model == "paper":
-        plant_vehicle.require_paper_model()
+    scenario.plant.check(scenario.vehicle, scenario.payload)
     if ctrl.model == "paper":
         scenario.vehicle.require_paper_model()
     scenario.trajectory.check_forward(scenario.duration, scenario.vehicle)
@@ -170,30 +163,18 @@ def simulate(scenario: Scenario) -> SimulationResult:
     derivs = scenario.trajectory.evaluate(t)
     state0, e0, e0_dot = initial_conditions(scenario, derivs[:, 0])
 
-    if ctrl.kind == "tracking":
-        mode, eps, kernel_ref = MODE_TRACKING, ctrl.eps, derivs
-        planned = np.empty((1, 6))
-    else:  # the paper's route: plan (19) once, integrate the kinematics along it (docs/physics.md §9)
-        mode, eps = MODE_OPEN_LOOP, OPEN_LOOP_EPS
-        plan = PlannedPath(scenario.trajectory, ctrl.lam, e0, e0_dot)
-        # A feed-forward is known in advance: the kernel holds over each period the plan's mean
-        # torque, from the plan at the period's ends and midpoint.
-        t_plan = np.arange(2 * n + 1) * (0.5 * dt)
-        kernel_ref = plan.evaluate(t_plan)
-        pose = reference_pose(plan, scenario.vehicle, t_plan, theta0=float(state0[2]))
-        planned = np.column_stack([pose.r, pose.theta, pose.alpha, pose.u, pose.alpha_dot])
-
-    kernel_ref, planned = _kernel_input(kernel_ref), _kernel_input(planned)
+    inputs = ctrl.kernel_inputs(scenario, t, derivs, state0, e0, e0_dot)
+    kernel_ref, planned = _kernel_input(inputs.ref), _kernel_input(inputs.planned)
     out_state = np.empty((n + 1, N_STATE))
     out_tau = np.empty((n + 1, 2))
     out_nu_dot = np.empty((n + 1, 2))
-    n_recorded, status = run_closed_loop(
-        plant_vehicle.reduced_constants(),
+    n_recorded, status = run_loop(
+        scenario.plant.constants(scenario.vehicle, scenario.payload),
         scenario.vehicle.reduced_constants(),
-        mode,
-        ctrl.lam,
-        ctrl.k_s,
-        eps,
+        inputs.mode,
+        inputs.lam,
+        inputs.k_s,
+        inputs.eps,
         kernel_ref,
         state0,
         planned,
@@ -204,6 +185,10 @@ def simulate(scenario: Scenario) -> SimulationResult:
         out_tau,
         out_nu_dot,
     )
+    if status == STATUS_UNKNOWN_MODE:  # a kind whose step the kernel lacks: never run another one
+        raise ScenarioError(
+            "controller.kind", f"the kernel has no step for controller kind {ctrl.kind!r} (mode {inputs.mode})"
+        )
     # A run that fails at its first sample still reports that sample.
     keep = max(int(n_recorded), 1)
     if n_recorded == 0:
@@ -233,21 +218,19 @@ def simulate(scenario: Scenario) -> SimulationResult:
     )
 
 
-def warm_up(keep_memory: bool = True) -> float:
-    """Prepare the process for fast repeated runs; returns the seconds it took.
+def warm_up() -> float:
+    """Compile every signature a run reaches, so that no first run compiles; returns the seconds it took.
 
     Compiles (or loads from numba's on-disk cache) every signature a run of the lab reaches, so
     that no first run compiles (or writes to the cache): both kernel paths, and the array
     signatures of the compiled formulas that the derived series call through their uncompiled
     sources (``q_dot`` reaches ``rates_from_trig`` on arrays). ``tests/test_warm_up.py`` checks
-    that nothing is left. With ``keep_memory``, asks glibc to keep freed memory for reuse
-    (:func:`wmr_core.memory.keep_freed_memory`).
+    that nothing is left. It changes nothing else in the process: keeping freed memory for reuse
+    is the caller's explicit choice (:func:`wmr_core.keep_freed_memory`).
     """
     from .trajectories import LineTrajectory
 
     started = time.perf_counter()
-    if keep_memory:
-        keep_freed_memory()
     runs = (
         simulate(Scenario(duration=0.01)),
         simulate(

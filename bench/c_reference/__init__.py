@@ -1,6 +1,6 @@
 """The C reference loop: wmr_core's compiled closed loop written plainly in C, loaded with ctypes.
 
-``wmr_loop.c`` is the tracking-mode loop of :func:`wmr_core.kernel.run_closed_loop` (controller
+``wmr_loop.c`` is the tracking-mode loop of :func:`wmr_core.kernel.run_loop` (controller
 at the control rate, zero-order hold, RK4 plant on the reduced dynamics; docs/physics.md §4,
 §6.2, §9) in C99 with libm only. It is compiled on demand by the machine's gcc, without
 ``-ffast-math`` and without FMA contraction, so that it computes the same IEEE results as numba's
@@ -22,16 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
-from wmr_core import Scenario
+from wmr_core import Scenario, TrackingController
+from wmr_core.controllers.tracking import MODE_TRACKING
 from wmr_core.kernel import (
     FLUSH_BELOW,
-    MODE_TRACKING,
     N_STATE,
     STATUS_COMPLETED,
     STATUS_NOT_FINITE,
     STATUS_STEERING_LIMIT,
     flush_tiny,
-    run_closed_loop,
+    run_loop,
 )
 from wmr_core.reduced import RC
 from wmr_core.simulation import initial_conditions
@@ -167,7 +167,7 @@ def prepare(scenario: Scenario) -> LoopInputs:
         For an open-loop scenario: the C loop is the tracking loop only.
     """
     ctrl = scenario.controller
-    if ctrl.kind != "tracking":
+    if not isinstance(ctrl, TrackingController):
         raise ValueError(f"controller.kind: the C reference loop runs 'tracking' only, got {ctrl.kind!r}")
     n = scenario.n_control_steps
     t = np.arange(n + 1) * scenario.dt
@@ -175,7 +175,7 @@ def prepare(scenario: Scenario) -> LoopInputs:
     flush_tiny(derivs.reshape(-1))  # as simulate() hands the kernel its reference
     state0, _, _ = initial_conditions(scenario, derivs[:, 0])
     return LoopInputs(
-        c_plant=np.ascontiguousarray(scenario.plant_vehicle().reduced_constants()),
+        c_plant=np.ascontiguousarray(scenario.plant.constants(scenario.vehicle, scenario.payload)),
         c_ctrl=np.ascontiguousarray(scenario.vehicle.reduced_constants()),
         lam=float(ctrl.lam),
         k_s=float(ctrl.k_s),
@@ -193,7 +193,7 @@ _NO_PLAN = np.empty((1, 6))  # tracking mode ignores the open-loop plan
 
 def run_numba(inputs: LoopInputs, out: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[int, int]:
     """The numba kernel on ``inputs``, recording into ``out``; returns ``(n_recorded, status)``."""
-    n_recorded, status = run_closed_loop(
+    n_recorded, status = run_loop(
         inputs.c_plant,
         inputs.c_ctrl,
         MODE_TRACKING,

@@ -187,7 +187,7 @@ static void tracking_law_trig(const double *c, double lam, double k_s, double ep
     torques_from_trig(c, T, inv_cos_a, u, alpha_dot, u_dot_star, alpha_ddot_star, tau_f, tau_alpha);
 }
 
-/* ---- the loop (wmr_core/kernel.py, run_closed_loop in MODE_TRACKING) ------------------------ */
+/* ---- the loop (wmr_core/kernel.py, run_loop in MODE_TRACKING) -------------------------------- */
 
 /*
  * Run n control periods of length dt, n_sub RK4 steps each, torques held over a period.
