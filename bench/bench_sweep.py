@@ -1,0 +1,148 @@
+"""Sweep throughput: 1000 distinct seeded scenarios, serial against threads against Dask, in one run.
+
+The scenarios are the default run with λ, the payload and the lateral start offset drawn from a
+seeded ``Samples`` (no two alike, so nothing can be cached). The same points run:
+
+* ``serial``: one loop (the yardstick);
+* ``threads``: the sweep's default engine, one thread per core;
+* ``dask 1`` and ``dask 2``: a ``LocalCluster`` of 1 and 2 single-threaded worker processes,
+  started and warmed before timing (start-up is printed apart), batches of at least 25 runs.
+
+It also measures how much of one run holds the GIL: the share of a row's wall time outside the
+compiled loop (which releases it). With a share ``g`` held, ``N`` threads cannot beat
+``1 / (g + (1 - g) / N)`` times serial (Amdahl), which is why threads stop short of the cores.
+
+Targets on 2 cores: threads >= 1.5x serial, Dask with 2 processes >= 1.7x serial.
+
+Usage: ``python bench/bench_sweep.py [--runs 1000] [--no-dask] [--no-check]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from typing import Any
+
+from wmr_core import Scenario, simulation
+from wmr_core.sweep import METRICS, Samples, sweep
+from wmr_core.sweep import engines as sweep_engines
+from wmr_core.sweep.definition import point_data
+
+THREADS_TARGET = 1.5
+DASK2_TARGET = 1.7
+#: The compiled loop's name in wmr_core.simulation (``run_loop`` since the controller registry).
+KERNEL_NAMES = ("run_loop", "run_closed_loop")
+
+
+def samples(n: int, seed: int = 1) -> Samples:
+    """``n`` seeded points of λ, payload and lateral offset around the default run."""
+    return Samples.model_validate(
+        {
+            "n": n,
+            "seed": seed,
+            "fields": {
+                "controller.lam": {"kind": "uniform", "low": 0.5, "high": 10.0},
+                "payload": {"kind": "uniform", "low": 0.0, "high": 10.0},
+                "initial.lateral": {"kind": "uniform", "low": -0.5, "high": 0.5},
+            },
+        }
+    )
+
+
+def gil_share(points: list[Any], base: dict[str, Any]) -> tuple[float, float]:
+    """``(share, ms per row)``: the fraction of a row's wall time outside the compiled loop."""
+    name = next(n for n in KERNEL_NAMES if hasattr(simulation, n))
+    kernel = getattr(simulation, name)
+    inside = [0.0]
+
+    def timed(*args: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return kernel(*args)
+        finally:
+            inside[0] += time.perf_counter() - t0
+
+    metrics = METRICS.select(None)
+    setattr(simulation, name, timed)
+    try:
+        t0 = time.perf_counter()
+        for point in points:
+            sweep_engines.run_point(base, point, metrics)
+        total = time.perf_counter() - t0
+    finally:
+        setattr(simulation, name, kernel)
+    return 1.0 - inside[0] / total, 1e3 * total / len(points)
+
+
+def _time_sweep(spec: Samples, **kw: Any) -> tuple[float, Any]:
+    t0 = time.perf_counter()
+    table = sweep(Scenario(), spec, **kw)
+    return time.perf_counter() - t0, table
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--no-dask", action="store_true", help="skip the Dask engine")
+    ap.add_argument("--no-check", action="store_true", help="report the figures only; always exit 0")
+    args = ap.parse_args(argv)
+
+    spec = samples(args.runs)
+    points = spec.points()
+    keys = {tuple(v.values()) for _, v in points}
+    assert len(keys) == len(points), "two scenarios alike"
+    sweep_engines.ensure_warm()
+    base = Scenario().model_dump()
+    assert all(point_data(base, v) for _, v in points[:1])
+    cores = os.cpu_count() or 1
+    share, ms = gil_share(points[:100], base)
+    print(
+        f"{args.runs} distinct scenarios on {cores} cores; one row {ms:.2f} ms, {100 * share:.0f} % of it holds the GIL"
+    )
+    print(f"  Amdahl limit of {cores} threads at that share: {1 / (share + (1 - share) / cores):.2f}x serial")
+
+    results: dict[str, float] = {}
+    serial_s, serial = _time_sweep(spec, engine="serial")
+    results["serial"] = serial_s
+    threads_s, threads = _time_sweep(spec, engine="threads")
+    results["threads"] = threads_s
+    assert threads.to_csv() == serial.to_csv(), "threads rows differ from serial rows"
+
+    if not args.no_dask:
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            print('  dask: skipped, the distributed extra is not installed (pip install -e ".[distributed]")')
+        else:
+            for n in (1, 2):
+                t0 = time.perf_counter()
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+                client = Client(cluster)
+                sweep_engines.warm_workers(client)
+                start_s = time.perf_counter() - t0
+                try:
+                    dask_s, table = _time_sweep(spec, engine="dask", client=client)
+                finally:
+                    client.close()
+                    cluster.close()
+                assert table.to_csv() == serial.to_csv(), f"dask {n} rows differ from serial rows"
+                results[f"dask {n}"] = dask_s
+                print(f"  dask {n}: cluster start and warm-up {start_s:.1f} s (not in the figures below)")
+
+    print(f"{'engine':<10}{'s':>8}{'runs/s':>10}{'x serial':>10}")
+    for name, seconds in results.items():
+        print(f"{name:<10}{seconds:>8.2f}{args.runs / seconds:>10.0f}{serial_s / seconds:>10.2f}")
+    ok = serial_s / threads_s >= THREADS_TARGET
+    verdict = [f"threads {serial_s / threads_s:.2f}x (target >= {THREADS_TARGET}x)"]
+    if "dask 2" in results:
+        ratio = serial_s / results["dask 2"]
+        ok = ok and ratio >= DASK2_TARGET
+        verdict.append(f"dask 2 {ratio:.2f}x (target >= {DASK2_TARGET}x)")
+    print(("PASS: " if ok else "FAIL: ") + "; ".join(verdict))
+    return 0 if ok or args.no_check else 1
+
+
+if __name__ == "__main__":  # the guard a process LocalCluster needs: its workers import this module
+    sys.exit(main())
