@@ -8,7 +8,7 @@ import os
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pytest
 import viser
@@ -17,6 +17,10 @@ from bench.browser import CHROMIUM
 
 if TYPE_CHECKING:
     from app.server import LabServer
+    from wmr_core import Scenario
+
+#: Length of the short scenarios [s]: a real run takes milliseconds, not the default's tens.
+SHORT_DURATION_S = 1.0
 
 pytest_plugins = ["pytester"]  # runs a small suite in a subprocess (test isolation checks)
 
@@ -39,7 +43,7 @@ def make_lab() -> Iterator[Callable[..., LabServer]]:
 
     labs: list[LabServer] = []
 
-    def make(**kw) -> LabServer:
+    def make(**kw: Any) -> LabServer:
         kw.setdefault("warm_up", False)
         lab = LabServer("127.0.0.1", 0, **kw)
         labs.append(lab)
@@ -48,6 +52,21 @@ def make_lab() -> Iterator[Callable[..., LabServer]]:
     yield make
     for lab in labs:
         lab.stop()
+
+
+@pytest.fixture()
+def short_scenario() -> Scenario:
+    """The default scenario cut to :data:`SHORT_DURATION_S`: real runs, fast."""
+    from wmr_core import Scenario
+
+    return Scenario(duration=SHORT_DURATION_S)
+
+
+@pytest.fixture()
+def short_lab(make_lab: Callable[..., LabServer], short_scenario: Scenario) -> LabServer:
+    """A real ``LabServer`` on a free loopback port whose sessions start on :func:`short_scenario`
+    and simulate with the real ``wmr_core.simulate``; stopped after the test."""
+    return make_lab(scenario=short_scenario)
 
 
 # -- the browser ---------------------------------------------------------------------------

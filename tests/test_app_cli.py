@@ -14,7 +14,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -28,20 +27,11 @@ from app.cli import (
     main,
     port_is_free,
 )
+from tests.helpers import wait_for
 
 REPO = Path(__file__).resolve().parents[1]
 BUSY_PORT_ADVICE = "stop the other process or choose another --port"
 HOST_ADVICE = "check the --host value"
-
-
-def wait_until(predicate, timeout: float, what: str):
-    """Poll ``predicate`` until truthy (returned) or fail after ``timeout`` s."""
-    deadline = time.monotonic() + timeout
-    while not (value := predicate()):
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.005)
-    return value
 
 
 def wmr_lab(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -102,30 +92,24 @@ def test_unusable_stats_file_is_one_line_at_start_up(tmp_path, where):
     assert not list(tmp_path.iterdir()), "the check leaves no file behind"
 
 
-def test_stats_writer_logs_a_failure_once_not_every_interval(tmp_path, caplog):
-    from app.server import LabServer
-    from wmr_core import Scenario
-
+def test_stats_writer_logs_a_failure_once_not_every_interval(tmp_path, caplog, short_lab):
     folder = tmp_path / "stats"
     folder.mkdir()
     path = folder / "s.json"
-    lab = LabServer("127.0.0.1", 0, Scenario(duration=1.0))
+    lab = short_lab
     calls = []
     stats = lab.stats
     lab.stats = lambda: calls.append(1) or stats()  # counts the writer's loops
-    try:
-        with caplog.at_level(logging.WARNING, logger="app.server"):
-            lab.write_stats_periodically(str(path), interval=0.05)
-            wait_until(path.exists, 20, "the first stats file")
-            path.unlink()
-            folder.rmdir()  # from now on every write fails
-            wait_until(lambda: any("cannot write stats" in r.getMessage() for r in caplog.records), 20, "the warning")
-            seen = len(calls)
-            wait_until(lambda: len(calls) >= seen + 5, 20, "five more failed writes")
-            folder.mkdir()
-            wait_until(path.exists, 20, "the stats file written again")
-    finally:
-        lab.stop()
+    with caplog.at_level(logging.WARNING, logger="app.server"):
+        lab.write_stats_periodically(str(path), interval=0.05)
+        wait_for(path.exists, 20, "the first stats file")
+        path.unlink()
+        folder.rmdir()  # from now on every write fails
+        wait_for(lambda: any("cannot write stats" in r.getMessage() for r in caplog.records), 20, "the warning")
+        seen = len(calls)
+        wait_for(lambda: len(calls) >= seen + 5, 20, "five more failed writes")
+        folder.mkdir()
+        wait_for(path.exists, 20, "the stats file written again")
     failures = [r for r in caplog.records if "cannot write stats" in r.getMessage()]
     assert len(failures) == 1 and failures[0].exc_info is None
     assert any("again" in r.getMessage() for r in caplog.records)
@@ -148,7 +132,12 @@ def test_ctrl_c_during_start_up_exits_quietly():
     try:
         # numba's LLVM library is mapped once the start-up has begun (imports, then warm-up and
         # the first run, most of a second): interrupt there, before the lab serves.
-        wait_until(lambda: "llvmlite" in Path(f"/proc/{proc.pid}/maps").read_text(), 60, "the start-up to begin")
+        wait_for(
+            lambda: "llvmlite" in Path(f"/proc/{proc.pid}/maps").read_text(),
+            60,
+            "the start-up to begin",
+            interval=0.005,
+        )
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
     finally:
@@ -161,7 +150,7 @@ def test_ctrl_c_during_start_up_exits_quietly():
 def test_ctrl_c_after_start_up_stops_with_status_0():
     proc = _start_lab()
     try:
-        wait_until(lambda: "WMR Trajectory Lab: http" in proc.stdout.readline(), 120, "the lab to serve")
+        wait_for(lambda: "WMR Trajectory Lab: http" in proc.stdout.readline(), 120, "the lab to serve")
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=60)
     finally:
