@@ -137,6 +137,11 @@ def build_parser() -> argparse.ArgumentParser:
         "simulate", help="simulate a scenario file without a browser (wmr_core.cli)", epilog=SIMULATE_STATUSES
     )
     add_simulate_arguments(sim)
+    from wmr_core.sweep.cli import SWEEP_STATUSES, add_sweep_arguments
+
+    add_sweep_arguments(
+        sub.add_parser("sweep", help="run a sweep file: a grid or Monte Carlo of runs", epilog=SWEEP_STATUSES)
+    )
     return parser
 
 
@@ -230,6 +235,10 @@ def _main(argv: list[str] | None) -> int:
         from wmr_core.cli import run_quietly, run_simulate
 
         return run_quietly(lambda: int(run_simulate(args) or 0))
+    if args.command == "sweep":
+        from wmr_core.sweep.cli import run_sweep_command
+
+        return run_sweep_command(args)
     return _serve(args)
 
 

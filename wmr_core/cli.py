@@ -215,6 +215,11 @@ def build_parser(prog: str = "python -m wmr_core") -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     add_simulate_arguments(sub.add_parser("simulate", help="run one closed-loop simulation", epilog=EXIT_STATUSES))
     add_schema_arguments(sub.add_parser("schema", help="print the JSON Schema of scenario files"))
+    from .sweep.cli import SWEEP_STATUSES, add_sweep_arguments
+
+    add_sweep_arguments(
+        sub.add_parser("sweep", help="run a sweep file: a grid or Monte Carlo of runs", epilog=SWEEP_STATUSES)
+    )
     return parser
 
 
@@ -241,4 +246,8 @@ def run_quietly(command: Callable[[], int]) -> int:
 def main(argv: list[str] | None = None) -> int:
     """``python -m wmr_core``: returns the exit status (see the module docstring)."""
     args = build_parser().parse_args(argv)
+    if args.command == "sweep":
+        from .sweep.cli import run_sweep_command
+
+        return run_quietly(lambda: run_sweep_command(args))
     return run_quietly(lambda: run_simulate(args) if args.command == "simulate" else run_schema(args))
