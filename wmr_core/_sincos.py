@@ -45,8 +45,8 @@ def _libm_sincos(typingctx, x):
     return types.UniTuple(types.float64, 2)(x), codegen
 
 
-@overload(sincos, jit_options=JIT_OPTIONS)
+@overload(sincos, jit_options=JIT_OPTIONS)  # type: ignore[arg-type]  # numba's stub types the options narrowly
 def _sincos_overload(x):
     if isinstance(x, types.Float):
-        return lambda x: _libm_sincos(x)
+        return lambda x: _libm_sincos(x)  # type: ignore[call-arg]  # an intrinsic: numba supplies the typing context
     return None

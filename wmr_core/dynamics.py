@@ -211,7 +211,7 @@ def kkt_solve(
     rhs = np.zeros(shape + (12,))
     rhs[..., :7] = tau @ input_matrix().T - velocity_terms(vehicle, q, q_dot, model)
     rhs[..., 7:] = -constraint_bias(vehicle, q, q_dot)
-    sol = np.linalg.solve(K, rhs[..., None])[..., 0]
+    sol = np.asarray(np.linalg.solve(K, rhs[..., None])[..., 0], dtype=np.float64)
     return sol[..., :7], sol[..., 7:]
 
 
@@ -405,7 +405,7 @@ def torques_eq20(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike, q_ddot:
 # ---- energy ---------------------------------------------------------------------------------
 
 
-def _kinetic_energy(vehicle: VehicleParams, q_dot: Array, c_dot_w: Array, yaw_inertia: float) -> Array:
+def _kinetic_energy(vehicle: VehicleParams, q_dot: Array, c_dot_w: Array | float, yaw_inertia: float) -> Array:
     """``½ m|ċ|² + θ̇ ċ·w + ½ J_yaw θ̇² + J_f1 θ̇ α̇ + ½ J_f1 α̇² + ½ Σ I φ̇²`` (common form of §2 and §3)."""
     v = vehicle
     xd, yd, thd, ad, pf, pr, pl = np.moveaxis(q_dot, -1, 0)

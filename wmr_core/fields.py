@@ -20,6 +20,7 @@ from typing import Any
 import annotated_types
 from pydantic import BaseModel, Field
 from pydantic.fields import FieldInfo
+from pydantic.types import JsonDict
 
 __all__ = ["quantity", "FieldSpec", "field_spec", "field_specs"]
 
@@ -39,7 +40,7 @@ def quantity(
     step: float | None = None,
 ) -> Any:
     """A finite float field with its range, label, unit and GUI range (see the module docstring)."""
-    extra = {"label": label, "unit": unit}
+    extra: JsonDict = {"label": label, "unit": unit}
     for key, value in (("gui_min", gui_min), ("gui_max", gui_max), ("step", step)):
         if value is not None:
             extra[key] = value
@@ -73,10 +74,14 @@ class FieldSpec:
 def _bounds(info: FieldInfo) -> tuple[float, float]:
     lo, hi = -math.inf, math.inf
     for m in info.metadata:
-        if isinstance(m, (annotated_types.Ge, annotated_types.Gt)):
-            lo = float(m.ge if isinstance(m, annotated_types.Ge) else m.gt)
-        elif isinstance(m, (annotated_types.Le, annotated_types.Lt)):
-            hi = float(m.le if isinstance(m, annotated_types.Le) else m.lt)
+        if isinstance(m, annotated_types.Ge):
+            lo = float(m.ge)  # type: ignore[arg-type]  # numbers here: quantity() takes floats
+        elif isinstance(m, annotated_types.Gt):
+            lo = float(m.gt)  # type: ignore[arg-type]
+        elif isinstance(m, annotated_types.Le):
+            hi = float(m.le)  # type: ignore[arg-type]
+        elif isinstance(m, annotated_types.Lt):
+            hi = float(m.lt)  # type: ignore[arg-type]
     return lo, hi
 
 

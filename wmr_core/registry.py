@@ -127,5 +127,5 @@ class _RegistryUnion:
             raise TypeError(f"no {self.registry.what} kind is registered")
         if len(classes) == 1:
             return handler.generate_schema(classes[0])
-        union = Union[classes]  # noqa: UP007 - built at run time from a tuple of classes
+        union = Union[classes]  # type: ignore[valid-type]  # noqa: UP007 - built at run time from a tuple of classes
         return handler.generate_schema(Annotated[union, Field(discriminator="kind")])
