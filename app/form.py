@@ -1,59 +1,130 @@
 """The scenario being edited by one client, as a plain nested dict bound to GUI handles.
 
 Each control is bound to a path in the dict (``("controller", "lam")``) with converters both
-ways. A control change writes its path and asks for a re-run; loading a scenario (upload, paper
-example, reset) rewrites the dict and pushes every value back to the GUI without triggering
-re-runs (the callbacks viser fires synchronously on assignment are suppressed on this thread),
-then asks for exactly one run. Unknown fields (e.g. ``steering_limit``, a line's start point)
-survive every edit, because the dict is the scenario's own ``model_dump``.
+ways. A control change writes its path and asks for a re-run; loading a scenario (upload, preset,
+reset) rewrites the dict and pushes every value back to the GUI without triggering re-runs (the
+callbacks viser fires synchronously on assignment are suppressed on this thread), then asks for
+exactly one run. Unknown fields (e.g. ``steering_limit``, a line's start point) survive every
+edit, because the dict is the scenario's own ``model_dump``.
+
+Controls are built from the models' field declarations (:func:`wmr_core.fields.field_specs`):
+:func:`add_field_control` makes a slider (or a number box for a fine step) with the field's GUI
+range, ``spec.title`` as its label and ``spec.hint`` as its hint. A kind-tagged part (the
+trajectory, the controller, the plant) switches kind as a whole: :meth:`ScenarioForm.set_kind`
+keeps each trajectory kind's last values, :meth:`ScenarioForm.switch_kind` gives the controller or
+plant the new kind's defaults with the values both kinds have carried over.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import math
 import threading
-from collections.abc import Callable
+import typing
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
-__all__ = ["ScenarioForm", "Binding", "TRAJECTORY_KINDS"]
+import viser
+from pydantic import BaseModel
 
-TRAJECTORY_KINDS = ("line", "circle", "spline")
+from wmr_core import Scenario
+from wmr_core.fields import FieldSpec, field_specs
+from wmr_core.registry import Registry
+from wmr_core.trajectories import TRAJECTORIES
+
+__all__ = [
+    "ScenarioForm",
+    "Binding",
+    "add_field_control",
+    "literal_options",
+    "set_value",
+    "trajectory_kinds",
+    "MAX_SLIDER_STEPS",
+]
+
+#: A field whose GUI range holds more steps than this gets a number box rather than a slider.
+MAX_SLIDER_STEPS = 1000
+
+T = TypeVar("T")
+Handle = Any  # a viser GUI input handle (slider, number, dropdown, checkbox)
+Guard = Callable[[Callable[..., Any]], Callable[..., Any]]
+
+
+def set_value(handle: viser.GuiInputHandle[T], value: T) -> None:
+    """Assign a control's value (viser's own setter; its stubs show the property as read-only)."""
+    handle.value = value  # type: ignore[misc]  # viser declares the setter on a base mypy does not see
+
+
+def trajectory_kinds() -> tuple[str, ...]:
+    """The registered trajectory kinds (the Trajectory dropdown's options)."""
+    return TRAJECTORIES.kinds()
 
 
 @dataclass
 class Binding:
-    handle: Any
+    handle: Handle
     path: tuple[str, ...]  # first element "trajectory:<kind>" addresses that kind's memory
     to_model: Callable[[Any], Any]
     to_gui: Callable[[Any], Any]
+    also: dict[str, Any] | None = None  # sibling keys set with this one (a spline's speed clears its times)
 
 
-def _default_trajectories() -> dict[str, dict]:
-    from wmr_core.trajectories import CircleTrajectory, LineTrajectory, SplineTrajectory
+def _default_trajectories() -> dict[str, dict[str, Any]]:
+    return {kind: TRAJECTORIES.create(kind).model_dump(mode="json") for kind in TRAJECTORIES.kinds()}
 
-    return {
-        "line": LineTrajectory().model_dump(mode="json"),
-        "circle": CircleTrajectory().model_dump(mode="json"),
-        "spline": SplineTrajectory().model_dump(mode="json"),
-    }
+
+def add_field_control(gui: viser.GuiApi, spec: FieldSpec, initial: float | None = None) -> Handle:
+    """A slider for ``spec`` (a number box when its step is fine for its range), labelled ``spec.title``.
+
+    ``initial``: the value shown before the form pushes the scenario's (default: the field's default;
+    a field whose default is None needs one).
+    """
+    lo, hi = spec.gui_min, spec.gui_max
+    value = spec.default if isinstance(spec.default, (int, float)) else initial
+    if value is None:
+        value = lo if math.isfinite(lo) else 0.0
+    step = spec.step
+    finite = math.isfinite(lo) and math.isfinite(hi)
+    if finite and step is not None and (hi - lo) / step <= MAX_SLIDER_STEPS:
+        value = min(max(float(value), lo), hi)
+        return gui.add_slider(spec.title, min=lo, max=hi, step=step, initial_value=value, hint=spec.hint or None)
+    return gui.add_number(
+        spec.title,
+        initial_value=float(value),
+        min=lo if math.isfinite(lo) else None,
+        max=hi if math.isfinite(hi) else None,
+        step=step,
+        hint=spec.hint or None,
+    )
+
+
+def literal_options(model: type[BaseModel], name: str) -> tuple[str, ...] | None:
+    """The choices of a ``Literal[...]`` string field (a dropdown's options), else None."""
+    annotation = model.model_fields[name].annotation
+    if typing.get_origin(annotation) is typing.Literal:
+        args = typing.get_args(annotation)
+        if all(isinstance(a, str) for a in args):
+            return tuple(args)
+    return None
 
 
 class ScenarioForm:
     """Holds the edited scenario dict; ``on_change()`` is called after every user edit."""
 
-    def __init__(self, scenario, on_change: Callable[[], None]) -> None:
+    def __init__(self, scenario: Scenario, on_change: Callable[[], None]) -> None:
         self._on_change = on_change
         self._local = threading.local()
         self._lock = threading.RLock()
         self.bindings: list[Binding] = []
         self.load_hooks: list[Callable[[], None]] = []
         self.trajectories = _default_trajectories()
-        self.state: dict = {}
+        self.state: dict[str, Any] = {}
         self._set_state(scenario)
 
     # -- state ----------------------------------------------------------------------------
-    def _set_state(self, scenario) -> None:
+    def _set_state(self, scenario: Scenario) -> None:
         state = scenario.model_dump(mode="json")
         kind = state["trajectory"]["kind"]
         self.trajectories[kind] = state["trajectory"]
@@ -61,20 +132,23 @@ class ScenarioForm:
 
     @property
     def kind(self) -> str:
-        return self.state["trajectory"]["kind"]
+        """The trajectory kind being edited."""
+        return str(self.state["trajectory"]["kind"])
 
-    def scenario(self):
+    def kind_of(self, head: str) -> str:
+        """The ``kind`` of a tagged part (``"controller"``, ``"plant"``)."""
+        return str(self.state[head]["kind"])
+
+    def scenario(self) -> Scenario:
         """Validate the current dict into a Scenario (raises pydantic.ValidationError/ValueError)."""
-        from wmr_core import Scenario
-
         with self._lock:
             snapshot = copy.deepcopy(self.state)
         return Scenario.model_validate(snapshot)
 
-    def scenario_or_none(self):
+    def scenario_or_none(self) -> Scenario | None:
         try:
             return self.scenario()
-        except Exception:  # noqa: BLE001 - the caller falls back to defaults
+        except ValueError:  # the caller falls back to defaults
             return None
 
     @property
@@ -87,7 +161,7 @@ class ScenarioForm:
         node = self._container(path)
         return node.get(path[-1])
 
-    def _container(self, path: tuple[str, ...]) -> dict:
+    def _container(self, path: tuple[str, ...]) -> dict[str, Any]:
         head = path[0]
         if head.startswith("trajectory:"):
             node = self.trajectories[head.split(":", 1)[1]]
@@ -111,24 +185,60 @@ class ScenarioForm:
         if not self.suppressed:
             self._on_change()
 
-    def set_kind(self, kind: str) -> None:
-        if kind not in TRAJECTORY_KINDS:
-            raise ValueError(f"unknown trajectory kind {kind!r}; choose one of {', '.join(TRAJECTORY_KINDS)}")
-        with self._lock:
-            self.state["trajectory"] = self.trajectories[kind]
-        if not self.suppressed:
+    def _after_kind_change(self) -> None:
+        """Let the panels follow a kind change (quietly), then ask for one run."""
+        if self.suppressed:
+            return
+        with self.quietly():
             for hook in self.load_hooks:
                 hook()
-            self._on_change()
+        self._on_change()
+
+    def set_kind(self, kind: str) -> None:
+        """Edit the trajectory kind ``kind`` (each kind keeps its last values)."""
+        TRAJECTORIES.get(kind, field="trajectory.kind")  # an unknown kind: one clear line
+        with self._lock:
+            if self.state["trajectory"]["kind"] == kind:
+                return
+            self.state["trajectory"] = self.trajectories[kind]
+        self._after_kind_change()
+
+    def switch_kind(self, head: str, registry: Registry[Any], kind: str) -> None:
+        """Give ``state[head]`` (the controller, the plant) the defaults of ``kind``, with the values
+        both kinds have (``rate_hz``, ``lam``, ...) carried over where the new kind accepts them."""
+        cls = registry.get(kind, field=f"{head}.kind")
+        with self._lock:
+            old = self.state[head]
+            if old.get("kind") == kind:
+                return
+            new = cls().model_dump(mode="json")
+            shared = {key: old[key] for key in new if key != "kind" and key in old}
+            try:
+                new = cls.model_validate({**new, **shared}).model_dump(mode="json")
+            except ValueError:  # a shared value the new kind does not accept: its defaults
+                pass
+            self.state[head] = new
+        self._after_kind_change()
 
     # -- bindings -------------------------------------------------------------------------
-    def bind(self, handle, *path: str, to_model: Callable = float, to_gui: Callable = lambda v: v, guard=None):
-        b = Binding(handle, tuple(path), to_model, to_gui)
+    def bind(
+        self,
+        handle: Handle,
+        *path: str,
+        to_model: Callable[[Any], Any] = float,
+        to_gui: Callable[[Any], Any] = lambda v: v,
+        guard: Guard | None = None,
+        also: dict[str, Any] | None = None,
+    ) -> Handle:
+        """Bind ``handle`` to ``path``: push the current value to it, write it back on every change."""
+        b = Binding(handle, tuple(path), to_model, to_gui, also)
         self.bindings.append(b)
 
-        def on_update(_event) -> None:
+        def on_update(_event: viser.GuiEvent) -> None:
             if self.suppressed:
                 return
+            for key, value in (b.also or {}).items():
+                self.set((*b.path[:-1], key), value, rerun=False)
             self.set(b.path, b.to_model(handle.value))
 
         # Push the value first: viser runs update callbacks on a server-side assignment too, and
@@ -136,6 +246,33 @@ class ScenarioForm:
         self._push(b)
         handle.on_update(guard(on_update) if guard is not None else on_update)
         return handle
+
+    def bind_fields(
+        self,
+        gui: viser.GuiApi,
+        model: type[BaseModel],
+        head: str,
+        guard: Guard,
+        *,
+        names: tuple[str, ...] | None = None,
+        initial: dict[str, float] | None = None,
+        also: dict[str, dict[str, Any]] | None = None,
+    ) -> dict[str, Handle]:
+        """A control per :func:`~wmr_core.fields.quantity` field of ``model`` (or of ``names``),
+        bound to ``(head, name)``; the model's own fields first, then the inherited ones."""
+        specs = field_specs(model)
+        order = names if names is not None else _own_first(model, tuple(specs))
+        handles = {}
+        for name in order:
+            spec = specs[name]
+            control = add_field_control(gui, spec, (initial or {}).get(name))
+            handles[name] = self.bind(control, head, name, guard=guard, also=(also or {}).get(name))
+        return handles
+
+    def unbind(self, handles: list[Handle]) -> None:
+        """Forget the bindings of ``handles`` (their controls are being removed)."""
+        gone = {id(h) for h in handles}
+        self.bindings = [b for b in self.bindings if id(b.handle) not in gone]
 
     def _push(self, b: Binding) -> None:
         value = self._get(b.path)
@@ -145,36 +282,42 @@ class ScenarioForm:
         h = b.handle
         if hasattr(h, "max") and isinstance(gui_value, (int, float)) and not isinstance(gui_value, bool):
             # Widen a slider for a loaded value outside its range rather than clamping it.
-            if gui_value > h.max:
+            if h.max is not None and gui_value > h.max:
                 h.max = gui_value
-            if gui_value < h.min:
+            if h.min is not None and gui_value < h.min:
                 h.min = gui_value
         h.value = gui_value
 
-    def load(self, scenario) -> None:
-        """Replace the whole scenario and push it to every control, with no re-run per control."""
-        self._local.loading = getattr(self._local, "loading", 0) + 1
-        try:
+    def load(self, scenario: Scenario, *, rerun: bool = True) -> None:
+        """Replace the whole scenario and push it to every control, with no re-run per control;
+        then one run (``rerun=False``: the caller submits it)."""
+        with self.quietly():
             with self._lock:
                 self.trajectories = _default_trajectories()
                 self._set_state(scenario)
-            for b in self.bindings:
+            for b in list(self.bindings):
                 self._push(b)
             for hook in self.load_hooks:
                 hook()
+        if rerun:
+            self._on_change()
+
+    @contextlib.contextmanager
+    def quietly(self) -> Iterator[None]:
+        """Context: GUI assignments on this thread do not trigger re-runs."""
+        self._local.loading = getattr(self._local, "loading", 0) + 1
+        try:
+            yield
         finally:
             self._local.loading -= 1
-        self._on_change()
 
-    def quietly(self):
-        """Context: GUI assignments on this thread do not trigger re-runs."""
-        form = self
 
-        class _Quiet:
-            def __enter__(self_inner):
-                form._local.loading = getattr(form._local, "loading", 0) + 1
-
-            def __exit__(self_inner, *exc):
-                form._local.loading -= 1
-
-        return _Quiet()
+def _own_first(model: type[BaseModel], names: tuple[str, ...]) -> tuple[str, ...]:
+    """``names`` with the fields ``model`` declares itself before those it inherits."""
+    inherited = {
+        n
+        for base in model.__mro__[1:]
+        if isinstance(base, type) and issubclass(base, BaseModel)
+        for n in base.model_fields
+    }
+    return tuple(n for n in names if n not in inherited) + tuple(n for n in names if n in inherited)

@@ -9,19 +9,25 @@ dimensions change; a run updates two line nodes; a playback frame updates a hand
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 import viser
+
+from wmr_core import VehicleParams
+
+from .view import PathData
+
+H = TypeVar("H", bound=viser.SceneNodeHandle)
 
 __all__ = [
     "DESIRED_RGB",
     "ACTUAL_RGB",
     "GHOST_RGB",
     "SceneView",
-    "PathData",
-    "path_data_from_result",
     "quat_z",
     "tricycle_poses",
 ]
@@ -29,7 +35,6 @@ __all__ = [
 DESIRED_RGB = (30, 110, 255)  # blue: the desired path r_d(t)
 ACTUAL_RGB = (255, 100, 0)  # orange: the path of c actually driven
 GHOST_RGB = (120, 170, 255)
-PATH_BUDGET = 1500  # points per path sent to the browser
 
 
 def quat_z(angle: float) -> np.ndarray:
@@ -41,39 +46,6 @@ def quat_y(angle: float) -> np.ndarray:
 
 
 _Q_AXLE = np.array([math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0])  # cylinder z -> -y
-
-
-def _path_points(xy: np.ndarray, z: float, budget: int = PATH_BUDGET) -> np.ndarray:
-    """(N-1, 2, 3) segments of a decimated polyline, non-finite samples dropped."""
-    xy = np.asarray(xy, dtype=np.float64)
-    xy = xy[np.all(np.isfinite(xy), axis=1)]
-    if len(xy) < 2:
-        xy = np.zeros((2, 2))
-    if len(xy) > budget:
-        idx = np.unique(np.r_[np.linspace(0, len(xy) - 1, budget).astype(int), len(xy) - 1])
-        xy = xy[idx]
-    p = np.column_stack([xy, np.full(len(xy), z)]).astype(np.float32)
-    return np.stack([p[:-1], p[1:]], axis=1)
-
-
-@dataclass(frozen=True)
-class PathData:
-    desired: np.ndarray  # (K, 2, 3) segments
-    actual: np.ndarray
-    center: tuple[float, float]
-    extent: float
-
-
-def path_data_from_result(result) -> PathData:
-    # The desired path is drawn wide and low, the actual one thin on top: both stay visible
-    # where they coincide.
-    desired = _path_points(result.r_d, 0.004)
-    actual = _path_points(result.q[:, :2], 0.012)
-    allp = np.concatenate([desired.reshape(-1, 3), actual.reshape(-1, 3)])
-    lo, hi = allp[:, :2].min(axis=0), allp[:, :2].max(axis=0)
-    center = (float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2))
-    extent = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
-    return PathData(desired, actual, center, extent)
 
 
 def tricycle_poses(q_row: np.ndarray) -> dict[str, tuple[np.ndarray | None, np.ndarray]]:
@@ -88,7 +60,12 @@ def tricycle_poses(q_row: np.ndarray) -> dict[str, tuple[np.ndarray | None, np.n
     }
 
 
-def _geometry_key(vehicle) -> tuple[float, ...]:
+def _report_drag(i: int, on_moved: Callable[[int, float, float], None], event: viser.TransformControlsEvent) -> None:
+    pos = event.target.position
+    on_moved(i, float(pos[0]), float(pos[1]))
+
+
+def _geometry_key(vehicle: VehicleParams) -> tuple[float, ...]:
     return (vehicle.r_f, vehicle.r_w, vehicle.l_f, vehicle.l_r, vehicle.d)
 
 
@@ -97,7 +74,7 @@ class SceneView:
 
     def __init__(self, scene: viser.SceneApi) -> None:
         self.scene = scene
-        self.nodes: dict[str, object] = {}
+        self.nodes: dict[str, viser.SceneNodeHandle] = {}
         self._geometry: tuple[float, ...] | None = None
         self.waypoint_handles: list[viser.TransformControlsHandle] = []
         self._add(
@@ -121,14 +98,14 @@ class SceneView:
         self.actual_point = self._add(
             "/markers/actual", scene.add_icosphere("/markers/actual", radius=0.06, color=ACTUAL_RGB)
         )
-        self.pose_nodes: dict[str, object] = {}
+        self.pose_nodes: dict[str, viser.SceneNodeHandle] = {}
 
-    def _add(self, name: str, handle):
+    def _add(self, name: str, handle: H) -> H:
         self.nodes[name] = handle
         return handle
 
     # -- tricycle geometry ----------------------------------------------------------------
-    def ensure_vehicle(self, vehicle) -> None:
+    def ensure_vehicle(self, vehicle: VehicleParams) -> None:
         key = _geometry_key(vehicle)
         if key == self._geometry:
             return
@@ -201,7 +178,9 @@ class SceneView:
             )
         }
 
-    def _wheel(self, name: str, position, radius: float, color) -> None:
+    def _wheel(
+        self, name: str, position: tuple[float, float, float], radius: float, color: tuple[int, int, int]
+    ) -> None:
         s = self.scene
         self._add(name, s.add_frame(name, show_axes=False, position=position))
         self._add(name + "/tire", s.add_cylinder(name + "/tire", radius=radius, height=0.05, color=color, wxyz=_Q_AXLE))
@@ -214,7 +193,7 @@ class SceneView:
         self.desired.points = paths.desired
         self.actual.points = paths.actual
 
-    def show_pose(self, q_row, r_d_row, ref_theta: float, ref_alpha: float) -> None:
+    def show_pose(self, q_row: np.ndarray, r_d_row: np.ndarray, ref_theta: float, ref_alpha: float) -> None:
         """One playback frame: 5 tricycle poses, the ghost, and the two path markers."""
         for name, (pos, wxyz) in tricycle_poses(q_row).items():
             node = self.pose_nodes.get(name)
@@ -237,8 +216,13 @@ class SceneView:
         self.actual_point.position = np.array([float(q_row[0]), float(q_row[1]), 0.06])
 
     # -- spline waypoints -----------------------------------------------------------------
-    def set_waypoints(self, points: list[tuple[float, float]], on_moved) -> None:
-        """Show one translate-only gizmo per waypoint (recreated when their count changes)."""
+    def set_waypoints(
+        self,
+        points: list[tuple[float, float]],
+        on_moved: Callable[[int, float, float], None],
+    ) -> None:
+        """Show one translate-only gizmo per waypoint (recreated when their count changes);
+        ``on_moved(i, x, y)`` is told where waypoint ``i`` was dragged."""
         if len(points) != len(self.waypoint_handles):
             self.clear_waypoints()
             for i, (x, y) in enumerate(points):
@@ -250,7 +234,7 @@ class SceneView:
                     position=(x, y, 0.0),
                     depth_test=False,
                 )
-                handle.on_update(lambda event, i=i: on_moved(i, event))
+                handle.on_update(functools.partial(_report_drag, i, on_moved))
                 self.waypoint_handles.append(handle)
         else:
             for handle, (x, y) in zip(self.waypoint_handles, points):

@@ -1,118 +1,82 @@
-"""Test doubles for the app's unit tests: a fake client (server-wide gui/scene of a real
-ViserServer with no browser) and a controllable fake simulate()."""
+"""Test doubles for the app's unit tests.
+
+``FakeClient`` implements what a :class:`app.session.Session` uses of ``viser.ClientHandle``
+(``client_id``, ``gui``, ``scene``, ``camera``, ``atomic``, ``flush``, ``add_notification``,
+``send_file_download``) on a real ViserServer's shared API, with no browser. ``TimedSimulate``
+is the real :func:`wmr_core.simulate` with a controllable delay or gate and a call record, for
+the tests of timing (latest-wins, leaving mid-run); it returns real SimulationResults.
+"""
 
 from __future__ import annotations
 
-import copy
 import threading
 import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 
-import numpy as np
+import viser
 
-
-class FakeResult:
-    """Just the SimulationResult attributes the app reads, from a scenario, in closed form."""
-
-    def __init__(self, scenario, n: int = 2001) -> None:
-        self.scenario = scenario
-        T = float(scenario.duration)
-        lam = float(scenario.controller.lam)
-        t = np.linspace(0.0, T, n)
-        self.t = t
-        q = np.zeros((n, 7))
-        q[:, 0] = t
-        q[:, 1] = 0.3 * (1 + lam * t) * np.exp(-lam * t)
-        q[:, 3] = 0.1 * np.sin(t)
-        q[:, 4:] = t[:, None] * 10
-        self.q = q
-        self.nu = np.column_stack([np.ones(n), 0.1 * np.cos(t)])
-        self.nu_dot = np.column_stack([np.zeros(n), -0.1 * np.sin(t)])
-        self.tau = np.column_stack([lam * np.exp(-t), 0.1 * lam * np.sin(3 * t)])
-        self.r_d = np.column_stack([t, np.zeros(n)])
-        self.ref_theta = np.zeros(n)
-        self.ref_alpha = np.zeros(n)
-        self.error = q[:, :2] - self.r_d
-        self.error_norm = np.abs(q[:, 1])
-        self.ideal_error_norm = self.error_norm.copy()
-        self.multipliers = np.column_stack([np.sin(t + k) for k in range(5)])
-        self.kinetic_energy = np.ones(n)
-        self.power = np.zeros(n)
-        self.status = "completed"
-        self.reason = None
-        self.ended_early = False
-
-    def subsample(self, indices) -> FakeResult:
-        """The same run at the given samples only, as SimulationResult.subsample."""
-        idx = np.asarray(indices, dtype=np.intp)
-        n = len(self.t)
-        out = copy.copy(self)
-        for name, value in vars(self).items():
-            if isinstance(value, np.ndarray) and len(value) == n:
-                setattr(out, name, value[idx])
-        return out
-
-    def summary(self) -> dict:
-        return {
-            "final_error": float(self.error_norm[-1]),
-            "peak_error": float(self.error_norm.max()),
-            "peak_tau_f": float(np.abs(self.tau[:, 0]).max()),
-            "peak_tau_alpha": float(np.abs(self.tau[:, 1]).max()),
-            "ended_early": False,
-            "reason": None,
-        }
+from wmr_core import Scenario, SimulationResult, simulate
 
 
 @dataclass
-class FakeSimulate:
-    """simulate() stand-in: optional delay, optional failure for some scenarios, records calls."""
+class TimedSimulate:
+    """Real simulate() with an optional delay or gate (each run waits for it), recording its calls."""
 
     delay: float = 0.0
-    fail_if: object = None  # callable(scenario) -> exception or None
-    calls: list = field(default_factory=list)
+    gate: threading.Event | None = None
+    calls: list[Scenario] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
-    gate: threading.Event | None = None  # when set: each run waits for it
+    run: Callable[[Scenario], SimulationResult] = simulate
 
-    def __call__(self, scenario):
+    def __call__(self, scenario: Scenario) -> SimulationResult:
         with self.lock:
             self.calls.append(scenario)
         if self.gate is not None:
             self.gate.wait(10)
         if self.delay:
-            time.sleep(self.delay)
-        if self.fail_if is not None:
-            exc = self.fail_if(scenario)
-            if exc is not None:
-                raise exc
-        return FakeResult(scenario)
+            time.sleep(self.delay)  # the run's length is what the test is about
+        return self.run(scenario)
+
+
+# The old name, for tests that only count calls.
+FakeSimulate = TimedSimulate
+
+
+class FakeCamera:
+    """The attributes of ``viser.CameraHandle`` a session sets (and the browser tests read)."""
+
+    def __init__(self) -> None:
+        self.up_direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
+        self.position: tuple[float, float, float] = (0.0, 0.0, 1.0)
+        self.look_at: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.fov: float = 1.3
 
 
 class FakeClient:
-    """Quacks like viser.ClientHandle for a Session, on a real ViserServer's shared API."""
+    """What a Session uses of ``viser.ClientHandle``, on a real ViserServer's shared API."""
 
     _next_id = 1000
 
-    def __init__(self, server) -> None:
+    def __init__(self, server: viser.ViserServer) -> None:
         FakeClient._next_id += 1
         self.client_id = FakeClient._next_id
         self.gui = server.gui
         self.scene = server.scene
+        self.camera = FakeCamera()
         self._server = server
         self.notifications: list[tuple[str, str]] = []
         self.downloads: list[tuple[str, bytes]] = []
 
-    def add_notification(self, title, body, **_kw):
+    def add_notification(self, title: str, body: str, **_kw: object) -> None:
         self.notifications.append((title, body))
 
-    def send_file_download(self, filename, content, **_kw):
+    def send_file_download(self, filename: str, content: bytes, **_kw: object) -> None:
         self.downloads.append((filename, content))
 
-    def atomic(self):
+    def atomic(self) -> AbstractContextManager[None]:
         return self._server.atomic()
 
-    def flush(self):
+    def flush(self) -> None:
         self._server.flush()
-
-    @property
-    def camera(self):
-        raise AttributeError("no camera in tests")

@@ -1,4 +1,8 @@
-"""Unit tests of the app without a browser: latest-wins worker, sessions, panels, cleanup."""
+"""Unit tests of the app without a browser: latest-wins worker, sessions, panels, view, cleanup.
+
+Sessions run the real ``wmr_core.simulate`` (runs take milliseconds); only the timing tests
+slow it down (tests/app_fakes.TimedSimulate, still real results).
+"""
 
 from __future__ import annotations
 
@@ -7,12 +11,13 @@ import threading
 import numpy as np
 import pytest
 
-from app.plots import FORCE_SIGNS, POINT_BUDGET, decimate_indices, plot_data_from_result
+from app.panels import ControllerPanel, VehiclePanel
+from app.panels.plots import FORCE_SIGNS, PLOTS, POINT_BUDGET, decimate_indices, plot_data_from_result
 from app.session import Session, run_marker
 from app.worker import LatestWinsWorker
-from tests.app_fakes import FakeClient, FakeResult, FakeSimulate
+from tests.app_fakes import FakeClient, TimedSimulate
 from tests.helpers import wait_for
-from wmr_core import Scenario
+from wmr_core import Scenario, simulate
 
 
 @pytest.fixture()
@@ -21,12 +26,12 @@ def server(viser_server):
     return viser_server
 
 
-def make_session(server, **kw):
-    fake = kw.pop("fake", None) or FakeSimulate()
+def make_session(server, scenario=None, **kw):
+    timed = kw.pop("timed", None) or TimedSimulate()
     client = FakeClient(server)
-    session = Session(client, Scenario(), simulate_fn=fake, **kw)
+    session = Session(client, scenario if scenario is not None else Scenario(), simulate_fn=timed, **kw)
     assert session.wait_idle(10)
-    return session, client, fake
+    return session, client, timed
 
 
 # -- worker -----------------------------------------------------------------------------
@@ -71,9 +76,8 @@ def test_decimation_keeps_budget_and_peaks():
 
 
 def test_plot_data_within_budget():
-    from wmr_core import Scenario
-
-    res = FakeResult(Scenario(), n=20001)
+    res = simulate(Scenario())  # 20 s at 1 kHz: 20001 samples
+    assert len(res.t) > 10 * POINT_BUDGET
     pd = plot_data_from_result(res)
     for arrays in pd.all().values():
         assert len(arrays[0]) <= POINT_BUDGET + 2
@@ -82,22 +86,24 @@ def test_plot_data_within_budget():
 
 # -- sessions ---------------------------------------------------------------------------
 def test_session_first_run_and_marker(server):
-    session, client, fake = make_session(server)
+    session, client, timed = make_session(server)
     try:
         assert session.current is not None
         assert session.run_text.value == run_marker(session.current.n, 2.0) == "#1 λ=2"
-        assert len(fake.calls) == 1
+        assert len(timed.calls) == 1
     finally:
         session.close()
 
 
 def test_slider_burst_coalesces_and_newest_wins(server):
-    fake = FakeSimulate(delay=0.05)
-    session, client, _ = make_session(server, fake=fake)
+    timed = TimedSimulate(delay=0.05)
+    session, client, _ = make_session(server, timed=timed)
+    fake = timed
     try:
         values = [round(2.0 + 0.1 * i, 1) for i in range(1, 21)]
+        lam = session.panel(ControllerPanel).control("lam")
         for v in values:  # 20 quick moves of λ, as the browser would send while dragging
-            session.controller.lam.value = v
+            lam.value = v
         assert session.wait_idle(10)
         assert session.current.scenario.controller.lam == pytest.approx(values[-1])
         assert session.run_text.value == run_marker(session.current.n, values[-1])
@@ -108,20 +114,15 @@ def test_slider_burst_coalesces_and_newest_wins(server):
 
 
 def test_impossible_scenario_notifies_and_keeps_last_run(server):
-    from wmr_core.trajectories import ReferenceInvalid
-
-    def fail(s):
-        if s.trajectory.kind == "circle" and s.trajectory.radius <= s.vehicle.l_r:
-            return ReferenceInvalid(f"circle radius R = {s.trajectory.radius} must exceed l_r = {s.vehicle.l_r}")
-        return None
-
-    session, client, fake = make_session(server, fake=FakeSimulate(fail_if=fail))
+    """A circle with R <= l_r is refused by the real simulate (docs/physics.md §5b)."""
+    session, client, _ = make_session(server, Scenario.model_validate({"trajectory": {"kind": "line"}}))
     try:
         session.trajectory.kind.value = "circle"
         assert session.wait_idle(5)
         good = session.current
         assert good.scenario.trajectory.kind == "circle"
-        session.trajectory.radius.value = 0.2
+        assert good.scenario.vehicle.l_r > 0.2
+        session.trajectory.param("circle", "radius").value = 0.2
         assert session.wait_idle(5)
         assert session.current is good  # the last good run stays
         assert session.run_text.value == run_marker(good.n, good.scenario.controller.lam)
@@ -202,17 +203,18 @@ def test_waypoint_drag_and_add_remove_rerun(server):
 
 def test_vehicle_reset_and_payload(server):
     session, client, fake = make_session(server)
+    vehicle = session.panel(VehiclePanel)
     try:
-        session.vehicle.sliders["l_f"].value = 0.6
-        session.vehicle.payload.value = 10.0
+        vehicle.sliders["l_f"].value = 0.6
+        vehicle.payload.value = 10.0
         assert session.wait_idle(5)
         assert session.current.scenario.vehicle.l_f == pytest.approx(0.6)
         assert session.current.scenario.payload == pytest.approx(10.0)
-        session.vehicle.reset_to_defaults()
+        vehicle.reset_to_defaults()
         assert session.wait_idle(5)
         assert session.current.scenario.vehicle.l_f == pytest.approx(0.4)
         assert session.current.scenario.payload == 0.0
-        assert session.vehicle.sliders["l_f"].value == pytest.approx(0.4)
+        assert vehicle.sliders["l_f"].value == pytest.approx(0.4)
     finally:
         session.close()
 
@@ -227,8 +229,12 @@ def test_playback_streams_and_scrub(server):
         session.scrub(3.0)
         assert session.play_time == 3.0
         pos = session.scene.pose_nodes["/tricycle"].position
-        i = int(np.searchsorted(session.current.result.t, 3.0))
-        assert pos[0] == pytest.approx(session.current.result.q[i, 0])
+        track = session.current.view.track
+        i = int(np.searchsorted(track.t, 3.0))
+        assert track.t[i] == pytest.approx(3.0, abs=1.0 / 240)  # the track's samples, ~240 per second
+        assert pos[0] == pytest.approx(track.q[i, 0])
+        j = int(np.searchsorted(session.current.result.t, track.t[i]))
+        assert track.q[i, 0] == session.current.result.q[j, 0]  # the track is the run, subsampled
     finally:
         session.close()
 
@@ -245,7 +251,7 @@ def test_close_stops_threads_and_removes_nodes(server):
 
 
 def test_client_leaving_while_its_session_is_built_leaves_nothing(make_lab):
-    lab = make_lab(simulate_fn=FakeSimulate())
+    lab = make_lab(simulate_fn=TimedSimulate())
     client = FakeClient(lab.server)
     lab._on_disconnect(client)  # the disconnect callback ran first ...
     lab._on_connect(client)  # ... then the connect callback finished building
@@ -322,3 +328,262 @@ def test_a_session_built_from_a_non_default_scenario_starts_cleanly(viser_server
         assert session.current is not None and session.current.scenario == scenario
     finally:
         session.close()
+
+
+# -- controls built from the models' fields ------------------------------------------------
+def test_controller_controls_are_built_from_the_kinds_fields(server, short_scenario):
+    """Each control of the Controller folder is one quantity() field of the selected kind: its
+    label is the field's title with unit, its range the field's GUI range, its hint the field's."""
+    from wmr_core.controllers import CONTROLLERS
+    from wmr_core.fields import field_specs
+
+    session, client, _ = make_session(server, short_scenario)
+    try:
+        panel = session.panel(ControllerPanel)
+        assert tuple(panel.kind.options) == CONTROLLERS.kinds()
+        specs = field_specs(CONTROLLERS.get("tracking"))
+        assert set(specs) <= set(panel.kinds.controls)
+        for name, spec in specs.items():
+            control = panel.control(name)
+            assert control.label == spec.title
+            assert control.hint == spec.hint
+            assert (control.min, control.max) == (spec.gui_min, spec.gui_max)
+        lam = panel.control("lam")
+        assert lam.label == "λ [1/s]" and lam.max < specs["lam"].maximum  # the slider spans less than the model takes
+    finally:
+        session.close()
+
+
+def test_switching_controller_kind_rebuilds_its_controls_and_carries_shared_values(server, short_scenario):
+    from wmr_core.controllers import CONTROLLERS
+    from wmr_core.fields import field_specs
+
+    session, client, timed = make_session(server, short_scenario)
+    try:
+        panel = session.panel(ControllerPanel)
+        panel.control("lam").value = 3.0
+        panel.control("rate_hz").value = 500.0
+        assert session.wait_idle(10)
+        panel.kind.value = "open_loop"
+        assert session.wait_idle(10)
+        controller = session.current.scenario.controller
+        assert controller.kind == "open_loop"
+        # The whole dict is the new kind's: its defaults, with the values both kinds have carried over.
+        assert controller.lam == 3.0 and controller.rate_hz == 500.0
+        expected = CONTROLLERS.get("open_loop")(lam=3.0, rate_hz=500.0, model=controller.model)
+        assert controller == expected
+        own = set(field_specs(CONTROLLERS.get("open_loop")))
+        assert own <= set(panel.kinds.controls) and "k_s" not in panel.kinds.controls
+        assert session.notifications == []
+        # Back: tracking's own parameters come back at their defaults.
+        panel.kind.value = "tracking"
+        assert session.wait_idle(10)
+        back = session.current.scenario.controller
+        assert back.kind == "tracking" and back.lam == 3.0 and back.k_s == CONTROLLERS.get("tracking")().k_s
+        assert "k_s" in panel.kinds.controls
+    finally:
+        session.close()
+
+
+def test_an_uploaded_scenario_of_another_controller_kind_rebuilds_the_folder(server, short_scenario):
+    from wmr_core import io as wio
+
+    session, client, _ = make_session(server, short_scenario)
+    try:
+        other = Scenario.model_validate(
+            {**short_scenario.model_dump(), "controller": {"kind": "open_loop", "lam": 1.5}}
+        )
+        session.upload("ol.json", wio.scenario_to_json(other).encode())
+        assert session.wait_idle(10)
+        panel = session.panel(ControllerPanel)
+        assert panel.kind.value == "open_loop" and panel.kinds.built_kind == "open_loop"
+        assert panel.control("lam").value == 1.5
+        assert session.current.scenario.controller.kind == "open_loop"
+    finally:
+        session.close()
+
+
+def test_trajectory_parameters_are_built_from_each_kinds_fields(server, short_scenario):
+    from wmr_core.fields import field_specs
+    from wmr_core.trajectories import TRAJECTORIES
+
+    session, client, _ = make_session(server, short_scenario)
+    try:
+        assert tuple(session.trajectory.kind.options) == TRAJECTORIES.kinds()
+        for kind in TRAJECTORIES.kinds():
+            specs = field_specs(TRAJECTORIES.get(kind))
+            assert set(session.trajectory.params[kind]) == set(specs)
+            for name, spec in specs.items():
+                assert session.trajectory.param(kind, name).label == spec.title
+    finally:
+        session.close()
+
+
+def test_plant_model_binds_to_the_plant_kind(server, short_scenario):
+    from wmr_core.plants import PLANTS
+
+    session, client, _ = make_session(server, short_scenario)
+    try:
+        plant = session.panel(VehiclePanel).plant
+        assert tuple(plant.kind.options) == PLANTS.kinds()
+        plant.controls["model"].value = "paper"
+        assert session.wait_idle(10)
+        assert session.current.scenario.plant.model == "paper"
+        assert session.current.scenario.plant_model == "paper"
+    finally:
+        session.close()
+
+
+def test_the_gui_waypoint_limit_is_its_own(server):
+    from app.panels.trajectory import GUI_MAX_WAYPOINTS
+    from wmr_core.trajectories import MAX_WAYPOINTS
+
+    assert GUI_MAX_WAYPOINTS < MAX_WAYPOINTS  # a GUI limit, below the model's
+    session, client, _ = make_session(server, Scenario.model_validate({"trajectory": {"kind": "spline"}}))
+    try:
+        while len(session.trajectory.waypoints) < GUI_MAX_WAYPOINTS:
+            session.trajectory.add_waypoint()
+        session.guard(session.trajectory.add_waypoint)()
+        assert f"at most {GUI_MAX_WAYPOINTS} waypoints" in client.notifications[-1][1]
+    finally:
+        session.close()
+
+
+# -- presets through the worker -------------------------------------------------------------
+def test_a_preset_runs_once_on_the_worker_and_its_comparison_comes_from_that_run(server, short_scenario):
+    """Loading a preset simulates it once, on the worker (it once ran on the GUI thread and
+    again on the worker); the comparison shown is that run's."""
+    from app.panels import TeachingPanel
+    from wmr_core.presets import PRESETS
+
+    session, client, timed = make_session(server, short_scenario)
+    try:
+        preset = PRESETS.get("paper-example-1")
+        before = len(timed.calls)
+        gui_thread = threading.get_ident()
+        seen: list[int] = []
+        timed.run = lambda s: (seen.append(threading.get_ident()), simulate(s))[1]
+        session.load_preset("paper-example-1")
+        assert session.wait_idle(20)
+        assert timed.calls[before:] == [preset.scenario]
+        assert seen and gui_thread not in seen
+        assert session.current.scenario == preset.scenario
+        text = session.panel(TeachingPanel).comparison.content
+        tau = session.current.result.tau
+        sim_f = float(np.median(tau[len(tau) // 10 :, 0]))
+        assert preset.title in text and f"{sim_f:.4g}" in text  # the worker's run, not a second one
+        assert sim_f == pytest.approx(preset.paper_torques[0], rel=0.05)  # docs/physics.md §5a
+    finally:
+        session.close()
+
+
+# -- the view, the plot table and its exports -----------------------------------------------
+def test_the_view_is_prepared_from_the_result_and_the_session_keeps_the_lean_run(server, short_scenario):
+    import pathlib
+
+    import app.view
+
+    source = pathlib.Path(app.view.__file__).read_text()
+    assert "import viser" not in source and "from viser" not in source  # pure: result in, arrays and text out
+    session, client, _ = make_session(server, short_scenario)
+    try:
+        run = session.current
+        assert "multipliers" not in vars(run.result) and "error_norm" not in vars(run.result)  # caches dropped
+        view = run.view
+        assert view.track.duration == pytest.approx(float(run.result.t[-1]))
+        np.testing.assert_array_equal(view.paths.actual[0, 0, :2], run.result.state[0, :2].astype(np.float32))
+        assert view.notice is None and "Run completed." in view.numbers
+        # The camera framed the paths (the real ClientHandle's camera, the fake's the same attributes).
+        assert client.camera.look_at[0] == pytest.approx(view.paths.center[0] + 0.2 * view.paths.extent)
+    finally:
+        session.close()
+
+
+def test_the_plotted_series_csv_reads_the_plot_table(server, short_scenario):
+    import csv
+    import io
+
+    from app.panels.plots import plot_series
+
+    session, client, _ = make_session(server, short_scenario)
+    try:
+        session.download("plots")
+        name, content = client.downloads[-1]
+        assert name.endswith("-plots.csv")
+        rows = list(csv.reader(io.StringIO(content.decode())))
+        header, body = rows[0], np.array(rows[1:], dtype=float)
+        expected = ["t [s]"] + [s.column for spec in PLOTS for s in spec.series]
+        assert header == expected
+        assert all("[" in c and c.endswith("]") for c in header)  # every column has its unit
+        assert len(body) == len(session.current.result.t)
+        col = 1
+        for spec in PLOTS:
+            arrays = plot_series(session.current.result, spec, decimate=False)
+            for a in arrays[1:]:
+                np.testing.assert_allclose(body[:, col], a, rtol=1e-11, atol=1e-12)
+                col += 1
+    finally:
+        session.close()
+
+
+def test_adding_a_plot_is_one_entry_in_the_table(server, short_scenario, monkeypatch):
+    """A new PlotSpec in PLOTS gets its chart, its decimated data and its export columns."""
+    import app.panels.plots as plots
+    from app.panels import PlotsPanel
+
+    extra = plots.PlotSpec(
+        "energy",
+        "Kinetic energy [J]",
+        "energy [J]",
+        (plots.SeriesSpec("T kinetic", "J", plots.Source("kinetic_energy"), "#1f77b4"),),
+    )
+    monkeypatch.setattr(plots, "PLOTS", (*plots.PLOTS, extra))  # undone after the test
+    session, client, _ = make_session(server, short_scenario)
+    try:
+        panel = session.panel(PlotsPanel)
+        assert panel.handles["energy"].title == "Kinetic energy [J]"
+        data = session.current.plots
+        assert len(data.energy) == 2
+        result = simulate(short_scenario)
+        idx = np.searchsorted(result.t, data.energy[0])
+        np.testing.assert_allclose(data.energy[1], result.kinetic_energy[idx])
+        session.download("plots")
+        assert "T kinetic [J]" in client.downloads[-1][1].decode().splitlines()[0]
+    finally:
+        session.close()
+
+
+def test_adding_a_panel_is_one_entry_in_the_list(server, short_scenario, monkeypatch):
+    """A Panel subclass in PANELS is built by every session, shown each run and told the time."""
+    import app.panels
+    from app.panels import Panel
+
+    class RunCounter(Panel):
+        def __init__(self, ctx):
+            super().__init__(ctx)
+            with ctx.gui.add_folder("Counter"):
+                self.text = ctx.gui.add_markdown("")
+            self.times: list[float] = []
+
+        def show(self, view):
+            self.text.content = f"{len(view.result.t)} samples"
+
+        def set_time(self, t, *, scrubbed=False):
+            self.times.append(t)
+
+    monkeypatch.setattr(app.panels, "PANELS", (*app.panels.PANELS, RunCounter))  # undone after the test
+    session, client, _ = make_session(server, short_scenario)
+    try:
+        counter = session.panel(RunCounter)
+        assert counter.text.content == f"{len(session.current.result.t)} samples"
+        session.scrub(0.5)
+        assert counter.times[-1] == 0.5
+    finally:
+        session.close()
+
+
+def test_the_session_formats_errors_with_the_one_formatter():
+    import app.session
+    import wmr_core.errors
+
+    assert app.session.describe_error is wmr_core.errors.describe_error

@@ -179,7 +179,7 @@ def test_lambda_slider_from_browser_resimulates(tab):
     session = tab.session
     before_n = session.current.n
     before_data = tab.uplot_series(0)
-    slider = tab.row("λ").locator("div[role=slider]")
+    slider = tab.row("λ [1/s]").locator("div[role=slider]")
     assert slider.get_attribute("aria-valuenow") == "2"
     slider.focus()
     slider.press("ArrowRight")
@@ -283,7 +283,7 @@ def test_two_pages_are_independent_sessions(lab, new_page, tab):
     try:
         assert other.session is not tab.session
         n_other = other.session.current.n
-        slider = tab.row("λ").locator("div[role=slider]")
+        slider = tab.row("λ [1/s]").locator("div[role=slider]")
         slider.focus()
         slider.press("ArrowLeft")
         wait_for(lambda: tab.session.current.scenario.controller.lam == pytest.approx(1.9), 15, "tab 1 at λ = 1.9")
@@ -291,7 +291,7 @@ def test_two_pages_are_independent_sessions(lab, new_page, tab):
         assert other.session.current.n == n_other
         assert other.session.current.scenario.controller.lam == 2.0
         assert other.run_marker() == run_marker(n_other, 2.0)
-        assert other.row("λ").locator("div[role=slider]").get_attribute("aria-valuenow") == "2"
+        assert other.row("λ [1/s]").locator("div[role=slider]").get_attribute("aria-valuenow") == "2"
     finally:
         other.close()  # waits until its session is closed and its threads are gone
     assert other.session.closed and not other.session.threads_alive

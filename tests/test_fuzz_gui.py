@@ -22,7 +22,6 @@ import textwrap
 import time
 from types import SimpleNamespace
 
-import numpy as np
 import pytest
 import viser
 from hypothesis import HealthCheck, given, settings
@@ -33,6 +32,10 @@ from bench.viser_ws import ViserClient, parse_run_marker
 from tests.app_fakes import FakeClient
 from tests.helpers import lab_at_baseline, wait_for
 from wmr_core import Scenario, simulate
+from wmr_core.controllers import CONTROLLERS
+from wmr_core.plants import PLANTS
+from wmr_core.presets import PRESETS
+from wmr_core.trajectories import TRAJECTORIES
 
 IDLE_TIMEOUT = 30.0  # s: every case ends (a result or a message) well within this
 EXPECTED_TITLES = {
@@ -63,8 +66,14 @@ def lab(viser_server):
     client = FakeClient(viser_server)
     session = Session(client, Scenario(), simulate_fn=simulate, playback_fps=120.0)
     assert session.wait_idle(60)
-    handles = {h.label: h for h in viser_server.gui._gui_input_handle_from_uuid.values()}
-    yield SimpleNamespace(server=viser_server, client=client, session=session, handles=handles, scenario=Scenario())
+
+    def current() -> dict:
+        """The controls by label now (a controller kind's controls are rebuilt when it changes)."""
+        return {h.label: h for h in viser_server.gui._gui_input_handle_from_uuid.values()}
+
+    yield SimpleNamespace(
+        server=viser_server, client=client, session=session, handles=current(), current=current, scenario=Scenario()
+    )
     session.close()
 
 
@@ -121,7 +130,10 @@ def _ops(handles):
         st.just("value"),
         st.sampled_from(dropdowns),
         st.one_of(
-            st.sampled_from(["line", "circle", "spline", "tracking", "paper", "exact", "0.25x", "4x"]),
+            st.sampled_from(
+                [*TRAJECTORIES.kinds(), *CONTROLLERS.kinds(), *PLANTS.kinds(), "paper", "exact", "0.25x", "4x"]
+                + [p.title for p in PRESETS.presets()]
+            ),
             st.text(max_size=30),
         ),
     )
@@ -133,7 +145,9 @@ def _ops(handles):
         "Play",
         "Download run CSV",
         "Download run JSON",
+        "Download plotted series (CSV)",
         "Save scenario JSON",
+        "Load preset",
     ]
     button_op = st.tuples(st.just("click"), st.sampled_from(buttons), st.none())
     return st.lists(st.one_of(slider_op, slider_op, dropdown_op, checkbox_op, button_op), min_size=1, max_size=8)
@@ -149,7 +163,9 @@ def test_fuzz_controls(lab):
         n0 = 0
         try:
             for what, label, value in seq:
-                h = lab.handles[label]
+                h = lab.current().get(label)
+                if h is None:  # a control of another controller kind than the current one
+                    continue
                 if what == "click":
                     _click(h)
                 else:
@@ -185,10 +201,10 @@ def test_fuzz_waypoints(lab):
                 n = len(s.trajectory.waypoints)
                 if op == "move":
                     x, y = (float(v) for v in b)
-                    s._waypoint_moved(a, SimpleNamespace(target=SimpleNamespace(position=np.array([x, y, 0.0]))))
+                    s._waypoint_moved(a, x, y)  # what the gizmo's drag callback calls
                 elif op == "dup" and n:
                     x, y = s.trajectory.waypoints[b % n]
-                    s._waypoint_moved(a % n, SimpleNamespace(target=SimpleNamespace(position=np.array([x, y, 0.0]))))
+                    s._waypoint_moved(a % n, x, y)
                 elif op == "add":
                     for _ in range(a):
                         _click(lab.handles["Add waypoint"])
@@ -336,8 +352,8 @@ def test_client_leaving_mid_run_and_mid_download_leaves_nothing(make_lab, how):
             await c.wait_for_value("Run", lambda v: parse_run_marker(v) is not None, timeout=30)
             if step == "run":
                 started = runs_started()
-                await c.set_value("λ", 3.3)  # a 0.25 s run starts ...
-                await until(lambda: runs_started() > started, "the run to start")
+                await c.set_value("λ [1/s]", 3.3)  # a 0.25 s run starts ...
+                await until(lambda started=started: runs_started() > started, "the run to start")
             else:
                 await c.set_value("Duration [s]", 60.0)
                 await c.wait_for_value("Run", lambda v: (parse_run_marker(v) or (0,))[0] >= 2, timeout=30)
@@ -345,7 +361,7 @@ def test_client_leaving_mid_run_and_mid_download_leaves_nothing(make_lab, how):
                 await asyncio.sleep(0.01)  # an offset into the download, not a wait for a state
             await (c.abort() if how == "abort" else c.close())  # ... and the client leaves
         # The other client is undisturbed: its next change is answered.
-        await other.set_value("λ", 4.4)
+        await other.set_value("λ [1/s]", 4.4)
         await other.wait_for_value(
             "Run", lambda v: (parse_run_marker(v) or (0, 0))[1] == pytest.approx(4.4), timeout=30
         )

@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
-import viser
-
-from ..form import ScenarioForm
+from .base import Panel, PanelContext
 
 
-def _rate_to_gui(v) -> str:
+def _rate_to_gui(v: str | float) -> str:
     return v if isinstance(v, str) else "reference"
 
 
-class InitialErrorPanel:
-    def __init__(self, gui: viser.GuiApi, form: ScenarioForm, guard) -> None:
+class InitialErrorPanel(Panel):
+    """Offsets from the reference at t0 and the initial steering rate."""
+
+    def __init__(self, ctx: PanelContext) -> None:
+        super().__init__(ctx)
+        gui, form, guard = ctx.gui, ctx.form, ctx.guard
         with gui.add_folder("Initial error", expand_by_default=False):
             self.lateral = form.bind(
                 gui.add_slider(

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
-import viser
+from .base import Panel, PanelContext
+
+if TYPE_CHECKING:
+    from ..view import RunView
 
 
-def _fmt(v, unit: str) -> str:
+def _fmt(v: Any, unit: str) -> str:
     try:
         v = float(v)
     except (TypeError, ValueError):
@@ -17,7 +21,8 @@ def _fmt(v, unit: str) -> str:
     return f"{v:.4g} {unit}"
 
 
-def numbers_markdown(summary: dict, status: str | None = None) -> str:
+def numbers_markdown(summary: dict[str, Any], status: str | None = None) -> str:
+    """The Numbers table of a run's ``summary()`` and a line saying how it ended."""
     rows = [
         ("Final error \\|e\\|", _fmt(summary.get("final_error"), "m")),
         ("Peak error \\|e\\|", _fmt(summary.get("peak_error"), "m")),
@@ -28,7 +33,7 @@ def numbers_markdown(summary: dict, status: str | None = None) -> str:
     return md + "\n\n" + _status_line(summary, status)
 
 
-def _status_line(summary: dict, status: str | None) -> str:
+def _status_line(summary: dict[str, Any], status: str | None) -> str:
     """How the run ended, in plain words: completed, drove backwards, or stopped early."""
     status = summary.get("status") or status
     reason = summary.get("reason") or status or "unknown reason"
@@ -39,10 +44,13 @@ def _status_line(summary: dict, status: str | None) -> str:
     return "Run completed."
 
 
-class NumbersPanel:
-    def __init__(self, gui: viser.GuiApi) -> None:
-        with gui.add_folder("Numbers"):
-            self.markdown = gui.add_markdown("_no run yet_")
+class NumbersPanel(Panel):
+    """The run's numbers (:func:`numbers_markdown`, prepared with the view)."""
 
-    def show(self, text: str) -> None:
-        self.markdown.content = text
+    def __init__(self, ctx: PanelContext) -> None:
+        super().__init__(ctx)
+        with ctx.gui.add_folder("Numbers"):
+            self.markdown = ctx.gui.add_markdown("_no run yet_")
+
+    def show(self, view: RunView) -> None:
+        self.markdown.content = view.numbers

@@ -2,13 +2,25 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import viser
+
+from ..form import set_value
+from .base import Panel, PanelContext
+
+if TYPE_CHECKING:
+    from ..view import RunView
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x")
 
 
-class PlaybackPanel:
-    def __init__(self, gui: viser.GuiApi, guard, on_play, on_scrub) -> None:
+class PlaybackPanel(Panel):
+    """Play/pause, the time slider, speed and loop; the session's player reads speed and loop."""
+
+    def __init__(self, ctx: PanelContext) -> None:
+        super().__init__(ctx)
+        gui, guard, actions = ctx.gui, ctx.guard, ctx.actions
         with gui.add_folder("Playback"):
             self.play = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY)
             self.time = gui.add_slider("Time [s]", min=0.0, max=20.0, step=0.01, initial_value=0.0)
@@ -18,14 +30,14 @@ class PlaybackPanel:
 
         @self.play.on_click
         @guard
-        def _(_event) -> None:
-            on_play()
+        def _(_event: viser.GuiEvent) -> None:
+            actions.toggle_play()
 
         @self.time.on_update
         @guard
-        def _(_event) -> None:
+        def _(_event: viser.GuiEvent) -> None:
             if not self._setting_time:
-                on_scrub(float(self.time.value))
+                actions.scrub(float(self.time.value))
 
     @property
     def speed(self) -> float:
@@ -39,14 +51,17 @@ class PlaybackPanel:
         self.play.label = "Pause" if playing else "Play"
         self.play.icon = viser.Icon.PLAYER_PAUSE if playing else viser.Icon.PLAYER_PLAY
 
-    def set_duration(self, duration: float) -> None:
+    def show(self, view: RunView) -> None:
+        duration = view.track.duration
         if duration > 0 and abs(self.time.max - duration) > 1e-9:
             self.time.max = float(duration)
 
-    def set_time(self, t: float) -> None:
-        """Move the slider without treating it as a user scrub."""
+    def set_time(self, t: float, *, scrubbed: bool = False) -> None:
+        """Move the slider without treating it as a user scrub (not while the user moves it)."""
+        if scrubbed:
+            return
         self._setting_time = True
         try:
-            self.time.value = round(float(t), 2)
+            set_value(self.time, round(float(t), 2))
         finally:
             self._setting_time = False

@@ -1,76 +1,81 @@
-"""Teaching folder: notes from static/teaching.md and the paper's two worked examples, with the
-paper's predicted torques beside the simulated ones."""
+"""Teaching folder: notes from static/teaching.md and the presets menu (:data:`wmr_core.presets.PRESETS`).
+
+Loading a preset runs it through the session's worker like any other run; when that run is
+published, this panel shows what the preset demonstrates and, for the paper's worked examples,
+the paper's predicted torques beside the simulated ones (docs/physics.md §5a, §5b).
+"""
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 import viser
 
+from wmr_core import SimulationResult
+from wmr_core.presets import PRESETS, Preset, paper_example
+
 from ..static_files import read_static_text
+from .base import Panel, PanelContext
 
-# Paper's predictions (docs/physics.md §5a, §5b): example 1 tau_f = r_f M_uu(0) a, tau_alpha = 0; example 2 zero torques.
-PAPER_TORQUES = {"Example 1": (2.95, 0.0), "Example 2": (0.0, 0.0)}
-EXAMPLES = {
-    "Example 1": "line from rest, a = 0.5 m/s² (ε = 0.05)",
-    "Example 2": "circle R = 2 m, ω = 1 rad/s",
-}
+if TYPE_CHECKING:
+    from ..view import RunView
+
+__all__ = ["TeachingPanel", "comparison_markdown", "paper_example"]
 
 
-def paper_example(name: str):
-    """The Scenario of the paper's example 1 or 2 (on the path from t0: no initial error)."""
-    from wmr_core import ControllerConfig, InitialError, Scenario
-    from wmr_core.trajectories import CircleTrajectory, LineTrajectory
-
-    initial = InitialError(lateral=0.0, longitudinal=0.0, heading=0.0)
-    if name == "Example 1":
-        # From rest the tracking law needs eps >= 0.05 (docs/physics.md §6.2, §9 "Trajectories").
-        return Scenario(
-            trajectory=LineTrajectory(v0=0.0, accel=0.5),
-            initial=initial,
-            controller=ControllerConfig(eps=0.05),
-            duration=10.0,
+def comparison_markdown(preset: Preset, result: SimulationResult) -> str:
+    """What ``preset`` shows, the paper's torques beside the simulated ones (if it has them) and the run's status."""
+    text = f"**{preset.title}**: {preset.shows}\n\n"
+    if preset.paper_torques is not None:
+        tau = np.asarray(result.tau, dtype=float)
+        n = len(tau)
+        core = tau[n // 10 :] if n > 10 else tau  # skip the first 10 % (start-up transient)
+        sim_f = float(np.median(core[:, 0])) if n else float("nan")
+        sim_a = float(np.max(np.abs(core[:, 1]))) if n else float("nan")
+        pf, pa = preset.paper_torques
+        text += (
+            "| | paper | simulated |\n|---|---|---|\n"
+            f"| τ_f [N m] | {pf:.3g} | {sim_f:.4g} (median) |\n"
+            f"| τ_α [N m] | {pa:.3g} | {sim_a:.3g} (max abs) |\n\n"
         )
-    if name == "Example 2":
-        return Scenario(trajectory=CircleTrajectory(radius=2.0, omega=1.0), initial=initial, duration=20.0)
-    raise ValueError(f"unknown paper example {name!r}")
+    return text + f"Run status: {result.status}" + (f" ({result.reason})" if result.reason else "")
 
 
-def comparison_markdown(name: str, result) -> str:
-    tau = np.asarray(result.tau, dtype=float)
-    n = len(tau)
-    core = tau[n // 10 :] if n > 10 else tau  # skip the first 10 % (start-up transient)
-    sim_f = float(np.median(core[:, 0])) if n else float("nan")
-    sim_a = float(np.max(np.abs(core[:, 1]))) if n else float("nan")
-    pf, pa = PAPER_TORQUES[name]
-    return (
-        f"**{name}**: {EXAMPLES[name]}\n\n"
-        "| | paper | simulated |\n|---|---|---|\n"
-        f"| τ_f [N m] | {pf:.3g} | {sim_f:.4g} (median) |\n"
-        f"| τ_α [N m] | {pa:.3g} | {sim_a:.3g} (max abs) |\n\n"
-        f"Run status: {result.status}" + (f" ({result.reason})" if result.reason else "")
-    )
+class TeachingPanel(Panel):
+    """The notes and the presets menu: a dropdown of the presets' titles and "Load preset"."""
 
-
-class TeachingPanel:
-    def __init__(self, gui: viser.GuiApi, guard, on_example) -> None:
+    def __init__(self, ctx: PanelContext) -> None:
+        super().__init__(ctx)
+        gui, guard, actions = ctx.gui, ctx.guard, ctx.actions
+        self._names = {p.title: p.name for p in PRESETS.presets()}
         with gui.add_folder("Teaching", expand_by_default=False):
             try:
                 notes = read_static_text("teaching.md")
             except (OSError, ValueError) as exc:
                 notes = f"_teaching notes not found: {exc}_"
             self.notes = gui.add_markdown(notes)
-            self.example = gui.add_dropdown("Paper example", options=tuple(EXAMPLES), initial_value="Example 1")
+            titles = tuple(self._names)
+            self.preset = gui.add_dropdown(
+                "Preset", options=titles, initial_value=titles[0], hint="a named scenario that shows one thing"
+            )
             self.button = gui.add_button(
-                "Paper examples",
+                "Load preset",
                 icon=viser.Icon.BOOK,
-                hint="load the chosen example and compare the paper's torques with the simulation",
+                hint="load the chosen preset; the paper's examples compare its torques with the simulation",
             )
             self.comparison = gui.add_markdown("")
 
         @self.button.on_click
         @guard
-        def _(_event) -> None:
-            on_example(str(self.example.value))
+        def _(_event: viser.GuiEvent) -> None:
+            actions.load_preset(self.selected)
 
-    def show_comparison(self, text: str) -> None:
-        self.comparison.content = text
+    @property
+    def selected(self) -> str:
+        """The name of the preset chosen in the dropdown."""
+        return self._names[str(self.preset.value)]
+
+    def show(self, view: RunView) -> None:
+        if view.comparison is not None:
+            self.comparison.content = view.comparison

@@ -1,137 +1,107 @@
-"""Trajectory folder: the `Trajectory` dropdown (line / circle / spline), each kind's parameters,
-the run duration, and the spline's waypoints (dragged as gizmos in the 3D view, added/removed
-with buttons here)."""
+"""Path folder: the `Trajectory` dropdown (the kinds of :data:`wmr_core.trajectories.TRAJECTORIES`),
+the run duration, each kind's parameters (built from its class's fields) and the spline's
+waypoints (dragged as gizmos in the 3D view, added/removed with buttons here)."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from typing import Any
 
 import viser
 
-from ..form import TRAJECTORY_KINDS, ScenarioForm
+from wmr_core.trajectories import TRAJECTORIES
 
-MAX_WAYPOINTS = 24
+from ..form import Handle, set_value, trajectory_kinds
+from .base import Panel, PanelContext
+
+#: A GUI limit (the model takes up to wmr_core.trajectories.MAX_WAYPOINTS): gizmos stay usable.
+GUI_MAX_WAYPOINTS = 24
+
+#: Values shown for fields whose default is None (computed by the model): the spline's 1 m/s.
+INITIAL = {"spline": {"speed": 1.0}}
+#: Keys set together with a field: a spline speed replaces given knot times.
+ALSO = {"spline": {"speed": {"times": None}}}
 
 
-class TrajectoryPanel:
-    def __init__(self, gui: viser.GuiApi, form: ScenarioForm, guard, on_waypoints: Callable[[], None]) -> None:
+class TrajectoryPanel(Panel):
+    """The trajectory kind, the duration, one parameters folder per kind, and the waypoints."""
+
+    def __init__(self, ctx: PanelContext) -> None:
+        super().__init__(ctx)
+        gui, form, guard = ctx.gui, ctx.form, ctx.guard
         self._form = form
-        self._on_waypoints = on_waypoints
+        self._on_waypoints = ctx.actions.sync_waypoints
+        self.folders: dict[str, viser.GuiFolderHandle] = {}
+        self.params: dict[str, dict[str, Handle]] = {}
         with gui.add_folder("Path"):  # not "Trajectory": that label belongs to the dropdown
-            self.kind = gui.add_dropdown("Trajectory", options=TRAJECTORY_KINDS, initial_value=form.kind)
+            self.kind = gui.add_dropdown("Trajectory", options=trajectory_kinds(), initial_value=form.kind)
             self.duration = form.bind(
                 gui.add_slider("Duration [s]", min=1.0, max=60.0, step=0.5, initial_value=20.0), "duration", guard=guard
             )
-            self.folders: dict[str, viser.GuiFolderHandle] = {}
-            with gui.add_folder("Line parameters") as f:
-                self.folders["line"] = f
-                self.v0 = form.bind(
-                    gui.add_slider("Initial speed v0 [m/s]", min=0.0, max=5.0, step=0.05, initial_value=1.0),
-                    "trajectory:line",
-                    "v0",
-                    guard=guard,
-                )
-                self.accel = form.bind(
-                    gui.add_slider("Acceleration a [m/s²]", min=-1.0, max=2.0, step=0.05, initial_value=0.0),
-                    "trajectory:line",
-                    "accel",
-                    guard=guard,
-                )
-                self.heading = form.bind(
-                    gui.add_slider("Line heading [rad]", min=-math.pi, max=math.pi, step=0.01, initial_value=0.0),
-                    "trajectory:line",
-                    "heading",
-                    guard=guard,
-                )
-            with gui.add_folder("Circle parameters") as f:
-                self.folders["circle"] = f
-                self.radius = form.bind(
-                    gui.add_slider(
-                        "Radius R [m]", min=0.1, max=10.0, step=0.05, initial_value=2.0, hint="R must exceed l_r"
-                    ),
-                    "trajectory:circle",
-                    "radius",
-                    guard=guard,
-                )
-                self.omega = form.bind(
-                    gui.add_slider(
-                        "Angular rate ω [rad/s]",
-                        min=-3.0,
-                        max=3.0,
-                        step=0.05,
-                        initial_value=1.0,
-                        hint="> 0 clockwise (the paper's case), < 0 mirrored; 0 is invalid",
-                    ),
-                    "trajectory:circle",
-                    "omega",
-                    guard=guard,
-                )
-            with gui.add_folder("Spline parameters") as f:
-                self.folders["spline"] = f
-                self.speed = gui.add_slider(
-                    "Spline speed [m/s]",
-                    min=0.1,
-                    max=3.0,
-                    step=0.05,
-                    initial_value=1.0,
-                    hint="knot times from chord lengths / speed (replaces given knot times)",
-                )
-                self.waypoint_text = gui.add_markdown("")
-                self.add_wp = gui.add_button("Add waypoint", icon=viser.Icon.PLUS)
-                self.remove_wp = gui.add_button("Remove last waypoint", icon=viser.Icon.MINUS)
-                gui.add_markdown("_Drag the gizmos in the 3D view to move waypoints._")
+            for kind in trajectory_kinds():
+                with gui.add_folder(f"{kind.capitalize()} parameters") as f:
+                    self.folders[kind] = f
+                    self.params[kind] = form.bind_fields(
+                        gui,
+                        TRAJECTORIES.get(kind),
+                        f"trajectory:{kind}",
+                        guard,
+                        initial=INITIAL.get(kind),
+                        also=ALSO.get(kind),
+                    )
+                    if kind == "spline":
+                        self._add_waypoint_controls(gui)
 
         @self.kind.on_update
         @guard
-        def _(_event) -> None:
+        def _(_event: viser.GuiEvent) -> None:
             if form.suppressed:
                 return
             self._show_kind(self.kind.value)
             form.set_kind(self.kind.value)
 
-        @self.speed.on_update
-        @guard
-        def _(_event) -> None:
-            if form.suppressed:
-                return
-            form.set(("trajectory:spline", "times"), None, rerun=False)
-            form.set(("trajectory:spline", "speed"), float(self.speed.value))
-
         @self.add_wp.on_click
         @guard
-        def _(_event) -> None:
+        def _(_event: viser.GuiEvent) -> None:
             self.add_waypoint()
 
         @self.remove_wp.on_click
         @guard
-        def _(_event) -> None:
+        def _(_event: viser.GuiEvent) -> None:
             self.remove_waypoint()
 
         form.load_hooks.append(self._after_load)
-        self._after_load()
+        self._after_load(notify=False)  # the session shows the gizmos once it is built
+
+    def _add_waypoint_controls(self, gui: viser.GuiApi) -> None:
+        self.waypoint_text = gui.add_markdown("")
+        self.add_wp = gui.add_button("Add waypoint", icon=viser.Icon.PLUS)
+        self.remove_wp = gui.add_button("Remove last waypoint", icon=viser.Icon.MINUS)
+        gui.add_markdown("_Drag the gizmos in the 3D view to move waypoints._")
 
     # -- typed access ---------------------------------------------------------------------
     @property
     def waypoints(self) -> list[tuple[float, float]]:
-        return [tuple(map(float, p)) for p in self._form.trajectories["spline"]["waypoints"]]
+        return [(float(p[0]), float(p[1])) for p in self._form.trajectories["spline"]["waypoints"]]
 
-    def _spline(self) -> dict:
+    def param(self, kind: str, name: str) -> Handle:
+        """The control of ``kind``'s field ``name`` (``param("circle", "radius")``)."""
+        return self.params[kind][name]
+
+    def _spline(self) -> dict[str, Any]:
         return self._form.trajectories["spline"]
 
     def _show_kind(self, kind: str) -> None:
         for k, folder in self.folders.items():
             folder.visible = k == kind
 
-    def _after_load(self) -> None:
+    def _after_load(self, notify: bool = True) -> None:
         kind = self._form.kind
-        self.kind.value = kind
+        set_value(self.kind, kind)
         self._show_kind(kind)
-        speed = self._spline().get("speed")
-        if speed is not None:
-            self.speed.value = float(min(max(speed, self.speed.min), self.speed.max))
         self._refresh_waypoint_text()
-        self._on_waypoints()
+        if notify:
+            self._on_waypoints()
 
     def _refresh_waypoint_text(self) -> None:
         pts = self.waypoints
@@ -153,8 +123,8 @@ class TrajectoryPanel:
 
     def add_waypoint(self) -> None:
         pts = self.waypoints
-        if len(pts) >= MAX_WAYPOINTS:
-            raise ValueError(f"at most {MAX_WAYPOINTS} waypoints")
+        if len(pts) >= GUI_MAX_WAYPOINTS:
+            raise ValueError(f"at most {GUI_MAX_WAYPOINTS} waypoints in the lab")
         if len(pts) >= 2:
             (x0, y0), (x1, y1) = pts[-2], pts[-1]
             pts.append((2 * x1 - x0, 2 * y1 - y0))
@@ -169,13 +139,13 @@ class TrajectoryPanel:
             raise ValueError("a spline needs at least 2 waypoints")
         self._set_points(pts[:-1])
 
-    def _set_points(self, pts) -> None:
+    def _set_points(self, pts: list[tuple[float, float]]) -> None:
         spline = self._spline()
         times = spline.get("times")
         if times is not None:
             self._form.set(("trajectory:spline", "times"), None, rerun=False)
             if spline.get("speed") is None:
-                self._form.set(("trajectory:spline", "speed"), float(self.speed.value), rerun=False)
+                self._form.set(("trajectory:spline", "speed"), float(self.param("spline", "speed").value), rerun=False)
         self._form.set(("trajectory:spline", "waypoints"), [list(p) for p in pts], rerun=False)
         self._refresh_waypoint_text()
         self._on_waypoints()

@@ -1,10 +1,15 @@
-"""Vehicle folder: masses, inertias, geometry, payload, plant model, reset to defaults."""
+"""Vehicle folder: the plant (a kind of :data:`wmr_core.plants.PLANTS` and its fields), payload,
+masses, inertias, geometry, reset to defaults."""
 
 from __future__ import annotations
 
 import viser
 
-from ..form import ScenarioForm
+from wmr_core import VehicleParams
+from wmr_core.plants import PLANTS
+
+from .base import Panel, PanelContext
+from .kinds import KindControls
 
 # (field, label, min, max, step)
 MASSES = (
@@ -31,24 +36,25 @@ GEOMETRY = (
 )
 
 
-class VehiclePanel:
-    def __init__(self, gui: viser.GuiApi, form: ScenarioForm, guard) -> None:
-        from wmr_core import VehicleParams
+class VehiclePanel(Panel):
+    """The plant, the payload and the vehicle's parameters."""
 
+    def __init__(self, ctx: PanelContext) -> None:
+        super().__init__(ctx)
+        gui, form, guard = ctx.gui, ctx.form, ctx.guard
         defaults = VehicleParams()
-        self.sliders: dict[str, viser.GuiSliderHandle] = {}
+        self.sliders: dict[str, viser.GuiSliderHandle[float]] = {}
         self._form = form
         with gui.add_folder("Vehicle", expand_by_default=False):
-            self.plant = form.bind(
-                gui.add_dropdown(
-                    "Plant model",
-                    options=("exact", "paper"),
-                    initial_value="exact",
-                    hint="model the simulated robot obeys (decides the reported λ2, λ5)",
-                ),
-                "plant_model",
-                to_model=str,
-                guard=guard,
+            self.plant = KindControls(
+                gui,
+                form,
+                guard,
+                gui.add_folder("Plant"),
+                PLANTS,
+                "plant",
+                label="Plant type",
+                literal_labels={"model": "Plant model"},
             )
             self.payload = form.bind(
                 gui.add_slider(
@@ -76,12 +82,10 @@ class VehiclePanel:
 
         @self.reset.on_click
         @guard
-        def _(_event) -> None:
+        def _(_event: viser.GuiEvent) -> None:
             self.reset_to_defaults()
 
     def reset_to_defaults(self) -> None:
-        from wmr_core import VehicleParams
-
         scenario = self._form.scenario_or_none()
         defaults = VehicleParams()
         if scenario is None:

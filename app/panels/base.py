@@ -1,0 +1,69 @@
+"""What every panel gets and what it may implement.
+
+A panel is built with one :class:`PanelContext` (the client's GUI, the session's form, its error
+guard and the session's actions) and may react to two events of its session: a run published
+(:meth:`Panel.show`, inside the run's atomic group) and the playback time moved
+(:meth:`Panel.set_time`). Both default to doing nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+
+import viser
+
+from ..form import ScenarioForm
+
+if TYPE_CHECKING:
+    from ..view import RunView
+
+__all__ = ["Actions", "Guard", "Panel", "PanelContext"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+class Guard(Protocol):
+    """Wraps a GUI callback so that an error is reported to the client, never lost."""
+
+    def __call__(self, fn: F) -> F: ...
+
+
+class Actions(Protocol):
+    """What a panel may ask its session to do (implemented by :class:`app.session.Session`)."""
+
+    def toggle_play(self) -> None: ...
+
+    def scrub(self, t: float) -> None: ...
+
+    def download(self, what: str) -> None: ...
+
+    def upload(self, name: str, content: bytes) -> None: ...
+
+    def load_preset(self, name: str) -> None: ...
+
+    def sync_waypoints(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class PanelContext:
+    """Everything a panel's builder needs."""
+
+    gui: viser.GuiApi
+    form: ScenarioForm
+    guard: Guard
+    actions: Actions
+
+
+class Panel:
+    """Base of the panels listed in :data:`app.panels.PANELS`; builds its controls in ``__init__``."""
+
+    def __init__(self, ctx: PanelContext) -> None:
+        self.ctx = ctx
+
+    def show(self, view: RunView) -> None:
+        """Draw a published run (called inside the run's atomic group, before the Run marker)."""
+
+    def set_time(self, t: float, *, scrubbed: bool = False) -> None:
+        """The playback time moved to ``t`` [s]; ``scrubbed`` when the user moved the time slider."""

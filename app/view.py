@@ -1,0 +1,166 @@
+"""What one run looks like on screen, prepared off the GUI thread: pure functions of the result.
+
+``prepare_view(result)`` turns a :class:`~wmr_core.SimulationResult` into a :class:`RunView`: the
+decimated chart data (from the plot table, :mod:`app.panels.plots`), the path segments of the 3D
+view, the numbers' markdown, the playback track (poses at a subsample), the notice a run that
+ended early or drove backwards gets, and the paper comparison of a preset run. Nothing here
+touches viser: the session publishes a RunView to the panels and the scene in one atomic group.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from wmr_core import SimulationResult
+from wmr_core.presets import Preset
+
+from .panels.numbers import numbers_markdown
+from .panels.plots import PlotData, plot_data_from_result
+from .panels.teaching import comparison_markdown
+
+__all__ = [
+    "PATH_BUDGET",
+    "PLAYBACK_TRACK_HZ",
+    "PathData",
+    "PlaybackTrack",
+    "Notice",
+    "RunView",
+    "path_data_from_result",
+    "playback_track",
+    "run_notice",
+    "prepare_view",
+]
+
+PATH_BUDGET = 1500  # points per path sent to the browser
+PLAYBACK_TRACK_HZ = 240.0  # track samples per simulated second: 4 per frame at 0.25x
+
+
+# -- the 3D view's paths ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class PathData:
+    """The desired and actual paths as line segments, and the box the camera frames."""
+
+    desired: np.ndarray  # (K, 2, 3) segments
+    actual: np.ndarray
+    center: tuple[float, float]
+    extent: float
+
+
+def _path_points(xy: np.ndarray, z: float, budget: int = PATH_BUDGET) -> np.ndarray:
+    """(N-1, 2, 3) segments of a decimated polyline, non-finite samples dropped."""
+    xy = np.asarray(xy, dtype=np.float64)
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    if len(xy) < 2:
+        xy = np.zeros((2, 2))
+    if len(xy) > budget:
+        idx = np.unique(np.r_[np.linspace(0, len(xy) - 1, budget).astype(int), len(xy) - 1])
+        xy = xy[idx]
+    p = np.column_stack([xy, np.full(len(xy), z)]).astype(np.float32)
+    return np.stack([p[:-1], p[1:]], axis=1)
+
+
+def path_data_from_result(result: SimulationResult) -> PathData:
+    """Segments of r_d(t) and of the driven path of c, with their common centre and extent [m]."""
+    # The desired path is drawn wide and low, the actual one thin on top: both stay visible
+    # where they coincide.
+    desired = _path_points(result.r_d, 0.004)
+    actual = _path_points(result.state[:, :2], 0.012)
+    allp = np.concatenate([desired.reshape(-1, 3), actual.reshape(-1, 3)])
+    lo, hi = allp[:, :2].min(axis=0), allp[:, :2].max(axis=0)
+    center = (float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2))
+    extent = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
+    return PathData(desired, actual, center, extent)
+
+
+# -- playback ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlaybackTrack:
+    """What playback and scrubbing draw: the poses at (a subsample of) the run's samples."""
+
+    t: np.ndarray
+    q: np.ndarray
+    r_d: np.ndarray
+    ref_theta: np.ndarray
+    ref_alpha: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+    def index(self, t: float) -> int:
+        """The sample shown at time ``t`` (the first at or after it, clamped to the track)."""
+        return int(np.clip(np.searchsorted(self.t, t), 0, len(self.t) - 1))
+
+
+def playback_track(result: SimulationResult, hz: float = PLAYBACK_TRACK_HZ) -> PlaybackTrack:
+    """Every k-th sample (and the last) so that the track has about ``hz`` samples per second;
+    the ghost pose is derived on those samples only."""
+    t = np.asarray(result.t)
+    n = len(t)
+    sub = result
+    if n > 2:
+        dt = (float(t[-1]) - float(t[0])) / (n - 1)
+        k = int(max(1, math.floor(1.0 / (hz * dt)))) if dt > 0 and math.isfinite(dt) else 1
+        if k > 1:
+            idx = np.arange(0, n, k)
+            if idx[-1] != n - 1:
+                idx = np.append(idx, n - 1)
+            sub = result.subsample(idx)
+    return PlaybackTrack(
+        np.asarray(sub.t),
+        np.ascontiguousarray(sub.q),
+        np.ascontiguousarray(sub.r_d),
+        np.asarray(sub.ref_theta),
+        np.asarray(sub.ref_alpha),
+    )
+
+
+# -- the whole run ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Notice:
+    """A notification a run earns: why it ended early, or that it drove backwards."""
+
+    title: str
+    body: str
+    color: Literal["yellow"] = "yellow"
+
+
+def run_notice(result: SimulationResult) -> Notice | None:
+    """An early end wins over a reversal (docs/physics.md §6.2: the law holds driving forward only)."""
+    reason = str(result.reason or result.status)
+    if result.ended_early:
+        return Notice("Run ended early", reason)
+    if result.status == "reversed":  # it ran to the end, but outside the tracking law's validity
+        return Notice("Run drove backwards", reason)
+    return None
+
+
+@dataclass(frozen=True)
+class RunView:
+    """Everything one run puts on screen, and the lean run kept for exports."""
+
+    result: SimulationResult  # the recorded run, derived caches dropped
+    plots: PlotData
+    paths: PathData
+    numbers: str
+    track: PlaybackTrack
+    notice: Notice | None = None
+    comparison: str | None = None  # a preset's paper-vs-simulation table
+
+
+def prepare_view(result: SimulationResult, preset: Preset | None = None) -> RunView:
+    """The :class:`RunView` of one run (everything derived here, off the GUI thread); ``preset``:
+    the preset this run was loaded from (its comparison is shown with the run)."""
+    return RunView(
+        result=result.lean(),
+        plots=plot_data_from_result(result),
+        paths=path_data_from_result(result),
+        numbers=numbers_markdown(result.summary(), result.status),
+        track=playback_track(result),
+        notice=run_notice(result),
+        comparison=None if preset is None else comparison_markdown(preset, result),
+    )
