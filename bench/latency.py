@@ -54,7 +54,7 @@ async def measure(
     warmup: int,
     pause: float,
     timeout: float,
-    slider_label: str = "λ",
+    slider_label: str = "λ [1/s]",
     run_label: str = "Run",
 ) -> dict[str, Any]:
     async with ViserClient(url, name="latency", replay_timeout=60) as c:

@@ -80,7 +80,7 @@ class SessionDriver:
         values: list[float],
         owner_of: dict[float, int],
         *,
-        slider_label: str = "λ",
+        slider_label: str = "λ [1/s]",
         run_label: str = "Run",
     ) -> None:
         self.idx = idx
@@ -232,7 +232,7 @@ async def run_load(
     probe = ViserClient(url, name="probe", replay_timeout=connect_timeout)
     await probe.connect()
     try:
-        slider = await probe.wait_for_gui("λ", timeout=connect_timeout)
+        slider = await probe.wait_for_gui("λ [1/s]", timeout=connect_timeout)
         init = float(slider.value) if isinstance(slider.value, (int, float)) else None
     finally:
         await probe.close()

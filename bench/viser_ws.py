@@ -231,8 +231,8 @@ class ViserClient:
     Usage::
 
         async with ViserClient("ws://127.0.0.1:8080") as c:
-            await c.wait_for_gui("λ")
-            t0 = await c.set_value("λ", 3.0)
+            await c.wait_for_gui("λ [1/s]")
+            t0 = await c.set_value("λ [1/s]", 3.0)
             ev = await c.wait_for_value("Run", lambda v: "λ=3" in v, timeout=5)
             latency = ev.t - t0
     """

@@ -131,7 +131,7 @@ class Steady:
             self.errors.append(f"connect: {e!r}")
             return
         try:
-            slider = await c.wait_for_gui("λ", timeout=60)
+            slider = await c.wait_for_gui("λ [1/s]", timeout=60)
             await c.wait_for_gui("Run", timeout=60)
             with contextlib.suppress(TimeoutError):
                 await c.wait_for_value("Run", lambda s: parse_run_marker(s) is not None, timeout=60)
@@ -177,7 +177,7 @@ async def churn(
         try:
             await c.connect()
             if mode != "early":
-                slider = await c.wait_for_gui("λ", timeout=60)
+                slider = await c.wait_for_gui("λ [1/s]", timeout=60)
                 with contextlib.suppress(TimeoutError):
                     await c.wait_for_value("Run", lambda s: parse_run_marker(s) is not None, timeout=30)
                 for _ in range(rng.randint(1, 8)):
@@ -219,7 +219,7 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> dict[str, Any]:
     c0 = ViserClient(url, name="range", replay_timeout=60)
     await c0.connect()
     try:
-        slider = await c0.wait_for_gui("λ", timeout=60)
+        slider = await c0.wait_for_gui("λ [1/s]", timeout=60)
     finally:
         await c0.close()
     sets = distinct_values(slider, a.clients + 1, 210, seed=7)

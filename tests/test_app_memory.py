@@ -30,7 +30,7 @@ def test_a_client_that_left_is_freed_with_its_run(make_lab):
         c = ViserClient(url, name=f"visitor-{lam}")
         await c.connect()
         await c.wait_for_value("Run", lambda v: parse_run_marker(v) is not None, timeout=30)
-        await c.set_value("λ", lam)  # a run of its own, not the server's shared first run
+        await c.set_value("λ [1/s]", lam)  # a run of its own, not the server's shared first run
         await c.wait_for_value("Run", lambda v: (parse_run_marker(v) or (0, 0))[1] == pytest.approx(lam), timeout=30)
         (session,) = lab.sessions.values()
         refs.append((weakref.ref(session), weakref.ref(session.current.result)))
