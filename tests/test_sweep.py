@@ -221,3 +221,19 @@ def test_cli_ctrl_c_keeps_what_finished(tmp_path: Path) -> None:
     assert 0 < len(rows) < total
     assert [int(r["index"]) for r in rows] == list(range(len(rows)))  # serial: a prefix, nothing lost
     assert all(r["status"] == "completed" and r["peak_error"] for r in rows)
+
+
+def test_wmr_lab_sweep_is_a_subcommand(tmp_path: Path) -> None:
+    from app.cli import build_parser
+
+    args = build_parser().parse_args(["sweep", "s.json", "--out", "t.csv", "--engine", "serial"])
+    assert args.command == "sweep" and args.engine == "serial"
+    (tmp_path / "s.json").write_text(json.dumps({"base": SHORT.model_dump(), "grid": {"payload": [0, 1]}}))
+    proc = subprocess.run(
+        [sys.executable, "-m", "wmr_core", "sweep", str(tmp_path / "s.json"), "--out", str(tmp_path / "t.csv")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert len(list(csv.DictReader((tmp_path / "t.csv").open()))) == 2
