@@ -20,7 +20,7 @@ from typing import Any
 import annotated_types
 from pydantic import BaseModel, Field
 from pydantic.fields import FieldInfo
-from pydantic.types import JsonDict
+from pydantic.json_schema import JsonDict
 
 __all__ = ["quantity", "FieldSpec", "field_spec", "field_specs"]
 
