@@ -138,7 +138,7 @@ def test_non_finite_rejected(field: str, value: float) -> None:
 
 def test_unknown_field_rejected() -> None:
     with pytest.raises(ValidationError, match="mass"):
-        VehicleParams(mass=3.0)
+        VehicleParams(mass=3.0)  # type: ignore[call-arg]
 
 
 def test_paper_model_requires_equal_rear_wheels() -> None:
@@ -178,3 +178,46 @@ def test_frozen() -> None:
     with pytest.raises(ValidationError, match="frozen"):
         v.m1 = 10.0  # type: ignore[misc]
     assert hash(v) == hash(VehicleParams())
+
+
+# ---- contact parameters (docs/physics.md §10) ---------------------------------------------------
+CONTACT = {"h": (0.0, 10.0), "mu": (1e-3, 5.0), "mu_front": (1e-3, 5.0), "mu_rear": (1e-3, 5.0), "g": (0.1, 100.0)}
+
+
+def test_contact_defaults_and_per_wheel_friction() -> None:
+    v = VehicleParams()
+    assert (v.h, v.mu, v.g) == (0.3, 0.7, 9.81) and v.mu_front is None and v.mu_rear is None
+    assert v.wheel_mu == (0.7, 0.7, 0.7)
+    assert VehicleParams(mu=0.5).wheel_mu == (0.5, 0.5, 0.5)
+    assert VehicleParams(mu=0.5, mu_front=0.9).wheel_mu == (0.9, 0.5, 0.5)
+    assert VehicleParams(mu_rear=0.2).wheel_mu == (0.7, 0.2, 0.2)
+
+
+def test_contact_parameters_leave_the_motion_alone() -> None:
+    v = VehicleParams(h=2.0, mu=0.1, mu_front=0.2, mu_rear=3.0, g=1.6)
+    assert np.array_equal(v.reduced_constants(), VehicleParams().reduced_constants())
+    assert all(getattr(v, name) == getattr(VehicleParams(), name) for name in DERIVED)
+
+
+@pytest.mark.parametrize("field", CONTACT)
+def test_contact_parameters_are_declared_for_forms(field: str) -> None:
+    from wmr_core.fields import field_specs
+
+    spec = field_specs(VehicleParams)[field]
+    assert (spec.minimum, spec.maximum) == CONTACT[field] and spec.label
+    assert spec.minimum <= spec.gui_min < spec.gui_max <= spec.maximum
+    assert spec.unit == {"h": "m", "g": "m/s²"}.get(field, "")
+
+
+@pytest.mark.parametrize("field", CONTACT)
+def test_contact_parameters_out_of_range_name_the_field_and_the_bound(field: str) -> None:
+    from wmr_core.errors import describe_error
+
+    lo, hi = CONTACT[field]
+    for value in (lo - 1.0, hi * 2.0, math.nan, math.inf):
+        with pytest.raises(ValidationError) as err:
+            VehicleParams(**{field: value})
+        line = describe_error(err.value)
+        assert line.startswith(f"{field}: ") and "\n" not in line
+        if math.isfinite(value):
+            assert f"{lo:g}" in line or f"{hi:g}" in line
