@@ -48,7 +48,8 @@ __all__ = [
 MAX_SLIDER_STEPS = 1000
 
 T = TypeVar("T")
-Handle = Any  # a viser GUI input handle (slider, number, dropdown, checkbox)
+Handle = viser.GuiInputHandle[Any]  # a slider, number box, dropdown or checkbox
+H = TypeVar("H", bound=Handle)
 Guard = Callable[[Callable[..., Any]], Callable[..., Any]]
 
 
@@ -223,13 +224,13 @@ class ScenarioForm:
     # -- bindings -------------------------------------------------------------------------
     def bind(
         self,
-        handle: Handle,
+        handle: H,
         *path: str,
         to_model: Callable[[Any], Any] = float,
         to_gui: Callable[[Any], Any] = lambda v: v,
         guard: Guard | None = None,
         also: dict[str, Any] | None = None,
-    ) -> Handle:
+    ) -> H:
         """Bind ``handle`` to ``path``: push the current value to it, write it back on every change."""
         b = Binding(handle, tuple(path), to_model, to_gui, also)
         self.bindings.append(b)
@@ -262,7 +263,7 @@ class ScenarioForm:
         bound to ``(head, name)``; the model's own fields first, then the inherited ones."""
         specs = field_specs(model)
         order = names if names is not None else _own_first(model, tuple(specs))
-        handles = {}
+        handles: dict[str, Handle] = {}
         for name in order:
             spec = specs[name]
             control = add_field_control(gui, spec, (initial or {}).get(name))
@@ -280,13 +281,14 @@ class ScenarioForm:
             return
         gui_value = b.to_gui(value)
         h = b.handle
-        if hasattr(h, "max") and isinstance(gui_value, (int, float)) and not isinstance(gui_value, bool):
+        numeric = isinstance(gui_value, (int, float)) and not isinstance(gui_value, bool)
+        if isinstance(h, (viser.GuiSliderHandle, viser.GuiNumberHandle)) and numeric:
             # Widen a slider for a loaded value outside its range rather than clamping it.
             if h.max is not None and gui_value > h.max:
                 h.max = gui_value
             if h.min is not None and gui_value < h.min:
                 h.min = gui_value
-        h.value = gui_value
+        set_value(h, gui_value)
 
     def load(self, scenario: Scenario, *, rerun: bool = True) -> None:
         """Replace the whole scenario and push it to every control, with no re-run per control;

@@ -18,7 +18,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal, TypeVar
+from typing import Any, Literal, TypeVar, cast
 
 import viser
 
@@ -42,6 +42,7 @@ __all__ = ["Session", "PublishedRun", "Job", "run_marker"]
 log = logging.getLogger(__name__)
 
 P = TypeVar("P", bound=Panel)
+F = TypeVar("F", bound=Callable[..., Any])
 Simulate = Callable[[Scenario], SimulationResult]
 Color = Literal["red", "yellow", "green"]  # error, warning, done
 
@@ -160,8 +161,8 @@ class Session:
         except Exception:
             log.debug("notification to client %s failed", self.id, exc_info=True)
 
-    def guard(self, fn: Callable[..., Any]) -> Any:
-        """Wrap a GUI callback: a bad value is reported to this client; nothing is lost."""
+    def guard(self, fn: F) -> F:
+        """Wrap a GUI callback: a bad value is reported to this client (the callback returns None); nothing is lost."""
 
         @functools.wraps(fn)
         def wrapped(*args: Any, **kwargs: Any) -> Any:
@@ -176,7 +177,7 @@ class Session:
                 self.notify("Internal error", f"{type(exc).__name__}: {describe_error(exc)}")
             return None
 
-        return wrapped
+        return cast(F, wrapped)
 
     # -- runs -----------------------------------------------------------------------------
     def _request_run(self, preset: Preset | None = None) -> None:

@@ -40,10 +40,6 @@ class TimedSimulate:
         return self.run(scenario)
 
 
-# The old name, for tests that only count calls.
-FakeSimulate = TimedSimulate
-
-
 class FakeCamera:
     """The attributes of ``viser.CameraHandle`` a session sets (and the browser tests read)."""
 

@@ -12,7 +12,7 @@ import pytest
 import wmr_core.memory
 from app.trimmer import release
 from bench.viser_ws import ViserClient, parse_run_marker
-from tests.app_fakes import FakeSimulate
+from tests.app_fakes import TimedSimulate
 from tests.helpers import wait_for
 
 
@@ -22,7 +22,7 @@ def _all_closed(lab, n: int) -> bool:
 
 
 def test_a_client_that_left_is_freed_with_its_run(make_lab):
-    lab = make_lab(simulate_fn=FakeSimulate())
+    lab = make_lab(simulate_fn=TimedSimulate())
     url = f"ws://127.0.0.1:{lab.port}"
     refs: list[tuple[weakref.ref, weakref.ref]] = []
 
@@ -56,5 +56,5 @@ def test_the_lab_server_opts_in_to_keeping_freed_memory(make_lab, monkeypatch):
     calls: list[tuple] = []
     real = wmr_core.memory.keep_freed_memory
     monkeypatch.setattr(wmr_core.memory, "keep_freed_memory", lambda *a, **k: calls.append(a) or real(*a, **k))
-    make_lab(simulate_fn=FakeSimulate(), warm_up=False)
+    make_lab(simulate_fn=TimedSimulate(), warm_up=False)
     assert calls, "LabServer did not call wmr_core.memory.keep_freed_memory()"

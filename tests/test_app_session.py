@@ -98,7 +98,6 @@ def test_session_first_run_and_marker(server):
 def test_slider_burst_coalesces_and_newest_wins(server):
     timed = TimedSimulate(delay=0.05)
     session, client, _ = make_session(server, timed=timed)
-    fake = timed
     try:
         values = [round(2.0 + 0.1 * i, 1) for i in range(1, 21)]
         lam = session.panel(ControllerPanel).control("lam")
@@ -107,8 +106,8 @@ def test_slider_burst_coalesces_and_newest_wins(server):
         assert session.wait_idle(10)
         assert session.current.scenario.controller.lam == pytest.approx(values[-1])
         assert session.run_text.value == run_marker(session.current.n, values[-1])
-        assert len(fake.calls) < len(values)  # stale requests were not computed
-        assert session.stale_dropped >= len(values) - len(fake.calls)
+        assert len(timed.calls) < len(values)  # stale requests were not computed
+        assert session.stale_dropped >= len(values) - len(timed.calls)
     finally:
         session.close()
 
@@ -132,12 +131,12 @@ def test_impossible_scenario_notifies_and_keeps_last_run(server):
 
 
 def test_invalid_value_is_reported_not_submitted(server):
-    session, client, fake = make_session(server)
+    session, client, timed = make_session(server)
     try:
-        before = len(fake.calls)
+        before = len(timed.calls)
         session.form.set(("controller", "lam"), float("nan"))
         assert session.wait_idle(5)
-        assert len(fake.calls) == before
+        assert len(timed.calls) == before
         assert client.notifications and client.notifications[-1][0] == "Invalid scenario"
         assert session.invalid_inputs == 1
     finally:
@@ -166,19 +165,19 @@ def test_callback_exception_is_not_lost(server):
     ids=["malformed", "not-utf8", "invalid-field", "oversized"],
 )
 def test_bad_upload_changes_nothing(server, content, expected):
-    session, client, fake = make_session(server)
+    session, client, timed = make_session(server)
     try:
-        before, calls = session.current, len(fake.calls)
+        before, calls = session.current, len(timed.calls)
         session.guard(session.upload)("bad.json", content)
         assert session.wait_idle(5)
-        assert session.current is before and len(fake.calls) == calls
+        assert session.current is before and len(timed.calls) == calls
         assert expected in client.notifications[-1][1]
     finally:
         session.close()
 
 
 def test_waypoint_drag_and_add_remove_rerun(server):
-    session, client, fake = make_session(server)
+    session, client, timed = make_session(server)
     try:
         session.trajectory.kind.value = "spline"
         assert session.wait_idle(5)
@@ -202,7 +201,7 @@ def test_waypoint_drag_and_add_remove_rerun(server):
 
 
 def test_vehicle_reset_and_payload(server):
-    session, client, fake = make_session(server)
+    session, client, timed = make_session(server)
     vehicle = session.panel(VehiclePanel)
     try:
         vehicle.sliders["l_f"].value = 0.6
@@ -220,7 +219,7 @@ def test_vehicle_reset_and_payload(server):
 
 
 def test_playback_streams_and_scrub(server):
-    session, client, fake = make_session(server, playback_fps=200.0)
+    session, client, timed = make_session(server, playback_fps=200.0)
     try:
         session.toggle_play()
         wait_for(lambda: session.play_time > 0.2, 10, "playback past 0.2 s")
@@ -240,14 +239,14 @@ def test_playback_streams_and_scrub(server):
 
 
 def test_close_stops_threads_and_removes_nodes(server):
-    session, client, fake = make_session(server)
+    session, client, timed = make_session(server)
     assert session.node_count() > 5
     session.close()
     wait_for(lambda: not session.threads_alive, 10, "the session's threads to end")  # joined with a timeout
     assert session.node_count() == 0
     # A late request after close is ignored, nothing raises.
     session.form.set(("controller", "lam"), 3.0)
-    assert len(fake.calls) == 1
+    assert len(timed.calls) == 1
 
 
 def test_client_leaving_while_its_session_is_built_leaves_nothing(make_lab):
@@ -587,3 +586,41 @@ def test_the_session_formats_errors_with_the_one_formatter():
     import wmr_core.errors
 
     assert app.session.describe_error is wmr_core.errors.describe_error
+
+
+def test_the_player_runs_to_the_end_and_stops_or_loops():
+    """The player's clock alone (no GUI): at speed 4x without loop it stops at the end, telling
+    on_playing; with loop it wraps to 0; a non-finite scrub is refused."""
+    from app.player import Player
+
+    frames: list[tuple[float, bool]] = []
+    states: list[bool] = []
+    loop = {"on": False}
+    player = Player(
+        lambda t, slow: frames.append((t, slow)),
+        threading.RLock(),
+        speed=lambda: 4.0,
+        looping=lambda: loop["on"],
+        on_playing=states.append,
+        fps=200.0,
+        name="wmr-play-test",
+    )
+    try:
+        player.set_duration(0.5)
+        assert player.toggle() is True
+        wait_for(lambda: not player.playing, 10, "the end of the run")
+        assert player.time == 0.5 and states == [True, False]
+        assert frames[-1] == (0.5, True)  # the last frame also moves the slow UI
+        assert all(b[0] >= a[0] for a, b in zip(frames, frames[1:]))
+        loop["on"] = True
+        n0 = len(frames)
+        player.toggle()  # at the end: starts again from 0
+        wait_for(lambda: len(frames) > n0 + 1, 10, "frames of the second pass")
+        n0 = len(frames) + 0  # past the restart: a later drop is the loop's wrap
+        wait_for(lambda: any(b[0] < a[0] for a, b in zip(frames[n0:], frames[n0 + 1 :])), 10, "a wrap to the start")
+        assert player.playing
+        with pytest.raises(ValueError, match="finite"):
+            player.scrub(float("nan"))
+    finally:
+        player.close()
+    assert not player.alive

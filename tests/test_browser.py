@@ -323,3 +323,26 @@ def test_broken_upload_notifies_and_keeps_run(tab, tmp_path):
     tab.page.get_by_text(re.compile("not a valid scenario")).first.wait_for(timeout=15_000)
     assert session.current is before
     assert tab.run_marker() == marker
+
+
+def test_controller_type_rebuilds_the_folder_in_the_page(tab):
+    """Choosing another controller kind replaces the folder's controls by that kind's own, in place."""
+    session = tab.session
+    page = tab.page
+    tab.row("k_s [1/s]").wait_for(timeout=15_000)
+    page.get_by_role("combobox", name="Controller type").click()
+    page.get_by_role("option", name="open_loop").click()
+    wait_for(lambda: session.current.scenario.controller.kind == "open_loop", 15, "an open-loop run")
+    wait_for(lambda: tab.page.locator("xpath=//label[normalize-space(.)='k_s [1/s]']").count() == 0, 15, "k_s gone")
+    assert tab.row("λ [1/s]").is_visible() and tab.row("Control rate [Hz]").is_visible()
+    wait_for(lambda: tab.run_marker() == run_marker(session.current.n, 2.0), 10, "the Run marker of the open-loop run")
+
+
+def test_export_plotted_series_csv(tab):
+    tab.expand("Export")
+    button = tab.page.get_by_role("button", name="Download plotted series (CSV)")
+    button.wait_for()
+    with tab.page.expect_download(timeout=20_000) as info:
+        button.click()
+    header = Path(info.value.path()).read_text().splitlines()[0]
+    assert header.startswith("t [s],τ_f drive [N m]")
