@@ -29,7 +29,9 @@ from pydantic import ValidationError
 
 from wmr_core import Scenario, ScenarioError, simulate
 from wmr_core.errors import describe_error, error_fields
+from wmr_core.fields import field_specs
 from wmr_core.scenario import MAX_SAMPLES
+from wmr_core.trajectories import TRAJECTORIES
 
 EXTREME_FLOATS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -64,6 +66,12 @@ TRAJECTORY = st.one_of(
             "start_velocity": st.none() | POINT,
             "end_velocity": st.none() | POINT,
         },
+    ),
+    # every registered kind (a new one too) with extreme values in each of its numeric fields
+    st.sampled_from(TRAJECTORIES.classes()).flatmap(
+        lambda cls: st.fixed_dictionaries(
+            {"kind": st.just(TRAJECTORIES.kind_of(cls))}, optional=dict.fromkeys(field_specs(cls), EXTREME_FLOATS)
+        )
     ),
     st.fixed_dictionaries({"kind": ANY_VALUE}),
 )

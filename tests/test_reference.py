@@ -285,3 +285,18 @@ def test_random_splines_pose_satisfies_constraints(ys, speed):
     np.testing.assert_allclose(L_A * p.theta_dot, p.u * np.tan(p.alpha), atol=1e-12)
     scale = 1.0 + np.abs(p.alpha_ddot).max()
     np.testing.assert_allclose(p.alpha_ddot[2:-2], fd(p.alpha_dot, h), rtol=0, atol=1e-5 * scale)
+
+
+def test_auto_uses_the_kinds_closed_form_and_integrates_without_one():
+    """reference_pose knows no kind: a kind's ``closed_form_heading`` decides (None: eq. (18) integrated)."""
+
+    class IntegratedCircle(CircleTrajectory):
+        def closed_form_heading(self, vehicle, t):
+            return None
+
+    circle, t = CircleTrajectory(radius=2.0, omega=-0.8), np.linspace(0.0, 8.0, 801)
+    closed = reference_pose(circle, VEHICLE, t)
+    np.testing.assert_allclose(np.diff(closed.theta), 0.8 * np.diff(t), rtol=1e-12)  # exactly linear
+    integrated = reference_pose(IntegratedCircle(radius=2.0, omega=-0.8), VEHICLE, t)
+    np.testing.assert_allclose(integrated.theta, closed.theta, atol=1e-8)
+    assert np.ptp(np.diff(integrated.theta) - 0.8 * np.diff(t)) > 0.0  # a numerical solution, not the formula

@@ -477,3 +477,46 @@ def test_random_splines(spline, frac):
     h = 1e-4 * min(1.0, float(np.diff(knots).min()))
     assert_derivatives_consistent(spline, t[:1], h=h, rtol=1e-6)
     np.testing.assert_array_equal(d[2:, 1], 0.0)  # straight past the end
+
+
+# ---- the registry and the declared fields --------------------------------------------------
+
+
+def test_the_trajectory_union_is_the_registry():
+    from wmr_core.trajectories import TRAJECTORIES
+
+    assert TRAJECTORIES.kinds() == ("line", "circle", "spline")
+    assert TRAJECTORIES.classes() == (LineTrajectory, CircleTrajectory, SplineTrajectory)
+    for cls in TRAJECTORIES.classes():
+        assert isinstance(TypeAdapter(Trajectory).validate_python({"kind": cls().kind}), cls)
+
+
+@pytest.mark.parametrize(
+    "cls, name, model_range, gui_range",
+    [
+        (LineTrajectory, "v0", (0.0, 50.0), (0.0, 5.0)),
+        (LineTrajectory, "accel", (-50.0, 50.0), (-1.0, 2.0)),
+        (LineTrajectory, "heading", (-100.0, 100.0), (-math.pi, math.pi)),
+        (CircleTrajectory, "radius", (0.0, 1e4), (0.1, 10.0)),
+        (CircleTrajectory, "omega", (-100.0, 100.0), (-3.0, 3.0)),
+        (SplineTrajectory, "speed", (0.0, 50.0), (0.1, 3.0)),
+    ],
+)
+def test_numeric_fields_declare_their_model_and_gui_ranges(cls, name, model_range, gui_range):
+    """The GUI builds each kind's controls from these (docs/physics.md §9): model range = what validates."""
+    from wmr_core.fields import field_specs
+
+    spec = field_specs(cls)[name]
+    assert (spec.minimum, spec.maximum) == model_range and (spec.gui_min, spec.gui_max) == gui_range
+    assert spec.label and spec.unit and spec.step
+    with pytest.raises(ValidationError):
+        cls(**{name: model_range[1] * 1.01 + 1.0})  # just past the declared maximum
+
+
+def test_points_and_times_are_not_plain_gui_controls():
+    from wmr_core.fields import field_specs
+
+    assert list(field_specs(LineTrajectory)) == ["v0", "accel", "heading"]
+    assert list(field_specs(CircleTrajectory)) == ["radius", "omega"]
+    assert list(field_specs(SplineTrajectory)) == ["speed"]
+    assert "R must exceed l_r" in field_specs(CircleTrajectory)["radius"].hint

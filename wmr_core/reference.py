@@ -22,23 +22,25 @@ lateral constraint (3), which with (1) is ``tan α = l_a θ̇ / u`` (docs/physic
 
   and ``α̇``, ``α̈`` by differentiating ``α = atan2(p, q)`` with ``p = l_a θ̇``, ``q = u``.
 
-Line and circle have closed forms (θ_d constant / linear in t, α_d constant), used by default;
-``method="integrate"`` forces the general path for them too (the tests compare both).
+A kind with a closed form for θ_d says so through its ``closed_form_heading`` method (the line:
+constant; the circle: linear in t); it is used by default, and ``method="integrate"`` forces the
+general path for it too (the tests compare both). Nothing here knows the kinds.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from .params import VehicleParams
-from .trajectories import MAX_HEADING_STEPS, CircleTrajectory, LineTrajectory, ReferenceInvalid
+from .trajectories import MAX_HEADING_STEPS, ReferenceInvalid, TrajectoryBase
 
-__all__ = ["ReferencePose", "reference_pose", "path_frame", "initial_heading"]
+__all__ = ["Path", "ReferencePose", "reference_pose", "path_frame", "initial_heading"]
 
 #: Below this speed [m/s] the path's tangent is taken from r'' (then r''') instead of r'.
 _REST_SPEED = 1e-9
@@ -54,6 +56,18 @@ _ZERO_RATE = 1e-100
 _MAX_STEP = 0.2
 # The cap is also held below the heading's relaxation time l_r/u (the linearised rate of (18),
 # docs/physics.md §5b): steps near DOP853's stability edge (h u/l_r ≈ 7) cost 1e-8 in α on a short wheelbase.
+
+
+class Path(Protocol):
+    """What the reference pose needs of a path: every trajectory kind, and the open-loop route's plan."""
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        """``r, r', r'', r'''`` at times ``t``; shape ``(4, *t.shape, 2)``."""
+        ...
+
+    def velocity(self, t: float) -> np.ndarray:
+        """``r'(t)`` at one time."""
+        ...
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,7 +105,7 @@ def _direction(derivs: np.ndarray) -> tuple[np.ndarray, int]:
     raise ReferenceInvalid("trajectory", "the reference has no direction of motion at t0 (r', r'', r''' all zero)")
 
 
-def path_frame(trajectory: Any, t0: float) -> tuple[np.ndarray, np.ndarray]:
+def path_frame(trajectory: Path, t0: float) -> tuple[np.ndarray, np.ndarray]:
     """Unit tangent and left unit normal of the path at ``t0`` (docs/physics.md §9 "Offsets").
 
     Offsets of the start state are measured in this frame: longitudinal along the tangent,
@@ -101,7 +115,7 @@ def path_frame(trajectory: Any, t0: float) -> tuple[np.ndarray, np.ndarray]:
     return tangent, np.array([-tangent[1], tangent[0]])
 
 
-def initial_heading(trajectory: Any, vehicle: VehicleParams, t0: float = 0.0) -> float:
+def initial_heading(trajectory: Path, vehicle: VehicleParams, t0: float = 0.0) -> float:
     """``θ_d(t0) = ψ(t0) − asin(l_r ψ̇(t0)/|ṙ_d(t0)|)`` (docs/physics.md §9; exact on a circle, §5b).
 
     ``ψ̇ = (x'y'' − y'x'')/|r'|²``. At rest ψ is the direction of ``r''`` and the asin term is 0.
@@ -123,14 +137,6 @@ def initial_heading(trajectory: Any, vehicle: VehicleParams, t0: float = 0.0) ->
 # ------------------------------------------------------------------------------------------------
 
 
-def _velocity_function(trajectory: Any):
-    """A fast scalar ``t -> r'(t)``: the trajectory's own ``velocity`` if it has one."""
-    fast = getattr(trajectory, "velocity", None)
-    if callable(fast):
-        return fast
-    return lambda s: trajectory.evaluate(np.array([s]))[1, 0]
-
-
 def _wrap(angle: float) -> float:
     """``angle`` in (−π, π]."""
     if -math.pi < angle <= math.pi:
@@ -138,7 +144,7 @@ def _wrap(angle: float) -> float:
     return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
-def _max_step(trajectory: Any, l_r: float, t0: float, t1: float) -> float:
+def _max_step(trajectory: Path, l_r: float, t0: float, t1: float) -> float:
     """Step cap ``min(_MAX_STEP, l_r/max speed)``: keeps ``h u/l_r <= 1`` (see ``_MAX_STEP``).
 
     Raises :class:`ReferenceInvalid` when the cap would take more than ``MAX_HEADING_STEPS`` steps:
@@ -159,11 +165,11 @@ def _max_step(trajectory: Any, l_r: float, t0: float, t1: float) -> float:
     return l_r / speed
 
 
-def _integrate_heading(trajectory: Any, l_r: float, t: np.ndarray, theta0: float) -> np.ndarray:
+def _integrate_heading(trajectory: Path, l_r: float, t: np.ndarray, theta0: float) -> np.ndarray:
     """θ_d(t) from ``l_r θ̇ = −ẋ_d sinθ + ẏ_d cosθ`` (eq. (18), i.e. constraint (1)), DOP853."""
     if t[-1] == t[0]:
         return np.full(t.shape, theta0)
-    velocity = _velocity_function(trajectory)
+    velocity: Callable[[float], np.ndarray] = trajectory.velocity  # a kind's fast scalar call, or the base's
     max_step = _max_step(trajectory, l_r, float(t[0]), float(t[-1]))
 
     def rhs(s: float, y: np.ndarray) -> np.ndarray:
@@ -235,24 +241,17 @@ def _pose_from_heading(t: np.ndarray, derivs: np.ndarray, theta: np.ndarray, veh
     )
 
 
-def _closed_form_heading(trajectory: Any, vehicle: VehicleParams, t: np.ndarray) -> np.ndarray | None:
-    """θ_d in closed form for the line (θ = heading) and the circle (docs/physics.md §5b), else None."""
-    if isinstance(trajectory, LineTrajectory):
-        theta = np.full(t.shape, trajectory.heading)
-    elif isinstance(trajectory, CircleTrajectory):
-        if trajectory.radius <= vehicle.l_r:
-            return None  # no steady solution (docs/physics.md §5b); the integration still gives a pose
-        # θ = ±(π/2 + θ0) − ωt with sin θ0 = l_r/R; the sign follows ω (mirror image for ω < 0).
-        theta0 = math.asin(vehicle.l_r / trajectory.radius)
-        theta = math.copysign(0.5 * math.pi + theta0, trajectory.omega) - trajectory.omega * t
-    else:
+def _closed_form_heading(trajectory: Path, vehicle: VehicleParams, t: np.ndarray) -> np.ndarray | None:
+    """The kind's closed-form θ_d, on the integrated path's branch; ``None`` if it has none (or is no kind)."""
+    theta = trajectory.closed_form_heading(vehicle, t) if isinstance(trajectory, TrajectoryBase) else None
+    if theta is None:
         return None
     # Same branch as the integrated path: θ_d(t[0]) in (−π, π], continuous after.
     return theta + (_wrap(float(theta[0])) - float(theta[0]))
 
 
 def reference_pose(
-    trajectory: Any,
+    trajectory: Path,
     vehicle: VehicleParams,
     t: Any,
     *,
@@ -264,7 +263,7 @@ def reference_pose(
     Parameters
     ----------
     trajectory
-        Any trajectory model (anything with ``evaluate(t) -> (4, N, 2)``).
+        Any trajectory kind (a :class:`~wmr_core.trajectories.TrajectoryBase`), or any :class:`Path`.
     vehicle
         Supplies ``l_r`` (constraint (1)) and ``l_a`` (constraint (3)).
     t
@@ -274,7 +273,7 @@ def reference_pose(
         (θ_d is continuous, not wrapped, after t[0]). A different value shows the forward branch
         converging (rate u/l_r, docs/physics.md §5b). Forces the integration.
     method
-        ``"auto"``: closed forms for the line and the circle, eq. (18) integrated otherwise;
+        ``"auto"``: the kind's closed form where it has one (line, circle), eq. (18) integrated otherwise;
         ``"integrate"``: always integrate.
 
     Returns

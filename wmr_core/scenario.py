@@ -23,7 +23,7 @@ from .controllers import CONTROLLERS, ControllerConfig, ModelName, TrackingContr
 from .errors import ScenarioError
 from .params import VehicleParams
 from .plants import PLANTS, PlantConfig, RigidPlant
-from .trajectories import CircleTrajectory, Trajectory
+from .trajectories import TRAJECTORIES, CircleTrajectory, Trajectory
 
 __all__ = ["ControllerConfig", "PlantConfig", "InitialError", "Scenario", "MAX_SAMPLES", "MAX_PLANT_STEPS"]
 
@@ -70,6 +70,7 @@ class InitialError(_Frozen):
         return rate
 
 
+@TRAJECTORIES.depends
 @CONTROLLERS.depends
 @PLANTS.depends
 class Scenario(_Frozen):

@@ -4,7 +4,16 @@ The tracking law of docs/physics.md §6.2 needs ``r_d, ṙ_d, r̈_d, r⃛_d`` at
 trajectory here evaluates all four at once: ``traj.evaluate(t)`` returns an array of shape
 ``(4, *t.shape, 2)`` holding ``r, r', r'', r'''``.
 
-Three kinds, told apart by the ``kind`` field (the discriminator of :data:`Trajectory`):
+Every kind is a subclass of :class:`TrajectoryBase` registered with ``@TRAJECTORIES.register``;
+:data:`Trajectory` is the union of the registered kinds, told apart by the ``kind`` field, and the
+scenario schema, the JSON schema, the CLI's choices and the GUI's dropdown all read
+:data:`TRAJECTORIES`. Adding a kind is one class here (or in its own module) and its test: a
+``kind`` literal, ``evaluate`` (``r`` and three derivatives), and, where the defaults of the base
+class do not fit, ``check_forward``, ``velocity``, ``closed_form_heading`` and ``end_time_hint``.
+Its user-facing numbers are declared with :func:`~wmr_core.fields.quantity`, so the GUI builds
+their controls from the class.
+
+The three kinds of the lab:
 
 * :class:`LineTrajectory`: start point, heading, initial speed, constant acceleration. The paper's
   example (a) (docs/physics.md §5a) is the one from rest, ``v0 = 0, accel = 0.5``.
@@ -44,9 +53,13 @@ from scipy.optimize import minimize_scalar
 from typing_extensions import Self
 
 from .errors import ScenarioError
+from .fields import quantity
 from .params import VehicleParams
+from .registry import Registry
 
 __all__ = [
+    "TRAJECTORIES",
+    "TrajectoryBase",
     "ReferenceInvalid",
     "LineTrajectory",
     "CircleTrajectory",
@@ -149,10 +162,17 @@ def _stack(r: np.ndarray, r1: np.ndarray, r2: np.ndarray, r3: np.ndarray) -> np.
     return np.stack([r, r1, r2, r3], axis=0)
 
 
-class _TrajectoryBase(BaseModel):
-    """Shared configuration: frozen, no unknown fields, finite floats, validating copies."""
+class TrajectoryBase(BaseModel):
+    """What every trajectory kind is: a frozen model with a ``kind`` literal and ``r_d(t)``.
+
+    A kind implements :meth:`evaluate`; the other methods have defaults that fit any smooth
+    forward path and are overridden where a kind knows better (a closed form, a cheaper call, a
+    check with a sharper message). Frozen, no unknown fields, finite floats, validating copies.
+    """
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    kind: str
 
     def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> Self:
         """A copy with ``update`` applied and **validated** (unlike pydantic's default).
@@ -165,12 +185,71 @@ class _TrajectoryBase(BaseModel):
         data.update(update)
         return type(self).model_validate(data)
 
-    # Implemented by each kind.
     def evaluate(self, t: Any) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
+        """``r, r', r'', r'''`` at times ``t``; shape ``(4, *t.shape, 2)``. Every kind implements it."""
+        raise NotImplementedError(f"{type(self).__name__} must implement evaluate(t)")
 
-    def check_forward(self, duration: float, vehicle: VehicleParams) -> None:  # pragma: no cover
-        raise NotImplementedError
+    @property
+    def end_time_hint(self) -> float | None:
+        """A natural length of a run [s] (one lap, the last knot), or ``None``."""
+        return None
+
+    def velocity(self, t: float) -> np.ndarray:
+        """``r'(t)`` at one time (called once per step of the heading integration, eq. (18))."""
+        return np.asarray(self.evaluate(np.array([float(t)]))[1, 0])
+
+    def closed_form_heading(self, vehicle: VehicleParams, t: np.ndarray) -> np.ndarray | None:
+        """θ_d at times ``t`` in closed form, or ``None``: then eq. (18) is integrated (docs/physics.md §9).
+
+        The caller moves the result to its branch (θ_d(t[0]) in (−π, π]); ``None`` by default.
+        """
+        return None
+
+    def check_forward(self, duration: float, vehicle: VehicleParams) -> None:
+        """Raise :class:`ReferenceInvalid` unless the reference runs forward through ``[0, duration]``.
+
+        The default samples the velocity (at least 201 points, at most 20 ms apart, the slowest
+        refined between its neighbours): the speed must stay within ``[MIN_SPEED, MAX_SPEED]``, never turn by more than 90° between samples
+        (a reversal, docs/physics.md §6.1) and the run must stay within ``MAX_HEADING_STEPS``
+        heading relaxation times ``l_r/u`` (docs/physics.md §5b).
+        """
+        duration = _check_duration(duration)
+        grid = np.linspace(0.0, duration, min(max(201, math.ceil(duration / 0.02) + 1), 30_001))
+        derivs = self.evaluate(grid)
+        if not np.all(np.isfinite(derivs)):
+            raise ReferenceInvalid(f"the {self.kind} reference is not finite within the run of {duration:g} s")
+        vel = derivs[1]
+        speed = np.hypot(vel[:, 0], vel[:, 1])
+        i_max = int(np.argmax(speed))
+        if speed[i_max] > MAX_SPEED:
+            raise ReferenceInvalid(
+                f"the {self.kind} reference speed reaches {speed[i_max]:.4g} m/s at t={grid[i_max]:.4g} s, "
+                f"above the allowed {MAX_SPEED:g} m/s (docs/physics.md §9)"
+            )
+        t_min, v_min = _refine_min_speed(self.velocity, grid, speed)  # a stop between two samples
+        if duration > 0.0 and v_min < MIN_SPEED:
+            raise ReferenceInvalid(
+                f"the {self.kind} reference speed falls to {v_min:.3g} m/s at t={t_min:.4g} s, "
+                f"below {MIN_SPEED:g} m/s, within the run of {duration:g} s (docs/physics.md §6.1, §9)"
+            )
+        turned = np.nonzero(np.einsum("ij,ij->i", vel[:-1], vel[1:]) < 0.0)[0]
+        if turned.size:
+            j = int(turned[0])
+            raise ReferenceInvalid(
+                f"the {self.kind} reference reverses between t={grid[j]:.4g} s and t={grid[j + 1]:.4g} s "
+                "(docs/physics.md §6.1, §9)"
+            )
+        if duration * speed[i_max] > MAX_HEADING_STEPS * vehicle.l_r:
+            raise ReferenceInvalid(
+                "duration",
+                f"the reference heading relaxes in l_r/u = {vehicle.l_r / speed[i_max]:.3g} s (docs/physics.md §5b), "
+                f"more than {MAX_HEADING_STEPS} times in the run: allowed duration <= "
+                f"{MAX_HEADING_STEPS * vehicle.l_r / speed[i_max]:.4g} s",
+            )
+
+
+#: The registered trajectory kinds: the one list the scenario, the schema, the CLI and the GUI read.
+TRAJECTORIES: Registry[TrajectoryBase] = Registry("trajectory")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -178,7 +257,8 @@ class _TrajectoryBase(BaseModel):
 # ------------------------------------------------------------------------------------------------
 
 
-class LineTrajectory(_TrajectoryBase):
+@TRAJECTORIES.register
+class LineTrajectory(TrajectoryBase):
     """Straight line ``r(t) = start + (v0 t + a t²/2) (cos h, sin h)`` (docs/physics.md §9 "Trajectories").
 
     The paper's example (a) (docs/physics.md §5a) is ``v0 = 0, accel = 0.5``: from rest, ``x_d = ½ a t²``.
@@ -186,23 +266,39 @@ class LineTrajectory(_TrajectoryBase):
 
     kind: Literal["line"] = "line"
     start: Point = Field((0.0, 0.0), description=f"start point (x, y) [m], each within ±{MAX_EXTENT:g}")
-    heading: float = Field(
-        0.0,
-        ge=-MAX_HEADING,
-        le=MAX_HEADING,
-        allow_inf_nan=False,
-        description=f"direction of travel [rad], within ±{MAX_HEADING:g}",
+    v0: float = quantity(
+        1.0,
+        label="Initial speed v0",
+        unit="m/s",
+        hint=f"initial speed, 0 to {MAX_SPEED:g}",
+        ge=0.0,
+        le=MAX_SPEED,
+        gui_min=0.0,
+        gui_max=5.0,
+        step=0.05,
     )
-    v0: float = Field(
-        1.0, ge=0.0, le=MAX_SPEED, allow_inf_nan=False, description=f"initial speed [m/s], 0 to {MAX_SPEED:g}"
-    )
-    accel: float = Field(
+    accel: float = quantity(
         0.0,
+        label="Acceleration a",
+        unit="m/s²",
+        hint=f"constant acceleration along the line, within ±{MAX_ACCEL:g}; "
+        f"the speed v0 + a·duration must stay within {MIN_SPEED:g} to {MAX_SPEED:g} m/s",
         ge=-MAX_ACCEL,
         le=MAX_ACCEL,
-        allow_inf_nan=False,
-        description=f"constant acceleration along the line [m/s²], within ±{MAX_ACCEL:g}; "
-        f"the speed v0 + accel·duration must stay within {MAX_SPEED:g} m/s",
+        gui_min=-1.0,
+        gui_max=2.0,
+        step=0.05,
+    )
+    heading: float = quantity(
+        0.0,
+        label="Line heading",
+        unit="rad",
+        hint=f"direction of travel, within ±{MAX_HEADING:g}",
+        ge=-MAX_HEADING,
+        le=MAX_HEADING,
+        gui_min=-math.pi,
+        gui_max=math.pi,
+        step=0.01,
     )
 
     @property
@@ -225,6 +321,10 @@ class LineTrajectory(_TrajectoryBase):
         """``r'(t)`` at one time (the cheap call the heading integration, eq. (18), makes)."""
         speed = self.v0 + self.accel * t
         return np.array([speed * math.cos(self.heading), speed * math.sin(self.heading)])
+
+    def closed_form_heading(self, vehicle: VehicleParams, t: np.ndarray) -> np.ndarray:
+        """θ_d = heading, constant: a straight path needs no steering (docs/physics.md §5a)."""
+        return np.full(np.shape(t), self.heading)
 
     def stop_time(self) -> float:
         """First t > 0 at which the speed ``v0 + a t`` is zero (``inf`` if never, 0 if at rest)."""
@@ -277,7 +377,8 @@ class LineTrajectory(_TrajectoryBase):
 # ------------------------------------------------------------------------------------------------
 
 
-class CircleTrajectory(_TrajectoryBase):
+@TRAJECTORIES.register
+class CircleTrajectory(TrajectoryBase):
     """The paper's circle: ``x = R(1 − cos ωt)``, ``y = R sin ωt`` (docs/physics.md §5b, §9).
 
     Centre ``(R, 0)``, start at the origin. For ``ω > 0`` the path heads +y and runs clockwise
@@ -287,20 +388,28 @@ class CircleTrajectory(_TrajectoryBase):
     """
 
     kind: Literal["circle"] = "circle"
-    radius: float = Field(
+    radius: float = quantity(
         2.0,
+        label="Radius R",
+        unit="m",
+        hint=f"R must exceed l_r (docs/physics.md §5b); at most {MAX_RADIUS:g}",
         gt=0.0,
         le=MAX_RADIUS,
-        allow_inf_nan=False,
-        description=f"radius R [m], > 0 (> l_r to be tracked) and <= {MAX_RADIUS:g}",
+        gui_min=0.1,
+        gui_max=10.0,
+        step=0.05,
     )
-    omega: float = Field(
+    omega: float = quantity(
         1.0,
+        label="Angular rate ω",
+        unit="rad/s",
+        hint=f"> 0 clockwise (the paper's case), < 0 mirrored; 0 is invalid; within ±{MAX_OMEGA:g}, "
+        f"the speed R|ω| {MIN_SPEED:g} to {MAX_SPEED:g} m/s",
         ge=-MAX_OMEGA,
         le=MAX_OMEGA,
-        allow_inf_nan=False,
-        description=f"angular rate ω [rad/s], nonzero, within ±{MAX_OMEGA:g} (> 0 is clockwise); "
-        f"the speed R|ω| must be {MIN_SPEED:g} to {MAX_SPEED:g} m/s",
+        gui_min=-3.0,
+        gui_max=3.0,
+        step=0.05,
     )
 
     @field_validator("omega")
@@ -355,6 +464,17 @@ class CircleTrajectory(_TrajectoryBase):
         R, w = self.radius, self.omega
         return np.array([R * w * math.sin(w * t), R * w * math.cos(w * t)])
 
+    def closed_form_heading(self, vehicle: VehicleParams, t: np.ndarray) -> np.ndarray | None:
+        """θ_d = ±(π/2 + θ0) − ωt with sin θ0 = l_r/R (docs/physics.md §5b); ``None`` unless R > l_r.
+
+        The sign follows ω (the mirror image for ω < 0). With R <= l_r there is no steady
+        solution; the integration of eq. (18) still gives a pose.
+        """
+        if self.radius <= vehicle.l_r:
+            return None
+        theta0 = math.asin(vehicle.l_r / self.radius)
+        return math.copysign(0.5 * math.pi + theta0, self.omega) - self.omega * np.asarray(t, dtype=np.float64)
+
     def check_forward(self, duration: float, vehicle: VehicleParams) -> None:
         """Raise :class:`ReferenceInvalid` unless ``R > l_r`` (docs/physics.md §5b) and the speed is not ~0.
 
@@ -397,7 +517,8 @@ class _SplineData:
         self.r_end = np.asarray(spline(knots[-1]))
 
 
-class SplineTrajectory(_TrajectoryBase):
+@TRAJECTORIES.register
+class SplineTrajectory(TrajectoryBase):
     """Quintic interpolating spline through waypoints (docs/physics.md §6.3, §9 "Trajectories").
 
     Built with ``make_interp_spline(t_knots, waypoints, k=5, bc_type=([(1, v_start), (2, 0)],
@@ -430,8 +551,16 @@ class SplineTrajectory(_TrajectoryBase):
         f"{MAX_KNOT_TIME:g}, chord speeds at most {MAX_SPEED:g} m/s; None: chord lengths / speed. "
         "The default goes with the default waypoints only: waypoints given without times get None",
     )
-    speed: float | None = Field(
-        None, gt=0.0, le=MAX_SPEED, allow_inf_nan=False, description=f"nominal speed [m/s], > 0 and <= {MAX_SPEED:g}"
+    speed: float | None = quantity(
+        None,
+        label="Spline speed",
+        unit="m/s",
+        hint=f"nominal speed, > 0 and <= {MAX_SPEED:g}: knot times from chord lengths / speed when times are None",
+        gt=0.0,
+        le=MAX_SPEED,
+        gui_min=0.1,
+        gui_max=3.0,
+        step=0.05,
     )
     start_velocity: Velocity | None = Field(
         (1.0, 0.0),
@@ -486,7 +615,7 @@ class SplineTrajectory(_TrajectoryBase):
                     f"{MAX_KNOT_TIME:g} s: allowed speed >= {chords.sum() / MAX_KNOT_TIME:.3g} m/s",
                 )
         else:
-            self._check_given_times(chords)
+            self._check_given_times(chords, self.times)
         for name in ("start_velocity", "end_velocity"):
             v = getattr(self, name)
             if v is not None and math.hypot(*v) > MAX_SPEED:
@@ -498,9 +627,9 @@ class SplineTrajectory(_TrajectoryBase):
             )
         return self
 
-    def _check_given_times(self, chords: np.ndarray) -> None:
+    def _check_given_times(self, chords: np.ndarray, times: tuple[float, ...]) -> None:
         """Knot times: one per waypoint, from 0, strictly increasing, chord speeds at most ``MAX_SPEED``."""
-        n, times = len(self.waypoints), self.times
+        n = len(self.waypoints)
         if len(times) != n:
             raise ScenarioError("times", f"must have one entry per waypoint: got {len(times)} times for {n} waypoints")
         if times[0] != 0.0:
@@ -677,5 +806,6 @@ def _refine_min_speed(velocity: Any, grid: np.ndarray, speed: np.ndarray) -> tup
     return t_min, v_min
 
 
-#: Any trajectory, told apart by ``kind`` (for scenario files and the GUI).
-Trajectory = Annotated[LineTrajectory | CircleTrajectory | SplineTrajectory, Field(discriminator="kind")]
+#: Any registered trajectory, told apart by ``kind`` (for scenario files and the GUI): validates as
+#: the discriminated union of :data:`TRAJECTORIES` at the time the enclosing model is built.
+Trajectory = Annotated[TrajectoryBase, TRAJECTORIES.field()]
