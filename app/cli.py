@@ -3,6 +3,7 @@
     wmr-lab                                 # http://127.0.0.1:8080/, default scenario
     wmr-lab --host 0.0.0.0 --port 8080      # all interfaces (the Docker command)
     wmr-lab --scenario my.json              # start sessions from a saved scenario
+    wmr-lab --preset lambda-fast            # ... or from a preset (wmr_core.presets)
     wmr-lab simulate SCENARIO.json --out result.csv
 
 Every start-up problem is found before the server runs and printed as one line on stderr, with
@@ -116,6 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--port", type=int, default=8080, help="TCP port (default 8080); a busy port is an error")
     parser.add_argument("--scenario", metavar="FILE.json", help="scenario every new session starts with")
+    from wmr_core.presets import PRESETS
+
+    parser.add_argument("--preset", choices=PRESETS.names(), help=PRESETS.help_text())
     parser.add_argument(
         "--workers",
         type=int,
@@ -165,6 +169,12 @@ def _serve(args: argparse.Namespace) -> int:
     if not 0 <= args.port <= 65535:
         return invalid("--port", f"must be between 0 and 65535, got {args.port}")
     scenario = None
+    if args.scenario and args.preset:
+        return invalid("--preset", "give --scenario or --preset, not both")
+    if args.preset:
+        from wmr_core.presets import PRESETS
+
+        scenario = PRESETS.get(args.preset).scenario
     if args.scenario:
         from wmr_core.io import scenario_from_json
 

@@ -236,3 +236,36 @@ def test_cli_missing_file_and_schema(tmp_path):
     assert proc.returncode == 2 and "cannot read" in proc.stderr and "Traceback" not in proc.stderr
     schema = wmr("schema")
     assert schema.returncode == 0 and json.loads(schema.stdout)["title"] == "Scenario"
+
+
+def test_cli_preset_is_the_base_scenario_and_flags_change_it(tmp_path):
+    from wmr_core import PRESETS
+
+    ran_path = tmp_path / "ran.json"
+    proc = wmr("simulate", "--preset", "lambda-fast", "--duration", "2", "--json", "--save-scenario", str(ran_path))
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["status"] == "completed"
+    ran = load_scenario(ran_path)
+    preset = PRESETS.get("lambda-fast").scenario
+    assert ran == preset.model_copy(update={"duration": 2.0})  # the preset, with the one flag applied
+
+
+def test_cli_preset_and_a_scenario_file_together_are_one_clear_error(tmp_path):
+    path = tmp_path / "s.json"
+    save_scenario(Scenario(duration=1.0), path)
+    line = assert_one_clear_line(wmr("simulate", str(path), "--preset", "lambda-slow"), 2)
+    assert line.startswith("wmr-lab: invalid value: --preset:") and "not both" in line
+
+
+def test_cli_choices_come_from_the_registries(capsys):
+    from wmr_core import PRESETS, TRAJECTORIES
+    from wmr_core.cli import build_parser
+
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert all(name in text for name in PRESETS.names()) and all(p.title in text for p in PRESETS)
+    assert "{" + ",".join(TRAJECTORIES.kinds()) + "}" in text
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["simulate", "--trajectory", "ellipse"])
+    assert "invalid choice: 'ellipse'" in capsys.readouterr().err

@@ -11,11 +11,20 @@ from .errors import ScenarioError, describe_error
 from .memory import keep_freed_memory
 from .params import PaperModelError, VehicleParams
 from .plants import PLANTS, RigidPlant
+from .presets import PRESETS, Preset
 from .results import SimulationResult
 from .scenario import ControllerConfig, InitialError, PlantConfig, Scenario
 from .simulation import simulate, warm_up
 from .sweep import sweep
-from .trajectories import CircleTrajectory, LineTrajectory, ReferenceInvalid, SplineTrajectory
+from .trajectories import (
+    TRAJECTORIES,
+    CircleTrajectory,
+    LineTrajectory,
+    ReferenceInvalid,
+    SplineTrajectory,
+    Trajectory,
+    TrajectoryBase,
+)
 
 __all__ = [
     "ScenarioError",
@@ -29,6 +38,11 @@ __all__ = [
     "CircleTrajectory",
     "SplineTrajectory",
     "ReferenceInvalid",
+    "TRAJECTORIES",
+    "Trajectory",
+    "TrajectoryBase",
+    "PRESETS",
+    "Preset",
     "ControllerConfig",
     "CONTROLLERS",
     "TrackingController",

@@ -1,6 +1,11 @@
-"""Headless command line: ``wmr-lab simulate [SCENARIO.json] --out result.csv``.
+"""Headless command line: ``wmr-lab simulate [SCENARIO.json | --preset NAME] --out result.csv``.
 
 Runs one closed-loop simulation and prints a short summary (final and peak error, peak torques).
+The run starts from a scenario file, a preset (:data:`wmr_core.presets.PRESETS`) or the default
+scenario; the flags then change single fields. ``--trajectory`` and ``--preset`` offer the
+registered kinds and presets (:data:`wmr_core.trajectories.TRAJECTORIES`), read when the parser
+is built.
+
 The browser lab's entry point (:mod:`app.cli`) adds this as its ``simulate`` subcommand;
 ``python -m wmr_core simulate ...`` runs it without the app.
 
@@ -34,11 +39,13 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from .controllers import CONTROLLERS
 from .errors import ScenarioError, describe_error
 from .io import ScenarioFileError, load_scenario, result_to_csv, result_to_json, save_scenario, scenario_json_schema
+from .presets import PRESETS
 from .scenario import Scenario
 from .simulation import simulate
-from .trajectories import CircleTrajectory, LineTrajectory, SplineTrajectory
+from .trajectories import TRAJECTORIES
 
 __all__ = [
     "add_simulate_arguments",
@@ -69,8 +76,6 @@ EXIT_STATUSES = (
     "130 interrupted; 141 standard output closed early"
 )
 
-_TRAJECTORIES = {"line": LineTrajectory, "circle": CircleTrajectory, "spline": SplineTrajectory}
-
 
 def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``simulate`` subcommand's arguments."""
@@ -83,14 +88,15 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE|-",
         help="write the time series here: FILE.csv, FILE.json, or - for CSV on stdout (summary on stderr)",
     )
+    parser.add_argument("--preset", choices=PRESETS.names(), help=PRESETS.help_text())
     parser.add_argument(
-        "--trajectory", choices=sorted(_TRAJECTORIES), help="replace the trajectory by this kind with its defaults"
+        "--trajectory", choices=TRAJECTORIES.kinds(), help="replace the trajectory by this kind with its defaults"
     )
     parser.add_argument("--lam", "--lambda", dest="lam", type=float, help="the controller's λ [1/s]")
     parser.add_argument("--duration", type=float, help="run length [s]")
     parser.add_argument(
         "--controller",
-        choices=["tracking", "open_loop"],
+        choices=CONTROLLERS.kinds(),
         help="tracking law (docs/physics.md §6) or the paper's open-loop route",
     )
     parser.add_argument("--rate", type=float, help="control rate [Hz]")
@@ -100,11 +106,22 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
+def _base_scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario file, the preset or the default scenario; a file and a preset together are an error."""
+    preset = getattr(args, "preset", None)
+    if args.scenario and preset:
+        raise ScenarioError(
+            "--preset", f"give a scenario file or --preset, not both (got {args.scenario} and {preset})"
+        )
+    if preset:
+        return PRESETS.get(preset).scenario
+    return load_scenario(args.scenario) if args.scenario else Scenario()
+
+
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
-    scenario = load_scenario(args.scenario) if args.scenario else Scenario()
-    data = scenario.model_dump()
+    data = _base_scenario(args).model_dump()
     if args.trajectory:
-        data["trajectory"] = _TRAJECTORIES[args.trajectory]().model_dump()
+        data["trajectory"] = TRAJECTORIES.create(args.trajectory).model_dump()
     controller = data["controller"]
     for key, value in (("lam", args.lam), ("kind", args.controller), ("rate_hz", args.rate)):
         if value is not None:
@@ -185,7 +202,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     summary = result.summary()
     # With the CSV on stdout the summary must not mix into it: it goes to stderr.
     report = sys.stderr if to_stdout else sys.stdout
-    if to_stdout:
+    if to_stdout and text is not None:
         sys.stdout.write(text)
         sys.stdout.flush()
     print(json.dumps(summary, indent=2) if args.json else _format_summary(summary), file=report)

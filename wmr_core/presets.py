@@ -1,0 +1,195 @@
+"""Presets: named scenarios that show one thing each (the paper's examples, lecture demos).
+
+Each preset is one :class:`Preset` declaration registered in :data:`PRESETS`, the one list the
+GUI's presets menu and the command lines (``wmr-lab simulate --preset NAME``, ``wmr-lab --preset
+NAME``) read. Adding a preset is one ``PRESETS.register(Preset(...))`` below plus a test that
+simulates it and checks what it is meant to show (tests/test_presets.py).
+
+Scenarios are given as plain data validated by :class:`~wmr_core.scenario.Scenario`, so a preset
+reads like a scenario file and is checked like one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+from .errors import ScenarioError
+from .scenario import Scenario
+
+__all__ = ["Preset", "PresetRegistry", "PRESETS", "paper_example", "PAPER_EXAMPLES"]
+
+
+@dataclass(frozen=True)
+class Preset:
+    """One named scenario and what it shows.
+
+    Parameters
+    ----------
+    name : str
+        Identifier for the command line (``"paper-example-1"``): lower case, words joined by ``-``.
+    title : str
+        Label in the GUI's presets menu.
+    shows : str
+        One line: what the run demonstrates, citing docs/physics.md.
+    scenario : Scenario
+        The run.
+    paper_torques : tuple of float, optional
+        The paper's predicted ``(τ_f, τ_α)`` [N m], for presets that reproduce a worked example.
+    """
+
+    name: str
+    title: str
+    shows: str
+    scenario: Scenario
+    paper_torques: tuple[float, float] | None = None
+
+
+class PresetRegistry:
+    """The registered presets, keyed by name, in registration order."""
+
+    def __init__(self) -> None:
+        self._presets: dict[str, Preset] = {}
+
+    def register(self, preset: Preset) -> Preset:
+        """Add ``preset``; a name that is taken by another preset is an error."""
+        other = self._presets.get(preset.name)
+        if other is not None and other is not preset:
+            raise ValueError(f"preset name {preset.name!r} is already registered ({other.title})")
+        self._presets[preset.name] = preset
+        return preset
+
+    def unregister(self, preset: Preset) -> None:
+        """Remove ``preset`` (the undo of :meth:`register`)."""
+        if self._presets.get(preset.name) is preset:
+            del self._presets[preset.name]
+
+    @contextmanager
+    def registered(self, preset: Preset) -> Iterator[Preset]:
+        """Register ``preset`` for the duration of a ``with`` block (for tests and experiments)."""
+        self.register(preset)
+        try:
+            yield preset
+        finally:
+            self.unregister(preset)
+
+    def names(self) -> tuple[str, ...]:
+        """The preset names, in registration order (the CLI's ``--preset`` choices)."""
+        return tuple(self._presets)
+
+    def presets(self) -> tuple[Preset, ...]:
+        """The presets, in registration order (the GUI's menu)."""
+        return tuple(self._presets.values())
+
+    def get(self, name: str, field: str = "--preset") -> Preset:
+        """The preset ``name``; an unknown name is a :class:`ScenarioError` listing the known ones."""
+        try:
+            return self._presets[name]
+        except KeyError:
+            raise ScenarioError(field, f"unknown preset {name!r}; choose one of {', '.join(self._presets)}") from None
+
+    def help_text(self) -> str:
+        """``--preset``'s help in both command lines: every preset's name and title."""
+        return "start from this preset instead of a scenario file: " + "; ".join(
+            f"{preset.name} ({preset.title})" for preset in self
+        )
+
+    def __getitem__(self, name: str) -> Preset:
+        return self.get(name)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._presets
+
+    def __iter__(self) -> Iterator[Preset]:
+        return iter(self.presets())
+
+    def __len__(self) -> int:
+        return len(self._presets)
+
+
+#: Every preset of the lab.
+PRESETS = PresetRegistry()
+
+
+def _scenario(**data: Any) -> Scenario:
+    """A validated scenario from plain data (like a scenario file), defaults for the rest."""
+    return Scenario.model_validate(data)
+
+
+#: The robot starts exactly on the reference (the paper's worked examples have no initial error).
+_ON_PATH = {"lateral": 0.0, "longitudinal": 0.0, "heading": 0.0}
+
+PRESETS.register(
+    Preset(
+        name="paper-example-1",
+        title="Paper example 1: line from rest",
+        shows="the paper's example (a): from rest at a = 0.5 m/s², τ_f = r_f M_uu(0) a and τ_α = 0 (docs/physics.md §5a)",
+        # From rest the tracking law needs ε >= 0.05 m/s (docs/physics.md §6.2, §9 "Trajectories").
+        scenario=_scenario(
+            trajectory={"kind": "line", "v0": 0.0, "accel": 0.5},
+            initial=_ON_PATH,
+            controller={"kind": "tracking", "eps": 0.05},
+            duration=10.0,
+        ),
+        paper_torques=(2.95, 0.0),
+    )
+)
+PRESETS.register(
+    Preset(
+        name="paper-example-2",
+        title="Paper example 2: circle R = 2 m",
+        shows="the paper's example (b): steady turning on R = 2 m at ω = 1 rad/s needs zero torques (docs/physics.md §5b)",
+        scenario=_scenario(trajectory={"kind": "circle", "radius": 2.0, "omega": 1.0}, initial=_ON_PATH, duration=20.0),
+        paper_torques=(0.0, 0.0),
+    )
+)
+PRESETS.register(
+    Preset(
+        name="lambda-slow",
+        title="λ slow (λ = 0.5)",
+        shows="a small λ: the error e0(1+λt)e^(−λt) decays slowly, with gentle torques and steering (docs/physics.md §6.2)",
+        scenario=_scenario(controller={"kind": "tracking", "lam": 0.5}, duration=30.0),
+    )
+)
+PRESETS.register(
+    Preset(
+        name="lambda-fast",
+        title="λ fast (λ = 8)",
+        shows="a large λ: the error decays within a second, paid for with large torques and steering (docs/physics.md §6.2)",
+        scenario=_scenario(controller={"kind": "tracking", "lam": 8.0}, duration=30.0),
+    )
+)
+PRESETS.register(
+    Preset(
+        name="unknown-payload",
+        title="Unknown payload (20 kg on the spline)",
+        shows="a 20 kg payload the controller does not know: the error no longer decays to zero "
+        "(docs/physics.md §6.3 robustness)",
+        scenario=_scenario(trajectory={"kind": "spline"}, payload=20.0, duration=20.0),
+    )
+)
+PRESETS.register(
+    Preset(
+        name="open-loop-drift",
+        title="Open-loop drift (the paper's route)",
+        shows="the paper's open-loop route from α̇(0) = 0 on the circle: the steering error is never corrected "
+        "and |e| grows to metres (docs/physics.md §6.3)",
+        scenario=_scenario(controller={"kind": "open_loop"}, initial={"steering_rate": "reference"}, duration=20.0),
+    )
+)
+
+#: The Teaching panel's names of the paper's worked examples and their presets.
+PAPER_EXAMPLES = {"Example 1": "paper-example-1", "Example 2": "paper-example-2"}
+
+
+def paper_example(name: str) -> Scenario:
+    """The scenario of the paper's example ``"Example 1"`` or ``"Example 2"`` (or a preset name).
+
+    Raises
+    ------
+    ScenarioError
+        For any other name.
+    """
+    return PRESETS.get(PAPER_EXAMPLES.get(name, name), field="example").scenario
