@@ -97,8 +97,8 @@ class OpenLoopController(ControllerBase):
         plan = PlannedPath(scenario.trajectory, self.lam, e0, e0_dot)
         dt = scenario.dt
         t_plan = np.arange(2 * (t.size - 1) + 1) * (0.5 * dt)
-        # reference_pose reads only evaluate() and velocity(), which the plan has as a trajectory does
-        pose = reference_pose(plan, scenario.vehicle, t_plan, theta0=float(state0[2]))  # type: ignore[arg-type]
+        # reference_pose reads only evaluate() and velocity() (its Path protocol), which the plan has
+        pose = reference_pose(plan, scenario.vehicle, t_plan, theta0=float(state0[2]))
         planned = np.column_stack([pose.r, pose.theta, pose.alpha, pose.u, pose.alpha_dot])
         return KernelInputs(MODE_OPEN_LOOP, self.lam, 0.0, OPEN_LOOP_EPS, plan.evaluate(t_plan), planned)
 
