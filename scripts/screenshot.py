@@ -4,6 +4,7 @@ Run from the repository root (it imports ``bench``):
 
     python -m scripts.screenshot                       # -> static/screenshot.png
     python -m scripts.screenshot --out shot.png --trajectory spline --width 1600 --height 1300
+    python -m scripts.screenshot --out phone.png --size 390x844
 
 Starts the lab in-process on a free loopback port, opens it in Debian's Chromium, waits until
 the run is on screen and the 3D view has painted the paths, optionally starts playback, and
@@ -23,18 +24,33 @@ from bench.browser import CHROMIUM, launch_chromium
 REPO = Path(__file__).resolve().parents[1]
 
 
+def _size(text: str) -> tuple[int, int]:
+    """``"1920x1080"`` -> ``(1920, 1080)``."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 1920x1080, got {text!r}") from None
+    if not (100 <= w <= 8000 and 100 <= h <= 8000):
+        raise argparse.ArgumentTypeError(f"width and height must be 100 to 8000 pixels, got {text!r}")
+    return w, h
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(REPO / "static" / "screenshot.png"))
     ap.add_argument("--trajectory", choices=("line", "circle", "spline"), default="spline")
     ap.add_argument("--width", type=int, default=1500)
     ap.add_argument("--height", type=int, default=1300)  # tall enough to show the first chart
+    ap.add_argument("--size", type=_size, help="WIDTHxHEIGHT, e.g. 1920x1080 or 390x844 (overrides --width/--height)")
     ap.add_argument("--time", type=float, default=2.5, help="playback time shown [s]")
     ap.add_argument("--chromium", default=CHROMIUM)
     args = ap.parse_args()
+    if args.size is not None:
+        args.width, args.height = args.size
 
     from playwright.sync_api import sync_playwright
 
+    from app.form import set_value
     from app.server import LabServer
 
     lab = LabServer("127.0.0.1", 0)
@@ -48,7 +64,7 @@ def main() -> int:
             session = lab.wait_for_sessions(1, 60)[0]
             session.wait_idle(20)
             if args.trajectory != session.form.kind:
-                session.trajectory.kind.value = args.trajectory
+                set_value(session.trajectory.kind, args.trajectory)  # as the dropdown would
                 session.wait_idle(20)
             session._camera_kind = None  # re-frame the camera on the chosen path
             session.form.changed()
