@@ -150,6 +150,9 @@ def _format_summary(summary: dict) -> str:
         f"peak |tau_a|    {summary['peak_tau_alpha']:.6g} N m",
         f"peak |alpha|    {summary['peak_alpha']:.6g} rad",
     ]
+    contact = summary["contact"]
+    lines.append(f"friction        peak demand {contact['peak_demand']:.3g} (1 is the limit μN)")
+    lines += [f"  {line}" for line in contact["lines"]]
     return "\n".join(lines)
 
 

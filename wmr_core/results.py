@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import dynamics, kinematics
+from .contact import ContactReport, contact_report
 from .controllers.open_loop import ideal_error_norm
 from .reference import reference_pose
 from .scenario import Scenario
@@ -193,6 +194,12 @@ class SimulationResult:
         """Reference steering angle α_d (the ghost vehicle, docs/physics.md §9)."""
         return self._reference_pose.alpha
 
+    @_derived
+    def contact(self) -> ContactReport:
+        """Wheel loads, friction demand and tipping of the run (docs/physics.md §10), from the exact
+        model's contact forces whatever model the controller or the plant uses."""
+        return contact_report(self)
+
     # ---- views ----------------------------------------------------------------------------
     def subsample(self, indices: np.ndarray) -> SimulationResult:
         """The same run at the given samples only (sorted indices, the first one 0).
@@ -225,7 +232,9 @@ class SimulationResult:
 
         ``status`` is one of :data:`STATUSES`; ``ended_early`` says whether the run stopped before
         its duration; ``reason`` is the words for any status but ``"completed"``; ``reversed_at``
-        is the time the robot started driving backwards [s], or None.
+        is the time the robot started driving backwards [s], or None. ``contact`` holds the
+        friction and tipping figures (:meth:`ContactReport.as_dict`): ``feasible`` is False when a
+        wheel needs more friction than it has or lifts, and ``lines`` says so in words.
         """
         e = self.error_norm
         return {
@@ -241,4 +250,5 @@ class SimulationResult:
             "peak_tau_alpha": float(np.abs(self.tau[:, 1]).max()),
             "peak_alpha": float(np.abs(self.state[:, 3]).max()),
             "wall_time": float(self.wall_time),
+            "contact": self.contact.as_dict(),
         }

@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from .contact import contact_report, contact_samples
 from .errors import ScenarioError
 from .kernel import (
     N_STATE,
@@ -243,6 +244,10 @@ def warm_up() -> float:
         ),
     )
     for result in runs:
-        for series in ("q_dot", "q_ddot", "multipliers", "kinetic_energy", "power", "ref_theta"):
+        for series in ("q_dot", "q_ddot", "multipliers", "kinetic_energy", "power", "ref_theta", "contact"):
             getattr(result, series)
+    # the contact figures' subsampled path (runs above EXACT_BELOW samples) and the per-sample export
+    long_run = simulate(Scenario(duration=2.5))
+    contact_report(long_run)
+    contact_samples(long_run)
     return time.perf_counter() - started
