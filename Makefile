@@ -1,6 +1,6 @@
 # The README's two set-up commands:
 #   make run                 # creates .venv, installs the lab, starts it on its default scenario
-#   make test                # installs the test extras (and Debian's chromium), runs `make check` and the suite
+#   make test                # installs the test and distributed extras (and Debian's chromium), runs `make check` and the suite
 # `make check` alone runs the lint, format and type checks.
 # Pass options through ARGS:  make run ARGS="--port 9000"   make test ARGS="-q tests/test_params.py"
 #
@@ -49,7 +49,7 @@ $(VENV)/.installed: pyproject.toml $(VENV)/.build-backend
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml $(VENV)/.build-backend
-	$(PIP) install -q --no-build-isolation -e ".[test]"
+	$(PIP) install -q --no-build-isolation -e ".[test,distributed]"
 	touch $@ $(VENV)/.installed
 
 # The browser tests drive Debian's Chromium; playwright's own browser download is never used.
