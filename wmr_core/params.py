@@ -34,7 +34,7 @@ import math
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict
 
 from .errors import ScenarioError
 from .fields import quantity
@@ -89,20 +89,25 @@ def _mu(label: str, default: float | None, hint: str) -> Any:
     )
 
 
-def _bounded(description: str, default: float, lo: float, hi: float) -> float:
-    return Field(default, ge=lo, le=hi, allow_inf_nan=False, description=f"{description} ({lo:g} to {hi:g})")
+def _bounded(
+    label: str, unit: str, hint: str, default: float, lo: float, hi: float, gui: tuple[float, float, float]
+) -> Any:
+    """A field bounded by ``[lo, hi]`` (the model's range) with the vehicle panel's slider ``gui`` = (min, max, step)."""
+    return quantity(
+        default, label=label, unit=unit, hint=hint, ge=lo, le=hi, gui_min=gui[0], gui_max=gui[1], step=gui[2]
+    )
 
 
-def _mass(description: str, default: float) -> float:
-    return _bounded(description, default, *MASS_RANGE)
+def _mass(label: str, hint: str, default: float, gui: tuple[float, float, float]) -> Any:
+    return _bounded(label, "kg", hint, default, *MASS_RANGE, gui)
 
 
-def _length(description: str, default: float) -> float:
-    return _bounded(description, default, *LENGTH_RANGE)
+def _length(label: str, hint: str, default: float, gui: tuple[float, float, float]) -> Any:
+    return _bounded(label, "m", hint, default, *LENGTH_RANGE, gui)
 
 
-def _inertia(description: str, default: float, lo: float = 0.0) -> float:
-    return _bounded(description, default, lo, MAX_INERTIA)
+def _inertia(label: str, hint: str, default: float, gui: tuple[float, float, float], lo: float = 0.0) -> Any:
+    return _bounded(label, "kg m²", hint, default, lo, MAX_INERTIA, gui)
 
 
 class VehicleParams(BaseModel):
@@ -110,24 +115,31 @@ class VehicleParams(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    m1: float = _mass("frame mass [kg]", 50.0)
-    J1: float = _inertia("frame yaw inertia about c [kg m^2]", 50.0 * (1.0**2 + 0.6**2) / 12.0)
-    m_f: float = _mass("front wheel mass [kg]", 2.0)
-    m_r: float = _mass("right rear wheel mass [kg]", 2.0)
-    m_l: float = _mass("left rear wheel mass [kg]", 2.0)
-    I_f: float = _inertia("front wheel spin inertia [kg m^2]", 0.01)
-    I_r: float = _inertia("right rear wheel spin inertia [kg m^2]", 0.01)
-    I_l: float = _inertia("left rear wheel spin inertia [kg m^2]", 0.01)
-    J_f1: float = _inertia(
-        "front wheel yaw inertia [kg m^2] (M_r is singular at 0, docs/physics.md §9)", 0.005, lo=MIN_J_F1
+    # Labels and GUI ranges are the Vehicle panel's sliders (app/panels/vehicle.py builds them from here).
+    m1: float = _mass("Frame mass m1", "mass of the vehicle frame", 50.0, (1.0, 200.0, 0.5))
+    J1: float = _inertia(
+        "Frame yaw J1", "yaw inertia of the frame about c", 50.0 * (1.0**2 + 0.6**2) / 12.0, (0.0, 50.0, 0.01)
     )
-    J_r1: float = _inertia("right rear wheel yaw inertia [kg m^2]", 0.005)
-    J_l1: float = _inertia("left rear wheel yaw inertia [kg m^2]", 0.005)
-    r_f: float = _length("front wheel radius [m]", 0.1)
-    r_w: float = _length("rear wheel radius [m]", 0.1)
-    l_f: float = _length("c to front wheel centre [m]", 0.4)
-    l_r: float = _length("c to rear axle midpoint [m]", 0.3)
-    d: float = _length("half track of the rear axle [m]", 0.25)
+    m_f: float = _mass("Front wheel m_f", "front wheel mass (fork lumped in)", 2.0, (0.1, 20.0, 0.1))
+    m_r: float = _mass("Right rear m_r", "right rear wheel mass", 2.0, (0.1, 20.0, 0.1))
+    m_l: float = _mass("Left rear m_l", "left rear wheel mass", 2.0, (0.1, 20.0, 0.1))
+    I_f: float = _inertia("Front spin I_f", "front wheel spin inertia", 0.01, (0.0, 0.5, 0.001))
+    I_r: float = _inertia("Right spin I_r", "right rear wheel spin inertia", 0.01, (0.0, 0.5, 0.001))
+    I_l: float = _inertia("Left spin I_l", "left rear wheel spin inertia", 0.01, (0.0, 0.5, 0.001))
+    J_f1: float = _inertia(
+        "Front yaw J_f1",
+        "front wheel yaw inertia (M_r is singular at 0, docs/physics.md §9)",
+        0.005,
+        (0.0005, 0.5, 0.0005),
+        lo=MIN_J_F1,
+    )
+    J_r1: float = _inertia("Right yaw J_r1", "right rear wheel yaw inertia", 0.005, (0.0, 0.5, 0.0005))
+    J_l1: float = _inertia("Left yaw J_l1", "left rear wheel yaw inertia", 0.005, (0.0, 0.5, 0.0005))
+    r_f: float = _length("Front radius r_f", "front wheel radius", 0.1, (0.02, 0.5, 0.01))
+    r_w: float = _length("Rear radius r_w", "rear wheel radius", 0.1, (0.02, 0.5, 0.01))
+    l_f: float = _length("c to front l_f", "c to front wheel centre along the body axis", 0.4, (0.05, 2.0, 0.01))
+    l_r: float = _length("c to rear axle l_r", "c to rear axle midpoint along the body axis", 0.3, (0.05, 2.0, 0.01))
+    d: float = _length("Half track d", "half track of the rear axle", 0.25, (0.05, 1.0, 0.01))
     # ---- contact (docs/physics.md §10): loads, friction demand, tipping; the motion ignores them ----
     h: float = quantity(
         0.3,

@@ -21,8 +21,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from .controllers import CONTROLLERS, ControllerConfig, ModelName, TrackingController, with_default_kind
 from .errors import ScenarioError
+from .fields import quantity
 from .params import VehicleParams
-from .plants import PLANTS, PlantConfig, RigidPlant
+from .plants import PLANTS, PlantConfig, RigidPlant, Robustness
 from .trajectories import TRAJECTORIES, CircleTrajectory, Trajectory
 
 __all__ = ["ControllerConfig", "PlantConfig", "InitialError", "Scenario", "MAX_SAMPLES", "MAX_PLANT_STEPS"]
@@ -51,9 +52,39 @@ class InitialError(_Frozen):
     §6.2 line 4, which reproduces the ideal error curve exactly) or a number [rad/s].
     """
 
-    lateral: float = Field(0.3, ge=-10.0, le=10.0, allow_inf_nan=False, description="along the left normal [m]")
-    longitudinal: float = Field(0.0, ge=-10.0, le=10.0, allow_inf_nan=False, description="along the tangent [m]")
-    heading: float = Field(0.0, ge=-1.5, le=1.5, allow_inf_nan=False, description="heading error [rad]")
+    lateral: float = quantity(
+        0.3,
+        label="Lateral",
+        unit="m",
+        hint="offset along the path's left normal at t0",
+        ge=-10.0,
+        le=10.0,
+        gui_min=-1.0,
+        gui_max=1.0,
+        step=0.01,
+    )
+    longitudinal: float = quantity(
+        0.0,
+        label="Longitudinal",
+        unit="m",
+        hint="offset along the path tangent at t0",
+        ge=-10.0,
+        le=10.0,
+        gui_min=-1.0,
+        gui_max=1.0,
+        step=0.01,
+    )
+    heading: float = quantity(
+        0.0,
+        label="Heading",
+        unit="rad",
+        hint="heading error at t0 (gives ė0 ≠ 0)",
+        ge=-1.5,
+        le=1.5,
+        gui_min=-0.8,
+        gui_max=0.8,
+        step=0.01,
+    )
     steering_rate: Literal["reference", "consistent"] | float = Field(
         "reference",
         description=f"'reference', 'consistent' or a number [rad/s] within ±{MAX_STEERING_RATE:g}",
@@ -80,12 +111,26 @@ class Scenario(_Frozen):
     trajectory: Trajectory = CircleTrajectory()
     controller: ControllerConfig = TrackingController()
     initial: InitialError = InitialError()
-    duration: float = Field(20.0, gt=0.0, le=600.0, allow_inf_nan=False, description="run length [s]")
-    plant: PlantConfig = RigidPlant()
-    payload: float = Field(
-        0.0, ge=0.0, le=1000.0, allow_inf_nan=False, description="mass at c unknown to the controller [kg]"
+    duration: float = quantity(
+        20.0, label="Duration", unit="s", hint="run length", gt=0.0, le=600.0, gui_min=1.0, gui_max=60.0, step=0.5
     )
-    steering_limit: float = Field(1.55, gt=0.0, lt=math.pi / 2, allow_inf_nan=False, description="|α| limit [rad]")
+    plant: PlantConfig = RigidPlant()
+    #: Actuator limits and sensor noise the controller does not know (docs/physics.md §11).
+    robustness: Robustness = Robustness()
+    payload: float = quantity(
+        0.0,
+        label="Payload",
+        unit="kg",
+        hint="mass added to the plant at c; the controller does not know it",
+        ge=0.0,
+        le=1000.0,
+        gui_min=0.0,
+        gui_max=100.0,
+        step=0.5,
+    )
+    steering_limit: float = quantity(
+        1.55, label="Steering limit |α|", unit="rad", hint="|α| limit", gt=0.0, lt=math.pi / 2
+    )
 
     @model_validator(mode="before")
     @classmethod

@@ -1,6 +1,9 @@
-"""Initial error folder: offsets in the path frame at t0 and the initial steering rate."""
+"""Initial error folder: offsets in the path frame at t0 (built from :class:`~wmr_core.scenario.InitialError`'s
+fields) and the initial steering rate."""
 
 from __future__ import annotations
+
+from wmr_core.scenario import InitialError
 
 from .base import Panel, PanelContext
 
@@ -16,44 +19,13 @@ class InitialErrorPanel(Panel):
         super().__init__(ctx)
         gui, form, guard = ctx.gui, ctx.form, ctx.guard
         with gui.add_folder("Initial error", expand_by_default=False):
-            self.lateral = form.bind(
-                gui.add_slider(
-                    "Lateral [m]",
-                    min=-1.0,
-                    max=1.0,
-                    step=0.01,
-                    initial_value=0.3,
-                    hint="offset along the path's left normal at t0",
-                ),
-                "initial",
-                "lateral",
-                guard=guard,
+            offsets = form.bind_fields(
+                gui, InitialError, "initial", guard, names=("lateral", "longitudinal", "heading")
             )
-            self.longitudinal = form.bind(
-                gui.add_slider(
-                    "Longitudinal [m]",
-                    min=-1.0,
-                    max=1.0,
-                    step=0.01,
-                    initial_value=0.0,
-                    hint="offset along the path tangent at t0",
-                ),
-                "initial",
-                "longitudinal",
-                guard=guard,
-            )
-            self.heading = form.bind(
-                gui.add_slider(
-                    "Heading [rad]",
-                    min=-0.8,
-                    max=0.8,
-                    step=0.01,
-                    initial_value=0.0,
-                    hint="heading error at t0 (gives ė0 ≠ 0)",
-                ),
-                "initial",
-                "heading",
-                guard=guard,
+            self.lateral, self.longitudinal, self.heading = (
+                offsets["lateral"],
+                offsets["longitudinal"],
+                offsets["heading"],
             )
             self.steering_rate = form.bind(
                 gui.add_dropdown(

@@ -9,9 +9,11 @@ from typing import Any
 
 import viser
 
+from wmr_core import Scenario
+from wmr_core.fields import field_spec
 from wmr_core.trajectories import TRAJECTORIES
 
-from ..form import Handle, set_value, trajectory_kinds
+from ..form import Handle, add_field_control, set_value, trajectory_kinds
 from .base import Panel, PanelContext
 
 #: A GUI limit (the model takes up to wmr_core.trajectories.MAX_WAYPOINTS): gizmos stay usable.
@@ -35,9 +37,8 @@ class TrajectoryPanel(Panel):
         self.params: dict[str, dict[str, Handle]] = {}
         with gui.add_folder("Path"):  # not "Trajectory": that label belongs to the dropdown
             self.kind = gui.add_dropdown("Trajectory", options=trajectory_kinds(), initial_value=form.kind)
-            self.duration = form.bind(
-                gui.add_slider("Duration [s]", min=1.0, max=60.0, step=0.5, initial_value=20.0), "duration", guard=guard
-            )
+            # "Duration [s]", 1-60 s in 0.5 s steps: the field's declaration (wmr_core.scenario.Scenario.duration)
+            self.duration = form.bind(add_field_control(gui, field_spec(Scenario, "duration")), "duration", guard=guard)
             for kind in trajectory_kinds():
                 with gui.add_folder(f"{kind.capitalize()} parameters") as f:
                     self.folders[kind] = f

@@ -1,39 +1,64 @@
 """Vehicle folder: the plant (a kind of :data:`wmr_core.plants.PLANTS` and its fields), payload,
-masses, inertias, geometry, reset to defaults."""
+masses, inertias, geometry, contact (h, μ, g), reset to defaults.
+
+Every number control is built from its field's declaration (:func:`wmr_core.fields.quantity` in
+:class:`~wmr_core.VehicleParams` and :class:`~wmr_core.Scenario`): label, unit, GUI range and
+step live there, once. ``mu_front`` and ``mu_rear`` default to None ("same as μ"): each gets a
+checkbox beside its slider.
+"""
 
 from __future__ import annotations
 
 import viser
 
-from wmr_core import VehicleParams
+from wmr_core import Scenario, VehicleParams
+from wmr_core.fields import field_spec
 from wmr_core.plants import PLANTS
 
+from ..form import Guard, Handle, ScenarioForm, add_field_control, set_value
 from .base import Panel, PanelContext
 from .kinds import KindControls
 
-# (field, label, min, max, step)
-MASSES = (
-    ("m1", "Frame mass m1 [kg]", 1.0, 200.0, 0.5),
-    ("m_f", "Front wheel m_f [kg]", 0.1, 20.0, 0.1),
-    ("m_r", "Right rear m_r [kg]", 0.1, 20.0, 0.1),
-    ("m_l", "Left rear m_l [kg]", 0.1, 20.0, 0.1),
-)
-INERTIAS = (
-    ("J1", "Frame yaw J1 [kg m²]", 0.0, 50.0, 0.01),
-    ("I_f", "Front spin I_f [kg m²]", 0.0, 0.5, 0.001),
-    ("I_r", "Right spin I_r [kg m²]", 0.0, 0.5, 0.001),
-    ("I_l", "Left spin I_l [kg m²]", 0.0, 0.5, 0.001),
-    ("J_f1", "Front yaw J_f1 [kg m²]", 0.0005, 0.5, 0.0005),
-    ("J_r1", "Right yaw J_r1 [kg m²]", 0.0, 0.5, 0.0005),
-    ("J_l1", "Left yaw J_l1 [kg m²]", 0.0, 0.5, 0.0005),
-)
-GEOMETRY = (
-    ("r_f", "Front radius r_f [m]", 0.02, 0.5, 0.01),
-    ("r_w", "Rear radius r_w [m]", 0.02, 0.5, 0.01),
-    ("l_f", "c to front l_f [m]", 0.05, 2.0, 0.01),
-    ("l_r", "c to rear axle l_r [m]", 0.05, 2.0, 0.01),
-    ("d", "Half track d [m]", 0.05, 1.0, 0.01),
-)
+# The vehicle's fields per sub-folder (labels, ranges and steps come from the fields).
+MASSES = ("m1", "m_f", "m_r", "m_l")
+INERTIAS = ("J1", "I_f", "I_r", "I_l", "J_f1", "J_r1", "J_l1")
+GEOMETRY = ("r_f", "r_w", "l_f", "l_r", "d")
+CONTACT = ("h", "mu", "g")
+#: Per-wheel friction overrides (None: the wheel uses ``mu``) and their "same as μ" checkbox labels.
+OPTIONAL_MU = {"mu_front": "Front μ same as μ", "mu_rear": "Rear μ same as μ"}
+
+
+class SameAsMu:
+    """A per-wheel μ (``vehicle.<name>``, None = same as μ): a checkbox and a slider, disabled while checked."""
+
+    def __init__(self, gui: viser.GuiApi, form: ScenarioForm, guard: Guard, name: str, label: str) -> None:
+        self._form = form
+        self._name = name
+        spec = field_spec(VehicleParams, name)
+        self.same = gui.add_checkbox(label, initial_value=True, hint=f"unset {name}: the wheel uses μ")
+        self.slider = form.bind(add_field_control(gui, spec, VehicleParams().mu), "vehicle", name, guard=guard)
+
+        @self.same.on_update
+        @guard
+        def _(_event: viser.GuiEvent) -> None:
+            if form.suppressed:
+                return
+            self.slider.disabled = bool(self.same.value)
+            form.set(("vehicle", name), None if self.same.value else float(self.slider.value))
+
+        form.load_hooks.append(self.follow)
+        self.follow()
+
+    def follow(self) -> None:
+        """Show the form's value: checked (and the slider at μ, disabled) when it is None."""
+        vehicle = self._form.state["vehicle"]
+        same = vehicle.get(self._name) is None
+        with self._form.quietly():
+            if bool(self.same.value) != same:
+                set_value(self.same, same)
+            if same:
+                set_value(self.slider, float(vehicle.get("mu", VehicleParams().mu)))
+        self.slider.disabled = same
 
 
 class VehiclePanel(Panel):
@@ -42,8 +67,7 @@ class VehiclePanel(Panel):
     def __init__(self, ctx: PanelContext) -> None:
         super().__init__(ctx)
         gui, form, guard = ctx.gui, ctx.form, ctx.guard
-        defaults = VehicleParams()
-        self.sliders: dict[str, viser.GuiSliderHandle[float]] = {}
+        self.sliders: dict[str, Handle] = {}  # one per vehicle field, by name
         self._form = form
         with gui.add_folder("Vehicle", expand_by_default=False):
             self.plant = KindControls(
@@ -56,29 +80,21 @@ class VehiclePanel(Panel):
                 label="Plant type",
                 literal_labels={"model": "Plant model"},
             )
-            self.payload = form.bind(
-                gui.add_slider(
-                    "Payload [kg]",
-                    min=0.0,
-                    max=100.0,
-                    step=0.5,
-                    initial_value=0.0,
-                    hint="mass added to the plant at c; the controller does not know it",
-                ),
-                "payload",
-                guard=guard,
-            )
-            for title, group in (("Masses", MASSES), ("Inertias", INERTIAS), ("Geometry", GEOMETRY)):
+            self.payload = form.bind(add_field_control(gui, field_spec(Scenario, "payload")), "payload", guard=guard)
+            for title, names in (("Masses", MASSES), ("Inertias", INERTIAS), ("Geometry", GEOMETRY)):
                 with gui.add_folder(title, expand_by_default=title == "Geometry"):
-                    for field, label, lo, hi, step in group:
-                        init = float(getattr(defaults, field))
-                        self.sliders[field] = form.bind(
-                            gui.add_slider(label, min=lo, max=hi, step=step, initial_value=init),
-                            "vehicle",
-                            field,
-                            guard=guard,
-                        )
+                    self.sliders.update(form.bind_fields(gui, VehicleParams, "vehicle", guard, names=names))
+            with gui.add_folder("Contact", expand_by_default=False):
+                self.sliders.update(form.bind_fields(gui, VehicleParams, "vehicle", guard, names=CONTACT))
+                self.same_as_mu = {name: SameAsMu(gui, form, guard, name, label) for name, label in OPTIONAL_MU.items()}
+                self.sliders.update({name: c.slider for name, c in self.same_as_mu.items()})
             self.reset = gui.add_button("Reset vehicle to defaults", icon=viser.Icon.REFRESH)
+
+        @self.sliders["mu"].on_update
+        @guard
+        def _(_event: viser.GuiEvent) -> None:
+            for override in self.same_as_mu.values():  # a disabled "same as μ" slider shows μ
+                override.follow()
 
         @self.reset.on_click
         @guard
