@@ -206,3 +206,9 @@ def energy(result: SimulationResult) -> float:
     d_alpha = np.diff(result.state[:, 3])
     work = np.abs(tau[:, 0] * d_phi_f) + np.abs(tau[:, 1] * d_alpha)
     return float(np.sum(work[np.isfinite(work)]))
+
+
+@METRICS.metric(label="peak friction demand |F|/(μN)", unit="")
+def peak_friction_demand(result: SimulationResult) -> float:
+    """Largest friction demand of any wheel over the run (1 is the limit μN; docs/physics.md §10)."""
+    return float(result.contact.peak_demand)
