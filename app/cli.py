@@ -146,6 +146,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_arguments(
         sub.add_parser("sweep", help="run a sweep file: a grid or Monte Carlo of runs", epilog=SWEEP_STATUSES)
     )
+    from wmr_core.compare import add_compare_arguments
+
+    add_compare_arguments(
+        sub.add_parser("compare", help="run the four controllers on a scenario, print the metrics table")
+    )
     return parser
 
 
@@ -245,6 +250,11 @@ def _main(argv: list[str] | None) -> int:
         from wmr_core.cli import run_quietly, run_simulate
 
         return run_quietly(lambda: int(run_simulate(args) or 0))
+    if args.command == "compare":
+        from wmr_core.cli import run_quietly
+        from wmr_core.compare import run_compare
+
+        return run_quietly(lambda: run_compare(args))
     if args.command == "sweep":
         from wmr_core.sweep.cli import run_sweep_command
 

@@ -240,6 +240,11 @@ def build_parser(prog: str = "python -m wmr_core") -> argparse.ArgumentParser:
     add_sweep_arguments(
         sub.add_parser("sweep", help="run a sweep file: a grid or Monte Carlo of runs", epilog=SWEEP_STATUSES)
     )
+    from .compare import add_compare_arguments
+
+    add_compare_arguments(
+        sub.add_parser("compare", help="run the four controllers on a scenario, print the metrics table")
+    )
     return parser
 
 
@@ -266,6 +271,10 @@ def run_quietly(command: Callable[[], int]) -> int:
 def main(argv: list[str] | None = None) -> int:
     """``python -m wmr_core``: returns the exit status (see the module docstring)."""
     args = build_parser().parse_args(argv)
+    if args.command == "compare":
+        from .compare import run_compare
+
+        return run_quietly(lambda: run_compare(args))
     if args.command == "sweep":
         from .sweep.cli import run_sweep_command
 

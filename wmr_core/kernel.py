@@ -24,6 +24,8 @@ from numba import literal_unroll
 from ._jit import compiled
 from ._sincos import sincos
 from .controllers.open_loop import MODE_OPEN_LOOP, planned_torque
+from .controllers.pure_pursuit import MODE_PURE_PURSUIT, pure_pursuit_step
+from .controllers.stanley import MODE_STANLEY, stanley_step
 from .controllers.tracking import MODE_TRACKING, tracking_law_trig
 from .reduced import accelerations_from_trig, rates_from_trig
 
@@ -203,6 +205,7 @@ def run_loop(
     s = state0.copy()
     for i in range(N_STATE):
         s[i] = _flushed(s[i])
+    progress = 1  # the geometric trackers' path-table row: each search starts where the last ended
     for k in range(n + 1):
         for i in range(N_STATE):
             out_state[k, i] = s[i]
@@ -219,6 +222,14 @@ def run_loop(
             )
         elif mode == MODE_OPEN_LOOP:
             tau_f, tau_alpha = planned_torque(c_ctrl, lam, eps, planned, ref, k, n)
+        elif mode == MODE_PURE_PURSUIT:
+            tau_f, tau_alpha, progress = pure_pursuit_step(
+                c_ctrl, planned, s[0], s[1], sin_t, cos_t, sin_a, cos_a, s[3], s[4], s[5], ref[:, k], progress
+            )
+        elif mode == MODE_STANLEY:
+            tau_f, tau_alpha, progress = stanley_step(
+                c_ctrl, planned, s[0], s[1], sin_t, cos_t, sin_a, cos_a, s[3], s[4], s[5], ref[:, k], progress
+            )
         else:
             return 0, STATUS_UNKNOWN_MODE
         if not (np.isfinite(tau_f) and np.isfinite(tau_alpha)):

@@ -76,6 +76,8 @@ __all__ = [
     "MAX_KNOT_TIME",
     "MAX_HEADING_STEPS",
     "MAX_WAYPOINTS",
+    "PATH_TABLE_PER_METRE",
+    "PATH_TABLE_MAX_ROWS",
 ]
 
 #: Reference speeds below this [m/s] count as "stopped" in :meth:`check_forward`: the tracking law
@@ -114,6 +116,19 @@ MAX_HEADING_STEPS = 20_000
 
 #: Upper bound on the spline's waypoint count (keeps the GUI's rebuild-per-edit cheap).
 MAX_WAYPOINTS = 200
+
+#: Path-table resolution [rows per metre of arc length] for the geometric trackers (docs/physics.md §12):
+#: chords 1 cm long deviate from the path by at most κ Δs²/8 (6 µm on the default circle, R = 2 m).
+PATH_TABLE_PER_METRE = 100.0
+
+#: Most rows of a path table (8 MB): a longer path is sampled more coarsely (docs/physics.md §12).
+PATH_TABLE_MAX_ROWS = 200_000
+
+#: Longest Gauss-Legendre panel of the default arc length [s].
+_ARC_PANEL = 0.05
+
+#: Below this speed [m/s] the path's direction is taken from r'' (then r''').
+_REST_SPEED = 1e-9
 
 #: Samples per knot interval when a spline's speed is checked (docs/physics.md §9: reject stops/reversals).
 _SAMPLES_PER_INTERVAL = 50
@@ -197,6 +212,100 @@ class TrajectoryBase(BaseModel):
     def velocity(self, t: float) -> np.ndarray:
         """``r'(t)`` at one time (called once per step of the heading integration, eq. (18))."""
         return np.asarray(self.evaluate(np.array([float(t)]))[1, 0])
+
+    # ---- path geometry (docs/physics.md §12): from the kind's own r_d(t), never from a plotted polyline ----
+    def tangent_angle(self, t: Any) -> np.ndarray:
+        """Angle ψ of the path's tangent at times ``t`` [rad], in (−π, π] (at rest: the direction of r'', then r''')."""
+        derivs = self.evaluate(_as_time_array(t))
+        v = derivs[1]
+        for order in (2, 3):  # at rest the direction of motion is that of the first non-zero derivative
+            slow = np.hypot(v[..., 0], v[..., 1]) <= _REST_SPEED
+            if not np.any(slow):
+                break
+            v = np.where(slow[..., None], derivs[order], v)
+        return np.arctan2(v[..., 1], v[..., 0])
+
+    def curvature(self, t: Any) -> np.ndarray:
+        """Signed curvature κ = (x'y'' − y'x'')/|r'|³ at times ``t`` [1/m] (> 0 turning left).
+
+        At rest (|r'| = 0, a run from rest) the limit along the path is the same formula in r'', r'''.
+        """
+        derivs = self.evaluate(_as_time_array(t))
+        out = np.zeros(derivs.shape[1:-1])
+        for lo in (1, 2):
+            v, a = derivs[lo], derivs[lo + 1]
+            speed = np.hypot(v[..., 0], v[..., 1])
+            ok = (speed > _REST_SPEED) & (out == 0.0)
+            out = np.where(ok, (v[..., 0] * a[..., 1] - v[..., 1] * a[..., 0]) / np.where(ok, speed, 1.0) ** 3, out)
+        return out
+
+    def arc_length(self, t: Any) -> np.ndarray:
+        """Arc length s(t) = ∫₀ᵗ |r'| dτ [m] at times ``t`` >= 0.
+
+        The default integrates the kind's own |r'| with 8-point Gauss-Legendre panels of at most
+        :data:`_ARC_PANEL` s (the spline is a polynomial on each knot interval: its speed is smooth
+        there, and the quadrature error is below 1e-12 m per panel for the lab's paths).
+        """
+        t = _as_time_array(t)
+        flat = t.reshape(-1)
+        if flat.size == 0:
+            return np.zeros(t.shape)
+        end = float(flat.max())
+        edges = np.union1d(np.linspace(0.0, end, max(2, math.ceil(end / _ARC_PANEL) + 1)), np.clip(flat, 0.0, None))
+        nodes, weights = np.polynomial.legendre.leggauss(8)
+        a, b = edges[:-1], edges[1:]
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        tau = mid[:, None] + half[:, None] * nodes[None, :]
+        v = self.evaluate(tau)[1]
+        panel = half * (np.hypot(v[..., 0], v[..., 1]) @ weights)
+        cumulative = np.concatenate([[0.0], np.cumsum(panel)])
+        return cumulative[np.searchsorted(edges, np.clip(flat, 0.0, None))].reshape(t.shape)
+
+    def nearest_time(self, points: Any, t_guess: Any) -> np.ndarray:
+        """Times of the path points nearest to ``points`` (shape (N, 2)), each the local minimum of
+        |r(t) − p| nearest ``t_guess`` (shape (N,)): Newton's method on (r − p)·r' = 0.
+
+        Kinds with a closed form (line, circle) override it. The guess must lie in the right basin
+        (within about a curvature radius of arc length), e.g. a path table's nearest row.
+        """
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        t = np.asarray(t_guess, dtype=float).reshape(-1).copy()
+        for _ in range(8):
+            d = self.evaluate(t)
+            rel = d[0] - p
+            f = np.einsum("ij,ij->i", rel, d[1])
+            df = np.einsum("ij,ij->i", d[1], d[1]) + np.einsum("ij,ij->i", rel, d[2])
+            step = np.where(df > 0.0, f / np.where(df > 0.0, df, 1.0), 0.0)
+            t = np.maximum(t - step, 0.0)
+            if np.all(np.abs(step) < 1e-13):
+                break
+        return t
+
+    def path_table(self, t_end: float, per_metre: float = PATH_TABLE_PER_METRE) -> np.ndarray:
+        """The path sampled at uniform arc length from t = 0 to ``t_end``: rows ``s, x, y, ψ, κ, t``.
+
+        ψ is unwrapped (continuous), so a controller can difference it. Every entry comes from the kind's
+        own formulas (:meth:`evaluate`, :meth:`arc_length`, :meth:`tangent_angle`, :meth:`curvature`);
+        the sampling only decides where the rows lie. At most :data:`PATH_TABLE_MAX_ROWS` rows: a
+        longer path gets a coarser spacing (docs/physics.md §12 gives the resulting error bound).
+        """
+        t_fine = np.linspace(0.0, float(t_end), max(2001, math.ceil(float(t_end) / 0.005) + 1))
+        s_fine = self.arc_length(t_fine)
+        length = float(s_fine[-1])
+        n = int(min(PATH_TABLE_MAX_ROWS, max(2, math.ceil(length * per_metre) + 1)))
+        s_rows = np.linspace(0.0, length, n)
+        t_rows = np.interp(s_rows, s_fine, t_fine)
+        r = self.evaluate(t_rows)[0]
+        return np.column_stack(
+            [
+                self.arc_length(t_rows),
+                r[:, 0],
+                r[:, 1],
+                np.unwrap(self.tangent_angle(t_rows)),
+                self.curvature(t_rows),
+                t_rows,
+            ]
+        )
 
     def closed_form_heading(self, vehicle: VehicleParams, t: np.ndarray) -> np.ndarray | None:
         """θ_d at times ``t`` in closed form, or ``None``: then eq. (18) is integrated (docs/physics.md §9).
@@ -325,6 +434,33 @@ class LineTrajectory(TrajectoryBase):
     def closed_form_heading(self, vehicle: VehicleParams, t: np.ndarray) -> np.ndarray:
         """θ_d = heading, constant: a straight path needs no steering (docs/physics.md §5a)."""
         return np.full(np.shape(t), self.heading)
+
+    def arc_length(self, t: Any) -> np.ndarray:
+        """s(t) = ∫₀ᵗ |v0 + a τ| dτ in closed form (past a stop the distance grows again as ½|a|(t − t_stop)²)."""
+        t = _as_time_array(t)
+        t_stop = self.stop_time()
+        before = np.minimum(t, t_stop)
+        after = np.maximum(t - t_stop, 0.0) if math.isfinite(t_stop) else np.zeros_like(t)
+        return self.v0 * before + 0.5 * self.accel * before**2 + 0.5 * abs(self.accel) * after**2
+
+    def tangent_angle(self, t: Any) -> np.ndarray:
+        """ψ = the line's heading (wrapped into (−π, π]) while it runs forward."""
+        return np.full(np.shape(_as_time_array(t)), math.atan2(math.sin(self.heading), math.cos(self.heading)))
+
+    def curvature(self, t: Any) -> np.ndarray:
+        """κ = 0: a straight line."""
+        return np.zeros(np.shape(_as_time_array(t)))
+
+    def nearest_time(self, points: Any, t_guess: Any = None) -> np.ndarray:
+        """The foot of the perpendicular, σ = (p − start)·e (clipped to the forward part), and the time
+        at which the line has run σ: ``t = 2σ/(v0 + √(v0² + 2aσ))`` (the stable root of ½at² + v0 t = σ)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        e = np.array([math.cos(self.heading), math.sin(self.heading)])
+        sigma = np.maximum((p - np.asarray(self.start)) @ e, 0.0)
+        if self.accel < 0.0:  # a decelerating line reaches at most v0²/(2|a|)
+            sigma = np.minimum(sigma, self.v0**2 / (2.0 * -self.accel))
+        root = self.v0 + np.sqrt(np.maximum(self.v0**2 + 2.0 * self.accel * sigma, 0.0))
+        return np.where(root > 0.0, 2.0 * sigma / np.where(root > 0.0, root, 1.0), 0.0)
 
     def stop_time(self) -> float:
         """First t > 0 at which the speed ``v0 + a t`` is zero (``inf`` if never, 0 if at rest)."""
@@ -474,6 +610,29 @@ class CircleTrajectory(TrajectoryBase):
             return None
         theta0 = math.asin(vehicle.l_r / self.radius)
         return math.copysign(0.5 * math.pi + theta0, self.omega) - self.omega * np.asarray(t, dtype=np.float64)
+
+    def arc_length(self, t: Any) -> np.ndarray:
+        """s(t) = R|ω| t (closed form)."""
+        return self.speed * _as_time_array(t)
+
+    def tangent_angle(self, t: Any) -> np.ndarray:
+        """ψ = atan2(ω cos ωt, ω sin ωt), the direction of r' = Rω(sin ωt, cos ωt)."""
+        wt = self.omega * _as_time_array(t)
+        return np.arctan2(self.omega * np.cos(wt), self.omega * np.sin(wt))
+
+    def curvature(self, t: Any) -> np.ndarray:
+        """κ = −sign(ω)/R: ω > 0 turns clockwise (right)."""
+        return np.full(np.shape(_as_time_array(t)), -math.copysign(1.0, self.omega) / self.radius)
+
+    def nearest_time(self, points: Any, t_guess: Any) -> np.ndarray:
+        """Closed form: the point's angle about the centre, φ = atan2(y, R − x), and the lap nearest
+        ``t_guess``: ``t = (φ + 2πk)/ω``. A point at the centre has every circle point nearest; then φ = 0."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        phi = np.arctan2(p[:, 1], self.radius - p[:, 0])
+        t0 = phi / self.omega
+        period = 2.0 * math.pi / abs(self.omega)
+        guess = np.broadcast_to(np.asarray(t_guess, dtype=float).reshape(-1), t0.shape)
+        return t0 + period * np.round((guess - t0) / period)
 
     def check_forward(self, duration: float, vehicle: VehicleParams) -> None:
         """Raise :class:`ReferenceInvalid` unless ``R > l_r`` (docs/physics.md §5b) and the speed is not ~0.

@@ -5,7 +5,9 @@ discriminated union of the registered kinds (an unknown ``kind`` is pydantic's e
 field). Today's kinds, in the GUI's order:
 
 * ``"tracking"`` (:mod:`.tracking`): the law of docs/physics.md §6.2 on the measured state;
-* ``"open_loop"`` (:mod:`.open_loop`): the paper's route of docs/physics.md §9.
+* ``"open_loop"`` (:mod:`.open_loop`): the paper's route of docs/physics.md §9;
+* ``"pure_pursuit"`` (:mod:`.pure_pursuit`) and ``"stanley"`` (:mod:`.stanley`): geometric path trackers
+  with a computed-torque inner loop (docs/physics.md §12).
 
 Adding a controller: a module here with a class deriving :class:`ControllerBase` (a literal
 ``kind``, its parameters declared with :func:`wmr_core.fields.quantity`, and
@@ -26,6 +28,12 @@ from .tracking import TrackingController
 # isort: split
 from .open_loop import OpenLoopController
 
+# isort: split
+from .pure_pursuit import PurePursuitController
+
+# isort: split
+from .stanley import StanleyController
+
 __all__ = [
     "CONTROLLERS",
     "ControllerBase",
@@ -35,6 +43,8 @@ __all__ = [
     "ModelName",
     "TrackingController",
     "OpenLoopController",
+    "PurePursuitController",
+    "StanleyController",
     "with_default_kind",
 ]
 
