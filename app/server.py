@@ -9,10 +9,14 @@ import threading
 import time
 import weakref
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
 import viser
 
+from wmr_core.sweep.engines import lower_thread_priority
+
+from .panels.sweep import SWEEP_NICE, SweepPanel
 from .session import Session
 from .trimmer import Trimmer, freeze_startup_objects
 from .worker import SimPool
@@ -73,6 +77,11 @@ class LabServer:
         self._stats_stop = threading.Event()
         self._stats_thread: threading.Thread | None = None
         self.pool = SimPool(workers) if workers != 0 else None
+        # Every tab's sweep runs here, one run at a time, at a lower CPU priority: the pool's
+        # threads stay free for sliders, and tabs' sweeps take turns (app/panels/sweep.py).
+        self.sweep_lane = ThreadPoolExecutor(
+            1, "wmr-sweep-lane", initializer=lower_thread_priority, initargs=(SWEEP_NICE,)
+        )
         self.trimmer = Trimmer()  # frees closed sessions and returns freed heap to the OS
         self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         self.server.gui.configure_theme(
@@ -94,6 +103,7 @@ class LabServer:
                 simulate_fn=self.simulate_fn,
                 precomputed=(self.scenario, self.initial_result),
                 pool=self.pool,
+                sweep_executor=self.sweep_lane,
             )
         except Exception:
             log.exception("could not build a session for client %s", client.client_id)
@@ -194,6 +204,7 @@ class LabServer:
             "sim_threads": sum(1 for n in names if n.startswith("wmr-sim-")),
             "play_threads": sum(1 for n in names if n.startswith("wmr-play-")),
             "sessions_with_threads": sum(1 for s in sessions if s.threads_alive),
+            "sweeps_running": sum(1 for s in sessions if s.panel(SweepPanel).running),
             "memory_trims": self.trimmer.count,
             "runs": runs_open + closed["runs"],
             "stale_dropped": dropped_open + closed["stale_dropped"],
@@ -254,5 +265,6 @@ class LabServer:
             s.close()
         if self.pool is not None:
             self.pool.stop()
+        self.sweep_lane.shutdown(wait=False, cancel_futures=True)
         self.trimmer.stop()
         self.server.stop()

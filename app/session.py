@@ -17,6 +17,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import Any, Literal, TypeVar, cast
 
@@ -100,6 +101,7 @@ class Session:
         precomputed: tuple[Scenario, SimulationResult] | None = None,
         playback_fps: float = PLAYBACK_FPS,
         pool: SimPool | None = None,
+        sweep_executor: Executor | None = None,
     ) -> None:
         self.client = client
         self.id = client.client_id
@@ -113,6 +115,9 @@ class Session:
         self.current: PublishedRun | None = None
         self.last_latency_s: float | None = None
         self._camera_kind: str | None = None
+        # Sweeps run here, never on the interactive pool (app/panels/sweep.py): None gives each
+        # sweep one low-priority thread of its own.
+        self.sweep_executor = sweep_executor
 
         gui = client.gui
         self.form = ScenarioForm(scenario, self._request_run)
@@ -353,6 +358,10 @@ class Session:
         self.closed = True
         self.worker.stop()
         self.player.close()
+        for panel in self.panels.values():  # panels with threads of their own (a sweep) stop them
+            close = getattr(panel, "close", None)
+            if close is not None:
+                close()
         with self._lock:
             try:
                 self.scene.remove_all()

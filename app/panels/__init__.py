@@ -19,6 +19,7 @@ from .initial import InitialErrorPanel
 from .numbers import NumbersPanel
 from .playback import PlaybackPanel
 from .plots import PlotsPanel
+from .sweep import SweepPanel
 from .teaching import TeachingPanel
 from .trajectory import TrajectoryPanel
 from .vehicle import VehiclePanel
@@ -32,6 +33,7 @@ PANELS: tuple[type[Panel], ...] = (
     VehiclePanel,
     PlaybackPanel,
     PlotsPanel,
+    SweepPanel,
     TeachingPanel,
     ExportPanel,
 )
@@ -47,6 +49,7 @@ __all__ = [
     "NumbersPanel",
     "PlaybackPanel",
     "PlotsPanel",
+    "SweepPanel",
     "TeachingPanel",
     "TrajectoryPanel",
     "VehiclePanel",

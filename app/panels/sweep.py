@@ -1,0 +1,367 @@
+"""Sweep folder: a λ fan or a Monte Carlo study of the tab's scenario, drawn in the 3D view and charted.
+
+Choose a numeric field of the scenario (:func:`app.sweep_view.sweep_parameters`), its range and
+the number of runs (a grid), or a seeded Monte Carlo over the payload and the lateral start
+offset; ``Run sweep`` runs it on the server's sweep lane (:attr:`SweepHost.sweep_executor`), one
+run at a time, ``Cancel sweep`` stops it (the finished runs are kept and drawn). The 3D view shows
+the fan (one line-segments node per run under ``/sweep/``, coloured by the swept value, with a
+colour bar), the charts each metric against the swept value, ``Load run`` puts a run's scenario
+into the form (the tab's normal run path) and ``Download sweep CSV`` sends the table.
+
+Bounded per tab: at most :data:`app.sweep_view.MAX_RUNS` runs, the fan within
+:data:`app.sweep_view.FAN_BYTES`; a new sweep cancels the tab's running one.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from concurrent.futures import Executor
+from typing import Any, Literal, Protocol, cast
+
+import numpy as np
+import viser
+import viser.uplot as uplot
+from viser._gui_handles import GuiProgressBarHandle  # not re-exported by viser 1.1
+
+from wmr_core import Scenario
+from wmr_core.errors import ScenarioError, describe_error
+from wmr_core.sweep import SweepProgress, SweepTable, sweep
+from wmr_core.sweep.definition import point_data
+
+from ..form import set_value
+from ..sweep_view import (
+    CHARTS,
+    FAN_POINTS,
+    MAX_RUNS,
+    SweepParameter,
+    SweepView,
+    colorbar_image,
+    prepare_sweep_view,
+    sweep_parameters,
+)
+from .base import Panel, PanelContext
+
+__all__ = ["SweepPanel", "SweepHost", "MODES", "NO_RUN", "PROGRESS_INTERVAL_S", "SWEEP_NICE"]
+
+log = logging.getLogger(__name__)
+
+#: The two kinds of study.
+MODES = ("grid", "Monte Carlo")
+#: The run chooser's first entry (no run chosen).
+NO_RUN = "(choose a run)"
+#: Seconds between progress-bar updates (bounds the messages a long sweep sends).
+PROGRESS_INTERVAL_S = 0.1
+#: How much lower a sweep's own thread runs when the host has no lane (Linux nice).
+SWEEP_NICE = 10
+#: The chart series' colours: metrics first, the reference curve dashed in grey.
+_SERIES_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c")
+_REFERENCE_COLOR = "#868e96"
+
+
+def _set_progress(bar: GuiProgressBarHandle, percent: float) -> None:
+    """Move the progress bar to ``percent`` (0-100)."""
+    bar.value = percent  # type: ignore[misc]  # viser declares the setter on a base mypy does not see
+
+
+class SweepHost(Protocol):
+    """What the panel needs of its session beyond :class:`~app.panels.base.Actions`."""
+
+    client: viser.ClientHandle
+    sweep_executor: Executor | None
+
+    def notify(self, title: str, body: str, color: Literal["red", "yellow", "green"] = "red") -> None: ...
+
+
+def _chart_series(labels: tuple[str, ...], x_label: str, reference: bool) -> tuple[uplot.Series, ...]:
+    out = [uplot.Series(label=x_label)]
+    for i, label in enumerate(labels):
+        is_ref = reference and i == len(labels) - 1
+        entry = uplot.Series(label=label, stroke=_REFERENCE_COLOR if is_ref else _SERIES_COLORS[i % 3], width=2)
+        if is_ref:
+            entry["dash"] = (6.0, 4.0)
+        else:
+            entry["points"] = {"show": True, "size": 5}
+        out.append(entry)
+    return tuple(out)
+
+
+class SweepPanel(Panel):
+    """The Sweep folder of one tab, its fan in the 3D view and its background sweep."""
+
+    def __init__(self, ctx: PanelContext) -> None:
+        super().__init__(ctx)
+        gui, guard = ctx.gui, ctx.guard
+        self.host = cast(SweepHost, ctx.actions)
+        scenario = ctx.form.scenario_or_none() or Scenario()
+        self.parameters: dict[str, SweepParameter] = sweep_parameters(scenario)
+        self._lock = threading.Lock()
+        self._cancel: threading.Event | None = None
+        self._thread: threading.Thread | None = None
+        self._last_progress = 0.0
+        self.last_progress: SweepProgress | None = None  # the newest, unthrottled (tools, tests)
+        self.table: SweepTable | None = None
+        self.view: SweepView | None = None
+        self.base: dict[str, Any] = {}
+        self.fan_nodes: dict[str, viser.SceneNodeHandle] = {}
+        self.closed = False
+        first = self.parameters.get("controller.lam") or next(iter(self.parameters.values()))
+        with gui.add_folder("Sweep", expand_by_default=False):
+            self.mode = gui.add_dropdown("Sweep mode", MODES, initial_value=MODES[0])
+            self.parameter = gui.add_dropdown(
+                "Sweep parameter",
+                tuple(p.option for p in self.parameters.values()),
+                initial_value=first.option,
+                hint="the numeric field of the scenario that each run varies",
+            )
+            self.low = gui.add_number("Sweep from", initial_value=first.low, step=0.01)
+            self.high = gui.add_number("Sweep to", initial_value=first.high, step=0.01)
+            self.payload_max = gui.add_number(
+                "MC payload max [kg]", initial_value=10.0, min=0.0, max=1000.0, step=0.5, visible=False
+            )
+            self.lateral_std = gui.add_number(
+                "MC lateral offset σ [m]", initial_value=0.05, min=0.0, max=2.0, step=0.01, visible=False
+            )
+            self.seed = gui.add_number("MC seed", initial_value=1, min=0, max=2**31 - 1, step=1, visible=False)
+            self.runs = gui.add_slider(f"Sweep runs (≤ {MAX_RUNS})", min=2, max=MAX_RUNS, step=1, initial_value=20)
+            self.run_button = gui.add_button("Run sweep", icon=viser.Icon.PLAYER_PLAY)
+            self.cancel_button = gui.add_button("Cancel sweep", icon=viser.Icon.PLAYER_STOP, disabled=True)
+            self.progress = gui.add_progress_bar(0.0, animated=False)
+            self.status = gui.add_markdown("_no sweep yet_")
+            self.colorbar = gui.add_image(colorbar_image(), label="colour bar", format="png", visible=False)
+            self.colorbar_text = gui.add_markdown("", visible=False)
+            self.charts: dict[str, viser.GuiUplotHandle] = {}
+            for spec in CHARTS:
+                self.charts[spec.key] = gui.add_uplot(
+                    data=(np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in spec.metrics)),
+                    series=_chart_series(tuple(spec.metrics), first.title, False),
+                    title=spec.title,
+                    legend=uplot.Legend(show=True),
+                    aspect=1.6,
+                    visible=False,
+                )
+            self.chooser = gui.add_dropdown("Load run", (NO_RUN,), initial_value=NO_RUN, disabled=True)
+            self.csv_button = gui.add_button("Download sweep CSV", icon=viser.Icon.DOWNLOAD, disabled=True)
+
+        self.parameter.on_update(guard(lambda _e: self._parameter_chosen()))
+        self.mode.on_update(guard(lambda _e: self._mode_chosen()))
+        self.run_button.on_click(guard(lambda _e: self.start()))
+        self.cancel_button.on_click(guard(lambda _e: self.cancel()))
+        self.chooser.on_update(guard(lambda _e: self._run_chosen()))
+        self.csv_button.on_click(guard(lambda _e: self.download_csv()))
+
+    # -- the form -------------------------------------------------------------------------
+    @property
+    def chosen(self) -> SweepParameter:
+        path = str(self.parameter.value).split(":", 1)[0]
+        return self.parameters[path]
+
+    def _parameter_chosen(self) -> None:
+        p = self.chosen
+        set_value(self.low, p.low)
+        set_value(self.high, p.high)
+
+    def _mode_chosen(self) -> None:
+        grid = self.mode.value == MODES[0]
+        for handle in (self.parameter, self.low, self.high):
+            handle.visible = grid
+        for mc in (self.payload_max, self.lateral_std, self.seed):
+            mc.visible = not grid
+
+    def show(self, view: Any) -> None:
+        """A run was published: follow the scenario's kinds in the parameter list (quietly)."""
+        scenario = self.ctx.form.scenario_or_none()
+        if scenario is None:
+            return
+        found = sweep_parameters(scenario)
+        if tuple(found) == tuple(self.parameters):
+            return
+        current = self.chosen.path if self.chosen.path in found else next(iter(found))
+        self.parameters = found
+        self.parameter.options = tuple(p.option for p in found.values())
+        set_value(self.parameter, found[current].option)
+
+    def definition(self) -> tuple[dict[str, Any], str, str, float, float]:
+        """``(grid_or_samples, colour column, its label, low, high)`` of the form; bad input raises
+        :class:`ScenarioError` naming the control and its allowed range."""
+        n = int(self.runs.value)
+        if not 2 <= n <= MAX_RUNS:
+            raise ScenarioError("Sweep runs", f"must be between 2 and {MAX_RUNS}, got {n}")
+        if self.mode.value == MODES[0]:
+            p = self.chosen
+            lo, hi = float(self.low.value), float(self.high.value)
+            for label, v in (("Sweep from", lo), ("Sweep to", hi)):
+                if not p.minimum <= v <= p.maximum:
+                    raise ScenarioError(
+                        label, f"must be between {p.minimum:g} and {p.maximum:g} for {p.path}, got {v:g}"
+                    )
+            if not hi > lo:
+                raise ScenarioError("Sweep to", f"must be greater than Sweep from ({lo:g}), got {hi:g}")
+            return {p.path: {"start": lo, "stop": hi, "num": n}}, p.path, p.title, lo, hi
+        top, std = float(self.payload_max.value), float(self.lateral_std.value)
+        if not top > 0:
+            raise ScenarioError("MC payload max [kg]", f"must be greater than 0 and at most 1000, got {top:g}")
+        base = self.ctx.form.scenario()
+        fields: dict[str, Any] = {"payload": {"kind": "uniform", "low": 0.0, "high": top}}
+        if std > 0:
+            fields["initial.lateral"] = {"kind": "normal", "mean": base.initial.lateral, "std": std}
+        samples = {"n": n, "seed": int(self.seed.value), "fields": fields}
+        return samples, "payload", "Payload [kg]", 0.0, top
+
+    # -- running --------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start a sweep of the form's scenario (cancelling this tab's running one)."""
+        base = self.ctx.form.scenario()
+        spec, color_by, label, lo, hi = self.definition()
+        self.cancel(wait=True)
+        cancel = threading.Event()
+        kwargs: dict[str, Any] = dict(series=FAN_POINTS, max_concurrency=1, cancel=cancel, progress=self._progress)
+        executor = self.host.sweep_executor
+        if executor is not None:  # the server's low-priority lane, shared by every tab
+            kwargs["executor"] = executor
+        else:  # no server: one low-priority thread of the sweep's own
+            kwargs.update(workers=1, nice=SWEEP_NICE)
+        with self._lock:
+            self._cancel = cancel
+            self.base = base.model_dump()
+            self._thread = threading.Thread(
+                target=self._run, args=(base, spec, kwargs, color_by, label, lo, hi), name="wmr-sweep-tab", daemon=True
+            )
+            _set_progress(self.progress, 0.0)
+            self.status.content = f"running {int(self.runs.value)} runs of {label} …"
+            self.run_button.disabled = True
+            self.cancel_button.disabled = False
+            self._thread.start()
+
+    def _run(
+        self,
+        base: Scenario,
+        spec: dict[str, Any],
+        kwargs: dict[str, Any],
+        color_by: str,
+        label: str,
+        lo: float,
+        hi: float,
+    ) -> None:
+        try:
+            table = sweep(base, spec, **kwargs)
+            view = prepare_sweep_view(table, color_by, label, lo, hi)
+        except Exception as exc:  # reported to the tab; the sweep thread must end cleanly
+            log.exception("sweep failed")
+            self._finish(None, None)
+            self.host.notify("Sweep failed", describe_error(exc))
+            return
+        self._finish(table, view)
+
+    def _progress(self, p: SweepProgress) -> None:
+        self.last_progress = p
+        now = time.monotonic()
+        if p.done < p.total and now - self._last_progress < PROGRESS_INTERVAL_S:
+            return
+        self._last_progress = now
+        if not self.closed:
+            eta = f", about {p.eta:.0f} s left" if p.eta is not None else ""
+            _set_progress(self.progress, 100.0 * p.done / max(1, p.total))
+            self.status.content = f"{p.done} of {p.total} runs{eta}"
+
+    def cancel(self, wait: bool = False) -> None:
+        """Stop this tab's sweep: no new run starts; the finished runs are drawn."""
+        with self._lock:
+            event, thread = self._cancel, self._thread
+        if event is not None:
+            event.set()
+        if wait and thread is not None and thread is not threading.current_thread():
+            thread.join(10.0)
+
+    @property
+    def running(self) -> bool:
+        thread = self._thread
+        return thread is not None and thread.is_alive()
+
+    def wait(self, timeout: float = 30.0) -> bool:
+        """Wait for the running sweep (and its drawing) to end; False on timeout."""
+        thread = self._thread
+        if thread is not None:
+            thread.join(timeout)
+        return not self.running
+
+    # -- drawing --------------------------------------------------------------------------
+    def _finish(self, table: SweepTable | None, view: SweepView | None) -> None:
+        client = self.host.client
+        with self._lock:
+            if self.closed:
+                return
+            with client.atomic():
+                if table is not None and view is not None:
+                    self.table, self.view = table, view
+                    self._draw(view)
+                    self.status.content = view.summary
+                    _set_progress(self.progress, 100.0 * len(table) / max(1, table.total))
+                self.run_button.disabled = False
+                self.cancel_button.disabled = True
+            client.flush()
+
+    def _draw(self, view: SweepView) -> None:
+        scene = self.host.client.scene
+        self._clear_fan()
+        for path in view.fan:
+            name = f"/sweep/run_{path.index:04d}"
+            self.fan_nodes[name] = scene.add_line_segments(
+                name, path.segments, path.color, thickness=2.0, thickness_units="screen"
+            )
+        self.colorbar.visible = self.colorbar_text.visible = bool(view.fan)
+        self.colorbar_text.content = f"{view.x_label}: **{view.low:.4g}** (dark) … **{view.high:.4g}** (yellow)"
+        for spec in CHARTS:
+            data = view.charts[spec.key]
+            handle = self.charts[spec.key]
+            handle.series = _chart_series(
+                data.labels, view.x_label, bool(spec.reference) and len(data.labels) > len(spec.metrics)
+            )
+            handle.data = data.arrays if data.arrays[0].size else (np.zeros(0),) * len(data.arrays)
+            handle.visible = bool(data.arrays[0].size)
+        self.chooser.options = (NO_RUN, *view.run_labels)
+        set_value(self.chooser, NO_RUN)
+        self.chooser.disabled = not view.run_labels
+        self.csv_button.disabled = False
+
+    def _clear_fan(self) -> None:
+        for handle in self.fan_nodes.values():
+            handle.remove()
+        self.fan_nodes.clear()
+
+    # -- a run of the sweep, the table --------------------------------------------------------
+    def scenario_of(self, index: int) -> Scenario:
+        """The scenario of the sweep's run ``index`` (validated; an invalid point raises)."""
+        table = self.table
+        if table is None:
+            raise ScenarioError("Load run", "no sweep has run yet")
+        row = next((r for r in table.rows if r["index"] == index), None)
+        if row is None:
+            raise ScenarioError("Load run", f"no run #{index} in this sweep (it has {len(table)} runs)")
+        return Scenario.model_validate(point_data(self.base, {p: row[p] for p in table.parameters}))
+
+    def load_run(self, index: int) -> None:
+        """Load run ``index`` into the form: the tab runs it through its normal path."""
+        self.ctx.form.load(self.scenario_of(index))
+
+    def _run_chosen(self) -> None:
+        text = str(self.chooser.value)
+        if text == NO_RUN or not text.startswith("#"):
+            return
+        self.load_run(int(text[1:].split(" ", 1)[0]))
+
+    def download_csv(self) -> None:
+        if self.table is None:
+            raise ScenarioError("Download sweep CSV", "no sweep has run yet")
+        self.host.client.send_file_download("wmr-sweep.csv", self.table.to_csv().encode("utf-8"), save_immediately=True)
+
+    def close(self) -> None:
+        """The tab left: stop the sweep, remove the fan."""
+        self.cancel(wait=True)
+        with self._lock:
+            self.closed = True
+            try:
+                self._clear_fan()
+            except Exception:  # the client is gone; nothing left to tidy on its side
+                log.debug("sweep fan cleanup failed", exc_info=True)
