@@ -33,7 +33,7 @@ import time
 import numpy as np
 
 from wmr_core import LineTrajectory, Scenario, SplineTrajectory, keep_freed_memory, simulate, warm_up
-from wmr_core.kernel import N_STATE, run_loop
+from wmr_core.kernel import N_STATE, plant_off, run_loop
 from wmr_core.scenario import MAX_SAMPLES
 from wmr_core.simulation import initial_conditions
 
@@ -107,6 +107,7 @@ def main() -> int:
     c = scenario.vehicle.reduced_constants()
     out = (np.empty((n + 1, N_STATE)), np.empty((n + 1, 2)), np.empty((n + 1, 2)))
     inputs = scenario.controller.kernel_inputs(scenario, t, derivs, state0, e0, e0_dot)
+    off = plant_off(n)
 
     def loop_only():
         run_loop(
@@ -123,6 +124,7 @@ def main() -> int:
             scenario.substeps,
             scenario.steering_limit,
             *out,
+            *off,
         )
 
     loop = _time(loop_only, args.repeats)

@@ -21,7 +21,7 @@ from wmr_core.controllers import ControllerBase, KernelInputs
 from wmr_core.controllers.open_loop import MODE_OPEN_LOOP, OPEN_LOOP_EPS
 from wmr_core.fields import field_specs, quantity
 from wmr_core.io import scenario_json_schema
-from wmr_core.kernel import N_STATE, STATUS_UNKNOWN_MODE, run_loop
+from wmr_core.kernel import N_STATE, STATUS_UNKNOWN_MODE, plant_off, run_loop
 from wmr_core.reference import reference_pose
 
 
@@ -90,8 +90,9 @@ def test_the_kernel_refuses_an_unknown_mode_and_simulate_names_the_kind():
     out = (np.zeros((n + 1, N_STATE)), np.zeros((n + 1, 2)), np.zeros((n + 1, 2)))
     state0 = np.zeros(N_STATE)
     state0[4] = 2.0
+    off = plant_off(n)
     n_rec, status = run_loop(
-        c, c, 7, 2.0, 30.0, 1e-3, ref, state0, np.zeros((1, 6)), scenario.dt, scenario.substeps, 1.55, *out
+        c, c, 7, 2.0, 30.0, 1e-3, ref, state0, np.zeros((1, 6)), scenario.dt, scenario.substeps, 1.55, *out, *off
     )
     assert (n_rec, status) == (0, STATUS_UNKNOWN_MODE)
     assert not out[1].any()  # no torque computed: nothing ran as another controller

@@ -72,8 +72,8 @@ def test_a_registered_plant_is_accepted_run_and_listed_and_gone_afterwards():
 
 def test_an_unknown_plant_kind_is_an_error_in_the_schema_and_the_registry():
     with pytest.raises(ValidationError) as err:
-        Scenario(plant={"kind": "friction"})
+        Scenario(plant={"kind": "sliding_block"})
     assert "plant" in str(err.value) and "'rigid'" in str(err.value)
     with pytest.raises(ScenarioError) as reg:
-        PLANTS.get("friction", "plant.kind")
+        PLANTS.get("sliding_block", "plant.kind")
     assert reg.value.field == "plant.kind" and "rigid" in reg.value.reason

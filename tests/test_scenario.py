@@ -110,7 +110,7 @@ def test_the_old_plant_model_key_is_the_rigid_plant():
         assert "plant_model" not in scenario.model_dump()
     with pytest.raises(ValidationError) as err:
         Scenario.model_validate({"plant_model": "other"})
-    assert describe_error(err.value).startswith("plant.model:")
+    assert describe_error(err.value).startswith("plant.rigid.model:")  # the union's tag names the kind
     with pytest.raises(ValidationError) as err:
         Scenario.model_validate({"plant_model": "paper", "plant": {"kind": "rigid"}})
     assert describe_error(err.value).startswith("plant_model:")

@@ -96,7 +96,7 @@ def test_example_2_with_exactly_zero_torque_follows_the_circle():
     for _ in range(20000):
         sin_t, cos_t = sincos(s[2])
         sin_a, cos_a = sincos(s[3])
-        _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, 0.0, 0.0, 1e-3, 1)
+        _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, 0.0, 0.0, 1e-3, 1, np.inf)
         worst = max(worst, abs(math.hypot(s[0] - 2.0, s[1]) - 2.0))
     assert worst < 1e-9
     assert s[3] == pytest.approx(alpha, abs=1e-12) and s[5] == pytest.approx(0.0, abs=1e-12)

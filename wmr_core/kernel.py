@@ -27,6 +27,7 @@ from .controllers.open_loop import MODE_OPEN_LOOP, planned_torque
 from .controllers.pure_pursuit import MODE_PURE_PURSUIT, pure_pursuit_step
 from .controllers.stanley import MODE_STANLEY, stanley_step
 from .controllers.tracking import MODE_TRACKING, tracking_law_trig
+from .plants.friction import FC, PLANT_FRICTION
 from .reduced import accelerations_from_trig, rates_from_trig
 
 __all__ = [
@@ -41,10 +42,16 @@ __all__ = [
     "flush_tiny",
     "STATUS_UNKNOWN_MODE",
     "run_loop",
+    "N_STATE_FRICTION",
+    "friction_rates",
+    "plant_off",
 ]
 
 STATE_FIELDS = ("x", "y", "theta", "alpha", "u", "alpha_dot", "phi_f", "phi_r", "phi_l")
 N_STATE = 9
+#: The friction plant's state: the 9 above plus the lateral velocity ``v`` of c and the yaw rate ``ω``
+#: (docs/physics.md §11); the records keep the first 9, the slip speeds go to ``out_slip``.
+N_STATE_FRICTION = 11
 
 # The controllers' compiled steps, one mode each, are declared in their modules (wmr_core.controllers):
 # MODE_TRACKING (the docs/physics.md §6.2 law on the measured state) and MODE_OPEN_LOOP (the paper's
@@ -134,17 +141,120 @@ def _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h):
 
 
 @compiled
-def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub):
+def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, rate_max):
     """``n_sub`` RK4 steps under held torques; the first uses the given trig of ``s``.
 
+    After each step ``|α̇|`` is held at ``rate_max`` (the steering motor's speed limit, docs/physics.md §11).
     Returns the accelerations at the start (the first stage's ``u_dot, alpha_ddot``).
     """
     u_dot, alpha_ddot = _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h)
+    s[5] = min(max(s[5], -rate_max), rate_max)
     for _ in range(n_sub - 1):
         sin_t, cos_t = sincos(s[2])
         sin_a, cos_a = sincos(s[3])
         _rk4_step(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h)
+        s[5] = min(max(s[5], -rate_max), rate_max)
     return u_dot, alpha_ddot
+
+
+@compiled
+def friction_rates(cf, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, v, w, tau_f, tau_alpha):
+    """Right-hand side of the friction plant (docs/physics.md §11) under held torques.
+
+    Velocities: ``u`` and ``v`` of c along ``e_t`` and ``e_n``, yaw rate ``w``, ``alpha_dot``. The
+    lateral slip speeds are ``v_lat_f = −u sinα + (v + l_f ω) cosα`` and ``v_lat_r = v − l_r ω``;
+    the forces across the wheels ``F = −μN tanh(v_lat / v_ε)``. Returns the 11 rates and the two
+    slip speeds.
+    """
+    l_f = cf[FC.l_f]
+    l_r = cf[FC.l_r]
+    a_f = cf[FC.a_f]
+    m = cf[FC.m]
+    v_lat_f = -u * sin_a + (v + l_f * w) * cos_a
+    v_lat_r = v - l_r * w
+    F_f = -cf[FC.mun_f] * np.tanh(v_lat_f * cf[FC.inv_v_eps])
+    F_r = -cf[FC.mun_r] * np.tanh(v_lat_r * cf[FC.inv_v_eps])
+    t_f = tau_f * cf[FC.inv_r_f]  # the drive's force along the wheel plane
+    q = a_f * alpha_dot * v_lat_f  # the front spin's term of Ṡν (the wheel plane turns with α̇)
+    f_u = cos_a * t_f - sin_a * F_f + m * w * v - q * cos_a
+    f_v = sin_a * t_f + cos_a * F_f + F_r - m * w * u - q * sin_a
+    f_w = l_f * (sin_a * t_f + cos_a * F_f - q * sin_a) - l_r * F_r - tau_alpha  # α̈ row subtracted
+    ss = sin_a * sin_a
+    cs = cos_a * sin_a
+    a11 = m + cf[FC.beta] + a_f * cos_a * cos_a
+    a12 = a_f * cs
+    a13 = cf[FC.delta] + a_f * l_f * cs
+    a22 = m + a_f * ss
+    a23 = a_f * l_f * ss
+    a33 = cf[FC.j_w] + a_f * l_f * l_f * ss
+    # Cramer's rule on the symmetric 3x3 mass matrix (positive definite: kinetic energy)
+    c11 = a22 * a33 - a23 * a23
+    c12 = a13 * a23 - a12 * a33
+    c13 = a12 * a23 - a13 * a22
+    inv_det = 1.0 / (a11 * c11 + a12 * c12 + a13 * c13)
+    c22 = a11 * a33 - a13 * a13
+    c23 = a12 * a13 - a11 * a23
+    c33 = a11 * a22 - a12 * a12
+    u_dot = (c11 * f_u + c12 * f_v + c13 * f_w) * inv_det
+    v_dot = (c12 * f_u + c22 * f_v + c23 * f_w) * inv_det
+    w_dot = (c13 * f_u + c23 * f_v + c33 * f_w) * inv_det
+    alpha_ddot = tau_alpha * cf[FC.inv_j_f1] - w_dot
+    x_dot = u * cos_t - v * sin_t
+    y_dot = u * sin_t + v * cos_t
+    pf_dot = (u * cos_a + (v + l_f * w) * sin_a) * cf[FC.inv_r_f]
+    pr_dot = (u + cf[FC.d] * w) * cf[FC.inv_r_w]
+    pl_dot = (u - cf[FC.d] * w) * cf[FC.inv_r_w]
+    rates = (x_dot, y_dot, w, alpha_dot, u_dot, alpha_ddot, pf_dot, pr_dot, pl_dot, v_dot, w_dot)
+    return rates, v_lat_f, v_lat_r
+
+
+@compiled
+def _friction_stage(cf, s, k, g, tau_f, tau_alpha):
+    """The rates of :func:`friction_rates` at the state ``s + g k`` (one RK4 stage)."""
+    sin_t, cos_t = sincos(s[2] + g * k[2])
+    sin_a, cos_a = sincos(s[3] + g * k[3])
+    return friction_rates(
+        cf,
+        sin_t,
+        cos_t,
+        sin_a,
+        cos_a,
+        s[4] + g * k[4],
+        s[5] + g * k[5],
+        s[9] + g * k[9],
+        s[10] + g * k[10],
+        tau_f,
+        tau_alpha,
+    )[0]
+
+
+@compiled
+def _friction_steps(cf, s, tau_f, tau_alpha, h, n_sub, rate_max):
+    """``n_sub`` RK4 steps of the friction plant under held torques, in place on the 11-state ``s``.
+
+    Returns the accelerations ``(u_dot, alpha_ddot)`` at the start.
+    """
+    u_dot0 = 0.0
+    alpha_ddot0 = 0.0
+    for j in range(n_sub):
+        k1 = _friction_stage(cf, s, (0.0,) * 11, 0.0, tau_f, tau_alpha)
+        k2 = _friction_stage(cf, s, k1, 0.5 * h, tau_f, tau_alpha)
+        k3 = _friction_stage(cf, s, k2, 0.5 * h, tau_f, tau_alpha)
+        k4 = _friction_stage(cf, s, k3, h, tau_f, tau_alpha)
+        if j == 0:
+            u_dot0, alpha_ddot0 = k1[4], k1[5]
+        w = h / 6.0
+        for i in literal_unroll((0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10)):
+            s[i] = _flushed(s[i] + w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+        s[5] = min(max(s[5], -rate_max), rate_max)
+    return u_dot0, alpha_ddot0
+
+
+def plant_off(n: int) -> tuple:
+    """The trailing arguments of :func:`run_loop` for a rigid plant without limits or noise, and ``n + 1``
+    rows of records: ``plant_mode, c_fric, limits, noise, out_cmd, out_slip``."""
+    inf = np.inf
+    return 0, np.zeros(1), np.array([inf, inf, inf]), np.zeros((1, 6)), np.empty((n + 1, 2)), np.empty((n + 1, 2))
 
 
 @compiled
@@ -164,6 +274,12 @@ def run_loop(
     out_state,
     out_tau,
     out_nu_dot,
+    plant_mode,
+    c_fric,
+    limits,
+    noise,
+    out_cmd,
+    out_slip,
 ):
     """Run the loop over the ``out_state.shape[0] - 1`` control periods of length ``dt``.
 
@@ -193,7 +309,16 @@ def run_loop(
         Steering limit: ``|alpha|`` beyond it ends the run.
     out_state, out_tau, out_nu_dot : ndarray
         Preallocated records, shapes (n + 1, 9), (n + 1, 2), (n + 1, 2). Row k holds the state at
-        ``t_k``, the torques held from ``t_k`` and the resulting accelerations at ``t_k``.
+        ``t_k``, the torques the plant got (applied, after the limits) from ``t_k`` and the resulting
+        accelerations at ``t_k``.
+    plant_mode : int
+        ``PLANT_RIGID`` (0) or ``PLANT_FRICTION`` (1, docs/physics.md §11); ``c_fric`` its constants.
+    limits : ndarray, shape (3,)
+        ``|τ_f|, |τ_α|, |α̇|`` limits applied in the plant (``inf``: none); the controller does not know them.
+    noise : ndarray, shape (n + 1, 6) or (1, 6)
+        Added to the measured ``x, y, θ, α, u, α̇`` the controller sees; one row: no noise.
+    out_cmd, out_slip : ndarray, shapes (n + 1, 2)
+        The commanded torques, and the front and rear lateral slip speeds [m/s] (zero for the rigid plant).
 
     Returns
     -------
@@ -202,9 +327,16 @@ def run_loop(
     """
     n = out_state.shape[0] - 1
     h = dt / n_sub
-    s = state0.copy()
+    s = np.zeros(N_STATE_FRICTION)
     for i in range(N_STATE):
-        s[i] = _flushed(s[i])
+        s[i] = _flushed(state0[i])
+    friction = plant_mode == PLANT_FRICTION
+    if friction:  # starts rolling: v = l_r ω, ω = u tanα / l_f+l_r (docs/physics.md §1)
+        s[10] = s[4] * np.tan(s[3]) / (c_fric[FC.l_f] + c_fric[FC.l_r])
+        s[9] = c_fric[FC.l_r] * s[10]
+    noisy = noise.shape[0] > 1
+    tau_f_max, tau_alpha_max, rate_max = limits[0], limits[1], limits[2]
+    m = s.copy()  # what the controller measures
     progress = 1  # the geometric trackers' path-table row: each search starts where the last ended
     for k in range(n + 1):
         for i in range(N_STATE):
@@ -213,22 +345,34 @@ def run_loop(
                 return k, STATUS_NOT_FINITE
         if abs(s[3]) > alpha_limit:
             return k, STATUS_STEERING_LIMIT
-        sin_t, cos_t = sincos(s[2])
-        sin_a, cos_a = sincos(s[3])
+        # The controllers read the measured state ``m`` and its trig (docs/physics.md §11 noise);
+        # the plant steps the true state ``s`` (p_sin_t ... its trig).
+        if noisy:
+            for i in range(6):
+                m[i] = s[i] + noise[k, i]
+            p_sin_t, p_cos_t = sincos(s[2])
+            p_sin_a, p_cos_a = sincos(s[3])
+        else:
+            for i in range(6):
+                m[i] = s[i]
+        sin_t, cos_t = sincos(m[2])
+        sin_a, cos_a = sincos(m[3])
+        if not noisy:
+            p_sin_t, p_cos_t, p_sin_a, p_cos_a = sin_t, cos_t, sin_a, cos_a
         # One dispatch line per controller kind's compiled step (wmr_core.controllers).
         if mode == MODE_TRACKING:
             tau_f, tau_alpha, _ = tracking_law_trig(
-                c_ctrl, lam, k_s, eps, s[0], s[1], sin_t, cos_t, sin_a, cos_a, s[4], s[5], ref[:, k]
+                c_ctrl, lam, k_s, eps, m[0], m[1], sin_t, cos_t, sin_a, cos_a, m[4], m[5], ref[:, k]
             )
         elif mode == MODE_OPEN_LOOP:
             tau_f, tau_alpha = planned_torque(c_ctrl, lam, eps, planned, ref, k, n)
         elif mode == MODE_PURE_PURSUIT:
             tau_f, tau_alpha, progress = pure_pursuit_step(
-                c_ctrl, planned, s[0], s[1], sin_t, cos_t, sin_a, cos_a, s[3], s[4], s[5], ref[:, k], progress
+                c_ctrl, planned, m[0], m[1], sin_t, cos_t, sin_a, cos_a, m[3], m[4], m[5], ref[:, k], progress
             )
         elif mode == MODE_STANLEY:
             tau_f, tau_alpha, progress = stanley_step(
-                c_ctrl, planned, s[0], s[1], sin_t, cos_t, sin_a, cos_a, s[3], s[4], s[5], ref[:, k], progress
+                c_ctrl, planned, m[0], m[1], sin_t, cos_t, sin_a, cos_a, m[3], m[4], m[5], ref[:, k], progress
             )
         else:
             return 0, STATUS_UNKNOWN_MODE
@@ -236,13 +380,33 @@ def run_loop(
             return k, STATUS_NOT_FINITE
         tau_f = _flushed(tau_f)
         tau_alpha = _flushed(tau_alpha)
+        out_cmd[k, 0] = tau_f
+        out_cmd[k, 1] = tau_alpha
+        # actuator limits act in the plant: the controller never learns of them
+        tau_f = min(max(tau_f, -tau_f_max), tau_f_max)
+        tau_alpha = min(max(tau_alpha, -tau_alpha_max), tau_alpha_max)
         out_tau[k, 0] = tau_f
         out_tau[k, 1] = tau_alpha
-        if k == n:  # last sample: its accelerations only
-            rates = _plant_rates(c_plant, sin_t, cos_t, sin_a, cos_a, s[4], s[5], tau_f, tau_alpha)
+        if friction:
+            rates, v_lat_f, v_lat_r = friction_rates(
+                c_fric, p_sin_t, p_cos_t, p_sin_a, p_cos_a, s[4], s[5], s[9], s[10], tau_f, tau_alpha
+            )
+            out_slip[k, 0] = v_lat_f
+            out_slip[k, 1] = v_lat_r
             u_dot, alpha_ddot = rates[4], rates[5]
+            if k < n:
+                _friction_steps(c_fric, s, tau_f, tau_alpha, h, n_sub, rate_max)
+        elif k == n:  # last sample: its accelerations only
+            rates = _plant_rates(c_plant, p_sin_t, p_cos_t, p_sin_a, p_cos_a, s[4], s[5], tau_f, tau_alpha)
+            u_dot, alpha_ddot = rates[4], rates[5]
+            out_slip[k, 0] = 0.0
+            out_slip[k, 1] = 0.0
         else:
-            u_dot, alpha_ddot = _rk4_steps(c_plant, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub)
+            u_dot, alpha_ddot = _rk4_steps(
+                c_plant, s, p_sin_t, p_cos_t, p_sin_a, p_cos_a, tau_f, tau_alpha, h, n_sub, rate_max
+            )
+            out_slip[k, 0] = 0.0
+            out_slip[k, 1] = 0.0
         out_nu_dot[k, 0] = _flushed(u_dot)
         out_nu_dot[k, 1] = _flushed(alpha_ddot)
     return n + 1, STATUS_COMPLETED

@@ -18,6 +18,7 @@ import numpy as np
 from . import dynamics, kinematics
 from .contact import ContactReport, contact_report
 from .controllers.open_loop import ideal_error_norm
+from .plants.friction import SLIDE_FACTOR
 from .reference import reference_pose
 from .scenario import Scenario
 
@@ -84,6 +85,12 @@ class SimulationResult:
     reversed_at : float or None
         First recorded time with the speed ``u`` below ``-REVERSE_TOLERANCE`` (driving
         backwards, :mod:`wmr_core.simulation`), also when the run then ended early; None if never.
+    tau_commanded : ndarray, shape (N, 2), or None
+        ``tau_f, tau_alpha`` the controller asked for; ``tau`` is what the plant got after the
+        actuator limits (docs/physics.md §11). None: the same as ``tau``.
+    slip : ndarray, shape (N, 2), or None
+        Lateral slip speeds of the front wheel and of the rear axle [m/s] (docs/physics.md §11);
+        zero for the rigid plant, None: not recorded (zero).
     """
 
     scenario: Scenario
@@ -98,6 +105,8 @@ class SimulationResult:
     reason: str | None
     wall_time: float
     reversed_at: float | None = None
+    tau_commanded: np.ndarray | None = None
+    slip: np.ndarray | None = None
 
     # ---- recorded coordinates -------------------------------------------------------------
     @property
@@ -122,6 +131,34 @@ class SimulationResult:
     @property
     def tau_alpha(self) -> np.ndarray:
         return self.tau[:, 1]
+
+    @property
+    def commanded_tau(self) -> np.ndarray:
+        """``tau_f, tau_alpha`` the controller commanded, shape (N, 2) (``tau`` is the applied torque)."""
+        return self.tau if self.tau_commanded is None else self.tau_commanded
+
+    @property
+    def slip_speed(self) -> np.ndarray:
+        """Lateral slip speeds ``(front, rear axle)`` [m/s], shape (N, 2); zeros for the rigid plant."""
+        return np.zeros((self.t.size, 2)) if self.slip is None else self.slip
+
+    @_derived
+    def sliding(self) -> np.ndarray:
+        """Whether each wheel (front, right rear, left rear) slides at each sample, shape (N, 3) bool.
+
+        A wheel slides when its lateral slip speed exceeds ``SLIDE_FACTOR v_ε`` (its friction force is
+        then 99.5 % of μN, docs/physics.md §11); never for a plant without a slip speed ``v_eps``.
+        """
+        v_eps = getattr(self.scenario.plant, "v_eps", None)
+        if v_eps is None:
+            return np.zeros((self.t.size, 3), dtype=bool)
+        fast = np.abs(self.slip_speed) > SLIDE_FACTOR * v_eps
+        return np.column_stack((fast[:, 0], fast[:, 1], fast[:, 1]))  # both rear wheels share the axle's slip
+
+    @_derived
+    def saturated(self) -> np.ndarray:
+        """Whether the applied ``tau_f, tau_alpha`` differ from the commanded ones, shape (N, 2) bool."""
+        return self.commanded_tau != self.tau
 
     @property
     def r_d(self) -> np.ndarray:
@@ -217,6 +254,8 @@ class SimulationResult:
             tau=self.tau[idx],
             nu_dot=self.nu_dot[idx],
             reference=self.reference[:, idx],
+            tau_commanded=None if self.tau_commanded is None else self.tau_commanded[idx],
+            slip=None if self.slip is None else self.slip[idx],
         )
 
     def lean(self) -> SimulationResult:
@@ -251,4 +290,26 @@ class SimulationResult:
             "peak_alpha": float(np.abs(self.state[:, 3]).max()),
             "wall_time": float(self.wall_time),
             "contact": self.contact.as_dict(),
+            "robustness": self._robustness_summary(),
         }
+
+    def _robustness_summary(self) -> dict:
+        """Where the wheels slid and how often the actuators saturated (docs/physics.md §11), with words."""
+        dt = float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0
+        wheels = {}
+        lines = []
+        for j, name in enumerate(("front", "right", "left")):
+            slides = self.sliding[:, j]
+            first = float(self.t[np.argmax(slides)]) if slides.any() else None
+            wheels[name] = {"slides": bool(slides.any()), "time_sliding": float(slides.sum() * dt), "first": first}
+            if first is not None and name != "left":  # the rear wheels share the axle's slip: say it once
+                who = "front wheel" if name == "front" else "rear axle"
+                lines.append(f"{who} slides for {slides.sum() * dt * 1e3:.0f} ms from t = {first:.2f} s")
+        sat = self.saturated
+        torques = {}
+        for j, name in enumerate(("tau_f", "tau_alpha")):
+            torques[name] = float(sat[:, j].sum() * dt)
+            if sat[:, j].any():
+                lines.append(f"{name} saturated for {sat[:, j].sum() * dt:.2f} s")
+        peak_slip = float(np.abs(self.slip_speed).max()) if self.t.size else 0.0
+        return {"sliding": wheels, "saturated_time": torques, "peak_slip_speed": peak_slip, "lines": lines}

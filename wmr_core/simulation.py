@@ -169,6 +169,10 @@ def simulate(scenario: Scenario) -> SimulationResult:
     out_state = np.empty((n + 1, N_STATE))
     out_tau = np.empty((n + 1, 2))
     out_nu_dot = np.empty((n + 1, 2))
+    out_cmd = np.empty((n + 1, 2))
+    out_slip = np.empty((n + 1, 2))
+    plant_mode, c_fric = scenario.plant.kernel_plant(scenario.vehicle, scenario.payload)
+    robust = scenario.robustness
     n_recorded, status = run_loop(
         scenario.plant.constants(scenario.vehicle, scenario.payload),
         scenario.vehicle.reduced_constants(),
@@ -185,6 +189,12 @@ def simulate(scenario: Scenario) -> SimulationResult:
         out_state,
         out_tau,
         out_nu_dot,
+        plant_mode,
+        c_fric,
+        robust.limits(),
+        robust.noise(n + 1),
+        out_cmd,
+        out_slip,
     )
     if status == STATUS_UNKNOWN_MODE:  # a kind whose step the kernel lacks: never run another one
         raise ScenarioError(
@@ -195,6 +205,8 @@ def simulate(scenario: Scenario) -> SimulationResult:
     if n_recorded == 0:
         out_tau[0] = np.nan
         out_nu_dot[0] = np.nan
+        out_cmd[0] = np.nan
+        out_slip[0] = np.nan
     # The run goes on in reverse (the plots show what happened), but its status says so. Only the
     # rows the kernel accepted count (a failed first sample is kept for the record, not judged).
     u = out_state[: int(n_recorded), 4]
@@ -216,6 +228,8 @@ def simulate(scenario: Scenario) -> SimulationResult:
         reason=_reason(int(status), float(t[min(int(n_recorded), n)]), scenario, reversal),
         wall_time=time.perf_counter() - started,
         reversed_at=None if k_rev is None else float(t[k_rev]),
+        tau_commanded=out_cmd[:keep],
+        slip=out_slip[:keep],
     )
 
 

@@ -31,6 +31,7 @@ from wmr_core.kernel import (
     STATUS_NOT_FINITE,
     STATUS_STEERING_LIMIT,
     flush_tiny,
+    plant_off,
     run_loop,
 )
 from wmr_core.reduced import RC
@@ -207,6 +208,7 @@ def run_numba(inputs: LoopInputs, out: tuple[np.ndarray, np.ndarray, np.ndarray]
         inputs.n_sub,
         inputs.alpha_limit,
         *out,
+        *plant_off(inputs.n),
     )
     return int(n_recorded), int(status)
 

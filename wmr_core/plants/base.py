@@ -17,6 +17,9 @@ from ..registry import Registry
 
 __all__ = ["PLANTS", "PlantBase"]
 
+#: The extra constants of a plant mode that needs none.
+_NO_CONSTANTS = np.zeros(1)
+
 
 class PlantBase(BaseModel):
     """A plant model. Subclasses add ``kind: Literal["..."] = "..."`` and their parameters."""
@@ -43,6 +46,11 @@ class PlantBase(BaseModel):
     def constants(self, vehicle: VehicleParams, payload: float) -> np.ndarray:
         """The reduced constants the kernel's plant steps with (:data:`wmr_core.reduced.RC`)."""
         return self.vehicle(vehicle, payload).reduced_constants()
+
+    def kernel_plant(self, vehicle: VehicleParams, payload: float) -> tuple[int, np.ndarray]:
+        """The kernel's plant mode and that mode's extra constants (docs/physics.md §11); the rigid
+        plant's mode (0) needs none."""
+        return 0, _NO_CONSTANTS
 
 
 #: The registered plant models (each kind's module decorates its class with ``@PLANTS.register``).
