@@ -130,10 +130,20 @@ class Notice:
 
 
 def run_notice(result: SimulationResult) -> Notice | None:
-    """An early end wins over a reversal (docs/physics.md §6.2: the law holds driving forward only)."""
+    """An early end wins over a motion the ground cannot carry, which wins over a reversal.
+
+    A run the rolling model completes while a wheel would slide or lift (docs/physics.md §10) is
+    never shown as a plain success: "Robot would tip" (tipping first), else "Wheel would slide",
+    with the contact figures in words. A reversal is outside the tracking law (docs/physics.md §6.2).
+    """
     reason = str(result.reason or result.status)
+    contact = result.contact
+    findings = "; ".join(contact.summary_lines())
     if result.ended_early:
-        return Notice("Run ended early", reason)
+        return Notice("Run ended early", reason if contact.feasible else f"{reason}; {findings}")
+    if not contact.feasible:
+        title = "Robot would tip" if contact.tips_at is not None else "Wheel would slide"
+        return Notice(title, findings)
     if result.status == "reversed":  # it ran to the end, but outside the tracking law's validity
         return Notice("Run drove backwards", reason)
     return None

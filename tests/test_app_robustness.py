@@ -10,14 +10,35 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import pytest
 
-from app.panels import InitialErrorPanel, VehiclePanel
+from app.form import set_value
+from app.panels import InitialErrorPanel, NumbersPanel, VehiclePanel
+from app.panels.numbers import status_line
+from app.panels.plots import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
 from app.session import Session
 from tests.app_fakes import FakeClient
-from wmr_core import Scenario, VehicleParams
+from wmr_core import Scenario, VehicleParams, simulate
+from wmr_core.contact import contact_samples
+from wmr_core.controllers import TrackingController
 from wmr_core.fields import field_specs
 from wmr_core.scenario import InitialError
+
+
+def _span(handle: Any) -> tuple[float, float]:
+    """A slider's or number box's (min, max)."""
+    return handle.min, handle.max
+
+
+def _step(handle: Any) -> float:
+    return float(handle.step)
+
+
+def _scenario(session: Session) -> Scenario:
+    """The scenario of the run on screen."""
+    assert session.current is not None
+    return session.current.scenario
 
 
 def make_session(server: Any, scenario: Scenario | None = None) -> tuple[Session, FakeClient]:
@@ -37,15 +58,15 @@ def test_vehicle_controls_are_the_vehicle_fields(viser_server, short_scenario):
         for name, spec in specs.items():
             control = vehicle.sliders[name]
             assert control.label == spec.title
-            assert (control.min, control.max) == (spec.gui_min, spec.gui_max), name
+            assert _span(control) == (spec.gui_min, spec.gui_max), name
         assert vehicle.sliders["m1"].label == "Frame mass m1 [kg]"  # today's labels
-        assert vehicle.payload.label == "Payload [kg]" and vehicle.payload.max == 100.0
+        assert vehicle.payload.label == "Payload [kg]" and _span(vehicle.payload) == (0.0, 100.0)
         initial = session.panel(InitialErrorPanel)
         for name, spec in field_specs(InitialError).items():
             assert getattr(initial, name).label == spec.title
-            assert (getattr(initial, name).min, getattr(initial, name).max) == (spec.gui_min, spec.gui_max)
+            assert _span(getattr(initial, name)) == (spec.gui_min, spec.gui_max)
         duration = session.trajectory.duration
-        assert (duration.label, duration.min, duration.max, duration.step) == ("Duration [s]", 1.0, 60.0, 0.5)
+        assert (duration.label, *_span(duration), _step(duration)) == ("Duration [s]", 1.0, 60.0, 0.5)
     finally:
         session.close()
 
@@ -59,9 +80,9 @@ def test_a_fields_declared_range_shows_in_its_control(viser_server, short_scenar
         monkeypatch.setitem(extra, "label", f"changed {name}")
     session, _ = make_session(viser_server, short_scenario)
     try:
-        assert session.panel(VehiclePanel).sliders["l_f"].max == 1.25
+        assert _span(session.panel(VehiclePanel).sliders["l_f"])[1] == 1.25
         assert session.panel(VehiclePanel).sliders["l_f"].label == "changed l_f [m]"
-        assert session.panel(InitialErrorPanel).heading.max == 1.25
+        assert _span(session.panel(InitialErrorPanel).heading)[1] == 1.25
         assert session.trajectory.duration.label == "changed duration [s]"
     finally:
         session.close()
@@ -71,20 +92,20 @@ def test_vehicle_and_contact_controls_change_the_scenario(viser_server, short_sc
     session, _ = make_session(viser_server, short_scenario)
     try:
         vehicle = session.panel(VehiclePanel)
-        vehicle.sliders["h"].value = 0.5
-        vehicle.sliders["mu"].value = 0.9
+        set_value(vehicle.sliders["h"], 0.5)
+        set_value(vehicle.sliders["mu"], 0.9)
         assert session.wait_idle(10)
-        v = session.current.scenario.vehicle
+        v = _scenario(session).vehicle
         assert (v.h, v.mu, v.mu_front) == (0.5, 0.9, None)
         front = vehicle.same_as_mu["mu_front"]
         assert front.slider.disabled and front.slider.value == pytest.approx(0.9)  # shows μ while "same as μ"
-        front.same.value = False
-        front.slider.value = 0.3
+        set_value(front.same, False)
+        set_value(front.slider, 0.3)
         assert session.wait_idle(10)
-        assert session.current.scenario.vehicle.wheel_mu == (0.3, 0.9, 0.9)
-        front.same.value = True
+        assert _scenario(session).vehicle.wheel_mu == (0.3, 0.9, 0.9)
+        set_value(front.same, True)
         assert session.wait_idle(10)
-        assert session.current.scenario.vehicle.mu_front is None
+        assert _scenario(session).vehicle.mu_front is None
         session.form.load(short_scenario.model_copy(update={"vehicle": VehicleParams(mu_rear=0.4)}))
         assert session.wait_idle(10)
         rear = vehicle.same_as_mu["mu_rear"]
@@ -92,3 +113,70 @@ def test_vehicle_and_contact_controls_change_the_scenario(viser_server, short_sc
         assert vehicle.same_as_mu["mu_front"].same.value
     finally:
         session.close()
+
+
+# -- friction demand and tipping on screen (issue 11 part 1) ----------------------------------------
+def _circle(lam: float, duration: float = 3.0) -> Scenario:
+    """The default circle (R = 2 m, from +0.3 m) at ``lam``: the exceedance happens in the first 0.2 s."""
+    return Scenario(controller=TrackingController(lam=lam), duration=duration)
+
+
+def test_lambda_10_on_the_default_circle_is_shown_as_sliding_never_as_success(viser_server):
+    session, client = make_session(viser_server, _circle(10.0))
+    try:
+        assert session.current is not None
+        view = session.current.view
+        contact = view.result.contact
+        assert not contact.feasible and contact.wheels[0].slides  # the physics: the front wheel needs μ > 0.7
+        front = contact.wheels[0]
+        numbers = session.panel(NumbersPanel).markdown.content
+        assert f"front | {front.peak_demand:.2f} (above 1 for" in numbers
+        assert "front wheel exceeds friction for" in numbers and "Run completed" not in numbers
+        assert view.notice is not None and view.notice.color == "yellow"
+        assert view.notice.title in ("Wheel would slide", "Robot would tip")
+        assert view.notice.title == ("Robot would tip" if contact.tips_at is not None else "Wheel would slide")
+        assert "front wheel exceeds friction for" in view.notice.body
+        assert (view.notice.title, view.notice.body) in client.notifications
+    finally:
+        session.close()
+
+
+def test_lambda_2_on_the_default_circle_is_feasible(viser_server):
+    session, client = make_session(viser_server, _circle(2.0))
+    try:
+        assert session.current is not None
+        view = session.current.view
+        assert view.result.contact.feasible
+        numbers = session.panel(NumbersPanel).markdown.content
+        assert "Run completed. Within friction: peak demand" in numbers and "no wheel lifts" in numbers
+        assert "exceeds friction" not in numbers and view.notice is None and client.notifications == []
+    finally:
+        session.close()
+
+
+def test_status_line_says_a_tip_in_plain_words():
+    summary = {
+        "status": "completed",
+        "ended_early": False,
+        "contact": {"feasible": False, "tips_at": 3.1, "lines": ["tips at t = 3.10 s: left rear wheel lifts"]},
+    }
+    line = status_line(summary)
+    assert "robot would tip" in line and "tips at t = 3.10 s" in line and "completed" not in line.lower()
+
+
+def test_the_demand_plot_is_contact_samples_at_its_kept_samples():
+    result = simulate(_circle(10.0, duration=2.0))
+    spec = next(p for p in PLOTS if p.key == "demand")
+    assert spec.title == "Friction demand |F|/(μN)"
+    idx = kept_indices(result, spec)
+    t, *series = plot_series(result, spec)
+    expected = contact_samples(result, idx)
+    assert np.array_equal(t, expected.t)
+    for wheel in range(3):
+        shown, demand = series[wheel], expected.demand[wheel]
+        finite = np.isfinite(demand)
+        assert np.array_equal(shown[finite], demand[finite])
+        assert np.isnan(shown[~finite]).all()  # a lifted wheel's infinite demand is a gap
+    assert np.all(series[3] == 1.0) and spec.series[3].dash  # the limit, dashed
+    data = plot_data_from_result(result)
+    assert len(data.demand[0]) <= POINT_BUDGET + 2

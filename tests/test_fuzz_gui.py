@@ -44,6 +44,8 @@ EXPECTED_TITLES = {
     "Scenario not possible",
     "Run ended early",
     "Run drove backwards",
+    "Wheel would slide",
+    "Robot would tip",
     "Scenario loaded",
 }
 

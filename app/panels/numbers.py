@@ -1,4 +1,5 @@
-"""Numbers: peak and final error, peak torques, and why a run ended early or drove backwards."""
+"""Numbers: peak and final error, peak torques, each wheel's friction demand and tipping (docs/physics.md §10),
+and how the run ended: early, backwards, or in a motion the ground cannot carry."""
 
 from __future__ import annotations
 
@@ -21,6 +22,32 @@ def _fmt(v: Any, unit: str) -> str:
     return f"{v:.4g} {unit}"
 
 
+def _demand(wheel: dict[str, Any]) -> str:
+    """A wheel's peak demand and how long it was above 1: ``"2.4 (above 1 for 65 ms)"``."""
+    peak = wheel.get("peak_demand")
+    if peak is None:
+        return "– (off the ground)"
+    text = f"{float(peak):.2f}"
+    if wheel.get("first_above") is not None:
+        text += f" (above 1 for {_ms(wheel.get('time_above'))} from t = {float(wheel['first_above']):.2f} s)"
+    return text
+
+
+def _ms(seconds: Any) -> str:
+    s = float(seconds or 0.0)
+    return f"{s * 1e3:.0f} ms" if s < 1.0 else f"{s:.2f} s"
+
+
+def contact_rows(contact: dict[str, Any]) -> list[tuple[str, str]]:
+    """The Numbers rows of ``summary()["contact"]``: each wheel's peak demand (and time above 1), tipping."""
+    rows = [
+        (f"Friction demand \\|F\\|/(μN), {name}", _demand(wheel)) for name, wheel in contact.get("wheels", {}).items()
+    ]
+    tips_at = contact.get("tips_at")
+    tips = "no wheel lifts" if tips_at is None else f"t = {float(tips_at):.2f} s ({contact.get('tipping_wheel')} lifts)"
+    return rows + [("Tips at", tips)]
+
+
 def numbers_markdown(summary: dict[str, Any], status: str | None = None) -> str:
     """The Numbers table of a run's ``summary()`` and a line saying how it ended."""
     rows = [
@@ -29,19 +56,41 @@ def numbers_markdown(summary: dict[str, Any], status: str | None = None) -> str:
         ("Peak drive torque τ_f", _fmt(summary.get("peak_tau_f"), "N m")),
         ("Peak steering torque τ_α", _fmt(summary.get("peak_tau_alpha"), "N m")),
     ]
+    contact = summary.get("contact")
+    if contact:
+        rows += contact_rows(contact)
     md = "| | |\n|---|---|\n" + "\n".join(f"| {a} | {b} |" for a, b in rows)
-    return md + "\n\n" + _status_line(summary, status)
+    return md + "\n\n" + status_line(summary, status)
 
 
-def _status_line(summary: dict[str, Any], status: str | None) -> str:
-    """How the run ended, in plain words: completed, drove backwards, or stopped early."""
+def _sentence(line: str) -> str:
+    return line[:1].upper() + line[1:]
+
+
+def status_line(summary: dict[str, Any], status: str | None = None) -> str:
+    """How the run ended, in plain words: completed, drove backwards or stopped early, and whether
+    the ground could carry the motion (docs/physics.md §10): a run whose wheel would slide or that
+    would tip is never a plain success."""
     status = summary.get("status") or status
-    reason = summary.get("reason") or status or "unknown reason"
+    reason = str(summary.get("reason") or status or "unknown reason")
+    contact = summary.get("contact") or {}
+    findings = "; ".join(str(line) for line in contact.get("lines", ()))
+    forbidden = bool(contact) and not contact.get("feasible", True)
     if summary.get("ended_early"):
-        return f"**Ended early:** {reason}"
-    if status == "reversed":
-        return f"**Reversed (ran to the end, outside the law's validity):** {reason}"
-    return "Run completed."
+        head = f"**Ended early:** {reason}"
+    elif status == "reversed":
+        head = f"**Reversed (ran to the end, outside the law's validity):** {reason}"
+    elif forbidden:
+        head = "**Ran to the end, but the ground cannot carry this motion.**"
+    else:
+        head = "Run completed."
+    if not findings:
+        return head
+    if forbidden:
+        kind = "robot would tip" if contact.get("tips_at") is not None else "wheel would slide"
+        findings = f"The {kind}: {findings}"
+    # one sentence after another ("**...:** reason" gets its full stop; a bold sentence has its own)
+    return f"{head if head.endswith('**') else head.rstrip('.') + '.'} {_sentence(findings)}."
 
 
 class NumbersPanel(Panel):

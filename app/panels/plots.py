@@ -16,6 +16,7 @@ marker sends 4 numbers and never resends the data of the big charts.
 from __future__ import annotations
 
 import io
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -24,6 +25,7 @@ import viser
 import viser.uplot as uplot
 
 from wmr_core import SimulationResult
+from wmr_core.contact import WHEELS, contact_samples
 
 from .base import Panel, PanelContext
 
@@ -32,6 +34,9 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Source",
+    "Demand",
+    "Constant",
+    "Feed",
     "SeriesSpec",
     "PlotSpec",
     "PLOTS",
@@ -67,12 +72,40 @@ class Source:
 
 
 @dataclass(frozen=True)
+class Demand:
+    """A wheel's friction demand ``|F|/(μN)`` at every sample of ``result`` (docs/physics.md §10).
+
+    :func:`wmr_core.contact.contact_samples`, compiled and pointwise: on a chart's subsample it is
+    evaluated at the kept samples only. A lifted wheel's infinite demand becomes a gap (NaN).
+    """
+
+    wheel: int  # index into wmr_core.contact.WHEELS
+
+    def __call__(self, result: SimulationResult) -> np.ndarray:
+        return contact_samples(result).demand[self.wheel]
+
+
+@dataclass(frozen=True)
+class Constant:
+    """A horizontal line at ``value`` (a limit drawn beside the series it bounds)."""
+
+    value: float
+
+    def __call__(self, result: SimulationResult) -> np.ndarray:
+        return np.full(np.asarray(result.t).shape, self.value)
+
+
+#: What feeds a series: a recorded or derived field (:class:`Source`) or a computed one.
+Feed = Callable[[SimulationResult], np.ndarray]
+
+
+@dataclass(frozen=True)
 class SeriesSpec:
-    """One curve of a plot: its legend label, unit, colour, dash and the field feeding it."""
+    """One curve of a plot: its legend label, unit, colour, dash and what feeds it."""
 
     label: str
     unit: str
-    source: Source
+    source: Feed
     color: str
     dash: bool = False
 
@@ -111,7 +144,7 @@ class PlotSpec:
     title: str
     y_label: str
     series: tuple[SeriesSpec, ...]
-    drivers: tuple[Source, ...] = ()
+    drivers: tuple[Feed, ...] = ()
     budget: int = POINT_BUDGET
     uniform: int = 0
     aspect: float = 1.6
@@ -121,7 +154,7 @@ class PlotSpec:
         return tuple(s.label for s in self.series)
 
 
-def _series(specs: tuple[tuple[str, str, Source], ...], dashed: tuple[int, ...] = ()) -> tuple[SeriesSpec, ...]:
+def _series(specs: tuple[tuple[str, str, Feed], ...], dashed: tuple[int, ...] = ()) -> tuple[SeriesSpec, ...]:
     """SeriesSpecs with the palette's colours in order."""
     return tuple(
         SeriesSpec(label, unit, source, COLORS[i % len(COLORS)], dash=i in dashed)
@@ -187,6 +220,25 @@ PLOTS: tuple[PlotSpec, ...] = (
         "α [rad], u [m/s]",
         _series((("α steering [rad]", "rad", Source("q", 3)), ("u speed [m/s]", "m/s", Source("nu", 0)))),
     ),
+    PlotSpec(
+        "demand",
+        "Friction demand |F|/(μN)",
+        "|F|/(μN) [1]",
+        # Each wheel's demand against the limit 1 (docs/physics.md §10); like the forces it follows
+        # the accelerations, torques and steering rate, so it is decimated by them.
+        # (dimensionless: the export's columns carry the unit "1")
+        _series(tuple((f"{wheel} |F|/(μN)", "1", Demand(i)) for i, wheel in enumerate(WHEELS)))
+        + (SeriesSpec("limit 1 (slides above)", "1", Constant(1.0), "#555555", dash=True),),
+        drivers=(
+            Source("nu_dot", 0),
+            Source("nu_dot", 1),
+            Source("tau", 0),
+            Source("tau", 1),
+            Source("nu", 1),
+        ),
+        budget=POINT_BUDGET // 2,
+        uniform=POINT_BUDGET // 2,
+    ),
 )
 
 
@@ -220,7 +272,7 @@ def _clean(a: np.ndarray) -> np.ndarray:
 def kept_indices(result: SimulationResult, spec: PlotSpec) -> np.ndarray:
     """The samples a chart of ``spec`` keeps: its drivers' extremes per bucket, plus its uniform grid."""
     t = np.asarray(result.t, dtype=np.float64)
-    drivers = spec.drivers or tuple(s.source for s in spec.series)
+    drivers: tuple[Feed, ...] = spec.drivers or tuple(s.source for s in spec.series)
     idx = decimate_indices(t, [d(result) for d in drivers], spec.budget)
     if spec.uniform and len(t) > spec.uniform:
         idx = np.union1d(idx, np.linspace(0, len(t) - 1, spec.uniform).astype(np.intp))
