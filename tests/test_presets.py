@@ -133,3 +133,43 @@ def test_the_servers_preset_option(tmp_path, capsys):
     with pytest.raises(SystemExit):
         server_parser().parse_args(["--preset", "no-such-preset"])
     assert "invalid choice: 'no-such-preset'" in capsys.readouterr().err
+
+
+def _without(preset_name: str, **changes) -> Scenario:
+    return variant(preset_name, **changes)
+
+
+def test_wheel_slides_preset_slides_and_departs_from_the_rigid_run(results):
+    r = results["wheel-slides"]
+    rigid = simulate(Scenario.model_validate({**PRESETS.get("wheel-slides").scenario.model_dump(), "plant": {}}))
+    assert r.sliding[:, 0].any() and not rigid.sliding.any()
+    assert np.hypot(*(r.state[:, :2] - rigid.state[:, :2]).T).max() > 0.03
+
+
+def test_torque_limit_preset_saturates_and_tracks_worse_than_unlimited(results):
+    r = results["torque-limit"]
+    free = simulate(_without("torque-limit", robustness={"tau_f_max": None}))
+    assert r.saturated[:, 0].any() and np.abs(r.tau[:, 0]).max() <= 0.3
+    assert r.error_norm[r.t < 5].mean() > 1.3 * free.error_norm[free.t < 5].mean()
+
+
+def test_noisy_encoders_preset_has_an_error_floor_above_the_noiseless_run(results):
+    r = results["noisy-encoders"]
+    clean = simulate(
+        _without(
+            "noisy-encoders",
+            robustness={
+                "noise_position": 0.0,
+                "noise_heading": 0.0,
+                "noise_steering": 0.0,
+                "noise_speed": 0.0,
+                "noise_steering_rate": 0.0,
+            },
+        )
+    )
+    assert r.error_norm[r.t > 10].mean() > 100 * clean.error_norm[clean.t > 10].mean()
+
+
+def test_tips_over_preset_tips_and_a_low_mass_centre_does_not(results):
+    assert results["tips-over"].contact.tips_at is not None
+    assert simulate(_without("tips-over", vehicle={"h": 0.1})).contact.tips_at is None

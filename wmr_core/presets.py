@@ -180,6 +180,59 @@ PRESETS.register(
     )
 )
 
+# ---- robustness: each breaks one of the paper's assumptions (docs/physics.md §10, §11; static/teaching.md)
+PRESETS.register(
+    Preset(
+        name="wheel-slides",
+        title="λ too aggressive: the wheel slides",
+        shows="λ = 10 on the default circle needs |F|/(μN) ≈ 2.7 at the front wheel: on the friction plant the "
+        "wheel slides for about 0.2 s and the robot leaves the rigid run's path by about 70 mm (docs/physics.md §11)",
+        scenario=_scenario(plant={"kind": "friction"}, controller={"kind": "tracking", "lam": 10.0}, duration=20.0),
+    )
+)
+PRESETS.register(
+    Preset(
+        name="torque-limit",
+        title="Torque limit: |τ_f| ≤ 0.3 N m, tracking degrades",
+        shows="the drive saturates at 0.3 N m while the controller asks for up to 1.8 N m: the mean error over "
+        "the first 5 s is about 1.5x the unlimited run's, and the plots show the commanded against the applied torque (docs/physics.md §11)",
+        scenario=_scenario(robustness={"tau_f_max": 0.3}, duration=20.0),
+    )
+)
+PRESETS.register(
+    Preset(
+        name="noisy-encoders",
+        title="Noisy encoders: the error floor rises to millimetres",
+        shows="encoder and odometry noise (5 mm, 5 mrad, 0.02 m/s) on the measured state: the error no longer "
+        "decays to zero but hovers at a floor set by the noise and λ (docs/physics.md §11)",
+        scenario=_scenario(
+            robustness={
+                "noise_position": 0.005,
+                "noise_heading": 0.005,
+                "noise_steering": 0.005,
+                "noise_speed": 0.02,
+                "noise_steering_rate": 0.02,
+                "seed": 1,
+            },
+            duration=20.0,
+        ),
+    )
+)
+PRESETS.register(
+    Preset(
+        name="tips-over",
+        title="Tips over: high mass centre on a tight fast circle",
+        shows="the mass centre 0.8 m high on R = 1 m at ω = 2 rad/s (4 m/s², 0.41 g sideways): a rear "
+        "wheel's load goes negative: the contact report says the tricycle tips (docs/physics.md §10)",
+        scenario=_scenario(
+            vehicle={"h": 0.8, "mu": 2.0},
+            trajectory={"kind": "circle", "radius": 1.0, "omega": 2.0},
+            initial=_ON_PATH,
+            duration=10.0,
+        ),
+    )
+)
+
 #: The Teaching panel's names of the paper's worked examples and their presets.
 PAPER_EXAMPLES = {"Example 1": "paper-example-1", "Example 2": "paper-example-2"}
 
