@@ -1,0 +1,140 @@
+"""Sharing a run: a standalone HTML replay, GIF and MP4, chart images, and the exports' file names.
+
+* :mod:`.replay`: one ``.html`` that plays the run offline (viser's embedded player) with the charts.
+* :mod:`.video`: a top-down animation as GIF (Pillow) or MP4 (imageio-ffmpeg's ffmpeg, the ``media`` extra).
+* :mod:`.charts`: the charts of :data:`app.panels.plots.PLOTS` as PNG or SVG (matplotlib, the ``media`` extra).
+* :mod:`.names`: file names that say what the run is.
+* :mod:`.queue`: the server's one export thread, at a low priority, outside the simulation pool.
+
+:func:`export_run` turns a request (``"csv"``, ``"html"``, ``"gif"``, ...) into a file name and bytes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass
+
+from wmr_core import Scenario, SimulationResult
+from wmr_core import io as wio
+
+from .names import run_file_name, run_stem
+
+__all__ = [
+    "MEDIA_HINT",
+    "ExportFile",
+    "HEAVY",
+    "export_run",
+    "deliver",
+    "missing_extra",
+    "run_file_name",
+    "run_stem",
+]
+
+#: What to install for the formats of the ``media`` extra.
+MEDIA_HINT = "pip install 'wmr-lab[media]'"
+
+#: Exports that take long enough to run on the export queue, never on a GUI callback.
+HEAVY = frozenset({"html", "gif", "mp4", "png", "svg"})
+
+
+@dataclass(frozen=True)
+class ExportFile:
+    """One file to hand over: its name and its bytes."""
+
+    name: str
+    data: bytes
+
+
+def missing_extra(what: str) -> str | None:
+    """None when the export ``what`` can be made here, else what to install for it (one line)."""
+    if what in ("png", "svg"):
+        from .charts import available
+
+        return None if available() else f"PNG/SVG charts need matplotlib: {MEDIA_HINT}"
+    if what == "mp4":
+        from .video import mp4_available
+
+        return None if mp4_available() else f"MP4 needs imageio-ffmpeg: {MEDIA_HINT}"
+    return None
+
+
+def export_run(what: str, result: SimulationResult, run: int | None, scenario: Scenario | None = None) -> ExportFile:
+    """The file of export ``what`` for ``result`` (run number ``run`` of its tab).
+
+    ``what`` is one of ``csv``, ``json``, ``plots`` (plotted series CSV), ``scenario`` (``scenario``
+    or else the run's own), ``html``, ``gif``, ``mp4``, ``png``, ``svg``.
+
+    Raises
+    ------
+    ValueError
+        An unknown export, or one whose extra is missing (the message says what to install).
+    """
+    missing = missing_extra(what)
+    if missing:
+        raise ValueError(missing)
+    sc = result.scenario
+    if what == "csv":
+        return ExportFile(run_file_name(sc, run, ".csv"), wio.result_to_csv(result).encode())
+    if what == "json":
+        return ExportFile(run_file_name(sc, run, ".json"), wio.result_to_json(result).encode())
+    if what == "plots":
+        from ..panels.plots import plotted_series_csv
+
+        return ExportFile(run_file_name(sc, run, "-plots.csv"), plotted_series_csv(result).encode())
+    if what == "scenario":
+        chosen = scenario if scenario is not None else sc
+        return ExportFile(run_file_name(chosen, None, "-scenario.json"), wio.scenario_to_json(chosen).encode())
+    if what == "html":
+        from .replay import replay_html
+
+        return ExportFile(run_file_name(sc, run, ".html"), replay_html(result).encode())
+    if what in ("gif", "mp4"):
+        from .video import render_video
+
+        return ExportFile(run_file_name(sc, run, f".{what}"), render_video(result, what))
+    if what in ("png", "svg"):
+        from .charts import render_charts
+
+        return ExportFile(run_file_name(sc, run, f"-plots.{what}"), render_charts(result, what))
+    raise ValueError(f"unknown export {what!r}")
+
+
+def deliver(
+    what: str,
+    result: SimulationResult,
+    run: int | None,
+    scenario: Scenario | None,
+    send: Callable[[ExportFile], None],
+    failed: Callable[[BaseException], None],
+) -> Future[ExportFile] | None:
+    """Make export ``what`` and hand it to ``send``; a failure goes to ``failed``.
+
+    CSV, JSON and the scenario are made at once (milliseconds). The heavy ones (:data:`HEAVY`)
+    go to the server's export queue (:func:`app.exports.queue.export_queue`): one at a time, at
+    a low priority, off the GUI thread and the simulation pool; their future is returned.
+
+    Raises
+    ------
+    ValueError
+        At once, for an unknown export or one whose extra is missing (the message says what to install).
+    """
+    missing = missing_extra(what)
+    if missing:
+        raise ValueError(missing)
+    if what not in HEAVY:
+        send(export_run(what, result, run, scenario))
+        return None
+    from .queue import export_queue
+
+    future = export_queue().submit(lambda: export_run(what, result, run, scenario))
+
+    def _done(f: Future[ExportFile]) -> None:
+        exc = f.exception()
+        if exc is not None:
+            failed(exc)
+        else:
+            send(f.result())
+
+    future.add_done_callback(_done)
+    return future

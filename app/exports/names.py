@@ -1,0 +1,54 @@
+"""File names that say what a run is: ``circle-R2-lam2-run3.csv``.
+
+The name carries the trajectory kind with its defining size (a circle's radius, a spline's number
+of waypoints), the controller's λ where it has one, and the tab's run number, so two runs of one
+tab never share a name and a folder of downloads reads as a list of runs.
+"""
+
+from __future__ import annotations
+
+import re
+
+from wmr_core import Scenario
+
+__all__ = ["run_stem", "run_file_name"]
+
+
+def _num(value: float) -> str:
+    """``2.0 -> "2"``, ``0.5 -> "0p5"``, ``-1.5 -> "m1p5"``: a number safe in a file name."""
+    text = f"{float(value):g}"
+    return text.replace("-", "m").replace(".", "p").replace("+", "")
+
+
+def run_stem(scenario: Scenario, run: int | None = None) -> str:
+    """The name of a run without extension, e.g. ``circle-R2-lam2-run3``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run's scenario.
+    run : int, optional
+        The run's number in its tab; omitted from the name when None.
+    """
+    traj = scenario.trajectory
+    parts = [str(traj.kind)]
+    radius = getattr(traj, "radius", None)
+    waypoints = getattr(traj, "waypoints", None)
+    if radius is not None:
+        parts.append(f"R{_num(radius)}")
+    elif waypoints is not None:
+        parts.append(f"{len(waypoints)}wp")
+    lam = getattr(scenario.controller, "lam", None)
+    kind = str(getattr(scenario.controller, "kind", ""))
+    if lam is not None:
+        parts.append(f"lam{_num(lam)}")
+    elif kind:
+        parts.append(kind)
+    if run is not None:
+        parts.append(f"run{int(run)}")
+    return re.sub(r"[^A-Za-z0-9_-]+", "_", "-".join(parts))
+
+
+def run_file_name(scenario: Scenario, run: int | None, suffix: str) -> str:
+    """``run_stem(scenario, run) + suffix`` where ``suffix`` is e.g. ``".csv"`` or ``"-plots.png"``."""
+    return run_stem(scenario, run) + suffix
