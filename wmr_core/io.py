@@ -27,6 +27,9 @@ __all__ = [
     "scenario_json_schema",
     "RESULT_COLUMNS",
     "result_table",
+    "RESULT_UNITS",
+    "csv_header",
+    "decimation_step",
     "result_to_csv",
     "result_to_json",
 ]
@@ -131,6 +134,61 @@ RESULT_COLUMNS = (
 )
 
 
+#: Each CSV column's unit, in the order of :data:`RESULT_COLUMNS` (the ``# units:`` header line).
+RESULT_UNITS = (
+    "s", "m", "m", "rad", "rad", "rad", "rad", "rad", "m/s", "rad/s", "m", "m", "m", "m", "m", "m",
+    "N m", "N m", "N", "N", "N", "N", "N", "J", "W",
+)  # fmt: skip
+
+
+def _lab_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("wmr-lab")
+    except PackageNotFoundError:  # run from a source tree that is not installed
+        return "unknown"
+
+
+def csv_header(result: SimulationResult, step: int = 1) -> str:
+    """The ``#`` comment lines heading a CSV export: the lab's version, the scenario as one line of
+    JSON, each column's unit, and the decimation (``step``: every k-th sample)."""
+    units = ",".join(f"{c} [{u}]" for c, u in zip(RESULT_COLUMNS, RESULT_UNITS))
+    lines = [
+        f"# wmr-lab {_lab_version()}",
+        f"# scenario: {result.scenario.model_dump_json()}",
+        f"# units: {units}",
+        f"# samples: every {step} of {len(result.t)} (status {result.status})",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def decimation_step(result: SimulationResult, every: int | None = None, rate_hz: float | None = None) -> int:
+    """The CSV's sample step: ``every`` k-th sample, or the step that gives about ``rate_hz``
+    samples per second (never below 1); neither: every sample.
+
+    Raises
+    ------
+    ScenarioError
+        ``every`` below 1, ``rate_hz`` not positive, or both given.
+    """
+    if every is not None and rate_hz is not None:
+        raise ScenarioError("--every", "give --every or --rate-out, not both")
+    if every is not None:
+        if every < 1:
+            raise ScenarioError("--every", f"must be an integer >= 1, got {every}")
+        return int(every)
+    if rate_hz is not None:
+        if not (rate_hz > 0 and np.isfinite(rate_hz)):
+            raise ScenarioError("--rate-out", f"must be a positive rate in Hz, got {rate_hz:g}")
+        t = np.asarray(result.t)
+        if len(t) < 2:
+            return 1
+        dt = (float(t[-1]) - float(t[0])) / (len(t) - 1)
+        return max(1, int(round(1.0 / (rate_hz * dt)))) if dt > 0 else 1
+    return 1
+
+
 def result_table(result: SimulationResult) -> np.ndarray:
     """The result's time series as one (N, len(RESULT_COLUMNS)) array."""
     return np.column_stack(
@@ -150,10 +208,23 @@ def result_table(result: SimulationResult) -> np.ndarray:
     )
 
 
-def result_to_csv(result: SimulationResult) -> str:
-    """The run as CSV: a header row of :data:`RESULT_COLUMNS`, then one row per sample."""
+def result_to_csv(result: SimulationResult, step: int = 1, *, header_block: bool = True) -> str:
+    """The run as CSV: the ``#`` header block (:func:`csv_header`, unless ``header_block`` is False),
+    a row of :data:`RESULT_COLUMNS`, then one row per ``step``-th sample (the last one always kept).
+
+    Readers skip the block as comments: ``np.loadtxt(..., comments="#")``, ``pandas.read_csv(...,
+    comment="#")``. The column names are the same as without it.
+    """
+    table = result_table(result)
+    if step > 1 and len(table):
+        idx = np.arange(0, len(table), step)
+        if idx[-1] != len(table) - 1:
+            idx = np.append(idx, len(table) - 1)
+        table = table[idx]
     buffer = io.StringIO()
-    np.savetxt(buffer, result_table(result), delimiter=",", header=",".join(RESULT_COLUMNS), comments="", fmt="%.12g")
+    if header_block:
+        buffer.write(csv_header(result, step))
+    np.savetxt(buffer, table, delimiter=",", header=",".join(RESULT_COLUMNS), comments="", fmt="%.12g")
     return buffer.getvalue()
 
 
