@@ -10,7 +10,10 @@ The browser lab's entry point (:mod:`app.cli`) adds this as its ``simulate`` sub
 ``python -m wmr_core simulate ...`` runs it without the app.
 
 ``--out`` takes a ``.csv`` or ``.json`` file, or ``-`` for CSV on standard output (the summary then
-goes to standard error, so the CSV can be piped).
+goes to standard error, so the CSV can be piped); ``run.html`` (a standalone replay), ``run.gif``,
+``run.mp4`` and ``plots.png`` / ``plots.svg`` (the charts) are made by :mod:`app.exports` (mp4, png
+and svg need the ``media`` extra: without it the command exits with status 2 and one line saying
+what to install). ``--every K`` or ``--rate-out HZ`` decimate the CSV.
 
 Exit statuses
 -------------
@@ -41,7 +44,16 @@ from pydantic import ValidationError
 
 from .controllers import CONTROLLERS
 from .errors import ScenarioError, describe_error
-from .io import ScenarioFileError, load_scenario, result_to_csv, result_to_json, save_scenario, scenario_json_schema
+from .io import (
+    ScenarioFileError,
+    decimation_step,
+    load_scenario,
+    result_to_csv,
+    result_to_json,
+    save_scenario,
+    scenario_json_schema,
+)
+from .plants import PLANTS
 from .presets import PRESETS
 from .scenario import Scenario
 from .simulation import simulate
@@ -65,8 +77,19 @@ EXIT_NOT_COMPLETED = 3
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for Ctrl+C
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a reader that left early
 
-#: ``--out`` suffixes and what they write; ``-`` is CSV on standard output.
-OUTPUT_FORMATS = {".csv": "csv", ".json": "json"}
+#: ``--out`` suffixes and what they write; ``-`` is CSV on standard output. html/gif/mp4/png/svg are
+#: made by the app's exports (:mod:`app.exports`; mp4, png and svg need the ``media`` extra).
+OUTPUT_FORMATS = {
+    ".csv": "csv",
+    ".json": "json",
+    ".html": "html",
+    ".gif": "gif",
+    ".mp4": "mp4",
+    ".png": "png",
+    ".svg": "svg",
+}
+#: The formats written as bytes by :func:`app.exports.export_run`.
+MEDIA_FORMATS = frozenset({"html", "gif", "mp4", "png", "svg"})
 STDOUT = "-"
 
 #: The ``--help`` epilog; the module docstring says the same at more length.
@@ -75,6 +98,40 @@ EXIT_STATUSES = (
     "3 the run did not complete as a valid run (status other than 'completed'; output still written); "
     "130 interrupted; 141 standard output closed early"
 )
+
+
+#: The flags that set one number of the scenario (docs/physics.md §10, §11): flag -> (section, field, help).
+#: A value out of range gets the scenario's own one-line error naming ``section.field``.
+_FIELD_FLAGS: dict[str, tuple[str, str, str]] = {
+    "--mu": ("vehicle", "mu", "friction coefficient of every wheel (mu_front/mu_rear still override)"),
+    "--h": ("vehicle", "h", "height of the mass centre above the ground [m]"),
+    "--tau-f-max": ("robustness", "tau_f_max", "drive torque limit |τ_f| applied in the plant [N m]"),
+    "--tau-alpha-max": ("robustness", "tau_alpha_max", "steering torque limit |τ_α| applied in the plant [N m]"),
+    "--steering-rate-max": ("robustness", "steering_rate_max", "steering rate limit |α̇| [rad/s]"),
+    "--noise-position": ("robustness", "noise_position", "std. dev. of the measured x and y [m]"),
+    "--noise-heading": ("robustness", "noise_heading", "std. dev. of the measured heading θ [rad]"),
+    "--noise-steering": ("robustness", "noise_steering", "std. dev. of the measured steering angle α [rad]"),
+    "--noise-speed": ("robustness", "noise_speed", "std. dev. of the measured speed u [m/s]"),
+    "--noise-steering-rate": ("robustness", "noise_steering_rate", "std. dev. of the measured α̇ [rad/s]"),
+}
+
+
+def _flag_dest(flag: str) -> str:
+    """argparse's attribute name of ``flag`` (``--tau-f-max`` -> ``tau_f_max``)."""
+    return flag.lstrip("-").replace("-", "_")
+
+
+def _apply_field_flags(args: argparse.Namespace, data: dict) -> None:
+    """Set the plant kind, the contact and robustness numbers and the seed given on the command line, in place."""
+    plant = getattr(args, "plant", None)
+    if plant is not None and data["plant"].get("kind") != plant:
+        data["plant"] = {"kind": plant}  # another kind: its defaults (the same kind keeps its parameters)
+    for flag, (section, key, _) in _FIELD_FLAGS.items():
+        value = getattr(args, _flag_dest(flag), None)
+        if value is not None:
+            data[section][key] = value
+    if getattr(args, "seed", None) is not None:
+        data["robustness"]["seed"] = args.seed
 
 
 def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
@@ -86,8 +143,11 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
         "--out",
         "-o",
         metavar="FILE|-",
-        help="write the time series here: FILE.csv, FILE.json, or - for CSV on stdout (summary on stderr)",
+        help="write the run here: FILE.csv, FILE.json, or - for CSV on stdout (summary on stderr); "
+        "run.html (standalone replay), run.gif, run.mp4 (video), plots.png, plots.svg (charts)",
     )
+    parser.add_argument("--every", type=int, help="CSV: keep every k-th sample (and the last)")
+    parser.add_argument("--rate-out", type=float, help="CSV: keep about this many samples per second [Hz]")
     parser.add_argument("--preset", choices=PRESETS.names(), help=PRESETS.help_text())
     parser.add_argument(
         "--trajectory", choices=TRAJECTORIES.kinds(), help="replace the trajectory by this kind with its defaults"
@@ -102,6 +162,10 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, help="control rate [Hz]")
     parser.add_argument("--payload", type=float, help="mass at c unknown to the controller [kg]")
     parser.add_argument("--steering-rate", help="initial steering rate: reference, consistent or a number [rad/s]")
+    parser.add_argument("--plant", choices=PLANTS.kinds(), help="plant model (docs/physics.md §11) with its defaults")
+    for flag, (_, _, help_text) in _FIELD_FLAGS.items():
+        parser.add_argument(flag, type=float, help=help_text)
+    parser.add_argument("--seed", type=int, help="seed of the sensor noise (same seed: same run)")
     parser.add_argument("--save-scenario", type=Path, help="also write the scenario that was run as JSON")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
@@ -137,6 +201,7 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
         except ValueError:
             pass
         data["initial"]["steering_rate"] = rate
+    _apply_field_flags(args, data)
     return Scenario.model_validate(data)
 
 
@@ -153,14 +218,18 @@ def _format_summary(summary: dict) -> str:
     contact = summary["contact"]
     lines.append(f"friction        peak demand {contact['peak_demand']:.3g} (1 is the limit μN)")
     lines += [f"  {line}" for line in contact["lines"]]
+    robustness = summary["robustness"]["lines"]
+    if robustness:  # sliding (friction plant) and saturated actuators, docs/physics.md §11
+        lines.append("robustness")
+        lines += [f"  {line}" for line in robustness]
     return "\n".join(lines)
 
 
 def output_format(out: str) -> str:
-    """``"csv"`` or ``"json"`` for an ``--out`` value; raises :class:`ScenarioError` otherwise.
+    """The format (a value of :data:`OUTPUT_FORMATS`) of an ``--out`` value; raises :class:`ScenarioError` otherwise.
 
     ``-`` is CSV on standard output. A file's format follows its extension, never a guess:
-    writing CSV into ``run.txt`` or ``run.html`` would hide a typo.
+    writing CSV into ``run.txt`` would hide a typo.
     """
     if out == STDOUT:
         return "csv"
@@ -170,6 +239,16 @@ def output_format(out: str) -> str:
     known = ", ".join(OUTPUT_FORMATS)
     got = f"'{suffix}'" if suffix else "none"
     raise ScenarioError("--out", f"extension must be one of {known}, or - for CSV on standard output; got {got}")
+
+
+def _media_bytes(fmt: str, result: object) -> bytes:
+    """The bytes of a media ``--out`` (app.exports); a missing extra raises :class:`ScenarioError`."""
+    from app.exports import export_run, missing_extra
+
+    missing = missing_extra(fmt)
+    if missing:
+        raise ScenarioError("--out", missing)
+    return export_run(fmt, result, None).data  # type: ignore[arg-type]  # a SimulationResult
 
 
 def _input_error(exc: BaseException) -> int:
@@ -185,22 +264,35 @@ def run_simulate(args: argparse.Namespace) -> int:
     """Run the ``simulate`` subcommand; returns the exit status (see the module docstring)."""
     try:
         fmt = output_format(args.out) if args.out else None
+        if fmt in MEDIA_FORMATS:
+            from app.exports import missing_extra
+
+            missing = missing_extra(fmt)
+            if missing:  # before the run: say what to install, write nothing
+                raise ScenarioError("--out", missing)
         scenario = _scenario_from_args(args)
         result = simulate(scenario)
+        step = decimation_step(result, getattr(args, "every", None), getattr(args, "rate_out", None))
     except (ScenarioFileError, ScenarioError, ValidationError) as exc:
         return _input_error(exc)
     except ValueError as exc:  # ReferenceInvalid, PaperModelError, budgets
         print(f"wmr-lab: cannot run this scenario: {describe_error(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     to_stdout = args.out == STDOUT
-    text = (result_to_json(result) if fmt == "json" else result_to_csv(result)) if fmt else None
+    text = (result_to_json(result) if fmt == "json" else result_to_csv(result, step)) if fmt else None
     try:
-        if text is not None and not to_stdout:
+        if fmt in MEDIA_FORMATS:
+            text = None
+            Path(args.out).write_bytes(_media_bytes(fmt, result))
+        elif text is not None and not to_stdout:
             Path(args.out).write_text(text, encoding="utf-8")
         if args.save_scenario:
             save_scenario(scenario, args.save_scenario)
     except OSError as exc:
         print(f"wmr-lab: cannot write output: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ValueError as exc:  # a media export that failed (ffmpeg's own error, a frame size)
+        print(f"wmr-lab: cannot write {args.out}: {describe_error(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     summary = result.summary()
     # With the CSV on stdout the summary must not mix into it: it goes to stderr.
