@@ -28,11 +28,11 @@ from wmr_core import io as wio
 from wmr_core.errors import describe_error
 from wmr_core.presets import PRESETS, Preset
 
-from . import panels
+from . import exports, panels
 from .form import ScenarioForm, set_value
 from .panels import Panel, PanelContext, TrajectoryPanel
 from .panels.playback import PlaybackPanel
-from .panels.plots import PlotData, plotted_series_csv
+from .panels.plots import PlotData
 from .player import PLAYBACK_FPS, Player
 from .scene import SceneView
 from .view import PathData, RunView, prepare_view
@@ -284,22 +284,22 @@ class Session:
                     panel.set_time(t, scrubbed=True)
 
     def download(self, what: str) -> None:
+        """Send export ``what`` of the run on screen (app.exports; the heavy ones on the export queue)."""
         run = self.current
         if run is None:
             raise ValueError("no run to export yet")
-        if what == "csv":
-            name, data = f"wmr-run-{run.n}.csv", wio.result_to_csv(run.result)
-        elif what == "json":
-            name, data = f"wmr-run-{run.n}.json", wio.result_to_json(run.result)
-        elif what == "plots":
-            name, data = f"wmr-run-{run.n}-plots.csv", plotted_series_csv(run.result)
-        elif what == "scenario":
-            name, data = "wmr-scenario.json", wio.scenario_to_json(self.form.scenario())
-        else:
-            raise ValueError(f"unknown export {what!r}")
+        scenario = self.form.scenario() if what == "scenario" else None
+        exports.deliver(what, run.result, run.n, scenario, self._send_export, self._export_failed)
+
+    def _send_export(self, file: exports.ExportFile) -> None:
         if self.closed:  # the client left while the file was being prepared
             return
-        self.client.send_file_download(name, data.encode("utf-8"), save_immediately=True)
+        self.client.send_file_download(file.name, file.data, save_immediately=True)
+
+    def _export_failed(self, exc: BaseException) -> None:
+        log.warning("export failed", exc_info=exc)
+        if not self.closed:
+            self.notify("Export failed", describe_error(exc))
 
     def upload(self, name: str, content: bytes) -> None:
         # scenario_from_json checks the size limit (wmr_core.io.MAX_SCENARIO_BYTES) before
