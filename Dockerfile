@@ -19,7 +19,7 @@ COPY wmr_core ./wmr_core
 COPY app ./app
 COPY static ./static
 # The users' install (Makefile): the build backend of pyproject.toml, then no build isolation.
-RUN pip install "setuptools>=68" "wheel" && pip install --no-build-isolation . && cd / && rm -rf /src
+RUN pip install "setuptools>=68" "wheel" && pip install --no-build-isolation ".[media]" && cd / && rm -rf /src
 
 USER lab
 WORKDIR /home/lab

@@ -49,7 +49,7 @@ $(VENV)/.installed: pyproject.toml $(VENV)/.build-backend
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml $(VENV)/.build-backend
-	$(PIP) install -q --no-build-isolation -e ".[test,distributed]"
+	$(PIP) install -q --no-build-isolation -e ".[test,distributed,media]"
 	touch $@ $(VENV)/.installed
 
 # The browser tests drive Debian's Chromium; playwright's own browser download is never used.
