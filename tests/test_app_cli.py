@@ -186,7 +186,7 @@ def test_simulate_subcommand_is_delegated_to_wmr_core(tmp_path):
         timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
-    lines = out.read_text().strip().splitlines()
+    lines = [line for line in out.read_text().strip().splitlines() if not line.startswith("#")]
     assert len(lines) > 100 and lines[0].startswith("t")
 
 

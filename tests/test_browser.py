@@ -308,7 +308,8 @@ def test_export_csv_download_matches_run(tab):
     text = Path(info.value.path()).read_text()
     expected = wio.result_to_csv(tab.session.current.result)
     got_rows, exp_rows = text.strip().splitlines(), expected.strip().splitlines()
-    assert len(got_rows) == len(tab.session.current.result.t) + 1  # a header, then one row per sample
+    data_rows = [row for row in got_rows if not row.startswith("#")]  # after the header block of # lines
+    assert len(data_rows) == len(tab.session.current.result.t) + 1  # a header, then one row per sample
     assert got_rows == exp_rows
 
 

@@ -101,7 +101,7 @@ def test_any_json_value_gives_a_scenario_or_a_clear_error(value):
 
 def test_csv_rows_match_the_run(short_result):
     r = short_result
-    rows = list(csv.reader(io.StringIO(result_to_csv(r))))
+    rows = [row for row in csv.reader(io.StringIO(result_to_csv(r))) if not row[0].startswith("#")]
     assert tuple(rows[0]) == RESULT_COLUMNS
     table = np.array(rows[1:], dtype=float)
     assert table.shape == (r.t.size, len(RESULT_COLUMNS))
@@ -140,7 +140,7 @@ def test_cli_simulates_the_default_scenario_and_writes_csv(tmp_path):
     proc = wmr("simulate", "--out", str(out), "--duration", "3")
     assert proc.returncode == 0, proc.stderr
     assert "final |e|" in proc.stdout and "peak |tau_f|" in proc.stdout
-    lines = out.read_text().splitlines()
+    lines = [line for line in out.read_text().splitlines() if not line.startswith("#")]  # the header block
     assert lines[0].split(",")[0] == "t" and len(lines) == 3002
 
 
@@ -195,7 +195,7 @@ def test_cli_status_3_for_every_run_that_did_not_complete(monkeypatch, capsys, s
     assert status in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("name", ["run.txt", "run.html", "run"])
+@pytest.mark.parametrize("name", ["run.txt", "run.htm", "run"])
 def test_cli_rejects_an_unknown_output_extension(tmp_path, name):
     proc = wmr("simulate", "--duration", "0.5", "--out", name, cwd=tmp_path)
     line = assert_one_clear_line(proc, 2)
@@ -206,7 +206,7 @@ def test_cli_rejects_an_unknown_output_extension(tmp_path, name):
 def test_cli_out_dash_is_csv_on_stdout_and_the_summary_on_stderr(tmp_path):
     proc = wmr("simulate", "--duration", "2", "--out", "-", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    rows = list(csv.reader(io.StringIO(proc.stdout)))
+    rows = [row for row in csv.reader(io.StringIO(proc.stdout)) if not row[0].startswith("#")]
     assert tuple(rows[0]) == RESULT_COLUMNS
     table = np.array(rows[1:], dtype=float)
     assert table.shape[1] == len(RESULT_COLUMNS) and table[-1, 0] == pytest.approx(2.0)

@@ -1,0 +1,59 @@
+"""The standalone HTML replay, opened from file:// in headless Chromium with every other request
+blocked: it plays, the tricycle moves in the 3D view, and the charts with their time marker show."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from app.exports import export_run
+from app.panels.plots import PLOTS
+from tests.helpers import wait_for
+from wmr_core import Scenario, simulate
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+
+def _shot(page, clip: dict) -> np.ndarray:
+    return np.asarray(Image.open(io.BytesIO(page.screenshot(clip=clip))).convert("RGB")).astype(int)
+
+
+def test_html_replay_plays_offline_from_file(browser, tmp_path):
+    result = simulate(Scenario(duration=6.0))
+    path = tmp_path / "run.html"
+    path.write_bytes(export_run("html", result, 1).data)
+    page = browser.new_page()
+    blocked: list[str] = []
+
+    def route(r):
+        if r.request.url.startswith(("file:", "data:", "blob:")):
+            r.continue_()
+        else:
+            blocked.append(r.request.url)
+            r.abort()
+
+    try:
+        page.route("**", route)
+        page.goto(path.as_uri())
+        assert wait_for(lambda: page.evaluate("window.__wmrTime || 0") > 0.5, timeout=60), "the player never played"
+        vw, vh = page.viewport_size["width"], page.viewport_size["height"]
+        scene = {"x": 0, "y": 0, "width": vw // 2, "height": vh - 80}  # left half: the 3D view, no charts
+        first = _shot(page, scene)
+        t0 = page.evaluate("window.__wmrTime")
+        assert wait_for(lambda: page.evaluate("window.__wmrTime") > t0 + 1.0, timeout=60)
+        second = _shot(page, scene)
+        assert np.abs(first - second).sum(axis=2).astype(bool).mean() > 0.001, "the 3D view did not change"
+        # the charts: an image that loaded, with the series' colours, and a marker per chart that moves
+        assert page.evaluate("document.getElementById('wmr-charts-img').naturalWidth") > 300
+        box = page.locator("#wmr-charts-img").bounding_box()
+        charts = _shot(page, {"x": box["x"], "y": box["y"], "width": box["width"], "height": box["height"]})
+        for rgb in ((0x1F, 0x77, 0xB4), (0xFF, 0x7F, 0x0E)):  # the first two series' colours (PLOTS)
+            assert np.all(np.abs(charts - np.array(rgb)) < 40, axis=2).sum() > 20, f"no chart curve in {rgb}"
+        lefts = page.evaluate("Array.from(document.querySelectorAll('.wmr-time-marker')).map(m => m.style.left)")
+        assert len(lefts) == len(PLOTS) and all(lefts)
+        assert blocked == [], f"the replay asked the network for {blocked[:3]}"
+    finally:
+        page.close()
