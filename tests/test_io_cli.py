@@ -269,3 +269,84 @@ def test_cli_choices_come_from_the_registries(capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args(["simulate", "--trajectory", "ellipse"])
     assert "invalid choice: 'ellipse'" in capsys.readouterr().err
+
+
+# ---- the plant, contact and robustness flags (docs/physics.md §10, §11) ----------------------------------
+
+#: Every number flag, an in-range value that is not its default, and the scenario field it sets.
+FIELD_FLAGS = {
+    "--mu": (0.9, ("vehicle", "mu")),
+    "--h": (0.25, ("vehicle", "h")),
+    "--tau-f-max": (40.0, ("robustness", "tau_f_max")),
+    "--tau-alpha-max": (4.0, ("robustness", "tau_alpha_max")),
+    "--steering-rate-max": (8.0, ("robustness", "steering_rate_max")),
+    "--noise-position": (0.001, ("robustness", "noise_position")),
+    "--noise-heading": (0.002, ("robustness", "noise_heading")),
+    "--noise-steering": (0.003, ("robustness", "noise_steering")),
+    "--noise-speed": (0.004, ("robustness", "noise_speed")),
+    "--noise-steering-rate": (0.005, ("robustness", "noise_steering_rate")),
+}
+
+
+def test_cli_every_robustness_flag_sets_its_scenario_field(tmp_path):
+    ran_path = tmp_path / "ran.json"
+    args = [arg for flag, (value, _) in FIELD_FLAGS.items() for arg in (flag, str(value))]
+    proc = wmr(
+        "simulate", "--duration", "0.5", "--plant", "friction", "--seed", "11", *args, "--save-scenario", str(ran_path)
+    )
+    assert proc.returncode == 0, proc.stderr
+    ran = load_scenario(ran_path).model_dump()
+    for value, (section, key) in FIELD_FLAGS.values():
+        assert ran[section][key] == value, (section, key)
+    assert ran["plant"]["kind"] == "friction" and ran["robustness"]["seed"] == 11
+
+
+def test_cli_torque_limit_saturates_and_the_summary_says_so():
+    free = json.loads(wmr("simulate", "--duration", "5", "--json").stdout)
+    proc = wmr("simulate", "--duration", "5", "--json", "--tau-f-max", "0.3")
+    assert proc.returncode == 0, proc.stderr
+    limited = json.loads(proc.stdout)
+    assert free["robustness"]["saturated_time"]["tau_f"] == 0.0 and free["peak_tau_f"] > 0.3
+    assert limited["robustness"]["saturated_time"]["tau_f"] > 0.0
+    assert limited["peak_tau_f"] <= 0.3 + 1e-12  # the plant got at most the limit
+    assert limited["peak_error"] >= free["peak_error"]  # less drive: it does not catch up faster
+    text = wmr("simulate", "--duration", "5", "--tau-f-max", "0.3").stdout
+    assert "robustness" in text and "tau_f saturated for" in text
+
+
+def test_cli_friction_plant_at_lambda_10_reports_the_front_wheel_sliding():
+    proc = wmr("simulate", "--duration", "3", "--plant", "friction", "--lam", "10", "--json")
+    assert proc.returncode in (0, 3), proc.stderr
+    sliding = json.loads(proc.stdout)["robustness"]["sliding"]
+    assert sliding["front"]["slides"] and sliding["front"]["time_sliding"] > 0.0
+    rigid = json.loads(wmr("simulate", "--duration", "3", "--lam", "10", "--json").stdout)
+    assert not rigid["robustness"]["sliding"]["front"]["slides"]  # the rigid plant cannot slide
+    text = wmr("simulate", "--duration", "3", "--plant", "friction", "--lam", "10").stdout
+    assert "front wheel slides for" in text
+
+
+def test_cli_noise_seed_reproduces_the_run():
+    def final(seed: str) -> float:
+        proc = wmr("simulate", "--duration", "2", "--json", "--noise-position", "0.01", "--seed", seed)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(proc.stdout)["final_error"]
+
+    assert final("1") == final("1") != final("2")
+
+
+@pytest.mark.parametrize(
+    "flag, value, field",
+    [
+        ("--mu", "9", "vehicle.mu"),
+        ("--h", "-0.1", "vehicle.h"),
+        ("--tau-f-max", "-1", "robustness.tau_f_max"),
+        ("--tau-alpha-max", "0", "robustness.tau_alpha_max"),
+        ("--steering-rate-max", "1000", "robustness.steering_rate_max"),
+        ("--noise-position", "-0.01", "robustness.noise_position"),
+        ("--noise-speed", "nan", "robustness.noise_speed"),
+        ("--seed", "-3", "robustness.seed"),
+    ],
+)
+def test_cli_bad_robustness_value_is_one_line_naming_the_field(flag, value, field):
+    line = assert_one_clear_line(wmr("simulate", "--duration", "0.5", flag, value), 2)
+    assert line.startswith(f"wmr-lab: invalid value: {field}")

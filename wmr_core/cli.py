@@ -5,6 +5,10 @@ The run starts from a scenario file, a preset (:data:`wmr_core.presets.PRESETS`)
 scenario; the flags then change single fields. ``--trajectory`` and ``--preset`` offer the
 registered kinds and presets (:data:`wmr_core.trajectories.TRAJECTORIES`), read when the parser
 is built.
+``--plant`` picks the plant model (rigid or friction, :data:`wmr_core.plants.PLANTS`); ``--mu`` and ``--h``
+set the contact parameters, ``--tau-f-max``, ``--tau-alpha-max``, ``--steering-rate-max``, the
+``--noise-*`` flags and ``--seed`` the actuator limits and sensor noise (docs/physics.md §10, §11). The
+summary then also says where a wheel slid and how long an actuator saturated.
 
 The browser lab's entry point (:mod:`app.cli`) adds this as its ``simulate`` subcommand;
 ``python -m wmr_core simulate ...`` runs it without the app.
