@@ -4,7 +4,8 @@ spline waypoint gizmos.
 World frame: x, y on the ground (the paper's plane), z up. The tricycle node sits at the frame
 centre c with yaw theta; the steering node turns by alpha; every wheel node spins by its phi
 about its axle (a spoke makes the spin visible). Geometry is rebuilt only when the vehicle's
-dimensions change; a run updates two line nodes; a playback frame updates a handful of poses.
+dimensions change; a run updates two line nodes and the slide markers (one point cloud); a
+playback frame updates a handful of poses.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import viser
 
 from wmr_core import VehicleParams
 
-from .view import PathData
+from .view import PathData, SlipMarkers
 
 H = TypeVar("H", bound=viser.SceneNodeHandle)
 
@@ -97,6 +98,13 @@ class SceneView:
         )
         self.actual_point = self._add(
             "/markers/actual", scene.add_icosphere("/markers/actual", radius=0.06, color=ACTUAL_RGB)
+        )
+        # Where the wheels slide: one point cloud, at most MAX_SLIP_MARKERS points, hidden when none.
+        self.slips = self._add(
+            "/slips",
+            scene.add_point_cloud(
+                "/slips", np.zeros((1, 3), np.float32), (0, 0, 0), point_size=0.05, point_shape="circle", visible=False
+            ),
         )
         self.pose_nodes: dict[str, viser.SceneNodeHandle] = {}
 
@@ -192,6 +200,17 @@ class SceneView:
     def show_paths(self, paths: PathData) -> None:
         self.desired.points = paths.desired
         self.actual.points = paths.actual
+        self.show_slips(paths.slips)
+
+    def show_slips(self, slips: SlipMarkers | None) -> None:
+        """Mark where each wheel slid (hidden for a run in which none did)."""
+        if slips is None or slips.empty:
+            if self.slips.visible:
+                self.slips.visible = False
+            return
+        self.slips.points = slips.points
+        self.slips.colors = slips.colors
+        self.slips.visible = True
 
     def show_pose(self, q_row: np.ndarray, r_d_row: np.ndarray, ref_theta: float, ref_alpha: float) -> None:
         """One playback frame: 5 tricycle poses, the ghost, and the two path markers."""

@@ -15,7 +15,7 @@ from typing import Literal
 
 import numpy as np
 
-from wmr_core import SimulationResult
+from wmr_core import SimulationResult, VehicleParams
 from wmr_core.presets import Preset
 
 from .panels.numbers import numbers_markdown
@@ -28,6 +28,10 @@ __all__ = [
     "PathData",
     "PlaybackTrack",
     "Notice",
+    "SlipMarkers",
+    "MAX_SLIP_MARKERS",
+    "slip_markers",
+    "wheel_contact_points",
     "RunView",
     "path_data_from_result",
     "playback_track",
@@ -42,12 +46,13 @@ PLAYBACK_TRACK_HZ = 240.0  # track samples per simulated second: 4 per frame at 
 # -- the 3D view's paths ----------------------------------------------------------------------
 @dataclass(frozen=True)
 class PathData:
-    """The desired and actual paths as line segments, and the box the camera frames."""
+    """The desired and actual paths as line segments, the box the camera frames, and where the wheels slide."""
 
     desired: np.ndarray  # (K, 2, 3) segments
     actual: np.ndarray
     center: tuple[float, float]
     extent: float
+    slips: SlipMarkers | None = None  # where the wheels slide, along the actual path (None: nowhere)
 
 
 def _path_points(xy: np.ndarray, z: float, budget: int = PATH_BUDGET) -> np.ndarray:
@@ -73,7 +78,55 @@ def path_data_from_result(result: SimulationResult) -> PathData:
     lo, hi = allp[:, :2].min(axis=0), allp[:, :2].max(axis=0)
     center = (float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2))
     extent = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
-    return PathData(desired, actual, center, extent)
+    return PathData(desired, actual, center, extent, slip_markers(result))
+
+
+# -- where the wheels slide (the friction plant, docs/physics.md §11) --------------------------
+#: At most this many slide markers per run (the scene's one point cloud stays small).
+MAX_SLIP_MARKERS = 900
+#: Marker colour per wheel (front, right rear, left rear).
+SLIP_RGB = ((220, 30, 30), (200, 0, 200), (140, 60, 220))
+
+
+@dataclass(frozen=True)
+class SlipMarkers:
+    """Ground points where a wheel slides (along the driven path), one colour per wheel."""
+
+    points: np.ndarray  # (K, 3) float32
+    colors: np.ndarray  # (K, 3) uint8
+
+    @property
+    def empty(self) -> bool:
+        return len(self.points) == 0
+
+
+def wheel_contact_points(vehicle: VehicleParams, q: np.ndarray) -> np.ndarray:
+    """Ground points of the (front, right rear, left rear) wheels, shape (3, N, 2), for poses ``q`` (N, ≥3)."""
+    x, y, theta = q[:, 0], q[:, 1], q[:, 2]
+    c, s = np.cos(theta), np.sin(theta)
+    body = ((vehicle.l_f, 0.0), (-vehicle.l_r, -vehicle.d), (-vehicle.l_r, vehicle.d))  # (along e_t, along e_n)
+    return np.stack([np.column_stack((x + a * c - b * s, y + a * s + b * c)) for a, b in body])
+
+
+def slip_markers(result: SimulationResult, budget: int = MAX_SLIP_MARKERS) -> SlipMarkers:
+    """Where each wheel slides (:attr:`~wmr_core.SimulationResult.sliding`), at most ``budget`` markers
+    spread evenly over each wheel's sliding samples; none for a plant that cannot slide."""
+    sliding = np.asarray(result.sliding, dtype=bool)
+    counts = sliding.sum(axis=0)
+    if not counts.any():
+        return SlipMarkers(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8))
+    per_wheel = max(budget // 3, 1)
+    points, colors = [], []
+    for wheel in range(3):
+        idx = np.flatnonzero(sliding[:, wheel])
+        if idx.size > per_wheel:
+            idx = idx[np.linspace(0, idx.size - 1, per_wheel).astype(np.intp)]
+        if idx.size == 0:
+            continue
+        xy = wheel_contact_points(result.scenario.vehicle, np.asarray(result.q)[idx])[wheel]
+        points.append(np.column_stack((xy, np.full(len(xy), 0.02))))
+        colors.append(np.tile(np.array(SLIP_RGB[wheel], np.uint8), (len(xy), 1)))
+    return SlipMarkers(np.concatenate(points).astype(np.float32), np.concatenate(colors))
 
 
 # -- playback ---------------------------------------------------------------------------------

@@ -14,15 +14,17 @@ import numpy as np
 import pytest
 
 from app.form import set_value
-from app.panels import InitialErrorPanel, NumbersPanel, VehiclePanel
+from app.panels import InitialErrorPanel, NumbersPanel, RobustnessPanel, VehiclePanel
 from app.panels.numbers import status_line
 from app.panels.plots import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
 from app.session import Session
+from app.view import MAX_SLIP_MARKERS, SLIP_RGB, slip_markers, wheel_contact_points
 from tests.app_fakes import FakeClient
 from wmr_core import Scenario, VehicleParams, simulate
 from wmr_core.contact import contact_samples
 from wmr_core.controllers import TrackingController
 from wmr_core.fields import field_specs
+from wmr_core.plants import Robustness
 from wmr_core.scenario import InitialError
 
 
@@ -98,19 +100,19 @@ def test_vehicle_and_contact_controls_change_the_scenario(viser_server, short_sc
         v = _scenario(session).vehicle
         assert (v.h, v.mu, v.mu_front) == (0.5, 0.9, None)
         front = vehicle.same_as_mu["mu_front"]
-        assert front.slider.disabled and front.slider.value == pytest.approx(0.9)  # shows μ while "same as μ"
-        set_value(front.same, False)
-        set_value(front.slider, 0.3)
+        assert front.control.disabled and front.control.value == pytest.approx(0.9)  # shows μ while "same as μ"
+        set_value(front.unset, False)
+        set_value(front.control, 0.3)
         assert session.wait_idle(10)
         assert _scenario(session).vehicle.wheel_mu == (0.3, 0.9, 0.9)
-        set_value(front.same, True)
+        set_value(front.unset, True)
         assert session.wait_idle(10)
         assert _scenario(session).vehicle.mu_front is None
         session.form.load(short_scenario.model_copy(update={"vehicle": VehicleParams(mu_rear=0.4)}))
         assert session.wait_idle(10)
         rear = vehicle.same_as_mu["mu_rear"]
-        assert not rear.same.value and not rear.slider.disabled and rear.slider.value == pytest.approx(0.4)
-        assert vehicle.same_as_mu["mu_front"].same.value
+        assert not rear.unset.value and not rear.control.disabled and rear.control.value == pytest.approx(0.4)
+        assert vehicle.same_as_mu["mu_front"].unset.value
     finally:
         session.close()
 
@@ -180,3 +182,67 @@ def test_the_demand_plot_is_contact_samples_at_its_kept_samples():
     assert np.all(series[3] == 1.0) and spec.series[3].dash  # the limit, dashed
     data = plot_data_from_result(result)
     assert len(data.demand[0]) <= POINT_BUDGET + 2
+
+
+# -- the Robustness folder (issue 11 parts 2, 3) ------------------------------------------------------
+def test_robustness_controls_change_the_scenario(viser_server, short_scenario):
+    session, _ = make_session(viser_server, short_scenario)
+    try:
+        panel = session.panel(RobustnessPanel)
+        specs = field_specs(Robustness)
+        assert set(panel.controls) == set(specs)  # every declared field has its control, labelled by it
+        assert all(panel.controls[name].label == spec.title for name, spec in specs.items())
+        limit = panel.limits["tau_f_max"]
+        assert limit.unset.value and limit.control.disabled  # unlimited by default
+        set_value(limit.unset, False)
+        set_value(limit.control, 2.5)
+        set_value(panel.noise["noise_position"], 0.01)
+        set_value(panel.seed, 7)
+        assert session.wait_idle(10)
+        r = _scenario(session).robustness
+        assert (r.tau_f_max, r.noise_position, r.seed) == (2.5, 0.01, 7)
+        assert session.current is not None and np.abs(session.current.result.tau[:, 0]).max() <= 2.5
+        set_value(panel.sliding, True)
+        assert session.wait_idle(10)
+        assert _scenario(session).plant.kind == "friction"
+        assert session.panel(VehiclePanel).plant.kind.value == "friction"  # the Vehicle folder follows
+        session.form.load(short_scenario)
+        assert session.wait_idle(10)
+        assert not panel.sliding.value and panel.limits["tau_f_max"].unset.value
+        assert _scenario(session).robustness == Robustness()
+    finally:
+        session.close()
+
+
+def test_a_torque_limit_shows_commanded_dashed_beside_applied(viser_server, short_scenario):
+    limited = short_scenario.model_copy(update={"robustness": Robustness(tau_f_max=0.5)})
+    result = simulate(limited)
+    spec = next(p for p in PLOTS if p.key == "torques")
+    t, applied_f, applied_a, commanded_f, commanded_a = plot_series(result, spec)
+    idx = kept_indices(result, spec)
+    assert np.array_equal(commanded_f, result.commanded_tau[idx, 0]) and spec.series[2].dash
+    assert np.abs(applied_f).max() <= 0.5 < np.abs(commanded_f).max()  # the limit acts: they differ
+    _, *unlimited = plot_series(simulate(short_scenario), spec)
+    assert np.isnan(unlimited[2]).all() and np.isnan(unlimited[3]).all()  # no limit: nothing extra drawn
+
+
+def test_slide_markers_follow_the_sliding_wheels_and_stay_bounded(viser_server):
+    sliding = Scenario(controller=TrackingController(lam=10.0), plant={"kind": "friction"}, duration=3.0)
+    result = simulate(sliding)
+    assert result.sliding.any()  # precondition: the friction plant slides at λ = 10 (docs/physics.md §11)
+    markers = slip_markers(result, budget=90)
+    assert 0 < len(markers.points) <= 90
+    wheels = wheel_contact_points(result.scenario.vehicle, np.asarray(result.q))  # (3, N, 2)
+    for point, colour in zip(markers.points, markers.colors):
+        wheel = SLIP_RGB.index(tuple(int(c) for c in colour))
+        near = np.hypot(*(wheels[wheel][result.sliding[:, wheel]] - point[:2]).T).min()
+        assert near < 1e-5  # each marker sits on its wheel's track where that wheel slides
+    assert slip_markers(simulate(_circle(10.0))).empty  # the rigid plant never slides
+    session, _ = make_session(viser_server, sliding)
+    try:
+        assert session.scene.slips.visible and 0 < len(session.scene.slips.points) <= MAX_SLIP_MARKERS
+        session.form.load(_circle(2.0))
+        assert session.wait_idle(10)
+        assert not session.scene.slips.visible
+    finally:
+        session.close()

@@ -13,12 +13,14 @@ every panel of the list.
 """
 
 from .base import Actions, Panel, PanelContext
+from .compare import CompareControllersPanel
 from .controller import ControllerPanel
 from .export import ExportPanel
 from .initial import InitialErrorPanel
 from .numbers import NumbersPanel
 from .playback import PlaybackPanel
 from .plots import PlotsPanel
+from .robustness import RobustnessPanel
 from .sweep import SweepPanel
 from .teaching import TeachingPanel
 from .trajectory import TrajectoryPanel
@@ -31,9 +33,11 @@ PANELS: tuple[type[Panel], ...] = (
     ControllerPanel,
     InitialErrorPanel,
     VehiclePanel,
+    RobustnessPanel,
     PlaybackPanel,
     PlotsPanel,
     SweepPanel,
+    CompareControllersPanel,
     TeachingPanel,
     ExportPanel,
 )
@@ -43,12 +47,14 @@ __all__ = [
     "Actions",
     "Panel",
     "PanelContext",
+    "CompareControllersPanel",
     "ControllerPanel",
     "ExportPanel",
     "InitialErrorPanel",
     "NumbersPanel",
     "PlaybackPanel",
     "PlotsPanel",
+    "RobustnessPanel",
     "SweepPanel",
     "TeachingPanel",
     "TrajectoryPanel",

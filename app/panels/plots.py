@@ -36,6 +36,7 @@ __all__ = [
     "Source",
     "Demand",
     "Constant",
+    "Commanded",
     "Feed",
     "SeriesSpec",
     "PlotSpec",
@@ -93,6 +94,19 @@ class Constant:
 
     def __call__(self, result: SimulationResult) -> np.ndarray:
         return np.full(np.asarray(result.t).shape, self.value)
+
+
+@dataclass(frozen=True)
+class Commanded:
+    """The torque the controller commanded (column 0: τ_f, 1: τ_α) where an actuator limit is set,
+    else a gap: without limits it is the applied torque, drawn already (docs/physics.md §11)."""
+
+    column: int
+
+    def __call__(self, result: SimulationResult) -> np.ndarray:
+        if not np.isfinite(result.scenario.robustness.limits()).any():
+            return np.full(np.asarray(result.t).shape, np.nan)
+        return np.asarray(result.commanded_tau, dtype=np.float64)[:, self.column]
 
 
 #: What feeds a series: a recorded or derived field (:class:`Source`) or a computed one.
@@ -182,7 +196,14 @@ PLOTS: tuple[PlotSpec, ...] = (
         "torques",
         "Torques [N m]",
         "torque [N m]",
-        _series((("τ_f drive", "N m", Source("tau", 0)), ("τ_α steering", "N m", Source("tau", 1)))),
+        # applied (solid) and, where an actuator limit is set, commanded (dashed) torques
+        _series((("τ_f drive", "N m", Source("tau", 0)), ("τ_α steering", "N m", Source("tau", 1))))
+        + (
+            SeriesSpec("τ_f commanded", "N m", Commanded(0), COLORS[0], dash=True),
+            SeriesSpec("τ_α commanded", "N m", Commanded(1), COLORS[1], dash=True),
+        ),
+        # decimated by the applied torques, as before the limits (same samples when none is set)
+        drivers=(Source("tau", 0), Source("tau", 1)),
     ),
     PlotSpec(
         "error",

@@ -4,12 +4,15 @@ masses, inertias, geometry, contact (h, μ, g), reset to defaults.
 Every number control is built from its field's declaration (:func:`wmr_core.fields.quantity` in
 :class:`~wmr_core.VehicleParams` and :class:`~wmr_core.Scenario`): label, unit, GUI range and
 step live there, once. ``mu_front`` and ``mu_rear`` default to None ("same as μ"): each gets a
-checkbox beside its slider.
+checkbox beside its slider (:class:`OptionalField`, also used for the Robustness folder's limits).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import viser
+from pydantic import BaseModel
 
 from wmr_core import Scenario, VehicleParams
 from wmr_core.fields import field_spec
@@ -28,37 +31,63 @@ CONTACT = ("h", "mu", "g")
 OPTIONAL_MU = {"mu_front": "Front μ same as μ", "mu_rear": "Rear μ same as μ"}
 
 
-class SameAsMu:
-    """A per-wheel μ (``vehicle.<name>``, None = same as μ): a checkbox and a slider, disabled while checked."""
+class OptionalField:
+    """A field whose None means "not set" (``mu_front``: same as μ; ``tau_f_max``: unlimited): a
+    checkbox (checked: None) and the field's control, disabled while the box is checked.
 
-    def __init__(self, gui: viser.GuiApi, form: ScenarioForm, guard: Guard, name: str, label: str) -> None:
+    Parameters
+    ----------
+    gui, form, guard
+        The panel's GUI, form and guard.
+    model : type
+        The model declaring ``name`` with :func:`~wmr_core.fields.quantity`.
+    head, name : str
+        The field's place in the scenario (``("vehicle", "mu_front")``).
+    label : str
+        The checkbox's label (``"Front μ same as μ"``).
+    shown : callable
+        The value the disabled control shows while the field is None (μ for a wheel's μ).
+    """
+
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        form: ScenarioForm,
+        guard: Guard,
+        model: type[BaseModel],
+        head: str,
+        name: str,
+        label: str,
+        shown: Callable[[], float],
+    ) -> None:
         self._form = form
+        self._head = head
         self._name = name
-        spec = field_spec(VehicleParams, name)
-        self.same = gui.add_checkbox(label, initial_value=True, hint=f"unset {name}: the wheel uses μ")
-        self.slider = form.bind(add_field_control(gui, spec, VehicleParams().mu), "vehicle", name, guard=guard)
+        self._shown = shown
+        spec = field_spec(model, name)
+        self.unset = gui.add_checkbox(label, initial_value=True, hint=f"{head}.{name} = None: {spec.hint}")
+        self.control = form.bind(add_field_control(gui, spec, shown()), head, name, guard=guard)
 
-        @self.same.on_update
+        @self.unset.on_update
         @guard
         def _(_event: viser.GuiEvent) -> None:
             if form.suppressed:
                 return
-            self.slider.disabled = bool(self.same.value)
-            form.set(("vehicle", name), None if self.same.value else float(self.slider.value))
+            self.control.disabled = bool(self.unset.value)
+            form.set((head, name), None if self.unset.value else float(self.control.value))
 
         form.load_hooks.append(self.follow)
         self.follow()
 
     def follow(self) -> None:
-        """Show the form's value: checked (and the slider at μ, disabled) when it is None."""
-        vehicle = self._form.state["vehicle"]
-        same = vehicle.get(self._name) is None
+        """Show the form's value: checked (the control disabled, showing ``shown()``) when it is None."""
+        unset = self._form.state[self._head].get(self._name) is None
         with self._form.quietly():
-            if bool(self.same.value) != same:
-                set_value(self.same, same)
-            if same:
-                set_value(self.slider, float(vehicle.get("mu", VehicleParams().mu)))
-        self.slider.disabled = same
+            if bool(self.unset.value) != unset:
+                set_value(self.unset, unset)
+            if unset:
+                set_value(self.control, float(self._shown()))
+        self.control.disabled = unset
 
 
 class VehiclePanel(Panel):
@@ -86,8 +115,11 @@ class VehiclePanel(Panel):
                     self.sliders.update(form.bind_fields(gui, VehicleParams, "vehicle", guard, names=names))
             with gui.add_folder("Contact", expand_by_default=False):
                 self.sliders.update(form.bind_fields(gui, VehicleParams, "vehicle", guard, names=CONTACT))
-                self.same_as_mu = {name: SameAsMu(gui, form, guard, name, label) for name, label in OPTIONAL_MU.items()}
-                self.sliders.update({name: c.slider for name, c in self.same_as_mu.items()})
+                self.same_as_mu = {
+                    name: OptionalField(gui, form, guard, VehicleParams, "vehicle", name, label, self._mu)
+                    for name, label in OPTIONAL_MU.items()
+                }
+                self.sliders.update({name: c.control for name, c in self.same_as_mu.items()})
             self.reset = gui.add_button("Reset vehicle to defaults", icon=viser.Icon.REFRESH)
 
         @self.sliders["mu"].on_update
@@ -100,6 +132,10 @@ class VehiclePanel(Panel):
         @guard
         def _(_event: viser.GuiEvent) -> None:
             self.reset_to_defaults()
+
+    def _mu(self) -> float:
+        """μ as the form holds it (what a wheel "same as μ" uses)."""
+        return float(self._form.state["vehicle"].get("mu", VehicleParams().mu))
 
     def reset_to_defaults(self) -> None:
         scenario = self._form.scenario_or_none()
