@@ -138,6 +138,7 @@ class Session:
             fps=playback_fps,
             name=f"wmr-play-{self.id}",
         )
+        self._pool = pool  # also serves the tab's other one-job tasks (job_slot)
         self.worker: SessionSlot
         if pool is not None:  # the server's shared pool
             self.worker = pool.slot(self._run_job, self._job_crashed, name=f"wmr-sim-{self.id}")
@@ -254,6 +255,16 @@ class Session:
     def wait_idle(self, timeout: float = 10.0) -> bool:
         return self.worker.wait_idle(timeout)
 
+    def job_slot(
+        self, handler: Callable[[Any], None], on_error: Callable[[Any, BaseException], None], name: str
+    ) -> SessionSlot:
+        """A latest-wins slot for another kind of one-job task of this tab (a controller comparison):
+        on the server's pool when there is one (so it waits its turn like every run), else on a thread
+        of its own. Its owner stops it (``slot.stop()``) when the tab closes."""
+        if self._pool is not None:
+            return self._pool.slot(handler, on_error, name=f"{name}-{self.id}")
+        return LatestWinsWorker(handler, on_error, name=f"{name}-{self.id}")
+
     @property
     def stale_dropped(self) -> int:
         return self.worker.stats.dropped
@@ -284,12 +295,15 @@ class Session:
                     panel.set_time(t, scrubbed=True)
 
     def download(self, what: str) -> None:
-        """Send export ``what`` of the run on screen (app.exports; the heavy ones on the export queue)."""
+        """Send export ``what`` of the run on screen (app.exports; the heavy ones on the export queue).
+
+        The file's name carries this tab's id and the run's number (``circle-R2-lam2-tab3-run1.csv``),
+        so two tabs running the same scenario never hand out the same name."""
         run = self.current
         if run is None:
             raise ValueError("no run to export yet")
         scenario = self.form.scenario() if what == "scenario" else None
-        exports.deliver(what, run.result, run.n, scenario, self._send_export, self._export_failed)
+        exports.deliver(what, run.result, run.n, scenario, self._send_export, self._export_failed, tab=self.id)
 
     def _send_export(self, file: exports.ExportFile) -> None:
         if self.closed:  # the client left while the file was being prepared

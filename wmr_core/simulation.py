@@ -264,4 +264,9 @@ def warm_up() -> float:
     long_run = simulate(Scenario(duration=2.5))
     contact_report(long_run)
     contact_samples(long_run)
+    # the geometric trackers' modes and the comparison's trace (docs/physics.md §12)
+    from .compare import trace
+
+    for kind in ("pure_pursuit", "stanley"):
+        trace(simulate(Scenario(duration=0.01, controller={"kind": kind})))
     return time.perf_counter() - started

@@ -20,7 +20,6 @@ from .initial import InitialErrorPanel
 from .numbers import NumbersPanel
 from .playback import PlaybackPanel
 from .plots import PlotsPanel
-from .robustness import RobustnessPanel
 from .sweep import SweepPanel
 from .teaching import TeachingPanel
 from .trajectory import TrajectoryPanel
@@ -33,7 +32,6 @@ PANELS: tuple[type[Panel], ...] = (
     ControllerPanel,
     InitialErrorPanel,
     VehiclePanel,
-    RobustnessPanel,
     PlaybackPanel,
     PlotsPanel,
     SweepPanel,
@@ -54,7 +52,6 @@ __all__ = [
     "NumbersPanel",
     "PlaybackPanel",
     "PlotsPanel",
-    "RobustnessPanel",
     "SweepPanel",
     "TeachingPanel",
     "TrajectoryPanel",

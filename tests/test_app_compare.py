@@ -1,0 +1,190 @@
+"""The lab's Compare controllers folder with a real Session and real runs (no browser; docs/physics.md §12).
+
+Pressing Compare draws one path per controller under ``/compare/<kind>`` in four distinct hues, with the
+regulated points at the end and a legend naming each; the table's rows are those of
+``wmr_core.compare.compare`` on the same scenario, the CSV download is its ``table_csv``, Clear removes
+the overlay; the four runs are one job off the GUI thread; a first comparison after ``warm_up()``
+compiles nothing.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+from typing import cast
+
+import numpy as np
+import pytest
+import viser
+
+from app.compare_view import CHARTS, HUES, LABELS, OVERLAY_POINTS, VIEW_BYTES, hex_color, view_bytes
+from app.panels import CompareControllersPanel
+from app.panels import compare as compare_panel
+from app.panels.compare import CSV_NAME
+from app.session import Session
+from app.worker import SimPool
+from tests.app_fakes import FakeClient
+from tests.helpers import wait_for
+from wmr_core import Scenario
+from wmr_core.compare import COMPARED, compare, table_csv
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO = Scenario(duration=8.0)
+
+
+def make_session(server, scenario: Scenario = SCENARIO, **kw):
+    client = FakeClient(server)
+    session = Session(cast(viser.ClientHandle, client), scenario, **kw)  # FakeClient: the same protocol
+    assert session.wait_idle(10)
+    return session, client
+
+
+def press(button) -> None:
+    """What a click does: the button's callbacks, on the calling thread."""
+    for cb in button._impl.update_cb:
+        cb(None)
+
+
+def node_color(handle) -> tuple[int, ...]:
+    return tuple(int(c) for c in np.asarray(handle._impl.props.colors).reshape(-1)[:3])
+
+
+def same_row(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(
+        a[k] == b[k] or (isinstance(a[k], float) and math.isnan(a[k]) and math.isnan(b[k])) for k in a
+    )
+
+
+def test_compare_draws_four_hued_paths_legend_table_and_csv(viser_server):
+    session, client = make_session(viser_server)
+    panel = session.panel(CompareControllersPanel)
+    try:
+        press(panel.compare_button)
+        assert panel.wait(60) and panel.view is not None
+        paths = [f"/compare/{kind}" for kind in COMPARED]
+        assert all(p in panel.nodes for p in paths)
+        assert all(p in viser_server.scene._handle_from_node_name for p in paths)
+        colors = [node_color(panel.nodes[p]) for p in paths]
+        assert len(set(colors)) == 4 and colors == [HUES[k] for k in COMPARED]
+        for kind in COMPARED:
+            seg = np.asarray(panel.nodes[f"/compare/{kind}"]._impl.props.points)
+            assert seg.shape[1:] == (2, 3) and 10 <= len(seg) < OVERLAY_POINTS
+            assert LABELS[kind] in panel.legend.content and hex_color(HUES[kind]) in panel.legend.content
+            assert f"/compare/{kind}/regulated" in panel.nodes
+        assert "/compare/pure_pursuit/lookahead" in panel.nodes
+        assert panel.legend.visible and panel.table.visible
+
+        # the rows are wmr_core.compare's on the same scenario; the CSV is its table_csv
+        alone = [c.metrics for c in compare(SCENARIO)]
+        assert len(panel.view.rows) == 4 and all(same_row(a, b) for a, b in zip(panel.view.rows, alone))
+        for row in alone:
+            assert f"{row['peak |tau_f|']:.4g}" in panel.table.content
+        press(panel.csv_button)
+        name, data = client.downloads[-1]
+        assert name == CSV_NAME and data.decode() == table_csv(alone)
+
+        # the charts: one series per controller, in the paths' hues, within the byte bound
+        for spec in CHARTS:
+            handle = panel.charts[spec.key]
+            assert handle.visible and len(handle.data) == 1 + len(COMPARED)
+            assert [s["stroke"] for s in handle.series[1:]] == [hex_color(HUES[k]) for k in COMPARED]
+        assert view_bytes(panel.view) <= VIEW_BYTES
+        # the drive-torque chart keeps each run's peak (the table's figure)
+        tau = panel.charts["tau_f"].data
+        for y, row in zip(tau[1:], alone):
+            assert np.nanmax(np.abs(y)) == pytest.approx(row["peak |tau_f|"], rel=1e-12)
+
+        press(panel.clear_button)
+        assert not panel.nodes
+        assert not any(n.startswith("/compare") for n in viser_server.scene._handle_from_node_name)
+        assert not panel.legend.visible and all(not h.visible for h in panel.charts.values())
+        assert panel.csv_button.disabled and panel.clear_button.disabled
+    finally:
+        session.close()
+
+
+def test_comparison_is_one_job_off_the_gui_thread_on_the_pool(viser_server, monkeypatch):
+    gate = threading.Event()
+    calls: list[str] = []
+
+    def gated(scenario):
+        calls.append(threading.current_thread().name)
+        assert gate.wait(30)
+        return compare(scenario)
+
+    monkeypatch.setattr(compare_panel.wcompare, "compare", gated)
+    pool = SimPool(2, name="wmr-test-pool")
+    session, client = make_session(viser_server, pool=pool)
+    panel = session.panel(CompareControllersPanel)
+    try:
+        press(panel.compare_button)  # returns while the comparison waits: it is not on this thread
+        wait_for(lambda: calls, 10, "the comparison to start")
+        assert panel.view is None and calls[0].startswith("wmr-test-pool")
+        assert calls[0] != threading.current_thread().name
+        # the tab's own runs go on meanwhile, on the pool's other thread
+        session.form.changed()
+        assert session.wait_idle(20)
+        gate.set()
+        assert panel.wait(60) and panel.view is not None
+        assert len(calls) == 1 and panel.last_thread == calls[0]
+    finally:
+        gate.set()
+        session.close()
+        pool.stop()
+    assert not panel.nodes  # the tab left: its overlay went with it
+
+
+def test_a_failed_comparison_is_reported_and_keeps_the_last(viser_server, monkeypatch):
+    session, client = make_session(viser_server)
+    panel = session.panel(CompareControllersPanel)
+    try:
+        press(panel.compare_button)
+        assert panel.wait(60) and panel.view is not None
+        shown = panel.view
+
+        def impossible(scenario):
+            raise ValueError("the reference speed falls to 0 m/s")
+
+        monkeypatch.setattr(compare_panel.wcompare, "compare", impossible)
+        press(panel.compare_button)
+        assert panel.wait(60)
+        assert panel.view is shown and len(panel.nodes) >= 4
+        assert any(t == "Comparison failed" and "falls to 0" in b for t, b in client.notifications)
+        panel.clear()
+        press(panel.csv_button)  # nothing on screen: one clear line, no download
+        assert any("Download comparison (CSV)" in b for _, b in client.notifications)
+    finally:
+        session.close()
+
+
+_FRESH = r"""
+import importlib, json, pkgutil
+from numba.core.dispatcher import Dispatcher
+import wmr_core
+from wmr_core import Scenario, warm_up
+found = {}
+for info in pkgutil.walk_packages(wmr_core.__path__, "wmr_core."):
+    if info.name != "wmr_core.__main__":
+        for value in vars(importlib.import_module(info.name)).values():
+            if isinstance(value, Dispatcher):
+                found[f"{value.py_func.__module__}.{value.py_func.__qualname__}"] = value
+sigs = lambda: {n: set(map(str, d.signatures)) for n, d in found.items()}
+warm_up()
+before = sigs()
+from wmr_core.compare import compare
+compare(Scenario(duration=0.5))
+after = sigs()
+print(json.dumps({n: sorted(after[n] - before[n]) for n in found if after[n] - before[n]}))
+"""
+
+
+@pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="nothing is compiled under NUMBA_DISABLE_JIT=1")
+def test_a_first_comparison_after_warm_up_compiles_nothing():
+    done = subprocess.run([sys.executable, "-c", _FRESH], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout.strip().splitlines()[-1]) == {}
