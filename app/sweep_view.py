@@ -50,7 +50,7 @@ __all__ = [
 #: Most runs one tab's sweep may have.
 MAX_RUNS = 200
 #: Most points kept of each run's path (``series=`` of the sweep).
-FAN_POINTS = 120
+FAN_POINTS = 300
 #: Most bytes of fan vertices sent to the browser (float32 segment ends: 24 bytes a segment).
 FAN_BYTES = 400_000
 #: Height of the fan above the ground [m]: under the run's own paths (0.004, 0.012), over the grid.

@@ -137,6 +137,7 @@ class SweepPanel(Panel):
                     data=(np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in spec.metrics)),
                     series=_chart_series(tuple(spec.metrics), first.title, False),
                     title=spec.title,
+                    scales={"x": uplot.Scale(time=False, auto=True)},  # the swept value, not a date
                     legend=uplot.Legend(show=True),
                     aspect=1.6,
                     visible=False,
