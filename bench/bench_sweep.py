@@ -14,12 +14,19 @@ compiled loop (which releases it). With a share ``g`` held, ``N`` threads cannot
 
 Targets on 2 cores: threads >= 1.5x serial, Dask with 2 processes >= 1.7x serial.
 
-Usage: ``python bench/bench_sweep.py [--runs 1000] [--no-dask] [--no-check]``
+``--lab-latency``: the slider latency of :mod:`bench.latency` (a real websocket client moving λ
+in one tab of a lab started in a subprocess) first on its own, then while a second websocket tab
+keeps the lab's Sweep folder busy (sweeps of 200 runs of 60 s, restarted back to back for the whole
+measurement). Target: p95 <= 100 ms under load.
+
+Usage: ``python bench/bench_sweep.py [--runs 1000] [--no-dask] [--no-check]``; ``python -m bench.bench_sweep --lab-latency [--changes 100]``
 """
 
 from __future__ import annotations
 
 import argparse
+import asyncio
+import contextlib
 import os
 import sys
 import time
@@ -82,12 +89,86 @@ def _time_sweep(spec: Samples, **kw: Any) -> tuple[float, Any]:
     return time.perf_counter() - t0, table
 
 
+LATENCY_P95_TARGET_MS = 100.0
+#: The sweeping tab's study: the most runs of the longest runs its folder allows.
+SWEEP_RUNS = 200
+SWEEP_DURATION_S = 60.0
+
+
+async def _keep_sweeping(url: str, stop: asyncio.Event, started: asyncio.Event, counts: dict[str, float]) -> None:
+    """A second tab that restarts a 200-run λ sweep of 60 s runs whenever the last one ends."""
+    from bench.viser_ws import ViserClient
+
+    async with ViserClient(url, name="sweeper", replay_timeout=60) as c:
+        await c.wait_for_gui("Run sweep", timeout=60)
+        await c.set_value("Duration [s]", SWEEP_DURATION_S)
+        runs = next(label for label in c.labels() if label.startswith("Sweep runs"))
+        await c.set_value(runs, SWEEP_RUNS)
+
+        def running() -> bool:  # the Cancel button is enabled until the sweep's fan is drawn
+            return c.element("Cancel sweep").props.get("disabled") is False
+
+        t_busy = time.perf_counter()
+        while not stop.is_set():
+            await c.click("Run sweep")
+            counts["sweeps"] += 1
+            await c.wait_until(running, 30, "the sweep to start")
+            started.set()
+            # Its progress bar updates ten times a second, so this predicate is re-checked often.
+            await c.wait_until(lambda: stop.is_set() or not running(), 600, "the sweep to end")
+        counts["busy_s"] += time.perf_counter() - t_busy
+        with contextlib.suppress(Exception):
+            await c.click("Cancel sweep")
+
+
+async def _latency_with_sweeps(url: str, changes: int) -> tuple[dict[str, Any], dict[str, Any], dict[str, float]]:
+    from bench.latency import measure
+
+    alone = await measure(url, changes=changes, warmup=5, pause=0.1, timeout=10.0)
+    stop, started = asyncio.Event(), asyncio.Event()
+    counts = {"sweeps": 0.0, "busy_s": 0.0}
+    sweeper = asyncio.create_task(_keep_sweeping(url, stop, started, counts))
+    await asyncio.wait_for(started.wait(), 120)  # the sweeper's tab connected and its first sweep runs
+    loaded = await measure(url, changes=changes, warmup=5, pause=0.1, timeout=10.0)
+    stop.set()
+    await sweeper
+    return alone, loaded, counts
+
+
+def lab_latency(changes: int, no_check: bool) -> int:
+    """Slider latency p50/p95 of a lab alone and while another tab sweeps; 0 when p95 <= 100 ms under load."""
+    from bench.common import fmt_pcts, server_under_test
+    from bench.viser_ws import summarize_ms
+
+    args = argparse.Namespace(target="lab", url=None, server_pid=None, server_arg=[], start_timeout=90.0)
+    with server_under_test(args) as sut:
+        alone, loaded, counts = asyncio.run(_latency_with_sweeps(sut.url, changes))
+    s_alone, s_loaded = summarize_ms(alone["lat"]), summarize_ms(loaded["lat"])
+    print(f"slider latency, {changes} λ changes over a real websocket ({os.cpu_count()} cores):")
+    print(f"  alone:              {fmt_pcts(s_alone)}  timeouts {alone['timeouts']}")
+    print(f"  while sweeping:     {fmt_pcts(s_loaded)}  timeouts {loaded['timeouts']}")
+    print(
+        f"  the other tab ran {counts['sweeps']:.0f} sweep(s) of {SWEEP_RUNS} x {SWEEP_DURATION_S:g} s runs"
+        f" back to back for {counts['busy_s']:.1f} s"
+    )
+    ok = s_loaded["p95"] <= LATENCY_P95_TARGET_MS and loaded["timeouts"] == 0
+    print(
+        ("PASS: " if ok else "FAIL: ")
+        + f"p95 under load {s_loaded['p95']:.1f} ms (target <= {LATENCY_P95_TARGET_MS:g} ms)"
+    )
+    return 0 if ok or no_check else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask engine")
     ap.add_argument("--no-check", action="store_true", help="report the figures only; always exit 0")
+    ap.add_argument("--lab-latency", action="store_true", help="the slider latency while a tab sweeps, instead")
+    ap.add_argument("--changes", type=int, default=100, help="--lab-latency: measured λ changes")
     args = ap.parse_args(argv)
+    if args.lab_latency:
+        return lab_latency(max(1, args.changes), args.no_check)
 
     spec = samples(args.runs)
     points = spec.points()
