@@ -59,8 +59,10 @@ def missing_extra(what: str) -> str | None:
     return None
 
 
-def export_run(what: str, result: SimulationResult, run: int | None, scenario: Scenario | None = None) -> ExportFile:
-    """The file of export ``what`` for ``result`` (run number ``run`` of its tab).
+def export_run(
+    what: str, result: SimulationResult, run: int | None, scenario: Scenario | None = None, *, tab: int | None = None
+) -> ExportFile:
+    """The file of export ``what`` for ``result`` (run number ``run`` of tab ``tab``, both in its name).
 
     ``what`` is one of ``csv``, ``json``, ``plots`` (plotted series CSV), ``scenario`` (``scenario``
     or else the run's own), ``html``, ``gif``, ``mp4``, ``png``, ``svg``.
@@ -75,28 +77,28 @@ def export_run(what: str, result: SimulationResult, run: int | None, scenario: S
         raise ValueError(missing)
     sc = result.scenario
     if what == "csv":
-        return ExportFile(run_file_name(sc, run, ".csv"), wio.result_to_csv(result).encode())
+        return ExportFile(run_file_name(sc, run, ".csv", tab), wio.result_to_csv(result).encode())
     if what == "json":
-        return ExportFile(run_file_name(sc, run, ".json"), wio.result_to_json(result).encode())
+        return ExportFile(run_file_name(sc, run, ".json", tab), wio.result_to_json(result).encode())
     if what == "plots":
         from ..panels.plots import plotted_series_csv
 
-        return ExportFile(run_file_name(sc, run, "-plots.csv"), plotted_series_csv(result).encode())
+        return ExportFile(run_file_name(sc, run, "-plots.csv", tab), plotted_series_csv(result).encode())
     if what == "scenario":
         chosen = scenario if scenario is not None else sc
-        return ExportFile(run_file_name(chosen, None, "-scenario.json"), wio.scenario_to_json(chosen).encode())
+        return ExportFile(run_file_name(chosen, None, "-scenario.json", tab), wio.scenario_to_json(chosen).encode())
     if what == "html":
         from .replay import replay_html
 
-        return ExportFile(run_file_name(sc, run, ".html"), replay_html(result).encode())
+        return ExportFile(run_file_name(sc, run, ".html", tab), replay_html(result).encode())
     if what in ("gif", "mp4"):
         from .video import render_video
 
-        return ExportFile(run_file_name(sc, run, f".{what}"), render_video(result, what))
+        return ExportFile(run_file_name(sc, run, f".{what}", tab), render_video(result, what))
     if what in ("png", "svg"):
         from .charts import render_charts
 
-        return ExportFile(run_file_name(sc, run, f"-plots.{what}"), render_charts(result, what))
+        return ExportFile(run_file_name(sc, run, f"-plots.{what}", tab), render_charts(result, what))
     raise ValueError(f"unknown export {what!r}")
 
 
@@ -107,6 +109,8 @@ def deliver(
     scenario: Scenario | None,
     send: Callable[[ExportFile], None],
     failed: Callable[[BaseException], None],
+    *,
+    tab: int | None = None,
 ) -> Future[ExportFile] | None:
     """Make export ``what`` and hand it to ``send``; a failure goes to ``failed``.
 
@@ -123,11 +127,11 @@ def deliver(
     if missing:
         raise ValueError(missing)
     if what not in HEAVY:
-        send(export_run(what, result, run, scenario))
+        send(export_run(what, result, run, scenario, tab=tab))
         return None
     from .queue import export_queue
 
-    future = export_queue().submit(lambda: export_run(what, result, run, scenario))
+    future = export_queue().submit(lambda: export_run(what, result, run, scenario, tab=tab))
 
     def _done(f: Future[ExportFile]) -> None:
         exc = f.exception()

@@ -1,8 +1,10 @@
-"""File names that say what a run is: ``circle-R2-lam2-run3.csv``.
+"""File names that say what a run is: ``circle-R2-lam2-tab3-run1.csv``.
 
 The name carries the trajectory kind with its defining size (a circle's radius, a spline's number
-of waypoints), the controller's λ where it has one, and the tab's run number, so two runs of one
-tab never share a name and a folder of downloads reads as a list of runs.
+of waypoints), the controller's λ where it has one, the tab (the viser client id, unique per server)
+and the tab's run number, so neither two runs of one tab nor two tabs running the same scenario
+share a name, and a folder of downloads reads as a list of runs. The CLI has no tab: its names
+leave the tab out (``circle-R2-lam2.csv``).
 """
 
 from __future__ import annotations
@@ -20,8 +22,8 @@ def _num(value: float) -> str:
     return text.replace("-", "m").replace(".", "p").replace("+", "")
 
 
-def run_stem(scenario: Scenario, run: int | None = None) -> str:
-    """The name of a run without extension, e.g. ``circle-R2-lam2-run3``.
+def run_stem(scenario: Scenario, run: int | None = None, tab: int | None = None) -> str:
+    """The name of a run without extension, e.g. ``circle-R2-lam2-tab3-run1``.
 
     Parameters
     ----------
@@ -29,6 +31,8 @@ def run_stem(scenario: Scenario, run: int | None = None) -> str:
         The run's scenario.
     run : int, optional
         The run's number in its tab; omitted from the name when None.
+    tab : int, optional
+        The tab that made the run (its client id); omitted from the name when None.
     """
     traj = scenario.trajectory
     parts = [str(traj.kind)]
@@ -44,11 +48,13 @@ def run_stem(scenario: Scenario, run: int | None = None) -> str:
         parts.append(f"lam{_num(lam)}")
     elif kind:
         parts.append(kind)
+    if tab is not None:
+        parts.append(f"tab{int(tab)}")
     if run is not None:
         parts.append(f"run{int(run)}")
     return re.sub(r"[^A-Za-z0-9_-]+", "_", "-".join(parts))
 
 
-def run_file_name(scenario: Scenario, run: int | None, suffix: str) -> str:
-    """``run_stem(scenario, run) + suffix`` where ``suffix`` is e.g. ``".csv"`` or ``"-plots.png"``."""
-    return run_stem(scenario, run) + suffix
+def run_file_name(scenario: Scenario, run: int | None, suffix: str, tab: int | None = None) -> str:
+    """``run_stem(scenario, run, tab) + suffix`` where ``suffix`` is e.g. ``".csv"`` or ``"-plots.png"``."""
+    return run_stem(scenario, run, tab) + suffix

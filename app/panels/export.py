@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import viser
 
-from ..exports import missing_extra
+from .. import exports
 from .base import Panel, PanelContext
 
 #: Button label -> what :meth:`app.session.Session.download` exports (:func:`app.exports.export_run`).
@@ -29,7 +29,7 @@ DOWNLOADS = (
 
 def button_label(label: str, what: str) -> tuple[str, str | None]:
     """The button's label and hint: with what to install appended when its extra is missing."""
-    missing = missing_extra(what)
+    missing = exports.missing_extra(what)  # looked up on the module: one check for the GUI, the CLI and tests
     if missing is None:
         return label, None
     return f"{label}: install wmr-lab[media]", missing

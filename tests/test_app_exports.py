@@ -1,0 +1,280 @@
+"""The Export folder through a real Session (tests/app_fakes.FakeClient, the real simulate): every
+button hands over a file that opens or decodes, the heavy ones off the GUI thread on the one
+low-priority export queue, one at a time; a missing extra is a button that says what to install
+and a notification, never a crash; two tabs running the same scenario get different file names."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import os
+import re
+import tempfile
+import threading
+import time
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import cast
+
+import numpy as np
+import pytest
+import viser
+from PIL import Image
+
+import app.exports as exports
+from app.exports.queue import export_queue
+from app.panels.export import DOWNLOADS, ExportPanel
+from app.session import PublishedRun, Session
+from tests.app_fakes import FakeClient
+from tests.helpers import wait_for
+from wmr_core import Scenario
+from wmr_core import io as wio
+
+#: Seconds an export of a short run may take on a busy machine before a test fails.
+EXPORT_DEADLINE_S = 120.0
+
+
+def _session(server, scenario: Scenario) -> tuple[Session, FakeClient]:
+    client = FakeClient(server)
+    session = Session(cast(viser.ClientHandle, client), scenario)  # what a Session uses of a client
+    assert session.wait_idle(30), "the first run did not finish"
+    return session, client
+
+
+@pytest.fixture()
+def tab(viser_server, short_scenario) -> Iterator[tuple[Session, FakeClient]]:
+    """One tab: a real Session on the short default scenario, its first run on screen."""
+    session, client = _session(viser_server, short_scenario)
+    yield session, client
+    session.close()
+
+
+def on_screen(session: Session) -> PublishedRun:
+    """The run on screen (every test waits for the first one)."""
+    assert session.current is not None
+    return session.current
+
+
+def press(session: Session, what: str) -> None:
+    """What a click on the export button ``what`` does: its callbacks, on the calling (GUI) thread."""
+    button = session.panel(ExportPanel).buttons[what]
+    for cb in list(button._impl.update_cb):
+        cb(cast(viser.GuiEvent, None))  # the export callbacks do not read the event
+
+
+def _downloaded(client: FakeClient, n: int, what: str) -> tuple[str, bytes]:
+    wait_for(lambda: len(client.downloads) >= n, EXPORT_DEADLINE_S, f"the {what} download")
+    return client.downloads[n - 1]
+
+
+def _blocked_queue() -> threading.Event:
+    """Hold the export queue with a job that waits for the returned event (set it to release)."""
+    gate = threading.Event()
+    started = threading.Event()
+
+    def hold() -> None:
+        started.set()
+        gate.wait(EXPORT_DEADLINE_S)
+
+    export_queue().submit(hold)
+    wait_for(started.is_set, EXPORT_DEADLINE_S, "the export queue to take the holding job")
+    return gate
+
+
+# -- what each file holds -----------------------------------------------------------------------
+def _check_html(data: bytes, session: Session) -> None:
+    page = data.decode()
+    embed = re.search(r'window\.__VISER_EMBED_DATA__="([A-Za-z0-9+/=]+)"', page)
+    assert embed is not None, "no viser recording embedded in the replay"
+    assert len(base64.b64decode(embed.group(1))) > 1000  # a recorded scene, not an empty one
+    chart = re.search(r'id="wmr-charts-img"[^>]*src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+    assert chart is not None, "no chart image in the replay"
+    assert Image.open(io.BytesIO(base64.b64decode(chart.group(1)))).size[0] > 300
+
+
+def _gif_frames(data: bytes) -> list[np.ndarray]:
+    im = Image.open(io.BytesIO(data))
+    frames = []
+    for k in range(getattr(im, "n_frames", 1)):
+        im.seek(k)
+        frames.append(np.asarray(im.convert("RGB")))
+    return frames
+
+
+def _mp4_frames(data: bytes) -> list[np.ndarray]:
+    import imageio_ffmpeg  # type: ignore[import-untyped]  # no type information shipped
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "run.mp4")
+        with open(path, "wb") as f:
+            f.write(data)
+        reader = imageio_ffmpeg.read_frames(path)
+        width, height = next(reader)["size"]
+        return [np.frombuffer(b, dtype=np.uint8).reshape(height, width, 3) for b in reader]
+
+
+def _check_video(frames: list[np.ndarray]) -> None:
+    assert len(frames) > 1
+    assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).sum() > 0  # the robot moved
+
+
+def _check_file(what: str, name: str, data: bytes, session: Session) -> None:
+    """``data`` opens as the format of export ``what`` and shows the run on screen."""
+    result = on_screen(session).result
+    if what == "html":
+        assert name.endswith(".html")
+        _check_html(data, session)
+    elif what == "gif":
+        assert name.endswith(".gif")
+        _check_video(_gif_frames(data))
+    elif what == "mp4":
+        assert name.endswith(".mp4")
+        _check_video(_mp4_frames(data))
+    elif what == "png":
+        assert name.endswith("-plots.png")
+        im = Image.open(io.BytesIO(data))
+        im.verify()
+        assert im.size[0] > 600 and im.size[1] > 400
+    elif what == "svg":
+        assert name.endswith("-plots.svg")
+        assert ET.fromstring(data).tag.endswith("svg")
+    elif what == "csv":
+        rows = [line for line in data.decode().splitlines() if not line.startswith("#")]
+        assert rows[0].split(",") == list(wio.RESULT_COLUMNS) and len(rows) == len(result.t) + 1
+    elif what == "json":
+        doc = json.loads(data)
+        assert Scenario.model_validate(doc["scenario"]) == result.scenario
+        assert doc["summary"]["status"] == result.status and len(doc["series"]["t"]) == len(result.t)
+    elif what == "plots":
+        assert data.decode().splitlines()[0].startswith("t [s],")
+    elif what == "scenario":
+        assert wio.scenario_from_json(data) == session.form.scenario()
+    else:
+        raise AssertionError(f"no check for export {what!r}")
+
+
+# -- every button ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("what", [what for _label, what, _icon in DOWNLOADS])
+def test_each_export_button_hands_over_a_file_that_decodes(tab, what):
+    session, client = tab
+    if exports.missing_extra(what):
+        pytest.skip(f"needs the media extra for {what}")
+    press(session, what)
+    name, data = _downloaded(client, 1, what)
+    assert name.startswith(exports.run_stem(on_screen(session).scenario)) or what == "scenario"
+    _check_file(what, name, data, session)
+    assert session.notifications == []
+
+
+@pytest.mark.parametrize("what", sorted(exports.HEAVY))
+def test_a_heavy_export_runs_off_the_gui_thread(tab, what, monkeypatch):
+    """The click returns while the export queue is still busy; the file arrives after, made on the
+    export thread, not on the thread that pressed the button."""
+    session, client = tab
+    if exports.missing_extra(what):
+        pytest.skip(f"needs the media extra for {what}")
+    threads: list[str] = []
+    real = exports.export_run
+
+    def recording(*args, **kwargs):
+        threads.append(threading.current_thread().name)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(exports, "export_run", recording)
+    gate = _blocked_queue()
+    try:
+        press(session, what)  # returns at once: the export waits its turn behind the holding job
+        assert client.downloads == [] and threads == []
+    finally:
+        gate.set()
+    name, data = _downloaded(client, 1, what)
+    assert threads == ["wmr-export"]
+    _check_file(what, name, data, session)
+
+
+# -- a missing extra ------------------------------------------------------------------------------
+def test_a_missing_extra_is_a_button_that_says_what_to_install_and_a_notification(
+    viser_server, short_scenario, monkeypatch
+):
+    hint = f"MP4 needs imageio-ffmpeg: {exports.MEDIA_HINT}"
+    monkeypatch.setattr(exports, "missing_extra", lambda what: hint if what == "mp4" else None)
+    session, client = _session(viser_server, short_scenario)
+    try:
+        panel = session.panel(ExportPanel)
+        button = panel.buttons["mp4"]
+        assert "install wmr-lab[media]" in button.label and button.disabled and button.hint == hint
+        assert not panel.buttons["gif"].disabled and "install" not in panel.buttons["gif"].label
+        press(session, "mp4")  # a click that still gets through (an old page) is one notification
+        title, body = session.notifications[-1]
+        assert "wmr-lab[media]" in body and "imageio-ffmpeg" in body
+        assert client.downloads == []
+        press(session, "gif")  # the others still work
+        _check_file("gif", *_downloaded(client, 1, "gif"), session)
+    finally:
+        session.close()
+
+
+# -- the export queue -----------------------------------------------------------------------------
+@dataclass
+class _Span:
+    what: str
+    start: float
+    end: float
+    nice: int
+
+
+def test_the_export_queue_runs_one_export_at_a_time_at_a_lower_priority(tab, monkeypatch):
+    session, client = tab
+    spans: list[_Span] = []
+    real = exports.export_run
+
+    def timed(what, *args, **kwargs):
+        start = time.perf_counter()
+        nice = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())  # Linux: this thread's own
+        try:
+            return real(what, *args, **kwargs)
+        finally:
+            spans.append(_Span(what, start, time.perf_counter(), nice))
+
+    monkeypatch.setattr(exports, "export_run", timed)
+    gate = _blocked_queue()  # both requests are queued before either starts
+    try:
+        press(session, "gif")
+        press(session, "html")
+    finally:
+        gate.set()
+    _downloaded(client, 2, "second export")
+    assert [s.what for s in spans] == ["gif", "html"]  # in the order asked
+    first, second = spans
+    assert second.start >= first.end  # the second starts after the first ends
+    gui_nice = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    assert first.nice > gui_nice and second.nice > gui_nice  # below the GUI's and the simulations' priority
+
+
+# -- file names -----------------------------------------------------------------------------------
+def test_two_tabs_running_the_same_scenario_get_different_file_names(viser_server, short_scenario):
+    # The second tab's fake client sits on a server of its own: a fake client shares its server's
+    # scene, and two tabs in one browser each have their own (the client ids differ either way).
+    other = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    a, client_a = _session(viser_server, short_scenario)
+    b, client_b = _session(other, short_scenario)
+    try:
+        assert on_screen(a).scenario == on_screen(b).scenario and on_screen(a).n == on_screen(b).n
+        for session in (a, b):
+            for what in ("csv", "scenario"):
+                press(session, what)
+        (csv_a, data_a), (scen_a, _) = client_a.downloads
+        (csv_b, data_b), (scen_b, _) = client_b.downloads
+        assert data_a == data_b  # the same run ...
+        assert csv_a != csv_b and scen_a != scen_b  # ... under two names
+        for session, name in ((a, csv_a), (b, csv_b)):  # readable: what the run is, its tab, its number
+            assert (
+                name == f"{exports.run_stem(on_screen(session).scenario)}-tab{session.id}-run{on_screen(session).n}.csv"
+            )
+        assert re.fullmatch(r"circle-R[0-9p]+-lam[0-9p]+-tab\d+-run\d+\.csv", csv_a)
+    finally:
+        a.close()
+        b.close()
+        other.stop()
