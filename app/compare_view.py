@@ -235,16 +235,18 @@ def legend_markdown(paths: tuple[OverlayPath, ...]) -> str:
 
 
 def _cell(value: float | str) -> str:
-    return value if isinstance(value, str) else f"{value:.4g}"
+    """A table cell: numbers to 4 digits, a literal ``|`` (``peak |tau_f|``) escaped for the markdown table."""
+    text = value if isinstance(value, str) else f"{value:.4g}"
+    return text.replace("|", "\\|")
 
 
 def table_markdown(rows: list[dict[str, float | str]]) -> str:
     """The metrics table as markdown: one row per metric, one column per controller (as ``wmr-lab compare``)."""
-    head = "| metric | " + " | ".join(_label(str(r["controller"])) for r in rows) + " |"
+    head = "| metric | " + " | ".join(_cell(_label(str(r["controller"]))) for r in rows) + " |"
     rule = "|---|" + "---:|" * len(rows)
     lines = [head, rule]
     for name, unit in COLUMNS[1:]:
-        title = f"{name} [{unit}]" if unit else name
+        title = _cell(f"{name} [{unit}]" if unit else name)
         lines.append(f"| {title} | " + " | ".join(_cell(r[name]) for r in rows) + " |")
     return "\n".join(lines)
 

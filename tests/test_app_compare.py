@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -31,7 +32,7 @@ from app.worker import SimPool
 from tests.app_fakes import FakeClient
 from tests.helpers import wait_for
 from wmr_core import Scenario
-from wmr_core.compare import COMPARED, compare, table_csv
+from wmr_core.compare import COLUMNS, COMPARED, compare, table_csv
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO = Scenario(duration=8.0)
@@ -84,6 +85,11 @@ def test_compare_draws_four_hued_paths_legend_table_and_csv(viser_server):
         assert len(panel.view.rows) == 4 and all(same_row(a, b) for a, b in zip(panel.view.rows, alone))
         for row in alone:
             assert f"{row['peak |tau_f|']:.4g}" in panel.table.content
+        # a markdown table: every line has one cell per controller plus the metric's name (a literal
+        # '|' in a column name such as 'peak |tau_f|' is escaped, not a cell boundary)
+        lines = panel.table.content.splitlines()
+        assert len(lines) == 1 + len(COLUMNS)  # the header, the rule, a line per metric but 'controller'
+        assert all(len(re.findall(r"(?<!\\)\|", line)) == len(COMPARED) + 2 for line in lines)
         press(panel.csv_button)
         name, data = client.downloads[-1]
         assert name == CSV_NAME and data.decode() == table_csv(alone)
@@ -92,6 +98,7 @@ def test_compare_draws_four_hued_paths_legend_table_and_csv(viser_server):
         for spec in CHARTS:
             handle = panel.charts[spec.key]
             assert handle.visible and len(handle.data) == 1 + len(COMPARED)
+            assert handle.scales["x"]["time"] is False  # seconds, not a date axis
             assert [s["stroke"] for s in handle.series[1:]] == [hex_color(HUES[k]) for k in COMPARED]
         assert view_bytes(panel.view) <= VIEW_BYTES
         # the drive-torque chart keeps each run's peak (the table's figure)

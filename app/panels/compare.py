@@ -95,6 +95,7 @@ class CompareControllersPanel(Panel):
                     series=(uplot.Series(label="t [s]"), uplot.Series(label="-")),
                     title=spec.title,
                     legend=uplot.Legend(show=True),
+                    scales={"x": uplot.Scale(time=False, auto=True)},  # seconds, not a date
                     aspect=1.6,
                     visible=False,
                 )
