@@ -246,3 +246,23 @@ def test_slide_markers_follow_the_sliding_wheels_and_stay_bounded(viser_server):
         assert not session.scene.slips.visible
     finally:
         session.close()
+
+
+# -- exports (issue 11 part 1) ----------------------------------------------------------------------
+def test_exports_carry_the_contact_figures():
+    import json
+
+    from wmr_core import io as wio
+
+    result = simulate(_circle(10.0, duration=1.0))
+    demand = contact_samples(result).demand
+    lines = [line for line in wio.result_to_csv(result).splitlines() if not line.startswith("#")]
+    header, rows = lines[0].split(","), np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    for wheel, column in enumerate(("demand_front", "demand_rear_right", "demand_rear_left")):
+        np.testing.assert_allclose(rows[:, header.index(column)], demand[wheel], rtol=1e-11)
+    assert rows[:, header.index("demand_front")].max() > 1.0  # the front wheel exceeds friction, in the file too
+    doc = json.loads(wio.result_to_json(result))
+    assert doc["summary"]["contact"]["lines"] == result.contact.summary_lines()
+    assert not doc["summary"]["contact"]["feasible"]
+    front = doc["series"]["demand_front"]
+    assert front == [v if np.isfinite(v) else None for v in demand[0].tolist()]

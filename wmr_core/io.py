@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import ValidationError
 
+from .contact import contact_samples
 from .errors import ScenarioError, describe_error
 from .results import SimulationResult
 from .scenario import Scenario
@@ -131,13 +132,17 @@ RESULT_COLUMNS = (
     "lambda_5",
     "kinetic_energy",
     "power",
+    # friction demand |F|/(μN) per wheel (docs/physics.md §10): above 1 it would slide, inf: off the ground
+    "demand_front",
+    "demand_rear_right",
+    "demand_rear_left",
 )
 
 
 #: Each CSV column's unit, in the order of :data:`RESULT_COLUMNS` (the ``# units:`` header line).
 RESULT_UNITS = (
     "s", "m", "m", "rad", "rad", "rad", "rad", "rad", "m/s", "rad/s", "m", "m", "m", "m", "m", "m",
-    "N m", "N m", "N", "N", "N", "N", "N", "J", "W",
+    "N m", "N m", "N", "N", "N", "N", "N", "J", "W", "1", "1", "1",
 )  # fmt: skip
 
 
@@ -204,6 +209,7 @@ def result_table(result: SimulationResult) -> np.ndarray:
             result.multipliers,
             result.kinetic_energy,
             result.power,
+            contact_samples(result).demand.T,  # compiled, about 1 ms for 20 000 samples
         ]
     )
 
