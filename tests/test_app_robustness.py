@@ -15,7 +15,7 @@ import pytest
 
 from app.form import set_value
 from app.panels import InitialErrorPanel, NumbersPanel, RobustnessPanel, VehiclePanel
-from app.panels.numbers import status_line
+from app.panels.numbers import numbers_markdown, status_line
 from app.panels.plots import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
 from app.session import Session
 from app.view import MAX_SLIP_MARKERS, SLIP_RGB, slip_markers, wheel_contact_points
@@ -266,3 +266,19 @@ def test_exports_carry_the_contact_figures():
     assert not doc["summary"]["contact"]["feasible"]
     front = doc["series"]["demand_front"]
     assert front == [v if np.isfinite(v) else None for v in demand[0].tolist()]
+
+
+def test_numbers_say_how_long_a_torque_saturated_and_a_wheel_slid():
+    limited = simulate(Scenario(robustness=Robustness(tau_f_max=0.5), duration=3.0))
+    seconds = limited.summary()["robustness"]["saturated_time"]["tau_f"]
+    assert seconds > 0  # precondition: the limit acts
+    shown = numbers_markdown(limited.summary(), limited.status)
+    assert "| Saturated τ_f |" in shown and "In the plant: tau_f saturated for" in shown
+    sliding = simulate(Scenario(controller=TrackingController(lam=10.0), plant={"kind": "friction"}, duration=2.0))
+    front = sliding.summary()["robustness"]["sliding"]["front"]
+    assert front["slides"]
+    shown = numbers_markdown(sliding.summary(), sliding.status)
+    assert f"| Slides, front wheel | {front['time_sliding'] * 1e3:.0f} ms from t = {front['first']:.2f} s |" in shown
+    assert "Peak lateral slip speed" in shown and "front wheel slides for" in shown
+    plain = simulate(_circle(2.0))
+    assert "Saturated" not in numbers_markdown(plain.summary()) and "Slides," not in numbers_markdown(plain.summary())

@@ -48,6 +48,22 @@ def contact_rows(contact: dict[str, Any]) -> list[tuple[str, str]]:
     return rows + [("Tips at", tips)]
 
 
+def robustness_rows(robustness: dict[str, Any]) -> list[tuple[str, str]]:
+    """The Numbers rows of ``summary()["robustness"]`` (docs/physics.md §11): how long each wheel slid
+    (the friction plant) and each torque was saturated (actuator limits); none when nothing happened."""
+    rows = []
+    for name, wheel in robustness.get("sliding", {}).items():
+        if wheel.get("slides") and name != "left":  # the rear wheels share the axle's slip
+            who = "front wheel" if name == "front" else "rear axle"
+            rows.append((f"Slides, {who}", f"{_ms(wheel.get('time_sliding'))} from t = {float(wheel['first']):.2f} s"))
+    if rows:
+        rows.append(("Peak lateral slip speed", _fmt(robustness.get("peak_slip_speed"), "m/s")))
+    for name, seconds in robustness.get("saturated_time", {}).items():
+        if seconds:
+            rows.append((f"Saturated {'τ_f' if name == 'tau_f' else 'τ_α'}", _ms(seconds)))
+    return rows
+
+
 def numbers_markdown(summary: dict[str, Any], status: str | None = None) -> str:
     """The Numbers table of a run's ``summary()`` and a line saying how it ended."""
     rows = [
@@ -59,6 +75,7 @@ def numbers_markdown(summary: dict[str, Any], status: str | None = None) -> str:
     contact = summary.get("contact")
     if contact:
         rows += contact_rows(contact)
+    rows += robustness_rows(summary.get("robustness") or {})
     md = "| | |\n|---|---|\n" + "\n".join(f"| {a} | {b} |" for a, b in rows)
     return md + "\n\n" + status_line(summary, status)
 
@@ -75,6 +92,7 @@ def status_line(summary: dict[str, Any], status: str | None = None) -> str:
     reason = str(summary.get("reason") or status or "unknown reason")
     contact = summary.get("contact") or {}
     findings = "; ".join(str(line) for line in contact.get("lines", ()))
+    limits = "; ".join(str(line) for line in (summary.get("robustness") or {}).get("lines", ()))
     forbidden = bool(contact) and not contact.get("feasible", True)
     if summary.get("ended_early"):
         head = f"**Ended early:** {reason}"
@@ -84,13 +102,15 @@ def status_line(summary: dict[str, Any], status: str | None = None) -> str:
         head = "**Ran to the end, but the ground cannot carry this motion.**"
     else:
         head = "Run completed."
-    if not findings:
-        return head
     if forbidden:
         kind = "robot would tip" if contact.get("tips_at") is not None else "wheel would slide"
         findings = f"The {kind}: {findings}"
     # one sentence after another ("**...:** reason" gets its full stop; a bold sentence has its own)
-    return f"{head if head.endswith('**') else head.rstrip('.') + '.'} {_sentence(findings)}."
+    text = head
+    for sentence in (findings, f"In the plant: {limits}" if limits else ""):
+        if sentence:
+            text = f"{text if text.endswith('**') else text.rstrip('.') + '.'} {_sentence(sentence)}"
+    return text if text == head else text + "."
 
 
 class NumbersPanel(Panel):
