@@ -69,3 +69,48 @@ def test_a_scenario_file_round_trips_the_robustness(tmp_path):
     path = tmp_path / "s.json"
     path.write_text(scenario.model_dump_json())
     assert Scenario.model_validate_json(path.read_text()) == scenario
+
+
+# ---- the fast paths of the friction plant and the noise (bench/bench_simulate.py budgets) -----------------
+
+
+def test_shifted_sincos_is_sincos_of_the_sum():
+    from wmr_core.kernel import SHIFT_SERIES_BELOW, shifted_sincos
+
+    rng = np.random.default_rng(3)
+    x0 = rng.uniform(-40.0, 40.0, 400)
+    for d in (0.0, 1e-12, -3e-7, 2e-4, -5e-3, SHIFT_SERIES_BELOW, -0.02, 0.7):  # series and the sincos fallback
+        for x in x0:
+            got = shifted_sincos(np.sin(x), np.cos(x), x, d)
+            # the exact sum x + d, not its rounding, is what the series shifts by: compare in long double
+            want = np.sin(np.longdouble(x) + np.longdouble(d)), np.cos(np.longdouble(x) + np.longdouble(d))
+            assert abs(got[0] - float(want[0])) < 4e-16 * (1.0 + abs(x)) and abs(got[1] - float(want[1])) < 4e-16 * (
+                1.0 + abs(x)
+            ), (x, d)
+
+
+def test_noise_is_numpys_standard_normal_stream_scaled():
+    """The seed's contract: the noise is ``default_rng(seed).standard_normal((rows, 6)) * sigma``."""
+    r = Robustness(noise_position=0.01, noise_heading=0.002, noise_speed=0.1, noise_steering_rate=0.3, seed=5)
+    sigma = np.array([0.01, 0.01, 0.002, 0.0, 0.1, 0.3])
+    np.testing.assert_array_equal(r.noise(2001), np.random.default_rng(5).standard_normal((2001, 6)) * sigma)
+    assert Robustness().noise(2001).shape == (1, 6)  # noiseless: no draw
+
+
+@pytest.mark.parametrize("plant", ["rigid", "friction"])
+def test_substeps_converge_with_limits_and_noise(monkeypatch, plant):
+    """Four RK4 steps per control period agree with one (the plant's error is O(h⁴)): each step's first
+    stage is the state's own rates, never those of the step before."""
+    scenario = Scenario(
+        duration=2.0,
+        plant={"kind": plant},
+        controller={"lam": 10.0},  # the friction plant slides
+        robustness={"tau_f_max": 5.0, "noise_heading": 0.003, "noise_steering": 0.003},
+    )
+    one = simulate(scenario)
+    monkeypatch.setattr(Scenario, "substeps", property(lambda self: 4))
+    four = simulate(scenario)
+    if plant == "friction":
+        assert one.sliding[:, 0].any()
+    assert np.abs(four.state[:, :2] - one.state[:, :2]).max() < 1e-6
+    assert np.abs(four.state[:, :2] - one.state[:, :2]).max() > 0.0  # it did step differently

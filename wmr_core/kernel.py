@@ -208,11 +208,35 @@ def friction_rates(cf, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, v, w, tau_f, ta
     return rates, v_lat_f, v_lat_r
 
 
+#: Largest angle increment [rad] whose sine and cosine :func:`shifted_sincos` takes from its series.
+SHIFT_SERIES_BELOW = 1e-2
+
+
 @compiled
-def _friction_stage(cf, s, k, g, tau_f, tau_alpha):
-    """The rates of :func:`friction_rates` at the state ``s + g k`` (one RK4 stage)."""
-    sin_t, cos_t = sincos(s[2] + g * k[2])
-    sin_a, cos_a = sincos(s[3] + g * k[3])
+def shifted_sincos(sin0, cos0, x0, d):
+    """``(sin(x0 + d), cos(x0 + d))`` from the trig of ``x0``, for the small increments of an RK4 stage.
+
+    Why: a friction step needs the trig of θ and α at three stage points a fraction of a step
+    apart, and libm's ``sincos`` is the step's dearest call. For ``|d| <=``
+    :data:`SHIFT_SERIES_BELOW` the sine and cosine of ``d`` come from their Taylor series (the
+    first omitted terms, ``d⁹/9!`` and ``d¹⁰/10!``, are below 1e-22 of the result) and the angle-sum
+    formulas; the result agrees with ``sincos(x0 + d)`` to a few units in the last place. Larger
+    increments call ``sincos``.
+    """
+    if abs(d) > SHIFT_SERIES_BELOW:
+        return sincos(x0 + d)
+    d2 = d * d
+    sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    return sin0 * cd + cos0 * sd, cos0 * cd - sin0 * sd
+
+
+@compiled
+def _friction_stage(cf, s, trig, k, g, tau_f, tau_alpha):
+    """The rates of :func:`friction_rates` at the state ``s + g k`` (one RK4 stage); ``trig`` is
+    ``(sin θ, cos θ, sin α, cos α)`` of ``s``."""
+    sin_t, cos_t = shifted_sincos(trig[0], trig[1], s[2], g * k[2])
+    sin_a, cos_a = shifted_sincos(trig[2], trig[3], s[3], g * k[3])
     return friction_rates(
         cf,
         sin_t,
@@ -229,25 +253,33 @@ def _friction_stage(cf, s, k, g, tau_f, tau_alpha):
 
 
 @compiled
-def _friction_steps(cf, s, tau_f, tau_alpha, h, n_sub, rate_max):
+def _friction_rk4(cf, s, trig, k1, tau_f, tau_alpha, h, rate_max):
+    """One RK4 step of the friction plant from the rates ``k1`` at ``s`` (``trig`` its angles'),
+    in place on the 11-state ``s``."""
+    k2 = _friction_stage(cf, s, trig, k1, 0.5 * h, tau_f, tau_alpha)
+    k3 = _friction_stage(cf, s, trig, k2, 0.5 * h, tau_f, tau_alpha)
+    k4 = _friction_stage(cf, s, trig, k3, h, tau_f, tau_alpha)
+    w = h / 6.0
+    for i in literal_unroll((0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10)):
+        s[i] = _flushed(s[i] + w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+    s[5] = min(max(s[5], -rate_max), rate_max)
+
+
+@compiled
+def _friction_steps(cf, s, trig, k1, tau_f, tau_alpha, h, n_sub, rate_max):
     """``n_sub`` RK4 steps of the friction plant under held torques, in place on the 11-state ``s``.
 
-    Returns the accelerations ``(u_dot, alpha_ddot)`` at the start.
+    ``k1`` is the rates at ``s`` and ``trig`` its angles' ``(sin θ, cos θ, sin α, cos α)`` (the
+    caller has both already, for the slip speeds): the first step reuses them, so a step costs
+    four stages and one pair of ``sincos`` calls.
     """
-    u_dot0 = 0.0
-    alpha_ddot0 = 0.0
-    for j in range(n_sub):
-        k1 = _friction_stage(cf, s, (0.0,) * 11, 0.0, tau_f, tau_alpha)
-        k2 = _friction_stage(cf, s, k1, 0.5 * h, tau_f, tau_alpha)
-        k3 = _friction_stage(cf, s, k2, 0.5 * h, tau_f, tau_alpha)
-        k4 = _friction_stage(cf, s, k3, h, tau_f, tau_alpha)
-        if j == 0:
-            u_dot0, alpha_ddot0 = k1[4], k1[5]
-        w = h / 6.0
-        for i in literal_unroll((0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10)):
-            s[i] = _flushed(s[i] + w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
-        s[5] = min(max(s[5], -rate_max), rate_max)
-    return u_dot0, alpha_ddot0
+    _friction_rk4(cf, s, trig, k1, tau_f, tau_alpha, h, rate_max)
+    for _ in range(n_sub - 1):
+        sin_t, cos_t = sincos(s[2])
+        sin_a, cos_a = sincos(s[3])
+        trig = (sin_t, cos_t, sin_a, cos_a)
+        k1 = friction_rates(cf, sin_t, cos_t, sin_a, cos_a, s[4], s[5], s[9], s[10], tau_f, tau_alpha)[0]
+        _friction_rk4(cf, s, trig, k1, tau_f, tau_alpha, h, rate_max)
 
 
 def plant_off(n: int) -> tuple:
@@ -350,15 +382,18 @@ def run_loop(
         if noisy:
             for i in range(6):
                 m[i] = s[i] + noise[k, i]
-            p_sin_t, p_cos_t = sincos(s[2])
-            p_sin_a, p_cos_a = sincos(s[3])
         else:
             for i in range(6):
                 m[i] = s[i]
         sin_t, cos_t = sincos(m[2])
         sin_a, cos_a = sincos(m[3])
-        if not noisy:
-            p_sin_t, p_cos_t, p_sin_a, p_cos_a = sin_t, cos_t, sin_a, cos_a
+        # The true angles' trig: the measured one where no noise moved them, else shifted back by the
+        # (small) noise, cheaper than two more sincos calls.
+        p_sin_t, p_cos_t, p_sin_a, p_cos_a = sin_t, cos_t, sin_a, cos_a
+        if m[2] != s[2]:
+            p_sin_t, p_cos_t = shifted_sincos(sin_t, cos_t, m[2], s[2] - m[2])
+        if m[3] != s[3]:
+            p_sin_a, p_cos_a = shifted_sincos(sin_a, cos_a, m[3], s[3] - m[3])
         # One dispatch line per controller kind's compiled step (wmr_core.controllers).
         if mode == MODE_TRACKING:
             tau_f, tau_alpha, _ = tracking_law_trig(
@@ -395,7 +430,8 @@ def run_loop(
             out_slip[k, 1] = v_lat_r
             u_dot, alpha_ddot = rates[4], rates[5]
             if k < n:
-                _friction_steps(c_fric, s, tau_f, tau_alpha, h, n_sub, rate_max)
+                trig = (p_sin_t, p_cos_t, p_sin_a, p_cos_a)
+                _friction_steps(c_fric, s, trig, rates, tau_f, tau_alpha, h, n_sub, rate_max)
         elif k == n:  # last sample: its accelerations only
             rates = _plant_rates(c_plant, p_sin_t, p_cos_t, p_sin_a, p_cos_a, s[4], s[5], tau_f, tau_alpha)
             u_dot, alpha_ddot = rates[4], rates[5]

@@ -30,6 +30,7 @@ from .kernel import (
     flush_tiny,
     run_loop,
 )
+from .plants import Robustness
 from .reduced import coordinate_rates
 from .reference import path_frame, reference_pose
 from .results import SimulationResult
@@ -264,6 +265,7 @@ def warm_up() -> float:
     long_run = simulate(Scenario(duration=2.5))
     contact_report(long_run)
     contact_samples(long_run)
+    Robustness(noise_position=1e-3).noise(2)  # the compiled noise draw (docs/physics.md §11)
     # the geometric trackers' modes and the comparison's trace (docs/physics.md §12)
     from .compare import trace
 
