@@ -300,13 +300,18 @@ def kept_indices(result: SimulationResult, spec: PlotSpec) -> np.ndarray:
     return idx
 
 
-def plot_series(result: SimulationResult, spec: PlotSpec, *, decimate: bool = True) -> tuple[np.ndarray, ...]:
+def plot_series(
+    result: SimulationResult, spec: PlotSpec, *, decimate: bool = True, indices: np.ndarray | None = None
+) -> tuple[np.ndarray, ...]:
     """The arrays a chart of ``spec`` draws: ``(t, series_1, ..., series_k)``, non-finite as NaN.
 
-    Decimated as the chart is (``decimate=False``: every sample). Each series is evaluated on
-    ``result.subsample(idx)``, so a derived series is computed on the kept samples only.
+    Decimated as the chart is (``decimate=False``: every sample; ``indices``: its kept samples,
+    already found). Each series is evaluated on ``result.subsample(idx)``, so a derived series is
+    computed on the kept samples only.
     """
-    sub = result.subsample(kept_indices(result, spec)) if decimate else result
+    if decimate and indices is None:
+        indices = kept_indices(result, spec)
+    sub = result.subsample(indices) if decimate and indices is not None else result
     return (np.asarray(sub.t, dtype=np.float64).copy(),) + tuple(_clean(s.source(sub)) for s in spec.series)
 
 
@@ -337,7 +342,14 @@ def plot_data_from_result(result: SimulationResult, plots: tuple[PlotSpec, ...] 
     The multipliers chart holds the contact forces ``FORCE_SIGNS * λ`` (front traction −λ1, front
     lateral λ2, rear rolling −λ3, −λ4, rear lateral −λ5), each labelled with its sign.
     """
-    series = {spec.key: plot_series(result, spec) for spec in (PLOTS if plots is None else plots)}
+    # Plots decimated alike (the forces and the friction demand follow the same drivers) share one search.
+    kept: dict[tuple[object, ...], np.ndarray] = {}
+    series = {}
+    for spec in PLOTS if plots is None else plots:
+        key = (spec.drivers, spec.budget, spec.uniform) if spec.drivers else (spec.key,)
+        if key not in kept:
+            kept[key] = kept_indices(result, spec)
+        series[spec.key] = plot_series(result, spec, indices=kept[key])
     t = np.asarray(result.t)
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0))
