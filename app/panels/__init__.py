@@ -20,6 +20,7 @@ from .initial import InitialErrorPanel
 from .numbers import NumbersPanel
 from .playback import PlaybackPanel
 from .plots import PlotsPanel
+from .robustness import RobustnessPanel
 from .sweep import SweepPanel
 from .teaching import TeachingPanel
 from .trajectory import TrajectoryPanel
@@ -32,6 +33,7 @@ PANELS: tuple[type[Panel], ...] = (
     ControllerPanel,
     InitialErrorPanel,
     VehiclePanel,
+    RobustnessPanel,
     PlaybackPanel,
     PlotsPanel,
     SweepPanel,
@@ -52,6 +54,7 @@ __all__ = [
     "NumbersPanel",
     "PlaybackPanel",
     "PlotsPanel",
+    "RobustnessPanel",
     "SweepPanel",
     "TeachingPanel",
     "TrajectoryPanel",
