@@ -6,6 +6,7 @@ and a notification, never a crash; two tabs running the same scenario get differ
 from __future__ import annotations
 
 import base64
+import contextlib
 import io
 import json
 import os
@@ -15,7 +16,7 @@ import threading
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
-from dataclasses import dataclass
+from pathlib import Path
 from typing import cast
 
 import numpy as np
@@ -69,18 +70,26 @@ def _downloaded(client: FakeClient, n: int, what: str) -> tuple[str, bytes]:
     return client.downloads[n - 1]
 
 
-def _blocked_queue() -> threading.Event:
-    """Hold the export queue with a job that waits for the returned event (set it to release)."""
-    gate = threading.Event()
-    started = threading.Event()
+def hold_until(started: str, release: str, timeout: float) -> None:
+    """A job for the export worker: say it started (the file ``started``), then wait until the file
+    ``release`` exists (files, because the worker is another process) or ``timeout`` s pass."""
+    Path(started).touch()
+    deadline = time.monotonic() + timeout
+    while not os.path.exists(release) and time.monotonic() < deadline:
+        time.sleep(0.01)  # polled until the test releases it, within a deadline
 
-    def hold() -> None:
-        started.set()
-        gate.wait(EXPORT_DEADLINE_S)
 
-    export_queue().submit(hold)
-    wait_for(started.is_set, EXPORT_DEADLINE_S, "the export queue to take the holding job")
-    return gate
+@contextlib.contextmanager
+def blocked_queue(tmp_path: Path) -> Iterator[None]:
+    """The export queue busy with a holding job for the body of the ``with``; released after it."""
+    started, release = tmp_path / "hold-started", tmp_path / "hold-release"
+    future = export_queue().submit(hold_until, str(started), str(release), EXPORT_DEADLINE_S)
+    try:
+        wait_for(started.exists, EXPORT_DEADLINE_S, "the export worker to take the holding job")
+        yield
+    finally:
+        release.touch()
+    future.result(EXPORT_DEADLINE_S)
 
 
 # -- what each file holds -----------------------------------------------------------------------
@@ -169,28 +178,17 @@ def test_each_export_button_hands_over_a_file_that_decodes(tab, what):
 
 
 @pytest.mark.parametrize("what", sorted(exports.HEAVY))
-def test_a_heavy_export_runs_off_the_gui_thread(tab, what, monkeypatch):
-    """The click returns while the export queue is still busy; the file arrives after, made on the
-    export thread, not on the thread that pressed the button."""
+def test_a_heavy_export_runs_off_the_gui_thread(tab, what, tmp_path):
+    """The click returns while the export queue is still busy; the file arrives after, made by the
+    export worker (a process of its own), not by the thread that pressed the button."""
     session, client = tab
     if exports.missing_extra(what):
         pytest.skip(f"needs the media extra for {what}")
-    threads: list[str] = []
-    real = exports.export_run
-
-    def recording(*args, **kwargs):
-        threads.append(threading.current_thread().name)
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(exports, "export_run", recording)
-    gate = _blocked_queue()
-    try:
+    with blocked_queue(tmp_path):
         press(session, what)  # returns at once: the export waits its turn behind the holding job
-        assert client.downloads == [] and threads == []
-    finally:
-        gate.set()
+        assert client.downloads == []
     name, data = _downloaded(client, 1, what)
-    assert threads == ["wmr-export"]
+    assert export_queue().spans[-1].pid != os.getpid()
     _check_file(what, name, data, session)
 
 
@@ -217,40 +215,37 @@ def test_a_missing_extra_is_a_button_that_says_what_to_install_and_a_notificatio
 
 
 # -- the export queue -----------------------------------------------------------------------------
-@dataclass
-class _Span:
-    what: str
-    start: float
-    end: float
-    nice: int
-
-
-def test_the_export_queue_runs_one_export_at_a_time_at_a_lower_priority(tab, monkeypatch):
+def test_the_export_queue_runs_one_export_at_a_time_at_a_lower_priority(tab, tmp_path):
     session, client = tab
-    spans: list[_Span] = []
-    real = exports.export_run
-
-    def timed(what, *args, **kwargs):
-        start = time.perf_counter()
-        nice = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())  # Linux: this thread's own
-        try:
-            return real(what, *args, **kwargs)
-        finally:
-            spans.append(_Span(what, start, time.perf_counter(), nice))
-
-    monkeypatch.setattr(exports, "export_run", timed)
-    gate = _blocked_queue()  # both requests are queued before either starts
-    try:
+    queue = export_queue()
+    with blocked_queue(tmp_path):  # both requests are queued before either starts
         press(session, "gif")
         press(session, "html")
-    finally:
-        gate.set()
-    _downloaded(client, 2, "second export")
-    assert [s.what for s in spans] == ["gif", "html"]  # in the order asked
-    first, second = spans
+        assert queue.pending == 2  # the holding job runs, the two exports wait
+    names = [name for name, _ in (_downloaded(client, 1, "gif"), _downloaded(client, 2, "html"))]
+    assert names[0].endswith(".gif") and names[1].endswith(".html")  # in the order asked
+    first, second = list(queue.spans)[-2:]
     assert second.start >= first.end  # the second starts after the first ends
     gui_nice = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    assert first.nice is not None and second.nice is not None
     assert first.nice > gui_nice and second.nice > gui_nice  # below the GUI's and the simulations' priority
+    assert first.pid == second.pid != os.getpid()  # one worker, outside the server's process
+
+
+def test_the_export_worker_comes_back_after_it_died():
+    """A worker that dies fails the job it ran (the session notifies "Export failed"); the next
+    job gets a new worker."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from app.exports.queue import ExportQueue
+
+    queue = ExportQueue()
+    try:
+        with pytest.raises(BrokenProcessPool):
+            queue.submit(os._exit, 3).result(EXPORT_DEADLINE_S)
+        assert queue.submit(os.getpid).result(EXPORT_DEADLINE_S) != os.getpid()
+    finally:
+        queue.stop()
 
 
 # -- file names -----------------------------------------------------------------------------------

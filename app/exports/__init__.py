@@ -115,8 +115,9 @@ def deliver(
     """Make export ``what`` and hand it to ``send``; a failure goes to ``failed``.
 
     CSV, JSON and the scenario are made at once (milliseconds). The heavy ones (:data:`HEAVY`)
-    go to the server's export queue (:func:`app.exports.queue.export_queue`): one at a time, at
-    a low priority, off the GUI thread and the simulation pool; their future is returned.
+    go to the server's export queue (:func:`app.exports.queue.export_queue`): one at a time, in a
+    low-priority worker process, off the GUI thread, the simulation pool and the server's GIL;
+    their future is returned.
 
     Raises
     ------
@@ -131,7 +132,7 @@ def deliver(
         return None
     from .queue import export_queue
 
-    future = export_queue().submit(lambda: export_run(what, result, run, scenario, tab=tab))
+    future = export_queue().submit(export_run, what, result, run, scenario, tab=tab)  # pickled to its process
 
     def _done(f: Future[ExportFile]) -> None:
         exc = f.exception()

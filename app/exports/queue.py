@@ -1,33 +1,58 @@
-"""The server's export queue: one thread for every tab, at a low priority, outside the simulation pool.
+"""The server's export queue: one worker process for every tab, at a low priority, outside the simulation pool.
 
-Exports (an HTML replay, a video, chart images) take hundreds of milliseconds of CPU each. They run
-one at a time on this thread, never on a GUI callback and never in the simulation pool, and the
-thread lowers its own priority (``os.nice`` on Linux lowers the calling thread only), so that
-sliders and runs of every tab stay responsive while exports run back to back.
+Exports (an HTML replay, a video, chart images) take hundreds of milliseconds to seconds of CPU,
+most of it Python code (Pillow drawing, matplotlib, viser's serializer) that holds the GIL. On a
+thread of the server's process such an export takes the GIL from the threads that answer sliders
+every switch interval (5 ms), and a lowered thread priority cannot help with that: measured beside
+exports back to back, the slider latency p95 went from 35 ms to 120-190 ms (bench/bench_export.py).
+So exports run one at a time in one worker process of their own (``spawn``: nothing of the server's
+threads is copied), which lowers its own priority (``os.nice``); the server's threads keep the GIL
+and the cores' first call. The job and its arguments are pickled: submit a module-level function
+(:func:`app.exports.export_run`) and picklable arguments (a SimulationResult, a Scenario).
+
+``ExportQueue(processes=False)`` runs the jobs on one low-priority thread instead (Linux lowers
+that thread only), for a job that cannot be pickled.
 """
 
 from __future__ import annotations
 
+import collections
 import logging
+import multiprocessing
 import os
-import queue
 import threading
+import time
 from collections.abc import Callable
-from concurrent.futures import Future
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
-__all__ = ["EXPORT_NICE", "ExportQueue", "export_queue"]
+__all__ = ["EXPORT_NICE", "ExportQueue", "JobSpan", "export_queue"]
 
 log = logging.getLogger(__name__)
 
 T = TypeVar("T")
 
-#: How much the export thread lowers its priority (0..19; 19 is the lowest).
+#: How much the export worker lowers its priority (0..19; 19 is the lowest).
 EXPORT_NICE = 10
+#: How many finished jobs' spans the queue keeps (for the benchmark and the tests).
+SPAN_HISTORY = 100
+
+
+@dataclass(frozen=True)
+class JobSpan:
+    """When one job ran and where: ``time.monotonic()`` at its start and end (system-wide on Linux,
+    so comparable between the server and the worker process), the worker's pid and niceness."""
+
+    start: float
+    end: float
+    pid: int
+    nice: int | None
 
 
 def _lower_priority(increment: int) -> None:
-    """Lower this thread's priority (Linux: per thread); a no-op where the OS has no ``nice``."""
+    """Lower this worker's priority (a process's, or on Linux a thread's); a no-op without ``nice``."""
     nice = getattr(os, "nice", None)
     if nice is None or increment <= 0:
         return
@@ -37,63 +62,108 @@ def _lower_priority(increment: int) -> None:
         log.debug("os.nice(%d) failed; exports run at normal priority", increment)
 
 
+def _niceness() -> int | None:
+    """This thread's niceness (Linux: per thread), None where the OS cannot tell."""
+    getpriority = getattr(os, "getpriority", None)
+    if getpriority is None:
+        return None
+    try:
+        return int(getpriority(os.PRIO_PROCESS, threading.get_native_id()))
+    except OSError:
+        return None
+
+
+def _call(fn: Callable[..., T], args: tuple[Any, ...], kwargs: dict[str, Any]) -> tuple[T, JobSpan]:
+    """Run one job in the worker and say when it ran."""
+    start = time.monotonic()
+    value = fn(*args, **kwargs)
+    return value, JobSpan(start, time.monotonic(), os.getpid(), _niceness())
+
+
 class ExportQueue:
-    """One worker thread running submitted jobs in order, at a lower priority.
+    """Submitted jobs run one at a time, in order, in one low-priority worker.
 
     Parameters
     ----------
     nice : int
-        Priority decrease of the worker thread (:data:`EXPORT_NICE`).
+        Priority decrease of the worker (:data:`EXPORT_NICE`).
+    processes : bool
+        True: the worker is a process of its own (the jobs and their arguments must pickle);
+        False: a thread of this process.
     """
 
-    def __init__(self, nice: int = EXPORT_NICE) -> None:
+    def __init__(self, nice: int = EXPORT_NICE, *, processes: bool = True) -> None:
         self._nice = nice
-        self._jobs: queue.Queue[tuple[Callable[[], Any], Future[Any]] | None] = queue.Queue()
+        self._processes = processes
         self._lock = threading.Lock()
-        self._thread: threading.Thread | None = None
+        self._executor: Executor | None = None
+        self._unfinished = 0
         self.done = 0  # jobs finished (with a result or an error)
+        self.spans: collections.deque[JobSpan] = collections.deque(maxlen=SPAN_HISTORY)
 
-    def submit(self, fn: Callable[[], T]) -> Future[T]:
-        """Queue ``fn``; its future holds the result or the exception. Starts the thread on first use."""
+    def _start(self) -> Executor:
+        if self._processes:
+            return ProcessPoolExecutor(
+                max_workers=1,
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_lower_priority,
+                initargs=(self._nice,),
+            )
+        return ThreadPoolExecutor(
+            max_workers=1, thread_name_prefix="wmr-export", initializer=_lower_priority, initargs=(self._nice,)
+        )
+
+    def submit(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
+        """Queue ``fn(*args, **kwargs)``; its future holds the result or the exception. The worker
+        starts on first use, and again after it died (the job it was running fails)."""
         future: Future[T] = Future()
         with self._lock:
-            if self._thread is None or not self._thread.is_alive():
-                self._thread = threading.Thread(target=self._run, name="wmr-export", daemon=True)
-                self._thread.start()
-            self._jobs.put((fn, future))
+            if self._executor is None:
+                self._executor = self._start()
+            try:
+                inner = self._executor.submit(_call, fn, args, kwargs)
+            except BrokenProcessPool:  # the worker died since the last job: start another one
+                self._executor = self._start()
+                inner = self._executor.submit(_call, fn, args, kwargs)
+            self._unfinished += 1
+        inner.add_done_callback(lambda f: self._finish(f, future))
         return future
+
+    def _finish(self, inner: Future[tuple[T, JobSpan]], future: Future[T]) -> None:
+        exc = None if inner.cancelled() else inner.exception()
+        with self._lock:
+            self._unfinished -= 1
+            self.done += 1
+            if isinstance(exc, BrokenProcessPool):
+                self._executor = None  # the next job starts a new worker
+        if inner.cancelled():  # the queue stopped before the job ran
+            future.cancel()
+            return
+        if not future.set_running_or_notify_cancel():
+            return
+        if exc is not None:
+            future.set_exception(exc)
+            return
+        value, span = inner.result()
+        self.spans.append(span)
+        future.set_result(value)
 
     @property
     def pending(self) -> int:
         """Jobs waiting (not counting the one running)."""
-        return self._jobs.qsize()
-
-    def _run(self) -> None:
-        _lower_priority(self._nice)
-        while True:
-            item = self._jobs.get()
-            if item is None:
-                return
-            fn, future = item
-            if not future.set_running_or_notify_cancel():
-                continue
-            try:
-                future.set_result(fn())
-            except BaseException as exc:  # noqa: BLE001 - handed to the caller through the future
-                future.set_exception(exc)
-            finally:
-                self.done += 1
+        with self._lock:
+            return max(self._unfinished - 1, 0)
 
     def stop(self, timeout: float = 5.0) -> None:
-        """Let the queued jobs finish, then end the thread."""
+        """Let the queued jobs finish (waiting up to ``timeout`` s), then end the worker."""
         with self._lock:
-            thread = self._thread
-            if thread is None:
-                return
-            self._jobs.put(None)
-        thread.join(timeout)
-        with self._lock:
-            self._thread = None
+            executor, self._executor = self._executor, None
+        if executor is None:
+            return
+        deadline = time.monotonic() + timeout
+        while self._unfinished and time.monotonic() < deadline:
+            time.sleep(0.01)  # polled until a deadline: shutdown(wait=True) has no timeout
+        executor.shutdown(wait=False, cancel_futures=True)
 
 
 _SHARED: ExportQueue | None = None
