@@ -17,11 +17,19 @@ it reached the subnormal floats after ~350 s, where every operation is a slow CP
 limits allow (600 s of tracking at 1.67 kHz, the open-loop route on a 600 s spline), the
 figures the README quotes.
 
+Robustness (docs/physics.md §11): the friction plant against the rigid one, and everything on (the
+friction plant, all three actuator limits, noise on every measured entry) against the default run,
+both at most 2x. These two ratios are of interleaved medians of the calling thread's CPU time
+(``time.thread_time``): a run is single-threaded, and CPU time leaves out the time other processes
+of a loaded machine take the core away, which the wall clock adds to one run and not the next.
+
 Targets: at most 6.7 ms for the default run (within 2x of a C implementation of the same loop,
 about 3.3 ms on this kind of machine), at least 3000x real time; a 600 s line at most 1.6x thirty
-20 s lines (best of ``--long-repeats``, which a loaded machine disturbs least).
+20 s lines (best of ``--long-repeats``, which a loaded machine disturbs least); the friction plant
+and everything on at most 2x.
 
-Usage: ``python bench/bench_simulate.py [--repeats N] [--long-repeats N] [--no-check]``
+Usage: ``python bench/bench_simulate.py [--repeats N] [--long-repeats N] [--no-check]`` (``--no-check`` only
+reports; otherwise the exit status is 1 when a target is missed)
 """
 
 from __future__ import annotations
@@ -63,6 +71,45 @@ def long_against_short(repeats: int) -> tuple[float, float]:
         thirty += _time(lambda: [simulate(short) for _ in range(30)], 1)
         single += _time(lambda: simulate(long), 1)
     return min(thirty), min(single)
+
+
+#: The friction plant may cost at most this many times the rigid plant; everything on, the default run.
+ROBUSTNESS_RATIO_TARGET = 2.0
+
+#: Everything of docs/physics.md §11 on: the friction plant, the three actuator limits (they bind on
+#: the default circle's start) and noise on every measured entry.
+EVERYTHING_ON = {
+    "plant": {"kind": "friction"},
+    "robustness": {
+        "tau_f_max": 5.0,
+        "tau_alpha_max": 1.0,
+        "steering_rate_max": 2.0,
+        "noise_position": 0.002,
+        "noise_heading": 0.002,
+        "noise_steering": 0.002,
+        "noise_speed": 0.005,
+        "noise_steering_rate": 0.01,
+        "seed": 1,
+    },
+}
+
+
+def robustness_runs(repeats: int) -> dict[str, float]:
+    """Median CPU time [s] of ``simulate`` for the default run, the friction plant and everything on (interleaved)."""
+    runs = {
+        "default (rigid)": Scenario(),
+        "friction plant": Scenario(plant={"kind": "friction"}),
+        "everything on": Scenario(**EVERYTHING_ON),
+    }
+    times: dict[str, list[float]] = {name: [] for name in runs}
+    for scenario in runs.values():
+        simulate(scenario)  # the noise draw's first call
+    for _ in range(repeats):
+        for name, scenario in runs.items():
+            start = time.thread_time()
+            simulate(scenario)
+            times[name].append(time.thread_time() - start)
+    return {name: statistics.median(values) for name, values in times.items()}
 
 
 def worst_cases() -> list[tuple[str, Scenario]]:
@@ -160,12 +207,25 @@ def main() -> int:
     print(f"  thirty 20 s lines {thirty:7.3f} s   one 600 s line {single:7.3f} s   ratio {ratio:5.2f}")
     print(f"  target: ratio <= {LONG_RATIO_TARGET} -> {'met' if ratio <= LONG_RATIO_TARGET else 'MISSED'}")
 
+    robust = robustness_runs(max(20, args.repeats // 4))
+    base = robust["default (rigid)"]
+    friction_ratio = robust["friction plant"] / base
+    everything_ratio = robust["everything on"] / base
+    print("robustness (docs/physics.md §11): median CPU time of simulate, interleaved")
+    for name, value in robust.items():
+        print(f"  {name:16s} {value * 1e3:7.3f} ms   ratio {value / base:5.2f}")
+    robust_ok = max(friction_ratio, everything_ratio) <= ROBUSTNESS_RATIO_TARGET
+    print(
+        f"  target: friction plant and everything on <= {ROBUSTNESS_RATIO_TARGET}x the default run -> "
+        f"{'met' if robust_ok else 'MISSED'}"
+    )
+
     print("worst cases (the README's limits; one run each)")
     for label, worst in worst_cases():
         start = time.perf_counter()
         r = simulate(worst)
         print(f"  {label:44s} {time.perf_counter() - start:7.3f} s   {r.t.size} samples, {r.status}")
-    ok = med <= TARGET_MS and ratio <= LONG_RATIO_TARGET
+    ok = med <= TARGET_MS and ratio <= LONG_RATIO_TARGET and robust_ok
     return 0 if (args.no_check or ok) else 1
 
 
