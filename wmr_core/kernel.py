@@ -11,7 +11,10 @@ it for equal rear wheels, and the §9 general terms cover unequal ones.
 Cost: a step is bound by trigonometry, divisions and memory traffic. Constant quotients are
 precomputed in the constants vector, sin and cos of an angle come from one libm ``sincos`` call,
 the controller shares the step's sines and cosines with the first RK4 stage, and the RK4 stages
-are scalars and tuples (kept in registers), not scratch arrays.
+are scalars and tuples (kept in registers), not scratch arrays. The friction plant's step
+(docs/physics.md §11) reuses the rates and trig its slip speeds needed and takes its stage points'
+trig from :func:`shifted_sincos`; with angle noise, the true angles' trig is shifted back from the
+measured ones the same way. Without limits, noise and the friction plant the loop costs what it did.
 
 Set ``NUMBA_DISABLE_JIT=1`` to run the same source as plain Python (debugging, coverage).
 """
@@ -45,6 +48,8 @@ __all__ = [
     "N_STATE_FRICTION",
     "friction_rates",
     "plant_off",
+    "shifted_sincos",
+    "SHIFT_SERIES_BELOW",
 ]
 
 STATE_FIELDS = ("x", "y", "theta", "alpha", "u", "alpha_dot", "phi_f", "phi_r", "phi_l")
