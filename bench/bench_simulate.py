@@ -179,7 +179,7 @@ def main() -> int:
 
     def derived():
         r = simulate(scenario)
-        r.multipliers, r.kinetic_energy, r.power, r.ideal_error_norm, r.ref_theta  # noqa: B018
+        r.multipliers, r.kinetic_energy, r.power, r.ideal_error_norm, r.ref_theta  # noqa: B018 - the accesses compute and cache the derived series
 
     full = _time(derived, max(20, args.repeats // 10))
 
