@@ -11,6 +11,8 @@ import io
 import json
 import os
 import re
+import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -246,6 +248,26 @@ def test_the_export_worker_comes_back_after_it_died():
         assert queue.submit(os.getpid).result(EXPORT_DEADLINE_S) != os.getpid()
     finally:
         queue.stop()
+
+
+def test_a_worker_process_that_cannot_start_leaves_exports_on_a_thread():
+    """``spawn`` re-imports the main module; a server run from a script on stdin has none, so the
+    worker cannot start: the queue says so once and runs the exports on its thread instead."""
+    script = (
+        "import os\n"
+        "from app.exports import export_run\n"
+        "from app.exports.queue import ExportQueue\n"
+        "from wmr_core import Scenario, simulate\n"
+        "q = ExportQueue()\n"
+        "f = q.submit(export_run, 'gif', simulate(Scenario(duration=0.5)), 1)\n"
+        "print(f.result(120).name, q.processes, q.spans[-1].pid == os.getpid())\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-"], input=script, capture_output=True, text=True, timeout=EXPORT_DEADLINE_S
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["circle-R2-lam2-run1.gif", "False", "True"]
+    assert "exports run on a thread" in proc.stderr
 
 
 # -- file names -----------------------------------------------------------------------------------

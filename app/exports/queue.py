@@ -11,7 +11,9 @@ and the cores' first call. The job and its arguments are pickled: submit a modul
 (:func:`app.exports.export_run`) and picklable arguments (a SimulationResult, a Scenario).
 
 ``ExportQueue(processes=False)`` runs the jobs on one low-priority thread instead (Linux lowers
-that thread only), for a job that cannot be pickled.
+that thread only), for a job that cannot be pickled. The queue falls back to that thread by itself
+when its worker process cannot start (``spawn`` re-imports the main module: a server started
+from a script on stdin has none), so exports still work, only not beside the GIL.
 """
 
 from __future__ import annotations
@@ -73,6 +75,11 @@ def _niceness() -> int | None:
         return None
 
 
+def _ready() -> int:
+    """The first job of every worker process: it started and can run jobs."""
+    return os.getpid()
+
+
 def _call(fn: Callable[..., T], args: tuple[Any, ...], kwargs: dict[str, Any]) -> tuple[T, JobSpan]:
     """Run one job in the worker and say when it ran."""
     start = time.monotonic()
@@ -100,23 +107,41 @@ class ExportQueue:
         self._unfinished = 0
         self.done = 0  # jobs finished (with a result or an error)
         self.spans: collections.deque[JobSpan] = collections.deque(maxlen=SPAN_HISTORY)
+        self._never_started: set[int] = set()  # id() of worker processes whose first job failed
+
+    @property
+    def processes(self) -> bool:
+        """True while the jobs run in a worker process (False after a fallback to a thread)."""
+        return self._processes
 
     def _start(self) -> Executor:
-        if self._processes:
-            return ProcessPoolExecutor(
-                max_workers=1,
-                mp_context=multiprocessing.get_context("spawn"),
-                initializer=_lower_priority,
-                initargs=(self._nice,),
+        """A new worker (call with the lock held); a process's first job is :func:`_ready`."""
+        if not self._processes:
+            return ThreadPoolExecutor(
+                max_workers=1, thread_name_prefix="wmr-export", initializer=_lower_priority, initargs=(self._nice,)
             )
-        return ThreadPoolExecutor(
-            max_workers=1, thread_name_prefix="wmr-export", initializer=_lower_priority, initargs=(self._nice,)
+        executor = ProcessPoolExecutor(
+            max_workers=1,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_lower_priority,
+            initargs=(self._nice,),
         )
+        executor.submit(_ready).add_done_callback(lambda f: self._probed(f, executor))
+        return executor
 
-    def submit(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
-        """Queue ``fn(*args, **kwargs)``; its future holds the result or the exception. The worker
-        starts on first use, and again after it died (the job it was running fails)."""
-        future: Future[T] = Future()
+    def _probed(self, probe: Future[int], executor: Executor) -> None:
+        """A worker process that could not run its first job never will: use a thread from now on."""
+        if probe.cancelled() or probe.exception() is None:
+            return
+        log.warning("the export worker process did not start (%s); exports run on a thread", probe.exception())
+        with self._lock:
+            self._processes = False
+            if self._executor is executor:
+                self._executor = None
+            self._never_started.add(id(executor))
+
+    def _submit(self, job: tuple[Callable[..., Any], tuple[Any, ...], dict[str, Any]], future: Future[Any]) -> None:
+        fn, args, kwargs = job
         with self._lock:
             if self._executor is None:
                 self._executor = self._start()
@@ -125,16 +150,33 @@ class ExportQueue:
             except BrokenProcessPool:  # the worker died since the last job: start another one
                 self._executor = self._start()
                 inner = self._executor.submit(_call, fn, args, kwargs)
+            executor = self._executor
+        inner.add_done_callback(lambda f: self._finish(f, future, job, executor))
+
+    def submit(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> Future[T]:
+        """Queue ``fn(*args, **kwargs)``; its future holds the result or the exception. The worker
+        starts on first use, and again after it died (the job it was running fails)."""
+        future: Future[T] = Future()
+        with self._lock:
             self._unfinished += 1
-        inner.add_done_callback(lambda f: self._finish(f, future))
+        self._submit((fn, args, kwargs), future)
         return future
 
-    def _finish(self, inner: Future[tuple[T, JobSpan]], future: Future[T]) -> None:
+    def _finish(
+        self,
+        inner: Future[tuple[T, JobSpan]],
+        future: Future[T],
+        job: tuple[Callable[..., Any], tuple[Any, ...], dict[str, Any]],
+        executor: Executor,
+    ) -> None:
         exc = None if inner.cancelled() else inner.exception()
+        if isinstance(exc, BrokenProcessPool) and id(executor) in self._never_started:
+            self._submit(job, future)  # it never ran: the worker died before its first job
+            return
         with self._lock:
             self._unfinished -= 1
             self.done += 1
-            if isinstance(exc, BrokenProcessPool):
+            if isinstance(exc, BrokenProcessPool) and self._executor is executor:
                 self._executor = None  # the next job starts a new worker
         if inner.cancelled():  # the queue stopped before the job ran
             future.cancel()
