@@ -26,6 +26,7 @@ import pytest
 import viser
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from viser._gui_handles import GuiProgressBarHandle
 
 from app.session import Session, run_marker
 from bench.viser_ws import ViserClient, parse_run_marker
@@ -71,7 +72,9 @@ def lab(viser_server):
 
     def current() -> dict:
         """The controls by label now (a controller kind's controls are rebuilt when it changes)."""
-        return {h.label: h for h in viser_server.gui._gui_input_handle_from_uuid.values()}
+        # A progress bar is kept with the inputs but has no label and takes no user input.
+        handles = viser_server.gui._gui_input_handle_from_uuid.values()
+        return {h.label: h for h in handles if not isinstance(h, GuiProgressBarHandle)}
 
     yield SimpleNamespace(
         server=viser_server, client=client, session=session, handles=current(), current=current, scenario=Scenario()

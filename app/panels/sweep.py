@@ -156,7 +156,10 @@ class SweepPanel(Panel):
     @property
     def chosen(self) -> SweepParameter:
         path = str(self.parameter.value).split(":", 1)[0]
-        return self.parameters[path]
+        try:
+            return self.parameters[path]
+        except KeyError:  # a value the dropdown never offered (a hand-made message): one clear line
+            raise ScenarioError("Sweep parameter", f"choose one of {', '.join(self.parameters)}") from None
 
     def _parameter_chosen(self) -> None:
         p = self.chosen

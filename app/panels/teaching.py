@@ -13,6 +13,7 @@ import numpy as np
 import viser
 
 from wmr_core import SimulationResult
+from wmr_core.errors import ScenarioError
 from wmr_core.presets import PRESETS, Preset, paper_example
 
 from ..static_files import read_static_text
@@ -74,7 +75,10 @@ class TeachingPanel(Panel):
     @property
     def selected(self) -> str:
         """The name of the preset chosen in the dropdown."""
-        return self._names[str(self.preset.value)]
+        try:
+            return self._names[str(self.preset.value)]
+        except KeyError:  # a value the dropdown never offered (a hand-made message): one clear line
+            raise ScenarioError("Preset", f"choose one of {', '.join(self._names)}") from None
 
     def show(self, view: RunView) -> None:
         if view.comparison is not None:
