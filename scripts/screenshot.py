@@ -76,7 +76,7 @@ def main() -> int:
             for button in page.locator("button.mantine-Notification-closeButton").all():
                 try:
                     button.click(timeout=2000)
-                except Exception:  # noqa: BLE001
+                except Exception:  # noqa: BLE001 - a toast that closed by itself: nothing to click
                     pass
             deadline = time.monotonic() + 20
             while time.monotonic() < deadline:

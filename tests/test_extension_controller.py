@@ -75,7 +75,7 @@ def test_an_unknown_controller_kind_is_an_error_in_the_schema_and_the_registry()
     with pytest.raises(ValidationError) as err:
         Scenario(controller={"kind": "pid"})
     assert "'pid'" in str(err.value) and "tracking" in str(err.value)
-    assert set(_schema_kinds()) == {"tracking", "open_loop"}
+    assert set(_schema_kinds()) == set(CONTROLLERS.kinds())
     with pytest.raises(ScenarioError) as reg:
         CONTROLLERS.get("pid", "controller.kind")
     assert reg.value.field == "controller.kind" and "tracking" in reg.value.reason

@@ -27,7 +27,7 @@ SPEC_TIMES = np.arange(0.0, 21.0, 4.0)
 
 def fd_derivative(traj, t: np.ndarray, order: int, h: float) -> np.ndarray:
     """Fourth-order central difference of r^(order) (error h⁴ f⁽⁵⁾/30)."""
-    f = lambda s: traj.evaluate(s)[order]  # noqa: E731
+    f = lambda s: traj.evaluate(s)[order]  # noqa: E731 - a one-line derivative under test reads best as a lambda
     return (-f(t + 2 * h) + 8 * f(t + h) - 8 * f(t - h) + f(t - 2 * h)) / (12 * h)
 
 

@@ -194,7 +194,8 @@ PRESETS.register(
     Preset(
         name="torque-limit",
         title="Torque limit: |τ_f| ≤ 0.3 N m, tracking degrades",
-        shows="the drive saturates at 0.3 N m while the controller asks for up to 1.8 N m: the mean error over "
+        shows="the drive saturates at 0.3 N m where the unlimited run needs up to 1.8 N m (the saturated "
+        "controller, falling behind, asks for up to 3.7 N m): the mean error over "
         "the first 5 s is about 1.5x the unlimited run's, and the plots show the commanded against the applied torque (docs/physics.md §11)",
         scenario=_scenario(robustness={"tau_f_max": 0.3}, duration=20.0),
     )
