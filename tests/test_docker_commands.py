@@ -41,8 +41,11 @@ def test_dockerfile_shape():
     users = re.findall(r"^USER\s+(\S+)", DOCKERFILE, re.M)
     assert users and users[-1] not in ("root", "0")
     # The users' install (the Makefile's): pyproject's build backend, then no build isolation.
-    install = re.search(r'^RUN pip install ((?:"[^"]+" ?)+) && pip install --no-build-isolation \. ', DOCKERFILE, re.M)
+    install = re.search(
+        r'^RUN pip install ((?:"[^"]+" ?)+) && pip install --no-build-isolation (\.|"\.\[media\]") ', DOCKERFILE, re.M
+    )
     assert install, "the image installs like the Makefile"
+    assert install.group(2) == '".[media]"', "the image includes the media extra (MP4 and chart exports)"
     tomllib = pytest.importorskip("tomllib")
     declared = tomllib.loads((REPO / "pyproject.toml").read_text())["build-system"]["requires"]
     assert sorted(re.findall(r'"([^"]+)"', install.group(1))) == sorted(declared)

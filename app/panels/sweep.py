@@ -162,7 +162,11 @@ class SweepPanel(Panel):
             raise ScenarioError("Sweep parameter", f"choose one of {', '.join(self.parameters)}") from None
 
     def _parameter_chosen(self) -> None:
-        p = self.chosen
+        try:
+            p = self.chosen
+        except ScenarioError:  # snap back to an offered parameter, then say why
+            set_value(self.parameter, next(iter(self.parameters.values())).option)
+            raise
         set_value(self.low, p.low)
         set_value(self.high, p.high)
 
@@ -181,7 +185,8 @@ class SweepPanel(Panel):
         found = sweep_parameters(scenario)
         if tuple(found) == tuple(self.parameters):
             return
-        current = self.chosen.path if self.chosen.path in found else next(iter(found))
+        path = str(self.parameter.value).split(":", 1)[0]  # may be a value never offered: never raise here
+        current = path if path in found else next(iter(found))
         self.parameters = found
         self.parameter.options = tuple(p.option for p in found.values())
         set_value(self.parameter, found[current].option)
