@@ -38,7 +38,7 @@ from .scene import SceneView
 from .view import PathData, RunView, prepare_view
 from .worker import LatestWinsWorker, SessionSlot, SimPool
 
-__all__ = ["Session", "PublishedRun", "Job", "run_marker"]
+__all__ = ["Session", "PublishedRun", "Job", "run_marker", "marker_lam"]
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +84,7 @@ class PublishedRun:
         return self.view.plots
 
 
-def _lam_of(scenario: Scenario) -> float:
+def marker_lam(scenario: Scenario) -> float:
     """λ for the Run marker (0 for a controller without one)."""
     return float(getattr(scenario.controller, "lam", 0.0))
 
@@ -227,7 +227,7 @@ class Session:
                 self.player.set_duration(view.track.duration)
                 self._show_frame(self.player.time, slow_ui=True)
                 self._frame_camera(run.scenario.trajectory.kind, view.paths)
-            set_value(self.run_text, run_marker(run.n, _lam_of(run.scenario)))
+            set_value(self.run_text, run_marker(run.n, marker_lam(run.scenario)))
             self.client.flush()
             self.last_latency_s = time.perf_counter() - submitted  # request -> marker queued
         if view.notice is not None:

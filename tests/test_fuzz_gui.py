@@ -28,7 +28,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from viser._gui_handles import GuiProgressBarHandle
 
-from app.session import Session, run_marker
+from app.session import Session, marker_lam, run_marker
 from bench.viser_ws import ViserClient, parse_run_marker
 from tests.app_fakes import FakeClient
 from tests.helpers import lab_at_baseline, wait_for
@@ -113,7 +113,7 @@ def _check(lab, n_notes_before: int) -> None:
     assert s.worker.stats.failed == 0
     cur = s.current
     assert cur is not None
-    assert s.run_text.value == run_marker(cur.n, float(cur.scenario.controller.lam))
+    assert s.run_text.value == run_marker(cur.n, marker_lam(cur.scenario))
     for arrays in cur.plots.all().values():
         assert all(len(a) == len(arrays[0]) for a in arrays)
     assert all(len(a) <= 4000 for a in cur.plots.all()["multipliers"])
