@@ -295,3 +295,25 @@ def test_two_tabs_running_the_same_scenario_get_different_file_names(viser_serve
         a.close()
         b.close()
         other.stop()
+
+
+def test_an_exported_scenario_uploaded_in_another_tab_reproduces_the_run_bit_for_bit(viser_server):
+    """The round trip through the GUI: export the scenario from one tab, upload it into a fresh
+    tab (which starts from another scenario), and the recorded series are identical."""
+    from wmr_core import SplineTrajectory, TrackingController
+
+    scenario = Scenario(duration=2.0, trajectory=SplineTrajectory(), controller=TrackingController(lam=3.5))
+    first, _ = _session(viser_server, scenario)
+    second, _ = _session(viser_server, Scenario(duration=1.0))
+    try:
+        data = exports.export_run("scenario", on_screen(first).result, 1).data
+        runs_before = second.run_count
+        second.upload("exported.json", data)
+        assert wait_for(lambda: second.run_count > runs_before and second.wait_idle(0.1), 60, "the uploaded run")
+        mine, theirs = on_screen(first).result, on_screen(second).result
+        assert on_screen(second).scenario == on_screen(first).scenario
+        assert np.array_equal(theirs.t, mine.t)
+        assert np.array_equal(theirs.state, mine.state) and np.array_equal(theirs.tau, mine.tau)
+    finally:
+        first.close()
+        second.close()
