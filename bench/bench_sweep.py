@@ -32,6 +32,7 @@ import sys
 import time
 from typing import Any
 
+import wmr_core
 from wmr_core import Scenario, simulation
 from wmr_core.sweep import METRICS, Samples, sweep
 from wmr_core.sweep import engines as sweep_engines
@@ -174,6 +175,7 @@ def main(argv: list[str] | None = None) -> int:
     points = spec.points()
     keys = {tuple(v.values()) for _, v in points}
     assert len(keys) == len(points), "two scenarios alike"
+    wmr_core.keep_freed_memory()  # as the lab and the Dask workers run: every engine on equal terms
     sweep_engines.ensure_warm()
     base = Scenario().model_dump()
     assert all(point_data(base, v) for _, v in points[:1])

@@ -32,6 +32,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from ..errors import ScenarioError, describe_error
+from ..memory import keep_freed_memory
 from ..results import SimulationResult
 from ..scenario import Scenario
 from ..simulation import simulate, warm_up
@@ -120,7 +121,14 @@ def run_point(base_data: Mapping[str, Any], point: Point, metrics: Sequence[Metr
 def run_batch(
     base_data: Mapping[str, Any], points: Sequence[Point], metrics: Sequence[Metric], series: int = 0
 ) -> list[RowResult]:
-    """:func:`run_point` for each point, after loading the kernel once in this process (a Dask task)."""
+    """:func:`run_point` for each point, after loading the kernel once in this process (a Dask task).
+
+    A Dask worker process exists to run simulations, so it also opts in to keeping freed memory for
+    reuse (:func:`wmr_core.keep_freed_memory`), as the lab server does: each run then reuses the last
+    one's pages instead of faulting fresh ones in.
+    """
+    if not _warm:
+        keep_freed_memory()
     ensure_warm()
     return [run_point(base_data, p, metrics, series) for p in points]
 
