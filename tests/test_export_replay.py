@@ -22,7 +22,9 @@ def _shot(page, clip: dict) -> np.ndarray:
 
 
 def test_html_replay_plays_offline_from_file(browser, tmp_path):
-    result = simulate(Scenario(duration=6.0))
+    # 20 s of replay: on a busy machine a screenshot can take seconds, and the player stops at the
+    # end (a 6 s run could end between the two screenshots and never advance again).
+    result = simulate(Scenario(duration=20.0))
     path = tmp_path / "run.html"
     path.write_bytes(export_run("html", result, 1).data)
     page = browser.new_page()
@@ -43,7 +45,8 @@ def test_html_replay_plays_offline_from_file(browser, tmp_path):
         scene = {"x": 0, "y": 0, "width": vw // 2, "height": vh - 80}  # left half: the 3D view, no charts
         first = _shot(page, scene)
         t0 = page.evaluate("window.__wmrTime")
-        assert wait_for(lambda: page.evaluate("window.__wmrTime") > t0 + 1.0, timeout=60)
+        assert t0 < 19.0, f"the replay reached its end ({t0:.1f} s) before the second screenshot"
+        assert wait_for(lambda: page.evaluate("window.__wmrTime") > t0 + 0.5, timeout=60), "the player stopped"
         second = _shot(page, scene)
         assert np.abs(first - second).sum(axis=2).astype(bool).mean() > 0.001, "the 3D view did not change"
         # the charts: an image that loaded, with the series' colours, and a marker per chart that moves
