@@ -47,6 +47,7 @@ __all__ = [
     "run_batch",
     "decimate",
     "ensure_warm",
+    "prepare_worker",
     "run_serial",
     "run_threads",
     "run_dask",
@@ -63,6 +64,7 @@ RowResult = tuple[int, dict[str, Any], dict[str, np.ndarray] | None]
 
 _warm_lock = threading.Lock()
 _warm = False
+_worker_ready = False  # this process opted in to keeping freed memory (prepare_worker)
 
 
 def ensure_warm() -> None:
@@ -127,9 +129,7 @@ def run_batch(
     reuse (:func:`wmr_core.keep_freed_memory`), as the lab server does: each run then reuses the last
     one's pages instead of faulting fresh ones in.
     """
-    if not _warm:
-        keep_freed_memory()
-    ensure_warm()
+    prepare_worker()
     return [run_point(base_data, p, metrics, series) for p in points]
 
 
@@ -232,9 +232,23 @@ def batch_size_for(total: int, workers: int, requested: int | None = None) -> in
     return max(MIN_BATCH, math.ceil(total / max(1, 4 * workers)))
 
 
+def prepare_worker() -> None:
+    """Make this process a simulation worker, once: keep freed memory for reuse, load the kernel.
+
+    A Dask nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``, so without the opt-in
+    every run hands its arrays' pages back to the system and faults them in again: a worker ran
+    a batch about 45 % slower than the same rows in one process (docs/performance.md).
+    """
+    global _worker_ready
+    if not _worker_ready:
+        keep_freed_memory()
+        _worker_ready = True
+    ensure_warm()
+
+
 def warm_workers(client: Any, nice: int = 0) -> None:
-    """Load the compiled kernel on every worker of ``client`` now (and lower their priority by ``nice``)."""
-    client.run(ensure_warm)
+    """Prepare every worker of ``client`` now (:func:`prepare_worker`; and lower their priority by ``nice``)."""
+    client.run(prepare_worker)
     if nice > 0:
         client.run(os.nice, nice)
 
