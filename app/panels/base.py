@@ -67,3 +67,7 @@ class Panel:
 
     def set_time(self, t: float, *, scrubbed: bool = False) -> None:
         """The playback time moved to ``t`` [s]; ``scrubbed`` when the user moved the time slider."""
+
+    def set_lecture(self, on: bool) -> None:
+        """The lecture layout was switched ``on`` (or off): hide (or show again) what a demo in a
+        lecture hall does not need (debugging fields, rarely used controls). Default: nothing."""
