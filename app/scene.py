@@ -71,42 +71,85 @@ def _geometry_key(vehicle: VehicleParams) -> tuple[float, ...]:
 
 
 class SceneView:
-    """Owns every scene node of one client (all under client.scene)."""
+    """Owns every scene node of one client (all under ``client.scene``), or of a shared scene
+    drawn under ``root`` (a presenter's scene in ``server.scene`` under ``"/presenter"``).
 
-    def __init__(self, scene: viser.SceneApi) -> None:
+    ``self.nodes`` is keyed by the node's name *relative* to ``root`` (``"/tricycle"``), so the
+    same code drives a tab's own scene and a shared one; the scene name is ``root + name``.
+    """
+
+    def __init__(self, scene: viser.SceneApi, root: str = "") -> None:
         self.scene = scene
+        self.root = root.rstrip("/")
+        if self.root and not self.root.startswith("/"):
+            raise ValueError(f"root: a scene node name starting with '/', got {root!r}")
         self.nodes: dict[str, viser.SceneNodeHandle] = {}
+        self._root_node: viser.FrameHandle | None = None
+        self._root_visible = True
+        if self.root:
+            self._root_node = scene.add_frame(self.root, show_axes=False)
         self._geometry: tuple[float, ...] | None = None
         self.waypoint_handles: list[viser.TransformControlsHandle] = []
         self._add(
             "/grid",
             scene.add_grid(
-                "/grid", width=40.0, height=40.0, cell_size=0.5, section_size=2.0, position=(0.0, 0.0, -0.002)
+                self._n("/grid"), width=40.0, height=40.0, cell_size=0.5, section_size=2.0, position=(0.0, 0.0, -0.002)
             ),
         )
         seg = np.zeros((1, 2, 3), dtype=np.float32)
         self.desired = self._add(
             "/paths/desired",
-            scene.add_line_segments("/paths/desired", seg, DESIRED_RGB, thickness=6.0, thickness_units="screen"),
+            scene.add_line_segments(
+                self._n("/paths/desired"), seg, DESIRED_RGB, thickness=6.0, thickness_units="screen"
+            ),
         )
         self.actual = self._add(
             "/paths/actual",
-            scene.add_line_segments("/paths/actual", seg, ACTUAL_RGB, thickness=3.0, thickness_units="screen"),
+            scene.add_line_segments(self._n("/paths/actual"), seg, ACTUAL_RGB, thickness=3.0, thickness_units="screen"),
         )
         self.desired_point = self._add(
-            "/markers/desired", scene.add_icosphere("/markers/desired", radius=0.06, color=DESIRED_RGB)
+            "/markers/desired", scene.add_icosphere(self._n("/markers/desired"), radius=0.06, color=DESIRED_RGB)
         )
         self.actual_point = self._add(
-            "/markers/actual", scene.add_icosphere("/markers/actual", radius=0.06, color=ACTUAL_RGB)
+            "/markers/actual", scene.add_icosphere(self._n("/markers/actual"), radius=0.06, color=ACTUAL_RGB)
         )
         # Where the wheels slide: one point cloud, at most MAX_SLIP_MARKERS points, hidden when none.
         self.slips = self._add(
             "/slips",
             scene.add_point_cloud(
-                "/slips", np.zeros((1, 3), np.float32), (0, 0, 0), point_size=0.05, point_shape="circle", visible=False
+                self._n("/slips"),
+                np.zeros((1, 3), np.float32),
+                (0, 0, 0),
+                point_size=0.05,
+                point_shape="circle",
+                visible=False,
             ),
         )
         self.pose_nodes: dict[str, viser.SceneNodeHandle] = {}
+
+    def _n(self, name: str) -> str:
+        """The scene name of node ``name`` (relative to the root)."""
+        return self.root + name
+
+    @property
+    def root_visible(self) -> bool:
+        """Whether the whole tree is shown (hidden: a presenter's scene while a tab has its own)."""
+        return self._root_visible
+
+    @root_visible.setter
+    def root_visible(self, visible: bool) -> None:
+        visible = bool(visible)
+        if visible == self._root_visible:
+            return
+        self._root_visible = visible
+        if self._root_node is not None:
+            self._root_node.visible = visible
+            return
+        for name, node in self.nodes.items():  # no root node: every top-level node
+            if name.count("/") == 1 or name.startswith("/paths/") or name.startswith("/markers/"):
+                node.visible = visible
+        for handle in self.waypoint_handles:
+            handle.visible = visible
 
     def _add(self, name: str, handle: H) -> H:
         self.nodes[name] = handle
@@ -125,11 +168,11 @@ class SceneView:
         r_f, r_w, l_f, l_r, d = key
         body_len, body_w, body_h = l_f + l_r + 0.2, max(2 * d - 0.12, 0.1), 0.08
         z_body = max(r_f, r_w) + 0.06
-        self._add("/tricycle", s.add_frame("/tricycle", show_axes=False))
+        self._add("/tricycle", s.add_frame(self._n("/tricycle"), show_axes=False))
         self._add(
             "/tricycle/body",
             s.add_box(
-                "/tricycle/body",
+                self._n("/tricycle/body"),
                 dimensions=(body_len, body_w, body_h),
                 color=(90, 95, 110),
                 position=((l_f - l_r) / 2, 0.0, z_body),
@@ -137,12 +180,14 @@ class SceneView:
         )
         self._add(
             "/tricycle/axle",
-            s.add_box("/tricycle/axle", dimensions=(0.04, 2 * d, 0.04), color=(60, 60, 60), position=(-l_r, 0.0, r_w)),
+            s.add_box(
+                self._n("/tricycle/axle"), dimensions=(0.04, 2 * d, 0.04), color=(60, 60, 60), position=(-l_r, 0.0, r_w)
+            ),
         )
         self._add(
             "/tricycle/fork",
             s.add_box(
-                "/tricycle/fork",
+                self._n("/tricycle/fork"),
                 dimensions=(0.04, 0.04, z_body - r_f + 0.02),
                 color=(60, 60, 60),
                 position=(l_f, 0.0, (z_body + r_f) / 2),
@@ -151,29 +196,31 @@ class SceneView:
         self._add(
             "/tricycle/c",
             s.add_icosphere(
-                "/tricycle/c", radius=0.035, color=ACTUAL_RGB, position=(0.0, 0.0, z_body + body_h / 2 + 0.01)
+                self._n("/tricycle/c"), radius=0.035, color=ACTUAL_RGB, position=(0.0, 0.0, z_body + body_h / 2 + 0.01)
             ),
         )
-        self._add("/tricycle/steer", s.add_frame("/tricycle/steer", show_axes=False, position=(l_f, 0.0, r_f)))
+        self._add("/tricycle/steer", s.add_frame(self._n("/tricycle/steer"), show_axes=False, position=(l_f, 0.0, r_f)))
         self._wheel("/tricycle/steer/wheel", (0.0, 0.0, 0.0), r_f, (40, 40, 40))
         self._wheel("/tricycle/rear_right", (-l_r, -d, r_w), r_w, (40, 40, 40))
         self._wheel("/tricycle/rear_left", (-l_r, d, r_w), r_w, (40, 40, 40))
         # Ghost: the reference pose (desired position and heading), translucent.
-        self._add("/ghost", s.add_frame("/ghost", show_axes=False))
+        self._add("/ghost", s.add_frame(self._n("/ghost"), show_axes=False))
         self._add(
             "/ghost/body",
             s.add_box(
-                "/ghost/body",
+                self._n("/ghost/body"),
                 dimensions=(body_len, body_w, body_h),
                 color=GHOST_RGB,
                 opacity=0.35,
                 position=((l_f - l_r) / 2, 0.0, z_body),
             ),
         )
-        self._add("/ghost/steer", s.add_frame("/ghost/steer", show_axes=False, position=(l_f, 0.0, r_f)))
+        self._add("/ghost/steer", s.add_frame(self._n("/ghost/steer"), show_axes=False, position=(l_f, 0.0, r_f)))
         self._add(
             "/ghost/steer/tire",
-            s.add_cylinder("/ghost/steer/tire", radius=r_f, height=0.04, color=GHOST_RGB, opacity=0.35, wxyz=_Q_AXLE),
+            s.add_cylinder(
+                self._n("/ghost/steer/tire"), radius=r_f, height=0.04, color=GHOST_RGB, opacity=0.35, wxyz=_Q_AXLE
+            ),
         )
         self.pose_nodes = {
             n: self.nodes[n]
@@ -190,10 +237,14 @@ class SceneView:
         self, name: str, position: tuple[float, float, float], radius: float, color: tuple[int, int, int]
     ) -> None:
         s = self.scene
-        self._add(name, s.add_frame(name, show_axes=False, position=position))
-        self._add(name + "/tire", s.add_cylinder(name + "/tire", radius=radius, height=0.05, color=color, wxyz=_Q_AXLE))
+        self._add(name, s.add_frame(self._n(name), show_axes=False, position=position))
         self._add(
-            name + "/spoke", s.add_box(name + "/spoke", dimensions=(1.8 * radius, 0.056, 0.03), color=(230, 200, 40))
+            name + "/tire",
+            s.add_cylinder(self._n(name + "/tire"), radius=radius, height=0.05, color=color, wxyz=_Q_AXLE),
+        )
+        self._add(
+            name + "/spoke",
+            s.add_box(self._n(name + "/spoke"), dimensions=(1.8 * radius, 0.056, 0.03), color=(230, 200, 40)),
         )
 
     # -- per run --------------------------------------------------------------------------
@@ -246,7 +297,7 @@ class SceneView:
             self.clear_waypoints()
             for i, (x, y) in enumerate(points):
                 handle = self.scene.add_transform_controls(
-                    f"/waypoints/wp{i}",
+                    self._n(f"/waypoints/wp{i}"),
                     scale=0.6,
                     disable_rotations=True,
                     active_axes=(True, True, False),
@@ -275,3 +326,9 @@ class SceneView:
                 pass
         self.nodes.clear()
         self.pose_nodes = {}
+        if self._root_node is not None:
+            try:
+                self._root_node.remove()
+            except Exception:  # noqa: BLE001 - already gone with the client
+                pass
+            self._root_node = None
