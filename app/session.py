@@ -31,10 +31,12 @@ from wmr_core.presets import PRESETS, Preset
 from . import exports, panels
 from .form import ScenarioForm, set_value
 from .panels import Panel, PanelContext, TrajectoryPanel
+from .panels.numbers import NumbersPanel, numbers_report
 from .panels.playback import PlaybackPanel
 from .panels.plots import PlotData
 from .player import PLAYBACK_FPS, Player
 from .scene import SceneView
+from .status import RunReport
 from .view import PathData, RunView, prepare_view
 from .worker import LatestWinsWorker, SessionSlot, SimPool
 
@@ -70,6 +72,7 @@ class PublishedRun:
     n: int
     scenario: Scenario
     view: RunView
+    report: RunReport | None = None  # the status line and numbers (app/status.py)
 
     @property
     def result(self) -> SimulationResult:
@@ -210,7 +213,8 @@ class Session:
             log.info("session %s: run %d rejected: %s", self.id, n, exc)
             self.notify("Scenario not possible", describe_error(exc) + " (the last good run stays on screen)")
             return
-        self._publish(PublishedRun(n, job.scenario, prepare_view(result, job.preset)), job.submitted)
+        view = prepare_view(result, job.preset)
+        self._publish(PublishedRun(n, job.scenario, view, numbers_report(result)), job.submitted)
 
     def _publish(self, run: PublishedRun, submitted: float) -> None:
         """Queue everything of ``run`` to the client in one group; the Run marker goes last."""
@@ -223,6 +227,8 @@ class Session:
                 self.scene.show_paths(view.paths)
                 for panel in self.panels.values():
                     panel.show(view)
+                if run.report is not None:
+                    self.panel(NumbersPanel).show_report(run.report)
                 self.current = run
                 self.player.set_duration(view.track.duration)
                 self._show_frame(self.player.time, slow_ui=True)

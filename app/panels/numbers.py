@@ -3,23 +3,24 @@ and how the run ended: early, backwards, or in a motion the ground cannot carry.
 
 from __future__ import annotations
 
-import math
+import dataclasses
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+from wmr_core import SimulationResult
+
+from ..status import RunReport, approx_zero, run_report, settling_row
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
     from ..view import RunView
 
+__all__ = ["NumbersPanel", "numbers_markdown", "numbers_report", "status_line", "contact_rows", "robustness_rows"]
+
 
 def _fmt(v: Any, unit: str) -> str:
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return "–"
-    if not math.isfinite(v):
-        return "not finite"
-    return f"{v:.4g} {unit}"
+    """A figure with its unit; round-off prints as "≈ 0" with the exact value as its hover hint."""
+    return approx_zero(v, unit)
 
 
 def _demand(wheel: dict[str, Any]) -> str:
@@ -64,11 +65,15 @@ def robustness_rows(robustness: dict[str, Any]) -> list[tuple[str, str]]:
     return rows
 
 
-def numbers_markdown(summary: dict[str, Any], status: str | None = None) -> str:
-    """The Numbers table of a run's ``summary()`` and a line saying how it ended."""
+def numbers_markdown(
+    summary: dict[str, Any], status: str | None = None, extra_rows: Sequence[tuple[str, str]] = ()
+) -> str:
+    """The Numbers table of a run's ``summary()`` (``extra_rows`` after the errors: the settling
+    time) and a line saying how it ended."""
     rows = [
         ("Final error \\|e\\|", _fmt(summary.get("final_error"), "m")),
         ("Peak error \\|e\\|", _fmt(summary.get("peak_error"), "m")),
+        *extra_rows,
         ("Peak drive torque τ_f", _fmt(summary.get("peak_tau_f"), "N m")),
         ("Peak steering torque τ_α", _fmt(summary.get("peak_tau_alpha"), "N m")),
     ]
@@ -113,13 +118,37 @@ def status_line(summary: dict[str, Any], status: str | None = None) -> str:
     return text if text == head else text + "."
 
 
+def numbers_report(result: SimulationResult) -> RunReport:
+    """The status line (:func:`app.status.run_report`) and the Numbers markdown with the 2 % settling
+    time beside 5.83/λ, of one run; computed on the session's worker, where the run's caches are warm."""
+    report = run_report(result)
+    numbers = numbers_markdown(result.summary(), result.status, extra_rows=[settling_row(report)])
+    return dataclasses.replace(report, numbers=numbers)
+
+
 class NumbersPanel(Panel):
-    """The run's numbers (:func:`numbers_markdown`, prepared with the view)."""
+    """The status line (top of the controls, kept in the lecture layout) and the run's numbers.
+
+    The session hands each published run's :class:`~app.status.RunReport` to :meth:`show_report`;
+    a view without one (:meth:`show`) shows the numbers prepared with the view."""
 
     def __init__(self, ctx: PanelContext) -> None:
         super().__init__(ctx)
-        with ctx.gui.add_folder("Numbers"):
+        self.status = ctx.gui.add_markdown("**Status:** computing…")
+        self.headline = ""
+        with ctx.gui.add_folder("Numbers") as self.folder:
             self.markdown = ctx.gui.add_markdown("_no run yet_")
 
     def show(self, view: RunView) -> None:
         self.markdown.content = view.numbers
+
+    def show_report(self, report: RunReport) -> None:
+        """Show a run's status line and numbers (inside the run's atomic group)."""
+        self.headline = report.headline
+        self.status.content = f"**Status:** {report.headline}"
+        if report.numbers:
+            self.markdown.content = report.numbers
+
+    def set_lecture(self, on: bool) -> None:
+        """The lecture layout keeps the status line and hides the numbers table (a debugging view)."""
+        self.folder.visible = not on

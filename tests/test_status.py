@@ -1,0 +1,149 @@
+"""The status line in plain words (app/status.py) and the numbers' "≈ 0" and settling rows."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from app.panels.numbers import numbers_markdown, numbers_report
+from app.status import (
+    RunFacts,
+    RunReport,
+    approx_zero,
+    format_length,
+    run_report,
+    settled_after,
+    settling_row,
+    status_sentence,
+)
+from wmr_core import Scenario, simulate
+from wmr_core.presets import PRESETS
+from wmr_core.sweep.metrics import ideal_settling_time
+
+
+def facts(**kw: object) -> RunFacts:
+    base: dict[str, object] = dict(
+        status="completed", t_end=20.0, final_error=1e-13, settled_at=3.9, open_loop=False, lam=2.0, e0=0.3
+    )
+    base.update(kw)
+    return RunFacts(**base)  # type: ignore[arg-type]
+
+
+def test_tracking_sentence_with_the_ideal_yardstick() -> None:
+    line = status_sentence(facts())
+    assert line.startswith("tracking: |e| < 1 mm after 3.9 s")
+    assert "5.83/λ = 2.9 s" in line
+
+
+def test_tracking_without_initial_error_is_on_the_path_throughout() -> None:
+    line = status_sentence(facts(settled_at=0.0, e0=0.0))
+    assert line == "tracking: |e| < 1 mm throughout"
+
+
+def test_tracking_that_never_gets_below_1_mm_says_where_it_ended() -> None:
+    line = status_sentence(facts(settled_at=None, final_error=0.148))
+    assert line == "tracking: |e| = 148 mm at 20 s, not below 1 mm"
+
+
+def test_open_loop_drift() -> None:
+    assert status_sentence(facts(open_loop=True, final_error=8.2, settled_at=None)) == (
+        "open loop drifted: |e| = 8.2 m at 20 s"
+    )
+
+
+def test_early_stop_names_the_cause_and_says_nothing_of_tracking() -> None:
+    line = status_sentence(facts(status="steering_limit", t_end=0.9, settled_at=None))
+    assert line == "stopped at 0.9 s: steering limit"
+    assert "diverged" in status_sentence(facts(status="not_finite", t_end=1.25))
+
+
+def test_reversed_is_never_plain_tracking() -> None:
+    line = status_sentence(facts(status="reversed", reversed_at=3.14))
+    assert line.startswith("reversed at 3.1 s: drove backwards")
+
+
+def test_slide_and_tip_come_first() -> None:
+    slide = status_sentence(facts(feasible=False, contact_lines=("front wheel exceeds friction",)))
+    assert slide.startswith("wheel would slide: front wheel exceeds friction;")
+    tip = status_sentence(facts(feasible=False, tips_at=2.31, contact_lines=("tips at t = 2.31 s: right rear lifts",)))
+    assert tip.startswith("robot would tip at 2.3 s: right rear lifts;")
+
+
+def test_format_length() -> None:
+    assert format_length(8.2) == "8.2 m"
+    assert format_length(18.4) == "18 m"
+    assert format_length(0.0123) == "12 mm"
+    assert format_length(0.0056) == "5.6 mm"
+    assert format_length(3e-13) == "≈ 0 m"
+
+
+def test_approx_zero_prints_round_off_as_zero_with_the_exact_value_as_hint() -> None:
+    text = approx_zero(2.2e-13, "m")
+    assert "≈ 0 m" in text and 'title="exactly 2.2e-13 m (round-off)"' in text
+    assert approx_zero(0.3, "m") == "0.3 m"
+    assert approx_zero(float("nan"), "m") == "not finite"
+    assert approx_zero(None, "m") == "–"
+
+
+def test_settled_after() -> None:
+    t = np.linspace(0, 1, 11)
+    e = np.array([1, 1, 1e-2, 1e-4, 2e-3, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4])
+    assert settled_after(t, e) == pytest.approx(0.5)
+    assert settled_after(t, np.full(11, 1e-5)) == 0.0
+    assert settled_after(t, np.r_[np.zeros(10), 1.0]) is None
+    assert settled_after(t, np.r_[np.zeros(10), np.nan]) is None
+
+
+def test_settling_row_beside_the_ideal() -> None:
+    row = settling_row(RunReport("x", 2.95, 2.915, e0=0.3))
+    assert row == ("2 % settling time (ideal 5.83/λ)", "2.95 s (ideal 2.92 s)")
+    assert settling_row(RunReport("x", math.nan, None, e0=0.3)) == ("2 % settling time", "not settled")
+    assert settling_row(RunReport("x", math.nan, 2.9, e0=0.0))[1].startswith("no initial error")
+
+
+@pytest.fixture(scope="module")
+def default_run():  # type: ignore[no-untyped-def]
+    return simulate(Scenario())  # 20 s: the final error is round-off, about 1e-13 m
+
+
+def test_default_run_tracks_and_settles_near_the_ideal(default_run) -> None:  # type: ignore[no-untyped-def]
+    report = run_report(default_run)
+    assert report.headline.startswith("tracking: |e| < 1 mm after ")
+    ideal = float(ideal_settling_time(2.0))
+    assert report.ideal_settling == pytest.approx(ideal)
+    assert abs(report.settling - ideal) < 0.25  # the real law is close to the ideal one (docs/physics.md §6.2)
+
+
+def test_numbers_show_round_off_as_approx_zero_and_the_settling_row(default_run) -> None:  # type: ignore[no-untyped-def]
+    report = numbers_report(default_run)
+    md = report.numbers
+    final = next(line for line in md.splitlines() if line.startswith("| Final error"))
+    assert "≈ 0 m" in final and "title=" in final  # the final error is ~1e-13 m
+    assert "| 2 % settling time (ideal 5.83/λ) |" in md
+    assert "(ideal 2.92 s)" in md
+    assert "0.3 m" in md  # the peak error is a real number and prints as one
+
+
+def test_open_loop_preset_drifts_in_plain_words() -> None:
+    result = simulate(PRESETS.get("open-loop-drift").scenario)
+    line = run_report(result).headline
+    assert line.startswith("open loop drifted: |e| = ") and line.endswith(" m at 20 s")
+
+
+def test_early_stop_from_a_real_run() -> None:
+    # a tiny steering limit stops the run almost at once
+    result = simulate(Scenario(duration=3.0, steering_limit=0.05))
+    assert result.ended_early
+    assert run_report(result).headline.startswith("stopped at ") and "steering limit" in run_report(result).headline
+
+
+def test_tip_from_a_real_run_is_not_a_success() -> None:
+    result = simulate(PRESETS.get("tips-over").scenario.model_copy(update={"duration": 2.0}))
+    line = run_report(result).headline
+    assert line.startswith("robot would tip at ")
+
+
+def test_existing_markdown_still_renders_without_extra_rows(default_run) -> None:  # type: ignore[no-untyped-def]
+    assert "settling" not in numbers_markdown(default_run.summary(), default_run.status)
