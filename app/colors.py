@@ -11,7 +11,18 @@
 
 from __future__ import annotations
 
-__all__ = ["RGB", "DESIRED", "DESIRED_HEX", "RUN_HUES", "RUN_HUES_HEX", "LIMIT_HEX", "hex_of", "run_hue"]
+__all__ = [
+    "RGB",
+    "DESIRED",
+    "DESIRED_HEX",
+    "RUN_HUES",
+    "RUN_HUES_HEX",
+    "ERROR",
+    "ERROR_HEX",
+    "LIMIT_HEX",
+    "hex_of",
+    "run_hue",
+]
 
 RGB = tuple[int, int, int]
 
@@ -25,6 +36,8 @@ RUN_HUES: tuple[RGB, ...] = (
     (12, 133, 153),  # teal
     (140, 90, 40),  # brown
 )
+#: The error e = r_d − c drawn as a segment in the 3D view (the start error, the playback error).
+ERROR: RGB = (214, 51, 108)
 #: A limit drawn beside the curves it bounds (friction demand 1).
 LIMIT_HEX = "#868e96"
 
@@ -36,6 +49,7 @@ def hex_of(rgb: RGB) -> str:
 
 DESIRED_HEX = hex_of(DESIRED)
 RUN_HUES_HEX = tuple(hex_of(c) for c in RUN_HUES)
+ERROR_HEX = hex_of(ERROR)
 
 
 def run_hue(slot: int) -> RGB:

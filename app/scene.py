@@ -1,18 +1,23 @@
 """The 3D scene of one client: ground grid, tricycle, desired and actual paths, ghost, markers,
-spline waypoint gizmos.
+pinned runs, playback aids, spline waypoint gizmos.
 
-World frame: x, y on the ground (the paper's plane), z up. The tricycle node sits at the frame
-centre c with yaw theta; the steering node turns by alpha; every wheel node spins by its phi
-about its axle (a spoke makes the spin visible). Geometry is rebuilt only when the vehicle's
-dimensions change; a run updates two line nodes and the slide markers (one point cloud); a
-playback frame updates a handful of poses.
+World frame: x, y on the ground (the paper's plane, docs/physics.md §1), z up. The tricycle node
+sits at the frame centre c with yaw θ; the steering node turns by α; every wheel node spins by
+its φ about its axle (a spoke makes the spin visible). Geometry is rebuilt only when the vehicle's
+dimensions change; a run updates a few line nodes and labels; a playback frame updates a handful
+of poses, the error segment c(t)→r_d(t), and (a few times a second) its label and the trail.
+
+Colours follow :mod:`app.colors`: what is asked for (r_d(t), the reference pose) is
+:data:`~app.colors.DESIRED` and dashed, the run on screen is ``RUN_HUES[0]``, each pinned run its
+own hue. The desired path is drawn wide and low, the actual one thin on top, so where they
+coincide both stay visible (the dashes show on both sides of the actual line).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TypeVar
 
 import numpy as np
@@ -20,7 +25,9 @@ import viser
 
 from wmr_core import VehicleParams
 
-from .view import PathData, SlipMarkers
+from . import colors
+from .overlay import PathLayer, PinnedRun, pin_paths
+from .view import PathData, PlaybackTrack, SlipMarkers, StopMark
 
 H = TypeVar("H", bound=viser.SceneNodeHandle)
 
@@ -28,14 +35,60 @@ __all__ = [
     "DESIRED_RGB",
     "ACTUAL_RGB",
     "GHOST_RGB",
+    "BODY_RGB",
+    "FRONT_WHEEL_RGB",
+    "ERROR_RGB",
     "SceneView",
+    "dash_segments",
+    "payload_side",
     "quat_z",
     "tricycle_poses",
+    "TRAIL_POINTS",
 ]
 
-DESIRED_RGB = (30, 110, 255)  # blue: the desired path r_d(t)
-ACTUAL_RGB = (255, 100, 0)  # orange: the path of c actually driven
-GHOST_RGB = (120, 170, 255)
+DESIRED_RGB = colors.DESIRED  # the desired path r_d(t), dashed
+ACTUAL_RGB = colors.RUN_HUES[0]  # the path of c actually driven (the run on screen)
+GHOST_RGB = colors.DESIRED  # the reference pose: the desired colour, translucent
+BODY_RGB = (90, 95, 110)  # the tricycle's frame (slate: no path or gizmo uses it)
+FRONT_WHEEL_RGB = (245, 159, 0)  # amber: the steered, driven front wheel
+NOSE_RGB = (250, 250, 250)  # the heading arrow on the frame
+PAYLOAD_RGB = (196, 160, 110)  # the payload's crate
+ERROR_RGB = colors.ERROR  # the error segments c -> r_d (start error, playback)
+STOP_RGB = (201, 42, 42)  # where a run that ended early stopped
+#: Most points of the playback trail (it is resent only when it gains a point).
+TRAIL_POINTS = 200
+#: Dashes across the framed extent of the desired path.
+DASHES_PER_EXTENT = 60
+#: Payload density for its drawn size [kg/m³] (water: 10 kg is a 0.22 m crate).
+PAYLOAD_DENSITY = 1000.0
+
+
+def dash_segments(segments: np.ndarray, dash: float, most: int = 600) -> np.ndarray:
+    """Dashes of ``dash`` metres (gaps as long) along the polyline of contiguous ``(K, 2, 3)``
+    segments: the line is resampled at a quarter dash (its own vertices kept) and every other
+    dash is dropped. At most ``most`` dashes (longer dashes on a long path)."""
+    segs = np.asarray(segments, dtype=np.float64)
+    if len(segs) == 0 or not dash > 0:
+        return np.asarray(segments, dtype=np.float32)
+    if len(segs) > 1 and not np.allclose(segs[1:, 0], segs[:-1, 1]):  # not one polyline: every other segment
+        return np.ascontiguousarray(segs[::2], dtype=np.float32)
+    pts = np.concatenate([segs[:, 0], segs[-1:, 1]])
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1))])
+    total = float(s[-1])
+    if total <= 0 or not math.isfinite(total):
+        return np.asarray(segments, dtype=np.float32)
+    dash = max(dash, total / (2 * most))
+    grid = np.union1d(np.arange(0.0, total, dash / 4), np.r_[s, total])
+    p = np.column_stack([np.interp(grid, s, pts[:, k]) for k in range(3)])
+    mid = (grid[:-1] + grid[1:]) / 2
+    keep = (np.floor(mid / dash) % 2) == 0
+    out = np.stack([p[:-1], p[1:]], axis=1)[keep]
+    return np.ascontiguousarray(out if len(out) else segs[:1], dtype=np.float32)
+
+
+def payload_side(mass: float) -> float:
+    """Edge of the payload's crate [m]: a cube of :data:`PAYLOAD_DENSITY` (0 for no payload)."""
+    return (mass / PAYLOAD_DENSITY) ** (1 / 3) if mass > 0 and math.isfinite(mass) else 0.0
 
 
 def quat_z(angle: float) -> np.ndarray:
@@ -93,19 +146,24 @@ class SceneView:
         self._add(
             "/grid",
             scene.add_grid(
-                self._n("/grid"), width=40.0, height=40.0, cell_size=0.5, section_size=2.0, position=(0.0, 0.0, -0.002)
+                self._n("/grid"),
+                width=120.0,
+                height=120.0,
+                cell_size=0.5,
+                section_size=2.0,
+                position=(0.0, 0.0, -0.002),
             ),
         )
         seg = np.zeros((1, 2, 3), dtype=np.float32)
         self.desired = self._add(
             "/paths/desired",
             scene.add_line_segments(
-                self._n("/paths/desired"), seg, DESIRED_RGB, thickness=6.0, thickness_units="screen"
+                self._n("/paths/desired"), seg, DESIRED_RGB, thickness=7.0, thickness_units="screen"
             ),
         )
         self.actual = self._add(
             "/paths/actual",
-            scene.add_line_segments(self._n("/paths/actual"), seg, ACTUAL_RGB, thickness=3.0, thickness_units="screen"),
+            scene.add_line_segments(self._n("/paths/actual"), seg, ACTUAL_RGB, thickness=3.5, thickness_units="screen"),
         )
         self.desired_point = self._add(
             "/markers/desired", scene.add_icosphere(self._n("/markers/desired"), radius=0.06, color=DESIRED_RGB)
@@ -126,6 +184,55 @@ class SceneView:
             ),
         )
         self.pose_nodes: dict[str, viser.SceneNodeHandle] = {}
+        # Pinned runs (app/overlay.py): each one's actual path in its own hue.
+        self.pins = PathLayer(scene, self._n("/pins"))
+        # The start error c(0) -> r_d(0), labelled "e0 = 0.3 m".
+        self.start_error = self._add(
+            "/aids/start_error",
+            scene.add_line_segments(
+                self._n("/aids/start_error"), seg, ERROR_RGB, thickness=4.0, thickness_units="screen", visible=False
+            ),
+        )
+        self.start_label = self._add(
+            "/aids/start_label",
+            scene.add_label(
+                self._n("/aids/start_label"), "", anchor="bottom-center", font_screen_scale=1.3, visible=False
+            ),
+        )
+        # Playback: the error segment c(t) -> r_d(t) labelled with |e|, and the trail of c up to t.
+        self.error_segment = self._add(
+            "/aids/error",
+            scene.add_line_segments(
+                self._n("/aids/error"), seg, ERROR_RGB, thickness=3.0, thickness_units="screen", visible=False
+            ),
+        )
+        self.error_label = self._add(
+            "/aids/error_label",
+            scene.add_label(
+                self._n("/aids/error_label"), "", anchor="bottom-left", font_screen_scale=1.2, visible=False
+            ),
+        )
+        self.trail = self._add(
+            "/aids/trail",
+            scene.add_line_segments(
+                self._n("/aids/trail"), seg, ACTUAL_RGB, thickness=6.0, thickness_units="screen", visible=False
+            ),
+        )
+        # Where a run that ended early stopped, and why.
+        self.stop_marker = self._add(
+            "/aids/stop", scene.add_icosphere(self._n("/aids/stop"), radius=0.09, color=STOP_RGB, visible=False)
+        )
+        self.stop_label = self._add(
+            "/aids/stop_label",
+            scene.add_label(
+                self._n("/aids/stop_label"), "", anchor="bottom-center", font_screen_scale=1.3, visible=False
+            ),
+        )
+        self._trail_t = np.zeros(0)
+        self._trail_xy = np.zeros((0, 2))
+        self._trail_shown = -1
+        self._error_text = ""
+        self._alpha_text = ""
 
     def _n(self, name: str) -> str:
         """The scene name of node ``name`` (relative to the root)."""
@@ -156,26 +263,64 @@ class SceneView:
         return handle
 
     # -- tricycle geometry ----------------------------------------------------------------
-    def ensure_vehicle(self, vehicle: VehicleParams) -> None:
-        key = _geometry_key(vehicle)
+    def ensure_vehicle(self, vehicle: VehicleParams, payload: float = 0.0) -> None:
+        """Build the tricycle for ``vehicle`` (only when its dimensions or ``payload`` [kg] change).
+
+        The frame is a slate box with a white heading arrow on top (front and back are obvious);
+        the steered, driven front wheel is amber, with a short amber line along its heading beside
+        the frame's own axis, so the steering angle α is the angle between them (labelled
+        "α = …°"); a payload the controller does not know about is a crate on the frame at c,
+        sized by its mass (:func:`payload_side`), labelled with the mass."""
+        key = (*_geometry_key(vehicle), float(payload))
         if key == self._geometry:
             return
         old = [n for n in self.nodes if n.startswith("/tricycle") or n.startswith("/ghost")]
         for name in sorted(old, key=len, reverse=True):  # children first
             self.nodes.pop(name).remove()
         self._geometry = key
+        self._alpha_text = ""
         s = self.scene
-        r_f, r_w, l_f, l_r, d = key
+        r_f, r_w, l_f, l_r, d, mass = key
         body_len, body_w, body_h = l_f + l_r + 0.2, max(2 * d - 0.12, 0.1), 0.08
         z_body = max(r_f, r_w) + 0.06
+        z_top = z_body + body_h / 2
         self._add("/tricycle", s.add_frame(self._n("/tricycle"), show_axes=False))
         self._add(
             "/tricycle/body",
             s.add_box(
                 self._n("/tricycle/body"),
                 dimensions=(body_len, body_w, body_h),
-                color=(90, 95, 110),
+                color=BODY_RGB,
                 position=((l_f - l_r) / 2, 0.0, z_body),
+            ),
+        )
+        # The heading arrow: a flat white arrow on the frame's top, pointing forward (+x).
+        a_len, a_w = min(0.45 * body_len, 0.5), 0.7 * body_w
+        x0 = (l_f - l_r) / 2 + body_len / 2 - a_len - 0.03
+        verts = np.array(
+            [
+                (x0, -0.18 * a_w, 0.0),
+                (x0 + 0.55 * a_len, -0.18 * a_w, 0.0),
+                (x0 + 0.55 * a_len, -0.5 * a_w, 0.0),
+                (x0 + a_len, 0.0, 0.0),
+                (x0 + 0.55 * a_len, 0.5 * a_w, 0.0),
+                (x0 + 0.55 * a_len, 0.18 * a_w, 0.0),
+                (x0, 0.18 * a_w, 0.0),
+            ],
+            dtype=np.float32,
+        )
+        faces = np.array([(0, 1, 5), (0, 5, 6), (2, 3, 4)], dtype=np.uint32)
+        self._add(
+            "/tricycle/nose",
+            s.add_mesh_simple(
+                self._n("/tricycle/nose"),
+                verts,
+                faces,
+                color=NOSE_RGB,
+                side="double",
+                cast_shadow=False,
+                receive_shadow=False,
+                position=(0.0, 0.0, z_top + 0.003),
             ),
         )
         self._add(
@@ -189,21 +334,72 @@ class SceneView:
             s.add_box(
                 self._n("/tricycle/fork"),
                 dimensions=(0.04, 0.04, z_body - r_f + 0.02),
-                color=(60, 60, 60),
+                color=FRONT_WHEEL_RGB,
                 position=(l_f, 0.0, (z_body + r_f) / 2),
             ),
         )
         self._add(
             "/tricycle/c",
-            s.add_icosphere(
-                self._n("/tricycle/c"), radius=0.035, color=ACTUAL_RGB, position=(0.0, 0.0, z_body + body_h / 2 + 0.01)
+            s.add_icosphere(self._n("/tricycle/c"), radius=0.035, color=ACTUAL_RGB, position=(0.0, 0.0, z_top + 0.01)),
+        )
+        # The frame's axis ahead of the front wheel: α is the angle between it and the wheel's line.
+        ahead = 0.45
+        self._add(
+            "/tricycle/axis",
+            s.add_line_segments(
+                self._n("/tricycle/axis"),
+                np.array([[[l_f, 0.0, 0.02], [l_f + ahead, 0.0, 0.02]]], np.float32),
+                BODY_RGB,
+                thickness=2.0,
+                thickness_units="screen",
             ),
         )
         self._add("/tricycle/steer", s.add_frame(self._n("/tricycle/steer"), show_axes=False, position=(l_f, 0.0, r_f)))
-        self._wheel("/tricycle/steer/wheel", (0.0, 0.0, 0.0), r_f, (40, 40, 40))
+        self._add(
+            "/tricycle/steer/heading",
+            s.add_line_segments(
+                self._n("/tricycle/steer/heading"),
+                np.array([[[0.0, 0.0, 0.02 - r_f], [ahead, 0.0, 0.02 - r_f]]], np.float32),
+                FRONT_WHEEL_RGB,
+                thickness=4.0,
+                thickness_units="screen",
+            ),
+        )
+        self._add(
+            "/tricycle/steer/alpha",
+            s.add_label(
+                self._n("/tricycle/steer/alpha"),
+                "α = 0°",
+                position=(ahead, 0.0, 0.05 - r_f),
+                anchor="center-left",
+                font_screen_scale=1.0,
+            ),
+        )
+        self._wheel("/tricycle/steer/wheel", (0.0, 0.0, 0.0), r_f, FRONT_WHEEL_RGB, width=0.07)
         self._wheel("/tricycle/rear_right", (-l_r, -d, r_w), r_w, (40, 40, 40))
         self._wheel("/tricycle/rear_left", (-l_r, d, r_w), r_w, (40, 40, 40))
-        # Ghost: the reference pose (desired position and heading), translucent.
+        side = payload_side(mass)
+        if side > 0:
+            self._add(
+                "/tricycle/payload",
+                s.add_box(
+                    self._n("/tricycle/payload"),
+                    dimensions=(side, side, side),
+                    color=PAYLOAD_RGB,
+                    position=(0.0, 0.0, z_top + side / 2),
+                ),
+            )
+            self._add(
+                "/tricycle/payload_label",
+                s.add_label(
+                    self._n("/tricycle/payload_label"),
+                    f"payload {mass:.3g} kg",
+                    position=(0.0, 0.0, z_top + side + 0.05),
+                    anchor="bottom-center",
+                    font_screen_scale=1.0,
+                ),
+            )
+        # Ghost: the reference pose (desired position and heading), translucent, in the desired colour.
         self._add("/ghost", s.add_frame(self._n("/ghost"), show_axes=False))
         self._add(
             "/ghost/body",
@@ -211,7 +407,7 @@ class SceneView:
                 self._n("/ghost/body"),
                 dimensions=(body_len, body_w, body_h),
                 color=GHOST_RGB,
-                opacity=0.35,
+                opacity=0.25,
                 position=((l_f - l_r) / 2, 0.0, z_body),
             ),
         )
@@ -219,7 +415,7 @@ class SceneView:
         self._add(
             "/ghost/steer/tire",
             s.add_cylinder(
-                self._n("/ghost/steer/tire"), radius=r_f, height=0.04, color=GHOST_RGB, opacity=0.35, wxyz=_Q_AXLE
+                self._n("/ghost/steer/tire"), radius=r_f, height=0.04, color=GHOST_RGB, opacity=0.25, wxyz=_Q_AXLE
             ),
         )
         self.pose_nodes = {
@@ -234,13 +430,18 @@ class SceneView:
         }
 
     def _wheel(
-        self, name: str, position: tuple[float, float, float], radius: float, color: tuple[int, int, int]
+        self,
+        name: str,
+        position: tuple[float, float, float],
+        radius: float,
+        color: tuple[int, int, int],
+        width: float = 0.05,
     ) -> None:
         s = self.scene
         self._add(name, s.add_frame(self._n(name), show_axes=False, position=position))
         self._add(
             name + "/tire",
-            s.add_cylinder(self._n(name + "/tire"), radius=radius, height=0.05, color=color, wxyz=_Q_AXLE),
+            s.add_cylinder(self._n(name + "/tire"), radius=radius, height=width, color=color, wxyz=_Q_AXLE),
         )
         self._add(
             name + "/spoke",
@@ -249,9 +450,55 @@ class SceneView:
 
     # -- per run --------------------------------------------------------------------------
     def show_paths(self, paths: PathData) -> None:
-        self.desired.points = paths.desired
+        """The run's paths: r_d(t) dashed (its whole duration, also after an early end), c(t) on
+        top, the labelled start error, the slide markers, and where an early end stopped."""
+        self.desired.points = dash_segments(paths.desired, max(paths.extent, 1.0) / DASHES_PER_EXTENT)
         self.actual.points = paths.actual
         self.show_slips(paths.slips)
+        self._show_start_error(paths)
+        self._show_stop(paths.stop)
+
+    def _show_start_error(self, paths: PathData) -> None:
+        """The segment c(0) -> r_d(0) labelled "e0 = 0.3 m" (hidden below 1 mm)."""
+        c0 = np.asarray(paths.actual[0, 0, :2], dtype=np.float64)
+        r0 = np.asarray(paths.desired[0, 0, :2], dtype=np.float64)
+        e0 = float(np.linalg.norm(c0 - r0))
+        shown = math.isfinite(e0) and e0 >= 1e-3
+        if shown:
+            z = 0.03
+            self.start_error.points = np.array([[[*c0, z], [*r0, z]]], dtype=np.float32)
+            mid = (c0 + r0) / 2
+            self.start_label.position = np.array([mid[0], mid[1], 0.08])
+            self.start_label.text = f"e0 = {e0:.3g} m"
+        for node in (self.start_error, self.start_label):
+            if node.visible != shown:
+                node.visible = shown
+
+    def _show_stop(self, stop: StopMark | None) -> None:
+        shown = stop is not None
+        if stop is not None:
+            self.stop_marker.position = np.array([stop.x, stop.y, 0.09])
+            self.stop_label.position = np.array([stop.x, stop.y, 0.25])
+            self.stop_label.text = stop.text
+        for node in (self.stop_marker, self.stop_label):
+            if node.visible != shown:
+                node.visible = shown
+
+    def show_track(self, track: PlaybackTrack) -> None:
+        """The run's playback track: keep at most :data:`TRAIL_POINTS` of its positions of c for
+        the trail (drawn from the next frame on)."""
+        t, xy = np.asarray(track.t), np.asarray(track.q)[:, :2]
+        ok = np.all(np.isfinite(xy), axis=1) & np.isfinite(t)
+        t, xy = t[ok], xy[ok]
+        if len(t) > TRAIL_POINTS:
+            idx = np.unique(np.linspace(0, len(t) - 1, TRAIL_POINTS).astype(np.intp))
+            t, xy = t[idx], xy[idx]
+        self._trail_t, self._trail_xy = t, xy
+        self._trail_shown = -1
+
+    def show_pins(self, pins: Sequence[PinnedRun]) -> None:
+        """Draw the pinned runs' actual paths, each in its own hue (app/overlay.py)."""
+        self.pins.show(pin_paths(pins))
 
     def show_slips(self, slips: SlipMarkers | None) -> None:
         """Mark where each wheel slid (hidden for a run in which none did)."""
@@ -263,8 +510,19 @@ class SceneView:
         self.slips.colors = slips.colors
         self.slips.visible = True
 
-    def show_pose(self, q_row: np.ndarray, r_d_row: np.ndarray, ref_theta: float, ref_alpha: float) -> None:
-        """One playback frame: 5 tricycle poses, the ghost, and the two path markers."""
+    def show_pose(
+        self,
+        q_row: np.ndarray,
+        r_d_row: np.ndarray,
+        ref_theta: float,
+        ref_alpha: float,
+        t: float | None = None,
+        *,
+        slow: bool = True,
+    ) -> None:
+        """One playback frame: 5 tricycle poses, the ghost, the two path markers; with the time
+        ``t`` also the error segment c(t) -> r_d(t), and when ``slow`` (a few times a second) its
+        |e| label, the α label and the trail up to t."""
         for name, (pos, wxyz) in tricycle_poses(q_row).items():
             node = self.pose_nodes.get(name)
             if node is None:
@@ -272,6 +530,7 @@ class SceneView:
             if pos is not None:
                 node.position = pos
             node.wxyz = wxyz
+        cx, cy = float(q_row[0]), float(q_row[1])
         gx, gy = float(r_d_row[0]), float(r_d_row[1])
         if math.isfinite(gx) and math.isfinite(gy):
             ghost = self.nodes.get("/ghost")
@@ -283,7 +542,54 @@ class SceneView:
                 if gs is not None and math.isfinite(ref_alpha):
                     gs.wxyz = quat_z(ref_alpha)
             self.desired_point.position = np.array([gx, gy, 0.06])
-        self.actual_point.position = np.array([float(q_row[0]), float(q_row[1]), 0.06])
+        self.actual_point.position = np.array([cx, cy, 0.06])
+        if slow:
+            self._show_alpha(float(q_row[3]))
+        if t is not None:
+            self._show_error(cx, cy, gx, gy, t, slow)
+            if slow:
+                self._show_trail(t)
+
+    def _show_alpha(self, alpha: float) -> None:
+        label = self.nodes.get("/tricycle/steer/alpha")
+        if label is None or not math.isfinite(alpha):
+            return
+        text = f"α = {math.degrees(alpha):.0f}°"
+        if text != self._alpha_text:
+            assert isinstance(label, viser.LabelHandle)
+            label.text = text
+            self._alpha_text = text
+
+    def _show_error(self, cx: float, cy: float, gx: float, gy: float, t: float, slow: bool) -> None:
+        """The segment c(t) -> r_d(t) and its |e| label (hidden at t = 0: the start error shows it)."""
+        e = math.hypot(gx - cx, gy - cy)
+        shown = t > 0 and math.isfinite(e) and e >= 1e-4
+        if shown:
+            z = 0.035
+            self.error_segment.points = np.array([[[cx, cy, z], [gx, gy, z]]], dtype=np.float32)
+            if slow or not self.error_label.visible:
+                self.error_label.position = np.array([(cx + gx) / 2, (cy + gy) / 2, 0.1])
+                text = f"|e| = {e:.3f} m" if e < 10 else f"|e| = {e:.1f} m"
+                if text != self._error_text:
+                    self.error_label.text = text
+                    self._error_text = text
+        for node in (self.error_segment, self.error_label):
+            if node.visible != shown:
+                node.visible = shown
+
+    def _show_trail(self, t: float) -> None:
+        """The trail of c up to ``t``, resent only when it gains (or loses) a point."""
+        k = int(np.searchsorted(self._trail_t, t, side="right"))
+        if k == self._trail_shown:
+            return
+        self._trail_shown = k
+        shown = k >= 2 and t > 0
+        if shown:
+            xy = self._trail_xy[:k]
+            p = np.column_stack([xy, np.full(k, 0.016)]).astype(np.float32)
+            self.trail.points = np.stack([p[:-1], p[1:]], axis=1)
+        if self.trail.visible != shown:
+            self.trail.visible = shown
 
     # -- spline waypoints -----------------------------------------------------------------
     def set_waypoints(
@@ -326,6 +632,7 @@ class SceneView:
                 pass
         self.nodes.clear()
         self.pose_nodes = {}
+        self.pins.clear()
         if self._root_node is not None:
             try:
                 self._root_node.remove()

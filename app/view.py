@@ -19,13 +19,17 @@ from wmr_core import SimulationResult, VehicleParams
 from wmr_core.presets import Preset
 
 from .panels.numbers import numbers_markdown
-from .panels.plots import PlotData, plot_data_from_result
+from .panels.plots import PlotData
 from .panels.teaching import comparison_markdown
+from .simplify import PATH_TOLERANCE_M, ChartPixels, simplified_plot_data, simplify_path
 
 __all__ = [
     "PATH_BUDGET",
     "PLAYBACK_TRACK_HZ",
     "PathData",
+    "StopMark",
+    "full_desired_xy",
+    "stop_mark",
     "PlaybackTrack",
     "Notice",
     "SlipMarkers",
@@ -53,17 +57,61 @@ class PathData:
     center: tuple[float, float]
     extent: float
     slips: SlipMarkers | None = None  # where the wheels slide, along the actual path (None: nowhere)
+    stop: StopMark | None = None  # where and why a run that ended early stopped (None: it did not)
+
+
+@dataclass(frozen=True)
+class StopMark:
+    """Where a run that ended early stopped: the position of c [m], the time [s], the status
+    (``"steering_limit"``) and the reason in words."""
+
+    x: float
+    y: float
+    t: float
+    status: str
+    reason: str
+
+    @property
+    def text(self) -> str:
+        """The scene label: ``"stopped at 0.9 s: steering limit"``."""
+        return f"stopped at {self.t:.1f} s: {self.status.replace('_', ' ')}"
+
+
+def full_desired_xy(result: SimulationResult, samples_per_s: float = 100.0) -> np.ndarray:
+    """r_d(t) over the scenario's whole duration ``(N, 2)`` [m]: a run that ended early still shows
+    the whole path it was asked to follow (the recorded r_d stops where the run stopped)."""
+    recorded = np.asarray(result.r_d)[:, :2]
+    if not result.ended_early:
+        return recorded
+    duration = float(result.scenario.duration)
+    n = int(min(max(duration * samples_per_s, 2), 20_000))
+    try:
+        full = np.asarray(result.scenario.trajectory.evaluate(np.linspace(0.0, duration, n))[0])
+    except Exception:  # noqa: BLE001 - a kind that cannot evaluate past the stop: keep what was recorded
+        return recorded
+    return full if full.ndim == 2 and full.shape[1] == 2 else recorded
+
+
+def stop_mark(result: SimulationResult) -> StopMark | None:
+    """The :class:`StopMark` of a run that ended early (its last finite position of c), else None."""
+    if not result.ended_early:
+        return None
+    xy = np.asarray(result.state)[:, :2]
+    ok = np.flatnonzero(np.all(np.isfinite(xy), axis=1))
+    if ok.size == 0:
+        return None
+    i = int(ok[-1])
+    reason = str(result.reason or result.status)
+    return StopMark(float(xy[i, 0]), float(xy[i, 1]), float(np.asarray(result.t)[i]), str(result.status), reason)
 
 
 def _path_points(xy: np.ndarray, z: float, budget: int = PATH_BUDGET) -> np.ndarray:
     """(N-1, 2, 3) segments of a decimated polyline, non-finite samples dropped."""
-    xy = np.asarray(xy, dtype=np.float64)
-    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    # Within PATH_TOLERANCE_M (1 mm) of the full-resolution path (app/simplify.py); a path that
+    # needs more than ``budget`` points to do so gets a coarser tolerance instead.
+    xy = simplify_path(xy, PATH_TOLERANCE_M, max_points=budget)
     if len(xy) < 2:
         xy = np.zeros((2, 2))
-    if len(xy) > budget:
-        idx = np.unique(np.r_[np.linspace(0, len(xy) - 1, budget).astype(int), len(xy) - 1])
-        xy = xy[idx]
     p = np.column_stack([xy, np.full(len(xy), z)]).astype(np.float32)
     return np.stack([p[:-1], p[1:]], axis=1)
 
@@ -72,13 +120,13 @@ def path_data_from_result(result: SimulationResult) -> PathData:
     """Segments of r_d(t) and of the driven path of c, with their common centre and extent [m]."""
     # The desired path is drawn wide and low, the actual one thin on top: both stay visible
     # where they coincide.
-    desired = _path_points(result.r_d, 0.004)
+    desired = _path_points(full_desired_xy(result), 0.004)
     actual = _path_points(result.state[:, :2], 0.012)
     allp = np.concatenate([desired.reshape(-1, 3), actual.reshape(-1, 3)])
     lo, hi = allp[:, :2].min(axis=0), allp[:, :2].max(axis=0)
     center = (float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2))
     extent = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
-    return PathData(desired, actual, center, extent, slip_markers(result))
+    return PathData(desired, actual, center, extent, slip_markers(result), stop_mark(result))
 
 
 # -- where the wheels slide (the friction plant, docs/physics.md §11) --------------------------
@@ -215,12 +263,16 @@ class RunView:
     comparison: str | None = None  # a preset's paper-vs-simulation table
 
 
-def prepare_view(result: SimulationResult, preset: Preset | None = None) -> RunView:
+def prepare_view(
+    result: SimulationResult, preset: Preset | None = None, chart_pixels: ChartPixels | None = None
+) -> RunView:
     """The :class:`RunView` of one run (everything derived here, off the GUI thread); ``preset``:
-    the preset this run was loaded from (its comparison is shown with the run)."""
+    the preset this run was loaded from (its comparison is shown with the run); ``chart_pixels``:
+    the plot area of each chart (``key -> (width, height)`` px, the tab's layout), to which the
+    charts are simplified (app/simplify.py; default: a 1920x1080 window's)."""
     return RunView(
         result=result.lean(),
-        plots=plot_data_from_result(result),
+        plots=simplified_plot_data(result, chart_pixels),
         paths=path_data_from_result(result),
         numbers=numbers_markdown(result.summary(), result.status),
         track=playback_track(result),

@@ -1,0 +1,320 @@
+"""Where one tab's camera looks: pure framing math, and a per-client director that applies it.
+
+The paper's problem is planar (docs/physics.md §1: the mass centre c moves on the ground plane,
+z up), so the camera frames a box on the ground. :func:`frame_box` places a pinhole camera with
+the viewport's aspect and vertical field of view so that every corner of the box (and the height
+of the tricycle above it) falls inside the image with a margin: the oblique "3D" view looks from
+the south (-y) down at :data:`ELEVATION`, the "Plan view" straight down (errors at true scale).
+
+:class:`CameraDirector` owns one client's camera: it frames each run whose extent changes
+markedly (:func:`needs_reframe`), frames again on "Frame path", reframes when the canvas changes
+size while nobody has moved the camera (the docked panels land after the page connects), and in
+"Follow robot" mode follows the tricycle during playback at most :data:`FOLLOW_HZ` times a second
+(each move is one small camera message).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+__all__ = [
+    "ELEVATION",
+    "FOLLOW_HZ",
+    "FOLLOW_DISTANCE",
+    "Box",
+    "CameraPose",
+    "frame_box",
+    "follow_pose",
+    "needs_reframe",
+    "project",
+    "CameraDirector",
+]
+
+#: Elevation of the oblique view above the ground plane [rad] (looking down at 50°).
+ELEVATION = math.radians(50.0)
+#: Most camera moves per second in Follow robot mode.
+FOLLOW_HZ = 15.0
+#: Distance of the camera from the robot in Follow robot mode [m]: the 0.9 m tricycle then spans
+#: about a fifth of a 1080 px high view.
+FOLLOW_DISTANCE = 3.2
+#: Headroom above the ground that must stay in view [m] (the tricycle's height).
+HEADROOM = 0.35
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box on the ground [m]."""
+
+    xmin: float
+    xmax: float
+    ymin: float
+    ymax: float
+
+    @classmethod
+    def around(cls, points: np.ndarray) -> Box:
+        """The box of the finite points ``(N, >=2)`` (a 1 m box at the origin when there are none)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, np.shape(points)[-1])[:, :2]
+        p = p[np.all(np.isfinite(p), axis=1)]
+        if len(p) == 0:
+            return cls(-0.5, 0.5, -0.5, 0.5)
+        lo, hi = p.min(axis=0), p.max(axis=0)
+        return cls(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+
+    @property
+    def center(self) -> tuple[float, float]:
+        return ((self.xmin + self.xmax) / 2, (self.ymin + self.ymax) / 2)
+
+    @property
+    def size(self) -> float:
+        """The longer side [m]."""
+        return max(self.xmax - self.xmin, self.ymax - self.ymin)
+
+    def padded(self, minimum: float) -> Box:
+        """The box grown about its centre to at least ``minimum`` on each side."""
+        cx, cy = self.center
+        hx = max(self.xmax - self.xmin, minimum) / 2
+        hy = max(self.ymax - self.ymin, minimum) / 2
+        return Box(cx - hx, cx + hx, cy - hy, cy + hy)
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """A camera: its position, the point it looks at and its up direction (world frame)."""
+
+    position: tuple[float, float, float]
+    look_at: tuple[float, float, float]
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+
+def _basis(pose: CameraPose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(right, up, forward) unit vectors of ``pose``."""
+    f = np.subtract(pose.look_at, pose.position).astype(np.float64)
+    f /= np.linalg.norm(f)
+    up = np.asarray(pose.up, dtype=np.float64)
+    r = np.cross(f, up)
+    if np.linalg.norm(r) < 1e-9:  # looking along up (plan view): +x is right
+        r = np.array([1.0, 0.0, 0.0])
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    return r, u, f
+
+
+def project(pose: CameraPose, points: np.ndarray, aspect: float, fov_y: float) -> np.ndarray:
+    """Normalised image coordinates ``(N, 2)`` of world points: x right, y up, each in [-1, 1] when
+    the point is inside the image (a pinhole camera of vertical field of view ``fov_y`` [rad])."""
+    r, u, f = _basis(pose)
+    d = np.asarray(points, dtype=np.float64) - np.asarray(pose.position)
+    depth = d @ f
+    t = math.tan(fov_y / 2)
+    return np.column_stack(((d @ r) / (depth * t * aspect), (d @ u) / (depth * t)))
+
+
+def _corners(box: Box, headroom: float) -> np.ndarray:
+    xs, ys, zs = (box.xmin, box.xmax), (box.ymin, box.ymax), (0.0, headroom)
+    return np.array([(x, y, z) for x in xs for y in ys for z in zs])
+
+
+def frame_box(
+    box: Box,
+    aspect: float,
+    fov_y: float,
+    *,
+    plan: bool = False,
+    margin: float = 1.12,
+    minimum: float = 1.5,
+    headroom: float = HEADROOM,
+) -> CameraPose:
+    """The camera that shows all of ``box`` (each side at least ``minimum`` m) in a viewport of
+    ``aspect`` = width / height, with ``margin`` (>1) around it.
+
+    For each corner p at offset (x_r, y_u, z_f) from the box's centre in the camera's (right, up,
+    forward) frame, the camera at distance D from the centre sees it inside the image when
+    |x_r| <= (D + z_f)·tan(fov_y/2)·aspect/margin and |y_u| <= (D + z_f)·tan(fov_y/2)/margin: the
+    smallest D meeting all corners is the answer (exact for a pinhole camera).
+    """
+    if not (aspect > 0 and math.isfinite(aspect)):
+        aspect = 16 / 9
+    if not (0 < fov_y < math.pi):
+        fov_y = math.radians(50.0)
+    box = box.padded(minimum)
+    cx, cy = box.center
+    if plan:
+        direction = np.array([0.0, 0.0, 1.0])  # from the centre to the camera
+        up = (0.0, 1.0, 0.0)  # north is up on screen
+    else:
+        direction = np.array([0.0, -math.cos(ELEVATION), math.sin(ELEVATION)])
+        up = (0.0, 0.0, 1.0)
+    centre = np.array([cx, cy, 0.0])
+    px, py, pz = (float(v) for v in centre + direction)
+    probe = CameraPose((px, py, pz), (cx, cy, 0.0), up)
+    r, u, f = _basis(probe)
+    rel = _corners(box, headroom) - centre
+    t = math.tan(fov_y / 2)
+    need = np.maximum(
+        np.abs(rel @ r) * margin / (t * aspect) - rel @ f,
+        np.abs(rel @ u) * margin / t - rel @ f,
+    )
+    dist = float(max(need.max(), 0.5))
+    pos = centre + dist * direction
+    return CameraPose((float(pos[0]), float(pos[1]), float(pos[2])), (cx, cy, 0.0), up)
+
+
+def follow_pose(x: float, y: float, *, plan: bool = False, distance: float = FOLLOW_DISTANCE) -> CameraPose:
+    """A camera that keeps the robot at (x, y) in the middle of the view at ``distance``: from the
+    south at :data:`ELEVATION` (or straight down in plan view). It translates with the robot and
+    never turns, so a projected room is not made seasick."""
+    if plan:
+        return CameraPose((x, y, distance * 1.3), (x, y, 0.0), (0.0, 1.0, 0.0))
+    return CameraPose(
+        (x, y - distance * math.cos(ELEVATION), distance * math.sin(ELEVATION)), (x, y, 0.0), (0.0, 0.0, 1.0)
+    )
+
+
+def needs_reframe(framed: Box | None, new: Box, *, grow: float = 0.08, shrink: float = 0.45) -> bool:
+    """Whether a run's box ``new`` differs markedly from the box last framed: it leaves the framed
+    box by more than ``grow`` of its size, or it fills less than ``shrink`` of its size."""
+    if framed is None:
+        return True
+    s = max(framed.size, 1e-9)
+    pad = grow * s
+    outside = (
+        new.xmin < framed.xmin - pad
+        or new.xmax > framed.xmax + pad
+        or new.ymin < framed.ymin - pad
+        or new.ymax > framed.ymax + pad
+    )
+    return outside or new.size < shrink * s
+
+
+class _Camera(Protocol):
+    """What the director uses of ``viser.CameraHandle``."""
+
+    position: np.ndarray
+    look_at: np.ndarray
+    up_direction: np.ndarray
+
+    @property
+    def fov(self) -> float: ...
+
+    @property
+    def image_width(self) -> int: ...
+
+    @property
+    def image_height(self) -> int: ...
+
+    @property
+    def update_timestamp(self) -> float: ...
+
+
+class CameraDirector:
+    """One tab's camera: frame runs, "Frame path", "Plan view", "Follow robot"."""
+
+    def __init__(self, camera: _Camera) -> None:
+        self.camera = camera
+        self.plan = False
+        self.follow = False
+        self.framed: Box | None = None  # the box last framed
+        self.box: Box | None = None  # the run on screen's box
+        self._lock = threading.Lock()
+        self._set_pose: CameraPose | None = None  # what we set last (to tell whether the user moved it)
+        self._set_size: tuple[int, int] | None = None
+        self._last_follow = 0.0
+        self.moves = 0  # camera moves sent
+
+    # -- reading the client's camera ---------------------------------------------------
+    def _viewport(self) -> tuple[float, float, tuple[int, int]]:
+        cam = self.camera
+        try:
+            w, h = int(cam.image_width), int(cam.image_height)
+            fov = float(cam.fov)
+        except (AssertionError, AttributeError, TypeError, ValueError):  # no camera message yet
+            w, h, fov = 1600, 900, math.radians(50.0)
+        if w <= 0 or h <= 0:
+            w, h = 1600, 900
+        return w / h, fov, (w, h)
+
+    def _apply(self, pose: CameraPose, size: tuple[int, int] | None = None) -> None:
+        cam = self.camera
+        cam.up_direction = np.asarray(pose.up)
+        cam.position = np.asarray(pose.position)
+        cam.look_at = np.asarray(pose.look_at)  # after the position: viser keeps the offset otherwise
+        self._set_pose = pose
+        if size is not None:
+            self._set_size = size
+        self.moves += 1
+
+    def _user_moved(self) -> bool:
+        """Whether the camera is no longer where we put it (the user orbited or zoomed)."""
+        pose = self._set_pose
+        if pose is None:
+            return False
+        try:
+            pos, look = np.asarray(self.camera.position), np.asarray(self.camera.look_at)
+        except (AssertionError, AttributeError):
+            return False
+        scale = max(float(np.linalg.norm(np.subtract(pose.position, pose.look_at))), 1e-6)
+        return bool(
+            np.linalg.norm(pos - pose.position) > 0.02 * scale or np.linalg.norm(look - pose.look_at) > 0.02 * scale
+        )
+
+    # -- framing ------------------------------------------------------------------------
+    def frame(self, box: Box | None = None) -> CameraPose:
+        """Frame ``box`` (default: the run on screen) now, for the viewport's current aspect."""
+        with self._lock:
+            if box is not None:
+                self.box = box
+            target = self.box or Box(-1.0, 1.0, -1.0, 1.0)
+            aspect, fov, size = self._viewport()
+            pose = frame_box(target, aspect, fov, plan=self.plan)
+            self.framed = target
+            self._apply(pose, size)
+            return pose
+
+    def show_run(self, box: Box) -> bool:
+        """A run was published: frame it when its extent differs markedly from what is framed
+        (not in Follow robot mode, which keeps the robot in view). Returns whether it reframed."""
+        self.box = box
+        if self.follow or not needs_reframe(self.framed, box):
+            return False
+        self.frame(box)
+        return True
+
+    def viewport_changed(self) -> bool:
+        """The client sent a camera message: when the canvas changed size and nobody moved the
+        camera since we set it, frame again for the new aspect. Returns whether it reframed."""
+        aspect, fov, size = self._viewport()
+        if self.follow or self._set_size is None or size == self._set_size or self.box is None:
+            return False
+        if self._user_moved():
+            self._set_size = size  # the user's view wins; remember the size
+            return False
+        self.frame()
+        return True
+
+    def set_plan(self, on: bool) -> None:
+        self.plan = bool(on)
+        self.frame()
+
+    def set_follow(self, on: bool) -> None:
+        self.follow = bool(on)
+        if not self.follow:
+            self.frame()
+
+    def robot_at(self, x: float, y: float, *, force: bool = False) -> bool:
+        """A playback frame drew the robot at (x, y): in Follow robot mode move the camera, at most
+        :data:`FOLLOW_HZ` times a second. Returns whether the camera moved."""
+        if not self.follow or not (math.isfinite(x) and math.isfinite(y)):
+            return False
+        now = time.monotonic()
+        if not force and now - self._last_follow < 1.0 / FOLLOW_HZ:
+            return False
+        with self._lock:
+            self._last_follow = now
+            self._apply(follow_pose(x, y, plan=self.plan))
+        return True

@@ -1,0 +1,82 @@
+"""The 3D view's legend: what each colour and dash means, always visible at a corner of the canvas.
+
+It follows the colour rule of :mod:`app.colors`: the desired path r_d(t) and the reference pose in
+the desired colour (dashed, translucent), the actual path of the mass centre c(t) of the run on
+screen in ``RUN_HUES[0]``, each pinned run in its hue with the label of what differs
+(:class:`app.overlay.PinnedRun`). :func:`legend_html` is pure; :class:`Legend` shows it in a small
+floating viser panel anchored to the canvas's bottom-left corner (viser re-resolves the anchor
+when docked panels or the window change, so it stays clear of the docked columns).
+"""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Sequence
+
+import viser
+
+from .colors import DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX
+from .overlay import PinnedRun
+
+__all__ = ["legend_html", "Legend", "LEGEND_WIDTH"]
+
+#: Width of the floating legend [CSS px].
+LEGEND_WIDTH = 290
+
+
+def _swatch(color: str, style: str = "solid", width: int = 4) -> str:
+    return (
+        f'<span style="display:inline-block;width:30px;height:0;border-top:{width}px {style} {color};'
+        f'vertical-align:middle;margin-right:8px"></span>'
+    )
+
+
+def _box(color: str, opacity: float) -> str:
+    return (
+        f'<span style="display:inline-block;width:22px;height:11px;background:{color};opacity:{opacity};'
+        f'vertical-align:middle;margin:0 12px 0 4px;border-radius:2px"></span>'
+    )
+
+
+def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14) -> str:
+    """The legend's HTML: one line per colour on screen, then one per pinned run."""
+    rows = [
+        (_swatch(DESIRED_HEX, "dashed"), "desired path r<sub>d</sub>(t)"),
+        (_swatch(RUN_HUES_HEX[0]), "actual path of the mass centre c(t)"),
+        (_box(DESIRED_HEX, 0.3), "reference pose (ghost)"),
+        (_swatch(ERROR_HEX, width=3), "error e = r<sub>d</sub> − c"),
+    ]
+    for pin in pins:
+        rows.append((_swatch(pin.color), f"pinned: {html.escape(pin.label)}"))
+    lines = "".join(f'<div style="white-space:nowrap;line-height:1.55">{sw}{text}</div>' for sw, text in rows)
+    return f'<div style="font-size:{font_px}px;padding:2px 4px">{lines}</div>'
+
+
+class Legend:
+    """One tab's legend panel, floating at the canvas's bottom-left corner."""
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        self.panel = gui.add_panel()
+        with self.panel.add_tab("Legend"):
+            self.html = gui.add_html(legend_html())
+        self.panel.float(x=12, y=-12, width=LEGEND_WIDTH)
+        self._content = self.html.content
+        self._font_px = 14
+
+    def show(self, pins: Sequence[PinnedRun]) -> None:
+        content = legend_html(pins, font_px=self._font_px)
+        if content != self._content:
+            self.html.content = content
+            self._content = content
+
+    def set_lecture(self, on: bool, pins: Sequence[PinnedRun] = ()) -> None:
+        """Larger text in the lecture layout."""
+        self._font_px = 18 if on else 14
+        self.panel.set_width(LEGEND_WIDTH + (90 if on else 0))
+        self.show(pins)
+
+    def remove(self) -> None:
+        try:
+            self.panel.remove()
+        except Exception:  # noqa: BLE001 - already gone with the client
+            pass
