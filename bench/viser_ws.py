@@ -161,6 +161,57 @@ def decode_frame(data: bytes, resolve_arrays: bool = True) -> tuple[list[dict], 
     return messages, ts
 
 
+@dataclasses.dataclass(frozen=True)
+class MessageBytes:
+    """One message of a frame and the wire bytes it accounts for."""
+
+    message: dict[str, Any]  # binary placeholders left in place
+    binary: int  # raw bytes of the arrays it references (uncompressed on the wire, with padding)
+    packed: int  # its share of the frame's zstd part and header (by its msgpack size)
+
+    @property
+    def nbytes(self) -> int:
+        return self.binary + self.packed
+
+
+def frame_breakdown(data: bytes) -> list[MessageBytes]:
+    """Split the wire bytes of one server->client frame among its messages.
+
+    The numpy buffers travel uncompressed after the zstd part, so each buffer (and its padding
+    to 8 bytes) is charged to the message whose placeholder references it. The header and the
+    zstd part are shared out in proportion to each message's own msgpack size. The charges add
+    up to ``len(data)`` exactly (the rounding remainder goes to the last message).
+    """
+    messages, _ = decode_frame(data, resolve_arrays=False)
+    if not messages:
+        return []
+    raw_len = int.from_bytes(data[0:8], "little")
+    z_len = int.from_bytes(data[8:16], "little")
+    inner = _dctx.decompress(data[_HEADER : _HEADER + z_len], max_output_size=raw_len)
+    lengths = list(_msgpack_decoder.decode(inner).get("binaryBufferLengths", ()) or ())
+    padded: list[int] = []
+    offset = _HEADER + z_len
+    for n in lengths:
+        pad = (8 - offset % 8) % 8
+        padded.append(pad + n)
+        offset += pad + n
+    binary = [0] * len(messages)
+    seen: set[int] = set()
+    for i, m in enumerate(messages):
+        dtypes: dict[int, str] = {}
+        _collect_dtypes(m, dtypes)
+        for j in dtypes:
+            if j not in seen and j < len(padded):
+                seen.add(j)
+                binary[i] += padded[j]
+    packed_total = len(data) - sum(binary)
+    sizes = [len(msgspec.msgpack.encode(m)) for m in messages]
+    whole = max(sum(sizes), 1)
+    packed = [packed_total * s // whole for s in sizes]
+    packed[-1] += packed_total - sum(packed)
+    return [MessageBytes(m, b, p) for m, b, p in zip(messages, binary, packed)]
+
+
 def encode_client_message(msg: dict[str, Any]) -> bytes:
     """Encode one client->server message (a plain msgpack map with ``type``)."""
     assert "type" in msg
@@ -286,6 +337,7 @@ class ViserClient:
             self.watch(lab)
         self._listeners: list[Callable[[str, GuiElement, ValueEvent], None]] = []
         self._frame_listeners: list[Callable[[FrameInfo, list[dict]], None]] = []
+        self._raw_listeners: list[Callable[[bytes, float], None]] = []
 
         self._ws: websockets.asyncio.client.ClientConnection | None = None
         self._reader: asyncio.Task | None = None
@@ -435,6 +487,15 @@ class ViserClient:
     def add_frame_listener(self, cb: Callable[[FrameInfo, list[dict]], None]) -> None:
         self._frame_listeners.append(cb)
 
+    def add_raw_listener(self, cb: Callable[[bytes, float], None]) -> None:
+        """``cb(data, t_arrival)`` with every frame's wire bytes, before it is applied to the model
+        (for byte accounting: :func:`frame_breakdown`)."""
+        self._raw_listeners.append(cb)
+
+    def remove_raw_listener(self, cb: Callable[[bytes, float], None]) -> None:
+        with contextlib.suppress(ValueError):
+            self._raw_listeners.remove(cb)
+
     # -- waiting ------------------------------------------------------------ #
 
     async def wait_until(self, pred: Callable[[], Any], timeout: float = 10.0, what: str = "condition") -> Any:
@@ -528,6 +589,8 @@ class ViserClient:
             self._fail_waiters(ConnectionError(f"{self.name}: connection closed: {self.close_reason}"))
 
     def _handle_frame(self, data: bytes, t: float) -> None:
+        for raw in self._raw_listeners:
+            raw(data, t)
         messages, ts = decode_frame(data, resolve_arrays=self.resolve_arrays)
         idx = self.n_frames
         self.n_frames += 1

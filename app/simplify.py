@@ -1,0 +1,313 @@
+"""Send what the pixels show: polyline simplification of the charts and paths of one run.
+
+viser 1.1.1 sends a uPlot chart's arrays as float64, uncompressed, so the bytes of a chart are
+its number of points times its number of series. A chart of W x H pixels cannot show more than its
+pixels do, so each chart keeps only the samples its curves need to stay within half a pixel of the
+full-resolution curves, and each 3D path only the samples it needs to stay within 1 mm.
+
+The method is Ramer-Douglas-Peucker (RDP) on *several polylines that share one x array* (the
+series of one chart share uPlot's x array): an interval ``[a, b]`` of kept samples is split at the
+sample farthest from its chord, over every series, until no sample of any series lies farther than
+the tolerance from the chord of its interval (:func:`rdp_keep`, compiled with numba). The result
+is one index set whose polylines are each within the tolerance of their full-resolution curve,
+measured as the distance from every original point to the segment between the kept samples
+around it (:func:`max_deviation`; adding another series' vertices never breaks this bound, because
+the split criterion is checked for every series on every final interval).
+
+Kept always: the first and last sample, each series' minimum and maximum (the peaks the numbers
+quote), and both sides of every gap: the last finite sample before a non-finite run, its first
+non-finite sample and the first finite sample after it, so a gap (NaN) survives as a gap.
+
+The distances are in pixels, on the chart's own scales: x from its time range to its plot width,
+y from its y range to its plot height. The y range used is the data's own range (or the chart's
+minimum span, when that is wider): the tightest the chart can show, so a wider drawn range only
+makes the error smaller. Should a curve need more than ``max_points`` samples (sensor noise), the
+tolerance is doubled until it fits, and the tolerance achieved is returned with the indices.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numba
+import numpy as np
+
+if TYPE_CHECKING:
+    from wmr_core import SimulationResult
+
+    from .panels.plots import PlotData, PlotSpec
+
+__all__ = [
+    "CHART_TOLERANCE_PX",
+    "PATH_TOLERANCE_M",
+    "Simplified",
+    "rdp_keep",
+    "mandatory_indices",
+    "simplify_series",
+    "chart_indices",
+    "to_pixels",
+    "simplify_path",
+    "max_deviation",
+    "ChartPixels",
+    "default_chart_pixels",
+    "simplified_plot_data",
+]
+
+#: A chart's curves stay within half a pixel of the full-resolution ones (issue 13).
+CHART_TOLERANCE_PX = 0.5
+#: A path in the 3D view stays within 1 mm of the full-resolution one.
+PATH_TOLERANCE_M = 1e-3
+
+
+@numba.njit(cache=True, nogil=True)
+def _rdp_kernel(xs: np.ndarray, ys: np.ndarray, keep: np.ndarray, tol: float) -> None:  # pragma: no cover - compiled
+    """Mark in ``keep`` (in place) the samples RDP needs so that every series ``s`` (the polyline
+    ``xs[s], ys[s]``) is within ``tol`` of the chord of each interval between kept samples.
+
+    ``keep`` holds the mandatory samples on entry (at least the first and last). A series whose
+    value at either end of an interval is not finite is skipped on that interval: the mandatory gap
+    samples make its interior all non-finite too.
+    """
+    k, n = ys.shape
+    tol2 = tol * tol
+    stack = np.empty(2 * n + 2, np.int64)
+    top = 0
+    prev = -1
+    for i in range(n):  # the intervals between consecutive mandatory samples, as the first work
+        if keep[i]:
+            if prev >= 0 and i - prev > 1:
+                stack[top] = prev
+                stack[top + 1] = i
+                top += 2
+            prev = i
+    while top > 0:
+        top -= 2
+        a = stack[top]
+        b = stack[top + 1]
+        best = -1
+        best_d2 = tol2
+        for s in range(k):
+            xa = xs[s, a]
+            ya = ys[s, a]
+            xb = xs[s, b]
+            yb = ys[s, b]
+            if not (math.isfinite(xa) and math.isfinite(ya) and math.isfinite(xb) and math.isfinite(yb)):
+                continue
+            dx = xb - xa
+            dy = yb - ya
+            length2 = dx * dx + dy * dy
+            for i in range(a + 1, b):
+                px = xs[s, i]
+                py = ys[s, i]
+                if not (math.isfinite(px) and math.isfinite(py)):
+                    continue
+                u = 0.0
+                if length2 > 0.0:
+                    u = ((px - xa) * dx + (py - ya) * dy) / length2
+                    u = min(max(u, 0.0), 1.0)
+                ex = px - (xa + u * dx)
+                ey = py - (ya + u * dy)
+                d2 = ex * ex + ey * ey
+                if d2 > best_d2:
+                    best_d2 = d2
+                    best = i
+        if best >= 0:
+            keep[best] = True
+            if best - a > 1:
+                stack[top] = a
+                stack[top + 1] = best
+                top += 2
+            if b - best > 1:
+                stack[top] = best
+                stack[top + 1] = b
+                top += 2
+
+
+def rdp_keep(xs: np.ndarray, ys: np.ndarray, tol: float, mandatory: np.ndarray | None = None) -> np.ndarray:
+    """Sorted indices RDP keeps for the polylines ``(xs[s], ys[s])`` (shape (k, n) each, or (n,))
+    at tolerance ``tol`` (their units), the ``mandatory`` indices (and both ends) included."""
+    xs = np.ascontiguousarray(np.atleast_2d(xs), dtype=np.float64)
+    ys = np.ascontiguousarray(np.atleast_2d(ys), dtype=np.float64)
+    if xs.shape != ys.shape:
+        xs = np.ascontiguousarray(np.broadcast_to(xs, ys.shape))
+    n = ys.shape[1]
+    if n <= 2:
+        return np.arange(n)
+    keep = np.zeros(n, dtype=np.bool_)
+    keep[0] = keep[-1] = True
+    if mandatory is not None and len(mandatory):
+        keep[np.asarray(mandatory, dtype=np.intp)] = True
+    _rdp_kernel(xs, ys, keep, float(tol))
+    return np.flatnonzero(keep)
+
+
+def mandatory_indices(ys: Sequence[np.ndarray]) -> np.ndarray:
+    """The samples a chart always keeps: each series' argmin and argmax (its peaks), and both sides
+    of each of its gaps (the last finite sample, the first non-finite one, the first finite after)."""
+    out: list[np.ndarray] = []
+    for y in ys:
+        y = np.asarray(y, dtype=np.float64)
+        finite = np.isfinite(y)
+        if not finite.any():
+            continue
+        if finite.all():
+            out.append(np.array([np.argmin(y), np.argmax(y)]))
+            continue
+        masked = np.where(finite, y, np.nan)
+        out.append(np.array([np.nanargmin(masked), np.nanargmax(masked)]))
+        change = np.flatnonzero(finite[1:] != finite[:-1])  # finite[c] != finite[c + 1]
+        out.append(change)
+        out.append(change + 1)
+    return np.unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.intp)
+
+
+@dataclass(frozen=True)
+class Simplified:
+    """The kept sample indices and the tolerance they meet (in the units the simplification used)."""
+
+    indices: np.ndarray
+    tolerance: float
+
+
+def simplify_series(
+    xs: np.ndarray,
+    ys: np.ndarray,
+    tol: float,
+    *,
+    mandatory: np.ndarray | None = None,
+    max_points: int | None = None,
+) -> Simplified:
+    """RDP of the polylines ``(xs[s], ys[s])`` at ``tol``; while more than ``max_points`` samples are
+    kept, the tolerance is doubled (a noisy curve degrades gracefully instead of sending everything)."""
+    while True:
+        idx = rdp_keep(xs, ys, tol, mandatory)
+        if max_points is None or len(idx) <= max_points or not math.isfinite(tol) or tol > 1e12:
+            return Simplified(idx, tol)
+        tol *= 2.0
+
+
+def to_pixels(
+    t: np.ndarray,
+    ys: Sequence[np.ndarray],
+    width_px: float,
+    height_px: float,
+    *,
+    x_range: tuple[float, float] | None = None,
+    y_min_span: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A chart's samples in pixel coordinates: x over ``x_range`` (default: the samples' span) to
+    ``width_px``, y over the finite data range of all series (widened to ``y_min_span`` about its
+    middle) to ``height_px``. Returns ``(x_px (n,), y_px (k, n))``, non-finite values kept."""
+    t = np.asarray(t, dtype=np.float64)
+    y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, len(t)))
+    x0, x1 = (float(t[0]), float(t[-1])) if x_range is None else (float(x_range[0]), float(x_range[1]))
+    x_span = x1 - x0 if x1 > x0 else 1.0
+    finite = y[np.isfinite(y)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    span = max(hi - lo, float(y_min_span))
+    if not span > 0.0 or not math.isfinite(span):
+        span = max(abs(lo), 1.0)
+    x_px = (t - x0) * (float(width_px) / x_span)
+    mid = 0.5 * (lo + hi)
+    y_px = (y - (mid - 0.5 * span)) * (float(height_px) / span)
+    return x_px, y_px
+
+
+def chart_indices(
+    t: np.ndarray,
+    ys: Sequence[np.ndarray],
+    width_px: float,
+    height_px: float,
+    *,
+    tol_px: float = CHART_TOLERANCE_PX,
+    x_range: tuple[float, float] | None = None,
+    y_min_span: float = 0.0,
+    max_points: int | None = None,
+) -> Simplified:
+    """The samples one chart of ``width_px`` x ``height_px`` keeps so that each series stays within
+    ``tol_px`` pixels of its full-resolution curve (the union any series needs; peaks and gaps kept).
+
+    ``max_points`` defaults to four per pixel column (about the old decimation's budget)."""
+    n = len(t)
+    if n <= 2:
+        return Simplified(np.arange(n), 0.0)
+    x_px, y_px = to_pixels(t, ys, width_px, height_px, x_range=x_range, y_min_span=y_min_span)
+    if max_points is None:
+        max_points = max(int(4 * width_px), 16)
+    return simplify_series(x_px, y_px, tol_px, mandatory=mandatory_indices(ys), max_points=max_points)
+
+
+def simplify_path(xy: np.ndarray, tol: float = PATH_TOLERANCE_M, max_points: int | None = 20_000) -> np.ndarray:
+    """The points of the planar path ``xy`` (N, 2) [m] kept within ``tol`` of it (non-finite
+    samples dropped first, as the 3D view draws only the finite ones)."""
+    xy = np.asarray(xy, dtype=np.float64)
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    if len(xy) <= 2:
+        return xy
+    kept = simplify_series(xy[:, 0], xy[:, 1], tol, max_points=max_points)
+    return xy[kept.indices]
+
+
+def max_deviation(xs: np.ndarray, ys: np.ndarray, kept: np.ndarray) -> float:
+    """The largest distance from any finite original point ``(xs[i], ys[i])`` to the segment
+    between the kept samples around ``i`` (the simplified polyline), in the units of the inputs.
+
+    Segments with a non-finite end are gaps in the simplified curve: their interior must be
+    non-finite too, else the point counts as infinitely far (a gap the simplification invented)."""
+    xs = np.asarray(xs, dtype=np.float64)
+    ys = np.asarray(ys, dtype=np.float64)
+    kept = np.asarray(kept, dtype=np.intp)
+    n = len(xs)
+    if n == 0:
+        return 0.0
+    seg = np.clip(np.searchsorted(kept, np.arange(n), side="right") - 1, 0, max(len(kept) - 2, 0))
+    a, b = kept[seg], kept[np.minimum(seg + 1, len(kept) - 1)]
+    xa, ya, xb, yb = xs[a], ys[a], xs[b], ys[b]
+    finite = np.isfinite(xs) & np.isfinite(ys)
+    ends = np.isfinite(xa) & np.isfinite(ya) & np.isfinite(xb) & np.isfinite(yb)
+    dx, dy = xb - xa, yb - ya
+    length2 = dx * dx + dy * dy
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.where(length2 > 0, ((xs - xa) * dx + (ys - ya) * dy) / np.where(length2 > 0, length2, 1.0), 0.0)
+    u = np.clip(u, 0.0, 1.0)
+    d = np.hypot(xs - (xa + u * dx), ys - (ya + u * dy))
+    d = np.where(ends, d, np.inf)
+    d = np.where(finite, d, 0.0)
+    d[kept] = 0.0  # a kept sample is on the simplified curve (also beside a gap)
+    return float(d.max()) if d.size else 0.0
+
+
+# -- the lab's charts and paths -----------------------------------------------------------------
+#: ``key -> (width, height)`` in pixels of the area chart ``key``'s curves are drawn in.
+ChartPixels = Callable[[str], tuple[int, int]]
+
+
+def default_chart_pixels(key: str) -> tuple[int, int]:
+    """The plot area of chart ``key`` on a 1920x1080 window (the layout's default before a client
+    reports its size, :func:`app.layout.chart_pixels_for`)."""
+    from .layout import DEFAULT_WINDOW, chart_pixels_for
+
+    return chart_pixels_for(DEFAULT_WINDOW[0], DEFAULT_WINDOW[1], key)
+
+
+def simplified_plot_data(
+    result: SimulationResult, chart_pixels: ChartPixels | None = None, plots: tuple[PlotSpec, ...] | None = None
+) -> PlotData:
+    """Every chart of the table (default :data:`app.panels.plots.PLOTS`) simplified to its pixels:
+    the full-resolution series of each chart, each within :data:`CHART_TOLERANCE_PX` of its curve on
+    a plot area of ``chart_pixels(key)`` (default :func:`default_chart_pixels`)."""
+    from .panels.plots import PLOTS, PlotData, plot_series
+
+    pixels = chart_pixels or default_chart_pixels
+    series: dict[str, tuple[np.ndarray, ...]] = {}
+    for spec in PLOTS if plots is None else plots:
+        arrays = plot_series(result, spec, decimate=False)
+        width, height = pixels(spec.key)
+        kept = chart_indices(arrays[0], arrays[1:], width, height, y_min_span=float(getattr(spec, "y_min_span", 0.0)))
+        series[spec.key] = tuple(np.ascontiguousarray(a[kept.indices]) for a in arrays)
+    t = np.asarray(result.t)
+    duration = float(t[-1]) if len(t) else 0.0
+    return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0))

@@ -1,0 +1,203 @@
+"""The charts and paths sent to the browser against the full-resolution ones (issue 13 §1).
+
+Each chart is simplified to its plot area's pixels (app/simplify.py): every series stays within
+0.5 px of its full-resolution curve, peaks and gaps survive; each 3D path stays within 1 mm. The
+checks measure the deviation from every original sample to the simplified polyline.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.simplify import (
+    CHART_TOLERANCE_PX,
+    PATH_TOLERANCE_M,
+    chart_indices,
+    default_chart_pixels,
+    mandatory_indices,
+    max_deviation,
+    rdp_keep,
+    simplified_plot_data,
+    simplify_path,
+    to_pixels,
+)
+from wmr_core import Scenario, simulate
+
+PX = CHART_TOLERANCE_PX + 1e-9
+
+
+# -- the algorithm --------------------------------------------------------------------------
+def test_the_deviation_measure_can_fail() -> None:
+    """Keeping only the ends of a sine is far from it: the measure sees what is missing."""
+    x = np.linspace(0.0, 100.0, 1001)
+    y = 10.0 * np.sin(x / 10.0)
+    assert max_deviation(x, y, np.array([0, 1000])) > 5.0
+    kept = rdp_keep(x, y, 0.5)
+    assert max_deviation(x, y, kept) <= 0.5 + 1e-12
+    assert 5 < len(kept) < 100
+
+
+def test_peaks_ends_and_gaps_are_kept() -> None:
+    t = np.linspace(0.0, 10.0, 5001)
+    y = np.exp(-t) * np.sin(8 * t)
+    y[2000:2300] = np.nan  # a gap
+    w, h = 600, 300
+    kept = chart_indices(t, [y], w, h).indices
+    assert kept[0] == 0 and kept[-1] == len(t) - 1
+    assert np.nanargmax(y) in kept and np.nanargmin(y) in kept
+    assert {1999, 2000, 2299, 2300} <= set(kept.tolist())  # both sides of the gap
+    ys = y[kept]
+    assert np.isnan(ys).any() and np.isfinite(ys).sum() >= 10
+    x_px, y_px = to_pixels(t, [y], w, h)
+    assert max_deviation(x_px, y_px[0], kept) <= PX
+    # fewer points than the old 2000-point budget by far
+    assert len(kept) < 200
+
+
+def test_an_all_nan_series_and_a_constant_one_cost_nothing() -> None:
+    t = np.linspace(0.0, 20.0, 20001)
+    kept = chart_indices(t, [np.full_like(t, np.nan), np.full_like(t, 1.0)], 600, 300).indices
+    assert kept.tolist() == [0, 20000]
+
+
+def test_the_union_is_within_tolerance_for_every_series() -> None:
+    """Series that need their samples in different places: one index set serves all of them."""
+    t = np.linspace(0.0, 20.0, 20001)
+    ys = [np.exp(-2 * t), np.where(t > 10, np.sin(3 * t), 0.0), 0.01 * t]
+    kept = chart_indices(t, ys, 700, 350).indices
+    x_px, y_px = to_pixels(t, ys, 700, 350)
+    for row in y_px:
+        assert max_deviation(x_px, row, kept) <= PX
+
+
+def test_too_many_points_coarsen_the_tolerance_not_the_budget() -> None:
+    rng = np.random.default_rng(1)
+    t = np.linspace(0.0, 20.0, 20001)
+    noise = rng.normal(size=t.size)
+    s = chart_indices(t, [noise], 600, 300, max_points=1000)
+    assert len(s.indices) <= 1000
+    assert s.tolerance > CHART_TOLERANCE_PX
+    x_px, y_px = to_pixels(t, [noise], 600, 300)
+    assert max_deviation(x_px, y_px[0], s.indices) <= s.tolerance + 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(3, 400),
+    k=st.integers(1, 3),
+    seed=st.integers(0, 2**31 - 1),
+    gaps=st.integers(0, 3),
+    tol=st.sampled_from([0.25, 0.5, 2.0]),
+)
+def test_property_every_series_within_tolerance(n: int, k: int, seed: int, gaps: int, tol: float) -> None:
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(0, 10, n))
+    t[0], t[-1] = 0.0, 10.0
+    ys = [np.cumsum(rng.normal(size=n)) for _ in range(k)]
+    for y in ys:
+        for _ in range(gaps):
+            a = int(rng.integers(0, n))
+            y[a : a + int(rng.integers(1, 5))] = np.nan
+    s = chart_indices(t, ys, 300, 200, tol_px=tol, max_points=10 * n)
+    kept = s.indices
+    assert np.all(np.diff(kept) > 0) and kept[0] == 0 and kept[-1] == n - 1
+    assert set(mandatory_indices(ys).tolist()) <= set(kept.tolist())
+    x_px, y_px = to_pixels(t, ys, 300, 200)
+    for row, y in zip(y_px, ys):
+        assert max_deviation(x_px, row, kept) <= tol + 1e-9
+        # every non-finite value kept is a real gap; every finite run keeps its first and last sample
+        assert np.array_equal(np.isfinite(y[kept]), np.isfinite(row[kept]))
+
+
+# -- the lab's runs: charts ------------------------------------------------------------------
+SCENARIOS = {
+    "default circle": Scenario(),
+    "spline, λ=5": Scenario.model_validate({"trajectory": {"kind": "spline"}, "controller": {"lam": 5.0}}),
+    "line, open loop": Scenario.model_validate(
+        {"trajectory": {"kind": "line"}, "controller": {"kind": "open_loop"}, "duration": 10.0}
+    ),
+    "friction plant": Scenario.model_validate({"plant": {"kind": "friction"}, "controller": {"lam": 8.0}}),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(SCENARIOS))
+def run(request: pytest.FixtureRequest):
+    return simulate(SCENARIOS[request.param])
+
+
+def _kept_in(full_t: np.ndarray, sent_t: np.ndarray) -> np.ndarray:
+    idx = np.searchsorted(full_t, sent_t)
+    assert np.array_equal(full_t[idx], sent_t), "every sent sample is one of the run's samples"
+    return idx
+
+
+def test_every_chart_is_within_half_a_pixel_of_the_full_resolution_one(run) -> None:
+    from app.panels.plots import PLOTS, plot_series
+
+    data = simplified_plot_data(run)
+    total = 0
+    for spec in PLOTS:
+        full = plot_series(run, spec, decimate=False)
+        sent = data.series[spec.key]
+        assert len(sent) == len(full)
+        kept = _kept_in(full[0], sent[0])
+        w, h = default_chart_pixels(spec.key)
+        x_px, y_px = to_pixels(full[0], full[1:], w, h)
+        for i, (row, y_full, y_sent) in enumerate(zip(y_px, full[1:], sent[1:])):
+            np.testing.assert_array_equal(y_sent, y_full[kept], err_msg=f"{spec.key} series {i}")
+            dev = max_deviation(x_px, row, kept)
+            assert dev <= PX, f"{spec.key} series {i}: {dev:.3f} px"
+            finite = np.isfinite(y_full)
+            if finite.any():  # the peaks the numbers quote are on the chart
+                assert np.nanmax(y_sent) == np.nanmax(y_full) and np.nanmin(y_sent) == np.nanmin(y_full)
+        total += len(sent[0]) * len(sent)
+    # far fewer numbers than the full run (20 s at 1 kHz: 20001 samples per series)
+    assert total < 0.05 * len(run.t) * sum(len(s.series) + 1 for s in PLOTS)
+
+
+def test_a_smaller_chart_sends_fewer_points(run) -> None:
+    big = simplified_plot_data(run, lambda key: (1200, 600))
+    small = simplified_plot_data(run, lambda key: (300, 150))
+    assert sum(len(a[0]) for a in small.series.values()) < sum(len(a[0]) for a in big.series.values())
+
+
+# -- the lab's runs: paths -------------------------------------------------------------------
+def _match_indices(xy: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """The sample index of each vertex of the sent polyline, in order (exact float32 matches)."""
+    xy32 = xy.astype(np.float32)
+    out, j = [], 0
+    for v in vertices:
+        while not (xy32[j, 0] == v[0] and xy32[j, 1] == v[1]):
+            j += 1
+        out.append(j)
+    return np.array(out)
+
+
+def test_paths_are_within_one_millimetre(run) -> None:
+    from app.view import full_desired_xy, path_data_from_result
+
+    paths = path_data_from_result(run)
+    for name, segments, xy in (
+        ("desired", paths.desired, full_desired_xy(run)),
+        ("actual", paths.actual, np.asarray(run.state)[:, :2]),
+    ):
+        xy = np.asarray(xy, dtype=np.float64)
+        xy = xy[np.all(np.isfinite(xy), axis=1)]
+        np.testing.assert_array_equal(segments[1:, 0], segments[:-1, 1])  # one connected polyline
+        vertices = np.concatenate([segments[:, 0, :2], segments[-1:, 1, :2]])
+        kept = _match_indices(xy, vertices)
+        assert kept[0] == 0 and kept[-1] == len(xy) - 1
+        dev = max_deviation(xy[:, 0], xy[:, 1], kept)
+        assert dev <= PATH_TOLERANCE_M + 1e-9, f"{name}: {dev * 1e3:.3f} mm"
+        assert len(vertices) < len(xy) / 5
+
+
+def test_simplify_path_drops_non_finite_samples() -> None:
+    th = np.linspace(0, 6, 6001)
+    xy = np.column_stack([np.cos(th), np.sin(th)])
+    xy[3000:3010] = np.nan
+    out = simplify_path(xy)
+    assert np.isfinite(out).all() and 20 < len(out) < 600
