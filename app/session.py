@@ -213,7 +213,8 @@ class Session:
             log.info("session %s: run %d rejected: %s", self.id, n, exc)
             self.notify("Scenario not possible", describe_error(exc) + " (the last good run stays on screen)")
             return
-        view = prepare_view(result, job.preset)
+        layout = getattr(self, "layout", None)  # the tab's screen: each chart is simplified to its pixels
+        view = prepare_view(result, job.preset, None if layout is None else layout.chart_pixels)
         self._publish(PublishedRun(n, job.scenario, view, numbers_report(result)), job.submitted)
 
     def _publish(self, run: PublishedRun, submitted: float) -> None:

@@ -306,7 +306,7 @@ def simplified_plot_data(
     for spec in PLOTS if plots is None else plots:
         arrays = plot_series(result, spec, decimate=False)
         width, height = pixels(spec.key)
-        kept = chart_indices(arrays[0], arrays[1:], width, height, y_min_span=float(getattr(spec, "y_min_span", 0.0)))
+        kept = chart_indices(arrays[0], arrays[1:], width, height, y_min_span=float(getattr(spec, "min_span", 0.0)))
         series[spec.key] = tuple(np.ascontiguousarray(a[kept.indices]) for a in arrays)
     t = np.asarray(result.t)
     duration = float(t[-1]) if len(t) else 0.0
