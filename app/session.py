@@ -37,6 +37,7 @@ from .panels.plots import PlotData
 from .player import PLAYBACK_FPS, Player
 from .scene import SceneView
 from .status import RunReport
+from .store import MemoryStorage, ScenarioStore, Storage
 from .view import PathData, RunView, prepare_view
 from .worker import LatestWinsWorker, SessionSlot, SimPool
 
@@ -121,6 +122,11 @@ class Session:
         # Sweeps run here, never on the interactive pool (app/panels/sweep.py): None gives each
         # sweep one low-priority thread of its own.
         self.sweep_executor = sweep_executor
+        # The scenario survives a reload and a reconnect (app/store.py): saved in the browser after
+        # each good run, read back once below; "Reset all" returns to the start scenario.
+        self.start_scenario = scenario
+        storage: Storage = getattr(client, "local_storage", None) or MemoryStorage()
+        self.store = ScenarioStore(storage, name=f"wmr-store-{self.id}")
 
         gui = client.gui
         self.form = ScenarioForm(scenario, self._request_run)
@@ -152,6 +158,19 @@ class Session:
             self.worker.submit(Job(scenario, precomputed=precomputed[1]))
         else:
             self._request_run()
+        self.store.restore(self._restore)  # on a thread of its own: never blocks the connect callback
+
+    def _restore(self, scenario: Scenario) -> None:
+        """Load the scenario this browser saved last (app/store.py), unless this tab was edited
+        since it connected or shows it already; the load runs it like any other change."""
+        if self.closed or scenario == self.start_scenario or self.form.scenario_or_none() != self.start_scenario:
+            return
+        self.form.load(scenario)
+
+    def reset_all(self) -> None:
+        """Back to the server's start scenario ("Reset all"); the browser forgets the saved one."""
+        self.store.clear()
+        self.form.load(self.start_scenario)
 
     def panel(self, cls: type[P]) -> P:
         """This session's panel of class ``cls`` (one of :data:`app.panels.PANELS`)."""
@@ -237,6 +256,7 @@ class Session:
             set_value(self.run_text, run_marker(run.n, marker_lam(run.scenario)))
             self.client.flush()
             self.last_latency_s = time.perf_counter() - submitted  # request -> marker queued
+            self.store.save_later(run.scenario)  # debounced; nothing before this tab's restore finished
         if view.notice is not None:
             self.notify(view.notice.title, view.notice.body, color=view.notice.color)
 
@@ -377,6 +397,7 @@ class Session:
         if self.closed:
             return
         self.closed = True
+        self.store.close()
         self.worker.stop()
         self.player.close()
         for panel in self.panels.values():  # panels with threads of their own (a sweep) stop them

@@ -22,13 +22,14 @@ from .playback import PlaybackPanel
 from .plots import PlotsPanel
 from .robustness import RobustnessPanel
 from .sweep import SweepPanel
-from .teaching import TeachingPanel
+from .teaching import PresetsPanel, TeachingPanel
 from .trajectory import TrajectoryPanel
 from .vehicle import VehiclePanel
 
 #: Every panel of a session, in the order of their folders in the GUI.
 PANELS: tuple[type[Panel], ...] = (
     NumbersPanel,
+    PresetsPanel,
     TrajectoryPanel,
     ControllerPanel,
     InitialErrorPanel,
@@ -54,6 +55,7 @@ __all__ = [
     "NumbersPanel",
     "PlaybackPanel",
     "PlotsPanel",
+    "PresetsPanel",
     "RobustnessPanel",
     "SweepPanel",
     "TeachingPanel",

@@ -45,6 +45,8 @@ class Actions(Protocol):
 
     def sync_waypoints(self) -> None: ...
 
+    def reset_all(self) -> None: ...
+
 
 @dataclass(frozen=True)
 class PanelContext:

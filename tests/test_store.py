@@ -1,0 +1,127 @@
+"""The scenario kept in the browser (app/store.py): debounced saves, the one-shot restore, Reset all."""
+
+from __future__ import annotations
+
+import threading
+from typing import cast
+
+import pytest
+import viser
+
+from app.session import Session
+from app.store import STORAGE_KEY, MemoryStorage, ScenarioStore, decode, encode
+from tests.helpers import wait_for
+from wmr_core import Scenario, simulate
+
+
+class SlowStorage(MemoryStorage):
+    """A browser that answers the read after ``gate`` is set (or raises ``error``)."""
+
+    def __init__(self, text: str | None = None, error: Exception | None = None) -> None:
+        super().__init__()
+        if text is not None:
+            self.items[STORAGE_KEY] = text
+        self.gate = threading.Event()
+        self.error = error
+        self.writes: list[str] = []
+
+    def get_item(self, key: str, timeout: float | None = None) -> str | None:
+        self.gate.wait(10)
+        if self.error is not None:
+            raise self.error
+        return super().get_item(key, timeout)
+
+    def set_item(self, key: str, value: str) -> None:
+        self.writes.append(value)
+        super().set_item(key, value)
+
+
+def test_encode_decode_round_trip() -> None:
+    s = Scenario.model_validate({"controller": {"kind": "tracking", "lam": 3.5}, "duration": 7.0})
+    assert decode(encode(s)) == s
+    assert decode(None) is None and decode("") is None
+    assert decode("{not json") is None  # a bad stored text is dropped, never raised
+    assert decode('{"duration": -1}') is None
+
+
+def test_restore_never_blocks_and_saving_waits_for_it() -> None:
+    stored = Scenario(duration=5.0)
+    storage = SlowStorage(encode(stored))
+    store = ScenarioStore(storage, delay=0.01)
+    found: list[Scenario] = []
+    thread = store.restore(found.append)  # returns at once, the browser has not answered yet
+    assert thread.is_alive() and not store.ready.is_set()
+    store.save_later(Scenario())  # the tab's first run: must not overwrite what is being read
+    storage.gate.set()
+    thread.join(5)
+    assert found == [stored] and store.ready.is_set()
+    assert storage.writes == []
+    store.save_later(Scenario(duration=6.0))
+    store.save_later(Scenario(duration=7.0))  # debounced: only the last one is written
+    wait_for(lambda: store.saves == 1, 5, "one save")
+    assert decode(storage.items[STORAGE_KEY]) == Scenario(duration=7.0)
+    store.save_later(Scenario(duration=7.0))
+    store.flush()
+    assert store.saves == 1  # the browser holds it already
+    store.clear()
+    assert STORAGE_KEY not in storage.items
+    store.close()
+    store.save_later(Scenario(duration=8.0))
+    store.flush()
+    assert STORAGE_KEY not in storage.items  # closed: nothing more
+
+
+@pytest.mark.parametrize("error", [TimeoutError("no answer"), RuntimeError("client left")])
+def test_a_browser_that_does_not_answer_keeps_the_start_scenario(error: Exception) -> None:
+    storage = SlowStorage(encode(Scenario(duration=5.0)), error=error)
+    storage.gate.set()
+    store = ScenarioStore(storage, delay=0.01)
+    found: list[Scenario] = []
+    store.restore(found.append).join(5)
+    assert found == [] and store.ready.is_set()
+
+
+@pytest.fixture(scope="module")
+def server():  # type: ignore[no-untyped-def]
+    s = viser.ViserServer(port=0, verbose=False)
+    yield s
+    s.stop()
+
+
+def make_session(server: viser.ViserServer, storage: MemoryStorage) -> Session:
+    from tests.app_fakes import FakeClient
+
+    client = FakeClient(server)
+    client.local_storage = storage  # type: ignore[attr-defined]
+    return Session(cast(viser.ClientHandle, client), Scenario(duration=2.0), simulate_fn=simulate)
+
+
+def test_a_session_restores_the_saved_scenario_and_saves_each_good_run(server) -> None:  # type: ignore[no-untyped-def]
+    saved = Scenario.model_validate({"duration": 2.0, "controller": {"kind": "tracking", "lam": 4.5}})
+    storage = SlowStorage(encode(saved))
+    storage.gate.set()
+    session = make_session(server, storage)
+    try:
+        wait_for(lambda: session.current is not None and session.current.scenario == saved, 20, "the restored run")
+        assert session.form.scenario() == saved
+        session.form.set(("controller", "lam"), 1.5)
+        wait_for(lambda: decode(storage.items.get(STORAGE_KEY)) == session.form.scenario(), 20, "the save")
+        session.reset_all()
+        wait_for(
+            lambda: session.current is not None and session.current.scenario == session.start_scenario, 20, "reset"
+        )
+        assert session.form.scenario() == Scenario(duration=2.0)
+    finally:
+        session.close()
+
+
+def test_a_session_edited_before_the_browser_answers_keeps_its_edit(server) -> None:  # type: ignore[no-untyped-def]
+    storage = SlowStorage(encode(Scenario(duration=3.0)))
+    session = make_session(server, storage)
+    try:
+        session.form.set(("controller", "lam"), 2.5)
+        storage.gate.set()
+        wait_for(lambda: session.store.ready.is_set(), 10, "the restore")
+        assert session.form.scenario().duration == 2.0 and session.form.scenario().controller.lam == 2.5
+    finally:
+        session.close()
