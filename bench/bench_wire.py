@@ -87,6 +87,7 @@ class RunBytes:
     total: int
     by_kind: dict[str, int]
     messages: dict[str, int]
+    by_chart: dict[str, int] = dataclasses.field(default_factory=dict)  # uPlot data per chart title
 
     @property
     def kib(self) -> float:
@@ -135,13 +136,18 @@ async def bytes_until_marker(
     gui_types, scene_types = _models(c)
     by_kind: collections.Counter[str] = collections.Counter()
     counts: collections.Counter[str] = collections.Counter()
+    by_chart: collections.Counter[str] = collections.Counter()
     mine = [(d, t) for d, t in frames if t0 <= t <= ev.t]
     for data, _ in mine:
         for part in frame_breakdown(data):
             kind = message_kind(part.message, gui_types, scene_types)
             by_kind[kind] += part.nbytes
             counts[kind] += 1
-    return RunBytes(want_lam, len(mine), sum(len(d) for d, _ in mine), dict(by_kind), dict(counts))
+            if kind == "uPlot data":
+                el = c.gui.get(str(part.message.get("uuid")))
+                by_chart[str(el.props.get("title") if el is not None else "?")] += part.nbytes
+    total = sum(len(d) for d, _ in mine)
+    return RunBytes(want_lam, len(mine), total, dict(by_kind), dict(counts), dict(by_chart))
 
 
 def _lams(el_value: float, count: int) -> list[float]:
@@ -187,6 +193,13 @@ def _print(report: dict[str, Any]) -> None:
         print(f"  note: {report['pin_note']}")
     for r in report["runs"]:
         print(f"  λ={r['lam']:g}: {r['total'] / 1024:7.1f} KiB in {r['frames']} frame(s)")
+    charts: dict[str, int] = {}
+    for r in report["runs"]:
+        for k, v in r["by_chart"].items():
+            charts[k] = max(charts.get(k, 0), v)
+    print("  uPlot data per chart (largest of the runs):")
+    for k, v in sorted(charts.items(), key=lambda kv: -kv[1]):
+        print(f"    {v / 1024:6.1f} KiB  {k}")
     print("  by kind (largest of the runs):")
     for k, v in report["kinds"].items():
         print(f"    {k:<16} {v / 1024:8.1f} KiB")
