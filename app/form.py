@@ -304,6 +304,17 @@ class ScenarioForm:
         if rerun:
             self._on_change()
 
+    def revert(self, scenario: Scenario) -> None:
+        """Snap every control back to ``scenario`` (the run on screen) after an invalid or impossible
+        value, with no re-run; unlike :meth:`load`, the other trajectory kinds keep their last values."""
+        with self.quietly():
+            with self._lock:
+                self._set_state(scenario)
+            for b in list(self.bindings):
+                self._push(b)
+            for hook in self.load_hooks:
+                hook()
+
     @contextlib.contextmanager
     def quietly(self) -> Iterator[None]:
         """Context: GUI assignments on this thread do not trigger re-runs."""

@@ -51,6 +51,10 @@ Simulate = Callable[[Scenario], SimulationResult]
 Color = Literal["red", "yellow", "green"]  # error, warning, done
 
 
+#: Appended to the notification of a refused value (the controls snap back: :meth:`Session._snap_back`).
+SNAPPED_BACK = " (the last good run stays on screen, and the controls are back at its values)"
+
+
 def run_marker(n: int, lam: float) -> str:
     """The ``Run`` field's text once run ``n`` is on screen (tools and tests parse it)."""
     return f"#{n} λ={lam:g}"
@@ -215,7 +219,8 @@ class Session:
             scenario = self.form.scenario()
         except ValueError as exc:
             self.invalid_inputs += 1
-            self.notify("Invalid scenario", describe_error(exc) + " (the last good run stays on screen)")
+            self.notify("Invalid scenario", describe_error(exc) + SNAPPED_BACK)
+            self._snap_back(None)
             return
         self.worker.submit(Job(scenario, preset=preset))
 
@@ -230,7 +235,8 @@ class Session:
         except ValueError as exc:
             self.failed_runs += 1
             log.info("session %s: run %d rejected: %s", self.id, n, exc)
-            self.notify("Scenario not possible", describe_error(exc) + " (the last good run stays on screen)")
+            self.notify("Scenario not possible", describe_error(exc) + SNAPPED_BACK)
+            self._snap_back(job.scenario)
             return
         layout = getattr(self, "layout", None)  # the tab's screen: each chart is simplified to its pixels
         view = prepare_view(result, job.preset, None if layout is None else layout.chart_pixels)
@@ -259,6 +265,16 @@ class Session:
             self.store.save_later(run.scenario)  # debounced; nothing before this tab's restore finished
         if view.notice is not None:
             self.notify(view.notice.title, view.notice.body, color=view.notice.color)
+
+    def _snap_back(self, rejected: Scenario | None) -> None:
+        """An invalid or impossible value: the controls go back to the run on screen, unless the form
+        has moved on since ``rejected`` was submitted (a newer request then decides)."""
+        run = self.current
+        if run is None or self.closed:
+            return
+        if rejected is not None and self.form.scenario_or_none() != rejected:
+            return
+        self.form.revert(run.scenario)
 
     def _job_crashed(self, job: Job, exc: BaseException) -> None:
         self.failed_runs += 1

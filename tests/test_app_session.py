@@ -126,6 +126,11 @@ def test_impossible_scenario_notifies_and_keeps_last_run(server):
         assert session.current is good  # the last good run stays
         assert session.run_text.value == run_marker(good.n, good.scenario.controller.lam)
         assert any("l_r" in body for _, body in client.notifications)
+        # the slider snaps back to the last good value, and R's slider starts above l_r
+        radius = session.trajectory.param("circle", "radius")
+        assert radius.value == pytest.approx(good.scenario.trajectory.radius)
+        assert session.form.scenario() == good.scenario
+        assert radius.min is not None and radius.min > good.scenario.vehicle.l_r
     finally:
         session.close()
 
@@ -139,6 +144,7 @@ def test_invalid_value_is_reported_not_submitted(server):
         assert len(timed.calls) == before
         assert client.notifications and client.notifications[-1][0] == "Invalid scenario"
         assert session.invalid_inputs == 1
+        assert session.form.state["controller"]["lam"] == session.current.scenario.controller.lam  # snapped back
     finally:
         session.close()
 
@@ -492,8 +498,10 @@ def test_the_view_is_prepared_from_the_result_and_the_session_keeps_the_lean_run
         assert view.track.duration == pytest.approx(float(run.result.t[-1]))
         np.testing.assert_array_equal(view.paths.actual[0, 0, :2], run.result.state[0, :2].astype(np.float32))
         assert view.notice is None and "Run completed." in view.numbers
-        # The camera framed the paths (the real ClientHandle's camera, the fake's the same attributes).
-        assert client.camera.look_at[0] == pytest.approx(view.paths.center[0] + 0.2 * view.paths.extent)
+        # The camera framed the paths (the real ClientHandle's camera, the fake's the same attributes):
+        # it looks at the middle of their box (app/camera.py; the docked panels are beside the canvas).
+        assert client.camera.look_at[0] == pytest.approx(view.paths.center[0], abs=1e-6)
+        assert client.camera.look_at[1] == pytest.approx(view.paths.center[1], abs=1e-6)
     finally:
         session.close()
 

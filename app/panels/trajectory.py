@@ -5,7 +5,7 @@ waypoints (dragged as gizmos in the 3D view, added/removed with buttons here).""
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import viser
 
@@ -15,6 +15,9 @@ from wmr_core.trajectories import TRAJECTORIES
 
 from ..form import Handle, add_field_control, set_value, trajectory_kinds
 from .base import Panel, PanelContext
+
+if TYPE_CHECKING:
+    from ..view import RunView
 
 #: A GUI limit (the model takes up to wmr_core.trajectories.MAX_WAYPOINTS): gizmos stay usable.
 GUI_MAX_WAYPOINTS = 24
@@ -110,6 +113,20 @@ class TrajectoryPanel(Panel):
         rows = ", ".join(f"({x:.2f}, {y:.2f})" for x, y in pts[:12]) + (" …" if len(pts) > 12 else "")
         mode = "given knot times" if times else f"speed {self._spline().get('speed') or 1.0:g} m/s"
         self.waypoint_text.content = f"**{len(pts)} waypoints** ({mode}): {rows}"
+
+    # -- constraints ------------------------------------------------------------------------
+    def show(self, view: RunView) -> None:
+        """R's slider starts above the vehicle's l_r (a circle needs R > l_r, docs/physics.md §5b)."""
+        self.follow_l_r(float(view.result.scenario.vehicle.l_r))
+
+    def follow_l_r(self, l_r: float) -> None:
+        """Set the circle radius slider's minimum to the first step above ``l_r`` [m]."""
+        radius = self.param("circle", "radius")
+        spec = field_spec(TRAJECTORIES.get("circle"), "radius")
+        step = spec.step or 0.05
+        lo = max(spec.gui_min, round(math.floor(l_r / step + 1e-9) * step + step, 10))
+        if radius.min is not None and abs(radius.min - lo) > 1e-12 and lo <= float(radius.value):
+            radius.min = lo
 
     # -- edits ----------------------------------------------------------------------------
     def move_waypoint(self, index: int, x: float, y: float) -> None:
