@@ -122,6 +122,8 @@ class TrajectoryPanel(Panel):
     def follow_l_r(self, l_r: float) -> None:
         """Set the circle radius slider's minimum to the first step above ``l_r`` [m]."""
         radius = self.param("circle", "radius")
+        if not isinstance(radius, (viser.GuiSliderHandle, viser.GuiNumberHandle)):
+            return
         spec = field_spec(TRAJECTORIES.get("circle"), "radius")
         step = spec.step or 0.05
         lo = max(spec.gui_min, round(math.floor(l_r / step + 1e-9) * step + step, 10))
