@@ -27,6 +27,8 @@ from typing import Any, Protocol
 
 import viser
 
+from .form import set_value
+
 __all__ = [
     "PHONE_WIDTH",
     "FIRST_CHARTS",
@@ -51,10 +53,11 @@ DEFAULT_WINDOW = (1920, 1080)
 # Pixel budgets, measured on viser 1.1.1's client in Chromium (CSS px).
 _PANEL_CHROME_X = 34  # the docked column's padding, the chart's border and a scrollbar
 _PANEL_HEADER_Y = 52  # the column's header (its tab title)
-_PLAYHEAD_Y = 64  # the playback-time strip above the charts, with its gap
-_Y_AXIS = {False: 64, True: 84}  # fixed y-axis width [px], so every chart's time axis aligns
-_X_AXIS = {False: 46, True: 58}  # the time axis with its label
+_PLAYHEAD_Y = 86  # the playback-time strip above the charts, with its gap
+_Y_AXIS = {False: 66, True: 92}  # fixed y-axis width [px], so every chart's time axis aligns
+_X_AXIS = {False: 50, True: 64}  # the time axis with its label
 _RIGHT_PAD = 24  # uPlot padding right (viser's default)
+_TOP_PAD = 12  # uPlot padding top (app/panels/plots.py CHART_PADDING)
 #: Around each chart: its title, legend (may wrap to two lines), enlarge button and gaps.
 _CHART_CHROME_Y = {False: 118, True: 150}
 
@@ -97,7 +100,7 @@ class Geometry:
         """The pixels a curve of chart ``key`` is drawn in: the uPlot box minus its axes and padding."""
         return (
             max(self.chart_width - self.y_axis - _RIGHT_PAD, 1),
-            max(self.chart_height(key) - self.x_axis, 1),
+            max(self.chart_height(key) - self.x_axis - _TOP_PAD, 1),
         )
 
 
@@ -163,9 +166,59 @@ class Resizable(Protocol):
     def apply_geometry(self, geometry: Geometry) -> None: ...
 
 
+class LectureSession(Protocol):
+    """What :meth:`ScreenLayout.for_session` uses of :class:`app.session.Session`."""
+
+    client: viser.ClientHandle
+    run_text: viser.GuiTextHandle
+    panels: dict[Any, Any]
+
+    def guard(self, fn: Any) -> Any: ...
+
+
+#: The ``Run`` field's order in the lecture layout: last in the controls, out of the way.
+RUN_LAST_ORDER = 1e9
+
+
 class ScreenLayout:
     """The layout of one client: docks the plots column and the controls, sizes the charts, follows
     the client's canvas size and the lecture switch. Built by the session after its panels."""
+
+    @classmethod
+    def for_session(cls, session: LectureSession, *, lecture: bool = False) -> ScreenLayout:
+        """The layout of ``session``'s tab with its "Lecture layout" checkbox (under ``Run``), which
+        tells every panel (:meth:`app.panels.base.Panel.set_lecture`) and the layout."""
+        from .panels.plots import PlotsPanel
+
+        plots = next(p for p in session.panels.values() if isinstance(p, PlotsPanel))
+        layout = cls(session.client, plots, lecture=lecture)
+        layout.session = session
+        layout._run_order = float(session.run_text.order)
+        layout.checkbox = session.client.gui.add_checkbox(
+            "Lecture layout",
+            lecture,
+            order=layout._run_order + 1e-3,
+            hint="big chart text, the controls a demo needs; the Run field moves to the end",
+        )
+        layout.checkbox.on_update(session.guard(lambda _e: layout.switch_lecture(bool(layout.checkbox.value))))
+        if lecture:
+            layout.switch_lecture(True)
+        return layout
+
+    session: LectureSession | None = None
+    checkbox: viser.GuiCheckboxHandle | None = None
+    _run_order = 0.0
+
+    def switch_lecture(self, on: bool) -> None:
+        """The lecture layout on or off: every panel of the session, the charts' sizes, the Run field."""
+        session = self.session
+        if session is not None:
+            for panel in session.panels.values():
+                panel.set_lecture(on)
+            session.run_text.order = RUN_LAST_ORDER if on else self._run_order
+            if self.checkbox is not None and bool(self.checkbox.value) != on:
+                set_value(self.checkbox, on)
+        self.set_lecture(on)
 
     def __init__(
         self,

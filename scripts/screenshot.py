@@ -2,8 +2,8 @@
 
 Run from the repository root (it imports ``bench``):
 
-    python -m scripts.screenshot                       # -> static/screenshot.png
-    python -m scripts.screenshot --out shot.png --trajectory spline --width 1600 --height 1300
+    python -m scripts.screenshot --lecture             # -> static/screenshot.png (the README's)
+    python -m scripts.screenshot --out shot.png --trajectory spline --size 1366x768
     python -m scripts.screenshot --out phone.png --size 390x844
 
 Starts the lab in-process on a free loopback port, opens it in Debian's Chromium, waits until
@@ -38,9 +38,11 @@ def _size(text: str) -> tuple[int, int]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(REPO / "static" / "screenshot.png"))
-    ap.add_argument("--trajectory", choices=("line", "circle", "spline"), default="spline")
-    ap.add_argument("--width", type=int, default=1500)
-    ap.add_argument("--height", type=int, default=1300)  # tall enough to show the first chart
+    ap.add_argument("--trajectory", choices=("line", "circle", "spline"), default="circle")
+    ap.add_argument("--width", type=int, default=1920)
+    ap.add_argument("--height", type=int, default=1080)  # a 1080p projector
+    ap.add_argument("--lecture", action="store_true", help="the lecture layout (as `wmr-lab --lecture`)")
+    ap.add_argument("--preset", help="load this preset (wmr_core.presets) before the screenshot")
     ap.add_argument("--size", type=_size, help="WIDTHxHEIGHT, e.g. 1920x1080 or 390x844 (overrides --width/--height)")
     ap.add_argument("--time", type=float, default=2.5, help="playback time shown [s]")
     ap.add_argument("--chromium", default=CHROMIUM)
@@ -53,7 +55,7 @@ def main() -> int:
     from app.form import set_value
     from app.server import LabServer
 
-    lab = LabServer("127.0.0.1", 0)
+    lab = LabServer("127.0.0.1", 0, lecture=args.lecture)
     try:
         with sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
             ctx = launch_chromium(
@@ -66,12 +68,15 @@ def main() -> int:
             if args.trajectory != session.form.kind:
                 set_value(session.trajectory.kind, args.trajectory)  # as the dropdown would
                 session.wait_idle(20)
+            if args.preset:
+                session.load_preset(args.preset)
+                session.wait_idle(20)
             session._camera_kind = None  # re-frame the camera on the chosen path
             session.form.changed()
             session.wait_idle(20)
             session.scrub(args.time)
             page.get_by_text("Connected", exact=True).first.wait_for(timeout=60_000)
-            page.wait_for_function("Object.keys((window.__viserTestpoints||{}).uplots||{}).length >= 5", timeout=60_000)
+            page.wait_for_function("Object.keys((window.__viserTestpoints||{}).uplots||{}).length >= 3", timeout=60_000)
             # Close the software-rendering toast, then let SwiftShader paint a few frames.
             for button in page.locator("button.mantine-Notification-closeButton").all():
                 try:

@@ -15,10 +15,12 @@ marker sends 4 numbers and never resends the data of the big charts.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import io
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import viser
@@ -27,9 +29,11 @@ import viser.uplot as uplot
 from wmr_core import SimulationResult
 from wmr_core.contact import WHEELS, contact_samples
 
+from ..colors import DESIRED_HEX, LIMIT_HEX, RUN_HUES_HEX
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
+    from ..overlay import PinnedRun
     from ..view import RunView
 
 __all__ = [
@@ -44,6 +48,16 @@ __all__ = [
     "POINT_BUDGET",
     "FORCE_SIGNS",
     "MULTIPLIER_LABELS",
+    "tint",
+    "RUN_STYLES",
+    "nice_step",
+    "y_range",
+    "union_range",
+    "x_window",
+    "merge_on_union",
+    "axes_for",
+    "WINDOWS",
+    "PIN_SERIES",
     "decimate_indices",
     "plot_series",
     "PlotData",
@@ -54,7 +68,29 @@ __all__ = [
 
 POINT_BUDGET = 2000  # points per series sent to the browser
 TIME_LABEL = "t [s]"
-COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd")
+#: The run on screen's hue (app/colors.py): every quantity of one run is drawn in it.
+RUN_HEX = RUN_HUES_HEX[0]
+DASH = (8.0, 5.0)
+DOT = (2.0, 4.0)
+
+
+def tint(color: str, amount: float) -> str:
+    """``color`` (``"#rrggbb"``) mixed with white by ``amount`` (0: itself, 1: white): a lighter
+    shade of the same hue, for a run's second and third quantities in one chart."""
+    rgb = [int(color[i : i + 2], 16) for i in (1, 3, 5)]
+    return "#" + "".join(f"{round(c + (255 - c) * amount):02x}" for c in rgb)
+
+
+#: How quantities of one run in one chart are told apart (app/colors.py: never by another hue):
+#: (lightness mixed in, dash pattern or None, line width).
+RUN_STYLES: tuple[tuple[float, tuple[float, float] | None, float], ...] = (
+    (0.0, None, 2.5),
+    (0.0, DASH, 2.0),
+    (0.45, None, 2.0),
+    (0.45, DASH, 2.0),
+    (0.0, DOT, 2.0),
+    (0.45, DOT, 2.0),
+)
 
 
 @dataclass(frozen=True)
@@ -122,6 +158,25 @@ class SeriesSpec:
     source: Feed
     color: str
     dash: bool = False
+    pattern: tuple[float, ...] = DASH  # the dash pattern [px] when ``dash``
+    width: float = 2.0
+    style: int | None = None  # index into RUN_STYLES (None: ``color`` is not the run's hue)
+
+    def styled(self, hue: str) -> SeriesSpec:
+        """This series drawn for a run of ``hue`` (a pinned run): same dash and lightness."""
+        if self.style is None:
+            return self
+        amount, pattern, width = RUN_STYLES[self.style]
+        return SeriesSpec(
+            self.label,
+            self.unit,
+            self.source,
+            tint(hue, amount),
+            pattern is not None,
+            pattern or DASH,
+            width,
+            self.style,
+        )
 
     @property
     def column(self) -> str:
@@ -162,16 +217,19 @@ class PlotSpec:
     budget: int = POINT_BUDGET
     uniform: int = 0
     aspect: float = 1.6
+    short: str = ""  # the name on its enlarge button ("Enlarge torques")
+    min_span: float = 0.0  # the y axis never spans less (round-off draws flat, not as noise)
+    nonneg: bool = False  # the y axis starts at 0 (a norm, a ratio)
 
     @property
     def labels(self) -> tuple[str, ...]:
         return tuple(s.label for s in self.series)
 
 
-def _series(specs: tuple[tuple[str, str, Feed], ...], dashed: tuple[int, ...] = ()) -> tuple[SeriesSpec, ...]:
-    """SeriesSpecs with the palette's colours in order."""
+def _series(specs: tuple[tuple[str, str, Feed], ...], first_style: int = 0) -> tuple[SeriesSpec, ...]:
+    """SeriesSpecs of one run's quantities: the run's hue, told apart by :data:`RUN_STYLES`."""
     return tuple(
-        SeriesSpec(label, unit, source, COLORS[i % len(COLORS)], dash=i in dashed)
+        SeriesSpec(label, unit, source, "", style=(first_style + i) % len(RUN_STYLES)).styled(RUN_HEX)
         for i, (label, unit, source) in enumerate(specs)
     )
 
@@ -195,31 +253,33 @@ PLOTS: tuple[PlotSpec, ...] = (
     PlotSpec(
         "torques",
         "Torques [N m]",
-        "torque [N m]",
+        "τ [N m]",
         # applied (solid) and, where an actuator limit is set, commanded (dashed) torques
         _series((("τ_f drive", "N m", Source("tau", 0)), ("τ_α steering", "N m", Source("tau", 1))))
-        + (
-            SeriesSpec("τ_f commanded", "N m", Commanded(0), COLORS[0], dash=True),
-            SeriesSpec("τ_α commanded", "N m", Commanded(1), COLORS[1], dash=True),
-        ),
+        # where an actuator limit is set, the commanded torques dotted
+        + _series((("τ_f commanded", "N m", Commanded(0)), ("τ_α commanded", "N m", Commanded(1))), first_style=4),
         # decimated by the applied torques, as before the limits (same samples when none is set)
         drivers=(Source("tau", 0), Source("tau", 1)),
+        short="torques",
+        min_span=0.1,
     ),
     PlotSpec(
         "error",
         "Tracking error [m]",
         "|e| [m]",
         # The ideal curve (19) is a smooth closed form in t: derived on the kept samples only.
-        _series(
-            (("|e| simulated", "m", Source("error_norm")), ("ideal e(t) (19)", "m", Source("ideal_error_norm"))),
-            dashed=(1,),
-        ),
+        # the run in its hue; what is asked for (the ideal curve) in the desired colour, dashed
+        _series((("|e| simulated", "m", Source("error_norm")),))
+        + (SeriesSpec("ideal e(t) (19)", "m", Source("ideal_error_norm"), DESIRED_HEX, dash=True, width=2.0),),
         drivers=(Source("error_norm"),),
+        short="tracking error",
+        min_span=1e-3,
+        nonneg=True,
     ),
     PlotSpec(
         "multipliers",
         "Contact forces from the multipliers λ1..λ5 [N]",
-        "force [N]",
+        "F [N]",
         _series(
             tuple((label, "N", Source("multipliers", i, sign)) for i, (sign, label) in enumerate(MULTIPLIER_SERIES))
         ),
@@ -234,12 +294,16 @@ PLOTS: tuple[PlotSpec, ...] = (
         ),
         budget=POINT_BUDGET // 2,
         uniform=POINT_BUDGET // 2,
+        short="contact forces",
+        min_span=1.0,
     ),
     PlotSpec(
         "steering",
         "Steering angle α [rad] and speed u [m/s]",
         "α [rad], u [m/s]",
         _series((("α steering [rad]", "rad", Source("q", 3)), ("u speed [m/s]", "m/s", Source("nu", 0)))),
+        short="steering and speed",
+        min_span=0.1,
     ),
     PlotSpec(
         "demand",
@@ -249,7 +313,7 @@ PLOTS: tuple[PlotSpec, ...] = (
         # the accelerations, torques and steering rate, so it is decimated by them.
         # (dimensionless: the export's columns carry the unit "1")
         _series(tuple((f"{wheel} |F|/(μN)", "1", Demand(i)) for i, wheel in enumerate(WHEELS)))
-        + (SeriesSpec("limit 1 (slides above)", "1", Constant(1.0), "#555555", dash=True),),
+        + (SeriesSpec("limit 1 (slides above)", "1", Constant(1.0), LIMIT_HEX, dash=True),),
         drivers=(
             Source("nu_dot", 0),
             Source("nu_dot", 1),
@@ -259,6 +323,9 @@ PLOTS: tuple[PlotSpec, ...] = (
         ),
         budget=POINT_BUDGET // 2,
         uniform=POINT_BUDGET // 2,
+        short="friction demand",
+        min_span=0.1,
+        nonneg=True,
     ),
 )
 
@@ -370,77 +437,387 @@ def plotted_series_csv(result: SimulationResult, plots: tuple[PlotSpec, ...] | N
     return buffer.getvalue()
 
 
-def _uplot_series(spec: PlotSpec) -> tuple[uplot.Series, ...]:
+# -- honest scales (pure) -----------------------------------------------------------------
+#: The x-window of "transient": the first TRANSIENT_FACTOR / λ seconds (the ideal error
+#: e0(1+λt)e^(−λt) is below 2 % of e0 after 5.83/λ s, docs/physics.md §6).
+TRANSIENT_FACTOR = 6.0
+WINDOWS = ("whole run", "transient (first 6/λ s)")
+
+
+def nice_step(span: float) -> float:
+    """A round tick step (1, 2 or 5 times a power of ten) giving about five ticks over ``span``."""
+    raw = max(float(span), 1e-300) / 5.0
+    power = 10.0 ** np.floor(np.log10(raw))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * power >= raw:
+            return float(m * power)
+    return float(10.0 * power)
+
+
+def y_range(
+    ys: tuple[np.ndarray, ...] | list[np.ndarray], min_span: float, nonneg: bool = False
+) -> tuple[float, float]:
+    """The y axis of a chart drawing ``ys``: the data with a little margin, never narrower than
+    ``min_span`` (so 1e-13 m of round-off draws as a flat line at zero, not as a diverging curve),
+    from 0 when ``nonneg``, its ends rounded to a tick step. NaNs (gaps) are ignored."""
+    finite = [np.asarray(y, dtype=np.float64) for y in ys]
+    finite = [y[np.isfinite(y)] for y in finite]
+    finite = [y for y in finite if y.size]
+    lo_d = min((float(y.min()) for y in finite), default=0.0)
+    hi_d = max((float(y.max()) for y in finite), default=0.0)
+    if nonneg:
+        lo_d = min(lo_d, 0.0)
+    span = max(hi_d - lo_d, min_span, 1e-300)
+    mid = 0.5 * (lo_d + hi_d)
+    half = 0.5 * span * (1.08 if hi_d - lo_d >= min_span else 1.0)
+    lo, hi = mid - half, mid + half
+    if nonneg and lo_d >= 0.0:
+        lo, hi = 0.0, max(hi_d * 1.08, min_span)
+    step = nice_step(hi - lo)
+    lo = float(f"{np.floor(lo / step + 1e-9) * step:.12g}")  # 0.6, not 0.6000000000000001
+    hi = float(f"{np.ceil(hi / step - 1e-9) * step:.12g}")
+    if nonneg and lo_d >= 0.0:
+        lo = 0.0
+    return (lo, hi if hi > lo else lo + max(min_span, 1e-300))
+
+
+def union_range(a: tuple[float, float] | None, b: tuple[float, float]) -> tuple[float, float]:
+    """The smallest range holding both (the "lock y-axes" range only grows: a locked axis never
+    hides a curve that leaves it)."""
+    return b if a is None else (min(a[0], b[0]), max(a[1], b[1]))
+
+
+def x_window(
+    duration: float,
+    mode: str,
+    lam: float = 0.0,
+    t: np.ndarray | None = None,
+    err: np.ndarray | None = None,
+) -> tuple[float, float]:
+    """The time axis: the whole run, or its transient: the first 6/λ s, or for a controller
+    without λ the time until |e| stays below 2 % of its peak, plus a fifth (never past the end)."""
+    end = max(float(duration), 1e-9)
+    if mode != WINDOWS[1]:
+        return (0.0, end)
+    if lam > 0:
+        return (0.0, min(end, TRANSIENT_FACTOR / lam))
+    if t is None or err is None or len(t) == 0:
+        return (0.0, end)
+    e = np.nan_to_num(np.abs(np.asarray(err, dtype=np.float64)), nan=0.0)
+    above = np.nonzero(e > 0.02 * float(e.max()))[0] if e.max() > 0 else np.array([], dtype=int)
+    if above.size == 0:
+        return (0.0, end)
+    settle = float(np.asarray(t)[min(int(above[-1]) + 1, len(t) - 1)])
+    return (0.0, min(end, max(1.2 * settle, end / 50)))
+
+
+def merge_on_union(runs: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:
+    """One x array for several runs' ``(t, y_1, ...)``: the union of their times, each series
+    linearly interpolated there (exact for the drawn polylines) and a gap outside its run."""
+    if len(runs) == 1:
+        return runs[0]
+    x = runs[0][0]
+    for r in runs[1:]:
+        x = np.union1d(x, r[0])
+    out: list[np.ndarray] = [x]
+    for r in runs:
+        t = r[0]
+        for y in r[1:]:
+            y = np.asarray(y, dtype=np.float64)
+            ok = np.isfinite(y)
+            if ok.sum() < 2:
+                out.append(np.full(x.shape, np.nan))
+                continue
+            v = np.interp(x, t[ok], y[ok], left=np.nan, right=np.nan)
+            # gaps stay gaps: a point between two samples of which one is NaN is NaN
+            j = np.clip(np.searchsorted(t, x), 0, len(t) - 1)
+            v[~ok[j]] = np.nan
+            out.append(v)
+    return tuple(out)
+
+
+# -- the charts -----------------------------------------------------------------------------
+#: Series of a pinned run drawn in each chart (indices into the chart's series).
+PIN_SERIES: dict[str, tuple[int, ...]] = {"error": (0,), "torques": (0, 1), "steering": (0, 1)}
+#: The order of the charts in the column: the two that carry the paper's message first.
+DISPLAY_ORDER = ("error", "torques", "steering", "multipliers", "demand")
+PLAYHEAD_HEX = "#e03131"
+PLAYHEAD_HEIGHT = 72  # uPlot px: a 20 px strip above its time axis
+CHART_PADDING = (12, 24, 0, 0)  # top (room for the top tick's label), right, bottom, left
+LECTURE_CSS = (
+    "<style>.uplot .u-legend{font-size:19px !important;margin:0 !important}"
+    ".uplot .u-title{font-size:21px !important}</style>"
+)
+
+
+def axes_for(y_label: str, lecture: bool, *, y_visible: bool = True) -> tuple[uplot.Axis, uplot.Axis]:
+    """The time and y axes with their labels and units; fixed sizes (app/layout.py) so the time
+    axes of every chart and of the playhead strip line up; 18 px and more in the lecture layout."""
+    px = 18 if lecture else 13
+    font = f"{px}px system-ui, sans-serif"
+    label_font = f"bold {px}px system-ui, sans-serif"
+    label_size = 28 if lecture else 20
+    x = uplot.Axis(label=TIME_LABEL, font=font, labelFont=label_font, labelSize=label_size, size=36 if lecture else 30)
+    y = uplot.Axis(label=y_label, font=font, labelFont=label_font, labelSize=label_size, size=64 if lecture else 46)
+    if not y_visible:
+        y["stroke"] = "rgba(0,0,0,0)"
+        y["grid"] = {"show": False}
+        y["ticks"] = {"show": False}
+    return x, y
+
+
+def uplot_series(specs: list[SeriesSpec] | tuple[SeriesSpec, ...]) -> tuple[uplot.Series, ...]:
     out = [uplot.Series(label=TIME_LABEL)]
-    for s in spec.series:
-        entry = uplot.Series(label=s.label, stroke=s.color, width=2)
+    for s in specs:
+        # no point markers: a simplified curve has few points, and markers would hide its shape
+        entry = uplot.Series(label=s.label, stroke=s.color, width=s.width, points={"show": False})
         if s.dash:
-            entry["dash"] = (6.0, 4.0)
+            entry["dash"] = tuple(s.pattern)
         out.append(entry)
     return tuple(out)
+
+
+def _digest(value: object) -> bytes:
+    """A fingerprint of what a chart property would send (arrays by content)."""
+    h = hashlib.blake2b(digest_size=16)
+    if isinstance(value, tuple) and value and isinstance(value[0], np.ndarray):
+        for a in value:
+            a = np.ascontiguousarray(a, dtype=np.float64)
+            h.update(str(a.shape).encode())
+            h.update(a.tobytes())
+    else:
+        h.update(repr(value).encode())
+    return h.digest()
 
 
 _EMPTY2 = (np.array([0.0, 1.0]),)
 
 
-def _x_scale(duration: float) -> dict[str, uplot.Scale]:
-    """The charts' time axis: seconds, from 0 to the run's end."""
-    return {"x": uplot.Scale(time=False, auto=False, range=(0.0, float(duration)))}
-
-
 class PlotsPanel(Panel):
-    """The uPlot charts of one client (one per entry of :data:`PLOTS`) in a "Plots" folder."""
+    """The charts of one client in a column of their own (a viser panel, tab "Plots"), sized by
+    :class:`app.layout.ScreenLayout`: one uPlot chart per entry of :data:`PLOTS`, a playhead strip
+    on the charts' time axis, an enlarge button per chart, "lock y-axes" and "Time window"."""
 
     def __init__(self, ctx: PanelContext) -> None:
         super().__init__(ctx)
         gui = ctx.gui
         self.plots = PLOTS  # read when built: the table as it is now
-        # An explicit x range (the run's time span), not an auto one: viser's client keeps an auto
-        # x range *relative* to the data, and a chart re-created after a layout change could keep
-        # showing the placeholder's [0, 1] window of a 20 s run.
-        x_scale = _x_scale(1.0)
+        self.specs = {spec.key: spec for spec in self.plots}
+        order = [k for k in DISPLAY_ORDER if k in self.specs] + [k for k in self.specs if k not in DISPLAY_ORDER]
+        self.lecture = False
+        self.geometry: Any = None  # app.layout.Geometry once laid out
+        self.enlarged: str | None = None
+        self._view: RunView | None = None
+        self._pins: tuple[PinnedRun, ...] = ()
+        self._locked: dict[str, tuple[float, float]] = {}
+        self._sent: dict[tuple[str, str], bytes] = {}
+        self._y_sent: dict[str, tuple[float, float]] = {}
+        self._duration = 1.0
+        self._x = (0.0, 1.0)
         self.handles: dict[str, viser.GuiUplotHandle] = {}
-        with gui.add_folder("Plots"):
-            for spec in self.plots:
-                self.handles[spec.key] = gui.add_uplot(
-                    data=_EMPTY2 + tuple(np.zeros(2) for _ in spec.series),
-                    series=_uplot_series(spec),
-                    title=spec.title,
-                    scales=x_scale,
-                    legend=uplot.Legend(show=True),
-                    aspect=spec.aspect,
-                )
-            self._duration = 1.0
+        self.enlarge_buttons: dict[str, viser.GuiButtonHandle] = {}
+        self.window = gui.add_panel()
+        with self.window.add_tab("Plots", viser.Icon.CHART_LINE):
+            self.lecture_css = gui.add_html(LECTURE_CSS, visible=False)
+            x_axis, y_axis = axes_for("", False, y_visible=False)
             self.playhead = gui.add_uplot(
                 data=(np.array([0.0, 0.0]), np.array([0.0, 1.0])),
                 series=(
                     uplot.Series(label=TIME_LABEL),
-                    uplot.Series(label="playback time", stroke="#e03131", width=3),
+                    uplot.Series(label="playback time", stroke=PLAYHEAD_HEX, width=3),
                 ),
-                title="Playback time",
-                scales={"x": uplot.Scale(time=False, range=(0.0, 1.0)), "y": uplot.Scale(range=(0.0, 1.0))},
+                scales={
+                    "x": uplot.Scale(time=False, auto=False, range=(0.0, 1.0)),
+                    "y": uplot.Scale(auto=False, range=(0.0, 1.0)),
+                },
+                axes=(x_axis, y_axis),
                 legend=uplot.Legend(show=False),
-                height=70,
+                height=PLAYHEAD_HEIGHT,
+                padding=CHART_PADDING,
             )
+            for n, key in enumerate(order):
+                spec = self.specs[key]
+                # An explicit x range (the run's time span), not an auto one: viser's client keeps an
+                # auto x range *relative* to the data, and a chart re-created after a layout change
+                # could keep showing the placeholder's [0, 1] window of a 20 s run.
+                self.handles[key] = gui.add_uplot(
+                    data=_EMPTY2 + tuple(np.zeros(2) for _ in spec.series),
+                    series=uplot_series(spec.series),
+                    title=spec.title,
+                    scales=self._scales((0.0, 1.0), (0.0, max(spec.min_span, 1e-3))),
+                    axes=axes_for(spec.y_label, False),
+                    legend=uplot.Legend(show=True, live=False),
+                    aspect=spec.aspect,
+                    padding=CHART_PADDING,
+                )
+                button = gui.add_button(f"Enlarge {spec.short or spec.title}", icon=viser.Icon.MAXIMIZE)
+                button.on_click(ctx.guard(functools.partial(self._toggle_enlarge, key)))
+                self.enlarge_buttons[key] = button
+                if n == 1:  # under the two charts that carry the paper's message
+                    self._add_options(gui)
+            if len(order) < 2:
+                self._add_options(gui)
 
+    def _add_options(self, gui: viser.GuiApi) -> None:
+        self.lock = gui.add_checkbox(
+            "lock y-axes",
+            False,
+            hint="keep each chart's y range when a control changes (it only grows), so runs compare by eye",
+        )
+        self.lock.on_update(self.ctx.guard(lambda _e: self._lock_changed()))
+        self.time_window = gui.add_dropdown(
+            "Time window",
+            WINDOWS,
+            initial_value=WINDOWS[0],
+            hint="the whole run, or its transient: the first 6/λ s (where the error decays)",
+        )
+        self.time_window.on_update(self.ctx.guard(lambda _e: self._render()))
+
+    # -- scales -------------------------------------------------------------------------
+    @staticmethod
+    def _scales(x: tuple[float, float], y: tuple[float, float]) -> dict[str, uplot.Scale]:
+        return {
+            "x": uplot.Scale(time=False, auto=False, range=(float(x[0]), float(x[1]))),
+            "y": uplot.Scale(auto=False, range=(float(y[0]), float(y[1]))),
+        }
+
+    def _lock_changed(self) -> None:
+        if not self.lock.value:
+            self._locked.clear()
+        self._render()
+
+    def y_ranges(self) -> dict[str, tuple[float, float]]:
+        """Each chart's y range as last sent (tests and tools)."""
+        return dict(self._y_sent)
+
+    # -- what the session calls -----------------------------------------------------------
     def show(self, view: RunView) -> None:
-        data = view.plots
-        new_span = data.duration != self._duration and data.duration > 0
-        for key, arrays in data.all().items():
-            handle = self.handles.get(key)
-            if handle is None:
-                continue
-            if new_span:
-                handle.scales = _x_scale(data.duration)
-            handle.data = arrays
-        if new_span:
-            self._duration = data.duration
-            self.playhead.scales = {
-                "x": uplot.Scale(time=False, range=(0.0, float(data.duration))),
-                "y": uplot.Scale(range=(0.0, 1.0)),
-            }
+        self._view = view
+        self._render()
+
+    def show_pins(self, pins: tuple[PinnedRun, ...]) -> None:
+        """Draw each pinned run's curves (error, torques, steering) in its colour, labelled with its
+        label, on the union of its and the current run's times."""
+        self._pins = tuple(pins)
+        self._render()
 
     def set_time(self, t: float, *, scrubbed: bool = False) -> None:
         """Move the playback marker: a 2-point vertical line (4 floats on the wire)."""
         t = float(t)
         self.playhead.data = (np.array([t, t]), np.array([0.0, 1.0]))
+
+    def set_lecture(self, on: bool) -> None:
+        """Chart text at 18 px and more (axes on the canvas, legends and titles by CSS)."""
+        self.lecture = bool(on)
+        self.lecture_css.visible = self.lecture
+        self._put_prop(self.playhead, "playhead", "axes", axes_for("", self.lecture, y_visible=False))
+        for key, handle in self.handles.items():
+            self._put_prop(handle, key, "axes", axes_for(self.specs[key].y_label, self.lecture))
+
+    def apply_geometry(self, geometry: Any) -> None:
+        """Size the charts for ``geometry`` (:class:`app.layout.Geometry`; the layout docks the column)."""
+        self.geometry = geometry
+        self._apply_sizes()
+
+    # -- enlarge ----------------------------------------------------------------------------
+    def _toggle_enlarge(self, key: str) -> None:
+        self.enlarged = None if self.enlarged == key else key
+        self._apply_sizes()
+
+    def _apply_sizes(self) -> None:
+        g = self.geometry
+        if g is None:
+            return
+        big = self.enlarged
+        for key, handle in self.handles.items():
+            spec = self.specs[key]
+            visible = big is None or key == big
+            handle.visible = visible
+            if big == key:
+                height = int(max(g.first_height, g.window[1] - 300 if not g.phone else g.first_height * 1.3))
+            else:
+                height = g.chart_height(key)
+            self._put_prop(handle, key, "height", int(height))
+            label = "Show all charts" if big == key else f"Enlarge {spec.short or spec.title}"
+            button = self.enlarge_buttons[key]
+            button.visible = visible
+            if button.label != label:
+                button.label = label
+        if not g.phone and g.plots_width is not None and g.controls_width is not None:
+            wide = g.window[0] - g.controls_width - max(320, g.window[0] // 5)
+            self.window.set_width(max(g.plots_width, wide) if big is not None else g.plots_width)
+
+    # -- drawing ------------------------------------------------------------------------------
+    def _put_prop(self, handle: viser.GuiUplotHandle, key: str, prop: str, value: object) -> bool:
+        """Assign ``handle.<prop> = value`` unless it equals what this chart last sent."""
+        digest = _digest(value)
+        if self._sent.get((key, prop)) == digest:
+            return False
+        self._sent[(key, prop)] = digest
+        setattr(handle, prop, value)
+        return True
+
+    def _render(self) -> None:
+        view = self._view
+        if view is None:
+            return
+        data = view.plots
+        pins = [p for p in self._pins if p.view is not None]
+        duration = max([data.duration] + [p.view.plots.duration for p in pins])
+        result = view.result
+        lam = float(getattr(result.scenario.controller, "lam", 0.0) or 0.0)
+        err = data.series.get("error")
+        x = x_window(
+            duration,
+            self.time_window.value,
+            lam,
+            None if err is None else err[0],
+            None if err is None else err[1],
+        )
+        self._x = x
+        self._duration = duration
+        for key, arrays in data.all().items():
+            handle = self.handles.get(key)
+            if handle is None:
+                continue
+            spec = self.specs[key]
+            # a series that is one gap (the commanded torques without actuator limits) is left out,
+            # so the legend names only what is drawn
+            drawn = [i for i, y in enumerate(arrays[1:]) if np.isfinite(y).any()] or [0]
+            specs = [spec.series[i] for i in drawn]
+            runs = [(arrays[0],) + tuple(arrays[1 + i] for i in drawn)]
+            wanted = PIN_SERIES.get(key, ())
+            for pin in pins if wanted else ():
+                theirs = pin.view.plots.series.get(key)
+                if theirs is None:
+                    continue
+                runs.append((theirs[0],) + tuple(theirs[1 + i] for i in wanted))
+                for i in wanted:
+                    s = spec.series[i].styled(pin.color)
+                    specs.append(
+                        SeriesSpec(
+                            f"{s.label.split(' ')[0]} {pin.label}",
+                            s.unit,
+                            s.source,
+                            s.color,
+                            s.dash,
+                            s.pattern,
+                            s.width,
+                            s.style,
+                        )
+                    )
+            merged = merge_on_union(runs)
+            y = y_range(merged[1:], spec.min_span, spec.nonneg)
+            if self.lock.value:
+                y = union_range(self._locked.get(key), y)
+                self._locked[key] = y
+            self._y_sent[key] = y
+            self._put_prop(handle, key, "series", uplot_series(specs))
+            self._put_prop(handle, key, "scales", self._scales(x, y))
+            self._put_prop(handle, key, "data", merged)
+        self._put_prop(
+            self.playhead,
+            "playhead",
+            "scales",
+            {"x": uplot.Scale(time=False, auto=False, range=x), "y": uplot.Scale(auto=False, range=(0.0, 1.0))},
+        )

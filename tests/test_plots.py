@@ -1,0 +1,153 @@
+"""Pure tests of the charts' honest scales, time window, pin merge, colour rule and the layout's sizes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.colors import DESIRED_HEX, RUN_HUES_HEX
+from app.layout import chart_pixels_for, geometry_for, window_from_canvas
+from app.panels.plots import (
+    PLOTS,
+    WINDOWS,
+    merge_on_union,
+    nice_step,
+    tint,
+    union_range,
+    x_window,
+    y_range,
+)
+
+SPECS = {spec.key: spec for spec in PLOTS}
+
+
+# -- y span -------------------------------------------------------------------------------
+def test_round_off_error_draws_flat_at_zero():
+    """The paper's example 2 has |e| ~ 1e-13 m: the axis spans at least 1 mm, from 0."""
+    e = np.abs(np.sin(np.linspace(0, 20, 500))) * 1e-13
+    lo, hi = y_range([e], SPECS["error"].min_span, SPECS["error"].nonneg)
+    assert lo == 0.0
+    assert hi >= 1e-3
+    assert e.max() / (hi - lo) < 1e-9  # flat: far below a pixel
+
+
+def test_constant_torque_draws_flat_at_its_value():
+    """Example 1: τ_f = 2.95 N m constant (± 3e-12), τ_α ≈ 0: a range of ≥ 0.1 N m holding both."""
+    t = np.linspace(0, 20, 400)
+    tau_f = 2.95 + 3e-12 * np.sin(t)
+    tau_a = 3e-12 * np.cos(t)
+    lo, hi = y_range([tau_f, tau_a], SPECS["torques"].min_span)
+    assert hi - lo >= 0.1
+    assert lo <= -3e-12 and hi >= 2.95
+    # alone, τ_f is centred in a 0.1 N m window
+    lo1, hi1 = y_range([tau_f], 0.1)
+    assert hi1 - lo1 == pytest.approx(0.1, rel=0.2)
+    assert lo1 < 2.95 < hi1
+
+
+def test_real_data_keeps_its_own_range_with_a_margin():
+    y = np.array([-1.04, 0.0, 1.78])
+    lo, hi = y_range([y], 0.1)
+    assert lo <= -1.04 and hi >= 1.78
+    assert hi - lo < 2 * (1.78 + 1.04)
+
+
+def test_gaps_and_empty_series_are_ignored():
+    lo, hi = y_range([np.full(5, np.nan), np.array([0.2, np.nan, 0.4])], 0.01, nonneg=True)
+    assert lo == 0.0 and 0.4 <= hi < 0.6
+    lo, hi = y_range([np.full(3, np.nan)], 1.0)  # nothing drawn: the minimum span around 0
+    assert lo <= -0.5 and hi >= 0.5 and hi - lo <= 1.3
+    assert (lo, hi) == (-0.6, 0.6)  # tick-step ends, without float noise
+
+
+@pytest.mark.parametrize("span", [1e-13, 3e-4, 0.1, 7.0, 250.0])
+def test_nice_step_is_one_two_or_five_times_a_power_of_ten(span):
+    step = nice_step(span)
+    mantissa = step / 10 ** np.floor(np.log10(step))
+    assert min(abs(mantissa - m) for m in (1, 2, 5, 10)) < 1e-9
+    assert 2 <= span / step <= 10
+
+
+def test_every_chart_has_a_minimum_span():
+    assert SPECS["error"].min_span == pytest.approx(1e-3)
+    assert SPECS["torques"].min_span >= 0.1
+    assert SPECS["multipliers"].min_span >= 1.0
+    assert all(spec.min_span > 0 for spec in PLOTS)
+
+
+def test_locked_range_only_grows():
+    r = union_range(None, (-2.0, 2.0))
+    assert union_range(r, (-0.5, 0.5)) == (-2.0, 2.0)  # λ = 0.5: smaller torques, same axis
+    assert union_range(r, (-8.0, 1.0)) == (-8.0, 2.0)  # a curve that leaves it is never hidden
+
+
+# -- x window ----------------------------------------------------------------------------
+def test_transient_window_is_six_over_lambda():
+    assert x_window(20.0, WINDOWS[0], 2.0) == (0.0, 20.0)
+    assert x_window(20.0, WINDOWS[1], 2.0) == (0.0, 3.0)
+    assert x_window(20.0, WINDOWS[1], 0.5) == (0.0, 12.0)
+    assert x_window(20.0, WINDOWS[1], 0.1) == (0.0, 20.0)  # never past the run's end
+
+
+def test_transient_window_without_lambda_follows_the_error():
+    t = np.linspace(0, 20, 2001)
+    err = 0.3 * np.exp(-t)  # below 2 % of its peak after ln(50) = 3.9 s
+    lo, hi = x_window(20.0, WINDOWS[1], 0.0, t, err)
+    assert lo == 0.0 and 3.9 * 1.1 < hi < 3.95 * 1.3
+    assert x_window(20.0, WINDOWS[1], 0.0, t, np.zeros_like(t)) == (0.0, 20.0)
+
+
+# -- pins ------------------------------------------------------------------------------------
+def test_merge_on_union_is_exact_for_the_polylines_and_gaps_outside_a_run():
+    a = (np.array([0.0, 1.0, 2.0]), np.array([0.0, 2.0, 0.0]))
+    b = (np.array([0.0, 0.5, 3.0]), np.array([1.0, 1.0, 4.0]))
+    x, ya, yb = merge_on_union([a, b])
+    np.testing.assert_array_equal(x, [0.0, 0.5, 1.0, 2.0, 3.0])
+    np.testing.assert_allclose(ya[:4], [0.0, 1.0, 2.0, 0.0])
+    assert np.isnan(ya[4])  # run a ended at 2 s
+    np.testing.assert_allclose(yb, [1.0, 1.0, 1.0 + 3 * 0.5 / 2.5, 1.0 + 3 * 1.5 / 2.5, 4.0])
+    assert merge_on_union([a]) is a
+
+
+# -- the colour rule ---------------------------------------------------------------------------
+def test_the_run_is_in_its_hue_and_the_ideal_curve_in_the_desired_colour_dashed():
+    err = SPECS["error"].series
+    assert err[0].color == RUN_HUES_HEX[0] and not err[0].dash
+    assert err[1].color == DESIRED_HEX and err[1].dash
+    tau = SPECS["torques"].series
+    assert tau[0].color == RUN_HUES_HEX[0]
+    # one run's quantities: the same hue (or a lighter shade of it), told apart by dash/width
+    styles = {(s.color, s.dash, tuple(s.pattern) if s.dash else (), s.width) for s in tau}
+    assert len(styles) == len(tau)
+    for spec in PLOTS:
+        assert all(s.color != DESIRED_HEX for s in spec.series if "ideal" not in s.label)
+
+
+def test_a_pinned_series_takes_the_pins_hue_with_the_same_dash():
+    s = SPECS["torques"].series[1].styled(RUN_HUES_HEX[1])
+    assert s.dash == SPECS["torques"].series[1].dash
+    assert s.color == RUN_HUES_HEX[1]
+    assert tint("#000000", 0.5) == "#808080"
+
+
+# -- the layout's sizes ------------------------------------------------------------------------
+@pytest.mark.parametrize(("size", "min_w"), [((1920, 1080), 600), ((1366, 768), 400)])
+@pytest.mark.parametrize("lecture", [False, True])
+def test_first_two_charts_fit_the_window(size, min_w, lecture):
+    g = geometry_for(*size, lecture)
+    assert not g.phone
+    assert g.chart_width >= min_w
+    assert g.view_width >= size[0] / 3
+    assert g.plot_area("error")[0] >= min_w - 120
+    assert chart_pixels_for(*size, "torques", lecture) == g.plot_area("torques")
+
+
+def test_a_phone_docks_nothing():
+    g = geometry_for(390, 844)
+    assert g.phone and g.plots_width is None and g.controls_width is None
+
+
+def test_window_from_canvas_adds_the_docked_columns():
+    assert window_from_canvas(1920, 1080) == (1920, 1080)
+    assert window_from_canvas(768, 1080, (768, 384)) == (1920, 1080)
+    assert window_from_canvas(2880, 1800) == (1440, 900)  # a HiDPI laptop
