@@ -132,6 +132,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PATH",
         help="write server-side counts (sessions, scene nodes, threads, runs) as JSON to PATH every 0.25 s",
     )
+    parser.add_argument(
+        "--lecture",
+        action="store_true",
+        help="every new tab starts in the lecture layout (big chart text, the controls a demo needs)",
+    )
     parser.add_argument("-v", "--verbose", action="store_true", help="log more")
     sub = parser.add_subparsers(dest="command")
     from wmr_core.cli import EXIT_STATUSES as SIMULATE_STATUSES
@@ -201,7 +206,9 @@ def _serve(args: argparse.Namespace) -> int:
     from .server import LabServer
 
     try:
-        lab = LabServer(args.host, args.port, scenario, verbose=args.verbose, workers=args.workers)
+        lab = LabServer(
+            args.host, args.port, scenario, verbose=args.verbose, workers=args.workers, lecture=args.lecture
+        )
     except ValueError as exc:
         return _fail(f"the start scenario is not possible: {describe_error(exc)}", EXIT_BAD_SCENARIO)
     except OSError as exc:  # the bind failed after all (a race with another process)

@@ -48,6 +48,7 @@ class LabServer:
         warm_up: bool = True,
         verbose: bool = False,
         workers: int | None = None,
+        lecture: bool = False,
     ) -> None:
         """``workers``: simulation threads shared by all sessions (default: one per core);
         0 gives every session its own thread instead."""
@@ -59,6 +60,7 @@ class LabServer:
         if simulate_fn is None:
             simulate_fn = wmr_core.simulate
         self.simulate_fn = simulate_fn
+        self.lecture = lecture  # every new tab starts in the lecture layout (app/layout.py)
         self.scenario = scenario if scenario is not None else Scenario()
         if warm_up:
             wmr_core.warm_up()
@@ -104,6 +106,7 @@ class LabServer:
                 precomputed=(self.scenario, self.initial_result),
                 pool=self.pool,
                 sweep_executor=self.sweep_lane,
+                lecture=self.lecture,
             )
         except Exception:
             log.exception("could not build a session for client %s", client.client_id)

@@ -30,6 +30,7 @@ from wmr_core.presets import PRESETS, Preset
 
 from . import exports, panels
 from .form import ScenarioForm, set_value
+from .layout import ScreenLayout
 from .panels import Panel, PanelContext, TrajectoryPanel
 from .panels.numbers import NumbersPanel, numbers_report
 from .panels.playback import PlaybackPanel
@@ -110,6 +111,7 @@ class Session:
         playback_fps: float = PLAYBACK_FPS,
         pool: SimPool | None = None,
         sweep_executor: Executor | None = None,
+        lecture: bool = False,
     ) -> None:
         self.client = client
         self.id = client.client_id
@@ -142,6 +144,8 @@ class Session:
         self.panels: dict[type[Panel], Panel] = {cls: cls(ctx) for cls in panels.PANELS}
         self.trajectory = self.panel(TrajectoryPanel)
         self.playback = self.panel(PlaybackPanel)
+        # The screen (app/layout.py): plots column left, controls right, the "Lecture layout" switch.
+        self.layout = ScreenLayout.for_session(self, lecture=lecture)
         self.player = Player(
             self._draw_frame,
             self._lock,
