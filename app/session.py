@@ -21,6 +21,7 @@ from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import Any, Literal, TypeVar, cast
 
+import numpy as np
 import viser
 
 from wmr_core import Scenario, SimulationResult, simulate
@@ -29,12 +30,16 @@ from wmr_core.errors import describe_error
 from wmr_core.presets import PRESETS, Preset
 
 from . import exports, panels
+from .camera import Box, CameraDirector
 from .form import ScenarioForm, set_value
 from .layout import ScreenLayout
+from .legend import Legend
+from .overlay import PinnedRun, Pins
 from .panels import Panel, PanelContext, TrajectoryPanel
 from .panels.numbers import NumbersPanel, numbers_report
 from .panels.playback import PlaybackPanel
-from .panels.plots import PlotData
+from .panels.plots import PlotData, PlotsPanel
+from .panels.view_controls import ViewPanel
 from .player import PLAYBACK_FPS, Player
 from .scene import SceneView
 from .status import RunReport
@@ -140,6 +145,13 @@ class Session:
             "Run", initial_value="(computing)", disabled=True, hint="the run on screen: #<n> λ=<value>"
         )
         self.scene = SceneView(client.scene)
+        # This tab's camera (app/camera.py), legend (app/legend.py) and pinned runs (app/overlay.py).
+        self.camera = CameraDirector(client.camera)
+        self.legend = Legend(gui)
+        self.pins = Pins()
+        on_camera = getattr(client.camera, "on_update", None)
+        if on_camera is not None:  # the canvas changed size: frame again unless the user moved the view
+            on_camera(self.guard(self._camera_moved))
         ctx = PanelContext(gui=gui, form=self.form, guard=self.guard, actions=self)
         self.panels: dict[type[Panel], Panel] = {cls: cls(ctx) for cls in panels.PANELS}
         self.trajectory = self.panel(TrajectoryPanel)
@@ -253,8 +265,10 @@ class Session:
             if self.closed:
                 return
             with self.client.atomic():
-                self.scene.ensure_vehicle(run.scenario.vehicle)
+                self.scene.ensure_vehicle(run.scenario.vehicle, run.scenario.payload)
                 self.scene.show_paths(view.paths)
+                self.scene.show_track(view.track)
+                self._show_pins(run.scenario)
                 for panel in self.panels.values():
                     panel.show(view)
                 if run.report is not None:
@@ -287,17 +301,18 @@ class Session:
         )
 
     def _frame_camera(self, kind: str, paths: PathData) -> None:
-        """Frame the paths when the trajectory kind changes (not on every run: the user may have moved it)."""
-        if kind == self._camera_kind:
-            return
-        self._camera_kind = kind
-        cx, cy = paths.center
-        r = paths.extent
-        cam = self.client.camera
-        cam.up_direction = (0.0, 0.0, 1.0)
-        # Framed a little to the right: the control panel floats over the right edge.
-        cam.position = (cx + 0.2 * r, cy - 0.75 * r, 0.6 * r)
-        cam.look_at = (cx + 0.2 * r, cy, 0.0)  # after the position: viser keeps the offset otherwise
+        """Frame the run when its extent changes markedly or the trajectory kind changes
+        (app/camera.py; a small change keeps the view the user may have moved)."""
+        box = Box.around(np.concatenate([paths.desired.reshape(-1, 3), paths.actual.reshape(-1, 3)]))
+        if kind != self._camera_kind:
+            self._camera_kind = kind
+            if not self.camera.follow:
+                self.camera.frame(box)
+                return
+        self.camera.show_run(box)
+
+    def _camera_moved(self, _camera: object) -> None:
+        self.camera.viewport_changed()
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
         return self.worker.wait_idle(timeout)
@@ -317,6 +332,68 @@ class Session:
         return self.worker.stats.dropped
 
     # -- actions the panels ask for (app.panels.base.Actions) ----------------------------
+    def frame_path(self) -> None:
+        """Frame path: frame the run on screen in this tab (Follow robot is switched off)."""
+        if self.camera.follow:
+            set_value(self.panel(ViewPanel).follow, False)
+            self.camera.follow = False
+        self.camera.frame()
+
+    def set_plan_view(self, on: bool) -> None:
+        """Plan view: look straight down (or back to the oblique view), framed again."""
+        with self._lock:
+            self.camera.plan = bool(on)
+            if self.camera.follow:
+                self._follow_now()
+            else:
+                self.camera.frame()
+
+    def set_follow_robot(self, on: bool) -> None:
+        """Follow robot: keep the tricycle in the middle of the view during playback."""
+        with self._lock:
+            self.camera.set_follow(on)
+            if on:
+                self._follow_now()
+
+    def _follow_now(self) -> None:
+        run = self.current
+        if run is not None:
+            q = run.view.track.q[run.view.track.index(self.player.time)]
+            self.camera.robot_at(float(q[0]), float(q[1]), force=True)
+
+    def pin_run(self) -> None:
+        """Pin run: keep the run on screen as an overlay (at most MAX_PINS; the oldest goes)."""
+        with self._lock:
+            run = self.current
+            if run is None:
+                raise ValueError("Pin run: no run on screen yet")
+            if not self.pins.pin(run.n, run.scenario, run.view):
+                self.notify("Pin run", f"run #{run.n} is pinned already", color="yellow")
+                return
+            with self.client.atomic():
+                self._show_pins(run.scenario)
+
+    def clear_pins(self) -> None:
+        """Clear pins: drop every pinned run from the 3D view, the charts and the legend."""
+        with self._lock:
+            self.pins.clear()
+            with self.client.atomic():
+                self._show_pins(self.current.scenario if self.current is not None else None)
+
+    def pinned(self) -> list[PinnedRun]:
+        """The pinned runs, labelled against the run on screen."""
+        return self.pins.pinned(self.current.scenario if self.current is not None else None)
+
+    def _show_pins(self, scenario: Scenario | None) -> None:
+        """Draw the pins (labelled against ``scenario``) in the 3D view, the legend and the charts."""
+        pins = self.pins.pinned(scenario)
+        self.scene.show_pins(pins)
+        self.legend.show(pins)
+        self.panel(ViewPanel).set_pin_count(len(pins))
+        show = getattr(self.panel(PlotsPanel), "show_pins", None)  # the charts' side (app/panels/plots.py)
+        if show is not None:
+            show(pins)
+
     def sync_waypoints(self) -> None:
         """Show the spline's waypoints as gizmos (none for another kind)."""
         if self.closed:
@@ -387,7 +464,8 @@ class Session:
             return
         tr = run.view.track
         i = tr.index(t)
-        self.scene.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]))
+        self.scene.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t, slow=slow_ui)
+        self.camera.robot_at(float(tr.q[i, 0]), float(tr.q[i, 1]))
         if slow_ui:
             for panel in self.panels.values():
                 panel.set_time(t)

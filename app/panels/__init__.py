@@ -25,6 +25,7 @@ from .sweep import SweepPanel
 from .teaching import PresetsPanel, TeachingPanel
 from .trajectory import TrajectoryPanel
 from .vehicle import VehiclePanel
+from .view_controls import ViewPanel
 
 #: Every panel of a session, in the order of their folders in the GUI.
 PANELS: tuple[type[Panel], ...] = (
@@ -36,6 +37,7 @@ PANELS: tuple[type[Panel], ...] = (
     VehiclePanel,
     RobustnessPanel,
     PlaybackPanel,
+    ViewPanel,
     PlotsPanel,
     SweepPanel,
     CompareControllersPanel,
@@ -61,4 +63,5 @@ __all__ = [
     "TeachingPanel",
     "TrajectoryPanel",
     "VehiclePanel",
+    "ViewPanel",
 ]
