@@ -133,6 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="write server-side counts (sessions, scene nodes, threads, runs) as JSON to PATH every 0.25 s",
     )
     parser.add_argument(
+        "--presenter-code",
+        metavar="CODE",
+        default=None,
+        help="passcode that makes a tab the presenter, whom other tabs can follow "
+        "(default: the WMR_PRESENTER_CODE environment variable; neither: presenter mode is off)",
+    )
+    parser.add_argument(
         "--lecture",
         action="store_true",
         help="every new tab starts in the lecture layout (big chart text, the controls a demo needs)",
@@ -203,11 +210,21 @@ def _serve(args: argparse.Namespace) -> int:
     if not free:
         return _fail(f"{reason}.", EXIT_CANNOT_START)
 
+    from .presenter import presenter_code_from
     from .server import LabServer
 
+    if args.presenter_code is not None and not args.presenter_code.strip():
+        return invalid("--presenter-code", "must not be empty")
+    presenter_code = presenter_code_from(args.presenter_code, os.environ)
     try:
         lab = LabServer(
-            args.host, args.port, scenario, verbose=args.verbose, workers=args.workers, lecture=args.lecture
+            args.host,
+            args.port,
+            scenario,
+            verbose=args.verbose,
+            workers=args.workers,
+            presenter_code=presenter_code,
+            lecture=args.lecture,
         )
     except ValueError as exc:
         return _fail(f"the start scenario is not possible: {describe_error(exc)}", EXIT_BAD_SCENARIO)

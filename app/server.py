@@ -17,6 +17,7 @@ import viser
 from wmr_core.sweep.engines import lower_thread_priority
 
 from .panels.sweep import SWEEP_NICE, SweepPanel
+from .presenter import PresenterHub
 from .session import Session
 from .trimmer import Trimmer, freeze_startup_objects
 from .worker import SimPool
@@ -49,9 +50,11 @@ class LabServer:
         verbose: bool = False,
         workers: int | None = None,
         lecture: bool = False,
+        presenter_code: str | None = None,
     ) -> None:
         """``workers``: simulation threads shared by all sessions (default: one per core);
-        0 gives every session its own thread instead."""
+        0 gives every session its own thread instead. ``presenter_code``: the passcode that makes
+        a tab the presenter (app/presenter.py); None leaves presenter mode off."""
         import wmr_core
         import wmr_core.memory
         from wmr_core import Scenario
@@ -92,6 +95,7 @@ class LabServer:
             show_share_button=False,
             brand_color=(30, 110, 255),
         )
+        self.presenter = PresenterHub(self.server, presenter_code)
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
         freeze_startup_objects()  # keeps the Trimmer's gc passes short
@@ -107,6 +111,7 @@ class LabServer:
                 pool=self.pool,
                 sweep_executor=self.sweep_lane,
                 lecture=self.lecture,
+                presenter=self.presenter,
             )
         except Exception:
             log.exception("could not build a session for client %s", client.client_id)
@@ -213,6 +218,8 @@ class LabServer:
             "stale_dropped": dropped_open + closed["stale_dropped"],
             "failed_runs": failed_open + closed["failed_runs"],
             "runs_open": runs_open,
+            "presenter_followers": self.presenter.follower_count,
+            "presenter_frames": self.presenter.frames_broadcast,
             "stale_dropped_open": dropped_open,
         }
         return out
@@ -266,6 +273,7 @@ class LabServer:
             self.sessions.clear()
         for s in sessions:
             s.close()
+        self.presenter.stop()
         if self.pool is not None:
             self.pool.stop()
         self.sweep_lane.shutdown(wait=False, cancel_futures=True)

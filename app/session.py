@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
-from typing import Any, Literal, TypeVar, cast
+from typing import TYPE_CHECKING, Any, Literal, TypeVar, cast
 
 import numpy as np
 import viser
@@ -46,6 +46,9 @@ from .status import RunReport
 from .store import MemoryStorage, ScenarioStore, Storage
 from .view import PathData, RunView, prepare_view
 from .worker import LatestWinsWorker, SessionSlot, SimPool
+
+if TYPE_CHECKING:
+    from .presenter import PresenterHub
 
 __all__ = ["Session", "PublishedRun", "Job", "run_marker", "marker_lam"]
 
@@ -116,6 +119,7 @@ class Session:
         playback_fps: float = PLAYBACK_FPS,
         pool: SimPool | None = None,
         sweep_executor: Executor | None = None,
+        presenter: PresenterHub | None = None,
         lecture: bool = False,
     ) -> None:
         self.client = client
@@ -138,6 +142,10 @@ class Session:
         self.start_scenario = scenario
         storage: Storage = getattr(client, "local_storage", None) or MemoryStorage()
         self.store = ScenarioStore(storage, name=f"wmr-store-{self.id}")
+        # Presenter mode (app/presenter.py): the server's hub, and the panels that show the
+        # presenter's run instead of this tab's own while it follows (publishing skips them).
+        self.hub = presenter
+        self.mirrored: set[type[Panel]] = set()
 
         gui = client.gui
         self.form = ScenarioForm(scenario, self._request_run)
@@ -174,6 +182,8 @@ class Session:
         else:  # a dedicated thread
             self.worker = LatestWinsWorker(self._run_job, self._job_crashed, name=f"wmr-sim-{self.id}")
         self.sync_waypoints()
+        if self.hub is not None:
+            self.hub.join(self)
         if precomputed is not None and precomputed[0] == scenario:
             self.worker.submit(Job(scenario, precomputed=precomputed[1]))
         else:
@@ -270,17 +280,23 @@ class Session:
                 self.scene.show_track(view.track)
                 self._show_pins(run.scenario)
                 for panel in self.panels.values():
-                    panel.show(view)
-                if run.report is not None:
+                    if type(panel) not in self.mirrored:
+                        panel.show(view)
+                if self.hub is not None and self.mirrored:
+                    self.hub.hide_own(self)  # a follower's own scene stays hidden
+                if run.report is not None and NumbersPanel not in self.mirrored:
                     self.panel(NumbersPanel).show_report(run.report)
                 self.current = run
                 self.player.set_duration(view.track.duration)
                 self._show_frame(self.player.time, slow_ui=True)
-                self._frame_camera(run.scenario.trajectory.kind, view.paths)
+                if not self.mirrored:  # a follower's camera shows the presenter's run
+                    self._frame_camera(run.scenario.trajectory.kind, view.paths)
             set_value(self.run_text, run_marker(run.n, marker_lam(run.scenario)))
             self.client.flush()
             self.last_latency_s = time.perf_counter() - submitted  # request -> marker queued
             self.store.save_later(run.scenario)  # debounced; nothing before this tab's restore finished
+            if self.hub is not None:  # the presenter's run, drawn once into the broadcast scene
+                self.hub.published(self, run, self.player.time)
         if view.notice is not None:
             self.notify(view.notice.title, view.notice.body, color=view.notice.color)
 
@@ -416,7 +432,8 @@ class Session:
             with self.client.atomic():
                 self._show_frame(t, slow_ui=False)
                 for panel in self.panels.values():
-                    panel.set_time(t, scrubbed=True)
+                    if type(panel) not in self.mirrored:
+                        panel.set_time(t, scrubbed=True)
 
     def download(self, what: str) -> None:
         """Send export ``what`` of the run on screen (app.exports; the heavy ones on the export queue).
@@ -457,6 +474,42 @@ class Session:
         self.form.load(preset.scenario, rerun=False)
         self._request_run(preset)
 
+    # -- presenter mode (app/presenter.py) ----------------------------------------------
+    def presenter_enabled(self) -> bool:
+        return self.hub is not None and self.hub.enabled
+
+    def _presenter_hub(self, what: str) -> PresenterHub:
+        if self.hub is None or not self.hub.enabled:
+            raise ValueError(f"{what}: presenter mode is off (start the lab with --presenter-code)")
+        return self.hub
+
+    def present(self, code: str) -> None:
+        """Become the presenter with the passcode ``code`` (wrong code: one line, nothing changes)."""
+        self._presenter_hub("Passcode").claim(self, code)
+        self.notify("Presenter", "This tab is the presenter: followers see its scene.", color="green")
+
+    def stop_presenting(self) -> None:
+        self._presenter_hub("Stop presenting").release(self)
+
+    def follow_presenter(self, on: bool) -> None:
+        """Mirror the presenter's scene and charts (read-only), or return to this tab's own run."""
+        if self.hub is None:
+            if on:
+                raise ValueError("Follow presenter: presenter mode is off (start the lab with --presenter-code)")
+            return
+        self.hub.follow(self, on)
+
+    def copy_presenter_scenario(self) -> None:
+        """Fork the presenter's scenario into this tab: the form loads it and runs it. A follower
+        stops following, so that it sees its own copy."""
+        hub = self._presenter_hub("Copy presenter's scenario")
+        scenario = hub.scenario()
+        marker = hub.shown_marker
+        if hub.is_following(self):
+            hub.follow(self, False)
+        self.form.load(scenario)
+        self.notify("Scenario copied", f"The presenter's run {marker} is now this tab's own scenario.", color="green")
+
     # -- playback -------------------------------------------------------------------------
     def _show_frame(self, t: float, slow_ui: bool) -> None:
         run = self.current
@@ -468,7 +521,10 @@ class Session:
         self.camera.robot_at(float(tr.q[i, 0]), float(tr.q[i, 1]))
         if slow_ui:
             for panel in self.panels.values():
-                panel.set_time(t)
+                if type(panel) not in self.mirrored:
+                    panel.set_time(t)
+        if self.hub is not None:
+            self.hub.frame(self, t)  # the presenter's frame, once for every follower
 
     def _draw_frame(self, t: float, slow_ui: bool) -> None:
         """One playback frame, sent now: viser otherwise batches every 1/60 s, which beats against
@@ -496,6 +552,8 @@ class Session:
             return
         self.closed = True
         self.store.close()
+        if self.hub is not None:
+            self.hub.leave(self)
         self.worker.stop()
         self.player.close()
         for panel in self.panels.values():  # panels with threads of their own (a sweep) stop them

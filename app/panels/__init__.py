@@ -20,6 +20,7 @@ from .initial import InitialErrorPanel
 from .numbers import NumbersPanel
 from .playback import PlaybackPanel
 from .plots import PlotsPanel
+from .presenter import PresenterPanel
 from .robustness import RobustnessPanel
 from .sweep import SweepPanel
 from .teaching import PresetsPanel, TeachingPanel
@@ -43,6 +44,7 @@ PANELS: tuple[type[Panel], ...] = (
     CompareControllersPanel,
     TeachingPanel,
     ExportPanel,
+    PresenterPanel,
 )
 
 __all__ = [
@@ -58,6 +60,7 @@ __all__ = [
     "PlaybackPanel",
     "PlotsPanel",
     "PresetsPanel",
+    "PresenterPanel",
     "RobustnessPanel",
     "SweepPanel",
     "TeachingPanel",

@@ -1,0 +1,112 @@
+"""Presenter folder: become the presenter (passcode), follow the presenter, copy its scenario.
+
+Every control is this tab's own (``client.gui``): ``server.gui`` is shared and writable by every
+client, so a student's switch never moves anyone else's. The presenter's scene is mirrored by
+:class:`app.presenter.PresenterHub`; this panel only shows its state and asks the session
+(``ctx.actions``) to present, follow or copy.
+"""
+
+from __future__ import annotations
+
+import viser
+
+from ..form import set_value
+from .base import Panel, PanelContext
+
+__all__ = ["PresenterPanel", "FOLLOW_LABEL", "RUN_LABEL", "COPY_LABEL", "PRESENT_LABEL", "STOP_LABEL"]
+
+FOLLOW_LABEL = "Follow presenter"
+RUN_LABEL = "Presenter run"
+COPY_LABEL = "Copy presenter's scenario"
+PRESENT_LABEL = "Present"
+STOP_LABEL = "Stop presenting"
+WAITING = "(waiting for the presenter)"
+
+
+class PresenterPanel(Panel):
+    """The "Presenter" folder of one tab."""
+
+    def __init__(self, ctx: PanelContext) -> None:
+        super().__init__(ctx)
+        gui, guard, actions = ctx.gui, ctx.guard, ctx.actions
+        self.enabled = bool(actions.presenter_enabled())
+        self.following = False
+        self._presenting = False
+        self._setting = False  # the hub sets the switch: not a user's change
+        with gui.add_folder("Presenter", expand_by_default=self.enabled):
+            self.status = gui.add_markdown(
+                "Nobody is presenting."
+                if self.enabled
+                else "Presenter mode is off: start the lab with --presenter-code CODE (or WMR_PRESENTER_CODE)."
+            )
+            self.follow = gui.add_checkbox(
+                FOLLOW_LABEL,
+                initial_value=False,
+                disabled=not self.enabled,
+                hint="show the presenter's scene and charts here, read-only; off: your own run again",
+            )
+            self.presenter_run = gui.add_text(
+                RUN_LABEL,
+                initial_value=WAITING,
+                disabled=True,
+                visible=False,
+                hint="the presenter's run on your screen: #<n> λ=<value> (your own run stays in 'Run')",
+            )
+            self.copy = gui.add_button(COPY_LABEL, disabled=not self.enabled, icon=viser.Icon.COPY)
+            self.passcode = gui.add_text(
+                "Passcode", initial_value="", visible=self.enabled, hint="the lecturer's code (--presenter-code)"
+            )
+            self.present = gui.add_button(PRESENT_LABEL, visible=self.enabled, icon=viser.Icon.PRESENTATION)
+
+        @self.follow.on_update
+        def _(_event: viser.GuiEvent) -> None:
+            if self._setting:
+                return
+            on = bool(self.follow.value)
+            guard(actions.follow_presenter)(on)
+            if self.following != on:  # refused (one line was shown): the switch snaps back
+                self._set_follow(self.following)
+
+        @self.copy.on_click
+        @guard
+        def _(_event: viser.GuiEvent) -> None:
+            actions.copy_presenter_scenario()
+
+        @self.present.on_click
+        @guard
+        def _(_event: viser.GuiEvent) -> None:
+            if self._presenting:
+                actions.stop_presenting()
+            else:
+                code = str(self.passcode.value)
+                set_value(self.passcode, "")  # never left on screen, right or wrong
+                actions.present(code)
+
+    def _set_follow(self, on: bool) -> None:
+        self._setting = True
+        try:
+            set_value(self.follow, on)
+        finally:
+            self._setting = False
+
+    # -- told by the hub ------------------------------------------------------------------
+    def set_following(self, on: bool, marker: str | None) -> None:
+        """This tab now follows (or no longer follows) the presenter."""
+        self.following = on
+        if bool(self.follow.value) != on:
+            self._set_follow(on)
+        if on:
+            set_value(self.presenter_run, marker or WAITING)
+        self.presenter_run.visible = on
+
+    def set_presenter_run(self, marker: str) -> None:
+        """The presenter's run ``#<n> λ=<value>`` is now on this tab's screen."""
+        set_value(self.presenter_run, marker)
+
+    def set_status(self, text: str, *, presenting: bool) -> None:
+        self.status.content = text
+        if presenting != self._presenting:
+            self._presenting = presenting
+            self.present.label = STOP_LABEL if presenting else PRESENT_LABEL
+            self.passcode.visible = self.enabled and not presenting
+            self.follow.disabled = presenting or not self.enabled

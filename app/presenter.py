@@ -1,0 +1,421 @@
+"""Presenter mode: one lecturer's tab drawn once into the broadcast scene, mirrored by followers.
+
+A tab that gives the passcode (``--presenter-code`` or ``WMR_PRESENTER_CODE``) becomes the
+presenter. Its runs and playback frames are drawn a second time, once, into ``server.scene``
+under :data:`ROOT` by one :class:`~app.scene.SceneView`; the root frame is created with
+``visible=False``, so nobody sees it. A follower adds its own visible ``client.scene`` frame of
+that name: viser's browser shows a client's own node over a broadcast node of the same name,
+with the whole broadcast subtree under it (``client/src/SceneTreeState.ts``), so the presenter's
+60 fps playback costs one encode for the whole class instead of one per follower. The follower
+hides its own nodes meanwhile and shows them again when it stops following.
+
+The broadcast buffer is persistent: a tab that connects later gets the presenter's current scene
+replayed. What cannot be broadcast (the charts, the ``Presenter run`` field: ``server.gui`` is
+shared and writable by every client, so it is no read-only mirror) is sent to each follower's own
+GUI by one pump thread, at most :data:`PLOTS_HZ` times a second.
+
+One presenter at a time: a tab that gives the right code takes over from the previous presenter
+(the lecturer reloaded, or moved to another laptop; the old tab is told). Locks: the hub's own
+lock only guards its fields and is never held while a session's lock is taken; a session calls
+into the hub while holding its own lock (publishing, frames), the pump takes one follower's lock
+at a time with the hub's lock released.
+"""
+
+from __future__ import annotations
+
+import hmac
+import logging
+import math
+import threading
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, cast
+
+import viser
+
+from .panels.plots import PlotsPanel
+from .panels.presenter import PresenterPanel
+from .scene import SceneView
+
+if TYPE_CHECKING:
+    from wmr_core import Scenario
+
+    from .session import PublishedRun, Session
+
+__all__ = ["ROOT", "PLOTS_HZ", "ENV_CODE", "RootedScene", "PresenterHub", "presenter_code_from"]
+
+log = logging.getLogger(__name__)
+
+ROOT = "/presenter"  # the broadcast subtree the presenter draws into
+PLOTS_HZ = 2.0  # the followers' charts and Presenter run field: at most this often
+ENV_CODE = "WMR_PRESENTER_CODE"
+
+
+def presenter_code_from(option: str | None, environ: dict[str, str] | Any) -> str | None:
+    """The passcode: the command-line option if given, else the environment; None (feature off)
+    for neither or an empty one."""
+    code = option if option is not None else environ.get(ENV_CODE)
+    code = (code or "").strip()
+    return code or None
+
+
+class RootedScene:
+    """A ``viser.SceneApi`` whose ``add_*`` calls put every node under ``root``.
+
+    It lets the lab's one :class:`~app.scene.SceneView` draw into ``server.scene`` below
+    :data:`ROOT` without knowing about it: handles are viser's own, named ``root + name``."""
+
+    def __init__(self, scene: viser.SceneApi, root: str) -> None:
+        self._scene = scene
+        self._root = root.rstrip("/")
+
+    def __getattr__(self, attr: str) -> Any:
+        fn = getattr(self._scene, attr)
+        if not attr.startswith("add_"):
+            return fn
+        root = self._root
+
+        def add(name: str, *args: Any, **kwargs: Any) -> Any:
+            return fn(root + name, *args, **kwargs)
+
+        return add
+
+
+@dataclass(frozen=True)
+class _Shown:
+    """What the presenter has on screen: its run and its playback time."""
+
+    n: int
+    lam: float
+    run: PublishedRun
+    t: float
+
+    @property
+    def marker(self) -> str:
+        from .session import run_marker
+
+        return run_marker(self.n, self.lam)
+
+
+class _Follower:
+    """One following tab: what it was last sent, and what to give back when it stops."""
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self.frame: viser.FrameHandle | None = None
+        self.sent_n: int | None = None
+        self.sent_t: float | None = None
+        self.hidden: list[Any] = []  # own nodes this follower hid
+        self.camera: tuple[tuple[float, float, float], ...] | None = None
+        self.kind: str | None = None  # the trajectory kind its camera was framed for
+
+
+def _top_level(nodes: dict[str, Any]) -> list[Any]:
+    """The handles of ``nodes`` whose parent is not among them (hiding these hides all)."""
+    out = []
+    for name, handle in nodes.items():
+        parent = name.rsplit("/", 1)[0]
+        if parent not in nodes:
+            out.append(handle)
+    return out
+
+
+class PresenterHub:
+    """The server-wide presenter state (one per :class:`~app.server.LabServer`).
+
+    Parameters
+    ----------
+    server : viser.ViserServer
+        Its ``scene`` receives the broadcast drawing.
+    code : str or None
+        The passcode; None switches presenter mode off (the panel says so).
+    plots_hz : float
+        How often at most a follower's charts and ``Presenter run`` field are updated.
+    """
+
+    def __init__(self, server: viser.ViserServer, code: str | None, *, plots_hz: float = PLOTS_HZ) -> None:
+        self.server = server
+        self._code = code
+        self._period = 1.0 / plots_hz
+        self._lock = threading.Lock()
+        self._draw_lock = threading.Lock()  # the broadcast SceneView is drawn by one thread at a time
+        self._sessions: dict[int, Session] = {}
+        self._followers: dict[int, _Follower] = {}
+        self.presenter: Session | None = None
+        self._shown: _Shown | None = None
+        self._stop = threading.Event()
+        self._pump: threading.Thread | None = None
+        self.frames_broadcast = 0
+        self.broadcast: SceneView | None = None
+        if code is not None:
+            self.root = server.scene.add_frame(ROOT, show_axes=False, visible=False)
+            self.broadcast = SceneView(cast(viser.SceneApi, RootedScene(server.scene, ROOT)))
+
+    @property
+    def enabled(self) -> bool:
+        return self._code is not None
+
+    # -- tabs -----------------------------------------------------------------------------
+    def join(self, session: Session) -> None:
+        """A new tab: tell it who presents."""
+        with self._lock:
+            self._sessions[session.id] = session
+        self._tell_status(session)
+
+    def leave(self, session: Session) -> None:
+        """A tab closed: stop following; a presenter that leaves leaves its last scene on show."""
+        with self._lock:
+            self._sessions.pop(session.id, None)
+            self._followers.pop(session.id, None)
+            was_presenter = self.presenter is session
+            if was_presenter:
+                self.presenter = None
+        if was_presenter:
+            self._tell_everyone()
+
+    def is_presenter(self, session: Session) -> bool:
+        return self.presenter is session
+
+    def is_following(self, session: Session) -> bool:
+        return session.id in self._followers
+
+    @property
+    def follower_count(self) -> int:
+        return len(self._followers)
+
+    def status(self, session: Session) -> str:
+        """One line for ``session``'s Presenter folder."""
+        if not self.enabled:
+            return "Presenter mode is off: start the lab with --presenter-code CODE (or WMR_PRESENTER_CODE)."
+        presenter = self.presenter
+        if presenter is session:
+            return f"This tab (tab {session.id}) is presenting."
+        if presenter is not None:
+            return f"Tab {presenter.id} is presenting."
+        if self._shown is not None:
+            return "The presenter has left; followers see the last presented run."
+        return "Nobody is presenting."
+
+    # -- presenting -----------------------------------------------------------------------
+    def claim(self, session: Session, code: str) -> None:
+        """Make ``session`` the presenter if ``code`` is right (a previous presenter is replaced
+        and told). Raises ValueError, one line, when presenter mode is off or the code is wrong;
+        then nothing changes."""
+        if self._code is None:
+            raise ValueError("Passcode: presenter mode is off (start the lab with --presenter-code)")
+        if not hmac.compare_digest(code.strip().encode(), self._code.encode()):
+            raise ValueError("Passcode: wrong passcode; nothing changed")
+        if self.is_following(session):
+            self.follow(session, False)
+        with self._lock:
+            old = self.presenter
+            self.presenter = session
+        if old is session:
+            return
+        if old is not None:
+            old.notify("Presenter", f"Tab {session.id} took over as presenter.", color="yellow")
+        run = session.current
+        if run is not None:
+            self.published(session, run, session.play_time)
+        self._tell_everyone()
+
+    def release(self, session: Session) -> None:
+        """``session`` stops presenting (followers keep its last scene)."""
+        with self._lock:
+            if self.presenter is not session:
+                return
+            self.presenter = None
+        self._tell_everyone()
+
+    def published(self, session: Session, run: PublishedRun, t: float) -> None:
+        """The presenter published ``run``: draw it once into the broadcast scene."""
+        if self.presenter is not session or self.broadcast is None:
+            return
+        from .session import marker_lam
+
+        with self._draw_lock:
+            with self.server.atomic():
+                self.broadcast.ensure_vehicle(run.scenario.vehicle)
+                self.broadcast.show_paths(run.view.paths)
+                self._pose(run, t)
+            self.server.flush()
+        with self._lock:
+            self._shown = _Shown(run.n, marker_lam(run.scenario), run, t)
+        self._ensure_pump()
+
+    def frame(self, session: Session, t: float) -> None:
+        """The presenter's playback time moved to ``t``: one pose update for the whole class."""
+        shown = self._shown
+        if self.presenter is not session or shown is None or self.broadcast is None:
+            return
+        with self._draw_lock:
+            with self.server.atomic():
+                self._pose(shown.run, t)
+            self.server.flush()
+        self.frames_broadcast += 1
+        with self._lock:
+            if self._shown is shown:
+                self._shown = _Shown(shown.n, shown.lam, shown.run, t)
+
+    def _pose(self, run: PublishedRun, t: float) -> None:
+        assert self.broadcast is not None
+        tr = run.view.track
+        i = tr.index(t)
+        self.broadcast.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]))
+
+    def scenario(self) -> Scenario:
+        """The scenario of the presenter's run on show (ValueError when there is none)."""
+        shown = self._shown
+        if shown is None:
+            raise ValueError("Copy presenter's scenario: nobody has presented a run yet")
+        return shown.run.scenario
+
+    @property
+    def shown_marker(self) -> str | None:
+        shown = self._shown
+        return shown.marker if shown is not None else None
+
+    # -- following ------------------------------------------------------------------------
+    def follow(self, session: Session, on: bool) -> None:
+        """Start (or stop) mirroring the presenter into ``session``'s view."""
+        if on:
+            if not self.enabled:
+                raise ValueError("Follow presenter: presenter mode is off (start the lab with --presenter-code)")
+            if self.presenter is session:
+                raise ValueError("Follow presenter: this tab is the presenter")
+            with self._lock:
+                if session.id in self._followers:
+                    return
+                f = _Follower(session)
+                self._followers[session.id] = f
+            self._start_following(f)
+            self._ensure_pump()
+            self._deliver(f, self._shown)
+        else:
+            with self._lock:
+                found = self._followers.pop(session.id, None)
+            if found is not None:
+                self._stop_following(found)
+
+    def _start_following(self, f: _Follower) -> None:
+        s = f.session
+        with s._lock:
+            cam = s.client.camera
+            try:
+                f.camera = (tuple(cam.position), tuple(cam.look_at), tuple(cam.up_direction))
+            except Exception:  # noqa: BLE001 - a camera not yet known: nothing to give back
+                f.camera = None
+            s.mirrored.add(PlotsPanel)
+            with s.client.atomic():
+                f.frame = s.client.scene.add_frame(ROOT, show_axes=False, visible=True)
+                self.hide_own(s)
+            s.panel(PresenterPanel).set_following(True, self.shown_marker)
+            s.client.flush()
+
+    def hide_own(self, s: Session) -> None:
+        """Hide ``s``'s own scene while it follows (again after its own run re-created nodes)."""
+        f = self._followers.get(s.id)
+        if f is None:
+            return
+        handles = _top_level(s.scene.nodes) + list(s.scene.waypoint_handles)
+        for h in handles:
+            if h.visible:
+                h.visible = False
+                f.hidden.append(h)
+
+    def _stop_following(self, f: _Follower) -> None:
+        s = f.session
+        with s._lock:
+            s.mirrored.discard(PlotsPanel)
+            if s.closed:
+                return
+            with s.client.atomic():
+                if f.frame is not None:
+                    f.frame.remove()
+                live = {id(h) for h in _top_level(s.scene.nodes) + list(s.scene.waypoint_handles)}
+                for h in f.hidden:
+                    if id(h) in live:
+                        h.visible = True
+                # The tab's own charts, as they were: its run and its playback time.
+                plots = s.panel(PlotsPanel)
+                if s.current is not None:
+                    plots.show(s.current.view)
+                    plots.set_time(s.play_time)
+                if f.camera is not None:
+                    pos, look, up = f.camera
+                    s.client.camera.up_direction = up
+                    s.client.camera.position = pos
+                    s.client.camera.look_at = look
+            s.panel(PresenterPanel).set_following(False, None)
+            s.client.flush()
+
+    def _deliver(self, f: _Follower, shown: _Shown | None) -> None:
+        """Bring one follower's charts and Presenter run field up to ``shown`` (its lock only)."""
+        if shown is None:
+            return
+        s = f.session
+        new_run = f.sent_n != shown.n
+        if not new_run and f.sent_t is not None and math.isclose(f.sent_t, shown.t, abs_tol=1e-9):
+            return
+        with s._lock:
+            if s.closed or f.session.id not in self._followers:
+                return
+            plots = s.panel(PlotsPanel)
+            with s.client.atomic():
+                if new_run:
+                    plots.show(shown.run.view)
+                    self._frame_camera(s, shown.run)
+                plots.set_time(shown.t)
+            if new_run:
+                s.panel(PresenterPanel).set_presenter_run(shown.marker)  # last: the run is on screen
+            s.client.flush()
+        f.sent_n, f.sent_t = shown.n, shown.t
+
+    def _frame_camera(self, s: Session, run: PublishedRun) -> None:
+        """Frame the presenter's paths when they are first shown to a follower or change kind."""
+        f = self._followers.get(s.id)
+        kind = run.scenario.trajectory.kind
+        if f is None or f.kind == kind:
+            return
+        f.kind = kind
+        cx, cy = run.view.paths.center
+        r = run.view.paths.extent
+        cam = s.client.camera
+        cam.up_direction = (0.0, 0.0, 1.0)
+        cam.position = (cx + 0.2 * r, cy - 0.75 * r, 0.6 * r)
+        cam.look_at = (cx + 0.2 * r, cy, 0.0)
+
+    def _ensure_pump(self) -> None:
+        with self._lock:
+            if self._pump is not None or self._stop.is_set():
+                return
+            self._pump = threading.Thread(target=self._pump_loop, name="wmr-presenter", daemon=True)
+            self._pump.start()
+
+    def _pump_loop(self) -> None:
+        while not self._stop.wait(self._period):
+            with self._lock:
+                shown = self._shown
+                followers = list(self._followers.values())
+            for f in followers:
+                try:
+                    self._deliver(f, shown)
+                except Exception:  # one broken tab must not stop the others' mirror
+                    log.debug("presenter mirror to %s failed", f.session.id, exc_info=True)
+
+    # -- status ---------------------------------------------------------------------------
+    def _tell_status(self, s: Session) -> None:
+        try:
+            s.panel(PresenterPanel).set_status(self.status(s), presenting=self.presenter is s)
+        except Exception:  # the tab may be gone
+            log.debug("presenter status to %s failed", s.id, exc_info=True)
+
+    def _tell_everyone(self) -> None:
+        with self._lock:
+            sessions = list(self._sessions.values())
+        for s in sessions:
+            self._tell_status(s)
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._pump is not None:
+            self._pump.join(timeout=2.0)

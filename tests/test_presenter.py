@@ -1,0 +1,325 @@
+"""Presenter mode with real websocket clients (bench/viser_ws.py) against a real LabServer.
+
+A lecturer's tab gives the passcode and becomes the presenter; students' tabs switch on
+"Follow presenter" and see, read-only, the presenter's scene (drawn once into the broadcast scene
+under /presenter: the nodes' data on the wire are checked against the presenter's run), its charts
+(at most twice a second) and the ``Presenter run`` field, while their own ``Run`` keeps meaning
+their own run. A follower's GUI messages never change the presenter's scenario; a wrong code
+changes nothing; a tab that connects later sees the current state.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable, Coroutine
+from typing import Any
+
+import numpy as np
+import pytest
+
+from app.panels.plots import PlotsPanel
+from app.panels.presenter import COPY_LABEL, FOLLOW_LABEL, PRESENT_LABEL, RUN_LABEL, STOP_LABEL
+from app.presenter import ENV_CODE, ROOT, presenter_code_from
+from app.server import LabServer
+from bench.viser_ws import ViserClient, parse_run_marker
+
+CODE = "lecture-42"
+LAM = "λ [1/s]"
+TIMEOUT = 60.0  # the machine is shared: generous deadlines, never fixed sleeps
+
+
+class SceneModel:
+    """What a browser would hold of the scene: per (owner, name) the latest props and updates."""
+
+    def __init__(self, client: ViserClient) -> None:
+        self.nodes: dict[tuple[str, str], dict[str, Any]] = {}
+        self.updates: dict[tuple[str, str], int] = {}
+        client.add_frame_listener(self._on_frame)
+
+    def _on_frame(self, _info: Any, messages: list[dict]) -> None:
+        for m in messages:
+            typ = m.get("type", "")
+            name = m.get("name")
+            if not isinstance(name, str):
+                continue
+            key = (str(m.get("owner", "")), name)
+            if typ == "RemoveSceneNodeMessage":
+                self.nodes.pop(key, None)
+            elif typ == "SceneNodeUpdateMessage":
+                self.nodes.setdefault(key, {}).update(m.get("updates") or {})
+            elif typ == "SetPositionMessage":
+                self.nodes.setdefault(key, {})["position"] = m["position"]
+                self.updates[key] = self.updates.get(key, 0) + 1
+            elif typ == "SetOrientationMessage":
+                self.nodes.setdefault(key, {})["wxyz"] = m["wxyz"]
+            elif typ == "SetSceneNodeVisibilityMessage":
+                self.nodes.setdefault(key, {})["visible"] = m["visible"]
+            elif "props" in m:  # a node added (or replaced)
+                node = dict(m.get("props") or {})
+                node["_type"] = typ
+                self.nodes[key] = node
+
+    def get(self, name: str, owner: str = "") -> dict[str, Any] | None:
+        return self.nodes.get((owner, name))
+
+
+def run(coro: Coroutine[Any, Any, Any], timeout: float = 240.0) -> Any:
+    return asyncio.run(asyncio.wait_for(coro, timeout))
+
+
+def url(lab: LabServer) -> str:
+    return f"ws://127.0.0.1:{lab.port}"
+
+
+def marker(c: ViserClient, label: str = "Run") -> tuple[int, float] | None:
+    try:
+        return parse_run_marker(c.value(label))
+    except KeyError:
+        return None
+
+
+async def until(pred: Callable[[], Any], what: str, timeout: float = TIMEOUT) -> Any:
+    deadline = time.monotonic() + timeout
+    last: Any = None
+    while time.monotonic() < deadline:
+        try:
+            last = pred()
+        except Exception as exc:  # noqa: BLE001 - state still arriving: retried until the deadline
+            last = exc
+        else:
+            if last:
+                return last
+        await asyncio.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
+
+
+async def connect(lab: LabServer, name: str) -> tuple[ViserClient, SceneModel]:
+    c = ViserClient(url(lab), name=name, resolve_arrays=True)
+    scene = SceneModel(c)  # before connecting: the replay is part of what it sees
+    await c.connect()
+    await until(lambda: marker(c) is not None, f"{name}'s first run")
+    return c, scene
+
+
+def session_of(lab: LabServer, c: ViserClient) -> Any:
+    """The server's session of websocket client ``c`` (matched by the per-client GUI it got)."""
+    for s in lab.sessions.values():
+        if s.run_text._impl.uuid in c.gui:
+            return s
+    raise LookupError(c.name)
+
+
+def scenario_lam(session: Any) -> float:
+    return float(session.form.scenario().controller.lam)
+
+
+async def become_presenter(lab: LabServer, c: ViserClient, code: str = CODE) -> None:
+    await c.set_value("Passcode", code)  # handled before the click: one socket, in order
+    await c.click(PRESENT_LABEL)
+
+
+def same_points(a: Any, b: np.ndarray) -> bool:
+    """Arrays arrive flat (their shape is the message's business): compare the values."""
+    return a is not None and np.asarray(a).size == b.size and np.allclose(np.ravel(a), np.ravel(b))
+
+
+@pytest.fixture()
+def lab(make_lab: Callable[..., LabServer], short_scenario: Any) -> LabServer:
+    return make_lab(scenario=short_scenario, presenter_code=CODE)
+
+
+def test_followers_see_the_presenters_run_and_cannot_change_it(lab: LabServer) -> None:
+    async def main() -> None:
+        p, _p_scene = await connect(lab, "presenter")
+        f, f_scene = await connect(lab, "follower")
+        try:
+            ps, fs = session_of(lab, p), session_of(lab, f)
+
+            # A wrong code: one clear line, nothing changes.
+            await become_presenter(lab, p, "not-the-code")
+            await until(lambda: any("wrong passcode" in str(n) for n in p.notifications), "the refusal")
+            assert lab.presenter.presenter is None
+            assert f.value("Passcode") == "" and p.value("Passcode") == ""  # never left on screen
+
+            await become_presenter(lab, p)
+            await until(lambda: lab.presenter.presenter is ps, "the presenter")
+            await until(lambda: p.element(STOP_LABEL) is not None, "the Stop presenting button")
+
+            await f.set_value(FOLLOW_LABEL, True)
+            await until(lambda: lab.presenter.is_following(fs), "the follower")
+            # The follower's own visible frame shadows the hidden broadcast root.
+            await until(lambda: (f_scene.get(ROOT, str(fs.id)) or {}).get("visible", True), "the follower's root")
+            assert (f_scene.get(ROOT) or {}).get("visible") is False  # the broadcast root: hidden for all
+
+            await p.set_value(LAM, 3.0)
+            await until(lambda: (marker(p) or (0, 0))[1] == 3.0, "the presenter's λ=3 run")
+            got = await until(
+                lambda: (marker(f, RUN_LABEL) or (0, 0))[1] == 3.0 and marker(f, RUN_LABEL), "λ=3 mirrored"
+            )
+            assert got[0] == ps.current.n  # the presenter's own run number
+            assert (marker(f) or (0, 0))[1] != 3.0  # the follower's own Run is still its own run
+            # The broadcast nodes carry the presenter's paths.
+            actual = ps.current.view.paths.actual
+            await until(
+                lambda: same_points((f_scene.get(f"{ROOT}/paths/actual") or {}).get("points"), actual),
+                "the presenter's actual path in the broadcast scene",
+            )
+
+            # The follower's charts are the presenter's: the same data as the presenter's charts.
+            def chart(c: ViserClient) -> Any:
+                charts = [e for e in c.gui.values() if e.type == "GuiUplotMessage" and e.props.get("title")]
+                return charts[0].props.get("data") if charts else None
+
+            def same_chart() -> bool:
+                a, b = chart(f), chart(p)
+                if a is None or b is None or len(a) != len(b):
+                    return False
+                return all(same_points(x, np.asarray(y)) for x, y in zip(a, b))
+
+            await until(same_chart, "the presenter's charts on the follower")
+
+            # A follower's GUI messages change only its own session.
+            await f.set_value(LAM, 7.0)
+            await until(lambda: (marker(f) or (0, 0))[1] == 7.0, "the follower's own λ=7 run")
+            await f.set_value("Passcode", "guess")
+            await f.click(PRESENT_LABEL)
+            await until(lambda: any("wrong passcode" in str(n) for n in f.notifications), "the follower's refusal")
+            assert lab.presenter.presenter is ps
+            assert scenario_lam(ps) == 3.0 and (marker(p) or (0, 0))[1] == 3.0
+            assert (marker(f, RUN_LABEL) or (0, 0))[1] == 3.0
+            assert same_points((f_scene.get(f"{ROOT}/paths/actual") or {}).get("points"), actual)
+            assert same_chart()  # the follower's own run did not replace the presenter's charts
+
+            # Switching off: the own session, unchanged, and the own charts back.
+            await f.set_value(FOLLOW_LABEL, False)
+            await until(lambda: not lab.presenter.is_following(fs), "unfollowed")
+            await until(lambda: f_scene.get(ROOT, str(fs.id)) is None, "the follower's root removed")
+            await until(lambda: f.element(RUN_LABEL).props.get("visible") is False, "Presenter run hidden")
+            assert (marker(f) or (0, 0))[1] == 7.0 and scenario_lam(fs) == 7.0
+            await until(lambda: not same_chart(), "the follower's own charts")
+            own = fs.scene.nodes["/paths/actual"]
+            assert own.visible
+        finally:
+            await p.close()
+            await f.close()
+
+    run(main())
+
+
+def test_presenter_playback_is_live_and_the_charts_follow_at_most_twice_a_second(lab: LabServer) -> None:
+    async def main() -> None:
+        p, _ = await connect(lab, "presenter")
+        f, f_scene = await connect(lab, "follower")
+        try:
+            await become_presenter(lab, p)
+            await until(lambda: lab.presenter.presenter is not None, "the presenter")
+            await f.set_value(FOLLOW_LABEL, True)
+            await until(lambda: marker(f, RUN_LABEL), "the presenter's run on the follower")
+            playhead = [f.gui[session_of(lab, f).panel(PlotsPanel).playhead._impl.uuid]]
+            key = ("", f"{ROOT}/tricycle")
+            play = p.element("Play", type="GuiButtonMessage").uuid  # relabelled "Pause" while playing
+            await p.click(play)
+            await until(lambda: f_scene.updates.get(key, 0) > 5, "the presenter's frames")
+            n0, u0, t0 = f_scene.updates.get(key, 0), playhead[0].n_updates, time.perf_counter()
+            await until(lambda: time.perf_counter() - t0 > 3.0, "3 s of playback")
+            n1, u1, t1 = f_scene.updates.get(key, 0), playhead[0].n_updates, time.perf_counter()
+            await p.click(play)  # pause
+            fps = (n1 - n0) / (t1 - t0)
+            chart_hz = (u1 - u0) / (t1 - t0)
+            assert fps > 10, f"the follower saw the presenter's tricycle move at {fps:.1f} frames/s"
+            assert 0 < chart_hz <= 2.0 + 1.0 / (t1 - t0), f"the follower's playhead moved {chart_hz:.2f} times/s"
+        finally:
+            await p.close()
+            await f.close()
+
+    run(main())
+
+
+def test_a_late_joiner_sees_the_current_state(lab: LabServer) -> None:
+    async def main() -> None:
+        p, _ = await connect(lab, "presenter")
+        try:
+            ps = session_of(lab, p)
+            await become_presenter(lab, p)
+            await until(lambda: lab.presenter.presenter is ps, "the presenter")
+            await p.set_value(LAM, 4.0)
+            await until(lambda: (marker(p) or (0, 0))[1] == 4.0, "λ=4")
+            await p.set_value("Time [s]", 0.6)  # scrub: the pose at t=0.6 goes to the broadcast scene
+            await until(lambda: abs(lab.presenter._shown.t - 0.6) < 1e-6, "the scrub")
+
+            late, late_scene = await connect(lab, "late")
+            try:
+                ls = session_of(lab, late)
+                # The replay already holds the presenter's scene (hidden until it follows).
+                node = late_scene.get(f"{ROOT}/paths/actual") or {}
+                assert same_points(node.get("points"), ps.current.view.paths.actual)
+                tr = ps.current.view.track
+                want = tr.q[tr.index(0.6)][:2]
+                pos = (late_scene.get(f"{ROOT}/tricycle") or {}).get("position")
+                assert pos is not None and np.allclose(pos[:2], want, atol=1e-6)
+                await late.set_value(FOLLOW_LABEL, True)
+                got = await until(lambda: marker(late, RUN_LABEL), "the late joiner's Presenter run")
+                assert got == (ps.current.n, 4.0)
+                assert lab.presenter.is_following(ls)
+                # Copy: the presenter's scenario becomes the late joiner's own run.
+                await late.click(COPY_LABEL)
+                await until(lambda: (marker(late) or (0, 0))[1] == 4.0, "the copied scenario's own run")
+                assert ls.form.scenario() == ps.current.scenario
+                assert not lab.presenter.is_following(ls)  # it sees its own copy
+            finally:
+                await late.close()
+        finally:
+            await p.close()
+
+    run(main())
+
+
+def test_a_new_presenter_takes_over(lab: LabServer) -> None:
+    async def main() -> None:
+        a, _ = await connect(lab, "a")
+        b, _ = await connect(lab, "b")
+        try:
+            sa, sb = session_of(lab, a), session_of(lab, b)
+            await become_presenter(lab, a)
+            await until(lambda: lab.presenter.presenter is sa, "a presents")
+            await become_presenter(lab, b)
+            await until(lambda: lab.presenter.presenter is sb, "b took over")
+            await until(lambda: any("took over" in str(n) for n in a.notifications), "a told")
+            await until(lambda: a.element(PRESENT_LABEL) is not None, "a's button back to Present")
+            await b.close()
+            await until(lambda: lab.presenter.presenter is None, "the presenter left")
+        finally:
+            await a.close()
+            await b.close()
+
+    run(main())
+
+
+def test_without_a_code_presenter_mode_is_off(make_lab: Callable[..., LabServer], short_scenario: Any) -> None:
+    lab = make_lab(scenario=short_scenario)
+
+    async def main() -> None:
+        c, _ = await connect(lab, "tab")
+        try:
+            s = session_of(lab, c)
+            texts = [str(e.props.get("_markdown", "")) for e in c.gui.values() if e.type == "GuiMarkdownMessage"]
+            assert any("Presenter mode is off" in t for t in texts)
+            assert c.element(FOLLOW_LABEL).props.get("disabled") is True
+            with pytest.raises(ValueError, match="presenter mode is off"):
+                s.present(CODE)
+            assert lab.presenter.presenter is None
+        finally:
+            await c.close()
+
+    run(main())
+
+
+def test_the_code_comes_from_the_option_or_the_environment() -> None:
+    assert presenter_code_from("abc", {ENV_CODE: "env"}) == "abc"
+    assert presenter_code_from(None, {ENV_CODE: " env "}) == "env"
+    assert presenter_code_from(None, {}) is None
+    assert presenter_code_from(None, {ENV_CODE: ""}) is None
+    from app.cli import build_parser
+
+    assert build_parser().parse_args(["--presenter-code", "x"]).presenter_code == "x"
