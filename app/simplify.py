@@ -62,22 +62,36 @@ CHART_TOLERANCE_PX = 0.5
 PATH_TOLERANCE_M = 1e-3
 
 
-@numba.njit(cache=True, nogil=True)
-def _rdp_kernel(xs: np.ndarray, ys: np.ndarray, keep: np.ndarray, tol: float) -> None:  # pragma: no cover - compiled
+@numba.njit(cache=True, nogil=True, fastmath={"contract", "arcp", "reassoc", "nsz"}, error_model="numpy")
+def _rdp_kernel(
+    xs: np.ndarray, ys: np.ndarray, keep: np.ndarray, tol: float, max_keep: int
+) -> bool:  # pragma: no cover - compiled
     """Mark in ``keep`` (in place) the samples RDP needs so that every series ``s`` (the polyline
     ``xs[s], ys[s]``) is within ``tol`` of the chord of each interval between kept samples.
 
     ``keep`` holds the mandatory samples on entry (at least the first and last). A series whose
     value at either end of an interval is not finite is skipped on that interval: the mandatory gap
-    samples make its interior all non-finite too.
+    samples make its interior all non-finite too. Returns False (``keep`` then incomplete) as soon
+    as more than ``max_keep`` samples would be kept (``max_keep`` < 0: no limit). (``fastmath``
+    without its no-NaN/no-inf flags: the finiteness tests stay exact.)
     """
     k, n = ys.shape
     tol2 = tol * tol
     stack = np.empty(2 * n + 2, np.int64)
+    clean = np.empty(k, np.bool_)  # a series without non-finite values skips the per-sample test
+    for s in range(k):
+        c = True
+        for i in range(n):
+            if not (math.isfinite(xs[s, i]) and math.isfinite(ys[s, i])):
+                c = False
+                break
+        clean[s] = c
     top = 0
     prev = -1
+    count = 0
     for i in range(n):  # the intervals between consecutive mandatory samples, as the first work
         if keep[i]:
+            count += 1
             if prev >= 0 and i - prev > 1:
                 stack[top] = prev
                 stack[top + 1] = i
@@ -99,23 +113,27 @@ def _rdp_kernel(xs: np.ndarray, ys: np.ndarray, keep: np.ndarray, tol: float) ->
             dx = xb - xa
             dy = yb - ya
             length2 = dx * dx + dy * dy
+            inv = 1.0 / length2 if length2 > 0.0 else 0.0
+            xrow = xs[s]
+            yrow = ys[s]
+            cl = clean[s]
             for i in range(a + 1, b):
-                px = xs[s, i]
-                py = ys[s, i]
-                if not (math.isfinite(px) and math.isfinite(py)):
+                px = xrow[i] - xa
+                py = yrow[i] - ya
+                if not cl and not (math.isfinite(px) and math.isfinite(py)):
                     continue
-                u = 0.0
-                if length2 > 0.0:
-                    u = ((px - xa) * dx + (py - ya) * dy) / length2
-                    u = min(max(u, 0.0), 1.0)
-                ex = px - (xa + u * dx)
-                ey = py - (ya + u * dy)
+                u = min(max((px * dx + py * dy) * inv, 0.0), 1.0)  # the nearest point of the chord
+                ex = px - u * dx
+                ey = py - u * dy
                 d2 = ex * ex + ey * ey
                 if d2 > best_d2:
                     best_d2 = d2
                     best = i
         if best >= 0:
             keep[best] = True
+            count += 1
+            if 0 <= max_keep < count:
+                return False
             if best - a > 1:
                 stack[top] = a
                 stack[top + 1] = best
@@ -124,11 +142,15 @@ def _rdp_kernel(xs: np.ndarray, ys: np.ndarray, keep: np.ndarray, tol: float) ->
                 stack[top] = best
                 stack[top + 1] = b
                 top += 2
+    return True
 
 
-def rdp_keep(xs: np.ndarray, ys: np.ndarray, tol: float, mandatory: np.ndarray | None = None) -> np.ndarray:
+def rdp_keep(
+    xs: np.ndarray, ys: np.ndarray, tol: float, mandatory: np.ndarray | None = None, max_keep: int = -1
+) -> np.ndarray | None:
     """Sorted indices RDP keeps for the polylines ``(xs[s], ys[s])`` (shape (k, n) each, or (n,))
-    at tolerance ``tol`` (their units), the ``mandatory`` indices (and both ends) included."""
+    at tolerance ``tol`` (their units), the ``mandatory`` indices (and both ends) included; None if
+    that is more than ``max_keep`` (≥ 0) samples."""
     xs = np.ascontiguousarray(np.atleast_2d(xs), dtype=np.float64)
     ys = np.ascontiguousarray(np.atleast_2d(ys), dtype=np.float64)
     if xs.shape != ys.shape:
@@ -140,7 +162,15 @@ def rdp_keep(xs: np.ndarray, ys: np.ndarray, tol: float, mandatory: np.ndarray |
     keep[0] = keep[-1] = True
     if mandatory is not None and len(mandatory):
         keep[np.asarray(mandatory, dtype=np.intp)] = True
-    _rdp_kernel(xs, ys, keep, float(tol))
+    # Series that cannot deviate from any chord (constant, or never finite) cost nothing.
+    finite = np.isfinite(ys)
+    lo = np.where(finite, ys, np.inf).min(axis=1)
+    hi = np.where(finite, ys, -np.inf).max(axis=1)
+    active = (hi > lo) | (finite.any(axis=1) & ~finite.all(axis=1))
+    if not active.all():
+        xs, ys = np.ascontiguousarray(xs[active]), np.ascontiguousarray(ys[active])
+    if ys.shape[0] and not _rdp_kernel(xs, ys, keep, float(tol), int(max_keep)):
+        return None
     return np.flatnonzero(keep)
 
 
@@ -183,10 +213,10 @@ def simplify_series(
     """RDP of the polylines ``(xs[s], ys[s])`` at ``tol``; while more than ``max_points`` samples are
     kept, the tolerance is doubled (a noisy curve degrades gracefully instead of sending everything)."""
     while True:
-        idx = rdp_keep(xs, ys, tol, mandatory)
-        if max_points is None or len(idx) <= max_points or not math.isfinite(tol) or tol > 1e12:
+        idx = rdp_keep(xs, ys, tol, mandatory, -1 if max_points is None or tol > 1e12 else max_points)
+        if idx is not None:
             return Simplified(idx, tol)
-        tol *= 2.0
+        tol *= 2.0  # the pass stopped as soon as it passed max_points
 
 
 def to_pixels(

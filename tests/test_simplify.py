@@ -36,6 +36,8 @@ def test_the_deviation_measure_can_fail() -> None:
     y = 10.0 * np.sin(x / 10.0)
     assert max_deviation(x, y, np.array([0, 1000])) > 5.0
     kept = rdp_keep(x, y, 0.5)
+    assert kept is not None
+    assert rdp_keep(x, y, 0.5, max_keep=5) is None  # more than 5 samples needed: the pass stops
     assert max_deviation(x, y, kept) <= 0.5 + 1e-12
     assert 5 < len(kept) < 100
 
