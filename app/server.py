@@ -19,6 +19,7 @@ from wmr_core.sweep.engines import lower_thread_priority
 from .panels.sweep import SWEEP_NICE, SweepPanel
 from .presenter import PresenterHub
 from .session import Session
+from .sockets import limit_unsent
 from .trimmer import Trimmer, freeze_startup_objects
 from .worker import SimPool
 
@@ -102,6 +103,9 @@ class LabServer:
 
     # -- clients --------------------------------------------------------------------------
     def _on_connect(self, client: viser.ClientHandle) -> None:
+        # Superseded runs wait in viser's buffer (where a newer one replaces them), not in the
+        # kernel's send buffer: a slow link then gets the newest run next (app/sockets.py).
+        limit_unsent(self.server, client.client_id)
         try:
             session = Session(
                 client,
