@@ -28,7 +28,7 @@ import logging
 import math
 import threading
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 import viser
 
@@ -41,7 +41,7 @@ if TYPE_CHECKING:
 
     from .session import PublishedRun, Session
 
-__all__ = ["ROOT", "PLOTS_HZ", "ENV_CODE", "RootedScene", "PresenterHub", "presenter_code_from"]
+__all__ = ["ROOT", "PLOTS_HZ", "ENV_CODE", "PresenterHub", "presenter_code_from"]
 
 log = logging.getLogger(__name__)
 
@@ -56,28 +56,6 @@ def presenter_code_from(option: str | None, environ: dict[str, str] | Any) -> st
     code = option if option is not None else environ.get(ENV_CODE)
     code = (code or "").strip()
     return code or None
-
-
-class RootedScene:
-    """A ``viser.SceneApi`` whose ``add_*`` calls put every node under ``root``.
-
-    It lets the lab's one :class:`~app.scene.SceneView` draw into ``server.scene`` below
-    :data:`ROOT` without knowing about it: handles are viser's own, named ``root + name``."""
-
-    def __init__(self, scene: viser.SceneApi, root: str) -> None:
-        self._scene = scene
-        self._root = root.rstrip("/")
-
-    def __getattr__(self, attr: str) -> Any:
-        fn = getattr(self._scene, attr)
-        if not attr.startswith("add_"):
-            return fn
-        root = self._root
-
-        def add(name: str, *args: Any, **kwargs: Any) -> Any:
-            return fn(root + name, *args, **kwargs)
-
-        return add
 
 
 @dataclass(frozen=True)
@@ -109,14 +87,16 @@ class _Follower:
         self.kind: str | None = None  # the trajectory kind its camera was framed for
 
 
-def _top_level(nodes: dict[str, Any]) -> list[Any]:
-    """The handles of ``nodes`` whose parent is not among them (hiding these hides all)."""
-    out = []
-    for name, handle in nodes.items():
-        parent = name.rsplit("/", 1)[0]
-        if parent not in nodes:
-            out.append(handle)
-    return out
+def _own_top_level(s: Session) -> list[Any]:
+    """Every top-level node of ``s``'s own scene (hiding these hides all it draws).
+
+    viser keeps each scope's nodes by name, the implicit parents it creates ("/aids", "/pins",
+    "/waypoints") included; without that registry: the SceneView's nodes whose parent it lacks."""
+    registry = getattr(s.client.scene, "_handle_from_node_name", None)
+    if isinstance(registry, dict):
+        return [h for name, h in list(registry.items()) if name.count("/") == 1 and name != ROOT]
+    nodes = s.scene.nodes
+    return [h for name, h in nodes.items() if name.rsplit("/", 1)[0] not in nodes] + list(s.scene.waypoint_handles)
 
 
 class PresenterHub:
@@ -146,9 +126,10 @@ class PresenterHub:
         self._pump: threading.Thread | None = None
         self.frames_broadcast = 0
         self.broadcast: SceneView | None = None
-        if code is not None:
-            self.root = server.scene.add_frame(ROOT, show_axes=False, visible=False)
-            self.broadcast = SceneView(cast(viser.SceneApi, RootedScene(server.scene, ROOT)))
+        if code is not None:  # the root and its hiding leave in one group: nobody ever sees it
+            with server.atomic():
+                self.broadcast = SceneView(server.scene, root=ROOT)
+                self.broadcast.root_visible = False
 
     @property
     def enabled(self) -> bool:
@@ -234,33 +215,35 @@ class PresenterHub:
 
         with self._draw_lock:
             with self.server.atomic():
-                self.broadcast.ensure_vehicle(run.scenario.vehicle)
+                self.broadcast.ensure_vehicle(run.scenario.vehicle, run.scenario.payload)
                 self.broadcast.show_paths(run.view.paths)
-                self._pose(run, t)
+                self.broadcast.show_track(run.view.track)
+                self._pose(run, t, slow=True)
             self.server.flush()
         with self._lock:
             self._shown = _Shown(run.n, marker_lam(run.scenario), run, t)
         self._ensure_pump()
 
-    def frame(self, session: Session, t: float) -> None:
+    def frame(self, session: Session, t: float, slow: bool = True) -> None:
         """The presenter's playback time moved to ``t``: one pose update for the whole class."""
         shown = self._shown
         if self.presenter is not session or shown is None or self.broadcast is None:
             return
         with self._draw_lock:
             with self.server.atomic():
-                self._pose(shown.run, t)
+                self._pose(shown.run, t, slow=slow)
             self.server.flush()
         self.frames_broadcast += 1
         with self._lock:
             if self._shown is shown:
                 self._shown = _Shown(shown.n, shown.lam, shown.run, t)
 
-    def _pose(self, run: PublishedRun, t: float) -> None:
+    def _pose(self, run: PublishedRun, t: float, *, slow: bool) -> None:
+        """The pose at ``t``; ``slow`` also the labels and the trail (as the presenter's own frame)."""
         assert self.broadcast is not None
         tr = run.view.track
         i = tr.index(t)
-        self.broadcast.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]))
+        self.broadcast.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t, slow=slow)
 
     def scenario(self) -> Scenario:
         """The scenario of the presenter's run on show (ValueError when there is none)."""
@@ -316,8 +299,7 @@ class PresenterHub:
         f = self._followers.get(s.id)
         if f is None:
             return
-        handles = _top_level(s.scene.nodes) + list(s.scene.waypoint_handles)
-        for h in handles:
+        for h in _own_top_level(s):
             if h.visible:
                 h.visible = False
                 f.hidden.append(h)
@@ -331,10 +313,12 @@ class PresenterHub:
             with s.client.atomic():
                 if f.frame is not None:
                     f.frame.remove()
-                live = {id(h) for h in _top_level(s.scene.nodes) + list(s.scene.waypoint_handles)}
+                live = {id(h) for h in _own_top_level(s)}
                 for h in f.hidden:
                     if id(h) in live:
                         h.visible = True
+                if s.current is not None:  # nodes that hide themselves for some runs decide again
+                    s.scene.show_slips(s.current.view.paths.slips)
                 # The tab's own charts, as they were: its run and its playback time.
                 plots = s.panel(PlotsPanel)
                 if s.current is not None:

@@ -524,7 +524,7 @@ class Session:
                 if type(panel) not in self.mirrored:
                     panel.set_time(t)
         if self.hub is not None:
-            self.hub.frame(self, t)  # the presenter's frame, once for every follower
+            self.hub.frame(self, t, slow_ui)  # the presenter's frame, once for every follower
 
     def _draw_frame(self, t: float, slow_ui: bool) -> None:
         """One playback frame, sent now: viser otherwise batches every 1/60 s, which beats against
