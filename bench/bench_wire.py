@@ -88,6 +88,7 @@ class RunBytes:
     by_kind: dict[str, int]
     messages: dict[str, int]
     by_chart: dict[str, int] = dataclasses.field(default_factory=dict)  # uPlot data per chart title
+    by_node: dict[str, int] = dataclasses.field(default_factory=dict)  # line segments per scene node
 
     @property
     def kib(self) -> float:
@@ -137,6 +138,7 @@ async def bytes_until_marker(
     by_kind: collections.Counter[str] = collections.Counter()
     counts: collections.Counter[str] = collections.Counter()
     by_chart: collections.Counter[str] = collections.Counter()
+    by_node: collections.Counter[str] = collections.Counter()
     mine = [(d, t) for d, t in frames if t0 <= t <= ev.t]
     for data, _ in mine:
         for part in frame_breakdown(data):
@@ -146,8 +148,10 @@ async def bytes_until_marker(
             if kind == "uPlot data":
                 el = c.gui.get(str(part.message.get("uuid")))
                 by_chart[str(el.props.get("title") if el is not None else "?")] += part.nbytes
+            elif kind == "line segments":
+                by_node[str(part.message.get("name"))] += part.nbytes
     total = sum(len(d) for d, _ in mine)
-    return RunBytes(want_lam, len(mine), total, dict(by_kind), dict(counts), dict(by_chart))
+    return RunBytes(want_lam, len(mine), total, dict(by_kind), dict(counts), dict(by_chart), dict(by_node))
 
 
 def _lams(el_value: float, count: int) -> list[float]:
@@ -193,13 +197,14 @@ def _print(report: dict[str, Any]) -> None:
         print(f"  note: {report['pin_note']}")
     for r in report["runs"]:
         print(f"  λ={r['lam']:g}: {r['total'] / 1024:7.1f} KiB in {r['frames']} frame(s)")
-    charts: dict[str, int] = {}
-    for r in report["runs"]:
-        for k, v in r["by_chart"].items():
-            charts[k] = max(charts.get(k, 0), v)
-    print("  uPlot data per chart (largest of the runs):")
-    for k, v in sorted(charts.items(), key=lambda kv: -kv[1]):
-        print(f"    {v / 1024:6.1f} KiB  {k}")
+    for field, what in (("by_chart", "uPlot data per chart"), ("by_node", "line segments per scene node")):
+        parts: dict[str, int] = {}
+        for r in report["runs"]:
+            for k, v in r[field].items():
+                parts[k] = max(parts.get(k, 0), v)
+        print(f"  {what} (largest of the runs):")
+        for k, v in sorted(parts.items(), key=lambda kv: -kv[1]):
+            print(f"    {v / 1024:6.1f} KiB  {k}")
     print("  by kind (largest of the runs):")
     for k, v in report["kinds"].items():
         print(f"    {k:<16} {v / 1024:8.1f} KiB")
