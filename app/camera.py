@@ -43,6 +43,8 @@ FOLLOW_HZ = 15.0
 #: Distance of the camera from the robot in Follow robot mode [m]: the 0.9 m tricycle then spans
 #: about a fifth of a 1080 px high view.
 FOLLOW_DISTANCE = 3.2
+#: The tricycle's reach around c [m] (its rear axle is l_r + 0.1 behind c, its nose ahead).
+VEHICLE_PAD = 0.5
 #: Headroom above the ground that must stay in view [m] (the tricycle's height).
 HEADROOM = 0.35
 
@@ -74,6 +76,10 @@ class Box:
     def size(self) -> float:
         """The longer side [m]."""
         return max(self.xmax - self.xmin, self.ymax - self.ymin)
+
+    def grown(self, d: float) -> Box:
+        """The box grown by ``d`` on every side."""
+        return Box(self.xmin - d, self.xmax + d, self.ymin - d, self.ymax + d)
 
     def padded(self, minimum: float) -> Box:
         """The box grown about its centre to at least ``minimum`` on each side."""
@@ -129,11 +135,14 @@ def frame_box(
     margin: float = 1.12,
     minimum: float = 1.5,
     headroom: float = HEADROOM,
+    vehicle: float = VEHICLE_PAD,
 ) -> CameraPose:
     """The camera that shows all of ``box`` (each side at least ``minimum`` m) in a viewport of
-    ``aspect`` = width / height, with ``margin`` (>1) around it.
+    ``aspect`` = width / height, with ``margin`` (>1) around it, grown by ``vehicle`` [m] so the
+    tricycle at either end of the path is in view too.
 
-    For each corner p at offset (x_r, y_u, z_f) from the box's centre in the camera's (right, up,
+    The camera looks from the south (or, when that frames the box markedly larger, from the west:
+    :func:`_views`). For each corner p at offset (x_r, y_u, z_f) from the box's centre in the camera's (right, up,
     forward) frame, the camera at distance D from the centre sees it inside the image when
     |x_r| <= (D + z_f)·tan(fov_y/2)·aspect/margin and |y_u| <= (D + z_f)·tan(fov_y/2)/margin: the
     smallest D meeting all corners is the answer (exact for a pinhole camera).
@@ -142,27 +151,39 @@ def frame_box(
         aspect = 16 / 9
     if not (0 < fov_y < math.pi):
         fov_y = math.radians(50.0)
-    box = box.padded(minimum)
+    box = box.grown(vehicle).padded(minimum)
     cx, cy = box.center
-    if plan:
-        direction = np.array([0.0, 0.0, 1.0])  # from the centre to the camera
-        up = (0.0, 1.0, 0.0)  # north is up on screen
-    else:
-        direction = np.array([0.0, -math.cos(ELEVATION), math.sin(ELEVATION)])
-        up = (0.0, 0.0, 1.0)
     centre = np.array([cx, cy, 0.0])
-    px, py, pz = (float(v) for v in centre + direction)
-    probe = CameraPose((px, py, pz), (cx, cy, 0.0), up)
-    r, u, f = _basis(probe)
     rel = _corners(box, headroom) - centre
     t = math.tan(fov_y / 2)
-    need = np.maximum(
-        np.abs(rel @ r) * margin / (t * aspect) - rel @ f,
-        np.abs(rel @ u) * margin / t - rel @ f,
-    )
-    dist = float(max(need.max(), 0.5))
+    best: tuple[float, np.ndarray, tuple[float, float, float]] | None = None
+    for direction, up in _views(plan):
+        px, py, pz = (float(v) for v in centre + direction)
+        r, u, f = _basis(CameraPose((px, py, pz), (cx, cy, 0.0), up))
+        need = np.maximum(
+            np.abs(rel @ r) * margin / (t * aspect) - rel @ f,
+            np.abs(rel @ u) * margin / t - rel @ f,
+        )
+        dist = float(max(need.max(), 0.5))
+        # The first view (from the south, north up) unless another is markedly closer: a long path
+        # runs along the canvas's long side (a 20 m line in a portrait canvas runs up the screen).
+        if best is None or dist < 0.85 * best[0]:
+            best = (dist, direction, up)
+    assert best is not None
+    dist, direction, up = best
     pos = centre + dist * direction
     return CameraPose((float(pos[0]), float(pos[1]), float(pos[2])), (cx, cy, 0.0), up)
+
+
+def _views(plan: bool) -> list[tuple[np.ndarray, tuple[float, float, float]]]:
+    """(direction from the framed centre to the camera, up) of the views :func:`frame_box` tries:
+    from the south, then from the west (oblique, at :data:`ELEVATION`); in plan view north up,
+    then east up."""
+    if plan:
+        down = np.array([0.0, 0.0, 1.0])
+        return [(down, (0.0, 1.0, 0.0)), (down, (1.0, 0.0, 0.0))]
+    ce, se = math.cos(ELEVATION), math.sin(ELEVATION)
+    return [(np.array([0.0, -ce, se]), (0.0, 0.0, 1.0)), (np.array([-ce, 0.0, se]), (0.0, 0.0, 1.0))]
 
 
 def follow_pose(x: float, y: float, *, plan: bool = False, distance: float = FOLLOW_DISTANCE) -> CameraPose:

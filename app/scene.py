@@ -58,7 +58,7 @@ STOP_RGB = (201, 42, 42)  # where a run that ended early stopped
 #: Most points of the playback trail (it is resent only when it gains a point).
 TRAIL_POINTS = 200
 #: Dashes across the framed extent of the desired path.
-DASHES_PER_EXTENT = 60
+DASHES_PER_EXTENT = 36
 #: Payload density for its drawn size [kg/m³] (water: 10 kg is a 0.22 m crate).
 PAYLOAD_DENSITY = 1000.0
 

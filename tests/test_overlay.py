@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
+import pytest
 import viser
 
-from app.scene import SceneView
+from app.colors import RUN_HUES, RUN_HUES_HEX
+from app.overlay import MAX_PINS, OverlayPath, PathLayer, Pins, pin_label
+from app.scene import SceneView, dash_segments
 from app.view import prepare_view
 from wmr_core import Scenario, simulate
 
@@ -39,3 +43,97 @@ def test_scene_view_without_root_keeps_its_names(viser_server: viser.ViserServer
     assert not viser_server.scene._handle_from_node_name["/tricycle"].visible
     view.root_visible = True
     assert viser_server.scene._handle_from_node_name["/tricycle"].visible
+
+
+# -- pins: labels and slots ---------------------------------------------------------------------
+def test_pin_labels_say_what_differs_with_the_fields_titles() -> None:
+    base = Scenario()
+    assert pin_label(base, base.model_copy(update={"payload": 10.0}), 2) == "Payload = 10 kg"
+    lam = Scenario.model_validate({**base.model_dump(), "controller": {**base.controller.model_dump(), "lam": 0.5}})
+    assert pin_label(base, lam, 3) == "λ = 0.5"
+    open_loop = Scenario.model_validate({**base.model_dump(), "controller": {"kind": "open_loop"}})
+    assert pin_label(base, open_loop, 4) == "open loop"  # a kind stands for its whole group
+    assert pin_label(base, base, 5) == "same as on screen (#5)"
+    both = lam.model_copy(update={"payload": 5.0, "duration": 12.0})
+    label = pin_label(base, both, 6)
+    assert label.startswith("λ = 0.5, ") and "(+1 more)" in label
+
+
+def test_at_most_four_pins_the_oldest_goes_and_each_keeps_its_hue() -> None:
+    run = prepare_view(simulate(Scenario(duration=1.0)))
+    pins = Pins()
+    scenarios = [Scenario(duration=1.0, payload=float(k)) for k in range(6)]
+    for n, s in enumerate(scenarios[:4], start=1):
+        assert pins.pin(n, s, run)
+    assert not pins.pin(4, scenarios[3], run)  # pinned already
+    got = pins.pinned(scenarios[0])
+    assert [p.slot for p in got] == [1, 2, 3, 4] and len(pins) == MAX_PINS == 4
+    assert [p.color for p in got] == list(RUN_HUES_HEX[1:5])
+    assert got[0].label == "same as on screen (#1)" and got[1].label == "Payload = 1 kg"
+    assert pins.pin(5, scenarios[4], run)  # a fifth: the oldest (#1, slot 1) goes, its slot is reused
+    got = pins.pinned(scenarios[0])
+    assert len(got) == 4 and [p.slot for p in got] == [2, 3, 4, 1]
+    assert got[-1].label == "Payload = 4 kg"
+    pins.clear()
+    assert pins.pinned(scenarios[0]) == []
+
+
+def test_pins_draw_through_one_path_layer(viser_server: viser.ViserServer) -> None:
+    view = SceneView(viser_server.scene)
+    run = prepare_view(simulate(Scenario(duration=1.0)))
+    pins = Pins()
+    pins.pin(1, Scenario(duration=1.0), run)
+    pins.pin(2, Scenario(duration=1.0, payload=3.0), run)
+    view.show_pins(pins.pinned(Scenario(duration=1.0)))
+    names = scene_names(viser_server)
+    assert {"/pins/pin1", "/pins/pin2"} <= names
+    node = viser_server.scene._handle_from_node_name["/pins/pin2"]
+    assert tuple(int(c) for c in np.asarray(node._impl.props.colors).reshape(-1)[:3]) == RUN_HUES[2]
+    pins.clear()
+    view.show_pins(pins.pinned(None))
+    assert not any(n.startswith("/pins/") for n in scene_names(viser_server))
+
+
+def test_path_layer_sends_only_what_changed(viser_server: viser.ViserServer) -> None:
+    layer = PathLayer(viser_server.scene, "/fan")
+    segs = np.zeros((3, 2, 3), np.float32)
+    segs[:, 1, 0] = 1.0
+    layer.show([OverlayPath("a", segs, (1, 2, 3)), OverlayPath("b", segs, (4, 5, 6))])
+    first = layer.nodes["a"]
+    layer.show([OverlayPath("a", segs, (7, 8, 9))])
+    assert layer.nodes["a"] is first and "b" not in layer.nodes  # updated in place, b removed
+    assert tuple(np.asarray(first.colors).reshape(-1)[:3]) == (7, 8, 9)
+    layer.clear()
+    assert not any(n.startswith("/fan/") for n in scene_names(viser_server))
+
+
+def test_dashes_keep_about_half_of_the_desired_path() -> None:
+    t = np.linspace(0, 2 * np.pi, 1500)
+    p = np.column_stack([2 * np.cos(t), 2 * np.sin(t), np.zeros_like(t)]).astype(np.float32)
+    segs = np.stack([p[:-1], p[1:]], axis=1)
+    dashed = dash_segments(segs, 0.1)
+    length = float(np.linalg.norm(dashed[:, 1] - dashed[:, 0], axis=1).sum())
+    assert length == pytest.approx(2 * np.pi * 2 / 2, rel=0.05)  # half of the circumference
+    # A path simplified to two points (a straight line) is still dashed.
+    line = np.array([[[0, 0, 0], [20, 0, 0]]], np.float32)
+    dashed = dash_segments(line, 0.5)
+    starts_of_dashes = 1 + int(np.sum(np.any(dashed[1:, 0] != dashed[:-1, 1], axis=1)))
+    assert starts_of_dashes == 20 and float(np.sum(dashed[:, 1, 0] - dashed[:, 0, 0])) == pytest.approx(10.0)
+
+
+def test_an_early_end_draws_the_whole_desired_path_and_marks_the_stop(viser_server: viser.ViserServer) -> None:
+    result = simulate(Scenario(duration=10.0, steering_limit=0.4))
+    assert result.ended_early
+    run = prepare_view(result)
+    stop = run.paths.stop
+    assert stop is not None and stop.t < 10.0 and stop.text.startswith(f"stopped at {stop.t:.1f} s: steering")
+    # The desired path covers the whole duration: the circle's full lap (R = 2 m, ω = 1 rad/s, 10 s).
+    xy = run.paths.desired.reshape(-1, 3)[:, :2]
+    assert np.ptp(xy[:, 0]) == pytest.approx(4.0, abs=0.05) and np.ptp(xy[:, 1]) == pytest.approx(4.0, abs=0.05)
+    view = SceneView(viser_server.scene)
+    view.show_paths(run.paths)
+    assert view.stop_marker.visible and view.stop_label.text == stop.text
+    done = prepare_view(simulate(Scenario(duration=1.0)))
+    view.show_paths(done.paths)
+    assert not view.stop_marker.visible and not view.stop_label.visible
+    assert view.start_label.visible and view.start_label.text == "e0 = 0.3 m"

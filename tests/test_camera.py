@@ -1,0 +1,119 @@
+"""The framing math and the per-tab camera director (app/camera.py), without a browser."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from app.camera import (
+    FOLLOW_HZ,
+    Box,
+    CameraDirector,
+    CameraPose,
+    follow_pose,
+    frame_box,
+    needs_reframe,
+    project,
+)
+
+FOV = math.radians(50.0)
+
+
+def corners(box: Box) -> np.ndarray:
+    return np.array([(x, y, 0.0) for x in (box.xmin, box.xmax) for y in (box.ymin, box.ymax)])
+
+
+@pytest.mark.parametrize("aspect", [16 / 9, 0.7, 0.46, 2.5])
+@pytest.mark.parametrize("plan", [False, True])
+@pytest.mark.parametrize(
+    "box",
+    [Box(-2.3, 2.3, -2.3, 2.3), Box(-0.3, 20.0, -0.3, 0.3), Box(0.0, 20.0, -1.0, 1.0), Box(-18.0, 3.0, -2.0, 9.0)],
+)
+def test_the_framed_box_is_in_view_and_fills_it(box: Box, aspect: float, plan: bool) -> None:
+    pose = frame_box(box, aspect, FOV, plan=plan)
+    uv = project(pose, corners(box.grown(0.5)), aspect, FOV)
+    assert np.all(np.abs(uv) <= 1.0 + 1e-9), uv  # every corner (and the tricycle beyond it) inside
+    assert np.abs(uv).max() > 0.75  # and not lost in the middle: some corner near an edge
+
+
+def test_a_long_path_runs_along_the_long_side_of_a_portrait_canvas() -> None:
+    line = Box(0.0, 20.0, -0.3, 0.3)
+    pose = frame_box(line, 0.7, FOV)
+    uv = project(pose, np.array([(0.0, 0.0, 0.0), (20.0, 0.0, 0.0)]), 0.7, FOV)
+    assert abs(uv[1, 1] - uv[0, 1]) > abs(uv[1, 0] - uv[0, 0])  # the line runs up the screen
+    south = frame_box(line, 16 / 9, FOV)  # a wide canvas: from the south, the line across it
+    uv = project(south, np.array([(0.0, 0.0, 0.0), (20.0, 0.0, 0.0)]), 16 / 9, FOV)
+    assert abs(uv[1, 0] - uv[0, 0]) > abs(uv[1, 1] - uv[0, 1])
+
+
+def test_plan_view_looks_straight_down_at_true_scale() -> None:
+    pose = frame_box(Box(-2, 2, -2, 2), 1.0, FOV, plan=True)
+    assert pose.position[:2] == pytest.approx(pose.look_at[:2])
+    assert pose.position[2] > 0
+    # True scale: equal ground lengths along x and y project to equal lengths.
+    uv = project(pose, np.array([(0, 0, 0), (1, 0, 0), (0, 1, 0)], float), 1.0, FOV)
+    assert np.linalg.norm(uv[1] - uv[0]) == pytest.approx(np.linalg.norm(uv[2] - uv[0]), rel=1e-6)
+
+
+def test_a_marked_change_of_extent_reframes_a_small_one_does_not() -> None:
+    framed = Box(-2.3, 2.3, -2.3, 2.3)
+    assert needs_reframe(None, framed)
+    assert not needs_reframe(framed, Box(-2.35, 2.3, -2.3, 2.4))  # λ moved a little
+    assert needs_reframe(framed, Box(-8.3, 8.3, -8.3, 8.3))  # R = 8 m
+    assert needs_reframe(framed, Box(-2.3, 18.0, -2.3, 2.3))  # an open-loop drift of 18 m
+    assert needs_reframe(framed, Box(-0.5, 0.5, -0.5, 0.5))  # much smaller
+
+
+def test_follow_pose_keeps_the_robot_in_the_middle() -> None:
+    for plan in (False, True):
+        pose = follow_pose(3.0, -1.0, plan=plan)
+        uv = project(pose, np.array([(3.0, -1.0, 0.0)]), 16 / 9, FOV)
+        assert np.abs(uv).max() < 1e-9
+
+
+class Camera:
+    """The attributes of viser's CameraHandle the director uses."""
+
+    def __init__(self, width: int = 1000, height: int = 1000) -> None:
+        self.position = np.array([0.0, -5.0, 5.0])
+        self.look_at = np.zeros(3)
+        self.up_direction = np.array([0.0, 0.0, 1.0])
+        self.fov = FOV
+        self.image_width, self.image_height = width, height
+        self.update_timestamp = 1.0
+
+
+def test_director_frames_runs_follows_the_robot_and_yields_to_the_user() -> None:
+    cam = Camera()
+    d = CameraDirector(cam)
+    circle = Box(-2.3, 2.3, -2.3, 2.3)
+    assert d.show_run(circle) and d.moves == 1
+    assert cam.look_at[:2] == pytest.approx([0.0, 0.0])
+    assert not d.show_run(Box(-2.3, 2.31, -2.3, 2.3))  # no marked change: the view stays
+    assert d.show_run(Box(-8.3, 8.3, -8.3, 8.3)) and d.moves == 2
+    # The canvas changes size (docked panels land): framed again for the new aspect...
+    cam.image_width = 600
+    assert d.viewport_changed() and d.moves == 3
+    # ...but not once the user moved the camera.
+    cam.position = cam.position + np.array([3.0, 0.0, 0.0])
+    cam.image_width = 800
+    assert not d.viewport_changed() and d.moves == 3
+    d.frame()  # "Frame path" always frames
+    assert d.moves == 4
+    # Follow robot: moves with the robot, at most FOLLOW_HZ times a second; runs do not reframe.
+    d.set_follow(True)
+    assert d.robot_at(1.0, 2.0, force=True)
+    assert cam.look_at[:2] == pytest.approx([1.0, 2.0])
+    assert not d.robot_at(1.1, 2.0)  # within 1/FOLLOW_HZ of the last move
+    assert not d.show_run(Box(-30, 30, -30, 30))
+    d.set_follow(False)  # back to the whole run
+    assert cam.look_at[:2] == pytest.approx([0.0, 0.0])
+    assert FOLLOW_HZ <= 30
+
+
+def test_frame_box_tolerates_a_missing_or_odd_viewport() -> None:
+    pose = frame_box(Box(0, 1, 0, 1), float("nan"), 0.0)
+    assert all(math.isfinite(v) for v in pose.position)
+    assert isinstance(pose, CameraPose)
