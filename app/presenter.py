@@ -30,8 +30,10 @@ import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import viser
 
+from .camera import Box, frame_box
 from .panels.plots import PlotsPanel
 from .panels.presenter import PresenterPanel
 from .scene import SceneView
@@ -355,18 +357,27 @@ class PresenterHub:
         f.sent_n, f.sent_t = shown.n, shown.t
 
     def _frame_camera(self, s: Session, run: PublishedRun) -> None:
-        """Frame the presenter's paths when they are first shown to a follower or change kind."""
+        """Frame the presenter's paths when they are first shown to a follower or change kind.
+
+        Set on the client's camera directly, not through the tab's CameraDirector, which keeps
+        the tab's own run: it then takes the view as moved by the user and leaves it alone, and
+        the pose saved when following began is given back when it ends."""
         f = self._followers.get(s.id)
         kind = run.scenario.trajectory.kind
         if f is None or f.kind == kind:
             return
         f.kind = kind
-        cx, cy = run.view.paths.center
-        r = run.view.paths.extent
+        paths = run.view.paths
+        box = Box.around(np.concatenate([paths.desired.reshape(-1, 3), paths.actual.reshape(-1, 3)]))
         cam = s.client.camera
-        cam.up_direction = (0.0, 0.0, 1.0)
-        cam.position = (cx + 0.2 * r, cy - 0.75 * r, 0.6 * r)
-        cam.look_at = (cx + 0.2 * r, cy, 0.0)
+        try:
+            w, h, fov = int(cam.image_width), int(cam.image_height), float(cam.fov)
+        except (AssertionError, AttributeError, TypeError, ValueError):  # no camera message yet
+            w, h, fov = 1600, 900, math.radians(50.0)
+        pose = frame_box(box, w / h if w > 0 and h > 0 else 16 / 9, fov)
+        cam.up_direction = np.asarray(pose.up)
+        cam.position = np.asarray(pose.position)
+        cam.look_at = np.asarray(pose.look_at)  # after the position: viser keeps the offset otherwise
 
     def _ensure_pump(self) -> None:
         with self._lock:

@@ -1,0 +1,138 @@
+"""Presenter mode in real headless Chromium: one student tab follows a presenter, then stops.
+
+The presenter is a websocket client (bench/viser_ws.py) that gives the passcode and drives a
+line while the student's own run is the default circle. Following, the student's canvas shows
+the presenter's paths (drawn once into the broadcast scene under /presenter) instead of its own
+and its ``Presenter run`` field the presenter's run; switching off gives the student's own picture
+and session back unchanged. Software WebGL paints a few frames a second, so the checks poll
+screenshots until the colours settle.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import io
+import threading
+from collections.abc import Callable, Coroutine
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from app.panels.presenter import FOLLOW_LABEL, PRESENT_LABEL, RUN_LABEL
+from app.scene import ACTUAL_RGB, DESIRED_RGB
+from bench.viser_ws import ViserClient, parse_run_marker
+from tests.helpers import wait_for
+from tests.test_browser import Tab
+
+pytestmark = pytest.mark.browser
+
+CODE = "lecture-42"
+ARTIFACTS = Path(__file__).parent / "artifacts"
+
+
+class Loop:
+    """An asyncio loop on a thread of its own, for the presenter's websocket client."""
+
+    def __init__(self) -> None:
+        self.loop = asyncio.new_event_loop()
+        self.thread = threading.Thread(target=self.loop.run_forever, name="presenter-ws", daemon=True)
+        self.thread.start()
+
+    def run(self, coro: Coroutine[Any, Any, Any], timeout: float = 60.0) -> Any:
+        return asyncio.run_coroutine_threadsafe(coro, self.loop).result(timeout)
+
+    def close(self) -> None:
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self.thread.join(5)
+
+
+def paths_mask(png: bytes, right: float) -> np.ndarray:
+    """Pixels of either path colour, away from the canvas corners' overlays and the panel."""
+    from PIL import Image
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    mask = np.zeros(img.shape[:2], dtype=bool)
+    for rgb in (DESIRED_RGB, ACTUAL_RGB):
+        mask |= np.all(np.abs(img - np.array(rgb)) <= 45, axis=-1)
+    h, _w = mask.shape
+    mask[h - 110 :, :110] = False
+    mask[:170, :340] = False
+    mask[:, int(right) :] = False
+    return mask
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.logical_or(a, b).sum()
+    return float(np.logical_and(a, b).sum() / union) if union else 1.0
+
+
+@pytest.fixture()
+def lab(make_lab: Callable[..., Any]) -> Any:
+    from wmr_core import Scenario
+
+    return make_lab(scenario=Scenario(duration=4.0), presenter_code=CODE)
+
+
+def test_follow_shows_the_presenters_paths_and_unfollow_gives_the_own_view_back(lab: Any, new_page: Any) -> None:
+    ARTIFACTS.mkdir(exist_ok=True)
+    tab = Tab(lab, new_page)
+    own = tab.session
+    own_marker, own_scenario = tab.run_marker(), own.form.scenario()
+    page = tab.page
+    canvas = page.locator("canvas").first
+    box = canvas.bounding_box()
+    right = page.get_by_text("Connected", exact=True).first.bounding_box()["x"] - 40 - box["x"]
+
+    def settled(what: str, pred: Callable[[np.ndarray], bool], timeout: float = 60.0) -> np.ndarray:
+        """A mask that ``pred`` accepts on two screenshots in a row (the picture has settled)."""
+        last: list[np.ndarray] = []
+
+        def check() -> tuple[np.ndarray] | None:
+            m = paths_mask(canvas.screenshot(), right)
+            ok = m.sum() > 300 and pred(m)
+            stable = ok and bool(last) and iou(last[-1], m) > 0.9
+            last[:] = [m] if ok else []
+            return (m,) if stable else None
+
+        return wait_for(check, timeout, what, 0.3)[0]
+
+    before = settled("the own circle on the canvas", lambda m: True)
+    page.screenshot(path=str(ARTIFACTS / "presenter_1_own.png"))
+
+    loop = Loop()
+    presenter = ViserClient(f"ws://127.0.0.1:{lab.port}", name="presenter")
+    try:
+        loop.run(presenter.connect())
+        loop.run(presenter.wait_for_value("Run", lambda v: parse_run_marker(v) is not None, timeout=60))
+        loop.run(presenter.set_value("Passcode", CODE))
+        loop.run(presenter.click(PRESENT_LABEL))
+        wait_for(lambda: lab.presenter.presenter is not None, 30, "the presenter")
+        ps = lab.presenter.presenter
+        loop.run(presenter.set_value("Trajectory", "line"))
+        wait_for(lambda: ps.current.scenario.trajectory.kind == "line", 60, "the presenter's line")
+
+        # Follow: the presenter's line replaces the own circle; the field shows its run.
+        page.get_by_text(FOLLOW_LABEL, exact=True).first.click()
+        wait_for(lambda: lab.presenter.is_following(own), 30, "following")
+        want = f"#{ps.current.n} "
+        field = tab.row(RUN_LABEL).locator("input")
+        wait_for(lambda: field.input_value().startswith(want), 30, "the Presenter run field")
+        following = settled("the presenter's line on the canvas", lambda m: iou(m, before) < 0.3)
+        page.screenshot(path=str(ARTIFACTS / "presenter_2_following.png"))
+        assert tab.run_marker() == own_marker  # the tab's own Run is still its own run
+        assert own.form.scenario() == own_scenario
+
+        # Unfollow: the own circle and session come back unchanged.
+        page.get_by_text(FOLLOW_LABEL, exact=True).first.click()
+        wait_for(lambda: not lab.presenter.is_following(own), 30, "unfollowed")
+        after = settled("the own circle again", lambda m: iou(m, before) > 0.6)
+        page.screenshot(path=str(ARTIFACTS / "presenter_3_back.png"))
+        assert iou(after, following) < 0.3
+        assert tab.run_marker() == own_marker and own.form.scenario() == own_scenario
+        assert not field.is_visible()
+    finally:
+        loop.run(presenter.close())
+        loop.close()
+        tab.close()
