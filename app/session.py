@@ -34,6 +34,7 @@ from .camera import Box, CameraDirector
 from .form import ScenarioForm, set_value
 from .layout import ScreenLayout
 from .legend import Legend
+from .notices import Notices
 from .overlay import PinnedRun, Pins
 from .panels import Panel, PanelContext, TrajectoryPanel
 from .panels.numbers import NumbersPanel, numbers_report
@@ -131,6 +132,7 @@ class Session:
         self.failed_runs = 0
         self.invalid_inputs = 0
         self.notifications: list[tuple[str, str]] = []
+        self._notices = Notices(client)  # one toast per title, updated (app/notices.py)
         self.current: PublishedRun | None = None
         self.last_latency_s: float | None = None
         self._camera_kind: str | None = None
@@ -215,7 +217,7 @@ class Session:
         if self.closed:
             return
         try:
-            self.client.add_notification(title, body, auto_close_seconds=10.0, color=color)
+            self._notices.show(title, body, color=color)
         except Exception:
             log.debug("notification to client %s failed", self.id, exc_info=True)
 
