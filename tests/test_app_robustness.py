@@ -205,7 +205,7 @@ def test_robustness_controls_change_the_scenario(viser_server, short_scenario):
         set_value(panel.sliding, True)
         assert session.wait_idle(10)
         assert _scenario(session).plant.kind == "friction"
-        assert session.panel(VehiclePanel).plant.kind.value == "friction"  # the Vehicle folder follows
+        assert session.panel(VehiclePanel).plant.selected_kind == "friction"  # the Vehicle folder follows
         session.form.load(short_scenario)
         assert session.wait_idle(10)
         assert not panel.sliding.value and panel.limits["tau_f_max"].unset.value

@@ -345,7 +345,9 @@ def test_controller_controls_are_built_from_the_kinds_fields(server, short_scena
     session, client, _ = make_session(server, short_scenario)
     try:
         panel = session.panel(ControllerPanel)
-        assert tuple(panel.kind.options) == CONTROLLERS.kinds()
+        # plain names in the dropdown, one per registered kind (the schema's kind strings stay)
+        assert tuple(panel.kinds.kind_of(o) for o in panel.kind.options) == CONTROLLERS.kinds()
+        assert panel.kinds.label_of("open_loop") == "open-loop plan (paper §4)"
         specs = field_specs(CONTROLLERS.get("tracking"))
         assert set(specs) <= set(panel.kinds.controls)
         for name, spec in specs.items():
@@ -369,7 +371,7 @@ def test_switching_controller_kind_rebuilds_its_controls_and_carries_shared_valu
         panel.control("lam").value = 3.0
         panel.control("rate_hz").value = 500.0
         assert session.wait_idle(10)
-        panel.kind.value = "open_loop"
+        panel.kind.value = panel.kinds.label_of("open_loop")
         assert session.wait_idle(10)
         controller = session.current.scenario.controller
         assert controller.kind == "open_loop"
@@ -381,7 +383,7 @@ def test_switching_controller_kind_rebuilds_its_controls_and_carries_shared_valu
         assert own <= set(panel.kinds.controls) and "k_s" not in panel.kinds.controls
         assert session.notifications == []
         # Back: tracking's own parameters come back at their defaults.
-        panel.kind.value = "tracking"
+        panel.kind.value = panel.kinds.label_of("tracking")
         assert session.wait_idle(10)
         back = session.current.scenario.controller
         assert back.kind == "tracking" and back.lam == 3.0 and back.k_s == CONTROLLERS.get("tracking")().k_s
@@ -401,7 +403,7 @@ def test_an_uploaded_scenario_of_another_controller_kind_rebuilds_the_folder(ser
         session.upload("ol.json", wio.scenario_to_json(other).encode())
         assert session.wait_idle(10)
         panel = session.panel(ControllerPanel)
-        assert panel.kind.value == "open_loop" and panel.kinds.built_kind == "open_loop"
+        assert panel.kinds.selected_kind == "open_loop" and panel.kinds.built_kind == "open_loop"
         assert panel.control("lam").value == 1.5
         assert session.current.scenario.controller.kind == "open_loop"
     finally:
@@ -430,7 +432,7 @@ def test_plant_model_binds_to_the_plant_kind(server, short_scenario):
     session, client, _ = make_session(server, short_scenario)
     try:
         plant = session.panel(VehiclePanel).plant
-        assert tuple(plant.kind.options) == PLANTS.kinds()
+        assert tuple(plant.kind_of(o) for o in plant.kind.options) == PLANTS.kinds()
         plant.controls["model"].value = "paper"
         assert session.wait_idle(10)
         assert session.current.scenario.plant.model == "paper"

@@ -332,7 +332,7 @@ def test_controller_type_rebuilds_the_folder_in_the_page(tab):
     page = tab.page
     tab.row("k_s [1/s]").wait_for(timeout=15_000)
     page.get_by_role("combobox", name="Controller type").click()
-    page.get_by_role("option", name="open_loop").click()
+    page.get_by_role("option", name="open-loop plan (paper §4)").click()  # the plain name of open_loop
     wait_for(lambda: session.current.scenario.controller.kind == "open_loop", 15, "an open-loop run")
     wait_for(lambda: tab.page.locator("xpath=//label[normalize-space(.)='k_s [1/s]']").count() == 0, 15, "k_s gone")
     assert tab.row("λ [1/s]").is_visible() and tab.row("Control rate [Hz]").is_visible()

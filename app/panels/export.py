@@ -42,7 +42,7 @@ class ExportPanel(Panel):
         super().__init__(ctx)
         gui, guard, actions = ctx.gui, ctx.guard, ctx.actions
         self.buttons: dict[str, viser.GuiButtonHandle] = {}
-        with gui.add_folder("Export", expand_by_default=False):
+        with gui.add_folder("Export", expand_by_default=False) as self.folder:
             for label, what, icon in DOWNLOADS:
                 text, missing = button_label(label, what)
                 self.buttons[what] = button = gui.add_button(
@@ -58,3 +58,7 @@ class ExportPanel(Panel):
         def _(_event: viser.GuiEvent) -> None:
             f = self.upload.value
             actions.upload(f.name, f.content)
+
+    def set_lecture(self, on: bool) -> None:
+        """Hidden in the lecture layout (exports are prepared before or after a lecture)."""
+        self.folder.visible = not on

@@ -18,7 +18,7 @@ class InitialErrorPanel(Panel):
     def __init__(self, ctx: PanelContext) -> None:
         super().__init__(ctx)
         gui, form, guard = ctx.gui, ctx.form, ctx.guard
-        with gui.add_folder("Initial error", expand_by_default=False):
+        with gui.add_folder("Initial error", expand_by_default=False) as self.folder:
             offsets = form.bind_fields(
                 gui, InitialError, "initial", guard, names=("lateral", "longitudinal", "heading")
             )
@@ -40,3 +40,7 @@ class InitialErrorPanel(Panel):
                 to_gui=_rate_to_gui,
                 guard=guard,
             )
+
+    def set_lecture(self, on: bool) -> None:
+        """A rare control in a demo (the default 0.3 m offset shows the decay): hidden in the lecture layout."""
+        self.folder.visible = not on

@@ -17,7 +17,27 @@ from wmr_core.registry import Registry
 
 from ..form import Guard, Handle, ScenarioForm, literal_options, set_value
 
-__all__ = ["KindControls"]
+__all__ = ["KindControls", "KIND_LABELS", "kind_label"]
+
+#: Plain names of the registered kinds in the dropdowns (the schema's ``kind`` strings stay as they
+#: are: they are interface in files and on the command line). A kind not listed shows its own name.
+KIND_LABELS: dict[str, dict[str, str]] = {
+    "controller": {
+        "tracking": "closed-loop tracking",
+        "open_loop": "open-loop plan (paper §4)",
+        "pure_pursuit": "pure pursuit",
+        "stanley": "Stanley",
+    },
+    "plant": {
+        "rigid": "rolling without slip (rigid)",
+        "friction": "wheels can slide (friction)",
+    },
+}
+
+
+def kind_label(head: str, kind: str) -> str:
+    """The dropdown's name of ``head``'s kind ``kind`` (:data:`KIND_LABELS`, else the kind itself)."""
+    return KIND_LABELS.get(head, {}).get(kind, kind)
 
 
 def _summary(cls: type) -> str:
@@ -46,6 +66,8 @@ class KindControls:
         field not listed here gets no control.
     literal_hints : dict
         Their hints (default: the field's description).
+    literal_notes : dict
+        A one-line markdown under a Literal field's dropdown (what the choice means, where it sits).
     """
 
     def __init__(
@@ -61,6 +83,7 @@ class KindControls:
         hint: str | None = None,
         literal_labels: dict[str, str],
         literal_hints: dict[str, str] | None = None,
+        literal_notes: dict[str, str] | None = None,
     ) -> None:
         self._gui = gui
         self._folder = folder
@@ -70,11 +93,19 @@ class KindControls:
         self._head = head
         self._literal_labels = literal_labels
         self._literal_hints = literal_hints or {}
+        self._literal_notes = literal_notes or {}
+        self._labels = {k: kind_label(head, k) for k in registry.kinds()}
+        self._kinds = {label: k for k, label in self._labels.items()}
         if hint is None:
-            hint = "; ".join(f"{k}: {_summary(registry.get(k))}" for k in registry.kinds())
+            hint = "; ".join(f"{self._labels[k]}: {_summary(registry.get(k))}" for k in registry.kinds())
         with folder:
-            self.kind = gui.add_dropdown(label, options=registry.kinds(), initial_value=form.kind_of(head), hint=hint)
+            self.kind = gui.add_dropdown(
+                label, options=tuple(self._labels.values()), initial_value=self.label_of(form.kind_of(head)), hint=hint
+            )
         self.controls: dict[str, Handle] = {}
+        self.notes: list[viser.GuiMarkdownHandle] = []
+        self._lecture = False
+        self._keep: tuple[str, ...] = ()
         self._built: str | None = None
         self._build()
 
@@ -83,9 +114,22 @@ class KindControls:
         def _(_event: viser.GuiEvent) -> None:
             if form.suppressed:
                 return
-            form.switch_kind(head, registry, str(self.kind.value))
+            form.switch_kind(head, registry, self.kind_of(str(self.kind.value)))
 
         form.load_hooks.append(self._follow)
+
+    def label_of(self, kind: str) -> str:
+        """The dropdown option of ``kind``."""
+        return self._labels.get(kind, kind)
+
+    def kind_of(self, option: str) -> str:
+        """The registry kind of a dropdown option (a kind's own name is accepted too: a hand-made message)."""
+        return self._kinds.get(option, option)
+
+    @property
+    def selected_kind(self) -> str:
+        """The registry kind the dropdown shows."""
+        return self.kind_of(str(self.kind.value))
 
     @property
     def built_kind(self) -> str | None:
@@ -95,8 +139,8 @@ class KindControls:
     def _follow(self) -> None:
         """After a load or a kind switch: the dropdown shows the kind, the controls are its own."""
         kind = self._form.kind_of(self._head)
-        if self.kind.value != kind:
-            set_value(self.kind, kind)
+        if self.kind.value != self.label_of(kind):
+            set_value(self.kind, self.label_of(kind))
         if kind != self._built:
             self._build()
 
@@ -104,6 +148,9 @@ class KindControls:
         """(Re)build the controls of the form's current kind, below the dropdown."""
         for handle in self.controls.values():
             handle.remove()
+        for note in self.notes:
+            note.remove()
+        self.notes = []
         self._form.unbind(list(self.controls.values()))
         kind = self._form.kind_of(self._head)
         cls = self._registry.get(kind, field=f"{self._head}.kind")
@@ -125,4 +172,19 @@ class KindControls:
                     to_model=str,
                     guard=self._guard,
                 )
+                text = self._literal_notes.get(name)
+                if text:
+                    self.notes.append(self._gui.add_markdown(text))
         self._built = kind
+        self._apply_lecture()
+
+    def set_lecture(self, on: bool, keep: tuple[str, ...] = ()) -> None:
+        """In the lecture layout only the controls of ``keep`` (``("lam",)``) and the kind stay shown."""
+        self._lecture, self._keep = on, keep
+        self._apply_lecture()
+
+    def _apply_lecture(self) -> None:
+        for name, handle in self.controls.items():
+            handle.visible = not self._lecture or name in self._keep
+        for note in self.notes:
+            note.visible = not self._lecture

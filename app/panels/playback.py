@@ -39,6 +39,10 @@ class PlaybackPanel(Panel):
             if not self._setting_time:
                 actions.scrub(float(self.time.value))
 
+    def set_lecture(self, on: bool) -> None:
+        """The lecture layout keeps play, the time slider and the speed; the loop switch is hidden."""
+        self.loop.visible = not on
+
     @property
     def speed(self) -> float:
         return float(self.speed_choice.value.rstrip("x"))

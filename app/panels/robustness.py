@@ -42,7 +42,7 @@ class RobustnessPanel(Panel):
         self._form = form
         specs = field_specs(Robustness)
         noise = tuple(name for name in specs if name not in LIMITS)
-        with gui.add_folder("Robustness", expand_by_default=False):
+        with gui.add_folder("Robustness", expand_by_default=False) as self.folder:
             self.sliding = gui.add_checkbox(
                 "Wheels can slide (friction plant)",
                 initial_value=form.kind_of("plant") == SLIDING_PLANT,
@@ -90,6 +90,10 @@ class RobustnessPanel(Panel):
             form.switch_kind("plant", PLANTS, SLIDING_PLANT if self.sliding.value else ROLLING_PLANT)
 
         form.load_hooks.append(self._follow)
+
+    def set_lecture(self, on: bool) -> None:
+        """Hidden in the lecture layout: the robustness demos are presets (Presets folder)."""
+        self.folder.visible = not on
 
     def _follow(self) -> None:
         """After a load or a plant switch: the checkbox says whether the plant can slide."""

@@ -114,6 +114,12 @@ class TrajectoryPanel(Panel):
         mode = "given knot times" if times else f"speed {self._spline().get('speed') or 1.0:g} m/s"
         self.waypoint_text.content = f"**{len(pts)} waypoints** ({mode}): {rows}"
 
+    def set_lecture(self, on: bool) -> None:
+        """The lecture layout keeps the trajectory kind and its parameters; the duration and the
+        waypoint buttons are hidden (the gizmos in the 3D view still move the waypoints)."""
+        for handle in (self.duration, self.add_wp, self.remove_wp):
+            handle.visible = not on
+
     # -- constraints ------------------------------------------------------------------------
     def show(self, view: RunView) -> None:
         """R's slider starts above the vehicle's l_r (a circle needs R > l_r, docs/physics.md §5b)."""

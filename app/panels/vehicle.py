@@ -31,6 +31,14 @@ CONTACT = ("h", "mu", "g")
 OPTIONAL_MU = {"mu_front": "Front μ same as μ", "mu_rear": "Rear μ same as μ"}
 
 
+#: What the plant's model choice means (docs/physics.md §2, §3).
+PLANT_MODEL_HINT = (
+    "the model the simulated robot obeys: paper = the paper's model (§2), exact = the exact multibody model "
+    "(§3); they move alike when m_r = m_l and differ in the lateral forces λ2, λ5"
+)
+PLANT_MODEL_NOTE = "_Plant model: what the simulated robot obeys; the controller's own model is under Controller._"
+
+
 class OptionalField:
     """A field whose None means "not set" (``mu_front``: same as μ; ``tau_f_max``: unlimited): a
     checkbox (checked: None) and the field's control, disabled while the box is checked.
@@ -98,22 +106,29 @@ class VehiclePanel(Panel):
         gui, form, guard = ctx.gui, ctx.form, ctx.guard
         self.sliders: dict[str, Handle] = {}  # one per vehicle field, by name
         self._form = form
+        self.rare: list[viser.GuiFolderHandle | viser.GuiButtonHandle] = []  # hidden in the lecture layout
         with gui.add_folder("Vehicle", expand_by_default=False):
+            plant_folder = gui.add_folder("Plant")
+            self.rare.append(plant_folder)
             self.plant = KindControls(
                 gui,
                 form,
                 guard,
-                gui.add_folder("Plant"),
+                plant_folder,
                 PLANTS,
                 "plant",
                 label="Plant type",
                 literal_labels={"model": "Plant model"},
+                literal_hints={"model": PLANT_MODEL_HINT},
+                literal_notes={"model": PLANT_MODEL_NOTE},
             )
             self.payload = form.bind(add_field_control(gui, field_spec(Scenario, "payload")), "payload", guard=guard)
             for title, names in (("Masses", MASSES), ("Inertias", INERTIAS), ("Geometry", GEOMETRY)):
-                with gui.add_folder(title, expand_by_default=title == "Geometry"):
+                with gui.add_folder(title, expand_by_default=title == "Geometry") as sub:
+                    self.rare.append(sub)
                     self.sliders.update(form.bind_fields(gui, VehicleParams, "vehicle", guard, names=names))
-            with gui.add_folder("Contact", expand_by_default=False):
+            with gui.add_folder("Contact", expand_by_default=False) as contact:
+                self.rare.append(contact)
                 self.sliders.update(form.bind_fields(gui, VehicleParams, "vehicle", guard, names=CONTACT))
                 self.same_as_mu = {
                     name: OptionalField(gui, form, guard, VehicleParams, "vehicle", name, label, self._mu)
@@ -121,6 +136,7 @@ class VehiclePanel(Panel):
                 }
                 self.sliders.update({name: c.control for name, c in self.same_as_mu.items()})
             self.reset = gui.add_button("Reset vehicle to defaults", icon=viser.Icon.REFRESH)
+            self.rare.append(self.reset)
 
         @self.sliders["mu"].on_update
         @guard
@@ -132,6 +148,11 @@ class VehiclePanel(Panel):
         @guard
         def _(_event: viser.GuiEvent) -> None:
             self.reset_to_defaults()
+
+    def set_lecture(self, on: bool) -> None:
+        """The lecture layout keeps the payload (the controller does not know it) and hides the rest."""
+        for handle in self.rare:
+            handle.visible = not on
 
     def _mu(self) -> float:
         """μ as the form holds it (what a wheel "same as μ" uses)."""
