@@ -467,6 +467,9 @@ def report(results: list[dict[str, Any]], a: Any) -> list[tuple[str, Any]]:
 def inside(a: Any) -> int:
     """The benchmark proper, run inside the namespace (``--inside``)."""
     rates = parse_rates(a.rates)
+    if a.sysctl_notsent_lowat is not None:  # namespace-local: /proc/sys/net belongs to this netns
+        Path("/proc/sys/net/ipv4/tcp_notsent_lowat").write_text(f"{a.sysctl_notsent_lowat}\n")
+        print(f"bench_shared_link: net.ipv4.tcp_notsent_lowat = {a.sysctl_notsent_lowat} in the namespace")
     results = []
     missed: list[str] = []
     for i, rate in enumerate(rates):
@@ -531,6 +534,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--connect-timeout", type=float, default=90.0)
     ap.add_argument("--start-timeout", type=float, default=90.0, help="seconds for the lab to listen")
     ap.add_argument("--server-arg", action="append", default=[], help="extra argument for the lab (repeatable)")
+    ap.add_argument(
+        "--sysctl-notsent-lowat",
+        type=int,
+        default=None,
+        help="A/B only: set the namespace's net.ipv4.tcp_notsent_lowat (bytes) for every socket in it",
+    )
     ap.add_argument("--seed", type=int, default=13)
     ap.add_argument("--json", default=None, help="also write the figures to this file")
     ap.add_argument("--no-check", action="store_true", help="report the figures only; always exit 0")
