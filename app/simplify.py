@@ -53,6 +53,7 @@ __all__ = [
     "max_deviation",
     "ChartPixels",
     "default_chart_pixels",
+    "chart_windows",
     "simplified_plot_data",
 ]
 
@@ -221,22 +222,23 @@ def simplify_series(
 
 def to_pixels(
     t: np.ndarray,
-    ys: Sequence[np.ndarray],
+    ys: Sequence[np.ndarray] | np.ndarray,
     width_px: float,
     height_px: float,
     *,
     x_range: tuple[float, float] | None = None,
     y_min_span: float = 0.0,
+    y_data: tuple[float, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """A chart's samples in pixel coordinates: x over ``x_range`` (default: the samples' span) to
-    ``width_px``, y over the finite data range of all series (widened to ``y_min_span`` about its
-    middle) to ``height_px``. Returns ``(x_px (n,), y_px (k, n))``, non-finite values kept."""
+    ``width_px``, y over the finite data range of all series (``y_data``: that range, given;
+    widened to ``y_min_span`` about its middle) to ``height_px``. Returns ``(x_px (n,), y_px (k, n))``,
+    non-finite values kept."""
     t = np.asarray(t, dtype=np.float64)
     y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, len(t)))
     x0, x1 = (float(t[0]), float(t[-1])) if x_range is None else (float(x_range[0]), float(x_range[1]))
     x_span = x1 - x0 if x1 > x0 else 1.0
-    finite = y[np.isfinite(y)]
-    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    lo, hi = data_range(y) if y_data is None else y_data
     span = max(hi - lo, float(y_min_span))
     if not span > 0.0 or not math.isfinite(span):
         span = max(abs(lo), 1.0)
@@ -244,6 +246,12 @@ def to_pixels(
     mid = 0.5 * (lo + hi)
     y_px = (y - (mid - 0.5 * span)) * (float(height_px) / span)
     return x_px, y_px
+
+
+def data_range(y: np.ndarray) -> tuple[float, float]:
+    """The finite values' (min, max) of ``y`` ((0, 1) when there is none)."""
+    finite = np.asarray(y)[np.isfinite(y)]
+    return (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
 
 
 def chart_indices(
@@ -256,18 +264,57 @@ def chart_indices(
     x_range: tuple[float, float] | None = None,
     y_min_span: float = 0.0,
     max_points: int | None = None,
+    windows: Sequence[tuple[float, float]] = (),
 ) -> Simplified:
     """The samples one chart of ``width_px`` x ``height_px`` keeps so that each series stays within
     ``tol_px`` pixels of its full-resolution curve (the union any series needs; peaks and gaps kept).
 
-    ``max_points`` defaults to four per pixel column (about the old decimation's budget)."""
+    ``max_points`` defaults to four per pixel column (about the old decimation's budget).
+
+    ``windows``: other time ranges the chart can show across its full width (the plots panel's
+    "transient (first 6/λ s)" window, :func:`app.panels.plots.x_window`), on the same y range. The
+    samples then hold within ``tol_px`` in every one of them: each view's RDP runs with the samples
+    the others keep as mandatory, until a round adds none (adding vertices to an RDP result can
+    move a chord away from the samples under it, so the views are checked again, not just merged).
+    """
     n = len(t)
     if n <= 2:
         return Simplified(np.arange(n), 0.0)
-    x_px, y_px = to_pixels(t, ys, width_px, height_px, x_range=x_range, y_min_span=y_min_span)
+    t = np.asarray(t, dtype=np.float64)
+    y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, n))
+    y_data = data_range(y)
     if max_points is None:
         max_points = max(int(4 * width_px), 16)
-    return simplify_series(x_px, y_px, tol_px, mandatory=mandatory_indices(ys), max_points=max_points)
+    x_px, y_px = to_pixels(t, y, width_px, height_px, x_range=x_range, y_min_span=y_min_span, y_data=y_data)
+    first = simplify_series(x_px, y_px, tol_px, mandatory=mandatory_indices(ys), max_points=max_points)
+    views = [(x_px, y_px, 0)]
+    for lo, hi in windows:
+        i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)  # one sample either side: the edge segments
+        i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
+        if i1 - i0 >= 2 and hi > lo:
+            wx, wy = to_pixels(
+                t[i0 : i1 + 1],
+                y[:, i0 : i1 + 1],
+                width_px,
+                height_px,
+                x_range=(lo, hi),
+                y_min_span=y_min_span,
+                y_data=y_data,
+            )
+            views.append((wx, wy, i0))
+    if len(views) == 1:
+        return first
+    kept, tol = first.indices, first.tolerance
+    for _ in range(8):  # converges in one or two rounds: the sets only grow
+        size = len(kept)
+        for vx, vy, i0 in views:
+            local = kept[(kept >= i0) & (kept < i0 + vx.size)] - i0
+            s = simplify_series(vx, vy, tol, mandatory=local, max_points=max_points + len(local))
+            tol = max(tol, s.tolerance)
+            kept = np.union1d(kept, s.indices + i0)
+        if len(kept) == size:
+            break
+    return Simplified(kept, tol)
 
 
 def simplify_path(xy: np.ndarray, tol: float = PATH_TOLERANCE_M, max_points: int | None = 20_000) -> np.ndarray:
@@ -323,20 +370,54 @@ def default_chart_pixels(key: str) -> tuple[int, int]:
     return chart_pixels_for(DEFAULT_WINDOW[0], DEFAULT_WINDOW[1], key)
 
 
+def chart_windows(
+    result: SimulationResult, error: tuple[np.ndarray, ...] | None = None
+) -> tuple[tuple[float, float], ...]:
+    """The time ranges other than the whole run that the plots panel can stretch over a chart's
+    width (its x-window choices after the first, :data:`app.panels.plots.WINDOWS`), for this run;
+    ``error``: the error chart's full-resolution ``(t, |e|, ...)`` (a controller without λ needs it)."""
+    from .panels import plots
+
+    x_window = getattr(plots, "x_window", None)
+    modes = tuple(getattr(plots, "WINDOWS", ()))
+    t = np.asarray(result.t)
+    if x_window is None or len(modes) < 2 or len(t) < 2:
+        return ()
+    lam = float(getattr(result.scenario.controller, "lam", 0.0) or 0.0)
+    err = None if error is None or len(error) < 2 else error[1]
+    out = []
+    for mode in modes[1:]:
+        lo, hi = x_window(float(t[-1]), mode, lam, t, err)
+        if (lo, hi) != (float(t[0]), float(t[-1])):
+            out.append((float(lo), float(hi)))
+    return tuple(out)
+
+
 def simplified_plot_data(
     result: SimulationResult, chart_pixels: ChartPixels | None = None, plots: tuple[PlotSpec, ...] | None = None
 ) -> PlotData:
     """Every chart of the table (default :data:`app.panels.plots.PLOTS`) simplified to its pixels:
     the full-resolution series of each chart, each within :data:`CHART_TOLERANCE_PX` of its curve on
-    a plot area of ``chart_pixels(key)`` (default :func:`default_chart_pixels`)."""
+    a plot area of ``chart_pixels(key)`` (default :func:`default_chart_pixels`), over the whole run
+    and over each other x-window the panel offers (:func:`chart_windows`)."""
     from .panels.plots import PLOTS, PlotData, plot_series
 
     pixels = chart_pixels or default_chart_pixels
+    specs = PLOTS if plots is None else plots
+    full = {spec.key: plot_series(result, spec, decimate=False) for spec in specs}
+    windows = chart_windows(result, full.get("error"))
     series: dict[str, tuple[np.ndarray, ...]] = {}
-    for spec in PLOTS if plots is None else plots:
-        arrays = plot_series(result, spec, decimate=False)
+    for spec in specs:
+        arrays = full[spec.key]
         width, height = pixels(spec.key)
-        kept = chart_indices(arrays[0], arrays[1:], width, height, y_min_span=float(getattr(spec, "min_span", 0.0)))
+        kept = chart_indices(
+            arrays[0],
+            arrays[1:],
+            width,
+            height,
+            y_min_span=float(getattr(spec, "min_span", 0.0)),
+            windows=windows,
+        )
         series[spec.key] = tuple(np.ascontiguousarray(a[kept.indices]) for a in arrays)
     t = np.asarray(result.t)
     duration = float(t[-1]) if len(t) else 0.0

@@ -16,6 +16,8 @@ from app.simplify import (
     CHART_TOLERANCE_PX,
     PATH_TOLERANCE_M,
     chart_indices,
+    chart_windows,
+    data_range,
     default_chart_pixels,
     mandatory_indices,
     max_deviation,
@@ -130,6 +132,15 @@ def run(request: pytest.FixtureRequest):
     return simulate(SCENARIOS[request.param])
 
 
+def _plots_by_key() -> dict:
+    from app.panels.plots import PLOTS
+
+    return {spec.key: spec for spec in PLOTS}
+
+
+PLOTS_BY_KEY = _plots_by_key()
+
+
 def _kept_in(full_t: np.ndarray, sent_t: np.ndarray) -> np.ndarray:
     idx = np.searchsorted(full_t, sent_t)
     assert np.array_equal(full_t[idx], sent_t), "every sent sample is one of the run's samples"
@@ -140,6 +151,9 @@ def test_every_chart_is_within_half_a_pixel_of_the_full_resolution_one(run) -> N
     from app.panels.plots import PLOTS, plot_series
 
     data = simplified_plot_data(run)
+    windows = chart_windows(run, plot_series(run, PLOTS_BY_KEY["error"], decimate=False))
+    if run.scenario == SCENARIOS["default circle"]:  # the transient window (first 6/λ s) is checked too
+        assert windows == ((0.0, 3.0),)
     total = 0
     for spec in PLOTS:
         full = plot_series(run, spec, decimate=False)
@@ -147,11 +161,33 @@ def test_every_chart_is_within_half_a_pixel_of_the_full_resolution_one(run) -> N
         assert len(sent) == len(full)
         kept = _kept_in(full[0], sent[0])
         w, h = default_chart_pixels(spec.key)
-        x_px, y_px = to_pixels(full[0], full[1:], w, h)
-        for i, (row, y_full, y_sent) in enumerate(zip(y_px, full[1:], sent[1:])):
+        t = full[0]
+        y_data = data_range(np.vstack(full[1:]))
+        views = [(0, len(t) - 1, None)]
+        for lo, hi in windows:  # the chart stretched over the transient window
+            views.append(
+                (
+                    max(int(np.searchsorted(t, lo)) - 1, 0),
+                    min(int(np.searchsorted(t, hi, "right")), len(t) - 1),
+                    (lo, hi),
+                )
+            )
+        for i0, i1, x_range in views:
+            x_px, y_px = to_pixels(
+                t[i0 : i1 + 1],
+                [y[i0 : i1 + 1] for y in full[1:]],
+                w,
+                h,
+                x_range=x_range,
+                y_min_span=spec.min_span,
+                y_data=y_data,
+            )
+            local = kept[(kept >= i0) & (kept <= i1)] - i0
+            for i, row in enumerate(y_px):
+                dev = max_deviation(x_px, row, local)
+                assert dev <= PX, f"{spec.key} series {i}, window {x_range}: {dev:.3f} px"
+        for i, (y_full, y_sent) in enumerate(zip(full[1:], sent[1:])):
             np.testing.assert_array_equal(y_sent, y_full[kept], err_msg=f"{spec.key} series {i}")
-            dev = max_deviation(x_px, row, kept)
-            assert dev <= PX, f"{spec.key} series {i}: {dev:.3f} px"
             finite = np.isfinite(y_full)
             if finite.any():  # the peaks the numbers quote are on the chart
                 assert np.nanmax(y_sent) == np.nanmax(y_full) and np.nanmin(y_sent) == np.nanmin(y_full)
@@ -203,3 +239,38 @@ def test_simplify_path_drops_non_finite_samples() -> None:
     xy[3000:3010] = np.nan
     out = simplify_path(xy)
     assert np.isfinite(out).all() and 20 < len(out) < 600
+
+
+def test_the_transient_window_needs_its_own_view() -> None:
+    """Stretched over the first 6/λ s, the error chart simplified for the whole run alone is more
+    than half a pixel off; with the window as a view of its own it is within."""
+    run = simulate(SCENARIOS["default circle"])
+    spec = PLOTS_BY_KEY["error"]
+    full = plot_series_full(run, spec)
+    t = full[0]
+    w, h = default_chart_pixels(spec.key)
+    (window,) = chart_windows(run, full)
+    i1 = int(np.searchsorted(t, window[1], "right"))
+    x_px, y_px = to_pixels(
+        t[: i1 + 1],
+        [y[: i1 + 1] for y in full[1:]],
+        w,
+        h,
+        x_range=window,
+        y_min_span=spec.min_span,
+        y_data=data_range(np.vstack(full[1:])),
+    )
+
+    def deviation(windows: tuple) -> float:
+        kept = chart_indices(t, full[1:], w, h, y_min_span=spec.min_span, windows=windows).indices
+        local = np.union1d(kept[kept <= i1], [i1])
+        return max(max_deviation(x_px, row, local) for row in y_px)
+
+    assert deviation(()) > 1.0
+    assert deviation((window,)) <= PX
+
+
+def plot_series_full(run, spec):
+    from app.panels.plots import plot_series
+
+    return plot_series(run, spec, decimate=False)
