@@ -39,12 +39,14 @@ __all__ = [
 #: Elevation of the oblique view above the ground plane [rad] (looking down at 50°).
 ELEVATION = math.radians(50.0)
 #: Most camera moves per second in Follow robot mode.
-FOLLOW_HZ = 15.0
+FOLLOW_HZ = 30.0
 #: Distance of the camera from the robot in Follow robot mode [m]: the 0.9 m tricycle then spans
 #: about a fifth of a 1080 px high view.
 FOLLOW_DISTANCE = 3.2
 #: The tricycle's reach around c [m] (its rear axle is l_r + 0.1 behind c, its nose ahead).
 VEHICLE_PAD = 0.5
+#: After a move of ours, camera messages are not taken as the user's for this long [s].
+SETTLE_S = 1.5
 #: Headroom above the ground that must stay in view [m] (the tricycle's height).
 HEADROOM = 0.35
 
@@ -246,6 +248,7 @@ class CameraDirector:
         self._set_pose: CameraPose | None = None  # what we set last (to tell whether the user moved it)
         self._set_size: tuple[int, int] | None = None
         self._last_follow = 0.0
+        self._set_at = -math.inf  # when we last moved the camera (time.monotonic)
         self.moves = 0  # camera moves sent
 
     # -- reading the client's camera ---------------------------------------------------
@@ -266,14 +269,17 @@ class CameraDirector:
         cam.position = np.asarray(pose.position)
         cam.look_at = np.asarray(pose.look_at)  # after the position: viser keeps the offset otherwise
         self._set_pose = pose
+        self._set_at = time.monotonic()
         if size is not None:
             self._set_size = size
         self.moves += 1
 
     def _user_moved(self) -> bool:
-        """Whether the camera is no longer where we put it (the user orbited or zoomed)."""
+        """Whether the camera is no longer where we put it (the user orbited or zoomed). Within
+        :data:`SETTLE_S` of our own move it is not: a camera message the client sent before our
+        move reached it still carries its old position."""
         pose = self._set_pose
-        if pose is None:
+        if pose is None or time.monotonic() - self._set_at < SETTLE_S:
             return False
         try:
             pos, look = np.asarray(self.camera.position), np.asarray(self.camera.look_at)

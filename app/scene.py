@@ -196,7 +196,7 @@ class SceneView:
         self.start_label = self._add(
             "/aids/start_label",
             scene.add_label(
-                self._n("/aids/start_label"), "", anchor="bottom-center", font_screen_scale=1.3, visible=False
+                self._n("/aids/start_label"), "", anchor="center-center", font_screen_scale=1.3, visible=False
             ),
         )
         # Playback: the error segment c(t) -> r_d(t) labelled with |e|, and the trail of c up to t.
@@ -467,8 +467,9 @@ class SceneView:
         if shown:
             z = 0.03
             self.start_error.points = np.array([[[*c0, z], [*r0, z]]], dtype=np.float32)
-            mid = (c0 + r0) / 2
-            self.start_label.position = np.array([mid[0], mid[1], 0.08])
+            # Beyond r_d(0), away from the tricycle at c(0), so the label never covers it.
+            beyond = r0 + 0.3 * (r0 - c0) / e0
+            self.start_label.position = np.array([beyond[0], beyond[1], 0.05])
             self.start_label.text = f"e0 = {e0:.3g} m"
         for node in (self.start_error, self.start_label):
             if node.visible != shown:

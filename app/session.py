@@ -520,7 +520,7 @@ class Session:
         tr = run.view.track
         i = tr.index(t)
         self.scene.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t, slow=slow_ui)
-        self.camera.robot_at(float(tr.q[i, 0]), float(tr.q[i, 1]))
+        self.camera.robot_at(float(tr.q[i, 0]), float(tr.q[i, 1]), force=slow_ui or not self.player.playing)
         if slow_ui:
             for panel in self.panels.values():
                 if type(panel) not in self.mirrored:

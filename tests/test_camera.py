@@ -96,7 +96,8 @@ def test_director_frames_runs_follows_the_robot_and_yields_to_the_user() -> None
     # The canvas changes size (docked panels land): framed again for the new aspect...
     cam.image_width = 600
     assert d.viewport_changed() and d.moves == 3
-    # ...but not once the user moved the camera.
+    # ...but not once the user moved the camera (after the client's messages settled).
+    d._set_at -= 10.0
     cam.position = cam.position + np.array([3.0, 0.0, 0.0])
     cam.image_width = 800
     assert not d.viewport_changed() and d.moves == 3
