@@ -651,7 +651,7 @@ class PlotsPanel(Panel):
                     padding=CHART_PADDING,
                 )
                 button = gui.add_button(f"Enlarge {spec.short or spec.title}", icon=viser.Icon.MAXIMIZE)
-                button.on_click(ctx.guard(functools.partial(self._toggle_enlarge, key)))
+                button.on_click(ctx.guard(functools.partial(self._enlarge_clicked, key)))
                 self.enlarge_buttons[key] = button
                 if n == 1:  # under the two charts that carry the paper's message
                     self._add_options(gui)
@@ -720,6 +720,9 @@ class PlotsPanel(Panel):
         self._apply_sizes()
 
     # -- enlarge ----------------------------------------------------------------------------
+    def _enlarge_clicked(self, key: str, _event: object) -> None:
+        self._toggle_enlarge(key)
+
     def _toggle_enlarge(self, key: str) -> None:
         self.enlarged = None if self.enlarged == key else key
         self._apply_sizes()
@@ -733,8 +736,8 @@ class PlotsPanel(Panel):
             spec = self.specs[key]
             visible = big is None or key == big
             handle.visible = visible
-            if big == key:
-                height = int(max(g.first_height, g.window[1] - 300 if not g.phone else g.first_height * 1.3))
+            if big == key:  # the whole column's height (viser's docks do not widen a column reliably)
+                height = int(max(g.first_height * 1.3, g.window[1] - 330 if not g.phone else g.first_height * 1.3))
             else:
                 height = g.chart_height(key)
             self._put_prop(handle, key, "height", int(height))
@@ -743,9 +746,6 @@ class PlotsPanel(Panel):
             button.visible = visible
             if button.label != label:
                 button.label = label
-        if not g.phone and g.plots_width is not None and g.controls_width is not None:
-            wide = g.window[0] - g.controls_width - max(320, g.window[0] // 5)
-            self.window.set_width(max(g.plots_width, wide) if big is not None else g.plots_width)
 
     # -- drawing ------------------------------------------------------------------------------
     def _put_prop(self, handle: viser.GuiUplotHandle, key: str, prop: str, value: object) -> bool:

@@ -1,0 +1,278 @@
+"""The lecture screen in a real headless Chromium, measured from the page (DOM boxes, the uPlot
+instances' own scales and fonts), not from the server's numbers.
+
+Screenshots of every state go to tests/artifacts/ (ignored by git) for a reviewer.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from tests.helpers import wait_for
+
+pytestmark = pytest.mark.browser
+
+ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
+
+#: Every chart as the page has it: title, box, scales, axis font, legend font, data extremes.
+CHARTS_JS = """() => Object.values((window.__viserTestpoints || {}).uplots || {}).map(w => {
+  const u = w.chart, r = u.root.getBoundingClientRect();
+  const title = u.root.querySelector('.u-title'), legend = u.root.querySelector('.u-legend');
+  let lo = Infinity, hi = -Infinity;
+  for (let i = 1; i < u.data.length; i++) for (const v of u.data[i]) {
+    if (Number.isFinite(v)) { lo = Math.min(lo, v); hi = Math.max(hi, v); } }
+  return {title: title ? title.textContent : '', x: r.x, y: r.y, w: r.width, h: r.height,
+          xMin: u.scales.x.min, xMax: u.scales.x.max,
+          yMin: u.scales.y ? u.scales.y.min : null, yMax: u.scales.y ? u.scales.y.max : null,
+          axisPx: u.axes.map(a => (Array.isArray(a.font) ? a.font[1] : parseFloat(a.font))),
+          legendPx: legend ? parseFloat(getComputedStyle(legend).fontSize) : null,
+          titlePx: title ? parseFloat(getComputedStyle(title).fontSize) : null,
+          dataLo: lo, dataHi: hi, n: u.data[0].length, visible: r.width > 0 && r.height > 0};
+})"""
+
+#: The 3D view: the largest canvas that is not a chart's.
+CANVAS_JS = """() => { let best = null;
+  for (const c of document.querySelectorAll('canvas')) { if (c.closest('.uplot')) continue;
+    const r = c.getBoundingClientRect();
+    if (!best || r.width * r.height > best.w * best.h) best = {x: r.x, y: r.y, w: r.width, h: r.height}; }
+  return best; }"""
+
+ERROR_TITLE = "Tracking error [m]"
+TORQUE_TITLE = "Torques [N m]"
+
+
+class Screen:
+    """One page of a given window size and its server-side session."""
+
+    def __init__(self, lab, browser, size: tuple[int, int]) -> None:
+        self.lab = lab
+        self.size = size
+        before = set(lab.sessions)
+        self.page = browser.new_page()
+        self.page.set_viewport_size({"width": size[0], "height": size[1]})
+        self.page.goto(lab.url)
+        self.session = wait_for(
+            lambda: next((lab.sessions[k] for k in lab.sessions if k not in before), None), 30, "a new session"
+        )
+        wait_for(lambda: self.session.current is not None, 30, "the first run")
+        self.page.get_by_text("Connected", exact=True).first.wait_for(timeout=60_000)
+        wait_for(lambda: len(self.charts()) >= 6, 60, "the charts and the playhead strip in the page")
+
+    def charts(self) -> list[dict[str, Any]]:
+        return list(self.page.evaluate(CHARTS_JS))
+
+    def chart(self, title: str) -> dict[str, Any]:
+        found = [c for c in self.charts() if c["title"] == title]
+        assert found, f"no chart titled {title!r} in the page"
+        return found[0]
+
+    def canvas(self) -> dict[str, float]:
+        return dict(self.page.evaluate(CANVAS_JS))
+
+    def shot(self, name: str) -> Path:
+        ARTIFACTS.mkdir(exist_ok=True)
+        path = ARTIFACTS / f"layout-{name}.png"
+        self.page.screenshot(path=str(path))
+        return path
+
+    def close(self) -> None:
+        self.page.close()
+
+
+def poll(measure, ok, timeout: float = 60.0, interval: float = 0.5):
+    """The last of ``measure()`` once ``ok`` holds (or at the deadline: the caller's asserts say why)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        got = measure()
+        if ok(got) or time.monotonic() > deadline:
+            return got
+        time.sleep(interval)
+
+
+def inside(box: dict[str, Any], size: tuple[int, int]) -> bool:
+    return (
+        box["x"] >= 0
+        and box["y"] >= 0
+        and box["x"] + box["w"] <= size[0] + 0.5
+        and box["y"] + box["h"] <= size[1] + 0.5
+    )
+
+
+@pytest.fixture()
+def screen(make_lab, browser, request):
+    """A page of ``request.param = (width, height, lecture)`` on its own lab."""
+    width, height, lecture = request.param
+    s = Screen(make_lab(lecture=lecture), browser, (width, height))
+    yield s
+    s.close()
+
+
+# -- layout ---------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("screen", "min_width"),
+    [((1920, 1080, False), 600), ((1366, 768, False), 400), ((1920, 1080, True), 600), ((1366, 768, True), 400)],
+    indirect=["screen"],
+    ids=["1920x1080", "1366x768", "1920x1080-lecture", "1366x768-lecture"],
+)
+def test_error_and_torque_charts_are_big_and_fully_visible(screen, min_width):
+    size = screen.size
+
+    def measure():
+        return screen.chart(ERROR_TITLE), screen.chart(TORQUE_TITLE), screen.canvas()
+
+    def ok(got):
+        err, tau, canvas = got
+        return all(c["w"] >= min_width and inside(c, size) for c in (err, tau)) and canvas["w"] >= size[0] / 3
+
+    err, tau, canvas = poll(measure, ok)
+    screen.shot(f"{size[0]}x{size[1]}{'-lecture' if screen.lab.lecture else ''}")
+    for c in (err, tau):
+        assert c["w"] >= min_width, f"{c['title']}: {c['w']:.0f} px wide, want ≥ {min_width}"
+        assert inside(c, size), f"{c['title']} not fully in the {size} window: {c}"
+    assert err["y"] < tau["y"], "the error chart comes first"
+    assert canvas["w"] >= size[0] / 3, f"3D view {canvas['w']:.0f} px of {size[0]}"
+    # the playhead strip: one small strip on the charts' time axis
+    strip = [c for c in screen.charts() if c["title"] == ""]
+    assert len(strip) == 1 and strip[0]["h"] <= 90
+    assert abs(strip[0]["w"] - err["w"]) <= 2 and abs(strip[0]["x"] - err["x"]) <= 2
+
+
+@pytest.mark.parametrize("screen", [(1920, 1080, True)], indirect=True, ids=["1920x1080-lecture"])
+def test_lecture_layout_has_big_chart_text_and_keeps_the_run_field(screen):
+    page = screen.page
+
+    def big(charts):
+        mine = [c for c in charts if c["title"]]
+        return len(mine) >= 5 and all(
+            min(c["axisPx"]) >= 18 and c["legendPx"] >= 18 and c["titlePx"] >= 18 for c in mine
+        )
+
+    charts = poll(screen.charts, big)
+    screen.shot("lecture-text")
+    for c in charts:
+        if c["title"]:
+            assert min(c["axisPx"]) >= 18, f"{c['title']}: axis font {c['axisPx']}"
+            assert c["legendPx"] >= 18, f"{c['title']}: legend {c['legendPx']} px"
+            assert c["titlePx"] >= 18, f"{c['title']}: title {c['titlePx']} px"
+    assert page.get_by_label("Lecture layout").is_checked()
+    run = page.locator("xpath=//label[normalize-space(.)='Run']")
+    assert run.count() == 1, "the Run field stays in the page for tools"
+    # out of the way: below every folder of the controls
+    assert (
+        run.bounding_box() is None
+        or run.bounding_box()["y"] > page.get_by_text("Path", exact=True).first.bounding_box()["y"]
+    )
+
+    # switching it off in the page gives the normal text back
+    page.get_by_label("Lecture layout").uncheck()
+    small = poll(screen.charts, lambda cs: all(max(c["axisPx"]) < 18 for c in cs if c["title"]), 30)
+    assert all(max(c["axisPx"]) < 18 for c in small if c["title"])
+
+
+# -- honest scales ------------------------------------------------------------------------------
+@pytest.mark.parametrize("screen", [(1920, 1080, False)], indirect=True, ids=["1920x1080"])
+@pytest.mark.parametrize(
+    ("preset", "torque_level"),
+    [("paper-example-2", 0.0), ("paper-example-1", 2.95)],
+)
+def test_paper_examples_draw_flat_curves(screen, preset, torque_level):
+    session = screen.session
+    n = session.current.n
+    session.load_preset(preset)
+    wait_for(lambda: session.current.n > n and session.current.scenario.duration > 0, 30, f"the run of {preset}")
+    duration = float(session.current.result.t[-1])
+    plots = session.current.plots
+    want_err = float(np.nanmax(plots.error[1]))
+    want_tau = float(np.nanmax(np.concatenate([plots.torques[1], plots.torques[2]])))
+
+    def measure():
+        return screen.chart(ERROR_TITLE), screen.chart(TORQUE_TITLE)
+
+    def ok(got):  # the page shows this preset's run
+        err, tau = got
+        return (
+            all(c["xMax"] == pytest.approx(duration) for c in got)
+            and err["dataHi"] == pytest.approx(want_err, rel=1e-9, abs=1e-15)
+            and tau["dataHi"] == pytest.approx(want_tau, rel=1e-9, abs=1e-15)
+        )
+
+    err, tau = poll(measure, ok)
+    screen.shot(preset)
+    assert ok((err, tau)), f"the page never showed the run of {preset}: {err}, {tau}"
+    # the error: round-off (< 1e-9 m) on an axis of at least 1 mm from 0: flat at zero
+    assert err["yMin"] == 0.0 and err["yMax"] - err["yMin"] >= 1e-3 - 1e-12
+    assert err["yMin"] <= err["dataLo"] and err["dataHi"] <= err["yMax"]
+    assert err["dataHi"] < 1e-3 * (err["yMax"] - err["yMin"])
+    # the torques: flat at 0 (example 2), τ_f flat at 2.95 N m (example 1), on at least 0.1 N m
+    assert tau["yMax"] - tau["yMin"] >= 0.1 - 1e-12
+    assert tau["yMin"] <= tau["dataLo"] and tau["dataHi"] <= tau["yMax"]
+    assert tau["dataHi"] == pytest.approx(torque_level, abs=0.01)
+
+
+@pytest.mark.parametrize("screen", [(1920, 1080, False)], indirect=True, ids=["1920x1080"])
+def test_lock_y_axes_keeps_the_range_across_a_lambda_change(screen):
+    session = screen.session
+
+    def rerun(lam: float) -> dict[str, Any]:
+        n = session.current.n
+        session.form.set(("controller", "lam"), lam)
+        wait_for(lambda: session.current.n > n and session.current.scenario.controller.lam == lam, 30, f"λ = {lam}")
+        want = float(np.nanmax(np.abs(session.current.plots.torques[1])))
+        return poll(lambda: screen.chart(TORQUE_TITLE), lambda c: abs(max(abs(c["dataLo"]), c["dataHi"]) - want) < 1e-6)
+
+    before = rerun(4.0)
+    unlocked = rerun(1.0)
+    assert (unlocked["yMin"], unlocked["yMax"]) != (before["yMin"], before["yMax"]), "λ = 1 and 4 differ unlocked"
+    screen.page.get_by_label("lock y-axes").check()
+    from app.panels.plots import PlotsPanel
+
+    wait_for(lambda: session.panel(PlotsPanel).lock.value, 15, "the lock checkbox on the server")
+    locked = rerun(4.0)
+    again = rerun(0.5)
+    screen.shot("locked")
+    assert (again["yMin"], again["yMax"]) == (locked["yMin"], locked["yMax"]), "the y range moved while locked"
+    assert again["yMin"] <= again["dataLo"] and again["dataHi"] <= again["yMax"]
+
+
+# -- enlarge ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("screen", [(1366, 768, False)], indirect=True, ids=["1366x768"])
+def test_every_chart_has_a_visible_enlarge_button_that_enlarges_it(screen):
+    from app.panels.plots import PLOTS
+
+    page = screen.page
+    for spec in PLOTS:
+        button = page.get_by_role("button", name=f"Enlarge {spec.short}")
+        assert button.count() == 1 and button.is_visible(), spec.short
+    before = screen.chart(TORQUE_TITLE)
+    page.get_by_role("button", name="Enlarge torques").click()
+    big = poll(
+        lambda: screen.chart(TORQUE_TITLE),
+        lambda c: c["h"] > before["h"] * 1.5,
+    )
+    screen.shot("enlarged")
+    assert big["h"] > before["h"] * 1.5 and big["w"] >= before["w"] - 2, (before, big)
+    assert inside(big, screen.size), big
+    assert screen.canvas()["w"] > 0
+    assert not [c for c in screen.charts() if c["title"] == ERROR_TITLE and c["visible"]], "others hidden"
+    page.get_by_role("button", name="Show all charts").click()
+    back = poll(lambda: screen.chart(TORQUE_TITLE), lambda c: abs(c["h"] - before["h"]) < 2)
+    assert abs(back["h"] - before["h"]) < 2
+    assert [c for c in screen.charts() if c["title"] == ERROR_TITLE and c["visible"]]
+
+
+# -- phone -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("screen", [(390, 844, False)], indirect=True, ids=["390x844"])
+def test_phone_puts_the_3d_view_on_top(screen):
+    page = screen.page
+    canvas = poll(screen.canvas, lambda c: c and c["w"] >= 380)
+    screen.shot("phone")
+    assert canvas["y"] <= 1 and canvas["w"] >= 380, canvas
+    # the controls and the plots below it, in viser's bottom sheet: the sheet leaves the top third free
+    connected = page.get_by_text("Connected", exact=True).first.bounding_box()
+    assert connected is not None and connected["y"] > 844 / 3
+    assert page.get_by_text("Plots", exact=True).count() >= 1
