@@ -151,3 +151,66 @@ def test_window_from_canvas_adds_the_docked_columns():
     assert window_from_canvas(1920, 1080) == (1920, 1080)
     assert window_from_canvas(768, 1080, (768, 384)) == (1920, 1080)
     assert window_from_canvas(2880, 1800) == (1440, 900)  # a HiDPI laptop
+
+
+# -- the panel: pins and "send only what changed" (a real viser server, no browser) -------------
+@pytest.fixture()
+def plots_session(viser_server):
+    from app.session import Session
+    from tests.app_fakes import FakeClient
+    from wmr_core import Scenario
+
+    session = Session(FakeClient(viser_server), Scenario(duration=4.0))
+    assert session.wait_idle(20)
+    yield session
+    session.close()
+
+
+def test_pinned_runs_are_drawn_in_their_colour_with_their_label(plots_session):
+    from app.overlay import PinnedRun
+    from app.panels.plots import PlotsPanel
+    from app.view import prepare_view
+    from wmr_core import Scenario, simulate
+
+    panel = plots_session.panel(PlotsPanel)
+    other = prepare_view(simulate(Scenario(duration=5.0, controller={"kind": "tracking", "lam": 0.5})))
+    pin = PinnedRun("λ = 0.5", 1, RUN_HUES_HEX[1], other)
+    panel.show_pins((pin,))
+    for key, n_pin in (("error", 1), ("torques", 2)):
+        handle = panel.handles[key]
+        labels = [s["label"] for s in handle.series]
+        strokes = [s.get("stroke") for s in handle.series]
+        mine = [i for i, label in enumerate(labels) if label.endswith("λ = 0.5")]
+        assert len(mine) == n_pin, labels
+        assert strokes[mine[0]] == RUN_HUES_HEX[1]  # the pin's first quantity in its hue itself
+        data = handle.data
+        assert len(data) == len(handle.series)
+        # x: the union of both runs' samples, up to the longer run's end
+        assert data[0][-1] == pytest.approx(5.0)
+        assert np.isnan(data[1][-1])  # the 4 s run on screen ends before the pin's 5 s
+    err = panel.handles["error"].data
+    i = [s["label"] for s in panel.handles["error"].series].index("|e| λ = 0.5")
+    np.testing.assert_allclose(np.nanmax(err[i]), np.nanmax(other.plots.error[1]))
+    panel.show_pins(())
+    assert not any(s["label"].endswith("λ = 0.5") for s in panel.handles["error"].series)
+
+
+def test_a_chart_that_did_not_change_is_not_resent(plots_session):
+    from app.panels.plots import PlotsPanel
+
+    panel = plots_session.panel(PlotsPanel)
+    sent: list[tuple[str, str]] = []
+    original = panel._put_prop
+
+    def counting(handle, key, prop, value):
+        changed = original(handle, key, prop, value)
+        if changed:
+            sent.append((key, prop))
+        return changed
+
+    panel._put_prop = counting  # type: ignore[method-assign]
+    panel.show(plots_session.current.view)  # the same run again
+    assert sent == []
+    panel.time_window.value = WINDOWS[1]  # only the x range changes: scales, never data
+    panel._render()  # what the dropdown's callback does (a server-side assignment fires none)
+    assert sent and all(prop == "scales" for _, prop in sent)
