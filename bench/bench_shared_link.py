@@ -52,6 +52,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import psutil
+
 from bench.common import REPO, ProcMonitor, distinct_values, fmt_block, server_under_test, values_match
 from bench.load import _lookup
 from bench.netns import NetNamespace, lo_counters_here, netns_exec_prefix, qdisc_drops_here, set_rate_here, unavailable
@@ -272,11 +274,16 @@ async def class_on_link(url: str, a: Any, seed: int, stats_fn: Any) -> dict[str,
     connect_s = time.perf_counter() - t_c0
     live = [s for s in students if s.client is not None and not s.client.closed]
     closed_before = await _sessions_closed_when(stats_fn, len(live))
+    runs_before = (stats_fn() or {}).get("runs")
+    me = psutil.Process()
+    cpu0 = sum(me.cpu_times()[:2])
     b0, p0 = lo_counters_here()
     t_start = time.perf_counter() + 0.3
     await asyncio.gather(*(s.drive(t_start, a.seconds, a.interval, a.answer_timeout, a) for s in live))
     t_end = time.perf_counter()
     b1, p1 = lo_counters_here()
+    gen_cpu = (sum(me.cpu_times()[:2]) - cpu0) / max(1e-9, t_end - t_start + 0.3) * 100.0
+    runs_after = (stats_fn() or {}).get("runs")
     still_open = sum(1 for s in live if s.client is not None and not s.client.closed)
     return {
         "students": students,
@@ -288,6 +295,10 @@ async def class_on_link(url: str, a: Any, seed: int, stats_fn: Any) -> dict[str,
         "lo_bytes": b1 - b0,
         "lo_packets": p1 - p0,
         "closed_before": closed_before,
+        "runs_computed": (runs_after - runs_before)
+        if isinstance(runs_after, int) and isinstance(runs_before, int)
+        else None,
+        "generator_cpu": gen_cpu,
     }
 
 
@@ -320,6 +331,14 @@ def summarize(r: dict[str, Any], a: Any) -> dict[str, Any]:
         "ws_kib_per_run": ws_bytes / max(1, markers) / 1024,
         "errors": [(s.idx, s.errors[:1]) for s in ss if s.errors][:3],
     }
+
+
+def _ms_per_run(s: dict[str, Any]) -> float:
+    """The server's CPU time per run it computed during the load."""
+    runs = s.get("runs_computed")
+    if not isinstance(runs, int) or runs <= 0:
+        return math.nan
+    return float(s["cpu_mean"]) / 100.0 * float(s["seconds"]) / runs * 1e3
 
 
 def rate_name(rate: float | None) -> str:
@@ -385,11 +404,14 @@ def measure_rate(rate: float | None, a: Any, seed: int, quiet: bool) -> dict[str
     s = summarize(r, a)
     s.update(
         rate=rate_name(rate),
+        seconds=r["t_end"] - r["t_start"],
         answer_timeout=a.answer_timeout,
         server_sessions=stats.get("sessions"),
         server_sessions_closed=stats.get("sessions_closed"),
         server_alive=alive,
         cpu_mean=proc.get("cpu_mean", math.nan),
+        runs_computed=r["runs_computed"],
+        generator_cpu=r["generator_cpu"],
         rss_before_mb=rss0,
         rss_max_mb=proc.get("rss_max_mb", math.nan),
         qdisc_drops=qdisc_drops_here() - d0,
@@ -454,7 +476,8 @@ def report(results: list[dict[str, Any]], a: Any) -> list[tuple[str, Any]]:
             ),
             (
                 "  server",
-                f"CPU {s['cpu_mean']:.0f}% (200% = both cores), RSS {s['rss_before_mb']:.0f} -> max "
+                f"CPU {s['cpu_mean']:.0f}% (200% = both cores) for {s['runs_computed']} runs computed "
+                f"({_ms_per_run(s):.0f} ms of CPU each; the clients' process {s['generator_cpu']:.0f}%), RSS {s['rss_before_mb']:.0f} -> max "
                 f"{s['rss_max_mb']:.0f} MiB; isolation {s['cross']} foreign / {s['unknown']} unknown markers; "
                 f"load average {s['load1']:.1f}",
             ),
