@@ -52,11 +52,13 @@ class Tab:
     def expand(self, folder: str) -> None:
         self.page.get_by_text(folder, exact=True).first.click()
 
-    def uplot_series(self, index: int = 0) -> list[list[float]]:
+    def uplot_series(self, title: str = "Torques [N m]") -> list[list[float]]:
+        """The data of the chart titled ``title`` (the playhead strip, which has none, is registered first)."""
         return self.page.evaluate(
-            """(i) => { const u = Object.values(window.__viserTestpoints.uplots)[i].chart;
-                        return u.data.map(a => Array.from(a).slice(0, 400)); }""",
-            index,
+            """(t) => { const w = Object.values(window.__viserTestpoints.uplots).find(
+                          w => (w.chart.root.querySelector('.u-title') || {}).textContent === t);
+                        return w.chart.data.map(a => Array.from(a).slice(0, 400)); }""",
+            title,
         )
 
     def send_ws(self, message: dict) -> None:
@@ -163,7 +165,7 @@ def test_every_chart_spans_the_whole_run(tab):
     session.wait_idle(20)
     session.form.changed()
     session.wait_idle(20)
-    tab.expand("Plots")
+    # (the charts are in a column of their own, always open: app/layout.py)
     duration = float(session.current.result.t[-1])
 
     def spans():
@@ -178,7 +180,7 @@ def test_every_chart_spans_the_whole_run(tab):
 def test_lambda_slider_from_browser_resimulates(tab):
     session = tab.session
     before_n = session.current.n
-    before_data = tab.uplot_series(0)
+    before_data = tab.uplot_series()
     slider = tab.row("λ [1/s]").locator("div[role=slider]")
     assert slider.get_attribute("aria-valuenow") == "2"
     slider.focus()
@@ -186,7 +188,7 @@ def test_lambda_slider_from_browser_resimulates(tab):
     wait_for(lambda: session.current.scenario.controller.lam == pytest.approx(2.1), 15, "a run with λ = 2.1")
     assert session.current.n > before_n
     wait_for(lambda: tab.run_marker() == run_marker(session.current.n, 2.1), 15, "the Run marker of the new run")
-    wait_for(lambda: tab.uplot_series(0) != before_data, 15, "new torque data in the plot")
+    wait_for(lambda: tab.uplot_series() != before_data, 15, "new torque data in the plot")
     assert slider.get_attribute("aria-valuenow") == "2.1"
 
 
