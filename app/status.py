@@ -42,6 +42,7 @@ __all__ = [
     "status_sentence",
     "run_report",
     "settling_row",
+    "status_markdown",
 ]
 
 #: |e| below this counts as "on the path" in the status line [m] (a lecture hall cannot see less).
@@ -79,6 +80,7 @@ class RunReport:
     ideal_settling: float | None  # 5.83/λ [s] (None: the controller designs no λ)
     e0: float = 1.0  # |e(0)| [m]: with none, there is nothing to settle
     numbers: str = ""  # the Numbers markdown (app.panels.numbers.numbers_report fills it in)
+    ok: bool = True  # ran to its end, forwards, on ground that carries it (else the line is a warning)
 
 
 def format_length(v: float) -> str:
@@ -194,7 +196,17 @@ def run_report(result: SimulationResult) -> RunReport:
         settling=float(settling_time(result)),
         ideal_settling=float(ideal_settling_time(lam)) if lam is not None and lam > 0 else None,
         e0=facts.e0,
+        ok=facts.status == "completed" and facts.feasible,
     )
+
+
+def status_markdown(report: RunReport, *, large: bool = False) -> str:
+    """The status line as the page shows it: "Status:" and the sentence, a warning sign when the run
+    stopped, reversed or asked more of the ground than it has; ``large`` for the lecture layout."""
+    sign = "" if report.ok else "⚠ "
+    text = html.escape(sign + report.headline, quote=False)
+    size = "1.35em" if large else "1em"
+    return f'<p style="font-size:{size};margin:0"><b>Status:</b> {text}</p>'
 
 
 def settling_row(report: RunReport) -> tuple[str, str]:

@@ -156,3 +156,32 @@ def test_an_invalid_radius_snaps_back_with_the_notification(lab, new_page) -> No
     assert session.current is good and session.form.scenario() == good.scenario
     assert float(row.get_attribute("aria-valuemin") or 0) > good.scenario.vehicle.l_r
     shot(tab, "invalid-radius")
+
+
+def test_lecture_layout_keeps_the_controls_a_demo_needs(lab, new_page) -> None:  # type: ignore[no-untyped-def]
+    tab = Tab(lab, new_page)
+    page = tab.page
+    tab.row("k_s [1/s]").wait_for(timeout=20_000)
+
+    def shown(text: str) -> int:
+        found = page.get_by_text(text, exact=True)
+        return sum(found.nth(i).is_visible() for i in range(found.count()))
+
+    assert shown("Initial error") == 1  # the folder (the teaching notes' mention is folded away)
+    tab.row("Lecture layout").locator("input").check()
+
+    def label_count(label: str) -> int:
+        return int(page.locator(f"xpath=//label[normalize-space(.)='{label}']").count())
+
+    wait_for(lambda: label_count("k_s [1/s]") == 0, 20, "k_s hidden in the lecture layout")
+    wait_for(lambda: shown("Initial error") == 0, 20, "the Initial error folder hidden")
+    for label in ("λ [1/s]", "Trajectory", "Controller type", "Preset"):
+        assert tab.row(label).is_visible(), label
+    assert page.get_by_role("button", name="Reset all").is_visible()
+    assert page.get_by_role("button", name="Play").is_visible()
+    tab.expand("Vehicle")  # collapsed by default: inside, only the payload is left
+    tab.row("Payload [kg]").wait_for(timeout=20_000)
+    assert page.get_by_text("Masses", exact=True).count() == 0 and label_count("Plant type") == 0
+    status = page.locator("p", has_text="Status:").first
+    wait_for(lambda: "1.35em" in (status.get_attribute("style") or ""), 20, "the larger status line")
+    shot(tab, "lecture")

@@ -16,6 +16,7 @@ from app.status import (
     run_report,
     settled_after,
     settling_row,
+    status_markdown,
     status_sentence,
 )
 from wmr_core import Scenario, simulate
@@ -96,6 +97,16 @@ def test_settled_after() -> None:
     assert settled_after(t, np.r_[np.zeros(10), np.nan]) is None
 
 
+def test_status_markdown_escapes_and_warns() -> None:
+    good = RunReport("tracking: |e| < 1 mm after 3.9 s", 2.9, 2.9)
+    assert (
+        status_markdown(good)
+        == '<p style="font-size:1em;margin:0"><b>Status:</b> tracking: |e| &lt; 1 mm after 3.9 s</p>'
+    )
+    bad = RunReport("stopped at 0.9 s: steering limit", math.nan, 2.9, ok=False)
+    assert "⚠ stopped at 0.9 s" in status_markdown(bad, large=True) and "1.35em" in status_markdown(bad, large=True)
+
+
 def test_settling_row_beside_the_ideal() -> None:
     row = settling_row(RunReport("x", 2.95, 2.915, e0=0.3))
     assert row == ("2 % settling time (ideal 5.83/λ)", "2.95 s (ideal 2.92 s)")
@@ -136,7 +147,8 @@ def test_early_stop_from_a_real_run() -> None:
     # a tiny steering limit stops the run almost at once
     result = simulate(Scenario(duration=3.0, steering_limit=0.05))
     assert result.ended_early
-    assert run_report(result).headline.startswith("stopped at ") and "steering limit" in run_report(result).headline
+    report = run_report(result)
+    assert report.headline.startswith("stopped at ") and "steering limit" in report.headline and not report.ok
 
 
 def test_tip_from_a_real_run_is_not_a_success() -> None:

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 from wmr_core import SimulationResult
 
-from ..status import RunReport, approx_zero, run_report, settling_row
+from ..status import RunReport, approx_zero, run_report, settling_row, status_markdown
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
@@ -136,6 +136,8 @@ class NumbersPanel(Panel):
         super().__init__(ctx)
         self.status = ctx.gui.add_markdown("**Status:** computing…")
         self.headline = ""
+        self.report: RunReport | None = None
+        self._lecture = False
         with ctx.gui.add_folder("Numbers") as self.folder:
             self.markdown = ctx.gui.add_markdown("_no run yet_")
 
@@ -145,10 +147,14 @@ class NumbersPanel(Panel):
     def show_report(self, report: RunReport) -> None:
         """Show a run's status line and numbers (inside the run's atomic group)."""
         self.headline = report.headline
-        self.status.content = f"**Status:** {report.headline}"
+        self.report = report
+        self.status.content = status_markdown(report, large=self._lecture)
         if report.numbers:
             self.markdown.content = report.numbers
 
     def set_lecture(self, on: bool) -> None:
-        """The lecture layout keeps the status line and hides the numbers table (a debugging view)."""
+        """The lecture layout keeps the status line, larger, and hides the numbers table (a debugging view)."""
+        self._lecture = on
         self.folder.visible = not on
+        if self.report is not None:
+            self.status.content = status_markdown(self.report, large=on)
