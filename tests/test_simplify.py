@@ -274,3 +274,99 @@ def plot_series_full(run, spec):
     from app.panels.plots import plot_series
 
     return plot_series(run, spec, decimate=False)
+
+
+# -- in the browser: the simplified chart draws what the full-resolution one draws ------------
+OVER_JS = """(title) => { for (const w of Object.values((window.__viserTestpoints || {}).uplots || {})) {
+  const u = w.chart, t = u.root.querySelector('.u-title');
+  if (t && t.textContent === title) {
+    return {n: u.data[0].length, png: u.ctx.canvas.toDataURL('image/png'),
+            bbox: [u.bbox.left, u.bbox.top, u.bbox.width, u.bbox.height]}; } } return null; }"""
+
+
+@pytest.mark.browser
+def test_in_chromium_the_simplified_error_chart_draws_like_the_full_one(make_lab, browser) -> None:
+    """uPlot in Chromium draws the error chart from the ~30 samples sent, then from all 20,001 of
+    the run, then from 26 evenly spaced ones: the first two are at most a pixel or two apart
+    (rasterisation), the even spacing visibly farther (it cuts the knee of the decay). The chart's
+    own canvas is read in the page; its plot areas are saved in tests/artifacts."""
+    import base64
+    import io
+    from pathlib import Path
+
+    from PIL import Image
+
+    from app.panels.plots import PlotsPanel
+    from tests.helpers import wait_for
+
+    artifacts = Path(__file__).resolve().parent / "artifacts"
+    artifacts.mkdir(exist_ok=True)
+    lab = make_lab()
+    page = browser.new_page()
+    page.set_viewport_size({"width": 1920, "height": 1080})
+    page.goto(lab.url)
+    session = lab.wait_for_sessions(1, 60)[0]
+    wait_for(lambda: session.current is not None, 60, "the first run")
+    title = PLOTS_BY_KEY["error"].title
+    sent = session.current.plots.series["error"]
+    wait_for(lambda: (page.evaluate(OVER_JS, title) or {}).get("n") == len(sent[0]), 60, "the sent error chart")
+    run = simulate(session.current.scenario)
+    full = plot_series_full(run, PLOTS_BY_KEY["error"])
+    handle = session.panel(PlotsPanel).handles["error"]
+
+    def show(arrays: tuple, name: str) -> np.ndarray:
+        """Send ``arrays`` to the chart; its plot area as uPlot painted it (its own canvas, read in
+        the page: no compositor screenshot, which software WebGL makes slow), on white."""
+        handle.data = arrays
+
+        def painted() -> dict | None:
+            got = page.evaluate(OVER_JS, title)
+            return got if got and got["n"] == len(arrays[0]) else None
+
+        wait_for(painted, 60, f"{name} in the page")
+        last: list[str] = []
+
+        def settled() -> dict | None:  # uPlot redraws on an animation frame: two equal reads in a row
+            page.wait_for_timeout(250)
+            got = painted()
+            same = got is not None and last[-1:] == [got["png"]]
+            last[:] = [got["png"]] if got else []
+            return got if same else None
+
+        got = wait_for(settled, 60, f"{name} painted")
+        rgba = Image.open(io.BytesIO(base64.b64decode(got["png"].split(",", 1)[1]))).convert("RGBA")
+        left, top, width, height = (int(round(v)) for v in got["bbox"])
+        white = Image.new("RGBA", rgba.size, (255, 255, 255, 255))
+        img = Image.alpha_composite(white, rgba).convert("RGB").crop((left, top, left + width, top + height))
+        img.save(artifacts / f"simplify-error-{name}.png")
+        return np.asarray(img).astype(int)
+
+    def solid(arrays: tuple) -> tuple:
+        """The simulated |e| only: the dashed ideal curve's dash phase follows the vertices."""
+        return (arrays[0], arrays[1]) + tuple(np.full_like(a, np.nan) for a in arrays[2:])
+
+    even = np.linspace(0, len(full[0]) - 1, 26).astype(int)
+    ink_sent = _ink(show(solid(sent), "sent"))
+    ink_full = _ink(show(solid(full), "full"))
+    ink_even = _ink(show(solid(tuple(a[even] for a in full)), "even26"))
+    page.close()
+    assert ink_full.sum() > 500  # the curve is on the chart
+    close, far = _hausdorff_px(ink_sent, ink_full), _hausdorff_px(ink_even, ink_full)
+    print(f"{len(sent[0])} samples sent: {close:.2f} px from the full curve's pixels; 26 evenly spaced: {far:.2f} px")
+    # uPlot draws dense data stepped to whole pixel columns and sparse data antialiased: a pixel
+    # or a diagonal one apart where the geometry is within half a pixel
+    assert close <= 2.0
+    assert far >= close + 1.0
+
+
+def _ink(img: np.ndarray) -> np.ndarray:
+    """The pixels of the (orange) simulated-error curve."""
+    r, g, b = img[:, :, 0], img[:, :, 1], img[:, :, 2]
+    return (r > 150) & (g < 170) & (b < 140)
+
+
+def _hausdorff_px(a: np.ndarray, b: np.ndarray) -> float:
+    """The symmetric Hausdorff distance [px] between two sets of pixels."""
+    from scipy.ndimage import distance_transform_edt
+
+    return float(max(distance_transform_edt(~b)[a].max(), distance_transform_edt(~a)[b].max()))
