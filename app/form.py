@@ -238,9 +238,15 @@ class ScenarioForm:
         def on_update(_event: viser.GuiEvent) -> None:
             if self.suppressed:
                 return
-            for key, value in (b.also or {}).items():
-                self.set((*b.path[:-1], key), value, rerun=False)
-            self.set(b.path, b.to_model(handle.value))
+            try:
+                value = b.to_model(handle.value)
+            except ValueError:  # a value the model cannot take (a fractional seed): the control snaps back
+                with self.quietly():
+                    self._push(b)
+                raise
+            for key, also_value in (b.also or {}).items():
+                self.set((*b.path[:-1], key), also_value, rerun=False)
+            self.set(b.path, value)
 
         # Push the value first: viser runs update callbacks on a server-side assignment too, and
         # a session still being built must not re-run from inside its own constructor.

@@ -634,3 +634,28 @@ def test_the_player_runs_to_the_end_and_stops_or_loops():
     finally:
         player.close()
     assert not player.alive
+
+
+def test_a_value_the_model_cannot_take_snaps_its_control_back(server, short_scenario):
+    """A control's converter that refuses a value (a fractional seed, say): one clear line, and the
+    control shows the form's last good value again (app/form.py)."""
+    from wmr_core.errors import ScenarioError
+
+    session, client, _ = make_session(server, short_scenario)
+    handle = server.gui.add_slider("snap-back test [s]", min=0.0, max=10.0, step=1.0, initial_value=1.0)
+    try:
+
+        def to_model(value: float) -> float:
+            if value > 5:
+                raise ScenarioError("duration", "at most 5 s in this test")
+            return float(value)
+
+        session.form.bind(handle, "duration", to_model=to_model, guard=session.guard)
+        good = session.form.state["duration"]
+        handle.value = 7.0
+        assert client.notifications and "at most 5 s" in client.notifications[-1][1]
+        assert handle.value == good == session.form.state["duration"]
+    finally:
+        session.form.unbind([handle])
+        handle.remove()
+        session.close()

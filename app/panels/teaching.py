@@ -21,6 +21,7 @@ from wmr_core.errors import ScenarioError
 from wmr_core.presets import PRESETS, Preset, paper_example
 
 from ..static_files import read_static_text
+from ..status import approx_zero
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
@@ -41,8 +42,8 @@ def comparison_markdown(preset: Preset, result: SimulationResult) -> str:
         pf, pa = preset.paper_torques
         text += (
             "| | paper | simulated |\n|---|---|---|\n"
-            f"| τ_f [N m] | {pf:.3g} | {sim_f:.4g} (median) |\n"
-            f"| τ_α [N m] | {pa:.3g} | {sim_a:.3g} (max abs) |\n\n"
+            f"| τ_f [N m] | {pf:.3g} | {approx_zero(sim_f, '')} (median) |\n"
+            f"| τ_α [N m] | {pa:.3g} | {approx_zero(sim_a, '', digits=3)} (max abs) |\n\n"
         )
     return text + f"Run status: {result.status}" + (f" ({result.reason})" if result.reason else "")
 
