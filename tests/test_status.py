@@ -159,3 +159,14 @@ def test_tip_from_a_real_run_is_not_a_success() -> None:
 
 def test_existing_markdown_still_renders_without_extra_rows(default_run) -> None:  # type: ignore[no-untyped-def]
     assert "settling" not in numbers_markdown(default_run.summary(), default_run.status)
+
+
+def test_paper_example_2_reads_as_zero_not_as_round_off() -> None:
+    """The paper's example (b) needs zero torques and keeps zero error (docs/physics.md §5b): the
+    numbers say "≈ 0" (the exact 1e-13-ish value in the hint), the status line says it tracks."""
+    result = simulate(PRESETS.get("paper-example-2").scenario.model_copy(update={"duration": 5.0}))
+    report = numbers_report(result)
+    assert report.headline == "tracking: |e| < 1 mm throughout"
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in report.numbers.splitlines() if line.startswith("| ")}
+    for name in ("Final error \\|e\\|", "Peak error \\|e\\|", "Peak drive torque τ_f", "Peak steering torque τ_α"):
+        assert "≈ 0" in rows[name] and "round-off" in rows[name], rows[name]
