@@ -53,7 +53,7 @@ DEFAULT_WINDOW = (1920, 1080)
 # Pixel budgets, measured on viser 1.1.1's client in Chromium (CSS px).
 _PANEL_CHROME_X = 34  # the docked column's padding, the chart's border and a scrollbar
 _PANEL_HEADER_Y = 52  # the column's header (its tab title)
-_PLAYHEAD_Y = 86  # the playback-time strip above the charts, with its gap
+_PLAYHEAD_Y = {False: 88, True: 102}  # the playback-time strip above the charts, with its gap
 _Y_AXIS = {False: 66, True: 92}  # fixed y-axis width [px], so every chart's time axis aligns
 _X_AXIS = {False: 50, True: 64}  # the time axis with its label
 _RIGHT_PAD = 24  # uPlot padding right (viser's default)
@@ -124,7 +124,7 @@ def geometry_for(window_width: float, window_height: float, lecture: bool = Fals
     plots = min(plots, w - controls - (w // 3 + 12))  # the 3D view keeps a third
     plots = max(plots, 300)
     chart_w = plots - _PANEL_CHROME_X
-    room = h - _PANEL_HEADER_Y - _PLAYHEAD_Y - 2 * chrome
+    room = h - _PANEL_HEADER_Y - _PLAYHEAD_Y[lecture] - 2 * chrome
     first = int(max(120, min(chart_w / 1.6, room / 2)))
     other = int(max(140, min(chart_w / 1.6, 0.75 * first)))
     return Geometry((w, h), lecture, False, plots, controls, chart_w, first, other)

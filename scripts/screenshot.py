@@ -77,17 +77,21 @@ def main() -> int:
             session.scrub(args.time)
             page.get_by_text("Connected", exact=True).first.wait_for(timeout=60_000)
             page.wait_for_function("Object.keys((window.__viserTestpoints||{}).uplots||{}).length >= 3", timeout=60_000)
-            # Close the software-rendering toast, then let SwiftShader paint a few frames.
-            for button in page.locator("button.mantine-Notification-closeButton").all():
-                try:
-                    button.click(timeout=2000)
-                except Exception:  # noqa: BLE001 - a toast that closed by itself: nothing to click
-                    pass
+            # Close the software-rendering toast (it may appear late), then let SwiftShader paint.
             deadline = time.monotonic() + 20
-            while time.monotonic() < deadline:
-                page.wait_for_timeout(500)
-                if page.evaluate("document.querySelectorAll('.mantine-Notification-root').length") == 0:
-                    break
+            quiet_since = time.monotonic()
+            while time.monotonic() < deadline and time.monotonic() - quiet_since < 3:
+                buttons = page.locator("button.mantine-Notification-closeButton").all()
+                if buttons:
+                    quiet_since = time.monotonic()
+                for button in buttons:
+                    try:
+                        button.click(timeout=2000)
+                    except Exception:  # noqa: BLE001 - a toast that closed by itself: nothing to click
+                        pass
+                page.wait_for_timeout(300)
+            # The toast is an artefact of headless software WebGL, not of the lab: keep it off the picture.
+            page.add_style_tag(content=".mantine-Notifications-root{display:none !important}")
             page.wait_for_timeout(3000)
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)
             page.screenshot(path=args.out)

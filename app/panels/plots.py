@@ -542,7 +542,8 @@ PIN_SERIES: dict[str, tuple[int, ...]] = {"error": (0,), "torques": (0, 1), "ste
 #: The order of the charts in the column: the two that carry the paper's message first.
 DISPLAY_ORDER = ("error", "torques", "steering", "multipliers", "demand")
 PLAYHEAD_HEX = "#e03131"
-PLAYHEAD_HEIGHT = 72  # uPlot px: a 20 px strip above its time axis
+#: The playhead strip's uPlot height [px]: a 24 px strip above its time axis (app/layout.py sizes).
+PLAYHEAD_HEIGHT = {False: 74, True: 88}
 CHART_PADDING = (12, 24, 0, 0)  # top (room for the top tick's label), right, bottom, left
 LECTURE_CSS = (
     "<style>.uplot .u-legend{font-size:19px !important;margin:0 !important}"
@@ -624,7 +625,7 @@ class PlotsPanel(Panel):
                 data=(np.array([0.0, 0.0]), np.array([0.0, 1.0])),
                 series=(
                     uplot.Series(label=TIME_LABEL),
-                    uplot.Series(label="playback time", stroke=PLAYHEAD_HEX, width=3),
+                    uplot.Series(label="playback time", stroke=PLAYHEAD_HEX, width=4),
                 ),
                 scales={
                     "x": uplot.Scale(time=False, auto=False, range=(0.0, 1.0)),
@@ -632,7 +633,7 @@ class PlotsPanel(Panel):
                 },
                 axes=(x_axis, y_axis),
                 legend=uplot.Legend(show=False),
-                height=PLAYHEAD_HEIGHT,
+                height=PLAYHEAD_HEIGHT[False],
                 padding=CHART_PADDING,
             )
             for n, key in enumerate(order):
@@ -711,6 +712,7 @@ class PlotsPanel(Panel):
         self.lecture = bool(on)
         self.lecture_css.visible = self.lecture
         self._put_prop(self.playhead, "playhead", "axes", axes_for("", self.lecture, y_visible=False))
+        self._put_prop(self.playhead, "playhead", "height", PLAYHEAD_HEIGHT[self.lecture])
         for key, handle in self.handles.items():
             self._put_prop(handle, key, "axes", axes_for(self.specs[key].y_label, self.lecture))
 
