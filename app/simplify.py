@@ -68,7 +68,8 @@ def _rdp_kernel(
     xs: np.ndarray, ys: np.ndarray, keep: np.ndarray, tol: float, max_keep: int
 ) -> bool:  # pragma: no cover - compiled
     """Mark in ``keep`` (in place) the samples RDP needs so that every series ``s`` (the polyline
-    ``xs[s], ys[s]``) is within ``tol`` of the chord of each interval between kept samples.
+    ``xs, ys[s]``: the series share one x array) is within ``tol`` of the chord of each interval
+    between kept samples.
 
     ``keep`` holds the mandatory samples on entry (at least the first and last). A series whose
     value at either end of an interval is not finite is skipped on that interval: the mandatory gap
@@ -79,11 +80,16 @@ def _rdp_kernel(
     k, n = ys.shape
     tol2 = tol * tol
     stack = np.empty(2 * n + 2, np.int64)
+    x_clean = True
+    for i in range(n):
+        if not math.isfinite(xs[i]):
+            x_clean = False
+            break
     clean = np.empty(k, np.bool_)  # a series without non-finite values skips the per-sample test
     for s in range(k):
-        c = True
+        c = x_clean
         for i in range(n):
-            if not (math.isfinite(xs[s, i]) and math.isfinite(ys[s, i])):
+            if not c or not math.isfinite(ys[s, i]):
                 c = False
                 break
         clean[s] = c
@@ -105,9 +111,9 @@ def _rdp_kernel(
         best = -1
         best_d2 = tol2
         for s in range(k):
-            xa = xs[s, a]
+            xa = xs[a]
             ya = ys[s, a]
-            xb = xs[s, b]
+            xb = xs[b]
             yb = ys[s, b]
             if not (math.isfinite(xa) and math.isfinite(ya) and math.isfinite(xb) and math.isfinite(yb)):
                 continue
@@ -115,11 +121,10 @@ def _rdp_kernel(
             dy = yb - ya
             length2 = dx * dx + dy * dy
             inv = 1.0 / length2 if length2 > 0.0 else 0.0
-            xrow = xs[s]
             yrow = ys[s]
             cl = clean[s]
             for i in range(a + 1, b):
-                px = xrow[i] - xa
+                px = xs[i] - xa
                 py = yrow[i] - ya
                 if not cl and not (math.isfinite(px) and math.isfinite(py)):
                     continue
@@ -147,32 +152,44 @@ def _rdp_kernel(
 
 
 def rdp_keep(
-    xs: np.ndarray, ys: np.ndarray, tol: float, mandatory: np.ndarray | None = None, max_keep: int = -1
+    xs: np.ndarray,
+    ys: np.ndarray,
+    tol: float,
+    mandatory: np.ndarray | None = None,
+    max_keep: int = -1,
+    *,
+    skip_idle: bool = True,
 ) -> np.ndarray | None:
-    """Sorted indices RDP keeps for the polylines ``(xs[s], ys[s])`` (shape (k, n) each, or (n,))
-    at tolerance ``tol`` (their units), the ``mandatory`` indices (and both ends) included; None if
-    that is more than ``max_keep`` (≥ 0) samples."""
-    xs = np.ascontiguousarray(np.atleast_2d(xs), dtype=np.float64)
+    """Sorted indices RDP keeps for the polylines ``(xs, ys[s])`` (``xs`` (n,), shared; ``ys`` (k, n)
+    or (n,)) at tolerance ``tol`` (their units), the ``mandatory`` indices (and both ends) included;
+    None if that is more than ``max_keep`` (≥ 0) samples. ``skip_idle``: leave out the series that
+    cannot deviate from any chord (constant, or never finite) first."""
+    xs = np.ascontiguousarray(xs, dtype=np.float64).reshape(-1)
     ys = np.ascontiguousarray(np.atleast_2d(ys), dtype=np.float64)
-    if xs.shape != ys.shape:
-        xs = np.ascontiguousarray(np.broadcast_to(xs, ys.shape))
     n = ys.shape[1]
+    if xs.shape != (n,):
+        raise ValueError(f"xs has {xs.size} samples, ys {n}")
     if n <= 2:
         return np.arange(n)
     keep = np.zeros(n, dtype=np.bool_)
     keep[0] = keep[-1] = True
     if mandatory is not None and len(mandatory):
         keep[np.asarray(mandatory, dtype=np.intp)] = True
-    # Series that cannot deviate from any chord (constant, or never finite) cost nothing.
-    finite = np.isfinite(ys)
-    lo = np.where(finite, ys, np.inf).min(axis=1)
-    hi = np.where(finite, ys, -np.inf).max(axis=1)
-    active = (hi > lo) | (finite.any(axis=1) & ~finite.all(axis=1))
-    if not active.all():
-        xs, ys = np.ascontiguousarray(xs[active]), np.ascontiguousarray(ys[active])
+    if skip_idle:
+        ys = busy_rows(ys)
     if ys.shape[0] and not _rdp_kernel(xs, ys, keep, float(tol), int(max_keep)):
         return None
     return np.flatnonzero(keep)
+
+
+def busy_rows(ys: np.ndarray) -> np.ndarray:
+    """The rows of ``ys`` (k, n) that can deviate from a chord: not constant and not all non-finite
+    (a row with a gap always can: its gap must be kept)."""
+    finite = np.isfinite(ys)
+    lo = np.where(finite, ys, np.inf).min(axis=1)
+    hi = np.where(finite, ys, -np.inf).max(axis=1)
+    busy = (hi > lo) | (finite.any(axis=1) & ~finite.all(axis=1))
+    return ys if busy.all() else np.ascontiguousarray(ys[busy])
 
 
 def mandatory_indices(ys: Sequence[np.ndarray]) -> np.ndarray:
@@ -210,11 +227,15 @@ def simplify_series(
     *,
     mandatory: np.ndarray | None = None,
     max_points: int | None = None,
+    skip_idle: bool = True,
 ) -> Simplified:
-    """RDP of the polylines ``(xs[s], ys[s])`` at ``tol``; while more than ``max_points`` samples are
+    """RDP of the polylines ``(xs, ys[s])`` at ``tol``; while more than ``max_points`` samples are
     kept, the tolerance is doubled (a noisy curve degrades gracefully instead of sending everything)."""
+    if skip_idle:
+        ys = busy_rows(np.ascontiguousarray(np.atleast_2d(ys), dtype=np.float64))
     while True:
-        idx = rdp_keep(xs, ys, tol, mandatory, -1 if max_points is None or tol > 1e12 else max_points)
+        cap = -1 if max_points is None or tol > 1e12 else max_points
+        idx = rdp_keep(xs, ys, tol, mandatory, cap, skip_idle=False)
         if idx is not None:
             return Simplified(idx, tol)
         tol *= 2.0  # the pass stopped as soon as it passed max_points
@@ -285,8 +306,10 @@ def chart_indices(
     y_data = data_range(y)
     if max_points is None:
         max_points = max(int(4 * width_px), 16)
+    mandatory = mandatory_indices(ys)
+    y = busy_rows(y)  # once for every view (a constant or empty series needs no sample)
     x_px, y_px = to_pixels(t, y, width_px, height_px, x_range=x_range, y_min_span=y_min_span, y_data=y_data)
-    first = simplify_series(x_px, y_px, tol_px, mandatory=mandatory_indices(ys), max_points=max_points)
+    first = simplify_series(x_px, y_px, tol_px, mandatory=mandatory, max_points=max_points, skip_idle=False)
     views = [(x_px, y_px, 0)]
     for lo, hi in windows:
         i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)  # one sample either side: the edge segments
@@ -305,15 +328,19 @@ def chart_indices(
     if len(views) == 1:
         return first
     kept, tol = first.indices, first.tolerance
-    for _ in range(8):  # converges in one or two rounds: the sets only grow
-        size = len(kept)
-        for vx, vy, i0 in views:
-            local = kept[(kept >= i0) & (kept < i0 + vx.size)] - i0
-            s = simplify_series(vx, vy, tol, mandatory=local, max_points=max_points + len(local))
-            tol = max(tol, s.tolerance)
-            kept = np.union1d(kept, s.indices + i0)
-        if len(kept) == size:
+    done = {0}  # the views the kept samples satisfy (the whole run's, so far)
+    for _ in range(8 * len(views)):  # the set only grows: one or two rounds in practice
+        if len(done) == len(views):
             break
+        for v, (vx, vy, i0) in enumerate(views):
+            if v in done:
+                continue
+            local = kept[(kept >= i0) & (kept < i0 + vx.size)] - i0
+            s = simplify_series(vx, vy, tol, mandatory=local, max_points=max_points + len(local), skip_idle=False)
+            tol = max(tol, s.tolerance)
+            grown = np.union1d(kept, s.indices + i0)
+            done = {v} if len(grown) > len(kept) else done | {v}
+            kept = grown
     return Simplified(kept, tol)
 
 
@@ -324,7 +351,8 @@ def simplify_path(xy: np.ndarray, tol: float = PATH_TOLERANCE_M, max_points: int
     xy = xy[np.all(np.isfinite(xy), axis=1)]
     if len(xy) <= 2:
         return xy
-    kept = simplify_series(xy[:, 0], xy[:, 1], tol, max_points=max_points)
+    # skip_idle=False: y constant along a path is no flat curve (a line driven forth and back in x)
+    kept = simplify_series(xy[:, 0], xy[:, 1], tol, max_points=max_points, skip_idle=False)
     return xy[kept.indices]
 
 

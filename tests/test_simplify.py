@@ -370,3 +370,10 @@ def _hausdorff_px(a: np.ndarray, b: np.ndarray) -> float:
     from scipy.ndimage import distance_transform_edt
 
     return float(max(distance_transform_edt(~b)[a].max(), distance_transform_edt(~a)[b].max()))
+
+
+def test_a_path_along_x_that_turns_back_keeps_its_turn() -> None:
+    """y constant is no flat curve for a path: a line driven forth and back keeps its far end."""
+    x = np.r_[np.linspace(0.0, 5.0, 501), np.linspace(5.0, 3.0, 201)[1:]]
+    out = simplify_path(np.column_stack([x, np.zeros_like(x)]))
+    assert out[:, 0].max() == 5.0 and len(out) == 3
