@@ -178,6 +178,15 @@ class LectureSession(Protocol):
 
 #: The ``Run`` field's order in the lecture layout: last in the controls, out of the way.
 RUN_LAST_ORDER = 1e9
+#: On a phone (viser's breakpoint xs, 36em), viser's bottom sheet is a fixed 20em column at the
+#: right; this widens it to the screen, so the controls and the plots under the 3D view are readable.
+#: Matched by its inline style (the sheet has no class of its own); a page without it is unchanged.
+PHONE_CSS = (
+    "<style>@media (max-width: 36em) {"
+    '.mantine-Paper-root[style*="bottom: 0"][style*="20em"]{width:100% !important;max-height:58% !important}'
+    '.mantine-Paper-root[style*="bottom: 0"][style*="20em"] div[style*="width: 20em"]{width:100% !important}'
+    "}</style>"
+)
 
 
 class ScreenLayout:
@@ -201,6 +210,7 @@ class ScreenLayout:
             hint="big chart text, the controls a demo needs; the Run field moves to the end",
         )
         layout.checkbox.on_update(session.guard(lambda _e: layout.switch_lecture(bool(layout.checkbox.value))))
+        session.client.gui.add_html(PHONE_CSS, order=layout._run_order + 2e-3)
         if lecture:
             layout.switch_lecture(True)
         return layout
