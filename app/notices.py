@@ -19,9 +19,10 @@ __all__ = ["AUTO_CLOSE_S", "Notices"]
 
 #: How long a toast stays (viser closes it in the browser by itself).
 AUTO_CLOSE_S = 10.0
-#: A toast younger than this is updated instead of stacked: short of AUTO_CLOSE_S, so the
-#: newest text never goes into a toast that is about to close.
-REUSE_S = 8.0
+#: A toast younger than this is updated instead of stacked. Nothing relies on the browser
+#: restarting a toast's auto-close when its text changes, so the newest text stays up at least
+#: AUTO_CLOSE_S - REUSE_S = 5 s; a stuck client's buffer gains one toast per title per 5 s.
+REUSE_S = 5.0
 
 
 class Notices:
