@@ -54,6 +54,9 @@ __all__ = [
     "ChartPixels",
     "default_chart_pixels",
     "chart_windows",
+    "FULL_RESOLUTION_MAX",
+    "PATH_FULL_RESOLUTION_MAX",
+    "long_run_candidates",
     "simplified_plot_data",
 ]
 
@@ -61,6 +64,14 @@ __all__ = [
 CHART_TOLERANCE_PX = 0.5
 #: A path in the 3D view stays within 1 mm of the full-resolution one.
 PATH_TOLERANCE_M = 1e-3
+#: Runs up to this many samples (50 s at 1 kHz) are simplified from every sample; longer ones from
+#: candidates (:func:`long_run_candidates`, paths: :data:`PATH_FULL_RESOLUTION_MAX`).
+FULL_RESOLUTION_MAX = 50_000
+#: Min/max buckets per pixel column of a long run's candidates.
+CANDIDATE_BUCKETS_PER_PX = 4
+#: A longer path is first thinned to this many evenly spaced samples (a 10^6-sample run: every
+#: 10th sample, 6 ms of motion apart at 1.67 kHz).
+PATH_FULL_RESOLUTION_MAX = 100_000
 
 
 @numba.njit(cache=True, nogil=True, fastmath={"contract", "arcp", "reassoc", "nsz"}, error_model="numpy")
@@ -351,6 +362,8 @@ def simplify_path(xy: np.ndarray, tol: float = PATH_TOLERANCE_M, max_points: int
     xy = xy[np.all(np.isfinite(xy), axis=1)]
     if len(xy) <= 2:
         return xy
+    if len(xy) > PATH_FULL_RESOLUTION_MAX:
+        xy = xy[np.unique(np.linspace(0, len(xy) - 1, PATH_FULL_RESOLUTION_MAX).astype(np.intp))]
     # skip_idle=False: y constant along a path is no flat curve (a line driven forth and back in x)
     kept = simplify_series(xy[:, 0], xy[:, 1], tol, max_points=max_points, skip_idle=False)
     return xy[kept.indices]
@@ -421,23 +434,61 @@ def chart_windows(
     return tuple(out)
 
 
+def long_run_candidates(
+    result: SimulationResult, spec: PlotSpec, width_px: float, windows: Sequence[tuple[float, float]] = ()
+) -> np.ndarray:
+    """The samples a chart of a run longer than :data:`FULL_RESOLUTION_MAX` is simplified from: its
+    drivers' first, minimum and maximum sample in each of :data:`CANDIDATE_BUCKETS_PER_PX` buckets per
+    pixel column (the plot table's min/max decimation, :func:`app.panels.plots.decimate_indices`,
+    on the recorded series only), a uniform grid of 4 per column, and every sample of each x-window
+    (at most :data:`FULL_RESOLUTION_MAX` of them). Its derived series are then evaluated there only:
+    at every sample they would cost seconds and hundreds of MB for a 10^6-sample run."""
+    from .panels.plots import decimate_indices
+
+    t = np.asarray(result.t, dtype=np.float64)
+    n = len(t)
+    drivers = spec.drivers or tuple(series.source for series in spec.series)
+    ys = [np.asarray(d(result), dtype=np.float64) for d in drivers]
+    per_bucket = 1 + 2 * max(len(ys), 1)
+    columns = max(int(width_px), 1)
+    parts = [
+        decimate_indices(t, ys, CANDIDATE_BUCKETS_PER_PX * columns * per_bucket),
+        np.linspace(0, n - 1, 4 * columns).astype(np.intp),
+    ]
+    for lo, hi in windows:
+        i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)
+        i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
+        if i1 - i0 + 1 <= FULL_RESOLUTION_MAX:
+            parts.append(np.arange(i0, i1 + 1))
+        else:
+            parts.append(np.linspace(i0, i1, FULL_RESOLUTION_MAX).astype(np.intp))
+    return np.unique(np.concatenate(parts))
+
+
 def simplified_plot_data(
     result: SimulationResult, chart_pixels: ChartPixels | None = None, plots: tuple[PlotSpec, ...] | None = None
 ) -> PlotData:
     """Every chart of the table (default :data:`app.panels.plots.PLOTS`) simplified to its pixels:
     the full-resolution series of each chart, each within :data:`CHART_TOLERANCE_PX` of its curve on
     a plot area of ``chart_pixels(key)`` (default :func:`default_chart_pixels`), over the whole run
-    and over each other x-window the panel offers (:func:`chart_windows`)."""
+    and over each other x-window the panel offers (:func:`chart_windows`).
+
+    A run of more than :data:`FULL_RESOLUTION_MAX` samples is simplified from the candidates of
+    :func:`long_run_candidates` instead of from every sample."""
     from .panels.plots import PLOTS, PlotData, plot_series
 
     pixels = chart_pixels or default_chart_pixels
     specs = PLOTS if plots is None else plots
-    full = {spec.key: plot_series(result, spec, decimate=False) for spec in specs}
-    windows = chart_windows(result, full.get("error"))
+    t = np.asarray(result.t)
+    long_run = len(t) > FULL_RESOLUTION_MAX
+    windows = chart_windows(result, (t, np.asarray(result.error_norm)))
     series: dict[str, tuple[np.ndarray, ...]] = {}
     for spec in specs:
-        arrays = full[spec.key]
         width, height = pixels(spec.key)
+        if long_run:
+            arrays = plot_series(result, spec, indices=long_run_candidates(result, spec, width, windows))
+        else:
+            arrays = plot_series(result, spec, decimate=False)
         kept = chart_indices(
             arrays[0],
             arrays[1:],
@@ -447,6 +498,5 @@ def simplified_plot_data(
             windows=windows,
         )
         series[spec.key] = tuple(np.ascontiguousarray(a[kept.indices]) for a in arrays)
-    t = np.asarray(result.t)
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0))

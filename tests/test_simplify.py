@@ -14,11 +14,13 @@ from hypothesis import strategies as st
 
 from app.simplify import (
     CHART_TOLERANCE_PX,
+    FULL_RESOLUTION_MAX,
     PATH_TOLERANCE_M,
     chart_indices,
     chart_windows,
     data_range,
     default_chart_pixels,
+    long_run_candidates,
     mandatory_indices,
     max_deviation,
     rdp_keep,
@@ -124,6 +126,8 @@ SCENARIOS = {
         {"trajectory": {"kind": "line"}, "controller": {"kind": "open_loop"}, "duration": 10.0}
     ),
     "friction plant": Scenario.model_validate({"plant": {"kind": "friction"}, "controller": {"lam": 8.0}}),
+    # more than FULL_RESOLUTION_MAX samples: simplified from min/max candidates, checked at full resolution
+    "60 s spline": Scenario.model_validate({"trajectory": {"kind": "spline"}, "duration": 60.0}),
 }
 
 
@@ -189,7 +193,8 @@ def test_every_chart_is_within_half_a_pixel_of_the_full_resolution_one(run) -> N
         for i, (y_full, y_sent) in enumerate(zip(full[1:], sent[1:])):
             np.testing.assert_array_equal(y_sent, y_full[kept], err_msg=f"{spec.key} series {i}")
             finite = np.isfinite(y_full)
-            if finite.any():  # the peaks the numbers quote are on the chart
+            # the peaks the numbers quote are on the chart (a long run's derived series: within 0.5 px)
+            if finite.any() and len(run.t) <= FULL_RESOLUTION_MAX:
                 assert np.nanmax(y_sent) == np.nanmax(y_full) and np.nanmin(y_sent) == np.nanmin(y_full)
         total += len(sent[0]) * len(sent)
     # far fewer numbers than the full run (20 s at 1 kHz: 20001 samples per series)
@@ -377,3 +382,13 @@ def test_a_path_along_x_that_turns_back_keeps_its_turn() -> None:
     x = np.r_[np.linspace(0.0, 5.0, 501), np.linspace(5.0, 3.0, 201)[1:]]
     out = simplify_path(np.column_stack([x, np.zeros_like(x)]))
     assert out[:, 0].max() == 5.0 and len(out) == 3
+
+
+def test_a_long_run_is_simplified_from_candidates_not_every_sample() -> None:
+    from app.panels.plots import PLOTS
+
+    run = simulate(SCENARIOS["60 s spline"])
+    assert len(run.t) > FULL_RESOLUTION_MAX
+    for spec in PLOTS:
+        cand = long_run_candidates(run, spec, 644, chart_windows(run, (run.t, run.error_norm)))
+        assert 1000 < len(cand) < len(run.t) / 2
