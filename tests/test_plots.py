@@ -214,3 +214,23 @@ def test_a_chart_that_did_not_change_is_not_resent(plots_session):
     panel.time_window.value = WINDOWS[1]  # only the x range changes: scales, never data
     panel._render()  # what the dropdown's callback does (a server-side assignment fires none)
     assert sent and all(prop == "scales" for _, prop in sent)
+
+
+def test_the_layout_follows_the_canvas_but_not_a_pixel_ratio_change(plots_session):
+    layout = plots_session.layout
+    layout.window = (1920, 1080)
+    layout.apply()
+    g = layout.geometry
+    assert layout.chart_pixels("error") == chart_pixels_for(1920, 1080, "error")
+    n = layout.relayouts
+    # the canvas between our docked columns: the same window, no re-layout
+    assert not layout.canvas_changed((1920 - g.plots_width - g.controls_width, 1080))
+    # the client's adaptive pixel ratio dropped to 0.75: the same window again
+    assert not layout.canvas_changed((round(0.75 * (1920 - 768 - 384)), 810))
+    assert layout.relayouts == n
+    # the window became a 1366x768 laptop: two camera messages converge on it
+    assert layout.canvas_changed((1366 - 768 - 384, 768))
+    g2 = layout.geometry
+    layout.canvas_changed((1366 - g2.plots_width - g2.controls_width, 768))
+    assert abs(layout.window[0] - 1366) <= 0.08 * 1366 and layout.window[1] == 768
+    assert layout.geometry.chart_width >= 400
