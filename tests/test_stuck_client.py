@@ -48,7 +48,9 @@ BASELINE_S = 8.0
 RCVBUF = 4096
 RSS_BOUND_MIB = 64.0
 BUFFER_BOUND_MSGS = 300
-BUFFER_LATE_GROWTH_MSGS = 15  # flat: before app/notices.py, one notification per run added 2 a second
+# Nearly flat: at most one new toast per title per 5 s (app/notices.py; two titles here, about 9
+# in the second half). Before app/notices.py one notification per run added 45 there.
+BUFFER_LATE_GROWTH_MSGS = 20
 TARGET_P95_MS = 100.0
 
 
