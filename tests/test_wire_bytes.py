@@ -43,8 +43,13 @@ async def _unchanged_charts(url: str) -> tuple[dict[str, int], dict[str, int]]:
         await wait_first_run(c)
         lam = 3.0 if abs(float(c.value(LAM_LABEL)) - 3.0) > 1e-9 else 2.5
         first = await bytes_until_marker(c, LAM_LABEL, lam, lam)
-        mu = float(c.value("Friction μ"))
-        second = await bytes_until_marker(c, "Friction μ", round(mu + 0.25, 2), lam)
+        slider = next(  # the friction coefficient's control, whatever unit its label gains
+            e
+            for e in c.gui.values()
+            if (e.label or "").startswith("Friction μ") and e.type in ("GuiSliderMessage", "GuiNumberMessage")
+        )
+        mu = float(slider.value)
+        second = await bytes_until_marker(c, slider.uuid, round(mu + 0.25, 2), lam)
     return first.by_chart, second.by_chart
 
 
