@@ -38,6 +38,8 @@ __all__ = [
     "BODY_RGB",
     "FRONT_WHEEL_RGB",
     "ERROR_RGB",
+    "STOP_RGB",
+    "STOP_Z",
     "SceneView",
     "dash_segments",
     "payload_side",
@@ -51,10 +53,15 @@ ACTUAL_RGB = colors.RUN_HUES[0]  # the path of c actually driven (the run on scr
 GHOST_RGB = colors.DESIRED  # the reference pose: the desired colour, translucent
 BODY_RGB = (90, 95, 110)  # the tricycle's frame (slate: no path or gizmo uses it)
 FRONT_WHEEL_RGB = (245, 159, 0)  # amber: the steered, driven front wheel
+AXIS_RGB = (70, 70, 70)  # the frame's axis ahead of the front wheel (α is measured from it)
 NOSE_RGB = (250, 250, 250)  # the heading arrow on the frame
 PAYLOAD_RGB = (196, 160, 110)  # the payload's crate
 ERROR_RGB = colors.ERROR  # the error segments c -> r_d (start error, playback)
 STOP_RGB = (201, 42, 42)  # where a run that ended early stopped
+STOP_Z = 0.5  # its marker's height [m]: above the tricycle standing there
+#: The actual path's node is lifted this far [m] above the data's own z (desired 0.004, actual
+#: 0.012), so the depth test never lets the wide desired line cover the thin actual one.
+ACTUAL_LIFT = 0.012
 #: Most points of the playback trail (it is resent only when it gains a point).
 TRAIL_POINTS = 200
 #: Dashes across the framed extent of the desired path.
@@ -81,7 +88,18 @@ def dash_segments(segments: np.ndarray, dash: float, most: int = 600) -> np.ndar
     grid = np.union1d(np.arange(0.0, total, dash / 4), np.r_[s, total])
     p = np.column_stack([np.interp(grid, s, pts[:, k]) for k in range(3)])
     mid = (grid[:-1] + grid[1:]) / 2
-    keep = (np.floor(mid / dash) % 2) == 0
+    dash_id = np.floor(mid / dash).astype(np.int64)
+    keep = (dash_id % 2) == 0
+    # A path that passes again where it has been (a circle's second lap) would fill the gaps with
+    # dashes of another phase and look solid: a piece over ground an earlier dash or gap covered
+    # is dropped (cells of a third of a dash).
+    centre = (p[:-1, :2] + p[1:, :2]) / 2
+    cells = np.floor(centre / (dash / 3)).astype(np.int64)
+    seen: dict[tuple[int, int], int] = {}
+    for i, (cx, cy) in enumerate(cells.tolist()):
+        first = seen.setdefault((cx, cy), int(dash_id[i]))
+        if first != dash_id[i] and abs(first - int(dash_id[i])) > 1:
+            keep[i] = False
     out = np.stack([p[:-1], p[1:]], axis=1)[keep]
     return np.ascontiguousarray(out if len(out) else segs[:1], dtype=np.float32)
 
@@ -163,7 +181,14 @@ class SceneView:
         )
         self.actual = self._add(
             "/paths/actual",
-            scene.add_line_segments(self._n("/paths/actual"), seg, ACTUAL_RGB, thickness=3.5, thickness_units="screen"),
+            scene.add_line_segments(
+                self._n("/paths/actual"),
+                seg,
+                ACTUAL_RGB,
+                thickness=3.5,
+                thickness_units="screen",
+                position=(0.0, 0.0, ACTUAL_LIFT),
+            ),
         )
         self.desired_point = self._add(
             "/markers/desired", scene.add_icosphere(self._n("/markers/desired"), radius=0.06, color=DESIRED_RGB)
@@ -349,7 +374,7 @@ class SceneView:
             s.add_line_segments(
                 self._n("/tricycle/axis"),
                 np.array([[[l_f, 0.0, 0.02], [l_f + ahead, 0.0, 0.02]]], np.float32),
-                BODY_RGB,
+                AXIS_RGB,
                 thickness=2.0,
                 thickness_units="screen",
             ),
@@ -478,8 +503,8 @@ class SceneView:
     def _show_stop(self, stop: StopMark | None) -> None:
         shown = stop is not None
         if stop is not None:
-            self.stop_marker.position = np.array([stop.x, stop.y, 0.09])
-            self.stop_label.position = np.array([stop.x, stop.y, 0.25])
+            self.stop_marker.position = np.array([stop.x, stop.y, STOP_Z])
+            self.stop_label.position = np.array([stop.x, stop.y, STOP_Z + 0.15])
             self.stop_label.text = stop.text
         for node in (self.stop_marker, self.stop_label):
             if node.visible != shown:
@@ -587,7 +612,7 @@ class SceneView:
         shown = k >= 2 and t > 0
         if shown:
             xy = self._trail_xy[:k]
-            p = np.column_stack([xy, np.full(k, 0.016)]).astype(np.float32)
+            p = np.column_stack([xy, np.full(k, 0.02)]).astype(np.float32)
             self.trail.points = np.stack([p[:-1], p[1:]], axis=1)
         if self.trail.visible != shown:
             self.trail.visible = shown
