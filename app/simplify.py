@@ -347,7 +347,8 @@ def chart_indices(
             if v in done:
                 continue
             local = kept[(kept >= i0) & (kept < i0 + vx.size)] - i0
-            s = simplify_series(vx, vy, tol, mandatory=local, max_points=max_points + len(local), skip_idle=False)
+            room = max(max_points - len(kept), 16)  # the chart's cap holds for all its views together
+            s = simplify_series(vx, vy, tol, mandatory=local, max_points=room + len(local), skip_idle=False)
             tol = max(tol, s.tolerance)
             grown = np.union1d(kept, s.indices + i0)
             done = {v} if len(grown) > len(kept) else done | {v}

@@ -392,3 +392,13 @@ def test_a_long_run_is_simplified_from_candidates_not_every_sample() -> None:
     for spec in PLOTS:
         cand = long_run_candidates(run, spec, 644, chart_windows(run, (run.t, run.error_norm)))
         assert 1000 < len(cand) < len(run.t) / 2
+
+
+def test_the_point_cap_holds_for_a_chart_with_a_window() -> None:
+    rng = np.random.default_rng(2)
+    t = np.linspace(0.0, 20.0, 20001)
+    noise = rng.normal(size=t.size)
+    s = chart_indices(t, [noise], 600, 300, max_points=1000, windows=[(0.0, 3.0)])
+    assert len(s.indices) <= 1000 + 16 + 4  # the cap, the room a window always gets, the peaks
+    x_px, y_px = to_pixels(t, [noise], 600, 300)
+    assert max_deviation(x_px, y_px[0], s.indices) <= s.tolerance + 1e-9
