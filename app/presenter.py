@@ -119,6 +119,7 @@ class PresenterHub:
         self._code = code
         self._period = 1.0 / plots_hz
         self._lock = threading.Lock()
+        self._claim_lock = threading.Lock()
         self._draw_lock = threading.Lock()  # the broadcast SceneView is drawn by one thread at a time
         self._sessions: dict[int, Session] = {}
         self._followers: dict[int, _Follower] = {}
@@ -171,9 +172,9 @@ class PresenterHub:
             return "Presenter mode is off: start the lab with --presenter-code CODE (or WMR_PRESENTER_CODE)."
         presenter = self.presenter
         if presenter is session:
-            return f"This tab (tab {session.id}) is presenting."
+            return f"You are presenting (tab {session.id}): followers see this tab's scene and charts."
         if presenter is not None:
-            return f"Tab {presenter.id} is presenting."
+            return f"The lecturer is presenting (tab {presenter.id}): switch on Follow presenter to watch."
         if self._shown is not None:
             return "The presenter has left; followers see the last presented run."
         return "Nobody is presenting."
@@ -187,19 +188,22 @@ class PresenterHub:
             raise ValueError("Passcode: presenter mode is off (start the lab with --presenter-code)")
         if not hmac.compare_digest(code.strip().encode(), self._code.encode()):
             raise ValueError("Passcode: wrong passcode; nothing changed")
-        if self.is_following(session):
-            self.follow(session, False)
-        with self._lock:
-            old = self.presenter
-            self.presenter = session
-        if old is session:
-            return
-        if old is not None:
-            old.notify("Presenter", f"Tab {session.id} took over as presenter.", color="yellow")
-        run = session.current
-        if run is not None:
-            self.published(session, run, session.play_time)
-        self._tell_everyone()
+        with self._claim_lock:  # two tabs claiming at once: one after the other, each told in order
+            if self.is_following(session):
+                self.follow(session, False)
+            with self._lock:
+                old = self.presenter
+                self.presenter = session
+            if old is session:
+                return
+            # One toast per title (app/notices.py): each event its own title.
+            session.notify("You are presenting", "Followers see this tab's scene and charts.", color="green")
+            if old is not None:
+                old.notify("Presenter changed", f"Tab {session.id} took over as presenter.", color="yellow")
+            run = session.current
+            if run is not None:
+                self.published(session, run, session.play_time)
+            self._tell_everyone()
 
     def release(self, session: Session) -> None:
         """``session`` stops presenting (followers keep its last scene)."""

@@ -488,7 +488,6 @@ class Session:
     def present(self, code: str) -> None:
         """Become the presenter with the passcode ``code`` (wrong code: one line, nothing changes)."""
         self._presenter_hub("Passcode").claim(self, code)
-        self.notify("Presenter", "This tab is the presenter: followers see its scene.", color="green")
 
     def stop_presenting(self) -> None:
         self._presenter_hub("Stop presenting").release(self)

@@ -103,10 +103,14 @@ async def connect(lab: LabServer, name: str) -> tuple[ViserClient, SceneModel]:
 
 
 def session_of(lab: LabServer, c: ViserClient) -> Any:
-    """The server's session of websocket client ``c`` (matched by the per-client GUI it got)."""
-    for s in lab.sessions.values():
-        if s.run_text._impl.uuid in c.gui:
-            return s
+    """The server's session of websocket client ``c`` (matched by the per-client GUI it got); the
+    server lists a session once it is built, which can be just after its first run reached ``c``."""
+    deadline = time.monotonic() + TIMEOUT
+    while time.monotonic() < deadline:
+        for s in list(lab.sessions.values()):
+            if s.run_text._impl.uuid in c.gui:
+                return s
+        time.sleep(0.02)
     raise LookupError(c.name)
 
 
@@ -283,8 +287,10 @@ def test_a_new_presenter_takes_over(lab: LabServer) -> None:
             sa, sb = session_of(lab, a), session_of(lab, b)
             await become_presenter(lab, a)
             await until(lambda: lab.presenter.presenter is sa, "a presents")
+            await until(lambda: a.find(STOP_LABEL), "a's Stop presenting button")
             await become_presenter(lab, b)
             await until(lambda: lab.presenter.presenter is sb, "b took over")
+            await until(lambda: any("took over" in body for _t, body in sa.notifications), "a told (server)")
             await until(lambda: any("took over" in str(n) for n in a.notifications), "a told")
             await until(lambda: a.element(PRESENT_LABEL) is not None, "a's button back to Present")
             await b.close()

@@ -33,7 +33,10 @@ class PresenterPanel(Panel):
         self.following = False
         self._presenting = False
         self._setting = False  # the hub sets the switch: not a user's change
-        with gui.add_folder("Presenter", expand_by_default=self.enabled):
+        # With presenter mode on, the folder comes first (a student on a phone finds the switch
+        # without scrolling); off, it stays last, folded, in its place in PANELS.
+        order = 0.0 if self.enabled else None
+        with gui.add_folder("Presenter", order=order, expand_by_default=self.enabled):
             self.status = gui.add_markdown(
                 "Nobody is presenting."
                 if self.enabled
@@ -53,10 +56,12 @@ class PresenterPanel(Panel):
                 hint="the presenter's run on your screen: #<n> λ=<value> (your own run stays in 'Run')",
             )
             self.copy = gui.add_button(COPY_LABEL, disabled=not self.enabled, icon=viser.Icon.COPY)
-            self.passcode = gui.add_text(
-                "Passcode", initial_value="", visible=self.enabled, hint="the lecturer's code (--presenter-code)"
-            )
-            self.present = gui.add_button(PRESENT_LABEL, visible=self.enabled, icon=viser.Icon.PRESENTATION)
+            # The lecturer's part, folded: students need only the switch and the copy button.
+            with gui.add_folder("Lecturer", expand_by_default=False, visible=self.enabled):
+                self.passcode = gui.add_text(
+                    "Passcode", initial_value="", hint="the lecturer's code (--presenter-code)"
+                )
+                self.present = gui.add_button(PRESENT_LABEL, icon=viser.Icon.PRESENTATION)
 
         @self.follow.on_update
         def _(_event: viser.GuiEvent) -> None:
@@ -108,5 +113,5 @@ class PresenterPanel(Panel):
         if presenting != self._presenting:
             self._presenting = presenting
             self.present.label = STOP_LABEL if presenting else PRESENT_LABEL
-            self.passcode.visible = self.enabled and not presenting
+            self.passcode.visible = not presenting
             self.follow.disabled = presenting or not self.enabled
