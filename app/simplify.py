@@ -23,6 +23,13 @@ y from its y range to its plot height. The y range used is the data's own range 
 minimum span, when that is wider): the tightest the chart can show, so a wider drawn range only
 makes the error smaller. Should a curve need more than ``max_points`` samples (sensor noise), the
 tolerance is doubled until it fits, and the tolerance achieved is returned with the indices.
+
+A chart the plots panel can stretch over a shorter x-window (the transient, first 6/λ s) holds the
+tolerance there too: each window is a view of its own, re-checked until no view adds a sample
+(:func:`chart_indices`). A run of more than :data:`FULL_RESOLUTION_MAX` samples is simplified from
+min/max candidates instead of from every sample (:func:`long_run_candidates`), a path of more than
+:data:`PATH_FULL_RESOLUTION_MAX` from evenly spaced ones: bounded time and memory (docs/performance.md
+"Bytes per run").
 """
 
 from __future__ import annotations
@@ -46,6 +53,8 @@ __all__ = [
     "Simplified",
     "rdp_keep",
     "mandatory_indices",
+    "busy_rows",
+    "data_range",
     "simplify_series",
     "chart_indices",
     "to_pixels",
@@ -60,7 +69,7 @@ __all__ = [
     "simplified_plot_data",
 ]
 
-#: A chart's curves stay within half a pixel of the full-resolution ones (issue 13).
+#: A chart's curves stay within half a pixel of the full-resolution ones: what the eye can tell apart.
 CHART_TOLERANCE_PX = 0.5
 #: A path in the 3D view stays within 1 mm of the full-resolution one.
 PATH_TOLERANCE_M = 1e-3

@@ -16,7 +16,7 @@ N pinned runs too; a lab without that button says so and measures without.
     python -m bench.bench_wire                  # a default run's update, 5 changes
     python -m bench.bench_wire --pins 2 --json
 
-Targets (issue 13): a default run's update at most 40 KiB with no pinned run, at most 10 KiB more
+Targets (a class over one room's network): a default run's update at most 40 KiB with no pinned run, at most 10 KiB more
 per pinned run. Exit status 0 when met (``--no-check``: always).
 """
 

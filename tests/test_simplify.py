@@ -1,4 +1,4 @@
-"""The charts and paths sent to the browser against the full-resolution ones (issue 13 §1).
+"""The charts and paths sent to the browser against the full-resolution ones (bytes per run on a shared network).
 
 Each chart is simplified to its plot area's pixels (app/simplify.py): every series stays within
 0.5 px of its full-resolution curve, peaks and gaps survive; each 3D path stays within 1 mm. The

@@ -2,7 +2,7 @@
 
 What viser sends one tab after a λ change, up to the frame with that run's ``Run`` marker, all
 frames as sent (zstd part and raw numpy buffers): at most 40 KiB for a default run with no pinned
-run (issue 13 §1). A control that changes nothing a chart shows does not resend that chart.
+run. A control that changes nothing a chart shows does not resend that chart.
 """
 
 from __future__ import annotations
