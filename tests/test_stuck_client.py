@@ -136,6 +136,28 @@ def test_every_client_socket_holds_at_most_the_unsent_limit(make_lab):
     assert limits == [UNSENT_LIMIT_BYTES, UNSENT_LIMIT_BYTES]
 
 
+def test_the_unsent_cap_never_raises_where_it_cannot_be_set():
+    # A viser whose internals moved, or a socket that is not TCP: the lab runs on without the cap.
+    from app.sockets import limit_unsent, unsent_limit
+
+    class NoInternals:
+        pass
+
+    assert limit_unsent(NoInternals(), 0) is False
+    assert unsent_limit(NoInternals(), 0) is None
+    a, b = socket.socketpair()  # AF_UNIX: no TCP option to set
+    try:
+
+        class Conn:
+            transport = type("T", (), {"get_extra_info": staticmethod(lambda name: a)})()
+
+        server = type("S", (), {"_websock_server": type("W", (), {"_live_connections": {7: Conn()}})()})()
+        assert limit_unsent(server, 7) is False
+    finally:
+        a.close()
+        b.close()
+
+
 class _Handle:
     def __init__(self, body: str, color: str) -> None:
         self.body, self.color = body, color
