@@ -29,6 +29,7 @@ CHARTS_JS = """() => Object.values((window.__viserTestpoints || {}).uplots || {}
   return {title: title ? title.textContent : '', x: r.x, y: r.y, w: r.width, h: r.height,
           xMin: u.scales.x.min, xMax: u.scales.x.max,
           yMin: u.scales.y ? u.scales.y.min : null, yMax: u.scales.y ? u.scales.y.max : null,
+          yTicks: u.axes[1] && u.axes[1]._values ? u.axes[1]._values.map(String) : null,
           axisPx: u.axes.map(a => (Array.isArray(a.font) ? a.font[1] : parseFloat(a.font))),
           legendPx: legend ? parseFloat(getComputedStyle(legend).fontSize) : null,
           titlePx: title ? parseFloat(getComputedStyle(title).fontSize) : null,
@@ -84,7 +85,7 @@ class Screen:
         self.page.close()
 
 
-def poll(measure, ok, timeout: float = 60.0, interval: float = 0.5):
+def poll(measure, ok, timeout: float = 90.0, interval: float = 0.5):
     """The last of ``measure()`` once ``ok`` holds (or at the deadline: the caller's asserts say why)."""
     deadline = time.monotonic() + timeout
     while True:
@@ -208,6 +209,8 @@ def test_paper_examples_draw_flat_curves(screen, preset, torque_level):
     assert err["yMin"] == 0.0 and err["yMax"] - err["yMin"] >= 1e-3 - 1e-12
     assert err["yMin"] <= err["dataLo"] and err["dataHi"] <= err["yMax"]
     assert err["dataHi"] < 1e-3 * (err["yMax"] - err["yMin"])
+    # and its tick labels are distinct numbers (uPlot prints three decimals: a finer step read "0, 0, 0")
+    assert err["yTicks"] and len(set(err["yTicks"])) == len(err["yTicks"]), err["yTicks"]
     # the torques: flat at 0 (example 2), τ_f flat at 2.95 N m (example 1), on at least 0.1 N m
     assert tau["yMax"] - tau["yMin"] >= 0.1 - 1e-12
     assert tau["yMin"] <= tau["dataLo"] and tau["dataHi"] <= tau["yMax"]

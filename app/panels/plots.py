@@ -551,6 +551,11 @@ LECTURE_CSS = (
 )
 
 
+#: The y axes' tick steps: 1, 2, 5 x 10^k from 1e-3 up. uPlot prints tick values with at most three
+#: decimals, so a finer step would label every tick of a 1 mm span "0" (the round-off look).
+Y_INCRS = tuple(float(f"{m * 10.0**k:.12g}") for k in range(-3, 7) for m in (1, 2, 5))
+
+
 def axes_for(y_label: str, lecture: bool, *, y_visible: bool = True) -> tuple[uplot.Axis, uplot.Axis]:
     """The time and y axes with their labels and units; fixed sizes (app/layout.py) so the time
     axes of every chart and of the playhead strip line up; 18 px and more in the lecture layout."""
@@ -560,6 +565,7 @@ def axes_for(y_label: str, lecture: bool, *, y_visible: bool = True) -> tuple[up
     label_size = 28 if lecture else 20
     x = uplot.Axis(label=TIME_LABEL, font=font, labelFont=label_font, labelSize=label_size, size=36 if lecture else 30)
     y = uplot.Axis(label=y_label, font=font, labelFont=label_font, labelSize=label_size, size=64 if lecture else 46)
+    y["incrs"] = Y_INCRS
     if not y_visible:
         y["stroke"] = "rgba(0,0,0,0)"
         y["grid"] = {"show": False}
