@@ -41,8 +41,9 @@ log = logging.getLogger(__name__)
 STORAGE_KEY = "wmr-lab.scenario"
 #: Debounce of the saves [s]: a drag saves once, after its last run.
 SAVE_DELAY_S = 0.5
-#: How long a connecting tab waits for its browser's answer [s]; after that it keeps the start scenario.
-READ_TIMEOUT_S = 10.0
+#: How long a connecting tab waits for its browser's answer [s] (a busy page with software WebGL can take
+#: seconds); after that it keeps the start scenario.
+READ_TIMEOUT_S = 30.0
 
 
 class Storage(Protocol):

@@ -28,6 +28,19 @@ def lab(make_lab):  # type: ignore[no-untyped-def]
     return make_lab()
 
 
+@pytest.fixture(autouse=True)
+def forget_saved_scenarios(browser, new_page):  # type: ignore[no-untyped-def]
+    """After each test, its pages' origins forget the scenario they saved: the browser profile lives
+    for the module, and a later lab that gets the same port must start from its own scenario."""
+    yield
+    for page in browser.pages:
+        if not page.is_closed() and page.url.startswith("http"):
+            try:
+                page.evaluate("() => localStorage.clear()")
+            except Exception:  # noqa: BLE001 - a page that is navigating or gone has nothing to forget
+                pass
+
+
 def lam_slider(tab: Tab):  # type: ignore[no-untyped-def]
     return tab.row("λ [1/s]").locator("div[role=slider]")
 
@@ -88,7 +101,7 @@ def test_reload_restores_the_scenario(lab, new_page) -> None:  # type: ignore[no
     tab.page.reload()
     tab.session = next_session(lab, before)
     session = tab.session
-    wait_for(lambda: session.current is not None and session.current.scenario.controller.lam == lam, 30, "restored")
+    wait_for(lambda: session.current is not None and session.current.scenario.controller.lam == lam, 60, "restored")
     wait_for(lambda: tab.run_marker() == run_marker(session.current.n, lam), 30, "the restored run's marker")
     wait_for(lambda: lam_slider(tab).get_attribute("aria-valuenow") == f"{lam:g}", 20, "the page's λ slider")
     shot(tab, "reload-restored")
@@ -108,7 +121,7 @@ def test_reconnect_after_a_server_restart_restores_the_scenario(make_lab, new_pa
         tab.lab = second
         tab.session = next_session(second, set())
         session = tab.session
-        wait_for(lambda: session.current is not None and session.current.scenario.controller.lam == lam, 40, "restored")
+        wait_for(lambda: session.current is not None and session.current.scenario.controller.lam == lam, 60, "restored")
         wait_for(lambda: tab.run_marker() == run_marker(session.current.n, lam), 30, "the restored run's marker")
         wait_for(lambda: lam_slider(tab).get_attribute("aria-valuenow") == f"{lam:g}", 20, "the page's λ slider")
         shot(tab, "reconnect-restored")
