@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -43,6 +43,8 @@ FOLLOW_HZ = 30.0
 #: Distance of the camera from the robot in Follow robot mode [m]: the 0.9 m tricycle then spans
 #: about a fifth of a 1080 px high view.
 FOLLOW_DISTANCE = 3.2
+#: Most ground points a :class:`Box` keeps for framing.
+FRAME_POINTS = 240
 #: The tricycle's reach around c [m] (its rear axle is l_r + 0.1 behind c, its nose ahead).
 VEHICLE_PAD = 0.5
 #: After a move of ours, camera messages are not taken as the user's for this long [s].
@@ -53,12 +55,15 @@ HEADROOM = 0.35
 
 @dataclass(frozen=True)
 class Box:
-    """An axis-aligned box on the ground [m]."""
+    """An axis-aligned box on the ground [m]; ``points`` (optional, at most :data:`FRAME_POINTS`)
+    are the ground points it was made around, which :func:`frame_box` frames instead of the
+    box's corners when given (a circle's box corners lie well outside the circle)."""
 
     xmin: float
     xmax: float
     ymin: float
     ymax: float
+    points: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     @classmethod
     def around(cls, points: np.ndarray) -> Box:
@@ -68,7 +73,9 @@ class Box:
         if len(p) == 0:
             return cls(-0.5, 0.5, -0.5, 0.5)
         lo, hi = p.min(axis=0), p.max(axis=0)
-        return cls(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]))
+        if len(p) > FRAME_POINTS:
+            p = p[np.linspace(0, len(p) - 1, FRAME_POINTS).astype(np.intp)]
+        return cls(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), p)
 
     @property
     def center(self) -> tuple[float, float]:
@@ -80,15 +87,15 @@ class Box:
         return max(self.xmax - self.xmin, self.ymax - self.ymin)
 
     def grown(self, d: float) -> Box:
-        """The box grown by ``d`` on every side."""
-        return Box(self.xmin - d, self.xmax + d, self.ymin - d, self.ymax + d)
+        """The box grown by ``d`` on every side (its points are kept)."""
+        return Box(self.xmin - d, self.xmax + d, self.ymin - d, self.ymax + d, self.points)
 
     def padded(self, minimum: float) -> Box:
         """The box grown about its centre to at least ``minimum`` on each side."""
         cx, cy = self.center
         hx = max(self.xmax - self.xmin, minimum) / 2
         hy = max(self.ymax - self.ymin, minimum) / 2
-        return Box(cx - hx, cx + hx, cy - hy, cy + hy)
+        return Box(cx - hx, cx + hx, cy - hy, cy + hy, self.points)
 
 
 @dataclass(frozen=True)
@@ -123,9 +130,18 @@ def project(pose: CameraPose, points: np.ndarray, aspect: float, fov_y: float) -
     return np.column_stack(((d @ r) / (depth * t * aspect), (d @ u) / (depth * t)))
 
 
-def _corners(box: Box, headroom: float) -> np.ndarray:
-    xs, ys, zs = (box.xmin, box.xmax), (box.ymin, box.ymax), (0.0, headroom)
-    return np.array([(x, y, z) for x in xs for y in ys for z in zs])
+def _corners(box: Box, headroom: float, reach: float = 0.0) -> np.ndarray:
+    """What must be in view: the box's corners, or (when it has them) its points, each with the
+    tricycle's ``reach`` around it, on the ground and at ``headroom``."""
+    if box.points is None or len(box.points) == 0:
+        xs, ys, zs = (box.xmin, box.xmax), (box.ymin, box.ymax), (0.0, headroom)
+        return np.array([(x, y, z) for x in xs for y in ys for z in zs])
+    p = np.asarray(box.points, dtype=np.float64)[:, :2]
+    offsets = np.array([(reach, 0.0), (-reach, 0.0), (0.0, reach), (0.0, -reach)])
+    ground = (p[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
+    return np.concatenate(
+        [np.column_stack([ground, np.zeros(len(ground))]), np.column_stack([ground, np.full(len(ground), headroom)])]
+    )
 
 
 def frame_box(
@@ -153,10 +169,10 @@ def frame_box(
         aspect = 16 / 9
     if not (0 < fov_y < math.pi):
         fov_y = math.radians(50.0)
-    box = box.grown(vehicle).padded(minimum)
-    cx, cy = box.center
+    framed = box.grown(vehicle).padded(minimum)
+    cx, cy = framed.center
     centre = np.array([cx, cy, 0.0])
-    rel = _corners(box, headroom) - centre
+    rel = (_corners(framed, headroom) if box.points is None else _corners(box, headroom, vehicle)) - centre
     t = math.tan(fov_y / 2)
     best: tuple[float, np.ndarray, tuple[float, float, float]] | None = None
     for direction, up in _views(plan):

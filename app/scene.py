@@ -53,6 +53,7 @@ ACTUAL_RGB = colors.RUN_HUES[0]  # the path of c actually driven (the run on scr
 GHOST_RGB = colors.DESIRED  # the reference pose: the desired colour, translucent
 BODY_RGB = (90, 95, 110)  # the tricycle's frame (slate: no path or gizmo uses it)
 FRONT_WHEEL_RGB = (245, 159, 0)  # amber: the steered, driven front wheel
+TYRE_RGB = (72, 72, 76)  # rear tyres and axle: dark, yet apart from the near-black desired colour
 AXIS_RGB = (70, 70, 70)  # the frame's axis ahead of the front wheel (α is measured from it)
 NOSE_RGB = (250, 250, 250)  # the heading arrow on the frame
 PAYLOAD_RGB = (196, 160, 110)  # the payload's crate
@@ -351,7 +352,7 @@ class SceneView:
         self._add(
             "/tricycle/axle",
             s.add_box(
-                self._n("/tricycle/axle"), dimensions=(0.04, 2 * d, 0.04), color=(60, 60, 60), position=(-l_r, 0.0, r_w)
+                self._n("/tricycle/axle"), dimensions=(0.04, 2 * d, 0.04), color=TYRE_RGB, position=(-l_r, 0.0, r_w)
             ),
         )
         self._add(
@@ -401,8 +402,8 @@ class SceneView:
             ),
         )
         self._wheel("/tricycle/steer/wheel", (0.0, 0.0, 0.0), r_f, FRONT_WHEEL_RGB, width=0.07)
-        self._wheel("/tricycle/rear_right", (-l_r, -d, r_w), r_w, (40, 40, 40))
-        self._wheel("/tricycle/rear_left", (-l_r, d, r_w), r_w, (40, 40, 40))
+        self._wheel("/tricycle/rear_right", (-l_r, -d, r_w), r_w, TYRE_RGB)
+        self._wheel("/tricycle/rear_left", (-l_r, d, r_w), r_w, TYRE_RGB)
         side = payload_side(mass)
         if side > 0:
             self._add(

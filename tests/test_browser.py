@@ -138,8 +138,15 @@ def test_page_shows_tricycle_paths_folders_and_plots(tab):
 
     def painted():
         png = canvas.screenshot()
-        blue, orange = colour_mask(png, DESIRED_RGB, 45, right), colour_mask(png, ACTUAL_RGB, 45, right)
+        # The desired colour is near-black (app/colors.py): a tight tolerance keeps text out.
+        blue, orange = colour_mask(png, DESIRED_RGB, 20, right), colour_mask(png, ACTUAL_RGB, 45, right)
         grey = colour_mask(png, (90, 95, 110), 25, right)  # the tricycle's frame
+        # The legend's swatches and text are path colours (the desired one is near-black, like
+        # text): leave out the legend and everything left of and below its top.
+        legend = page.get_by_text("reference pose (ghost)").bounding_box()
+        if legend is not None:
+            for m in (blue, orange, grey):
+                m[max(int(legend["y"] - box["y"]) - 160, 0) :, : int(legend["x"] - box["x"]) + 330] = False
         return (blue.sum() > 200 and orange.sum() > 200 and grey.sum() > 50) and (blue, orange, grey)
 
     blue, orange, grey = wait_for(

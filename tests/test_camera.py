@@ -118,3 +118,21 @@ def test_frame_box_tolerates_a_missing_or_odd_viewport() -> None:
     pose = frame_box(Box(0, 1, 0, 1), float("nan"), 0.0)
     assert all(math.isfinite(v) for v in pose.position)
     assert isinstance(pose, CameraPose)
+
+
+def test_a_circle_is_framed_by_its_points_tighter_than_by_its_box() -> None:
+    t = np.linspace(0, 2 * np.pi, 400)
+    circle = np.column_stack([2 * np.cos(t), 2 * np.sin(t)])
+    by_points = Box.around(circle)
+    assert by_points.points is not None and len(by_points.points) <= 240
+    corners_only = Box(by_points.xmin, by_points.xmax, by_points.ymin, by_points.ymax)
+    for aspect in (0.7, 16 / 9):
+        near = frame_box(by_points, aspect, FOV)
+        far = frame_box(corners_only, aspect, FOV)
+        d_near = np.linalg.norm(np.subtract(near.position, near.look_at))
+        d_far = np.linalg.norm(np.subtract(far.position, far.look_at))
+        # Portrait: the box's near corners bind, the circle does not reach them; wide: its top
+        # and bottom touch the box's edges, so the two agree.
+        assert d_near < 0.95 * d_far if aspect < 1 else d_near <= d_far + 1e-9
+        uv = project(near, np.column_stack([circle, np.zeros(len(circle))]), aspect, FOV)
+        assert np.all(np.abs(uv) <= 1.0) and np.abs(uv).max() > 0.6  # (the tricycle's reach around it)
