@@ -8,12 +8,13 @@ run. A control that changes nothing a chart shows does not resend that chart.
 from __future__ import annotations
 
 import asyncio
+import time
 from typing import Any
 
 import pytest
 
-from bench.bench_wire import LAM_LABEL, TARGET_KIB, bytes_until_marker, measure, wait_first_run
-from bench.viser_ws import ViserClient
+from bench.bench_wire import LAM_LABEL, TARGET_KIB, bytes_until_marker, measure, message_kind, wait_first_run
+from bench.viser_ws import ViserClient, frame_breakdown
 
 KIB = 1024
 
@@ -68,21 +69,20 @@ def test_a_change_that_leaves_a_chart_identical_does_not_resend_it(make_lab) -> 
     assert set(second) == set(demand), f"charts μ does not change were resent: {sorted(set(second) - set(demand))}"
 
 
-async def _playback_controls(url: str) -> dict[str, int]:
-    """Bytes of uPlot data in the frames after a change of the playback Speed and Loop controls,
-    up to the next run's marker (a λ change sent after them marks the end)."""
-    async with ViserClient(url, name="wire-speed", replay_timeout=60) as c:
+async def _playback_controls(lab: Any) -> dict[str, int]:
+    """uPlot data in every frame after a change of the playback Speed and Loop controls, up to a
+    probe value the server writes into the ``Run`` field once it has handled both changes (so all
+    they queued was sent before the probe, in order)."""
+    async with ViserClient(_ws(lab), name="wire-speed", replay_timeout=60) as c:
         await c.wait_for_gui(LAM_LABEL, timeout=60)
         await wait_first_run(c)
+        session = lab.wait_for_sessions(1, 30)[0]
         uplot_data: dict[str, int] = {}
         speed = c.element("Speed")
-        options = list(speed.props.get("options") or [])
-        other = next(o for o in options if o != speed.value)
+        other = next(o for o in (speed.props.get("options") or []) if o != speed.value)
+        loop = not bool(c.value("Loop"))
 
         def count(data: bytes, t: float) -> None:
-            from bench.bench_wire import message_kind
-            from bench.viser_ws import frame_breakdown
-
             gui_types = {u: e.type for u, e in c.gui.items()}
             for part in frame_breakdown(data):
                 if message_kind(part.message, gui_types, {}) == "uPlot data":
@@ -90,15 +90,20 @@ async def _playback_controls(url: str) -> dict[str, int]:
 
         c.add_raw_listener(count)
         await c.set_value("Speed", other)
-        await c.set_value("Loop", not bool(c.value("Loop")))
-        await asyncio.sleep(1.0)  # what those two would send, they send now (viser flushes every 1/60 s)
+        await c.set_value("Loop", loop)
+        deadline = time.monotonic() + 30
+        while not (session.playback.looping == loop and session.playback.speed == float(str(other).rstrip("x"))):
+            assert time.monotonic() < deadline, "the server never handled the Speed and Loop changes"
+            await asyncio.sleep(0.02)
+        session.run_text.value = "probe"  # written after both were handled: it arrives after what they sent
+        await c.wait_for_value("Run", lambda v: v == "probe", timeout=30)
         c.remove_raw_listener(count)
     return uplot_data
 
 
 def test_the_playback_speed_and_loop_controls_send_no_chart_data(make_lab) -> None:
     lab = make_lab()
-    sent = asyncio.run(_playback_controls(_ws(lab)))
+    sent = asyncio.run(_playback_controls(lab))
     assert sent == {}, f"uPlot data sent after a Speed/Loop change: {sent}"
 
 
