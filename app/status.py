@@ -218,4 +218,4 @@ def settling_row(report: RunReport) -> tuple[str, str]:
         measured = "not settled" if math.isnan(report.settling) else f"{report.settling:.2f} s"
     if report.ideal_settling is None:
         return (f"{pct} settling time", measured)
-    return (f"{pct} settling time (ideal 5.83/λ)", f"{measured} (ideal {report.ideal_settling:.2f} s)")
+    return (f"{pct} settling time", f"{measured} (ideal 5.83/λ = {report.ideal_settling:.2f} s)")

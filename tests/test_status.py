@@ -109,7 +109,7 @@ def test_status_markdown_escapes_and_warns() -> None:
 
 def test_settling_row_beside_the_ideal() -> None:
     row = settling_row(RunReport("x", 2.95, 2.915, e0=0.3))
-    assert row == ("2 % settling time (ideal 5.83/λ)", "2.95 s (ideal 2.92 s)")
+    assert row == ("2 % settling time", "2.95 s (ideal 5.83/λ = 2.92 s)")
     assert settling_row(RunReport("x", math.nan, None, e0=0.3)) == ("2 % settling time", "not settled")
     assert settling_row(RunReport("x", math.nan, 2.9, e0=0.0))[1].startswith("no initial error")
 
@@ -132,8 +132,7 @@ def test_numbers_show_round_off_as_approx_zero_and_the_settling_row(default_run)
     md = report.numbers
     final = next(line for line in md.splitlines() if line.startswith("| Final error"))
     assert "≈ 0 m" in final and "title=" in final  # the final error is ~1e-13 m
-    assert "| 2 % settling time (ideal 5.83/λ) |" in md
-    assert "(ideal 2.92 s)" in md
+    assert "| 2 % settling time | 2.95 s (ideal 5.83/λ = 2.92 s) |" in md
     assert "0.3 m" in md  # the peak error is a real number and prints as one
 
 

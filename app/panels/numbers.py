@@ -41,9 +41,7 @@ def _ms(seconds: Any) -> str:
 
 def contact_rows(contact: dict[str, Any]) -> list[tuple[str, str]]:
     """The Numbers rows of ``summary()["contact"]``: each wheel's peak demand (and time above 1), tipping."""
-    rows = [
-        (f"Friction demand \\|F\\|/(μN), {name}", _demand(wheel)) for name, wheel in contact.get("wheels", {}).items()
-    ]
+    rows = [(f"Friction \\|F\\|/(μN), {name}", _demand(wheel)) for name, wheel in contact.get("wheels", {}).items()]
     tips_at = contact.get("tips_at")
     tips = "no wheel lifts" if tips_at is None else f"t = {float(tips_at):.2f} s ({contact.get('tipping_wheel')} lifts)"
     return rows + [("Tips at", tips)]
