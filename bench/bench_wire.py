@@ -166,7 +166,7 @@ async def measure(url: str, *, changes: int = 5, pins: int = 0, timeout: float =
         await c.wait_for_gui(LAM_LABEL, timeout=timeout)
         await wait_first_run(c, timeout)
         lam0 = float(c.value(LAM_LABEL))
-        values = _lams(lam0, changes + pins + 1)
+        values = _lams(lam0, changes + pins + 2)
         pinned = 0
         pin_note = None
         if pins:
@@ -178,7 +178,10 @@ async def measure(url: str, *, changes: int = 5, pins: int = 0, timeout: float =
                     await bytes_until_marker(c, LAM_LABEL, v, v, timeout=timeout)
                     await c.click(PIN_LABEL)
                     pinned += 1
-                await asyncio.sleep(0.5)  # the pin's own overlay is not part of a run's update
+                # What pinning sends (the pin's overlay) is queued before this run's update and
+                # arrives with it at the latest: not counted.
+                v = values.pop()
+                await bytes_until_marker(c, LAM_LABEL, v, v, timeout=timeout)
         runs = [await bytes_until_marker(c, LAM_LABEL, v, v, timeout=timeout) for v in values[:changes]]
     kinds = sorted({k for r in runs for k in r.by_kind}, key=lambda k: -max(r.by_kind.get(k, 0) for r in runs))
     return {
