@@ -185,6 +185,8 @@ PHONE_CSS = (
     "<style>@media (max-width: 36em) {"
     '.mantine-Paper-root[style*="bottom: 0"][style*="20em"]{width:100% !important;max-height:58% !important}'
     '.mantine-Paper-root[style*="bottom: 0"][style*="20em"] div[style*="width: 20em"]{width:100% !important}'
+    '.mantine-Paper-root[style*="bottom: 0"][style*="20em"] .mantine-ScrollArea-content'
+    "{display:block !important;min-width:0 !important;width:100% !important}"
     "}</style>"
 )
 
