@@ -392,14 +392,18 @@ class PresenterHub:
 
     def _pump_loop(self) -> None:
         while not self._stop.wait(self._period):
-            with self._lock:
-                shown = self._shown
-                followers = list(self._followers.values())
-            for f in followers:
-                try:
-                    self._deliver(f, shown)
-                except Exception:  # one broken tab must not stop the others' mirror
-                    log.debug("presenter mirror to %s failed", f.session.id, exc_info=True)
+            self._pump_once()
+
+    def _pump_once(self) -> None:
+        """One tick (its own frame: no follower outlives it in a local of the loop)."""
+        with self._lock:
+            shown = self._shown
+            followers = list(self._followers.values())
+        for f in followers:
+            try:
+                self._deliver(f, shown)
+            except Exception:  # one broken tab must not stop the others' mirror
+                log.debug("presenter mirror to %s failed", f.session.id, exc_info=True)
 
     # -- status ---------------------------------------------------------------------------
     def _tell_status(self, s: Session) -> None:

@@ -329,3 +329,25 @@ def test_the_code_comes_from_the_option_or_the_environment() -> None:
     from app.cli import build_parser
 
     assert build_parser().parse_args(["--presenter-code", "x"]).presenter_code == "x"
+
+
+def test_a_presenter_and_followers_that_leave_leave_nothing_behind(lab: LabServer) -> None:
+    """The hub keeps no closed session alive (its mirror thread once kept the last follower)."""
+    from tests.helpers import lab_at_baseline
+
+    async def main() -> None:
+        p, _ = await connect(lab, "presenter")
+        f, _ = await connect(lab, "follower")
+        await become_presenter(lab, p)
+        await until(lambda: lab.presenter.presenter is not None, "the presenter")
+        await f.set_value(FOLLOW_LABEL, True)
+        await until(lambda: marker(f, RUN_LABEL), "the presenter's run on the follower")
+        await f.close()
+        await p.close()
+
+    run(main())
+    deadline = time.monotonic() + TIMEOUT
+    while not lab_at_baseline(lab.stats()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert lab_at_baseline(lab.stats()), lab.stats()
+    assert lab.presenter.presenter is None and lab.presenter.follower_count == 0
