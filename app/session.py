@@ -281,13 +281,13 @@ class Session:
                 self.scene.show_paths(view.paths)
                 self.scene.show_track(view.track)
                 self._show_pins(run.scenario)
+                if run.report is not None and NumbersPanel not in self.mirrored:  # first: its show() then skips
+                    self.panel(NumbersPanel).show_report(run.report)
                 for panel in self.panels.values():
                     if type(panel) not in self.mirrored:
                         panel.show(view)
                 if self.hub is not None and self.mirrored:
                     self.hub.hide_own(self)  # a follower's own scene stays hidden
-                if run.report is not None and NumbersPanel not in self.mirrored:
-                    self.panel(NumbersPanel).show_report(run.report)
                 self.current = run
                 self.player.set_duration(view.track.duration)
                 self._show_frame(self.player.time, slow_ui=True)

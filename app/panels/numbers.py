@@ -135,17 +135,24 @@ class NumbersPanel(Panel):
         self.status = ctx.gui.add_markdown("**Status:** computing…")
         self.headline = ""
         self.report: RunReport | None = None
+        self._fresh_report = False  # show_report() ran for the run show() is about to get
         self._lecture = False
         with ctx.gui.add_folder("Numbers") as self.folder:
             self.markdown = ctx.gui.add_markdown("_no run yet_")
 
     def show(self, view: RunView) -> None:
+        """The numbers prepared with the view, for a run that came without a report (the session
+        shows each run's report just before, so its table, with the settling time, is not resent)."""
+        if self._fresh_report:
+            self._fresh_report = False
+            return
         self.markdown.content = view.numbers
 
     def show_report(self, report: RunReport) -> None:
-        """Show a run's status line and numbers (inside the run's atomic group)."""
+        """Show a run's status line and numbers (inside the run's atomic group, before :meth:`show`)."""
         self.headline = report.headline
         self.report = report
+        self._fresh_report = True
         self.status.content = status_markdown(report, large=self._lecture)
         if report.numbers:
             self.markdown.content = report.numbers
