@@ -69,6 +69,7 @@ class RunFacts:
     feasible: bool = True  # the ground can carry the motion (docs/physics.md §10)
     tips_at: float | None = None
     contact_lines: tuple[str, ...] = ()
+    plant_lines: tuple[str, ...] = ()  # what the plant did that the paper's controller is not told (§11)
 
 
 @dataclass(frozen=True)
@@ -122,8 +123,10 @@ def settled_after(t: np.ndarray, e: np.ndarray, below: float = TRACKED_BELOW) ->
     return float(t[last + 1]) if last + 1 < len(t) else None
 
 
-def facts_from_result(result: SimulationResult) -> RunFacts:
-    """The :class:`RunFacts` of one run (uses its error series and contact report)."""
+def facts_from_result(result: SimulationResult, summary: dict[str, Any] | None = None) -> RunFacts:
+    """The :class:`RunFacts` of one run (its error series, contact report and ``summary()``)."""
+    if summary is None:
+        summary = result.summary()
     e = np.asarray(result.error_norm)
     contact = result.contact
     return RunFacts(
@@ -138,6 +141,7 @@ def facts_from_result(result: SimulationResult) -> RunFacts:
         feasible=bool(contact.feasible),
         tips_at=contact.tips_at,
         contact_lines=tuple(str(line) for line in contact.summary_lines()),
+        plant_lines=tuple(str(line) for line in (summary.get("robustness") or {}).get("lines", ())),
     )
 
 
@@ -184,12 +188,15 @@ def status_sentence(f: RunFacts) -> str:
         parts.append(_contact(f))
     if f.status not in STOP_CAUSES:
         parts.append(_tracking(f))
+    if f.plant_lines:
+        parts.append("in the plant: " + ", ".join(f.plant_lines).replace("tau_f", "τ_f").replace("tau_alpha", "τ_α"))
     return "; ".join(parts)
 
 
-def run_report(result: SimulationResult) -> RunReport:
-    """The status line and the settling figures of ``result`` (on the worker: the run's caches are warm)."""
-    facts = facts_from_result(result)
+def run_report(result: SimulationResult, summary: dict[str, Any] | None = None) -> RunReport:
+    """The status line and the settling figures of ``result`` (on the worker: the run's caches are
+    warm); ``summary``: its ``summary()`` when the caller has it already."""
+    facts = facts_from_result(result, summary)
     lam = facts.lam
     return RunReport(
         headline=status_sentence(facts),

@@ -72,6 +72,11 @@ def test_slide_and_tip_come_first() -> None:
     assert tip.startswith("robot would tip at 2.3 s: right rear lifts;")
 
 
+def test_what_the_plant_did_is_said_last() -> None:
+    line = status_sentence(facts(plant_lines=("tau_f saturated for 2.30 s",)))
+    assert line.endswith("; in the plant: τ_f saturated for 2.30 s")
+
+
 def test_format_length() -> None:
     assert format_length(8.2) == "8.2 m"
     assert format_length(18.4) == "18 m"

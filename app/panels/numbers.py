@@ -119,8 +119,9 @@ def status_line(summary: dict[str, Any], status: str | None = None) -> str:
 def numbers_report(result: SimulationResult) -> RunReport:
     """The status line (:func:`app.status.run_report`) and the Numbers markdown with the 2 % settling
     time beside 5.83/λ, of one run; computed on the session's worker, where the run's caches are warm."""
-    report = run_report(result)
-    numbers = numbers_markdown(result.summary(), result.status, extra_rows=[settling_row(report)])
+    summary = result.summary()
+    report = run_report(result, summary)
+    numbers = numbers_markdown(summary, result.status, extra_rows=[settling_row(report)])
     return dataclasses.replace(report, numbers=numbers)
 
 
