@@ -657,7 +657,7 @@ class PlotsPanel(Panel):
                     aspect=spec.aspect,
                     padding=CHART_PADDING,
                 )
-                button = gui.add_button(f"Enlarge {spec.short or spec.title}", icon=viser.Icon.MAXIMIZE)
+                button = gui.add_button(f"Enlarge {spec.short or spec.title}", icon=viser.Icon.MAXIMIZE, color="gray")
                 button.on_click(ctx.guard(functools.partial(self._enlarge_clicked, key)))
                 self.enlarge_buttons[key] = button
                 if n == 1:  # under the two charts that carry the paper's message
