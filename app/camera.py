@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -27,9 +28,11 @@ __all__ = [
     "ELEVATION",
     "FOLLOW_HZ",
     "FOLLOW_DISTANCE",
+    "PHONE_VISIBLE_TOP",
     "Box",
     "CameraPose",
     "frame_box",
+    "into_top",
     "follow_pose",
     "needs_reframe",
     "project",
@@ -47,6 +50,9 @@ FOLLOW_DISTANCE = 3.2
 FRAME_POINTS = 240
 #: The tricycle's reach around c [m] (its rear axle is l_r + 0.1 behind c, its nose ahead).
 VEHICLE_PAD = 0.5
+#: On a phone, the part of the canvas above the controls' bottom sheet (the sheet is at most 58 %
+#: of the screen high: app/layout.py PHONE_CSS).
+PHONE_VISIBLE_TOP = 0.42
 #: After a move of ours, camera messages are not taken as the user's for this long [s].
 SETTLE_S = 1.5
 #: Headroom above the ground that must stay in view [m] (the tricycle's height).
@@ -154,10 +160,13 @@ def frame_box(
     minimum: float = 1.5,
     headroom: float = HEADROOM,
     vehicle: float = VEHICLE_PAD,
+    visible: float = 1.0,
 ) -> CameraPose:
     """The camera that shows all of ``box`` (each side at least ``minimum`` m) in a viewport of
     ``aspect`` = width / height, with ``margin`` (>1) around it, grown by ``vehicle`` [m] so the
-    tricycle at either end of the path is in view too.
+    tricycle at either end of the path is in view too. ``visible`` is the fraction of the canvas's
+    height, from its top, that is not covered (a phone's bottom sheet covers the rest): the box is
+    framed into that part (:func:`into_top`).
 
     The camera looks from the south (or, when that frames the box markedly larger, from the west:
     :func:`_views`). For each corner p at offset (x_r, y_u, z_f) from the box's centre in the camera's (right, up,
@@ -169,6 +178,19 @@ def frame_box(
         aspect = 16 / 9
     if not (0 < fov_y < math.pi):
         fov_y = math.radians(50.0)
+    visible = min(max(float(visible), 0.2), 1.0) if math.isfinite(visible) else 1.0
+    if visible < 1.0:  # frame for the uncovered part, then aim so that it lands there
+        pose = frame_box(
+            box,
+            aspect / visible,
+            2 * math.atan(visible * math.tan(fov_y / 2)),
+            plan=plan,
+            margin=margin,
+            minimum=minimum,
+            headroom=headroom,
+            vehicle=vehicle,
+        )
+        return into_top(pose, visible, fov_y)
     framed = box.grown(vehicle).padded(minimum)
     cx, cy = framed.center
     centre = np.array([cx, cy, 0.0])
@@ -191,6 +213,34 @@ def frame_box(
     dist, direction, up = best
     pos = centre + dist * direction
     return CameraPose((float(pos[0]), float(pos[1]), float(pos[2])), (cx, cy, 0.0), up)
+
+
+def into_top(pose: CameraPose, visible: float, fov_y: float) -> CameraPose:
+    """``pose`` aimed so that what it shows in the middle of the image appears in the middle of
+    the canvas's top ``visible`` fraction instead: the point it looked at then lies at
+    v_c = 1 − visible (image coordinates, up positive). A camera looking down obliquely pitches
+    down by δ = atan(v_c·tan(fov_y/2)) about its right axis, its look-at moved to where the new
+    axis meets the ground; a camera looking straight down (plan view) slides by
+    v_c·height·tan(fov_y/2) against its screen-up direction instead (it cannot pitch past vertical)."""
+    v_c = 1.0 - visible
+    if v_c <= 0:
+        return pose
+    t = math.tan(fov_y / 2)
+    r, u, f = _basis(pose)
+    pos = np.asarray(pose.position, dtype=np.float64)
+    look = np.asarray(pose.look_at, dtype=np.float64)
+    if f[2] < -0.999:  # straight down
+        d = v_c * float(pos[2] - look[2]) * t
+        shift = d * u
+        p2, l2 = pos - shift, look - shift
+    else:
+        delta = math.atan(v_c * t)
+        f2 = math.cos(delta) * f - math.sin(delta) * u
+        if f2[2] >= -1e-6:
+            return pose
+        p2 = pos
+        l2 = pos + (-pos[2] / f2[2]) * f2
+    return CameraPose((float(p2[0]), float(p2[1]), float(p2[2])), (float(l2[0]), float(l2[1]), float(l2[2])), pose.up)
 
 
 def _views(plan: bool) -> list[tuple[np.ndarray, tuple[float, float, float]]]:
@@ -254,8 +304,12 @@ class _Camera(Protocol):
 class CameraDirector:
     """One tab's camera: frame runs, "Frame path", "Plan view", "Follow robot"."""
 
-    def __init__(self, camera: _Camera) -> None:
+    def __init__(self, camera: _Camera, visible_top: Callable[[], float] | None = None) -> None:
         self.camera = camera
+        #: The fraction of the canvas's height, from its top, not covered by panels (a phone's
+        #: bottom sheet covers the rest); the session sets it from its layout.
+        self.visible_top: Callable[[], float] = visible_top or (lambda: 1.0)
+        self._set_visible = 1.0
         self.plan = False
         self.follow = False
         self.framed: Box | None = None  # the box last framed
@@ -314,7 +368,9 @@ class CameraDirector:
                 self.box = box
             target = self.box or Box(-1.0, 1.0, -1.0, 1.0)
             aspect, fov, size = self._viewport()
-            pose = frame_box(target, aspect, fov, plan=self.plan)
+            visible = self._visible()
+            pose = frame_box(target, aspect, fov, plan=self.plan, visible=visible)
+            self._set_visible = visible
             self.framed = target
             self._apply(pose, size)
             return pose
@@ -332,13 +388,21 @@ class CameraDirector:
         """The client sent a camera message: when the canvas changed size and nobody moved the
         camera since we set it, frame again for the new aspect. Returns whether it reframed."""
         aspect, fov, size = self._viewport()
-        if self.follow or self._set_size is None or size == self._set_size or self.box is None:
+        same = size == self._set_size and abs(self._visible() - self._set_visible) < 0.02
+        if self.follow or self._set_size is None or same or self.box is None:
             return False
         if self._user_moved():
             self._set_size = size  # the user's view wins; remember the size
             return False
         self.frame()
         return True
+
+    def _visible(self) -> float:
+        try:
+            v = float(self.visible_top())
+        except Exception:  # noqa: BLE001 - a layout not built yet: the whole canvas
+            return 1.0
+        return v if 0.2 <= v <= 1.0 else 1.0
 
     def set_plan(self, on: bool) -> None:
         self.plan = bool(on)
@@ -359,5 +423,6 @@ class CameraDirector:
             return False
         with self._lock:
             self._last_follow = now
-            self._apply(follow_pose(x, y, plan=self.plan))
+            _, fov, _ = self._viewport()
+            self._apply(into_top(follow_pose(x, y, plan=self.plan), self._visible(), fov))
         return True

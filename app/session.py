@@ -30,7 +30,7 @@ from wmr_core.errors import describe_error
 from wmr_core.presets import PRESETS, Preset
 
 from . import exports, panels
-from .camera import Box, CameraDirector
+from .camera import PHONE_VISIBLE_TOP, Box, CameraDirector
 from .form import ScenarioForm, set_value
 from .layout import ScreenLayout
 from .legend import Legend
@@ -168,6 +168,8 @@ class Session:
         self.playback = self.panel(PlaybackPanel)
         # The screen (app/layout.py): plots column left, controls right, the "Lecture layout" switch.
         self.layout = ScreenLayout.for_session(self, lecture=lecture)
+        # On a phone the controls' bottom sheet covers the canvas's lower part: frame above it.
+        self.camera.visible_top = lambda: PHONE_VISIBLE_TOP if self.layout.geometry.phone else 1.0
         self.player = Player(
             self._draw_frame,
             self._lock,

@@ -136,3 +136,26 @@ def test_a_circle_is_framed_by_its_points_tighter_than_by_its_box() -> None:
         assert d_near < 0.95 * d_far if aspect < 1 else d_near <= d_far + 1e-9
         uv = project(near, np.column_stack([circle, np.zeros(len(circle))]), aspect, FOV)
         assert np.all(np.abs(uv) <= 1.0) and np.abs(uv).max() > 0.6  # (the tricycle's reach around it)
+
+
+@pytest.mark.parametrize("plan", [False, True])
+def test_a_phone_frames_the_path_into_the_canvas_above_its_bottom_sheet(plan: bool) -> None:
+    """On a phone the controls sheet covers the canvas's bottom; the path lands in the top 42 %."""
+    t = np.linspace(0, 2 * np.pi, 400)
+    circle = np.column_stack([2 * np.cos(t), 2 * np.sin(t), np.zeros_like(t)])
+    aspect = 390 / 844
+    pose = frame_box(Box.around(circle), aspect, FOV, plan=plan, visible=0.42)
+    uv = project(pose, circle, aspect, FOV)
+    top = 1 - 2 * 0.42  # the sheet's top edge in image coordinates (up positive)
+    assert np.all(np.abs(uv[:, 0]) <= 1.0) and np.all(uv[:, 1] <= 1.0)
+    assert np.all(uv[:, 1] >= top - 0.02), uv[:, 1].min()  # above the sheet
+    assert pose.look_at[2] == pytest.approx(0.0, abs=1e-9)  # orbiting still turns about the ground
+    # Follow robot too: the robot in the middle of the uncovered part.
+    d = CameraDirector(Camera(390, 844), visible_top=lambda: 0.42)
+    d.plan = plan
+    d.set_follow(True)
+    d.robot_at(1.0, 1.0, force=True)
+    cam = d.camera
+    follow = CameraPose(tuple(cam.position), tuple(cam.look_at), tuple(cam.up_direction))
+    v = project(follow, np.array([(1.0, 1.0, 0.0)]), aspect, FOV)[0, 1]
+    assert v == pytest.approx(1 - 0.42, abs=0.02)
