@@ -34,6 +34,8 @@ import numpy as np
 import viser
 
 from .camera import Box, frame_box
+from .panels.base import Panel
+from .panels.numbers import NumbersPanel
 from .panels.plots import PlotsPanel
 from .panels.presenter import PresenterPanel
 from .scene import SceneView
@@ -50,6 +52,9 @@ log = logging.getLogger(__name__)
 ROOT = "/presenter"  # the broadcast subtree the presenter draws into
 PLOTS_HZ = 2.0  # the followers' charts and Presenter run field: at most this often
 ENV_CODE = "WMR_PRESENTER_CODE"
+#: The panels a follower shows the presenter's run in (its charts, its status line and numbers);
+#: the tab's own runs skip them meanwhile and are shown again when it stops following.
+MIRRORED: tuple[type[Panel], ...] = (PlotsPanel, NumbersPanel)
 
 
 def presenter_code_from(option: str | None, environ: dict[str, str] | Any) -> str | None:
@@ -87,6 +92,15 @@ class _Follower:
         self.hidden: list[Any] = []  # own nodes this follower hid
         self.camera: tuple[tuple[float, float, float], ...] | None = None
         self.kind: str | None = None  # the trajectory kind its camera was framed for
+
+
+def _show_run(s: Session, run: PublishedRun) -> None:
+    """Show ``run`` in ``s``'s mirrored panels (inside its atomic group, under its lock)."""
+    numbers = s.panel(NumbersPanel)
+    if run.report is not None:
+        numbers.show_report(run.report)
+    numbers.show(run.view)
+    s.panel(PlotsPanel).show(run.view)
 
 
 def _own_top_level(s: Session) -> list[Any]:
@@ -293,7 +307,7 @@ class PresenterHub:
                 f.camera = (tuple(cam.position), tuple(cam.look_at), tuple(cam.up_direction))
             except Exception:  # noqa: BLE001 - a camera not yet known: nothing to give back
                 f.camera = None
-            s.mirrored.add(PlotsPanel)
+            s.mirrored.update(MIRRORED)
             with s.client.atomic():
                 f.frame = s.client.scene.add_frame(ROOT, show_axes=False, visible=True)
                 self.hide_own(s)
@@ -313,7 +327,7 @@ class PresenterHub:
     def _stop_following(self, f: _Follower) -> None:
         s = f.session
         with s._lock:
-            s.mirrored.discard(PlotsPanel)
+            s.mirrored.difference_update(MIRRORED)
             if s.closed:
                 return
             with s.client.atomic():
@@ -325,11 +339,10 @@ class PresenterHub:
                         h.visible = True
                 if s.current is not None:  # nodes that hide themselves for some runs decide again
                     s.scene.show_slips(s.current.view.paths.slips)
-                # The tab's own charts, as they were: its run and its playback time.
-                plots = s.panel(PlotsPanel)
+                # The tab's own charts and numbers, as they were: its run and its playback time.
                 if s.current is not None:
-                    plots.show(s.current.view)
-                    plots.set_time(s.play_time)
+                    _show_run(s, s.current)
+                    s.panel(PlotsPanel).set_time(s.play_time)
                 if f.camera is not None:
                     pos, look, up = f.camera
                     s.client.camera.up_direction = up
@@ -352,7 +365,7 @@ class PresenterHub:
             plots = s.panel(PlotsPanel)
             with s.client.atomic():
                 if new_run:
-                    plots.show(shown.run.view)
+                    _show_run(s, shown.run)
                     self._frame_camera(s, shown.run)
                 plots.set_time(shown.t)
             if new_run:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from app.panels.numbers import NumbersPanel
 from app.panels.plots import PlotsPanel
 from app.panels.presenter import COPY_LABEL, FOLLOW_LABEL, PRESENT_LABEL, RUN_LABEL, STOP_LABEL
 from app.presenter import ENV_CODE, ROOT, presenter_code_from
@@ -183,6 +184,13 @@ def test_followers_see_the_presenters_run_and_cannot_change_it(lab: LabServer) -
 
             await until(same_chart, "the presenter's charts on the follower")
 
+            # ... and its status line and numbers.
+            def numbers(c: ViserClient, s: Any) -> Any:
+                panel = s.panel(NumbersPanel)
+                return tuple(c.gui[h._impl.uuid].props.get("_markdown") for h in (panel.status, panel.markdown))
+
+            await until(lambda: numbers(f, fs) == numbers(p, ps), "the presenter's numbers on the follower")
+
             # A follower's GUI messages change only its own session.
             await f.set_value(LAM, 7.0)
             await until(lambda: (marker(f) or (0, 0))[1] == 7.0, "the follower's own λ=7 run")
@@ -194,6 +202,7 @@ def test_followers_see_the_presenters_run_and_cannot_change_it(lab: LabServer) -
             assert (marker(f, RUN_LABEL) or (0, 0))[1] == 3.0
             assert same_points((f_scene.get(f"{ROOT}/paths/actual") or {}).get("points"), actual)
             assert same_chart()  # the follower's own run did not replace the presenter's charts
+            assert numbers(f, fs) == numbers(p, ps)
 
             # Switching off: the own session, unchanged, and the own charts back.
             await f.set_value(FOLLOW_LABEL, False)
@@ -202,6 +211,7 @@ def test_followers_see_the_presenters_run_and_cannot_change_it(lab: LabServer) -
             await until(lambda: f.element(RUN_LABEL).props.get("visible") is False, "Presenter run hidden")
             assert (marker(f) or (0, 0))[1] == 7.0 and scenario_lam(fs) == 7.0
             await until(lambda: not same_chart(), "the follower's own charts")
+            await until(lambda: numbers(f, fs) != numbers(p, ps), "the follower's own numbers")
             own = fs.scene.nodes["/paths/actual"]
             assert own.visible
         finally:
