@@ -83,6 +83,13 @@ class ViewPanel(Panel):
         def _(_event: viser.GuiEvent) -> None:
             actions.clear_pins()
 
+    def set_lecture(self, on: bool) -> None:
+        """The lecture layout: the 3D view's legend in larger text (the session's :class:`app.legend.Legend`)."""
+        legend = getattr(self.ctx.actions, "legend", None)
+        pinned = getattr(self.ctx.actions, "pinned", None)
+        if legend is not None:
+            legend.set_lecture(on, pinned() if pinned is not None else ())
+
     def set_pin_count(self, n: int) -> None:
         """``n`` runs are pinned: Clear pins is enabled when there are any."""
         disabled = n == 0
