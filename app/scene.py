@@ -63,6 +63,11 @@ STOP_Z = 0.5  # its marker's height [m]: above the tricycle standing there
 #: The actual path's node is lifted this far [m] above the data's own z (desired 0.004, actual
 #: 0.012), so the depth test never lets the wide desired line cover the thin actual one.
 ACTUAL_LIFT = 0.012
+#: Force arrows: the drive torque τ_f (along the front wheel's heading) and the steering torque
+#: τ_α (a sideways push ahead of the steering axis), each at most this long [m] at the run's peak.
+FORCE_ARROW_M = 0.6
+TAU_F_RGB = (112, 72, 232)  # violet
+TAU_ALPHA_RGB = (200, 120, 0)  # dark amber, the steering wheel's family
 #: Most points of the playback trail (it is resent only when it gains a point).
 TRAIL_POINTS = 200
 #: Dashes across the framed extent of the desired path.
@@ -258,6 +263,10 @@ class SceneView:
         self._trail_xy = np.zeros((0, 2))
         self._trail_shown = -1
         self._error_text = ""
+        self.force_arrows = False
+        self._tau_t = np.zeros(0)
+        self._tau = np.zeros((0, 2))
+        self._tau_peak = (1.0, 1.0)
         self._alpha_text = ""
 
     def _n(self, name: str) -> str:
@@ -307,7 +316,11 @@ class SceneView:
         self._alpha_text = ""
         s = self.scene
         r_f, r_w, l_f, l_r, d, mass = key
-        body_len, body_w, body_h = l_f + l_r + 0.2, max(2 * d - 0.12, 0.1), 0.08
+        # The frame runs from 0.1 m behind the rear axle to just short of the front wheel, so the
+        # steered, driven (amber) wheel shows in front of it from above.
+        front = max(l_f - r_f - 0.02, 0.05)
+        body_len, body_w, body_h = front + l_r + 0.1, max(2 * d - 0.12, 0.1), 0.08
+        body_x = (front - l_r - 0.1) / 2
         z_body = max(r_f, r_w) + 0.06
         z_top = z_body + body_h / 2
         self._add("/tricycle", s.add_frame(self._n("/tricycle"), show_axes=False))
@@ -317,12 +330,12 @@ class SceneView:
                 self._n("/tricycle/body"),
                 dimensions=(body_len, body_w, body_h),
                 color=BODY_RGB,
-                position=((l_f - l_r) / 2, 0.0, z_body),
+                position=(body_x, 0.0, z_body),
             ),
         )
         # The heading arrow: a flat white arrow on the frame's top, pointing forward (+x).
         a_len, a_w = min(0.45 * body_len, 0.5), 0.7 * body_w
-        x0 = (l_f - l_r) / 2 + body_len / 2 - a_len - 0.03
+        x0 = body_x + body_len / 2 - a_len - 0.03
         verts = np.array(
             [
                 (x0, -0.18 * a_w, 0.0),
@@ -402,6 +415,18 @@ class SceneView:
             ),
         )
         self._wheel("/tricycle/steer/wheel", (0.0, 0.0, 0.0), r_f, FRONT_WHEEL_RGB, width=0.07)
+        for name, rgb in (("/tricycle/steer/tau_f", TAU_F_RGB), ("/tricycle/steer/tau_alpha", TAU_ALPHA_RGB)):
+            self._add(
+                name,
+                s.add_line_segments(
+                    self._n(name),
+                    np.zeros((1, 2, 3), np.float32),
+                    rgb,
+                    thickness=6.0,
+                    thickness_units="screen",
+                    visible=self.force_arrows,
+                ),
+            )
         self._wheel("/tricycle/rear_right", (-l_r, -d, r_w), r_w, TYRE_RGB)
         self._wheel("/tricycle/rear_left", (-l_r, d, r_w), r_w, TYRE_RGB)
         side = payload_side(mass)
@@ -434,7 +459,7 @@ class SceneView:
                 dimensions=(body_len, body_w, body_h),
                 color=GHOST_RGB,
                 opacity=0.25,
-                position=((l_f - l_r) / 2, 0.0, z_body),
+                position=(body_x, 0.0, z_body),
             ),
         )
         self._add("/ghost/steer", s.add_frame(self._n("/ghost/steer"), show_axes=False, position=(l_f, 0.0, r_f)))
@@ -523,6 +548,45 @@ class SceneView:
         self._trail_t, self._trail_xy = t, xy
         self._trail_shown = -1
 
+    def show_torques(self, t: np.ndarray, tau: np.ndarray) -> None:
+        """The run's applied torques ``tau`` (N, 2: τ_f, τ_α) [N m] at times ``t`` [s], for the
+        force arrows (kept at most :data:`TRAIL_POINTS` × 8 samples)."""
+        t, tau = np.asarray(t, dtype=np.float64), np.asarray(tau, dtype=np.float64).reshape(len(t), -1)[:, :2]
+        if len(t) > 8 * TRAIL_POINTS:
+            idx = np.linspace(0, len(t) - 1, 8 * TRAIL_POINTS).astype(np.intp)
+            t, tau = t[idx], tau[idx]
+        self._tau_t, self._tau = t, tau
+        finite = np.where(np.isfinite(tau), np.abs(tau), 0.0)
+        peak = finite.max(axis=0) if len(finite) else np.ones(2)
+        self._tau_peak = (max(float(peak[0]), 1e-9), max(float(peak[1]), 1e-9))
+
+    def set_force_arrows(self, on: bool) -> None:
+        """Show (or hide) the arrows of τ_f and τ_α on the front wheel ("Force arrows")."""
+        self.force_arrows = bool(on)
+        for name in ("/tricycle/steer/tau_f", "/tricycle/steer/tau_alpha"):
+            node = self.nodes.get(name)
+            if node is not None and node.visible != self.force_arrows:
+                node.visible = self.force_arrows
+
+    def _show_torques(self, t: float) -> None:
+        if not self.force_arrows or len(self._tau_t) == 0:
+            return
+        i = int(np.clip(np.searchsorted(self._tau_t, t), 0, len(self._tau_t) - 1))
+        tau_f, tau_a = (float(v) if math.isfinite(v) else 0.0 for v in self._tau[i])
+        geometry = self._geometry
+        r_f = geometry[0] if geometry is not None else 0.1
+        z = 0.12  # above the front axle (the steer frame sits at the axle, r_f above the ground)
+        lf = FORCE_ARROW_M * tau_f / self._tau_peak[0]
+        la = FORCE_ARROW_M * tau_a / self._tau_peak[1]
+        arrows = {
+            "/tricycle/steer/tau_f": np.array([[[0.0, 0.0, z], [lf, 0.0, z]]], np.float32),
+            "/tricycle/steer/tau_alpha": np.array([[[r_f + 0.05, 0.0, z], [r_f + 0.05, la, z]]], np.float32),
+        }
+        for name, pts in arrows.items():
+            node = self.nodes.get(name)
+            if isinstance(node, viser.LineSegmentsHandle):
+                node.points = pts
+
     def show_pins(self, pins: Sequence[PinnedRun]) -> None:
         """Draw the pinned runs' actual paths, each in its own hue (app/overlay.py)."""
         self.pins.show(pin_paths(pins))
@@ -573,6 +637,7 @@ class SceneView:
         if slow:
             self._show_alpha(float(q_row[3]))
         if t is not None:
+            self._show_torques(t)
             self._show_error(cx, cy, gx, gy, t, slow)
             if slow:
                 self._show_trail(t)

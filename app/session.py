@@ -282,6 +282,7 @@ class Session:
                 self.scene.ensure_vehicle(run.scenario.vehicle, run.scenario.payload)
                 self.scene.show_paths(view.paths)
                 self.scene.show_track(view.track)
+                self.scene.show_torques(view.result.t, view.result.tau)
                 self._show_pins(run.scenario)
                 if run.report is not None and NumbersPanel not in self.mirrored:  # first: its show() then skips
                     self.panel(NumbersPanel).show_report(run.report)
@@ -380,6 +381,12 @@ class Session:
         if run is not None:
             q = run.view.track.q[run.view.track.index(self.player.time)]
             self.camera.robot_at(float(q[0]), float(q[1]), force=True)
+
+    def set_force_arrows(self, on: bool) -> None:
+        """Force arrows: draw τ_f and τ_α at the front wheel (or stop drawing them)."""
+        with self._lock, self.client.atomic():
+            self.scene.set_force_arrows(on)
+            self._show_frame(self.player.time, slow_ui=False)
 
     def pin_run(self) -> None:
         """Pin run: keep the run on screen as an overlay (at most MAX_PINS; the oldest goes)."""

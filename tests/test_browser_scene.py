@@ -22,7 +22,7 @@ from app.camera import CameraPose, project
 from app.colors import DESIRED, RUN_HUES
 from app.form import set_value
 from app.panels import ControllerPanel, ViewPanel
-from app.scene import BODY_RGB, STOP_RGB, STOP_Z
+from app.scene import BODY_RGB, FRONT_WHEEL_RGB, STOP_RGB, STOP_Z
 from tests.helpers import wait_for
 
 pytestmark = pytest.mark.browser
@@ -145,9 +145,9 @@ def screen(lab, hd):
 
 
 def tricycle_length_px(screen: Screen, img: np.ndarray) -> float:
-    """The on-screen length of the tricycle's frame: the diagonal of the box holding 98 % of its
-    slate pixels (the frame's top and sides; a few stray pixels left out)."""
-    mask = screen.canvas_mask(img, BODY_RGB, 22)
+    """The on-screen length of the tricycle: the diagonal of the box holding 98 % of the pixels of
+    its slate frame and its amber front wheel (a few stray pixels left out)."""
+    mask = screen.canvas_mask(img, BODY_RGB, 22) | screen.canvas_mask(img, FRONT_WHEEL_RGB, 30)
     ys, xs = np.nonzero(mask)
     if len(xs) < 30:
         return 0.0

@@ -137,3 +137,24 @@ def test_an_early_end_draws_the_whole_desired_path_and_marks_the_stop(viser_serv
     view.show_paths(done.paths)
     assert not view.stop_marker.visible and not view.stop_label.visible
     assert view.start_label.visible and view.start_label.text == "e0 = 0.3 m"
+
+
+def test_force_arrows_follow_the_torques_and_hide(viser_server: viser.ViserServer) -> None:
+    result = simulate(Scenario(duration=2.0))
+    run = prepare_view(result)
+    view = SceneView(viser_server.scene)
+    view.ensure_vehicle(result.scenario.vehicle)
+    view.show_track(run.track)
+    view.show_torques(result.t, result.tau)
+    tau_f = view.nodes["/tricycle/steer/tau_f"]
+    assert not tau_f.visible  # off until "Force arrows" is ticked
+    view.set_force_arrows(True)
+    assert tau_f.visible
+    tr = run.track
+    i = tr.index(0.0)
+    view.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), 0.0)
+    pts = np.asarray(tau_f.points)  # type: ignore[attr-defined]
+    peak = float(np.abs(result.tau[:, 0]).max())
+    assert pts[0, 1, 0] == pytest.approx(0.6 * float(result.tau[0, 0]) / peak, rel=1e-3)  # signed, to scale
+    view.set_force_arrows(False)
+    assert not tau_f.visible

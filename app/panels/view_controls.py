@@ -3,7 +3,8 @@
 "Frame path" frames the run on screen for this tab only (viser's own Reset View goes to one
 server-wide camera, so it cannot be a tab's reset); "Plan view" looks straight down (the paper's
 problem is planar: errors at true scale); "Follow robot" keeps the tricycle in the middle of the
-view during playback; "Pin run" keeps the run on screen as an overlay (at most
+view during playback; "Force arrows" draws the drive and steering torques at the front wheel;
+"Pin run" keeps the run on screen as an overlay (at most
 :data:`app.overlay.MAX_PINS`, each in its own hue, labelled by what differs), "Clear pins" drops
 them. The camera itself is the session's :class:`app.camera.CameraDirector`.
 """
@@ -29,13 +30,15 @@ class ViewActions(Protocol):
 
     def set_follow_robot(self, on: bool) -> None: ...
 
+    def set_force_arrows(self, on: bool) -> None: ...
+
     def pin_run(self) -> None: ...
 
     def clear_pins(self) -> None: ...
 
 
 class ViewPanel(Panel):
-    """Frame path, Plan view, Follow robot, Pin run, Clear pins."""
+    """Frame path, Plan view, Follow robot, Force arrows, Pin run, Clear pins."""
 
     def __init__(self, ctx: PanelContext) -> None:
         super().__init__(ctx)
@@ -50,6 +53,11 @@ class ViewPanel(Panel):
             )
             self.follow = gui.add_checkbox(
                 "Follow robot", initial_value=False, hint="keep the tricycle in the middle of the view during playback"
+            )
+            self.forces = gui.add_checkbox(
+                "Force arrows",
+                initial_value=False,
+                hint="arrows of the drive torque τ_f and the steering torque τ_α at the front wheel",
             )
             self.pin = gui.add_button(
                 "Pin run",
@@ -72,6 +80,11 @@ class ViewPanel(Panel):
         @guard
         def _(_event: viser.GuiEvent) -> None:
             actions.set_follow_robot(bool(self.follow.value))
+
+        @self.forces.on_update
+        @guard
+        def _(_event: viser.GuiEvent) -> None:
+            actions.set_force_arrows(bool(self.forces.value))
 
         @self.pin.on_click
         @guard
