@@ -259,11 +259,18 @@ class PresenterHub:
                 self._shown = _Shown(shown.n, shown.lam, shown.run, t)
 
     def _pose(self, run: PublishedRun, t: float, *, slow: bool) -> None:
-        """The pose at ``t``; ``slow`` also the labels and the trail (as the presenter's own frame)."""
+        """The pose at ``t`` (the tricycle, the ghost, the path markers); on the presenter's slow
+        frames (15 Hz) also the playback aids: the error segment, its |e| and α labels, the trail.
+
+        Every follower's connection encodes each broadcast message itself (viser's
+        ``_message_producer``), so a message less per frame is 30 encodes less for a class: the
+        error segment (an array) follows at 15 Hz, a few cm behind at most."""
         assert self.broadcast is not None
         tr = run.view.track
         i = tr.index(t)
-        self.broadcast.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t, slow=slow)
+        self.broadcast.show_pose(
+            tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t if slow else None, slow=slow
+        )
 
     def scenario(self) -> Scenario:
         """The scenario of the presenter's run on show (ValueError when there is none)."""

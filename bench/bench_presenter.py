@@ -2,7 +2,7 @@
 
 Starts the real lab with a passcode (``WMR_PRESENTER_CODE``), connects a presenter over
 websocket (bench/viser_ws.py: real protocol, no browser), which gives the passcode, then runs
-three phases and measures the server process's CPU (psutil, % of one core) in each:
+these phases and measures the server process's CPU (psutil, % of one core) in each:
 
 A. the presenter alone, playing (its own 60 fps and the broadcast, sent to nobody else);
 B. N followers connected, each with "Follow presenter" on, the presenter paused (idle);
@@ -15,9 +15,12 @@ in its ``Presenter run`` field and receive the live poses.
     python -m bench.bench_presenter                 # 30 followers, 10 s of playback
     python -m bench.bench_presenter --followers 10 --seconds 5 --no-check
 
+Before presenting, the same tab plays alone (A0: its own 60 fps, no broadcast), so the broadcast's
+share is C - B - A0: what the followers' mirror adds to a tab that plays anyway.
+
 Targets (issue 13 §4): followers' median fps >= 54 (90 % of 60); the broadcast costs the server
-at most a third of a core: CPU(C) - CPU(B) <= 33 % (this also contains the presenter's own
-60 fps, so it is an upper bound of the broadcast's share); the late joiner sees the current run.
+at most a third of a core: C - B - A0 <= 33 %; the late joiner sees the current run. C - B (the
+class's playback with the presenter's own frames) is printed beside it.
 The figures depend on the load of the machine (the bench's own clients share it).
 """
 
@@ -95,10 +98,19 @@ async def measure(url: str, sut: Any, mon: ProcMonitor, n: int, seconds: float) 
     followers: list[tuple[ViserClient, PoseCounter]] = []
     late: ViserClient | None = None
     try:
+        play = p.element("Play", type="GuiButtonMessage").uuid
+        # A0: the same tab playing before it presents: its own 60 fps only, no broadcast.
+        await p.click(play)
+        await asyncio.sleep(1.0)
+        t0 = time.perf_counter()
+        await asyncio.sleep(seconds / 2)
+        t1 = time.perf_counter()
+        out["cpu_own_playing"] = mon.summary(t0, t1).get("cpu_mean", float("nan"))
+        await p.click(play)
+
         await p.set_value("Passcode", CODE)
         await p.click("Present")
         await wait(lambda: p.find("Stop presenting"), "the presenter")
-        play = p.element("Play", type="GuiButtonMessage").uuid
 
         # A: the presenter alone, playing.
         await p.click(play)
@@ -170,21 +182,24 @@ def main(argv: list[str] | None = None) -> int:
     with server_under_test(a) as sut, ProcMonitor(sut.pid, interval=0.5) as mon:
         r = asyncio.run(asyncio.wait_for(measure(sut.url, sut, mon, a.followers, a.seconds), timeout=600))
         alive = sut.alive()
-    broadcast = r["cpu_followers_playing"] - r["cpu_followers_idle"]
-    r["cpu_playback_share"] = broadcast
+    playback = r["cpu_followers_playing"] - r["cpu_followers_idle"]
+    broadcast = playback - r["cpu_own_playing"]  # less the presenter's own 60 fps (A0)
+    r["cpu_playback_share"], r["cpu_broadcast_share"] = playback, broadcast
     ok_fps = r["fps_median"] >= TARGET_FPS
     ok_cpu = broadcast <= TARGET_CPU
     ok_late = r["late_marker"] == r["marker"] and r["late_fps"] > 0
     rows = [
         ("server", f"{a.url or a.target} ({sut.url})"),
         ("followers", f"{r['followers']} (connected in {r['connect_s']:.1f} s)"),
+        ("A0 the tab playing, not presenting", f"server CPU {r['cpu_own_playing']:.0f}%"),
         ("A presenter alone, playing", f"server CPU {r['cpu_alone_playing']:.0f}%"),
         ("B followers, paused", f"server CPU {r['cpu_followers_idle']:.0f}%"),
         (
             "C followers, playing",
             f"server CPU {r['cpu_followers_playing']:.0f}% (max {r['cpu_followers_playing_max']:.0f}%)",
         ),
-        ("C - B: playback to the class", f"{broadcast:.0f}% of one core"),
+        ("C - B: playback with the class", f"{playback:.0f}% of one core"),
+        ("C - B - A0: the broadcast", f"{broadcast:.0f}% of one core"),
         (
             "followers' fps",
             f"min {r['fps_min']:.1f}  median {r['fps_median']:.1f}  max {r['fps_max']:.1f}",
@@ -195,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         ("this bench's own CPU", f"{r['bench_cpu']:.0f}% (its {r['followers'] + 2} clients decode every frame)"),
         ("late joiner", f"{r['late_marker']} (presenter {r['marker']}), {r['late_fps']:.1f} fps"),
         (f"target median fps >= {TARGET_FPS:.0f}", "PASS" if ok_fps else "FAIL"),
-        (f"target C - B <= {TARGET_CPU:.0f}%", "PASS" if ok_cpu else "FAIL"),
+        (f"target broadcast <= {TARGET_CPU:.0f}%", "PASS" if ok_cpu else "FAIL"),
         ("target late joiner sees the run", "PASS" if ok_late else "FAIL"),
     ]
     ok = ok_fps and ok_cpu and ok_late and alive
