@@ -18,7 +18,7 @@ in its ``Presenter run`` field and receive the live poses.
 Before presenting, the same tab plays alone (A0: its own 60 fps, no broadcast), so the broadcast's
 share is C - B - A0: what the followers' mirror adds to a tab that plays anyway.
 
-Targets (issue 13 §4): followers' median fps >= 54 (90 % of 60); the broadcast costs the server
+Targets: followers' median fps >= 54 (90 % of 60); the broadcast costs the server
 at most a third of a core: C - B - A0 <= 33 %; the late joiner sees the current run. C - B (the
 class's playback with the presenter's own frames) is printed beside it.
 The figures depend on the load of the machine (the bench's own clients share it).
