@@ -303,6 +303,13 @@ def test_a_new_presenter_takes_over(lab: LabServer) -> None:
             await until(lambda: any("took over" in body for _t, body in sa.notifications), "a told (server)")
             await until(lambda: any("took over" in str(n) for n in a.notifications), "a told")
             await until(lambda: a.element(PRESENT_LABEL) is not None, "a's button back to Present")
+            assert a.element(FOLLOW_LABEL).props.get("visible") is True  # a can follow again
+            assert b.element(FOLLOW_LABEL).props.get("visible") is False  # the presenter cannot
+            await b.click(STOP_LABEL)
+            await until(lambda: lab.presenter.presenter is None, "b stopped presenting")
+            await until(lambda: b.find(PRESENT_LABEL), "b's button back to Present")
+            await become_presenter(lab, b)
+            await until(lambda: lab.presenter.presenter is sb, "b presents again")
             await b.close()
             await until(lambda: lab.presenter.presenter is None, "the presenter left")
         finally:
@@ -361,3 +368,11 @@ def test_a_presenter_and_followers_that_leave_leave_nothing_behind(lab: LabServe
         time.sleep(0.1)
     assert lab_at_baseline(lab.stats()), lab.stats()
     assert lab.presenter.presenter is None and lab.presenter.follower_count == 0
+
+
+def test_an_empty_presenter_code_is_refused_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    from app.cli import main
+
+    assert main(["--port", "0", "--presenter-code", "  "]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--presenter-code" in err[0] and "empty" in err[0]

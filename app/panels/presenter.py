@@ -114,4 +114,7 @@ class PresenterPanel(Panel):
             self._presenting = presenting
             self.present.label = STOP_LABEL if presenting else PRESENT_LABEL
             self.passcode.visible = not presenting
-            self.follow.disabled = presenting or not self.enabled
+            # The presenter's own tab (often the projected one) keeps only its status and the stop
+            # button: following or copying itself means nothing.
+            self.follow.visible = not presenting
+            self.copy.visible = not presenting
