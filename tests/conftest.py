@@ -92,6 +92,13 @@ def browser():
     sync_api = _playwright_sync()
     with sync_api.sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
         ctx = launch_chromium(p, profile, viewport={"width": 1400, "height": 900}, accept_downloads=True)
+        # The lab saves each tab's scenario in localStorage (app/store.py), per origin, and a later
+        # test's server may get an earlier one's port: every new page starts with an empty
+        # localStorage. sessionStorage survives a reload, so a reload still restores.
+        ctx.add_init_script(
+            "if (!sessionStorage.getItem('wmr-test-page')) {"
+            " sessionStorage.setItem('wmr-test-page', '1'); localStorage.clear(); }"
+        )
         yield ctx
         ctx.close()
 
