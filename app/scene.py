@@ -68,8 +68,10 @@ ACTUAL_LIFT = 0.012
 FORCE_ARROW_M = 0.6
 TAU_F_RGB = (112, 72, 232)  # violet
 TAU_ALPHA_RGB = (200, 120, 0)  # dark amber, the steering wheel's family
-#: Most points of the playback trail (it is resent only when it gains a point).
+#: Most points of the playback trail, drawn in chunks of :data:`TRAIL_CHUNK` points: a frame that
+#: gains a point resends only the chunk it grows (at most TRAIL_CHUNK segments, about 0.5 kB).
 TRAIL_POINTS = 200
+TRAIL_CHUNK = 20
 #: Dashes across the framed extent of the desired path.
 DASHES_PER_EXTENT = 36
 #: Payload density for its drawn size [kg/m³] (water: 10 kg is a 0.22 m crate).
@@ -243,12 +245,8 @@ class SceneView:
                 self._n("/aids/error_label"), "", anchor="bottom-left", font_screen_scale=1.2, visible=False
             ),
         )
-        self.trail = self._add(
-            "/aids/trail",
-            scene.add_line_segments(
-                self._n("/aids/trail"), seg, ACTUAL_RGB, thickness=6.0, thickness_units="screen", visible=False
-            ),
-        )
+        self.trail_chunks: list[viser.LineSegmentsHandle] = []
+        self._chunk_shown: list[int] = []  # points each chunk shows (0: hidden)
         # Where a run that ended early stopped, and why.
         self.stop_marker = self._add(
             "/aids/stop", scene.add_icosphere(self._n("/aids/stop"), radius=0.09, color=STOP_RGB, visible=False)
@@ -287,9 +285,12 @@ class SceneView:
         if self._root_node is not None:
             self._root_node.visible = visible
             return
-        for name, node in self.nodes.items():  # no root node: every top-level node
-            if name.count("/") == 1 or name.startswith("/paths/") or name.startswith("/markers/"):
+        for name, node in self.nodes.items():  # no root node: every node whose parent is not ours
+            parent = name.rsplit("/", 1)[0]
+            if parent not in self.nodes:
                 node.visible = visible
+        for node in self.pins.nodes.values():
+            node.visible = visible
         for handle in self.waypoint_handles:
             handle.visible = visible
 
@@ -670,18 +671,47 @@ class SceneView:
                 node.visible = shown
 
     def _show_trail(self, t: float) -> None:
-        """The trail of c up to ``t``, resent only when it gains (or loses) a point."""
-        k = int(np.searchsorted(self._trail_t, t, side="right"))
+        """The trail of c up to ``t``: chunk j draws points j·C .. (j+1)·C (C = TRAIL_CHUNK, one
+        point shared with the next chunk); only a chunk whose share changed is resent."""
+        k = int(np.searchsorted(self._trail_t, t, side="right")) if t > 0 else 0
         if k == self._trail_shown:
             return
         self._trail_shown = k
-        shown = k >= 2 and t > 0
-        if shown:
-            xy = self._trail_xy[:k]
-            p = np.column_stack([xy, np.full(k, 0.02)]).astype(np.float32)
-            self.trail.points = np.stack([p[:-1], p[1:]], axis=1)
-        if self.trail.visible != shown:
-            self.trail.visible = shown
+        c = TRAIL_CHUNK
+        n_chunks = max((len(self._trail_t) + c - 2) // c, 0)
+        for j in range(n_chunks):
+            lo = j * c
+            n = min(max(k - lo, 0), c + 1)  # points of this chunk up to t
+            if j >= len(self.trail_chunks):
+                if n < 2:
+                    break
+                self._add_trail_chunk()
+            if n == self._chunk_shown[j]:
+                continue
+            node = self.trail_chunks[j]
+            if n >= 2:
+                xy = self._trail_xy[lo : lo + n]
+                p = np.column_stack([xy, np.full(n, 0.02)]).astype(np.float32)
+                node.points = np.stack([p[:-1], p[1:]], axis=1)
+            if node.visible != (n >= 2):
+                node.visible = n >= 2
+            self._chunk_shown[j] = n if n >= 2 else 0
+        for j in range(n_chunks, len(self.trail_chunks)):  # a shorter run's leftovers
+            if self._chunk_shown[j]:
+                self.trail_chunks[j].visible = False
+                self._chunk_shown[j] = 0
+
+    def _add_trail_chunk(self) -> None:
+        j = len(self.trail_chunks)
+        name = f"/aids/trail/{j}"
+        node = self._add(
+            name,
+            self.scene.add_line_segments(
+                self._n(name), np.zeros((1, 2, 3), np.float32), ACTUAL_RGB, thickness=6.0, thickness_units="screen"
+            ),
+        )
+        self.trail_chunks.append(node)
+        self._chunk_shown.append(-1)
 
     # -- spline waypoints -----------------------------------------------------------------
     def set_waypoints(
@@ -724,6 +754,7 @@ class SceneView:
                 pass
         self.nodes.clear()
         self.pose_nodes = {}
+        self.trail_chunks, self._chunk_shown = [], []
         self.pins.clear()
         if self._root_node is not None:
             try:

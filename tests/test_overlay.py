@@ -8,7 +8,7 @@ import viser
 
 from app.colors import RUN_HUES, RUN_HUES_HEX
 from app.overlay import MAX_PINS, OverlayPath, PathLayer, Pins, pin_label
-from app.scene import SceneView, dash_segments
+from app.scene import TRAIL_CHUNK, SceneView, dash_segments
 from app.view import prepare_view
 from wmr_core import Scenario, simulate
 
@@ -158,3 +158,25 @@ def test_force_arrows_follow_the_torques_and_hide(viser_server: viser.ViserServe
     assert pts[0, 1, 0] == pytest.approx(0.6 * float(result.tau[0, 0]) / peak, rel=1e-3)  # signed, to scale
     view.set_force_arrows(False)
     assert not tau_f.visible
+
+
+def test_the_trail_grows_in_small_chunks(viser_server: viser.ViserServer) -> None:
+    run = prepare_view(simulate(Scenario(duration=10.0)))
+    view = SceneView(viser_server.scene)
+    view.ensure_vehicle(run.result.scenario.vehicle)
+    view.show_track(run.track)
+    tr = run.track
+
+    def at(t: float) -> None:
+        i = tr.index(t)
+        view.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t)
+
+    at(0.0)
+    assert not any(c.visible for c in view.trail_chunks)
+    at(5.0)  # half the run: half of the 200 trail points, in chunks of at most 20 segments
+    shown = [c for c in view.trail_chunks if c.visible]
+    assert len(shown) == 5 and all(len(c.points) <= TRAIL_CHUNK for c in shown)
+    drawn = np.concatenate([c.points for c in shown])
+    assert drawn[-1, 1, 0] == pytest.approx(tr.q[tr.index(5.0), 0], abs=0.1)  # it ends at the robot
+    at(2.0)  # scrubbed back: the later chunks hide
+    assert sum(c.visible for c in view.trail_chunks) == 2
