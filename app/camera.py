@@ -180,17 +180,27 @@ def frame_box(
         fov_y = math.radians(50.0)
     visible = min(max(float(visible), 0.2), 1.0) if math.isfinite(visible) else 1.0
     if visible < 1.0:  # frame for the uncovered part, then aim so that it lands there
-        pose = frame_box(
-            box,
-            aspect / visible,
-            2 * math.atan(visible * math.tan(fov_y / 2)),
-            plan=plan,
-            margin=margin,
-            minimum=minimum,
-            headroom=headroom,
-            vehicle=vehicle,
-        )
-        return into_top(pose, visible, fov_y)
+        # Pitching spreads what lands high in the image sideways: widen the margin until the
+        # pitched view holds every point again (a few rounds).
+        what = _corners(box.grown(vehicle), headroom) if box.points is None else _corners(box, headroom, vehicle)
+        m = margin
+        for _ in range(6):
+            pose = frame_box(
+                box,
+                aspect / visible,
+                2 * math.atan(visible * math.tan(fov_y / 2)),
+                plan=plan,
+                margin=m,
+                minimum=minimum,
+                headroom=headroom,
+                vehicle=vehicle,
+            )
+            pose = into_top(pose, visible, fov_y)
+            spread = float(np.abs(project(pose, what, aspect, fov_y)[:, 0]).max())
+            if spread <= 1.0 / margin * 1.02:
+                break
+            m *= spread * margin
+        return pose
     framed = box.grown(vehicle).padded(minimum)
     cx, cy = framed.center
     centre = np.array([cx, cy, 0.0])

@@ -142,11 +142,12 @@ def test_page_shows_tricycle_paths_folders_and_plots(tab):
         blue, orange = colour_mask(png, DESIRED_RGB, 20, right), colour_mask(png, ACTUAL_RGB, 45, right)
         grey = colour_mask(png, (90, 95, 110), 25, right)  # the tricycle's frame
         # The legend's swatches and text are path colours (the desired one is near-black, like
-        # text): leave out the legend and everything left of and below its top.
+        # text): leave out the legend (its tab, rows and pins around the "reference pose" row).
         legend = page.get_by_text("reference pose (ghost)").bounding_box()
         if legend is not None:
+            top, bottom = max(int(legend["y"] - box["y"]) - 110, 0), int(legend["y"] - box["y"]) + 130
             for m in (blue, orange, grey):
-                m[max(int(legend["y"] - box["y"]) - 160, 0) :, : int(legend["x"] - box["x"]) + 330] = False
+                m[top:bottom, : int(legend["x"] - box["x"]) + 330] = False
         return (blue.sum() > 200 and orange.sum() > 200 and grey.sum() > 50) and (blue, orange, grey)
 
     blue, orange, grey = wait_for(

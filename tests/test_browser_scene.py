@@ -99,7 +99,8 @@ class Screen:
         keep[y0 : y0 + int(box["height"]), x0 : x0 + int(box["width"])] = True
         legend = self.page.get_by_text("reference pose (ghost)").bounding_box()
         if legend is not None:  # the legend's swatches are path colours
-            keep[int(legend["y"]) - 160 :, : int(legend["x"]) + 330] = False
+            top, bottom = max(int(legend["y"]) - 110, 0), int(legend["y"]) + 130  # its tab, rows, pins
+            keep[top:bottom, : int(legend["x"]) + 330] = False
         for toast in self.page.locator(".mantine-Notification-root").all():
             b = toast.bounding_box()
             if b is not None:

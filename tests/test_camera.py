@@ -159,3 +159,13 @@ def test_a_phone_frames_the_path_into_the_canvas_above_its_bottom_sheet(plan: bo
     follow = CameraPose(tuple(cam.position), tuple(cam.look_at), tuple(cam.up_direction))
     v = project(follow, np.array([(1.0, 1.0, 0.0)]), aspect, FOV)[0, 1]
     assert v == pytest.approx(1 - 0.42, abs=0.02)
+
+
+def test_a_phone_keeps_a_long_line_inside_the_canvas_sideways() -> None:
+    line = np.column_stack([np.linspace(0.0, 20.0, 100), np.zeros(100)])
+    aspect = 390 / 844
+    pose = frame_box(Box.around(line), aspect, FOV, visible=0.42)
+    pts = np.array([(x, y, 0.0) for x in (-0.5, 20.5) for y in (-0.5, 0.5)])
+    uv = project(pose, pts, aspect, FOV)
+    assert np.all(np.abs(uv[:, 0]) <= 1.0), uv  # both ends and the tricycle's reach in view
+    assert np.all(uv[:, 1] >= 1 - 2 * 0.42 - 0.02)
