@@ -26,9 +26,10 @@ tolerance is doubled until it fits, and the tolerance achieved is returned with 
 
 A chart the plots panel can stretch over a shorter x-window (the transient, first 6/λ s) holds the
 tolerance there too: each window is a view of its own, re-checked until no view adds a sample
-(:func:`chart_indices`). A run of more than :data:`FULL_RESOLUTION_MAX` samples is simplified from
-min/max candidates instead of from every sample (:func:`long_run_candidates`), a path of more than
-:data:`PATH_FULL_RESOLUTION_MAX` from evenly spaced ones: bounded time and memory (docs/performance.md
+(:func:`chart_indices`). A chart is simplified from candidates found on its recorded series
+(:func:`chart_candidates`: their per-column extremes and a grid a few per pixel column), so its
+derived series are evaluated there only; a path of more than :data:`PATH_FULL_RESOLUTION_MAX`
+samples is simplified from evenly spaced ones: bounded time and memory (docs/performance.md
 "Bytes per run").
 """
 
@@ -63,9 +64,9 @@ __all__ = [
     "ChartPixels",
     "default_chart_pixels",
     "chart_windows",
-    "FULL_RESOLUTION_MAX",
     "PATH_FULL_RESOLUTION_MAX",
-    "long_run_candidates",
+    "chart_candidates",
+    "sorted_unique",
     "simplified_plot_data",
 ]
 
@@ -73,11 +74,10 @@ __all__ = [
 CHART_TOLERANCE_PX = 0.5
 #: A path in the 3D view stays within 1 mm of the full-resolution one.
 PATH_TOLERANCE_M = 1e-3
-#: Runs up to this many samples (50 s at 1 kHz) are simplified from every sample; longer ones from
-#: candidates (:func:`long_run_candidates`, paths: :data:`PATH_FULL_RESOLUTION_MAX`).
-FULL_RESOLUTION_MAX = 50_000
-#: Min/max buckets per pixel column of a long run's candidates.
-CANDIDATE_BUCKETS_PER_PX = 4
+#: Min/max buckets per pixel column of a chart's candidates (:func:`chart_candidates`).
+CANDIDATE_BUCKETS_PER_PX = 1
+#: Uniform samples per pixel column among a chart's candidates.
+CANDIDATE_GRID_PER_PX = 3
 #: A longer path is first thinned to this many evenly spaced samples (a 10^6-sample run: every
 #: 10th sample, 6 ms of motion apart at 1.67 kHz).
 PATH_FULL_RESOLUTION_MAX = 100_000
@@ -229,7 +229,7 @@ def mandatory_indices(ys: Sequence[np.ndarray]) -> np.ndarray:
         change = np.flatnonzero(finite[1:] != finite[:-1])  # finite[c] != finite[c + 1]
         out.append(change)
         out.append(change + 1)
-    return np.unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.intp)
+    return sorted_unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.intp)
 
 
 @dataclass(frozen=True)
@@ -359,7 +359,7 @@ def chart_indices(
             room = max(max_points - len(kept), 16)  # the chart's cap holds for all its views together
             s = simplify_series(vx, vy, tol, mandatory=local, max_points=room + len(local), skip_idle=False)
             tol = max(tol, s.tolerance)
-            grown = np.union1d(kept, s.indices + i0)
+            grown = sorted_unique(np.concatenate((kept, s.indices + i0)))
             done = {v} if len(grown) > len(kept) else done | {v}
             kept = grown
     return Simplified(kept, tol)
@@ -444,35 +444,58 @@ def chart_windows(
     return tuple(out)
 
 
-def long_run_candidates(
+def sorted_unique(indices: np.ndarray) -> np.ndarray:
+    """The distinct values of an integer array, sorted: ``np.unique`` without its hash table, which
+    costs more than the sort for the index sets here (a few thousand, mostly sorted already)."""
+    a = np.sort(np.asarray(indices), kind="stable")
+    if a.size < 2:
+        return a
+    keep = np.empty(a.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(a[1:], a[:-1], out=keep[1:])
+    return a[keep]
+
+
+def chart_candidates(
     result: SimulationResult, spec: PlotSpec, width_px: float, windows: Sequence[tuple[float, float]] = ()
 ) -> np.ndarray:
-    """The samples a chart of a run longer than :data:`FULL_RESOLUTION_MAX` is simplified from: its
-    drivers' first, minimum and maximum sample in each of :data:`CANDIDATE_BUCKETS_PER_PX` buckets per
-    pixel column (the plot table's min/max decimation, :func:`app.panels.plots.decimate_indices`,
-    on the recorded series only), a uniform grid of 4 per column, and every sample of each x-window
-    (at most :data:`FULL_RESOLUTION_MAX` of them). Its derived series are then evaluated there only:
-    at every sample they would cost seconds and hundreds of MB for a 10^6-sample run."""
+    """The samples a chart is simplified from, found on its recorded series only: its drivers'
+    first, minimum and maximum sample in each of :data:`CANDIDATE_BUCKETS_PER_PX` buckets per pixel
+    column (the plot table's min/max decimation, :func:`app.panels.plots.decimate_indices`), and a
+    uniform grid of :data:`CANDIDATE_GRID_PER_PX` per column; the same again inside each x-window,
+    which the panel stretches over the whole width.
+
+    The derived series (the contact forces, the friction demand, the ideal error curve) are then
+    evaluated at these samples only: at every sample of a default run they cost about three times
+    its simulation (docs/performance.md "Bytes per run"). Between two candidates a derived series
+    moves by less than a pixel column's worth of its drivers, so the chart still holds within
+    :data:`CHART_TOLERANCE_PX` of the full-resolution curve (tests/test_simplify.py checks that
+    against every sample)."""
     from .panels.plots import decimate_indices
 
     t = np.asarray(result.t, dtype=np.float64)
     n = len(t)
+    columns = max(int(width_px), 1)
+    if n <= (CANDIDATE_GRID_PER_PX + 1) * columns:
+        return np.arange(n)
     drivers = spec.drivers or tuple(series.source for series in spec.series)
     ys = [np.asarray(d(result), dtype=np.float64) for d in drivers]
     per_bucket = 1 + 2 * max(len(ys), 1)
-    columns = max(int(width_px), 1)
-    parts = [
-        decimate_indices(t, ys, CANDIDATE_BUCKETS_PER_PX * columns * per_bucket),
-        np.linspace(0, n - 1, 4 * columns).astype(np.intp),
-    ]
+
+    def view(i0: int, i1: int) -> list[np.ndarray]:
+        span = slice(i0, i1 + 1)
+        return [
+            i0 + decimate_indices(t[span], [y[span] for y in ys], CANDIDATE_BUCKETS_PER_PX * columns * per_bucket),
+            np.linspace(i0, i1, min(CANDIDATE_GRID_PER_PX * columns, i1 - i0 + 1)).astype(np.intp),
+        ]
+
+    parts = view(0, n - 1)
     for lo, hi in windows:
         i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)
         i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
-        if i1 - i0 + 1 <= FULL_RESOLUTION_MAX:
-            parts.append(np.arange(i0, i1 + 1))
-        else:
-            parts.append(np.linspace(i0, i1, FULL_RESOLUTION_MAX).astype(np.intp))
-    return np.unique(np.concatenate(parts))
+        if i1 > i0:
+            parts += view(i0, i1)
+    return sorted_unique(np.concatenate(parts))
 
 
 def simplified_plot_data(
@@ -483,22 +506,25 @@ def simplified_plot_data(
     a plot area of ``chart_pixels(key)`` (default :func:`default_chart_pixels`), over the whole run
     and over each other x-window the panel offers (:func:`chart_windows`).
 
-    A run of more than :data:`FULL_RESOLUTION_MAX` samples is simplified from the candidates of
-    :func:`long_run_candidates` instead of from every sample."""
+    Each chart is simplified from its :func:`chart_candidates`, not from every sample."""
     from .panels.plots import PLOTS, PlotData, plot_series
 
     pixels = chart_pixels or default_chart_pixels
     specs = PLOTS if plots is None else plots
     t = np.asarray(result.t)
-    long_run = len(t) > FULL_RESOLUTION_MAX
     windows = chart_windows(result, (t, np.asarray(result.error_norm)))
+    # One candidate set for every chart, so the run is subsampled once and each derived series
+    # (the multipliers feed two charts) is evaluated once, on the union.
+    found: dict[tuple[object, ...], np.ndarray] = {}
+    for spec in specs:
+        key = (spec.drivers or spec.key, pixels(spec.key)[0])
+        if key not in found:
+            found[key] = chart_candidates(result, spec, pixels(spec.key)[0], windows)
+    sub = result.subsample(sorted_unique(np.concatenate(list(found.values()))))
     series: dict[str, tuple[np.ndarray, ...]] = {}
     for spec in specs:
         width, height = pixels(spec.key)
-        if long_run:
-            arrays = plot_series(result, spec, indices=long_run_candidates(result, spec, width, windows))
-        else:
-            arrays = plot_series(result, spec, decimate=False)
+        arrays = plot_series(sub, spec, decimate=False)
         kept = chart_indices(
             arrays[0],
             arrays[1:],

@@ -14,13 +14,12 @@ from hypothesis import strategies as st
 
 from app.simplify import (
     CHART_TOLERANCE_PX,
-    FULL_RESOLUTION_MAX,
     PATH_TOLERANCE_M,
+    chart_candidates,
     chart_indices,
     chart_windows,
     data_range,
     default_chart_pixels,
-    long_run_candidates,
     mandatory_indices,
     max_deviation,
     rdp_keep,
@@ -126,7 +125,7 @@ SCENARIOS = {
         {"trajectory": {"kind": "line"}, "controller": {"kind": "open_loop"}, "duration": 10.0}
     ),
     "friction plant": Scenario.model_validate({"plant": {"kind": "friction"}, "controller": {"lam": 8.0}}),
-    # more than FULL_RESOLUTION_MAX samples: simplified from min/max candidates, checked at full resolution
+    # a long run (60 s at 1 kHz), checked at full resolution like the others
     "60 s spline": Scenario.model_validate({"trajectory": {"kind": "spline"}, "duration": 60.0}),
 }
 
@@ -193,8 +192,9 @@ def test_every_chart_is_within_half_a_pixel_of_the_full_resolution_one(run) -> N
         for i, (y_full, y_sent) in enumerate(zip(full[1:], sent[1:])):
             np.testing.assert_array_equal(y_sent, y_full[kept], err_msg=f"{spec.key} series {i}")
             finite = np.isfinite(y_full)
-            # the peaks the numbers quote are on the chart (a long run's derived series: within 0.5 px)
-            if finite.any() and len(run.t) <= FULL_RESOLUTION_MAX:
+            # the peaks the numbers quote are on the chart: exactly for a series that drives the
+            # chart's candidates (a derived one's within 0.5 px, checked above)
+            if finite.any() and spec.series[i].source in (spec.drivers or tuple(s.source for s in spec.series)):
                 assert np.nanmax(y_sent) == np.nanmax(y_full) and np.nanmin(y_sent) == np.nanmin(y_full)
         total += len(sent[0]) * len(sent)
     # far fewer numbers than the full run (20 s at 1 kHz: 20001 samples per series)
@@ -384,14 +384,19 @@ def test_a_path_along_x_that_turns_back_keeps_its_turn() -> None:
     assert out[:, 0].max() == 5.0 and len(out) == 3
 
 
-def test_a_long_run_is_simplified_from_candidates_not_every_sample() -> None:
+def test_charts_are_simplified_from_candidates_not_every_sample() -> None:
+    """The derived series are evaluated at a chart's candidates only (far fewer than the samples),
+    and the recorded drivers' extremes are among them."""
     from app.panels.plots import PLOTS
 
-    run = simulate(SCENARIOS["60 s spline"])
-    assert len(run.t) > FULL_RESOLUTION_MAX
-    for spec in PLOTS:
-        cand = long_run_candidates(run, spec, 644, chart_windows(run, (run.t, run.error_norm)))
-        assert 1000 < len(cand) < len(run.t) / 2
+    for name in ("default circle", "60 s spline"):
+        run = simulate(SCENARIOS[name])
+        for spec in PLOTS:
+            cand = chart_candidates(run, spec, 644, chart_windows(run, (run.t, run.error_norm)))
+            assert 1000 < len(cand) < len(run.t) / 2, (name, spec.key, len(cand))
+            for driver in spec.drivers:
+                y = driver(run)
+                assert np.nanargmax(y) in cand and np.nanargmin(y) in cand
 
 
 def test_the_point_cap_holds_for_a_chart_with_a_window() -> None:

@@ -347,7 +347,9 @@ def decimate_indices(t: np.ndarray, ys: list[np.ndarray], budget: int = POINT_BU
         block = np.where(np.isfinite(y[:m]), y[:m], 0.0).reshape(-1, size)
         idx.append(base + np.argmin(block, axis=1))
         idx.append(base + np.argmax(block, axis=1))
-    return np.unique(np.concatenate(idx))
+    from ..simplify import sorted_unique
+
+    return sorted_unique(np.concatenate(idx))
 
 
 def _clean(a: np.ndarray) -> np.ndarray:

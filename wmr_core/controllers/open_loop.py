@@ -122,8 +122,14 @@ def planned_error(t: np.ndarray, lam: float, e0: np.ndarray, e0_dot: np.ndarray)
 
 
 def ideal_error_norm(t: np.ndarray, lam: float, e0: np.ndarray, e0_dot: np.ndarray) -> np.ndarray:
-    """``|e(t)|`` of eq. (19); ``e0 (1 + λt) exp(-λt)`` when ``ė0 = 0`` (docs/physics.md §9)."""
-    return np.linalg.norm(planned_error(t, lam, e0, e0_dot)[0], axis=-1)
+    """``|e(t)|`` of eq. (19); ``e0 (1 + λt) exp(-λt)`` when ``ė0 = 0`` (docs/physics.md §9).
+
+    ``e(t)`` alone, as :func:`planned_error`'s first row (the same floating-point operations),
+    without its three derivatives: a chart evaluates it at every sample of a run."""
+    t = np.asarray(t, dtype=float)[:, None]
+    A = np.asarray(e0, dtype=float)[None, :]
+    B = np.asarray(e0_dot, dtype=float)[None, :] + lam * A
+    return np.linalg.norm(np.exp(-lam * t) * (A + B * t), axis=-1)
 
 
 class PlannedPath:
