@@ -4,7 +4,7 @@ It follows the colour rule of :mod:`app.colors`: the desired path r_d(t) and the
 the desired colour (dashed, translucent), the actual path of the mass centre c(t) of the run on
 screen in ``RUN_HUES[0]``, each pinned run in its hue with the label of what differs
 (:class:`app.overlay.PinnedRun`). :func:`legend_html` is pure; :class:`Legend` shows it in a small
-floating viser panel anchored to the canvas's top-left corner (viser re-resolves the anchor
+floating viser panel anchored to the canvas's top-right corner (viser re-resolves the anchor
 when docked panels or the window change, so it stays clear of the docked columns).
 """
 
@@ -53,15 +53,15 @@ def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14) -> str:
 
 
 class Legend:
-    """One tab's legend panel, floating at the canvas's top-left corner."""
+    """One tab's legend panel, floating at the canvas's top-right corner."""
 
     def __init__(self, gui: viser.GuiApi) -> None:
         self.panel = gui.add_panel()
         with self.panel.add_tab("Legend"):
             self.html = gui.add_html(legend_html())
-        # Top-left: the far side of the oblique view (perspective leaves it mostly grid), clear of
-        # the path's near end, where the tricycle starts.
-        self.panel.float(x=12, y=12, width=LEGEND_WIDTH)
+        # Top-right: the far side of the oblique view (perspective leaves it mostly grid), clear of
+        # the path's near end, where the tricycle starts, and of viser's notifications (top-left).
+        self.panel.float(x=-12, y=12, width=LEGEND_WIDTH)
         self._content = self.html.content
         self._font_px = 14
 

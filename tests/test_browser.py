@@ -147,7 +147,7 @@ def test_page_shows_tricycle_paths_folders_and_plots(tab):
         if legend is not None:
             top, bottom = max(int(legend["y"] - box["y"]) - 110, 0), int(legend["y"] - box["y"]) + 130
             for m in (blue, orange, grey):
-                m[top:bottom, : int(legend["x"] - box["x"]) + 330] = False
+                m[top:bottom, max(int(legend["x"] - box["x"]) - 60, 0) : int(legend["x"] - box["x"]) + 330] = False
         return (blue.sum() > 200 and orange.sum() > 200 and grey.sum() > 50) and (blue, orange, grey)
 
     blue, orange, grey = wait_for(

@@ -100,7 +100,7 @@ class Screen:
         legend = self.page.get_by_text("reference pose (ghost)").bounding_box()
         if legend is not None:  # the legend's swatches are path colours
             top, bottom = max(int(legend["y"]) - 110, 0), int(legend["y"]) + 130  # its tab, rows, pins
-            keep[top:bottom, : int(legend["x"]) + 330] = False
+            keep[top:bottom, int(legend["x"]) - 60 : int(legend["x"]) + 330] = False
         for toast in self.page.locator(".mantine-Notification-root").all():
             b = toast.bounding_box()
             if b is not None:
