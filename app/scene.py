@@ -159,6 +159,7 @@ class SceneView:
 
     def __init__(self, scene: viser.SceneApi, root: str = "") -> None:
         self.scene = scene
+        self._desired_drawn: tuple[np.ndarray, float] | None = None  # r_d's segments and dash, as last sent
         self.root = root.rstrip("/")
         if self.root and not self.root.startswith("/"):
             raise ValueError(f"root: a scene node name starting with '/', got {root!r}")
@@ -504,7 +505,14 @@ class SceneView:
     def show_paths(self, paths: PathData) -> None:
         """The run's paths: r_d(t) dashed (its whole duration, also after an early end), c(t) on
         top, the labelled start error, the slide markers, and where an early end stopped."""
-        self.desired.points = dash_segments(paths.desired, max(paths.extent, 1.0) / DASHES_PER_EXTENT)
+        # A λ change leaves r_d(t) as it was: neither dashed again nor resent (~2 ms and the
+        # path's bytes a run).
+        span = np.ptp(paths.desired[:, :, :2].reshape(-1, 2), axis=0) if len(paths.desired) else np.zeros(2)
+        dash = max(float(span.max()), 1.0) / DASHES_PER_EXTENT  # of r_d alone: the same for every λ
+        last = self._desired_drawn
+        if last is None or last[1] != dash or not (last[0] is paths.desired or np.array_equal(last[0], paths.desired)):
+            self.desired.points = dash_segments(paths.desired, dash)
+            self._desired_drawn = (paths.desired, dash)
         self.actual.points = paths.actual
         self.show_slips(paths.slips)
         self._show_start_error(paths)
