@@ -269,7 +269,13 @@ class Session:
             self._snap_back(job.scenario)
             return
         layout = getattr(self, "layout", None)  # the tab's screen: each chart is simplified to its pixels
-        view = prepare_view(result, job.preset, None if layout is None else layout.chart_pixels)
+        shown = self.current
+        view = prepare_view(
+            result,
+            job.preset,
+            None if layout is None else layout.chart_pixels,
+            previous=None if shown is None else shown.view,
+        )
         self._publish(PublishedRun(n, job.scenario, view, numbers_report(result)), job.submitted)
 
     def _publish(self, run: PublishedRun, submitted: float) -> None:

@@ -116,11 +116,18 @@ def _path_points(xy: np.ndarray, z: float, budget: int = PATH_BUDGET) -> np.ndar
     return np.stack([p[:-1], p[1:]], axis=1)
 
 
-def path_data_from_result(result: SimulationResult) -> PathData:
-    """Segments of r_d(t) and of the driven path of c, with their common centre and extent [m]."""
+def path_data_from_result(result: SimulationResult, previous: RunView | None = None) -> PathData:
+    """Segments of r_d(t) and of the driven path of c, with their common centre and extent [m].
+
+    ``previous``: the view on screen before this run; its r_d(t) segments are reused when this
+    run asks for the same path (a λ change: no second simplification, and the scene sends nothing)."""
     # The desired path is drawn wide and low, the actual one thin on top: both stay visible
     # where they coincide.
-    desired = _path_points(full_desired_xy(result), 0.004)
+    desired_xy = full_desired_xy(result)
+    if previous is not None and np.array_equal(full_desired_xy(previous.result), desired_xy):
+        desired = previous.paths.desired
+    else:
+        desired = _path_points(desired_xy, 0.004)
     actual = _path_points(result.state[:, :2], 0.012)
     allp = np.concatenate([desired.reshape(-1, 3), actual.reshape(-1, 3)])
     lo, hi = allp[:, :2].min(axis=0), allp[:, :2].max(axis=0)
@@ -264,16 +271,20 @@ class RunView:
 
 
 def prepare_view(
-    result: SimulationResult, preset: Preset | None = None, chart_pixels: ChartPixels | None = None
+    result: SimulationResult,
+    preset: Preset | None = None,
+    chart_pixels: ChartPixels | None = None,
+    previous: RunView | None = None,
 ) -> RunView:
     """The :class:`RunView` of one run (everything derived here, off the GUI thread); ``preset``:
     the preset this run was loaded from (its comparison is shown with the run); ``chart_pixels``:
     the plot area of each chart (``key -> (width, height)`` px, the tab's layout), to which the
-    charts are simplified (app/simplify.py; default: a 1920x1080 window's)."""
+    charts are simplified (app/simplify.py; default: a 1920x1080 window's); ``previous``: the view
+    on screen, whose unchanged parts are reused (:func:`path_data_from_result`)."""
     return RunView(
         result=result.lean(),
         plots=simplified_plot_data(result, chart_pixels),
-        paths=path_data_from_result(result),
+        paths=path_data_from_result(result, previous),
         numbers=numbers_markdown(result.summary(), result.status),
         track=playback_track(result),
         notice=run_notice(result),
