@@ -133,7 +133,7 @@ def geometry_for(window_width: float, window_height: float, lecture: bool = Fals
 def chart_pixels_for(window_width: float, window_height: float, key: str, lecture: bool = False) -> tuple[int, int]:
     """``(width, height)`` in pixels of the area the curves of chart ``key`` are drawn in, for a
     window of that size; pure. The chart simplification keeps each curve within half a pixel of
-    these (issue 13 §1)."""
+    these (app/simplify.py)."""
     return geometry_for(window_width, window_height, lecture).plot_area(key)
 
 

@@ -19,9 +19,9 @@ answered and unanswered, clients disconnected (client side: the socket closed; s
 lab's session count), the bytes the link carried per run delivered (``lo``'s transmit counter:
 headers and acknowledgements included) and the websocket bytes per run, the server's CPU and
 RSS, and the qdisc's drops. Before the load, one quiet client measures a default run's update
-(the websocket frames from a λ change up to its ``Run`` marker), the figure issue 13 §1 caps.
+(the websocket frames from a λ change up to its ``Run`` marker), capped at 40 KiB.
 
-Targets (issue 13 §2): at 50 Mbit/s the p95 from a drag's last change to its run on screen
+Targets: at 50 Mbit/s the p95 from a drag's last change to its run on screen
 ≤ 500 ms and no drag unanswered; at 20 Mbit/s nobody disconnected and p95 ≤ 1.5 s; at every
 rate every client connects. The uncapped and 100 Mbit/s figures are reported only.
 
