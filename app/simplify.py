@@ -43,6 +43,8 @@ from typing import TYPE_CHECKING
 import numba
 import numpy as np
 
+from wmr_core._jit import JIT_OPTIONS
+
 if TYPE_CHECKING:
     from wmr_core import SimulationResult
 
@@ -83,7 +85,8 @@ CANDIDATE_GRID_PER_PX = 3
 PATH_FULL_RESOLUTION_MAX = 100_000
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract", "arcp", "reassoc", "nsz"}, error_model="numpy")
+# The library's decorator options (its cache falls back on a read-only install: wmr_core/_jit.py).
+@numba.njit(**JIT_OPTIONS, fastmath={"contract", "arcp", "reassoc", "nsz"})
 def _rdp_kernel(
     xs: np.ndarray, ys: np.ndarray, keep: np.ndarray, tol: float, max_keep: int
 ) -> bool:  # pragma: no cover - compiled
