@@ -584,6 +584,7 @@ class Session:
             # Handles and session refer to each other, so the session itself waits for the
             # cyclic collector (app/trimmer.py); its run need not wait with it.
             self.current = None
+            self.pins.clear()
 
     @property
     def threads_alive(self) -> bool:

@@ -16,8 +16,10 @@ server's start scenario. "Reset all" clears it.
 
 from __future__ import annotations
 
+import inspect
 import logging
 import threading
+import weakref
 from collections.abc import Callable
 from typing import Protocol
 
@@ -28,6 +30,7 @@ __all__ = [
     "STORAGE_KEY",
     "SAVE_DELAY_S",
     "READ_TIMEOUT_S",
+    "CLOSE_WAIT_S",
     "Storage",
     "MemoryStorage",
     "ScenarioStore",
@@ -44,6 +47,8 @@ SAVE_DELAY_S = 0.5
 #: How long a connecting tab waits for its browser's answer [s] (a busy page with software WebGL can take
 #: seconds); after that it keeps the start scenario.
 READ_TIMEOUT_S = 30.0
+#: How long closing waits for a read still in flight [s] (viser ends it 0.1 s after the client left).
+CLOSE_WAIT_S = 1.0
 
 
 class Storage(Protocol):
@@ -110,13 +115,22 @@ class ScenarioStore:
         self._pending: str | None = None
         self._saved: str | None = None  # what the browser holds, as far as this tab knows
         self._closed = False
+        self._reader: threading.Thread | None = None
         self.ready = threading.Event()  # set once the restore finished (saving allowed from then on)
         self.saves = 0  # writes sent to the browser
 
     # -- reading --------------------------------------------------------------------------
     def restore(self, on_found: Callable[[Scenario], None], timeout: float = READ_TIMEOUT_S) -> threading.Thread:
         """Read the stored scenario on a thread of its own and hand a valid one to ``on_found``
-        (on that thread); then allow saving. Never blocks the caller (the connect callback)."""
+        (on that thread); then allow saving. Never blocks the caller (the connect callback).
+
+        A bound method is held weakly: a tab that left while its browser never answered is freed
+        at once, not when the read times out."""
+        found: Callable[[], Callable[[Scenario], None] | None]
+        if inspect.ismethod(on_found):
+            found = weakref.WeakMethod(on_found)
+        else:
+            found = lambda: on_found  # noqa: E731 - a plain function: nothing to keep alive
 
         def read() -> None:
             try:
@@ -131,14 +145,16 @@ class ScenarioStore:
                 self._saved = text
             scenario = decode(text)
             try:
-                if scenario is not None and not self._closed:
-                    on_found(scenario)
+                callback = found()
+                if scenario is not None and not self._closed and callback is not None:
+                    callback(scenario)
             except Exception:
                 log.exception("restoring the stored scenario failed")
             finally:
                 self.ready.set()
 
         thread = threading.Thread(target=read, name=f"{self._name}-read", daemon=True)
+        self._reader = thread
         thread.start()
         return thread
 
@@ -188,10 +204,17 @@ class ScenarioStore:
         except Exception:
             log.debug("clearing the saved scenario failed", exc_info=True)
 
-    def close(self) -> None:
-        """Stop: no more saves (a pending one is dropped; the last written one stays in the browser)."""
+    def close(self, wait: float = CLOSE_WAIT_S) -> None:
+        """Stop: no more saves (a pending one is dropped; the last written one stays in the browser).
+
+        A read still waiting for the browser holds the client handle (and through its callbacks the
+        tab's session): once the client has left, viser ends the read within 0.1 s, so wait up to
+        ``wait`` seconds for it, and the tab is freed with its session."""
         with self._lock:
             self._closed = True
             if self._timer is not None:
                 self._timer.cancel()
             self._timer = None
+        reader = self._reader
+        if reader is not None and reader is not threading.current_thread():
+            reader.join(wait)

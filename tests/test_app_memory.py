@@ -45,8 +45,14 @@ def test_a_client_that_left_is_freed_with_its_run(make_lab):
     wait_for(lambda: _all_closed(lab, 3), 15, "the three sessions to close")
     # close() let go of the run at once; the session itself is part of a reference cycle.
     assert all(result() is None for _, result in refs)
-    release()
-    assert [session() is None for session, _ in refs] == [True, True, True]
+
+    # The disconnect callback's frame (its client handle, whose callbacks are the session's
+    # methods) ends just after the counts say closed: collect until it has, within a deadline.
+    def freed() -> bool:
+        release()
+        return all(session() is None for session, _ in refs)
+
+    wait_for(freed, 10, "the three sessions freed")
     assert lab.stats()["session_objects"] == 0
 
 

@@ -700,6 +700,12 @@ class PlotsPanel(Panel):
         return dict(self._y_sent)
 
     # -- what the session calls -----------------------------------------------------------
+    def close(self) -> None:
+        """The tab closed: let go of the run and the pinned runs now (the session itself waits for
+        the cyclic collector, app/trimmer.py)."""
+        self._view = None
+        self._pins = ()
+
     def show(self, view: RunView) -> None:
         self._view = view
         self._render()
