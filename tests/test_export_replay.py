@@ -53,7 +53,9 @@ def test_html_replay_plays_offline_from_file(browser, tmp_path):
         assert page.evaluate("document.getElementById('wmr-charts-img').naturalWidth") > 300
         box = page.locator("#wmr-charts-img").bounding_box()
         charts = _shot(page, {"x": box["x"], "y": box["y"], "width": box["width"], "height": box["height"]})
-        for rgb in ((0x1F, 0x77, 0xB4), (0xFF, 0x7F, 0x0E)):  # the first two series' colours (PLOTS)
+        from app.colors import DESIRED, RUN_HUES
+
+        for rgb in (RUN_HUES[0], DESIRED):  # the run's hue and the ideal error curve's (app/colors.py)
             assert np.all(np.abs(charts - np.array(rgb)) < 40, axis=2).sum() > 20, f"no chart curve in {rgb}"
         lefts = page.evaluate("Array.from(document.querySelectorAll('.wmr-time-marker')).map(m => m.style.left)")
         assert len(lefts) == len(PLOTS) and all(lefts)
