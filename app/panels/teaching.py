@@ -48,6 +48,10 @@ def comparison_markdown(preset: Preset, result: SimulationResult) -> str:
     return text + f"Run status: {result.status}" + (f" ({result.reason})" if result.reason else "")
 
 
+#: The presets menu's first entry: no preset chosen yet.
+CHOOSE = "(choose a demo)"
+
+
 class PresetsPanel(Panel):
     """The presets menu: a dropdown of the presets' titles, "Load preset" and "Reset all"."""
 
@@ -56,9 +60,10 @@ class PresetsPanel(Panel):
         gui, guard, actions = ctx.gui, ctx.guard, ctx.actions
         self._names = {p.title: p.name for p in PRESETS.presets()}
         with gui.add_folder("Presets") as self.folder:
-            titles = tuple(self._names)
+            # A placeholder first: the menu never claims the scenario on screen is a preset it is not.
+            titles = (CHOOSE,) + tuple(self._names)
             self.preset = gui.add_dropdown(
-                "Preset", options=titles, initial_value=titles[0], hint="a named scenario that shows one thing"
+                "Preset", options=titles, initial_value=CHOOSE, hint="a named scenario that shows one thing"
             )
             self.button = gui.add_button(
                 "Load preset",
@@ -84,8 +89,11 @@ class PresetsPanel(Panel):
     @property
     def selected(self) -> str:
         """The name of the preset chosen in the dropdown."""
+        value = str(self.preset.value)
+        if value == CHOOSE:
+            raise ScenarioError("Preset", "choose a preset in the menu first")
         try:
-            return self._names[str(self.preset.value)]
+            return self._names[value]
         except KeyError:  # a value the dropdown never offered (a hand-made message): one clear line
             raise ScenarioError("Preset", f"choose one of {', '.join(self._names)}") from None
 
