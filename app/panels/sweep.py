@@ -31,6 +31,7 @@ from wmr_core.sweep import SweepProgress, SweepTable, sweep
 from wmr_core.sweep.definition import point_data
 
 from ..form import set_value
+from ..overlay import OverlayPath, PathLayer
 from ..sweep_view import (
     CHARTS,
     FAN_POINTS,
@@ -104,7 +105,9 @@ class SweepPanel(Panel):
         self.table: SweepTable | None = None
         self.view: SweepView | None = None
         self.base: dict[str, Any] = {}
-        self.fan_nodes: dict[str, viser.SceneNodeHandle] = {}
+        # The fan draws through the lab's one overlay layer (app/overlay.py): a re-run of the same
+        # sweep sends only the paths that changed.
+        self.fan = PathLayer(self.host.client.scene, "/sweep")
         self.closed = False
         first = self.parameters.get("controller.lam") or next(iter(self.parameters.values()))
         with gui.add_folder("Sweep", expand_by_default=False):
@@ -312,13 +315,7 @@ class SweepPanel(Panel):
             client.flush()
 
     def _draw(self, view: SweepView) -> None:
-        scene = self.host.client.scene
-        self._clear_fan()
-        for path in view.fan:
-            name = f"/sweep/run_{path.index:04d}"
-            self.fan_nodes[name] = scene.add_line_segments(
-                name, path.segments, path.color, thickness=2.0, thickness_units="screen"
-            )
+        self.fan.show(OverlayPath(f"run_{path.index:04d}", path.segments, path.color, 2.0) for path in view.fan)
         self.colorbar.visible = self.colorbar_text.visible = bool(view.fan)
         self.colorbar_text.content = f"{view.x_label}: **{view.low:.4g}** (dark) … **{view.high:.4g}** (yellow)"
         for spec in CHARTS:
@@ -334,10 +331,13 @@ class SweepPanel(Panel):
         self.chooser.disabled = not view.run_labels
         self.csv_button.disabled = False
 
+    @property
+    def fan_nodes(self) -> dict[str, viser.LineSegmentsHandle]:
+        """The fan's line-segment nodes by scene name (``/sweep/run_0003``), one per drawn run."""
+        return {f"{self.fan.root}/{name}": node for name, node in self.fan.nodes.items()}
+
     def _clear_fan(self) -> None:
-        for handle in self.fan_nodes.values():
-            handle.remove()
-        self.fan_nodes.clear()
+        self.fan.clear()
 
     # -- a run of the sweep, the table --------------------------------------------------------
     def scenario_of(self, index: int) -> Scenario:
