@@ -12,6 +12,9 @@
 from __future__ import annotations
 
 __all__ = [
+    "TAU_F",
+    "TAU_ALPHA",
+    "CONTACT",
     "RGB",
     "DESIRED",
     "DESIRED_HEX",
@@ -38,6 +41,11 @@ RUN_HUES: tuple[RGB, ...] = (
 )
 #: The error e = r_d − c drawn as a segment in the 3D view (the start error, the playback error).
 ERROR: RGB = (214, 51, 108)
+#: The force arrows ("Force arrows"): the drive torque τ_f, the steering torque τ_α, and the
+#: ground's contact forces on the wheels.
+TAU_F: RGB = (112, 72, 232)  # violet
+TAU_ALPHA: RGB = (200, 120, 0)  # dark amber, the steered wheel's family
+CONTACT: RGB = (90, 110, 130)  # slate
 #: A limit drawn beside the curves it bounds (friction demand 1).
 LIMIT_HEX = "#868e96"
 

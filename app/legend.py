@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 import viser
 
-from .colors import DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX
+from .colors import CONTACT, DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX, TAU_ALPHA, TAU_F, hex_of
 from .overlay import PinnedRun
 
 __all__ = ["legend_html", "Legend", "LEGEND_WIDTH"]
@@ -38,14 +38,25 @@ def _box(color: str, opacity: float) -> str:
     )
 
 
-def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14) -> str:
-    """The legend's HTML: one line per colour on screen, then one per pinned run."""
+#: The force arrows' rows (app/scene.py's colours), shown while "Force arrows" is on.
+FORCE_ROWS = (
+    (hex_of(TAU_F), "drive torque τ<sub>f</sub> (arrow)"),
+    (hex_of(TAU_ALPHA), "steering torque τ<sub>α</sub> (arrow)"),
+    (hex_of(CONTACT), "ground's contact forces on the wheels"),
+)
+
+
+def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14, forces: bool = False) -> str:
+    """The legend's HTML: one line per colour on screen (the force arrows' too, when ``forces``),
+    then one per pinned run."""
     rows = [
         (_swatch(DESIRED_HEX, "dashed"), "desired path r<sub>d</sub>(t)"),
         (_swatch(RUN_HUES_HEX[0]), "actual path of the mass centre c(t)"),
         (_box(DESIRED_HEX, 0.3), "reference pose (ghost)"),
         (_swatch(ERROR_HEX, width=3), "error e = r<sub>d</sub> − c"),
     ]
+    if forces:
+        rows += [(_swatch(color, width=3), text) for color, text in FORCE_ROWS]
     for pin in pins:
         rows.append((_swatch(pin.color), f"pinned: {html.escape(pin.label)}"))
     lines = "".join(f'<div style="white-space:nowrap;line-height:1.55">{sw}{text}</div>' for sw, text in rows)
@@ -64,9 +75,12 @@ class Legend:
         self.panel.float(x=-12, y=12, width=LEGEND_WIDTH)
         self._content = self.html.content
         self._font_px = 14
+        self._forces = False
+        self._pins: Sequence[PinnedRun] = ()
 
     def show(self, pins: Sequence[PinnedRun]) -> None:
-        content = legend_html(pins, font_px=self._font_px)
+        self._pins = pins
+        content = legend_html(pins, font_px=self._font_px, forces=self._forces)
         if content != self._content:
             self.html.content = content
             self._content = content
@@ -76,6 +90,11 @@ class Legend:
         self._font_px = 18 if on else 14
         self.panel.set_width(LEGEND_WIDTH + (90 if on else 0))
         self.show(pins)
+
+    def set_forces(self, on: bool) -> None:
+        """List the force arrows (while "Force arrows" is on)."""
+        self._forces = bool(on)
+        self.show(self._pins)
 
     def remove(self) -> None:
         try:

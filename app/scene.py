@@ -18,12 +18,15 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Sequence
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 import viser
 
 from wmr_core import VehicleParams
+
+if TYPE_CHECKING:
+    from wmr_core import SimulationResult
 
 from . import colors
 from .overlay import PathLayer, PinnedRun, pin_paths
@@ -66,8 +69,18 @@ ACTUAL_LIFT = 0.012
 #: Force arrows: the drive torque τ_f (along the front wheel's heading) and the steering torque
 #: τ_α (a sideways push ahead of the steering axis), each at most this long [m] at the run's peak.
 FORCE_ARROW_M = 0.6
-TAU_F_RGB = (112, 72, 232)  # violet
-TAU_ALPHA_RGB = (200, 120, 0)  # dark amber, the steering wheel's family
+TAU_F_RGB = colors.TAU_F
+TAU_ALPHA_RGB = colors.TAU_ALPHA
+#: The ground's forces on the wheels (the contact forces of the multipliers, docs/physics.md §2
+#: "Signs of the multipliers"), each arrow at most :data:`FORCE_ARROW_M` at the run's peak force.
+CONTACT_RGB = colors.CONTACT  # slate: no path's, gizmo's or torque's hue
+#: Arrow node -> (its parent frame, the columns of the signed forces it draws (along x, along y)).
+CONTACT_ARROWS = {
+    "/tricycle/steer/f_front": (0, 1),  # traction −λ1 along e_w, lateral λ2 along e_wn
+    "/tricycle/f_rear_right": (2, None),  # rolling −λ3 along e_t
+    "/tricycle/f_rear_left": (3, None),  # rolling −λ4 along e_t
+    "/tricycle/f_rear_lateral": (None, 4),  # the axle's lateral −λ5 along e_n
+}
 #: Most points of the playback trail, drawn in chunks of :data:`TRAIL_CHUNK` points: a frame that
 #: gains a point resends only the chunk it grows (at most TRAIL_CHUNK segments, about 0.5 kB).
 TRAIL_POINTS = 200
@@ -266,6 +279,9 @@ class SceneView:
         self._tau_t = np.zeros(0)
         self._tau = np.zeros((0, 2))
         self._tau_peak = (1.0, 1.0)
+        self._force_run: SimulationResult | None = None  # the run whose contact forces the arrows draw
+        self._forces: np.ndarray | None = None  # (K, 5) signed contact forces at self._tau_t, on demand
+        self._tau_idx = np.zeros(0, dtype=np.intp)
         self._alpha_text = ""
 
     def _n(self, name: str) -> str:
@@ -431,6 +447,18 @@ class SceneView:
             )
         self._wheel("/tricycle/rear_right", (-l_r, -d, r_w), r_w, TYRE_RGB)
         self._wheel("/tricycle/rear_left", (-l_r, d, r_w), r_w, TYRE_RGB)
+        for name in CONTACT_ARROWS:
+            self._add(
+                name,
+                s.add_line_segments(
+                    self._n(name),
+                    np.zeros((1, 2, 3), np.float32),
+                    CONTACT_RGB,
+                    thickness=5.0,
+                    thickness_units="screen",
+                    visible=self.force_arrows,
+                ),
+            )
         side = payload_side(mass)
         if side > 0:
             self._add(
@@ -557,22 +585,27 @@ class SceneView:
         self._trail_t, self._trail_xy = t, xy
         self._trail_shown = -1
 
-    def show_torques(self, t: np.ndarray, tau: np.ndarray) -> None:
+    def show_torques(self, t: np.ndarray, tau: np.ndarray, result: SimulationResult | None = None) -> None:
         """The run's applied torques ``tau`` (N, 2: τ_f, τ_α) [N m] at times ``t`` [s], for the
-        force arrows (kept at most :data:`TRAIL_POINTS` × 8 samples)."""
+        force arrows (kept at most :data:`TRAIL_POINTS` × 8 samples); ``result``: the run, whose
+        contact forces the arrows draw too (derived at those samples, once the arrows are on)."""
         t, tau = np.asarray(t, dtype=np.float64), np.asarray(tau, dtype=np.float64).reshape(len(t), -1)[:, :2]
+        idx = np.arange(len(t))
         if len(t) > 8 * TRAIL_POINTS:
-            idx = np.linspace(0, len(t) - 1, 8 * TRAIL_POINTS).astype(np.intp)
+            idx = np.unique(np.linspace(0, len(t) - 1, 8 * TRAIL_POINTS).astype(np.intp))
             t, tau = t[idx], tau[idx]
+        self._tau_idx = idx
+        self._force_run, self._forces = result, None
         self._tau_t, self._tau = t, tau
         finite = np.where(np.isfinite(tau), np.abs(tau), 0.0)
         peak = finite.max(axis=0) if len(finite) else np.ones(2)
         self._tau_peak = (max(float(peak[0]), 1e-9), max(float(peak[1]), 1e-9))
 
     def set_force_arrows(self, on: bool) -> None:
-        """Show (or hide) the arrows of τ_f and τ_α on the front wheel ("Force arrows")."""
+        """Show (or hide) the arrows of τ_f and τ_α on the front wheel and of the ground's contact
+        forces on each wheel ("Force arrows")."""
         self.force_arrows = bool(on)
-        for name in ("/tricycle/steer/tau_f", "/tricycle/steer/tau_alpha"):
+        for name in ("/tricycle/steer/tau_f", "/tricycle/steer/tau_alpha", *CONTACT_ARROWS):
             node = self.nodes.get(name)
             if node is not None and node.visible != self.force_arrows:
                 node.visible = self.force_arrows
@@ -591,10 +624,44 @@ class SceneView:
             "/tricycle/steer/tau_f": np.array([[[0.0, 0.0, z], [lf, 0.0, z]]], np.float32),
             "/tricycle/steer/tau_alpha": np.array([[[r_f + 0.05, 0.0, z], [r_f + 0.05, la, z]]], np.float32),
         }
+        arrows.update(self._contact_arrows(i))
         for name, pts in arrows.items():
             node = self.nodes.get(name)
             if isinstance(node, viser.LineSegmentsHandle):
                 node.points = pts
+
+    def _contact_arrows(self, i: int) -> dict[str, np.ndarray]:
+        """The contact-force arrows at sample ``i`` of the torque samples, each in its wheel's frame."""
+        if self._forces is None and self._force_run is not None:
+            from .panels.plots import FORCE_SIGNS
+
+            try:
+                sub = self._force_run.subsample(self._tau_idx)
+                self._forces = np.asarray(sub.multipliers, dtype=np.float64) * FORCE_SIGNS
+            except Exception:  # noqa: BLE001 - no arrows rather than a broken frame
+                self._forces = np.zeros((len(self._tau_t), 5))
+        if self._forces is None or len(self._forces) == 0:
+            return {}
+        finite = np.where(np.isfinite(self._forces), np.abs(self._forces), 0.0)
+        scale = FORCE_ARROW_M / max(float(finite.max()), 1e-9)
+        f = np.where(np.isfinite(self._forces[i]), self._forces[i], 0.0) * scale
+        geometry = self._geometry
+        r_f, l_r, d = (geometry[0], geometry[3], geometry[4]) if geometry is not None else (0.1, 0.3, 0.2)
+        bases = {  # where each arrow starts, in its parent's frame
+            "/tricycle/steer/f_front": (0.0, 0.0),
+            "/tricycle/f_rear_right": (-l_r, -d),
+            "/tricycle/f_rear_left": (-l_r, d),
+            "/tricycle/f_rear_lateral": (-l_r, 0.0),
+        }
+        out = {}
+        for name, (cx, cy) in CONTACT_ARROWS.items():
+            bx, by = bases[name]
+            dx = float(f[cx]) if cx is not None else 0.0
+            dy = float(f[cy]) if cy is not None else 0.0
+            # at the ground, just above it (the steer frame sits at the front axle, r_f up)
+            zz = 0.02 - r_f if name.startswith("/tricycle/steer") else 0.02
+            out[name] = np.array([[[bx, by, zz], [bx + dx, by + dy, zz]]], np.float32)
+        return out
 
     def show_pins(self, pins: Sequence[PinnedRun]) -> None:
         """Draw the pinned runs' actual paths, each in its own hue (app/overlay.py)."""
@@ -762,6 +829,7 @@ class SceneView:
                 pass
         self.nodes.clear()
         self.pose_nodes = {}
+        self._force_run, self._forces = None, None  # the run goes with the tab (app/session.py close)
         self.trail_chunks, self._chunk_shown = [], []
         self.pins.clear()
         if self._root_node is not None:

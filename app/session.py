@@ -288,7 +288,7 @@ class Session:
                 self.scene.ensure_vehicle(run.scenario.vehicle, run.scenario.payload)
                 self.scene.show_paths(view.paths)
                 self.scene.show_track(view.track)
-                self.scene.show_torques(view.result.t, view.result.tau)
+                self.scene.show_torques(view.result.t, view.result.tau, view.result)
                 self._show_pins(run.scenario)
                 if run.report is not None and NumbersPanel not in self.mirrored:  # first: its show() then skips
                     self.panel(NumbersPanel).show_report(run.report)
@@ -389,9 +389,11 @@ class Session:
             self.camera.robot_at(float(q[0]), float(q[1]), force=True)
 
     def set_force_arrows(self, on: bool) -> None:
-        """Force arrows: draw τ_f and τ_α at the front wheel (or stop drawing them)."""
+        """Force arrows: draw τ_f and τ_α at the front wheel and the ground's contact forces on the
+        wheels (or stop drawing them); the legend lists them while they show."""
         with self._lock, self.client.atomic():
             self.scene.set_force_arrows(on)
+            self.legend.set_forces(on)
             self._show_frame(self.player.time, slow_ui=False)
 
     def pin_run(self) -> None:

@@ -160,6 +160,46 @@ def test_force_arrows_follow_the_torques_and_hide(viser_server: viser.ViserServe
     assert not tau_f.visible
 
 
+def test_force_arrows_draw_the_grounds_contact_forces_to_scale(viser_server: viser.ViserServer) -> None:
+    """Each wheel's arrow is the signed contact force of the force chart (FORCE_SIGNS * λ) in its
+    wheel's frame: front traction −λ1 along e_w and lateral λ2 along e_wn, rear rolling −λ3, −λ4,
+    the axle's lateral −λ5; all to one scale (the run's peak force is FORCE_ARROW_M long)."""
+    from app.panels.plots import FORCE_SIGNS
+    from app.scene import CONTACT_ARROWS, FORCE_ARROW_M
+
+    result = simulate(Scenario(duration=2.0))
+    run = prepare_view(result)
+    view = SceneView(viser_server.scene)
+    view.ensure_vehicle(result.scenario.vehicle)
+    view.show_track(run.track)
+    view.show_torques(result.t, result.tau, result)
+    assert not any(view.nodes[name].visible for name in CONTACT_ARROWS)  # off until "Force arrows"
+    view.set_force_arrows(True)
+    assert all(view.nodes[name].visible for name in CONTACT_ARROWS)
+    tr = run.track
+    t = 1.0
+    i = tr.index(t)
+    view.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t)
+    forces = np.asarray(result.multipliers) * FORCE_SIGNS
+    k = int(np.searchsorted(result.t, t))
+    scale = FORCE_ARROW_M / float(np.abs(forces).max())
+    front = np.asarray(view.nodes["/tricycle/steer/f_front"].points)  # type: ignore[attr-defined]
+    np.testing.assert_allclose(front[0, 1, :2] - front[0, 0, :2], forces[k, :2] * scale, atol=0.02)
+    lateral = np.asarray(view.nodes["/tricycle/f_rear_lateral"].points)  # type: ignore[attr-defined]
+    assert lateral[0, 1, 1] - lateral[0, 0, 1] == pytest.approx(forces[k, 4] * scale, abs=0.02)
+    assert lateral[0, 1, 0] == lateral[0, 0, 0]  # along e_n only
+    view.set_force_arrows(False)
+    assert not any(view.nodes[name].visible for name in CONTACT_ARROWS)
+
+
+def test_the_legend_lists_the_force_arrows_while_they_show() -> None:
+    from app.legend import legend_html
+
+    assert "contact forces" not in legend_html()
+    shown = legend_html(forces=True)
+    assert "contact forces" in shown and "τ<sub>f</sub>" in shown and "τ<sub>α</sub>" in shown
+
+
 def test_the_trail_grows_in_small_chunks(viser_server: viser.ViserServer) -> None:
     run = prepare_view(simulate(Scenario(duration=10.0)))
     view = SceneView(viser_server.scene)
