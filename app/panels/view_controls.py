@@ -3,7 +3,8 @@
 "Frame path" frames the run on screen for this tab only (viser's own Reset View goes to one
 server-wide camera, so it cannot be a tab's reset); "Plan view" looks straight down (the paper's
 problem is planar: errors at true scale); "Follow robot" keeps the tricycle in the middle of the
-view during playback; "Force arrows" draws the drive and steering torques at the front wheel;
+view during playback; "Force arrows" draws the drive and steering torques at the front wheel and the ground's contact
+forces on the wheels;
 "Pin run" keeps the run on screen as an overlay (at most
 :data:`app.overlay.MAX_PINS`, each in its own hue, labelled by what differs), "Clear pins" drops
 them. The camera itself is the session's :class:`app.camera.CameraDirector`.
@@ -11,30 +12,14 @@ them. The camera itself is the session's :class:`app.camera.CameraDirector`.
 
 from __future__ import annotations
 
-from typing import Protocol, cast
+from typing import cast
 
 import viser
 
 from ..overlay import MAX_PINS
-from .base import Panel, PanelContext
+from .base import Panel, PanelContext, ViewActions
 
 __all__ = ["ViewPanel", "ViewActions"]
-
-
-class ViewActions(Protocol):
-    """The session's actions this folder uses (also in :class:`app.panels.base.Actions`)."""
-
-    def frame_path(self) -> None: ...
-
-    def set_plan_view(self, on: bool) -> None: ...
-
-    def set_follow_robot(self, on: bool) -> None: ...
-
-    def set_force_arrows(self, on: bool) -> None: ...
-
-    def pin_run(self) -> None: ...
-
-    def clear_pins(self) -> None: ...
 
 
 class ViewPanel(Panel):
