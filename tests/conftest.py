@@ -25,6 +25,21 @@ SHORT_DURATION_S = 1.0
 pytest_plugins = ["pytester"]  # runs a small suite in a subprocess (test isolation checks)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels() -> None:
+    """Compile (or load from numba's cache) every kernel once, before the first test: on a fresh
+    clone with both cores busy that takes tens of seconds, which no test's deadline should pay
+    (the first test of a shuffled run timed out on it). ``tests/test_warm_up.py`` and the
+    read-only install tests check compiling itself, in processes of their own."""
+    import numpy as np
+
+    import wmr_core
+    from app.simplify import rdp_keep
+
+    wmr_core.warm_up()
+    rdp_keep(np.arange(3.0), np.zeros(3), 0.1)  # the app's one kernel (app/simplify.py)
+
+
 @pytest.fixture()
 def viser_server() -> Iterator[viser.ViserServer]:
     """A fresh viser server on a free loopback port (a few ms to start)."""

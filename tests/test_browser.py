@@ -249,12 +249,21 @@ def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
     cam = session.client.camera
     canvas = page.locator("canvas").first
     before = np.frombuffer(canvas.screenshot(), dtype=np.uint8)
-    cam.up_direction = (0.0, 1.0, 0.0)
-    cam.position = (x0, y0, height)
-    cam.look_at = (x0, y0, 0.0)
+
+    def look_down() -> None:
+        cam.up_direction = (0.0, 1.0, 0.0)
+        cam.position = (x0, y0, height)
+        cam.look_at = (x0, y0, 0.0)
+
+    look_down()
 
     def repainted():  # the view from above looks nothing like the oblique start view
         from PIL import Image
+
+        # The lab frames the run again when the canvas changes size soon after its own framing
+        # (app/camera.py): on a busy machine that can come after our move; then look down again.
+        if np.linalg.norm(np.subtract(cam.position, (x0, y0, height))) > 1e-6:
+            look_down()
 
         a = np.asarray(Image.open(io.BytesIO(before.tobytes())).convert("L"), dtype=float)
         b = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("L"), dtype=float)
