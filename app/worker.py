@@ -4,10 +4,18 @@ While a job runs, new submissions replace the pending one (the replaced job is c
 ``dropped`` and never runs), so a dragged slider never builds a queue of stale simulations.
 
 ``SimPool`` + ``SessionSlot``: the server's shared, bounded pool (one thread per core by default)
-serving every session's latest-wins slot (one pending job at most) in turn. The ready list holds each session at most once
-(so it is bounded by the number of sessions), sessions are served first come first served and a
-session that submits again while running goes to the back, and a session never runs two jobs at
-once (its runs are published in order). A session's newest request always runs eventually: a
+serving every session's latest-wins slot (one pending job at most). The ready list holds each
+session at most once (so it is bounded by the number of sessions), and a session never runs two
+jobs at once (its runs are published in order).
+
+Which ready session runs next: **settled first**. Each ready slot has a due time, the time of its
+newest submission, but at most :data:`MAX_DEFER_S` after it entered the ready list; the slot
+with the earliest due time runs first. A slot whose value has stopped changing (a slider
+released: the value the student now waits for) keeps its due time, while one still being dragged
+moves its own due time on with every change, so a class of dragging students gets its released
+values answered first and the drags' intermediate runs from the time left over; no slot waits
+more than :data:`MAX_DEFER_S` behind newer ones, so a long drag still shows runs as it goes
+(docs/performance.md "Shared link"). A session's newest request always runs eventually: a
 pending job keeps its session in the ready list (or re-enters it when the running job ends).
 ``LatestWinsWorker``: one session's slot on a one-thread pool of its own (tests, tools).
 """
@@ -17,14 +25,19 @@ from __future__ import annotations
 import logging
 import os
 import threading
-from collections import deque
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["LatestWinsWorker", "SessionSlot", "SimPool", "WorkerStats"]
+__all__ = ["MAX_DEFER_S", "LatestWinsWorker", "SessionSlot", "SimPool", "WorkerStats"]
 
 log = logging.getLogger(__name__)
+
+#: The longest a ready slot whose job keeps being replaced (a slider being dragged) is put behind
+#: slots whose job has settled: after this long in the ready list it takes its turn by the time
+#: it entered (a dragging student still sees a run at least about once a second under full load).
+MAX_DEFER_S = 1.0
 
 
 @dataclass
@@ -71,8 +84,15 @@ class SessionSlot:
         self._has_pending = False
         self._busy = False
         self._queued = False
+        self._queued_at = 0.0  # when the slot entered the ready list (the pool's clock)
+        self._submitted_at = 0.0  # when its pending job was submitted
         self._stopped = False
         self.stats = WorkerStats()
+
+    def _due(self) -> float:
+        """When this ready slot is due (:data:`MAX_DEFER_S`): its newest submission, at most
+        ``max_defer_s`` after it entered the ready list."""
+        return min(self._submitted_at, self._queued_at + self._pool.max_defer_s)
 
     def submit(self, job: Any) -> None:
         """Make ``job`` the pending one (replacing any other) and queue the slot for a thread."""
@@ -83,10 +103,10 @@ class SessionSlot:
                 self.stats.dropped += 1
             self._pending = job
             self._has_pending = True
+            self._submitted_at = self._pool.clock()
             self.stats.submitted += 1
             if not self._busy and not self._queued:
-                self._queued = True
-                self._pool._ready.append(self)
+                self._pool._enqueue(self)
             self._cond.notify_all()
 
     def wait_idle(self, timeout: float | None = None) -> bool:
@@ -118,12 +138,23 @@ class SessionSlot:
 
 
 class SimPool:
-    """A bounded pool of simulation threads shared by every session of a server."""
+    """A bounded pool of simulation threads shared by every session of a server, serving the
+    settled slots first (module docstring; ``max_defer_s``: :data:`MAX_DEFER_S`; ``clock``: the
+    seconds the due times are read on, a test's own)."""
 
-    def __init__(self, size: int | None = None, name: str = "wmr-pool") -> None:
+    def __init__(
+        self,
+        size: int | None = None,
+        name: str = "wmr-pool",
+        *,
+        max_defer_s: float = MAX_DEFER_S,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.size = max(1, int(size or os.cpu_count() or 2))
+        self.max_defer_s = float(max_defer_s)
+        self.clock = clock
         self._cond = threading.Condition()
-        self._ready: deque[SessionSlot] = deque()
+        self._ready: list[SessionSlot] = []
         self._stopped = False
         self.busy = 0
         self._threads = [threading.Thread(target=self._loop, name=f"{name}-{i}", daemon=True) for i in range(self.size)]
@@ -157,13 +188,25 @@ class SimPool:
             if t is not threading.current_thread():
                 t.join(timeout)
 
+    def _enqueue(self, slot: SessionSlot) -> None:
+        """Put ``slot`` in the ready list (the caller holds the condition)."""
+        slot._queued = True
+        slot._queued_at = self.clock()
+        self._ready.append(slot)
+
+    def _next_ready(self) -> SessionSlot:
+        """Take the ready slot due first (the caller holds the condition; the list is not empty).
+        A scan: the list holds each session at most once."""
+        i = min(range(len(self._ready)), key=lambda k: self._ready[k]._due())
+        return self._ready.pop(i)
+
     def _loop(self) -> None:
         while True:
             with self._cond:
                 self._cond.wait_for(lambda: self._stopped or self._ready)
                 if self._stopped:
                     return
-                q = self._ready.popleft()
+                q = self._next_ready()
                 q._queued = False
                 job = q._pending
                 q._pending = None
@@ -181,8 +224,7 @@ class SimPool:
                 else:
                     q.stats.failed += 1
                 if q._has_pending and not q._stopped and not q._queued and not self._stopped:
-                    q._queued = True
-                    self._ready.append(q)
+                    self._enqueue(q)
                 self._cond.notify_all()
             del q  # an idle thread must not keep the last session alive (it holds its handler)
 

@@ -659,3 +659,47 @@ def test_a_value_the_model_cannot_take_snaps_its_control_back(server, short_scen
         session.form.unbind([handle])
         handle.remove()
         session.close()
+
+
+def test_pool_runs_settled_sessions_first_and_defers_a_drag_at_most_max_defer():
+    """app/worker.py "settled first": the slot with the earliest due time runs next (its newest
+    submission, at most max_defer_s after it entered the ready list)."""
+    from app.worker import SimPool
+
+    now = [0.0]
+    pool = SimPool(1, max_defer_s=1.0, clock=lambda: now[0])
+    gate = threading.Event()
+    order: list[str] = []
+
+    def handler(job):
+        if job == "gate":
+            gate.wait(5)
+        else:
+            order.append(job)
+
+    blocker = pool.slot(handler)
+    slots = {name: pool.slot(handler) for name in "ABCDE"}
+    try:
+        blocker.submit("gate")
+        wait_for(lambda: blocker.stats.started == 1, 5, "the blocking job to start")
+        slots["A"].submit("A")  # released at 0.0
+        for k in range(6):  # B is dragged from 0.0 to 0.5
+            now[0] = 0.1 * k
+            slots["B"].submit("B")
+        now[0] = 0.2
+        slots["C"].submit("C")  # released at 0.2
+        for k in range(21):  # D is dragged from 0.0 to 2.0: due at 1.0, 1 s after it queued
+            now[0] = 0.1 * k
+            slots["D"].submit("D")
+        now[0] = 1.5
+        slots["E"].submit("E")  # released at 1.5: after D's 1.0
+        now[0] = 2.0
+        slots["B"].submit("B")  # B dragged on: due at 1.0 too (queued at 0.0), after A and C
+        gate.set()
+        wait_for(lambda: len(order) == 5, 5, "the five runs")
+        assert order[:2] == ["A", "C"]
+        assert set(order[2:4]) == {"B", "D"}  # both due at 1.0, 1 s of deferring spent
+        assert order[4] == "E"
+    finally:
+        gate.set()
+        pool.stop()
