@@ -270,13 +270,15 @@ class Session:
             return
         layout = getattr(self, "layout", None)  # the tab's screen: each chart is simplified to its pixels
         shown = self.current
+        report = numbers_report(result)
         view = prepare_view(
             result,
             job.preset,
             None if layout is None else layout.chart_pixels,
             previous=None if shown is None else shown.view,
+            numbers=report.numbers,
         )
-        self._publish(PublishedRun(n, job.scenario, view, numbers_report(result)), job.submitted)
+        self._publish(PublishedRun(n, job.scenario, view, report), job.submitted)
 
     def _publish(self, run: PublishedRun, submitted: float) -> None:
         """Queue everything of ``run`` to the client in one group; the Run marker goes last."""

@@ -275,17 +275,20 @@ def prepare_view(
     preset: Preset | None = None,
     chart_pixels: ChartPixels | None = None,
     previous: RunView | None = None,
+    numbers: str | None = None,
 ) -> RunView:
     """The :class:`RunView` of one run (everything derived here, off the GUI thread); ``preset``:
     the preset this run was loaded from (its comparison is shown with the run); ``chart_pixels``:
     the plot area of each chart (``key -> (width, height)`` px, the tab's layout), to which the
     charts are simplified (app/simplify.py; default: a 1920x1080 window's); ``previous``: the view
-    on screen, whose unchanged parts are reused (:func:`path_data_from_result`)."""
+    on screen, whose unchanged parts are reused (:func:`path_data_from_result`); ``numbers``: the
+    Numbers markdown when the caller has it already (the session's
+    :func:`~app.panels.numbers.numbers_report`), so the run's summary is not made twice."""
     return RunView(
         result=result.lean(),
         plots=simplified_plot_data(result, chart_pixels),
         paths=path_data_from_result(result, previous),
-        numbers=numbers_markdown(result.summary(), result.status),
+        numbers=numbers_markdown(result.summary(), result.status) if numbers is None else numbers,
         track=playback_track(result),
         notice=run_notice(result),
         comparison=None if preset is None else comparison_markdown(preset, result),
