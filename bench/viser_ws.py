@@ -42,6 +42,7 @@ import collections
 import contextlib
 import dataclasses
 import math
+import socket
 import time
 from collections.abc import Callable, Iterable
 from typing import Any
@@ -353,12 +354,16 @@ class ViserClient:
     async def __aexit__(self, *exc: Any) -> None:
         await self.close()
 
-    async def connect(self, register: bool = True) -> None:
+    async def connect(self, register: bool = True, sock: socket.socket | None = None) -> None:
         """Open the socket, consume the replay, and (by default) register by
-        sending the camera message.  Every step is bounded by a timeout."""
+        sending the camera message.  Every step is bounded by a timeout.
+
+        ``sock``: an already connected socket to speak websocket over (one
+        with its own options, such as a small receive buffer)."""
         self._send_lock = asyncio.Lock()
         self._ws = await websockets.asyncio.client.connect(
             self.url,
+            sock=sock,
             subprotocols=[Subprotocol(f"viser-v{VISER_VERSION}")],
             open_timeout=self.open_timeout,
             close_timeout=self.close_timeout,

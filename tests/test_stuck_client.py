@@ -35,11 +35,9 @@ import time
 from typing import Any
 
 import pytest
-import websockets.asyncio.client
-from websockets.typing import Subprotocol
 
 from bench.common import ProcMonitor, server_under_test, values_match
-from bench.viser_ws import VISER_VERSION, ViserClient, parse_run_marker, percentile
+from bench.viser_ws import ViserClient, parse_run_marker, percentile
 
 SLIDER = "λ [1/s]"
 RUN = "Run"
@@ -70,23 +68,7 @@ class StuckClient(ViserClient):
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF)
         sock.setblocking(False)
         await asyncio.get_running_loop().sock_connect(sock, (host, int(port)))
-        self._send_lock = asyncio.Lock()
-        self._ws = await websockets.asyncio.client.connect(
-            self.url,
-            sock=sock,
-            subprotocols=[Subprotocol(f"viser-v{VISER_VERSION}")],
-            open_timeout=self.open_timeout,
-            close_timeout=self.close_timeout,
-            max_size=None,
-            compression=None,
-            ping_interval=None,
-            max_queue=None,
-        )
-        self.t_connected = time.perf_counter()
-        self._reader = asyncio.get_running_loop().create_task(self._read_loop())
-        await self.wait_until(lambda: self.replay_done, timeout=self.replay_timeout, what="ReplayDoneMessage")
-        if register:
-            await self.register()
+        await super().connect(register, sock=sock)
 
     def stop_reading(self) -> None:
         """Stop taking data off the socket (the kernel's buffer then fills and stays full)."""
