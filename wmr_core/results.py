@@ -32,6 +32,10 @@ STATUSES = ("completed", "reversed", "not_finite", "steering_limit")
 ENDED_EARLY_STATUSES = frozenset({"not_finite", "steering_limit"})
 
 
+#: The columns of ``state`` that make ``q`` (x, y, theta, alpha, phi_f, phi_r, phi_l).
+_Q_COLUMNS = np.array([0, 1, 2, 3, 6, 7, 8])
+
+
 class _derived:
     """A series computed on first access and stored on the instance (``cached_property`` minus its lock).
 
@@ -117,7 +121,7 @@ class SimulationResult:
     @_derived
     def q(self) -> np.ndarray:
         """Generalised coordinates ``(x, y, theta, alpha, phi_f, phi_r, phi_l)``, shape (N, 7)."""
-        return self.state[:, [0, 1, 2, 3, 6, 7, 8]]
+        return np.take(self.state, _Q_COLUMNS, axis=1)
 
     @_derived
     def nu(self) -> np.ndarray:
@@ -247,15 +251,16 @@ class SimulationResult:
         idx = np.asarray(indices, dtype=np.intp)
         if idx.ndim != 1 or idx.size == 0 or idx[0] != 0 or np.any(np.diff(idx) <= 0) or idx[-1] >= self.t.size:
             raise ValueError("indices must be strictly increasing sample indices starting at 0")
+        # np.take, not a[idx]: the same copy, 3-10x faster for these row gathers (docs/performance.md)
         return dataclasses.replace(
             self,
-            t=self.t[idx],
-            state=self.state[idx],
-            tau=self.tau[idx],
-            nu_dot=self.nu_dot[idx],
-            reference=self.reference[:, idx],
-            tau_commanded=None if self.tau_commanded is None else self.tau_commanded[idx],
-            slip=None if self.slip is None else self.slip[idx],
+            t=np.take(self.t, idx),
+            state=np.take(self.state, idx, axis=0),
+            tau=np.take(self.tau, idx, axis=0),
+            nu_dot=np.take(self.nu_dot, idx, axis=0),
+            reference=np.take(self.reference, idx, axis=1),
+            tau_commanded=None if self.tau_commanded is None else np.take(self.tau_commanded, idx, axis=0),
+            slip=None if self.slip is None else np.take(self.slip, idx, axis=0),
         )
 
     def lean(self) -> SimulationResult:
