@@ -432,13 +432,18 @@ class Session:
             show(pins)
 
     def sync_waypoints(self) -> None:
-        """Show the spline's waypoints as gizmos (none for another kind)."""
-        if self.closed:
-            return
-        if self.form.kind == "spline":
-            self.scene.set_waypoints(self.trajectory.waypoints, self._waypoint_moved)
-        else:
-            self.scene.clear_waypoints()
+        """Show the spline's waypoints as gizmos (none for another kind).
+
+        Under the session's lock: viser runs GUI callbacks on a thread pool, so two quick clicks
+        (Add and Remove waypoint) would otherwise rebuild the gizmos at once, one removing the
+        handles the other is still making."""
+        with self._lock:
+            if self.closed:
+                return
+            if self.form.kind == "spline":
+                self.scene.set_waypoints(self.trajectory.waypoints, self._waypoint_moved)
+            else:
+                self.scene.clear_waypoints()
 
     def _waypoint_moved(self, index: int, x: float, y: float) -> None:
         """A waypoint gizmo was dragged to ``(x, y)``."""
