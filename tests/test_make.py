@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import site
 import subprocess
 import sys
 from pathlib import Path
@@ -19,7 +20,9 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 MAKEFILE = (REPO / "Makefile").read_text()
-INNER_ARGS = "ARGS=-q -p no:cacheprovider tests/test_params.py"
+# One quick test, without the conftest (whose session fixture would compile every kernel afresh
+# for the clone's paths): the point is that `make test` runs the suite offline, not which test.
+INNER_ARGS = "ARGS=-q -p no:cacheprovider --noconftest tests/test_make.py::test_build_requires_are_pyproject_s"
 
 needs_make = pytest.mark.skipif(shutil.which("make") is None, reason="GNU make is not installed")
 
@@ -62,13 +65,25 @@ def clone(tmp_path_factory) -> Path:
     subprocess.run(
         [sys.executable, "-m", "venv", "--system-site-packages", str(clone / ".venv")], check=True, timeout=120
     )
+    # The dependencies this interpreter has (the project's own venv under `make test`) are on the
+    # clone's path too, so its install finds them there instead of installing them again (a
+    # minute on a 2-core machine); the plain path line runs none of their .pth files, so the
+    # clone imports its own tree. mypy starts from this tree's cache when there is one.
+    (site_dir,) = (clone / ".venv" / "lib").glob("python3*/site-packages")
+    (site_dir / "wmr-test-deps.pth").write_text("\n".join(site.getsitepackages()) + "\n")
+    if (REPO / ".mypy_cache").is_dir():
+        shutil.copytree(REPO / ".mypy_cache", clone / ".mypy_cache")
     return clone
 
 
 @needs_make
 @pytest.mark.slow
 def test_second_run_installs_nothing_and_needs_no_network(clone):
-    first = _make(clone, "test", INNER_ARGS)
+    # The first and third steps make only the install stamp `make test` depends on: the whole
+    # `make test` (lint, format, types, the suite) runs once, offline, in the second. Each full
+    # run costs about a minute on a 2-core machine, mostly mypy and compiling the kernels.
+    stamp_target = ".venv/.installed-test"
+    first = _make(clone, stamp_target)
     assert first.returncode == 0, first.stdout + first.stderr
     assert "--no-build-isolation" in first.stdout
     stamp = clone / ".venv" / ".installed-test"
@@ -82,7 +97,7 @@ def test_second_run_installs_nothing_and_needs_no_network(clone):
 
     # A changed pyproject.toml reinstalls, still offline: the build backend is in the venv.
     os.utime(clone / "pyproject.toml")
-    again = _make(clone, "test", INNER_ARGS, PIP_NO_INDEX="1")
+    again = _make(clone, stamp_target, PIP_NO_INDEX="1")
     assert again.returncode == 0, again.stdout + again.stderr
     assert "install -q --no-build-isolation -e" in again.stdout
     assert stamp.stat().st_mtime_ns > installed_at
