@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import dynamics, kinematics
-from .contact import ContactReport, contact_report
+from .contact import ContactReport, ContactSamples, contact_report, contact_samples
 from .controllers.open_loop import ideal_error_norm
 from .plants.friction import SLIDE_FACTOR
 from .reference import reference_pose
@@ -234,6 +234,12 @@ class SimulationResult:
     def ref_alpha(self) -> np.ndarray:
         """Reference steering angle α_d (the ghost vehicle, docs/physics.md §9)."""
         return self._reference_pose.alpha
+
+    @_derived
+    def contact_at_samples(self) -> ContactSamples:
+        """Wheel loads and friction demand at every sample (docs/physics.md §10), computed once for
+        all the charts that draw them (:func:`~wmr_core.contact.contact_samples`)."""
+        return contact_samples(self)
 
     @_derived
     def contact(self) -> ContactReport:

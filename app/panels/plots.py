@@ -27,7 +27,7 @@ import viser
 import viser.uplot as uplot
 
 from wmr_core import SimulationResult
-from wmr_core.contact import WHEELS, contact_samples
+from wmr_core.contact import WHEELS
 
 from ..colors import DESIRED_HEX, LIMIT_HEX, RUN_HUES_HEX
 from .base import Panel, PanelContext
@@ -112,14 +112,15 @@ class Source:
 class Demand:
     """A wheel's friction demand ``|F|/(μN)`` at every sample of ``result`` (docs/physics.md §10).
 
-    :func:`wmr_core.contact.contact_samples`, compiled and pointwise: on a chart's subsample it is
-    evaluated at the kept samples only. A lifted wheel's infinite demand becomes a gap (NaN).
+    :attr:`~wmr_core.SimulationResult.contact_at_samples` (compiled, pointwise, once for the three
+    wheels): on a chart's subsample it is evaluated at the kept samples only. A lifted wheel's
+    infinite demand becomes a gap (NaN).
     """
 
     wheel: int  # index into wmr_core.contact.WHEELS
 
     def __call__(self, result: SimulationResult) -> np.ndarray:
-        return contact_samples(result).demand[self.wheel]
+        return result.contact_at_samples.demand[self.wheel]
 
 
 @dataclass(frozen=True)
