@@ -36,9 +36,9 @@ log = logging.getLogger(__name__)
 
 #: The longest a ready slot whose job keeps being replaced (a slider being dragged) is put behind
 #: slots whose job has settled: after this long in the ready list it takes its turn by the time
-#: it entered. 3 s: in the shared-link benchmark (drags of 1-2.5 s) 1 s halved nothing, as the
-#: dragging slots, all deferred the full second under load, went before the released ones
-#: again; 3 s halved the median (docs/performance.md "Shared link").
+#: it entered. Longer than the shared-link benchmark's drags (1-2.5 s): with 1 s, the dragging
+#: slots, all deferred the full second under load, went before the released ones again
+#: (docs/performance.md "Shared link").
 MAX_DEFER_S = 3.0
 
 
