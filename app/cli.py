@@ -287,4 +287,13 @@ def _main(argv: list[str] | None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    _status = main()
+    if _status == EXIT_INTERRUPTED:
+        # Start-up was interrupted, so nothing needs a clean shutdown: leave now with 130. Under
+        # `python -m app.cli` CPython otherwise sometimes reported death by SIGINT (-2) although
+        # main() had returned 130 (a Ctrl+C 0.4-0.6 s into the imports, 10 times in 18), and a
+        # server thread started before the interrupt could keep the process alive.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_status)
+    sys.exit(_status)

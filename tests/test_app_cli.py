@@ -14,6 +14,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -144,6 +145,27 @@ def test_ctrl_c_during_start_up_exits_quietly():
         proc.kill()
     assert "WMR Trajectory Lab: http" not in out, "interrupted too late: the lab was already serving"
     assert proc.returncode == EXIT_INTERRUPTED, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
+
+
+def test_ctrl_c_half_a_second_into_the_imports_exits_quietly():
+    """The imports' later part: a Ctrl+C there once gave -2 (death by SIGINT) from
+    ``python -m app.cli`` although main() returned 130 (app/cli.py, the ``__main__`` block)."""
+    proc = _start_lab()
+    try:
+        wait_for(
+            lambda: "llvmlite" in Path(f"/proc/{proc.pid}/maps").read_text(),
+            60,
+            "the start-up to begin",
+            interval=0.005,
+        )
+        time.sleep(0.5)  # the point in the start-up under test, not a wait for a condition
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    serving = "WMR Trajectory Lab: http" in out  # a fast machine may be serving by then: status 0
+    assert proc.returncode == (0 if serving else EXIT_INTERRUPTED), (proc.returncode, err)
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
 
 
