@@ -258,6 +258,10 @@ def _serve(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``wmr-lab``: returns the exit status (see the module docstring)."""
+    if threading.current_thread() is threading.main_thread():
+        # Ctrl+C ends start-up even when the lab was started with SIGINT ignored (a background job
+        # of a non-interactive shell, as a CI script may start it): Python then sets no handler.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:  # the parser already imports the core (numba): all of start-up is under this guard
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl+C during start-up (imports, kernel warm-up): no traceback

@@ -116,7 +116,9 @@ def test_stats_writer_logs_a_failure_once_not_every_interval(tmp_path, caplog, s
     assert any("again" in r.getMessage() for r in caplog.records)
 
 
-def _start_lab(*args: str) -> subprocess.Popen:
+def _start_lab(*args: str, sigint_ignored: bool = False) -> subprocess.Popen:
+    """``python -m app.cli --port 0 ...``; ``sigint_ignored``: started as a background job of a
+    non-interactive shell starts it, with SIGINT ignored."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen(
         [sys.executable, "-m", "app.cli", "--port", "0", *args],
@@ -125,11 +127,13 @@ def _start_lab(*args: str) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if sigint_ignored else None,
     )
 
 
-def test_ctrl_c_during_start_up_exits_quietly():
-    proc = _start_lab()
+@pytest.mark.parametrize("sigint_ignored", [False, True], ids=["sigint-default", "sigint-ignored"])
+def test_ctrl_c_during_start_up_exits_quietly(sigint_ignored):
+    proc = _start_lab(sigint_ignored=sigint_ignored)
     try:
         # numba's LLVM library is mapped once the start-up has begun (imports, then warm-up and
         # the first run, most of a second): interrupt there, before the lab serves.
