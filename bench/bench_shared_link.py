@@ -585,6 +585,9 @@ def validate(a: Any) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # Ctrl+C works also when started with SIGINT ignored (a background job of a non-interactive
+    # shell), as it does for the lab (app/cli.py).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     argv = list(sys.argv[1:] if argv is None else argv)
     a = build_parser().parse_args(argv)
     validate(a)
