@@ -131,22 +131,28 @@ def _start_lab(*args: str, sigint_ignored: bool = False) -> subprocess.Popen:
     )
 
 
-@pytest.mark.parametrize("sigint_ignored", [False, True], ids=["sigint-default", "sigint-ignored"])
-def test_ctrl_c_during_start_up_exits_quietly(sigint_ignored):
-    proc = _start_lab(sigint_ignored=sigint_ignored)
+def _interrupt_start_up(proc: subprocess.Popen, after_s: float = 0.0) -> tuple[str, str]:
+    """Send Ctrl+C ``after_s`` seconds after numba's LLVM library is mapped (the start-up has
+    begun: imports, then warm-up and the first run); the process's stdout and stderr."""
     try:
-        # numba's LLVM library is mapped once the start-up has begun (imports, then warm-up and
-        # the first run, most of a second): interrupt there, before the lab serves.
         wait_for(
             lambda: "llvmlite" in Path(f"/proc/{proc.pid}/maps").read_text(),
             60,
             "the start-up to begin",
             interval=0.005,
         )
+        if after_s:
+            time.sleep(after_s)  # the point in the start-up under test, not a wait for a condition
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        return proc.communicate(timeout=60)
     finally:
         proc.kill()
+
+
+@pytest.mark.parametrize("sigint_ignored", [False, True], ids=["sigint-default", "sigint-ignored"])
+def test_ctrl_c_during_start_up_exits_quietly(sigint_ignored):
+    proc = _start_lab(sigint_ignored=sigint_ignored)
+    out, err = _interrupt_start_up(proc)
     assert "WMR Trajectory Lab: http" not in out, "interrupted too late: the lab was already serving"
     assert proc.returncode == EXIT_INTERRUPTED, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
@@ -156,18 +162,7 @@ def test_ctrl_c_half_a_second_into_the_imports_exits_quietly():
     """The imports' later part: a Ctrl+C there once gave -2 (death by SIGINT) from
     ``python -m app.cli`` although main() returned 130 (app/cli.py, the ``__main__`` block)."""
     proc = _start_lab()
-    try:
-        wait_for(
-            lambda: "llvmlite" in Path(f"/proc/{proc.pid}/maps").read_text(),
-            60,
-            "the start-up to begin",
-            interval=0.005,
-        )
-        time.sleep(0.5)  # the point in the start-up under test, not a wait for a condition
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    finally:
-        proc.kill()
+    out, err = _interrupt_start_up(proc, after_s=0.5)
     serving = "WMR Trajectory Lab: http" in out  # a fast machine may be serving by then: status 0
     assert proc.returncode == (0 if serving else EXIT_INTERRUPTED), (proc.returncode, err)
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
