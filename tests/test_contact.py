@@ -25,6 +25,7 @@ from wmr_core.contact import (
     contact_samples,
     friction_demand,
     mass_centre_acceleration,
+    multipliers_from_state,
     static_loads,
     tangential_forces,
     wheel_loads,
@@ -139,6 +140,36 @@ def test_steady_circle_of_the_lab_by_hand() -> None:
 
 
 # ---- friction demand --------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("vehicle", "model"),
+    [
+        (VehicleParams(), "paper"),
+        (VehicleParams(), "exact"),
+        (HEAVY_FRONT, "paper"),
+        (HEAVY_FRONT, "exact"),
+        (UNEQUAL, "exact"),
+    ],
+    ids=["default-paper", "default-exact", "heavy_front-paper", "heavy_front-exact", "unequal-exact"],
+)
+def test_compiled_multipliers_equal_the_closed_forms(vehicle: VehicleParams, model: str) -> None:
+    """multipliers_from_state (the charts' multipliers, from the reduced state) against
+    dynamics.multipliers of q, q_dot, q_ddot, in both models (docs/physics.md §2, §3)."""
+    q, q_dot, q_ddot, nu, nu_dot = _random_motion(vehicle)
+    state = np.column_stack((q[:, :4], nu))  # (x, y, θ, α, u, α̇)
+    want = multipliers(vehicle, q, q_dot, q_ddot, model)
+    got = multipliers_from_state(vehicle, state, nu_dot, model)
+    assert got.shape == want.shape == (len(q), 5)
+    assert np.abs(got - want).max() < 1e-11 * vehicle.m * 50.0
+    assert np.abs(want).max() > vehicle.m  # a real motion, not zeros
+
+
+def test_a_runs_multipliers_are_the_closed_forms_of_its_plant_model() -> None:
+    r = simulate(Scenario.model_validate({"plant": {"kind": "rigid", "model": "paper"}, "duration": 4.0}))
+    v = r.scenario.plant_vehicle()
+    want = multipliers(v, r.q, r.q_dot, r.q_ddot, "paper")
+    assert np.abs(r.multipliers - want).max() < 1e-9 * np.abs(want).max()
+
+
 @pytest.mark.parametrize("vehicle", VEHICLES, ids=["default", "heavy_front", "unequal"])
 def test_compiled_path_equals_the_array_formulas(vehicle: VehicleParams) -> None:
     """The report's compiled formula against dynamics.multipliers("exact") and the array functions."""

@@ -41,6 +41,8 @@ __all__ = [
     "CC",
     "contact_constants",
     "contact_from_reduced",
+    "exact_multipliers_from_reduced",
+    "multipliers_from_state",
     "ContactSamples",
     "contact_samples",
     "WheelContact",
@@ -271,20 +273,11 @@ def contact_constants(vehicle: VehicleParams) -> Array:
 
 
 @compiled
-def contact_from_reduced(c, alpha, u, alpha_dot, u_dot, alpha_ddot):
-    """Loads and in-plane force magnitudes of the three wheels from the reduced state (docs/physics.md §10).
-
-    The exact model's multipliers in body components (``_multipliers_exact_general`` of
-    :mod:`wmr_core.dynamics` with θ eliminated, §1, §3, §6.1): ``θ̇ = uT/l_a``,
-    ``θ̈ = (u̇T + u α̇ (1+T²))/l_a``, ``c̈_t = u̇ − l_r θ̇²``, ``c̈_n = u θ̇ + l_r θ̈``,
-    ``r_w φ̈_{r,l} = u̇ ± d θ̈``. The front magnitude ``|(λ1, λ2)|`` equals ``|(H, P)|`` (a rotation by α).
-    Branch-free: the uncompiled source runs on arrays.
-
-    Returns
-    -------
-    N_f, N_r, N_l, F_f, F_r, F_l
-        Normal loads [N] and ``|tangential force|`` [N] of the front, right rear and left rear wheels.
-    """
+def _exact_forces(c, alpha, u, alpha_dot, u_dot, alpha_ddot):
+    """The exact model's forces in body components from the reduced state (docs/physics.md §3, §10):
+    ``(F_t, F_n, H, P, λ3, λ4, λ5, θ̇, θ̈)``, where ``F`` is the inertial force ``−(M_ex q̈ + C_ex)``,
+    ``H = λ1 cos α + λ2 sin α`` and ``P = λ1 sin α − λ2 cos α`` (the front wheel's force in the
+    body frame). Shared by :func:`contact_from_reduced` and :func:`exact_multipliers_from_reduced`."""
     T = np.sin(alpha) / np.cos(alpha)
     theta_dot = u * T * c[_INV_LA]
     theta_ddot = (u_dot * T + u * alpha_dot * (1.0 + T * T)) * c[_INV_LA]
@@ -300,6 +293,34 @@ def contact_from_reduced(c, alpha, u, alpha_dot, u_dot, alpha_ddot):
     lam5 = (c[_LF] * F_n - G) * c[_INV_LA]
     P = (c[_LR] * F_n + G) * c[_INV_LA]
     H = F_t - lam3 - lam4
+    return F_t, F_n, H, P, lam3, lam4, lam5, theta_dot, theta_ddot
+
+
+@compiled
+def exact_multipliers_from_reduced(c, alpha, u, alpha_dot, u_dot, alpha_ddot):
+    """The exact model's ``λ1..λ5`` (docs/physics.md §3) from the reduced state, and ``θ̇``, ``θ̈``:
+    what ``_multipliers_exact_general`` of :mod:`wmr_core.dynamics` gives, with θ eliminated."""
+    _, _, H, P, lam3, lam4, lam5, theta_dot, theta_ddot = _exact_forces(c, alpha, u, alpha_dot, u_dot, alpha_ddot)
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    return H * ca + P * sa, H * sa - P * ca, lam3, lam4, lam5, theta_dot, theta_ddot
+
+
+@compiled
+def contact_from_reduced(c, alpha, u, alpha_dot, u_dot, alpha_ddot):
+    """Loads and in-plane force magnitudes of the three wheels from the reduced state (docs/physics.md §10).
+
+    The exact model's multipliers in body components (``_multipliers_exact_general`` of
+    :mod:`wmr_core.dynamics` with θ eliminated, §1, §3, §6.1): ``θ̇ = uT/l_a``,
+    ``θ̈ = (u̇T + u α̇ (1+T²))/l_a``, ``c̈_t = u̇ − l_r θ̇²``, ``c̈_n = u θ̇ + l_r θ̈``,
+    ``r_w φ̈_{r,l} = u̇ ± d θ̈``. The front magnitude ``|(λ1, λ2)|`` equals ``|(H, P)|`` (a rotation by α).
+    Branch-free: the uncompiled source runs on arrays.
+
+    Returns
+    -------
+    N_f, N_r, N_l, F_f, F_r, F_l
+        Normal loads [N] and ``|tangential force|`` [N] of the front, right rear and left rear wheels.
+    """
+    F_t, F_n, H, P, lam3, lam4, lam5, _, _ = _exact_forces(c, alpha, u, alpha_dot, u_dot, alpha_ddot)
     # loads: −h m a_t = h F_t, −h m a_n = h F_n
     N_f = c[_FRONT_STATIC] + c[_H_LA] * F_t
     rear = c[_MG] - N_f
@@ -328,6 +349,35 @@ def _evaluate(c, state, nu_dot, idx):
         demand[1, j] = F_r / (c[_MU_R] * N_r) if N_r > 0.0 else np.inf
         demand[2, j] = F_l / (c[_MU_R] * N_l) if N_l > 0.0 else np.inf
     return loads, demand
+
+
+@compiled
+def _multipliers_at(c, state, nu_dot, paper):
+    """``λ1..λ5`` (N, 5) at every sample: the exact model's, or the paper model's (``paper``) by
+    the docs/physics.md §3 shifts ``λ2_p = λ2_ex − k θ̇ u/(l_a cos α)``, ``λ5_p = λ5_ex + k θ̈ − k θ̇ u/l_a``."""
+    n = state.shape[0]
+    out = np.empty((n, 5))
+    for i in range(n):
+        alpha, u = state[i, 3], state[i, 4]
+        lam1, lam2, lam3, lam4, lam5, theta_dot, theta_ddot = exact_multipliers_from_reduced(
+            c, alpha, u, state[i, 5], nu_dot[i, 0], nu_dot[i, 1]
+        )
+        if paper:
+            lam2 -= c[_K] * theta_dot * u * c[_INV_LA] / np.cos(alpha)
+            lam5 -= -c[_K] * theta_ddot + c[_K] * theta_dot * u * c[_INV_LA]
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4] = lam1, lam2, lam3, lam4, lam5
+    return out
+
+
+def multipliers_from_state(vehicle: VehicleParams, state: ArrayLike, nu_dot: ArrayLike, model: str) -> Array:
+    """``λ1..λ5`` [N] (N, 5) of a run's samples (its ``state`` rows ``(x, y, θ, α, u, α̇, ...)`` and
+    ``ν̇ = (u̇, α̈)``) in ``model`` (``"paper"`` or ``"exact"``): the closed forms of
+    :func:`wmr_core.dynamics.multipliers` (docs/physics.md §2, §3), compiled and without building
+    ``q̇`` and ``q̈``. The charts' multipliers come from here."""
+    from .dynamics import check_model
+
+    check_model(vehicle, model)
+    return _multipliers_at(contact_constants(vehicle), _float_rows(state), _float_rows(nu_dot), model == "paper")
 
 
 @compiled

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from . import dynamics, kinematics
-from .contact import ContactReport, ContactSamples, contact_report, contact_samples
+from .contact import ContactReport, ContactSamples, contact_report, contact_samples, multipliers_from_state
 from .controllers.open_loop import ideal_error_norm
 from .plants.friction import SLIDE_FACTOR
 from .reference import reference_pose
@@ -205,10 +205,12 @@ class SimulationResult:
     def multipliers(self) -> np.ndarray:
         """``lambda_1..lambda_5`` of constraints (2), (3), (4), (5), (1) [N], shape (N, 5).
 
-        From the closed forms of the plant's reported model (docs/physics.md §2; §3 shifts for ``"exact"``).
+        From the closed forms of the plant's reported model (docs/physics.md §2; §3 shifts for ``"exact"``),
+        compiled on the reduced state (:func:`~wmr_core.contact.multipliers_from_state`: the same values
+        as :func:`~wmr_core.dynamics.multipliers` of ``q``, ``q_dot``, ``q_ddot``, without making them).
         """
-        return dynamics.multipliers(
-            self.scenario.plant_vehicle(), self.q, self.q_dot, self.q_ddot, self.scenario.plant.reported_model
+        return multipliers_from_state(
+            self.scenario.plant_vehicle(), self.state, self.nu_dot, self.scenario.plant.reported_model
         )
 
     @_derived
