@@ -14,8 +14,11 @@ Two things keep memory that is no longer used:
   faults). In a long-running server with many threads every malloc arena keeps its own
   high-water mark, so :func:`release` then calls ``malloc_trim`` (a no-op outside glibc).
 
-The :class:`Trimmer` releases every few seconds and after a session closes (throttled), so a run
-pays at most one round of page faults per interval.
+The :class:`Trimmer` runs the collector only after a session closes (throttled): a full pass
+with 30 live sessions holds the interpreter lock for 60-200 ms (measured under the class load),
+a stall every session's runs wait through, and between closes it finds nothing to free. It hands
+free heap pages back every few seconds (``malloc_trim`` releases the lock), so a run pays at most
+one round of page faults per interval.
 """
 
 from __future__ import annotations
@@ -46,8 +49,8 @@ def release() -> None:
 
 
 class Trimmer:
-    """:func:`release` every ``interval`` s on a daemon thread, and on request (at most every
-    ``min_gap`` s)."""
+    """On a daemon thread: :func:`release` on request (a session closed; at most every ``min_gap``
+    s), and free heap pages back to the OS every ``interval`` s."""
 
     def __init__(self, interval: float = 10.0, min_gap: float = 1.0) -> None:
         self.interval = interval
@@ -57,10 +60,13 @@ class Trimmer:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._wake = threading.Event()
+        self._collect = False  # a session closed since the last release: its cycles are garbage
         self._thread = threading.Thread(target=self._loop, name="wmr-trim", daemon=True)
         self._thread.start()
 
     def request(self) -> None:
+        """Collect closed sessions' cycles soon (and return the heap)."""
+        self._collect = True
         self._wake.set()
 
     def stop(self) -> None:
@@ -73,9 +79,13 @@ class Trimmer:
             self._wake.clear()
             if self._stop.is_set():
                 return
+            if not self._collect:
+                release_freed_memory()
+                continue
             gap = self.min_gap - (time.monotonic() - self._last)
             if gap > 0 and self._stop.wait(gap):
                 return
+            self._collect = False
             release()
             self._last = time.monotonic()
             self.count += 1
