@@ -14,6 +14,7 @@ the whole fan at most :data:`FAN_BYTES` bytes of vertices (paths are decimated f
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -81,6 +82,10 @@ class SweepParameter:
         return f"{self.path}: {self.title}"
 
 
+#: The scenario's parts whose fields a sweep can vary (then the scenario's own).
+_PARTS = ("controller", "trajectory", "vehicle", "initial")
+
+
 def sweep_parameters(scenario: Scenario) -> dict[str, SweepParameter]:
     """The numeric fields of ``scenario`` a sweep can vary, by dotted path.
 
@@ -88,9 +93,16 @@ def sweep_parameters(scenario: Scenario) -> dict[str, SweepParameter]:
     the vehicle and the initial error (read for the kinds ``scenario`` has), then the scenario's
     own (duration, payload, ...): their labels, model bounds and GUI spans.
     """
+    return dict(_parameters_of(tuple(type(getattr(scenario, head)) for head in _PARTS)))
+
+
+@functools.cache
+def _parameters_of(models: tuple[type[BaseModel], ...]) -> dict[str, SweepParameter]:
+    """:func:`sweep_parameters` for the part models ``models`` (controller, trajectory, vehicle,
+    initial error): made once per combination of kinds, as every published run asks again."""
     out: dict[str, SweepParameter] = {}
     groups: list[tuple[str, type[BaseModel]]] = [
-        (f"{head}.", type(getattr(scenario, head))) for head in ("controller", "trajectory", "vehicle", "initial")
+        (f"{head}.", model) for head, model in zip(_PARTS, models, strict=True)
     ]
     groups.append(("", Scenario))
     for prefix, model in groups:

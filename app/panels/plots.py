@@ -603,6 +603,13 @@ def _digest(value: object) -> bytes:
 _EMPTY2 = (np.array([0.0, 1.0]),)
 
 
+def _same_pins(a: tuple[PinnedRun, ...], b: tuple[PinnedRun, ...]) -> bool:
+    """The same pinned runs, labels and colours (each run's view by identity: it never changes)."""
+    return len(a) == len(b) and all(
+        p.view is q.view and (p.label, p.slot, p.color) == (q.label, q.slot, q.color) for p, q in zip(a, b, strict=True)
+    )
+
+
 class PlotsPanel(Panel):
     """The charts of one client in a column of their own (a viser panel, tab "Plots"), sized by
     :class:`app.layout.ScreenLayout`: one uPlot chart per entry of :data:`PLOTS`, a playhead strip
@@ -714,7 +721,10 @@ class PlotsPanel(Panel):
     def show_pins(self, pins: tuple[PinnedRun, ...]) -> None:
         """Draw each pinned run's curves (error, torques, steering) in its colour, labelled with its
         label, on the union of its and the current run's times."""
-        self._pins = tuple(pins)
+        pins = tuple(pins)
+        if _same_pins(pins, self._pins):  # a run's publish asks every time; its show() then draws
+            return
+        self._pins = pins
         self._render()
 
     def set_time(self, t: float, *, scrubbed: bool = False) -> None:
