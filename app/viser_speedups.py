@@ -1,0 +1,152 @@
+"""What viser 1.1.1 repeats for nothing, skipped: installed once by :mod:`app.server`, same
+results, less time under the interpreter lock.
+
+viser's handles (:class:`viser._assignable_props_api.AssignablePropsBase`) and controls pay
+for work whose answer never changes or that does nothing:
+
+* **Type hints per handle.** Every new handle evaluates ``typing.get_type_hints`` of its props
+  class (0.44 ms, measured), the first time one of its properties is read or set. A session
+  creates hundreds of handles when its tab connects and a few per run (the paths), so 30 students
+  joining at once paid seconds for it. Here the hints are evaluated once per props class.
+* **Array hints per assignment.** Every property assignment compares the field's hint with
+  ``npt.NDArray[np.float16]`` and three more, each subscripted anew (9 µs each): a run sets
+  hundreds of properties. Here the four aliases are made once.
+* **A pointless echo per client change.** A change from a tab to one of its own controls
+  (``client.gui``) is queued back to that same tab, marked to be skipped when sent: a no-op
+  that still costs a buffer push per message (600 a second under the class load), and that
+  replaces in the buffer a value the server queued for that control and has not sent yet. Here a client's own controls
+  have no echo; controls shared by every tab (``server.gui``) keep theirs.
+
+:class:`InlineCallback` is a fourth saving, opt-in per callback: a GUI update callback viser runs
+on its event loop instead of handing it to its thread pool (a submission and a thread hand-over
+per message), for the slider bindings whose work is a dictionary write and a queued run.
+
+The replacements return exactly what the originals return (``tests/test_viser_speedups.py``
+compares them); viser is pinned (``viser==1.1.1`` in pyproject.toml), and :func:`install` checks
+that the methods it replaces are still the ones it was written against.
+"""
+
+from __future__ import annotations
+
+import functools
+import typing
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from viser import _assignable_props_api as props_api
+from viser import _gui_api
+
+__all__ = ["InlineCallback", "install", "installed", "prop_hints_of"]
+
+_ARRAY_DTYPES: tuple[tuple[Any, Any], ...] = (
+    (npt.NDArray[np.float16], np.float16),
+    (npt.NDArray[np.float32], np.float32),
+    (npt.NDArray[np.float64], np.float64),
+)
+_UINT8_ARRAY = npt.NDArray[np.uint8]
+_ORIGINAL_CAST = props_api.AssignablePropsBase._cast_value_recursive
+_ORIGINAL_CREATE_INPUT = _gui_api.GuiApi._create_gui_input
+
+
+_HINTS: dict[type, dict[str, Any]] = {}
+
+
+def prop_hints_of(props_class: type) -> dict[str, Any]:
+    """``typing.get_type_hints(props_class)``, evaluated once per class (callers must not mutate it)."""
+    hints = _HINTS.get(props_class)
+    if hints is None:  # two threads may both evaluate it once: the same dict either way
+        hints = _HINTS[props_class] = typing.get_type_hints(props_class)
+    return hints
+
+
+def _prop_hints(self: Any) -> dict[str, Any]:
+    return prop_hints_of(type(self._impl.props))
+
+
+def _cast_value_recursive(self: Any, hint: Any, value: Any, prop_name: str) -> Any:
+    """viser's ``AssignablePropsBase._cast_value_recursive`` with its array hints made once."""
+    for alias, dtype in _ARRAY_DTYPES:
+        if hint == alias:
+            return np.asarray(value).astype(dtype)
+    if hint == _UINT8_ARRAY and "color" in prop_name:
+        return props_api.colors_to_uint8(value)
+    if isinstance(value, np.ndarray):
+        return value
+    if (
+        isinstance(value, tuple)
+        and hasattr(hint, "__origin__")
+        and hint.__origin__ is tuple
+        and hasattr(hint, "__args__")
+        and len(hint.__args__) == 2
+        and hint.__args__[1] is ...
+    ):
+        element_type = hint.__args__[0]
+        return tuple(self._cast_value_recursive(element_type, item, prop_name) for item in value)
+    return value
+
+
+def _create_gui_input(self: Any, *args: Any, **kwargs: Any) -> Any:
+    """viser's ``GuiApi._create_gui_input``; a client's own control gets no echo to itself."""
+    from viser import ClientHandle
+
+    state = _ORIGINAL_CREATE_INPUT(self, *args, **kwargs)
+    if isinstance(self._owner, ClientHandle):
+        state.sync_cb = None
+    return state
+
+
+async def _inline_template(event: Any) -> None:  # its code object marks InlineCallback as async
+    return None
+
+
+async def _done() -> None:
+    return None
+
+
+class InlineCallback:
+    """``fn`` as a GUI update callback that viser runs on its event loop, not on its thread pool.
+
+    viser awaits the callback of a coroutine function in its event loop and submits any other to
+    a thread pool. This object calls ``fn(event)`` at once when called and hands viser an already
+    finished coroutine for a change from a tab. It passes ``inspect.iscoroutinefunction`` (it
+    carries an ``async def``'s code object), and a server-side assignment (``handle.value = x``,
+    which viser calls back synchronously on the assigning thread) still runs ``fn`` there, so a
+    caller's thread-local state (the form's "loading" flag) still applies. ``fn`` must not block:
+    it runs on the thread that serves every tab's websocket.
+    """
+
+    __code__ = _inline_template.__code__
+    __defaults__ = None
+    __kwdefaults__ = None
+    __annotations__: dict[str, Any] = {}
+
+    def __init__(self, fn: Any) -> None:
+        self.fn = fn
+        self.__name__ = getattr(fn, "__name__", "inline_callback")
+
+    def __call__(self, event: Any) -> Any:
+        self.fn(event)
+        return None if event.client is None else _done()
+
+
+def installed() -> bool:
+    """True once :func:`install` has replaced viser's methods."""
+    return props_api.AssignablePropsBase._cast_value_recursive is _cast_value_recursive
+
+
+def install() -> None:
+    """Replace viser's three methods (idempotent)."""
+    if installed():
+        return
+    base = props_api.AssignablePropsBase
+    hints = base.__dict__.get("_prop_hints")
+    if not isinstance(hints, functools.cached_property) or _ORIGINAL_CAST.__qualname__ != (
+        "AssignablePropsBase._cast_value_recursive"
+    ):  # pragma: no cover - another viser: leave it alone
+        return
+    cached = functools.cached_property(_prop_hints)
+    cached.__set_name__(base, "_prop_hints")
+    base._prop_hints = cached  # type: ignore[assignment]
+    base._cast_value_recursive = _cast_value_recursive  # type: ignore[method-assign]
+    _gui_api.GuiApi._create_gui_input = _create_gui_input  # type: ignore[method-assign]

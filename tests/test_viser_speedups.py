@@ -1,0 +1,160 @@
+"""app/viser_speedups.py: viser's two replaced methods give what the originals give, and the type
+hints of a props class are evaluated once however many handles it has."""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import threading
+import typing
+
+import numpy as np
+import numpy.typing as npt
+import pytest
+import viser
+from viser import _messages
+
+from app import viser_speedups
+from app.viser_speedups import (
+    _ORIGINAL_CAST,
+    InlineCallback,
+    _cast_value_recursive,
+    install,
+    installed,
+    prop_hints_of,
+)
+from bench.viser_ws import ViserClient
+from tests.helpers import wait_for
+
+PROPS_CLASSES = sorted(
+    (c for n, c in vars(_messages).items() if n.endswith("Props") and dataclasses.is_dataclass(c)),
+    key=lambda c: c.__name__,
+)
+
+
+def test_there_are_props_classes_to_check():
+    assert len(PROPS_CLASSES) > 20
+
+
+@pytest.mark.parametrize("props_class", PROPS_CLASSES, ids=lambda c: c.__name__)
+def test_cached_hints_are_the_type_hints(props_class):
+    assert prop_hints_of(props_class) == typing.get_type_hints(props_class)
+
+
+class _Handle:
+    """Enough of a handle for the cast method, which uses only ``self`` to recurse."""
+
+    _cast_value_recursive = _cast_value_recursive
+
+
+class _OriginalHandle:
+    _cast_value_recursive = _ORIGINAL_CAST
+
+
+CASES = [
+    (npt.NDArray[np.float16], [1.5, 2.25], "points"),
+    (npt.NDArray[np.float32], np.arange(6, dtype=np.float64).reshape(2, 3), "points"),
+    (npt.NDArray[np.float64], (1, 2, 3), "data"),
+    (npt.NDArray[np.uint8], np.array([[0.0, 0.5, 1.0]]), "colors"),
+    (npt.NDArray[np.uint8], np.array([[0, 128, 300]]), "colors"),
+    (npt.NDArray[np.uint8], np.array([1, 2], dtype=np.int64), "indices"),
+    (tuple[npt.NDArray[np.float64], ...], (np.arange(3), [4, 5, 6]), "data"),
+    (tuple[tuple[float, float], ...], ((1.0, 2.0), (3.0, 4.0)), "line"),
+    (tuple[float, float, float], (1.0, 2.0, 3.0), "position"),
+    (str, "label", "text"),
+    (float | None, None, "value"),
+]
+
+
+@pytest.mark.parametrize(("hint", "value", "name"), CASES)
+def test_cast_gives_what_vipers_own_gives(hint, value, name):
+    ours = _Handle()._cast_value_recursive(hint, value, name)
+    theirs = _OriginalHandle()._cast_value_recursive(hint, value, name)
+    assert type(ours) is type(theirs)
+    if isinstance(theirs, np.ndarray):
+        assert ours.dtype == theirs.dtype and np.array_equal(ours, theirs)
+    elif isinstance(theirs, tuple):
+        assert len(ours) == len(theirs)
+        for a, b in zip(ours, theirs, strict=True):
+            assert type(a) is type(b)
+            if isinstance(b, np.ndarray):
+                assert a.dtype == b.dtype and np.array_equal(a, b)
+            else:
+                assert a == b
+    else:
+        assert ours == theirs
+
+
+def test_installed_handles_evaluate_hints_once_per_class(monkeypatch):
+    install()
+    assert installed()
+    calls: list[type] = []
+    real = typing.get_type_hints
+
+    def counting(obj, *args, **kwargs):
+        calls.append(obj)
+        return real(obj, *args, **kwargs)
+
+    monkeypatch.setattr(viser_speedups, "_HINTS", {})
+    monkeypatch.setattr(viser_speedups.typing, "get_type_hints", counting)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        handles = [
+            server.scene.add_line_segments(
+                f"/segments/{i}", np.zeros((2, 2, 3)), (10, 20, 30), thickness=2.0, thickness_units="screen"
+            )
+            for i in range(5)
+        ]
+        for i, h in enumerate(handles):
+            h.points = np.full((3, 2, 3), float(i))  # a new shape: replaced, cast to float32
+            h.thickness = 3.0 + i
+        assert calls.count(_messages.LineSegmentsProps) == 1
+        assert handles[4].points.dtype == np.float32 and handles[4].points.shape == (3, 2, 3)
+        assert float(handles[4].points[0, 0, 0]) == 4.0 and handles[4].thickness == 7.0
+        assert handles[0].colors.dtype == np.uint8
+    finally:
+        server.stop()
+
+
+# -- a client's own controls: no echo, and callbacks on the event loop ---------------------------
+def _url(server: viser.ViserServer) -> str:
+    return f"ws://127.0.0.1:{server.get_port()}"
+
+
+def test_a_clients_own_slider_has_no_echo_and_runs_an_inline_callback_on_the_event_loop():
+    """A real viser server and a real websocket client: the change reaches the callback on the
+    event loop's thread (not viser's thread pool); a server-side assignment runs it at once on
+    the assigning thread; a shared control keeps its sync to the other tabs."""
+    install()
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    shared = server.gui.add_slider("shared", min=0.0, max=10.0, step=0.5, initial_value=1.0)
+    calls: list[tuple[float, str, bool]] = []
+    sliders: list[viser.GuiInputHandle[float]] = []
+
+    @server.on_client_connect
+    def _(client: viser.ClientHandle) -> None:
+        slider = client.gui.add_slider("mine", min=0.0, max=10.0, step=0.5, initial_value=1.0)
+        slider.on_update(
+            InlineCallback(lambda e: calls.append((slider.value, threading.current_thread().name, e.client is None)))
+        )
+        sliders.append(slider)
+
+    async def main() -> None:
+        async with ViserClient(_url(server)) as c:
+            await c.wait_for_gui("mine", timeout=10)
+            wait_for(lambda: sliders, 10, "the client's slider")
+            assert sliders[0]._impl.sync_cb is None and shared._impl.sync_cb is not None
+            await c.set_value("mine", 4.5)
+            wait_for(lambda: calls, 10, "the callback")  # it sends nothing back: poll, not a frame wait
+            ((value, thread, server_side),) = calls
+            assert value == 4.5 and not server_side
+            assert not thread.startswith("ThreadPoolExecutor")  # viser's pool names its threads so
+            assert thread != threading.current_thread().name
+            sliders[0].value = 2.0  # a server-side assignment: called back before it returns
+            assert calls[-1] == (2.0, threading.current_thread().name, True)
+            await c.wait_until(lambda: c.value("mine") == 2.0, timeout=10, what="the server's value")
+
+    try:
+        asyncio.run(main())
+    finally:
+        server.stop()
