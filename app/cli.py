@@ -128,6 +128,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="simulation threads shared by all sessions (default: one per core; 0: one per session)",
     )
     parser.add_argument(
+        "--run-process",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="prepare the runs in a worker process beside the server, on a core of its own "
+        "(default: on with two cores or more)",
+    )
+    parser.add_argument(
         "--stats-file",
         metavar="PATH",
         help="write server-side counts (sessions, scene nodes, threads, runs) as JSON to PATH every 0.25 s",
@@ -225,6 +232,7 @@ def _serve(args: argparse.Namespace) -> int:
             workers=args.workers,
             presenter_code=presenter_code,
             lecture=args.lecture,
+            run_process=args.run_process if args.run_process is not None else (os.cpu_count() or 1) >= 2,
         )
     except ValueError as exc:
         return _fail(f"the start scenario is not possible: {describe_error(exc)}", EXIT_BAD_SCENARIO)

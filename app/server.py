@@ -14,13 +14,16 @@ from typing import TYPE_CHECKING, Any
 
 import viser
 
+from wmr_core._jit import JIT_OPTIONS
 from wmr_core.sweep.engines import lower_thread_priority
 
 from .panels.sweep import SWEEP_NICE, SweepPanel
 from .presenter import PresenterHub
+from .run_process import RunProcess
 from .session import Session
 from .sockets import limit_unsent
 from .trimmer import Trimmer, freeze_startup_objects
+from .viser_speedups import install as install_viser_speedups
 from .worker import SimPool
 
 if TYPE_CHECKING:
@@ -52,15 +55,19 @@ class LabServer:
         workers: int | None = None,
         lecture: bool = False,
         presenter_code: str | None = None,
+        run_process: bool = False,
     ) -> None:
         """``workers``: simulation threads shared by all sessions (default: one per core);
         0 gives every session its own thread instead. ``presenter_code``: the passcode that makes
-        a tab the presenter (app/presenter.py); None leaves presenter mode off."""
+        a tab the presenter (app/presenter.py); None leaves presenter mode off. ``run_process``:
+        prepare the runs in a worker process of their own (app/run_process.py; the command line's
+        default on a machine with two cores or more)."""
         import wmr_core
         import wmr_core.memory
         from wmr_core import Scenario
 
         wmr_core.memory.keep_freed_memory()  # before the first run, which then reuses its pages
+        install_viser_speedups()  # viser's handles evaluate their type hints once per class (app/viser_speedups.py)
         if simulate_fn is None:
             simulate_fn = wmr_core.simulate
         self.simulate_fn = simulate_fn
@@ -89,6 +96,10 @@ class LabServer:
             1, "wmr-sweep-lane", initializer=lower_thread_priority, initargs=(SWEEP_NICE,)
         )
         self.trimmer = Trimmer()  # frees closed sessions and returns freed heap to the OS
+        # Started before viser's threads exist; it loads its kernels while the server starts. Not
+        # where numba cannot cache: the worker would compile every kernel again at each start.
+        cached = bool(JIT_OPTIONS["cache"])
+        self.run_process = RunProcess() if run_process and cached and simulate_fn is wmr_core.simulate else None
         self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         self.server.gui.configure_theme(
             titlebar_content=None,
@@ -116,6 +127,7 @@ class LabServer:
                 sweep_executor=self.sweep_lane,
                 lecture=self.lecture,
                 presenter=self.presenter,
+                run_process=self.run_process,
             )
         except Exception:
             log.exception("could not build a session for client %s", client.client_id)
@@ -222,6 +234,8 @@ class LabServer:
             "stale_dropped": dropped_open + closed["stale_dropped"],
             "failed_runs": failed_open + closed["failed_runs"],
             "runs_open": runs_open,
+            "runs_in_worker": self.run_process.stats.prepared if self.run_process is not None else 0,
+            "run_worker_pid": self.run_process.pid if self.run_process is not None else None,
             "presenter_followers": self.presenter.follower_count,
             "presenter_frames": self.presenter.frames_broadcast,
             "stale_dropped_open": dropped_open,
@@ -281,5 +295,7 @@ class LabServer:
         if self.pool is not None:
             self.pool.stop()
         self.sweep_lane.shutdown(wait=False, cancel_futures=True)
+        if self.run_process is not None:
+            self.run_process.stop()
         self.trimmer.stop()
         self.server.stop()

@@ -1,9 +1,10 @@
 """One browser tab: a slim coordinator of its form, worker, view, panels, scene and player.
 
-Data flows one way: a control changes -> the form validates a :class:`~wmr_core.Scenario` (an
-invalid value is reported and nothing is submitted) -> the session's latest-wins worker simulates
-it (a newer request replaces a pending one, which is dropped as stale) -> :func:`app.view.prepare_view`
-turns the :class:`~wmr_core.SimulationResult` into a :class:`~app.view.RunView`, off the GUI ->
+Data flows one way: a control changes -> the session's latest-wins worker takes the form's
+:class:`~wmr_core.Scenario` (a newer request replaces a pending one, which is dropped as stale;
+an invalid value is reported and nothing runs) and simulates it -> :func:`app.view.prepare_run`
+turns the :class:`~wmr_core.SimulationResult` into a :class:`~app.view.RunView` and its report,
+off the GUI (in the server's run worker process when it has one, app/run_process.py) ->
 the view is queued to this client in one atomic group (scene, every panel of
 :data:`app.panels.PANELS`) -> the ``Run`` marker is set last. Only the worker publishes runs, so
 two runs never mix on screen; presets go through the worker like every other run. A failed run
@@ -37,19 +38,20 @@ from .legend import Legend
 from .notices import Notices
 from .overlay import PinnedRun, Pins
 from .panels import Panel, PanelContext, TrajectoryPanel
-from .panels.numbers import NumbersPanel, numbers_report
+from .panels.numbers import NumbersPanel
 from .panels.playback import PlaybackPanel
-from .panels.plots import PlotData, PlotsPanel
+from .panels.plots import PLOTS, PlotData, PlotsPanel
 from .panels.view_controls import ViewPanel
 from .player import PLAYBACK_FPS, Player
 from .scene import SceneView
 from .status import RunReport
 from .store import MemoryStorage, ScenarioStore, Storage
-from .view import PathData, RunView, prepare_view
+from .view import PathData, RunView, prepare_run
 from .worker import LatestWinsWorker, SessionSlot, SimPool
 
 if TYPE_CHECKING:
     from .presenter import PresenterHub
+    from .run_process import RunProcess
 
 __all__ = ["Session", "PublishedRun", "Job", "run_marker", "marker_lam"]
 
@@ -72,9 +74,11 @@ def run_marker(n: int, lam: float) -> str:
 
 @dataclass
 class Job:
-    """One request to the worker."""
+    """One request to the worker. ``scenario`` None: the form's scenario when the job starts, so
+    the values a drag passes over while the job waits are never validated (a run's worth of
+    work saved per superseded change)."""
 
-    scenario: Scenario
+    scenario: Scenario | None
     submitted: float = field(default_factory=time.perf_counter)
     precomputed: SimulationResult | None = None  # a run of exactly this scenario (server warm start)
     preset: Preset | None = None  # the preset this scenario was loaded from
@@ -122,10 +126,17 @@ class Session:
         sweep_executor: Executor | None = None,
         presenter: PresenterHub | None = None,
         lecture: bool = False,
+        run_process: RunProcess | None = None,
     ) -> None:
         self.client = client
         self.id = client.client_id
+        # A tab can change a control before its session is built (the controls appear one by one):
+        # that change is run once the session is, not lost (_request_run).
+        self._built = False
+        self._changed_while_building = False
         self._simulate: Simulate = simulate_fn if simulate_fn is not None else simulate
+        # The server's run worker (app/run_process.py): only for the library's own simulate.
+        self._run_process = run_process if simulate_fn in (None, simulate) else None
         self._lock = threading.RLock()  # guards publishing and playback frames
         self.closed = False
         self.run_count = 0  # runs computed by the worker
@@ -188,7 +199,10 @@ class Session:
         self.sync_waypoints()
         if self.hub is not None:
             self.hub.join(self)
-        if precomputed is not None and precomputed[0] == scenario:
+        with self._lock:
+            self._built = True
+            changed = self._changed_while_building
+        if precomputed is not None and precomputed[0] == scenario and not changed:
             self.worker.submit(Job(scenario, precomputed=precomputed[1]))
         else:
             self._request_run()
@@ -245,40 +259,57 @@ class Session:
     def _request_run(self, preset: Preset | None = None) -> None:
         if self.closed:
             return
+        if not self._built:
+            with self._lock:  # a change while the session is being built: run at its end
+                if not self._built:
+                    self._changed_while_building = True
+                    return
+        self.worker.submit(Job(None, preset=preset))
+
+    def _form_scenario(self) -> Scenario | None:
+        """The form's scenario, or None after telling the user why the form's values are refused
+        (the controls snap back to the run on screen)."""
         try:
-            scenario = self.form.scenario()
+            return self.form.scenario()
         except ValueError as exc:
             self.invalid_inputs += 1
             self.notify("Invalid scenario", describe_error(exc) + SNAPPED_BACK)
             self._snap_back(None)
-            return
-        self.worker.submit(Job(scenario, preset=preset))
+            return None
 
     def _run_job(self, job: Job) -> None:
         """The worker's step: simulate, prepare the view, publish."""
         if self.closed:
             return
+        scenario = job.scenario if job.scenario is not None else self._form_scenario()
+        if scenario is None:
+            return
         self.run_count += 1
         n = self.run_count
         try:
-            result = job.precomputed if job.precomputed is not None else self._simulate(job.scenario)
+            report, view = self._prepare(scenario, job)
         except ValueError as exc:
             self.failed_runs += 1
             log.info("session %s: run %d rejected: %s", self.id, n, exc)
             self.notify("Scenario not possible", describe_error(exc) + SNAPPED_BACK)
-            self._snap_back(job.scenario)
+            self._snap_back(scenario)
             return
+        self._publish(PublishedRun(n, scenario, view, report), job.submitted)
+
+    def _prepare(self, scenario: Scenario, job: Job) -> tuple[RunReport, RunView]:
+        """Simulate ``scenario`` and prepare its report and view: in the run worker when the
+        server has one that can take it (app/run_process.py), else here. Raises ``ValueError``
+        for a scenario the simulation refuses."""
         layout = getattr(self, "layout", None)  # the tab's screen: each chart is simplified to its pixels
+        pixels = None if layout is None else layout.chart_pixels
+        if job.precomputed is None and self._run_process is not None:
+            sizes = None if pixels is None else {spec.key: pixels(spec.key) for spec in PLOTS}
+            done = self._run_process.prepare(scenario, job.preset, sizes)
+            if done is not None:
+                return done
+        result = job.precomputed if job.precomputed is not None else self._simulate(scenario)
         shown = self.current
-        report = numbers_report(result)
-        view = prepare_view(
-            result,
-            job.preset,
-            None if layout is None else layout.chart_pixels,
-            previous=None if shown is None else shown.view,
-            numbers=report.numbers,
-        )
-        self._publish(PublishedRun(n, job.scenario, view, report), job.submitted)
+        return prepare_run(result, job.preset, pixels, None if shown is None else shown.view)
 
     def _publish(self, run: PublishedRun, submitted: float) -> None:
         """Queue everything of ``run`` to the client in one group; the Run marker goes last."""

@@ -18,10 +18,11 @@ import numpy as np
 from wmr_core import SimulationResult, VehicleParams
 from wmr_core.presets import Preset
 
-from .panels.numbers import numbers_markdown
+from .panels.numbers import numbers_markdown, numbers_report
 from .panels.plots import PlotData
 from .panels.teaching import comparison_markdown
 from .simplify import PATH_TOLERANCE_M, ChartPixels, simplified_plot_data, simplify_path
+from .status import RunReport
 
 __all__ = [
     "PATH_BUDGET",
@@ -41,6 +42,7 @@ __all__ = [
     "playback_track",
     "run_notice",
     "prepare_view",
+    "prepare_run",
 ]
 
 PATH_BUDGET = 1500  # points per path sent to the browser
@@ -293,3 +295,16 @@ def prepare_view(
         notice=run_notice(result),
         comparison=None if preset is None else comparison_markdown(preset, result),
     )
+
+
+def prepare_run(
+    result: SimulationResult,
+    preset: Preset | None = None,
+    chart_pixels: ChartPixels | None = None,
+    previous: RunView | None = None,
+) -> tuple[RunReport, RunView]:
+    """The run's status line and numbers (:func:`~app.panels.numbers.numbers_report`) and its
+    :class:`RunView` (:func:`prepare_view`, the numbers made once for both): everything a session
+    publishes, made in the server or in the run worker (app/run_process.py)."""
+    report = numbers_report(result)
+    return report, prepare_view(result, preset, chart_pixels, previous, numbers=report.numbers)

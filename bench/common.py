@@ -196,7 +196,9 @@ def server_under_test(args: argparse.Namespace) -> Iterator[ServerUnderTest]:
 
 class ProcMonitor:
     """Samples a process's CPU% (of one core; 200% = both cores here), RSS and
-    thread count every ``interval`` s on a background thread."""
+    thread count every ``interval`` s on a background thread. CPU and RSS include
+    the process's children (the lab's run worker, app/run_process.py); ``cpu_self``
+    is the process's own."""
 
     def __init__(self, pid: int | None, interval: float = 0.5) -> None:
         self.pid = pid
@@ -205,6 +207,7 @@ class ProcMonitor:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._proc: psutil.Process | None = None
+        self._children: dict[int, psutil.Process] = {}  # kept: cpu_percent measures since the last call
         if pid is not None:
             with contextlib.suppress(psutil.Error):
                 self._proc = psutil.Process(pid)
@@ -233,8 +236,15 @@ class ProcMonitor:
                     "rss": float(self._proc.memory_info().rss),
                     "threads": float(self._proc.num_threads()),
                 }
+            children = self._proc.children(recursive=True)
         except psutil.Error:
             return None
+        s["cpu_self"] = s["cpu"]
+        for child in children:
+            known = self._children.setdefault(child.pid, child)
+            with contextlib.suppress(psutil.Error):
+                s["cpu"] += known.cpu_percent(None)  # 0 at a child's first sample
+                s["rss"] += float(known.memory_info().rss)
         return s
 
     def _run(self) -> None:

@@ -112,6 +112,29 @@ def test_slider_burst_coalesces_and_newest_wins(server):
         session.close()
 
 
+def test_a_change_while_the_session_is_being_built_is_run_not_lost(server, monkeypatch):
+    """A tab can move a control the moment it appears, before its session has a worker: that
+    change is the first run, with no error (it was an "Internal error" and a lost change)."""
+    from app import layout
+
+    real = layout.ScreenLayout.for_session
+
+    def build_layout(session, **kw):  # the controls exist, the worker does not yet
+        session.form.set(("controller", "lam"), 3.3)
+        return real(session, **kw)
+
+    monkeypatch.setattr(layout.ScreenLayout, "for_session", staticmethod(build_layout))
+    start = Scenario(duration=2.0)
+    session, client, timed = make_session(server, start, precomputed=(start, simulate(start)))
+    try:
+        assert session.current is not None and session.current.scenario.controller.lam == 3.3
+        assert session.run_text.value == run_marker(session.current.n, 3.3)
+        assert [c.controller.lam for c in timed.calls] == [3.3]  # the precomputed start run was not shown
+        assert not any(title == "Internal error" for title, _ in client.notifications)
+    finally:
+        session.close()
+
+
 def test_impossible_scenario_notifies_and_keeps_last_run(server):
     """A circle with R <= l_r is refused by the real simulate (docs/physics.md §5b)."""
     session, client, _ = make_session(server, Scenario.model_validate({"trajectory": {"kind": "line"}}))

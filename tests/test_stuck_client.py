@@ -18,8 +18,9 @@ Checks, over :data:`STUCK_S` seconds of being stuck:
   in a stalled client's buffer, so the buffer holds one state, not a history);
 * the others' p95 latency stays within :func:`latency_limit_ms`: the lab's 100 ms slider target
   (bench/latency.py), or, on a machine busy enough that the same three clients measured more
-  than that before anyone was stuck, 1.5x that baseline + 20 ms. A stuck client that blocked the
-  server's event loop or its simulation threads would add seconds, not a fraction.
+  than that before it was stuck (while it already played and changed λ, and still read), 1.5x
+  that baseline + 20 ms. A stuck client that blocked the server's event loop or its simulation
+  threads would add seconds, not a fraction.
 
 The figures measured are in docs/performance.md ("Stuck clients").
 """
@@ -191,13 +192,31 @@ def test_a_client_that_stops_reading_grows_no_memory_and_delays_nobody(tmp_path)
                 # Warm up every session's pool path and a first non-default run each.
                 for j, c in enumerate(others):
                     await _change_and_time(c, 2.2 + 0.1 * j)
+                # The baseline carries the same load as the stuck phase: the client that will stop
+                # reading already plays and changes λ every 0.5 s, and still reads. So the
+                # comparison is of being stuck, not of the work its runs and poses cost.
+                await stuck.click("Play")
+                await stuck.wait_until(lambda: stuck.type_counts["SetPositionMessage"] > 20, 30, "poses")
+                stuck_sent = 0
+                t_base = time.perf_counter()
+                stuck_until = t_base + BASELINE_S + STUCK_S
+
+                async def stuck_drags() -> None:
+                    nonlocal stuck_sent
+                    k = 0
+                    while time.perf_counter() < stuck_until:
+                        with contextlib.suppress(ConnectionError, TimeoutError):
+                            await stuck.set_value(SLIDER, round(3.0 + 0.0137 * k, 4))
+                            stuck_sent += 1
+                        k += 1
+                        await asyncio.sleep(0.5)
+
+                drags = asyncio.create_task(stuck_drags())
                 base: list[float] = []
-                until = time.perf_counter() + BASELINE_S
+                until = t_base + BASELINE_S
                 await asyncio.gather(*(_others_loop(c, v, until, base) for c, v in zip(others, others_values)))
                 figures["baseline_p95_ms"] = percentile(base, 95) * 1e3
 
-                await stuck.click("Play")
-                await stuck.wait_until(lambda: stuck.type_counts["SetPositionMessage"] > 20, 30, "poses")
                 stuck.stop_reading()
                 t_stuck = time.perf_counter()
                 figures["rss_at_stuck_mib"] = mon.rss_mb()
@@ -205,17 +224,6 @@ def test_a_client_that_stops_reading_grows_no_memory_and_delays_nobody(tmp_path)
 
                 lat: list[float] = []
                 until = t_stuck + STUCK_S
-                stuck_sent = 0
-
-                async def stuck_drags() -> None:
-                    nonlocal stuck_sent
-                    k = 0
-                    while time.perf_counter() < until:
-                        with contextlib.suppress(ConnectionError, TimeoutError):
-                            await stuck.set_value(SLIDER, round(3.0 + 0.0137 * k, 4))
-                            stuck_sent += 1
-                        k += 1
-                        await asyncio.sleep(0.5)
 
                 buffers: list[tuple[float, int, float]] = []
                 connections: list[int] = []
@@ -228,10 +236,10 @@ def test_a_client_that_stops_reading_grows_no_memory_and_delays_nobody(tmp_path)
                         connections.append(int((st or {}).get("ws_connections", -1)))
 
                 await asyncio.gather(
-                    stuck_drags(),
                     sample(),
                     *(_others_loop(c, [x + 5.0 for x in v], until, lat) for c, v in zip(others, others_values)),
                 )
+                await drags
                 figures.update(
                     lat_n=len(lat),
                     p50_ms=percentile(lat, 50) * 1e3,

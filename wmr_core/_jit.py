@@ -79,9 +79,13 @@ def _choose_cache() -> tuple[bool, str | None]:
     return False, _NO_CACHE
 
 
+#: Set in the environment of the lab's run worker (app/run_process.py): the fallback below is
+#: then logged at debug, as the server has said it already.
+WORKER_ENV = "WMR_RUN_WORKER"
+
 _cache, CACHE_FALLBACK = _choose_cache()
-if CACHE_FALLBACK:
-    _log.warning(CACHE_FALLBACK)
+if CACHE_FALLBACK:  # said once: the lab's run worker leaves it to the server
+    _log.log(logging.DEBUG if os.environ.get(WORKER_ENV) else logging.WARNING, CACHE_FALLBACK)
 
 #: The options of every compiled function; ``CACHE_FALLBACK`` is the logged reason when ``cache``
 #: is not numba's usual place (``None`` when it is).

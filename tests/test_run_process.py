@@ -1,0 +1,163 @@
+"""app/run_process.py: the run worker prepares exactly what the server would, refuses what the
+server refuses, declines what it cannot know, survives its own death, and leaves no process.
+
+One real worker process (spawned, kernels loaded) serves the module; the server test starts its
+own through ``LabServer(run_process=True)`` and drives it with a real websocket client.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+from typing import Any, Literal
+
+import numpy as np
+import psutil
+import pytest
+
+from app.layout import DEFAULT_WINDOW, chart_pixels_for
+from app.panels.plots import PLOTS
+from app.run_process import RunProcess, portable
+from app.view import prepare_run
+from bench.viser_ws import ViserClient, parse_run_marker
+from tests.helpers import wait_for
+from wmr_core import TRAJECTORIES, Scenario, TrajectoryBase, simulate
+
+PIXELS = {spec.key: chart_pixels_for(DEFAULT_WINDOW[0], DEFAULT_WINDOW[1], spec.key) for spec in PLOTS}
+
+
+@pytest.fixture(scope="module")
+def worker():
+    rp = RunProcess()
+    try:
+        assert rp.wait_ready(180), "the run worker did not load its kernels"
+        yield rp
+    finally:
+        rp.stop()
+
+
+def _same_arrays(a: Any, b: Any) -> None:
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_the_worker_prepares_what_the_server_would(worker):
+    scenario = Scenario(duration=6.0)
+    done = worker.prepare(scenario, None, PIXELS)
+    assert done is not None and worker.stats.prepared >= 1
+    report, view = done
+    want_report, want = prepare_run(simulate(scenario), None, PIXELS.__getitem__)
+    assert report.numbers == want_report.numbers and view.numbers == want.numbers
+    assert set(view.plots.series) == set(want.plots.series)
+    for key, arrays in want.plots.series.items():
+        _same_arrays(view.plots.series[key], arrays)
+    np.testing.assert_array_equal(view.paths.actual, want.paths.actual)
+    np.testing.assert_array_equal(view.paths.desired, want.paths.desired)
+    np.testing.assert_array_equal(view.track.q, want.track.q)
+    np.testing.assert_array_equal(view.result.state, want.result.state)
+    assert view.result.scenario == scenario
+
+
+def test_a_refused_scenario_comes_back_as_a_value_error_with_the_reason(worker):
+    circle_too_tight = Scenario.model_validate({"trajectory": {"kind": "circle", "radius": 0.2}})
+    with pytest.raises(ValueError, match="l_r"):
+        worker.prepare(circle_too_tight, None, PIXELS)
+
+
+class _SpiralTrajectory(TrajectoryBase):
+    """A kind registered here only: the worker's interpreter never heard of it."""
+
+    kind: Literal["spiral-test"] = "spiral-test"
+
+    def evaluate(self, t: Any) -> np.ndarray:
+        t = np.asarray(t, dtype=np.float64)
+        r = 2.0 + 0.1 * t
+        xs = (r * np.sin(0.3 * t), np.gradient(r * np.sin(0.3 * t)), np.zeros_like(t), np.zeros_like(t))
+        ys = (r * (1 - np.cos(0.3 * t)), np.zeros_like(t), np.zeros_like(t), np.zeros_like(t))
+        return np.stack([np.stack([x, y], axis=-1) for x, y in zip(xs, ys, strict=True)])
+
+
+def test_a_kind_registered_at_run_time_is_left_to_the_server(worker):
+    with TRAJECTORIES.registered(_SpiralTrajectory):
+        scenario = Scenario.model_validate({"trajectory": {"kind": "spiral-test"}, "duration": 2.0})
+        assert not portable(scenario) and portable(Scenario())
+        declined = worker.stats.declined
+        assert worker.prepare(scenario, None, PIXELS) is None
+        assert worker.stats.declined == declined + 1
+
+
+def test_a_worker_that_dies_is_replaced_and_no_run_is_lost():
+    rp = RunProcess()
+    try:
+        assert rp.wait_ready(180)
+        first = rp.pid
+        assert first is not None
+        os.kill(first, signal.SIGKILL)
+        wait_for(lambda: not psutil.pid_exists(first) or psutil.Process(first).status() == psutil.STATUS_ZOMBIE, 10)
+        # The run that meets the dead worker is left to the server (None), and a new worker starts.
+        assert rp.prepare(Scenario(duration=2.0), None, PIXELS) is None
+        assert rp.stats.restarts == 1
+        assert rp.wait_ready(180) and rp.pid not in (None, first)
+        assert rp.prepare(Scenario(duration=2.0), None, PIXELS) is not None
+    finally:
+        rp.stop()
+    assert rp.pid is None
+
+
+def test_a_lab_with_a_run_worker_serves_its_runs_from_it_and_stops_it(make_lab):
+    lab = make_lab(run_process=True)
+    rp = lab.run_process
+    assert rp is not None and rp.wait_ready(180)
+    pid = rp.pid
+
+    async def main() -> None:
+        async with ViserClient(f"ws://127.0.0.1:{lab.port}") as c:
+            slider = await c.wait_for_gui("λ [1/s]", timeout=30)
+            await c.wait_for_gui("Run", timeout=30)
+            for lam in (2.7, 3.3):
+                await c.set_value(slider.uuid, lam)
+                await c.wait_until(
+                    lambda lam=lam: (m := parse_run_marker(c.value("Run"))) is not None and abs(m[1] - lam) < 1e-9,
+                    timeout=30,
+                    what=f"the run of λ={lam}",
+                )
+
+    asyncio.run(main())
+    assert rp.stats.prepared >= 2 and lab.stats()["runs_in_worker"] >= 2
+    lab.stop()
+    assert pid is not None
+    wait_for(lambda: not psutil.pid_exists(pid), 10, "the worker to end with the server")
+
+
+def test_a_killed_server_leaves_no_worker(tmp_path):
+    """``wmr-lab`` killed outright (no cleanup): its run worker ends with it."""
+    import json
+    import subprocess
+    import sys
+
+    stats = tmp_path / "stats.json"
+    lab = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "--port", "0", "--run-process", "--stats-file", str(stats)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+
+        def worker_pid() -> int | None:
+            try:
+                return json.loads(stats.read_text()).get("run_worker_pid")
+            except (OSError, ValueError):
+                return None
+
+        pid = wait_for(worker_pid, 120, "the lab's run worker")
+        assert psutil.Process(pid).ppid() == lab.pid
+    finally:
+        lab.kill()
+        lab.wait(30)
+    wait_for(
+        lambda: not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE,
+        10,
+        "the worker to end",
+    )
