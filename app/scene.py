@@ -49,6 +49,7 @@ __all__ = [
     "quat_z",
     "tricycle_poses",
     "TRAIL_POINTS",
+    "light_scene",
 ]
 
 DESIRED_RGB = colors.DESIRED  # the desired path r_d(t), dashed
@@ -89,6 +90,32 @@ TRAIL_CHUNK = 20
 DASHES_PER_EXTENT = 36
 #: Payload density for its drawn size [kg/m³] (water: 10 kg is a 0.22 m crate).
 PAYLOAD_DENSITY = 1000.0
+#: The sky light of :func:`light_scene`: white from above, this grey from below, this strong. With
+#: viser's sun it lights the frame's top about as the default environment map did (slate
+#: (150, 156, 180) on screen with the map, (156, 162, 180) with this light).
+SKY_GROUND_RGB = (100, 100, 100)
+SKY_INTENSITY = 5.0
+
+
+def light_scene(scene: viser.SceneApi) -> viser.HemisphereLightHandle:
+    """Light a tab's scene with viser's sun without shadows and a sky light, instead of viser's
+    default environment map and sun casting shadows in three cascades.
+
+    Without a GPU (software WebGL: a laptop whose browser has no hardware acceleration, the test
+    browser's SwiftShader) the default costs the page one 7-12 s task, the first frame drawn with
+    the map (prefiltering it, and the shaders that sample it), and then about twice the cost of
+    every frame (three shadow passes, the map's lookups): 2-6 frames a second where this lighting
+    draws 4-7, and 11-12 shader programs to compile instead of 19. The lab's shapes are matte
+    blocks over a flat grid; the shadow under the tricycle is all that is lost."""
+    scene.configure_environment_map(None)
+    scene.configure_default_lights(True, cast_shadow=False)
+    return scene.add_light_hemisphere(
+        "/lights/sky",
+        sky_color=(255, 255, 255),
+        ground_color=SKY_GROUND_RGB,
+        intensity=SKY_INTENSITY,
+        position=(0.0, 0.0, 1.0),  # the sky is up (+z); at the origin the light would come from nowhere
+    )
 
 
 def dash_segments(segments: np.ndarray, dash: float, most: int = 600) -> np.ndarray:
@@ -183,6 +210,9 @@ class SceneView:
             self._root_node = scene.add_frame(self.root, show_axes=False)
         self._geometry: tuple[float, ...] | None = None
         self.waypoint_handles: list[viser.TransformControlsHandle] = []
+        # A tab's (or a whole server's) lighting; a shared tree under a root uses the tab's. Not in
+        # self.nodes: hiding this tree while a tab follows a presenter leaves the light on.
+        self.light = None if self.root else light_scene(scene)
         self._add(
             "/grid",
             scene.add_grid(

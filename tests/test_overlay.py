@@ -45,6 +45,36 @@ def test_scene_view_without_root_keeps_its_names(viser_server: viser.ViserServer
     assert viser_server.scene._handle_from_node_name["/tricycle"].visible
 
 
+def test_a_tabs_scene_is_lit_without_the_environment_map_and_shadows(
+    viser_server: viser.ViserServer, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The lighting of app.scene.light_scene: sent for a tab's (or a server's) own scene, not for
+    a tree under a root, and left on while the tree is hidden (a tab that follows a presenter)."""
+    from viser import _messages
+
+    sent: list[object] = []
+    interface = viser_server.scene._websock_interface
+    queue = interface.queue_message
+
+    def record(message: _messages.Message) -> None:
+        sent.append(message)
+        queue(message)
+
+    monkeypatch.setattr(interface, "queue_message", record)
+    SceneView(viser_server.scene, root="/presenter")
+    assert not any(isinstance(m, (_messages.EnvironmentMapMessage, _messages.EnableLightsMessage)) for m in sent)
+    assert "/lights/sky" not in scene_names(viser_server)
+    view = SceneView(viser_server.scene)
+    env = [m for m in sent if isinstance(m, _messages.EnvironmentMapMessage)]
+    lights = [m for m in sent if isinstance(m, _messages.EnableLightsMessage)]
+    assert len(env) == 1 and env[0].hdri_data is None
+    assert len(lights) == 1 and lights[0].enabled and not lights[0].cast_shadow
+    sky = viser_server.scene._handle_from_node_name["/lights/sky"]
+    assert view.light is sky
+    view.root_visible = False
+    assert sky.visible
+
+
 # -- pins: labels and slots ---------------------------------------------------------------------
 def test_pin_labels_say_what_differs_with_the_fields_titles() -> None:
     base = Scenario()
