@@ -41,14 +41,29 @@ def test_html_replay_plays_offline_from_file(browser, tmp_path):
         page.route("**", route)
         page.goto(path.as_uri())
         assert wait_for(lambda: page.evaluate("window.__wmrTime || 0") > 0.5, timeout=60), "the player never played"
+        # The whole 3D view above the playback bar, the charts folded away and their header masked:
+        # the tricycle goes round the whole screen (a half of it, say, it leaves within seconds).
+        page.click("#wmr-charts > div")
+        assert wait_for(lambda: not page.locator("#wmr-charts-body").is_visible(), timeout=10)
         vw, vh = page.viewport_size["width"], page.viewport_size["height"]
-        scene = {"x": 0, "y": 0, "width": vw // 2, "height": vh - 80}  # left half: the 3D view, no charts
-        first = _shot(page, scene)
+        scene = {"x": 0, "y": 0, "width": vw, "height": vh - 80}
+        header = page.locator("#wmr-charts").bounding_box()
+        assert header is not None and header["height"] < 80, header
+
+        def shot_3d() -> np.ndarray:
+            img = _shot(page, scene)
+            x0, y0 = int(header["x"]), int(header["y"])
+            img[max(y0 - 2, 0) : y0 + int(header["height"]) + 2, max(x0 - 2, 0) : x0 + int(header["width"]) + 2] = 0
+            return img
+
+        first = shot_3d()
         t0 = page.evaluate("window.__wmrTime")
         assert t0 < 19.0, f"the replay reached its end ({t0:.1f} s) before the second screenshot"
         assert wait_for(lambda: page.evaluate("window.__wmrTime") > t0 + 0.5, timeout=60), "the player stopped"
-        second = _shot(page, scene)
+        second = shot_3d()
         assert np.abs(first - second).sum(axis=2).astype(bool).mean() > 0.001, "the 3D view did not change"
+        page.click("#wmr-charts > div")  # the charts back
+        assert wait_for(lambda: page.locator("#wmr-charts-body").is_visible(), timeout=10)
         # the charts: an image that loaded, with the series' colours, and a marker per chart that moves
         assert page.evaluate("document.getElementById('wmr-charts-img').naturalWidth") > 300
         box = page.locator("#wmr-charts-img").bounding_box()
