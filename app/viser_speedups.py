@@ -16,8 +16,13 @@ for work whose answer never changes or that does nothing:
   that still costs a buffer push per message (600 a second under the class load), and that
   replaces in the buffer a value the server queued for that control and has not sent yet. Here a client's own controls
   have no echo; controls shared by every tab (``server.gui``) keep theirs.
+* **A pose serialized per client.** Each client's sender turns every message it sends into a
+  dict itself (``_message_producer``), so one pose update of the presenter's broadcast scene was
+  serialized once per follower, 30 times a frame at 60 frames a second. Here a pose update keeps
+  its dict after the first (it holds no array and never changes once queued). Measured with
+  ``bench.bench_presenter``, 30 followers: the broadcast 53-58 % of a core before, 18-36 % after.
 
-:class:`InlineCallback` is a fourth saving, opt-in per callback: a GUI update callback viser runs
+:class:`InlineCallback` is a fifth saving, opt-in per callback: a GUI update callback viser runs
 on its event loop instead of handing it to its thread pool (a submission and a thread hand-over
 per message), for the slider bindings whose work is a dictionary write and a queued run.
 
@@ -35,7 +40,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from viser import _assignable_props_api as props_api
-from viser import _gui_api
+from viser import _gui_api, _messages
+from viser.infra import _messages as infra_messages
 
 __all__ = ["InlineCallback", "install", "installed", "prop_hints_of"]
 
@@ -47,6 +53,10 @@ _ARRAY_DTYPES: tuple[tuple[Any, Any], ...] = (
 _UINT8_ARRAY = npt.NDArray[np.uint8]
 _ORIGINAL_CAST = props_api.AssignablePropsBase._cast_value_recursive
 _ORIGINAL_CREATE_INPUT = _gui_api.GuiApi._create_gui_input
+_ORIGINAL_SERIALIZE = infra_messages.Message.as_serializable_dict
+#: Pose updates: the messages of a playback frame, made anew for every change and never changed
+#: once queued. A broadcast one (presenter mode) is serialized by every follower's connection.
+_POSE_MESSAGES = (_messages.SetPositionMessage, _messages.SetOrientationMessage)
 
 
 _HINTS: dict[type, dict[str, Any]] = {}
@@ -130,19 +140,39 @@ class InlineCallback:
         return None if event.client is None else _done()
 
 
+def _serialize_once(self: Any, binary_buffers: list[memoryview] | None = None) -> dict[str, Any]:
+    """viser's ``Message.as_serializable_dict``, kept on a pose update's message after the first
+    call: every client's sender serializes each message it sends itself (``_message_producer``),
+    so a presenter's frame was serialized once per follower. A pose holds no array, so the dict
+    is the same for every window it is sent in (a message with arrays is not kept: its
+    placeholders number the buffers of one window)."""
+    if type(self) not in _POSE_MESSAGES:
+        return _ORIGINAL_SERIALIZE(self, binary_buffers)
+    kept: dict[str, Any] | None = self.__dict__.get("_wmr_wire")
+    if kept is not None:
+        return kept
+    before = None if binary_buffers is None else len(binary_buffers)
+    out = _ORIGINAL_SERIALIZE(self, binary_buffers)
+    if binary_buffers is not None and len(binary_buffers) == before:
+        self.__dict__["_wmr_wire"] = out  # not a field: never on the wire, never compared
+    return out
+
+
 def installed() -> bool:
     """True once :func:`install` has replaced viser's methods."""
     return props_api.AssignablePropsBase._cast_value_recursive is _cast_value_recursive
 
 
 def install() -> None:
-    """Replace viser's three methods (idempotent)."""
+    """Replace viser's four methods (idempotent)."""
     if installed():
         return
     base = props_api.AssignablePropsBase
     hints = base.__dict__.get("_prop_hints")
-    if not isinstance(hints, functools.cached_property) or _ORIGINAL_CAST.__qualname__ != (
-        "AssignablePropsBase._cast_value_recursive"
+    if (
+        not isinstance(hints, functools.cached_property)
+        or _ORIGINAL_CAST.__qualname__ != "AssignablePropsBase._cast_value_recursive"
+        or _ORIGINAL_SERIALIZE.__qualname__ != "Message.as_serializable_dict"
     ):  # pragma: no cover - another viser: leave it alone
         return
     cached = functools.cached_property(_prop_hints)
@@ -150,3 +180,4 @@ def install() -> None:
     base._prop_hints = cached  # type: ignore[assignment]
     base._cast_value_recursive = _cast_value_recursive  # type: ignore[method-assign]
     _gui_api.GuiApi._create_gui_input = _create_gui_input  # type: ignore[method-assign]
+    infra_messages.Message.as_serializable_dict = _serialize_once  # type: ignore[method-assign]

@@ -1,5 +1,6 @@
-"""app/viser_speedups.py: viser's two replaced methods give what the originals give, and the type
-hints of a props class are evaluated once however many handles it has."""
+"""app/viser_speedups.py: viser's replaced methods give what the originals give, the type hints
+of a props class are evaluated once however many handles it has, and a pose update is
+serialized once however many clients it is sent to."""
 
 from __future__ import annotations
 
@@ -17,8 +18,10 @@ from viser import _messages
 from app import viser_speedups
 from app.viser_speedups import (
     _ORIGINAL_CAST,
+    _ORIGINAL_SERIALIZE,
     InlineCallback,
     _cast_value_recursive,
+    _serialize_once,
     install,
     installed,
     prop_hints_of,
@@ -153,6 +156,86 @@ def test_a_clients_own_slider_has_no_echo_and_runs_an_inline_callback_on_the_eve
             sliders[0].value = 2.0  # a server-side assignment: called back before it returns
             assert calls[-1] == (2.0, threading.current_thread().name, True)
             await c.wait_until(lambda: c.value("mine") == 2.0, timeout=10, what="the server's value")
+
+    try:
+        asyncio.run(main())
+    finally:
+        server.stop()
+
+
+def _pose_messages() -> list[_messages.Message]:
+    out: list[_messages.Message] = [
+        _messages.SetPositionMessage(name="/tricycle", position=(1.0, -2.5, 0.0)),
+        _messages.SetOrientationMessage(name="/tricycle/steer", wxyz=(0.9, 0.0, 0.0, 0.43588989)),
+    ]
+    for m in out:
+        m.owner = "server"  # as the scene api stamps it before queueing
+    return out
+
+
+def test_a_pose_update_is_serialized_once_and_as_viser_serializes_it():
+    for message in _pose_messages():
+        buffers: list[memoryview] = []
+        first = _serialize_once(message, buffers)
+        assert first == _ORIGINAL_SERIALIZE(message, [])  # the original, on a fresh window
+        assert _serialize_once(message, []) is first  # the next window (client) reuses it
+        assert buffers == []
+        assert first["type"] == type(message).__name__ and first["owner"] == "server"
+        assert "_wmr_wire" not in {f.name for f in dataclasses.fields(message)}
+
+
+def test_a_message_with_arrays_is_serialized_for_each_window():
+    """Its placeholders number the buffers of one window: it is never kept."""
+    props = _messages.LineSegmentsProps(
+        points=np.zeros((2, 2, 3), dtype=np.float32),
+        thickness=2.0,
+        colors=np.zeros((2, 2, 3), dtype=np.uint8),
+        scale=1.0,
+        thickness_units="screen",
+    )
+    message = _messages.LineSegmentsMessage(name="/paths/actual", props=props)
+    message.owner = "server"
+    one: list[memoryview] = [memoryview(b"x")]  # a window with a buffer already in it
+    two: list[memoryview] = []
+    a = _serialize_once(message, one)
+    b = _serialize_once(message, two)
+    assert a is not b and len(one) == 1 + len(two) and len(two) >= 1
+    assert b == _ORIGINAL_SERIALIZE(message, [])
+
+
+def test_every_client_gets_the_broadcast_poses():
+    """A real server and two real websocket clients: each client receives the pose updates of a
+    server-wide node (viser may drop a superseded one before it is sent), in order, ending with the
+    newest, the serialization kept once for both."""
+    install()
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    frame = server.scene.add_frame("/broadcast", show_axes=False)
+    want = [(0.125 * k, 0.0, 0.0) for k in range(1, 11)]
+
+    async def main() -> None:
+        async with ViserClient(_url(server)) as a, ViserClient(_url(server)) as b:
+            seen: dict[int, list[tuple[float, ...]]] = {id(a): [], id(b): []}
+
+            def listen(client: ViserClient) -> None:
+                def on_frame(info: object, messages: list[dict]) -> None:
+                    for m in messages:
+                        if m.get("type") == "SetPositionMessage" and m.get("name") == "/broadcast":
+                            seen[id(client)].append(tuple(m["position"]))
+
+                client.add_frame_listener(on_frame)
+
+            listen(a)
+            listen(b)
+            for position in want:
+                frame.position = position
+                server.flush()
+                await asyncio.sleep(0.02)
+            for client in (a, b):
+                await client.wait_until(
+                    lambda c=client: seen[id(c)][-1:] == [want[-1]], timeout=10, what="the newest pose"
+                )
+                got = seen[id(client)]
+                assert len(got) >= 2 and got == sorted(got) and set(got) <= set(want), got
 
     try:
         asyncio.run(main())
