@@ -21,8 +21,11 @@ for work whose answer never changes or that does nothing:
   serialized once per follower, 30 times a frame at 60 frames a second. Here a pose update keeps
   its dict after the first (it holds no array and never changes once queued). Measured with
   ``bench.bench_presenter``, 30 followers: the broadcast 53-58 % of a core before, 18-36 % after.
+* **``np.allclose`` per pose.** A node's ``position`` and ``wxyz`` setters test whether the value
+  changed with ``np.allclose`` (30 µs for three floats); a playing tab sets about twenty a frame.
+  Here the same test runs on the floats in Python (1.6 µs).
 
-:class:`InlineCallback` is a fifth saving, opt-in per callback: a GUI update callback viser runs
+:class:`InlineCallback` is a sixth saving, opt-in per callback: a GUI update callback viser runs
 on its event loop instead of handing it to its thread pool (a submission and a thread hand-over
 per message), for the slider bindings whose work is a dictionary write and a queued run.
 
@@ -34,13 +37,15 @@ that the methods it replaces are still the ones it was written against.
 from __future__ import annotations
 
 import functools
+import math
 import typing
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from viser import _assignable_props_api as props_api
-from viser import _gui_api, _messages
+from viser import _gui_api, _messages, _scene_handles
+from viser._scene_api import cast_vector
 from viser.infra import _messages as infra_messages
 
 __all__ = ["InlineCallback", "install", "installed", "prop_hints_of"]
@@ -54,6 +59,7 @@ _UINT8_ARRAY = npt.NDArray[np.uint8]
 _ORIGINAL_CAST = props_api.AssignablePropsBase._cast_value_recursive
 _ORIGINAL_CREATE_INPUT = _gui_api.GuiApi._create_gui_input
 _ORIGINAL_SERIALIZE = infra_messages.Message.as_serializable_dict
+_ORIGINAL_SET_POSE = _scene_handles._set_pose_vector
 #: Pose updates: the messages of a playback frame, made anew for every change and never changed
 #: once queued. A broadcast one (presenter mode) is serialized by every follower's connection.
 _POSE_MESSAGES = (_messages.SetPositionMessage, _messages.SetOrientationMessage)
@@ -158,13 +164,34 @@ def _serialize_once(self: Any, binary_buffers: list[memoryview] | None = None) -
     return out
 
 
+def _set_pose_vector(
+    current: np.ndarray,
+    value: Any,
+    length: int,
+    queue: Any,
+    make_message: Any,
+) -> None:
+    """viser's ``_set_pose_vector`` (a node's ``position`` or ``wxyz`` setter) with its
+    ``np.allclose`` test done on the 3 or 4 floats in Python: the same test (``|v - c| <= 1e-8 +
+    1e-5 |c|``, a NaN never close, an infinity close only to itself), a tenth of the time. A playback frame
+    sets about twenty of them, twice for a presenter (its own scene and the broadcast)."""
+    value_cast = cast_vector(value, length)
+    if all(
+        v == c or (math.isfinite(c) and abs(v - c) <= 1e-8 + 1e-5 * abs(c))
+        for v, c in zip(value_cast, current.tolist(), strict=True)
+    ):
+        return
+    current[:] = value_cast
+    queue(make_message(value_cast))
+
+
 def installed() -> bool:
     """True once :func:`install` has replaced viser's methods."""
     return props_api.AssignablePropsBase._cast_value_recursive is _cast_value_recursive
 
 
 def install() -> None:
-    """Replace viser's four methods (idempotent)."""
+    """Replace viser's five functions (idempotent)."""
     if installed():
         return
     base = props_api.AssignablePropsBase
@@ -173,6 +200,7 @@ def install() -> None:
         not isinstance(hints, functools.cached_property)
         or _ORIGINAL_CAST.__qualname__ != "AssignablePropsBase._cast_value_recursive"
         or _ORIGINAL_SERIALIZE.__qualname__ != "Message.as_serializable_dict"
+        or _ORIGINAL_SET_POSE.__qualname__ != "_set_pose_vector"
     ):  # pragma: no cover - another viser: leave it alone
         return
     cached = functools.cached_property(_prop_hints)
@@ -181,3 +209,4 @@ def install() -> None:
     base._cast_value_recursive = _cast_value_recursive  # type: ignore[method-assign]
     _gui_api.GuiApi._create_gui_input = _create_gui_input  # type: ignore[method-assign]
     infra_messages.Message.as_serializable_dict = _serialize_once  # type: ignore[method-assign]
+    _scene_handles._set_pose_vector = _set_pose_vector

@@ -19,9 +19,11 @@ from app import viser_speedups
 from app.viser_speedups import (
     _ORIGINAL_CAST,
     _ORIGINAL_SERIALIZE,
+    _ORIGINAL_SET_POSE,
     InlineCallback,
     _cast_value_recursive,
     _serialize_once,
+    _set_pose_vector,
     install,
     installed,
     prop_hints_of,
@@ -241,3 +243,38 @@ def test_every_client_gets_the_broadcast_poses():
         asyncio.run(main())
     finally:
         server.stop()
+
+
+_INF, _NAN = float("inf"), float("nan")
+POSE_CASES = [
+    ((1.0, 2.0, 3.0), (1.0, 2.0, 3.0)),
+    ((1.0, 2.0, 3.0), (1.0, 2.0, 3.0 + 1e-9)),  # within atol: no message
+    ((1.0, 2.0, 3.0), (1.0, 2.0, 3.0 + 1e-4)),
+    ((0.0, 0.0, 0.0), (0.0, 0.0, 2e-8)),
+    ((1e6, 0.0, 0.0), (1e6 + 5.0, 0.0, 0.0)),  # within rtol of a large value
+    ((1e6, 0.0, 0.0), (1e6 + 20.0, 0.0, 0.0)),
+    ((_INF, 0.0, 0.0), (_INF, 0.0, 0.0)),
+    ((_INF, 0.0, 0.0), (-_INF, 0.0, 0.0)),
+    ((_NAN, 0.0, 0.0), (_NAN, 0.0, 0.0)),  # NaN is never close: sent again
+    ((1.0, 0.0, 0.0, 0.0), np.array([0.70710678, 0.0, 0.0, 0.70710678])),
+    ((1.0, 0.0, 0.0, 0.0), [1, 0, 0, 0]),
+]
+
+
+@pytest.mark.parametrize(("current", "value"), POSE_CASES)
+def test_pose_setter_sends_and_stores_as_vipers_own(current, value):
+    outcomes = []
+    for setter in (_ORIGINAL_SET_POSE, _set_pose_vector):
+        stored = np.array(current, dtype=np.float64)
+        sent: list[object] = []
+        setter(stored, value, len(current), sent.append, lambda v: ("message", v))
+        outcomes.append((stored, sent))
+    (want_stored, want_sent), (got_stored, got_sent) = outcomes
+    np.testing.assert_array_equal(got_stored, want_stored)
+    assert repr(got_sent) == repr(want_sent)  # repr: NaN == NaN
+
+
+def test_pose_setter_refuses_a_wrong_length_as_viser_does():
+    for setter in (_ORIGINAL_SET_POSE, _set_pose_vector):
+        with pytest.raises(ValueError, match="length 3"):
+            setter(np.zeros(3), (1.0, 2.0), 3, print, print)
