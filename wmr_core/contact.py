@@ -364,7 +364,7 @@ def _multipliers_at(c, state, nu_dot, paper):
         )
         if paper:
             lam2 -= c[_K] * theta_dot * u * c[_INV_LA] / np.cos(alpha)
-            lam5 -= -c[_K] * theta_ddot + c[_K] * theta_dot * u * c[_INV_LA]
+            lam5 += c[_K] * theta_ddot - c[_K] * theta_dot * u * c[_INV_LA]
         out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4] = lam1, lam2, lam3, lam4, lam5
     return out
 
