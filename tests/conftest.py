@@ -49,6 +49,41 @@ def viser_server() -> Iterator[viser.ViserServer]:
 
 
 @pytest.fixture()
+def other_viser_server() -> Iterator[viser.ViserServer]:
+    """A second server, for a test with two tabs on ``FakeClient``\\ s: a fake tab draws into its
+    server's shared scene, so two on one server would overwrite each other's nodes (a real tab
+    has a scene of its own)."""
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield server
+    server.stop()
+
+
+# -- viser's "already removed node" warning fails the run --------------------------------------
+#: Tests in which viser warned that a node was removed twice. Two tabs sharing one scene, or a
+#: close that removes what a parent's removal already took, show up here; pytest reports the
+#: warnings only after an item's teardown, so the run, not the test, fails on them.
+_DOUBLE_REMOVALS: list[str] = []
+
+
+def pytest_warning_recorded(warning_message: Any, when: str, nodeid: str, location: Any) -> None:
+    if "Attempted to remove already removed node" in str(warning_message.message):
+        _DOUBLE_REMOVALS.append(nodeid)
+
+
+def pytest_terminal_summary(terminalreporter: Any) -> None:
+    if _DOUBLE_REMOVALS:
+        where = sorted(set(_DOUBLE_REMOVALS))
+        terminalreporter.write_line(
+            f"viser removed a scene node twice ({len(_DOUBLE_REMOVALS)} warnings) in: {', '.join(where)}", red=True
+        )
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    if _DOUBLE_REMOVALS and exitstatus == 0:
+        session.exitstatus = 1
+
+
+@pytest.fixture()
 def make_lab() -> Iterator[Callable[..., LabServer]]:
     """Factory of real ``LabServer``\\ s on free loopback ports, all stopped after the test.
 

@@ -297,14 +297,14 @@ def test_two_tabs_running_the_same_scenario_get_different_file_names(viser_serve
         other.stop()
 
 
-def test_an_exported_scenario_uploaded_in_another_tab_reproduces_the_run_bit_for_bit(viser_server):
+def test_an_exported_scenario_uploaded_in_another_tab_reproduces_the_run_bit_for_bit(viser_server, other_viser_server):
     """The round trip through the GUI: export the scenario from one tab, upload it into a fresh
     tab (which starts from another scenario), and the recorded series are identical."""
     from wmr_core import SplineTrajectory, TrackingController
 
     scenario = Scenario(duration=2.0, trajectory=SplineTrajectory(), controller=TrackingController(lam=3.5))
     first, _ = _session(viser_server, scenario)
-    second, _ = _session(viser_server, Scenario(duration=1.0))
+    second, _ = _session(other_viser_server, Scenario(duration=1.0))
     try:
         data = exports.export_run("scenario", on_screen(first).result, 1).data
         runs_before = second.run_count

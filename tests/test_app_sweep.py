@@ -204,11 +204,11 @@ def test_bad_range_is_one_line_naming_the_control(viser_server):
         session.close()
 
 
-def test_second_tab_slider_not_blocked_by_a_long_sweep(viser_server):
+def test_second_tab_slider_not_blocked_by_a_long_sweep(viser_server, other_viser_server):
     pool = SimPool(2)
     lane = ThreadPoolExecutor(1, "test-sweep-lane")
     a, _ = make_session(viser_server, Scenario(duration=60.0), pool=pool, sweep_executor=lane)
-    b, _ = make_session(viser_server, Scenario(duration=20.0), pool=pool, sweep_executor=lane)
+    b, _ = make_session(other_viser_server, Scenario(duration=20.0), pool=pool, sweep_executor=lane)
     try:
         sweeping = a.panel(SweepPanel)
         grid(sweeping, "controller.lam", 1.0, 8.0, MAX_RUNS)
