@@ -30,25 +30,37 @@ on its event loop instead of handing it to its thread pool (a submission and a t
 per message), for the slider bindings whose work is a dictionary write and a queued run.
 
 The replacements return exactly what the originals return (``tests/test_viser_speedups.py``
-compares them); viser is pinned (``viser==1.1.1`` in pyproject.toml), and :func:`install` checks
-that the methods it replaces are still the ones it was written against.
+compares them); viser is pinned (``viser==1.1.1`` in pyproject.toml). :func:`install` patches
+only viser :data:`WRITTEN_FOR` whose methods are still the ones it was written against, and says
+in one log line when it skips them; ``WMR_VISER_SPEEDUPS=0`` in the environment turns them off
+(to compare with viser's own behaviour). What upgrading viser needs: docs/upgrading-viser.md.
 """
 
 from __future__ import annotations
 
 import functools
+import logging
 import math
+import os
 import typing
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import viser
 from viser import _assignable_props_api as props_api
 from viser import _gui_api, _messages, _scene_handles
 from viser._scene_api import cast_vector
 from viser.infra import _messages as infra_messages
 
-__all__ = ["InlineCallback", "install", "installed", "prop_hints_of"]
+__all__ = ["WRITTEN_FOR", "InlineCallback", "install", "installed", "prop_hints_of", "skip_reason"]
+
+#: The viser release these replacements were written against and compared with.
+WRITTEN_FOR = "1.1.1"
+#: The environment switch: ``WMR_VISER_SPEEDUPS=0`` leaves viser as it is.
+ENV_SWITCH = "WMR_VISER_SPEEDUPS"
+
+log = logging.getLogger(__name__)
 
 _ARRAY_DTYPES: tuple[tuple[Any, Any], ...] = (
     (npt.NDArray[np.float16], np.float16),
@@ -190,19 +202,38 @@ def installed() -> bool:
     return props_api.AssignablePropsBase._cast_value_recursive is _cast_value_recursive
 
 
-def install() -> None:
-    """Replace viser's five functions (idempotent)."""
-    if installed():
-        return
-    base = props_api.AssignablePropsBase
-    hints = base.__dict__.get("_prop_hints")
+def skip_reason(version: str | None = None) -> str | None:
+    """Why :func:`install` would leave viser alone, or None when it patches.
+
+    ``version`` stands for ``viser.__version__`` (the tests pass another release)."""
+    version = viser.__version__ if version is None else version
+    if os.environ.get(ENV_SWITCH, "1").strip().lower() in ("0", "false", "no", "off"):
+        return f"{ENV_SWITCH}={os.environ[ENV_SWITCH]}"
+    if version != WRITTEN_FOR:
+        return f"viser {version} is installed; they were written for viser {WRITTEN_FOR}"
+    hints = props_api.AssignablePropsBase.__dict__.get("_prop_hints")
     if (
         not isinstance(hints, functools.cached_property)
         or _ORIGINAL_CAST.__qualname__ != "AssignablePropsBase._cast_value_recursive"
         or _ORIGINAL_SERIALIZE.__qualname__ != "Message.as_serializable_dict"
         or _ORIGINAL_SET_POSE.__qualname__ != "_set_pose_vector"
-    ):  # pragma: no cover - another viser: leave it alone
-        return
+    ):
+        return f"viser {version}'s methods are not the ones they replace"
+    return None
+
+
+def install() -> bool:
+    """Replace viser's five functions (idempotent); True when they are in place.
+
+    Skipped, with one log line that says why, on another viser than :data:`WRITTEN_FOR`, when the
+    methods they replace changed, or when ``WMR_VISER_SPEEDUPS=0``."""
+    if installed():
+        return True
+    reason = skip_reason()
+    if reason is not None:
+        log.warning("the lab's viser speed-ups are skipped: %s (app/viser_speedups.py)", reason)
+        return False
+    base = props_api.AssignablePropsBase
     cached = functools.cached_property(_prop_hints)
     cached.__set_name__(base, "_prop_hints")
     base._prop_hints = cached  # type: ignore[assignment]
@@ -210,3 +241,4 @@ def install() -> None:
     _gui_api.GuiApi._create_gui_input = _create_gui_input  # type: ignore[method-assign]
     infra_messages.Message.as_serializable_dict = _serialize_once  # type: ignore[method-assign]
     _scene_handles._set_pose_vector = _set_pose_vector
+    return True

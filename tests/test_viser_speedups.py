@@ -6,8 +6,12 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import os
+import subprocess
+import sys
 import threading
 import typing
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -278,3 +282,43 @@ def test_pose_setter_refuses_a_wrong_length_as_viser_does():
     for setter in (_ORIGINAL_SET_POSE, _set_pose_vector):
         with pytest.raises(ValueError, match="length 3"):
             setter(np.zeros(3), (1.0, 2.0), 3, print, print)
+
+
+# -- the version gate ------------------------------------------------------------------------
+def test_the_pinned_viser_is_the_one_the_speedups_were_written_for():
+    """Bumping viser's pin fails here first: docs/upgrading-viser.md says what to check."""
+    tomllib = pytest.importorskip("tomllib")
+    deps = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
+    pins = [d for d in deps["dependencies"] if d.replace(" ", "").startswith("viser==")]
+    assert pins == [f"viser=={viser_speedups.WRITTEN_FOR}"]
+    assert viser.__version__ == viser_speedups.WRITTEN_FOR
+    assert viser_speedups.skip_reason() is None
+
+
+def test_another_viser_or_the_switch_skips_them_with_one_line(monkeypatch):
+    assert "written for viser 1.1.1" in (viser_speedups.skip_reason("1.2.0") or "")
+    monkeypatch.setenv(viser_speedups.ENV_SWITCH, "0")
+    assert viser_speedups.skip_reason() == f"{viser_speedups.ENV_SWITCH}=0"
+
+
+def test_a_fresh_interpreter_skips_them_and_logs_why():
+    code = (
+        "import logging, viser; logging.basicConfig(level=logging.WARNING, format='%(message)s');"
+        "viser.__version__ = '9.9.9';"
+        "from app import viser_speedups as v; print(v.install(), v.installed())"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert done.stdout.split() == ["False", "False"]
+    lines = [line for line in done.stderr.splitlines() if "speed-ups are skipped" in line]
+    assert lines == [
+        "the lab's viser speed-ups are skipped: viser 9.9.9 is installed; they were written for viser 1.1.1 (app/viser_speedups.py)"
+    ]
+    off = subprocess.run(
+        [sys.executable, "-c", "from app import viser_speedups as v; print(v.install())"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+        env={**os.environ, viser_speedups.ENV_SWITCH: "0"},
+    )
+    assert off.stdout.split() == ["False"] and "WMR_VISER_SPEEDUPS=0" in off.stderr
