@@ -414,10 +414,6 @@ class CameraDirector:
             return 1.0
         return v if 0.2 <= v <= 1.0 else 1.0
 
-    def set_plan(self, on: bool) -> None:
-        self.plan = bool(on)
-        self.frame()
-
     def set_follow(self, on: bool) -> None:
         self.follow = bool(on)
         if not self.follow:

@@ -38,6 +38,7 @@ from .panels.base import Panel
 from .panels.numbers import NumbersPanel
 from .panels.plots import PlotsPanel
 from .panels.presenter import PresenterPanel
+from .run_marker import marker_lam, run_marker
 from .scene import SceneView
 
 if TYPE_CHECKING:
@@ -76,8 +77,6 @@ class _Shown:
 
     @property
     def marker(self) -> str:
-        from .session import run_marker
-
         return run_marker(self.n, self.lam)
 
 
@@ -170,9 +169,6 @@ class PresenterHub:
         if was_presenter:
             self._tell_everyone()
 
-    def is_presenter(self, session: Session) -> bool:
-        return self.presenter is session
-
     def is_following(self, session: Session) -> bool:
         return session.id in self._followers
 
@@ -231,8 +227,6 @@ class PresenterHub:
         """The presenter published ``run``: draw it once into the broadcast scene."""
         if self.presenter is not session or self.broadcast is None:
             return
-        from .session import marker_lam
-
         with self._draw_lock:
             with self.server.atomic():
                 self.broadcast.ensure_vehicle(run.scenario.vehicle, run.scenario.payload)
@@ -308,13 +302,13 @@ class PresenterHub:
 
     def _start_following(self, f: _Follower) -> None:
         s = f.session
-        with s._lock:
+        with s.exclusive():
             cam = s.client.camera
             try:
                 f.camera = (tuple(cam.position), tuple(cam.look_at), tuple(cam.up_direction))
             except Exception:  # noqa: BLE001 - a camera not yet known: nothing to give back
                 f.camera = None
-            s.mirrored.update(MIRRORED)
+            s.set_mirrored(MIRRORED, True)
             with s.client.atomic():
                 f.frame = s.client.scene.add_frame(ROOT, show_axes=False, visible=True)
                 self.hide_own(s)
@@ -333,8 +327,8 @@ class PresenterHub:
 
     def _stop_following(self, f: _Follower) -> None:
         s = f.session
-        with s._lock:
-            s.mirrored.difference_update(MIRRORED)
+        with s.exclusive():
+            s.set_mirrored(MIRRORED, False)
             if s.closed:
                 return
             with s.client.atomic():
@@ -366,7 +360,7 @@ class PresenterHub:
         new_run = f.sent_n != shown.n
         if not new_run and f.sent_t is not None and math.isclose(f.sent_t, shown.t, abs_tol=1e-9):
             return
-        with s._lock:
+        with s.exclusive():
             if s.closed or f.session.id not in self._followers:
                 return
             plots = s.panel(PlotsPanel)

@@ -43,6 +43,7 @@ from .panels.playback import PlaybackPanel
 from .panels.plots import PLOTS, PlotData, PlotsPanel
 from .panels.view_controls import ViewPanel
 from .player import PLAYBACK_FPS, Player
+from .run_marker import marker_lam, run_marker
 from .scene import SceneView
 from .status import RunReport
 from .store import MemoryStorage, ScenarioStore, Storage
@@ -65,11 +66,6 @@ Color = Literal["red", "yellow", "green"]  # error, warning, done
 
 #: Appended to the notification of a refused value (the controls snap back: :meth:`Session._snap_back`).
 SNAPPED_BACK = " (the last good run stays on screen, and the controls are back at its values)"
-
-
-def run_marker(n: int, lam: float) -> str:
-    """The ``Run`` field's text once run ``n`` is on screen (tools and tests parse it)."""
-    return f"#{n} λ={lam:g}"
 
 
 @dataclass
@@ -104,11 +100,6 @@ class PublishedRun:
     @property
     def plots(self) -> PlotData:
         return self.view.plots
-
-
-def marker_lam(scenario: Scenario) -> float:
-    """λ for the Run marker (0 for a controller without one)."""
-    return float(getattr(scenario.controller, "lam", 0.0))
 
 
 class Session:
@@ -371,6 +362,10 @@ class Session:
                 return
         self.camera.show_run(box)
 
+    def reframe_next_run(self) -> None:
+        """Frame the camera on the next run, as for a new trajectory kind (scripts/screenshot.py)."""
+        self._camera_kind = None
+
     def _camera_moved(self, _camera: object) -> None:
         self.camera.viewport_changed()
 
@@ -532,6 +527,20 @@ class Session:
         self._request_run(preset)
 
     # -- presenter mode (app/presenter.py) ----------------------------------------------
+    def exclusive(self) -> threading.RLock:
+        """The session's lock, as a context manager: hold it while changing what the tab shows
+        from another thread (publishing and playback frames hold it too; re-entrant)."""
+        return self._lock
+
+    def set_mirrored(self, panels: tuple[type[Panel], ...], on: bool) -> None:
+        """Start (``on``) or stop showing another run in ``panels``: the tab's own runs skip
+        mirrored panels meanwhile (a follower shows the presenter's charts there)."""
+        with self._lock:
+            if on:
+                self.mirrored.update(panels)
+            else:
+                self.mirrored.difference_update(panels)
+
     def presenter_enabled(self) -> bool:
         return self.hub is not None and self.hub.enabled
 

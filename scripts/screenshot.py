@@ -71,7 +71,7 @@ def main() -> int:
             if args.preset:
                 session.load_preset(args.preset)
                 session.wait_idle(20)
-            session._camera_kind = None  # re-frame the camera on the chosen path
+            session.reframe_next_run()  # frame the camera on the chosen path
             session.form.changed()
             session.wait_idle(20)
             session.scrub(args.time)
