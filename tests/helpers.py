@@ -1,11 +1,13 @@
 """Helpers shared by the app tests (imported by ``tests/conftest.py`` and the test modules).
 
-Every wait in the tests is :func:`wait_for`: a condition polled until a deadline, never a
-fixed sleep, so a slow or busy machine only makes a test slower, not wrong.
+Every wait in the tests is :func:`wait_for` (or :func:`wait_for_async` inside a coroutine): a
+condition polled until a deadline, never a fixed sleep, so a slow or busy machine only makes a
+test slower, not wrong.
 """
 
 from __future__ import annotations
 
+import asyncio
 import time
 from collections.abc import Callable
 from typing import Any
@@ -51,6 +53,26 @@ def wait_for(
         if time.monotonic() >= deadline:
             raise AssertionError(f"timed out after {timeout:g} s waiting for {what} (last: {last!r})")
         time.sleep(interval)
+
+
+async def wait_for_async(
+    predicate: Callable[[], Any], timeout: float = 10.0, what: str = "condition", interval: float = 0.02
+) -> Any:
+    """:func:`wait_for` inside a coroutine: polls with ``asyncio.sleep``, so the event loop (a
+    websocket client's reader) runs between the polls."""
+    deadline = time.monotonic() + timeout
+    last: Any = None
+    while True:
+        try:
+            last = predicate()
+        except Exception as exc:  # noqa: BLE001 - retried until the deadline, then reported
+            last = exc
+        else:
+            if last:
+                return last
+        if time.monotonic() >= deadline:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what} (last: {last!r})")
+        await asyncio.sleep(interval)
 
 
 def lab_at_baseline(stats: dict) -> bool:

@@ -31,7 +31,7 @@ from viser._gui_handles import GuiProgressBarHandle
 from app.session import Session, marker_lam, run_marker
 from bench.viser_ws import ViserClient, parse_run_marker
 from tests.app_fakes import FakeClient
-from tests.helpers import lab_at_baseline, wait_for
+from tests.helpers import lab_at_baseline, wait_for, wait_for_async
 from wmr_core import Scenario, simulate
 from wmr_core.controllers import CONTROLLERS
 from wmr_core.plants import PLANTS
@@ -342,10 +342,7 @@ def test_client_leaving_mid_run_and_mid_download_leaves_nothing(make_lab, how):
         return sum(s.worker.stats.started for s in list(real_lab.sessions.values()))
 
     async def until(pred, what: str, timeout: float = 30.0) -> None:
-        deadline = time.monotonic() + timeout
-        while not pred():
-            assert time.monotonic() < deadline, f"timed out waiting for {what}"
-            await asyncio.sleep(0.005)
+        await wait_for_async(pred, timeout, what, interval=0.005)
 
     async def scenario():
         other = ViserClient(url, name="other")

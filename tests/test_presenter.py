@@ -24,6 +24,7 @@ from app.panels.presenter import COPY_LABEL, FOLLOW_LABEL, PRESENT_LABEL, RUN_LA
 from app.presenter import ENV_CODE, ROOT, presenter_code_from
 from app.server import LabServer
 from bench.viser_ws import ViserClient, parse_run_marker
+from tests.helpers import lab_at_baseline, wait_for, wait_for_async
 
 CODE = "lecture-42"
 LAM = "λ [1/s]"
@@ -81,18 +82,7 @@ def marker(c: ViserClient, label: str = "Run") -> tuple[int, float] | None:
 
 
 async def until(pred: Callable[[], Any], what: str, timeout: float = TIMEOUT) -> Any:
-    deadline = time.monotonic() + timeout
-    last: Any = None
-    while time.monotonic() < deadline:
-        try:
-            last = pred()
-        except Exception as exc:  # noqa: BLE001 - state still arriving: retried until the deadline
-            last = exc
-        else:
-            if last:
-                return last
-        await asyncio.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what} (last: {last!r})")
+    return await wait_for_async(pred, timeout, what)
 
 
 async def connect(lab: LabServer, name: str) -> tuple[ViserClient, SceneModel]:
@@ -106,13 +96,11 @@ async def connect(lab: LabServer, name: str) -> tuple[ViserClient, SceneModel]:
 def session_of(lab: LabServer, c: ViserClient) -> Any:
     """The server's session of websocket client ``c`` (matched by the per-client GUI it got); the
     server lists a session once it is built, which can be just after its first run reached ``c``."""
-    deadline = time.monotonic() + TIMEOUT
-    while time.monotonic() < deadline:
-        for s in list(lab.sessions.values()):
-            if s.run_text._impl.uuid in c.gui:
-                return s
-        time.sleep(0.02)
-    raise LookupError(c.name)
+
+    def found() -> Any:
+        return next((s for s in list(lab.sessions.values()) if s.run_text._impl.uuid in c.gui), None)
+
+    return wait_for(found, TIMEOUT, f"{c.name}'s session")
 
 
 def scenario_lam(session: Any) -> float:
@@ -350,7 +338,6 @@ def test_the_code_comes_from_the_option_or_the_environment() -> None:
 
 def test_a_presenter_and_followers_that_leave_leave_nothing_behind(lab: LabServer) -> None:
     """The hub keeps no closed session alive (its mirror thread once kept the last follower)."""
-    from tests.helpers import lab_at_baseline
 
     async def main() -> None:
         p, _ = await connect(lab, "presenter")
@@ -363,10 +350,7 @@ def test_a_presenter_and_followers_that_leave_leave_nothing_behind(lab: LabServe
         await p.close()
 
     run(main())
-    deadline = time.monotonic() + TIMEOUT
-    while not lab_at_baseline(lab.stats()) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert lab_at_baseline(lab.stats()), lab.stats()
+    wait_for(lambda: lab_at_baseline(lab.stats()), TIMEOUT, "the lab back at its baseline", interval=0.1)
     assert lab.presenter.presenter is None and lab.presenter.follower_count == 0
 
 

@@ -8,13 +8,13 @@ run. A control that changes nothing a chart shows does not resend that chart.
 from __future__ import annotations
 
 import asyncio
-import time
 from typing import Any
 
 import pytest
 
 from bench.bench_wire import LAM_LABEL, TARGET_KIB, bytes_until_marker, measure, message_kind, wait_first_run
 from bench.viser_ws import ViserClient, frame_breakdown
+from tests.helpers import wait_for_async
 
 KIB = 1024
 
@@ -91,10 +91,11 @@ async def _playback_controls(lab: Any) -> dict[str, int]:
         c.add_raw_listener(count)
         await c.set_value("Speed", other)
         await c.set_value("Loop", loop)
-        deadline = time.monotonic() + 30
-        while not (session.playback.looping == loop and session.playback.speed == float(str(other).rstrip("x"))):
-            assert time.monotonic() < deadline, "the server never handled the Speed and Loop changes"
-            await asyncio.sleep(0.02)
+        await wait_for_async(
+            lambda: session.playback.looping == loop and session.playback.speed == float(str(other).rstrip("x")),
+            30,
+            "the server to handle the Speed and Loop changes",
+        )
         session.run_text.value = "probe"  # written after both were handled: it arrives after what they sent
         await c.wait_for_value("Run", lambda v: v == "probe", timeout=30)
         c.remove_raw_listener(count)
