@@ -8,6 +8,13 @@
   function ... no locator available`` at import. :func:`_choose_cache` then points numba at this
   user's private directory under the temporary directory, or, when even that cannot be written,
   compiles without a cache; it logs one line saying which.
+* A read-only ``NUMBA_CACHE_DIR`` (the Docker image's, compiled at build time, under
+  ``docker run --read-only --tmpfs /tmp`` or another ``--user``) is not wasted: its index (``.nbi``)
+  and object code (``.nbc``) files are copied into that private directory first, so the kernels
+  load instead of compiling again (10-25 ms for the image's 2.6 MB, against 15-19 s of compiling).
+  numba's notes on caching say the contents of a cache directory may be shared and reused
+  elsewhere, and that an entry whose source or CPU does not match is not loaded; the files are
+  copied whole, never parsed here.
 * ``nogil=True``: two sessions of the lab can simulate on two cores at once.
 * ``error_model="numpy"``: a division by zero gives inf or nan, as in numpy, instead of raising
   from compiled code; the kernel turns a non-finite state or torque into a clear end-of-run
@@ -18,8 +25,10 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import stat
 import tempfile
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -66,15 +75,62 @@ def _private_temp_dir() -> str | None:
     return path
 
 
+#: The files of a numba cache directory (numba's notes on caching): one index per function, one
+#: object-code file per compiled signature. Only these are copied from a read-only cache.
+_CACHE_FILES = (".nbi", ".nbc")
+
+
+def _seed(source: str, dest: str) -> int:
+    """Copy the cache files of ``source`` that ``dest`` lacks into ``dest``; how many were copied.
+
+    A file already in ``dest`` is kept (it may be newer: numba adds signatures to its index). Each
+    copy lands under its final name in one rename, so a process starting at the same time never
+    reads half a file. Symbolic links are not followed.
+    """
+    copied = 0
+    for root, _dirs, files in os.walk(source):
+        target_dir = os.path.normpath(os.path.join(dest, os.path.relpath(root, source)))
+        os.makedirs(target_dir, mode=0o700, exist_ok=True)
+        for name in files:
+            src = os.path.join(root, name)
+            target = os.path.join(target_dir, name)
+            if not name.endswith(_CACHE_FILES) or os.path.islink(src) or os.path.lexists(target):
+                continue
+            partial = f"{target}.{os.getpid()}.partial"
+            try:
+                shutil.copyfile(src, partial)
+                os.replace(partial, target)
+            except OSError:
+                if os.path.lexists(partial):
+                    os.unlink(partial)
+                raise
+            copied += 1
+    return copied
+
+
 def _choose_cache() -> tuple[bool, str | None]:
     """``(cache, fallback)``: whether to cache, and the one-line reason when not numba's usual place."""
     if _cache_is_available():
         return True, None
+    configured = numba_config.CACHE_DIR  # type: ignore[attr-defined]  # NUMBA_CACHE_DIR, read-only here
     path = _private_temp_dir()
     if path is not None:
+        seeded = ""
+        if configured and os.path.isdir(configured) and os.path.realpath(configured) != os.path.realpath(path):
+            started = time.perf_counter()
+            try:
+                copied = _seed(configured, path)
+            except OSError as exc:  # an unreadable file, a full temporary directory: start without it
+                seeded = f", without the compiled code of {configured} ({exc.strerror or exc})"
+            else:
+                ms = (time.perf_counter() - started) * 1e3
+                seeded = f", starting from a copy of {configured} ({copied} files copied in {ms:.0f} ms)"
         numba_config.CACHE_DIR = path  # type: ignore[attr-defined]  # numba.config sets its names at run time
         if _cache_is_available():
-            return True, f"numba has no writable cache directory; caching compiled code in {path} instead"
+            # Also in the environment: numba re-reads it when any NUMBA_ variable changes, and the
+            # lab's run worker (a spawned process) then uses the same copy.
+            os.environ["NUMBA_CACHE_DIR"] = path
+            return True, f"numba has no writable cache directory; caching compiled code in {path} instead{seeded}"
     numba_config.CACHE_DIR = ""  # type: ignore[attr-defined]  # numba.config sets its names at run time
     return False, _NO_CACHE
 
