@@ -2,7 +2,8 @@
 
 ``FakeClient`` implements what a :class:`app.session.Session` uses of ``viser.ClientHandle``
 (``client_id``, ``gui``, ``scene``, ``camera``, ``atomic``, ``flush``, ``add_notification``,
-``send_file_download``) on a real ViserServer's shared API, with no browser. ``TimedSimulate``
+``send_file_download``) on a real ViserServer's shared API, with no browser; :func:`open_session`
+is the one way the tests open a tab on one (a real Session, its first run done). ``TimedSimulate``
 is the real :func:`wmr_core.simulate` with a controllable delay or gate and a call record, for
 the tests of timing (latest-wins, leaving mid-run); it returns real SimulationResults.
 """
@@ -14,10 +15,15 @@ import time
 from collections.abc import Callable
 from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, cast
 
 import viser
 
 from wmr_core import Scenario, SimulationResult, simulate
+
+if TYPE_CHECKING:
+    from app.session import Session
+    from app.store import Storage
 
 
 @dataclass
@@ -76,3 +82,26 @@ class FakeClient:
 
     def flush(self) -> None:
         self._server.flush()
+
+
+def open_session(
+    server: viser.ViserServer,
+    scenario: Scenario | None = None,
+    *,
+    storage: Storage | None = None,
+    wait: float | None = 20.0,
+    **kw: Any,
+) -> tuple[Session, FakeClient]:
+    """A real :class:`app.session.Session` on a :class:`FakeClient` of ``server``: ``scenario``
+    (default: the default scenario), ``storage`` as the browser's ``localStorage``, the other
+    keywords to ``Session``; its first run finished within ``wait`` seconds (None: not waited
+    for). One tab per server at a time: a fake tab draws into the server's shared scene."""
+    from app.session import Session
+
+    client = FakeClient(server)
+    if storage is not None:
+        client.local_storage = storage  # type: ignore[attr-defined]
+    session = Session(cast(viser.ClientHandle, client), scenario if scenario is not None else Scenario(), **kw)
+    if wait is not None:
+        assert session.wait_idle(wait), "the tab's first run did not finish"
+    return session, client

@@ -17,32 +17,22 @@ import subprocess
 import sys
 import threading
 from pathlib import Path
-from typing import cast
 
 import numpy as np
 import pytest
-import viser
 
 from app.compare_view import CHARTS, HUES, LABELS, OVERLAY_POINTS, VIEW_BYTES, hex_color, view_bytes
 from app.panels import CompareControllersPanel
 from app.panels import compare as compare_panel
 from app.panels.compare import CSV_NAME
-from app.session import Session
 from app.worker import SimPool
-from tests.app_fakes import FakeClient
+from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario
 from wmr_core.compare import COLUMNS, COMPARED, compare, table_csv
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO = Scenario(duration=8.0)
-
-
-def make_session(server, scenario: Scenario = SCENARIO, **kw):
-    client = FakeClient(server)
-    session = Session(cast(viser.ClientHandle, client), scenario, **kw)  # FakeClient: the same protocol
-    assert session.wait_idle(10)
-    return session, client
 
 
 def press(button) -> None:
@@ -62,7 +52,7 @@ def same_row(a: dict, b: dict) -> bool:
 
 
 def test_compare_draws_four_hued_paths_legend_table_and_csv(viser_server):
-    session, client = make_session(viser_server)
+    session, client = open_session(viser_server, SCENARIO)
     panel = session.panel(CompareControllersPanel)
     try:
         press(panel.compare_button)
@@ -126,7 +116,7 @@ def test_comparison_is_one_job_off_the_gui_thread_on_the_pool(viser_server, monk
 
     monkeypatch.setattr(compare_panel.wcompare, "compare", gated)
     pool = SimPool(2, name="wmr-test-pool")
-    session, client = make_session(viser_server, pool=pool)
+    session, client = open_session(viser_server, SCENARIO, pool=pool)
     panel = session.panel(CompareControllersPanel)
     try:
         press(panel.compare_button)  # returns while the comparison waits: it is not on this thread
@@ -147,7 +137,7 @@ def test_comparison_is_one_job_off_the_gui_thread_on_the_pool(viser_server, monk
 
 
 def test_a_failed_comparison_is_reported_and_keeps_the_last(viser_server, monkeypatch):
-    session, client = make_session(viser_server)
+    session, client = open_session(viser_server, SCENARIO)
     panel = session.panel(CompareControllersPanel)
     try:
         press(panel.compare_button)

@@ -19,7 +19,7 @@ from app.panels.numbers import numbers_markdown, status_line
 from app.panels.plots import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
 from app.session import Session
 from app.view import MAX_SLIP_MARKERS, SLIP_RGB, slip_markers, wheel_contact_points
-from tests.app_fakes import FakeClient
+from tests.app_fakes import open_session
 from wmr_core import Scenario, VehicleParams, simulate
 from wmr_core.contact import contact_samples
 from wmr_core.controllers import TrackingController
@@ -43,16 +43,9 @@ def _scenario(session: Session) -> Scenario:
     return session.current.scenario
 
 
-def make_session(server: Any, scenario: Scenario | None = None) -> tuple[Session, FakeClient]:
-    client: Any = FakeClient(server)  # what a Session uses of viser.ClientHandle
-    session = Session(client, scenario if scenario is not None else Scenario())
-    assert session.wait_idle(20)
-    return session, client
-
-
 # -- controls built from the fields (issue 9) -----------------------------------------------------
 def test_vehicle_controls_are_the_vehicle_fields(viser_server, short_scenario):
-    session, _ = make_session(viser_server, short_scenario)
+    session, _ = open_session(viser_server, short_scenario)
     try:
         vehicle = session.panel(VehiclePanel)
         specs = field_specs(VehicleParams)
@@ -80,7 +73,7 @@ def test_a_fields_declared_range_shows_in_its_control(viser_server, short_scenar
         assert isinstance(extra, dict)
         monkeypatch.setitem(extra, "gui_max", 1.25)
         monkeypatch.setitem(extra, "label", f"changed {name}")
-    session, _ = make_session(viser_server, short_scenario)
+    session, _ = open_session(viser_server, short_scenario)
     try:
         assert _span(session.panel(VehiclePanel).sliders["l_f"])[1] == 1.25
         assert session.panel(VehiclePanel).sliders["l_f"].label == "changed l_f [m]"
@@ -91,7 +84,7 @@ def test_a_fields_declared_range_shows_in_its_control(viser_server, short_scenar
 
 
 def test_vehicle_and_contact_controls_change_the_scenario(viser_server, short_scenario):
-    session, _ = make_session(viser_server, short_scenario)
+    session, _ = open_session(viser_server, short_scenario)
     try:
         vehicle = session.panel(VehiclePanel)
         set_value(vehicle.sliders["h"], 0.5)
@@ -124,7 +117,7 @@ def _circle(lam: float, duration: float = 3.0) -> Scenario:
 
 
 def test_lambda_10_on_the_default_circle_is_shown_as_sliding_never_as_success(viser_server):
-    session, client = make_session(viser_server, _circle(10.0))
+    session, client = open_session(viser_server, _circle(10.0))
     try:
         assert session.current is not None
         view = session.current.view
@@ -144,7 +137,7 @@ def test_lambda_10_on_the_default_circle_is_shown_as_sliding_never_as_success(vi
 
 
 def test_lambda_2_on_the_default_circle_is_feasible(viser_server):
-    session, client = make_session(viser_server, _circle(2.0))
+    session, client = open_session(viser_server, _circle(2.0))
     try:
         assert session.current is not None
         view = session.current.view
@@ -186,7 +179,7 @@ def test_the_demand_plot_is_contact_samples_at_its_kept_samples():
 
 # -- the Robustness folder (issue 11 parts 2, 3) ------------------------------------------------------
 def test_robustness_controls_change_the_scenario(viser_server, short_scenario):
-    session, _ = make_session(viser_server, short_scenario)
+    session, _ = open_session(viser_server, short_scenario)
     try:
         panel = session.panel(RobustnessPanel)
         specs = field_specs(Robustness)
@@ -238,7 +231,7 @@ def test_slide_markers_follow_the_sliding_wheels_and_stay_bounded(viser_server):
         near = np.hypot(*(wheels[wheel][result.sliding[:, wheel]] - point[:2]).T).min()
         assert near < 1e-5  # each marker sits on its wheel's track where that wheel slides
     assert slip_markers(simulate(_circle(10.0))).empty  # the rigid plant never slides
-    session, _ = make_session(viser_server, sliding)
+    session, _ = open_session(viser_server, sliding)
     try:
         assert session.scene.slips.visible and 0 < len(session.scene.slips.points) <= MAX_SLIP_MARKERS
         session.form.load(_circle(2.0))

@@ -15,7 +15,7 @@ from app.panels import ControllerPanel, VehiclePanel
 from app.panels.plots import FORCE_SIGNS, PLOTS, POINT_BUDGET, decimate_indices, plot_data_from_result
 from app.session import Session, run_marker
 from app.worker import LatestWinsWorker
-from tests.app_fakes import FakeClient, TimedSimulate
+from tests.app_fakes import FakeClient, TimedSimulate, open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate
 
@@ -27,10 +27,9 @@ def server(viser_server):
 
 
 def make_session(server, scenario=None, **kw):
+    """:func:`tests.app_fakes.open_session` with a recording simulate (``timed=`` to pass one)."""
     timed = kw.pop("timed", None) or TimedSimulate()
-    client = FakeClient(server)
-    session = Session(client, scenario if scenario is not None else Scenario(), simulate_fn=timed, **kw)
-    assert session.wait_idle(10)
+    session, client = open_session(server, scenario, simulate_fn=timed, **kw)
     return session, client, timed
 
 

@@ -16,7 +16,6 @@ import pytest
 
 from app.panels import ControllerPanel, SweepPanel
 from app.panels.sweep import MODES, NO_RUN
-from app.session import Session
 from app.sweep_view import (
     CHARTS,
     COLORMAP,
@@ -28,17 +27,10 @@ from app.sweep_view import (
     sweep_parameters,
 )
 from app.worker import SimPool
-from tests.app_fakes import FakeClient
+from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate
 from wmr_core.sweep import METRICS, ideal_settling_time, sweep
-
-
-def make_session(server, scenario=None, **kw):
-    client = FakeClient(server)
-    session = Session(client, scenario if scenario is not None else Scenario(), **kw)
-    assert session.wait_idle(10)
-    return session, client
 
 
 def grid(panel: SweepPanel, path: str, low: float, high: float, runs: int) -> None:
@@ -56,7 +48,7 @@ def node_color(handle) -> tuple[int, ...]:
 
 
 def test_lambda_sweep_draws_one_path_per_run_coloured_by_lambda(viser_server):
-    session, client = make_session(viser_server, Scenario(duration=8.0))
+    session, client = open_session(viser_server, Scenario(duration=8.0))
     panel = session.panel(SweepPanel)
     try:
         grid(panel, "controller.lam", 1.0, 5.0, 5)
@@ -85,7 +77,7 @@ def test_lambda_sweep_draws_one_path_per_run_coloured_by_lambda(viser_server):
 
 def test_table_rows_equal_single_simulate_metrics(viser_server):
     base = Scenario(duration=8.0)
-    session, client = make_session(viser_server, base)
+    session, client = open_session(viser_server, base)
     panel = session.panel(SweepPanel)
     try:
         grid(panel, "controller.lam", 1.0, 6.0, 3)
@@ -118,7 +110,7 @@ def test_table_rows_equal_single_simulate_metrics(viser_server):
 
 
 def test_cancel_keeps_finished_rows(viser_server):
-    session, client = make_session(viser_server, Scenario(duration=60.0))
+    session, client = open_session(viser_server, Scenario(duration=60.0))
     panel = session.panel(SweepPanel)
     try:
         grid(panel, "controller.lam", 1.0, 8.0, MAX_RUNS)
@@ -138,7 +130,7 @@ def test_cancel_keeps_finished_rows(viser_server):
 
 
 def test_choosing_a_run_loads_its_scenario(viser_server):
-    session, client = make_session(viser_server, Scenario(duration=8.0))
+    session, client = open_session(viser_server, Scenario(duration=8.0))
     panel = session.panel(SweepPanel)
     try:
         grid(panel, "controller.lam", 1.0, 4.0, 4)
@@ -156,7 +148,7 @@ def test_choosing_a_run_loads_its_scenario(viser_server):
 
 
 def test_monte_carlo_over_payload_and_offset(viser_server):
-    session, client = make_session(viser_server, Scenario(duration=6.0))
+    session, client = open_session(viser_server, Scenario(duration=6.0))
     panel = session.panel(SweepPanel)
     try:
         panel.mode.value = MODES[1]
@@ -188,7 +180,7 @@ def test_monte_carlo_over_payload_and_offset(viser_server):
 
 
 def test_bad_range_is_one_line_naming_the_control(viser_server):
-    session, client = make_session(viser_server)
+    session, client = open_session(viser_server)
     panel = session.panel(SweepPanel)
     try:
         grid(panel, "controller.lam", 5.0, 2.0, 5)
@@ -207,8 +199,8 @@ def test_bad_range_is_one_line_naming_the_control(viser_server):
 def test_second_tab_slider_not_blocked_by_a_long_sweep(viser_server, other_viser_server):
     pool = SimPool(2)
     lane = ThreadPoolExecutor(1, "test-sweep-lane")
-    a, _ = make_session(viser_server, Scenario(duration=60.0), pool=pool, sweep_executor=lane)
-    b, _ = make_session(other_viser_server, Scenario(duration=20.0), pool=pool, sweep_executor=lane)
+    a, _ = open_session(viser_server, Scenario(duration=60.0), pool=pool, sweep_executor=lane)
+    b, _ = open_session(other_viser_server, Scenario(duration=20.0), pool=pool, sweep_executor=lane)
     try:
         sweeping = a.panel(SweepPanel)
         grid(sweeping, "controller.lam", 1.0, 8.0, MAX_RUNS)

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import threading
-from typing import cast
 
 import pytest
 import viser
 
-from app.session import Session
 from app.store import STORAGE_KEY, MemoryStorage, ScenarioStore, decode, encode
+from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate
 
@@ -88,19 +87,11 @@ def server():  # type: ignore[no-untyped-def]
     s.stop()
 
 
-def make_session(server: viser.ViserServer, storage: MemoryStorage) -> Session:
-    from tests.app_fakes import FakeClient
-
-    client = FakeClient(server)
-    client.local_storage = storage  # type: ignore[attr-defined]
-    return Session(cast(viser.ClientHandle, client), Scenario(duration=2.0), simulate_fn=simulate)
-
-
 def test_a_session_restores_the_saved_scenario_and_saves_each_good_run(server) -> None:  # type: ignore[no-untyped-def]
     saved = Scenario.model_validate({"duration": 2.0, "controller": {"kind": "tracking", "lam": 4.5}})
     storage = SlowStorage(encode(saved))
     storage.gate.set()
-    session = make_session(server, storage)
+    session, _ = open_session(server, Scenario(duration=2.0), storage=storage, wait=None, simulate_fn=simulate)
     try:
         wait_for(lambda: session.current is not None and session.current.scenario == saved, 20, "the restored run")
         assert session.form.scenario() == saved
@@ -117,7 +108,7 @@ def test_a_session_restores_the_saved_scenario_and_saves_each_good_run(server) -
 
 def test_a_session_edited_before_the_browser_answers_keeps_its_edit(server) -> None:  # type: ignore[no-untyped-def]
     storage = SlowStorage(encode(Scenario(duration=3.0)))
-    session = make_session(server, storage)
+    session, _ = open_session(server, Scenario(duration=2.0), storage=storage, wait=None, simulate_fn=simulate)
     try:
         session.form.set(("controller", "lam"), 2.5)
         storage.gate.set()
