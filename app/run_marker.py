@@ -18,5 +18,7 @@ def run_marker(n: int, lam: float) -> str:
 
 
 def marker_lam(scenario: Scenario) -> float:
-    """λ for the Run marker (0 for a controller without one)."""
-    return float(getattr(scenario.controller, "lam", 0.0))
+    """λ for the Run marker: the controller's designed pole (``ideal_lambda()``), 0 for a
+    controller without one (pure pursuit, Stanley)."""
+    lam = scenario.controller.ideal_lambda()
+    return 0.0 if lam is None else float(lam)
