@@ -5,32 +5,31 @@ viser's handles (:class:`viser._assignable_props_api.AssignablePropsBase`) and c
 for work whose answer never changes or that does nothing:
 
 * **Type hints per handle.** Every new handle evaluates ``typing.get_type_hints`` of its props
-  class (0.44 ms, measured), the first time one of its properties is read or set. A session
+  class, the first time one of its properties is read or set. A session
   creates hundreds of handles when its tab connects and a few per run (the paths), so 30 students
   joining at once paid seconds for it. Here the hints are evaluated once per props class.
 * **Array hints per assignment.** Every property assignment compares the field's hint with
-  ``npt.NDArray[np.float16]`` and three more, each subscripted anew (9 µs each): a run sets
+  ``npt.NDArray[np.float16]`` and three more, each subscripted anew: a run sets
   hundreds of properties. Here the four aliases are made once.
 * **A pointless echo per client change.** A change from a tab to one of its own controls
   (``client.gui``) is queued back to that same tab, marked to be skipped when sent: a no-op
-  that still costs a buffer push per message (600 a second under the class load), and that
+  that still costs a buffer push per message (hundreds a second under the class load), and that
   replaces in the buffer a value the server queued for that control and has not sent yet. Here a client's own controls
   have no echo; controls shared by every tab (``server.gui``) keep theirs.
 * **A pose serialized per client.** Each client's sender turns every message it sends into a
   dict itself (``_message_producer``), so one pose update of the presenter's broadcast scene was
   serialized once per follower, 30 times a frame at 60 frames a second. Here a pose update keeps
-  its dict after the first (it holds no array and never changes once queued). Measured with
-  ``bench.bench_presenter``, 30 followers: the broadcast 53-58 % of a core before, 18-36 % after.
+  its dict after the first (it holds no array and never changes once queued).
 * **``np.allclose`` per pose.** A node's ``position`` and ``wxyz`` setters test whether the value
-  changed with ``np.allclose`` (30 µs for three floats); a playing tab sets about twenty a frame.
-  Here the same test runs on the floats in Python (1.6 µs).
+  changed with ``np.allclose``, slow for three floats; a playing tab sets about twenty a frame.
+  Here the same test runs on the floats in Python.
 
 :class:`InlineCallback` is a sixth saving, opt-in per callback: a GUI update callback viser runs
 on its event loop instead of handing it to its thread pool (a submission and a thread hand-over
 per message), for the slider bindings whose work is a dictionary write and a queued run.
 
 The replacements return exactly what the originals return (``tests/test_viser_speedups.py``
-compares them); viser is pinned (``viser==1.1.1`` in pyproject.toml). :func:`install` patches
+compares them; the time each saves is in docs/performance.md); viser is pinned (``viser==1.1.1`` in pyproject.toml). :func:`install` patches
 only viser :data:`WRITTEN_FOR` whose methods are still the ones it was written against, and says
 in one log line when it skips them; ``WMR_VISER_SPEEDUPS=0`` in the environment turns them off
 (to compare with viser's own behaviour). What upgrading viser needs: docs/upgrading-viser.md.
