@@ -204,11 +204,11 @@ def test_a_missing_extra_is_a_button_that_says_what_to_install_and_a_notificatio
     try:
         panel = session.panel(ExportPanel)
         button = panel.buttons["mp4"]
-        assert "install wmr-lab[media]" in button.label and button.disabled and button.hint == hint
+        assert "needs the media extra" in button.label and button.disabled and button.hint == hint
         assert not panel.buttons["gif"].disabled and "install" not in panel.buttons["gif"].label
         press(session, "mp4")  # a click that still gets through (an old page) is one notification
         title, body = session.notifications[-1]
-        assert "wmr-lab[media]" in body and "imageio-ffmpeg" in body
+        assert exports.MEDIA_HINT in body and "imageio-ffmpeg" in body
         assert client.downloads == []
         press(session, "gif")  # the others still work
         _check_file("gif", *_downloaded(client, 1, "gif"), session)

@@ -200,7 +200,7 @@ def test_cli_missing_extra_is_one_clear_line(monkeypatch, capsys):
     monkeypatch.setattr(exports, "missing_extra", lambda what: f"MP4 needs imageio-ffmpeg: {exports.MEDIA_HINT}")
     assert cli.main(["simulate", "--duration", "0.2", "--out", "x.mp4"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and err.startswith("wmr-lab: invalid value: --out:") and "wmr-lab[media]" in err
+    assert err.count("\n") == 0 and err.startswith("wmr-lab: invalid value: --out:") and exports.MEDIA_HINT in err
 
 
 def test_cli_csv_decimation_flags(tmp_path):

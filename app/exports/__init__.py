@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from wmr_core import Scenario, SimulationResult
 from wmr_core import io as wio
 
+from .hints import media_hint
 from .names import run_file_name, run_stem
 
 __all__ = [
@@ -31,8 +32,8 @@ __all__ = [
     "run_stem",
 ]
 
-#: What to install for the formats of the ``media`` extra.
-MEDIA_HINT = "pip install 'wmr-lab[media]'"
+#: What to install for the formats of the ``media`` extra, for this install (:mod:`.hints`).
+MEDIA_HINT = media_hint()
 
 #: Exports that take long enough to run on the export queue, never on a GUI callback.
 HEAVY = frozenset({"html", "gif", "mp4", "png", "svg"})

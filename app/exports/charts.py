@@ -17,6 +17,7 @@ from typing import Any
 from wmr_core import SimulationResult
 
 from ..panels.plots import PLOTS, TIME_LABEL, PlotSpec, plot_series
+from .hints import media_hint
 
 __all__ = ["available", "ChartLayout", "render_charts", "chart_png_with_layout"]
 
@@ -90,7 +91,7 @@ def render_charts(
     if fmt not in ("png", "svg"):
         raise ValueError(f"chart format must be png or svg, got {fmt!r}")
     if not available():
-        raise ValueError("PNG/SVG charts need matplotlib: pip install 'wmr-lab[media]'")
+        raise ValueError(f"PNG/SVG charts need matplotlib: {media_hint()}")
     with _rc():
         fig = _figure(result, overlays, PLOTS if plots is None else plots)
         buffer = io.BytesIO()

@@ -22,6 +22,8 @@ from PIL import Image, ImageDraw, ImageFont
 
 from wmr_core import SimulationResult
 
+from .hints import media_hint
+
 __all__ = ["VideoSpec", "mp4_available", "frame_times", "render_frames", "render_video", "encode_gif", "encode_mp4"]
 
 # Palette indices; the colours are the 3D view's (app/scene.py).
@@ -201,7 +203,7 @@ def encode_mp4(frames: Iterator[Image.Image], spec: VideoSpec, fps: float) -> by
         imageio-ffmpeg is not installed, or ffmpeg failed (its last line of output is given).
     """
     if not mp4_available():
-        raise ValueError("MP4 needs imageio-ffmpeg: pip install 'wmr-lab[media]'")
+        raise ValueError(f"MP4 needs imageio-ffmpeg: {media_hint()}")
     import tempfile
 
     import imageio_ffmpeg  # type: ignore[import-untyped]  # ships no type information

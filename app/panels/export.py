@@ -32,7 +32,7 @@ def button_label(label: str, what: str) -> tuple[str, str | None]:
     missing = exports.missing_extra(what)  # looked up on the module: one check for the GUI, the CLI and tests
     if missing is None:
         return label, None
-    return f"{label}: install wmr-lab[media]", missing
+    return f"{label}: needs the media extra", missing
 
 
 class ExportPanel(Panel):
