@@ -39,14 +39,27 @@ def quantity(
     gui_max: float | None = None,
     step: float | None = None,
 ) -> Any:
-    """A finite float field with its range, label, unit and GUI range (see the module docstring)."""
+    """A finite float field with its range, label, unit and GUI range (see the module docstring).
+
+    The field is strict: a bool or a string is refused (pydantic's own message names the field).
+    """
     extra: JsonDict = {"label": label, "unit": unit}
     for key, value in (("gui_min", gui_min), ("gui_max", gui_max), ("step", step)):
         if value is not None:
             extra[key] = value
     description = f"{hint or label} [{unit}]" if unit else (hint or label)
+    # strict: a number must be a number; ``true`` or ``"2"`` in a file is refused, not read as 1.0 or 2.0
+    # (an int is still a float in strict mode)
     return Field(
-        default, ge=ge, gt=gt, le=le, lt=lt, allow_inf_nan=False, description=description, json_schema_extra=extra
+        default,
+        ge=ge,
+        gt=gt,
+        le=le,
+        lt=lt,
+        allow_inf_nan=False,
+        strict=True,
+        description=description,
+        json_schema_extra=extra,
     )
 
 

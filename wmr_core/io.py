@@ -24,6 +24,8 @@ __all__ = [
     "scenario_to_json",
     "scenario_from_json",
     "load_scenario",
+    "read_limited",
+    "parse_json_int",
     "save_scenario",
     "scenario_json_schema",
     "RESULT_COLUMNS",
@@ -66,7 +68,7 @@ def scenario_from_json(text: str | bytes) -> Scenario:
         except UnicodeDecodeError as exc:
             raise ScenarioFileError(f"scenario file is not UTF-8 text: {exc}") from None
     try:
-        data = json.loads(text)
+        data = json.loads(text, parse_int=parse_json_int)
     except json.JSONDecodeError as exc:
         raise ScenarioFileError(f"scenario file is not valid JSON: {exc}") from None
     except RecursionError:
@@ -79,16 +81,39 @@ def scenario_from_json(text: str | bytes) -> Scenario:
         raise ScenarioFileError(f"invalid scenario: {describe_error(exc, limit=8)}") from None
 
 
+def parse_json_int(digits: str) -> int | float:
+    """A JSON integer: an ``int``, or for one too long for Python's int conversion (4300 digits),
+    the ``float`` it rounds to (infinite), which the field it sits in refuses by name."""
+    try:
+        return int(digits)
+    except ValueError:  # "Exceeds the limit (4300 digits) for integer string conversion"
+        return float(digits)
+
+
+def read_limited(path: str | Path, limit: int) -> bytes:
+    """The bytes of the file ``path``, reading at most ``limit + 1`` of them.
+
+    A longer file is refused without being read to its end, so a device (``/dev/zero``, whose
+    ``st_size`` is 0) or a huge file costs at most ``limit`` bytes. Raises :class:`ScenarioFileError`
+    for a file that is too large (the caller names the file), :class:`OSError` for one that cannot
+    be read (a directory, ...).
+    """
+    with open(path, "rb") as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ScenarioFileError(f"more than the limit of {limit} bytes")
+    return data
+
+
 def load_scenario(path: str | Path) -> Scenario:
-    """Read a scenario file (see :func:`scenario_from_json`)."""
+    """Read a scenario file (see :func:`scenario_from_json`); at most :data:`MAX_SCENARIO_BYTES` are read."""
     path = Path(path)
     try:
-        size = path.stat().st_size
-        if size > MAX_SCENARIO_BYTES:
-            raise ScenarioFileError(f"{path}: {size} bytes, more than the limit of {MAX_SCENARIO_BYTES}")
-        data = path.read_bytes()
+        data = read_limited(path, MAX_SCENARIO_BYTES)
     except OSError as exc:
         raise ScenarioFileError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except ScenarioFileError as exc:
+        raise ScenarioFileError(f"{path}: {exc}") from None
     try:
         return scenario_from_json(data)
     except ScenarioFileError as exc:
