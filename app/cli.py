@@ -14,16 +14,19 @@ Exit statuses of the server
 0
     Stopped with Ctrl+C or SIGTERM after it had started.
 2
-    Invalid input: a bad ``--scenario`` file or an option value out of range.
+    Invalid input: a bad ``--scenario`` file (at most 1 MB of it is read), an option value out
+    of range, an empty ``--host`` (an unset ``$HOST`` would otherwise serve every interface).
 4
     The server cannot start: the port is in use, the host cannot be bound (unknown name, not an
     address of this machine, a port below 1024 without the right), or ``--stats-file`` cannot
     be written.
 130
-    Interrupted (Ctrl+C) during start-up, before the lab was serving.
+    Interrupted (Ctrl+C or SIGTERM) during start-up, before the lab was serving. The handler is
+    set as :func:`main` starts, before the imports of the core; a SIGTERM before that (while
+    Python itself starts, well under a second) ends the process with the signal's own 143.
 
-``wmr-lab simulate`` has its own statuses (0 completed, 2 invalid input, 3 the run did not
-complete as a valid run): see :mod:`wmr_core.cli`.
+``wmr-lab simulate``, ``compare`` and ``sweep`` have their own statuses (0 completed, 2 invalid
+input, 3 the run did not complete as a valid run, ...): see :mod:`wmr_core.cli`.
 """
 
 from __future__ import annotations
@@ -45,9 +48,9 @@ EXIT_CANNOT_START = 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for Ctrl+C
 
 EXIT_STATUSES = (
-    "exit status: 0 stopped after start; 2 invalid input (scenario file, option value); "
+    "exit status: 0 stopped after start; 2 invalid input (scenario file, option value, empty --host); "
     "4 the server cannot start (port in use, host cannot be bound, --stats-file not writable); "
-    "130 interrupted during start-up. 'wmr-lab simulate --help' lists the simulate statuses."
+    "130 interrupted (Ctrl+C or SIGTERM) during start-up. 'wmr-lab simulate --help' lists the simulate statuses."
 )
 
 # getaddrinfo's "this name does not resolve" codes; socket.gaierror carries them as errno.
@@ -165,10 +168,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_sweep_arguments(
         sub.add_parser("sweep", help="run a sweep file: a grid or Monte Carlo of runs", epilog=SWEEP_STATUSES)
     )
-    from wmr_core.compare import add_compare_arguments
+    from wmr_core.compare import COMPARE_STATUSES, add_compare_arguments
 
     add_compare_arguments(
-        sub.add_parser("compare", help="run the four controllers on a scenario, print the metrics table")
+        sub.add_parser(
+            "compare", help="run the four controllers on a scenario, print the metrics table", epilog=COMPARE_STATUSES
+        )
     )
     return parser
 
@@ -190,6 +195,8 @@ def _serve(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     if args.workers is not None and not 0 <= args.workers <= 64:
         return invalid("--workers", f"must be between 0 and 64, got {args.workers}")
+    if not args.host.strip():  # an unset $HOST: the socket would serve every interface
+        return invalid("--host", "must not be empty; give 127.0.0.1 (this machine only) or 0.0.0.0 (every interface)")
     if not 0 <= args.port <= 65535:
         return invalid("--port", f"must be between 0 and 65535, got {args.port}")
     scenario = None
@@ -200,11 +207,10 @@ def _serve(args: argparse.Namespace) -> int:
 
         scenario = PRESETS.get(args.preset).scenario
     if args.scenario:
-        from wmr_core.io import scenario_from_json
+        from wmr_core.io import MAX_SCENARIO_BYTES, read_limited, scenario_from_json
 
-        try:
-            with open(args.scenario, encoding="utf-8") as f:
-                scenario = scenario_from_json(f.read())
+        try:  # at most the limit is read: a device such as /dev/zero never ends
+            scenario = scenario_from_json(read_limited(args.scenario, MAX_SCENARIO_BYTES))
         except OSError as exc:
             return _fail(f"cannot use scenario {args.scenario}: {exc.strerror or exc}", EXIT_BAD_SCENARIO)
         except ValueError as exc:
@@ -269,7 +275,10 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         # Ctrl+C ends start-up even when the lab was started with SIGINT ignored (a background job
         # of a non-interactive shell, as a CI script may start it): Python then sets no handler.
+        # SIGTERM ends start-up the same way (130), from here on: before the parser imports the
+        # core (numba, seconds), not only once the options are checked.
         signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:  # the parser already imports the core (numba): all of start-up is under this guard
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl+C during start-up (imports, kernel warm-up): no traceback
@@ -292,9 +301,10 @@ def _main(argv: list[str] | None) -> int:
 
         return run_quietly(lambda: run_compare(args))
     if args.command == "sweep":
+        from wmr_core.cli import run_quietly
         from wmr_core.sweep.cli import run_sweep_command
 
-        return run_sweep_command(args)
+        return run_quietly(lambda: run_sweep_command(args))
     return _serve(args)
 
 

@@ -24,13 +24,15 @@ Exit statuses
 0
     The run completed (or the schema was printed).
 2
-    Invalid input: a file that cannot be read, a value out of range, an unknown ``--out``
-    extension, an output that cannot be written. One line on stderr names the field.
+    Invalid input: a file that cannot be read (at most 1 MB of it is read), a value out of range,
+    an option that does not apply to the chosen controller kind, an unknown ``--out`` extension,
+    an output that cannot be written (a file is checked before the run starts; standard output
+    when it is written, ``> /dev/full``). One line on stderr names the field or the path.
 3
     The run did not complete as a valid run (its status is not ``completed``: it diverged, hit
     the steering limit, drove backwards, ...). Its output is still written.
 130
-    Interrupted (Ctrl+C).
+    Interrupted (Ctrl+C, or SIGTERM).
 141
     Standard output was closed early (``... | head``): the rest is dropped quietly.
 """
@@ -40,7 +42,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 
@@ -71,6 +75,9 @@ __all__ = [
     "build_parser",
     "main",
     "run_quietly",
+    "check_output",
+    "write_stdout",
+    "switch_controller",
     "output_format",
     "EXIT_STATUSES",
 ]
@@ -98,9 +105,10 @@ STDOUT = "-"
 
 #: The ``--help`` epilog; the module docstring says the same at more length.
 EXIT_STATUSES = (
-    "exit status: 0 the run completed; 2 invalid input (one line on stderr names the field); "
+    "exit status: 0 the run completed; 2 invalid input, or an output that cannot be written "
+    "(one line on stderr names the field or path; files are checked before the run); "
     "3 the run did not complete as a valid run (status other than 'completed'; output still written); "
-    "130 interrupted; 141 standard output closed early"
+    "130 interrupted (Ctrl+C or SIGTERM); 141 standard output closed early"
 )
 
 
@@ -138,6 +146,16 @@ def _apply_field_flags(args: argparse.Namespace, data: dict) -> None:
         data["robustness"]["seed"] = args.seed
 
 
+def _controller_help() -> str:
+    """``--controller``'s help: every registered kind with the first line of its docstring."""
+    kinds = "; ".join(
+        f"{kind}: {(CONTROLLERS.get(kind).__doc__ or '').strip().splitlines()[0].rstrip('.')}"
+        for kind in CONTROLLERS.kinds()
+    )
+    text = f"the controller kind ({kinds}). Another kind starts from its defaults, keeping λ, the control rate and the model"
+    return text.replace("%", "%%")
+
+
 def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``simulate`` subcommand's arguments."""
     parser.add_argument(
@@ -158,11 +176,7 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--lam", "--lambda", dest="lam", type=float, help="the controller's λ [1/s]")
     parser.add_argument("--duration", type=float, help="run length [s]")
-    parser.add_argument(
-        "--controller",
-        choices=CONTROLLERS.kinds(),
-        help="tracking law (docs/physics.md §6) or the paper's open-loop route",
-    )
+    parser.add_argument("--controller", choices=CONTROLLERS.kinds(), help=_controller_help())
     parser.add_argument("--rate", type=float, help="control rate [Hz]")
     parser.add_argument("--payload", type=float, help="mass at c unknown to the controller [kg]")
     parser.add_argument("--steering-rate", help="initial steering rate: reference, consistent or a number [rad/s]")
@@ -186,25 +200,68 @@ def _base_scenario(args: argparse.Namespace) -> Scenario:
     return load_scenario(args.scenario) if args.scenario else Scenario()
 
 
+#: The steering-rate words ``--steering-rate`` takes besides a number (docs/physics.md §9).
+STEERING_RATE_WORDS = ("reference", "consistent")
+
+
+def switch_controller(controller: dict, kind: str) -> dict:
+    """The controller of ``kind`` that replaces ``controller`` (a dump), as the GUI switches it.
+
+    The same kind keeps all its values. Another kind starts from its defaults and keeps the
+    values both kinds have (λ, the control rate, the model inside the controller) where the
+    new kind accepts them.
+    """
+    if controller.get("kind") == kind:
+        return controller
+    cls = CONTROLLERS.get(kind, field="--controller")
+    new = cls.model_validate({}).model_dump()  # the kind's defaults (its literal kind included)
+    shared = {key: controller[key] for key in new if key != "kind" and key in controller}
+    try:
+        return cls.model_validate({**new, **shared}).model_dump()
+    except ValueError:  # a shared value the new kind does not accept: its defaults
+        return new
+
+
+def _set_controller_option(controller: dict, flag: str, key: str, value: float) -> None:
+    """Set ``controller[key]`` from ``flag``; a key the kind does not have is one clear error."""
+    kind = controller.get("kind", "")
+    cls = CONTROLLERS.get(kind, field="controller.kind")
+    if key not in cls.model_fields:
+        params = ", ".join(name for name in cls.model_fields if name != "kind")
+        raise ScenarioError(
+            flag,
+            f"does not apply to controller kind '{kind}' (its parameters: {params}; use a scenario file to set them)",
+        )
+    controller[key] = value
+
+
+def _steering_rate(text: str) -> str | float:
+    """``--steering-rate``'s value: one of :data:`STEERING_RATE_WORDS` or a number (the scenario checks its range)."""
+    if text in STEERING_RATE_WORDS:
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise ScenarioError(
+            "--steering-rate", f"must be {' or '.join(STEERING_RATE_WORDS)} or a number [rad/s], got {text!r}"
+        ) from None
+
+
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
     data = _base_scenario(args).model_dump()
     if args.trajectory:
         data["trajectory"] = TRAJECTORIES.create(args.trajectory).model_dump()
-    controller = data["controller"]
-    for key, value in (("lam", args.lam), ("kind", args.controller), ("rate_hz", args.rate)):
+    if args.controller is not None:
+        data["controller"] = switch_controller(data["controller"], args.controller)
+    for flag, key, value in (("--lam", "lam", args.lam), ("--rate", "rate_hz", args.rate)):
         if value is not None:
-            controller[key] = value
+            _set_controller_option(data["controller"], flag, key, value)
     if args.duration is not None:
         data["duration"] = args.duration
     if args.payload is not None:
         data["payload"] = args.payload
     if args.steering_rate is not None:
-        rate = args.steering_rate
-        try:
-            rate = float(rate)
-        except ValueError:
-            pass
-        data["initial"]["steering_rate"] = rate
+        data["initial"]["steering_rate"] = _steering_rate(args.steering_rate)
     _apply_field_flags(args, data)
     return Scenario.model_validate(data)
 
@@ -245,6 +302,49 @@ def output_format(out: str) -> str:
     raise ScenarioError("--out", f"extension must be one of {known}, or - for CSV on standard output; got {got}")
 
 
+def check_output(path: str | Path, flag: str = "--out") -> None:
+    """Raise :class:`ScenarioError` naming ``flag`` and ``path`` if ``path`` cannot be written.
+
+    Checked before the work starts (a sweep may run for an hour), the way the output will be
+    written: the file is opened for appending (an existing file keeps its bytes) and a file that
+    did not exist is removed again. A full disk (``/dev/full``) still shows only when written.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise ScenarioError(flag, f"cannot write {path}: it is a directory; give a file name")
+    parent = path.parent
+    if not parent.is_dir():
+        raise ScenarioError(flag, f"cannot write {path}: the directory {parent} does not exist")
+    existed = path.exists()
+    try:
+        with open(path, "ab"):
+            pass
+        if not existed:
+            path.unlink()
+    except OSError as exc:
+        raise ScenarioError(flag, f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def write_stdout(text: str) -> None:
+    """Write ``text`` to standard output completely, or raise (``BrokenPipeError``, ``OSError``).
+
+    With ``PYTHONUNBUFFERED=1`` standard output is an unbuffered file whose ``write`` may write
+    only part of the text when the reader leaves (``... | head``) and say nothing; this loop
+    writes the rest, so the closed pipe shows as ``BrokenPipeError`` (exit status 141).
+    """
+    stream = sys.stdout
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):  # a stream without a descriptor (tests' capture)
+        stream.write(text)
+        stream.flush()
+        return
+    stream.flush()
+    view = memoryview(text.encode(stream.encoding or "utf-8"))
+    while view:
+        view = view[os.write(fd, view) :]
+
+
 def _media_bytes(fmt: str, result: object) -> bytes:
     """The bytes of a media ``--out`` (app.exports); a missing extra raises :class:`ScenarioError`."""
     from app.exports import export_run, missing_extra
@@ -274,6 +374,10 @@ def run_simulate(args: argparse.Namespace) -> int:
             missing = missing_extra(fmt)
             if missing:  # before the run: say what to install, write nothing
                 raise ScenarioError("--out", missing)
+        if args.out and args.out != STDOUT:  # before the run: a typo costs no work
+            check_output(args.out)
+        if args.save_scenario:
+            check_output(args.save_scenario, "--save-scenario")
         scenario = _scenario_from_args(args)
         result = simulate(scenario)
         step = decimation_step(result, getattr(args, "every", None), getattr(args, "rate_out", None))
@@ -284,6 +388,7 @@ def run_simulate(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     to_stdout = args.out == STDOUT
     text = (result_to_json(result) if fmt == "json" else result_to_csv(result, step)) if fmt else None
+    target = args.out
     try:
         if fmt in MEDIA_FORMATS:
             text = None
@@ -291,9 +396,10 @@ def run_simulate(args: argparse.Namespace) -> int:
         elif text is not None and not to_stdout:
             Path(args.out).write_text(text, encoding="utf-8")
         if args.save_scenario:
+            target = args.save_scenario
             save_scenario(scenario, args.save_scenario)
     except OSError as exc:
-        print(f"wmr-lab: cannot write output: {exc.strerror or exc}", file=sys.stderr)
+        print(f"wmr-lab: cannot write {target}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except ValueError as exc:  # a media export that failed (ffmpeg's own error, a frame size)
         print(f"wmr-lab: cannot write {args.out}: {describe_error(exc)}", file=sys.stderr)
@@ -302,8 +408,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     # With the CSV on stdout the summary must not mix into it: it goes to stderr.
     report = sys.stderr if to_stdout else sys.stdout
     if to_stdout and text is not None:
-        sys.stdout.write(text)
-        sys.stdout.flush()
+        write_stdout(text)
     print(json.dumps(summary, indent=2) if args.json else _format_summary(summary), file=report)
     if args.out and not to_stdout:
         print(f"wrote {args.out}", file=sys.stderr)
@@ -317,11 +422,18 @@ def add_schema_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_schema(args: argparse.Namespace) -> int:
     """Print (or write) the JSON Schema of scenario files."""
-    text = json.dumps(scenario_json_schema(), indent=2)
-    if args.out:
-        args.out.write_text(text + "\n", encoding="utf-8")
-    else:
-        print(text)
+    text = json.dumps(scenario_json_schema(), indent=2) + "\n"
+    if not args.out:
+        write_stdout(text)
+        return EXIT_OK
+    try:
+        check_output(args.out)
+        args.out.write_text(text, encoding="utf-8")
+    except ScenarioError as exc:
+        return _input_error(exc)
+    except OSError as exc:
+        print(f"wmr-lab: cannot write {args.out}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     return EXIT_OK
 
 
@@ -336,10 +448,12 @@ def build_parser(prog: str = "python -m wmr_core") -> argparse.ArgumentParser:
     add_sweep_arguments(
         sub.add_parser("sweep", help="run a sweep file: a grid or Monte Carlo of runs", epilog=SWEEP_STATUSES)
     )
-    from .compare import add_compare_arguments
+    from .compare import COMPARE_STATUSES, add_compare_arguments
 
     add_compare_arguments(
-        sub.add_parser("compare", help="run the four controllers on a scenario, print the metrics table")
+        sub.add_parser(
+            "compare", help="run the four controllers on a scenario, print the metrics table", epilog=COMPARE_STATUSES
+        )
     )
     return parser
 
@@ -359,13 +473,31 @@ def run_quietly(command: Callable[[], int]) -> int:
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        _drop_stdout()
         return EXIT_BROKEN_PIPE
+    except OSError as exc:  # standard output cannot be written (> /dev/full): the files are handled inside
+        where = exc.filename if exc.filename is not None else "standard output"
+        print(f"wmr-lab: cannot write {where}: {exc.strerror or exc}", file=sys.stderr)
+        _drop_stdout()
+        return EXIT_BAD_INPUT
+
+
+def _drop_stdout() -> None:
+    """Point standard output at devnull, so the interpreter's own flush at exit cannot fail again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # a stream without a descriptor (tests' capture)
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m wmr_core``: returns the exit status (see the module docstring)."""
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM interrupts like Ctrl+C (130, no traceback), as under ``wmr-lab``.
+        signal.signal(signal.SIGTERM, signal.default_int_handler)
     args = build_parser().parse_args(argv)
     if args.command == "compare":
         from .compare import run_compare

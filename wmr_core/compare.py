@@ -206,29 +206,48 @@ def format_table(rows: list[dict[str, float | str]]) -> str:
     return "\n".join(lines)
 
 
+#: ``compare --help``'s epilog.
+COMPARE_STATUSES = (
+    "exit status: 0 the table was printed (and written); 2 invalid input or an output that cannot be "
+    "written (one line on stderr names the field or path); 130 interrupted; 141 standard output closed early"
+)
+
+
 def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
-    """The ``compare`` subcommand's arguments."""
-    parser.add_argument("scenario", help="scenario JSON file (its controller is replaced by each of the four)")
-    parser.add_argument("--out", "-o", help="also write the metrics table as CSV to this file")
+    """The ``compare`` subcommand's arguments: the scenario as ``simulate`` takes it (a file, a preset or the default)."""
+    from .presets import PRESETS
+
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        type=Path,
+        help="scenario JSON file (default: the lab's default scenario); its controller is replaced by each of the four",
+    )
+    parser.add_argument("--preset", choices=PRESETS.names(), help=PRESETS.help_text())
+    parser.add_argument("--out", "-o", metavar="FILE.csv", help="also write the metrics table as CSV to this file")
 
 
 def run_compare(args: argparse.Namespace) -> int:
-    """``compare SCENARIO.json [--out table.csv]``: print the table; 0, or 2 for bad input."""
-    from .io import load_scenario
+    """``compare [SCENARIO.json | --preset NAME] [--out table.csv]``: print the table; 0, or 2 for bad input."""
+    from .cli import _base_scenario, check_output, write_stdout
 
     try:
-        scenario = load_scenario(args.scenario)
+        if args.out:
+            if Path(args.out).suffix.lower() != ".csv":
+                raise ScenarioError("--out", f"extension must be .csv, got '{Path(args.out).suffix or 'none'}'")
+            check_output(args.out)
+        scenario = _base_scenario(args)
         comparisons = compare(scenario)
     except (ScenarioError, ValidationError, ValueError) as exc:  # ScenarioFileError is a ValueError
         print(f"wmr-lab: cannot compare: {describe_error(exc)}", file=sys.stderr)
         return 2
     rows = [c.metrics for c in comparisons]
-    print(format_table(rows))
+    write_stdout(format_table(rows) + "\n")
     if args.out:
         try:
             Path(args.out).write_text(table_csv(rows), encoding="utf-8")
         except OSError as exc:
-            print(f"wmr-lab: cannot write output: {exc.strerror or exc}", file=sys.stderr)
+            print(f"wmr-lab: cannot write {args.out}: {exc.strerror or exc}", file=sys.stderr)
             return 2
         print(f"wrote {args.out}", file=sys.stderr)
     return 0

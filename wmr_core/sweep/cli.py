@@ -10,7 +10,9 @@ Exit statuses
     Every point has its row (rows of invalid points or failed runs included: they carry reasons).
 2
     Invalid input: a sweep file that cannot be read or is malformed (one line names the field),
-    an ``--out`` that is not ``.csv`` or cannot be written.
+    an ``--out`` that is not ``.csv`` or cannot be written (checked before any run starts),
+    ``--scheduler`` or ``--batch-size`` without ``--engine dask``, a scheduler that cannot be
+    reached (after Dask's connect timeout, ``distributed.comm.timeouts.connect``).
 130
     Interrupted (Ctrl+C); the rows that finished are written.
 """
@@ -29,6 +31,7 @@ from typing import Any, TextIO
 from pydantic import ValidationError
 
 from ..errors import ScenarioError, describe_error
+from ..io import parse_json_int
 from . import SweepDefinition, SweepProgress, parse_definition, run_definition
 from .engines import ENGINES
 
@@ -42,7 +45,8 @@ MAX_SWEEP_BYTES = 10_000_000
 
 SWEEP_STATUSES = (
     "exit status: 0 every point has its row (invalid points and failed runs are rows with reasons); "
-    "2 invalid input (one line on stderr names the field); 130 interrupted (finished rows written)"
+    "2 invalid input, an --out that cannot be written (checked before the runs) or a --scheduler that "
+    "cannot be reached (one line on stderr names the field or path); 130 interrupted (finished rows written)"
 )
 
 
@@ -57,18 +61,28 @@ def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--batch-size", type=int, help="with --engine dask: runs per task (default >= 25)")
     parser.add_argument("--nice", type=int, default=0, help="lower the priority of the sweep's threads/workers (0-19)")
-    parser.add_argument("--metrics", help="comma-separated metric names (default: all)")
+    from .metrics import METRICS
+
+    parser.add_argument(
+        "--metrics", metavar="NAMES", help=f"comma-separated metric names (default: all): {', '.join(METRICS.names())}"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def load_definition(path: Path) -> SweepDefinition:
-    """Read and validate a sweep file; raises ``ScenarioError``/``ValidationError``/``OSError``."""
-    if path.stat().st_size > MAX_SWEEP_BYTES:
+    """Read and validate a sweep file; raises ``ScenarioError``/``ValidationError``/``OSError``.
+
+    At most :data:`MAX_SWEEP_BYTES` are read (a device such as ``/dev/zero`` never ends)."""
+    with open(path, "rb") as f:
+        raw = f.read(MAX_SWEEP_BYTES + 1)
+    if len(raw) > MAX_SWEEP_BYTES:
         raise ScenarioError(str(path), f"is larger than {MAX_SWEEP_BYTES} bytes")
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = json.loads(raw.decode("utf-8"), parse_int=parse_json_int)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(str(path), f"is not valid JSON: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(str(path), "is nested too deeply") from None
     if not isinstance(data, dict):
         raise ScenarioError(str(path), f"must hold a JSON object, got {type(data).__name__}")
     return parse_definition(data)
@@ -113,6 +127,17 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     try:
         if args.out.suffix.lower() != ".csv":
             raise ScenarioError("--out", f"extension must be .csv, got '{args.out.suffix or 'none'}'")
+        if args.engine != "dask":
+            for flag, value in (("--scheduler", args.scheduler), ("--batch-size", args.batch_size)):
+                if value is not None:
+                    raise ScenarioError(flag, f"applies only with --engine dask (got --engine {args.engine})")
+        from ..cli import check_output
+
+        check_output(args.out)  # before the runs: a sweep may take an hour
+    except ScenarioError as exc:
+        print(f"wmr-lab: invalid value: {describe_error(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
         definition = load_definition(args.sweep)
         if args.metrics:
             definition = parse_definition(
@@ -122,7 +147,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         print(f"wmr-lab: cannot read {args.sweep}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (ScenarioError, ValidationError) as exc:
-        print(f"wmr-lab: invalid sweep: {describe_error(exc)}", file=sys.stderr)
+        where = "" if isinstance(exc, ScenarioError) and exc.field == str(args.sweep) else f" {args.sweep}"
+        print(f"wmr-lab: invalid sweep{where}: {describe_error(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
     cancel = threading.Event()
@@ -147,7 +173,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
             **options,
         )
     except (ScenarioError, ValidationError) as exc:
-        print(f"wmr-lab: invalid sweep: {describe_error(exc)}", file=sys.stderr)
+        option = isinstance(exc, ScenarioError) and exc.field.startswith("--")  # --scheduler unreachable, ...
+        print(f"wmr-lab: {'' if option else 'invalid sweep: '}{describe_error(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     finally:
         if previous is not None:

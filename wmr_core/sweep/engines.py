@@ -253,6 +253,17 @@ def warm_workers(client: Any, nice: int = 0) -> None:
         client.run(os.nice, nice)
 
 
+def connect(client_class: Any, scheduler: str) -> Any:
+    """A ``Client`` of the scheduler at ``scheduler``; one that cannot be reached (after Dask's
+    connect timeout, ``distributed.comm.timeouts.connect``, 30 s by default) or a malformed
+    address is a :class:`ScenarioError` naming ``--scheduler``."""
+    try:
+        return client_class(scheduler)
+    except (OSError, ValueError, TimeoutError) as exc:  # "Timed out trying to connect ...", "missing port number"
+        reason = str(exc).replace("\n", " ") or type(exc).__name__
+        raise ScenarioError("--scheduler", f"cannot reach the Dask scheduler at {scheduler!r}: {reason}") from None
+
+
 def run_dask(
     base_data: Mapping[str, Any],
     points: Sequence[Point],
@@ -282,7 +293,7 @@ def run_dask(
     try:
         if client is None:
             if scheduler is not None:
-                client = Client(scheduler)
+                client = connect(Client, scheduler)
             else:
                 n = workers or os.cpu_count() or 1
                 cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
