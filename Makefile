@@ -1,6 +1,6 @@
 # The README's two set-up commands:
 #   make run                 # creates .venv, installs the lab, starts it on its default scenario
-#   make test                # installs the test and distributed extras (and Debian's chromium), runs `make check` and the suite
+#   make test                # installs the test, distributed and media extras (and Debian's chromium), runs `make check` and the suite
 # `make check` alone runs the lint, format and type checks.
 # Pass options through ARGS:  make run ARGS="--port 9000"   make test ARGS="-q tests/test_params.py"
 #
@@ -22,6 +22,8 @@ CHROMIUM := /usr/bin/chromium
 
 .PHONY: run test check
 
+# A lab that exits non-zero makes make exit 2 (GNU make cannot pass a recipe's status on); its
+# "Error N" line gives the lab's status N, and .venv/bin/wmr-lab returns it directly.
 run: $(VENV)/.installed
 	$(VENV)/bin/wmr-lab $(ARGS)
 

@@ -227,7 +227,7 @@ def test_cli_closed_stdout_exits_quietly(args):
 
 
 def test_cli_help_lists_the_exit_statuses():
-    text = wmr("simulate", "--help").stdout + wmr("--help").stdout
+    text = " ".join((wmr("simulate", "--help").stdout + wmr("--help").stdout).split())  # as argparse wraps it
     assert all(f"{code} " in text for code in ("0", "2", "3", "130", "141"))
 
 

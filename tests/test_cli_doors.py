@@ -1,0 +1,580 @@
+"""The command line as a newcomer meets it (issue 21): every controller kind through ``--controller``,
+``compare`` without a file, the README's command lines as written, install hints that work, and
+one line with a documented status, never a traceback, for every path and file kind.
+
+The commands run in-process (``main(argv)``) where the behaviour allows it; a subprocess only
+where a pipe, a redirected standard output or a signal is the point. The only host used is
+loopback, on a port that nothing listens on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import json
+import os
+import re
+import shlex
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import app.cli as app_cli
+import wmr_core.cli as core_cli
+from app.exports import hints
+from tests.helpers import wait_for
+from wmr_core.controllers import CONTROLLERS
+from wmr_core.errors import ScenarioError
+from wmr_core.io import MAX_SCENARIO_BYTES
+from wmr_core.sweep.metrics import METRICS
+
+REPO = Path(__file__).resolve().parents[1]
+README = (REPO / "README.md").read_text(encoding="utf-8")
+MAKEFILE = (REPO / "Makefile").read_text(encoding="utf-8")
+
+
+@pytest.fixture(autouse=True)
+def _signal_handlers():
+    """The CLIs' main() sets SIGINT/SIGTERM handlers: give the test process its own back."""
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    for sig, handler in saved.items():
+        signal.signal(sig, handler)
+
+
+def run(capsys, main, *argv: str) -> tuple[int, str, str]:
+    """``main(argv)``'s status (a ``SystemExit`` from argparse counts), stdout and stderr."""
+    try:
+        status = main([str(a) for a in argv])
+    except SystemExit as exc:
+        status = exc.code if isinstance(exc.code, int) else 2
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def one_line(err: str) -> str:
+    """The one line on stderr (no traceback, no second line)."""
+    lines = [line for line in err.splitlines() if not line.startswith("progress:")]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert lines[0].startswith("wmr-lab:"), err
+    return lines[0]
+
+
+def summary_json(out: str) -> dict:
+    return json.loads(out)
+
+
+# -- 1. every controller kind through --controller, every option against every kind -------------
+def _kind_has(kind: str, field: str) -> bool:
+    return field in CONTROLLERS.get(kind).model_fields
+
+
+@pytest.mark.parametrize("kind", CONTROLLERS.kinds())
+def test_every_registered_controller_kind_runs_through_controller(capsys, tmp_path, kind):
+    saved = tmp_path / "ran.json"
+    status, out, err = run(
+        capsys, core_cli.main, "simulate", "--controller", kind, "--duration", "1", "--json", "--save-scenario", saved
+    )
+    assert status in (0, 3), err
+    assert summary_json(out)["samples"] > 0
+    assert json.loads(saved.read_text())["controller"]["kind"] == kind
+
+
+@pytest.mark.parametrize("kind", CONTROLLERS.kinds())
+@pytest.mark.parametrize("start", CONTROLLERS.kinds())
+def test_another_kind_starts_from_its_defaults_keeping_the_shared_fields(tmp_path, start, kind):
+    """A file of kind ``start`` with λ, the rate and the model changed, run as ``kind``: the GUI's rule."""
+    controller = {"kind": start, "rate_hz": 500.0, "model": "exact"}
+    if _kind_has(start, "lam"):
+        controller["lam"] = 3.5
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps({"controller": controller}))
+    args = core_cli.build_parser().parse_args(["simulate", str(path), "--controller", kind])
+    got = core_cli._scenario_from_args(args).controller
+    defaults = CONTROLLERS.create(kind)
+    assert got.kind == kind and got.rate_hz == 500.0 and got.model == "exact"
+    for name in type(got).model_fields:
+        if name == "lam":
+            assert got.lam == (3.5 if _kind_has(start, "lam") else defaults.lam)
+        elif name not in ("kind", "rate_hz", "model"):
+            same_kind = start == kind
+            assert same_kind or getattr(got, name) == getattr(defaults, name), name
+
+
+#: A valid value of every simulate option that changes the scenario.
+OPTION_VALUES = {
+    "--trajectory": "line",
+    "--lam": "3",
+    "--duration": "0.5",
+    "--rate": "500",
+    "--payload": "1",
+    "--steering-rate": "consistent",
+    "--plant": "friction",
+    "--mu": "0.8",
+    "--h": "0.25",
+    "--tau-f-max": "5",
+    "--tau-alpha-max": "5",
+    "--steering-rate-max": "5",
+    "--noise-position": "0.001",
+    "--noise-heading": "0.001",
+    "--noise-steering": "0.001",
+    "--noise-speed": "0.001",
+    "--noise-steering-rate": "0.001",
+    "--seed": "1",
+}
+#: The options that do not change the scenario (outputs, the base scenario, the controller itself).
+NOT_SCENARIO = {"--help", "--out", "--every", "--rate-out", "--preset", "--controller", "--save-scenario", "--json"}
+#: Options that apply to some controller kinds only: option -> the field the kind must have.
+KIND_SPECIFIC = {"--lam": "lam"}
+
+
+def _simulate_options() -> set[str]:
+    parser = argparse.ArgumentParser()
+    core_cli.add_simulate_arguments(parser)
+    return {next(o for o in a.option_strings if o.startswith("--")) for a in parser._actions if a.option_strings}
+
+
+def test_the_option_table_covers_every_simulate_option():
+    assert _simulate_options() == set(OPTION_VALUES) | NOT_SCENARIO
+
+
+@pytest.mark.parametrize("kind", CONTROLLERS.kinds())
+def test_every_option_against_every_kind_runs_or_is_refused_in_one_line(capsys, kind):
+    for option, value in OPTION_VALUES.items():
+        argv = ["simulate", "--controller", kind, "--duration", "0.5", option, value, "--json"]
+        status, out, err = run(capsys, core_cli.main, *argv)
+        field = KIND_SPECIFIC.get(option)
+        if field is not None and not _kind_has(kind, field):
+            line = one_line(err)
+            assert status == 2 and f"{option}: does not apply to controller kind '{kind}'" in line, line
+        else:
+            assert status in (0, 3), (argv, err)
+            assert summary_json(out)["t_end"] > 0
+
+
+def test_steering_rate_bogus_is_one_clean_line(capsys):
+    status, _, err = run(capsys, core_cli.main, "simulate", "--steering-rate", "bogus")
+    line = one_line(err)
+    assert status == 2 and "--steering-rate" in line and "'bogus'" in line
+    assert "literal[" not in line and "float:" not in line  # no pydantic union internals
+
+
+def test_controller_help_describes_every_choice(capsys):
+    status, out, _ = run(capsys, core_cli.main, "simulate", "--help")
+    text = " ".join(out.split())
+    assert status == 0
+    for kind in CONTROLLERS.kinds():
+        assert f"{kind}: " in text, kind
+
+
+# -- 2. compare has simulate's defaults and --preset; the README's command lines run ----------------
+def test_compare_runs_the_default_scenario_and_a_preset(capsys):
+    status, out, err = run(capsys, core_cli.main, "compare")
+    assert status == 0, err
+    assert all(kind in out for kind in ("tracking", "open_loop", "pure_pursuit", "stanley"))
+    status, out_preset, err = run(capsys, core_cli.main, "compare", "--preset", "lambda-fast")
+    assert status == 0, err
+    assert out_preset != out  # another scenario, another table
+
+
+def test_compare_refuses_a_file_and_a_preset_together_and_a_txt_out(capsys, tmp_path):
+    status, _, err = run(
+        capsys, core_cli.main, "compare", REPO / "examples" / "scenario.json", "--preset", "lambda-fast"
+    )
+    assert status == 2 and "--preset" in one_line(err)
+    status, _, err = run(capsys, core_cli.main, "compare", "--out", tmp_path / "t.txt")
+    assert status == 2 and "--out" in one_line(err) and ".csv" in err
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("main", [core_cli.main, app_cli.main], ids=["python -m wmr_core", "wmr-lab"])
+@pytest.mark.parametrize("command", ["simulate", "compare", "sweep"])
+def test_every_subcommand_help_ends_with_its_exit_statuses(capsys, main, command):
+    status, out, _ = run(capsys, main, command, "--help")
+    text = " ".join(out.split())  # as argparse wraps it
+    assert status == 0
+    assert "exit status: 0 " in text and " 2 " in text and " 130 " in text, out
+
+
+def _readme_cli_lines() -> list[str]:
+    section = README.split("## The headless command line", 1)[1].split("\n## ", 1)[0]
+    (block,) = re.findall(r"```bash\n(.*?)```", section, re.S)
+    lines = []
+    for line in block.splitlines():
+        command = line.split("  #", 1)[0].strip()
+        if command:
+            lines.append(command)
+    return lines
+
+
+def _run_readme_line(line: str, capsys) -> tuple[int, str]:
+    """Run one README line in-process: ``wmr-lab ...``, ``python -m wmr_core ... [> FILE]``."""
+    words = shlex.split(line)
+    redirect = None
+    if ">" in words:
+        at = words.index(">")
+        words, redirect = words[:at], words[at + 1]
+    if words[0] == "wmr-lab":
+        main, argv = app_cli.main, words[1:]
+    else:
+        assert words[:3] == ["python", "-m", "wmr_core"], line
+        main, argv = core_cli.main, words[3:]
+    status, out, err = run(capsys, main, *argv)
+    if redirect:
+        Path(redirect).write_text(out)
+    return status, err
+
+
+def test_the_readme_command_lines_run_as_written(capsys, tmp_path, monkeypatch):
+    """From a directory laid out like the repository root (its ``examples/``): every line that needs
+    no server, no extra and no cluster, with the statuses the README gives."""
+    shutil.copytree(REPO / "examples", tmp_path / "examples")
+    monkeypatch.chdir(tmp_path)
+    lines = _readme_cli_lines()
+    assert lines[0] == ". .venv/bin/activate"  # make's venv (VENV ?= .venv), holding the console script
+    assert re.search(r"^VENV \?= \.venv$", MAKEFILE, re.M)
+    assert (Path(sys.executable).parent / "wmr-lab").exists(), "wmr-lab sits beside the venv's python"
+    ran = []
+    for line in lines[1:]:
+        words = shlex.split(line)
+        if words[0] == "wmr-lab" and (len(words) == 1 or words[1].startswith("--")) and words[1:] != ["--help"]:
+            args = app_cli.build_parser().parse_args(words[1:])  # a server: only its options are checked
+            assert args.command is None
+            continue
+        status, err = _run_readme_line(line, capsys)
+        assert status == 0, (line, err)
+        ran.append(line)
+    assert len(ran) >= 12
+    written = {p.name for p in tmp_path.iterdir()}
+    assert {"run.csv", "run.html", "my.json", "table.csv", "sweep.csv", "scenario.schema.json"} <= written
+    assert json.loads((tmp_path / "scenario.schema.json").read_text())["title"] == "Scenario"
+
+
+# -- 3. the missing-extra hint says what works for this install -----------------------------------
+def test_the_media_hint_is_a_command_that_works_here(monkeypatch):
+    in_clone = hints.media_hint()
+    assert in_clone.startswith(f"cd {REPO} && ") and in_clone.endswith('install -e ".[media]"'), in_clone
+    monkeypatch.setattr(hints, "_source_tree", lambda: None)  # an installed wheel (the Docker image)
+    wheel = hints.media_hint()
+    assert wheel.startswith("pip install 'matplotlib") and "'imageio-ffmpeg" in wheel, wheel
+    for hint in (in_clone, wheel):
+        assert "wmr-lab[media]" not in hint
+
+
+def test_no_message_names_the_package_that_is_on_no_index():
+    for path in [*REPO.glob("app/**/*.py"), *REPO.glob("wmr_core/**/*.py"), REPO / "README.md"]:
+        assert "wmr-lab[media]" not in path.read_text(encoding="utf-8"), path
+
+
+# -- 4. where the CLI first appears, the README says how to reach it ---------------------------------
+def test_the_readme_says_how_to_reach_wmr_lab_where_it_first_appears():
+    first = README.index("`wmr-lab`")
+    around = README[first - 400 : first + 100]
+    assert ". .venv/bin/activate" in around and ".venv/bin/wmr-lab" in around
+
+
+# -- 6. an empty --host is refused ------------------------------------------------------------------
+@pytest.mark.parametrize("host", ["", " "])
+def test_an_empty_host_is_refused(capsys, monkeypatch, host):
+    def never(*_):
+        raise AssertionError("an empty host must not reach the bind")
+
+    monkeypatch.setattr(app_cli, "port_is_free", never)
+    status, _, err = run(capsys, app_cli.main, "--host", host, "--port", "0")
+    assert status == 2 and "--host" in one_line(err)
+
+
+# -- 7. one line and a documented status for every path and file kind ------------------------------
+def _free_loopback_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture()
+def files(tmp_path) -> dict[str, Path]:
+    """Inputs of every kind: devices, a directory, missing paths, bad contents."""
+    big_int = tmp_path / "bigint.json"
+    big_int.write_text('{"controller": {"lam": ' + "9" * 5000 + "}}")
+    huge = tmp_path / "huge.json"
+    huge.write_text(" " * (MAX_SCENARIO_BYTES + 10) + "{}")
+    boolean = tmp_path / "bool.json"
+    boolean.write_text('{"controller": {"lam": true}}')
+    text = tmp_path / "text.json"
+    text.write_text('{"controller": {"lam": "2"}}')
+    (tmp_path / "dir").mkdir()
+    return {
+        "/dev/zero": Path("/dev/zero"),
+        "/dev/null": Path("/dev/null"),
+        "/dev/full": Path("/dev/full"),
+        "directory": tmp_path / "dir",
+        "missing": tmp_path / "missing.json",
+        "missing directory": tmp_path / "nope" / "s.json",
+        "5000-digit integer": big_int,
+        "over 1 MB": huge,
+        "bool for a number": boolean,
+        "string for a number": text,
+    }
+
+
+INPUT_KINDS = [
+    "/dev/zero",
+    "/dev/null",
+    "/dev/full",
+    "directory",
+    "missing",
+    "missing directory",
+    "5000-digit integer",
+    "over 1 MB",
+    "bool for a number",
+    "string for a number",
+]
+
+
+@pytest.mark.parametrize("kind", INPUT_KINDS)
+@pytest.mark.parametrize("command", ["simulate", "compare", "sweep", "serve"])
+def test_every_input_path_kind_is_one_line_and_status_2(capsys, files, tmp_path, command, kind):
+    path = files[kind]
+    if command == "serve":  # the server refuses before it binds anything
+        argv = ["--scenario", path, "--port", "0"]
+    elif command == "sweep":
+        argv = ["sweep", path, "--out", tmp_path / "t.csv", "--no-progress"]
+    else:
+        argv = [command, path]
+    for main in (app_cli.main, core_cli.main) if command != "serve" else (app_cli.main,):
+        status, _, err = run(capsys, main, *argv)
+        line = one_line(err)
+        assert status == 2, line
+        assert str(path) in line or kind in ("5000-digit integer", "bool for a number", "string for a number"), line
+    if kind in ("5000-digit integer", "bool for a number", "string for a number") and command != "sweep":
+        assert "controller.tracking.lam" in line and str(path) in line, line
+
+
+@pytest.fixture()
+def outputs(tmp_path) -> dict[str, Path]:
+    (tmp_path / "dir.csv").mkdir()
+    (tmp_path / "full.csv").symlink_to("/dev/full")
+    (tmp_path / "full.json").symlink_to("/dev/full")
+    return {
+        "directory": tmp_path / "dir.csv",
+        "missing directory": tmp_path / "nope" / "t.csv",
+        "full disk": tmp_path / "full.csv",
+    }
+
+
+@pytest.mark.parametrize("kind", ["directory", "missing directory", "full disk"])
+@pytest.mark.parametrize(
+    "command", ["simulate --out", "simulate --save-scenario", "compare --out", "sweep --out", "schema --out"]
+)
+def test_every_output_path_kind_is_one_line_naming_it(capsys, outputs, tmp_path, command, kind):
+    path = outputs[kind]
+    if command == "simulate --save-scenario":
+        path = path.with_suffix(".json") if kind != "directory" else path
+        argv = ["simulate", "--duration", "0.2", "--save-scenario", path]
+    elif command == "sweep --out":
+        sweep = tmp_path / "sweep.json"
+        sweep.write_text(json.dumps({"base": {"duration": 0.2}, "grid": {"controller.lam": [1, 2]}}))
+        argv = ["sweep", sweep, "--out", path, "--no-progress"]
+    else:
+        name, flag = command.split()
+        argv = [name, flag, path] + (["--duration", "0.2"] if name == "simulate" else [])
+    status, _, err = run(capsys, core_cli.main, *argv)
+    line = one_line(err)
+    assert status == 2 and str(path) in line, line
+
+
+def test_an_unreachable_scheduler_is_one_line(capsys, tmp_path):
+    dask = pytest.importorskip("dask")
+    pytest.importorskip("distributed")
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps({"base": {"duration": 0.2}, "grid": {"controller.lam": [1, 2]}}))
+    address = f"tcp://127.0.0.1:{_free_loopback_port()}"  # loopback, nothing listening
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        argv = ["sweep", sweep, "--out", tmp_path / "t.csv", "--engine", "dask", "--scheduler", address]
+        status, _, err = run(capsys, core_cli.main, *argv, "--no-progress")
+    line = one_line(err)
+    assert status == 2 and "--scheduler" in line and address in line, line
+    assert not (tmp_path / "t.csv").exists()
+
+
+FULL_STDOUT = "wmr-lab: cannot write standard output: No space left on device"
+
+
+def test_a_full_standard_output_is_one_line_and_status_2():
+    """``simulate --out - > /dev/full`` as a shell runs it: the interpreter's own exit flush included."""
+    with open("/dev/full", "w") as full:
+        proc = subprocess.run(
+            [sys.executable, "-m", "wmr_core", "simulate", "--duration", "0.2", "--out", "-"],
+            stdout=full,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == FULL_STDOUT and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "argv", [["schema"], ["simulate", "--duration", "0.2"], ["compare", "--preset", "lambda-fast"]]
+)
+def test_a_full_standard_output_in_process(capsys, monkeypatch, argv):
+    with open("/dev/full", "w") as full:
+        monkeypatch.setattr(sys, "stdout", full)
+        status = core_cli.main(argv)
+        monkeypatch.undo()
+    err = capsys.readouterr().err
+    assert status == 2 and err.strip().splitlines()[-1] == FULL_STDOUT, err
+
+
+def test_numbers_in_files_are_strict(capsys, tmp_path):
+    path = tmp_path / "s.json"
+    for value, ok in (("true", False), ('"2"', False), ("2", True), ("2.5", True)):
+        path.write_text(f'{{"duration": 0.2, "controller": {{"lam": {value}}}}}')
+        status, _, err = run(capsys, core_cli.main, "simulate", path)
+        assert (status == 0) == ok, (value, err)
+        if not ok:
+            assert "controller.tracking.lam" in one_line(err)
+
+
+# -- 8. every output is checked before the work starts ----------------------------------------------
+def test_outputs_are_checked_before_any_run(capsys, monkeypatch, tmp_path):
+    def no_work(*_, **__):
+        raise AssertionError("the work started before the output was checked")
+
+    compare_module = importlib.import_module("wmr_core.compare")
+    sweep_cli = importlib.import_module("wmr_core.sweep.cli")  # wmr_core.sweep is also a function's name
+
+    monkeypatch.setattr(core_cli, "simulate", no_work)
+    monkeypatch.setattr(compare_module, "compare", no_work)
+    monkeypatch.setattr(sweep_cli, "run_definition", no_work)
+    missing = tmp_path / "nonexistent" / "table.csv"
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps({"base": {}, "grid": {"controller.lam": [1, 2, 3]}}))
+    for argv in (
+        ["sweep", sweep, "--out", missing],
+        ["compare", "--out", missing],
+        ["simulate", "--out", missing],
+        ["simulate", "--save-scenario", missing.with_suffix(".json")],
+    ):
+        status, _, err = run(capsys, core_cli.main, *argv)
+        line = one_line(err)
+        assert status == 2 and str(missing.parent) in line and "does not exist" in line, line
+
+
+def test_check_output_keeps_an_existing_file_and_leaves_no_new_one(tmp_path):
+    existing = tmp_path / "old.csv"
+    existing.write_text("keep")
+    core_cli.check_output(existing)
+    assert existing.read_text() == "keep"
+    core_cli.check_output(tmp_path / "new.csv")
+    assert not (tmp_path / "new.csv").exists()
+    with pytest.raises(ScenarioError, match="is a directory"):
+        core_cli.check_output(tmp_path)
+
+
+# -- 9. the smaller ones -----------------------------------------------------------------------------
+@pytest.mark.parametrize("unbuffered", [False, True], ids=["buffered", "PYTHONUNBUFFERED=1"])
+def test_a_reader_that_leaves_early_gives_141(unbuffered):
+    """``... | head -1``: the reader takes a line and goes while the CSV (about 600 kB) is being written."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    if unbuffered:
+        env["PYTHONUNBUFFERED"] = "1"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "wmr_core", "simulate", "--duration", "2", "--out", "-"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+    )
+    assert proc.stdout.readline().startswith(b"#")
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err
+
+
+def _catches_sigterm(pid: int) -> bool:
+    status = Path(f"/proc/{pid}/status").read_text()
+    caught = int(re.search(r"^SigCgt:\s*([0-9a-f]+)$", status, re.M).group(1), 16)
+    return bool(caught & (1 << (signal.SIGTERM - 1)))
+
+
+@pytest.mark.parametrize("main", [app_cli.main, core_cli.main], ids=["wmr-lab", "python -m wmr_core"])
+def test_sigterm_is_handled_before_the_parser_imports_the_core(monkeypatch, main):
+    seen = []
+
+    def parser_probe(*_, **__):
+        seen.append(signal.getsignal(signal.SIGTERM))
+        raise SystemExit(0)
+
+    module = app_cli if main is app_cli.main else core_cli
+    monkeypatch.setattr(module, "build_parser", parser_probe)
+    with contextlib.suppress(SystemExit):
+        main([])
+    assert seen == [signal.default_int_handler]
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
+def test_sigterm_during_start_up_gives_130():
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "--port", "0"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    try:
+        wait_for(lambda: _catches_sigterm(proc.pid), timeout=60, what="the SIGTERM handler")
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode in (130, 0), err  # 0: it had started serving already (a very fast machine)
+    if proc.returncode == 130:
+        assert b"WMR Trajectory Lab:" not in out
+    assert b"Traceback" not in err
+
+
+def test_scheduler_and_batch_size_need_the_dask_engine(capsys, tmp_path):
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps({"base": {}, "grid": {"controller.lam": [1, 2]}}))
+    for option, value in (("--scheduler", "tcp://127.0.0.1:8786"), ("--batch-size", "5")):
+        status, _, err = run(capsys, core_cli.main, "sweep", sweep, "--out", tmp_path / "t.csv", option, value)
+        line = one_line(err)
+        assert status == 2 and f"{option}: applies only with --engine dask" in line, line
+
+
+def test_sweep_help_lists_the_metric_names(capsys):
+    status, out, _ = run(capsys, core_cli.main, "sweep", "--help")
+    text = " ".join(out.split())
+    assert status == 0 and all(name in text for name in METRICS.names())
+
+
+@pytest.mark.skipif(shutil.which("make") is None, reason="GNU make is not installed")
+def test_make_run_reports_the_lab_s_status_as_the_readme_says(tmp_path):
+    """GNU make exits 2 for any failed recipe; its "Error N" line carries the lab's status."""
+    (tmp_path / "Makefile").write_text(MAKEFILE)
+    (tmp_path / "pyproject.toml").write_text("")
+    venv = tmp_path / ".venv"
+    (venv / "bin").mkdir(parents=True)
+    for name in ("bin/python", ".build-backend", ".installed"):
+        (venv / name).touch()
+    lab = venv / "bin" / "wmr-lab"
+    lab.write_text("#!/bin/sh\nexit 4\n")
+    lab.chmod(0o755)
+    proc = subprocess.run(["make", "--no-print-directory", "run"], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 2 and re.search(r"\[Makefile:\d+: run\] Error 4", proc.stderr), proc.stderr
+    assert "make exits 2" in MAKEFILE or "make exit 2" in MAKEFILE
+    assert "`make run` ends with make's" in " ".join(README.split())
+
+
+def test_the_makefile_header_and_the_readme_name_the_extras_make_test_installs():
+    extras = re.search(r'-e "\.\[([a-z,]+)\]"', MAKEFILE.split("$(VENV)/.installed-test:", 1)[1]).group(1).split(",")
+    header = next(line for line in MAKEFILE.splitlines() if line.startswith("#   make test"))
+    start_here = " ".join(README.split("## Start here", 1)[1].split("\n## ", 1)[0].split())
+    for extra in extras:
+        assert extra in header, (extra, header)
+        assert extra in start_here, extra
+    assert re.search(r"about \d+ minutes", start_here)
