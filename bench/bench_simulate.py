@@ -19,7 +19,8 @@ figures the README quotes.
 
 Robustness (docs/physics.md §11): the friction plant against the rigid one, and everything on (the
 friction plant, all three actuator limits, noise on every measured entry) against the default run,
-both at most 2x. These two ratios are of interleaved medians of the calling thread's CPU time
+both at most 2x; the friction plant at the stiffest grip the lab allows (μ = 5, v_ε = 3 mm/s, where
+it steps with the W-method) at most 4x. These two ratios are of interleaved medians of the calling thread's CPU time
 (``time.thread_time``): a run is single-threaded, and CPU time leaves out the time other processes
 of a loaded machine take the core away, which the wall clock adds to one run and not the next.
 
@@ -75,6 +76,10 @@ def long_against_short(repeats: int) -> tuple[float, float]:
 
 #: The friction plant may cost at most this many times the rigid plant; everything on, the default run.
 ROBUSTNESS_RATIO_TARGET = 2.0
+#: The friction plant at the stiffest corner (:data:`STIFFEST`) may cost at most this many times the rigid plant.
+STIFF_RATIO_TARGET = 4.0
+#: The stiffest slip dynamics the lab allows: the largest μ and the smallest v_ε (docs/physics.md §11).
+STIFFEST = {"vehicle": {"mu": 5.0}, "plant": {"kind": "friction", "v_eps": 3e-3}}
 
 #: Everything of docs/physics.md §11 on: the friction plant, the three actuator limits (they bind on
 #: the default circle's start) and noise on every measured entry.
@@ -100,6 +105,7 @@ def robustness_runs(repeats: int) -> dict[str, float]:
         "default (rigid)": Scenario(),
         "friction plant": Scenario(plant={"kind": "friction"}),
         "everything on": Scenario(**EVERYTHING_ON),
+        "friction, μ = 5, v_ε = 3 mm/s": Scenario(**STIFFEST),
     }
     times: dict[str, list[float]] = {name: [] for name in runs}
     for scenario in runs.values():
@@ -138,7 +144,15 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=200)
     parser.add_argument("--long-repeats", type=int, default=5, help="repeats of the long-run comparison (best is used)")
     parser.add_argument("--no-check", action="store_true", help="report only, exit 0")
+    parser.add_argument("--robustness-only", action="store_true", help="only the plants' cost ratios")
     args = parser.parse_args()
+    if args.robustness_only:
+        warm_up()
+        robust = robustness_runs(max(20, args.repeats // 4))
+        base = robust["default (rigid)"]
+        for name, value in robust.items():
+            print(f"  {name:30s} {value * 1e3:7.3f} ms   ratio {value / base:5.2f}")
+        return 0
 
     compile_s = warm_up()  # it leaves the allocator alone: this script opts in below
     scenario = Scenario()
@@ -211,13 +225,14 @@ def main() -> int:
     base = robust["default (rigid)"]
     friction_ratio = robust["friction plant"] / base
     everything_ratio = robust["everything on"] / base
+    stiff_ratio = robust["friction, μ = 5, v_ε = 3 mm/s"] / base
     print("robustness (docs/physics.md §11): median CPU time of simulate, interleaved")
     for name, value in robust.items():
-        print(f"  {name:16s} {value * 1e3:7.3f} ms   ratio {value / base:5.2f}")
-    robust_ok = max(friction_ratio, everything_ratio) <= ROBUSTNESS_RATIO_TARGET
+        print(f"  {name:30s} {value * 1e3:7.3f} ms   ratio {value / base:5.2f}")
+    robust_ok = max(friction_ratio, everything_ratio) <= ROBUSTNESS_RATIO_TARGET and stiff_ratio <= STIFF_RATIO_TARGET
     print(
-        f"  target: friction plant and everything on <= {ROBUSTNESS_RATIO_TARGET}x the default run -> "
-        f"{'met' if robust_ok else 'MISSED'}"
+        f"  target: friction plant and everything on <= {ROBUSTNESS_RATIO_TARGET}x the default run, the stiffest "
+        f"corner <= {STIFF_RATIO_TARGET}x -> {'met' if robust_ok else 'MISSED'}"
     )
 
     print("worst cases (the README's limits; one run each)")

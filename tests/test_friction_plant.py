@@ -57,7 +57,7 @@ def test_friction_opposes_the_slip():
     vehicle = Scenario().vehicle
     cf = friction_constants(vehicle, 0.01)
     for v in (0.001, 0.5):
-        rates, v_lat_f, v_lat_r = friction_rates(cf, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, v, 0.0, 0.0, 0.0)
+        rates, v_lat_f, v_lat_r, _, _ = friction_rates(cf, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, v, 0.0, 0.0, 0.0)
         assert v_lat_f == v_lat_r == v and rates[9] < 0.0
     limit = vehicle.mu * static_loads(vehicle).sum() / vehicle.m  # μ g for a uniform μ
     np.testing.assert_allclose(-rates[9], limit, rtol=1e-9)  # at α = 0 the lateral row is m v̇ = F_f + F_r
@@ -78,3 +78,104 @@ def test_v_eps_outside_its_range_is_one_clear_error(v_eps):
     with pytest.raises((ValidationError, ScenarioError)) as err:
         Scenario(plant={"kind": "friction", "v_eps": v_eps})
     assert describe_error(err.value).startswith("plant.friction.v_eps:")
+
+
+# ---- converged at every grip the lab allows (docs/physics.md §11 "Integration") -------------------
+#: The corners of the allowed (μ, v_ε) (docs/physics.md §10, §11), the default and a stiff middle.
+GRIPS = [(1e-3, 3e-3), (1e-3, 1.0), (5.0, 3e-3), (5.0, 1.0), (0.7, 0.01), (2.0, 3e-3)]
+
+
+@pytest.mark.parametrize("rate_hz", [1000.0, 100.0])
+@pytest.mark.parametrize(("mu", "v_eps", "lam"), [(*g, 2.0) for g in GRIPS] + [(0.7, 3e-3, 10.0), (2.5, 3e-3, 10.0)])
+def test_the_default_step_is_converged(mu: float, v_eps: float, lam: float, rate_hz: float) -> None:
+    """The same scenario with the plant's step 10x finer (the controller's hold unchanged): the peak
+    slip within 30 %, the path within 0.1 mm, and no slide where the finer run has none. The stiffest
+    corner (μ = 5, v_ε = 3 mm/s) was 19.99 against 0.24 mm/s with RK4 at 1 ms."""
+    scenario = Scenario(
+        vehicle={"mu": mu},
+        plant={"kind": "friction", "v_eps": v_eps},
+        controller={"lam": lam, "rate_hz": rate_hz},
+        duration=1.5,
+    )
+    coarse = simulate(scenario)
+    fine = simulate(scenario, plant_step=scenario.dt / scenario.substeps / 10)
+    assert coarse.status == fine.status == "completed"
+    assert departure(coarse, fine) < 1e-4
+    peak, peak_fine = np.abs(coarse.slip_speed).max(axis=0), np.abs(fine.slip_speed).max(axis=0)
+    assert peak == pytest.approx(peak_fine, rel=0.3)
+    assert not (coarse.sliding & ~fine.sliding.any(axis=0)).any()
+
+
+def test_a_plant_step_override_leaves_a_rigid_run_unchanged() -> None:
+    scenario = Scenario(duration=2.0)
+    assert departure(simulate(scenario), simulate(scenario, plant_step=1e-4)) < 1e-9
+
+
+# ---- the plant's own velocities and energy (docs/physics.md §11 "Energy") -----------------------
+LIMITS_AND_NOISE = {
+    "tau_f_max": 1.0,
+    "tau_alpha_max": 0.3,
+    "steering_rate_max": 0.5,
+    "noise_position": 0.002,
+    "noise_heading": 0.002,
+    "noise_steering": 0.002,
+    "noise_speed": 0.005,
+    "noise_steering_rate": 0.01,
+    "seed": 4,
+}
+ENERGY_RUNS = {
+    "rigid": {},
+    "rigid, limits and noise": {"robustness": LIMITS_AND_NOISE},
+    "friction": {"plant": {"kind": "friction"}},
+    "friction, limits and noise": {"plant": {"kind": "friction"}, "robustness": LIMITS_AND_NOISE},
+    "friction, sliding (λ = 10)": {"plant": {"kind": "friction"}, "controller": {"lam": 10.0}},
+    "friction, stiffest grip, λ = 10": {
+        "plant": {"kind": "friction", "v_eps": 3e-3},
+        "vehicle": {"mu": 5.0},
+        "controller": {"lam": 10.0},
+    },
+    "friction, soft and slippery, 100 Hz, limits": {
+        "plant": {"kind": "friction", "v_eps": 1.0},
+        "vehicle": {"mu": 0.05},
+        "controller": {"rate_hz": 100.0},
+        "robustness": {"steering_rate_max": 0.5, "tau_f_max": 2.0},
+    },
+}
+
+
+@pytest.mark.parametrize("name", ENERGY_RUNS)
+def test_the_energy_balance_closes(name: str) -> None:
+    """``T − T0 = W_torques + W_friction + W_rate_limit`` to 1e-5 of the largest T, in every run;
+    friction never does positive work."""
+    r = simulate(Scenario(duration=2.0, **ENERGY_RUNS[name]))
+    assert r.t.size > 100  # the slippery one ends at the steering limit: its recorded samples count
+    ke = r.kinetic_energy
+    assert np.abs(r.energy_residual).max() < 1e-5 * ke.max()
+    assert np.all(np.diff(r.friction_work) <= 0.0)
+    if "limits" in name:
+        assert r.rate_limit_work[-1] < -1e-6  # the limit bound and removed energy
+    else:
+        assert np.all(r.rate_limit_work == 0.0)
+    if "friction" in name:
+        assert r.friction_work[-1] < 0.0
+    else:
+        assert np.all(r.friction_work == 0.0)
+
+
+def test_the_reported_velocities_are_the_plant_s_own() -> None:
+    """In a sliding run the yaw rate is the plant's ω, not u tanα/l_a of the rolling map: it is the
+    rate of the recorded heading (the issue measured −3.33 rad/s against −1.90 in the wheel-slides preset)."""
+    r = simulate(Scenario(plant={"kind": "friction"}, controller={"lam": 10.0}, duration=1.0))
+    sliding = r.sliding[:, 0]
+    assert sliding.any()
+    rate = np.gradient(r.state[:, 2], r.t)
+    assert np.abs(r.q_dot[1:-1, 2] - rate[1:-1]).max() < 1e-3
+    rolling_map = r.state[:, 4] * np.tan(r.state[:, 3]) / r.scenario.vehicle.l_a
+    assert np.abs(rolling_map - r.q_dot[:, 2])[sliding].max() > 0.5  # what the rolling map would claim
+    xy_rate = np.gradient(r.state[:, :2], r.t, axis=0)
+    assert np.abs(r.q_dot[1:-1, :2] - xy_rate[1:-1]).max() < 1e-3
+    # the torques' work from the plant's own wheel and steering rates (held torques: each period's
+    # torque times the trapezoid of the rates) is the recorded torque work
+    rates = 0.5 * (r.q_dot[1:, 3:5] + r.q_dot[:-1, 3:5]) * np.diff(r.t)[:, None]
+    work = np.concatenate(([0.0], np.cumsum(r.tau[:-1, 1] * rates[:, 0] + r.tau[:-1, 0] * rates[:, 1])))
+    assert np.abs(work - r.torque_work).max() < 2e-3 * np.abs(r.torque_work).max()

@@ -45,6 +45,7 @@ __all__ = [
     "torques_eq20",
     "kinetic_energy_exact",
     "kinetic_energy_paper",
+    "kinetic_energy_of_paper_mass",
     "inverse_dynamics",
     "forward_dynamics",
 ]
@@ -458,6 +459,13 @@ def kinetic_energy_paper(vehicle: VehicleParams, q: ArrayLike, q_dot: ArrayLike)
     """
     vehicle.require_paper_model()
     as_last_axis(q, 7, "q")
+    q_dot = as_last_axis(q_dot, 7, "q_dot")
+    return _kinetic_energy(vehicle, q_dot, 0.0, vehicle.J_prime)
+
+
+def kinetic_energy_of_paper_mass(vehicle: VehicleParams, q_dot: ArrayLike) -> Array:
+    """``½ q̇ᵀ M_p q̇`` with the paper's mass matrix (12) for any ``q_dot`` (docs/physics.md §2): the
+    friction plant's own kinetic energy (§11), whose velocities need not satisfy the lateral constraints."""
     q_dot = as_last_axis(q_dot, 7, "q_dot")
     return _kinetic_energy(vehicle, q_dot, 0.0, vehicle.J_prime)
 

@@ -18,7 +18,7 @@ import numpy as np
 from . import dynamics, kinematics
 from .contact import ContactReport, ContactSamples, contact_report, contact_samples, multipliers_from_state
 from .controllers.open_loop import ideal_error_norm
-from .plants.friction import SLIDE_FACTOR
+from .plants.friction import SLIDE_FACTOR, FrictionPlant
 from .reference import reference_pose
 from .scenario import Scenario
 
@@ -95,6 +95,10 @@ class SimulationResult:
     slip : ndarray, shape (N, 2), or None
         Lateral slip speeds of the front wheel and of the rear axle [m/s] (docs/physics.md §11);
         zero for the rigid plant, None: not recorded (zero).
+    extra : ndarray, shape (N, 7), or None
+        The kernel's further records (:data:`wmr_core.kernel.EXTRA_FIELDS`): the friction plant's
+        lateral velocity ``v``, yaw rate ``ω`` and their rates, and the work done up to each sample by
+        friction, by the steering-rate limit and by the torques [J]. None: not recorded.
     """
 
     scenario: Scenario
@@ -111,6 +115,7 @@ class SimulationResult:
     reversed_at: float | None = None
     tau_commanded: np.ndarray | None = None
     slip: np.ndarray | None = None
+    extra: np.ndarray | None = None
 
     # ---- recorded coordinates -------------------------------------------------------------
     @property
@@ -170,15 +175,59 @@ class SimulationResult:
         return self.reference[0]
 
     # ---- derived series (cached) ----------------------------------------------------------
+    @property
+    def slides(self) -> bool:
+        """Whether the plant lets the wheels slide (its own velocities ``v``, ``ω`` are recorded)."""
+        return isinstance(self.scenario.plant, FrictionPlant) and self.extra is not None
+
     @_derived
     def q_dot(self) -> np.ndarray:
-        """``q_dot = S(q) nu`` (docs/physics.md §1), shape (N, 7)."""
-        return kinematics.q_dot_from_nu(self.scenario.plant_vehicle(), self.q, self.nu)
+        """The plant's own ``q_dot``, shape (N, 7): ``S(q) nu`` of the rolling plant (docs/physics.md §1),
+        or the friction plant's map from ``(u, v, ω, α̇)`` (§11), whose heading turns at ``ω``."""
+        v = self.scenario.plant_vehicle()
+        if not self.slides:
+            return kinematics.q_dot_from_nu(v, self.q, self.nu)
+        assert self.extra is not None
+        theta, alpha, u, alpha_dot = self.state[:, 2], self.state[:, 3], self.state[:, 4], self.state[:, 5]
+        lat, omega = self.extra[:, 0], self.extra[:, 1]
+        ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+        return np.column_stack(
+            (
+                u * ct - lat * st,
+                u * st + lat * ct,
+                omega,
+                alpha_dot,
+                (u * ca + (lat + v.l_f * omega) * sa) / v.r_f,
+                (u + v.d * omega) / v.r_w,
+                (u - v.d * omega) / v.r_w,
+            )
+        )
 
     @_derived
     def q_ddot(self) -> np.ndarray:
-        """``q_ddot = S nu_dot + S_dot nu`` (docs/physics.md §4), shape (N, 7)."""
-        return kinematics.q_ddot_from_nu(self.scenario.plant_vehicle(), self.q, self.nu, self.nu_dot)
+        """The plant's own ``q_ddot``, shape (N, 7): ``S nu_dot + S_dot nu`` (docs/physics.md §4), or the
+        friction plant's from ``(u̇, v̇, ω̇, α̈)`` (§11)."""
+        v = self.scenario.plant_vehicle()
+        if not self.slides:
+            return kinematics.q_ddot_from_nu(v, self.q, self.nu, self.nu_dot)
+        assert self.extra is not None
+        theta, alpha, u, alpha_dot = self.state[:, 2], self.state[:, 3], self.state[:, 4], self.state[:, 5]
+        lat, omega, lat_dot, omega_dot = self.extra[:, 0], self.extra[:, 1], self.extra[:, 2], self.extra[:, 3]
+        u_dot, alpha_ddot = self.nu_dot[:, 0], self.nu_dot[:, 1]
+        ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+        a_t, a_n = u_dot - lat * omega, lat_dot + u * omega  # c̈ along e_t, e_n
+        front = lat + v.l_f * omega
+        return np.column_stack(
+            (
+                a_t * ct - a_n * st,
+                a_t * st + a_n * ct,
+                omega_dot,
+                alpha_ddot,
+                (u_dot * ca - u * sa * alpha_dot + (lat_dot + v.l_f * omega_dot) * sa + front * ca * alpha_dot) / v.r_f,
+                (u_dot + v.d * omega_dot) / v.r_w,
+                (u_dot - v.d * omega_dot) / v.r_w,
+            )
+        )
 
     @_derived
     def error(self) -> np.ndarray:
@@ -215,13 +264,51 @@ class SimulationResult:
 
     @_derived
     def kinetic_energy(self) -> np.ndarray:
-        """Full exact kinetic energy ``T_ex`` of docs/physics.md §3 with ``q_dot = S nu`` [J]."""
-        return dynamics.kinetic_energy_exact(self.scenario.plant_vehicle(), self.q, self.q_dot)
+        """The plant's own kinetic energy [J]: the full exact ``T_ex`` of docs/physics.md §3 with
+        ``q_dot = S nu``, or for the friction plant ``½ q̇ᵀ M_p q̇`` of its own mass matrix (the paper's
+        (12), §11) with its own ``q_dot``."""
+        v = self.scenario.plant_vehicle()
+        if self.slides:
+            return dynamics.kinetic_energy_of_paper_mass(v, self.q_dot)
+        return dynamics.kinetic_energy_exact(v, self.q, self.q_dot)
 
     @_derived
     def power(self) -> np.ndarray:
-        """Input power ``tau_f phi_f_dot + tau_alpha alpha_dot`` [W] (docs/physics.md §4 energy balance)."""
+        """Input power ``tau_f phi_f_dot + tau_alpha alpha_dot`` [W] (docs/physics.md §4 energy balance),
+        with the plant's own ``phi_f_dot``."""
         return self.tau[:, 0] * self.q_dot[:, 4] + self.tau[:, 1] * self.nu[:, 1]
+
+    def _work(self, column: int) -> np.ndarray:
+        if self.extra is None:
+            return np.zeros(self.t.size)
+        return self.extra[:, column]
+
+    @property
+    def torque_work(self) -> np.ndarray:
+        """Work of the applied torques from t0 to each sample, ``Σ τ_f Δφ_f + τ_α Δα`` over the held
+        control periods [J] (docs/physics.md §4 energy balance)."""
+        return self._work(6)
+
+    @property
+    def friction_work(self) -> np.ndarray:
+        """Work of the ground's friction forces from t0 to each sample [J], never increasing (zero for the
+        rigid plant, docs/physics.md §11)."""
+        return self._work(4)
+
+    @property
+    def rate_limit_work(self) -> np.ndarray:
+        """The kinetic energy the steering-rate limit changed from t0 to each sample [J]: the clamp of
+        ``|α̇|`` after each plant step (docs/physics.md §11) is an impulse, not a force doing work
+        over time. It mostly removes energy; with the yaw rate against the steering rate it can add
+        some. With the two works above, ``kinetic_energy − kinetic_energy[0] = torque_work +
+        friction_work + rate_limit_work``."""
+        return self._work(5)
+
+    @property
+    def energy_residual(self) -> np.ndarray:
+        """``T − T0 − (torque_work + friction_work + rate_limit_work)`` [J]: the integration error."""
+        ke = self.kinetic_energy
+        return ke - ke[0] - (self.torque_work + self.friction_work + self.rate_limit_work)
 
     @_derived
     def _reference_pose(self):
@@ -269,6 +356,7 @@ class SimulationResult:
             reference=np.take(self.reference, idx, axis=1),
             tau_commanded=None if self.tau_commanded is None else np.take(self.tau_commanded, idx, axis=0),
             slip=None if self.slip is None else np.take(self.slip, idx, axis=0),
+            extra=None if self.extra is None else np.take(self.extra, idx, axis=0),
         )
 
     def lean(self) -> SimulationResult:

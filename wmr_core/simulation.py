@@ -15,6 +15,7 @@ The controller is dispatched once: its config prepares the kernel's inputs
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -22,6 +23,7 @@ import numpy as np
 from .contact import contact_report, contact_samples
 from .errors import ScenarioError
 from .kernel import (
+    N_EXTRA,
     N_STATE,
     STATUS_COMPLETED,
     STATUS_NOT_FINITE,
@@ -138,12 +140,16 @@ def _reason(status: int, t_end: float, scenario: Scenario, reversal: str | None)
     return reason if reversal is None else f"{reason}; before that it {reversal}"
 
 
-def simulate(scenario: Scenario) -> SimulationResult:
+def simulate(scenario: Scenario, *, plant_step: float | None = None) -> SimulationResult:
     """Run one closed-loop simulation of ``scenario`` (docs/physics.md §6.3, §9).
 
     The plant is the reduced dynamics with the plant vehicle (payload included); the controller
     uses the scenario's vehicle (it does not know the payload). Torques are computed at the control
-    rate and held (zero-order hold) over each period; the plant steps with RK4 at most 1 ms long.
+    rate and held (zero-order hold) over each period; the plant steps at most 1 ms long
+    (:data:`~wmr_core.scenario.MAX_PLANT_STEP`).
+
+    ``plant_step`` (internal, for convergence checks): the longest plant step [s] in place of
+    that 1 ms, e.g. 1e-4 for a reference 10x finer at the same control rate (docs/physics.md §11).
 
     Returns
     -------
@@ -172,6 +178,8 @@ def simulate(scenario: Scenario) -> SimulationResult:
     out_nu_dot = np.empty((n + 1, 2))
     out_cmd = np.empty((n + 1, 2))
     out_slip = np.empty((n + 1, 2))
+    out_extra = np.empty((n + 1, N_EXTRA))
+    substeps = scenario.substeps if plant_step is None else max(1, int(math.ceil(dt / plant_step - 1e-9)))
     plant_mode, c_fric = scenario.plant.kernel_plant(scenario.vehicle, scenario.payload)
     robust = scenario.robustness
     n_recorded, status = run_loop(
@@ -185,7 +193,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
         state0,
         planned,
         dt,
-        scenario.substeps,
+        substeps,
         scenario.steering_limit,
         out_state,
         out_tau,
@@ -196,6 +204,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
         robust.noise(n + 1),
         out_cmd,
         out_slip,
+        out_extra,
     )
     if status == STATUS_UNKNOWN_MODE:  # a kind whose step the kernel lacks: never run another one
         raise ScenarioError(
@@ -208,6 +217,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
         out_nu_dot[0] = np.nan
         out_cmd[0] = np.nan
         out_slip[0] = np.nan
+        out_extra[0] = np.nan
     # The run goes on in reverse (the plots show what happened), but its status says so. Only the
     # rows the kernel accepted count (a failed first sample is kept for the record, not judged).
     u = out_state[: int(n_recorded), 4]
@@ -231,6 +241,7 @@ def simulate(scenario: Scenario) -> SimulationResult:
         reversed_at=None if k_rev is None else float(t[k_rev]),
         tau_commanded=out_cmd[:keep],
         slip=out_slip[:keep],
+        extra=out_extra[:keep],
     )
 
 
