@@ -107,6 +107,29 @@ def test_contact_forces_add_up_to_m_a_of_the_mass_centre(vehicle: VehicleParams)
     assert F[1, 1][both] / F[2, 1][both] == pytest.approx(N[1][both] / N[2][both], rel=1e-10)
 
 
+def test_the_split_by_load_gives_the_smallest_worst_rear_demand() -> None:
+    """docs/physics.md §10: on the default circle in steady state the split by load asks 0.294 of both rear
+    wheels; 50/50 would ask 0.512 of the inner (right) one and 0.207 of the outer one."""
+    r = simulate(Scenario())
+    v = r.scenario.plant_vehicle()
+    steady = r.t > 10.0
+    N = wheel_loads(v, r.q, r.q_dot, r.q_ddot)[:, steady]
+    lam = multipliers(v, r.q, r.q_dot, r.q_ddot, "exact")[steady]
+    lateral = -lam[:, 4]
+
+    def demands(share):
+        inner = np.hypot(lam[:, 2], share * lateral) / (v.mu * N[1])
+        outer = np.hypot(lam[:, 3], (1.0 - share) * lateral) / (v.mu * N[2])
+        return inner.mean(), outer.mean()
+
+    by_load = demands(N[1] / (N[1] + N[2]))
+    assert by_load == pytest.approx((0.294, 0.294), abs=5e-4)
+    assert demands(0.5) == pytest.approx((0.512, 0.207), abs=5e-4)
+    assert contact_samples(r, np.flatnonzero(steady)).demand[1].mean() == pytest.approx(by_load[0], rel=1e-9)
+    for share in np.linspace(0.0, 1.0, 41):  # no other split does better for the worse rear wheel
+        assert max(demands(share)) >= max(by_load) - 1e-9
+
+
 def test_steady_turn_load_transfer_from_the_roll_moment_balance() -> None:
     """A steady turn by hand: G circles the instantaneous centre, ``ΔN = m a_lat h/(2d)`` per rear wheel.
 
@@ -244,18 +267,42 @@ def test_cheap_report_equals_every_sample(name: str) -> None:
         assert wheel.time_lifted == pytest.approx(lifted, abs=1e-12)
 
 
-@pytest.mark.parametrize(
-    "lam,mu_needed,time_above",
-    [(2.0, 0.39, 0.0), (4.0, 0.82, 0.065), (10.0, 2.66, 0.192)],
-)
-def test_prototype_figures_without_load_transfer(lam: float, mu_needed: float, time_above: float) -> None:
-    """docs/physics.md §10: a prototype (static loads, h = 0) found the front wheel needing |F|/N of
-    0.39 (λ = 2), 0.82 (λ = 4) and 2.66 (λ = 10) on the default circle, above μ = 0.7 for 0, 65 and 192 ms."""
-    report = contact_report(simulate(Scenario(vehicle=VehicleParams(h=0.0), controller={"lam": lam})))
-    front = report.wheels[0]
-    assert front.mu_needed == pytest.approx(mu_needed, abs=0.006)
-    assert front.time_above == pytest.approx(time_above, abs=1.5e-3)
-    assert report.tips_at is None
+#: docs/physics.md §10 "Numbers on the default circle", as printed: per λ, at h = 0 and at h = 0.3 m,
+#: the friction the front wheel needs and its time above μ = 0.7 [ms], and the tipping at h = 0.3 m
+#: (when the inner rear wheel lifts [s] and for how long [ms]).
+SECTION_10_TABLE = {
+    2.0: ("0.39", 0, "0.375", 0, None),
+    3.0: ("0.58", 0, "0.555", 0, None),
+    4.0: ("0.82", 65, "0.775", 54, ("0.036", 48)),
+    5.0: ("1.09", 96, "1.02", 93, ("0.016", 100)),
+    10.0: ("2.655", 192, "2.34", 163, ("0.002", 120)),
+}
+
+
+def _printed(text: str) -> tuple[float, float]:
+    """A printed number and half a unit of its last digit (how far the value may be from it)."""
+    decimals = len(text.split(".")[1]) if "." in text else 0
+    return float(text), 0.5 * 10.0**-decimals + 1e-9
+
+
+@pytest.mark.parametrize("lam", sorted(SECTION_10_TABLE))
+def test_the_section_10_table_to_its_printed_digits(lam: float) -> None:
+    """docs/physics.md §10: the h = 0 column is the prototype's (static loads; it printed 2.66 where the
+    run gives 2.6546), the h = 0.3 m columns the library's with load transfer; every entry recomputed."""
+    flat, flat_ms, loaded, loaded_ms, tips = SECTION_10_TABLE[lam]
+    for h, need, above_ms in ((0.0, flat, flat_ms), (0.3, loaded, loaded_ms)):
+        report = contact_report(simulate(Scenario(vehicle=VehicleParams(h=h), controller={"lam": lam})))
+        front = report.wheels[0]
+        value, tol = _printed(need)
+        assert front.mu_needed == pytest.approx(value, abs=tol)
+        assert front.time_above * 1e3 == pytest.approx(above_ms, abs=0.5 + 1e-9)
+        if h == 0.0 or tips is None:
+            assert report.tips_at is None
+        else:
+            at, lifted_ms = tips
+            value, tol = _printed(at)
+            assert report.tipping_wheel == "right rear" and report.tips_at == pytest.approx(value, abs=tol)
+            assert report.wheels[1].time_lifted * 1e3 == pytest.approx(lifted_ms, abs=0.5 + 1e-9)
 
 
 def test_default_circle_is_feasible_at_lambda_2_and_not_at_lambda_10() -> None:

@@ -179,3 +179,57 @@ def test_the_reported_velocities_are_the_plant_s_own() -> None:
     rates = 0.5 * (r.q_dot[1:, 3:5] + r.q_dot[:-1, 3:5]) * np.diff(r.t)[:, None]
     work = np.concatenate(([0.0], np.cumsum(r.tau[:-1, 1] * rates[:, 0] + r.tau[:-1, 0] * rates[:, 1])))
     assert np.abs(work - r.torque_work).max() < 2e-3 * np.abs(r.torque_work).max()
+
+
+# ---- the numbers docs/physics.md §11 prints, recomputed ---------------------------------------
+def _near(value: float, text: str) -> bool:
+    """``value`` rounds to the printed ``text`` (half a unit of its last digit)."""
+    decimals = len(text.split(".")[1]) if "." in text else 0
+    return abs(value - float(text)) <= 0.5 * 10.0**-decimals + 1e-12
+
+
+def test_the_section_11_departures_from_the_rigid_run() -> None:
+    """§11 "Energy": 3.24 mm over 20 s on the default circle, 0.44 mm at μ = 5; at λ = 10 the front wheel
+    slides for 214 ms from t = 0.007 s and the path departs by up to 71 mm."""
+    rigid, sliding = runs()
+    assert _near(departure(rigid, sliding) * 1e3, "3.24")
+    rigid, sliding = runs(vehicle={"mu": 5.0})
+    assert _near(departure(rigid, sliding) * 1e3, "0.44")
+    rigid, sliding = runs(controller={"kind": "tracking", "lam": 10.0})
+    front = sliding.sliding[:, 0]
+    assert _near(front.sum() * sliding.scenario.dt * 1e3, "214") and _near(sliding.t[np.argmax(front)], "0.007")
+    assert _near(departure(rigid, sliding) * 1e3, "71")
+
+
+def test_the_section_11_rolling_map_figures() -> None:
+    """§11 "Energy": in the wheel-slides preset the rolling map gives −3.33 rad/s of yaw where the heading
+    turns at −1.90, and 193.5 J of kinetic energy against the plant's 147.4 J."""
+    from wmr_core import dynamics, kinematics
+    from wmr_core.presets import PRESETS
+
+    r = simulate(PRESETS.get("wheel-slides").scenario.model_copy(update={"duration": 0.5}))
+    v = r.scenario.plant_vehicle()
+    rolling = kinematics.q_dot_from_nu(v, r.q, r.nu)
+    i = int(np.argmax(np.abs(rolling[:, 2] - r.q_dot[:, 2])))
+    assert _near(rolling[i, 2], "-3.33") and _near(r.q_dot[i, 2], "-1.90")
+    ke = dynamics.kinetic_energy_exact(v, r.q, rolling)
+    j = int(np.argmax(np.abs(ke - r.kinetic_energy)))
+    assert _near(ke[j], "193.5") and _near(r.kinetic_energy[j], "147.4")
+
+
+#: §11's convergence table (default circle, 5 s): μ, v_ε, peak slip at 1 ms and 0.1 ms [mm/s], friction work [J].
+SECTION_11_TABLE = [
+    (5.0, 3e-3, "0.236", "0.236", "-0.0740"),
+    (5.0, 1e-2, "0.785", "0.785", "-0.2467"),
+    (2.0, 3e-3, "0.596", "0.596", "-0.1857"),
+    (0.7, 1e-2, "6.304", "6.304", "-1.8230"),
+]
+
+
+@pytest.mark.parametrize(("mu", "v_eps", "peak", "peak_fine", "work"), SECTION_11_TABLE)
+def test_the_section_11_convergence_table(mu, v_eps, peak, peak_fine, work) -> None:
+    scenario = Scenario(vehicle={"mu": mu}, plant={"kind": "friction", "v_eps": v_eps}, duration=5.0)
+    coarse, fine = simulate(scenario), simulate(scenario, plant_step=1e-4)
+    assert _near(np.abs(coarse.slip_speed).max() * 1e3, peak) and _near(np.abs(fine.slip_speed).max() * 1e3, peak_fine)
+    assert _near(coarse.friction_work[-1], work) and _near(fine.friction_work[-1], work)
+    assert departure(coarse, fine) < 1e-7

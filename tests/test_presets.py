@@ -146,6 +146,37 @@ def test_wheel_slides_preset_slides_and_departs_from_the_rigid_run(results):
     assert np.hypot(*(r.state[:, :2] - rigid.state[:, :2]).T).max() > 0.03
 
 
+def test_the_numbers_the_robustness_presets_print_come_from_their_runs(results):
+    """Every figure in the words of these presets, recomputed: a drift fails here (docs/physics.md §10, §11)."""
+    shows = {name: PRESETS.get(name).shows for name in ("wheel-slides", "torque-limit", "tips-over")}
+    # wheel-slides: the rigid run's peak demand, the friction run's slide and departure
+    slides = results["wheel-slides"]
+    rigid = simulate(Scenario.model_validate({**PRESETS.get("wheel-slides").scenario.model_dump(), "plant": {}}))
+    assert "up to 3.3 times its grip" in shows["wheel-slides"]
+    assert rigid.contact.wheels[0].peak_demand == pytest.approx(3.3, abs=0.05)
+    front = slides.sliding[:, 0]
+    assert "for about 0.21 s from the start" in shows["wheel-slides"]
+    assert front.sum() * slides.scenario.dt == pytest.approx(0.21, abs=0.005) and slides.t[np.argmax(front)] < 0.05
+    assert "by about 71 mm" in shows["wheel-slides"]
+    assert np.hypot(*(slides.state[:, :2] - rigid.state[:, :2]).T).max() == pytest.approx(0.071, abs=5e-4)
+    # torque-limit: the unlimited run's peak, the saturated controller's peak demand, the error ratio
+    limited = results["torque-limit"]
+    free = simulate(_without("torque-limit", robustness={"tau_f_max": None}))
+    assert "needs up to 1.8 N m" in shows["torque-limit"] and "asks for up to 3.7 N m" in shows["torque-limit"]
+    assert np.abs(free.tau[:, 0]).max() == pytest.approx(1.8, abs=0.05)
+    assert np.abs(limited.commanded_tau[:, 0]).max() == pytest.approx(3.7, abs=0.05)
+    assert "about 1.5x the unlimited run's" in shows["torque-limit"]
+    ratio = limited.error_norm[limited.t < 5].mean() / free.error_norm[free.t < 5].mean()
+    assert ratio == pytest.approx(1.5, abs=0.05)
+    # tips-over: the circle's centripetal acceleration in m/s² and in g
+    circle = PRESETS.get("tips-over").scenario.trajectory
+    a_lat = circle.radius * circle.omega**2
+    assert "(4 m/s², 0.41 g sideways)" in shows["tips-over"]
+    assert a_lat == pytest.approx(4.0) and a_lat / PRESETS.get("tips-over").scenario.vehicle.g == pytest.approx(
+        0.41, abs=0.005
+    )
+
+
 def test_torque_limit_preset_saturates_and_tracks_worse_than_unlimited(results):
     r = results["torque-limit"]
     free = simulate(_without("torque-limit", robustness={"tau_f_max": None}))

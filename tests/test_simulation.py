@@ -178,6 +178,25 @@ def test_consistent_start_reproduces_the_ideal_error_curve(traj, lam):
     assert np.abs(r.error_norm - ideal).max() < 3e-4
 
 
+@pytest.mark.parametrize(
+    "lam, printed",
+    [
+        (5.0, ("1.4e-4", "1.7e-4", "1.4e-4")),
+        (8.0, ("7.8e-4", "6.1e-4", "7.8e-4")),
+        (10.0, ("1.9e-3", "1.3e-3", "1.9e-3")),
+    ],
+)
+def test_consistent_start_deviation_grows_with_lambda(lam, printed):
+    """docs/physics.md §9 "What tests should compare": within 3e-4 m of the ideal curve for λ <= 5 only; the
+    printed deviations at λ = 5, 8, 10 (line / circle / spline, 20 s), to their two digits."""
+    for traj, text in zip(("line", "circle", "spline"), printed):
+        r = run(traj, lam, start="consistent")
+        dev = np.abs(r.error_norm - r.ideal_error_norm).max()
+        value, mantissa = float(text), float(text.split("e")[0])
+        assert dev == pytest.approx(value, abs=0.05 * value / mantissa)  # half a unit of the last digit
+        assert (dev < 3e-4) == (lam <= 5.0)
+
+
 def test_consistent_start_at_lambda_2_deviates_by_the_zoh_figure():
     """§6.3: 1.9e-5 / 2.5e-5 / 2.1e-5 m (line / circle / spline) at 1 kHz."""
     for traj, expected in (("line", 1.9e-5), ("circle", 2.5e-5), ("spline", 2.1e-5)):

@@ -160,7 +160,9 @@ def tangential_forces(multipliers_exact: ArrayLike, loads: ArrayLike) -> Array:
 
     Signs of docs/physics.md §2: front traction ``−λ1`` along e_w and lateral ``λ2`` along e_wn;
     rear rolling ``−λ3``, ``−λ4`` along e_t; the total rear lateral force ``−λ5`` along e_n is split
-    between the rear wheels in proportion to their normal loads (a lifted wheel carries none).
+    between the rear wheels in proportion to their normal loads (a lifted wheel carries none): the
+    split of the smallest worst-wheel demand (on the default circle 0.29 at both rear wheels, where
+    50/50 would ask 0.51 of the inner one; docs/physics.md §10 "Contact forces").
 
     Parameters
     ----------

@@ -185,8 +185,9 @@ PRESETS.register(
     Preset(
         name="wheel-slides",
         title="λ too aggressive: the wheel slides",
-        shows="λ = 10 on the default circle needs |F|/(μN) ≈ 2.7 at the front wheel: on the friction plant the "
-        "wheel slides for about 0.2 s and the robot leaves the rigid run's path by about 70 mm (docs/physics.md §11)",
+        shows="λ = 10 on the default circle asks the front wheel for up to 3.3 times its grip (the rigid run's "
+        "|F|/(μN) with the load transfer at h = 0.3 m): on the friction plant it slides for about 0.21 s from the "
+        "start and the robot leaves the rigid run's path by about 71 mm (docs/physics.md §11)",
         scenario=_scenario(plant={"kind": "friction"}, controller={"kind": "tracking", "lam": 10.0}, duration=20.0),
     )
 )
