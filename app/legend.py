@@ -2,8 +2,8 @@
 
 It follows the colour rule of :mod:`app.colors`: the desired path r_d(t) and the reference pose in
 the desired colour (dashed, translucent), the actual path of the mass centre c(t) of the run on
-screen in ``RUN_HUES[0]``, each pinned run in its hue with the label of what differs
-(:class:`app.overlay.PinnedRun`). :func:`legend_html` is pure; :class:`Legend` shows it in a small
+screen in ``RUN_HUES[0]`` (drawn wider), each pinned run in its hue, thinner, with the label of what
+differs (:class:`app.overlay.PinnedRun`): a run is never named by its colour alone. :func:`legend_html` is pure; :class:`Legend` shows it in a small
 floating viser panel anchored to the canvas's top-right corner (viser re-resolves the anchor
 when docked panels or the window change, so it stays clear of the docked columns).
 """
@@ -58,7 +58,7 @@ def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14, forces: bo
     if forces:
         rows += [(_swatch(color, width=3), text) for color, text in FORCE_ROWS]
     for pin in pins:
-        rows.append((_swatch(pin.color), f"pinned: {html.escape(pin.label)}"))
+        rows.append((_swatch(pin.color, width=3), f"pinned: {html.escape(pin.label)}"))
     lines = "".join(f'<div style="white-space:nowrap;line-height:1.55">{sw}{text}</div>' for sw, text in rows)
     return f'<div style="font-size:{font_px}px;padding:2px 4px">{lines}</div>'
 

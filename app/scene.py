@@ -74,7 +74,7 @@ TAU_F_RGB = colors.TAU_F
 TAU_ALPHA_RGB = colors.TAU_ALPHA
 #: The ground's forces on the wheels (the contact forces of the multipliers, docs/physics.md §2
 #: "Signs of the multipliers"), each arrow at most :data:`FORCE_ARROW_M` at the run's peak force.
-CONTACT_RGB = colors.CONTACT  # slate: no path's, gizmo's or torque's hue
+CONTACT_RGB = colors.CONTACT  # plum: no path's, gizmo's or torque's hue, apart from the frame
 #: Arrow node -> (its parent frame, the columns of the signed forces it draws (along x, along y)).
 CONTACT_ARROWS = {
     "/tricycle/steer/f_front": (0, 1),  # traction −λ1 along e_w, lateral λ2 along e_wn

@@ -18,6 +18,7 @@ import numpy as np
 from wmr_core import SimulationResult, VehicleParams
 from wmr_core.presets import Preset
 
+from . import colors
 from .panels.numbers import numbers_markdown, numbers_report
 from .panels.plots import PlotData
 from .panels.teaching import comparison_markdown
@@ -141,8 +142,8 @@ def path_data_from_result(result: SimulationResult, previous: RunView | None = N
 # -- where the wheels slide (the friction plant, docs/physics.md §11) --------------------------
 #: At most this many slide markers per run (the scene's one point cloud stays small).
 MAX_SLIP_MARKERS = 900
-#: Marker colour per wheel (front, right rear, left rear).
-SLIP_RGB = ((220, 30, 30), (200, 0, 200), (140, 60, 220))
+#: Marker colour per wheel (front, right rear, left rear): app/colors.py's slide marks.
+SLIP_RGB = colors.SLIP
 
 
 @dataclass(frozen=True)

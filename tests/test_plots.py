@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.colors import DESIRED_HEX, RUN_HUES_HEX
+from app.colors import DESIRED_HEX, RUN_HUES_HEX, series_hex
 from app.layout import chart_pixels_for, geometry_for, window_from_canvas
 from app.panels.plots import (
     PLOTS,
@@ -116,17 +116,20 @@ def test_the_run_is_in_its_hue_and_the_ideal_curve_in_the_desired_colour_dashed(
     assert err[1].color == DESIRED_HEX and err[1].dash
     tau = SPECS["torques"].series
     assert tau[0].color == RUN_HUES_HEX[0]
-    # one run's quantities: the same hue (or a lighter shade of it), told apart by dash/width
-    styles = {(s.color, s.dash, tuple(s.pattern) if s.dash else (), s.width) for s in tau}
-    assert len(styles) == len(tau)
+    # one run's quantities (app/colors.py): members of its hue family, each with a dash of its own
     for spec in PLOTS:
+        run = [s for s in spec.series if s.style is not None]
+        assert [s.color for s in run] == [series_hex(0, k) for k in range(len(run))], spec.key
+        assert len({s.color for s in run}) == len(run), spec.key
+        assert len({tuple(s.pattern) if s.dash else () for s in run}) == len(run), spec.key
         assert all(s.color != DESIRED_HEX for s in spec.series if "ideal" not in s.label)
 
 
-def test_a_pinned_series_takes_the_pins_hue_with_the_same_dash():
-    s = SPECS["torques"].series[1].styled(RUN_HUES_HEX[1])
-    assert s.dash == SPECS["torques"].series[1].dash
-    assert s.color == RUN_HUES_HEX[1]
+def test_a_pinned_series_takes_the_pins_family_with_the_same_dash():
+    s = SPECS["torques"].series[1].styled(1)
+    assert s.dash == SPECS["torques"].series[1].dash and s.pattern == SPECS["torques"].series[1].pattern
+    assert s.color == series_hex(1, 1) != SPECS["torques"].series[1].color
+    assert SPECS["torques"].series[0].styled(1).color == RUN_HUES_HEX[1]  # series 0: the run's hue itself
     assert tint("#000000", 0.5) == "#808080"
 
 

@@ -29,7 +29,7 @@ import viser.uplot as uplot
 from wmr_core import SimulationResult
 from wmr_core.contact import WHEELS
 
-from ..colors import DESIRED_HEX, LIMIT_HEX, RUN_HUES_HEX
+from ..colors import DESIRED_HEX, LIMIT_HEX, RUN_HUES_HEX, series_hex
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
@@ -68,10 +68,12 @@ __all__ = [
 
 POINT_BUDGET = 2000  # points per series sent to the browser
 TIME_LABEL = "t [s]"
-#: The run on screen's hue (app/colors.py): every quantity of one run is drawn in it.
+#: The run on screen's hue (app/colors.py): its first series in every chart.
 RUN_HEX = RUN_HUES_HEX[0]
 DASH = (8.0, 5.0)
 DOT = (2.0, 4.0)
+DASH_DOT = (10.0, 4.0, 2.0, 4.0)
+LONG_DASH = (16.0, 6.0)
 
 
 def tint(color: str, amount: float) -> str:
@@ -81,15 +83,15 @@ def tint(color: str, amount: float) -> str:
     return "#" + "".join(f"{round(c + (255 - c) * amount):02x}" for c in rgb)
 
 
-#: How quantities of one run in one chart are told apart (app/colors.py: never by another hue):
-#: (lightness mixed in, dash pattern or None, line width).
-RUN_STYLES: tuple[tuple[float, tuple[float, float] | None, float], ...] = (
-    (0.0, None, 2.5),
-    (0.0, DASH, 2.0),
-    (0.45, None, 2.0),
-    (0.45, DASH, 2.0),
-    (0.0, DOT, 2.0),
-    (0.45, DOT, 2.0),
+#: How the series of one run in one chart are told apart (app/colors.py): series ``k`` is drawn in
+#: member ``k`` of the run's hue family (:func:`app.colors.series_color`) with style ``k`` here:
+#: (dash pattern or None: solid, line width).
+RUN_STYLES: tuple[tuple[tuple[float, ...] | None, float], ...] = (
+    (None, 2.5),
+    (DASH, 2.0),
+    (DOT, 2.5),
+    (DASH_DOT, 2.0),
+    (LONG_DASH, 2.0),
 )
 
 
@@ -161,18 +163,19 @@ class SeriesSpec:
     dash: bool = False
     pattern: tuple[float, ...] = DASH  # the dash pattern [px] when ``dash``
     width: float = 2.0
-    style: int | None = None  # index into RUN_STYLES (None: ``color`` is not the run's hue)
+    style: int | None = None  # series index of its run: RUN_STYLES and family member (None: a fixed colour)
 
-    def styled(self, hue: str) -> SeriesSpec:
-        """This series drawn for a run of ``hue`` (a pinned run): same dash and lightness."""
+    def styled(self, run: int) -> SeriesSpec:
+        """This series drawn for run ``run`` (0: the run on screen, 1..4: a pinned run's slot): the
+        member of that run's hue family for this series, the same dash."""
         if self.style is None:
             return self
-        amount, pattern, width = RUN_STYLES[self.style]
+        pattern, width = RUN_STYLES[self.style % len(RUN_STYLES)]
         return SeriesSpec(
             self.label,
             self.unit,
             self.source,
-            tint(hue, amount),
+            series_hex(run, self.style),
             pattern is not None,
             pattern or DASH,
             width,
@@ -227,11 +230,11 @@ class PlotSpec:
         return tuple(s.label for s in self.series)
 
 
-def _series(specs: tuple[tuple[str, str, Feed], ...], first_style: int = 0) -> tuple[SeriesSpec, ...]:
-    """SeriesSpecs of one run's quantities: the run's hue, told apart by :data:`RUN_STYLES`."""
+def _series(specs: tuple[tuple[str, str, Feed], ...], first: int = 0) -> tuple[SeriesSpec, ...]:
+    """SeriesSpecs of the run on screen's quantities, series ``first + i`` of the chart each: a member
+    of the run's hue family and a dash of :data:`RUN_STYLES` of its own (app/colors.py)."""
     return tuple(
-        SeriesSpec(label, unit, source, "", style=(first_style + i) % len(RUN_STYLES)).styled(RUN_HEX)
-        for i, (label, unit, source) in enumerate(specs)
+        SeriesSpec(label, unit, source, "", style=first + i).styled(0) for i, (label, unit, source) in enumerate(specs)
     )
 
 
@@ -255,10 +258,10 @@ PLOTS: tuple[PlotSpec, ...] = (
         "torques",
         "Torques [N m]",
         "τ [N m]",
-        # applied (solid) and, where an actuator limit is set, commanded (dashed) torques
+        # applied torques (solid, dashed) and, where an actuator limit is set, the commanded ones
         _series((("τ_f drive", "N m", Source("tau", 0)), ("τ_α steering", "N m", Source("tau", 1))))
-        # where an actuator limit is set, the commanded torques dotted
-        + _series((("τ_f commanded", "N m", Commanded(0)), ("τ_α commanded", "N m", Commanded(1))), first_style=4),
+        # where an actuator limit is set, the commanded torques (dotted, dash-dot)
+        + _series((("τ_f commanded", "N m", Commanded(0)), ("τ_α commanded", "N m", Commanded(1))), first=2),
         # decimated by the applied torques, as before the limits (same samples when none is set)
         drivers=(Source("tau", 0), Source("tau", 1)),
         short="torques",
@@ -820,7 +823,7 @@ class PlotsPanel(Panel):
                     continue
                 runs.append((theirs[0],) + tuple(theirs[1 + i] for i in wanted))
                 for i in wanted:
-                    s = spec.series[i].styled(pin.color)
+                    s = spec.series[i].styled(pin.slot)
                     specs.append(
                         SeriesSpec(
                             f"{s.label.split(' ')[0]} {pin.label}",
