@@ -19,6 +19,8 @@ import numpy as np
 
 from wmr_core.compare import COLUMNS, REGULATED, Comparison, table_csv
 
+from . import colors
+
 __all__ = [
     "HUES",
     "LABELS",
@@ -41,15 +43,16 @@ __all__ = [
     "view_bytes",
 ]
 
-#: Each controller's hue (none of them the desired path's blue or the run's own orange).
+#: Each controller's hue: the lab's colour rule (app/colors.py) draws the four controllers as runs
+#: 1..4, in this order, beside the run on screen (run 0): their hues stay apart under colour-vision
+#: deficiencies as the pinned runs' do, and every path and series is named in the legend.
 HUES: dict[str, tuple[int, int, int]] = {
-    "tracking": (148, 103, 189),  # purple
-    "open_loop": (140, 86, 75),  # brown
-    "pure_pursuit": (44, 160, 44),  # green
-    "stanley": (214, 39, 40),  # red
+    kind: colors.run_hue(slot)
+    for slot, kind in enumerate(("tracking", "open_loop", "pure_pursuit", "stanley"), start=1)
 }
-#: A hue for a controller kind not listed in :data:`HUES` (a kind registered later).
-OTHER_HUE = (23, 190, 207)
+#: A hue for a controller kind not listed in :data:`HUES` (a kind registered later): a member of the
+#: last run's family (dark brown), named in the legend like the others.
+OTHER_HUE = colors.series_color(len(HUES), 1)
 
 #: Each controller's name in the legend and the charts.
 LABELS: dict[str, str] = {
@@ -142,7 +145,7 @@ class CompareView:
 
 def hex_color(rgb: tuple[int, int, int]) -> str:
     """``(44, 160, 44)`` -> ``"#2ca02c"``."""
-    return "#{:02x}{:02x}{:02x}".format(*rgb)
+    return colors.hex_of(rgb)
 
 
 def _hue(kind: str) -> tuple[int, int, int]:
