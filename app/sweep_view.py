@@ -57,10 +57,14 @@ FAN_BYTES = 400_000
 #: Height of the fan above the ground [m]: under the run's own paths (0.004, 0.012), over the grid.
 FAN_Z = 0.002
 
-#: A perceptually ordered colour map (viridis, 6 stops, linearly interpolated): low values dark
-#: blue, high values yellow.
+#: A perceptually ordered colour map: viridis from 0 to about 0.57 (7 stops, linearly interpolated),
+#: low values dark purple, high values green. Viridis' lighter half (to its yellow end, 1.3:1 on
+#: white) is left out: every stop keeps a contrast of 3:1 or more against the white 3D view
+#: (app/colors.py), and its lightness still rises monotonically, so the order reads under every
+#: colour-vision deficiency.
 COLORMAP = np.array(
-    [(68, 1, 84), (65, 68, 135), (42, 120, 142), (34, 168, 132), (122, 209, 81), (253, 231, 37)], dtype=np.float64
+    [(68, 1, 84), (72, 36, 117), (65, 68, 135), (53, 95, 141), (42, 120, 142), (33, 145, 140), (32, 160, 135)],
+    dtype=np.float64,
 )
 
 

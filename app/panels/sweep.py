@@ -30,6 +30,7 @@ from wmr_core.errors import ScenarioError, describe_error
 from wmr_core.sweep import SweepProgress, SweepTable, sweep
 from wmr_core.sweep.definition import point_data
 
+from ..colors import LIMIT_HEX, series_hex
 from ..form import set_value
 from ..overlay import OverlayPath, PathLayer
 from ..sweep_view import (
@@ -56,9 +57,10 @@ NO_RUN = "(choose a run)"
 PROGRESS_INTERVAL_S = 0.1
 #: How much lower a sweep's own thread runs when the host has no lane (Linux nice).
 SWEEP_NICE = 10
-#: The chart series' colours: metrics first, the reference curve dashed in grey.
-_SERIES_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c")
-_REFERENCE_COLOR = "#868e96"
+#: The chart series' colours (app/colors.py): the metrics as the run on screen's series 0, 1, 2 (its
+#: hue family; the second one dashed too), the reference curve dashed in the limit's grey.
+_SERIES_COLORS = tuple(series_hex(0, i) for i in range(3))
+_REFERENCE_COLOR = LIMIT_HEX
 
 
 def _set_progress(bar: GuiProgressBarHandle, percent: float) -> None:
@@ -84,6 +86,8 @@ def _chart_series(labels: tuple[str, ...], x_label: str, reference: bool) -> tup
             entry["dash"] = (6.0, 4.0)
         else:
             entry["points"] = {"show": True, "size": 5}
+            if i:
+                entry["dash"] = (8.0, 5.0)
         out.append(entry)
     return tuple(out)
 
@@ -314,7 +318,7 @@ class SweepPanel(Panel):
     def _draw(self, view: SweepView) -> None:
         self.fan.show(OverlayPath(f"run_{path.index:04d}", path.segments, path.color, 2.0) for path in view.fan)
         self.colorbar.visible = self.colorbar_text.visible = bool(view.fan)
-        self.colorbar_text.content = f"{view.x_label}: **{view.low:.4g}** (dark) … **{view.high:.4g}** (yellow)"
+        self.colorbar_text.content = f"{view.x_label}: **{view.low:.4g}** (dark) … **{view.high:.4g}** (green)"
         for spec in CHARTS:
             data = view.charts[spec.key]
             handle = self.charts[spec.key]
