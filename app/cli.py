@@ -292,8 +292,11 @@ def _main(argv: list[str] | None) -> int:
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
     if args.command == "simulate":
-        from wmr_core.cli import run_quietly, run_simulate
+        from wmr_core.cli import register_media_writer, run_quietly, run_simulate
 
+        from .exports import MediaExports
+
+        register_media_writer(MediaExports())  # --out run.html, .gif, .mp4, .png, .svg
         return run_quietly(lambda: int(run_simulate(args) or 0))
     if args.command == "compare":
         from wmr_core.cli import run_quietly

@@ -132,3 +132,28 @@ def test_the_code_cites_no_issue_numbers():
             if m:
                 bad.append(f"{path.relative_to(REPO)}:{n}: {m.group(0)!r}")
     assert not bad, "say what and why instead of citing the tracker:\n" + "\n".join(bad)
+
+
+# -- the core never imports the app ------------------------------------------------------------
+def _imported_modules(path: Path) -> set[str]:
+    """Every module an ``import`` or ``from ... import`` of ``path`` names, at any depth (inside
+    functions too); relative imports are left out (they stay in their package)."""
+    import ast
+
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module)
+    return names
+
+
+def test_no_module_of_the_core_imports_the_app():
+    offenders = {
+        str(path.relative_to(REPO)): sorted(
+            m for m in _imported_modules(path) if m.split(".")[0] in ("app", "bench", "scripts")
+        )
+        for path in sorted((REPO / "wmr_core").rglob("*.py"))
+    }
+    assert {k: v for k, v in offenders.items() if v} == {}

@@ -8,6 +8,7 @@ import io
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,9 @@ from app.panels.plots import PLOTS, TIME_LABEL
 from wmr_core import Scenario, simulate
 from wmr_core import io as wio
 from wmr_core.trajectories import CircleTrajectory, LineTrajectory
+
+#: The lab's console script, beside this interpreter in the venv (what ``make`` installs).
+WMR_LAB = str(Path(sys.executable).parent / "wmr-lab")
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +177,7 @@ def test_png_charts_decode_and_show_the_series_colours(run):
 def test_cli_out_writes_each_media_format(tmp_path, name):
     fmt = name.rsplit(".", 1)[1]
     proc = subprocess.run(
-        [sys.executable, "-m", "wmr_core", "simulate", "--duration", "1", "--out", name],
+        [WMR_LAB, "simulate", "--duration", "1", "--out", name],  # the app registers the media writer
         capture_output=True,
         text=True,
         timeout=180,
@@ -194,13 +198,42 @@ def test_cli_out_writes_each_media_format(tmp_path, name):
 
 
 def test_cli_missing_extra_is_one_clear_line(monkeypatch, capsys):
+    import app.cli as cli
     import app.exports as exports
-    import wmr_core.cli as cli
+    import wmr_core.cli as core_cli
 
     monkeypatch.setattr(exports, "missing_extra", lambda what: f"MP4 needs imageio-ffmpeg: {exports.MEDIA_HINT}")
+    monkeypatch.setattr(core_cli, "_media_writer", None)  # what app.cli registers is undone after the test
     assert cli.main(["simulate", "--duration", "0.2", "--out", "x.mp4"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and err.startswith("wmr-lab: invalid value: --out:") and exports.MEDIA_HINT in err
+
+
+@pytest.mark.parametrize("name", ["run.html", "run.gif", "plots.png"])
+def test_the_library_alone_refuses_media_outputs_in_one_line_naming_the_app(tmp_path, name):
+    """``python -m wmr_core`` never imports the app, so the formats it makes are the app's to write."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "wmr_core", "simulate", "--duration", "0.2", "--out", name],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2 and proc.stderr.strip().count("\n") == 0, proc.stderr
+    assert "wmr-lab simulate" in proc.stderr and not (tmp_path / name).exists()
+    assert "app" not in {m.split(".")[0] for m in _modules_after("import wmr_core.cli")}
+
+
+def _modules_after(code: str) -> set[str]:
+    """The modules a fresh interpreter holds after ``code``."""
+    out = subprocess.run(
+        [sys.executable, "-c", f"{code}; import sys; print(' '.join(sys.modules))"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    return set(out.stdout.split())
 
 
 def test_cli_csv_decimation_flags(tmp_path):

@@ -15,9 +15,11 @@ The browser lab's entry point (:mod:`app.cli`) adds this as its ``simulate`` sub
 
 ``--out`` takes a ``.csv`` or ``.json`` file, or ``-`` for CSV on standard output (the summary then
 goes to standard error, so the CSV can be piped); ``run.html`` (a standalone replay), ``run.gif``,
-``run.mp4`` and ``plots.png`` / ``plots.svg`` (the charts) are made by :mod:`app.exports` (mp4, png
-and svg need the ``media`` extra: without it the command exits with status 2 and one line saying
-what to install). ``--every K`` or ``--rate-out HZ`` decimate the CSV.
+``run.mp4`` and ``plots.png`` / ``plots.svg`` (the charts) are made by a :class:`MediaWriter` that
+the lab's app registers (:func:`register_media_writer`, done by ``wmr-lab``): the library never
+imports the app, so ``python -m wmr_core`` refuses them in one line naming ``wmr-lab simulate``.
+mp4, png and svg need the ``media`` extra: without it the command exits with status 2 and one
+line saying what to install. ``--every K`` or ``--rate-out HZ`` decimate the CSV.
 
 Exit statuses
 -------------
@@ -47,6 +49,7 @@ import sys
 import threading
 from collections.abc import Callable
 from pathlib import Path
+from typing import Protocol
 
 from pydantic import ValidationError
 
@@ -63,11 +66,14 @@ from .io import (
 )
 from .plants import PLANTS
 from .presets import PRESETS
+from .results import SimulationResult
 from .scenario import Scenario
 from .simulation import simulate
 from .trajectories import TRAJECTORIES
 
 __all__ = [
+    "MediaWriter",
+    "register_media_writer",
     "add_simulate_arguments",
     "run_simulate",
     "add_schema_arguments",
@@ -89,7 +95,7 @@ EXIT_INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for Ctrl+C
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a reader that left early
 
 #: ``--out`` suffixes and what they write; ``-`` is CSV on standard output. html/gif/mp4/png/svg are
-#: made by the app's exports (:mod:`app.exports`; mp4, png and svg need the ``media`` extra).
+#: made by the registered :class:`MediaWriter` (the app's exports; mp4, png and svg need the ``media`` extra).
 OUTPUT_FORMATS = {
     ".csv": "csv",
     ".json": "json",
@@ -99,8 +105,42 @@ OUTPUT_FORMATS = {
     ".png": "png",
     ".svg": "svg",
 }
-#: The formats written as bytes by :func:`app.exports.export_run`.
+#: The formats written as bytes by the registered :class:`MediaWriter`.
 MEDIA_FORMATS = frozenset({"html", "gif", "mp4", "png", "svg"})
+
+
+class MediaWriter(Protocol):
+    """What writes the media ``--out`` formats (:data:`MEDIA_FORMATS`): the lab's app registers
+    its exports (``app/cli.py``); the library has none of its own."""
+
+    def missing(self, fmt: str) -> str | None:
+        """None when ``fmt`` can be written here, else what to install for it (one line)."""
+        ...
+
+    def write(self, fmt: str, result: SimulationResult) -> bytes:
+        """The file's bytes."""
+        ...
+
+
+_media_writer: MediaWriter | None = None
+
+
+def register_media_writer(writer: MediaWriter | None) -> None:
+    """Let ``simulate --out`` write the media formats with ``writer`` (None: none again)."""
+    global _media_writer
+    _media_writer = writer
+
+
+def _media_missing(fmt: str) -> str | None:
+    """Why ``fmt`` cannot be written by this command, or None."""
+    if _media_writer is None:
+        return (
+            f"{fmt} files are made by the lab's app: run 'wmr-lab simulate' with the same options "
+            "('python -m wmr_core simulate' writes .csv and .json)"
+        )
+    return _media_writer.missing(fmt)
+
+
 STDOUT = "-"
 
 #: The ``--help`` epilog; the module docstring says the same at more length.
@@ -345,14 +385,12 @@ def write_stdout(text: str) -> None:
         view = view[os.write(fd, view) :]
 
 
-def _media_bytes(fmt: str, result: object) -> bytes:
-    """The bytes of a media ``--out`` (app.exports); a missing extra raises :class:`ScenarioError`."""
-    from app.exports import export_run, missing_extra
-
-    missing = missing_extra(fmt)
-    if missing:
-        raise ScenarioError("--out", missing)
-    return export_run(fmt, result, None).data  # type: ignore[arg-type]  # a SimulationResult
+def _media_bytes(fmt: str, result: SimulationResult) -> bytes:
+    """The bytes of a media ``--out``; a writer missing (or its extra) raises :class:`ScenarioError`."""
+    missing = _media_missing(fmt)
+    if missing or _media_writer is None:
+        raise ScenarioError("--out", missing or fmt)
+    return _media_writer.write(fmt, result)
 
 
 def _input_error(exc: BaseException) -> int:
@@ -369,9 +407,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     try:
         fmt = output_format(args.out) if args.out else None
         if fmt in MEDIA_FORMATS:
-            from app.exports import missing_extra
-
-            missing = missing_extra(fmt)
+            missing = _media_missing(fmt)
             if missing:  # before the run: say what to install, write nothing
                 raise ScenarioError("--out", missing)
         if args.out and args.out != STDOUT:  # before the run: a typo costs no work

@@ -28,6 +28,7 @@ __all__ = [
     "export_run",
     "deliver",
     "missing_extra",
+    "MediaExports",
     "run_file_name",
     "run_stem",
 ]
@@ -45,6 +46,17 @@ class ExportFile:
 
     name: str
     data: bytes
+
+
+class MediaExports:
+    """The exports as the command line's media writer (:class:`wmr_core.cli.MediaWriter`), which
+    ``wmr-lab`` registers: ``simulate --out run.html`` and the other media formats."""
+
+    def missing(self, fmt: str) -> str | None:
+        return missing_extra(fmt)
+
+    def write(self, fmt: str, result: SimulationResult) -> bytes:
+        return export_run(fmt, result, None).data
 
 
 def missing_extra(what: str) -> str | None:
