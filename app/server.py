@@ -17,6 +17,7 @@ import viser
 from wmr_core._jit import JIT_OPTIONS
 from wmr_core.sweep.engines import lower_thread_priority
 
+from .page import serving_lab_page
 from .panels.sweep import SWEEP_NICE, SweepPanel
 from .presenter import PresenterHub
 from .run_process import RunProcess
@@ -100,7 +101,8 @@ class LabServer:
         # where numba cannot cache: the worker would compile every kernel again at each start.
         cached = bool(JIT_OPTIONS["cache"])
         self.run_process = RunProcess() if run_process and cached and simulate_fn is wmr_core.simulate else None
-        self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
+        with serving_lab_page():  # the lab's title, stylesheet and script in viser's page (app/page.py)
+            self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         self.server.gui.configure_theme(
             titlebar_content=None,
             control_width="large",

@@ -111,6 +111,8 @@ def test_wheel_contains_app_core_and_static(installed):
         "app/server.py",
         "app/session.py",
         "app/_static/teaching.md",
+        "app/page_assets/lab.js",  # the lab's page (app/page.py)
+        "app/page_assets/lab.css",
         "wmr_core/__init__.py",
         "wmr_core/simulation.py",
     ):
