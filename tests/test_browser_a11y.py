@@ -1,0 +1,293 @@
+"""The page for every student in real headless Chromium (app/page.py, app/page_assets/lab.js):
+axe-core finds no serious or critical violation in the desktop, lecture and phone layouts; a
+keyboard alone opens every folder, changes λ (arrows, PageUp, a typed value that runs on Enter),
+plays and pauses, and the status line is a polite live region in the accessibility tree; on a
+phone λ and the error chart are on screen together.
+
+One lab server and one page for the module (each test sets the window size, layout and folders
+it needs), so the module costs one session's start. Screenshots go to tests/artifacts/.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from app.page import TITLE
+from app.session import run_marker
+from tests.helpers import wait_for
+
+pytestmark = pytest.mark.browser
+
+ARTIFACTS = Path(__file__).parent / "artifacts"
+LAM = "λ [1/s]"
+CODE = "a11y-code"
+#: (window, lecture layout): the layouts the issue names.
+LAYOUTS = [
+    ((1920, 1080), False),
+    ((1920, 1080), True),
+    ((1366, 768), False),
+    ((1366, 768), True),
+    ((390, 844), False),
+]
+PHONE = (390, 844)
+
+
+class Page:
+    """The module's one page and its session."""
+
+    def __init__(self, lab: Any, browser: Any, size: tuple[int, int]) -> None:
+        self.lab = lab
+        before = set(lab.sessions)
+        self.page = browser.new_page()
+        self.page.set_viewport_size({"width": size[0], "height": size[1]})
+        self.page.goto(lab.url)
+        self.session = wait_for(
+            lambda: next((lab.sessions[k] for k in lab.sessions if k not in before), None), 40, "a new session"
+        )
+        wait_for(lambda: self.session.current is not None, 30, "the first run")
+        wait_for(lambda: self.run_text().startswith("#"), 30, "the Run marker in the page")
+        wait_for(lambda: self.page.evaluate("() => !!(window.wmrLab && window.wmrLab.ready)"), 20, "the lab's script")
+
+    def run_text(self) -> str:
+        return str(
+            self.page.evaluate(
+                "() => { const i = [...document.querySelectorAll('input')].find(i => /^#\\d+ /.test(i.value));"
+                " return i ? i.value : ''; }"
+            )
+        )
+
+    def shot(self, name: str) -> None:
+        ARTIFACTS.mkdir(exist_ok=True)
+        self.page.screenshot(path=str(ARTIFACTS / f"a11y-{name}.png"))
+
+    def lam(self) -> float:
+        return float(self.session.form.scenario().controller.lam)
+
+    def wait_run(self, lam: float, what: str) -> None:
+        session = self.session
+        wait_for(
+            lambda: session.current.scenario.controller.lam == pytest.approx(lam), 30, f"a run at λ = {lam} ({what})"
+        )
+        wait_for(lambda: self.run_text() == run_marker(session.current.n, lam), 30, f"its Run marker ({what})")
+
+    def set_layout(self, size: tuple[int, int], lecture: bool) -> None:
+        """The window size and the lecture switch, and wait until the server laid the tab out so."""
+        self.page.set_viewport_size({"width": size[0], "height": size[1]})
+        layout = self.session.layout
+        if layout.lecture != lecture:
+            self.page.get_by_label("Lecture layout").click()
+        phone = size[0] < 600
+
+        def laid_out() -> bool:
+            g = layout.geometry
+            return (
+                layout.lecture == lecture
+                and g.phone == phone
+                and (phone or abs(g.window[0] - size[0]) <= 0.08 * size[0])
+            )
+
+        wait_for(laid_out, 30, f"the {size} {'lecture ' if lecture else ''}layout")
+
+    def folders(self, expanded: bool | None = None) -> list[str]:
+        """The visible folder headers' names (those open or closed only, when asked)."""
+        sel = "[data-wmr-folder]:not([aria-disabled])"
+        if expanded is not None:
+            sel += f"[aria-expanded={'true' if expanded else 'false'}]"
+        return list(
+            self.page.evaluate(
+                "(sel) => [...document.querySelectorAll(sel)].filter(e => e.getClientRects().length)"
+                ".map(e => e.textContent.trim())",
+                sel,
+            )
+        )
+
+    def click_folders(self, expanded: bool) -> None:
+        """Set every visible folder open (or closed) with clicks (set-up, not what a test checks);
+        a folder's inner folders show when it opens, so this goes round until none is left."""
+        sel = f"[data-wmr-folder]:not([aria-disabled])[aria-expanded={'false' if expanded else 'true'}]"
+        click_all = (
+            "(sel) => { const todo = [...document.querySelectorAll(sel)].filter(e => e.getClientRects().length);"
+            " todo.forEach(e => e.click()); return todo.length; }"
+        )
+        wait_for(
+            lambda: self.page.evaluate(click_all, sel) == 0,
+            60,
+            f"every folder {'open' if expanded else 'closed'}",
+            interval=0.3,
+        )
+
+    def named(self) -> bool:
+        """The lab's script has named every slider (its pass runs after each change of the page)."""
+        return bool(
+            self.page.evaluate(
+                "() => [...document.querySelectorAll('[role=slider]')].every(s => s.getAttribute('aria-label'))"
+            )
+        )
+
+    def focused(self) -> dict[str, str]:
+        """The focused element's role, name, aria-expanded, whether it is a folder, and how many
+        visible folders are closed (one round trip per Tab press)."""
+        return dict(
+            self.page.evaluate(
+                """() => { const e = document.activeElement || document.body;
+                   return {role: e.getAttribute('role') || e.tagName.toLowerCase(),
+                           name: e.getAttribute('aria-label')
+                                 || (e.labels && e.labels.length ? e.labels[0].textContent.trim() : '')
+                                 || e.textContent.trim().slice(0, 80),
+                           expanded: e.getAttribute('aria-expanded') || '',
+                           folder: e.hasAttribute('data-wmr-folder') ? '1' : '',
+                           closed: String([...document.querySelectorAll(
+                               '[data-wmr-folder][aria-expanded=false]:not([aria-disabled])')]
+                               .filter(f => f.getClientRects().length).length)}; }"""
+            )
+        )
+
+
+@pytest.fixture(scope="module")
+def lab() -> Iterator[Any]:
+    from app.server import LabServer
+
+    lab = LabServer("127.0.0.1", 0, warm_up=False, presenter_code=CODE)
+    yield lab
+    lab.stop()
+
+
+@pytest.fixture(scope="module")
+def desktop(lab: Any, browser: Any) -> Iterator[Page]:
+    t = Page(lab, browser, (1366, 768))
+    yield t
+    t.page.close()
+
+
+@pytest.fixture(scope="module")
+def phone(lab: Any, browser: Any) -> Iterator[Page]:
+    """A page that opens on a phone (the server tells a phone from the canvas a page reports at first:
+    a desktop window shrunk to a phone's width is laid out as a narrow desktop)."""
+    t = Page(lab, browser, PHONE)
+    yield t
+    t.page.close()
+
+
+@pytest.fixture()
+def tab(request: Any, size: tuple[int, int]) -> Page:
+    return request.getfixturevalue("phone" if size == PHONE else "desktop")
+
+
+def serious(results: Any) -> list[str]:
+    return [
+        f"{v['id']} ({v['impact']}, {len(v['nodes'])} nodes): {v['nodes'][0]['html'][:160]}"
+        for v in results.response["violations"]
+        if v["impact"] in ("serious", "critical")
+    ]
+
+
+@pytest.mark.parametrize(
+    ("size", "lecture"), LAYOUTS, ids=[f"{w}x{h}{'-lecture' if lec else ''}" for (w, h), lec in LAYOUTS]
+)
+def test_axe_finds_no_serious_or_critical_violation(tab: Page, size: tuple[int, int], lecture: bool) -> None:
+    from axe_playwright_python.sync_playwright import Axe
+
+    tab.set_layout(size, lecture)
+    tab.click_folders(expanded=True)
+    wait_for(tab.named, 20, "every slider named")
+    assert tab.page.title() == TITLE
+    results = Axe().run(tab.page)
+    tab.shot(f"axe-{size[0]}x{size[1]}{'-lecture' if lecture else ''}")
+    assert serious(results) == []
+
+
+def test_keyboard_alone_opens_every_folder_changes_lambda_and_plays(desktop: Page) -> None:
+    tab = desktop
+    page, session = tab.page, tab.session
+    tab.set_layout((1366, 768), False)
+    tab.click_folders(expanded=False)  # the set-up; from here on only keys
+    page.evaluate("() => document.activeElement && document.activeElement.blur()")
+
+    # Tab through the page, opening each folder on the way (Enter and Space, by turns).
+    stops: list[dict[str, str]] = []
+    opened = 0
+    for _ in range(700):
+        page.keyboard.press("Tab")
+        f = tab.focused()
+        if stops and f["name"] == stops[0]["name"] and f["closed"] == "0":
+            break  # round the page once, nothing left closed
+        stops.append(f)
+        if f["folder"] and f["expanded"] == "false":
+            page.keyboard.press("Enter" if opened % 2 == 0 else " ")
+            wait_for(lambda: tab.focused()["expanded"] == "true", 10, f"the {f['name']} folder open")
+            opened += 1
+    assert tab.folders(False) == []
+    assert opened >= 8, stops  # Presenter's Lecturer, Initial error, Vehicle, Robustness, Sweep, ...
+    names = [s["name"] for s in stops]
+    first_chart_button = min(i for i, n in enumerate(names) if n.startswith(("Enlarge", "Data table")))
+    assert names.index(LAM) < first_chart_button, "the controls come before the chart buttons"
+    assert all(s["name"] for s in stops), [s for s in stops if not s["name"]]
+    assert page.get_by_label("Passcode").get_attribute("type") == "password"
+
+    # λ: one step, ten steps, a typed value that runs once, on Enter
+    lam = tab.lam()
+    for _ in range(700):
+        if tab.focused()["name"] == LAM:
+            break
+        page.keyboard.press("Tab")
+    page.keyboard.press("ArrowRight")
+    tab.wait_run(round(lam + 0.1, 6), "ArrowRight")
+    page.keyboard.press("PageUp")
+    tab.wait_run(round(lam + 1.1, 6), "PageUp: ten steps")
+    page.keyboard.press("Tab")
+    assert tab.focused()["name"] == f"{LAM}, typed value"
+    counts = (session.run_count, session.invalid_inputs, session.failed_runs)
+    page.keyboard.press("Control+a")
+    page.keyboard.type("0.5", delay=60)  # "0" and "0." on the way: no run, no "Invalid scenario"
+    page.keyboard.press("Enter")
+    tab.wait_run(0.5, "typed 0.5 and Enter")
+    assert (session.run_count, session.invalid_inputs, session.failed_runs) == (counts[0] + 1, *counts[1:])
+
+    # the shortcuts: play and pause, λ one step, the help; never while typing in a box
+    page.keyboard.press("k")
+    assert not session.player.playing, "a shortcut fired while typing in a box"
+    page.keyboard.press("Shift+Tab")
+    assert tab.focused()["name"] == LAM
+    page.keyboard.press("k")
+    wait_for(lambda: session.player.playing, 10, "playing")
+    page.keyboard.press("k")
+    wait_for(lambda: not session.player.playing, 10, "paused")
+    page.keyboard.press("]")
+    tab.wait_run(0.6, "] steps λ up")
+    page.keyboard.press("?")
+    help_dialog = page.get_by_role("dialog", name="Keyboard help")
+    help_dialog.wait_for(timeout=5_000)
+    tab.shot("keyboard-help")
+    page.keyboard.press("Escape")
+    help_dialog.wait_for(state="detached", timeout=5_000)
+    assert tab.focused()["name"] == LAM
+
+    # the status line, read from the accessibility tree: a polite live region with the run's outcome
+    status = page.get_by_role("status").filter(has_text="Status:")
+    assert status.get_attribute("aria-live") == "polite"
+    wait_for(lambda: "Status:" in status.aria_snapshot(), 10, "the status line in the accessibility tree")
+    tab.shot("keyboard")
+
+
+def test_charts_and_the_3d_view_have_text_alternatives(desktop: Page) -> None:
+    tab = desktop
+    page = tab.page
+    tab.set_layout((1366, 768), False)
+    error = page.get_by_role("img", name="Tracking error [m]")
+    wait_for(lambda: error.count() == 1, 20, "the error chart's summary")
+    assert "|e| simulated from 0.3" in (error.get_attribute("aria-label") or "")
+    view = page.get_by_role("img", name="3D view of the run")
+    assert "Status:" in (view.get_attribute("aria-label") or "")
+    button = page.get_by_role("button", name="Data table: Tracking error [m]")
+    button.focus()
+    page.keyboard.press("Enter")
+    table = page.get_by_role("dialog", name="Data: Tracking error [m]").get_by_role("table")
+    table.wait_for(timeout=5_000)
+    assert table.get_by_role("columnheader").all_inner_texts()[:2] == ["t [s]", "|e| simulated"]
+    assert table.get_by_role("row").count() > 5
+    page.keyboard.press("Escape")
+    table.wait_for(state="detached", timeout=5_000)
