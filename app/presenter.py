@@ -27,6 +27,7 @@ import hmac
 import logging
 import math
 import threading
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -46,7 +47,7 @@ if TYPE_CHECKING:
 
     from .session import PublishedRun, Session
 
-__all__ = ["ROOT", "PLOTS_HZ", "ENV_CODE", "PresenterHub", "presenter_code_from"]
+__all__ = ["ROOT", "PLOTS_HZ", "ENV_CODE", "PresenterHub", "presenter_code_from", "wrong_code_delay"]
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +57,18 @@ ENV_CODE = "WMR_PRESENTER_CODE"
 #: The panels a follower shows the presenter's run in (its charts, its status line and numbers);
 #: the tab's own runs skip them meanwhile and are shown again when it stops following.
 MIRRORED: tuple[type[Panel], ...] = (PlotsPanel, NumbersPanel)
+#: Wrong passcodes slow a tab down: after its n-th wrong code in a row it waits
+#: ``wrong_code_delay(n)`` seconds before a code counts again (a class cannot guess it in a minute).
+WRONG_CODE_DELAY_S = 1.0
+WRONG_CODE_MAX_DELAY_S = 30.0
+
+
+def wrong_code_delay(wrong: int) -> float:
+    """Seconds a tab waits after its ``wrong``-th wrong passcode in a row: nothing after the first
+    (a lecturer's typo), then 1, 2, 4, ... s, at most :data:`WRONG_CODE_MAX_DELAY_S`."""
+    if wrong <= 1:
+        return 0.0
+    return min(WRONG_CODE_MAX_DELAY_S, WRONG_CODE_DELAY_S * 2.0 ** (wrong - 2))
 
 
 def presenter_code_from(option: str | None, environ: dict[str, str] | Any) -> str | None:
@@ -135,6 +148,8 @@ class PresenterHub:
         self._claim_lock = threading.Lock()
         self._draw_lock = threading.Lock()  # the broadcast SceneView is drawn by one thread at a time
         self._sessions: dict[int, Session] = {}
+        self._wrong: dict[int, tuple[int, float]] = {}  # tab -> (wrong codes in a row, next try at)
+        self.clock = time.monotonic
         self._followers: dict[int, _Follower] = {}
         self.presenter: Session | None = None
         self._shown: _Shown | None = None
@@ -163,6 +178,7 @@ class PresenterHub:
         with self._lock:
             self._sessions.pop(session.id, None)
             self._followers.pop(session.id, None)
+            self._wrong.pop(session.id, None)
             was_presenter = self.presenter is session
             if was_presenter:
                 self.presenter = None
@@ -196,8 +212,21 @@ class PresenterHub:
         then nothing changes."""
         if self._code is None:
             raise ValueError("Passcode: presenter mode is off (start the lab with --presenter-code)")
+        now = self.clock()
+        with self._lock:
+            wrong, next_try = self._wrong.get(session.id, (0, 0.0))
+        if now < next_try:  # the code is not even compared
+            raise ValueError(
+                f"Passcode: too many wrong codes from this tab; try again in {math.ceil(next_try - now)} s"
+            )
         if not hmac.compare_digest(code.strip().encode(), self._code.encode()):
-            raise ValueError("Passcode: wrong passcode; nothing changed")
+            delay = wrong_code_delay(wrong + 1)
+            with self._lock:
+                self._wrong[session.id] = (wrong + 1, now + delay)
+            after = f"; the next try counts in {delay:g} s" if delay else ""
+            raise ValueError(f"Passcode: wrong passcode; nothing changed{after}")
+        with self._lock:
+            self._wrong.pop(session.id, None)
         with self._claim_lock:  # two tabs claiming at once: one after the other, each told in order
             if self.is_following(session):
                 self.follow(session, False)

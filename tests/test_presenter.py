@@ -21,7 +21,7 @@ import pytest
 from app.panels.numbers import NumbersPanel
 from app.panels.plots import PlotsPanel
 from app.panels.presenter import COPY_LABEL, FOLLOW_LABEL, PRESENT_LABEL, RUN_LABEL, STOP_LABEL
-from app.presenter import ENV_CODE, ROOT, presenter_code_from
+from app.presenter import ENV_CODE, ROOT, PresenterHub, presenter_code_from, wrong_code_delay
 from app.server import LabServer
 from bench.viser_ws import ViserClient, parse_run_marker
 from tests.helpers import lab_at_baseline, wait_for, wait_for_async
@@ -334,6 +334,40 @@ def test_the_code_comes_from_the_option_or_the_environment() -> None:
     from app.cli import build_parser
 
     assert build_parser().parse_args(["--presenter-code", "x"]).presenter_code == "x"
+
+
+def test_wrong_codes_slow_a_tab_down(viser_server: Any) -> None:
+    """The first wrong code costs nothing (a typo), then each waits twice as long (1, 2, 4 ... s, at
+    most 30 s); during the wait a code is not compared at all, the right one neither; other tabs and
+    a right code after the wait are not held back."""
+    from types import SimpleNamespace
+
+    assert [wrong_code_delay(n) for n in range(1, 9)] == [0, 1, 2, 4, 8, 16, 30, 30]
+    # at most 9 guesses per tab in a minute
+    assert sum(1 for n in range(1, 100) if sum(wrong_code_delay(k) for k in range(1, n)) < 60) <= 9
+    hub = PresenterHub(viser_server, CODE)
+    now = [100.0]
+    hub.clock = lambda: now[0]
+    told: list[str] = []
+    tab = SimpleNamespace(id=1, current=None, notify=lambda title, *_a, **_k: told.append(title))
+    other = SimpleNamespace(id=2, current=None, notify=lambda title, *_a, **_k: told.append(title))
+    with pytest.raises(ValueError, match="wrong passcode; nothing changed$"):
+        hub.claim(tab, "guess 1")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="next try counts in 1 s"):
+        hub.claim(tab, "guess 2")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="try again in 1 s"):
+        hub.claim(tab, CODE)  # type: ignore[arg-type]  # too soon: not compared
+    now[0] += 1.0
+    with pytest.raises(ValueError, match="next try counts in 2 s"):
+        hub.claim(tab, "guess 3")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="wrong passcode; nothing changed$"):
+        hub.claim(other, "a typo")  # type: ignore[arg-type]  # another tab has its own count
+    now[0] += 2.0
+    hub.claim(tab, CODE)  # type: ignore[arg-type]
+    assert hub.presenter is tab and told == ["You are presenting"]
+    with pytest.raises(ValueError, match="wrong passcode; nothing changed$"):
+        hub.claim(tab, "after a right one")  # type: ignore[arg-type]  # the count starts again
+    hub.stop()
 
 
 def test_a_presenter_and_followers_that_leave_leave_nothing_behind(lab: LabServer) -> None:
