@@ -1,6 +1,6 @@
 # The README's two set-up commands:
 #   make run                 # creates .venv, installs the lab, starts it on its default scenario
-#   make test                # installs the test, distributed and media extras (and Debian's chromium), runs `make check` and the suite
+#   make test                # installs the test, distributed and media extras (and Debian's chromium and tini), runs `make check` and the suite
 # `make check` alone runs the lint, format and type checks.
 # Pass options through ARGS:  make run ARGS="--port 9000"   make test ARGS="-q tests/test_params.py"
 #
@@ -19,6 +19,8 @@ PIP := $(PY) -m pip --disable-pip-version-check
 # pyproject.toml's [build-system] requires (tests/test_make.py keeps the two equal)
 BUILD_REQUIRES := "setuptools>=68" "wheel"
 CHROMIUM := /usr/bin/chromium
+# tini: the Docker image's PID 1; tests/test_docker_commands.py runs the image's ENTRYPOINT with it.
+TINI := /usr/bin/tini
 
 .PHONY: run test check
 
@@ -28,7 +30,7 @@ run: $(VENV)/.installed
 	$(VENV)/bin/wmr-lab $(ARGS)
 
 # numba keeps compiled kernels in .numba_cache, not in __pycache__ beside the sources.
-test: $(VENV)/.installed-test $(CHROMIUM) check
+test: $(VENV)/.installed-test $(CHROMIUM) $(TINI) check
 	NUMBA_CACHE_DIR="$${NUMBA_CACHE_DIR:-$(CURDIR)/.numba_cache}" $(PY) -m pytest $(ARGS)
 
 # The static checks that `make test` (and so CI) runs before the suite: ruff's lint and format
@@ -63,4 +65,14 @@ $(CHROMIUM):
 	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium >/dev/null; \
 	else \
 	  echo "make: no apt-get; install Chromium as $(CHROMIUM) to run the browser tests" >&2; \
+	fi
+
+$(TINI):
+	@if command -v apt-get >/dev/null; then \
+	  echo "installing Debian's tini for the container tests"; \
+	  SUDO=""; [ "$$(id -u)" -eq 0 ] || SUDO="sudo"; \
+	  $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq tini >/dev/null 2>&1 || \
+	    { $$SUDO apt-get update -qq && $$SUDO env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq tini >/dev/null; }; \
+	else \
+	  echo "make: no apt-get; install tini as $(TINI) to run the container's PID 1 tests" >&2; \
 	fi
