@@ -3,7 +3,7 @@
 Under the class load (30 tabs dragging sliders) the lab's limit is its one interpreter lock, not
 its cores: the websocket loop taking in every tab's changes, the runs' views and their publishing
 all take turns on it, and a run waited for the lock three quarters of its time (measured,
-docs/performance.md "Shared link"). :class:`RunProcess` moves the part of a run that needs no
+docs/performance-history.md "Shared link"). :class:`RunProcess` moves the part of a run that needs no
 viser, :func:`prepare_in_worker` (simulate, the numbers, :func:`app.view.prepare_run`: the
 charts' simplification, the paths, the playback track), to one worker process, so it runs on the
 second core beside the loop and the publishing. The session then only publishes.

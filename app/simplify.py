@@ -29,7 +29,7 @@ tolerance there too: each window is a view of its own, re-checked until no view 
 (:func:`chart_indices`). A chart is simplified from candidates found on its recorded series
 (:func:`chart_candidates`: their per-column extremes and a grid a few per pixel column), so its
 derived series are evaluated there only; a path of more than :data:`PATH_FULL_RESOLUTION_MAX`
-samples is simplified from evenly spaced ones: bounded time and memory (docs/performance.md
+samples is simplified from evenly spaced ones: bounded time and memory (docs/performance-history.md
 "Bytes per run").
 """
 
@@ -472,7 +472,7 @@ def chart_candidates(
 
     The derived series (the contact forces, the friction demand, the ideal error curve) are then
     evaluated at these samples only: at every sample of a default run they cost about three times
-    its simulation (docs/performance.md "Bytes per run"). Between two candidates a derived series
+    its simulation (docs/performance-history.md "Bytes per run"). Between two candidates a derived series
     moves by less than a pixel column's worth of its drivers, so the chart still holds within
     :data:`CHART_TOLERANCE_PX` of the full-resolution curve (tests/test_simplify.py checks that
     against every sample)."""

@@ -7,7 +7,7 @@ gets the newest run, not a queue of old ones -- as long as the messages wait *in
 But Linux lets a socket's send buffer grow to ``net.ipv4.tcp_wmem``'s maximum (4 MiB here),
 and asyncio hands every frame to the kernel as soon as the socket accepts it. On a shared
 20-50 Mbit/s link each of 30 clients gets about 1 Mbit/s, so 4 MiB is half a minute of stale
-runs queued in front of the one the student is waiting for (measured: docs/performance.md,
+runs queued in front of the one the student is waiting for (measured: docs/performance-history.md,
 "Shared link": p95 from a drag's last change to its run 7.0 s at 50 Mbit/s, 22 s for a change
 to reach the screen at 20 Mbit/s).
 

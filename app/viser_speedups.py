@@ -29,9 +29,9 @@ on its event loop instead of handing it to its thread pool (a submission and a t
 per message), for the slider bindings whose work is a dictionary write and a queued run.
 
 The replacements return exactly what the originals return (``tests/test_viser_speedups.py``
-compares them; the time each saves is in docs/performance.md); viser is pinned (``viser==1.1.1`` in pyproject.toml). :func:`install` patches
-only viser :data:`WRITTEN_FOR` whose methods are still the ones it was written against, and says
-in one log line when it skips them; ``WMR_VISER_SPEEDUPS=0`` in the environment turns them off
+compares them; the time each saved is in docs/performance-history.md); viser is pinned
+(``viser==1.1.1`` in pyproject.toml). :func:`install` patches only viser :data:`WRITTEN_FOR` whose
+methods are still the ones it was written against, and says in one log line when it skips them; ``WMR_VISER_SPEEDUPS=0`` in the environment turns them off
 (to compare with viser's own behaviour). What upgrading viser needs: docs/upgrading-viser.md.
 """
 

@@ -15,7 +15,7 @@ released: the value the student now waits for) keeps its due time, while one sti
 moves its own due time on with every change, so a class of dragging students gets its released
 values answered first and the drags' intermediate runs from the time left over; no slot waits
 more than :data:`MAX_DEFER_S` behind newer ones, so a long drag still shows runs as it goes
-(docs/performance.md "Shared link"). A session's newest request always runs eventually: a
+(docs/performance-history.md "Shared link"). A session's newest request always runs eventually: a
 pending job keeps its session in the ready list (or re-enters it when the running job ends).
 ``LatestWinsWorker``: one session's slot on a one-thread pool of its own (tests, tools).
 """
@@ -38,7 +38,7 @@ log = logging.getLogger(__name__)
 #: slots whose job has settled: after this long in the ready list it takes its turn by the time
 #: it entered. Longer than the shared-link benchmark's drags (1-2.5 s): with 1 s, the dragging
 #: slots, all deferred the full second under load, went before the released ones again
-#: (docs/performance.md "Shared link").
+#: (docs/performance-history.md "Shared link").
 MAX_DEFER_S = 3.0
 
 

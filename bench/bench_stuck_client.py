@@ -27,7 +27,7 @@ bounds; the latency comparison is this benchmark's, since it times a loaded mach
     python -m bench.bench_stuck_client              # prints the figures, exit 1 on a missed target
     python -m bench.bench_stuck_client --no-check   # prints only
 
-The figures measured are in docs/performance.md ("Stuck clients").
+The figures measured are in docs/performance-history.md ("Stuck clients").
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ __all__ = ["STUCK_S", "BASELINE_S", "StuckClient", "latency_limit_ms", "measure"
 
 SLIDER = "λ [1/s]"
 RUN = "Run"
-STUCK_S = 45.0  # long enough for the growth to flatten (docs/performance.md, "Stuck clients")
+STUCK_S = 45.0  # long enough for the growth to flatten (docs/performance-history.md, "Stuck clients")
 BASELINE_S = 8.0
 RCVBUF = 4096
 RSS_BOUND_MIB = 64.0

@@ -1,7 +1,7 @@
 """The shared-link harness (bench/netns.py, bench/bench_shared_link.py), checked for real: a
 namespace whose loopback really runs at the rate asked for, that is always removed (also on
 Ctrl+C), a short end-to-end benchmark inside one, and the one line it prints where it cannot
-run. The 30-client figures themselves are the benchmark's (docs/performance.md, "Shared link").
+run. The 30-client figures themselves are the benchmark's (docs/performance-history.md, "Shared link").
 """
 
 from __future__ import annotations

@@ -237,7 +237,7 @@ def prepare_worker() -> None:
 
     A Dask nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``, so without the opt-in
     every run hands its arrays' pages back to the system and faults them in again: a worker ran
-    a batch about 45 % slower than the same rows in one process (docs/performance.md).
+    a batch about 45 % slower than the same rows in one process (docs/performance-history.md).
     """
     global _worker_ready
     if not _worker_ready:
