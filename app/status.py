@@ -69,6 +69,7 @@ class RunFacts:
     feasible: bool = True  # the ground can carry the motion (docs/physics.md §10)
     tips_at: float | None = None
     contact_lines: tuple[str, ...] = ()
+    plant_slides: bool = False  # a friction plant: the wheels slide in the plant (docs/physics.md §11)
     plant_lines: tuple[str, ...] = ()  # what the plant did that the paper's controller is not told (§11)
 
 
@@ -141,6 +142,7 @@ def facts_from_result(result: SimulationResult, summary: dict[str, Any] | None =
         feasible=bool(contact.feasible),
         tips_at=contact.tips_at,
         contact_lines=tuple(str(line) for line in contact.summary_lines()),
+        plant_slides=bool(result.slides),
         plant_lines=tuple(str(line) for line in (summary.get("robustness") or {}).get("lines", ())),
     )
 
@@ -172,7 +174,8 @@ def _contact(f: RunFacts) -> str:
         detail = first.split(": ", 1)[1] if first.startswith("tips at") and ": " in first else first
         head = f"robot would tip at {f.tips_at:.1f} s"
     else:
-        detail, head = first, "wheel would slide"
+        # a friction run slid where it had to: its report's demand is what rolling would have needed
+        detail, head = first, "rolling would need more grip" if f.plant_slides else "wheel would slide"
     return f"{head}: {detail}" if detail else head
 
 

@@ -57,8 +57,8 @@ def test_friction_opposes_the_slip():
     vehicle = Scenario().vehicle
     cf = friction_constants(vehicle, 0.01)
     for v in (0.001, 0.5):
-        rates, v_lat_f, v_lat_r, _, _ = friction_rates(cf, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, v, 0.0, 0.0, 0.0)
-        assert v_lat_f == v_lat_r == v and rates[9] < 0.0
+        rates, slips, forces, _ = friction_rates(cf, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, 0.0)
+        assert slips[1] == slips[2] == v and slips[0] == 0.0 and rates[9] < 0.0
     limit = vehicle.mu * static_loads(vehicle).sum() / vehicle.m  # μ g for a uniform μ
     np.testing.assert_allclose(-rates[9], limit, rtol=1e-9)  # at α = 0 the lateral row is m v̇ = F_f + F_r
 
@@ -153,7 +153,7 @@ def test_the_energy_balance_closes(name: str) -> None:
     assert np.abs(r.energy_residual).max() < 1e-5 * ke.max()
     assert np.all(np.diff(r.friction_work) <= 0.0)
     if "limits" in name:
-        assert r.rate_limit_work[-1] < -1e-6  # the limit bound and removed energy
+        assert abs(r.rate_limit_work[-1]) > 1e-6  # the limit bound (it can add energy: yaw against steering)
     else:
         assert np.all(r.rate_limit_work == 0.0)
     if "friction" in name:
@@ -189,21 +189,21 @@ def _near(value: float, text: str) -> bool:
 
 
 def test_the_section_11_departures_from_the_rigid_run() -> None:
-    """§11 "Energy": 3.24 mm over 20 s on the default circle, 0.44 mm at μ = 5; at λ = 10 the front wheel
-    slides for 214 ms from t = 0.007 s and the path departs by up to 71 mm."""
+    """§11 "Checked with the library": 3.08 mm over 20 s on the default circle, 0.42 mm at μ = 5; at λ = 10
+    the front wheel slides for 328 ms from t = 0.001 s and the path departs by up to 132 mm."""
     rigid, sliding = runs()
-    assert _near(departure(rigid, sliding) * 1e3, "3.24")
+    assert _near(departure(rigid, sliding) * 1e3, "3.08")
     rigid, sliding = runs(vehicle={"mu": 5.0})
-    assert _near(departure(rigid, sliding) * 1e3, "0.44")
+    assert _near(departure(rigid, sliding) * 1e3, "0.42")
     rigid, sliding = runs(controller={"kind": "tracking", "lam": 10.0})
     front = sliding.sliding[:, 0]
-    assert _near(front.sum() * sliding.scenario.dt * 1e3, "214") and _near(sliding.t[np.argmax(front)], "0.007")
-    assert _near(departure(rigid, sliding) * 1e3, "71")
+    assert _near(front.sum() * sliding.scenario.dt * 1e3, "328") and _near(sliding.t[np.argmax(front)], "0.001")
+    assert _near(departure(rigid, sliding) * 1e3, "132")
 
 
 def test_the_section_11_rolling_map_figures() -> None:
-    """§11 "Energy": in the wheel-slides preset the rolling map gives −3.33 rad/s of yaw where the heading
-    turns at −1.90, and 193.5 J of kinetic energy against the plant's 147.4 J."""
+    """§11 "Energy": in the wheel-slides preset the rolling map gives −3.61 rad/s of yaw where the heading
+    turns at −1.44, and 214.5 J of kinetic energy against the plant's 153.1 J."""
     from wmr_core import dynamics, kinematics
     from wmr_core.presets import PRESETS
 
@@ -211,18 +211,18 @@ def test_the_section_11_rolling_map_figures() -> None:
     v = r.scenario.plant_vehicle()
     rolling = kinematics.q_dot_from_nu(v, r.q, r.nu)
     i = int(np.argmax(np.abs(rolling[:, 2] - r.q_dot[:, 2])))
-    assert _near(rolling[i, 2], "-3.33") and _near(r.q_dot[i, 2], "-1.90")
+    assert _near(rolling[i, 2], "-3.61") and _near(r.q_dot[i, 2], "-1.44")
     ke = dynamics.kinetic_energy_exact(v, r.q, rolling)
     j = int(np.argmax(np.abs(ke - r.kinetic_energy)))
-    assert _near(ke[j], "193.5") and _near(r.kinetic_energy[j], "147.4")
+    assert _near(ke[j], "214.5") and _near(r.kinetic_energy[j], "153.1")
 
 
 #: §11's convergence table (default circle, 5 s): μ, v_ε, peak slip at 1 ms and 0.1 ms [mm/s], friction work [J].
 SECTION_11_TABLE = [
-    (5.0, 3e-3, "0.236", "0.236", "-0.0740"),
-    (5.0, 1e-2, "0.785", "0.785", "-0.2467"),
-    (2.0, 3e-3, "0.596", "0.596", "-0.1857"),
-    (0.7, 1e-2, "6.304", "6.304", "-1.8230"),
+    (5.0, 3e-3, "0.227", "0.227", "-0.0742"),
+    (5.0, 1e-2, "0.755", "0.755", "-0.2473"),
+    (2.0, 3e-3, "0.572", "0.572", "-0.1861"),
+    (0.7, 1e-2, "6.015", "6.015", "-1.8264"),
 ]
 
 
@@ -233,3 +233,82 @@ def test_the_section_11_convergence_table(mu, v_eps, peak, peak_fine, work) -> N
     assert _near(np.abs(coarse.slip_speed).max() * 1e3, peak) and _near(np.abs(fine.slip_speed).max() * 1e3, peak_fine)
     assert _near(coarse.friction_work[-1], work) and _near(fine.friction_work[-1], work)
     assert departure(coarse, fine) < 1e-7
+
+
+# ---- a friction circle at every wheel, with the loads the plant's forces make (docs/physics.md §11) ----
+def _line(accel: float, v0: float, duration: float):
+    """A straight run at μ = 0.1 that asks more drive (accel > 0) or braking than the front wheel has."""
+    changes = {
+        "trajectory": {"kind": "line", "v0": v0, "accel": accel},
+        "vehicle": {"mu": 0.1},
+        "initial": {"lateral": 0.0},
+        "duration": duration,
+    }
+    return simulate(Scenario(**changes)), simulate(Scenario(plant={"kind": "friction"}, **changes))
+
+
+def _within_circles(r) -> None:
+    """Sample by sample: the front force within μN_f, each rear wheel's lateral force within μN_j, no grip
+    off the ground, and friction power never positive."""
+    F, N = r.friction_forces, r.plant_loads
+    mu = np.asarray(r.scenario.plant_vehicle().wheel_mu)
+    assert np.all(N >= 0.0)
+    assert np.all(np.hypot(F[:, 0, 0], F[:, 0, 1]) <= mu[0] * N[:, 0] * (1.0 + 1e-12))
+    assert np.all(np.abs(F[:, 1:, 1]) <= mu[1:] * N[:, 1:] * (1.0 + 1e-12))
+    assert np.all(F[N[:, 0] == 0.0, 0] == 0.0) and np.all(F[:, 1:, 1][N[:, 1:] == 0.0] == 0.0)
+    slips = np.column_stack((r.front_slip_long, r.slip_speed))
+    power = F[:, 0, 0] * slips[:, 0] + F[:, 0, 1] * slips[:, 1] + (F[:, 1, 1] + F[:, 2, 1]) * slips[:, 2]
+    assert np.all(power <= 0.0)
+    assert np.nanmax(r.friction_used[:, 0]) <= 1.0 + 1e-12
+
+
+def test_the_front_wheel_spins_under_more_drive_than_its_grip():
+    """Asked for 2 m/s² at μ = 0.1 the front wheel spins (its contact slips backward) and the robot gains
+    only about μ N_f / m; the controller measures the body's speed u (what the rolling rear wheels'
+    odometry gives), not the spinning wheel's, so it is not misled about its speed, only about grip."""
+    rigid, r = _line(2.0, 0.5, 2.0)
+    _within_circles(r)
+    v = r.scenario.plant_vehicle()
+    assert r.front_slip_long.min() < -1.0 and r.sliding[:, 0].mean() > 0.9  # spins: r_f φ̇_f far above v_w
+    assert r.state[-1, 4] < 0.5 * rigid.state[-1, 4]
+    odometry = 0.5 * v.r_w * (r.q_dot[:, 5] + r.q_dot[:, 6])
+    assert np.abs(odometry - r.state[:, 4]).max() < 1e-12
+    assert np.abs(r.energy_residual).max() < 1e-5 * r.kinetic_energy.max()
+
+
+def test_the_front_wheel_turns_against_the_ground_under_more_braking_than_its_grip():
+    rigid, r = _line(-2.0, 3.0, 1.2)
+    _within_circles(r)
+    assert r.front_slip_long.max() > 1.0 and r.sliding[:, 0].mean() > 0.9
+    assert r.state[-1, 4] > 2.0 * rigid.state[-1, 4]  # it cannot stop as fast as the rolling robot
+    assert np.abs(r.energy_residual).max() < 1e-5 * r.kinetic_energy.max()
+
+
+def test_a_lifted_wheel_has_no_grip_and_the_plant_runs_on():
+    """The wheel-slides preset (λ = 10, h = 0.3 m) lifts the inner rear wheel at the start: its load is
+    zero, it carries no lateral force, the plant runs to the end and the contact report says it tips."""
+    from wmr_core.presets import PRESETS
+
+    r = simulate(PRESETS.get("wheel-slides").scenario.model_copy(update={"duration": 2.0}))
+    assert r.status == "completed"
+    _within_circles(r)
+    lifted = r.plant_loads[:, 1] == 0.0
+    assert lifted.any() and np.all(r.friction_forces[lifted, 1, 1] == 0.0)
+    assert r.contact.tips_at is not None
+
+
+def test_the_contact_report_of_a_friction_run():
+    """The demand (the rolling closed forms on the recorded motion, above 1 where the plant slid) beside
+    the friction the plant used (at most 1 at the front) and where each wheel slid."""
+    r = simulate(Scenario(plant={"kind": "friction"}, controller={"lam": 10.0}, duration=1.0))
+    front = r.contact.wheels[0]
+    assert front.peak_demand > 1.0 and front.peak_used is not None and front.peak_used <= 1.0 + 1e-12
+    assert front.time_slid == pytest.approx(r.sliding[:, 0].sum() * r.scenario.dt) and front.first_slid is not None
+    assert any(line.startswith("front wheel slid for") for line in r.contact.summary_lines())
+    assert r.contact.as_dict()["wheels"]["front"]["peak_used"] == front.peak_used
+    rolling = simulate(Scenario(controller={"lam": 10.0}, duration=1.0)).contact.wheels[0]
+    assert rolling.peak_used is None and rolling.time_slid is None
+    from wmr_core.sweep.metrics import peak_friction_used, time_slid
+
+    assert peak_friction_used(r) == pytest.approx(np.nanmax(r.friction_used)) and time_slid(r) > 0.1
+    assert np.isnan(peak_friction_used(simulate(Scenario(duration=0.5))))

@@ -155,10 +155,10 @@ def test_the_numbers_the_robustness_presets_print_come_from_their_runs(results):
     assert "up to 3.3 times its grip" in shows["wheel-slides"]
     assert rigid.contact.wheels[0].peak_demand == pytest.approx(3.3, abs=0.05)
     front = slides.sliding[:, 0]
-    assert "for about 0.21 s from the start" in shows["wheel-slides"]
-    assert front.sum() * slides.scenario.dt == pytest.approx(0.21, abs=0.005) and slides.t[np.argmax(front)] < 0.05
-    assert "by about 71 mm" in shows["wheel-slides"]
-    assert np.hypot(*(slides.state[:, :2] - rigid.state[:, :2]).T).max() == pytest.approx(0.071, abs=5e-4)
+    assert "for about 0.33 s from the start" in shows["wheel-slides"]
+    assert front.sum() * slides.scenario.dt == pytest.approx(0.33, abs=0.005) and slides.t[np.argmax(front)] < 0.05
+    assert "by about 132 mm" in shows["wheel-slides"]
+    assert np.hypot(*(slides.state[:, :2] - rigid.state[:, :2]).T).max() == pytest.approx(0.132, abs=5e-4)
     # torque-limit: the unlimited run's peak, the saturated controller's peak demand, the error ratio
     limited = results["torque-limit"]
     free = simulate(_without("torque-limit", robustness={"tau_f_max": None}))

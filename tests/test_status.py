@@ -12,6 +12,7 @@ from app.status import (
     RunFacts,
     RunReport,
     approx_zero,
+    facts_from_result,
     format_length,
     run_report,
     settled_after,
@@ -174,3 +175,16 @@ def test_paper_example_2_reads_as_zero_not_as_round_off() -> None:
     rows = {line.split(" | ")[0].lstrip("| "): line for line in report.numbers.splitlines() if line.startswith("| ")}
     for name in ("Final error \\|e\\|", "Peak error \\|e\\|", "Peak drive torque τ_f", "Peak steering torque τ_α"):
         assert "≈ 0" in rows[name] and "round-off" in rows[name], rows[name]
+
+
+def test_a_friction_run_says_rolling_would_need_more_grip():
+    """A friction plant slid where it had to (docs/physics.md §11): its report's demand is what rolling
+    would have needed, and the plant's own line says how much of the grip it used."""
+    line = "front wheel exceeds friction for 184 ms from t = 0.00 s (peak 4.5: needs μ ≥ 3.1, has 0.7)"
+    plant = ("front wheel slides for 328 ms from t = 0.00 s (friction used up to 1.00 of μN)",)
+    sliding = status_sentence(facts(feasible=False, contact_lines=(line,), plant_slides=True, plant_lines=plant))
+    assert sliding.startswith("rolling would need more grip: front wheel exceeds friction")
+    assert "in the plant: front wheel slides for 328 ms" in sliding
+    assert status_sentence(facts(feasible=False, contact_lines=(line,))).startswith("wheel would slide: ")
+    r = simulate(Scenario(plant={"kind": "friction"}, controller={"lam": 10.0}, duration=0.5))
+    assert facts_from_result(r).plant_slides and not facts_from_result(simulate(Scenario(duration=0.5))).plant_slides

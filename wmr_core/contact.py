@@ -15,6 +15,7 @@ asks, for every run, after the fact:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
@@ -550,6 +551,11 @@ class WheelContact:
         First time the load was negative (the wheel lifts) [s].
     time_lifted : float
         Sum of the sample intervals with a negative load [s].
+    peak_used, time_slid, first_slid : float or None
+        A friction run only (docs/physics.md §11): the largest share of its grip the wheel used in
+        the plant (``|F|/(μN)`` with the plant's own forces and loads, at most 1 at the front), the time
+        it slid and when it first slid. None for a rolling run. The demand above is then what the
+        rolling (rigid) closed forms need for the recorded motion: it can exceed 1 where the plant slid.
     """
 
     wheel: str
@@ -561,6 +567,9 @@ class WheelContact:
     min_load: float
     lifts_at: float | None
     time_lifted: float = 0.0
+    peak_used: float | None = None
+    time_slid: float | None = None
+    first_slid: float | None = None
 
     @property
     def mu_needed(self) -> float:
@@ -584,12 +593,16 @@ class WheelContact:
             "lifts_at": self.lifts_at,
             "time_lifted": self.time_lifted,
             "mu_needed": _finite_or_none(self.mu_needed),
+            "peak_used": self.peak_used,
+            "time_slid": self.time_slid,
+            "first_slid": self.first_slid,
         }
 
 
 @dataclass(frozen=True)
 class ContactReport:
-    """Friction demand and tipping of one run, per wheel (docs/physics.md §10)."""
+    """Friction demand and tipping of one run, per wheel (docs/physics.md §10); for a friction run also
+    the friction the plant used and where each wheel slid (§11)."""
 
     wheels: tuple[WheelContact, WheelContact, WheelContact]
     evaluated: int  # samples at which the loads and forces were computed
@@ -630,6 +643,12 @@ class ContactReport:
                 lines.append(
                     f"{w.wheel} wheel exceeds friction for {_duration(w.time_above)} from t = {w.first_above:.2f} s "
                     f"(peak {w.peak_demand:.2g}: needs μ ≥ {w.mu_needed:.2g}, has {w.mu:g})"
+                )
+        for w in self.wheels:
+            if w.time_slid and w.first_slid is not None and w.peak_used is not None:
+                lines.append(
+                    f"{w.wheel} wheel slid for {_duration(w.time_slid)} from t = {w.first_slid:.2f} s "
+                    f"(friction used up to {w.peak_used:.2f} of μN)"
                 )
         if not lines:
             worst = max(self.wheels, key=lambda w: w.peak_demand if math.isfinite(w.peak_demand) else -1.0)
@@ -700,6 +719,18 @@ def contact_report(result: SimulationResult) -> ContactReport:
                 time_lifted=float(lifted),
             )
         )
+    used = result.friction_used
+    if used is not None and n:
+        dt = np.diff(t, append=t[-1])
+        sliding = result.sliding
+        for w in range(3):
+            slid = sliding[:, w]
+            wheels[w] = dataclasses.replace(
+                wheels[w],
+                peak_used=float(np.nanmax(used[:, w])),
+                time_slid=float(dt[slid].sum()),
+                first_slid=float(t[np.argmax(slid)]) if slid.any() else None,
+            )
     return ContactReport(wheels=(wheels[0], wheels[1], wheels[2]), evaluated=int(idx.size), samples=int(n))
 
 

@@ -155,14 +155,79 @@ class SimulationResult:
     def sliding(self) -> np.ndarray:
         """Whether each wheel (front, right rear, left rear) slides at each sample, shape (N, 3) bool.
 
-        A wheel slides when its lateral slip speed exceeds ``SLIDE_FACTOR v_ε`` (its friction force is
-        then 99.5 % of μN, docs/physics.md §11); never for a plant without a slip speed ``v_eps``.
+        A wheel slides when its slip speed (the front wheel's along and across it together) exceeds
+        ``SLIDE_FACTOR v_ε`` (its friction force is then 99.5 % of μN, docs/physics.md §11); never for a
+        plant without a slip speed ``v_eps``.
         """
         v_eps = getattr(self.scenario.plant, "v_eps", None)
         if v_eps is None:
             return np.zeros((self.t.size, 3), dtype=bool)
-        fast = np.abs(self.slip_speed) > SLIDE_FACTOR * v_eps
-        return np.column_stack((fast[:, 0], fast[:, 1], fast[:, 1]))  # both rear wheels share the axle's slip
+        front = np.hypot(self.slip_speed[:, 0], self.front_slip_long) > SLIDE_FACTOR * v_eps  # the circle's
+        rear = np.abs(self.slip_speed[:, 1]) > SLIDE_FACTOR * v_eps
+        return np.column_stack((front, rear, rear))  # both rear wheels share the axle's slip
+
+    @property
+    def front_slip_long(self) -> np.ndarray:
+        """The front contact point's slip speed along the wheel, ``v_w − r_f φ̇_f`` [m/s] (< 0: the wheel
+        spins, > 0: it locks or brakes; docs/physics.md §11); zeros for the rigid plant."""
+        if not self.slides:
+            return np.zeros(self.t.size)
+        assert self.extra is not None
+        return self.extra[:, 9]
+
+    @property
+    def plant_loads(self) -> np.ndarray | None:
+        """The friction plant's own normal loads ``(N_f, N_r, N_l)`` [N], shape (N, 3), under its own
+        friction forces (docs/physics.md §11; zero for a lifted wheel); None for the rigid plant (its
+        loads are the contact report's, :attr:`contact_at_samples`)."""
+        if not self.slides:
+            return None
+        assert self.extra is not None
+        return self.extra[:, 10:13]
+
+    @_derived
+    def friction_forces(self) -> np.ndarray | None:
+        """The friction plant's ground forces per wheel in the wheel's plane [N], shape (N, 3, 2):
+        ``[sample, wheel, (along, across)]`` (front: the friction circle's; rear: the rolling force
+        the tied spin needs, ``−(I/r_w²)(u̇ ± d ω̇)``, and the lateral force, the axle's shared by the
+        loads; docs/physics.md §11); None for the rigid plant."""
+        if not self.slides:
+            return None
+        v = self.scenario.plant_vehicle()
+        loads = self.plant_loads
+        assert loads is not None and self.extra is not None
+        plant = self.scenario.plant
+        assert isinstance(plant, FrictionPlant)
+        inv_ve = 1.0 / plant.v_eps
+        mu_f, mu_r, mu_l = v.wheel_mu
+        s1, s2, s3 = self.front_slip_long, self.slip_speed[:, 0], self.slip_speed[:, 1]
+        mag = np.hypot(s1, s2)
+        x = mag * inv_ve
+        gain = np.where(x < 1e-4, inv_ve * (1.0 - x * x / 3.0), np.tanh(x) / np.where(mag > 0.0, mag, 1.0))
+        out = np.empty((self.t.size, 3, 2))
+        out[:, 0, 0] = -mu_f * loads[:, 0] * gain * s1
+        out[:, 0, 1] = -mu_f * loads[:, 0] * gain * s2
+        phi3 = -np.tanh(s3 * inv_ve)
+        u_dot, omega_dot = self.nu_dot[:, 0], self.extra[:, 3]
+        out[:, 1, 0] = -v.I_r / v.r_w**2 * (u_dot + v.d * omega_dot)
+        out[:, 2, 0] = -v.I_l / v.r_w**2 * (u_dot - v.d * omega_dot)
+        out[:, 1, 1] = mu_r * loads[:, 1] * phi3
+        out[:, 2, 1] = mu_l * loads[:, 2] * phi3
+        return out
+
+    @_derived
+    def friction_used(self) -> np.ndarray | None:
+        """The share of its grip each wheel used, ``|F|/(μN)`` with the plant's own forces and loads, shape
+        (N, 3): at most 1 at the front (the friction circle); a lifted wheel uses none (0). The rear
+        wheels' rolling force is outside their circle (docs/physics.md §11), so theirs can pass 1 by its
+        share. None for the rigid plant, whose contact report gives the demand only."""
+        forces, loads = self.friction_forces, self.plant_loads
+        if forces is None or loads is None:
+            return None
+        mu = np.asarray(self.scenario.plant_vehicle().wheel_mu)
+        grip = mu[None, :] * loads
+        magnitude = np.hypot(forces[:, :, 0], forces[:, :, 1])
+        return np.divide(magnitude, grip, out=np.zeros_like(magnitude), where=grip > 0.0)
 
     @_derived
     def saturated(self) -> np.ndarray:
@@ -188,16 +253,16 @@ class SimulationResult:
         if not self.slides:
             return kinematics.q_dot_from_nu(v, self.q, self.nu)
         assert self.extra is not None
-        theta, alpha, u, alpha_dot = self.state[:, 2], self.state[:, 3], self.state[:, 4], self.state[:, 5]
+        theta, u, alpha_dot = self.state[:, 2], self.state[:, 4], self.state[:, 5]
         lat, omega = self.extra[:, 0], self.extra[:, 1]
-        ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+        ct, st = np.cos(theta), np.sin(theta)
         return np.column_stack(
             (
                 u * ct - lat * st,
                 u * st + lat * ct,
                 omega,
                 alpha_dot,
-                (u * ca + (lat + v.l_f * omega) * sa) / v.r_f,
+                self.extra[:, 7],  # the front wheel spins freely (docs/physics.md §11)
                 (u + v.d * omega) / v.r_w,
                 (u - v.d * omega) / v.r_w,
             )
@@ -211,19 +276,18 @@ class SimulationResult:
         if not self.slides:
             return kinematics.q_ddot_from_nu(v, self.q, self.nu, self.nu_dot)
         assert self.extra is not None
-        theta, alpha, u, alpha_dot = self.state[:, 2], self.state[:, 3], self.state[:, 4], self.state[:, 5]
+        theta, u = self.state[:, 2], self.state[:, 4]
         lat, omega, lat_dot, omega_dot = self.extra[:, 0], self.extra[:, 1], self.extra[:, 2], self.extra[:, 3]
         u_dot, alpha_ddot = self.nu_dot[:, 0], self.nu_dot[:, 1]
-        ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+        ct, st = np.cos(theta), np.sin(theta)
         a_t, a_n = u_dot - lat * omega, lat_dot + u * omega  # c̈ along e_t, e_n
-        front = lat + v.l_f * omega
         return np.column_stack(
             (
                 a_t * ct - a_n * st,
                 a_t * st + a_n * ct,
                 omega_dot,
                 alpha_ddot,
-                (u_dot * ca - u * sa * alpha_dot + (lat_dot + v.l_f * omega_dot) * sa + front * ca * alpha_dot) / v.r_f,
+                self.extra[:, 8],
                 (u_dot + v.d * omega_dot) / v.r_w,
                 (u_dot - v.d * omega_dot) / v.r_w,
             )
@@ -405,7 +469,11 @@ class SimulationResult:
             wheels[name] = {"slides": bool(slides.any()), "time_sliding": float(slides.sum() * dt), "first": first}
             if first is not None and name != "left":  # the rear wheels share the axle's slip: say it once
                 who = "front wheel" if name == "front" else "rear axle"
-                lines.append(f"{who} slides for {slides.sum() * dt * 1e3:.0f} ms from t = {first:.2f} s")
+                line = f"{who} slides for {slides.sum() * dt * 1e3:.0f} ms from t = {first:.2f} s"
+                used = self.friction_used
+                if used is not None:
+                    line += f" (friction used up to {np.nanmax(used[:, j]):.2f} of μN)"
+                lines.append(line)
         sat = self.saturated
         torques = {}
         for j, name in enumerate(("tau_f", "tau_alpha")):

@@ -1,14 +1,15 @@
-"""The friction plant: the wheels' lateral no-slip constraints become regularised Coulomb forces
-(docs/physics.md §11).
+"""The friction plant: the wheels may slide, spin and lock (docs/physics.md §11).
 
-The rolling constraints (2), (4), (5) stay; constraints (3) (the front wheel does not slide
-sideways) and (1) (the rear axle does not) are replaced by the forces
-``F = −μ N tanh(v_lat / v_ε)`` across each wheel, with the static normal loads of
-:func:`wmr_core.contact.static_loads` (load transfer is not fed back into the sliding motion).
-Two velocity states are added, the lateral velocity ``v`` of c and the yaw rate ``ω``; the compiled
-right-hand side is :func:`wmr_core.kernel.friction_rates`. Where the slip is stiff (``FC.stiffness``
-times the plant step above :data:`wmr_core.kernel.STIFF_ABOVE`) the kernel steps it with a
-Rosenbrock W-method, elsewhere with RK4 (docs/physics.md §11 "Integration").
+The rear wheels' rolling constraints (4), (5) stay; the front wheel's rolling (2) and the lateral
+constraints (3) and (1) are replaced by regularised Coulomb forces: a friction circle at the front
+wheel, ``F = −μN tanh(|s|/v_ε) s/|s|`` on its longitudinal and lateral slip, and ``−μN tanh(s3/v_ε)``
+across the rear axle, with the normal loads the plant's own forces make (the contact report's
+balances, :func:`wmr_core.kernel.friction_loads`; a lifted wheel has no grip). Three velocity states
+are added, the lateral velocity ``v`` of c, the yaw rate ``ω`` and the front wheel's spin rate; the
+compiled right-hand side is :func:`wmr_core.kernel.friction_rates`. Where the slip is stiff
+(``FC.stiffness`` times the plant step above :data:`wmr_core.kernel.STIFF_ABOVE`: every grip but the
+softest) the kernel steps it with a Rosenbrock W-method, elsewhere with RK4 (docs/physics.md §11
+"Integration").
 """
 
 from __future__ import annotations
@@ -47,14 +48,27 @@ class _FrictionConstantIndex(NamedTuple):
     l_f: int
     l_r: int
     d: int
-    mun_f: int  # μ_f N_f, the front wheel's Coulomb limit [N]
+    mun_f: int  # μ_f N_f with the static load [N] (the stiffness estimate)
     mun_r: int  # μ_r (N_r + N_l), the rear axle's [N]
     inv_v_eps: int
     stiffness: int  # the fastest rate of the slip dynamics in stick, max over α of eig(W K) [1/s]
+    r_f: int
+    inv_i_f: int  # 1 / I_f: the front wheel spins freely under its torque and the ground's force
+    i11: int  # the constant inverse mass matrix of (u, v, ω) with the front spin free (i12 = i23 = 0)
+    i13: int
+    i22: int
+    i33: int
+    mg: int  # the loads' balances (docs/physics.md §10): m g, the static front load and left-minus-right
+    front_static: int
+    lateral_static: int
+    h_la: int  # h / l_a
+    h_d: int  # h / d
+    mu_f: int
+    mu_r: int
 
 
 #: Index of each entry in :func:`friction_constants`.
-FC = _FrictionConstantIndex(*range(15))
+FC = _FrictionConstantIndex(*range(28))
 
 
 def friction_constants(vehicle: VehicleParams, v_eps: float) -> np.ndarray:
@@ -77,46 +91,58 @@ def friction_constants(vehicle: VehicleParams, v_eps: float) -> np.ndarray:
         "mun_f": mu_f * max(float(loads[0]), 0.0),
         "mun_r": mu_r * max(float(loads[1]), 0.0) + mu_l * max(float(loads[2]), 0.0),
         "inv_v_eps": 1.0 / v_eps,
+        "r_f": v.r_f,
+        "inv_i_f": 1.0 / v.I_f,
+        "mg": v.m * v.g,
+        "front_static": float(loads[0]),
+        "lateral_static": float(loads[2] - loads[1]),
+        "h_la": v.h / v.l_a,
+        "h_d": v.h / v.d,
+        "mu_f": mu_f,
+        "mu_r": mu_r,
     }
+    a11, a13, a22, a33 = values["m"] + values["beta"], values["delta"], values["m"], values["j_w"]
+    det = a11 * a33 - a13 * a13
+    values.update(i11=a33 / det, i13=-a13 / det, i22=1.0 / a22, i33=a11 / det)
     values["stiffness"] = _slip_stiffness(values, v_eps)
     return np.array([values[name] for name in FC._fields], dtype=np.float64)
 
 
 def _slip_stiffness(c: dict[str, float], v_eps: float) -> float:
-    """The fastest decay rate [1/s] of the slip speeds in stick, ``max eig(G M⁻¹ Gᵀ diag(μN)/v_ε)``
-    over steering angles up to 1.55 rad (docs/physics.md §11): the stiffness a step has to take.
-
-    ``W = G M⁻¹ Gᵀ`` is symmetric positive definite and ``K = diag(μN)/v_ε`` non-negative, so the
-    eigenvalues of ``W K`` are real and non-negative; the larger one of the 2x2 in closed form, with
-    the kernel's own inverse mass matrix on an array of angles.
-    """
-    from .._jit import uncompiled
-    from ..kernel import _friction_inverse_mass
-
-    cf = np.array([c.get(name, 0.0) for name in FC._fields], dtype=np.float64)
+    """The fastest decay rate [1/s] of the slip speeds in stick, ``max eig(W K)`` over steering angles
+    up to 1.55 rad (docs/physics.md §11): the stiffness a step has to take. ``W = Vᵀ B`` maps the
+    three friction forces to the rates of the three slip speeds (the front wheel's spin adds
+    ``r_f²/I_f`` to its longitudinal one), ``K = diag(μN_f, μN_f, μN_r)/v_ε``; an upper bound (the
+    trace)."""
     alpha = np.linspace(-1.55, 1.55, 63)
     sa, ca = np.sin(alpha), np.cos(alpha)
-    i11, i12, i13, i22, i23, i33 = uncompiled(_friction_inverse_mass)(cf, sa, ca)
     l_f, l_r = c["l_f"], c["l_r"]
-    gf0, gf1, gf2 = -sa, ca, l_f * ca
-    mf = (i11 * gf0 + i12 * gf1 + i13 * gf2, i12 * gf0 + i22 * gf1 + i23 * gf2, i13 * gf0 + i23 * gf1 + i33 * gf2)
-    mr = (i12 - l_r * i13, i22 - l_r * i23, i23 - l_r * i33)
-    wff = gf0 * mf[0] + gf1 * mf[1] + gf2 * mf[2]
-    wfr = gf0 * mr[0] + gf1 * mr[1] + gf2 * mr[2]
-    wrr = mr[1] - l_r * mr[2]
-    kf, kr = c["mun_f"] / v_eps, c["mun_r"] / v_eps
-    trace = wff * kf + wrr * kr
-    det = (wff * wrr - wfr * wfr) * kf * kr
-    return float(np.max(0.5 * trace + np.sqrt(np.maximum(0.25 * trace**2 - det, 0.0))))
+    inv_mass = np.array([[c["i11"], 0.0, c["i13"]], [0.0, c["i22"], 0.0], [c["i13"], 0.0, c["i33"]]])
+    g = np.stack(
+        (
+            np.stack((ca, sa, l_f * sa), axis=-1),
+            np.stack((-sa, ca, l_f * ca), axis=-1),
+            np.broadcast_to([0.0, 1.0, -l_r], (alpha.size, 3)),
+        ),
+        axis=1,
+    )
+    w = g @ inv_mass @ np.swapaxes(g, 1, 2)
+    w[:, 0, 0] += c["r_f"] ** 2 * c["inv_i_f"]
+    k = np.array([c["mun_f"], c["mun_f"], c["mun_r"]]) / v_eps
+    # the eigenvalues are those of K^½ W K^½ (symmetric, positive semi-definite): the trace bounds
+    # the largest within a factor of 3 and costs nothing
+    return float(np.max(np.einsum("aii,i->a", w, k)))
 
 
 @PLANTS.register
 class FrictionPlant(PlantBase):
-    """The wheels may slide sideways: regularised Coulomb friction across each wheel (docs/physics.md §11).
+    """The wheels may slide: a friction circle at the front wheel, regularised Coulomb friction across
+    the rear axle, loads from the plant's own forces (docs/physics.md §11).
 
     The multipliers are reported from ``model``'s closed forms on the recorded motion, as for the
-    rigid plant (they are the forces a rolling robot would need); the lateral slip speeds and
-    where each wheel slides are in :attr:`wmr_core.results.SimulationResult.slip`.
+    rigid plant (they are the forces a rolling robot would need: the contact report's demand); the
+    plant's own forces, loads and the friction each wheel used are
+    :attr:`~wmr_core.results.SimulationResult.friction_forces`, ``plant_loads`` and ``friction_used``.
     """
 
     kind: Literal["friction"] = "friction"

@@ -212,3 +212,20 @@ def energy(result: SimulationResult) -> float:
 def peak_friction_demand(result: SimulationResult) -> float:
     """Largest friction demand of any wheel over the run (1 is the limit μN; docs/physics.md §10)."""
     return float(result.contact.peak_demand)
+
+
+@METRICS.metric(label="peak friction used |F|/(μN)", unit="")
+def peak_friction_used(result: SimulationResult) -> float:
+    """Largest share of its grip any wheel used in a friction run (at most 1 at the front wheel's
+    circle; docs/physics.md §11); nan for a rolling run, which reports the demand only."""
+    used = result.friction_used
+    return float(np.nanmax(used)) if used is not None and used.size else math.nan
+
+
+@METRICS.metric(label="time a wheel slid", unit="s")
+def time_slid(result: SimulationResult) -> float:
+    """The longest time any wheel slid in a friction run (docs/physics.md §11); 0 for a rolling run."""
+    if result.t.size < 2:
+        return 0.0
+    dt = np.diff(result.t, append=result.t[-1])
+    return float(max(dt[result.sliding[:, w]].sum() for w in range(3)))
