@@ -652,8 +652,10 @@ class PlotsPanel(Panel):
         self._x = (0.0, 1.0)
         self.handles: dict[str, viser.GuiUplotHandle] = {}
         self.enlarge_buttons: dict[str, viser.GuiButtonHandle] = {}
+        self.covered = False  # another view (the controller comparison) has the column: see cover()
         self.window = gui.add_panel()
-        with self.window.add_tab("Plots", viser.Icon.CHART_LINE):
+        self.tab = self.window.add_tab("Plots", viser.Icon.CHART_LINE)  # other views may add to the column
+        with self.tab:
             self.lecture_css = gui.add_html(LECTURE_CSS, visible=False)
             x_axis, y_axis = axes_for("", False, y_visible=False)
             self.playhead = gui.add_uplot(
@@ -765,6 +767,13 @@ class PlotsPanel(Panel):
         self.geometry = geometry
         self._apply_sizes()
 
+    def cover(self, on: bool) -> None:
+        """Hide the run's charts and their options while another view (app/panels/compare.py) shows
+        its own in this column (``on``), or show them again; the run's data keep being updated."""
+        self.covered = bool(on)
+        self.playhead.visible = self.lock.visible = self.time_window.visible = not self.covered
+        self._apply_sizes()
+
     # -- enlarge ----------------------------------------------------------------------------
     def _enlarge_clicked(self, key: str, _event: object) -> None:
         self._toggle_enlarge(key)
@@ -780,7 +789,7 @@ class PlotsPanel(Panel):
         big = self.enlarged
         for key, handle in self.handles.items():
             spec = self.specs[key]
-            visible = big is None or key == big
+            visible = (big is None or key == big) and not self.covered
             handle.visible = visible
             if big == key:  # the whole column's height (viser's docks do not widen a column reliably)
                 height = int(max(g.first_height * 1.3, g.window[1] - 330 if not g.phone else g.first_height * 1.3))
