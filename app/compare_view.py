@@ -20,6 +20,7 @@ import numpy as np
 from wmr_core.compare import COLUMNS, REGULATED, Comparison, table_csv
 
 from . import colors
+from .status import STOP_CAUSES, ZERO_BELOW, approx_zero, facts_from_result, status_sentence
 
 __all__ = [
     "HUES",
@@ -107,15 +108,21 @@ class ChartSpec:
     key: str
     title: str
     series: Callable[[Comparison], np.ndarray]
+    y_label: str = ""  # the y axis with its unit (the x axis is always t [s])
 
 
 #: The comparison's charts, in order: the errors, then the torques.
 CHARTS: tuple[ChartSpec, ...] = (
-    ChartSpec("xte_reg", "cross-track error at the regulated point [mm]", lambda c: 1e3 * c.trace.xte_reg),
-    ChartSpec("xte_c", "cross-track error of c [mm]", lambda c: 1e3 * c.trace.xte_c),
-    ChartSpec("timing", "timing error s(c) − s_d(t) [m]", lambda c: c.trace.timing),
-    ChartSpec("tau_f", "drive torque τ_f [N m]", lambda c: c.result.tau[:, 0]),
-    ChartSpec("tau_alpha", "steering torque τ_α [N m]", lambda c: c.result.tau[:, 1]),
+    ChartSpec(
+        "xte_reg",
+        "cross-track error at the regulated point [mm]",
+        lambda c: 1e3 * c.trace.xte_reg,
+        "error at its point [mm]",
+    ),
+    ChartSpec("xte_c", "cross-track error of c [mm]", lambda c: 1e3 * c.trace.xte_c, "error of c [mm]"),
+    ChartSpec("timing", "timing error s(c) − s_d(t) [m]", lambda c: c.trace.timing, "s(c) − s_d [m]"),
+    ChartSpec("tau_f", "drive torque τ_f [N m]", lambda c: c.result.tau[:, 0], "τ_f [N m]"),
+    ChartSpec("tau_alpha", "steering torque τ_α [N m]", lambda c: c.result.tau[:, 1], "τ_α [N m]"),
 )
 
 
@@ -128,6 +135,8 @@ class CompareChart:
     arrays: tuple[np.ndarray, ...]
     labels: tuple[str, ...]
     colors: tuple[str, ...]
+    y_label: str = ""
+    kinds: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -225,6 +234,8 @@ def chart(spec: ChartSpec, comparisons: list[Comparison], points: int = CHART_PO
         tuple(arrays),
         tuple(_label(k) for k in kinds),
         tuple(hex_color(_hue(k)) for k in kinds),
+        spec.y_label,
+        tuple(kinds),
     )
 
 
@@ -237,21 +248,201 @@ def legend_markdown(paths: tuple[OverlayPath, ...]) -> str:
     return "\n".join(lines)
 
 
-def _cell(value: float | str) -> str:
-    """A table cell: numbers to 4 digits, a literal ``|`` (``peak |tau_f|``) escaped for the markdown table."""
-    text = value if isinstance(value, str) else f"{value:.4g}"
-    return text.replace("|", "\\|")
+#: The table's metric names in words (keys of :data:`wmr_core.compare.COLUMNS`); a column not listed
+#: (one added or renamed in the core) shows under its own name.
+METRIC_NAMES: dict[str, str] = {
+    "status": "How it ended",
+    "regulated point": "Point it regulates",
+    "xte_reg rms": "Error at that point, RMS",
+    "xte_reg final": "Error at that point, at the end",
+    "xte_c final": "Error of c, at the end",
+    "xte_c max": "Error of c, peak",
+    "timing final": "Timing s(c) − s_d(t), at the end",
+    "timing max": "Timing, peak",
+    "peak |tau_f|": "Peak drive torque τ_f",
+    "peak |tau_alpha|": "Peak steering torque τ_α",
+    "peak friction demand": "Peak friction demand \\|F\\|/(μN)",
+}
+#: Plain words for a run's status (:data:`wmr_core.results.STATUSES`), as the status line says them.
+STATUS_WORDS = {"completed": "ran to the end", "reversed": "drove backwards", **STOP_CAUSES}
+#: The warning sign of the status line (app/status.py): a run the ground cannot carry, or that stopped.
+WARN = "⚠"
 
 
-def table_markdown(rows: list[dict[str, float | str]]) -> str:
-    """The metrics table as markdown: one row per metric, one column per controller (as ``wmr-lab compare``)."""
-    head = "| metric | " + " | ".join(_cell(_label(str(r["controller"]))) for r in rows) + " |"
+def _escape(text: str) -> str:
+    """A literal ``|`` (``peak |tau_f|``) escaped for the markdown table."""
+    return text.replace("\\|", "|").replace("|", "\\|")
+
+
+def _length(value_m: float) -> str:
+    """A length as the Numbers table prints one (:func:`app.status.approx_zero`), in the unit the
+    status line would use (:func:`app.status.format_length`: m from 1 m, mm from 1 mm, else µm), so
+    it never reads ``1.124e+04`` or ``8.3e-05``; round-off is ``≈ 0 m``."""
+    a = abs(value_m)
+    if not np.isfinite(value_m) or a >= 1.0 or a < ZERO_BELOW["m"]:
+        return approx_zero(value_m, "m")
+    return approx_zero(1e3 * value_m, "mm") if a >= 1e-3 else approx_zero(1e6 * value_m, "µm")
+
+
+def format_cell(name: str, unit: str, value: float | str) -> str:
+    """One cell of the table in the Numbers table's plain formatting (:func:`app.status.approx_zero`,
+    lengths in m or mm, never ``1.124e+04``); a friction demand above 1 carries :data:`WARN`."""
+    if isinstance(value, str):
+        return STATUS_WORDS.get(value, value) if name == "status" else value
+    v = float(value)
+    if unit == "mm":
+        return _length(1e-3 * v)
+    if unit == "m":
+        return _length(v)
+    text = approx_zero(v, unit)
+    if name == "peak friction demand" and np.isfinite(v) and v > 1.0:
+        text += f" {WARN}"
+    return text
+
+
+def metric_name(name: str, unit: str) -> str:
+    """The table's row title of a metric (its words; an unknown metric by its name and unit)."""
+    if name in METRIC_NAMES:
+        return METRIC_NAMES[name]
+    return f"{name} [{unit}]" if unit else name
+
+
+def table_markdown(rows: list[dict[str, float | str]], warnings: dict[str, str] | None = None) -> str:
+    """The metrics table as markdown: one row per metric, one column per controller, formatted as the
+    Numbers table is; ``warnings`` (controller kind -> the status line of a run that stopped or that
+    the ground cannot carry) marks its status :data:`WARN` and follows the table as a note."""
+    warnings = warnings or {}
+    head = "| | " + " | ".join(_escape(_label(str(r["controller"]))) for r in rows) + " |"
     rule = "|---|" + "---:|" * len(rows)
     lines = [head, rule]
     for name, unit in COLUMNS[1:]:
-        title = _cell(f"{name} [{unit}]" if unit else name)
-        lines.append(f"| {title} | " + " | ".join(_cell(r[name]) for r in rows) + " |")
-    return "\n".join(lines)
+        cells = []
+        for r in rows:
+            cell = format_cell(name, unit, r.get(name, float("nan")))
+            if name == "status" and str(r["controller"]) in warnings:  # its worst finding, in words
+                cell = f"{WARN} {warnings[str(r['controller'])].split('; ')[0].split(': ')[0]}"
+            cells.append(_escape(cell))
+        lines.append(f"| {_escape(metric_name(name, unit))} | " + " | ".join(cells) + " |")
+    notes = [f"{WARN} **{_label(kind)}**: {text}" for kind, text in warnings.items()]
+    return "\n".join(lines) + ("\n\n" + "\n\n".join(notes) if notes else "")
+
+
+def run_warnings(comparisons: list[Comparison]) -> dict[str, str]:
+    """Each run that stopped, reversed or that the ground cannot carry: its status line in the lab's
+    words (:func:`app.status.status_sentence`), by controller kind."""
+    out = {}
+    for c in comparisons:
+        facts = facts_from_result(c.result)
+        if facts.status != "completed" or not facts.feasible:
+            out[c.kind] = status_sentence(facts)
+    return out
+
+
+# -- the charts' scales (pure) ------------------------------------------------------------------
+#: The y scales a comparison's charts offer: "auto" is log where one controller's peak is more than
+#: :data:`LOG_RATIO` times every other's (the open-loop route's drift), else linear.
+SCALES = ("auto", "linear", "log (symmetric)")
+LOG_RATIO = 10.0
+#: Least distance between two log ticks, as a share of the axis (a label's height on a 150 px axis).
+LOG_TICK_GAP = 0.13
+#: The y-tick font [px] of the charts (app/panels/plots.py: 13 px, 18 px in the lecture layout).
+TICK_PX = {False: 13, True: 18}
+#: uPlot's y axis: tick length and gap to the labels [px]; a label's width per character [em]
+#: (digits and the minus sign; a comma or point is narrower), kept generous so a label is never clipped.
+_TICK_LEN, _TICK_GAP, _DIGIT_EM, _PUNCT_EM = 10, 5, 0.62, 0.34
+
+
+@dataclass(frozen=True)
+class YScale:
+    """One chart's y axis: its range, its distribution (linear, or asinh with linear part
+    ``threshold``), its ticks and their labels, and the axis width that holds the widest label."""
+
+    lo: float
+    hi: float
+    log: bool
+    threshold: float
+    ticks: tuple[float, ...]
+    labels: tuple[str, ...]
+
+    def size(self, lecture: bool = False) -> int:
+        """The axis width [px] (ticks, gap and the widest label at :data:`TICK_PX`)."""
+        return axis_size(self.labels, TICK_PX[lecture])
+
+
+def tick_label(value: float, step: float) -> str:
+    """A tick's label: grouped thousands, as many decimals as ``step`` needs, a true minus sign."""
+    decimals = max(0, int(np.ceil(-np.log10(step) - 1e-9))) if step > 0 else 0
+    text = f"{value:,.{decimals}f}"
+    if float(text.replace(",", "")) == 0.0:
+        return "0"
+    return text.replace("-", "\u2212")
+
+
+def axis_size(labels: tuple[str, ...], px: int) -> int:
+    """The y axis width [px] that holds every label of ``labels`` at ``px`` (its ticks and gap too)."""
+    widest = max((sum(_PUNCT_EM if ch in ",." else _DIGIT_EM for ch in lab) for lab in labels), default=1.0)
+    return int(np.ceil(_TICK_LEN + _TICK_GAP + widest * px + 4))
+
+
+def _peaks(chart: CompareChart, shown: tuple[bool, ...]) -> list[float]:
+    out = []
+    for y, on in zip(chart.arrays[1:], shown, strict=False):
+        finite = np.asarray(y)[np.isfinite(y)]
+        if on and finite.size:
+            out.append(float(np.max(np.abs(finite))))
+    return out
+
+
+def wants_log(chart: CompareChart, shown: tuple[bool, ...]) -> bool:
+    """One shown controller's peak is more than :data:`LOG_RATIO` times every other shown one's."""
+    peaks = sorted(_peaks(chart, shown), reverse=True)
+    return len(peaks) >= 2 and peaks[0] > LOG_RATIO * max(peaks[1], 1e-300)
+
+
+def y_scale(chart: CompareChart, shown: tuple[bool, ...] | None = None, mode: str = SCALES[0]) -> YScale:
+    """The y axis of ``chart`` drawing the controllers ``shown`` (all by default), in ``mode`` (:data:`SCALES`).
+
+    Linear: :func:`app.panels.plots.y_range` with about five round ticks. Log: an asinh axis
+    (symmetric: the signs stay) linear within ``threshold`` (a power of ten below the smallest shown
+    peak) with a tick at 0 and at each power of ten out to the data."""
+    from .panels.plots import nice_step, y_range
+
+    if shown is None:
+        shown = (True,) * (len(chart.arrays) - 1)
+    ys = [y for y, on in zip(chart.arrays[1:], shown, strict=False) if on]
+    log = mode == SCALES[2] or (mode == SCALES[0] and wants_log(chart, shown))
+    if not log:
+        lo, hi = y_range(ys, 1e-3)
+        step = nice_step(hi - lo)
+        ticks = tuple(float(f"{v:.12g}") for v in np.arange(np.ceil(lo / step - 1e-9), hi / step + 1e-9) * step)
+        return YScale(lo, hi, False, 0.0, ticks, tuple(tick_label(v, step) for v in ticks))
+    peaks = _peaks(chart, shown) or [1.0]
+    finite = np.concatenate([np.asarray(y)[np.isfinite(y)] for y in ys] or [np.zeros(1)])
+    top = max(max(peaks), 1e-12)
+    small = max(min(p for p in peaks if p > 0) if any(p > 0 for p in peaks) else top, top * 1e-6)
+    threshold = 10.0 ** np.floor(np.log10(small) - 1.0)
+
+    def end(v: float) -> float:
+        return 0.0 if v <= 0 else max(threshold, 10.0 ** np.ceil(np.log10(v) - 1e-9))
+
+    lo, hi = -end(-float(finite.min())), end(float(finite.max()))
+    if hi - lo <= 0:
+        hi = lo + threshold
+    k0 = int(round(np.log10(threshold)))
+    k1 = int(round(np.log10(max(-lo, hi, threshold))))
+    candidates = [v for k in range(k1, k0 - 1, -1) for v in (10.0**k, -(10.0**k)) if lo <= v <= hi]
+
+    def at(v: float) -> float:  # where v sits on the axis, 0 (lo) .. 1 (hi)
+        a = np.arcsinh(np.array([lo, v, hi]) / threshold)
+        return float((a[1] - a[0]) / max(a[2] - a[0], 1e-300))
+
+    kept = [0.0]  # 0, then the powers of ten from the largest, each a label's height from the others
+    for v in candidates:
+        if all(abs(at(v) - at(w)) >= LOG_TICK_GAP for w in kept):
+            kept.append(v)
+    marks = sorted(kept)
+    labels = tuple(tick_label(v, abs(v) if 0 < abs(v) < 1 else 1.0) for v in marks)
+    return YScale(lo, hi, True, threshold, tuple(marks), labels)
 
 
 def view_bytes(view: CompareView) -> int:
@@ -265,13 +456,17 @@ def prepare_compare_view(comparisons: list[Comparison], elapsed_s: float = float
         raise ValueError("a comparison needs at least one run")
     paths = tuple(overlay_path(c) for c in comparisons)
     rows = [c.metrics for c in comparisons]
-    statuses = ", ".join(f"{_label(c.kind)} {c.result.status}" for c in comparisons)
+    warnings = run_warnings(comparisons)
+    statuses = ", ".join(
+        f"{_label(c.kind)} {WARN + ' ' if c.kind in warnings else ''}{STATUS_WORDS.get(c.result.status, c.result.status)}"
+        for c in comparisons
+    )
     took = f" in {elapsed_s:.1f} s" if np.isfinite(elapsed_s) else ""
     return CompareView(
         paths=paths,
         charts=tuple(chart(spec, comparisons) for spec in CHARTS),
         legend=legend_markdown(paths),
-        table=table_markdown(rows),
+        table=table_markdown(rows, warnings),
         rows=rows,
         csv=table_csv(rows),
         summary=f"{len(comparisons)} controllers{took}: {statuses}",

@@ -21,8 +21,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.compare_view import CHARTS, HUES, LABELS, OVERLAY_POINTS, VIEW_BYTES, hex_color, view_bytes
-from app.panels import CompareControllersPanel
+from app import colors as lab_colors
+from app.compare_view import (
+    CHARTS,
+    HUES,
+    LABELS,
+    OVERLAY_POINTS,
+    SCALES,
+    VIEW_BYTES,
+    WARN,
+    axis_size,
+    chart,
+    hex_color,
+    table_markdown,
+    tick_label,
+    view_bytes,
+    y_scale,
+)
+from app.panels import CompareControllersPanel, PlotsPanel
 from app.panels import compare as compare_panel
 from app.panels.compare import CSV_NAME
 from app.worker import SimPool
@@ -77,7 +93,7 @@ def test_compare_draws_four_hued_paths_legend_table_and_csv(viser_server):
             assert f"{row['peak |tau_f|']:.4g}" in panel.table.content
         # a markdown table: every line has one cell per controller plus the metric's name (a literal
         # '|' in a column name such as 'peak |tau_f|' is escaped, not a cell boundary)
-        lines = panel.table.content.splitlines()
+        lines = panel.table.content.split("\n\n")[0].splitlines()
         assert len(lines) == 1 + len(COLUMNS)  # the header, the rule, a line per metric but 'controller'
         assert all(len(re.findall(r"(?<!\\)\|", line)) == len(COMPARED) + 2 for line in lines)
         press(panel.csv_button)
@@ -90,6 +106,8 @@ def test_compare_draws_four_hued_paths_legend_table_and_csv(viser_server):
             assert handle.visible and len(handle.data) == 1 + len(COMPARED)
             assert handle.scales["x"]["time"] is False  # seconds, not a date axis
             assert [s["stroke"] for s in handle.series[1:]] == [hex_color(HUES[k]) for k in COMPARED]
+            # the lab's colour rule: the four controllers are runs 1..4, series 0 of each
+            assert [s["stroke"] for s in handle.series[1:]] == [lab_colors.series_hex(r, 0) for r in range(1, 5)]
         assert view_bytes(panel.view) <= VIEW_BYTES
         # the drive-torque chart keeps each run's peak (the table's figure)
         tau = panel.charts["tau_f"].data
@@ -100,6 +118,7 @@ def test_compare_draws_four_hued_paths_legend_table_and_csv(viser_server):
         assert not panel.nodes
         assert not any(n.startswith("/compare") for n in viser_server.scene._handle_from_node_name)
         assert not panel.legend.visible and all(not h.visible for h in panel.charts.values())
+        assert not session.panel(PlotsPanel).covered  # the run's charts are back
         assert panel.csv_button.disabled and panel.clear_button.disabled
     finally:
         session.close()
@@ -185,3 +204,84 @@ def test_a_first_comparison_after_warm_up_compiles_nothing():
     done = subprocess.run([sys.executable, "-c", _FRESH], cwd=REPO, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout.strip().splitlines()[-1]) == {}
+
+
+def test_the_comparison_takes_the_chart_column_each_controller_toggles(viser_server):
+    """In the charts column (the Plots panel's tab, the run's charts covered) until "Show the run's
+    charts"; a checkbox per controller hides its series and path and refits the y axes; legends name
+    the series (not "--" values), axes carry labels, the y ticks are the scale's, on an axis that holds them."""
+    session, client = open_session(viser_server, SCENARIO)
+    panel = session.panel(CompareControllersPanel)
+    plots = session.panel(PlotsPanel)
+    try:
+        press(panel.compare_button)
+        assert panel.wait(60) and panel.view is not None
+        tab = plots.tab._id
+        assert all(h._impl.parent_container_id == tab for h in panel.charts.values())
+        assert panel.table is not None and panel.table._impl.parent_container_id == tab
+        assert plots.covered and not any(h.visible for h in plots.handles.values())
+        assert all(h.visible for h in panel.charts.values()) and panel.table.visible
+        for key, handle in panel.charts.items():
+            x_axis, y_axis = handle.axes
+            assert x_axis["label"] == "t [s]" and y_axis["label"]
+            assert handle.legend["live"] is False
+            scale = panel.scales[key]
+            assert tuple(y_axis["splits"]) == scale.ticks and tuple(y_axis["values"]) == scale.labels
+            assert y_axis["size"] >= axis_size(scale.labels, 13) and all("e+" not in v for v in scale.labels)
+        # the open-loop route's 15 m drift: a log axis by default, down to the others' millimetres
+        err = panel.charts["xte_c"]
+        assert err.scales["y"]["distr"] == 4 and panel.scales["xte_c"].log
+        assert "1,000" in panel.scales["xte_c"].labels and "100" in panel.scales["xte_c"].labels
+
+        set_value_of(panel.toggles["open_loop"], False)
+        assert panel.nodes["/compare/open_loop"].visible is False
+        shown = [s.get("show", True) for s in err.series[1:]]
+        assert shown == [k != "open_loop" for k in COMPARED]
+        assert not panel.scales["xte_c"].log and panel.scales["xte_c"].hi < 1000  # refit to the three
+        set_value_of(panel.scale_dropdown, SCALES[1])
+        press(panel.back_button)  # the run's charts back; the comparison a click away
+        assert not plots.covered and all(h.visible for h in plots.handles.values())
+        assert not any(h.visible for h in panel.charts.values()) and panel.show_button.visible
+        press(panel.show_button)
+        assert plots.covered and all(h.visible for h in panel.charts.values())
+    finally:
+        session.close()
+
+
+def set_value_of(handle, value) -> None:
+    """What the browser does: the value, then its callbacks."""
+    handle._impl.value = value
+    for cb in handle._impl.update_cb:
+        cb(None)
+
+
+def test_table_in_the_numbers_formatting_with_a_warning():
+    """No "1.124e+04", no "xte_reg rms [mm]", no raw "completed"; a run the ground cannot carry
+    (Stanley lifts a rear wheel at the default circle, demand 25.7) is marked ⚠ with its status line."""
+    comparisons = compare(Scenario())
+    from app.compare_view import run_warnings
+
+    warnings = run_warnings(comparisons)
+    table = table_markdown([c.metrics for c in comparisons], warnings)
+    assert "e+0" not in table and "e-0" not in table
+    assert "xte_reg" not in table and "completed" not in table and "tau_f" not in table
+    assert "11.24 m" in table  # the open-loop route's RMS error, 1.124e+04 mm before
+    assert set(warnings) == {"stanley"} and "tip" in warnings["stanley"]
+    status_row = next(line for line in table.splitlines() if line.startswith("| How it ended"))
+    assert status_row.count(WARN) == 1 and "robot would tip" in status_row
+    demand_row = next(line for line in table.splitlines() if "friction demand" in line)
+    assert demand_row.endswith(f"{WARN} |") and "25.68" in demand_row
+    assert f"{WARN} **{LABELS['stanley']}**: robot would tip" in table
+
+
+def test_tick_labels_and_scales_are_plain():
+    assert tick_label(15000.0, 5000.0) == "15,000" and tick_label(-0.2, 0.2) == "\u22120.2"
+    assert tick_label(-0.0, 1.0) == "0" and tick_label(0.01, 0.01) == "0.01"
+    # a label fits its axis: 7 characters at 13 px need more than the 46 px the main charts give
+    assert axis_size(("\u221215,000",), 13) > 46 + 10
+    comparisons = compare(Scenario(duration=8.0))
+    xte = chart(CHARTS[1], comparisons)
+    lin = y_scale(xte, None, SCALES[1])
+    assert not lin.log and lin.lo <= np.nanmin(np.concatenate(xte.arrays[1:])) and len(lin.ticks) >= 3
+    log = y_scale(xte, None, SCALES[2])
+    assert log.log and log.threshold > 0 and 0.0 in log.ticks

@@ -5,9 +5,14 @@ route, pure pursuit and Stanley) on the form's scenario as one job, off the GUI 
 pool through the session's :meth:`~app.session.Session.job_slot` (a newer press replaces a pending
 one). The result is drawn from :func:`app.compare_view.prepare_compare_view`: each controller's path of
 c under ``/compare/<kind>`` in its own hue, the points each regulates at the end as small spheres
-(children of the path node), a legend, the error and torque charts (one series per controller, same
-hues), the metrics table; ``Download comparison (CSV)`` sends :func:`wmr_core.compare.table_csv` of it
-and ``Clear comparison`` removes the overlay.
+(children of the path node) and a legend, in the 3D view and this folder; in the charts column
+(app/layout.py), in place of the run's charts (:meth:`app.panels.plots.PlotsPanel.cover`) until
+``Show the run's charts`` (``Show the comparison`` brings it back): a checkbox per controller (its
+path and its series), the ``y scale`` (auto: log where one controller's error dwarfs the others'),
+the error and torque charts (one series per controller, same hues, ticks and labels sized by
+:func:`app.compare_view.y_scale`) and the metrics table in the Numbers table's formatting, a ⚠ on a
+run that stopped or that the ground cannot carry. ``Download comparison (CSV)`` sends
+:func:`wmr_core.compare.table_csv` of it and ``Clear comparison`` removes it all.
 """
 
 from __future__ import annotations
@@ -18,7 +23,6 @@ import time
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol, cast
 
-import numpy as np
 import viser
 import viser.uplot as uplot
 
@@ -26,9 +30,11 @@ from wmr_core import Scenario
 from wmr_core import compare as wcompare
 from wmr_core.errors import ScenarioError, describe_error
 
-from ..compare_view import CHARTS, CompareChart, CompareView, prepare_compare_view
+from ..compare_view import LABELS, SCALES, CompareChart, CompareView, YScale, hex_color, prepare_compare_view, y_scale
+from ..form import set_value
 from ..worker import SessionSlot
 from .base import Panel, PanelContext
+from .plots import CHART_PADDING, TIME_LABEL, PlotsPanel, axes_for
 
 __all__ = ["CompareControllersPanel", "CompareHost", "CSV_NAME", "ROOT"]
 
@@ -49,6 +55,20 @@ class CompareHost(Protocol):
 
     def job_slot(self, handler: Any, on_error: Any, name: str) -> SessionSlot: ...
 
+    def panel(self, cls: type[PlotsPanel]) -> PlotsPanel: ...
+
+
+#: The comparison's charts in the charts column: width over height (the column's width sets both).
+CHART_ASPECT = 2.2
+#: The charts' legends (viser's default is 10.4 px) and titles at 13 and 14 px, by CSS scoped to this
+#: column's part: the elements between its first element (the mark) and its last (the end mark).
+_SCOPE = "div:has(> .wmr-compare-mark) ~ div:has(~ div > .wmr-compare-end) .uplot"
+COLUMN_CSS = (
+    f"<style>{_SCOPE} .u-legend{{font-size:13px !important}}{_SCOPE} .u-title{{font-size:14px !important}}"
+    "</style><span class='wmr-compare-mark'></span>"
+)
+COLUMN_END = "<span class='wmr-compare-end'></span>"
+
 
 @dataclass(frozen=True)
 class _Job:
@@ -58,11 +78,32 @@ class _Job:
     number: int
 
 
-def _series(chart: CompareChart) -> tuple[uplot.Series, ...]:
-    return (
-        uplot.Series(label="t [s]"),
-        *(uplot.Series(label=label, stroke=color, width=2) for label, color in zip(chart.labels, chart.colors)),
-    )
+def chart_props(chart: CompareChart, shown: tuple[bool, ...], scale: YScale, lecture: bool) -> dict[str, Any]:
+    """The uPlot properties of one comparison chart: its series (a controller unticked is hidden, its
+    legend entry kept), its scales (the y axis from ``scale``: linear, or asinh for the log scale) and
+    its axes with labels and units, the y ticks and labels of ``scale`` on an axis wide enough for them."""
+    series = [uplot.Series(label=TIME_LABEL)]
+    for label, color, on in zip(chart.labels, chart.colors, shown, strict=True):
+        series.append(uplot.Series(label=label, stroke=color, width=2.5, show=bool(on), points={"show": False}))
+    y_range = uplot.Scale(auto=False, range=(scale.lo, scale.hi))
+    if scale.log:
+        y_range["distr"] = 4
+        y_range["asinh"] = scale.threshold
+    t = chart.arrays[0]
+    t_end = float(t[-1]) if t.size and float(t[-1]) > float(t[0]) else float(t[0]) + 1.0 if t.size else 1.0
+    x_axis, y_axis = axes_for(chart.y_label + (" (log)" if scale.log else ""), lecture)
+    y_axis["size"] = scale.size(lecture)
+    y_axis["splits"] = scale.ticks
+    y_axis["values"] = scale.labels
+    y_axis.pop("incrs", None)
+    return {
+        "series": tuple(series),
+        "scales": {
+            "x": uplot.Scale(time=False, auto=False, range=(float(t[0]) if t.size else 0.0, t_end)),
+            "y": y_range,
+        },
+        "axes": (x_axis, y_axis),
+    }
 
 
 class CompareControllersPanel(Panel):
@@ -87,22 +128,29 @@ class CompareControllersPanel(Panel):
                 hint="run the tracking law, the open-loop route, pure pursuit and Stanley on this scenario",
             )
             self.status = gui.add_markdown("_no comparison yet_")
+            self.show_button = gui.add_button(
+                "Show the comparison",
+                icon=viser.Icon.CHART_LINE,
+                visible=False,
+                hint="the comparison's charts and table in the charts column, in place of the run's",
+            )
             self.legend = gui.add_markdown("", visible=False)
-            self.charts: dict[str, viser.GuiUplotHandle] = {}
-            for spec in CHARTS:
-                self.charts[spec.key] = gui.add_uplot(
-                    data=(np.array([0.0, 1.0]), np.full(2, np.nan)),
-                    series=(uplot.Series(label="t [s]"), uplot.Series(label="-")),
-                    title=spec.title,
-                    legend=uplot.Legend(show=True),
-                    scales={"x": uplot.Scale(time=False, auto=True)},  # seconds, not a date
-                    aspect=1.6,
-                    visible=False,
-                )
-            self.table = gui.add_markdown("", visible=False)
             self.csv_button = gui.add_button("Download comparison (CSV)", icon=viser.Icon.DOWNLOAD, disabled=True)
             self.clear_button = gui.add_button("Clear comparison", icon=viser.Icon.TRASH, disabled=True)
+        # The charts column's part (built on the first comparison, in the Plots panel's tab)
+        self.lecture = False
+        self.in_column = False  # the comparison has the charts column
+        self.shown: dict[str, bool] = {}  # each controller ticked
+        self.charts: dict[str, viser.GuiUplotHandle] = {}
+        self.toggles: dict[str, viser.GuiCheckboxHandle] = {}
+        self.scales: dict[str, YScale] = {}  # each chart's y axis as last sent (tests, tools)
+        self._column: list[Any] = []  # every element of the column's part
+        self.header: viser.GuiMarkdownHandle | None = None
+        self.table: viser.GuiMarkdownHandle | None = None
+        self.back_button: viser.GuiButtonHandle | None = None
+        self.scale_dropdown: viser.GuiDropdownHandle | None = None
         self.compare_button.on_click(guard(lambda _e: self.start()))
+        self.show_button.on_click(guard(lambda _e: self.show_in_column(True)))
         self.csv_button.on_click(guard(lambda _e: self.download_csv()))
         self.clear_button.on_click(guard(lambda _e: self.clear()))
 
@@ -165,15 +213,23 @@ class CompareControllersPanel(Panel):
                 self.status.content = view.summary
                 self.csv_button.disabled = False
                 self.clear_button.disabled = False
+                self._put_in_column(True)
             client.flush()
 
     def _draw(self, view: CompareView) -> None:
         scene = self.host.client.scene
         # an explicit root: viser would otherwise anchor the paths on a "/compare" node of its own
         self.nodes[ROOT] = scene.add_frame(ROOT, show_axes=False)
+        self._build_column(view)
         for path in view.paths:
+            self.shown.setdefault(path.kind, True)
             self.nodes[path.node] = scene.add_line_segments(
-                path.node, path.segments, path.color, thickness=3.0, thickness_units="screen"
+                path.node,
+                path.segments,
+                path.color,
+                thickness=3.0,
+                thickness_units="screen",
+                visible=self.shown[path.kind],
             )
             for marker in path.markers:
                 name = f"{path.node}/{marker.name}"
@@ -183,27 +239,150 @@ class CompareControllersPanel(Panel):
         self.legend.content = view.legend
         self.legend.visible = True
         for chart in view.charts:
-            handle = self.charts[chart.key]
-            handle.series = _series(chart)
-            handle.data = chart.arrays
-            handle.visible = True
+            self.charts[chart.key].data = chart.arrays
+        self._render_charts(view)
+        assert self.table is not None
         self.table.content = view.table
-        self.table.visible = True
+
+    def _build_column(self, view: CompareView) -> None:
+        """The comparison's part of the charts column, once: above the run's charts, hidden with them."""
+        kinds = [p.kind for p in view.paths]
+        missing = [k for k in kinds if k not in self.toggles]
+        if self._column and not missing and all(c.key in self.charts for c in view.charts):
+            return
+        plots = self.host.panel(PlotsPanel)
+        gui = self.host.client.gui
+        order = float(plots.lecture_css.order) - 1.0  # first in the column
+        step = 1e-3
+
+        def at() -> float:
+            nonlocal order
+            order += step
+            return order
+
+        guard = self.ctx.guard
+        with plots.tab:
+            if self.header is None:
+                self._column.append(gui.add_html(COLUMN_CSS, order=at()))
+                self.header = gui.add_markdown("", order=at())
+                self.back_button = gui.add_button(
+                    "Show the run's charts",
+                    icon=viser.Icon.ARROW_BACK_UP,
+                    order=at(),
+                    hint="the run's own charts back in this column (Show the comparison brings this back)",
+                )
+                self.back_button.on_click(guard(lambda _e: self.show_in_column(False)))
+                self.scale_dropdown = gui.add_dropdown(
+                    "y scale",
+                    SCALES,
+                    initial_value=SCALES[0],
+                    order=at(),
+                    hint="auto: log where one controller's values are more than 10x every other's",
+                )
+                self.scale_dropdown.on_update(guard(lambda _e: self._rerender()))
+                self._column += [self.header, self.back_button, self.scale_dropdown]
+            order = max(float(h.order) for h in self._column)
+            for kind in missing:
+                box = gui.add_checkbox(
+                    LABELS.get(kind, kind),
+                    True,
+                    order=at(),
+                    hint=f"show this controller's series and path (its colour {hex_color(view.paths[kinds.index(kind)].color)})",
+                )
+                box.on_update(guard(lambda _e, k=kind, b=box: self.set_shown(k, bool(b.value))))
+                self.toggles[kind] = box
+                self._column.append(box)
+            for chart in view.charts:
+                if chart.key in self.charts:
+                    continue
+                handle = gui.add_uplot(
+                    data=chart.arrays,
+                    title=chart.title,
+                    legend=uplot.Legend(show=True, live=False),  # names, not "--" values
+                    aspect=CHART_ASPECT,
+                    padding=CHART_PADDING,
+                    order=at(),
+                    visible=False,
+                    **chart_props(chart, (True,) * len(chart.labels), y_scale(chart), self.lecture),
+                )
+                self.charts[chart.key] = handle
+                self._column.append(handle)
+            if self.table is None:
+                self.table = gui.add_markdown("", order=at())
+                self._column += [self.table, gui.add_html(COLUMN_END, order=at())]
+            for element in self._column:
+                element.visible = self.in_column
+
+    def _render_charts(self, view: CompareView) -> None:
+        mode = str(self.scale_dropdown.value) if self.scale_dropdown is not None else SCALES[0]
+        for chart in view.charts:
+            shown = tuple(self.shown.get(k, True) for k in chart.kinds) if chart.kinds else (True,) * len(chart.labels)
+            scale = y_scale(chart, shown, mode)
+            self.scales[chart.key] = scale
+            handle = self.charts[chart.key]
+            for prop, value in chart_props(chart, shown, scale, self.lecture).items():
+                setattr(handle, prop, value)
+        if self.header is not None:
+            ticked = [LABELS.get(k, k) for k, on in self.shown.items() if on]
+            self.header.content = (
+                f"**Compare controllers**: {view.summary}. Shown: {', '.join(ticked) or 'none'} "
+                "(untick one to hide it; the table is below the charts)."
+            )
+
+    def _rerender(self) -> None:
+        with self._lock:
+            view = self.view
+            if view is None or self.closed:
+                return
+            self._render_charts(view)
+
+    def set_shown(self, kind: str, on: bool) -> None:
+        """Show (``on``) or hide one controller: its series in every chart (the y axes refit) and its path."""
+        box = self.toggles.get(kind)
+        if box is not None and bool(box.value) != bool(on):  # a tool's call: the checkbox follows
+            set_value(box, bool(on))
+        with self._lock:
+            self.shown[kind] = bool(on)
+            node = self.nodes.get(f"/compare/{kind}")
+            if node is not None:
+                node.visible = bool(on)
+            if self.view is not None and not self.closed:
+                self._render_charts(self.view)
+
+    def show_in_column(self, on: bool) -> None:
+        """The comparison in the charts column (``on``) in place of the run's charts, or the run's back."""
+        with self._lock:
+            if self.closed:
+                return
+            self._put_in_column(bool(on) and self.view is not None)
+
+    def _put_in_column(self, on: bool) -> None:
+        self.in_column = on
+        for element in self._column:
+            element.visible = on
+        self.show_button.visible = self.view is not None and not on
+        self.host.panel(PlotsPanel).cover(on)
+
+    def set_lecture(self, on: bool) -> None:
+        """The lecture layout: the charts' axis text at 18 px, its axes widened to hold the labels."""
+        with self._lock:
+            self.lecture = bool(on)
+            if self.view is not None and not self.closed:
+                self._render_charts(self.view)
 
     def _remove_nodes(self) -> None:
         for name in sorted(self.nodes, key=len, reverse=True):  # the markers before their path
             self.nodes.pop(name).remove()
 
     def clear(self) -> None:
-        """Remove the overlay, the legend, the charts and the table."""
+        """Remove the overlay, the legend, the charts and the table; the run's charts come back."""
         client = self.host.client
         with self._lock:
             with client.atomic():
                 self._remove_nodes()
                 self.view = None
-                self.legend.visible = self.table.visible = False
-                for handle in self.charts.values():
-                    handle.visible = False
+                self.legend.visible = False
+                self._put_in_column(False)
                 self.status.content = "_no comparison shown_"
                 self.csv_button.disabled = self.clear_button.disabled = True
             client.flush()
