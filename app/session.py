@@ -488,7 +488,8 @@ class Session:
                         panel.set_time(t, scrubbed=True)
 
     def download(self, what: str) -> None:
-        """Send export ``what`` of the run on screen (app.exports; the heavy ones on the export queue).
+        """Send export ``what`` of the run on screen, with its pinned runs (app.exports; the heavy
+        ones on the export queue).
 
         The file's name carries this tab's id and the run's number (``circle-R2-lam2-tab3-run1.csv``),
         so two tabs running the same scenario never hand out the same name."""
@@ -496,7 +497,10 @@ class Session:
         if run is None:
             raise ValueError("no run to export yet")
         scenario = self.form.scenario() if what == "scenario" else None
-        exports.deliver(what, run.result, run.n, scenario, self._send_export, self._export_failed, tab=self.id)
+        pins = exports.export_pins(self.pinned())  # the replay, the videos and the charts draw them too
+        exports.deliver(
+            what, run.result, run.n, scenario, self._send_export, self._export_failed, tab=self.id, pins=pins
+        )
 
     def _send_export(self, file: exports.ExportFile) -> None:
         if self.closed:  # the client left while the file was being prepared

@@ -100,9 +100,9 @@ def _check_html(data: bytes, session: Session) -> None:
     embed = re.search(r'window\.__VISER_EMBED_DATA__="([A-Za-z0-9+/=]+)"', page)
     assert embed is not None, "no viser recording embedded in the replay"
     assert len(base64.b64decode(embed.group(1))) > 1000  # a recorded scene, not an empty one
-    chart = re.search(r'id="wmr-charts-img"[^>]*src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
-    assert chart is not None, "no chart image in the replay"
-    assert Image.open(io.BytesIO(base64.b64decode(chart.group(1)))).size[0] > 300
+    # the charts: the vendored uPlot inlined, one chart per plot (tests/test_export_replay.py reads them)
+    assert "new uPlot(" in page and 'id="wmr-charts-body"' in page, "no uPlot charts in the replay"
+    assert "window.__wmrCharts" in page
 
 
 def _gif_frames(data: bytes) -> list[np.ndarray]:
@@ -192,6 +192,29 @@ def test_a_heavy_export_runs_off_the_gui_thread(tab, what, tmp_path):
     name, data = _downloaded(client, 1, what)
     assert export_queue().spans[-1].pid != os.getpid()
     _check_file(what, name, data, session)
+
+
+def test_the_pinned_runs_reach_the_exports(tab, monkeypatch):
+    """Pin run, then Export: the session hands its pins (label, slot, run) to the exporter, and the
+    replay names them (the GIF and the charts take the same records, tests/test_export_files.py)."""
+    session, client = tab
+    session.pin_run()
+    [pinned] = session.pinned()
+    handed: list[tuple[exports.ExportPin, ...]] = []
+    deliver = exports.deliver
+
+    def spy(*args, **kwargs):
+        handed.append(tuple(kwargs.get("pins", ())))
+        return deliver(*args, **kwargs)
+
+    monkeypatch.setattr(exports, "deliver", spy)
+    press(session, "html")
+    [pins] = handed
+    assert [(p.label, p.slot) for p in pins] == [(pinned.label, pinned.slot)]
+    assert pins[0].result is pinned.view.result
+    name, data = _downloaded(client, 1, "html")
+    page = data.decode()
+    assert f"pinned: {pinned.label}" in page and f"pinned {pinned.label}" in page.split("</title>")[0]
 
 
 # -- a missing extra ------------------------------------------------------------------------------

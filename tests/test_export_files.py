@@ -14,10 +14,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.exports import export_run, missing_extra, run_file_name
+from app.colors import series_hex
+from app.exports import ExportPin, export_run, missing_extra, run_file_name
+from app.exports.charts import pin_series_label
 from app.exports.names import run_stem
+from app.exports.replay import UPLOT_VERSION, charts_overlay, replay_charts
 from app.exports.video import VideoSpec, frame_times, render_video
-from app.panels.plots import PLOTS, TIME_LABEL
+from app.panels.plots import PIN_SERIES, PLOTS, TIME_LABEL
 from wmr_core import Scenario, simulate
 from wmr_core import io as wio
 from wmr_core.trajectories import CircleTrajectory, LineTrajectory
@@ -29,6 +32,13 @@ WMR_LAB = str(Path(sys.executable).parent / "wmr-lab")
 @pytest.fixture(scope="module")
 def run():
     return simulate(Scenario(duration=2.0))
+
+
+@pytest.fixture(scope="module")
+def pin(run):
+    """The short run at λ = 0.5, pinned beside it (slot 1) as the session hands it to the exports."""
+    slow = run.scenario.model_copy(update={"controller": run.scenario.controller.model_copy(update={"lam": 0.5})})
+    return ExportPin("λ = 0.5", 1, simulate(slow).lean())
 
 
 def _rows(text: str) -> tuple[list[str], list[list[str]]]:
@@ -146,6 +156,33 @@ def test_mp4_decodes_with_its_frames_size_and_motion(run):
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 0.1
 
 
+def test_replay_charts_are_uplot_with_the_lab_series_and_the_pins(run, pin, monkeypatch):
+    """The replay draws the lab's charts with the vendored uPlot, inlined (no request leaves the
+    file): every plot's title and y label, the run's series, each pinned run's series of the lab's
+    PIN_SERIES named by what differs in its hue family (the browser test reads them as drawn)."""
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # the base install: no media extra
+    charts = replay_charts(run, (pin,))
+    by_title = {c["title"]: c for c in charts}
+    assert set(by_title) == {spec.title for spec in PLOTS}
+    for spec in PLOTS:
+        chart = by_title[spec.title]
+        assert chart["y_label"] == spec.y_label
+        series = chart["series"]
+        assert isinstance(series, list)
+        labels = [s["label"] for s in series]
+        assert labels[0] == spec.series[0].label
+        theirs = [pin_series_label(spec.series[i], pin.label) for i in PIN_SERIES.get(spec.key, ())]
+        assert [s for s in labels if "λ = 0.5" in s] == theirs
+        for i, name in zip(PIN_SERIES.get(spec.key, ()), theirs):
+            assert series[labels.index(name)]["stroke"] == series_hex(1, spec.series[i].style or 0)
+        data = chart["data"]
+        assert isinstance(data, tuple) and len(data) == len(series) + 1
+    html = charts_overlay(charts, float(run.t[-1]))
+    assert f"uPlot (v{UPLOT_VERSION})" in html and "new uPlot(" in html
+    assert "<script src" not in html and "http://" not in html.replace("http://www.w3.org", "")
+    assert "λ = 0.5" in html
+
+
 def test_video_rejects_a_bad_size_in_one_line(run):
     with pytest.raises(ValueError, match=r"video.width: .*64..4096"):
         render_video(run, "gif", VideoSpec(10, 240))
@@ -153,8 +190,12 @@ def test_video_rejects_a_bad_size_in_one_line(run):
 
 # -- charts ---------------------------------------------------------------------------------------
 @pytest.mark.skipif(missing_extra("png") is not None, reason="needs the media extra (matplotlib)")
-def test_svg_charts_carry_the_titles_labels_and_colours_of_the_screen(run):
-    svg = export_run("svg", run, 1).data.decode()
+def test_svg_charts_carry_the_titles_labels_and_colours_of_the_screen(run, pin):
+    svg = export_run("svg", run, 1, pins=(pin,)).data.decode()
+    for spec in PLOTS:  # the pinned run's series, named by what differs
+        for i in PIN_SERIES.get(spec.key, ()):
+            assert pin_series_label(spec.series[i], pin.label) in svg
+            assert series_hex(1, spec.series[i].style or 0) in svg.lower()
     for spec in PLOTS:
         assert spec.title.replace("&", "&amp;") in svg
         assert spec.y_label in svg

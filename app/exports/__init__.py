@@ -1,9 +1,11 @@
 """Sharing a run: a standalone HTML replay, GIF and MP4, chart images, and the exports' file names.
 
-* :mod:`.replay`: one ``.html`` that plays the run offline (viser's embedded player) with the charts.
+* :mod:`.replay`: one ``.html`` that plays the run offline (viser's embedded player) with the charts
+  (uPlot, vendored: no extra needed).
 * :mod:`.video`: a top-down animation as GIF (Pillow) or MP4 (imageio-ffmpeg's ffmpeg, the ``media`` extra).
 * :mod:`.charts`: the charts of :data:`app.panels.plots.PLOTS` as PNG or SVG (matplotlib, the ``media`` extra).
 * :mod:`.names`: file names that say what the run is.
+* :mod:`.pins`: the pinned runs an export draws beside the run (:class:`ExportPin`).
 * :mod:`.queue`: the server's one export thread, at a low priority, outside the simulation pool.
 
 :func:`export_run` turns a request (``"csv"``, ``"html"``, ``"gif"``, ...) into a file name and bytes.
@@ -11,7 +13,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future
 from dataclasses import dataclass
 
@@ -20,10 +22,13 @@ from wmr_core import io as wio
 
 from .hints import media_hint
 from .names import run_file_name, run_stem
+from .pins import ExportPin, export_pins
 
 __all__ = [
     "MEDIA_HINT",
     "ExportFile",
+    "ExportPin",
+    "export_pins",
     "HEAVY",
     "export_run",
     "deliver",
@@ -64,7 +69,8 @@ def missing_extra(what: str) -> str | None:
     if what in ("png", "svg"):
         from .charts import available
 
-        return None if available() else f"PNG/SVG charts need matplotlib: {MEDIA_HINT}"
+        # the HTML replay's charts (uPlot, vendored) need nothing beyond the base install
+        return None if available() else f"PNG/SVG charts need matplotlib: {MEDIA_HINT}; the HTML replay's charts do not"
     if what == "mp4":
         from .video import mp4_available
 
@@ -73,12 +79,19 @@ def missing_extra(what: str) -> str | None:
 
 
 def export_run(
-    what: str, result: SimulationResult, run: int | None, scenario: Scenario | None = None, *, tab: int | None = None
+    what: str,
+    result: SimulationResult,
+    run: int | None,
+    scenario: Scenario | None = None,
+    *,
+    tab: int | None = None,
+    pins: Sequence[ExportPin] = (),
 ) -> ExportFile:
     """The file of export ``what`` for ``result`` (run number ``run`` of tab ``tab``, both in its name).
 
     ``what`` is one of ``csv``, ``json``, ``plots`` (plotted series CSV), ``scenario`` (``scenario``
-    or else the run's own), ``html``, ``gif``, ``mp4``, ``png``, ``svg``.
+    or else the run's own), ``html``, ``gif``, ``mp4``, ``png``, ``svg``. The replay, the videos
+    and the chart images draw the pinned runs ``pins`` beside the run, as the lab does.
 
     Raises
     ------
@@ -103,7 +116,7 @@ def export_run(
     if what == "html":
         from .replay import replay_html
 
-        return ExportFile(run_file_name(sc, run, ".html", tab), replay_html(result).encode())
+        return ExportFile(run_file_name(sc, run, ".html", tab), replay_html(result, pins=pins, run=run).encode())
     if what in ("gif", "mp4"):
         from .video import render_video
 
@@ -111,7 +124,7 @@ def export_run(
     if what in ("png", "svg"):
         from .charts import render_charts
 
-        return ExportFile(run_file_name(sc, run, f"-plots.{what}", tab), render_charts(result, what))
+        return ExportFile(run_file_name(sc, run, f"-plots.{what}", tab), render_charts(result, what, pins=pins))
     raise ValueError(f"unknown export {what!r}")
 
 
@@ -124,8 +137,10 @@ def deliver(
     failed: Callable[[BaseException], None],
     *,
     tab: int | None = None,
+    pins: Sequence[ExportPin] = (),
 ) -> Future[ExportFile] | None:
-    """Make export ``what`` and hand it to ``send``; a failure goes to ``failed``.
+    """Make export ``what`` and hand it to ``send``; a failure goes to ``failed``. ``pins``: the
+    pinned runs drawn beside the run (:func:`export_pins` of the session's pins).
 
     CSV, JSON and the scenario are made at once (milliseconds). The heavy ones (:data:`HEAVY`)
     go to the server's export queue (:func:`app.exports.queue.export_queue`): one at a time, in a
@@ -141,11 +156,13 @@ def deliver(
     if missing:
         raise ValueError(missing)
     if what not in HEAVY:
-        send(export_run(what, result, run, scenario, tab=tab))
+        send(export_run(what, result, run, scenario, tab=tab, pins=pins))
         return None
     from .queue import export_queue
 
-    future = export_queue().submit(export_run, what, result, run, scenario, tab=tab)  # pickled to its process
+    future = export_queue().submit(
+        export_run, what, result, run, scenario, tab=tab, pins=tuple(pins)
+    )  # pickled to its process
 
     def _done(f: Future[ExportFile]) -> None:
         exc = f.exception()

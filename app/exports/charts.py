@@ -2,8 +2,9 @@
 
 The same content as on screen: one axes per plot spec, its title, ``t [s]`` and the y label with
 its unit, each series in its colour and dash, from :func:`app.panels.plots.plot_series` (the
-chart's own decimation, so peaks survive). Fonts are large, for slides. Runs passed as
-``overlays`` (pinned runs) are drawn thinner and lighter under the current run.
+chart's own decimation, so peaks survive). Fonts are large, for slides. Pinned runs (``pins``)
+are drawn as the lab draws them: the series of :data:`~app.panels.plots.PIN_SERIES` in their run's
+hue family, named by what differs ("τ_f λ = 0.5"), thinner, under the current run.
 """
 
 from __future__ import annotations
@@ -11,15 +12,17 @@ from __future__ import annotations
 import importlib.util
 import io
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from wmr_core import SimulationResult
 
-from ..panels.plots import PLOTS, TIME_LABEL, PlotSpec, plot_series
+from ..panels.plots import PIN_SERIES, PLOTS, TIME_LABEL, PlotSpec, SeriesSpec, plot_series
 from .hints import media_hint
 
-__all__ = ["available", "ChartLayout", "render_charts", "chart_png_with_layout"]
+if TYPE_CHECKING:
+    from .pins import ExportPin
+
+__all__ = ["available", "pin_series_label", "render_charts"]
 
 FONT_SIZE = 15
 
@@ -29,16 +32,13 @@ def available() -> bool:
     return importlib.util.find_spec("matplotlib") is not None
 
 
-@dataclass(frozen=True)
-class ChartLayout:
-    """Where each chart's time axis sits in the image, as fractions of its width and height
-    (from the top left), and the time span the axes show [s]; the replay's time marker reads it."""
-
-    axes: tuple[tuple[float, float, float, float], ...]  # (left, right, top, bottom)
-    t_end: float
+def pin_series_label(series: SeriesSpec, pin_label: str) -> str:
+    """A pinned run's series as the lab's charts name it: the quantity's symbol and what differs,
+    ``"τ_f λ = 0.5"`` (app/panels/plots.py, ``PlotsPanel._render``)."""
+    return f"{series.label.split(' ')[0]} {pin_label}"
 
 
-def _figure(result: SimulationResult, overlays: Sequence[SimulationResult], plots: tuple[PlotSpec, ...]) -> Any:
+def _figure(result: SimulationResult, pins: Sequence[ExportPin], plots: tuple[PlotSpec, ...]) -> Any:
     """A matplotlib figure of the charts (the Agg canvas: no display, safe off the main thread)."""
     from matplotlib.figure import Figure
 
@@ -49,10 +49,12 @@ def _figure(result: SimulationResult, overlays: Sequence[SimulationResult], plot
     with _rc():
         for k, spec in enumerate(plots):
             ax = fig.add_subplot(rows, cols, k + 1)
-            for other in overlays:
-                arrays = plot_series(other, spec)
-                for s, y in zip(spec.series, arrays[1:]):
-                    ax.plot(arrays[0], y, color=s.color, lw=1.2, alpha=0.35, ls="--" if s.dash else "-")
+            for pin in pins:
+                theirs = plot_series(pin.result, spec)
+                for i in PIN_SERIES.get(spec.key, ()):
+                    s = spec.series[i].styled(pin.slot)
+                    label = pin_series_label(s, pin.label)
+                    ax.plot(theirs[0], theirs[1 + i], color=s.color, lw=1.6, ls="--" if s.dash else "-", label=label)
             arrays = plot_series(result, spec)
             for s, y in zip(spec.series, arrays[1:]):
                 ax.plot(arrays[0], y, color=s.color, lw=2.2, ls="--" if s.dash else "-", label=s.label)
@@ -77,7 +79,7 @@ def render_charts(
     result: SimulationResult,
     fmt: str = "png",
     *,
-    overlays: Sequence[SimulationResult] = (),
+    pins: Sequence[ExportPin] = (),
     plots: tuple[PlotSpec, ...] | None = None,
     dpi: int = 110,
 ) -> bytes:
@@ -93,21 +95,7 @@ def render_charts(
     if not available():
         raise ValueError(f"PNG/SVG charts need matplotlib: {media_hint()}")
     with _rc():
-        fig = _figure(result, overlays, PLOTS if plots is None else plots)
+        fig = _figure(result, pins, PLOTS if plots is None else plots)
         buffer = io.BytesIO()
         fig.savefig(buffer, format=fmt, dpi=dpi)
     return buffer.getvalue()
-
-
-def chart_png_with_layout(result: SimulationResult, dpi: int = 70) -> tuple[bytes, ChartLayout]:
-    """A PNG of the charts and where their time axes are (for the replay's moving time marker)."""
-    with _rc():
-        fig = _figure(result, (), PLOTS)
-        buffer = io.BytesIO()
-        fig.savefig(buffer, format="png", dpi=dpi)  # draws: the axes' positions are final now
-        boxes = []
-        for ax in fig.axes:
-            pos = ax.get_position()
-            boxes.append((float(pos.x0), float(pos.x1), float(1.0 - pos.y1), float(1.0 - pos.y0)))
-    t_end = float(result.t[-1]) if len(result.t) else 1.0
-    return buffer.getvalue(), ChartLayout(tuple(boxes), t_end)

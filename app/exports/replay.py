@@ -2,36 +2,64 @@
 
 The run is drawn with the lab's scene code (:class:`app.scene.SceneView`) into a throwaway
 ``ViserServer`` on port 0 that no browser ever joins, while viser's ``StateSerializer`` records the
-broadcast scene: the geometry and paths once, then one pose update per frame with
-``insert_sleep(1/fps)`` between frames. ``as_html()`` embeds the recording in the client page the
-viser wheel ships (play/pause, scrub, speed and loop are that player's). GUI messages are not
-recorded, so the charts travel as a PNG (matplotlib where installed, else a Pillow drawing) with a
-small script that moves a time marker over them, following the player's time slider.
+broadcast scene: the geometry and paths (the pinned runs' too) once, then one pose update per frame
+with ``insert_sleep(1/fps)`` between frames. ``as_html()`` embeds the recording in the client page
+the viser wheel ships (play/pause, scrub, speed and loop are that player's).
+
+GUI messages are not recorded, so the charts are drawn by the replay itself with uPlot, the chart
+library the lab draws with (through viser's ``add_uplot``): its files are vendored in
+``app/exports/vendor/uplot`` (MIT) and inlined, so the page needs no network and no ``media`` extra.
+The charts are the lab's (:data:`~app.panels.plots.PLOTS`, in the lab's order, simplified to the
+lab's chart pixels): titles, y ticks and axis labels with units, legends naming every series (a
+pinned run's by what differs, "τ_f λ = 0.5"; a click on an entry hides or shows it), and a time
+marker that follows the player's time slider. The page is titled after the run (``<title>`` and
+a heading, with the 3D view's colours and the pinned runs listed under it).
 """
 
 from __future__ import annotations
 
-import base64
 import contextlib
+import html
 import io
 import json
 import math
+import re
 import threading
+from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import viser
 
-from wmr_core import SimulationResult
+from wmr_core import Scenario, SimulationResult
 
-from ..panels.plots import PLOTS, plot_series
+from ..colors import DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX, hex_of, run_hue
+from ..overlay import OverlayPath, PathLayer
+from ..panels.plots import DISPLAY_ORDER, PIN_SERIES, PLOTS, TIME_LABEL, Y_INCRS, merge_on_union, y_range
 from ..scene import SceneView
+from ..simplify import simplified_plot_data
 from ..view import path_data_from_result, playback_track
-from .charts import ChartLayout, available, chart_png_with_layout
+from .charts import pin_series_label
+from .pins import ExportPin
 
-__all__ = ["REPLAY_FPS", "ERROR_RGB", "record_replay", "replay_html", "charts_overlay"]
+__all__ = [
+    "REPLAY_FPS",
+    "ERROR_RGB",
+    "UPLOT_VERSION",
+    "record_replay",
+    "replay_title",
+    "replay_charts",
+    "replay_html",
+    "charts_overlay",
+]
 
 REPLAY_FPS = 30.0
 ERROR_RGB = (220, 30, 30)  # the error segment from c to r_d(t)
+#: The vendored uPlot (app/exports/vendor/uplot/README.md says where it came from).
+UPLOT_VERSION = "1.6.32"
+UPLOT_DIR = Path(__file__).with_name("vendor") / "uplot"
+#: Chart text in the replay [CSS px]: ticks and legends, axis labels, titles (all 12 px or more).
+TICK_PX, LABEL_PX, TITLE_PX = 14, 14, 16
 
 # One throwaway server at a time: each binds a port and starts threads.
 _RECORD_LOCK = threading.Lock()
@@ -46,8 +74,21 @@ def _camera(server: viser.ViserServer, center: tuple[float, float], extent: floa
     server.initial_camera.up = (0.0, 0.0, 1.0)
 
 
-def record_replay(result: SimulationResult, fps: float = REPLAY_FPS) -> viser.infra.StateSerializer:
-    """Record the run's scene at ``fps`` frames per second; returns the filled serializer."""
+def _pin_paths(pins: Sequence[ExportPin], z: float = 0.008) -> list[OverlayPath]:
+    """The pinned runs' actual paths c(t), each in its hue (the lab's :func:`app.overlay.pin_paths`)."""
+    out = []
+    for pin in pins:
+        segs = np.array(path_data_from_result(pin.result).actual, dtype=np.float32, copy=True)
+        segs[..., 2] = z
+        out.append(OverlayPath(f"pin{pin.slot}", segs, run_hue(pin.slot), 2.5))
+    return out
+
+
+def record_replay(
+    result: SimulationResult, fps: float = REPLAY_FPS, pins: Sequence[ExportPin] = ()
+) -> viser.infra.StateSerializer:
+    """Record the run's scene at ``fps`` frames per second, the pinned runs' paths drawn as the lab
+    draws them (:func:`app.overlay.pin_paths`); returns the filled serializer."""
     track = playback_track(result)
     paths = path_data_from_result(result)
     with contextlib.redirect_stdout(io.StringIO()):  # viser prints its banner to stdout regardless of verbose
@@ -58,6 +99,8 @@ def record_replay(result: SimulationResult, fps: float = REPLAY_FPS) -> viser.in
         scene = SceneView(server.scene)
         scene.ensure_vehicle(result.scenario.vehicle)
         scene.show_paths(paths)
+        layer = PathLayer(server.scene, "/pins")
+        layer.show(_pin_paths(pins))
         seg = np.zeros((1, 2, 3), dtype=np.float32)
         error = server.scene.add_line_segments(
             "/markers/error", seg, ERROR_RGB, thickness=4.0, thickness_units="screen"
@@ -79,78 +122,202 @@ def record_replay(result: SimulationResult, fps: float = REPLAY_FPS) -> viser.in
             server.stop()
 
 
-def _pillow_charts(result: SimulationResult, width: int = 980, height: int = 600) -> tuple[bytes, ChartLayout]:
-    """The charts drawn with Pillow alone (the base install): each plot's series in its colour, its title."""
-    from PIL import Image, ImageDraw
+def replay_title(scenario: Scenario, run: int | None = None) -> str:
+    """What the replay is of, in words: ``"circle R = 2 m, computed torque λ = 2 1/s, run 1"``."""
+    traj = scenario.trajectory
+    words = [str(traj.kind).replace("_", " ")]
+    radius = getattr(traj, "radius", None)
+    waypoints = getattr(traj, "waypoints", None)
+    if radius is not None:
+        words[0] += f" R = {float(radius):g} m"
+    elif waypoints is not None:
+        words[0] += f" ({len(waypoints)} waypoints)"
+    controller = str(getattr(scenario.controller, "kind", "") or "").replace("_", " ")
+    lam = getattr(scenario.controller, "lam", None)
+    words.append(" ".join(w for w in (controller, f"λ = {float(lam):g} 1/s" if lam is not None else "") if w))
+    if run is not None:
+        words.append(f"run {int(run)}")
+    return ", ".join(w for w in words if w)
 
-    img = Image.new("RGB", (width, height), (255, 255, 255))
-    draw = ImageDraw.Draw(img)
-    t_end = float(result.t[-1]) if len(result.t) else 1.0
-    cols, rows = 2, (len(PLOTS) + 1) // 2
-    boxes = []
-    for k, spec in enumerate(PLOTS):
-        gx, gy = (k % cols) * width / cols, (k // cols) * height / rows
-        x0, x1, y0, y1 = gx + 40, gx + width / cols - 10, gy + 24, gy + height / rows - 24
-        draw.rectangle([x0, y0, x1, y1], outline=(160, 160, 160))
-        draw.text((x0, gy + 6), spec.title, fill=(20, 20, 20))
-        draw.text((x0, y1 + 6), f"t [s]  0 .. {t_end:g}", fill=(60, 60, 60))
-        arrays = plot_series(result, spec)
-        ys = np.concatenate([a[np.isfinite(a)] for a in arrays[1:]] + [np.zeros(1)])
-        lo, hi = float(ys.min()), float(ys.max())
-        hi = hi if hi > lo else lo + 1.0
-        for s, y in zip(spec.series, arrays[1:]):
-            ok = np.isfinite(y)
-            px = x0 + arrays[0][ok] / max(t_end, 1e-9) * (x1 - x0)
-            py = y1 - (y[ok] - lo) / (hi - lo) * (y1 - y0)
-            if ok.sum() >= 2:
-                draw.line(list(zip(px.tolist(), py.tolist())), fill=s.color, width=2)
-        boxes.append((x0 / width, x1 / width, y0 / height, y1 / height))
-    buffer = io.BytesIO()
-    img.save(buffer, format="PNG", optimize=True)
-    return buffer.getvalue(), ChartLayout(tuple(boxes), t_end)
+
+def _json_numbers(a: np.ndarray) -> str:
+    """A JSON array of ``a`` (6 significant digits; NaN and infinities as null: a gap)."""
+    return "[" + ",".join(f"{v:.6g}" if math.isfinite(v) else "null" for v in np.asarray(a, np.float64).tolist()) + "]"
+
+
+def replay_charts(result: SimulationResult, pins: Sequence[ExportPin] = ()) -> list[dict[str, object]]:
+    """The replay's charts, in the lab's order: each one's title, y label, x and y ranges, series
+    (label, colour, width, dash) and data (``(t, y_1, ...)`` on one time axis), as the lab's
+    charts draw them (:class:`app.panels.plots.PlotsPanel`): the run's series that are not one gap,
+    then each pinned run's series of :data:`~app.panels.plots.PIN_SERIES` in its hue family."""
+    specs = {spec.key: spec for spec in PLOTS}
+    order = [k for k in DISPLAY_ORDER if k in specs] + [k for k in specs if k not in DISPLAY_ORDER]
+    data = simplified_plot_data(result)
+    theirs = [(pin, simplified_plot_data(pin.result)) for pin in pins]
+    duration = max([data.duration] + [d.duration for _, d in theirs])
+    charts: list[dict[str, object]] = []
+    for key in order:
+        spec = specs[key]
+        arrays = data.series[key]
+        drawn = [i for i, y in enumerate(arrays[1:]) if np.isfinite(y).any()] or [0]
+        series = [spec.series[i] for i in drawn]
+        labels = [s.label for s in series]
+        runs = [(arrays[0],) + tuple(arrays[1 + i] for i in drawn)]
+        for pin, pdata in theirs:
+            wanted = PIN_SERIES.get(key, ())
+            other = pdata.series.get(key)
+            if not wanted or other is None:
+                continue
+            runs.append((other[0],) + tuple(other[1 + i] for i in wanted))
+            for i in wanted:
+                s = spec.series[i].styled(pin.slot)
+                series.append(s)
+                labels.append(pin_series_label(s, pin.label))
+        merged = merge_on_union(runs)
+        charts.append(
+            {
+                "key": key,
+                "title": spec.title,
+                "y_label": spec.y_label,
+                "x": [0.0, max(duration, 1e-9)],
+                "y": list(y_range(merged[1:], spec.min_span, spec.nonneg)),
+                "series": [
+                    {"label": label, "stroke": s.color, "width": s.width, "dash": list(s.pattern) if s.dash else None}
+                    for s, label in zip(series, labels)
+                ],
+                "data": merged,
+            }
+        )
+    return charts
+
+
+def _charts_json(charts: list[dict[str, object]]) -> str:
+    """The charts as one JavaScript literal (the data arrays written compactly)."""
+    parts = []
+    for chart in charts:
+        meta = {k: v for k, v in chart.items() if k != "data"}
+        arrays = chart["data"]
+        assert isinstance(arrays, tuple)
+        data = "[" + ",".join(_json_numbers(a) for a in arrays) + "]"
+        parts.append(json.dumps(meta, ensure_ascii=False)[:-1] + ',"data":' + data + "}")
+    return "[" + ",".join(parts) + "]"
+
+
+def _swatch(color: str, style: str = "solid", width: int = 4) -> str:
+    return (
+        f'<span style="display:inline-block;width:28px;height:0;border-top:{width}px {style} {color};'
+        f'vertical-align:middle;margin-right:8px"></span>'
+    )
+
+
+def _heading(title: str, status: str, pins: Sequence[ExportPin]) -> str:
+    """The page's heading: the run, its status, and what the 3D view's colours mean."""
+    rows = [
+        (_swatch(DESIRED_HEX, "dashed"), "desired path r<sub>d</sub>(t)"),
+        (_swatch(RUN_HUES_HEX[0]), "actual path of the mass centre c(t): this run"),
+        (_swatch(ERROR_HEX, width=3), "error e = r<sub>d</sub> − c"),
+    ] + [(_swatch(hex_of(run_hue(p.slot)), width=3), f"pinned: {html.escape(p.label)}") for p in pins]
+    legend = "".join(f'<div class="wmr-legend-row">{sw}{text}</div>' for sw, text in rows)
+    return (
+        '<header id="wmr-title"><h1>Replay: ' + html.escape(title) + "</h1>"
+        f'<div class="wmr-status">{html.escape(status)}</div>'
+        f'<div class="wmr-legend">{legend}</div></header>'
+    )
 
 
 # The marker follows the player's time: viser's playback bar is a slider (role="slider") whose
 # aria-valuenow is the time in seconds; polling it each animation frame needs no hook into the player.
-_MARKER_SCRIPT = """
-<div id="wmr-charts" style="position:fixed;right:12px;top:12px;width:min(36vw,560px);z-index:1000;
- background:#fff;border:1px solid #ccc;border-radius:6px;box-shadow:0 2px 8px rgba(0,0,0,.2)">
- <div style="font:12px sans-serif;padding:2px 6px;cursor:pointer;user-select:none"
+_OVERLAY = """
+<style>__UPLOT_CSS__</style>
+<style>
+#wmr-title{position:fixed;left:12px;top:12px;z-index:1000;max-width:calc(100vw - min(42vw,640px) - 48px);
+ width:fit-content;box-sizing:border-box;background:rgba(255,255,255,.96);border:1px solid #ccc;border-radius:6px;padding:6px 10px;
+ font:14px system-ui,sans-serif;color:#1a1a1a;box-shadow:0 2px 8px rgba(0,0,0,.15)}
+#wmr-title h1{font-size:20px;margin:0 0 2px;font-weight:600}
+#wmr-title .wmr-status{font-size:14px;margin-bottom:4px}
+#wmr-title .wmr-legend-row{white-space:nowrap;line-height:1.5}
+#wmr-charts{position:fixed;right:12px;top:12px;width:min(42vw,640px);z-index:1000;background:#fff;
+ border:1px solid #ccc;border-radius:6px;box-shadow:0 2px 8px rgba(0,0,0,.2);
+ max-height:calc(100vh - 110px);display:flex;flex-direction:column;font-family:system-ui,sans-serif}
+#wmr-charts-head{font:14px system-ui,sans-serif;padding:4px 8px;cursor:pointer;user-select:none;
+ border-bottom:1px solid #eee}
+#wmr-charts-body{overflow-y:auto;padding:4px 4px 8px}
+#wmr-charts .wmr-chart{position:relative;margin:6px 0 10px}
+#wmr-charts .u-title{font-size:__TITLE_PX__px;font-weight:600}
+#wmr-charts .u-legend{font-size:__TICK_PX__px}
+#wmr-charts .u-legend .u-marker{width:1.4em}
+</style>
+<div id="wmr-charts" role="region" aria-label="charts of the run">
+ <div id="wmr-charts-head" role="button" tabindex="0"
   onclick="var b=document.getElementById('wmr-charts-body');b.style.display=b.style.display==='none'?'':'none'">
-  Charts (click to hide/show)</div>
- <div id="wmr-charts-body" style="position:relative">
-  <img id="wmr-charts-img" alt="charts of the run" src="data:image/png;base64,__PNG__" style="width:100%;display:block">
- </div>
+  Charts (click to hide/show; drag across a chart to zoom in time, double-click to zoom out)</div>
+ <div id="wmr-charts-body"></div>
 </div>
+<script>__UPLOT_JS__</script>
 <script>
 (function () {
-  var layout = __LAYOUT__;
+  var charts = __CHARTS__;
+  var tEnd = __T_END__;
+  var TICK = "__TICK_PX__px system-ui, sans-serif", LABEL = "bold __LABEL_PX__px system-ui, sans-serif";
   var body = document.getElementById("wmr-charts-body");
-  var markers = layout.axes.map(function (box) {
+  // the y axis as wide as its longest tick label (never clipped), as uPlot's axis-autosize demo
+  function axisSize(u, values, axisIdx, cycleNum) {
+    var axis = u.axes[axisIdx];
+    if (cycleNum > 1) return axis._size;
+    var size = axis.ticks.size + axis.gap, longest = "";
+    (values || []).forEach(function (v) { if (String(v).length > longest.length) longest = String(v); });
+    if (longest) { u.ctx.font = axis.font[0]; size += u.ctx.measureText(longest).width / (window.devicePixelRatio || 1); }
+    return Math.ceil(size) + 4;
+  }
+  function width() { return Math.max(body.clientWidth - 12, 240); }
+  var plots = [], markers = [];
+  charts.forEach(function (c) {
+    var el = document.createElement("div");
+    el.className = "wmr-chart";
+    el.dataset.key = c.key;
+    body.appendChild(el);
+    var series = [{label: "__TIME_LABEL__"}].concat(c.series.map(function (s) {
+      var out = {label: s.label, stroke: s.stroke, width: s.width, points: {show: false}};
+      if (s.dash) out.dash = s.dash;
+      return out;
+    }));
+    var opts = {
+      title: c.title, width: width(), height: 230, series: series,
+      scales: {x: {time: false, range: c.x}, y: {range: c.y}},
+      axes: [
+        {label: "__TIME_LABEL__", font: TICK, labelFont: LABEL, labelSize: 22, size: 34},
+        {label: c.y_label, font: TICK, labelFont: LABEL, labelSize: 22, size: axisSize, incrs: __Y_INCRS__}
+      ],
+      legend: {show: true, live: false},
+      padding: [12, 16, 0, 0]
+    };
+    var u = new uPlot(opts, c.data, el);
     var m = document.createElement("div");
     m.className = "wmr-time-marker";
-    m.style.cssText = "position:absolute;width:2px;background:#e03131;pointer-events:none;" +
-      "top:" + (100 * box[2]) + "%;height:" + (100 * (box[3] - box[2])) + "%";
-    body.appendChild(m);
-    return m;
+    m.style.cssText = "position:absolute;top:0;bottom:0;width:2px;margin-left:-1px;background:#e03131;pointer-events:none;left:0px";
+    u.over.appendChild(m);
+    plots.push(u); markers.push(m);
   });
+  window.__wmrCharts = plots;
+  window.addEventListener("resize", function () { plots.forEach(function (u) { u.setSize({width: width(), height: 230}); }); });
   window.__wmrTime = 0;
   function playerTime() {
     var sliders = document.querySelectorAll('[role="slider"]');
     for (var i = 0; i < sliders.length; i++) {
       var max = parseFloat(sliders[i].getAttribute("aria-valuemax"));
       var now = parseFloat(sliders[i].getAttribute("aria-valuenow"));
-      if (isFinite(max) && isFinite(now) && Math.abs(max - layout.t_end) < 0.5) return now;
+      if (isFinite(max) && isFinite(now) && Math.abs(max - tEnd) < 0.5) return now;
     }
     return null;
   }
   function tick() {
     var t = playerTime();
     if (t !== null) window.__wmrTime = t;
-    var f = Math.min(Math.max(window.__wmrTime / Math.max(layout.t_end, 1e-9), 0), 1);
-    markers.forEach(function (m, k) {
-      var box = layout.axes[k];
-      m.style.left = (100 * (box[0] + f * (box[1] - box[0]))) + "%";
+    plots.forEach(function (u, k) {
+      var x = u.valToPos(Math.min(Math.max(window.__wmrTime, 0), tEnd), "x");
+      var m = markers[k];
+      m.style.left = x + "px";
+      m.style.display = (x >= 0 && x <= u.over.clientWidth) ? "" : "none";
     });
     requestAnimationFrame(tick);
   }
@@ -160,18 +327,53 @@ _MARKER_SCRIPT = """
 """
 
 
-def charts_overlay(png: bytes, layout: ChartLayout) -> str:
-    """The HTML (an image and the marker script) that shows the charts over the player."""
-    data = json.dumps({"axes": [list(b) for b in layout.axes], "t_end": layout.t_end})
-    return _MARKER_SCRIPT.replace("__PNG__", base64.b64encode(png).decode("ascii")).replace("__LAYOUT__", data)
+def _vendored(name: str) -> str:
+    """A vendored uPlot file's text (``</`` escaped, so that it cannot end its ``<script>``)."""
+    return (UPLOT_DIR / name).read_text(encoding="utf-8").replace("</", "<\\/")
 
 
-def replay_html(result: SimulationResult, fps: float = REPLAY_FPS) -> str:
-    """One self-contained HTML page that replays the run offline from disk (about 1 MB for 20 s)."""
+def charts_overlay(charts: list[dict[str, object]], t_end: float) -> str:
+    """The HTML (uPlot, its stylesheet and the charts' script) that shows ``charts`` over the player;
+    ``t_end``: the player's duration [s] (which slider is the player's, where the marker stops)."""
+    subs = {
+        "__UPLOT_CSS__": _vendored("uPlot.min.css"),
+        "__TITLE_PX__": str(TITLE_PX),
+        "__TICK_PX__": str(TICK_PX),
+        "__LABEL_PX__": str(LABEL_PX),
+        "__TIME_LABEL__": TIME_LABEL,
+        "__Y_INCRS__": json.dumps(list(Y_INCRS)),
+        "__T_END__": repr(float(t_end)),
+    }
+    out = _OVERLAY
+    for k, v in subs.items():
+        out = out.replace(k, v)
+    # the big ones last, so that nothing inside them is taken for a placeholder
+    out = out.replace("__CHARTS__", _charts_json(charts).replace("</", "<\\/"))
+    return out.replace("__UPLOT_JS__", _vendored("uPlot.iife.min.js"))
+
+
+def replay_html(
+    result: SimulationResult,
+    fps: float = REPLAY_FPS,
+    *,
+    pins: Sequence[ExportPin] = (),
+    run: int | None = None,
+) -> str:
+    """One self-contained HTML page that replays the run offline from disk (about 1 MB for 20 s),
+    the pinned runs ``pins`` beside it, titled after the run (number ``run``)."""
     with _RECORD_LOCK:
-        serializer = record_replay(result, fps)
+        serializer = record_replay(result, fps, pins)
     page = serializer.as_html()
-    png, layout = chart_png_with_layout(result) if available() else _pillow_charts(result)
-    overlay = charts_overlay(png, layout)
+    title = replay_title(result.scenario, run)
+    full = title + (" with " + "; ".join(f"pinned {p.label}" for p in pins) if pins else "")
+    tag = f"<title>Replay: {html.escape(full)}</title>"
+    page, n = re.subn(r"<title>.*?</title>", tag, page, count=1, flags=re.S)
+    if not n:
+        page = page.replace("<head>", "<head>" + tag, 1)
+    from ..status import run_report
+
+    overlay = _heading(title, "Status: " + run_report(result).headline, pins) + charts_overlay(
+        replay_charts(result, pins), playback_track(result).duration
+    )
     head, sep, tail = page.rpartition("</body>")
     return head + overlay + sep + tail if sep else page + overlay
