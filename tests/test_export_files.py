@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.colors import series_hex
+from app.colors import DESIRED, ERROR, RUN_HUES, series_hex
 from app.exports import ExportPin, export_run, missing_extra, run_file_name
 from app.exports.charts import pin_series_label
 from app.exports.names import run_stem
 from app.exports.replay import UPLOT_VERSION, charts_overlay, replay_charts
-from app.exports.video import VideoSpec, frame_times, render_video
+from app.exports.video import VideoSpec, frame_times, legend_entries, render_frames, render_video
 from app.panels.plots import PIN_SERIES, PLOTS, TIME_LABEL
 from wmr_core import Scenario, simulate
 from wmr_core import io as wio
@@ -154,6 +154,35 @@ def test_mp4_decodes_with_its_frames_size_and_motion(run):
     assert tuple(meta["size"]) == (320, 240)
     assert len(frames) == len(frame_times(float(run.t[-1]), fps))
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 0.1
+
+
+def test_gif_frames_show_a_legend_and_the_pinned_run(run, pin):
+    """A legend band at the bottom of every frame names each colour (the pinned run by what differs),
+    each swatch in its colour; the pinned run's path and its moving dot are drawn in its hue."""
+    entries = legend_entries(run, (pin,))
+    assert [e.text for e in entries] == [
+        "desired path r_d(t)",
+        "path of c(t): this run, λ = 2",
+        "error e = r_d − c",
+        "pinned: λ = 0.5",
+    ]
+    assert [e.color for e in entries] == [DESIRED, RUN_HUES[0], ERROR, RUN_HUES[1]]
+    spec = VideoSpec(640, 480)
+    frames = [np.asarray(f.convert("RGB")).astype(int) for f in render_frames(run, spec, 5.0, (pin,))]
+    bare = np.asarray(next(iter(render_frames(run, spec, 5.0))).convert("RGB")).astype(int)
+    for frame in frames:
+        # the band's top: the one row of the frame's width in the band's border grey
+        top = int(np.nonzero(np.all(frame == np.array((200, 200, 200)), axis=(1, 2)))[0][-1])
+        assert top > spec.height * 0.7
+        band, scene = frame[top:], frame[:top]
+        for e in entries:
+            assert np.all(band == np.array(e.color), axis=2).sum() > 40, f"no legend swatch for {e.text!r}"
+        dark = np.all(band < 80, axis=2).sum()
+        assert dark > 400, "no legend text"  # four entries of 15 px text
+        assert np.all(scene == np.array(RUN_HUES[1]), axis=2).sum() > 200, "the pinned run's path is missing"
+    assert not np.all(bare == np.array(RUN_HUES[1]), axis=2).any()  # without the pin: none of its hue
+    gif = Image.open(io.BytesIO(render_video(run, "gif", VideoSpec(320, 240, 5.0), pins=(pin,))))
+    assert gif.n_frames == len(frame_times(float(run.t[-1]), 5.0))
 
 
 def test_replay_charts_are_uplot_with_the_lab_series_and_the_pins(run, pin, monkeypatch):

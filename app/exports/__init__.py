@@ -120,7 +120,7 @@ def export_run(
     if what in ("gif", "mp4"):
         from .video import render_video
 
-        return ExportFile(run_file_name(sc, run, f".{what}", tab), render_video(result, what))
+        return ExportFile(run_file_name(sc, run, f".{what}", tab), render_video(result, what, pins=pins))
     if what in ("png", "svg"):
         from .charts import render_charts
 
