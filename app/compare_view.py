@@ -320,11 +320,16 @@ def table_markdown(rows: list[dict[str, float | str]], warnings: dict[str, str] 
         for r in rows:
             cell = format_cell(name, unit, r.get(name, float("nan")))
             if name == "status" and str(r["controller"]) in warnings:  # its worst finding, in words
-                cell = f"{WARN} {warnings[str(r['controller'])].split('; ')[0].split(': ')[0]}"
+                cell = f"{WARN} {_worst(warnings[str(r['controller'])])}"
             cells.append(_escape(cell))
         lines.append(f"| {_escape(metric_name(name, unit))} | " + " | ".join(cells) + " |")
     notes = [f"{WARN} **{_label(kind)}**: {text}" for kind, text in warnings.items()]
     return "\n".join(lines) + ("\n\n" + "\n\n".join(notes) if notes else "")
+
+
+def _worst(sentence: str) -> str:
+    """The head of a status line's worst finding: "robot would tip at 0.1 s", "stopped at 0.9 s"."""
+    return sentence.split("; ")[0].split(": ")[0]
 
 
 def run_warnings(comparisons: list[Comparison]) -> dict[str, str]:
@@ -458,7 +463,9 @@ def prepare_compare_view(comparisons: list[Comparison], elapsed_s: float = float
     rows = [c.metrics for c in comparisons]
     warnings = run_warnings(comparisons)
     statuses = ", ".join(
-        f"{_label(c.kind)} {WARN + ' ' if c.kind in warnings else ''}{STATUS_WORDS.get(c.result.status, c.result.status)}"
+        f"{_label(c.kind)} {WARN} {_worst(warnings[c.kind])}"
+        if c.kind in warnings
+        else f"{_label(c.kind)} {STATUS_WORDS.get(c.result.status, c.result.status)}"
         for c in comparisons
     )
     took = f" in {elapsed_s:.1f} s" if np.isfinite(elapsed_s) else ""

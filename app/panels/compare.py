@@ -323,10 +323,10 @@ class CompareControllersPanel(Panel):
             for prop, value in chart_props(chart, shown, scale, self.lecture).items():
                 setattr(handle, prop, value)
         if self.header is not None:
-            ticked = [LABELS.get(k, k) for k, on in self.shown.items() if on]
+            hidden = [LABELS.get(k, k) for k, on in self.shown.items() if not on]
             self.header.content = (
-                f"**Compare controllers**: {view.summary}. Shown: {', '.join(ticked) or 'none'} "
-                "(untick one to hide it; the table is below the charts)."
+                f"**Compare controllers** ({len(view.paths)} controllers; untick one to hide it, "
+                "the table is below the charts)" + (f". Hidden: {', '.join(hidden)}." if hidden else "")
             )
 
     def _rerender(self) -> None:
