@@ -54,6 +54,7 @@ __all__ = [
     "SHIFT_SERIES_BELOW",
     "EXTRA_FIELDS",
     "N_EXTRA",
+    "N_EXTRA_ROLLING",
     "STIFF_ABOVE",
     "W_GAMMA",
 ]
@@ -738,24 +739,24 @@ def plant_off(n: int) -> tuple:
         np.zeros((1, 6)),
         np.empty((n + 1, 2)),
         np.empty((n + 1, 2)),
-        np.empty((n + 1, N_EXTRA)),
+        np.empty((n + 1, N_EXTRA_ROLLING)),
     )
 
 
-#: Columns of ``out_extra``: the friction plant's lateral velocity ``v`` and yaw rate ``ω`` and their
-#: rates (zero for the rigid plant), then the work done up to each sample [J] by friction, by the
-#: steering-rate limit (the kinetic energy it changed) and by the held torques (``Σ τ_f Δφ_f + τ_α Δα``
-#: over the control periods), then the friction plant's front wheel spin rate φ̇_f, its rate, the
-#: front contact's longitudinal slip speed ``v_w − r_f φ̇_f`` and the three wheels' normal loads [N]
-#: under the plant's own forces (docs/physics.md §4, §11).
+#: Columns of ``out_extra``: the work done up to each sample [J] by friction, by the steering-rate
+#: limit (the kinetic energy it changed) and by the held torques (``Σ τ_f Δφ_f + τ_α Δα`` over the
+#: control periods); then, for the friction plant only (a rolling run's array has the three works
+#: only), its lateral velocity ``v``, yaw rate ``ω`` and their rates, the front wheel's spin rate φ̇_f
+#: and its rate, the front contact's longitudinal slip speed ``v_w − r_f φ̇_f`` and the three wheels'
+#: normal loads [N] under the plant's own forces (docs/physics.md §4, §11).
 EXTRA_FIELDS = (
+    "friction_work",
+    "rate_limit_work",
+    "torque_work",
     "v",
     "omega",
     "v_dot",
     "omega_dot",
-    "friction_work",
-    "rate_limit_work",
-    "torque_work",
     "spin",
     "spin_dot",
     "slip_long",
@@ -764,6 +765,8 @@ EXTRA_FIELDS = (
     "load_left",
 )
 N_EXTRA = 13
+#: The rolling plant records the first three (the works) only.
+N_EXTRA_ROLLING = 3
 #: Above this ``h λ`` (plant step times the fastest slip mode's rate, ``FC.stiffness``) the friction
 #: plant steps with the ROS34PW2 W-method instead of RK4 (docs/physics.md §11).
 STIFF_ABOVE = 1.0
@@ -839,7 +842,7 @@ def run_loop(
         Added to the measured ``x, y, θ, α, u, α̇`` the controller sees; one row: no noise.
     out_cmd, out_slip : ndarray, shapes (n + 1, 2)
         The commanded torques, and the front and rear lateral slip speeds [m/s] (zero for the rigid plant).
-    out_extra : ndarray, shape (n + 1, N_EXTRA)
+    out_extra : ndarray, shape (n + 1, N_EXTRA) or, for the rigid plant, (n + 1, N_EXTRA_ROLLING)
         The columns of :data:`EXTRA_FIELDS` at each sample.
 
     Returns
@@ -873,9 +876,9 @@ def run_loop(
             out_state[k, i] = s[i]
             if not np.isfinite(s[i]):
                 return k, STATUS_NOT_FINITE
-        out_extra[k, 4] = friction_work
-        out_extra[k, 5] = rate_work
-        out_extra[k, 6] = torque_work
+        out_extra[k, 0] = friction_work
+        out_extra[k, 1] = rate_work
+        out_extra[k, 2] = torque_work
         if abs(s[3]) > alpha_limit:
             return k, STATUS_STEERING_LIMIT
         # The controllers read the measured state ``m`` and its trig (docs/physics.md §11 noise);
@@ -934,10 +937,10 @@ def run_loop(
             out_slip[k, 0] = slips[1]
             out_slip[k, 1] = slips[2]
             u_dot, alpha_ddot = rates[4], rates[5]
-            out_extra[k, 0] = s[9]
-            out_extra[k, 1] = s[10]
-            out_extra[k, 2] = rates[9]
-            out_extra[k, 3] = rates[10]
+            out_extra[k, 3] = s[9]
+            out_extra[k, 4] = s[10]
+            out_extra[k, 5] = rates[9]
+            out_extra[k, 6] = rates[10]
             out_extra[k, 7] = s[11]
             out_extra[k, 8] = rates[11]
             out_extra[k, 9] = slips[0]
@@ -964,8 +967,6 @@ def run_loop(
                 friction_work += work
                 rate_work -= removed
         else:
-            for i in (0, 1, 2, 3, 7, 8, 9, 10, 11, 12):
-                out_extra[k, i] = 0.0
             out_slip[k, 0] = 0.0
             out_slip[k, 1] = 0.0
             if k == n:  # last sample: its accelerations only

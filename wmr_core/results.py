@@ -95,10 +95,11 @@ class SimulationResult:
     slip : ndarray, shape (N, 2), or None
         Lateral slip speeds of the front wheel and of the rear axle [m/s] (docs/physics.md §11);
         zero for the rigid plant, None: not recorded (zero).
-    extra : ndarray, shape (N, 7), or None
-        The kernel's further records (:data:`wmr_core.kernel.EXTRA_FIELDS`): the friction plant's
-        lateral velocity ``v``, yaw rate ``ω`` and their rates, and the work done up to each sample by
-        friction, by the steering-rate limit and by the torques [J]. None: not recorded.
+    extra : ndarray, shape (N, 13) or (N, 3), or None
+        The kernel's further records (:data:`wmr_core.kernel.EXTRA_FIELDS`): the work done up to each
+        sample by friction, by the steering-rate limit and by the torques [J]; for the friction plant
+        also its lateral velocity ``v``, yaw rate ``ω`` and their rates, the front wheel's spin rate and
+        its rate, the front longitudinal slip speed and the three loads. None: not recorded.
     """
 
     scenario: Scenario
@@ -208,7 +209,7 @@ class SimulationResult:
         out[:, 0, 0] = -mu_f * loads[:, 0] * gain * s1
         out[:, 0, 1] = -mu_f * loads[:, 0] * gain * s2
         phi3 = -np.tanh(s3 * inv_ve)
-        u_dot, omega_dot = self.nu_dot[:, 0], self.extra[:, 3]
+        u_dot, omega_dot = self.nu_dot[:, 0], self.extra[:, 6]
         out[:, 1, 0] = -v.I_r / v.r_w**2 * (u_dot + v.d * omega_dot)
         out[:, 2, 0] = -v.I_l / v.r_w**2 * (u_dot - v.d * omega_dot)
         out[:, 1, 1] = mu_r * loads[:, 1] * phi3
@@ -254,7 +255,7 @@ class SimulationResult:
             return kinematics.q_dot_from_nu(v, self.q, self.nu)
         assert self.extra is not None
         theta, u, alpha_dot = self.state[:, 2], self.state[:, 4], self.state[:, 5]
-        lat, omega = self.extra[:, 0], self.extra[:, 1]
+        lat, omega = self.extra[:, 3], self.extra[:, 4]
         ct, st = np.cos(theta), np.sin(theta)
         return np.column_stack(
             (
@@ -277,7 +278,7 @@ class SimulationResult:
             return kinematics.q_ddot_from_nu(v, self.q, self.nu, self.nu_dot)
         assert self.extra is not None
         theta, u = self.state[:, 2], self.state[:, 4]
-        lat, omega, lat_dot, omega_dot = self.extra[:, 0], self.extra[:, 1], self.extra[:, 2], self.extra[:, 3]
+        lat, omega, lat_dot, omega_dot = self.extra[:, 3], self.extra[:, 4], self.extra[:, 5], self.extra[:, 6]
         u_dot, alpha_ddot = self.nu_dot[:, 0], self.nu_dot[:, 1]
         ct, st = np.cos(theta), np.sin(theta)
         a_t, a_n = u_dot - lat * omega, lat_dot + u * omega  # c̈ along e_t, e_n
@@ -351,13 +352,13 @@ class SimulationResult:
     def torque_work(self) -> np.ndarray:
         """Work of the applied torques from t0 to each sample, ``Σ τ_f Δφ_f + τ_α Δα`` over the held
         control periods [J] (docs/physics.md §4 energy balance)."""
-        return self._work(6)
+        return self._work(2)
 
     @property
     def friction_work(self) -> np.ndarray:
         """Work of the ground's friction forces from t0 to each sample [J], never increasing (zero for the
         rigid plant, docs/physics.md §11)."""
-        return self._work(4)
+        return self._work(0)
 
     @property
     def rate_limit_work(self) -> np.ndarray:
@@ -366,7 +367,7 @@ class SimulationResult:
         over time. It mostly removes energy; with the yaw rate against the steering rate it can add
         some. With the two works above, ``kinetic_energy − kinetic_energy[0] = torque_work +
         friction_work + rate_limit_work``."""
-        return self._work(5)
+        return self._work(1)
 
     @property
     def energy_residual(self) -> np.ndarray:

@@ -24,6 +24,7 @@ from .contact import contact_report, contact_samples
 from .errors import ScenarioError
 from .kernel import (
     N_EXTRA,
+    N_EXTRA_ROLLING,
     N_STATE,
     STATUS_COMPLETED,
     STATUS_NOT_FINITE,
@@ -33,6 +34,7 @@ from .kernel import (
     run_loop,
 )
 from .plants import Robustness
+from .plants.friction import PLANT_FRICTION
 from .reduced import coordinate_rates
 from .reference import path_frame, reference_pose
 from .results import SimulationResult
@@ -178,9 +180,9 @@ def simulate(scenario: Scenario, *, plant_step: float | None = None) -> Simulati
     out_nu_dot = np.empty((n + 1, 2))
     out_cmd = np.empty((n + 1, 2))
     out_slip = np.empty((n + 1, 2))
-    out_extra = np.empty((n + 1, N_EXTRA))
     substeps = scenario.substeps if plant_step is None else max(1, int(math.ceil(dt / plant_step - 1e-9)))
     plant_mode, c_fric = scenario.plant.kernel_plant(scenario.vehicle, scenario.payload)
+    out_extra = np.empty((n + 1, N_EXTRA if plant_mode == PLANT_FRICTION else N_EXTRA_ROLLING))
     robust = scenario.robustness
     n_recorded, status = run_loop(
         scenario.plant.constants(scenario.vehicle, scenario.payload),
