@@ -313,17 +313,17 @@ def render_frames(
             last = i
         frame = trail.copy()
         draw = ImageDraw.Draw(frame)
-        for pt, xy, slot in zip(pin_t, pin_xy, slots):  # where each pinned run's c is now
-            j = int(np.clip(np.searchsorted(pt, tf), 0, len(pt) - 1))
-            if np.all(np.isfinite(xy[j])):
-                c = view.px(xy[j])
-                # ringed, so that the dot shows on its own path
-                draw.ellipse([c[0] - 6, c[1] - 6, c[0] + 6, c[1] + 6], fill=_IDX[f"pin{slot}"], outline=_IDX["text"])
         if np.all(np.isfinite(r_d[i])) and np.all(np.isfinite(q[i, :2])):
             a, b = view.px(q[i, :2]), view.px(r_d[i])
             draw.line([tuple(a), tuple(b)], fill=_IDX["error"], width=2)
             draw.ellipse([b[0] - 4, b[1] - 4, b[0] + 4, b[1] + 4], fill=_IDX["desired"])
         _tricycle(draw, view, q[i], geometry)
+        for pt, xy, slot in zip(pin_t, pin_xy, slots):  # where each pinned run's c is now, over the robot
+            j = int(np.clip(np.searchsorted(pt, tf), 0, len(pt) - 1))
+            if np.all(np.isfinite(xy[j])):
+                c = view.px(xy[j])
+                # ringed, so that the dot shows on its own path
+                draw.ellipse([c[0] - 6, c[1] - 6, c[0] + 6, c[1] + 6], fill=_IDX[f"pin{slot}"], outline=_IDX["text"])
         draw.rectangle([0, top, spec.width, spec.height], fill=_IDX["band"])  # the robot passes under it
         _legend_band(frame, placed, top, legend_font)
         draw.text((10, 8), f"t = {tf:5.2f} s{lam_text}", fill=_IDX["text"], font=font)
