@@ -239,6 +239,12 @@ def test_the_comparison_takes_the_chart_column_each_controller_toggles(viser_ser
         assert shown == [k != "open_loop" for k in COMPARED]
         assert not panel.scales["xte_c"].log and panel.scales["xte_c"].hi < 1000  # refit to the three
         set_value_of(panel.scale_dropdown, SCALES[1])
+        # the lecture layout: 18 px ticks on an axis that holds them, 19 px legends
+        session.layout.switch_lecture(True)
+        for key, handle in panel.charts.items():
+            assert handle.axes[1]["size"] >= axis_size(panel.scales[key].labels, 18)
+        assert panel.css is not None and "19px" in panel.css.content
+        session.layout.switch_lecture(False)
         press(panel.back_button)  # the run's charts back; the comparison a click away
         assert not plots.covered and all(h.visible for h in plots.handles.values())
         assert not any(h.visible for h in panel.charts.values()) and panel.show_button.visible

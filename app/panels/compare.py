@@ -60,13 +60,22 @@ class CompareHost(Protocol):
 
 #: The comparison's charts in the charts column: width over height (the column's width sets both).
 CHART_ASPECT = 2.2
-#: The charts' legends (viser's default is 10.4 px) and titles at 13 and 14 px, by CSS scoped to this
-#: column's part: the elements between its first element (the mark) and its last (the end mark).
+#: The charts' legends (viser's default is 10.4 px) and titles: 13 and 14 px, 19 and 21 px in the lecture
+#: layout (as the run's charts there, app/panels/plots.py), by CSS scoped to this column's part: the
+#: elements between its first element (the mark) and its last (the end mark).
 _SCOPE = "div:has(> .wmr-compare-mark) ~ div:has(~ div > .wmr-compare-end) .uplot"
-COLUMN_CSS = (
-    f"<style>{_SCOPE} .u-legend{{font-size:13px !important}}{_SCOPE} .u-title{{font-size:14px !important}}"
-    "</style><span class='wmr-compare-mark'></span>"
-)
+TEXT_PX = {False: (13, 14), True: (19, 21)}
+
+
+def column_css(lecture: bool) -> str:
+    """The style of the comparison's charts (legend and title sizes) and the mark that scopes it."""
+    legend, title = TEXT_PX[lecture]
+    return (
+        f"<style>{_SCOPE} .u-legend{{font-size:{legend}px !important}}"
+        f"{_SCOPE} .u-title{{font-size:{title}px !important}}</style><span class='wmr-compare-mark'></span>"
+    )
+
+
 COLUMN_END = "<span class='wmr-compare-end'></span>"
 
 
@@ -146,6 +155,7 @@ class CompareControllersPanel(Panel):
         self.scales: dict[str, YScale] = {}  # each chart's y axis as last sent (tests, tools)
         self._column: list[Any] = []  # every element of the column's part
         self.header: viser.GuiMarkdownHandle | None = None
+        self.css: viser.GuiHtmlHandle | None = None
         self.table: viser.GuiMarkdownHandle | None = None
         self.back_button: viser.GuiButtonHandle | None = None
         self.scale_dropdown: viser.GuiDropdownHandle | None = None
@@ -263,7 +273,8 @@ class CompareControllersPanel(Panel):
         guard = self.ctx.guard
         with plots.tab:
             if self.header is None:
-                self._column.append(gui.add_html(COLUMN_CSS, order=at()))
+                self.css = gui.add_html(column_css(self.lecture), order=at())
+                self._column.append(self.css)
                 self.header = gui.add_markdown("", order=at())
                 self.back_button = gui.add_button(
                     "Show the run's charts",
@@ -367,6 +378,8 @@ class CompareControllersPanel(Panel):
         """The lecture layout: the charts' axis text at 18 px, its axes widened to hold the labels."""
         with self._lock:
             self.lecture = bool(on)
+            if self.css is not None:
+                self.css.content = column_css(self.lecture)
             if self.view is not None and not self.closed:
                 self._render_charts(self.view)
 
