@@ -5,9 +5,15 @@ Stanley on one scenario. :func:`prepare_compare_view` turns its list of
 :class:`~wmr_core.compare.Comparison` into a :class:`CompareView`: each controller's path of the mass
 centre c in its own hue (:data:`HUES`, decimated to :data:`OVERLAY_POINTS` points), the points each one
 regulates at the end of the run (the look-ahead point too for pure pursuit), a markdown legend, the
-error and torque charts (one series per controller, in the same hues), the metrics table as markdown
-and as CSV (:func:`wmr_core.compare.table_csv`). The full results are not kept: the view holds only
-what is drawn, within :data:`VIEW_BYTES`.
+error and torque charts (one series per controller, in the same hues, each with its y-axis label),
+the metrics table as markdown (:func:`table_markdown`: the Numbers table's formatter
+:func:`app.status.approx_zero`, metric names and statuses in words, a ⚠ and the status line of a run
+that stopped or that the ground cannot carry) and as CSV (:func:`wmr_core.compare.table_csv`). The
+full results are not kept: the view holds only what is drawn, within :data:`VIEW_BYTES`.
+
+:func:`y_scale` gives a chart's y axis for the controllers shown: linear, or log (an asinh axis, the
+signs kept) where one controller's peak dwarfs the others' (the open-loop route's drift), with its
+ticks, their labels and an axis width that holds the widest (:func:`axis_size`).
 """
 
 from __future__ import annotations
@@ -39,7 +45,19 @@ __all__ = [
     "overlay_path",
     "chart",
     "legend_markdown",
+    "METRIC_NAMES",
+    "STATUS_WORDS",
+    "WARN",
+    "format_cell",
+    "metric_name",
     "table_markdown",
+    "run_warnings",
+    "SCALES",
+    "YScale",
+    "tick_label",
+    "axis_size",
+    "wants_log",
+    "y_scale",
     "prepare_compare_view",
     "view_bytes",
 ]
