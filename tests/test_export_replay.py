@@ -125,22 +125,25 @@ def test_html_replay_plays_offline_with_the_lab_charts_and_pins_titled_after_the
             theirs = [pin_series_label(spec.series[i], pin.label) for i in PIN_SERIES.get(spec.key, ())]
             assert [name for name in c["legend"] if "λ = 0.5" in name] == theirs, c["legend"]
 
-        # the y tick labels are drawn: dark text left of the first chart's plot area
+        # one screenshot of the charts: the y tick labels drawn (dark text left of the first chart's
+        # plot area), the curves in the lab's colours (the run's hue, the ideal curve's, the pinned run's)
+        body = page.locator("#wmr-charts-body").bounding_box()
         over = page.locator("#wmr-charts .wmr-chart .u-over").first.bounding_box()
         root = page.locator("#wmr-charts .wmr-chart").first.bounding_box()
-        axis = _shot(page, {"x": root["x"], "y": over["y"], "width": over["x"] - root["x"], "height": over["height"]})
-        assert (axis.sum(axis=2) < 300).sum() > 40, "no y tick labels drawn"
-        # the curves in the lab's colours: the run's hue, the ideal curve's, the pinned run's family
-        body = page.locator("#wmr-charts-body").bounding_box()
         img = _shot(page, {"x": body["x"], "y": body["y"], "width": body["width"], "height": body["height"]})
+        top, left = int(over["y"] - body["y"]), int(root["x"] - body["x"])
+        axis = img[top : top + int(over["height"]), left : int(over["x"] - body["x"])]
+        assert (axis.sum(axis=2) < 300).sum() > 40, "no y tick labels drawn"
         for rgb in (RUN_HUES[0], DESIRED, series_color(1, 0)):
             assert np.all(np.abs(img - np.array(rgb)) < 40, axis=2).sum() > 20, f"no chart curve in {rgb}"
-        # a time marker per chart, following the player
-        lefts = page.evaluate("Array.from(document.querySelectorAll('.wmr-time-marker')).map(m => m.style.left)")
-        assert len(lefts) == len(PLOTS) and all(lefts)
-        t1, left1 = page.evaluate("window.__wmrTime"), lefts[0]
-        assert wait_for(lambda: page.evaluate("window.__wmrTime") > t1 + 0.5, timeout=60)
-        assert page.evaluate("document.querySelector('.wmr-time-marker').style.left") != left1, "the marker stayed"
+        # a time marker per chart, where the player's time is (it played well past 0 by now)
+        off = page.evaluate(
+            """() => window.__wmrCharts.map((u, k) => Math.abs(
+                 parseFloat(document.querySelectorAll('.wmr-time-marker')[k].style.left)
+                 - u.valToPos(window.__wmrTime, 'x')))"""
+        )
+        assert len(off) == len(PLOTS) and max(off) < 20, off
+        assert page.evaluate("window.__wmrTime") > 1.0
         assert blocked == [], f"the replay asked the network for {blocked[:3]}"
         assert errors == [], errors
     finally:

@@ -61,14 +61,20 @@ UPLOT_DIR = Path(__file__).with_name("vendor") / "uplot"
 #: Chart text in the replay [CSS px]: ticks and legends, axis labels, titles (all 12 px or more).
 TICK_PX, LABEL_PX, TITLE_PX = 14, 14, 16
 
+#: How far right of the paths' centre the camera aims, in units of its distance (see _camera).
+CHARTS_SHIFT = 0.3
+
 # One throwaway server at a time: each binds a port and starts threads.
 _RECORD_LOCK = threading.Lock()
 
 
 def _camera(server: viser.ViserServer, center: tuple[float, float], extent: float) -> None:
-    """Look down at the paths from the south, high enough to see all of them."""
+    """Look down at the paths from the south, high enough to see all of them, aimed a little right
+    of their centre: the charts panel covers the page's right (up to 42 %), so the paths sit in the
+    part of the view left of it."""
     cx, cy = center
     dist = 0.9 * extent + 1.5
+    cx += CHARTS_SHIFT * dist
     server.initial_camera.look_at = (cx, cy, 0.0)
     server.initial_camera.position = (cx, cy - 0.6 * dist, 0.9 * dist)
     server.initial_camera.up = (0.0, 0.0, 1.0)
