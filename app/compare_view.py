@@ -135,9 +135,9 @@ CHARTS: tuple[ChartSpec, ...] = (
         "xte_reg",
         "cross-track error at the regulated point [mm]",
         lambda c: 1e3 * c.trace.xte_reg,
-        "error at its point [mm]",
+        "error [mm]",  # the title says which point
     ),
-    ChartSpec("xte_c", "cross-track error of c [mm]", lambda c: 1e3 * c.trace.xte_c, "error of c [mm]"),
+    ChartSpec("xte_c", "cross-track error of c [mm]", lambda c: 1e3 * c.trace.xte_c, "error [mm]"),
     ChartSpec("timing", "timing error s(c) − s_d(t) [m]", lambda c: c.trace.timing, "s(c) − s_d [m]"),
     ChartSpec("tau_f", "drive torque τ_f [N m]", lambda c: c.result.tau[:, 0], "τ_f [N m]"),
     ChartSpec("tau_alpha", "steering torque τ_α [N m]", lambda c: c.result.tau[:, 1], "τ_α [N m]"),

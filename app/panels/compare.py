@@ -58,8 +58,10 @@ class CompareHost(Protocol):
     def panel(self, cls: type[PlotsPanel]) -> PlotsPanel: ...
 
 
-#: The comparison's charts in the charts column: width over height (the column's width sets both).
+#: The comparison's charts in the charts column: width over height (the column's width sets both);
+#: taller on a phone, where the column is narrow, so the y axis's label fits beside the plot.
 CHART_ASPECT = 2.2
+PHONE_ASPECT = 1.5
 #: The charts' legends (viser's default is 10.4 px) and titles: 13 and 14 px, 19 and 21 px in the lecture
 #: layout (as the run's charts there, app/panels/plots.py), by CSS scoped to this column's part: the
 #: elements between its first element (the mark) and its last (the end mark).
@@ -310,7 +312,7 @@ class CompareControllersPanel(Panel):
                     data=chart.arrays,
                     title=chart.title,
                     legend=uplot.Legend(show=True, live=False),  # names, not "--" values
-                    aspect=CHART_ASPECT,
+                    aspect=self._aspect(),
                     padding=CHART_PADDING,
                     order=at(),
                     visible=False,
@@ -333,12 +335,19 @@ class CompareControllersPanel(Panel):
             handle = self.charts[chart.key]
             for prop, value in chart_props(chart, shown, scale, self.lecture).items():
                 setattr(handle, prop, value)
+            aspect = self._aspect()
+            if handle.aspect != aspect:
+                handle.aspect = aspect
         if self.header is not None:
             hidden = [LABELS.get(k, k) for k, on in self.shown.items() if not on]
             self.header.content = (
                 f"**Compare controllers** ({len(view.paths)} controllers; untick one to hide it, "
                 "the table is below the charts)" + (f". Hidden: {', '.join(hidden)}." if hidden else "")
             )
+
+    def _aspect(self) -> float:
+        geometry = getattr(self.host.panel(PlotsPanel), "geometry", None)
+        return PHONE_ASPECT if getattr(geometry, "phone", False) else CHART_ASPECT
 
     def _rerender(self) -> None:
         with self._lock:
