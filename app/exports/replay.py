@@ -252,6 +252,12 @@ _OVERLAY = """
 #wmr-charts .u-title{font-size:__TITLE_PX__px;font-weight:600}
 #wmr-charts .u-legend{font-size:__TICK_PX__px}
 #wmr-charts .u-legend .u-marker{width:1.4em}
+@media (max-width:700px){
+ #wmr-title{max-width:calc(100vw - 24px);padding:4px 8px}
+ #wmr-title h1{font-size:16px}
+ #wmr-title .wmr-legend{display:none}
+ #wmr-charts{left:8px;right:8px;width:auto;top:auto;bottom:72px;max-height:48vh}
+}
 </style>
 <div id="wmr-charts" role="region" aria-label="charts of the run">
  <div id="wmr-charts-head" role="button" tabindex="0"
