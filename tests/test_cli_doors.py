@@ -15,12 +15,15 @@ import importlib
 import json
 import os
 import re
+import resource
+import select
 import shlex
 import shutil
 import signal
 import socket
 import subprocess
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -32,6 +35,7 @@ from tests.helpers import wait_for
 from wmr_core.controllers import CONTROLLERS
 from wmr_core.errors import ScenarioError
 from wmr_core.io import MAX_SCENARIO_BYTES
+from wmr_core.sweep.cli import MAX_SWEEP_BYTES
 from wmr_core.sweep.metrics import METRICS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -280,12 +284,13 @@ def test_the_readme_says_how_to_reach_wmr_lab_where_it_first_appears():
 
 
 # -- 6. an empty --host is refused ------------------------------------------------------------------
+def _never_bind(*_):
+    raise AssertionError("this start must be refused before the server binds")
+
+
 @pytest.mark.parametrize("host", ["", " "])
 def test_an_empty_host_is_refused(capsys, monkeypatch, host):
-    def never(*_):
-        raise AssertionError("an empty host must not reach the bind")
-
-    monkeypatch.setattr(app_cli, "port_is_free", never)
+    monkeypatch.setattr(app_cli, "port_is_free", _never_bind)
     status, _, err = run(capsys, app_cli.main, "--host", host, "--port", "0")
     assert status == 2 and "--host" in one_line(err)
 
@@ -309,10 +314,10 @@ def files(tmp_path) -> dict[str, Path]:
     text = tmp_path / "text.json"
     text.write_text('{"controller": {"lam": "2"}}')
     (tmp_path / "dir").mkdir()
+    os.mkfifo(tmp_path / "endless.json")
     return {
-        "/dev/zero": Path("/dev/zero"),
+        "endless (a FIFO)": tmp_path / "endless.json",
         "/dev/null": Path("/dev/null"),
-        "/dev/full": Path("/dev/full"),
         "directory": tmp_path / "dir",
         "missing": tmp_path / "missing.json",
         "missing directory": tmp_path / "nope" / "s.json",
@@ -324,9 +329,8 @@ def files(tmp_path) -> dict[str, Path]:
 
 
 INPUT_KINDS = [
-    "/dev/zero",
+    "endless (a FIFO)",
     "/dev/null",
-    "/dev/full",
     "directory",
     "missing",
     "missing directory",
@@ -337,10 +341,48 @@ INPUT_KINDS = [
 ]
 
 
+@contextlib.contextmanager
+def endless_writer(fifo: Path, cap: int):
+    """Feed ``fifo`` with zeros, like ``/dev/zero`` but ending (EOF) after ``cap`` bytes; yields a
+    list whose one entry is the count written so far. The writer holds the FIFO open for reading
+    too (O_RDWR), so it never blocks on open, and waits for room with select(), never a fixed
+    sleep. A reader that reads it whole gets ``cap`` bytes, far above any limit, and then EOF."""
+    fd = os.open(fifo, os.O_RDWR | os.O_NONBLOCK)
+    written, stop, closed = [0], threading.Event(), threading.Event()
+    chunk = b"0" * 65536
+
+    def feed() -> None:
+        while not stop.is_set() and written[0] < cap:
+            select.select([], [fd], [], 0.05)
+            try:
+                written[0] += os.write(fd, chunk[: cap - written[0]])
+            except BlockingIOError:
+                continue
+        if written[0] >= cap:  # the whole stream was taken: the reader's EOF
+            os.close(fd)
+            closed.set()
+
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    try:
+        yield written
+    finally:
+        stop.set()
+        feeder.join(timeout=10)
+        if not closed.is_set():
+            os.close(fd)
+
+
+#: The pipe's own buffer (Linux: 64 KiB) and the writer's one chunk in flight may hold bytes never read.
+PIPE_SLACK = 2 * 65536
+
+
 @pytest.mark.parametrize("kind", INPUT_KINDS)
 @pytest.mark.parametrize("command", ["simulate", "compare", "sweep", "serve"])
-def test_every_input_path_kind_is_one_line_and_status_2(capsys, files, tmp_path, command, kind):
+def test_every_input_path_kind_is_one_line_and_status_2(capsys, monkeypatch, files, tmp_path, command, kind):
     path = files[kind]
+    monkeypatch.setattr(app_cli, "port_is_free", _never_bind)  # a file that slipped through fails, never serves
+    limit = MAX_SWEEP_BYTES if command == "sweep" else MAX_SCENARIO_BYTES
     if command == "serve":  # the server refuses before it binds anything
         argv = ["--scenario", path, "--port", "0"]
     elif command == "sweep":
@@ -348,12 +390,41 @@ def test_every_input_path_kind_is_one_line_and_status_2(capsys, files, tmp_path,
     else:
         argv = [command, path]
     for main in (app_cli.main, core_cli.main) if command != "serve" else (app_cli.main,):
-        status, _, err = run(capsys, main, *argv)
+        endless = kind.startswith("endless")
+        with endless_writer(path, 3 * limit) if endless else contextlib.nullcontext([0]) as written:
+            status, _, err = run(capsys, main, *argv)
+        if endless:  # read at most the limit: never the whole stream, and never until memory runs out
+            assert written[0] <= limit + 1 + PIPE_SLACK, written[0]
         line = one_line(err)
         assert status == 2, line
         assert str(path) in line or kind in ("5000-digit integer", "bool for a number", "string for a number"), line
     if kind in ("5000-digit integer", "bool for a number", "string for a number") and command != "sweep":
         assert "controller.tracking.lam" in line and str(path) in line, line
+
+
+@pytest.mark.parametrize(
+    "argv, line",
+    [
+        (["-m", "wmr_core", "simulate", "/dev/zero"], "/dev/zero: more than the limit"),
+        (
+            ["-m", "app.cli", "--scenario", "/dev/full", "--port", "0"],
+            "cannot use scenario /dev/full: more than the limit",
+        ),
+    ],
+    ids=["simulate /dev/zero", "--scenario /dev/full"],
+)
+def test_devices_as_input_read_at_most_the_limit(argv, line):
+    """The real devices, in a process whose heap is capped at 1 GiB: reading one whole would be a
+    MemoryError there (and no harm to the machine), reading at most the limit is one line."""
+
+    def cap_heap() -> None:
+        resource.setrlimit(resource.RLIMIT_DATA, (1 << 30, 1 << 30))
+
+    proc = subprocess.run(
+        [sys.executable, *argv], cwd=REPO, preexec_fn=cap_heap, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == f"wmr-lab: {line} of {MAX_SCENARIO_BYTES} bytes", proc.stderr
 
 
 @pytest.fixture()
