@@ -14,7 +14,9 @@ CSS pixels times the client's adaptive device-pixel ratio, which drops to 0.75x 
 * re-lays out when the estimated window changes by more than :data:`RELAYOUT_FRACTION`.
 
 A window narrower than :data:`PHONE_WIDTH` (or portrait) is a phone: viser shows its panels as
-sections of a bottom sheet under the full-width 3D view, so nothing is docked.
+sections of a bottom sheet under the full-width 3D view, so nothing is docked. A window lower than
+:data:`LANDSCAPE_HEIGHT` is a phone on its side: the charts column and the 3D view share the
+screen, the controls folded.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from .form import set_value
 
 __all__ = [
     "PHONE_WIDTH",
+    "LANDSCAPE_HEIGHT",
     "FIRST_CHARTS",
     "Geometry",
     "geometry_for",
@@ -60,6 +63,9 @@ _RIGHT_PAD = 24  # uPlot padding right (viser's default)
 _TOP_PAD = 12  # uPlot padding top (app/panels/plots.py CHART_PADDING)
 #: Around each chart: its title, legend (may wrap to two lines), enlarge button and gaps.
 _CHART_CHROME_Y = {False: 118, True: 150}
+#: Below this window height [CSS px] a window wider than a phone's is a phone on its side.
+LANDSCAPE_HEIGHT = 500
+_LANDSCAPE_TITLE_Y = 76  # measured: the column top to the first chart's plot, past the strip and title
 
 
 @dataclass(frozen=True)
@@ -79,6 +85,7 @@ class Geometry:
     chart_width: int
     first_height: int
     other_height: int
+    landscape: bool = False  # a phone on its side: the controls folded (controls_width None)
 
     @property
     def view_width(self) -> int:
@@ -116,9 +123,20 @@ def geometry_for(window_width: float, window_height: float, lecture: bool = Fals
     h = max(int(round(window_height)), 200)
     chrome = _CHART_CHROME_Y[lecture]
     if w < PHONE_WIDTH or h > 1.25 * w:
+        # The page keeps the charts in sight above the controls (app/page_assets/lab.js): each
+        # chart is short enough that the error chart and λ share the bottom sheet.
         chart_w = w - 24
-        first = int(min(chart_w / 1.5, 300))
+        first = int(min(chart_w / 2.2, 180))
         return Geometry((w, h), lecture, True, None, None, chart_w, first, first)
+    if h < LANDSCAPE_HEIGHT:
+        # A phone on its side: the 3D view and the error chart get the screen; the controls are
+        # folded to their header at the right (the user opens them), the charts column takes 45 %
+        # and its first chart the column's height below the playhead strip (its legend scrolls).
+        plots = max(300, int(0.45 * w))
+        chart_w = plots - _PANEL_CHROME_X
+        first = int(max(120, h - _PANEL_HEADER_Y - _PLAYHEAD_Y[lecture] - _LANDSCAPE_TITLE_Y))
+        other = int(max(120, min(chart_w / 1.6, first)))
+        return Geometry((w, h), lecture, False, plots, None, chart_w, first, other, landscape=True)
     controls = 384 if w >= 1600 else 320
     plots = min(800, int(0.40 * w))
     plots = min(plots, w - controls - (w // 3 + 12))  # the 3D view keeps a third
@@ -249,6 +267,7 @@ class ScreenLayout:
         self.window = DEFAULT_WINDOW
         self.geometry = geometry_for(*self.window, lecture)
         self._docked: tuple[int, int] | None = None
+        self._minimized = False  # the controls folded by the landscape layout
         self.relayouts = 0
         canvas = self._read_canvas()
         if canvas is not None:
@@ -277,9 +296,19 @@ class ScreenLayout:
             self.relayouts += 1
             window = self.plots.window
             main = self.client.gui.main_panel
-            if g.phone or g.plots_width is None or g.controls_width is None:
+            if g.landscape and g.plots_width is not None:
+                window.dock_left()
+                window.set_width(g.plots_width)
+                main.dock_right()
+                main.minimize()
+                self._minimized = True
+                self._docked = (g.plots_width, 0)
+            elif g.phone or g.plots_width is None or g.controls_width is None:
                 self._docked = None
             else:
+                if self._minimized:
+                    main.expand()
+                    self._minimized = False
                 window.dock_left()
                 window.set_width(g.plots_width)
                 main.dock_right()

@@ -39,7 +39,8 @@ PHONE = (390, 844)
 class Page:
     """The module's one page and its session."""
 
-    def __init__(self, lab: Any, browser: Any, size: tuple[int, int]) -> None:
+    def __init__(self, lab: Any, browser: Any, size: tuple[int, int], *, controls: bool = True) -> None:
+        """``controls``: wait for the Run marker in the page (a folded control panel shows none)."""
         self.lab = lab
         before = set(lab.sessions)
         self.page = browser.new_page()
@@ -49,7 +50,8 @@ class Page:
             lambda: next((lab.sessions[k] for k in lab.sessions if k not in before), None), 40, "a new session"
         )
         wait_for(lambda: self.session.current is not None, 30, "the first run")
-        wait_for(lambda: self.run_text().startswith("#"), 30, "the Run marker in the page")
+        if controls:
+            wait_for(lambda: self.run_text().startswith("#"), 30, "the Run marker in the page")
         wait_for(lambda: self.page.evaluate("() => !!(window.wmrLab && window.wmrLab.ready)"), 20, "the lab's script")
 
     def run_text(self) -> str:
@@ -291,3 +293,69 @@ def test_charts_and_the_3d_view_have_text_alternatives(desktop: Page) -> None:
     assert table.get_by_role("row").count() > 5
     page.keyboard.press("Escape")
     table.wait_for(state="detached", timeout=5_000)
+
+
+MEASURE_PHONE = """(lam) => {
+  const thumb = [...document.querySelectorAll('[role=slider]')].find(s => s.getAttribute('aria-label') === lam);
+  const title = [...document.querySelectorAll('.u-title')].find(t => t.textContent.startsWith('Tracking error'));
+  const root = title && title.closest('.uplot');
+  const canvas = root && root.querySelector('canvas');
+  if (!thumb || !canvas) return null;
+  const seen = (el, inside) => { const r = el.getBoundingClientRect();
+    const hit = document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2);
+    return !!hit && (inside.contains(hit) || hit.contains(el)); };
+  const box = (el) => { const r = el.getBoundingClientRect(); return {top: r.top, bottom: r.bottom, h: r.height}; };
+  const small = [...document.querySelectorAll(
+      'button, input:not([type=hidden]), [role=button], [data-wmr-folder], .mantine-Slider-root')]
+    .filter(e => e.getClientRects().length && !e.closest('.wmr-sr-button, .mantine-NumberInput-controls'))
+    .filter(e => { const r = e.getBoundingClientRect(); return r.width > 0 && r.height > 0 && r.height < 44; })
+    .map(e => (e.getAttribute('aria-label') || e.textContent.trim().slice(0, 30) || e.className.slice(0, 40))
+         + ' ' + Math.round(e.getBoundingClientRect().height) + ' px');
+  return {lam: box(thumb), chart: box(canvas), lamSeen: seen(thumb, thumb), chartSeen: seen(canvas, root),
+          height: window.innerHeight, small};
+}"""
+
+
+def test_a_phone_shows_lambda_beside_the_error_chart(phone: Page) -> None:
+    """390x844: the charts stick above the controls in viser's bottom sheet, so when λ is reached
+    (focus scrolls the sheet to it) the error chart is on screen too, a few hundred pixels above;
+    every touch target is at least 44 px high."""
+    page = phone.page
+    page.get_by_role("slider", name=LAM).focus()
+
+    def both_on_screen() -> Any:
+        m = page.evaluate(MEASURE_PHONE, LAM)
+        return m if m and m["lamSeen"] and m["chartSeen"] and m["chart"]["h"] >= 120 else None
+
+    m = wait_for(both_on_screen, 20, "λ and the error chart on screen together")
+    phone.shot("phone-lambda")
+    gap = m["lam"]["top"] - m["chart"]["bottom"]
+    assert 0 <= gap < 300, m  # the chart above λ, within one thumb's reach
+    assert m["chart"]["top"] >= 0 and m["lam"]["bottom"] <= m["height"], m
+    assert m["small"] == []
+
+
+def test_a_phone_on_its_side_gives_the_3d_view_and_one_chart_the_screen(lab: Any, browser: Any) -> None:
+    side = Page(lab, browser, (844, 390), controls=False)
+    try:
+        page = side.page
+        wait_for(lambda: side.session.layout.geometry.landscape, 20, "the landscape layout")
+
+        def shown() -> Any:
+            return page.evaluate(
+                """() => {
+                  const view = [...document.querySelectorAll('canvas')].find(c => !c.closest('.uplot') && c.width);
+                  const title = [...document.querySelectorAll('.u-title')].find(t => t.textContent.startsWith('Tracking error'));
+                  const chart = title && title.closest('.uplot').querySelector('canvas');
+                  if (!view || !chart) return null;
+                  const v = view.getBoundingClientRect(), c = chart.getBoundingClientRect();
+                  return {view: v.width, chart: c.height, chartBottom: c.bottom, height: window.innerHeight};
+                }"""
+            )
+
+        m = wait_for(lambda: (s := shown()) and s["view"] >= 380 and s["chart"] >= 150 and s, 30, "the wide 3D view")
+        side.shot("landscape")
+        assert m["chartBottom"] <= m["height"] + 1, m  # the error chart's plot fully on screen
+        assert not page.get_by_text("Run", exact=True).first.is_visible()  # the controls folded
+    finally:
+        side.page.close()

@@ -191,7 +191,7 @@ def test_lecture_layout_keeps_the_controls_a_demo_needs(lab, new_page) -> None: 
     for label in ("λ [1/s]", "Trajectory", "Controller type", "Preset"):
         assert tab.row(label).is_visible(), label
     assert page.get_by_role("button", name="Reset all").is_visible()
-    assert page.get_by_role("button", name="Play").is_visible()
+    assert page.get_by_role("button", name="Play", exact=True).is_visible()
     tab.expand("Vehicle")  # collapsed by default: inside, only the payload is left
     tab.row("Payload [kg]").wait_for(timeout=20_000)
     assert page.get_by_text("Masses", exact=True).count() == 0 and label_count("Plant type") == 0

@@ -150,6 +150,22 @@ def test_a_phone_docks_nothing():
     assert g.phone and g.plots_width is None and g.controls_width is None
 
 
+def test_a_phone_chart_leaves_room_for_lambda_in_the_sheet():
+    """The page sticks the charts above the controls on a phone (app/page_assets/lab.js): short charts."""
+    g = geometry_for(390, 844)
+    assert g.chart_height("error") <= 180 and g.plot_area("error")[1] >= 100
+
+
+@pytest.mark.parametrize("size", [(844, 390), (932, 430), (740, 360)])
+def test_a_phone_on_its_side_gives_the_3d_view_and_one_chart_the_screen(size):
+    g = geometry_for(*size)
+    assert g.landscape and not g.phone and g.controls_width is None  # the controls folded
+    assert g.view_width >= 0.5 * size[0]  # was 215 px of 844 with three columns
+    assert g.plots_width is not None and g.plots_width >= 300
+    assert g.plot_area("error")[1] >= 0.2 * size[1]  # below the playhead strip and the title
+    assert not geometry_for(1366, 768).landscape and not geometry_for(390, 844).landscape
+
+
 def test_window_from_canvas_adds_the_docked_columns():
     assert window_from_canvas(1920, 1080) == (1920, 1080)
     assert window_from_canvas(768, 1080, (768, 384)) == (1920, 1080)

@@ -320,12 +320,71 @@
 
   // -- the software-rendering notice: one small line instead of a toast over the legend ----
   function softwareNotice() {
-    if (!document.getElementById("webgl-software-rendering") || document.getElementById("wmr-soft-gl")) return;
-    var note = document.createElement("div");
-    note.id = "wmr-soft-gl";
-    note.setAttribute("role", "note");
-    note.textContent = "Software rendering (no GPU acceleration): the 3D view may be slow.";
-    document.body.appendChild(note);
+    var note = document.getElementById("wmr-soft-gl");
+    if (!note) {
+      if (!document.getElementById("webgl-software-rendering")) return;
+      note = document.createElement("div");
+      note.id = "wmr-soft-gl";
+      note.setAttribute("role", "note");
+      note.textContent = "Software rendering (no GPU acceleration): the 3D view may be slow.";
+    }
+    // at the foot of the 3D view, wherever the docked columns leave it
+    var home = document.body;
+    var canvases = document.querySelectorAll("canvas");
+    for (var i = 0; i < canvases.length; i++) {
+      if (!canvases[i].closest(".uplot") && canvases[i].width > 0) {
+        home = canvases[i].parentElement;
+        break;
+      }
+    }
+    if (note.parentElement !== home) home.appendChild(note);
+  }
+
+  // -- a phone: the charts stay in sight above the controls ---------------------------------
+  // viser puts every panel in one bottom sheet on a phone: the controls, then the 3D legend and
+  // the charts, folded, about 950 px below λ. Here the charts' section opens once and sticks at
+  // the sheet's top (app/page_assets/lab.css), scrolled to the error chart, so λ and its effect
+  // are on screen together; the sheet scrolls the controls below it.
+  var PHONE_QUERY = window.matchMedia ? window.matchMedia("(max-width: 36em)") : null;
+  var phoneDone = false;
+  function phoneSheet() {
+    if (!PHONE_QUERY || !PHONE_QUERY.matches) return;
+    var title = null;
+    var titles = document.querySelectorAll(".u-title");
+    for (var i = 0; i < titles.length; i++) if (text(titles[i]).indexOf("Tracking error") === 0) title = titles[i];
+    var section = title && title.closest(".mantine-Tabs-root");
+    var pane = section && section.parentElement;
+    var sheet = pane && pane.parentElement;
+    if (!sheet) return;
+    setAttr(pane, "data-wmr-plots-pane", "1");
+    setAttr(sheet, "data-wmr-sheet", "1");
+    var header = section.querySelector(":scope > [role=button]");
+    var body = header && header.nextElementSibling;
+    if (!phoneDone && header && body && body.style.display === "none") {
+      phoneDone = true;
+      header.click(); // open once; the user may fold it again
+    }
+    if (body && body.style.display !== "none" && !pane.getAttribute("data-wmr-scrolled")) {
+      // once, after the section opened (its height grows for 200 ms): the error chart at the top
+      var chart = title.closest(".uplot-container") || title.closest(".uplot");
+      var off = chart ? chart.getBoundingClientRect().top - pane.getBoundingClientRect().top : 0;
+      if (chart && chart.getBoundingClientRect().height > 0 && pane.scrollHeight > pane.clientHeight) {
+        pane.scrollTop += off;
+        if (Math.abs(chart.getBoundingClientRect().top - pane.getBoundingClientRect().top) < 2) {
+          pane.setAttribute("data-wmr-scrolled", "1");
+        } else {
+          schedule();
+        }
+      } else {
+        schedule();
+      }
+    }
+    var scroller = sheet.closest(".mantine-ScrollArea-viewport");
+    if (scroller) {
+      // what focus scrolls to lands below the sticky charts, not under them
+      var pad = Math.round(pane.getBoundingClientRect().height) + "px";
+      if (scroller.style.scrollPaddingTop !== pad) scroller.style.scrollPaddingTop = pad;
+    }
   }
 
   // -- dialogs: the keyboard help, a chart's data table -----------------------------------
@@ -637,6 +696,7 @@
       liveStatus();
       describeCharts();
       softwareNotice();
+      phoneSheet();
     } catch (err) {
       if (window.console) console.warn("wmr-lab page pass failed", err);
     }
