@@ -14,7 +14,7 @@ from .plants import PLANTS, RigidPlant
 from .presets import PRESETS, Preset
 from .results import SimulationResult
 from .scenario import ControllerConfig, InitialError, PlantConfig, Scenario
-from .simulation import simulate, warm_up
+from .simulation import simulate
 from .sweep import sweep
 from .trajectories import (
     TRAJECTORIES,
@@ -25,6 +25,7 @@ from .trajectories import (
     Trajectory,
     TrajectoryBase,
 )
+from .warm import warm_up
 
 __all__ = [
     "ScenarioError",

@@ -53,12 +53,12 @@ from typing import Protocol
 
 from pydantic import ValidationError
 
+from .cli_common import base_scenario, check_output, write_stdout
 from .controllers import CONTROLLERS
 from .errors import ScenarioError, describe_error
 from .io import (
     ScenarioFileError,
     decimation_step,
-    load_scenario,
     result_to_csv,
     result_to_json,
     save_scenario,
@@ -228,18 +228,6 @@ def add_simulate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
-def _base_scenario(args: argparse.Namespace) -> Scenario:
-    """The scenario file, the preset or the default scenario; a file and a preset together are an error."""
-    preset = getattr(args, "preset", None)
-    if args.scenario and preset:
-        raise ScenarioError(
-            "--preset", f"give a scenario file or --preset, not both (got {args.scenario} and {preset})"
-        )
-    if preset:
-        return PRESETS.get(preset).scenario
-    return load_scenario(args.scenario) if args.scenario else Scenario()
-
-
 #: The steering-rate words ``--steering-rate`` takes besides a number (docs/physics.md §9).
 STEERING_RATE_WORDS = ("reference", "consistent")
 
@@ -288,7 +276,7 @@ def _steering_rate(text: str) -> str | float:
 
 
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
-    data = _base_scenario(args).model_dump()
+    data = base_scenario(args).model_dump()
     if args.trajectory:
         data["trajectory"] = TRAJECTORIES.create(args.trajectory).model_dump()
     if args.controller is not None:
@@ -340,49 +328,6 @@ def output_format(out: str) -> str:
     known = ", ".join(OUTPUT_FORMATS)
     got = f"'{suffix}'" if suffix else "none"
     raise ScenarioError("--out", f"extension must be one of {known}, or - for CSV on standard output; got {got}")
-
-
-def check_output(path: str | Path, flag: str = "--out") -> None:
-    """Raise :class:`ScenarioError` naming ``flag`` and ``path`` if ``path`` cannot be written.
-
-    Checked before the work starts (a sweep may run for an hour), the way the output will be
-    written: the file is opened for appending (an existing file keeps its bytes) and a file that
-    did not exist is removed again. A full disk (``/dev/full``) still shows only when written.
-    """
-    path = Path(path)
-    if path.is_dir():
-        raise ScenarioError(flag, f"cannot write {path}: it is a directory; give a file name")
-    parent = path.parent
-    if not parent.is_dir():
-        raise ScenarioError(flag, f"cannot write {path}: the directory {parent} does not exist")
-    existed = path.exists()
-    try:
-        with open(path, "ab"):
-            pass
-        if not existed:
-            path.unlink()
-    except OSError as exc:
-        raise ScenarioError(flag, f"cannot write {path}: {exc.strerror or exc}") from None
-
-
-def write_stdout(text: str) -> None:
-    """Write ``text`` to standard output completely, or raise (``BrokenPipeError``, ``OSError``).
-
-    With ``PYTHONUNBUFFERED=1`` standard output is an unbuffered file whose ``write`` may write
-    only part of the text when the reader leaves (``... | head``) and say nothing; this loop
-    writes the rest, so the closed pipe shows as ``BrokenPipeError`` (exit status 141).
-    """
-    stream = sys.stdout
-    try:
-        fd = stream.fileno()
-    except (AttributeError, OSError, ValueError):  # a stream without a descriptor (tests' capture)
-        stream.write(text)
-        stream.flush()
-        return
-    stream.flush()
-    view = memoryview(text.encode(stream.encoding or "utf-8"))
-    while view:
-        view = view[os.write(fd, view) :]
 
 
 def _media_bytes(fmt: str, result: SimulationResult) -> bytes:

@@ -229,14 +229,14 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_compare(args: argparse.Namespace) -> int:
     """``compare [SCENARIO.json | --preset NAME] [--out table.csv]``: print the table; 0, or 2 for bad input."""
-    from .cli import _base_scenario, check_output, write_stdout
+    from .cli_common import base_scenario, check_output, write_stdout
 
     try:
         if args.out:
             if Path(args.out).suffix.lower() != ".csv":
                 raise ScenarioError("--out", f"extension must be .csv, got '{Path(args.out).suffix or 'none'}'")
             check_output(args.out)
-        scenario = _base_scenario(args)
+        scenario = base_scenario(args)
         comparisons = compare(scenario)
     except (ScenarioError, ValidationError, ValueError) as exc:  # ScenarioFileError is a ValueError
         print(f"wmr-lab: cannot compare: {describe_error(exc)}", file=sys.stderr)

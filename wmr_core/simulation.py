@@ -20,7 +20,6 @@ import time
 
 import numpy as np
 
-from .contact import contact_report, contact_samples
 from .errors import ScenarioError
 from .kernel import (
     N_EXTRA,
@@ -33,14 +32,13 @@ from .kernel import (
     flush_tiny,
     run_loop,
 )
-from .plants import Robustness
 from .plants.friction import PLANT_FRICTION
 from .reduced import coordinate_rates
 from .reference import path_frame, reference_pose
 from .results import SimulationResult
 from .scenario import Scenario
 
-__all__ = ["simulate", "warm_up", "initial_conditions", "first_reversal", "REVERSE_TOLERANCE"]
+__all__ = ["simulate", "initial_conditions", "first_reversal", "REVERSE_TOLERANCE"]
 
 _STATUS_NAMES = {
     STATUS_COMPLETED: "completed",
@@ -245,43 +243,3 @@ def simulate(scenario: Scenario, *, plant_step: float | None = None) -> Simulati
         slip=out_slip[:keep],
         extra=out_extra[:keep],
     )
-
-
-def warm_up() -> float:
-    """Compile every signature a run reaches, so that no first run compiles; returns the seconds it took.
-
-    Compiles (or loads from numba's on-disk cache) every signature a run of the lab reaches, so
-    that no first run compiles (or writes to the cache): both kernel paths, and the array
-    signatures of the compiled formulas that the derived series call through their uncompiled
-    sources (``q_dot`` reaches ``rates_from_trig`` on arrays). ``tests/test_warm_up.py`` checks
-    that nothing is left. It changes nothing else in the process: keeping freed memory for reuse
-    is the caller's explicit choice (:func:`wmr_core.keep_freed_memory`).
-    """
-    from .trajectories import LineTrajectory
-
-    started = time.perf_counter()
-    runs = (
-        simulate(Scenario(duration=0.01)),
-        simulate(
-            Scenario(
-                duration=0.01,
-                trajectory=LineTrajectory(),
-                controller={"kind": "open_loop"},
-                initial={"steering_rate": "consistent"},
-            )
-        ),
-    )
-    for result in runs:
-        for series in ("q_dot", "q_ddot", "multipliers", "kinetic_energy", "power", "ref_theta", "contact"):
-            getattr(result, series)
-    # the contact figures' subsampled path (runs above EXACT_BELOW samples) and the per-sample export
-    long_run = simulate(Scenario(duration=2.5))
-    contact_report(long_run)
-    contact_samples(long_run)
-    Robustness(noise_position=1e-3).noise(2)  # the compiled noise draw (docs/physics.md §11)
-    # the geometric trackers' modes and the comparison's trace (docs/physics.md §12)
-    from .compare import trace
-
-    for kind in ("pure_pursuit", "stanley"):
-        trace(simulate(Scenario(duration=0.01, controller={"kind": kind})))
-    return time.perf_counter() - started

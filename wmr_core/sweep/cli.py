@@ -131,7 +131,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
             for flag, value in (("--scheduler", args.scheduler), ("--batch-size", args.batch_size)):
                 if value is not None:
                     raise ScenarioError(flag, f"applies only with --engine dask (got --engine {args.engine})")
-        from ..cli import check_output
+        from ..cli_common import check_output
 
         check_output(args.out)  # before the runs: a sweep may take an hour
     except ScenarioError as exc:

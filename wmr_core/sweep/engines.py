@@ -35,7 +35,8 @@ from ..errors import ScenarioError, describe_error
 from ..memory import keep_freed_memory
 from ..results import SimulationResult
 from ..scenario import Scenario
-from ..simulation import simulate, warm_up
+from ..simulation import simulate
+from ..warm import warm_up
 from .definition import Point, point_data
 from .metrics import Metric
 
