@@ -85,11 +85,14 @@ def lab_page(stock: bytes) -> bytes:
     """
     if stock.count(STOCK_TITLE) != 1 or stock.count(HEAD_END) != 1:
         raise ValueError("viser's index.html has no single <title>Viser</title> and </head>")
-    css, js = _asset("lab.css"), _asset("lab.js")
-    if "</" in css or "</" in js:
+    css, js, share = _asset("lab.css"), _asset("lab.js"), _asset("share.js")  # share.js: the share link
+    if "</" in css or "</" in js or "</" in share:
         raise ValueError("app/page_assets: '</' would end the inlined element early")
     title = f"<title>{html.escape(TITLE)}</title>".encode()
-    extra = (f'<style id="wmr-lab-style">{css}</style><script id="wmr-lab-script">{js}</script>').encode()
+    extra = (
+        f'<style id="wmr-lab-style">{css}</style><script id="wmr-lab-script">{js}</script>'
+        f'<script id="wmr-share-script">{share}</script>'
+    ).encode()
     return stock.replace(STOCK_TITLE, title).replace(HEAD_END, extra + HEAD_END)
 
 

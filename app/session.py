@@ -30,7 +30,7 @@ from wmr_core import io as wio
 from wmr_core.errors import describe_error
 from wmr_core.presets import PRESETS, Preset
 
-from . import exports, panels
+from . import exports, panels, share
 from .camera import PHONE_VISIBLE_TOP, Box, CameraDirector
 from .form import ScenarioForm, set_value
 from .layout import ScreenLayout
@@ -41,6 +41,7 @@ from .panels import Panel, PanelContext, TrajectoryPanel
 from .panels.numbers import NumbersPanel
 from .panels.playback import PlaybackPanel
 from .panels.plots import PLOTS, PlotData, PlotsPanel
+from .panels.share import SharePanel
 from .panels.view_controls import ViewPanel
 from .player import PLAYBACK_FPS, Player
 from .run_marker import marker_lam, run_marker
@@ -197,7 +198,8 @@ class Session:
             self.worker.submit(Job(scenario, precomputed=precomputed[1]))
         else:
             self._request_run()
-        self.store.restore(self._restore)  # on a thread of its own: never blocks the connect callback
+        # on a thread of its own: never blocks the connect callback; a share link first (app/share.py)
+        self.store.restore(self._restore, on_link=self._open_link)
 
     def _restore(self, scenario: Scenario) -> None:
         """Load the scenario this browser saved last (app/store.py), unless this tab was edited
@@ -205,6 +207,53 @@ class Session:
         if self.closed or scenario == self.start_scenario or self.form.scenario_or_none() != self.start_scenario:
             return
         self.form.load(scenario)
+
+    def _open_link(self, page: str | None, link: str | None) -> bool:
+        """The page's address and a share link's ``lab=`` value (app/store.py reads both when the
+        tab connects): open the link's run, preset and pins; a bad link opens the start scenario
+        with one line and leaves the browser's saved scenario as it was. True when a link was there."""
+        if self.closed:  # the tab left while its browser answered
+            return link is not None
+        panel = self.panels.get(SharePanel)
+        if isinstance(panel, SharePanel):
+            panel.set_page(page)
+        if link is None:
+            return False
+        try:
+            shared = share.decode(link)
+        except share.ShareLinkError as exc:
+            self.store.hold(self.start_scenario)
+            self.notify("Share link not opened", f"{exc}; the lab opened its default scenario.", color="yellow")
+            return True
+        if isinstance(panel, SharePanel):
+            panel.expect(shared)
+        preset = next((p for p in PRESETS if p.name == shared.preset), None)  # another lab's: none
+        if self.form.scenario_or_none() == self.start_scenario:  # not edited since it connected
+            if preset is not None and preset.scenario == shared.scenario:
+                self.form.load(preset.scenario, rerun=False)
+                self._request_run(preset)
+            elif shared.scenario != self.start_scenario:
+                self.form.load(shared.scenario)
+        self._pin_shared(shared.pins)
+        return True
+
+    def _pin_shared(self, scenarios: tuple[Scenario, ...]) -> None:
+        """Run and pin a link's pinned scenarios (oldest first), here on the restoring thread."""
+        for scenario in scenarios:
+            try:
+                _report, view = self._prepare(scenario, Job(scenario))
+            except ValueError as exc:
+                log.info("session %s: a linked pin was not run: %s", self.id, exc)
+                continue
+            with self._lock:
+                if self.closed:
+                    return
+                self.run_count += 1
+                self.pins.pin(self.run_count, scenario, view)
+        if scenarios:
+            with self._lock, self.client.atomic():
+                if not self.closed:
+                    self._show_pins(self.current.scenario if self.current is not None else None)
 
     def reset_all(self) -> None:
         """Back to the server's start scenario ("Reset all"); the browser forgets the saved one."""
@@ -456,6 +505,8 @@ class Session:
         show = getattr(self.panel(PlotsPanel), "show_pins", None)  # the charts' side (app/panels/plots.py)
         if show is not None:
             show(pins)
+        if SharePanel in self.panels:  # the pins travel with the share link
+            self.panel(SharePanel).show_pins(pins)
 
     def sync_waypoints(self) -> None:
         """Show the spline's waypoints as gizmos (none for another kind).

@@ -250,7 +250,8 @@ def _figure(x: float) -> str:
 def fingerprint_figures(result: SimulationResult) -> str:
     """The rounded figures the fingerprint hashes, as one line (``name=value;...``): how the run
     ended, its samples and end time, the final pose, the final and peak tracking error and the
-    peak torques."""
+    peak torques. ``result`` keeps no derived cache of this (a lean run stays lean)."""
+    result = result.lean()  # a copy: the derived series computed here go with it
     q = np.asarray(result.q)
     e = np.asarray(result.error_norm)
     tau = np.asarray(result.tau)

@@ -12,6 +12,11 @@ browser saved last. Until a tab's own restore has finished it saves nothing (its
 server's start scenario, must not overwrite what it is about to read back). A stored text that is
 not a valid scenario (an older lab, a hand edit) is dropped with one log line; the tab keeps the
 server's start scenario. "Reset all" clears it.
+
+A share link (app/share.py) feeds the same restore: the page script puts a link's ``lab=`` value
+under :data:`LINK_KEY` and the page's address under :data:`PAGE_KEY` before viser connects; the
+reader takes the link first (and removes it, so a reload does not apply it again) and then does
+not restore the saved scenario.
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ from wmr_core import io as wio
 
 __all__ = [
     "STORAGE_KEY",
+    "LINK_KEY",
+    "PAGE_KEY",
     "SAVE_DELAY_S",
     "READ_TIMEOUT_S",
     "CLOSE_WAIT_S",
@@ -42,6 +49,10 @@ log = logging.getLogger(__name__)
 
 #: The localStorage key (viser prefixes it with its own namespace).
 STORAGE_KEY = "wmr-lab.scenario"
+#: A share link's ``lab=`` value, written by app/page_assets/share.js, read once and removed.
+LINK_KEY = "wmr-lab.link"
+#: The page's address as JSON ``{"base": ..., "secure": ...}`` (app/page_assets/share.js).
+PAGE_KEY = "wmr-lab.page"
 #: Debounce of the saves [s]: a drag saves once, after its last run.
 SAVE_DELAY_S = 0.5
 #: How long a connecting tab waits for its browser's answer [s] (a busy page with software WebGL can take
@@ -116,13 +127,23 @@ class ScenarioStore:
         self._saved: str | None = None  # what the browser holds, as far as this tab knows
         self._closed = False
         self._reader: threading.Thread | None = None
+        self._hold: str | None = None  # a scenario not to save (a bad link's start scenario)
         self.ready = threading.Event()  # set once the restore finished (saving allowed from then on)
         self.saves = 0  # writes sent to the browser
 
     # -- reading --------------------------------------------------------------------------
-    def restore(self, on_found: Callable[[Scenario], None], timeout: float = READ_TIMEOUT_S) -> threading.Thread:
+    def restore(
+        self,
+        on_found: Callable[[Scenario], None],
+        timeout: float = READ_TIMEOUT_S,
+        on_link: Callable[[str | None, str | None], bool] | None = None,
+    ) -> threading.Thread:
         """Read the stored scenario on a thread of its own and hand a valid one to ``on_found``
         (on that thread); then allow saving. Never blocks the caller (the connect callback).
+
+        With ``on_link``, the page's address and a share link are read first and handed to
+        ``on_link(page, link)`` (the link removed from the browser); when it returns True (a link
+        was there) the saved scenario is not restored.
 
         A bound method is held weakly: a tab that left while its browser never answered is freed
         at once, not when the read times out."""
@@ -133,7 +154,14 @@ class ScenarioStore:
             found = lambda: on_found  # noqa: E731 - a plain function: nothing to keep alive
 
         def read() -> None:
+            linked = False
             try:
+                if on_link is not None:
+                    page = self._storage.get_item(PAGE_KEY, timeout=timeout)
+                    link = self._storage.get_item(LINK_KEY, timeout=timeout)
+                    if link is not None:
+                        self._storage.remove_item(LINK_KEY)
+                    linked = bool(on_link(page, link))
                 text = self._storage.get_item(STORAGE_KEY, timeout=timeout)
             except (RuntimeError, TimeoutError) as exc:  # the tab left, or never answered
                 log.info("no stored scenario read: %s", exc)
@@ -146,7 +174,7 @@ class ScenarioStore:
             scenario = decode(text)
             try:
                 callback = found()
-                if scenario is not None and not self._closed and callback is not None:
+                if scenario is not None and not self._closed and callback is not None and not linked:
                     callback(scenario)
             except Exception:
                 log.exception("restoring the stored scenario failed")
@@ -166,6 +194,9 @@ class ScenarioStore:
             return
         text = encode(scenario)
         with self._lock:
+            if text == self._hold:
+                return
+            self._hold = None
             self._pending = text
             if self._timer is not None:
                 self._timer.cancel()
@@ -185,6 +216,12 @@ class ScenarioStore:
             self.saves += 1
         except Exception:  # the tab is gone: nothing to keep
             log.debug("saving the scenario failed", exc_info=True)
+
+    def hold(self, scenario: Scenario) -> None:
+        """Save nothing while the tab shows ``scenario`` (until another is saved): a bad share
+        link opens the start scenario and leaves the browser's saved one as it was."""
+        with self._lock:
+            self._hold = encode(scenario)
 
     def flush(self) -> None:
         """Write a pending save now (tests, and before a reset)."""

@@ -150,3 +150,81 @@ def test_the_fingerprint_changes_with_the_run(run) -> None:  # type: ignore[no-u
     other = simulate(Scenario.model_validate({"duration": 2.0, "controller": {"lam": 2.5}}))
     assert fingerprint(other) != fingerprint(run)
     assert share._figure(3e-9) == "0" and share._figure(-0.0) == "0" and share._figure(float("nan")) == "nan"
+
+
+# -- a tab opened from a link (real sessions on fake clients: no browser) -----------------------
+PAGE = json.dumps({"base": "http://127.0.0.2:8080/", "secure": False})
+
+
+@pytest.fixture(scope="module")
+def server():  # type: ignore[no-untyped-def]
+    import viser
+
+    s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    yield s
+    s.stop()
+
+
+def _tab(server, items: dict[str, str], start: Scenario | None = None):  # type: ignore[no-untyped-def]
+    from app.store import MemoryStorage
+    from tests.app_fakes import open_session
+
+    storage = MemoryStorage()
+    storage.items.update(items)
+    session, _ = open_session(server, start or Scenario(duration=1.0), storage=storage, wait=None)
+    session.store.ready.wait(10)
+    return session, storage
+
+
+def test_a_tab_opened_from_a_link_runs_it_with_its_pins_and_says_it_reproduced(server) -> None:  # type: ignore[no-untyped-def]
+    from app.panels.share import SharePanel
+    from app.store import LINK_KEY, PAGE_KEY, STORAGE_KEY
+    from tests.helpers import wait_for
+
+    sent = Scenario.model_validate({"duration": 1.5, "controller": {"lam": 3.0}})
+    pins = (sent.model_copy(update={"payload": 5.0}),)
+    value = encode(sent, pins=pins, fingerprint=fingerprint(simulate(sent)))
+    saved = Scenario(duration=2.0).model_dump_json()
+    session, storage = _tab(server, {PAGE_KEY: PAGE, LINK_KEY: value, STORAGE_KEY: saved})
+    try:
+        panel = session.panel(SharePanel)
+        wait_for(lambda: session.current is not None and session.current.scenario == sent, 20, "the link's run")
+        wait_for(lambda: len(session.pinned()) == 1, 20, "the link's pin")
+        assert LINK_KEY not in storage.items  # read once: a reload does not apply it again
+        wait_for(lambda: panel.fingerprint.value.endswith("(same as the link's)"), 10, "the check")
+        assert panel.url is not None and panel.url.startswith("http://127.0.0.2:8080/?lab=1.")
+        back = decode(panel.url.split("?lab=", 1)[1])
+        assert back.scenario == sent and back.pins == pins and back.fingerprint == panel.fingerprint.value[:8]
+        assert panel.box.value == panel.url
+    finally:
+        session.close()
+
+
+@pytest.mark.parametrize(
+    ("value", "words"),
+    [
+        ("1." + "A" * 2100, "more than the limit of 2000"),
+        ("garbage", "malformed"),
+        (_value({"s": {}}, version=0), "format version 0; this lab opens version 1 only"),
+    ],
+)
+def test_a_bad_link_opens_the_start_scenario_with_one_line_and_keeps_the_saved_one(
+    server,  # type: ignore[no-untyped-def]
+    value: str,
+    words: str,
+) -> None:
+    from app.store import LINK_KEY, PAGE_KEY, STORAGE_KEY
+
+    saved = Scenario(duration=2.0).model_dump_json()
+    session, storage = _tab(server, {PAGE_KEY: PAGE, LINK_KEY: value, STORAGE_KEY: saved})
+    try:
+        assert session.wait_idle(20)
+        assert session.current is not None and session.current.scenario == session.start_scenario
+        assert [t for t, _ in session.notifications] == ["Share link not opened"]
+        body = session.notifications[0][1]
+        assert words in body and body.endswith("the lab opened its default scenario.") and "\n" not in body
+        session.store.save_later(session.start_scenario)  # the start run: the saved one stays
+        session.store.flush()
+        assert storage.items[STORAGE_KEY] == saved and LINK_KEY not in storage.items
+    finally:
+        session.close()

@@ -22,6 +22,7 @@ from .playback import PlaybackPanel
 from .plots import PlotsPanel
 from .presenter import PresenterPanel
 from .robustness import RobustnessPanel
+from .share import SharePanel
 from .sweep import SweepPanel
 from .teaching import PresetsPanel, TeachingPanel
 from .trajectory import TrajectoryPanel
@@ -30,6 +31,7 @@ from .view_controls import ViewPanel
 
 #: Every panel of a session, in the order of their folders in the GUI.
 PANELS: tuple[type[Panel], ...] = (
+    SharePanel,  # first: its Fingerprint sits beside the Run marker
     NumbersPanel,
     PresetsPanel,
     TrajectoryPanel,
@@ -62,6 +64,7 @@ __all__ = [
     "PresetsPanel",
     "PresenterPanel",
     "RobustnessPanel",
+    "SharePanel",
     "SweepPanel",
     "TeachingPanel",
     "TrajectoryPanel",
