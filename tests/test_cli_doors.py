@@ -649,3 +649,13 @@ def test_the_makefile_header_and_the_readme_name_the_extras_make_test_installs()
         assert extra in header, (extra, header)
         assert extra in start_here, extra
     assert re.search(r"about \d+ minutes", start_here)
+
+
+def test_the_noise_seed_in_a_file_is_a_whole_number_strictly(capsys, tmp_path):
+    path = tmp_path / "s.json"
+    for value, ok in (("true", False), ('"1"', False), ("1.5", False), ("3", True), ("2.0", True)):
+        path.write_text(f'{{"duration": 0.2, "robustness": {{"seed": {value}}}}}')
+        status, _, err = run(capsys, core_cli.main, "simulate", path)
+        assert (status == 0) == ok, (value, err)
+        if not ok:
+            assert "robustness.seed" in one_line(err)

@@ -8,10 +8,11 @@ still computes the torques it wants; the result keeps both), noise on what the c
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from .._jit import compiled
 from ..fields import quantity
@@ -74,6 +75,15 @@ class Robustness(BaseModel):
     seed: int = Field(
         0, ge=0, le=2**63 - 1, description="seed of the noise generator (same seed: same run, bit for bit)"
     )
+
+    @field_validator("seed", mode="before")
+    @classmethod
+    def _whole_number(cls, value: Any) -> Any:
+        """A whole number, strictly: ``true`` or ``"1"`` in a file is refused (as the physical values
+        are, :func:`wmr_core.fields.quantity`), while a sweep's ``2.0`` is the seed 2."""
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not float(value).is_integer():
+            raise ValueError(f"should be a whole number, got {value!r}")
+        return int(value)
 
     @property
     def noisy(self) -> bool:
