@@ -170,7 +170,21 @@
     }
     var ths = document.querySelectorAll("th:empty");
     for (i = 0; i < ths.length; i++) {
-      ths[i].setAttribute("aria-label", i % 2 ? "value" : "quantity");
+      var hidden = document.createElement("span");
+      hidden.className = "wmr-sr-only";
+      hidden.textContent = ths[i].cellIndex ? "value" : "quantity"; // the numbers table's two columns
+      ths[i].appendChild(hidden);
+    }
+    var root = document.getElementById("root");
+    if (root && !root.getAttribute("role")) root.setAttribute("role", "main"); // the page's one landmark
+    if (!document.getElementById("wmr-h1")) {
+      var banner = document.createElement("header"); // the page's title, in a landmark of its own
+      banner.className = "wmr-sr-only";
+      var h1 = document.createElement("h1");
+      h1.id = "wmr-h1";
+      h1.textContent = LAB.title || "WMR Trajectory Lab";
+      banner.appendChild(h1);
+      document.body.insertBefore(banner, document.body.firstChild);
     }
   }
 
