@@ -22,6 +22,7 @@ from wmr_core.presets import PRESETS
 
 from .. import share
 from ..form import set_value
+from ..layout import RUN_LAST_ORDER
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
@@ -32,6 +33,8 @@ __all__ = ["SharePanel", "page_base"]
 
 log = logging.getLogger(__name__)
 
+#: The Fingerprint field's order after the Run marker's (the lecture checkbox is at +1e-3).
+FINGERPRINT_AFTER_RUN = 5e-4
 #: The box's text until the page's address is known.
 WAITING = "(the link appears after the first run)"
 
@@ -66,6 +69,12 @@ class SharePanel(Panel):
             disabled=True,
             hint="8 hex digits of the run's rounded results: equal on every computer that reproduces the run",
         )
+        # Right under Run (the layout's "Lecture layout" checkbox comes next), and with Run to the
+        # controls' end in the lecture layout (app/layout.py).
+        run = getattr(ctx.actions, "run_text", None)  # the session's Run marker
+        self._run_order = float(run.order) if run is not None else None
+        if self._run_order is not None:
+            self.fingerprint.order = self._run_order + FINGERPRINT_AFTER_RUN
         self.copy_button = gui.add_button("Copy link", icon=viser.Icon.LINK, hint="copy a link that opens this run")
         self.box = gui.add_text("Share link", initial_value=WAITING, hint="the link to this run, to select and copy")
         self.base: str | None = None
@@ -77,6 +86,11 @@ class SharePanel(Panel):
         self._fingerprint: str | None = None
         self._pins: tuple[Scenario, ...] = ()
         self.copy_button.on_click(ctx.guard(self._copied))
+
+    def set_lecture(self, on: bool) -> None:
+        """The fingerprint stays beside Run, which the lecture layout moves to the controls' end."""
+        if self._run_order is not None:
+            self.fingerprint.order = (RUN_LAST_ORDER if on else self._run_order) + FINGERPRINT_AFTER_RUN
 
     # -- what the session tells it -------------------------------------------------------
     def set_page(self, page: str | None) -> None:
@@ -147,7 +161,7 @@ class SharePanel(Panel):
         else:
             notify(
                 "Copy the link",
-                "The link is selected in Share link: press Ctrl+C to copy it (the browser lets a page "
-                "use the clipboard only over https or on localhost).",
+                "The link is selected in Share link; if pasting does not give it, press Ctrl+C (over "
+                "http, away from localhost, a browser may keep its clipboard from the page).",
                 "green",
             )
