@@ -137,11 +137,17 @@ def _start(installed, port: int, *extra: str) -> subprocess.Popen:
     )
 
 
+#: How long a fresh install may take to serve: it compiles every kernel into an empty numba cache,
+#: which takes tens of seconds on a quiet 2-core machine and several times that with both cores
+#: busy (a CI run beside other work failed a 90 s deadline). The wait ends as soon as it serves.
+START_TIMEOUT_S = 300.0
+
+
 def test_start_command_serves_and_passes_healthcheck(installed):
     port = free_port()
     proc = _start(installed, port)
     try:
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + START_TIMEOUT_S
         ok = False
         while time.monotonic() < deadline and proc.poll() is None:
             if subprocess.run(_healthcheck_command(port), timeout=10).returncode == 0:
@@ -402,14 +408,14 @@ def test_read_only_start_reuses_the_build_time_kernels_and_stops_as_pid_1(contai
     try:
         init = _pid1(proc)
         ok = False
-        while time.monotonic() < started + 120 and proc.poll() is None:
+        while time.monotonic() < started + START_TIMEOUT_S and proc.poll() is None:
             if subprocess.run(_healthcheck_command(port), capture_output=True, timeout=10).returncode == 0:
                 ok = True
                 break
             time.sleep(0.1)
         serving_after = time.monotonic() - started
         while (
-            time.monotonic() < started + 120
+            time.monotonic() < started + START_TIMEOUT_S
             and proc.poll() is None
             and not any("WMR Trajectory Lab:" in line for line in lines)
         ):

@@ -46,6 +46,13 @@ def _unshare_works() -> str | None:
     return None
 
 
+#: How long a start from the read-only install may take to serve: with no usable cache (the
+#: ``no-cache`` case, and the first ``temporary-cache`` start) it compiles every kernel, tens of
+#: seconds on a quiet 2-core machine and several times that with both cores busy (a CI run beside
+#: other work failed a 120 s deadline). The wait ends as soon as it serves.
+START_TIMEOUT_S = 300.0
+
+
 def _serves(port: int, proc: subprocess.Popen, timeout: float) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and proc.poll() is None:
@@ -85,7 +92,7 @@ def test_lab_starts_from_a_read_only_install(tmp_path, writable_tmp):
         text=True,
     )
     try:
-        served = _serves(port, proc, timeout=120)
+        served = _serves(port, proc, timeout=START_TIMEOUT_S)
         alive = proc.poll() is None  # still serving: it did not die after answering
     finally:
         proc.terminate()
