@@ -228,3 +228,28 @@ def test_a_bad_link_opens_the_start_scenario_with_one_line_and_keeps_the_saved_o
         assert storage.items[STORAGE_KEY] == saved and LINK_KEY not in storage.items
     finally:
         session.close()
+
+
+def test_a_preset_link_loads_the_preset_and_the_fingerprint_follows_run(server) -> None:  # type: ignore[no-untyped-def]
+    from app.layout import RUN_LAST_ORDER
+    from app.panels import TeachingPanel
+    from app.panels.share import FINGERPRINT_AFTER_RUN, SharePanel
+    from app.store import LINK_KEY, PAGE_KEY
+    from tests.helpers import wait_for
+
+    preset = PRESETS["torque-limit"]
+    session, _ = _tab(server, {PAGE_KEY: PAGE, LINK_KEY: encode(preset.scenario, preset=preset.name)})
+    try:
+        wait_for(lambda: session.current is not None and session.current.scenario == preset.scenario, 30, "the run")
+        assert session.wait_idle(20)
+        panel = session.panel(SharePanel)
+        assert decode(panel.url.split("?lab=", 1)[1]).preset == preset.name  # type: ignore[union-attr]
+        assert preset.title in session.panel(TeachingPanel).comparison.content  # loaded as the preset
+        run_order = session.run_text.order
+        assert panel.fingerprint.order == pytest.approx(run_order + FINGERPRINT_AFTER_RUN)
+        session.layout.switch_lecture(True)
+        assert panel.fingerprint.order == pytest.approx(RUN_LAST_ORDER + FINGERPRINT_AFTER_RUN)
+        session.layout.switch_lecture(False)
+        assert panel.fingerprint.order == pytest.approx(run_order + FINGERPRINT_AFTER_RUN)
+    finally:
+        session.close()
