@@ -324,8 +324,9 @@ class Session:
         scenario = job.scenario if job.scenario is not None else self._form_scenario()
         if scenario is None:
             return
-        self.run_count += 1
-        n = self.run_count
+        with self._lock:  # a share link's pins take numbers too, on the restoring thread
+            self.run_count += 1
+            n = self.run_count
         try:
             report, view = self._prepare(scenario, job)
         except ValueError as exc:
