@@ -81,9 +81,11 @@ class Robustness(BaseModel):
     def _whole_number(cls, value: Any) -> Any:
         """A whole number, strictly: ``true`` or ``"1"`` in a file is refused (as the physical values
         are, :func:`wmr_core.fields.quantity`), while a sweep's ``2.0`` is the seed 2."""
-        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not float(value).is_integer():
-            raise ValueError(f"should be a whole number, got {value!r}")
-        return int(value)
+        if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+            return int(value)
+        if isinstance(value, numbers.Real) and not isinstance(value, bool) and float(value).is_integer():
+            return int(float(value))
+        raise ValueError(f"should be a whole number, got {value!r}")
 
     @property
     def noisy(self) -> bool:
