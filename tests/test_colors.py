@@ -32,7 +32,7 @@ PAGE = WHITE
 #: Pinned runs at most (app/overlay.py MAX_PINS) plus the run on screen.
 RUNS = 5
 
-#: The palette before this one (app/colors.py and app/compare_view.py at ee808e7), kept to check
+#: The palette before this one (app/colors.py and app/compare_view.py at 4239118), kept to check
 #: the method against the figures measured on it.
 OLD_RUN_HUES = ((232, 89, 12), (25, 113, 194), (156, 54, 181), (12, 133, 153), (140, 90, 40))
 OLD_TAU_ALPHA = (200, 120, 0)
