@@ -46,6 +46,8 @@ EXIT_OK = 0
 EXIT_BAD_SCENARIO = 2
 EXIT_CANNOT_START = 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, what a shell reports for Ctrl+C
+#: How often the serving main thread looks for Ctrl+C or SIGTERM [s] (see _serve).
+STOP_POLL_S = 0.25
 
 EXIT_STATUSES = (
     "exit status: 0 stopped after start; 2 invalid input (scenario file, option value, empty --host); "
@@ -264,7 +266,11 @@ def _serve(args: argparse.Namespace) -> int:
             f"WMR Trajectory Lab: {lab.url}  (default run in {lab.initial_run_s * 1e3:.0f} ms; Ctrl+C to stop)",
             flush=True,
         )
-        stop.wait()
+        # With a timeout, not stop.wait(): the kernel may deliver the signal to any of the lab's
+        # threads, and then only a main thread that runs bytecode again calls the handler (a
+        # main thread blocked in a lock without a timeout slept through `docker stop`).
+        while not stop.wait(STOP_POLL_S):
+            pass
     finally:  # also on a Ctrl+C that came before the handlers above were installed
         lab.stop()
     return EXIT_OK

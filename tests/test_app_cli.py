@@ -179,6 +179,33 @@ def test_ctrl_c_after_start_up_stops_with_status_0():
     assert proc.returncode == 0 and "Traceback" not in err, err
 
 
+def _signal_a_thread(pid: int, tid: int, sig: int) -> None:
+    """Deliver ``sig`` to thread ``tid`` of process ``pid`` (Linux ``tgkill``): where the kernel
+    may put a signal sent to the process."""
+    import ctypes
+
+    if ctypes.CDLL(None, use_errno=True).syscall(234, pid, tid, sig) != 0:  # SYS_tgkill on x86-64
+        raise OSError(ctypes.get_errno(), "tgkill failed")
+
+
+@pytest.mark.skipif(
+    not (sys.platform == "linux" and os.uname().machine == "x86_64"), reason="tgkill's number is x86-64 Linux's"
+)
+def test_sigterm_that_lands_on_another_thread_still_stops_the_serving_lab():
+    """The kernel hands a process-directed signal to any thread that does not block it; the lab
+    then still stops (it once slept through it in a lock wait, and `docker stop` waited)."""
+    proc = _start_lab()
+    try:
+        wait_for(lambda: "WMR Trajectory Lab: http" in proc.stdout.readline(), 120, "the lab to serve")
+        others = [int(t) for t in os.listdir(f"/proc/{proc.pid}/task") if int(t) != proc.pid]
+        assert others, "the lab runs threads besides its main one"
+        _signal_a_thread(proc.pid, others[-1], signal.SIGTERM)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0 and "Traceback" not in err, err
+
+
 def test_bad_scenario_file_exits_clearly(tmp_path, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text("{ nope")
