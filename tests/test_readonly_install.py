@@ -16,6 +16,7 @@ import shutil
 import socket
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -46,6 +47,8 @@ def _unshare_works() -> str | None:
     return None
 
 
+#: What the lab prints on stdout once it serves, with its handlers for Ctrl+C and SIGTERM set.
+READY = "WMR Trajectory Lab: http"
 #: How long a start from the read-only install may take to serve: with no usable cache (the
 #: ``no-cache`` case, and the first ``temporary-cache`` start) it compiles every kernel, tens of
 #: seconds on a quiet 2-core machine and several times that with both cores busy (a CI run beside
@@ -91,12 +94,22 @@ def test_lab_starts_from_a_read_only_install(tmp_path, writable_tmp):
         stderr=subprocess.PIPE,
         text=True,
     )
+    lines: list[str] = []  # its stdout as it comes; the lab prints its address once it is ready
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
+    reader.start()
     try:
-        served = _serves(port, proc, timeout=START_TIMEOUT_S)
+        # SIGTERM only once the lab says it is ready: viser answers HTTP a moment before the lab
+        # has set its own handlers, and stopping during start-up has tests of its own (test_app_cli).
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while time.monotonic() < deadline and proc.poll() is None and not any(READY in line for line in lines):
+            time.sleep(0.05)
+        served = _serves(port, proc, timeout=30)
         alive = proc.poll() is None  # still serving: it did not die after answering
     finally:
         proc.terminate()
-        out, err = proc.communicate(timeout=30)
+        proc.wait(timeout=30)
+        reader.join(timeout=30)
+        err = proc.stderr.read()
     assert served and alive, f"the lab did not serve from a read-only install; rc={proc.returncode}\n{err}"
     assert "cannot cache function" not in err
     lines = [line for line in err.splitlines() if FALLBACK in line]
