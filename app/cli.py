@@ -260,6 +260,8 @@ def _serve(args: argparse.Namespace) -> int:
         stop = threading.Event()
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())
+        if _INTERRUPTED_IN_START_UP.is_set():  # its KeyboardInterrupt was lost on the way
+            return EXIT_INTERRUPTED
         if args.stats_file:
             lab.write_stats_periodically(args.stats_file)
         print(
@@ -276,6 +278,17 @@ def _serve(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+#: Set by a Ctrl+C or SIGTERM during start-up. Its KeyboardInterrupt can be lost (raised inside a
+#: finalizer, which Python reports and ignores), and start-up would then go on to serve: _serve
+#: looks at this flag once its own handlers are set.
+_INTERRUPTED_IN_START_UP = threading.Event()
+
+
+def _interrupt_start_up(signum: int, frame: object) -> None:
+    _INTERRUPTED_IN_START_UP.set()
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     """``wmr-lab``: returns the exit status (see the module docstring)."""
     if threading.current_thread() is threading.main_thread():
@@ -283,8 +296,9 @@ def main(argv: list[str] | None = None) -> int:
         # of a non-interactive shell, as a CI script may start it): Python then sets no handler.
         # SIGTERM ends start-up the same way (130), from here on: before the parser imports the
         # core (numba, seconds), not only once the options are checked.
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        signal.signal(signal.SIGTERM, signal.default_int_handler)
+        _INTERRUPTED_IN_START_UP.clear()  # a call before this one (in-process tests) left it set
+        signal.signal(signal.SIGINT, _interrupt_start_up)
+        signal.signal(signal.SIGTERM, _interrupt_start_up)
     try:  # the parser already imports the core (numba): all of start-up is under this guard
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl+C during start-up (imports, kernel warm-up): no traceback

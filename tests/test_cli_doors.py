@@ -587,7 +587,9 @@ def test_sigterm_is_handled_before_the_parser_imports_the_core(monkeypatch, main
     monkeypatch.setattr(module, "build_parser", parser_probe)
     with contextlib.suppress(SystemExit):
         main([])
-    assert seen == [signal.default_int_handler]
+    # The lab's own start-up handler also notes the signal, in case its KeyboardInterrupt is lost.
+    expected = app_cli._interrupt_start_up if main is app_cli.main else signal.default_int_handler
+    assert seen == [expected]
 
 
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
