@@ -13,6 +13,27 @@ from collections.abc import Callable
 from typing import Any
 
 
+class _Poll:
+    """One wait's state: :meth:`done` calls the predicate once, and raises once the deadline passed."""
+
+    def __init__(self, predicate: Callable[[], Any], timeout: float, what: str) -> None:
+        self.predicate, self.timeout, self.what = predicate, timeout, what
+        self.deadline = time.monotonic() + timeout
+        self.value: Any = None
+
+    def done(self) -> bool:
+        try:
+            self.value = self.predicate()
+        except Exception as exc:  # noqa: BLE001 - retried until the deadline, then reported
+            self.value = exc
+        else:
+            if self.value:
+                return True
+        if time.monotonic() >= self.deadline:
+            raise AssertionError(f"timed out after {self.timeout:g} s waiting for {self.what} (last: {self.value!r})")
+        return False
+
+
 def wait_for(
     predicate: Callable[[], Any], timeout: float = 10.0, what: str = "condition", interval: float = 0.02
 ) -> Any:
@@ -40,19 +61,10 @@ def wait_for(
     AssertionError
         When the deadline passes first; the message names ``what`` and the last value seen.
     """
-    deadline = time.monotonic() + timeout
-    last: Any = None
-    while True:
-        try:
-            last = predicate()
-        except Exception as exc:  # noqa: BLE001 - retried until the deadline, then reported
-            last = exc
-        else:
-            if last:
-                return last
-        if time.monotonic() >= deadline:
-            raise AssertionError(f"timed out after {timeout:g} s waiting for {what} (last: {last!r})")
+    poll = _Poll(predicate, timeout, what)
+    while not poll.done():
         time.sleep(interval)
+    return poll.value
 
 
 async def wait_for_async(
@@ -60,19 +72,10 @@ async def wait_for_async(
 ) -> Any:
     """:func:`wait_for` inside a coroutine: polls with ``asyncio.sleep``, so the event loop (a
     websocket client's reader) runs between the polls."""
-    deadline = time.monotonic() + timeout
-    last: Any = None
-    while True:
-        try:
-            last = predicate()
-        except Exception as exc:  # noqa: BLE001 - retried until the deadline, then reported
-            last = exc
-        else:
-            if last:
-                return last
-        if time.monotonic() >= deadline:
-            raise AssertionError(f"timed out after {timeout:g} s waiting for {what} (last: {last!r})")
+    poll = _Poll(predicate, timeout, what)
+    while not poll.done():
         await asyncio.sleep(interval)
+    return poll.value
 
 
 def lab_at_baseline(stats: dict) -> bool:
