@@ -1,6 +1,7 @@
 """The command line as a newcomer meets it (issue 21): every controller kind through ``--controller``,
-``compare`` without a file, the README's command lines as written, install hints that work, and
-one line with a documented status, never a traceback, for every path and file kind.
+``compare`` without a file, the command lines of the README, docs/cli.md and docs/user-guide.md as
+written, install hints that work, and one line with a documented status, never a traceback, for
+every path and file kind.
 
 The commands run in-process (``main(argv)``) where the behaviour allows it; a subprocess only
 where a pipe, a redirected standard output or a signal is the point. The only host used is
@@ -40,7 +41,17 @@ from wmr_core.sweep.metrics import METRICS
 
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text(encoding="utf-8")
+CLI_DOC = (REPO / "docs" / "cli.md").read_text(encoding="utf-8")
 MAKEFILE = (REPO / "Makefile").read_text(encoding="utf-8")
+#: The documents whose ``bash`` blocks hold command lines, and the part of each that holds them.
+CLI_DOCS = {
+    "README.md": "## The headless command line",
+    "docs/cli.md": None,
+    "docs/user-guide.md": None,
+}
+#: First words of lines in those blocks that are not the lab's command line: make is
+#: tests/test_make.py's, docker tests/test_docker_commands.py's.
+NOT_CLI = {"make", "docker"}
 
 
 @pytest.fixture(autouse=True)
@@ -206,19 +217,26 @@ def test_every_subcommand_help_ends_with_its_exit_statuses(capsys, main, command
     assert "exit status: 0 " in text and " 2 " in text and " 130 " in text, out
 
 
-def _readme_cli_lines() -> list[str]:
-    section = README.split("## The headless command line", 1)[1].split("\n## ", 1)[0]
-    (block,) = re.findall(r"```bash\n(.*?)```", section, re.S)
+def doc_cli_lines(name: str) -> list[str]:
+    """The command lines of the ``bash`` blocks of document ``name`` (of its section, for the
+    README), comments cut; a line that is neither the lab's nor one of :data:`NOT_CLI` fails."""
+    text = (REPO / name).read_text(encoding="utf-8")
+    section = CLI_DOCS[name]
+    if section is not None:
+        text = text.split(section, 1)[1].split("\n## ", 1)[0]
     lines = []
-    for line in block.splitlines():
-        command = line.split("  #", 1)[0].strip()
-        if command:
+    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
+        for line in block.splitlines():
+            command = line.split("  #", 1)[0].strip()
+            if not command or command.split()[0] in NOT_CLI:
+                continue
+            assert command.split()[0] in ("wmr-lab", "python", "."), f"{name}: not a command line: {command}"
             lines.append(command)
     return lines
 
 
 def _run_readme_line(line: str, capsys) -> tuple[int, str]:
-    """Run one README line in-process: ``wmr-lab ...``, ``python -m wmr_core ... [> FILE]``."""
+    """Run one documented line in-process: ``wmr-lab ...``, ``python -m wmr_core ... [> FILE]``."""
     words = shlex.split(line)
     redirect = None
     if ">" in words:
@@ -235,29 +253,67 @@ def _run_readme_line(line: str, capsys) -> tuple[int, str]:
     return status, err
 
 
-def test_the_readme_command_lines_run_as_written(capsys, tmp_path, monkeypatch):
+def _is_a_server_line(words: list[str]) -> bool:
+    return words[0] == "wmr-lab" and (len(words) == 1 or words[1].startswith("-")) and words[1:] != ["--help"]
+
+
+#: Per document: how many lines at least run (not only parse), and the files they write.
+DOC_RUNS = {
+    "README.md": (3, {"run.csv", "sweep.csv"}),
+    "docs/cli.md": (
+        14,
+        {"run.csv", "run.html", "run-every10.csv", "my.json", "table.csv", "sweep.csv", "scenario.schema.json"},
+    ),
+    "docs/user-guide.md": (0, set()),
+}
+
+
+@pytest.mark.parametrize("name", list(CLI_DOCS))
+def test_the_documented_command_lines_run_as_written(capsys, tmp_path, monkeypatch, name):
     """From a directory laid out like the repository root (its ``examples/``): every line that needs
-    no server, no extra and no cluster, with the statuses the README gives."""
+    no server, no extra and no cluster runs with status 0; a server line's options parse, and the
+    scenario file it names exists."""
     shutil.copytree(REPO / "examples", tmp_path / "examples")
     monkeypatch.chdir(tmp_path)
-    lines = _readme_cli_lines()
+    lines = doc_cli_lines(name)
     assert lines[0] == ". .venv/bin/activate"  # make's venv (VENV ?= .venv), holding the console script
     assert re.search(r"^VENV \?= \.venv$", MAKEFILE, re.M)
     assert (Path(sys.executable).parent / "wmr-lab").exists(), "wmr-lab sits beside the venv's python"
-    ran = []
+    ran, parsed = [], []
     for line in lines[1:]:
         words = shlex.split(line)
-        if words[0] == "wmr-lab" and (len(words) == 1 or words[1].startswith("--")) and words[1:] != ["--help"]:
-            args = app_cli.build_parser().parse_args(words[1:])  # a server: only its options are checked
+        if _is_a_server_line(words):  # a server: only its options are checked
+            args = app_cli.build_parser().parse_args(words[1:])
             assert args.command is None
+            assert args.scenario is None or Path(args.scenario).is_file(), line
+            parsed.append(line)
             continue
         status, err = _run_readme_line(line, capsys)
         assert status == 0, (line, err)
         ran.append(line)
-    assert len(ran) >= 12
+    at_least, files = DOC_RUNS[name]
+    assert len(ran) >= at_least and ran + parsed, (ran, parsed)
     written = {p.name for p in tmp_path.iterdir()}
-    assert {"run.csv", "run.html", "my.json", "table.csv", "sweep.csv", "scenario.schema.json"} <= written
-    assert json.loads((tmp_path / "scenario.schema.json").read_text())["title"] == "Scenario"
+    assert files <= written, written
+    if "scenario.schema.json" in files:
+        assert json.loads((tmp_path / "scenario.schema.json").read_text())["title"] == "Scenario"
+    if "run-every10.csv" in files:  # 5 s at 1 kHz is 5001 samples: every 10th and the last, 501 rows
+        rows = [r for r in (tmp_path / "run-every10.csv").read_text().splitlines() if not r.startswith("#")]
+        assert len(rows) == 1 + 501
+
+
+def test_the_cli_doc_lists_every_option_of_every_subcommand():
+    """docs/cli.md names each option of the server and of simulate, compare, sweep and schema."""
+    parsers = {"wmr-lab": app_cli.build_parser(), "python -m wmr_core": core_cli.build_parser()}
+    missing = []
+    for parser in parsers.values():
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        for sub in [parser, *(p for action in subs for p in action.choices.values())]:
+            for action in sub._actions:
+                for option in action.option_strings:
+                    if option.startswith("--") and option != "--help" and f"`{option}" not in CLI_DOC:
+                        missing.append(f"{sub.prog} {option}")
+    assert not missing, "docs/cli.md does not name: " + ", ".join(sorted(set(missing)))
 
 
 # -- 3. the missing-extra hint says what works for this install -----------------------------------
@@ -272,14 +328,21 @@ def test_the_media_hint_is_a_command_that_works_here(monkeypatch):
 
 
 def test_no_message_names_the_package_that_is_on_no_index():
-    for path in [*REPO.glob("app/**/*.py"), *REPO.glob("wmr_core/**/*.py"), REPO / "README.md"]:
+    for path in [
+        *REPO.glob("app/**/*.py"),
+        *REPO.glob("wmr_core/**/*.py"),
+        REPO / "README.md",
+        *REPO.glob("docs/*.md"),
+    ]:
         assert "wmr-lab[media]" not in path.read_text(encoding="utf-8"), path
 
 
-# -- 4. where the CLI first appears, the README says how to reach it ---------------------------------
-def test_the_readme_says_how_to_reach_wmr_lab_where_it_first_appears():
-    first = README.index("`wmr-lab`")
-    around = README[first - 400 : first + 100]
+# -- 4. where the CLI first appears, each document says how to reach it ------------------------------
+@pytest.mark.parametrize("name", list(CLI_DOCS))
+def test_each_doc_says_how_to_reach_wmr_lab_where_it_first_appears(name):
+    text = (REPO / name).read_text(encoding="utf-8")
+    first = text.index("`wmr-lab`")
+    around = text[max(first - 400, 0) : first + 200]
     assert ". .venv/bin/activate" in around and ".venv/bin/wmr-lab" in around
 
 
@@ -640,7 +703,7 @@ def test_make_run_reports_the_lab_s_status_as_the_readme_says(tmp_path):
     proc = subprocess.run(["make", "--no-print-directory", "run"], cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 2 and re.search(r"\[Makefile:\d+: run\] Error 4", proc.stderr), proc.stderr
     assert "make exits 2" in MAKEFILE or "make exit 2" in MAKEFILE
-    assert "`make run` ends with make's" in " ".join(README.split())
+    assert "`make run` ends with make's" in " ".join(CLI_DOC.split())
 
 
 def test_the_makefile_header_and_the_readme_name_the_extras_make_test_installs():
