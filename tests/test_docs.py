@@ -273,3 +273,144 @@ def test_the_plotted_forces_add_up_to_mass_times_the_mass_centres_acceleration()
         assert resultant == pytest.approx(expected, rel=1e-7, abs=1e-7 * (1.0 + np.abs(f).max()))
         checked += 1
     assert checked >= 20
+
+
+# -- the README and docs/*.md: links, named paths and the figures they print -------------------------
+DOCS = (ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")))
+#: Top-level folders of the repository: a backticked ``folder/...`` naming one of them is a path claim.
+REPO_FOLDERS = ("wmr_core", "app", "tests", "bench", "scripts", "docs", "static", "examples", ".ci")
+_LINK = re.compile(r"!?\[[^\]\n]*\]\(([^)\s]+)\)")
+_CODE_SPAN = re.compile(r"`([^`\n]+)`")
+_BARE_DOC = re.compile(r"(?<![\w/.`-])(docs/[\w-]+\.md)")
+_PLACEHOLDER = re.compile(r"[<>*…{} ]")
+
+
+def heading_anchor(title: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation dropped, spaces to hyphens."""
+    return re.sub(r"[^\w\- ]", "", title.strip().lower()).replace(" ", "-")
+
+
+def anchors(markdown: str) -> set[str]:
+    outside_code = re.sub(r"```.*?```", "", markdown, flags=re.S)
+    return {heading_anchor(m.group(2)) for m in _HEADING.finditer(outside_code)}
+
+
+def broken_links(doc: Path, text: str, root: Path = ROOT) -> list[str]:
+    """Relative links of ``text`` (a document at ``doc``) to a file or heading that does not exist."""
+    bad = []
+    for m in _LINK.finditer(text):
+        target = m.group(1)
+        if re.match(r"[a-z][a-z+.-]*:", target):  # http:, https:, mailto:
+            continue
+        path, _, fragment = target.partition("#")
+        linked = (doc.parent / path) if path else doc
+        if not linked.exists():
+            bad.append(f"link to {target}: no such file")
+        elif fragment and linked.suffix == ".md" and fragment not in anchors(linked.read_text(encoding="utf-8")):
+            bad.append(f"link to {target}: no such heading")
+    return bad
+
+
+def missing_paths(text: str, root: Path = ROOT) -> list[str]:
+    """Backticked repository paths (``app/page.py``, ``tests/test_x.py::test_y``) and bare
+    ``docs/*.md`` names in ``text`` that do not exist; ``<kind>``-style placeholders are skipped."""
+    bad = []
+    for m in _CODE_SPAN.finditer(text):
+        path, _, test = m.group(1).strip().partition("::")
+        if "/" not in path or path.split("/")[0] not in REPO_FOLDERS or _PLACEHOLDER.search(path):
+            continue
+        if not (root / path).exists():
+            bad.append(f"`{m.group(1)}`: no such path")
+        elif test and not re.search(rf"^\s*(async )?def {re.escape(test)}\(", (root / path).read_text(), re.M):
+            bad.append(f"`{m.group(1)}`: no such test")
+    for m in _BARE_DOC.finditer(text):
+        if not (root / m.group(1)).exists():
+            bad.append(f"{m.group(1)}: no such document")
+    return bad
+
+
+def test_the_docs_links_and_paths_exist():
+    bad = []
+    for doc in DOCS:
+        text = doc.read_text(encoding="utf-8")
+        bad += [f"{doc.relative_to(ROOT)}: {msg}" for msg in broken_links(doc, text) + missing_paths(text)]
+    assert not bad, "the docs point at what does not exist:\n" + "\n".join(bad)
+
+
+def test_the_docs_cite_sections_of_physics_md_that_exist(sections):
+    others = [doc for doc in DOCS if doc != DOC]
+    assert {"user-guide.md", "cli.md"} <= {doc.name for doc in others}
+    bad = problems_in_files(others, lambda text: unresolved(text, sections))
+    assert not bad, "citations that docs/physics.md cannot resolve:\n" + "\n".join(bad)
+
+
+def test_the_link_and_path_checkers_fail_on_what_is_missing(tmp_path):
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "app").mkdir()
+    (tmp_path / "app" / "here.py").write_text("def test_there():\n    pass\n")
+    doc = tmp_path / "docs" / "a.md"
+    doc.write_text("# A\n\n## The `wmr-lab` server: options\n")
+    text = (
+        "[ok](a.md#the-wmr-lab-server-options) [web](https://example.org/x) [gone](b.md) [no heading](a.md#nope)\n"
+        "`app/here.py` `app/here.py::test_there` `app/gone.py` `app/here.py::test_gone` `app/<kind>.py`\n"
+        "`/usr/bin/chromium` `.venv/bin/wmr-lab` docs/a.md docs/gone.md\n"
+    )
+    assert broken_links(doc, text, tmp_path) == ["link to b.md: no such file", "link to a.md#nope: no such heading"]
+    assert missing_paths(text, tmp_path) == [
+        "`app/gone.py`: no such path",
+        "`app/here.py::test_gone`: no such test",
+        "docs/gone.md: no such document",
+    ]
+
+
+def test_the_readme_gives_the_suite_time_of_performance_md():
+    """The README's "about N minutes" (Start here) is the fresh-clone CI time in docs/performance.md."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    start_here = " ".join(readme.split("## Start here", 1)[1].split("\n## ", 1)[0].split())
+    said = int(re.search(r"about (\d+) minutes", start_here).group(1))
+    performance = " ".join((ROOT / "docs" / "performance.md").read_text(encoding="utf-8").split())
+    suite = re.search(r"The suite: .*? took (\d+) min (\d+) s", performance)
+    assert suite, "docs/performance.md no longer gives the suite's time as 'The suite: ... took M min S s'"
+    assert said == round(int(suite.group(1)) + int(suite.group(2)) / 60), (said, suite.group(0))
+
+
+def test_the_user_guide_gives_the_limits_the_code_enforces():
+    """The limits paragraph of docs/user-guide.md, rebuilt from the constants and the JSON Schema."""
+    from wmr_core import Scenario
+    from wmr_core.io import MAX_SCENARIO_BYTES
+    from wmr_core.params import MAX_INERTIA
+    from wmr_core.scenario import MAX_PLANT_STEPS, MAX_SAMPLES
+    from wmr_core.trajectories import MAX_EXTENT, MAX_OMEGA, MAX_SPEED
+
+    schema = Scenario.model_json_schema()
+    vehicle = schema["$defs"]["VehicleParams"]["properties"]
+    by_unit: dict[str, set[tuple[float, float]]] = {}
+    for field in vehicle.values():
+        if "maximum" in field:
+            by_unit.setdefault(field.get("unit", ""), set()).add((field.get("minimum", 0.0), field["maximum"]))
+    rates = {
+        (d["properties"]["rate_hz"]["minimum"], d["properties"]["rate_hz"]["maximum"])
+        for d in schema["$defs"].values()
+        if "rate_hz" in d.get("properties", {})
+    }
+    masses, lengths, inertias = by_unit["kg"], by_unit["m"], by_unit["kg m²"]
+    assert masses == {(1e-3, 1e4)} and rates == {(10.0, 1e4)}
+    assert {hi for _, hi in lengths} == {10.0} and min(lo for lo, _ in lengths if lo > 0) == 1e-3
+    assert {hi for _, hi in inertias} == {MAX_INERTIA}
+    expected = [
+        f"at most {MAX_SAMPLES:,} samples",
+        f"{MAX_PLANT_STEPS:,} plant steps",
+        f"at most {schema['properties']['duration']['maximum']:g} s",
+        "10 Hz to 10 kHz",
+        f"up to {MAX_SPEED:g} m/s",
+        f"|ω| up to {MAX_OMEGA:g} rad/s",
+        f"±{MAX_EXTENT / 1000:g} km",
+        "1 g to 10 t",
+        "1 mm to 10 m",
+        f"up to 10{'⁴' if MAX_INERTIA == 1e4 else '?'} kg m²",
+        f"limited to {MAX_SCENARIO_BYTES // 1_000_000} MB",
+    ]
+    guide = (ROOT / "docs" / "user-guide.md").read_text(encoding="utf-8")
+    limits = " ".join(guide.split("## Limits", 1)[1].split("\n## ", 1)[0].split())
+    missing = [phrase for phrase in expected if phrase not in limits]
+    assert not missing, f"docs/user-guide.md's limits do not say: {missing}"
