@@ -114,8 +114,9 @@ def literal_options(model: type[BaseModel], name: str) -> tuple[str, ...] | None
 
 
 def _copy_tree(value: Any) -> Any:
-    """A copy of the form's plain tree (dicts, lists, tuples of JSON values), four times faster
-    than ``copy.deepcopy``, which a dragged slider paid on every run it asked for."""
+    """A copy of the form's plain tree (dicts, lists, tuples of JSON values), cheaper than
+    ``copy.deepcopy``, which a dragged slider paid on every run it asked for (figures:
+    docs/performance-history.md)."""
     if type(value) is dict:
         return {k: _copy_tree(v) for k, v in value.items()}
     if type(value) is list or type(value) is tuple:

@@ -4,8 +4,8 @@ Why: a run that earns a notice (a wheel would slide, the robot would tip, a run 
 does so on every λ change of a drag, twenty a second. Adding a new notification each time
 stacks toasts in the browser and, for a client that stopped reading its socket, leaves one
 ``NotificationShowMessage`` per run in viser's buffer for that client: each has its own uuid, so
-viser cannot replace a superseded one (tests/test_stuck_client.py measured 2 messages a second,
-without end). Updating the toast that is still showing sends a ``NotificationUpdateMessage``
+viser cannot replace a superseded one: they pile up without end (docs/performance-history.md,
+"Stuck clients"). Updating the toast that is still showing sends a ``NotificationUpdateMessage``
 carrying the whole notification, which viser does replace (latest wins per notification).
 """
 

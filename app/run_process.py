@@ -2,14 +2,14 @@
 
 Under the class load (30 tabs dragging sliders) the lab's limit is its one interpreter lock, not
 its cores: the websocket loop taking in every tab's changes, the runs' views and their publishing
-all take turns on it, and a run waited for the lock three quarters of its time (measured,
-docs/performance-history.md "Shared link"). :class:`RunProcess` moves the part of a run that needs no
+all take turns on it, and a run waited for the lock most of its time (docs/performance-history.md,
+"Last round (0dcf4a7)"). :class:`RunProcess` moves the part of a run that needs no
 viser, :func:`prepare_in_worker` (simulate, the numbers, :func:`app.view.prepare_run`: the
 charts' simplification, the paths, the playback track), to one worker process, so it runs on the
 second core beside the loop and the publishing. The session then only publishes.
 
 What crosses: the scenario, the preset, the charts' pixel sizes out; the run's report and view
-(the lean run, about 4.7 MB for a default run, unpickled in 1.4 ms) back. A run that cannot go
+(the lean run; its size and pickling cost are in docs/performance-history.md) back. A run that cannot go
 there runs in the server as before (:meth:`RunProcess.prepare` returns None): until the worker
 has loaded its kernels, after it died (a new one is started), and for a scenario with a kind
 declared outside ``wmr_core`` (an extension registered at run time, which the worker's fresh

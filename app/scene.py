@@ -83,7 +83,7 @@ CONTACT_ARROWS = {
     "/tricycle/f_rear_lateral": (None, 4),  # the axle's lateral −λ5 along e_n
 }
 #: Most points of the playback trail, drawn in chunks of :data:`TRAIL_CHUNK` points: a frame that
-#: gains a point resends only the chunk it grows (at most TRAIL_CHUNK segments, about 0.5 kB).
+#: gains a point resends only the chunk it grows (at most TRAIL_CHUNK segments).
 TRAIL_POINTS = 200
 TRAIL_CHUNK = 20
 #: Dashes across the framed extent of the desired path.
@@ -102,10 +102,10 @@ def light_scene(scene: viser.SceneApi) -> viser.HemisphereLightHandle:
     default environment map and sun casting shadows in three cascades.
 
     Without a GPU (software WebGL: a laptop whose browser has no hardware acceleration, the test
-    browser's SwiftShader) the default costs the page one 7-12 s task, the first frame drawn with
-    the map (prefiltering it, and the shaders that sample it), and then about twice the cost of
-    every frame (three shadow passes, the map's lookups): 2-6 frames a second where this lighting
-    draws 4-7, and 11-12 shader programs to compile instead of 19. The lab's shapes are matte
+    browser's SwiftShader) the default costs the page one task of seconds, the first frame drawn
+    with the map (prefiltering it, and the shaders that sample it), and then about twice the cost
+    of every frame (three shadow passes, the map's lookups) and more shader programs to compile
+    (docs/performance-history.md, "The browser tests"). The lab's shapes are matte
     blocks over a flat grid; the shadow under the tricycle is all that is lost."""
     scene.configure_environment_map(None)
     scene.configure_default_lights(True, cast_shadow=False)
@@ -563,8 +563,8 @@ class SceneView:
     def show_paths(self, paths: PathData) -> None:
         """The run's paths: r_d(t) dashed (its whole duration, also after an early end), c(t) on
         top, the labelled start error, the slide markers, and where an early end stopped."""
-        # A λ change leaves r_d(t) as it was: neither dashed again nor resent (~2 ms and the
-        # path's bytes a run).
+        # A λ change leaves r_d(t) as it was: neither dashed again nor resent (the dashing's
+        # time and the path's bytes, every run).
         span = np.ptp(paths.desired[:, :, :2].reshape(-1, 2), axis=0) if len(paths.desired) else np.zeros(2)
         dash = max(float(span.max()), 1.0) / DASHES_PER_EXTENT  # of r_d alone: the same for every λ
         last = self._desired_drawn

@@ -4,12 +4,11 @@ Why: every λ change makes a new run, and a run replaces the last one on screen.
 per-client buffer in which a newer message for the same scene node or GUI element replaces a
 superseded one that has not been sent yet, so a client whose link is slower than the runs come
 gets the newest run, not a queue of old ones -- as long as the messages wait *in that buffer*.
-But Linux lets a socket's send buffer grow to ``net.ipv4.tcp_wmem``'s maximum (4 MiB here),
-and asyncio hands every frame to the kernel as soon as the socket accepts it. On a shared
-20-50 Mbit/s link each of 30 clients gets about 1 Mbit/s, so 4 MiB is half a minute of stale
-runs queued in front of the one the student is waiting for (measured: docs/performance-history.md,
-"Shared link": p95 from a drag's last change to its run 7.0 s at 50 Mbit/s, 22 s for a change
-to reach the screen at 20 Mbit/s).
+But Linux lets a socket's send buffer grow to ``net.ipv4.tcp_wmem``'s maximum (megabytes), and
+asyncio hands every frame to the kernel as soon as the socket accepts it. On a shared link each
+of 30 clients gets a thirtieth of it, so that buffer holds many seconds of stale runs queued in
+front of the one the student is waiting for (docs/performance-history.md, "Shared link", has the
+figures before and after this cap).
 
 ``TCP_NOTSENT_LOWAT`` bounds the bytes a socket holds that TCP has not sent yet: above it the
 socket does not accept more, so asyncio's transport and then the websocket library's
@@ -29,8 +28,8 @@ __all__ = ["UNSENT_LIMIT_BYTES", "limit_unsent"]
 
 log = logging.getLogger(__name__)
 
-#: The unsent bytes a client's socket may hold (two or three of today's run updates; the
-#: shared-link benchmark measured 64 KiB).
+#: The unsent bytes a client's socket may hold (two or three of today's run updates; the value
+#: the shared-link benchmark was run with, docs/performance-history.md "Shared link").
 UNSENT_LIMIT_BYTES = 64 * 1024
 
 _TCP_NOTSENT_LOWAT = getattr(socket, "TCP_NOTSENT_LOWAT", 25)  # Linux's value where Python lacks the name

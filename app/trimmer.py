@@ -5,17 +5,16 @@ Two things keep memory that is no longer used:
 * **Reference cycles.** A session and its GUI handles refer to each other (the handles' callbacks
   are the session's methods), so a closed session is freed only by Python's cyclic garbage
   collector. Left to itself, the collector's full pass came every two minutes or so in the soak,
-  and by then some sixty closed sessions (about 0.6 MB each after ``Session.close`` has dropped
-  its run) had piled up: a sawtooth of tens of MB. So :func:`release` runs the collector first.
-  The server freezes its start-up objects (:func:`freeze_startup_objects`), which makes a full
-  pass cheap: 2 ms with seven live sessions, against 100 ms unfrozen (measured, 2-core VM).
+  and by then some sixty closed sessions (even after ``Session.close`` has dropped its run) had
+  piled up: a sawtooth of memory. So :func:`release` runs the collector first. The server
+  freezes its start-up objects (:func:`freeze_startup_objects`), which makes a full pass cheap
+  (figures: docs/performance-history.md).
 * **glibc's heaps.** The lab server opts in to keeping freed heap for reuse
-  (:func:`wmr_core.memory.keep_freed_memory`: a run is ~1.9 ms faster without fresh page
-  faults). In a long-running server with many threads every malloc arena keeps its own
+  (:func:`wmr_core.memory.keep_freed_memory`: a run pays no fresh page faults). In a long-running server with many threads every malloc arena keeps its own
   high-water mark, so :func:`release` then calls ``malloc_trim`` (a no-op outside glibc).
 
 The :class:`Trimmer` runs the collector only after a session closes (throttled): a full pass
-with 30 live sessions holds the interpreter lock for 60-200 ms (measured under the class load),
+with 30 live sessions holds the interpreter lock long enough (docs/performance-history.md) to be
 a stall every session's runs wait through, and between closes it finds nothing to free. It hands
 free heap pages back every few seconds (``malloc_trim`` releases the lock), so a run pays at most
 one round of page faults per interval.

@@ -6,16 +6,16 @@ control step, and a breakdown: the compiled loop alone, and the derived series (
 energy, power, ghost pose) that the result computes on first access.
 
 Each run allocates about 3.5 MB of fresh arrays; with glibc's defaults that memory goes back to the
-system between runs and page-faults in again (about 1.9 ms per run in this VM). The lab server opts in
+system between runs and page-faults in again (docs/performance-history.md). The lab server opts in
 to keeping freed memory for reuse (``wmr_core.keep_freed_memory()``); the script reports both and checks
 the second.
 
 Long runs: a 600 s line against thirty 20 s lines (the same simulated time). On a line the error
 decays towards exact zeros, and without the kernel's flush to zero (``wmr_core.kernel.FLUSH_BELOW``)
 it reached the subnormal floats after ~350 s, where every operation is a slow CPU assist: the
-600 s line cost 3-10x more than thirty short ones. The script also times the largest runs the
-limits allow (600 s of tracking at 1.67 kHz, the open-loop route on a 600 s spline), the
-figures the README quotes.
+600 s line cost several times more than thirty short ones. The script also times the largest runs
+the limits allow (600 s of tracking at 1.67 kHz, the open-loop route on a 600 s spline; the limits
+are in docs/user-guide.md).
 
 Robustness (docs/physics.md §11): the friction plant against the rigid one, and everything on (the
 friction plant, all three actuator limits, noise on every measured entry) against the default run,
@@ -24,8 +24,8 @@ it steps with the W-method) at most 4x. These two ratios are of interleaved medi
 (``time.thread_time``): a run is single-threaded, and CPU time leaves out the time other processes
 of a loaded machine take the core away, which the wall clock adds to one run and not the next.
 
-Targets: at most 6.7 ms for the default run (within 2x of a C implementation of the same loop,
-about 3.3 ms on this kind of machine), at least 3000x real time; a 600 s line at most 1.6x thirty
+Targets: at most 6.7 ms for the default run (within 2x of the same loop in C,
+``bench.bench_c_reference``, on the machine the target was set on), at least 3000x real time; a 600 s line at most 1.6x thirty
 20 s lines (best of ``--long-repeats``, which a loaded machine disturbs least); the friction plant
 and everything on at most 2x.
 
@@ -119,7 +119,7 @@ def robustness_runs(repeats: int) -> dict[str, float]:
 
 
 def worst_cases() -> list[tuple[str, Scenario]]:
-    """The largest runs the limits allow (the README's worst cases)."""
+    """The largest runs the limits allow (docs/user-guide.md "Limits")."""
     top = {"rate_hz": TOP_RATE_HZ}
     return [
         ("600 s of tracking at 1.67 kHz, circle", Scenario(duration=LONGEST_S, controller=top)),
@@ -235,7 +235,7 @@ def main() -> int:
         f"corner <= {STIFF_RATIO_TARGET}x -> {'met' if robust_ok else 'MISSED'}"
     )
 
-    print("worst cases (the README's limits; one run each)")
+    print("worst cases (the limits of docs/user-guide.md; one run each)")
     for label, worst in worst_cases():
         start = time.perf_counter()
         r = simulate(worst)

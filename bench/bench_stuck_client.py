@@ -53,8 +53,8 @@ BASELINE_S = 8.0
 RCVBUF = 4096
 RSS_BOUND_MIB = 64.0
 BUFFER_BOUND_MSGS = 300
-# Nearly flat: at most one new toast per title per 5 s (app/notices.py; two titles here, about 9
-# in the second half). Before app/notices.py one notification per run added 45 there.
+# Nearly flat: at most one new toast per title per 5 s (app/notices.py; two titles here). The
+# figures before and after app/notices.py: docs/performance-history.md, "Stuck clients".
 BUFFER_LATE_GROWTH_MSGS = 20
 TARGET_P95_MS = 100.0
 

@@ -1,4 +1,4 @@
-"""Adding a controller is one class registered in CONTROLLERS (README "What is where").
+"""Adding a controller is one class registered in CONTROLLERS (README "Adding to the lab").
 
 The test's controller is real: "reference feed-forward", the torques the reference's own
 kinematic state needs (docs/physics.md §9's open-loop step, on the plan e(t) = 0), with no

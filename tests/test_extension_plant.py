@@ -1,4 +1,4 @@
-"""Adding a plant model is one class registered in PLANTS (README "What is where").
+"""Adding a plant model is one class registered in PLANTS (README "Adding to the lab").
 
 The test's plant is real: the rigid plant with the payload as a point mass at c. A point mass at
 the reference point adds to the mass m1 but nothing to the body's inertia J1 about c, where the

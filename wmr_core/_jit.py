@@ -11,8 +11,8 @@
 * A read-only ``NUMBA_CACHE_DIR`` (the Docker image's, compiled at build time, under
   ``docker run --read-only --tmpfs /tmp`` or another ``--user``) is not wasted: its index (``.nbi``)
   and object code (``.nbc``) files are copied into that private directory first, so the kernels
-  load instead of compiling again (tens of milliseconds for the image's 4 MB, against 15-19 s of
-  compiling). numba's notes on caching say the contents of a cache directory may be shared and
+  load instead of compiling again (a copy is far cheaper than compiling: docs/performance.md).
+  numba's notes on caching say the contents of a cache directory may be shared and
   reused elsewhere, and that an entry whose source or CPU does not match is not loaded; the files
   are copied whole, never parsed here.
 * ``nogil=True``: two sessions of the lab can simulate on two cores at once.

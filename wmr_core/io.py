@@ -234,7 +234,7 @@ def result_table(result: SimulationResult) -> np.ndarray:
             result.multipliers,
             result.kinetic_energy,
             result.power,
-            contact_samples(result).demand.T,  # compiled, about 1 ms for 20 000 samples
+            contact_samples(result).demand.T,  # compiled, so a long run's CSV stays cheap
         ]
     )
 

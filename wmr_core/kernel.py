@@ -79,7 +79,8 @@ STATUS_UNKNOWN_MODE = 3
 #: Magnitude below which the kernel sets a value to exactly zero (SI units: m, rad, m/s, rad/s,
 #: N m, m/s², rad/s²). Why: a decaying tracking error reaches the subnormal floats (below
 #: 2.2e-308) after a few hundred seconds, and every operation on a subnormal costs a CPU
-#: microcode assist, which made a 600 s line 10x slower than thirty 20 s ones. Why this value
+#: microcode assist, which made a 600 s line far slower than thirty 20 s ones
+#: (docs/performance-history.md). Why this value
 #: cannot change the physics: 1e-100 is 65 orders of magnitude below the Planck length, and it
 #: is 84 orders below the rounding error of any O(1) quantity, so it vanishes from every sum
 #: with such a quantity anyway; a value this small matters only in products of such values,

@@ -1,10 +1,9 @@
-"""Keep freed memory in the process for reuse (glibc): a run costs about 1.9 ms less here.
+"""Keep freed memory in the process for reuse (glibc), so that a run pays no fresh page faults.
 
 Why: one default run allocates about 3.5 MB of arrays (the sampled reference and the records)
 and frees the previous run's as many. glibc returns such memory to the operating system, so every
-run touches fresh pages, and page faults are expensive in a virtual machine: measured on this
-2-core VM, ``simulate(Scenario())`` takes 7.2 ms median with the default settings and 5.3 ms
-when freed memory is kept (``bench/bench_simulate.py`` prints both).
+run touches fresh pages, and page faults are expensive in a virtual machine
+(``bench/bench_simulate.py`` prints a run's time both ways; docs/performance-history.md).
 
 It is an explicit opt-in for the whole process: a library must not change its host's allocator
 behind its back, so nothing in :mod:`wmr_core` calls :func:`keep_freed_memory` (not even
@@ -12,8 +11,8 @@ behind its back, so nothing in :mod:`wmr_core` calls :func:`keep_freed_memory` (
 lab server (it re-simulates on every slider event), the benchmarks, a sweep, a library user.
 
 The trim threshold is 32 MB, about ten runs' worth: enough that a run reuses the memory the last
-one freed (thresholds from 16 MB to 512 MB measured the same), small enough that every thread's
-heap hands back anything beyond it (with 512 MB the 10-minute soak's memory grew 14.5 %).
+one freed, small enough that every thread's heap hands back anything beyond it (the thresholds
+compared, and the soak's memory with a larger one: docs/performance-history.md).
 Outside glibc this is a no-op.
 """
 

@@ -411,7 +411,7 @@ class SimulationResult:
         idx = np.asarray(indices, dtype=np.intp)
         if idx.ndim != 1 or idx.size == 0 or idx[0] != 0 or np.any(np.diff(idx) <= 0) or idx[-1] >= self.t.size:
             raise ValueError("indices must be strictly increasing sample indices starting at 0")
-        # np.take, not a[idx]: the same copy, 3-10x faster for these row gathers (docs/performance.md)
+        # np.take, not a[idx]: the same copy, faster for these row gathers (docs/performance-history.md)
         return dataclasses.replace(
             self,
             t=np.take(self.t, idx),

@@ -3,8 +3,8 @@
 Exports (an HTML replay, a video, chart images) take hundreds of milliseconds to seconds of CPU,
 most of it Python code (Pillow drawing, matplotlib, viser's serializer) that holds the GIL. On a
 thread of the server's process such an export takes the GIL from the threads that answer sliders
-every switch interval (5 ms), and a lowered thread priority cannot help with that: measured beside
-exports back to back, the slider latency p95 went from 35 ms to 120-190 ms (bench/bench_export.py).
+every switch interval (5 ms), and a lowered thread priority cannot help with that (bench_export
+measures the slider latency beside exports; the figures are in docs/performance-history.md).
 So exports run one at a time in one worker process of their own (``spawn``: nothing of the server's
 threads is copied), which lowers its own priority (``os.nice``); the server's threads keep the GIL
 and the cores' first call. The job and its arguments are pickled: submit a module-level function

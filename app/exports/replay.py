@@ -371,8 +371,8 @@ def replay_html(
     pins: Sequence[ExportPin] = (),
     run: int | None = None,
 ) -> str:
-    """One self-contained HTML page that replays the run offline from disk (about 1 MB for 20 s),
-    the pinned runs ``pins`` beside it, titled after the run (number ``run``)."""
+    """One self-contained HTML page that replays the run offline from disk, the pinned runs
+    ``pins`` beside it, titled after the run (number ``run``)."""
     with _RECORD_LOCK:
         serializer = record_replay(result, fps, pins)
     page = serializer.as_html()

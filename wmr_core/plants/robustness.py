@@ -114,8 +114,8 @@ def _scaled_normals(rng: np.random.Generator, sigma: np.ndarray, out: np.ndarray
     """Fill ``out`` with ``rng.standard_normal(out.shape) * sigma``, in place.
 
     Why compiled: numba's ``Generator.standard_normal`` draws the same numbers as NumPy's (the same
-    bit generator and ziggurat) at about half the cost, and the scaling needs no temporary:
-    20001 x 6 draws took 1.4 ms this way and 0.65 ms compiled.
+    bit generator and ziggurat) at a lower cost, and the scaling needs no temporary
+    (docs/performance-history.md).
     """
     for k in range(out.shape[0]):
         for i in range(out.shape[1]):

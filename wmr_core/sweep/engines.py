@@ -237,8 +237,8 @@ def prepare_worker() -> None:
     """Make this process a simulation worker, once: keep freed memory for reuse, load the kernel.
 
     A Dask nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``, so without the opt-in
-    every run hands its arrays' pages back to the system and faults them in again: a worker ran
-    a batch about 45 % slower than the same rows in one process (docs/performance-history.md).
+    every run hands its arrays' pages back to the system and faults them in again, and a worker
+    ran a batch markedly slower than the same rows in one process (docs/performance-history.md).
     """
     global _worker_ready
     if not _worker_ready:
