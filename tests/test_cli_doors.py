@@ -316,6 +316,26 @@ def test_the_cli_doc_lists_every_option_of_every_subcommand():
     assert not missing, "docs/cli.md does not name: " + ", ".join(sorted(set(missing)))
 
 
+#: The section of docs/cli.md that documents each command's exit statuses.
+CLI_DOC_SECTIONS = {
+    (): "## `wmr-lab`: the server",
+    ("simulate",): "## `wmr-lab simulate`",
+    ("compare",): "## `wmr-lab compare`",
+    ("sweep",): "## `wmr-lab sweep`",
+}
+
+
+@pytest.mark.parametrize("command", list(CLI_DOC_SECTIONS), ids=lambda c: " ".join(("wmr-lab", *c)))
+def test_the_cli_doc_gives_every_exit_status_of_the_help(capsys, command):
+    status, out, _ = run(capsys, app_cli.main, *command, "--help")
+    epilog = " ".join(out.split()).split("exit status: ", 1)[1]
+    statuses = re.findall(r"(?:^|; )(\d+) ", epilog)
+    section = CLI_DOC.split(CLI_DOC_SECTIONS[command], 1)[1].split("\n## ", 1)[0]
+    assert status == 0 and statuses, epilog
+    missing = [s for s in statuses if not re.search(rf"(?<![\d.]){s}(?![\d.])", section)]
+    assert not missing, f"docs/cli.md's {CLI_DOC_SECTIONS[command]!r} does not give statuses {missing}"
+
+
 # -- 3. the missing-extra hint says what works for this install -----------------------------------
 def test_the_media_hint_is_a_command_that_works_here(monkeypatch):
     in_clone = hints.media_hint()
