@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from wmr_core import SimulationResult
+from wmr_core import RunSummary, SimulationResult
 from wmr_core.sweep.metrics import SETTLING_FRACTION, ideal_settling_time, settling_time
 
 __all__ = [
@@ -81,7 +81,7 @@ class RunReport:
     settling: float  # measured 2 % settling time [s] (nan: never settled, or ended early)
     ideal_settling: float | None  # 5.83/λ [s] (None: the controller designs no λ)
     e0: float = 1.0  # |e(0)| [m]: with none, there is nothing to settle
-    numbers: str = ""  # the Numbers markdown (app.panels.numbers.numbers_report fills it in)
+    numbers: str = ""  # the Numbers markdown (app.numbers_view.numbers_report fills it in)
     ok: bool = True  # ran to its end, forwards, on ground that carries it (else the line is a warning)
 
 
@@ -124,12 +124,12 @@ def settled_after(t: np.ndarray, e: np.ndarray, below: float = TRACKED_BELOW) ->
     return float(t[last + 1]) if last + 1 < len(t) else None
 
 
-def facts_from_result(result: SimulationResult, summary: dict[str, Any] | None = None) -> RunFacts:
-    """The :class:`RunFacts` of one run (its error series, contact report and ``summary()``)."""
+def facts_from_result(result: SimulationResult, summary: RunSummary | None = None) -> RunFacts:
+    """The :class:`RunFacts` of one run (its error series and ``summary()``)."""
     if summary is None:
         summary = result.summary()
     e = np.asarray(result.error_norm)
-    contact = result.contact
+    contact = summary.contact
     return RunFacts(
         status=str(result.status),
         t_end=float(result.t[-1]),
@@ -143,7 +143,7 @@ def facts_from_result(result: SimulationResult, summary: dict[str, Any] | None =
         tips_at=contact.tips_at,
         contact_lines=tuple(str(line) for line in contact.summary_lines()),
         plant_slides=bool(result.slides),
-        plant_lines=tuple(str(line) for line in (summary.get("robustness") or {}).get("lines", ())),
+        plant_lines=summary.robustness.lines,
     )
 
 
@@ -196,7 +196,7 @@ def status_sentence(f: RunFacts) -> str:
     return "; ".join(parts)
 
 
-def run_report(result: SimulationResult, summary: dict[str, Any] | None = None) -> RunReport:
+def run_report(result: SimulationResult, summary: RunSummary | None = None) -> RunReport:
     """The status line and the settling figures of ``result`` (on the worker: the run's caches are
     warm); ``summary``: its ``summary()`` when the caller has it already."""
     facts = facts_from_result(result, summary)

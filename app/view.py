@@ -2,7 +2,7 @@
 
 ``prepare_view(result)`` turns a :class:`~wmr_core.SimulationResult` into a :class:`RunView`: the
 decimated chart data (from the plot table, :mod:`app.panels.plots`), the path segments of the 3D
-view, the numbers' markdown, the playback track (poses at a subsample), the notice a run that
+view, the numbers' markdown (:mod:`app.numbers_view`), the playback track (poses at a subsample), the notice a run that
 ended early or drove backwards gets, and the paper comparison of a preset run. Nothing here
 touches viser: the session publishes a RunView to the panels and the scene in one atomic group.
 """
@@ -19,9 +19,8 @@ from wmr_core import SimulationResult, VehicleParams
 from wmr_core.presets import Preset
 
 from . import colors
-from .panels.numbers import numbers_markdown, numbers_report
+from .numbers_view import comparison_markdown, numbers_markdown, numbers_report
 from .panels.plots import PlotData
-from .panels.teaching import comparison_markdown
 from .simplify import PATH_TOLERANCE_M, ChartPixels, simplified_plot_data, simplify_path
 from .status import RunReport
 
@@ -286,12 +285,12 @@ def prepare_view(
     charts are simplified (app/simplify.py; default: a 1920x1080 window's); ``previous``: the view
     on screen, whose unchanged parts are reused (:func:`path_data_from_result`); ``numbers``: the
     Numbers markdown when the caller has it already (the session's
-    :func:`~app.panels.numbers.numbers_report`), so the run's summary is not made twice."""
+    :func:`~app.numbers_view.numbers_report`), so the run's summary is not made twice."""
     return RunView(
         result=result.lean(),
         plots=simplified_plot_data(result, chart_pixels),
         paths=path_data_from_result(result, previous),
-        numbers=numbers_markdown(result.summary(), result.status) if numbers is None else numbers,
+        numbers=numbers_markdown(result.summary()) if numbers is None else numbers,
         track=playback_track(result),
         notice=run_notice(result),
         comparison=None if preset is None else comparison_markdown(preset, result),
@@ -304,7 +303,7 @@ def prepare_run(
     chart_pixels: ChartPixels | None = None,
     previous: RunView | None = None,
 ) -> tuple[RunReport, RunView]:
-    """The run's status line and numbers (:func:`~app.panels.numbers.numbers_report`) and its
+    """The run's status line and numbers (:func:`~app.numbers_view.numbers_report`) and its
     :class:`RunView` (:func:`prepare_view`, the numbers made once for both): everything a session
     publishes, made in the server or in the run worker (app/run_process.py)."""
     report = numbers_report(result)

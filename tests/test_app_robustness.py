@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from app.form import set_value
+from app.numbers_view import numbers_markdown, numbers_report
 from app.panels import InitialErrorPanel, NumbersPanel, RobustnessPanel, VehiclePanel
-from app.panels.numbers import numbers_markdown, status_line
 from app.panels.plots import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
 from app.session import Session
 from app.view import MAX_SLIP_MARKERS, SLIP_RGB, slip_markers, wheel_contact_points
@@ -25,6 +25,7 @@ from wmr_core.contact import contact_samples
 from wmr_core.controllers import TrackingController
 from wmr_core.fields import field_specs
 from wmr_core.plants import FrictionPlant, Robustness
+from wmr_core.presets import PRESETS
 from wmr_core.scenario import InitialError
 
 
@@ -143,20 +144,26 @@ def test_lambda_2_on_the_default_circle_is_feasible(viser_server):
         view = session.current.view
         assert view.result.contact.feasible
         numbers = session.panel(NumbersPanel).markdown.content
-        assert "Run completed. Within friction: peak demand" in numbers and "no wheel lifts" in numbers
+        assert "Within friction: peak demand" in numbers and "no wheel lifts" in numbers
         assert "exceeds friction" not in numbers and view.notice is None and client.notifications == []
     finally:
         session.close()
 
 
-def test_status_line_says_a_tip_in_plain_words():
-    summary = {
-        "status": "completed",
-        "ended_early": False,
-        "contact": {"feasible": False, "tips_at": 3.1, "lines": ["tips at t = 3.10 s: left rear wheel lifts"]},
-    }
-    line = status_line(summary)
-    assert "robot would tip" in line and "tips at t = 3.10 s" in line and "completed" not in line.lower()
+def test_a_tip_is_said_once_by_the_status_line_and_the_numbers_give_its_figures():
+    """How the run went is one sentence (app/status.py); the Numbers table gives the figures and the
+    ground's findings, never a verdict of its own."""
+    result = simulate(PRESETS.get("tips-over").scenario.model_copy(update={"duration": 2.0}))
+    contact = result.contact
+    assert contact.tips_at is not None  # precondition: it tips
+    report = numbers_report(result)
+    assert report.headline.startswith(f"robot would tip at {contact.tips_at:.1f} s")
+    numbers = report.numbers
+    assert f"| Tips at | t = {contact.tips_at:.2f} s ({contact.tipping_wheel} lifts) |" in numbers
+    first = contact.summary_lines()[0]
+    assert first[:1].upper() + first[1:] in numbers  # the finding, in the report's words
+    for verdict in ("would tip", "would slide", "Run completed", "Ran to the end"):
+        assert verdict not in numbers, verdict
 
 
 def test_the_demand_plot_is_contact_samples_at_its_kept_samples():
@@ -275,15 +282,15 @@ def test_exports_carry_the_contact_figures():
 
 def test_numbers_say_how_long_a_torque_saturated_and_a_wheel_slid():
     limited = simulate(Scenario(robustness=Robustness(tau_f_max=0.5), duration=3.0))
-    seconds = limited.summary()["robustness"]["saturated_time"]["tau_f"]
+    seconds = limited.summary().robustness.saturated_time["tau_f"]
     assert seconds > 0  # precondition: the limit acts
-    shown = numbers_markdown(limited.summary(), limited.status)
+    shown = numbers_markdown(limited.summary())
     assert "| Saturated τ_f |" in shown and "In the plant: tau_f saturated for" in shown
     sliding = simulate(Scenario(controller=TrackingController(lam=10.0), plant={"kind": "friction"}, duration=2.0))
-    front = sliding.summary()["robustness"]["sliding"]["front"]
-    assert front["slides"]
-    shown = numbers_markdown(sliding.summary(), sliding.status)
-    assert f"| Slides, front wheel | {front['time_sliding'] * 1e3:.0f} ms from t = {front['first']:.2f} s |" in shown
+    front = sliding.summary().robustness.sliding["front"]
+    assert front.slides
+    shown = numbers_markdown(sliding.summary())
+    assert f"| Slides, front wheel | {front.time_sliding * 1e3:.0f} ms from t = {front.first:.2f} s |" in shown
     assert "Peak lateral slip speed" in shown and "front wheel slides for" in shown
     plain = simulate(_circle(2.0))
     assert "Saturated" not in numbers_markdown(plain.summary()) and "Slides," not in numbers_markdown(plain.summary())

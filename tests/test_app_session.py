@@ -521,7 +521,7 @@ def test_the_view_is_prepared_from_the_result_and_the_session_keeps_the_lean_run
         view = run.view
         assert view.track.duration == pytest.approx(float(run.result.t[-1]))
         np.testing.assert_array_equal(view.paths.actual[0, 0, :2], run.result.state[0, :2].astype(np.float32))
-        assert view.notice is None and "Run completed." in view.numbers
+        assert view.notice is None and "Within friction: peak demand" in view.numbers
         # The camera framed the paths (the real ClientHandle's camera, the fake's the same attributes):
         # it looks at the middle of their box (app/camera.py; the docked panels are beside the canvas).
         assert client.camera.look_at[0] == pytest.approx(view.paths.center[0], abs=1e-6)

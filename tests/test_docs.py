@@ -225,8 +225,8 @@ def test_the_force_chart_shows_a_forward_traction_when_accelerating():
     """Example 1 (docs/physics.md §5a): from rest at 0.5 m/s² the ground pushes the front wheel forward
     with m a + 2 I a/r_w² = 29 N (λ1 = −29 N) and holds each idle rear wheel back by 0.5 N."""
     from app.panels.plots import MULTIPLIER_LABELS, plot_data_from_result
-    from app.panels.teaching import paper_example
     from wmr_core import simulate
+    from wmr_core.presets import paper_example
 
     result = simulate(paper_example("Example 1"))
     data = plot_data_from_result(result)

@@ -43,8 +43,8 @@ def test_above_the_limit_the_front_wheel_slides_off_the_path():
     front = sliding.sliding[:, 0]
     assert front.any() and front[sliding.t < 0.5].any()  # where the demand exceeds 1: at the start
     assert 0.05 < front.sum() * sliding.scenario.dt < 1.0
-    assert sliding.summary()["robustness"]["sliding"]["front"]["slides"]
-    assert any("front wheel slides" in line for line in sliding.summary()["robustness"]["lines"])
+    assert sliding.summary().robustness.sliding["front"].slides
+    assert any("front wheel slides" in line for line in sliding.summary().robustness.lines)
 
 
 def test_friction_opposes_the_slip():

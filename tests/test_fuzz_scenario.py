@@ -172,7 +172,7 @@ def check(data: dict) -> None:
             assert result.t.size >= 1 and np.isfinite(result.state).all()
             assert (result.reason is None) == (result.status == "completed")
             summary = result.summary()
-            assert set(summary) >= {"final_error", "peak_error", "peak_tau_f", "peak_tau_alpha"}
+            assert set(summary.as_dict()) >= {"final_error", "peak_error", "peak_tau_f", "peak_tau_alpha"}
     assert time.perf_counter() - started < MAX_SECONDS
 
 

@@ -14,7 +14,7 @@ from wmr_core.plants import Robustness
 def test_off_by_default_commanded_is_applied():
     r = simulate(Scenario(duration=2.0))
     np.testing.assert_array_equal(r.commanded_tau, r.tau)
-    assert not r.saturated.any() and r.summary()["robustness"]["lines"] == []
+    assert not r.saturated.any() and r.summary().robustness.lines == ()
 
 
 def test_torque_limit_saturates_in_the_plant_and_tracking_degrades():
@@ -27,7 +27,7 @@ def test_torque_limit_saturates_in_the_plant_and_tracking_degrades():
     np.testing.assert_array_equal(r.tau[sat, 0], np.sign(r.commanded_tau[sat, 0]) * limit)
     np.testing.assert_array_equal(r.tau[~sat], r.commanded_tau[~sat])
     assert r.error_norm[: r.t.size // 4].mean() > free.error_norm[: free.t.size // 4].mean()
-    assert r.summary()["robustness"]["saturated_time"]["tau_f"] > 0
+    assert r.summary().robustness.saturated_time["tau_f"] > 0
 
 
 def test_steering_rate_limit_holds_alpha_dot():

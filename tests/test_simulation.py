@@ -352,7 +352,7 @@ def _ahead_on_the_line(lam: float = 10.0, longitudinal: float = 1.0, lateral: fl
 
 
 def test_a_run_that_drives_backwards_is_reported_reversed_with_the_time():
-    from app.panels.numbers import numbers_markdown
+    from app.numbers_view import numbers_markdown
     from wmr_core.simulation import REVERSE_TOLERANCE
 
     r = _ahead_on_the_line()
@@ -366,10 +366,10 @@ def test_a_run_that_drives_backwards_is_reported_reversed_with_the_time():
     assert 0.0 <= r.reversed_at - t_zero <= r.scenario.dt
     assert u[r.t <= r.reversed_at - r.scenario.dt / 2].min() >= -REVERSE_TOLERANCE
     summary = r.summary()
-    assert (summary["status"], summary["ended_early"], summary["reversed_at"]) == ("reversed", False, r.reversed_at)
+    assert (summary.status, summary.ended_early, summary.reversed_at) == ("reversed", False, r.reversed_at)
     assert "backwards" in r.reason and "forward motion" in r.reason
     assert f"t = {r.reversed_at:.3f} s" in r.reason and f"{u.min():.3g} m/s" in r.reason
-    shown = numbers_markdown(summary, r.status)
+    shown = numbers_markdown(summary)
     assert "Reversed" in shown and r.reason in shown and "Run completed" not in shown
     assert r.subsample(np.arange(0, r.t.size, 10)).reversed_at == r.reversed_at
 
@@ -395,7 +395,7 @@ def test_runs_from_rest_do_not_count_as_reversed():
     )
     for r in (tracking, open_loop):
         assert r.nu[0, 0] == 0.0
-        assert r.status == "completed" and r.reversed_at is None and r.summary()["reversed_at"] is None
+        assert r.status == "completed" and r.reversed_at is None and r.summary().reversed_at is None
     from wmr_core.simulation import first_reversal
 
     assert first_reversal(np.array([0.0, -1e-12, 0.5])) is None  # a rounding error below u = 0

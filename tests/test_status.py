@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from app.panels.numbers import numbers_markdown, numbers_report
+from app.numbers_view import numbers_markdown, numbers_report
 from app.status import (
     RunFacts,
     RunReport,
@@ -163,7 +163,7 @@ def test_tip_from_a_real_run_is_not_a_success() -> None:
 
 
 def test_existing_markdown_still_renders_without_extra_rows(default_run) -> None:  # type: ignore[no-untyped-def]
-    assert "settling" not in numbers_markdown(default_run.summary(), default_run.status)
+    assert "settling" not in numbers_markdown(default_run.summary())
 
 
 def test_paper_example_2_reads_as_zero_not_as_round_off() -> None:

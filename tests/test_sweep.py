@@ -48,7 +48,7 @@ def test_rows_equal_single_simulate_calls(engine: str) -> None:
             assert _same(row[name], METRICS[name](result)), name
         summary = result.summary()
         for name in ("peak_error", "final_error", "peak_tau_f", "peak_tau_alpha"):
-            assert row[name] == summary[name]
+            assert row[name] == getattr(summary, name)
     # the grid is the cartesian product, the last axis fastest
     assert [(r["controller.lam"], r["payload"]) for r in table.rows] == [
         (lam, m) for lam in grid["controller.lam"] for m in grid["payload"]

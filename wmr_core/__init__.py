@@ -15,6 +15,7 @@ from .presets import PRESETS, Preset
 from .results import SimulationResult
 from .scenario import ControllerConfig, InitialError, PlantConfig, Scenario
 from .simulation import simulate
+from .summary import RunSummary
 from .sweep import sweep
 from .trajectories import (
     TRAJECTORIES,
@@ -54,6 +55,7 @@ __all__ = [
     "InitialError",
     "Scenario",
     "SimulationResult",
+    "RunSummary",
     "simulate",
     "warm_up",
     "sweep",

@@ -69,6 +69,7 @@ from .presets import PRESETS
 from .results import SimulationResult
 from .scenario import Scenario
 from .simulation import simulate
+from .summary import RunSummary
 from .trajectories import TRAJECTORIES
 
 __all__ = [
@@ -294,20 +295,20 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
     return Scenario.model_validate(data)
 
 
-def _format_summary(summary: dict) -> str:
+def _format_summary(summary: RunSummary) -> str:
     lines = [
-        f"status          {summary['status']}" + (f" ({summary['reason']})" if summary["reason"] else ""),
-        f"simulated       {summary['t_end']:.3f} s, {summary['samples']} samples, {summary['wall_time'] * 1e3:.1f} ms wall",
-        f"final |e|       {summary['final_error']:.6g} m",
-        f"peak |e|        {summary['peak_error']:.6g} m",
-        f"peak |tau_f|    {summary['peak_tau_f']:.6g} N m",
-        f"peak |tau_a|    {summary['peak_tau_alpha']:.6g} N m",
-        f"peak |alpha|    {summary['peak_alpha']:.6g} rad",
+        f"status          {summary.status}" + (f" ({summary.reason})" if summary.reason else ""),
+        f"simulated       {summary.t_end:.3f} s, {summary.samples} samples, {summary.wall_time * 1e3:.1f} ms wall",
+        f"final |e|       {summary.final_error:.6g} m",
+        f"peak |e|        {summary.peak_error:.6g} m",
+        f"peak |tau_f|    {summary.peak_tau_f:.6g} N m",
+        f"peak |tau_a|    {summary.peak_tau_alpha:.6g} N m",
+        f"peak |alpha|    {summary.peak_alpha:.6g} rad",
     ]
-    contact = summary["contact"]
-    lines.append(f"friction        peak demand {contact['peak_demand']:.3g} (1 is the limit μN)")
-    lines += [f"  {line}" for line in contact["lines"]]
-    robustness = summary["robustness"]["lines"]
+    contact = summary.contact
+    lines.append(f"friction        peak demand {contact.peak_demand:.3g} (1 is the limit μN)")
+    lines += [f"  {line}" for line in contact.summary_lines()]
+    robustness = summary.robustness.lines
     if robustness:  # sliding (friction plant) and saturated actuators, docs/physics.md §11
         lines.append("robustness")
         lines += [f"  {line}" for line in robustness]
@@ -390,7 +391,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     report = sys.stderr if to_stdout else sys.stdout
     if to_stdout and text is not None:
         write_stdout(text)
-    print(json.dumps(summary, indent=2) if args.json else _format_summary(summary), file=report)
+    print(json.dumps(summary.as_dict(), indent=2) if args.json else _format_summary(summary), file=report)
     if args.out and not to_stdout:
         print(f"wrote {args.out}", file=sys.stderr)
     return EXIT_OK if result.status == "completed" else EXIT_NOT_COMPLETED

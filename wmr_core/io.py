@@ -264,7 +264,7 @@ def result_to_json(result: SimulationResult) -> str:
     table = result_table(result)
     document = {
         "scenario": json.loads(result.scenario.model_dump_json()),
-        "summary": result.summary(),
+        "summary": result.summary().as_dict(),
         "series": {name: _finite_or_null(table[:, i]) for i, name in enumerate(RESULT_COLUMNS)},
     }
     return json.dumps(document, allow_nan=False)

@@ -21,6 +21,7 @@ from .controllers.open_loop import ideal_error_norm
 from .plants.friction import SLIDE_FACTOR, FrictionPlant
 from .reference import reference_pose
 from .scenario import Scenario
+from .summary import RobustnessSummary, RunSummary, WheelSliding
 
 __all__ = ["SimulationResult", "STATUSES", "ENDED_EARLY_STATUSES"]
 
@@ -432,34 +433,35 @@ class SimulationResult:
         return dataclasses.replace(self)  # a fresh instance: the cache lives in the old one's __dict__
 
     # ---- summary ----------------------------------------------------------------------------
-    def summary(self) -> dict:
-        """Final and peak tracking error, peak torques, and how the run ended.
+    def summary(self) -> RunSummary:
+        """Final and peak tracking error, peak torques, and how the run ended (:class:`~wmr_core.summary.RunSummary`;
+        its ``as_dict()`` is the JSON of ``wmr-lab simulate --json``).
 
         ``status`` is one of :data:`STATUSES`; ``ended_early`` says whether the run stopped before
         its duration; ``reason`` is the words for any status but ``"completed"``; ``reversed_at``
         is the time the robot started driving backwards [s], or None. ``contact`` holds the
-        friction and tipping figures (:meth:`ContactReport.as_dict`): ``feasible`` is False when a
-        wheel needs more friction than it has or lifts, and ``lines`` says so in words.
+        friction and tipping figures (:class:`~wmr_core.contact.ContactReport`): ``feasible`` is
+        False when a wheel needs more friction than it has or lifts, and ``summary_lines()`` says so.
         """
         e = self.error_norm
-        return {
-            "status": self.status,
-            "ended_early": self.ended_early,
-            "reason": self.reason,
-            "reversed_at": self.reversed_at,
-            "t_end": float(self.t[-1]),
-            "samples": int(self.t.size),
-            "final_error": float(e[-1]),
-            "peak_error": float(e.max()),
-            "peak_tau_f": float(np.abs(self.tau[:, 0]).max()),
-            "peak_tau_alpha": float(np.abs(self.tau[:, 1]).max()),
-            "peak_alpha": float(np.abs(self.state[:, 3]).max()),
-            "wall_time": float(self.wall_time),
-            "contact": self.contact.as_dict(),
-            "robustness": self._robustness_summary(),
-        }
+        return RunSummary(
+            status=self.status,
+            ended_early=self.ended_early,
+            reason=self.reason,
+            reversed_at=self.reversed_at,
+            t_end=float(self.t[-1]),
+            samples=int(self.t.size),
+            final_error=float(e[-1]),
+            peak_error=float(e.max()),
+            peak_tau_f=float(np.abs(self.tau[:, 0]).max()),
+            peak_tau_alpha=float(np.abs(self.tau[:, 1]).max()),
+            peak_alpha=float(np.abs(self.state[:, 3]).max()),
+            wall_time=float(self.wall_time),
+            contact=self.contact,
+            robustness=self._robustness_summary(),
+        )
 
-    def _robustness_summary(self) -> dict:
+    def _robustness_summary(self) -> RobustnessSummary:
         """Where the wheels slid and how often the actuators saturated (docs/physics.md §11), with words."""
         dt = float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0
         wheels = {}
@@ -467,7 +469,7 @@ class SimulationResult:
         for j, name in enumerate(("front", "right", "left")):
             slides = self.sliding[:, j]
             first = float(self.t[np.argmax(slides)]) if slides.any() else None
-            wheels[name] = {"slides": bool(slides.any()), "time_sliding": float(slides.sum() * dt), "first": first}
+            wheels[name] = WheelSliding(bool(slides.any()), float(slides.sum() * dt), first)
             if first is not None and name != "left":  # the rear wheels share the axle's slip: say it once
                 who = "front wheel" if name == "front" else "rear axle"
                 line = f"{who} slides for {slides.sum() * dt * 1e3:.0f} ms from t = {first:.2f} s"
@@ -482,4 +484,4 @@ class SimulationResult:
             if sat[:, j].any():
                 lines.append(f"{name} saturated for {sat[:, j].sum() * dt:.2f} s")
         peak_slip = float(np.abs(self.slip_speed).max()) if self.t.size else 0.0
-        return {"sliding": wheels, "saturated_time": torques, "peak_slip_speed": peak_slip, "lines": lines}
+        return RobustnessSummary(wheels, torques, peak_slip, tuple(lines))

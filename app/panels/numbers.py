@@ -1,128 +1,18 @@
-"""Numbers: peak and final error, peak torques, each wheel's friction demand and tipping (docs/physics.md §10),
-and how the run ended: early, backwards, or in a motion the ground cannot carry."""
+"""Numbers: the status line (how the run went, app/status.py) and the Numbers table (its figures,
+app/numbers_view.py): peak and final error, peak torques, each wheel's friction demand and tipping
+(docs/physics.md §10), what the plant did (§11)."""
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
-from wmr_core import SimulationResult
-
-from ..status import RunReport, approx_zero, run_report, settling_row, status_markdown
+from ..status import RunReport, status_markdown
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
     from ..view import RunView
 
-__all__ = ["NumbersPanel", "numbers_markdown", "numbers_report", "status_line", "contact_rows", "robustness_rows"]
-
-
-def _fmt(v: Any, unit: str) -> str:
-    """A figure with its unit; round-off prints as "≈ 0" with the exact value as its hover hint."""
-    return approx_zero(v, unit)
-
-
-def _demand(wheel: dict[str, Any]) -> str:
-    """A wheel's peak demand and how long it was above 1: ``"2.4 (above 1 for 65 ms)"``."""
-    peak = wheel.get("peak_demand")
-    if peak is None:
-        return "– (off the ground)"
-    text = f"{float(peak):.2f}"
-    if wheel.get("first_above") is not None:
-        text += f" (above 1 for {_ms(wheel.get('time_above'))} from t = {float(wheel['first_above']):.2f} s)"
-    return text
-
-
-def _ms(seconds: Any) -> str:
-    s = float(seconds or 0.0)
-    return f"{s * 1e3:.0f} ms" if s < 1.0 else f"{s:.2f} s"
-
-
-def contact_rows(contact: dict[str, Any]) -> list[tuple[str, str]]:
-    """The Numbers rows of ``summary()["contact"]``: each wheel's peak demand (and time above 1), tipping."""
-    rows = [(f"Friction \\|F\\|/(μN), {name}", _demand(wheel)) for name, wheel in contact.get("wheels", {}).items()]
-    tips_at = contact.get("tips_at")
-    tips = "no wheel lifts" if tips_at is None else f"t = {float(tips_at):.2f} s ({contact.get('tipping_wheel')} lifts)"
-    return rows + [("Tips at", tips)]
-
-
-def robustness_rows(robustness: dict[str, Any]) -> list[tuple[str, str]]:
-    """The Numbers rows of ``summary()["robustness"]`` (docs/physics.md §11): how long each wheel slid
-    (the friction plant) and each torque was saturated (actuator limits); none when nothing happened."""
-    rows = []
-    for name, wheel in robustness.get("sliding", {}).items():
-        if wheel.get("slides") and name != "left":  # the rear wheels share the axle's slip
-            who = "front wheel" if name == "front" else "rear axle"
-            rows.append((f"Slides, {who}", f"{_ms(wheel.get('time_sliding'))} from t = {float(wheel['first']):.2f} s"))
-    if rows:
-        rows.append(("Peak lateral slip speed", _fmt(robustness.get("peak_slip_speed"), "m/s")))
-    for name, seconds in robustness.get("saturated_time", {}).items():
-        if seconds:
-            rows.append((f"Saturated {'τ_f' if name == 'tau_f' else 'τ_α'}", _ms(seconds)))
-    return rows
-
-
-def numbers_markdown(
-    summary: dict[str, Any], status: str | None = None, extra_rows: Sequence[tuple[str, str]] = ()
-) -> str:
-    """The Numbers table of a run's ``summary()`` (``extra_rows`` after the errors: the settling
-    time) and a line saying how it ended."""
-    rows = [
-        ("Final error \\|e\\|", _fmt(summary.get("final_error"), "m")),
-        ("Peak error \\|e\\|", _fmt(summary.get("peak_error"), "m")),
-        *extra_rows,
-        ("Peak drive torque τ_f", _fmt(summary.get("peak_tau_f"), "N m")),
-        ("Peak steering torque τ_α", _fmt(summary.get("peak_tau_alpha"), "N m")),
-    ]
-    contact = summary.get("contact")
-    if contact:
-        rows += contact_rows(contact)
-    rows += robustness_rows(summary.get("robustness") or {})
-    md = "| | |\n|---|---|\n" + "\n".join(f"| {a} | {b} |" for a, b in rows)
-    return md + "\n\n" + status_line(summary, status)
-
-
-def _sentence(line: str) -> str:
-    return line[:1].upper() + line[1:]
-
-
-def status_line(summary: dict[str, Any], status: str | None = None) -> str:
-    """How the run ended, in plain words: completed, drove backwards or stopped early, and whether
-    the ground could carry the motion (docs/physics.md §10): a run whose wheel would slide or that
-    would tip is never a plain success."""
-    status = summary.get("status") or status
-    reason = str(summary.get("reason") or status or "unknown reason")
-    contact = summary.get("contact") or {}
-    findings = "; ".join(str(line) for line in contact.get("lines", ()))
-    limits = "; ".join(str(line) for line in (summary.get("robustness") or {}).get("lines", ()))
-    forbidden = bool(contact) and not contact.get("feasible", True)
-    if summary.get("ended_early"):
-        head = f"**Ended early:** {reason}"
-    elif status == "reversed":
-        head = f"**Reversed (ran to the end, outside the law's validity):** {reason}"
-    elif forbidden:
-        head = "**Ran to the end, but the ground cannot carry this motion.**"
-    else:
-        head = "Run completed."
-    if forbidden:
-        kind = "robot would tip" if contact.get("tips_at") is not None else "wheel would slide"
-        findings = f"The {kind}: {findings}"
-    # one sentence after another ("**...:** reason" gets its full stop; a bold sentence has its own)
-    text = head
-    for sentence in (findings, f"In the plant: {limits}" if limits else ""):
-        if sentence:
-            text = f"{text if text.endswith('**') else text.rstrip('.') + '.'} {_sentence(sentence)}"
-    return text if text == head else text + "."
-
-
-def numbers_report(result: SimulationResult) -> RunReport:
-    """The status line (:func:`app.status.run_report`) and the Numbers markdown with the 2 % settling
-    time beside 5.83/λ, of one run; computed on the session's worker, where the run's caches are warm."""
-    summary = result.summary()
-    report = run_report(result, summary)
-    numbers = numbers_markdown(summary, result.status, extra_rows=[settling_row(report)])
-    return dataclasses.replace(report, numbers=numbers)
+__all__ = ["NumbersPanel"]
 
 
 class NumbersPanel(Panel):

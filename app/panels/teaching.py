@@ -5,7 +5,8 @@ The presets menu is its own folder near the top of the controls (:class:`Presets
 what a lecturer reaches for in a demo, and the lecture layout keeps it. Loading a preset runs it
 through the session's worker like any other run; when that run is published, the Teaching folder
 shows what the preset demonstrates and, for the paper's worked examples, the paper's predicted
-torques beside the simulated ones (docs/physics.md §5a, §5b). "Reset all" returns the tab to the
+torques beside the simulated ones (docs/physics.md §5a, §5b; made with the run's view:
+:func:`app.numbers_view.comparison_markdown`). "Reset all" returns the tab to the
 server's start scenario and makes the browser forget the one it saved (app/store.py).
 """
 
@@ -13,39 +14,18 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import numpy as np
 import viser
 
-from wmr_core import SimulationResult
 from wmr_core.errors import ScenarioError
-from wmr_core.presets import PRESETS, Preset, paper_example
+from wmr_core.presets import PRESETS
 
 from ..static_files import read_static_text
-from ..status import approx_zero
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
     from ..view import RunView
 
-__all__ = ["PresetsPanel", "TeachingPanel", "comparison_markdown", "paper_example"]
-
-
-def comparison_markdown(preset: Preset, result: SimulationResult) -> str:
-    """What ``preset`` shows, the paper's torques beside the simulated ones (if it has them) and the run's status."""
-    text = f"**{preset.title}**: {preset.shows}\n\n"
-    if preset.paper_torques is not None:
-        tau = np.asarray(result.tau, dtype=float)
-        n = len(tau)
-        core = tau[n // 10 :] if n > 10 else tau  # skip the first 10 % (start-up transient)
-        sim_f = float(np.median(core[:, 0])) if n else float("nan")
-        sim_a = float(np.max(np.abs(core[:, 1]))) if n else float("nan")
-        pf, pa = preset.paper_torques
-        text += (
-            "| | paper | simulated |\n|---|---|---|\n"
-            f"| τ_f [N m] | {pf:.3g} | {approx_zero(sim_f, '')} (median) |\n"
-            f"| τ_α [N m] | {pa:.3g} | {approx_zero(sim_a, '', digits=3)} (max abs) |\n\n"
-        )
-    return text + f"Run status: {result.status}" + (f" ({result.reason})" if result.reason else "")
+__all__ = ["PresetsPanel", "TeachingPanel"]
 
 
 #: The presets menu's first entry: no preset chosen yet.
