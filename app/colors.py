@@ -8,7 +8,7 @@
   path c(t) in the 3D view and its first series in every chart.
 * Within one run, the series of one chart get distinct members of the run's family *and* distinct
   dashes: series ``k`` of run ``r`` is :func:`series_color(r, k) <series_color>`, drawn with dash
-  ``k`` of ``app.panels.plots.RUN_STYLES`` (solid, dashed, dotted, dash-dot, long dash). So τ_f and
+  ``k`` of ``app.plot_view.RUN_STYLES`` (solid, dashed, dotted, dash-dot, long dash). So τ_f and
   τ_α of one run differ by hue and by dash.
 * Runs stay apart: the run hues differ from each other, and series ``k`` of one run differs from
   series ``k`` (the same dash) of every other run. Two series of different runs and different

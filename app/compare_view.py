@@ -26,6 +26,8 @@ import numpy as np
 from wmr_core.compare import COLUMNS, REGULATED, Comparison, table_csv
 
 from . import colors
+from .geometry import CHART_FONT_PX
+from .plot_view import nice_step, y_range
 from .status import STOP_CAUSES, ZERO_BELOW, approx_zero, facts_from_result, status_sentence
 
 __all__ = [
@@ -368,8 +370,8 @@ SCALES = ("auto", "linear", "log (symmetric)")
 LOG_RATIO = 10.0
 #: Least distance between two log ticks, as a share of the axis (a label's height on a 150 px axis).
 LOG_TICK_GAP = 0.13
-#: The y-tick font [px] of the charts (app/panels/plots.py: 13 px, 18 px in the lecture layout).
-TICK_PX = {False: 13, True: 18}
+#: The y-tick font [px] of the charts (the lecture layout: True).
+TICK_PX = CHART_FONT_PX
 #: uPlot's y axis: tick length and gap to the labels [px]; a label's width per character [em]
 #: (digits and the minus sign; a comma or point is narrower), kept generous so a label is never clipped.
 _TICK_LEN, _TICK_GAP, _DIGIT_EM, _PUNCT_EM = 10, 5, 0.62, 0.34
@@ -425,11 +427,9 @@ def wants_log(chart: CompareChart, shown: tuple[bool, ...]) -> bool:
 def y_scale(chart: CompareChart, shown: tuple[bool, ...] | None = None, mode: str = SCALES[0]) -> YScale:
     """The y axis of ``chart`` drawing the controllers ``shown`` (all by default), in ``mode`` (:data:`SCALES`).
 
-    Linear: :func:`app.panels.plots.y_range` with about five round ticks. Log: an asinh axis
+    Linear: :func:`app.plot_view.y_range` with about five round ticks. Log: an asinh axis
     (symmetric: the signs stay) linear within ``threshold`` (a power of ten below the smallest shown
     peak) with a tick at 0 and at each power of ten out to the data."""
-    from .panels.plots import nice_step, y_range
-
     if shown is None:
         shown = (True,) * (len(chart.arrays) - 1)
     ys = [y for y, on in zip(chart.arrays[1:], shown, strict=False) if on]

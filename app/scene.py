@@ -30,6 +30,7 @@ if TYPE_CHECKING:
 
 from . import colors
 from .overlay import PathLayer, PinnedRun, pin_paths
+from .plot_view import FORCE_SIGNS
 from .view import PathData, PlaybackTrack, SlipMarkers, StopMark
 
 H = TypeVar("H", bound=viser.SceneNodeHandle)
@@ -663,8 +664,6 @@ class SceneView:
     def _contact_arrows(self, i: int) -> dict[str, np.ndarray]:
         """The contact-force arrows at sample ``i`` of the torque samples, each in its wheel's frame."""
         if self._forces is None and self._force_run is not None:
-            from .panels.plots import FORCE_SIGNS
-
             try:
                 sub = self._force_run.subsample(self._tau_idx)
                 self._forces = np.asarray(sub.multipliers, dtype=np.float64) * FORCE_SIGNS

@@ -30,7 +30,7 @@ from wmr_core import io as wio
 from wmr_core.errors import describe_error
 from wmr_core.presets import PRESETS, Preset
 
-from . import exports, panels, share
+from . import exports, panels, plot_view, share
 from .camera import PHONE_VISIBLE_TOP, Box, CameraDirector
 from .form import ScenarioForm, set_value
 from .layout import ScreenLayout
@@ -40,10 +40,11 @@ from .overlay import PinnedRun, Pins
 from .panels import Panel, PanelContext, TrajectoryPanel
 from .panels.numbers import NumbersPanel
 from .panels.playback import PlaybackPanel
-from .panels.plots import PLOTS, PlotData, PlotsPanel
+from .panels.plots import PlotsPanel
 from .panels.share import SharePanel
 from .panels.view_controls import ViewPanel
 from .player import PLAYBACK_FPS, Player
+from .plot_view import PlotData
 from .run_marker import marker_lam, run_marker
 from .scene import SceneView
 from .status import RunReport
@@ -344,7 +345,7 @@ class Session:
         layout = getattr(self, "layout", None)  # the tab's screen: each chart is simplified to its pixels
         pixels = None if layout is None else layout.chart_pixels
         if job.precomputed is None and self._run_process is not None:
-            sizes = None if pixels is None else {spec.key: pixels(spec.key) for spec in PLOTS}
+            sizes = None if pixels is None else {spec.key: pixels(spec.key) for spec in plot_view.PLOTS}
             done = self._run_process.prepare(scenario, job.preset, sizes)
             if done is not None:
                 return done
@@ -503,9 +504,7 @@ class Session:
         self.scene.show_pins(pins)
         self.legend.show(pins)
         self.panel(ViewPanel).set_pin_count(len(pins))
-        show = getattr(self.panel(PlotsPanel), "show_pins", None)  # the charts' side (app/panels/plots.py)
-        if show is not None:
-            show(pins)
+        self.panel(PlotsPanel).show_pins(pins)
         if SharePanel in self.panels:  # the pins travel with the share link
             self.panel(SharePanel).show_pins(pins)
 

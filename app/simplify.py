@@ -38,17 +38,25 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
 
+from wmr_core import SimulationResult
 from wmr_core._jit import JIT_OPTIONS
 
-if TYPE_CHECKING:
-    from wmr_core import SimulationResult
-
-    from .panels.plots import PlotData, PlotSpec
+from . import plot_view
+from .geometry import DEFAULT_WINDOW, chart_pixels_for
+from .plot_view import (
+    WINDOWS,
+    PlotData,
+    PlotSpec,
+    Window,
+    chart_windows,
+    decimate_indices,
+    plot_series,
+    sorted_unique,
+)
 
 __all__ = [
     "CHART_TOLERANCE_PX",
@@ -65,10 +73,9 @@ __all__ = [
     "max_deviation",
     "ChartPixels",
     "default_chart_pixels",
-    "chart_windows",
+    "other_windows",
     "PATH_FULL_RESOLUTION_MAX",
     "chart_candidates",
-    "sorted_unique",
     "simplified_plot_data",
 ]
 
@@ -316,7 +323,7 @@ def chart_indices(
     ``max_points`` defaults to four per pixel column (about the old decimation's budget).
 
     ``windows``: other time ranges the chart can show across its full width (the plots panel's
-    "transient (first 6/λ s)" window, :func:`app.panels.plots.x_window`), on the same y range. The
+    "transient (first 6/λ s)" window, :func:`app.plot_view.x_window`), on the same y range. The
     samples then hold within ``tol_px`` in every one of them: each view's RDP runs with the samples
     the others keep as mandatory, until a round adds none (adding vertices to an RDP result can
     move a chord away from the samples under it, so the views are checked again, not just merged).
@@ -420,45 +427,15 @@ ChartPixels = Callable[[str], tuple[int, int]]
 
 def default_chart_pixels(key: str) -> tuple[int, int]:
     """The plot area of chart ``key`` on a 1920x1080 window (the layout's default before a client
-    reports its size, :func:`app.layout.chart_pixels_for`)."""
-    from .layout import DEFAULT_WINDOW, chart_pixels_for
-
+    reports its size, :func:`app.geometry.chart_pixels_for`)."""
     return chart_pixels_for(DEFAULT_WINDOW[0], DEFAULT_WINDOW[1], key)
 
 
-def chart_windows(
-    result: SimulationResult, error: tuple[np.ndarray, ...] | None = None
-) -> tuple[tuple[float, float], ...]:
-    """The time ranges other than the whole run that the plots panel can stretch over a chart's
-    width (its x-window choices after the first, :data:`app.panels.plots.WINDOWS`), for this run;
-    ``error``: the error chart's full-resolution ``(t, |e|, ...)`` (a controller without λ needs it)."""
-    from .panels import plots
-
-    x_window = getattr(plots, "x_window", None)
-    modes = tuple(getattr(plots, "WINDOWS", ()))
-    t = np.asarray(result.t)
-    if x_window is None or len(modes) < 2 or len(t) < 2:
-        return ()
-    lam = float(getattr(result.scenario.controller, "lam", 0.0) or 0.0)
-    err = None if error is None or len(error) < 2 else error[1]
-    out = []
-    for mode in modes[1:]:
-        lo, hi = x_window(float(t[-1]), mode, lam, t, err)
-        if (lo, hi) != (float(t[0]), float(t[-1])):
-            out.append((float(lo), float(hi)))
-    return tuple(out)
-
-
-def sorted_unique(indices: np.ndarray) -> np.ndarray:
-    """The distinct values of an integer array, sorted: ``np.unique`` without its hash table, which
-    costs more than the sort for the index sets here (a few thousand, mostly sorted already)."""
-    a = np.sort(np.asarray(indices), kind="stable")
-    if a.size < 2:
-        return a
-    keep = np.empty(a.size, dtype=bool)
-    keep[0] = True
-    np.not_equal(a[1:], a[:-1], out=keep[1:])
-    return a[keep]
+def other_windows(windows: dict[str, Window]) -> tuple[Window, ...]:
+    """The time windows of a run (:attr:`app.plot_view.PlotData.windows`) other than the whole run
+    that the plots panel can stretch over a chart's width: those the simplification must hold in too."""
+    whole = windows.get(WINDOWS[0])
+    return tuple(w for mode, w in windows.items() if mode != WINDOWS[0] and w != whole)
 
 
 def chart_candidates(
@@ -466,7 +443,7 @@ def chart_candidates(
 ) -> np.ndarray:
     """The samples a chart is simplified from, found on its recorded series only: its drivers'
     first, minimum and maximum sample in each of :data:`CANDIDATE_BUCKETS_PER_PX` buckets per pixel
-    column (the plot table's min/max decimation, :func:`app.panels.plots.decimate_indices`), and a
+    column (the plot table's min/max decimation, :func:`app.plot_view.decimate_indices`), and a
     uniform grid of :data:`CANDIDATE_GRID_PER_PX` per column; the same again inside each x-window,
     which the panel stretches over the whole width.
 
@@ -476,8 +453,6 @@ def chart_candidates(
     moves by less than a pixel column's worth of its drivers, so the chart still holds within
     :data:`CHART_TOLERANCE_PX` of the full-resolution curve (tests/test_simplify.py checks that
     against every sample)."""
-    from .panels.plots import decimate_indices
-
     t = np.asarray(result.t, dtype=np.float64)
     n = len(t)
     columns = max(int(width_px), 1)
@@ -506,18 +481,18 @@ def chart_candidates(
 def simplified_plot_data(
     result: SimulationResult, chart_pixels: ChartPixels | None = None, plots: tuple[PlotSpec, ...] | None = None
 ) -> PlotData:
-    """Every chart of the table (default :data:`app.panels.plots.PLOTS`) simplified to its pixels:
+    """Every chart of the table (default :data:`app.plot_view.PLOTS`) simplified to its pixels:
     the full-resolution series of each chart, each within :data:`CHART_TOLERANCE_PX` of its curve on
     a plot area of ``chart_pixels(key)`` (default :func:`default_chart_pixels`), over the whole run
-    and over each other x-window the panel offers (:func:`chart_windows`).
+    and over each other time window the panel offers (:func:`app.plot_view.chart_windows`, made here
+    once for the run and carried with its data).
 
     Each chart is simplified from its :func:`chart_candidates`, not from every sample."""
-    from .panels.plots import PLOTS, PlotData, plot_series
-
     pixels = chart_pixels or default_chart_pixels
-    specs = PLOTS if plots is None else plots
+    specs = plot_view.PLOTS if plots is None else plots  # the table as it is now (tests extend it)
     t = np.asarray(result.t)
-    windows = chart_windows(result, (t, np.asarray(result.error_norm)))
+    run_windows = chart_windows(result)
+    windows = other_windows(run_windows)
     # One candidate set for every chart, so the run is subsampled once and each derived series
     # (the multipliers feed two charts) is evaluated once, on the union.
     found: dict[tuple[object, ...], np.ndarray] = {}
@@ -535,9 +510,9 @@ def simplified_plot_data(
             arrays[1:],
             width,
             height,
-            y_min_span=float(getattr(spec, "min_span", 0.0)),
+            y_min_span=spec.min_span,
             windows=windows,
         )
         series[spec.key] = tuple(np.ascontiguousarray(a[kept.indices]) for a in arrays)
     duration = float(t[-1]) if len(t) else 0.0
-    return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0))
+    return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows)

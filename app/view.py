@@ -1,10 +1,11 @@
 """What one run looks like on screen, prepared off the GUI thread: pure functions of the result.
 
 ``prepare_view(result)`` turns a :class:`~wmr_core.SimulationResult` into a :class:`RunView`: the
-decimated chart data (from the plot table, :mod:`app.panels.plots`), the path segments of the 3D
-view, the numbers' markdown (:mod:`app.numbers_view`), the playback track (poses at a subsample), the notice a run that
-ended early or drove backwards gets, and the paper comparison of a preset run. Nothing here
-touches viser: the session publishes a RunView to the panels and the scene in one atomic group.
+simplified chart data and the charts' time windows (the chart table, :mod:`app.plot_view`), the
+path segments of the 3D view, the numbers' markdown (:mod:`app.numbers_view`), the playback track
+(poses at a subsample), the notice a run that ended early or drove backwards gets, and the paper
+comparison of a preset run. Nothing here touches viser (tests/test_code_rules.py checks what
+importing it loads): the session publishes a RunView to the panels and the scene in one atomic group.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from wmr_core.presets import Preset
 
 from . import colors
 from .numbers_view import comparison_markdown, numbers_markdown, numbers_report
-from .panels.plots import PlotData
+from .plot_view import PlotData
 from .simplify import PATH_TOLERANCE_M, ChartPixels, simplified_plot_data, simplify_path
 from .status import RunReport
 

@@ -16,7 +16,7 @@ import pytest
 from app.form import set_value
 from app.numbers_view import numbers_markdown, numbers_report
 from app.panels import InitialErrorPanel, NumbersPanel, RobustnessPanel, VehiclePanel
-from app.panels.plots import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
+from app.plot_view import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
 from app.session import Session
 from app.view import MAX_SLIP_MARKERS, SLIP_RGB, slip_markers, wheel_contact_points
 from tests.app_fakes import open_session

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from app.panels import ControllerPanel, VehiclePanel
-from app.panels.plots import FORCE_SIGNS, PLOTS, POINT_BUDGET, decimate_indices, plot_data_from_result
+from app.plot_view import FORCE_SIGNS, PLOTS, POINT_BUDGET, decimate_indices, plot_data_from_result
 from app.session import Session, run_marker
 from app.worker import LatestWinsWorker
 from tests.app_fakes import FakeClient, TimedSimulate, open_session
@@ -534,7 +534,7 @@ def test_the_plotted_series_csv_reads_the_plot_table(server, short_scenario):
     import csv
     import io
 
-    from app.panels.plots import plot_series
+    from app.plot_view import plot_series
 
     session, client, _ = make_session(server, short_scenario)
     try:
@@ -559,7 +559,7 @@ def test_the_plotted_series_csv_reads_the_plot_table(server, short_scenario):
 
 def test_adding_a_plot_is_one_entry_in_the_table(server, short_scenario, monkeypatch):
     """A new PlotSpec in PLOTS gets its chart, its decimated data and its export columns."""
-    import app.panels.plots as plots
+    import app.plot_view as plots
     from app.panels import PlotsPanel
 
     extra = plots.PlotSpec(

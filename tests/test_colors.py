@@ -18,7 +18,7 @@ import pytest
 from app import colors
 from app.color_vision import MACHADO_2009, VISIONS, contrast, delta_e, lab, linear_to_srgb, simulate, srgb_to_linear
 from app.compare_view import HUES
-from app.panels.plots import PIN_SERIES, PLOTS, RUN_STYLES
+from app.plot_view import PIN_SERIES, PLOTS, RUN_STYLES
 from app.scene import BODY_RGB, FRONT_WHEEL_RGB, TYRE_RGB
 from app.sweep_view import COLORMAP
 

@@ -20,7 +20,7 @@ from app.exports.charts import pin_series_label
 from app.exports.names import run_stem
 from app.exports.replay import UPLOT_VERSION, charts_overlay, replay_charts
 from app.exports.video import VideoSpec, frame_times, legend_entries, render_frames, render_video
-from app.panels.plots import PIN_SERIES, PLOTS, TIME_LABEL
+from app.plot_view import PIN_SERIES, PLOTS, TIME_LABEL
 from wmr_core import Scenario, simulate
 from wmr_core import io as wio
 from wmr_core.trajectories import CircleTrajectory, LineTrajectory

@@ -194,7 +194,7 @@ def test_force_arrows_draw_the_grounds_contact_forces_to_scale(viser_server: vis
     """Each wheel's arrow is the signed contact force of the force chart (FORCE_SIGNS * λ) in its
     wheel's frame: front traction −λ1 along e_w and lateral λ2 along e_wn, rear rolling −λ3, −λ4,
     the axle's lateral −λ5; all to one scale (the run's peak force is FORCE_ARROW_M long)."""
-    from app.panels.plots import FORCE_SIGNS
+    from app.plot_view import FORCE_SIGNS
     from app.scene import CONTACT_ARROWS, FORCE_ARROW_M
 
     result = simulate(Scenario(duration=2.0))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from app.colors import DESIRED_HEX, RUN_HUES_HEX, series_hex
-from app.layout import chart_pixels_for, geometry_for, window_from_canvas
-from app.panels.plots import (
+from app.geometry import chart_pixels_for, geometry_for, window_from_canvas
+from app.plot_view import (
     PLOTS,
     WINDOWS,
     merge_on_union,

@@ -16,8 +16,8 @@ import numpy as np
 import psutil
 import pytest
 
-from app.layout import DEFAULT_WINDOW, chart_pixels_for
-from app.panels.plots import PLOTS
+from app.geometry import DEFAULT_WINDOW, chart_pixels_for
+from app.plot_view import PLOTS
 from app.run_process import RunProcess, portable
 from app.view import prepare_run
 from bench.viser_ws import ViserClient, parse_run_marker

@@ -231,7 +231,7 @@ def test_a_bad_link_opens_the_start_scenario_with_one_line_and_keeps_the_saved_o
 
 
 def test_a_preset_link_loads_the_preset_and_the_fingerprint_follows_run(server) -> None:  # type: ignore[no-untyped-def]
-    from app.layout import RUN_LAST_ORDER
+    from app.geometry import RUN_LAST_ORDER
     from app.panels import TeachingPanel
     from app.panels.share import FINGERPRINT_AFTER_RUN, SharePanel
     from app.store import LINK_KEY, PAGE_KEY

@@ -12,16 +12,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from app.plot_view import chart_windows
 from app.simplify import (
     CHART_TOLERANCE_PX,
     PATH_TOLERANCE_M,
     chart_candidates,
     chart_indices,
-    chart_windows,
     data_range,
     default_chart_pixels,
     mandatory_indices,
     max_deviation,
+    other_windows,
     rdp_keep,
     simplified_plot_data,
     simplify_path,
@@ -136,7 +137,7 @@ def run(request: pytest.FixtureRequest):
 
 
 def _plots_by_key() -> dict:
-    from app.panels.plots import PLOTS
+    from app.plot_view import PLOTS
 
     return {spec.key: spec for spec in PLOTS}
 
@@ -151,10 +152,11 @@ def _kept_in(full_t: np.ndarray, sent_t: np.ndarray) -> np.ndarray:
 
 
 def test_every_chart_is_within_half_a_pixel_of_the_full_resolution_one(run) -> None:
-    from app.panels.plots import PLOTS, plot_series
+    from app.plot_view import PLOTS, plot_series
 
     data = simplified_plot_data(run)
-    windows = chart_windows(run, plot_series(run, PLOTS_BY_KEY["error"], decimate=False))
+    windows = other_windows(data.windows)  # made with the data, once for the run
+    assert data.windows == chart_windows(run)
     if run.scenario == SCENARIOS["default circle"]:  # the transient window (first 6/λ s) is checked too
         assert windows == ((0.0, 3.0),)
     total = 0
@@ -254,7 +256,7 @@ def test_the_transient_window_needs_its_own_view() -> None:
     full = plot_series_full(run, spec)
     t = full[0]
     w, h = default_chart_pixels(spec.key)
-    (window,) = chart_windows(run, full)
+    (window,) = other_windows(chart_windows(run))
     i1 = int(np.searchsorted(t, window[1], "right"))
     x_px, y_px = to_pixels(
         t[: i1 + 1],
@@ -276,7 +278,7 @@ def test_the_transient_window_needs_its_own_view() -> None:
 
 
 def plot_series_full(run, spec):
-    from app.panels.plots import plot_series
+    from app.plot_view import plot_series
 
     return plot_series(run, spec, decimate=False)
 
@@ -387,12 +389,12 @@ def test_a_path_along_x_that_turns_back_keeps_its_turn() -> None:
 def test_charts_are_simplified_from_candidates_not_every_sample() -> None:
     """The derived series are evaluated at a chart's candidates only (far fewer than the samples),
     and the recorded drivers' extremes are among them."""
-    from app.panels.plots import PLOTS
+    from app.plot_view import PLOTS
 
     for name in ("default circle", "60 s spline"):
         run = simulate(SCENARIOS[name])
         for spec in PLOTS:
-            cand = chart_candidates(run, spec, 644, chart_windows(run, (run.t, run.error_norm)))
+            cand = chart_candidates(run, spec, 644, other_windows(chart_windows(run)))
             assert 1000 < len(cand) < len(run.t) / 2, (name, spec.key, len(cand))
             for driver in spec.drivers:
                 y = driver(run)

@@ -9,7 +9,7 @@ the viser wheel ships (play/pause, scrub, speed and loop are that player's).
 GUI messages are not recorded, so the charts are drawn by the replay itself with uPlot, the chart
 library the lab draws with (through viser's ``add_uplot``): its files are vendored in
 ``app/exports/vendor/uplot`` (MIT) and inlined, so the page needs no network and no ``media`` extra.
-The charts are the lab's (:data:`~app.panels.plots.PLOTS`, in the lab's order, simplified to the
+The charts are the lab's (:data:`~app.plot_view.PLOTS`, in the lab's order, simplified to the
 lab's chart pixels): titles, y ticks and axis labels with units, legends naming every series (a
 pinned run's by what differs, "τ_f λ = 0.5"; a click on an entry hides or shows it), and a time
 marker that follows the player's time slider. The page is titled after the run (``<title>`` and
@@ -33,9 +33,10 @@ import viser
 
 from wmr_core import Scenario, SimulationResult
 
+from .. import plot_view
 from ..colors import DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX, hex_of, run_hue
 from ..overlay import OverlayPath, PathLayer
-from ..panels.plots import DISPLAY_ORDER, PIN_SERIES, PLOTS, TIME_LABEL, Y_INCRS, merge_on_union, y_range
+from ..plot_view import DISPLAY_ORDER, PIN_SERIES, TIME_LABEL, Y_INCRS, merge_on_union, y_range
 from ..scene import SceneView
 from ..simplify import simplified_plot_data
 from ..view import path_data_from_result, playback_track
@@ -155,8 +156,8 @@ def replay_charts(result: SimulationResult, pins: Sequence[ExportPin] = ()) -> l
     """The replay's charts, in the lab's order: each one's title, y label, x and y ranges, series
     (label, colour, width, dash) and data (``(t, y_1, ...)`` on one time axis), as the lab's
     charts draw them (:class:`app.panels.plots.PlotsPanel`): the run's series that are not one gap,
-    then each pinned run's series of :data:`~app.panels.plots.PIN_SERIES` in its hue family."""
-    specs = {spec.key: spec for spec in PLOTS}
+    then each pinned run's series of :data:`~app.plot_view.PIN_SERIES` in its hue family."""
+    specs = {spec.key: spec for spec in plot_view.PLOTS}
     order = [k for k in DISPLAY_ORDER if k in specs] + [k for k in specs if k not in DISPLAY_ORDER]
     data = simplified_plot_data(result)
     theirs = [(pin, simplified_plot_data(pin.result)) for pin in pins]

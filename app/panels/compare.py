@@ -32,9 +32,11 @@ from wmr_core.errors import ScenarioError, describe_error
 
 from ..compare_view import LABELS, SCALES, CompareChart, CompareView, YScale, hex_color, prepare_compare_view, y_scale
 from ..form import set_value
+from ..geometry import CHART_PADDING
+from ..plot_view import TIME_LABEL
 from ..worker import SessionSlot
 from .base import Panel, PanelContext
-from .plots import CHART_PADDING, TIME_LABEL, PlotsPanel, axes_for
+from .plots import PlotsPanel, axes_for
 
 __all__ = ["CompareControllersPanel", "CompareHost", "CSV_NAME", "ROOT"]
 

@@ -22,7 +22,7 @@ from wmr_core.presets import PRESETS
 
 from .. import share
 from ..form import set_value
-from ..layout import RUN_LAST_ORDER
+from ..geometry import RUN_LAST_ORDER
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
