@@ -508,12 +508,7 @@ def test_a_preset_runs_once_on_the_worker_and_its_comparison_comes_from_that_run
 
 # -- the view, the plot table and its exports -----------------------------------------------
 def test_the_view_is_prepared_from_the_result_and_the_session_keeps_the_lean_run(server, short_scenario):
-    import pathlib
-
-    import app.view
-
-    source = pathlib.Path(app.view.__file__).read_text()
-    assert "import viser" not in source and "from viser" not in source  # pure: result in, arrays and text out
+    # app/view.py is pure (no viser): tests/test_code_rules.py checks what importing it loads
     session, client, _ = make_session(server, short_scenario)
     try:
         run = session.current

@@ -157,3 +157,171 @@ def test_no_module_of_the_core_imports_the_app():
         for path in sorted((REPO / "wmr_core").rglob("*.py"))
     }
     assert {k: v for k, v in offenders.items() if v} == {}
+
+
+# -- the app's layers: pure view-models, no import circles -------------------------------------
+#: The app's view-models: pure functions from a run (or a comparison, a sweep) to what is drawn, and
+#: the screen's geometry. Panels import them, never the reverse; none of them needs viser.
+VIEW_MODELS = (
+    "app.plot_view",
+    "app.numbers_view",
+    "app.status",
+    "app.geometry",
+    "app.simplify",
+    "app.view",
+    "app.colors",
+    "app.compare_view",
+    "app.sweep_view",
+)
+
+
+def test_importing_the_view_models_loads_no_viser():
+    """In a fresh interpreter, import every view-model and look at what got loaded (``sys.modules``):
+    an import of viser anywhere below them (a panel, the layout) shows up there."""
+    import subprocess
+    import sys
+
+    code = (
+        "import importlib, json, sys\n"
+        f"for name in {list(VIEW_MODELS)!r}:\n"
+        "    importlib.import_module(name)\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m == 'viser' or m.startswith('viser.'))))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    import json
+
+    loaded = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert loaded == [], f"importing {', '.join(VIEW_MODELS)} loaded {', '.join(loaded[:5])}"
+
+
+def _module_name(path: Path, root: Path = REPO) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _is_type_checking(test: object) -> bool:
+    import ast
+
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
+    )
+
+
+def runtime_imports(path: Path, root: Path = REPO) -> set[str]:
+    """Every module an import statement of ``path`` names, at any depth (inside functions too),
+    relative ones resolved, ``from a import b`` as ``a`` and ``a.b``; not those under an
+    ``if TYPE_CHECKING:`` (annotations only: they never run). ``root``: where module names start."""
+    import ast
+
+    name = _module_name(path, root)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and _is_type_checking(child.test):
+                for other in child.orelse:
+                    visit_node(other)
+            else:
+                visit_node(child)
+
+    def visit_node(node: ast.AST) -> None:
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            found.add(module)
+            found.update(f"{module}.{alias.name}" for alias in node.names)
+        else:
+            visit(node)
+
+    visit(ast.parse(path.read_text(encoding="utf-8")))
+    return found
+
+
+def import_graph(root: str = "app") -> dict[str, set[str]]:
+    """Module -> the modules of ``root`` it imports when run. Importing ``a.b.c`` runs the packages
+    ``a`` and ``a.b`` first, so it counts as an import of each; a module's own packages are not
+    counted (they are always initialised before it, the usual package layout)."""
+    paths = [p for p in sorted((REPO / root).rglob("*.py")) if "__pycache__" not in p.parts]
+    modules = {_module_name(p) for p in paths}
+    graph: dict[str, set[str]] = {}
+    for path in paths:
+        name = _module_name(path)
+        edges = set()
+        for imported in runtime_imports(path):
+            parts = imported.split(".")
+            for i in range(1, len(parts) + 1):
+                prefix = ".".join(parts[:i])
+                if prefix in modules and prefix != name and not name.startswith(prefix + "."):
+                    edges.add(prefix)
+        graph[name] = edges
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def connect(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                connect(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            connect(v)
+    return found
+
+
+def test_the_cycle_finder_finds_a_circle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_runtime_imports_skip_type_checking_blocks_and_read_functions(tmp_path):
+    (tmp_path / "pkg").mkdir()
+    source = (
+        "from typing import TYPE_CHECKING\n"
+        "from . import sibling\n"
+        "if TYPE_CHECKING:\n"
+        "    from .annotations_only import Thing\n"
+        "def f():\n"
+        "    from ..other import g\n"
+    )
+    path = tmp_path / "pkg" / "mod.py"
+    path.write_text(source, encoding="utf-8")
+    found = runtime_imports(path, tmp_path)
+    assert "pkg.sibling" in found and "other.g" in found and not any("annotations_only" in m for m in found)
+
+
+def test_the_app_has_no_import_circles():
+    """Outside ``if TYPE_CHECKING:`` no module of app/ imports, directly or through others, a module
+    that imports it: the layers (view-models, panels, the session, the server) stay one-way."""
+    found = cycles(import_graph("app"))
+    assert found == [], "import circles in app/:\n" + "\n".join(" <-> ".join(c) for c in found)
