@@ -3,7 +3,7 @@
 1. **Export times** (in this process): the default 20 s run exported as an HTML replay, a GIF
    (15 fps), an MP4 (30 fps, 640x480; target < 3 s) and the charts as PNG and SVG, each the median
    of ``--repeats`` runs after one unmeasured warm-up (imports, fonts, the throwaway viser server).
-2. **Slider latency beside exports**: the real lab (``python -m app.cli``, started on a free port
+2. **Slider latency beside exports**: the real lab (``python -m app.server.cli``, started on a free port
    by :func:`bench.common.server_under_test`, or ``--url``) with two websocket tabs speaking viser's
    protocol (:mod:`bench.viser_ws`). The first tab drags ``λ [1/s]`` every 100 ms for about
    ``--drag-seconds`` and times each change to its ``Run`` marker (:func:`bench.latency.measure`);

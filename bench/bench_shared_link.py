@@ -3,7 +3,7 @@
 The benchmark makes a network namespace of its own (``bench/netns.py``), whose loopback runs
 at MTU 1500 behind a token-bucket qdisc (``tc qdisc ... tbf rate R burst 256kb latency 1s``),
 and re-runs itself inside it. For each rate (uncapped, 100, 50 and 20 Mbit/s by default) it
-starts a fresh lab (``python -m app.cli``, what ``wmr-lab`` serves) on 127.0.0.1 inside the
+starts a fresh lab (``python -m app.server.cli``, what ``wmr-lab`` serves) on 127.0.0.1 inside the
 namespace and connects ``--sessions`` real websocket clients (``bench/viser_ws.py``). All of
 them cross the one bucket, in both directions, as a classroom's Wi-Fi carries its students.
 
@@ -586,7 +586,7 @@ def validate(a: Any) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     # Ctrl+C works also when started with SIGINT ignored (a background job of a non-interactive
-    # shell), as it does for the lab (app/cli.py).
+    # shell), as it does for the lab (app/server/cli.py).
     signal.signal(signal.SIGINT, signal.default_int_handler)
     argv = list(sys.argv[1:] if argv is None else argv)
     a = build_parser().parse_args(argv)

@@ -1,7 +1,7 @@
 """A client that stops reading its socket (a suspended laptop, a background tab) neither grows
 the server's memory without bound nor delays anyone else's runs.
 
-The real lab runs in its own process (``python -m bench.lab_harness``: ``app.server.LabServer``
+The real lab runs in its own process (``python -m bench.lab_harness``: ``app.server.lab.LabServer``
 plus viser's buffer sizes in its counts file), so its RSS is the server's alone. Four real
 websocket clients (:mod:`bench.viser_ws`) connect. The *stuck* one connects through a socket
 with a tiny receive buffer (``SO_RCVBUF``), presses Play (60 fps of poses for it alone), and
@@ -53,8 +53,8 @@ BASELINE_S = 8.0
 RCVBUF = 4096
 RSS_BOUND_MIB = 64.0
 BUFFER_BOUND_MSGS = 300
-# Nearly flat: at most one new toast per title per 5 s (app/notices.py; two titles here). The
-# figures before and after app/notices.py: docs/performance-history.md, "Stuck clients".
+# Nearly flat: at most one new toast per title per 5 s (app/tab/notices.py; two titles here). The
+# figures before and after app/tab/notices.py: docs/performance-history.md, "Stuck clients".
 BUFFER_LATE_GROWTH_MSGS = 20
 TARGET_P95_MS = 100.0
 

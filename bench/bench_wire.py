@@ -1,6 +1,6 @@
 """Bytes on the wire per run: what viser really sends one tab after a λ change, by message kind.
 
-A real websocket client (:mod:`bench.viser_ws`) connects to a real lab (``app.server.LabServer``,
+A real websocket client (:mod:`bench.viser_ws`) connects to a real lab (``app.server.lab.LabServer``,
 started in this process on a free port, or ``--url`` of a running one), waits for its first run,
 then changes the ``λ [1/s]`` slider ``--changes`` times. For each change it adds up every frame
 that arrives after the change was sent, up to and including the frame carrying that run's ``Run``
@@ -225,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     lab = None
     url = a.url
     if url is None:
-        from app.server import LabServer
+        from app.server.lab import LabServer
 
         lab = LabServer("127.0.0.1", 0, verbose=False)
         url = lab.url.replace("http://", "ws://")

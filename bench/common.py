@@ -25,9 +25,19 @@ REPO = Path(__file__).resolve().parents[1]
 
 #: How each target is started; ``{port}`` is replaced by a free port.
 TARGETS: dict[str, list[str]] = {
-    # The real lab (``wmr-lab = app.cli:main`` in pyproject.toml).
+    # The real lab (``wmr-lab = app.server.cli:main`` in pyproject.toml).
     # ``--stats-file`` is the lab's supported counts hook (LabServer.stats()).
-    "lab": [sys.executable, "-m", "app.cli", "--host", "127.0.0.1", "--port", "{port}", "--stats-file", "{stats}"],
+    "lab": [
+        sys.executable,
+        "-m",
+        "app.server.cli",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        "{port}",
+        "--stats-file",
+        "{stats}",
+    ],
     # The real lab's LabServer plus a server-side counts file (bench/lab_harness.py).
     "lab-stats": [
         sys.executable,
@@ -197,7 +207,7 @@ def server_under_test(args: argparse.Namespace) -> Iterator[ServerUnderTest]:
 class ProcMonitor:
     """Samples a process's CPU% (of one core; 200% = both cores here), RSS and
     thread count every ``interval`` s on a background thread. CPU and RSS include
-    the process's children (the lab's run worker, app/run_process.py); ``cpu_self``
+    the process's children (the lab's run worker, app/server/run_process.py); ``cpu_self``
     is the process's own."""
 
     def __init__(self, pid: int | None, interval: float = 0.5) -> None:

@@ -1,4 +1,4 @@
-"""Run the real lab (``app.server.LabServer``, exactly what ``wmr-lab`` serves)
+"""Run the real lab (``app.server.lab.LabServer``, exactly what ``wmr-lab`` serves)
 and, next to it, write server-side counts to a JSON file every 0.25 s, so the
 load and soak tools can check that sessions, threads, scene nodes and viser's
 message buffers return to their baseline when clients leave.  Nothing in the
@@ -21,7 +21,7 @@ import time
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from app.server import LabServer
+    from app.server.lab import LabServer
 
 
 def snapshot(lab: LabServer) -> dict[str, Any]:
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=None)
     a = ap.parse_args(argv)
 
-    from app.server import LabServer
+    from app.server.lab import LabServer
 
     lab = LabServer(a.host, a.port, verbose=False, workers=a.workers)
     print(f"lab harness: {lab.url} stats -> {a.stats_file}", flush=True)

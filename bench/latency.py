@@ -1,6 +1,6 @@
 """Slider-to-screen latency of the lab, end to end over a real websocket.
 
-Starts the lab server (``python -m app.cli --port <free>``) in a subprocess,
+Starts the lab server (``python -m app.server.cli --port <free>``) in a subprocess,
 connects one client speaking viser's protocol, then changes the ``λ`` slider
 ``--changes`` times (every value different) and times each change from the
 moment its ``GuiUpdateMessage`` is sent to the arrival of the frame that

@@ -55,7 +55,7 @@ import websockets.exceptions
 import zstandard
 from websockets.typing import Subprotocol
 
-from app.session import run_marker  # noqa: F401 - re-exported: the one marker format, parsed below
+from app.tab.session import run_marker  # noqa: F401 - re-exported: the one marker format, parsed below
 
 try:  # Used only to derive message-type sets and the protocol version.
     import viser
@@ -704,7 +704,7 @@ def summarize_ms(values_s: list[float]) -> dict[str, float]:
 
 
 def parse_run_marker(text: Any) -> tuple[int, float] | None:
-    """Invert :func:`app.session.run_marker` (``#<n> λ=<value>``), the app's one definition of
+    """Invert :func:`app.tab.session.run_marker` (``#<n> λ=<value>``), the app's one definition of
     the marker; extra text after the value is tolerated. None for anything else."""
     if not isinstance(text, str) or not text.startswith("#"):
         return None

@@ -52,8 +52,8 @@ def main() -> int:
 
     from playwright.sync_api import sync_playwright
 
-    from app.form import set_value
-    from app.server import LabServer
+    from app.panels.form import set_value
+    from app.server.lab import LabServer
 
     lab = LabServer("127.0.0.1", 0, lecture=args.lecture)
     try:

@@ -4,7 +4,7 @@ Run from the repository root (``bench`` is imported from there):
 
     python -m scripts.soak                      # 10 minutes, the real lab (LabServer + counts file)
     python -m scripts.soak --minutes 3
-    python -m scripts.soak --target lab         # app.cli only: thread / connection counts instead
+    python -m scripts.soak --target lab         # app.server.cli only: thread / connection counts instead
 
 ``--clients`` steady sessions change ``λ`` in a closed loop (send, wait for its
 ``Run`` marker, pause ``--interval``), each with its own λ values (a marker

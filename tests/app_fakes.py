@@ -1,6 +1,6 @@
 """Test doubles for the app's unit tests.
 
-``FakeClient`` implements what a :class:`app.session.Session` uses of ``viser.ClientHandle``
+``FakeClient`` implements what a :class:`app.tab.session.Session` uses of ``viser.ClientHandle``
 (``client_id``, ``gui``, ``scene``, ``camera``, ``atomic``, ``flush``, ``add_notification``,
 ``send_file_download``) on a real ViserServer's shared API, with no browser; :func:`open_session`
 is the one way the tests open a tab on one (a real Session, its first run done). ``TimedSimulate``
@@ -22,8 +22,8 @@ import viser
 from wmr_core import Scenario, SimulationResult, simulate
 
 if TYPE_CHECKING:
-    from app.session import Session
-    from app.store import Storage
+    from app.tab.session import Session
+    from app.tab.store import Storage
 
 
 @dataclass
@@ -92,11 +92,11 @@ def open_session(
     wait: float | None = 20.0,
     **kw: Any,
 ) -> tuple[Session, FakeClient]:
-    """A real :class:`app.session.Session` on a :class:`FakeClient` of ``server``: ``scenario``
+    """A real :class:`app.tab.session.Session` on a :class:`FakeClient` of ``server``: ``scenario``
     (default: the default scenario), ``storage`` as the browser's ``localStorage``, the other
     keywords to ``Session``; its first run finished within ``wait`` seconds (None: not waited
     for). One tab per server at a time: a fake tab draws into the server's shared scene."""
-    from app.session import Session
+    from app.tab.session import Session
 
     client = FakeClient(server)
     if storage is not None:

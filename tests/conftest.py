@@ -16,7 +16,7 @@ import viser
 from bench.browser import CHROMIUM
 
 if TYPE_CHECKING:
-    from app.server import LabServer
+    from app.server.lab import LabServer
     from wmr_core import Scenario
 
 #: Length of the short scenarios [s]: a real run takes milliseconds, not the default's tens.
@@ -34,10 +34,10 @@ def compiled_kernels() -> None:
     import numpy as np
 
     import wmr_core
-    from app.simplify import rdp_keep
+    from app.views.simplify import rdp_keep
 
     wmr_core.warm_up()
-    rdp_keep(np.arange(3.0), np.zeros(3), 0.1)  # the app's one kernel (app/simplify.py)
+    rdp_keep(np.arange(3.0), np.zeros(3), 0.1)  # the app's one kernel (app/views/simplify.py)
 
 
 @pytest.fixture()
@@ -89,7 +89,7 @@ def make_lab() -> Iterator[Callable[..., LabServer]]:
 
     Keyword arguments go to ``LabServer``; ``warm_up`` defaults to False (the kernels are
     compiled once per process by the first run anyway)."""
-    from app.server import LabServer
+    from app.server.lab import LabServer
 
     labs: list[LabServer] = []
 
@@ -142,7 +142,7 @@ def browser():
     sync_api = _playwright_sync()
     with sync_api.sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
         ctx = launch_chromium(p, profile, viewport={"width": 1400, "height": 900}, accept_downloads=True)
-        # The lab saves each tab's scenario in localStorage (app/store.py), per origin, and a later
+        # The lab saves each tab's scenario in localStorage (app/tab/store.py), per origin, and a later
         # test's server may get an earlier one's port: every new page starts with an empty
         # localStorage. sessionStorage survives a reload, so a reload still restores.
         ctx.add_init_script(

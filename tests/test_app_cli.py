@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from app.cli import (
+from app.server.cli import (
     EXIT_BAD_SCENARIO,
     EXIT_CANNOT_START,
     EXIT_INTERRUPTED,
@@ -37,7 +37,7 @@ HOST_ADVICE = "check the --host value"
 
 def wmr_lab(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout
+        [sys.executable, "-m", "app.server.cli", *args], cwd=REPO, capture_output=True, text=True, timeout=timeout
     )
 
 
@@ -101,7 +101,7 @@ def test_stats_writer_logs_a_failure_once_not_every_interval(tmp_path, caplog, s
     calls = []
     stats = lab.stats
     lab.stats = lambda: calls.append(1) or stats()  # counts the writer's loops
-    with caplog.at_level(logging.WARNING, logger="app.server"):
+    with caplog.at_level(logging.WARNING, logger="app.server.lab"):
         lab.write_stats_periodically(str(path), interval=0.05)
         wait_for(path.exists, 20, "the first stats file")
         path.unlink()
@@ -117,11 +117,11 @@ def test_stats_writer_logs_a_failure_once_not_every_interval(tmp_path, caplog, s
 
 
 def _start_lab(*args: str, sigint_ignored: bool = False) -> subprocess.Popen:
-    """``python -m app.cli --port 0 ...``; ``sigint_ignored``: started as a background job of a
+    """``python -m app.server.cli --port 0 ...``; ``sigint_ignored``: started as a background job of a
     non-interactive shell starts it, with SIGINT ignored."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "--port", "0", *args],
+        [sys.executable, "-m", "app.server.cli", "--port", "0", *args],
         cwd=REPO,
         env=env,
         stdout=subprocess.PIPE,
@@ -160,7 +160,7 @@ def test_ctrl_c_during_start_up_exits_quietly(sigint_ignored):
 
 def test_ctrl_c_half_a_second_into_the_imports_exits_quietly():
     """The imports' later part: a Ctrl+C there once gave -2 (death by SIGINT) from
-    ``python -m app.cli`` although main() returned 130 (app/cli.py, the ``__main__`` block)."""
+    ``python -m app.server.cli`` although main() returned 130 (app/server/cli.py, the ``__main__`` block)."""
     proc = _start_lab()
     out, err = _interrupt_start_up(proc, after_s=0.5)
     serving = "WMR Trajectory Lab: http" in out  # a fast machine may be serving by then: status 0
@@ -227,7 +227,7 @@ def test_help_lists_the_exit_statuses():
 def test_simulate_subcommand_is_delegated_to_wmr_core(tmp_path):
     out = tmp_path / "run.csv"
     proc = subprocess.run(
-        [sys.executable, "-m", "app.cli", "simulate", "--duration", "2", "--out", str(out)],
+        [sys.executable, "-m", "app.server.cli", "simulate", "--duration", "2", "--out", str(out)],
         cwd=REPO,
         capture_output=True,
         text=True,
@@ -239,7 +239,7 @@ def test_simulate_subcommand_is_delegated_to_wmr_core(tmp_path):
 
 
 def test_static_files_found():
-    from app.static_files import read_static_text, static_dir
+    from app.server.static_files import read_static_text, static_dir
 
     assert (static_dir() / "teaching.md").is_file()
     text = read_static_text("teaching.md")

@@ -21,8 +21,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app import colors as lab_colors
-from app.compare_view import (
+from app.panels import CompareControllersPanel, PlotsPanel
+from app.panels import compare as compare_panel
+from app.panels.compare import CSV_NAME
+from app.server.worker import SimPool
+from app.views import colors as lab_colors
+from app.views.compare import (
     CHARTS,
     HUES,
     LABELS,
@@ -38,10 +42,6 @@ from app.compare_view import (
     view_bytes,
     y_scale,
 )
-from app.panels import CompareControllersPanel, PlotsPanel
-from app.panels import compare as compare_panel
-from app.panels.compare import CSV_NAME
-from app.worker import SimPool
 from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario
@@ -265,7 +265,7 @@ def test_table_in_the_numbers_formatting_with_a_warning():
     """No "1.124e+04", no "xte_reg rms [mm]", no raw "completed"; a run the ground cannot carry
     (Stanley lifts a rear wheel at the default circle, demand 25.7) is marked ⚠ with its status line."""
     comparisons = compare(Scenario())
-    from app.compare_view import run_warnings
+    from app.views.compare import run_warnings
 
     warnings = run_warnings(comparisons)
     table = table_markdown([c.metrics for c in comparisons], warnings)

@@ -29,7 +29,7 @@ from PIL import Image
 import app.exports as exports
 from app.exports.queue import export_queue
 from app.panels.export import DOWNLOADS, ExportPanel
-from app.session import PublishedRun, Session
+from app.tab.session import PublishedRun, Session
 from tests.app_fakes import FakeClient
 from tests.helpers import wait_for
 from wmr_core import Scenario

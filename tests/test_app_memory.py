@@ -1,5 +1,5 @@
 """A client that leaves takes its memory with it: the session drops its run on close, no pool
-thread keeps it alive, and app.trimmer.release() frees the rest (real LabServer, real websocket
+thread keeps it alive, and app.server.trimmer.release() frees the rest (real LabServer, real websocket
 clients). The soak (tests/test_soak_short.py, scripts/soak.py) measures the same over time."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import weakref
 import pytest
 
 import wmr_core.memory
-from app.trimmer import release
+from app.server.trimmer import release
 from bench.viser_ws import ViserClient, parse_run_marker
 from tests.app_fakes import TimedSimulate
 from tests.helpers import wait_for

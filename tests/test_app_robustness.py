@@ -1,6 +1,6 @@
 """The lab's robustness lesson, as a user sees it (issue 11 in the app) and the controls built from the fields.
 
-Real short runs through a real :class:`app.session.Session` on a fake client (no browser): the
+Real short runs through a real :class:`app.tab.session.Session` on a fake client (no browser): the
 Vehicle, Initial error and Duration controls come from the fields' declarations; the Numbers text,
 the status and the notification tell a run the rolling model forbids (docs/physics.md §10); the
 friction demand plot is :func:`wmr_core.contact.contact_samples` at its kept samples.
@@ -13,12 +13,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from app.form import set_value
-from app.numbers_view import numbers_markdown, numbers_report
 from app.panels import InitialErrorPanel, NumbersPanel, RobustnessPanel, VehiclePanel
-from app.plot_view import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
-from app.session import Session
-from app.view import MAX_SLIP_MARKERS, SLIP_RGB, slip_markers, wheel_contact_points
+from app.panels.form import set_value
+from app.tab.session import Session
+from app.views.charts import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
+from app.views.numbers import numbers_markdown, numbers_report
+from app.views.run import MAX_SLIP_MARKERS, SLIP_RGB, slip_markers, wheel_contact_points
 from tests.app_fakes import open_session
 from wmr_core import Scenario, VehicleParams, simulate
 from wmr_core.contact import contact_samples
@@ -151,7 +151,7 @@ def test_lambda_2_on_the_default_circle_is_feasible(viser_server):
 
 
 def test_a_tip_is_said_once_by_the_status_line_and_the_numbers_give_its_figures():
-    """How the run went is one sentence (app/status.py); the Numbers table gives the figures and the
+    """How the run went is one sentence (app/views/status.py); the Numbers table gives the figures and the
     ground's findings, never a verdict of its own."""
     result = simulate(PRESETS.get("tips-over").scenario.model_copy(update={"duration": 2.0}))
     contact = result.contact

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from app.panels import ControllerPanel, VehiclePanel
-from app.plot_view import FORCE_SIGNS, PLOTS, POINT_BUDGET, decimate_indices, plot_data_from_result
-from app.session import Session, run_marker
-from app.worker import LatestWinsWorker
+from app.server.worker import LatestWinsWorker
+from app.tab.session import Session, run_marker
+from app.views.charts import FORCE_SIGNS, PLOTS, POINT_BUDGET, decimate_indices, plot_data_from_result
 from tests.app_fakes import FakeClient, TimedSimulate, open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate
@@ -114,7 +114,7 @@ def test_slider_burst_coalesces_and_newest_wins(server):
 def test_a_change_while_the_session_is_being_built_is_run_not_lost(server, monkeypatch):
     """A tab can move a control the moment it appears, before its session has a worker: that
     change is the first run, with no error (it was an "Internal error" and a lost change)."""
-    from app import layout
+    from app.tab import layout
 
     real = layout.ScreenLayout.for_session
 
@@ -305,7 +305,7 @@ def test_decimated_multipliers_keep_their_peaks(kind):
 
 
 def test_pool_serves_sessions_in_turn_newest_wins_bounded():
-    from app.worker import SimPool
+    from app.server.worker import SimPool
 
     pool = SimPool(2)
     gate = threading.Event()
@@ -508,7 +508,7 @@ def test_a_preset_runs_once_on_the_worker_and_its_comparison_comes_from_that_run
 
 # -- the view, the plot table and its exports -----------------------------------------------
 def test_the_view_is_prepared_from_the_result_and_the_session_keeps_the_lean_run(server, short_scenario):
-    # app/view.py is pure (no viser): tests/test_code_rules.py checks what importing it loads
+    # app/views/run.py is pure (no viser): tests/test_code_rules.py checks what importing it loads
     session, client, _ = make_session(server, short_scenario)
     try:
         run = session.current
@@ -518,7 +518,7 @@ def test_the_view_is_prepared_from_the_result_and_the_session_keeps_the_lean_run
         np.testing.assert_array_equal(view.paths.actual[0, 0, :2], run.result.state[0, :2].astype(np.float32))
         assert view.notice is None and "Within friction: peak demand" in view.numbers
         # The camera framed the paths (the real ClientHandle's camera, the fake's the same attributes):
-        # it looks at the middle of their box (app/camera.py; the docked panels are beside the canvas).
+        # it looks at the middle of their box (app/scene/camera.py; the docked panels are beside the canvas).
         assert client.camera.look_at[0] == pytest.approx(view.paths.center[0], abs=1e-6)
         assert client.camera.look_at[1] == pytest.approx(view.paths.center[1], abs=1e-6)
     finally:
@@ -529,7 +529,7 @@ def test_the_plotted_series_csv_reads_the_plot_table(server, short_scenario):
     import csv
     import io
 
-    from app.plot_view import plot_series
+    from app.views.charts import plot_series
 
     session, client, _ = make_session(server, short_scenario)
     try:
@@ -554,7 +554,7 @@ def test_the_plotted_series_csv_reads_the_plot_table(server, short_scenario):
 
 def test_adding_a_plot_is_one_entry_in_the_table(server, short_scenario, monkeypatch):
     """A new PlotSpec in PLOTS gets its chart, its decimated data and its export columns."""
-    import app.plot_view as plots
+    import app.views.charts as plots
     from app.panels import PlotsPanel
 
     extra = plots.PlotSpec(
@@ -609,16 +609,16 @@ def test_adding_a_panel_is_one_entry_in_the_list(server, short_scenario, monkeyp
 
 
 def test_the_session_formats_errors_with_the_one_formatter():
-    import app.session
+    import app.tab.session
     import wmr_core.errors
 
-    assert app.session.describe_error is wmr_core.errors.describe_error
+    assert app.tab.session.describe_error is wmr_core.errors.describe_error
 
 
 def test_the_player_runs_to_the_end_and_stops_or_loops():
     """The player's clock alone (no GUI): at speed 4x without loop it stops at the end, telling
     on_playing; with loop it wraps to 0; a non-finite scrub is refused."""
-    from app.player import Player
+    from app.tab.player import Player
 
     frames: list[tuple[float, bool]] = []
     states: list[bool] = []
@@ -655,7 +655,7 @@ def test_the_player_runs_to_the_end_and_stops_or_loops():
 
 def test_a_value_the_model_cannot_take_snaps_its_control_back(server, short_scenario):
     """A control's converter that refuses a value (a fractional seed, say): one clear line, and the
-    control shows the form's last good value again (app/form.py)."""
+    control shows the form's last good value again (app/panels/form.py)."""
     from wmr_core.errors import ScenarioError
 
     session, client, _ = make_session(server, short_scenario)
@@ -679,9 +679,9 @@ def test_a_value_the_model_cannot_take_snaps_its_control_back(server, short_scen
 
 
 def test_pool_runs_settled_sessions_first_and_defers_a_drag_at_most_max_defer():
-    """app/worker.py "settled first": the slot with the earliest due time runs next (its newest
+    """app/server/worker.py "settled first": the slot with the earliest due time runs next (its newest
     submission, at most max_defer_s after it entered the ready list)."""
-    from app.worker import SimPool
+    from app.server.worker import SimPool
 
     now = [0.0]
     pool = SimPool(1, max_defer_s=1.0, clock=lambda: now[0])

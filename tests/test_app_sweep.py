@@ -16,7 +16,8 @@ import pytest
 
 from app.panels import ControllerPanel, SweepPanel
 from app.panels.sweep import MODES, NO_RUN
-from app.sweep_view import (
+from app.server.worker import SimPool
+from app.views.sweep import (
     CHARTS,
     COLORMAP,
     FAN_BYTES,
@@ -26,7 +27,6 @@ from app.sweep_view import (
     fan_paths,
     sweep_parameters,
 )
-from app.worker import SimPool
 from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate

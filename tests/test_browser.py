@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.session import run_marker
+from app.tab.session import run_marker
 from tests.helpers import wait_for
 
 pytestmark = pytest.mark.browser
@@ -114,7 +114,7 @@ def colour_mask(png: bytes, rgb, tol=40, right=None):
 
 # -- tests ------------------------------------------------------------------------------
 def test_page_shows_tricycle_paths_folders_and_plots(tab):
-    from app.scene import ACTUAL_RGB, DESIRED_RGB
+    from app.scene.view import ACTUAL_RGB, DESIRED_RGB
 
     page = tab.page
     for folder in (
@@ -138,7 +138,7 @@ def test_page_shows_tricycle_paths_folders_and_plots(tab):
 
     def painted():
         png = canvas.screenshot()
-        # The desired colour is near-black (app/colors.py): a tight tolerance keeps text out.
+        # The desired colour is near-black (app/views/colors.py): a tight tolerance keeps text out.
         blue, orange = colour_mask(png, DESIRED_RGB, 20, right), colour_mask(png, ACTUAL_RGB, 45, right)
         grey = colour_mask(png, (90, 95, 110), 25, right)  # the tricycle's frame
         # The legend's swatches and text are path colours (the desired one is near-black, like
@@ -173,7 +173,7 @@ def test_every_chart_spans_the_whole_run(tab):
     session.wait_idle(20)
     session.form.changed()
     session.wait_idle(20)
-    # (the charts are in a column of their own, always open: app/layout.py)
+    # (the charts are in a column of their own, always open: app/tab/layout.py)
     duration = float(session.current.result.t[-1])
 
     def spans():
@@ -261,7 +261,7 @@ def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
         from PIL import Image
 
         # The lab frames the run again when the canvas changes size soon after its own framing
-        # (app/camera.py): on a busy machine that can come after our move; then look down again.
+        # (app/scene/camera.py): on a busy machine that can come after our move; then look down again.
         if np.linalg.norm(np.subtract(cam.position, (x0, y0, height))) > 1e-6:
             look_down()
 

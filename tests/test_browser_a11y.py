@@ -1,4 +1,4 @@
-"""The page for every student in real headless Chromium (app/page.py, app/page_assets/lab.js):
+"""The page for every student in real headless Chromium (app/server/page.py, app/server/page_assets/lab.js):
 axe-core finds no serious or critical violation in the desktop, lecture and phone layouts; a
 keyboard alone opens every folder, changes λ (arrows, PageUp, a typed value that runs on Enter),
 plays and pauses, and the status line is a polite live region in the accessibility tree; on a
@@ -16,8 +16,8 @@ from typing import Any
 
 import pytest
 
-from app.page import TITLE
-from app.session import run_marker
+from app.server.page import TITLE
+from app.tab.session import run_marker
 from tests.helpers import wait_for
 
 pytestmark = pytest.mark.browser
@@ -151,7 +151,7 @@ class Page:
 
 @pytest.fixture(scope="module")
 def lab() -> Iterator[Any]:
-    from app.server import LabServer
+    from app.server.lab import LabServer
 
     lab = LabServer("127.0.0.1", 0, warm_up=False, presenter_code=CODE)
     yield lab

@@ -14,8 +14,8 @@ from typing import Any
 
 import pytest
 
-from app.compare_view import CHARTS, LABELS
 from app.panels import CompareControllersPanel
+from app.views.compare import CHARTS, LABELS
 from tests.helpers import wait_for
 from tests.test_browser_layout import CANVAS_JS, poll
 

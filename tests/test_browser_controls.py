@@ -1,6 +1,6 @@
 """The controls in real headless Chromium: the status line, presets, Reset all, an invalid value that
 snaps back, and the scenario restored after a reload and after viser's own reconnect to a restarted
-server on the same port (app/store.py). Screenshots go to tests/artifacts/."""
+server on the same port (app/tab/store.py). Screenshots go to tests/artifacts/."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from app.session import run_marker
-from app.store import STORAGE_KEY, decode
+from app.tab.session import run_marker
+from app.tab.store import STORAGE_KEY, decode
 from tests.helpers import wait_for
 from tests.test_browser import Tab
 
@@ -108,7 +108,7 @@ def test_reload_restores_the_scenario(lab, new_page) -> None:  # type: ignore[no
 
 
 def test_reconnect_after_a_server_restart_restores_the_scenario(make_lab, new_page) -> None:  # type: ignore[no-untyped-def]
-    from app.server import LabServer
+    from app.server.lab import LabServer
 
     first = make_lab()
     tab = Tab(first, new_page)

@@ -245,7 +245,7 @@ def test_lock_y_axes_keeps_the_range_across_a_lambda_change(screen):
 # -- enlarge ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("screen", [(1366, 768, False)], indirect=True, ids=["1366x768"])
 def test_every_chart_has_a_visible_enlarge_button_that_enlarges_it(screen):
-    from app.plot_view import PLOTS
+    from app.views.charts import PLOTS
 
     page = screen.page
     for spec in PLOTS:

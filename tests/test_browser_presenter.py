@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from app.panels.presenter import FOLLOW_LABEL, PRESENT_LABEL, RUN_LABEL
-from app.scene import ACTUAL_RGB, DESIRED_RGB
+from app.scene.view import ACTUAL_RGB, DESIRED_RGB
 from bench.viser_ws import ViserClient, parse_run_marker
 from tests.helpers import wait_for
 from tests.test_browser import Tab

@@ -3,7 +3,7 @@ colour rule, pins, the tricycle).
 
 Where a check needs to know where something *should* be on the canvas, it projects world points
 with the camera the browser itself reports (``client.camera``: position, look-at, field of view,
-canvas size) through :func:`app.camera.project`, then looks at the pixels there. Software WebGL
+canvas size) through :func:`app.scene.camera.project`, then looks at the pixels there. Software WebGL
 paints a few frames a second, so every pixel check polls screenshots until it holds or its
 deadline passes. Screenshots are saved under ``tests/artifacts/``.
 """
@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.camera import CameraPose, project
-from app.colors import DESIRED, RUN_HUES
-from app.form import set_value
 from app.panels import ControllerPanel, ViewPanel
-from app.scene import BODY_RGB, FRONT_WHEEL_RGB, STOP_RGB, STOP_Z
+from app.panels.form import set_value
+from app.scene.camera import CameraPose, project
+from app.scene.view import BODY_RGB, FRONT_WHEEL_RGB, STOP_RGB, STOP_Z
+from app.views.colors import DESIRED, RUN_HUES
 from tests.helpers import wait_for
 
 pytestmark = pytest.mark.browser

@@ -1,5 +1,5 @@
-"""The share link in real headless Chromium (app/share.py, app/panels/share.py,
-app/page_assets/share.js): a link copied on a LAN-like address (no clipboard API) reopens the run
+"""The share link in real headless Chromium (app/tab/share.py, app/panels/share.py,
+app/server/page_assets/share.js): a link copied on a LAN-like address (no clipboard API) reopens the run
 and its pin in a fresh browser with the same fingerprint; on localhost Copy link fills the
 clipboard; a link of another version opens the default scenario with one line and leaves the
 browser's saved scenario alone.
@@ -20,9 +20,9 @@ from typing import Any
 
 import pytest
 
-from app import share
-from app.run_marker import run_marker
-from app.store import STORAGE_KEY
+from app.tab import share
+from app.tab.run_marker import run_marker
+from app.tab.store import STORAGE_KEY
 from tests.helpers import wait_for
 from wmr_core import Scenario
 

@@ -1,4 +1,4 @@
-"""The framing math and the per-tab camera director (app/camera.py), without a browser."""
+"""The framing math and the per-tab camera director (app/scene/camera.py), without a browser."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from app.camera import (
+from app.scene.camera import (
     FOLLOW_HZ,
     Box,
     CameraDirector,

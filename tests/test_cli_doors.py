@@ -29,7 +29,7 @@ from pathlib import Path
 
 import pytest
 
-import app.cli as app_cli
+import app.server.cli as app_cli
 import wmr_core.cli as core_cli
 from app.exports import hints
 from tests.helpers import wait_for
@@ -490,7 +490,7 @@ def test_every_input_path_kind_is_one_line_and_status_2(capsys, monkeypatch, fil
     [
         (["-m", "wmr_core", "simulate", "/dev/zero"], "/dev/zero: more than the limit"),
         (
-            ["-m", "app.cli", "--scenario", "/dev/full", "--port", "0"],
+            ["-m", "app.server.cli", "--scenario", "/dev/full", "--port", "0"],
             "cannot use scenario /dev/full: more than the limit",
         ),
     ],
@@ -678,7 +678,10 @@ def test_sigterm_is_handled_before_the_parser_imports_the_core(monkeypatch, main
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
 def test_sigterm_during_start_up_gives_130():
     proc = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "--port", "0"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        [sys.executable, "-m", "app.server.cli", "--port", "0"],
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
     )
     try:
         wait_for(lambda: _catches_sigterm(proc.pid), timeout=60, what="the SIGTERM handler")

@@ -23,7 +23,7 @@ PYTHON_DIRS = ("wmr_core", "app", "bench", "scripts", "tests")
 #: Where no issue number is cited: every text file of these folders.
 NO_ISSUE_DIRS = ("wmr_core", "app", "bench", "scripts")
 TEXT_SUFFIXES = {".py", ".c", ".h", ".md", ".txt", ".toml", ".json", ".sh", ".cfg", ".ini"}
-SKIP_PARTS = {"__pycache__", "_static"}  # app/_static is a link to static/, not code
+SKIP_PARTS = {"__pycache__", "_static"}  # app/server/_static is a link to static/, not code
 
 # The good form: the word, a colon, comma-separated codes, then a reason (after " - ", ": " or a space).
 _NOQA = re.compile(r"#\s*noqa\b(?P<rest>.*)", re.IGNORECASE)
@@ -161,17 +161,11 @@ def test_no_module_of_the_core_imports_the_app():
 
 # -- the app's layers: pure view-models, no import circles -------------------------------------
 #: The app's view-models: pure functions from a run (or a comparison, a sweep) to what is drawn, and
-#: the screen's geometry. Panels import them, never the reverse; none of them needs viser.
-VIEW_MODELS = (
-    "app.plot_view",
-    "app.numbers_view",
-    "app.status",
-    "app.geometry",
-    "app.simplify",
-    "app.view",
-    "app.colors",
-    "app.compare_view",
-    "app.sweep_view",
+#: the screen's geometry; every module of app/views/. Panels import them, never the reverse; none
+#: of them needs viser.
+VIEW_MODELS = tuple(
+    "app.views" if p.name == "__init__.py" else f"app.views.{p.stem}"
+    for p in sorted((REPO / "app" / "views").glob("*.py"))
 )
 
 
@@ -181,6 +175,7 @@ def test_importing_the_view_models_loads_no_viser():
     import subprocess
     import sys
 
+    assert "app.views.run" in VIEW_MODELS and "app.views.charts" in VIEW_MODELS
     code = (
         "import importlib, json, sys\n"
         f"for name in {list(VIEW_MODELS)!r}:\n"

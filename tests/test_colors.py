@@ -1,9 +1,9 @@
 """The lab's palette under colour-vision deficiencies, and its contrast against the page and the 3D view.
 
-The method (app/color_vision.py): Machado, Oliveira & Fernandes, "A Physiologically-based Model for
+The method (app/views/color_vision.py): Machado, Oliveira & Fernandes, "A Physiologically-based Model for
 Simulation of Color Vision Deficiency", IEEE TVCG 15(6):1291-1298, 2009, severity 1.0 matrices
 applied in linear RGB (sRGB decode, matrix, clip, encode), then CIELAB (D65) and ΔE76. It is checked
-first against the figures measured for the old palette (kept here), then applied to app/colors.py:
+first against the figures measured for the old palette (kept here), then applied to app/views/colors.py:
 every pair that must be told apart (the pairs its docstring lists) differs by ΔE ≥ 20 with normal
 vision and under protanopia, deuteranopia and tritanopia. Pure numpy, no browser.
 """
@@ -15,24 +15,33 @@ import itertools
 import numpy as np
 import pytest
 
-from app import colors
-from app.color_vision import MACHADO_2009, VISIONS, contrast, delta_e, lab, linear_to_srgb, simulate, srgb_to_linear
-from app.compare_view import HUES
-from app.plot_view import PIN_SERIES, PLOTS, RUN_STYLES
-from app.scene import BODY_RGB, FRONT_WHEEL_RGB, TYRE_RGB
-from app.sweep_view import COLORMAP
+from app.scene.view import BODY_RGB, FRONT_WHEEL_RGB, TYRE_RGB
+from app.views import colors
+from app.views.charts import PIN_SERIES, PLOTS, RUN_STYLES
+from app.views.color_vision import (
+    MACHADO_2009,
+    VISIONS,
+    contrast,
+    delta_e,
+    lab,
+    linear_to_srgb,
+    simulate,
+    srgb_to_linear,
+)
+from app.views.compare import HUES
+from app.views.sweep import COLORMAP
 
-#: Least ΔE76 between two colours that must be told apart (app/colors.py).
+#: Least ΔE76 between two colours that must be told apart (app/views/colors.py).
 MIN_DELTA_E = 20.0
 WHITE = (255, 255, 255)
 #: The 3D view's background as Chromium paints it (measured in a screenshot of the lab: the canvas
 #: around the grid is pure white) and the charts' page.
 VIEW_BACKGROUND = WHITE
 PAGE = WHITE
-#: Pinned runs at most (app/overlay.py MAX_PINS) plus the run on screen.
+#: Pinned runs at most (app/scene/overlay.py MAX_PINS) plus the run on screen.
 RUNS = 5
 
-#: The palette before this one (app/colors.py and app/compare_view.py at 4239118), kept to check
+#: The palette before this one (app/views/colors.py and app/views/compare.py at 4239118), kept to check
 #: the method against the figures measured on it.
 OLD_RUN_HUES = ((232, 89, 12), (25, 113, 194), (156, 54, 181), (12, 133, 153), (140, 90, 40))
 OLD_TAU_ALPHA = (200, 120, 0)
@@ -87,7 +96,7 @@ def test_the_old_palette_fails_the_test():
 
 # -- the palette -------------------------------------------------------------------------------------
 def scene_pairs():
-    """The 3D view's colours that must be told apart (app/colors.py's docstring)."""
+    """The 3D view's colours that must be told apart (app/views/colors.py's docstring)."""
     runs = [(f"run {r}", colors.RUN_HUES[r]) for r in range(RUNS)]
     paths = [("desired", colors.DESIRED), *runs, ("error", colors.ERROR)]
     arrows = [("τ_f", colors.TAU_F), ("τ_α", colors.TAU_ALPHA), ("contact", colors.CONTACT)]

@@ -107,26 +107,26 @@ def installed(tmp_path_factory):
 def test_wheel_contains_app_core_and_static(installed):
     names = set(zipfile.ZipFile(installed["wheel"]).namelist())
     for required in (
-        "app/cli.py",
-        "app/server.py",
-        "app/session.py",
-        "app/_static/teaching.md",
-        "app/page_assets/lab.js",  # the lab's page (app/page.py)
-        "app/page_assets/lab.css",
+        "app/server/cli.py",
+        "app/server/lab.py",
+        "app/tab/session.py",
+        "app/server/_static/teaching.md",
+        "app/server/page_assets/lab.js",  # the lab's page (app/server/page.py)
+        "app/server/page_assets/lab.css",
         "wmr_core/__init__.py",
         "wmr_core/simulation.py",
     ):
         assert required in names, required
     entry = [n for n in names if n.endswith("entry_points.txt")]
     text = zipfile.ZipFile(installed["wheel"]).read(entry[0]).decode()
-    assert "wmr-lab = app.cli:main" in text
+    assert "wmr-lab = app.server.cli:main" in text
 
 
 def _start(installed, port: int, *extra: str) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(installed["site"]), NUMBA_CACHE_DIR=str(installed["base"] / "numba"))
     env.pop("WMR_LAB_STATIC", None)
     script = installed["site"] / "bin" / "wmr-lab"
-    cmd = [sys.executable, str(script)] if script.exists() else [sys.executable, "-m", "app.cli"]
+    cmd = [sys.executable, str(script)] if script.exists() else [sys.executable, "-m", "app.server.cli"]
     return subprocess.Popen(
         cmd + ["--host", "127.0.0.1", "--port", str(port), *extra],
         cwd=installed["base"],

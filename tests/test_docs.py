@@ -119,7 +119,7 @@ def stale_references(text: str) -> list[str]:
 
 
 def scanned_files(root: Path = ROOT) -> list[Path]:
-    """The text files to check, each once (``app/_static`` is a symlink to ``static/``)."""
+    """The text files to check, each once (``app/server/_static`` is a symlink to ``static/``)."""
     files = [root / name for name in SCANNED_FILES if (root / name).is_file()]
     seen = {p.resolve() for p in files} | {SELF}
     for d in SCANNED_DIRS:
@@ -224,7 +224,7 @@ def _forces_at(data, result, k):
 def test_the_force_chart_shows_a_forward_traction_when_accelerating():
     """Example 1 (docs/physics.md §5a): from rest at 0.5 m/s² the ground pushes the front wheel forward
     with m a + 2 I a/r_w² = 29 N (λ1 = −29 N) and holds each idle rear wheel back by 0.5 N."""
-    from app.plot_view import MULTIPLIER_LABELS, plot_data_from_result
+    from app.views.charts import MULTIPLIER_LABELS, plot_data_from_result
     from wmr_core import simulate
     from wmr_core.presets import paper_example
 
@@ -248,7 +248,7 @@ def test_the_plotted_forces_add_up_to_mass_times_the_mass_centres_acceleration()
     """With the exact plant the five plotted forces, each along the direction its label names
     (e_w, e_wn, e_t, e_t, e_n), sum to m times the acceleration of the robot's mass centre
     ``c + (k/m) e_t`` (docs/physics.md §0, §3): the labels' signs and directions are the physical ones."""
-    from app.plot_view import MULTIPLIER_LABELS, plot_data_from_result
+    from app.views.charts import MULTIPLIER_LABELS, plot_data_from_result
     from wmr_core import Scenario, simulate
 
     scenario = Scenario.model_validate(
@@ -312,7 +312,7 @@ def broken_links(doc: Path, text: str, root: Path = ROOT) -> list[str]:
 
 
 def missing_paths(text: str, root: Path = ROOT) -> list[str]:
-    """Backticked repository paths (``app/page.py``, ``tests/test_x.py::test_y``) and bare
+    """Backticked repository paths (``app/server/page.py``, ``tests/test_x.py::test_y``) and bare
     ``docs/*.md`` names in ``text`` that do not exist; ``<kind>``-style placeholders are skipped."""
     bad = []
     for m in _CODE_SPAN.finditer(text):

@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.colors import DESIRED, ERROR, RUN_HUES, series_hex
 from app.exports import ExportPin, export_run, missing_extra, run_file_name
 from app.exports.charts import pin_series_label
 from app.exports.names import run_stem
 from app.exports.replay import UPLOT_VERSION, charts_overlay, replay_charts
 from app.exports.video import VideoSpec, frame_times, legend_entries, render_frames, render_video
-from app.plot_view import PIN_SERIES, PLOTS, TIME_LABEL
+from app.views.charts import PIN_SERIES, PLOTS, TIME_LABEL
+from app.views.colors import DESIRED, ERROR, RUN_HUES, series_hex
 from wmr_core import Scenario, simulate
 from wmr_core import io as wio
 from wmr_core.trajectories import CircleTrajectory, LineTrajectory
@@ -268,12 +268,12 @@ def test_cli_out_writes_each_media_format(tmp_path, name):
 
 
 def test_cli_missing_extra_is_one_clear_line(monkeypatch, capsys):
-    import app.cli as cli
     import app.exports as exports
+    import app.server.cli as cli
     import wmr_core.cli as core_cli
 
     monkeypatch.setattr(exports, "missing_extra", lambda what: f"MP4 needs imageio-ffmpeg: {exports.MEDIA_HINT}")
-    monkeypatch.setattr(core_cli, "_media_writer", None)  # what app.cli registers is undone after the test
+    monkeypatch.setattr(core_cli, "_media_writer", None)  # what app.server.cli registers is undone after the test
     assert cli.main(["simulate", "--duration", "0.2", "--out", "x.mp4"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and err.startswith("wmr-lab: invalid value: --out:") and exports.MEDIA_HINT in err

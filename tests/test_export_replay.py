@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.colors import DESIRED, RUN_HUES, series_color
 from app.exports import ExportPin, export_run
 from app.exports.charts import pin_series_label
 from app.exports.replay import replay_title
-from app.plot_view import PIN_SERIES, PLOTS
+from app.views.charts import PIN_SERIES, PLOTS
+from app.views.colors import DESIRED, RUN_HUES, series_color
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate
 

@@ -1,4 +1,4 @@
-"""The scene's root and the overlay of pinned runs, without a browser (app/scene.py, app/overlay.py)."""
+"""The scene's root and the overlay of pinned runs, without a browser (app/scene/view.py, app/scene/overlay.py)."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import viser
 
-from app.colors import RUN_HUES, RUN_HUES_HEX
-from app.overlay import MAX_PINS, OverlayPath, PathLayer, Pins, pin_label
-from app.scene import TRAIL_CHUNK, SceneView, dash_segments
-from app.view import prepare_view
+from app.scene.overlay import MAX_PINS, OverlayPath, PathLayer, Pins, pin_label
+from app.scene.view import TRAIL_CHUNK, SceneView, dash_segments
+from app.views.colors import RUN_HUES, RUN_HUES_HEX
+from app.views.run import prepare_view
 from wmr_core import Scenario, simulate
 
 
@@ -48,7 +48,7 @@ def test_scene_view_without_root_keeps_its_names(viser_server: viser.ViserServer
 def test_a_tabs_scene_is_lit_without_the_environment_map_and_shadows(
     viser_server: viser.ViserServer, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """The lighting of app.scene.light_scene: sent for a tab's (or a server's) own scene, not for
+    """The lighting of app.scene.view.light_scene: sent for a tab's (or a server's) own scene, not for
     a tree under a root, and left on while the tree is hidden (a tab that follows a presenter)."""
     from viser import _messages
 
@@ -194,8 +194,8 @@ def test_force_arrows_draw_the_grounds_contact_forces_to_scale(viser_server: vis
     """Each wheel's arrow is the signed contact force of the force chart (FORCE_SIGNS * λ) in its
     wheel's frame: front traction −λ1 along e_w and lateral λ2 along e_wn, rear rolling −λ3, −λ4,
     the axle's lateral −λ5; all to one scale (the run's peak force is FORCE_ARROW_M long)."""
-    from app.plot_view import FORCE_SIGNS
-    from app.scene import CONTACT_ARROWS, FORCE_ARROW_M
+    from app.scene.view import CONTACT_ARROWS, FORCE_ARROW_M
+    from app.views.charts import FORCE_SIGNS
 
     result = simulate(Scenario(duration=2.0))
     run = prepare_view(result)
@@ -223,7 +223,7 @@ def test_force_arrows_draw_the_grounds_contact_forces_to_scale(viser_server: vis
 
 
 def test_the_legend_lists_the_force_arrows_while_they_show() -> None:
-    from app.legend import legend_html
+    from app.scene.legend import legend_html
 
     assert "contact forces" not in legend_html()
     shown = legend_html(forces=True)

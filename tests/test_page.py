@@ -1,4 +1,4 @@
-"""app/page.py: the lab's page is viser 1.1.1's page with the lab's title, stylesheet and script,
+"""app/server/page.py: the lab's page is viser 1.1.1's page with the lab's title, stylesheet and script,
 served through one pinned hook; anything that no longer fits fails here and logs one line."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 import viser
 
-from app import page
-from app.page import PageRoot, lab_page, serving_lab_page, skip_reason, stock_build_dir
+from app.server import page
+from app.server.page import PageRoot, lab_page, serving_lab_page, skip_reason, stock_build_dir
 
 STOCK = (stock_build_dir() / "index.html").read_bytes()
 
@@ -55,13 +55,13 @@ def test_another_viser_or_a_changed_page_skips_it_with_a_reason(monkeypatch):
 
 def test_a_skipped_page_logs_one_line_and_serves_viser_own(monkeypatch, caplog):
     monkeypatch.setattr(viser, "__version__", "9.9.9")
-    with caplog.at_level(logging.WARNING, logger="app.page"), serving_lab_page() as applied:
+    with caplog.at_level(logging.WARNING, logger="app.server.page"), serving_lab_page() as applied:
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
         assert applied is False
         assert [r.getMessage() for r in caplog.records] == [
             "the lab's page is not served (viser's own page is): viser 9.9.9 is installed; "
-            "the page was written for viser 1.1.1 (app/page.py)"
+            "the page was written for viser 1.1.1 (app/server/page.py)"
         ]
         assert fetch(f"http://127.0.0.1:{server.get_port()}/") == STOCK
     finally:

@@ -5,9 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.colors import DESIRED_HEX, RUN_HUES_HEX, series_hex
-from app.geometry import chart_pixels_for, geometry_for, window_from_canvas
-from app.plot_view import (
+from app.views.charts import (
     PLOTS,
     WINDOWS,
     merge_on_union,
@@ -17,6 +15,8 @@ from app.plot_view import (
     x_window,
     y_range,
 )
+from app.views.colors import DESIRED_HEX, RUN_HUES_HEX, series_hex
+from app.views.geometry import chart_pixels_for, geometry_for, window_from_canvas
 
 SPECS = {spec.key: spec for spec in PLOTS}
 
@@ -116,7 +116,7 @@ def test_the_run_is_in_its_hue_and_the_ideal_curve_in_the_desired_colour_dashed(
     assert err[1].color == DESIRED_HEX and err[1].dash
     tau = SPECS["torques"].series
     assert tau[0].color == RUN_HUES_HEX[0]
-    # one run's quantities (app/colors.py): members of its hue family, each with a dash of its own
+    # one run's quantities (app/views/colors.py): members of its hue family, each with a dash of its own
     for spec in PLOTS:
         run = [s for s in spec.series if s.style is not None]
         assert [s.color for s in run] == [series_hex(0, k) for k in range(len(run))], spec.key
@@ -151,7 +151,7 @@ def test_a_phone_docks_nothing():
 
 
 def test_a_phone_chart_leaves_room_for_lambda_in_the_sheet():
-    """The page sticks the charts above the controls on a phone (app/page_assets/lab.js): short charts."""
+    """The page sticks the charts above the controls on a phone (app/server/page_assets/lab.js): short charts."""
     g = geometry_for(390, 844)
     assert g.chart_height("error") <= 180 and g.plot_area("error")[1] >= 100
 
@@ -175,7 +175,7 @@ def test_window_from_canvas_adds_the_docked_columns():
 # -- the panel: pins and "send only what changed" (a real viser server, no browser) -------------
 @pytest.fixture()
 def plots_session(viser_server):
-    from app.session import Session
+    from app.tab.session import Session
     from tests.app_fakes import FakeClient
     from wmr_core import Scenario
 
@@ -186,9 +186,9 @@ def plots_session(viser_server):
 
 
 def test_pinned_runs_are_drawn_in_their_colour_with_their_label(plots_session):
-    from app.overlay import PinnedRun
     from app.panels.plots import PlotsPanel
-    from app.view import prepare_view
+    from app.scene.overlay import PinnedRun
+    from app.views.run import prepare_view
     from wmr_core import Scenario, simulate
 
     panel = plots_session.panel(PlotsPanel)

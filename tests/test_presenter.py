@@ -21,8 +21,8 @@ import pytest
 from app.panels.numbers import NumbersPanel
 from app.panels.plots import PlotsPanel
 from app.panels.presenter import COPY_LABEL, FOLLOW_LABEL, PRESENT_LABEL, RUN_LABEL, STOP_LABEL
-from app.presenter import ENV_CODE, ROOT, PresenterHub, presenter_code_from, wrong_code_delay
-from app.server import LabServer
+from app.server.lab import LabServer
+from app.tab.presenter import ENV_CODE, ROOT, PresenterHub, presenter_code_from, wrong_code_delay
 from bench.viser_ws import ViserClient, parse_run_marker
 from tests.helpers import lab_at_baseline, wait_for, wait_for_async
 
@@ -331,7 +331,7 @@ def test_the_code_comes_from_the_option_or_the_environment() -> None:
     assert presenter_code_from(None, {ENV_CODE: " env "}) == "env"
     assert presenter_code_from(None, {}) is None
     assert presenter_code_from(None, {ENV_CODE: ""}) is None
-    from app.cli import build_parser
+    from app.server.cli import build_parser
 
     assert build_parser().parse_args(["--presenter-code", "x"]).presenter_code == "x"
 
@@ -389,7 +389,7 @@ def test_a_presenter_and_followers_that_leave_leave_nothing_behind(lab: LabServe
 
 
 def test_an_empty_presenter_code_is_refused_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
-    from app.cli import main
+    from app.server.cli import main
 
     assert main(["--port", "0", "--presenter-code", "  "]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -117,8 +117,8 @@ def test_registration_is_scoped_and_read_by_the_cli(capsys):
 
 def test_the_servers_preset_option(tmp_path, capsys):
     """``wmr-lab --preset NAME`` offers the same presets; with ``--scenario`` too it is one clear line, status 2."""
-    from app.cli import build_parser as server_parser
-    from app.cli import main as server_main
+    from app.server.cli import build_parser as server_parser
+    from app.server.cli import main as server_main
 
     assert server_parser().parse_args(["--preset", "lambda-fast"]).preset == "lambda-fast"
     path = tmp_path / "s.json"

@@ -83,7 +83,7 @@ def test_lab_starts_from_a_read_only_install(tmp_path, writable_tmp):
     port = _free_port()
     # The check that the mounts really are read-only runs inside the namespace, before the lab.
     check = f"! touch {shlex.quote(str(REPO / 'wmr_core' / '.probe'))} 2>/dev/null"
-    serve = f"exec {shlex.quote(sys.executable)} -m app.cli --host 127.0.0.1 --port {port}"
+    serve = f"exec {shlex.quote(sys.executable)} -m app.server.cli --host 127.0.0.1 --port {port}"
     env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONDONTWRITEBYTECODE")}
     env["TMPDIR"] = str(tmpdir)
     proc = subprocess.Popen(

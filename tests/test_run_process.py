@@ -1,4 +1,4 @@
-"""app/run_process.py: the run worker prepares exactly what the server would, refuses what the
+"""app/server/run_process.py: the run worker prepares exactly what the server would, refuses what the
 server refuses, declines what it cannot know, survives its own death, and leaves no process.
 
 One real worker process (spawned, kernels loaded) serves the module; the server test starts its
@@ -16,10 +16,10 @@ import numpy as np
 import psutil
 import pytest
 
-from app.geometry import DEFAULT_WINDOW, chart_pixels_for
-from app.plot_view import PLOTS
-from app.run_process import RunProcess, portable
-from app.view import prepare_run
+from app.server.run_process import RunProcess, portable
+from app.views.charts import PLOTS
+from app.views.geometry import DEFAULT_WINDOW, chart_pixels_for
+from app.views.run import prepare_run
 from bench.viser_ws import ViserClient, parse_run_marker
 from tests.helpers import wait_for
 from wmr_core import TRAJECTORIES, Scenario, TrajectoryBase, simulate
@@ -139,7 +139,7 @@ def test_a_killed_server_leaves_no_worker(tmp_path):
 
     stats = tmp_path / "stats.json"
     lab = subprocess.Popen(
-        [sys.executable, "-m", "app.cli", "--port", "0", "--run-process", "--stats-file", str(stats)],
+        [sys.executable, "-m", "app.server.cli", "--port", "0", "--run-process", "--stats-file", str(stats)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

@@ -1,4 +1,4 @@
-"""The share link's pure part (app/share.py): encode and decode, its limits and version, the
+"""The share link's pure part (app/tab/share.py): encode and decode, its limits and version, the
 fingerprint (no browser; the link in a browser is tests/test_browser_share.py)."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import zlib
 import numpy as np
 import pytest
 
-from app import share
-from app.share import MAX_VALUE_CHARS, ShareLinkError, decode, encode, fingerprint, fingerprint_figures
+from app.tab import share
+from app.tab.share import MAX_VALUE_CHARS, ShareLinkError, decode, encode, fingerprint, fingerprint_figures
 from wmr_core import Scenario, simulate
 from wmr_core.presets import PRESETS
 
@@ -166,7 +166,7 @@ def server():  # type: ignore[no-untyped-def]
 
 
 def _tab(server, items: dict[str, str], start: Scenario | None = None):  # type: ignore[no-untyped-def]
-    from app.store import MemoryStorage
+    from app.tab.store import MemoryStorage
     from tests.app_fakes import open_session
 
     storage = MemoryStorage()
@@ -178,7 +178,7 @@ def _tab(server, items: dict[str, str], start: Scenario | None = None):  # type:
 
 def test_a_tab_opened_from_a_link_runs_it_with_its_pins_and_says_it_reproduced(server) -> None:  # type: ignore[no-untyped-def]
     from app.panels.share import SharePanel
-    from app.store import LINK_KEY, PAGE_KEY, STORAGE_KEY
+    from app.tab.store import LINK_KEY, PAGE_KEY, STORAGE_KEY
     from tests.helpers import wait_for
 
     sent = Scenario.model_validate({"duration": 1.5, "controller": {"lam": 3.0}})
@@ -213,7 +213,7 @@ def test_a_bad_link_opens_the_start_scenario_with_one_line_and_keeps_the_saved_o
     value: str,
     words: str,
 ) -> None:
-    from app.store import LINK_KEY, PAGE_KEY, STORAGE_KEY
+    from app.tab.store import LINK_KEY, PAGE_KEY, STORAGE_KEY
 
     saved = Scenario(duration=2.0).model_dump_json()
     session, storage = _tab(server, {PAGE_KEY: PAGE, LINK_KEY: value, STORAGE_KEY: saved})
@@ -231,10 +231,10 @@ def test_a_bad_link_opens_the_start_scenario_with_one_line_and_keeps_the_saved_o
 
 
 def test_a_preset_link_loads_the_preset_and_the_fingerprint_follows_run(server) -> None:  # type: ignore[no-untyped-def]
-    from app.geometry import RUN_LAST_ORDER
     from app.panels import TeachingPanel
     from app.panels.share import FINGERPRINT_AFTER_RUN, SharePanel
-    from app.store import LINK_KEY, PAGE_KEY
+    from app.tab.store import LINK_KEY, PAGE_KEY
+    from app.views.geometry import RUN_LAST_ORDER
     from tests.helpers import wait_for
 
     preset = PRESETS["torque-limit"]

@@ -1,6 +1,6 @@
 """The charts and paths sent to the browser against the full-resolution ones (bytes per run on a shared network).
 
-Each chart is simplified to its plot area's pixels (app/simplify.py): every series stays within
+Each chart is simplified to its plot area's pixels (app/views/simplify.py): every series stays within
 0.5 px of its full-resolution curve, peaks and gaps survive; each 3D path stays within 1 mm. The
 checks measure the deviation from every original sample to the simplified polyline.
 """
@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.plot_view import chart_windows
-from app.simplify import (
+from app.views.charts import chart_windows
+from app.views.simplify import (
     CHART_TOLERANCE_PX,
     PATH_TOLERANCE_M,
     chart_candidates,
@@ -137,7 +137,7 @@ def run(request: pytest.FixtureRequest):
 
 
 def _plots_by_key() -> dict:
-    from app.plot_view import PLOTS
+    from app.views.charts import PLOTS
 
     return {spec.key: spec for spec in PLOTS}
 
@@ -152,7 +152,7 @@ def _kept_in(full_t: np.ndarray, sent_t: np.ndarray) -> np.ndarray:
 
 
 def test_every_chart_is_within_half_a_pixel_of_the_full_resolution_one(run) -> None:
-    from app.plot_view import PLOTS, plot_series
+    from app.views.charts import PLOTS, plot_series
 
     data = simplified_plot_data(run)
     windows = other_windows(data.windows)  # made with the data, once for the run
@@ -222,7 +222,7 @@ def _match_indices(xy: np.ndarray, vertices: np.ndarray) -> np.ndarray:
 
 
 def test_paths_are_within_one_millimetre(run) -> None:
-    from app.view import full_desired_xy, path_data_from_result
+    from app.views.run import full_desired_xy, path_data_from_result
 
     paths = path_data_from_result(run)
     for name, segments, xy in (
@@ -278,7 +278,7 @@ def test_the_transient_window_needs_its_own_view() -> None:
 
 
 def plot_series_full(run, spec):
-    from app.plot_view import plot_series
+    from app.views.charts import plot_series
 
     return plot_series(run, spec, decimate=False)
 
@@ -389,7 +389,7 @@ def test_a_path_along_x_that_turns_back_keeps_its_turn() -> None:
 def test_charts_are_simplified_from_candidates_not_every_sample() -> None:
     """The derived series are evaluated at a chart's candidates only (far fewer than the samples),
     and the recorded drivers' extremes are among them."""
-    from app.plot_view import PLOTS
+    from app.views.charts import PLOTS
 
     for name in ("default circle", "60 s spline"):
         run = simulate(SCENARIOS[name])

@@ -352,7 +352,7 @@ def _ahead_on_the_line(lam: float = 10.0, longitudinal: float = 1.0, lateral: fl
 
 
 def test_a_run_that_drives_backwards_is_reported_reversed_with_the_time():
-    from app.numbers_view import numbers_markdown
+    from app.views.numbers import numbers_markdown
     from wmr_core.simulation import REVERSE_TOLERANCE
 
     r = _ahead_on_the_line()

@@ -1,4 +1,4 @@
-"""The status line in plain words (app/status.py) and the numbers' "≈ 0" and settling rows."""
+"""The status line in plain words (app/views/status.py) and the numbers' "≈ 0" and settling rows."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from app.numbers_view import numbers_markdown, numbers_report
-from app.status import (
+from app.views.numbers import numbers_markdown, numbers_report
+from app.views.status import (
     RunFacts,
     RunReport,
     approx_zero,

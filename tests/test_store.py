@@ -1,4 +1,4 @@
-"""The scenario kept in the browser (app/store.py): debounced saves, the one-shot restore, Reset all."""
+"""The scenario kept in the browser (app/tab/store.py): debounced saves, the one-shot restore, Reset all."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import threading
 import pytest
 import viser
 
-from app.store import STORAGE_KEY, MemoryStorage, ScenarioStore, decode, encode
+from app.tab.store import STORAGE_KEY, MemoryStorage, ScenarioStore, decode, encode
 from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate

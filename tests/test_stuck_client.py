@@ -1,7 +1,7 @@
 """A client that stops reading its socket (a suspended laptop, a background tab) neither grows
 the server's memory without bound nor stalls anyone else's runs: the scenario and its bounds are
 ``bench/bench_stuck_client.py``'s, which also times the others against a baseline. Here also the
-cap on each client socket's unsent bytes (app/sockets.py) and one toast per title (app/notices.py).
+cap on each client socket's unsent bytes (app/server/sockets.py) and one toast per title (app/tab/notices.py).
 """
 
 from __future__ import annotations
@@ -19,9 +19,9 @@ RUN = "Run"
 
 
 def test_every_client_socket_holds_at_most_the_unsent_limit(make_lab):
-    # The server-side half of the fix (app/sockets.py): every client's socket gets the cap as
+    # The server-side half of the fix (app/server/sockets.py): every client's socket gets the cap as
     # its session starts, so superseded runs are replaced in viser's buffer, not queued in TCP.
-    from app.sockets import UNSENT_LIMIT_BYTES, unsent_limit
+    from app.server.sockets import UNSENT_LIMIT_BYTES, unsent_limit
     from tests.app_fakes import TimedSimulate
 
     lab = make_lab(simulate_fn=TimedSimulate())
@@ -41,7 +41,7 @@ def test_every_client_socket_holds_at_most_the_unsent_limit(make_lab):
 
 def test_the_unsent_cap_never_raises_where_it_cannot_be_set():
     # A viser whose internals moved, or a socket that is not TCP: the lab runs on without the cap.
-    from app.sockets import limit_unsent, unsent_limit
+    from app.server.sockets import limit_unsent, unsent_limit
 
     class NoInternals:
         pass
@@ -77,8 +77,8 @@ class _Client:
 
 
 def test_a_drag_of_notices_is_one_toast_updated_not_a_stack():
-    # app/notices.py: the fix for the one message per run a stuck client's buffer kept.
-    from app.notices import REUSE_S, Notices
+    # app/tab/notices.py: the fix for the one message per run a stuck client's buffer kept.
+    from app.tab.notices import REUSE_S, Notices
 
     now = [0.0]
     client = _Client()

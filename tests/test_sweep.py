@@ -224,7 +224,7 @@ def test_cli_ctrl_c_keeps_what_finished(tmp_path: Path) -> None:
 
 
 def test_wmr_lab_sweep_is_a_subcommand(tmp_path: Path) -> None:
-    from app.cli import build_parser
+    from app.server.cli import build_parser
 
     args = build_parser().parse_args(["sweep", "s.json", "--out", "t.csv", "--engine", "serial"])
     assert args.command == "sweep" and args.engine == "serial"

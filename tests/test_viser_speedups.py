@@ -1,4 +1,4 @@
-"""app/viser_speedups.py: viser's replaced methods give what the originals give, the type hints
+"""app/server/viser_speedups.py: viser's replaced methods give what the originals give, the type hints
 of a props class are evaluated once however many handles it has, and a pose update is
 serialized once however many clients it is sent to."""
 
@@ -19,8 +19,8 @@ import pytest
 import viser
 from viser import _messages
 
-from app import viser_speedups
-from app.viser_speedups import (
+from app.server import viser_speedups
+from app.server.viser_speedups import (
     _ORIGINAL_CAST,
     _ORIGINAL_SERIALIZE,
     _ORIGINAL_SET_POSE,
@@ -305,16 +305,16 @@ def test_a_fresh_interpreter_skips_them_and_logs_why():
     code = (
         "import logging, viser; logging.basicConfig(level=logging.WARNING, format='%(message)s');"
         "viser.__version__ = '9.9.9';"
-        "from app import viser_speedups as v; print(v.install(), v.installed())"
+        "from app.server import viser_speedups as v; print(v.install(), v.installed())"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
     assert done.stdout.split() == ["False", "False"]
     lines = [line for line in done.stderr.splitlines() if "speed-ups are skipped" in line]
     assert lines == [
-        "the lab's viser speed-ups are skipped: viser 9.9.9 is installed; they were written for viser 1.1.1 (app/viser_speedups.py)"
+        "the lab's viser speed-ups are skipped: viser 9.9.9 is installed; they were written for viser 1.1.1 (app/server/viser_speedups.py)"
     ]
     off = subprocess.run(
-        [sys.executable, "-c", "from app import viser_speedups as v; print(v.install())"],
+        [sys.executable, "-c", "from app.server import viser_speedups as v; print(v.install())"],
         capture_output=True,
         text=True,
         timeout=120,

@@ -55,7 +55,7 @@ async def _unchanged_charts(url: str) -> tuple[dict[str, int], dict[str, int]]:
 
 
 def test_a_change_that_leaves_a_chart_identical_does_not_resend_it(make_lab) -> None:
-    from app.plot_view import PLOTS
+    from app.views.charts import PLOTS
 
     lab = make_lab()
     first, second = asyncio.run(_unchanged_charts(_ws(lab)))

@@ -14,7 +14,7 @@ import websockets.exceptions
 from hypothesis import given
 from hypothesis import strategies as st
 
-from app.session import run_marker
+from app.tab.session import run_marker
 from bench.viser_ws import ProtocolError, ViserClient, decode_frame, parse_run_marker, summarize_ms
 from tests.helpers import wait_for
 
@@ -225,7 +225,7 @@ def test_parse_run_marker_and_frame_guards():
 
 @given(n=st.integers(1, 10**9), lam=st.floats(1e-6, 50.0, allow_nan=False))
 def test_parse_run_marker_inverts_the_apps_marker(n, lam):
-    """bench parses the marker the app writes (app.session.run_marker, its one definition)."""
+    """bench parses the marker the app writes (app.tab.session.run_marker, its one definition)."""
     got_n, got_lam = parse_run_marker(run_marker(n, lam))
     assert got_n == n
     assert got_lam == pytest.approx(lam, rel=5e-6)  # the marker shows λ to 6 significant digits

@@ -135,7 +135,7 @@ def _choose_cache() -> tuple[bool, str | None]:
     return False, _NO_CACHE
 
 
-#: Set in the environment of the lab's run worker (app/run_process.py): the fallback below is
+#: Set in the environment of the lab's run worker (app/server/run_process.py): the fallback below is
 #: then logged at debug, as the server has said it already.
 WORKER_ENV = "WMR_RUN_WORKER"
 

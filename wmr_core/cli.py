@@ -10,7 +10,7 @@ set the contact parameters, ``--tau-f-max``, ``--tau-alpha-max``, ``--steering-r
 ``--noise-*`` flags and ``--seed`` the actuator limits and sensor noise (docs/physics.md §10, §11). The
 summary then also says where a wheel slid and how long an actuator saturated.
 
-The browser lab's entry point (:mod:`app.cli`) adds this as its ``simulate`` subcommand;
+The browser lab's entry point (:mod:`app.server.lab.cli`) adds this as its ``simulate`` subcommand;
 ``python -m wmr_core simulate ...`` runs it without the app.
 
 ``--out`` takes a ``.csv`` or ``.json`` file, or ``-`` for CSV on standard output (the summary then
@@ -112,7 +112,7 @@ MEDIA_FORMATS = frozenset({"html", "gif", "mp4", "png", "svg"})
 
 class MediaWriter(Protocol):
     """What writes the media ``--out`` formats (:data:`MEDIA_FORMATS`): the lab's app registers
-    its exports (``app/cli.py``); the library has none of its own."""
+    its exports (``app/server/cli.py``); the library has none of its own."""
 
     def missing(self, fmt: str) -> str | None:
         """None when ``fmt`` can be written here, else what to install for it (one line)."""

@@ -3,7 +3,7 @@
 * :mod:`.replay`: one ``.html`` that plays the run offline (viser's embedded player) with the charts
   (uPlot, vendored: no extra needed).
 * :mod:`.video`: a top-down animation as GIF (Pillow) or MP4 (imageio-ffmpeg's ffmpeg, the ``media`` extra).
-* :mod:`.charts`: the charts of :data:`app.plot_view.PLOTS` as PNG or SVG (matplotlib, the ``media`` extra).
+* :mod:`.charts`: the charts of :data:`app.views.charts.PLOTS` as PNG or SVG (matplotlib, the ``media`` extra).
 * :mod:`.names`: file names that say what the run is.
 * :mod:`.pins`: the pinned runs an export draws beside the run (:class:`ExportPin`).
 * :mod:`.queue`: the server's one export thread, at a low priority, outside the simulation pool.
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from wmr_core import Scenario, SimulationResult
 from wmr_core import io as wio
 
-from ..plot_view import plotted_series_csv
+from ..views.charts import plotted_series_csv
 from .hints import media_hint
 from .names import run_file_name, run_stem
 from .pins import ExportPin, export_pins

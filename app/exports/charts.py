@@ -1,9 +1,9 @@
-"""The charts of :data:`app.plot_view.PLOTS` as PNG or SVG (matplotlib: the ``media`` extra).
+"""The charts of :data:`app.views.charts.PLOTS` as PNG or SVG (matplotlib: the ``media`` extra).
 
 The same content as on screen: one axes per plot spec, its title, ``t [s]`` and the y label with
-its unit, each series in its colour and dash, from :func:`app.plot_view.plot_series` (the
+its unit, each series in its colour and dash, from :func:`app.views.charts.plot_series` (the
 chart's own decimation, so peaks survive). Fonts are large, for slides. Pinned runs (``pins``)
-are drawn as the lab draws them: the series of :data:`~app.plot_view.PIN_SERIES` in their run's
+are drawn as the lab draws them: the series of :data:`~app.views.charts.PIN_SERIES` in their run's
 hue family, named by what differs ("τ_f λ = 0.5"), thinner, under the current run.
 """
 
@@ -16,8 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 from wmr_core import SimulationResult
 
-from .. import plot_view
-from ..plot_view import PIN_SERIES, TIME_LABEL, PlotSpec, SeriesSpec, plot_series
+from ..views import charts as chart_table
+from ..views.charts import PIN_SERIES, TIME_LABEL, PlotSpec, SeriesSpec, plot_series
 from .hints import media_hint
 
 if TYPE_CHECKING:
@@ -96,7 +96,7 @@ def render_charts(
     if not available():
         raise ValueError(f"PNG/SVG charts need matplotlib: {media_hint()}")
     with _rc():
-        fig = _figure(result, pins, plot_view.PLOTS if plots is None else plots)
+        fig = _figure(result, pins, chart_table.PLOTS if plots is None else plots)
         buffer = io.BytesIO()
         fig.savefig(buffer, format=fmt, dpi=dpi)
     return buffer.getvalue()

@@ -1,9 +1,9 @@
 """The pinned runs an export draws beside the run: what the session hands the exporter.
 
-The lab's pins (:class:`app.overlay.PinnedRun`) hold their prepared views; an export runs in the
+The lab's pins (:class:`app.scene.overlay.PinnedRun`) hold their prepared views; an export runs in the
 export worker process (:mod:`.queue`), so it gets a small picklable record instead: the pin's
 label (what differs from the run on screen, "λ = 0.5"), its slot (its hue family in
-:mod:`app.colors`) and its lean run.
+:mod:`app.views.colors`) and its lean run.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 from wmr_core import SimulationResult
 
 if TYPE_CHECKING:
-    from ..overlay import PinnedRun
+    from ..scene.overlay import PinnedRun
 
 __all__ = ["ExportPin", "export_pins"]
 
@@ -23,7 +23,7 @@ __all__ = ["ExportPin", "export_pins"]
 @dataclass(frozen=True)
 class ExportPin:
     """One pinned run for an export: ``label`` as the lab shows it ("λ = 0.5"), ``slot`` its place
-    in :data:`app.colors.RUN_FAMILIES` (1..4), ``result`` the run."""
+    in :data:`app.views.colors.RUN_FAMILIES` (1..4), ``result`` the run."""
 
     label: str
     slot: int

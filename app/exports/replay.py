@@ -1,6 +1,6 @@
 """A standalone HTML replay of a run: viser's own player, the lab's 3D scene, and the charts.
 
-The run is drawn with the lab's scene code (:class:`app.scene.SceneView`) into a throwaway
+The run is drawn with the lab's scene code (:class:`app.scene.view.SceneView`) into a throwaway
 ``ViserServer`` on port 0 that no browser ever joins, while viser's ``StateSerializer`` records the
 broadcast scene: the geometry and paths (the pinned runs' too) once, then one pose update per frame
 with ``insert_sleep(1/fps)`` between frames. ``as_html()`` embeds the recording in the client page
@@ -9,7 +9,7 @@ the viser wheel ships (play/pause, scrub, speed and loop are that player's).
 GUI messages are not recorded, so the charts are drawn by the replay itself with uPlot, the chart
 library the lab draws with (through viser's ``add_uplot``): its files are vendored in
 ``app/exports/vendor/uplot`` (MIT) and inlined, so the page needs no network and no ``media`` extra.
-The charts are the lab's (:data:`~app.plot_view.PLOTS`, in the lab's order, simplified to the
+The charts are the lab's (:data:`~app.views.charts.PLOTS`, in the lab's order, simplified to the
 lab's chart pixels): titles, y ticks and axis labels with units, legends naming every series (a
 pinned run's by what differs, "τ_f λ = 0.5"; a click on an entry hides or shows it), and a time
 marker that follows the player's time slider. The page is titled after the run (``<title>`` and
@@ -33,13 +33,13 @@ import viser
 
 from wmr_core import Scenario, SimulationResult
 
-from .. import plot_view
-from ..colors import DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX, hex_of, run_hue
-from ..overlay import OverlayPath, PathLayer
-from ..plot_view import DISPLAY_ORDER, PIN_SERIES, TIME_LABEL, Y_INCRS, merge_on_union, y_range
-from ..scene import SceneView
-from ..simplify import simplified_plot_data
-from ..view import path_data_from_result, playback_track
+from ..scene.overlay import OverlayPath, PathLayer
+from ..scene.view import SceneView
+from ..views import charts as chart_table
+from ..views.charts import DISPLAY_ORDER, PIN_SERIES, TIME_LABEL, Y_INCRS, merge_on_union, y_range
+from ..views.colors import DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX, hex_of, run_hue
+from ..views.run import path_data_from_result, playback_track
+from ..views.simplify import simplified_plot_data
 from .charts import pin_series_label
 from .pins import ExportPin
 
@@ -82,7 +82,7 @@ def _camera(server: viser.ViserServer, center: tuple[float, float], extent: floa
 
 
 def _pin_paths(pins: Sequence[ExportPin], z: float = 0.008) -> list[OverlayPath]:
-    """The pinned runs' actual paths c(t), each in its hue (the lab's :func:`app.overlay.pin_paths`)."""
+    """The pinned runs' actual paths c(t), each in its hue (the lab's :func:`app.scene.overlay.pin_paths`)."""
     out = []
     for pin in pins:
         segs = np.array(path_data_from_result(pin.result).actual, dtype=np.float32, copy=True)
@@ -95,7 +95,7 @@ def record_replay(
     result: SimulationResult, fps: float = REPLAY_FPS, pins: Sequence[ExportPin] = ()
 ) -> viser.infra.StateSerializer:
     """Record the run's scene at ``fps`` frames per second, the pinned runs' paths drawn as the lab
-    draws them (:func:`app.overlay.pin_paths`); returns the filled serializer."""
+    draws them (:func:`app.scene.overlay.pin_paths`); returns the filled serializer."""
     track = playback_track(result)
     paths = path_data_from_result(result)
     with contextlib.redirect_stdout(io.StringIO()):  # viser prints its banner to stdout regardless of verbose
@@ -156,8 +156,8 @@ def replay_charts(result: SimulationResult, pins: Sequence[ExportPin] = ()) -> l
     """The replay's charts, in the lab's order: each one's title, y label, x and y ranges, series
     (label, colour, width, dash) and data (``(t, y_1, ...)`` on one time axis), as the lab's
     charts draw them (:class:`app.panels.plots.PlotsPanel`): the run's series that are not one gap,
-    then each pinned run's series of :data:`~app.plot_view.PIN_SERIES` in its hue family."""
-    specs = {spec.key: spec for spec in plot_view.PLOTS}
+    then each pinned run's series of :data:`~app.views.charts.PIN_SERIES` in its hue family."""
+    specs = {spec.key: spec for spec in chart_table.PLOTS}
     order = [k for k in DISPLAY_ORDER if k in specs] + [k for k in specs if k not in DISPLAY_ORDER]
     data = simplified_plot_data(result)
     theirs = [(pin, simplified_plot_data(pin.result)) for pin in pins]
@@ -383,7 +383,7 @@ def replay_html(
     page, n = re.subn(r"<title>.*?</title>", tag, page, count=1, flags=re.S)
     if not n:
         page = page.replace("<head>", "<head>" + tag, 1)
-    from ..status import run_report
+    from ..views.status import run_report
 
     overlay = _heading(title, "Status: " + run_report(result).headline, pins) + charts_overlay(
         replay_charts(result, pins), playback_track(result).duration

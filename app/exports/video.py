@@ -1,6 +1,6 @@
 """A top-down animation of a run: GIF (Pillow) or MP4 (the ffmpeg binary of imageio-ffmpeg, the ``media`` extra).
 
-The picture, in the lab's colours (:mod:`app.colors`): the ground grid, the desired path r_d(t)
+The picture, in the lab's colours (:mod:`app.views.colors`): the ground grid, the desired path r_d(t)
 (near-black, dashed) and the pinned runs' paths (each in its hue, thinner) are drawn once; the
 driven path of c (the run's hue) grows on a trail layer, one segment per frame; each frame copies
 the trail and draws the tricycle (body, steered front wheel, rear wheels), the error segment from c
@@ -25,7 +25,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from wmr_core import SimulationResult
 
-from ..colors import DESIRED, ERROR, RUN_HUES
+from ..views.colors import DESIRED, ERROR, RUN_HUES
 from .hints import media_hint
 from .pins import ExportPin
 
@@ -41,7 +41,7 @@ __all__ = [
     "encode_mp4",
 ]
 
-# Palette indices; the colours are the 3D view's (app/colors.py, app/scene.py).
+# Palette indices; the colours are the 3D view's (app/views/colors.py, app/scene/view.py).
 _PALETTE = {
     "bg": (250, 250, 250),
     "grid": (225, 225, 225),

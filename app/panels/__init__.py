@@ -4,7 +4,7 @@ A panel derives :class:`~app.panels.base.Panel`. Its ``__init__(ctx)`` builds it
 controls on ``ctx.gui`` and binds them to the session's form (``ctx.form``, typed values in, a
 validated Scenario out), wrapping each callback in ``ctx.guard``; it asks the session for anything
 else through ``ctx.actions`` (play, scrub, download, upload, load a preset). It may implement
-``show(view)`` (a run was published: draw it from the :class:`~app.view.RunView`) and
+``show(view)`` (a run was published: draw it from the :class:`~app.views.run.RunView`) and
 ``set_time(t)`` (the playback time moved). No panel touches the simulation.
 
 Adding a panel: write its class in a module of this package and add it to :data:`PANELS`, in

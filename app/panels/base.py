@@ -14,10 +14,10 @@ from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import viser
 
-from ..form import ScenarioForm
+from .form import ScenarioForm
 
 if TYPE_CHECKING:
-    from ..view import RunView
+    from ..views.run import RunView
 
 __all__ = ["Actions", "ViewActions", "Guard", "Panel", "PanelContext"]
 
@@ -31,7 +31,7 @@ class Guard(Protocol):
 
 
 class ViewActions(Protocol):
-    """The 3D view's camera, force arrows and pinned runs (app/camera.py, app/overlay.py; the View
+    """The 3D view's camera, force arrows and pinned runs (app/scene/camera.py, app/scene/overlay.py; the View
     folder, app/panels/view_controls.py)."""
 
     def frame_path(self) -> None: ...
@@ -48,7 +48,7 @@ class ViewActions(Protocol):
 
 
 class Actions(ViewActions, Protocol):
-    """What a panel may ask its session to do (implemented by :class:`app.session.Session`)."""
+    """What a panel may ask its session to do (implemented by :class:`app.tab.session.Session`)."""
 
     def toggle_play(self) -> None: ...
 
@@ -64,7 +64,7 @@ class Actions(ViewActions, Protocol):
 
     def reset_all(self) -> None: ...
 
-    # Presenter mode (app/presenter.py, app/panels/presenter.py)
+    # Presenter mode (app/tab/presenter.py, app/panels/presenter.py)
     def presenter_enabled(self) -> bool: ...
 
     def present(self, code: str) -> None: ...

@@ -2,15 +2,15 @@
 
 ``Compare controllers`` runs :func:`wmr_core.compare.compare` (the tracking law, the paper's open-loop
 route, pure pursuit and Stanley) on the form's scenario as one job, off the GUI thread: on the server's
-pool through the session's :meth:`~app.session.Session.job_slot` (a newer press replaces a pending
-one). The result is drawn from :func:`app.compare_view.prepare_compare_view`: each controller's path of
+pool through the session's :meth:`~app.tab.session.Session.job_slot` (a newer press replaces a pending
+one). The result is drawn from :func:`app.views.compare.prepare_compare_view`: each controller's path of
 c under ``/compare/<kind>`` in its own hue, the points each regulates at the end as small spheres
 (children of the path node) and a legend, in the 3D view and this folder; in the charts column
-(app/layout.py), in place of the run's charts (:meth:`app.panels.plots.PlotsPanel.cover`) until
+(app/tab/layout.py), in place of the run's charts (:meth:`app.panels.plots.PlotsPanel.cover`) until
 ``Show the run's charts`` (``Show the comparison`` brings it back): a checkbox per controller (its
 path and its series), the ``y scale`` (auto: log where one controller's error dwarfs the others'),
 the error and torque charts (one series per controller, same hues, ticks and labels sized by
-:func:`app.compare_view.y_scale`) and the metrics table in the Numbers table's formatting, a ⚠ on a
+:func:`app.views.compare.y_scale`) and the metrics table in the Numbers table's formatting, a ⚠ on a
 run that stopped or that the ground cannot carry. ``Download comparison (CSV)`` sends
 :func:`wmr_core.compare.table_csv` of it and ``Clear comparison`` removes it all.
 """
@@ -30,12 +30,12 @@ from wmr_core import Scenario
 from wmr_core import compare as wcompare
 from wmr_core.errors import ScenarioError, describe_error
 
-from ..compare_view import LABELS, SCALES, CompareChart, CompareView, YScale, hex_color, prepare_compare_view, y_scale
-from ..form import set_value
-from ..geometry import CHART_PADDING
-from ..plot_view import TIME_LABEL
-from ..worker import SessionSlot
+from ..server.worker import SessionSlot
+from ..views.charts import TIME_LABEL
+from ..views.compare import LABELS, SCALES, CompareChart, CompareView, YScale, hex_color, prepare_compare_view, y_scale
+from ..views.geometry import CHART_PADDING
 from .base import Panel, PanelContext
+from .form import set_value
 from .plots import PlotsPanel, axes_for
 
 __all__ = ["CompareControllersPanel", "CompareHost", "CSV_NAME", "ROOT"]

@@ -7,8 +7,8 @@ import viser
 
 from wmr_core.controllers import CONTROLLERS
 
-from ..form import Handle
 from .base import Panel, PanelContext
+from .form import Handle
 from .kinds import KindControls
 
 #: What the controller's model choice means (docs/physics.md §2, §3).

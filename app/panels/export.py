@@ -13,7 +13,7 @@ import viser
 from .. import exports
 from .base import Panel, PanelContext
 
-#: Button label -> what :meth:`app.session.Session.download` exports (:func:`app.exports.export_run`).
+#: Button label -> what :meth:`app.tab.session.Session.download` exports (:func:`app.exports.export_run`).
 DOWNLOADS = (
     ("Export replay (HTML)", "html", viser.Icon.PLAYER_PLAY),
     ("Export video (GIF)", "gif", viser.Icon.MOVIE),

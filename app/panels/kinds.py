@@ -2,7 +2,7 @@
 
 Used for the controller (:data:`wmr_core.controllers.CONTROLLERS`) and the plant
 (:data:`wmr_core.plants.PLANTS`): each kind is a model with its own fields, so switching kind
-replaces the whole part of the scenario (:meth:`app.form.ScenarioForm.switch_kind`) and the
+replaces the whole part of the scenario (:meth:`app.panels.form.ScenarioForm.switch_kind`) and the
 controls below the dropdown are those of the new kind's fields (numbers declared with
 :func:`wmr_core.fields.quantity`, and a dropdown for each ``Literal`` string field).
 """
@@ -15,7 +15,7 @@ import viser
 
 from wmr_core.registry import Registry
 
-from ..form import Guard, Handle, ScenarioForm, literal_options, set_value
+from .form import Guard, Handle, ScenarioForm, literal_options, set_value
 
 __all__ = ["KindControls", "KIND_LABELS", "kind_label"]
 

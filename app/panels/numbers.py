@@ -1,16 +1,16 @@
-"""Numbers: the status line (how the run went, app/status.py) and the Numbers table (its figures,
-app/numbers_view.py): peak and final error, peak torques, each wheel's friction demand and tipping
+"""Numbers: the status line (how the run went, app/views/status.py) and the Numbers table (its figures,
+app/views/numbers.py): peak and final error, peak torques, each wheel's friction demand and tipping
 (docs/physics.md §10), what the plant did (§11)."""
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ..status import RunReport, status_markdown
+from ..views.status import RunReport, status_markdown
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
-    from ..view import RunView
+    from ..views.run import RunView
 
 __all__ = ["NumbersPanel"]
 
@@ -18,7 +18,7 @@ __all__ = ["NumbersPanel"]
 class NumbersPanel(Panel):
     """The status line (top of the controls, kept in the lecture layout) and the run's numbers.
 
-    The session hands each published run's :class:`~app.status.RunReport` to :meth:`show_report`;
+    The session hands each published run's :class:`~app.views.status.RunReport` to :meth:`show_report`;
     a view without one (:meth:`show`) shows the numbers prepared with the view."""
 
     def __init__(self, ctx: PanelContext) -> None:

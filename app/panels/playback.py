@@ -6,11 +6,11 @@ from typing import TYPE_CHECKING
 
 import viser
 
-from ..form import set_value
 from .base import Panel, PanelContext
+from .form import set_value
 
 if TYPE_CHECKING:
-    from ..view import RunView
+    from ..views.run import RunView
 
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x")
 

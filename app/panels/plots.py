@@ -1,8 +1,8 @@
-"""Plots panel: the uPlot charts of :data:`app.plot_view.PLOTS` in a column of their own.
+"""Plots panel: the uPlot charts of :data:`app.views.charts.PLOTS` in a column of their own.
 
-The table, the series and the scales are the charts' view-model (app/plot_view.py) and their pixel
-sizes the screen's geometry (app/geometry.py); this module draws them with viser. Each run sends a
-simplified copy of its series (app/simplify.py). The playback time is shown by a separate, tiny
+The table, the series and the scales are the charts' view-model (app/views/charts.py) and their pixel
+sizes the screen's geometry (app/views/geometry.py); this module draws them with viser. Each run sends a
+simplified copy of its series (app/views/simplify.py). The playback time is shown by a separate, tiny
 "playhead" chart with the same x range, so moving the marker sends 4 numbers and never resends the
 data of the big charts.
 """
@@ -18,17 +18,8 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from .. import plot_view
-from ..geometry import (
-    AXIS_LABEL_PX,
-    CHART_FONT_PX,
-    CHART_PADDING,
-    PLAYHEAD_HEIGHT,
-    X_AXIS_TICKS_PX,
-    Y_AXIS_TICKS_PX,
-    Geometry,
-)
-from ..plot_view import (
+from ..views import charts
+from ..views.charts import (
     DISPLAY_ORDER,
     PIN_SERIES,
     TIME_LABEL,
@@ -40,11 +31,20 @@ from ..plot_view import (
     union_range,
     y_range,
 )
+from ..views.geometry import (
+    AXIS_LABEL_PX,
+    CHART_FONT_PX,
+    CHART_PADDING,
+    PLAYHEAD_HEIGHT,
+    X_AXIS_TICKS_PX,
+    Y_AXIS_TICKS_PX,
+    Geometry,
+)
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
-    from ..overlay import PinnedRun
-    from ..view import RunView
+    from ..scene.overlay import PinnedRun
+    from ..views.run import RunView
 
 __all__ = ["PLAYHEAD_HEX", "LECTURE_CSS", "axes_for", "uplot_series", "PlotsPanel"]
 
@@ -56,7 +56,7 @@ LECTURE_CSS = (
 
 
 def axes_for(y_label: str, lecture: bool, *, y_visible: bool = True) -> tuple[uplot.Axis, uplot.Axis]:
-    """The time and y axes with their labels and units; fixed sizes (app/geometry.py) so the time
+    """The time and y axes with their labels and units; fixed sizes (app/views/geometry.py) so the time
     axes of every chart and of the playhead strip line up; 18 px and more in the lecture layout."""
     px = CHART_FONT_PX[lecture]
     font = f"{px}px system-ui, sans-serif"
@@ -110,17 +110,17 @@ def _same_pins(a: tuple[PinnedRun, ...], b: tuple[PinnedRun, ...]) -> bool:
 
 class PlotsPanel(Panel):
     """The charts of one client in a column of their own (a viser panel, tab "Plots"), sized by
-    :class:`app.layout.ScreenLayout`: one uPlot chart per entry of :data:`~app.plot_view.PLOTS`, a playhead strip
+    :class:`app.tab.layout.ScreenLayout`: one uPlot chart per entry of :data:`~app.views.charts.PLOTS`, a playhead strip
     on the charts' time axis, an enlarge button per chart, "lock y-axes" and "Time window"."""
 
     def __init__(self, ctx: PanelContext) -> None:
         super().__init__(ctx)
         gui = ctx.gui
-        self.plots = plot_view.PLOTS  # read when built: the table as it is now
+        self.plots = charts.PLOTS  # read when built: the table as it is now
         self.specs = {spec.key: spec for spec in self.plots}
         order = [k for k in DISPLAY_ORDER if k in self.specs] + [k for k in self.specs if k not in DISPLAY_ORDER]
         self.lecture = False
-        self.geometry: Geometry | None = None  # once laid out (app/layout.py)
+        self.geometry: Geometry | None = None  # once laid out (app/tab/layout.py)
         self.enlarged: str | None = None
         self._view: RunView | None = None
         self._pins: tuple[PinnedRun, ...] = ()
@@ -203,7 +203,7 @@ class PlotsPanel(Panel):
     # -- what the session calls -----------------------------------------------------------
     def close(self) -> None:
         """The tab closed: let go of the run and the pinned runs now (the session itself waits for
-        the cyclic collector, app/trimmer.py)."""
+        the cyclic collector, app/server/trimmer.py)."""
         self._view = None
         self._pins = ()
 
@@ -235,7 +235,7 @@ class PlotsPanel(Panel):
             self._put_prop(handle, key, "axes", axes_for(self.specs[key].y_label, self.lecture))
 
     def apply_geometry(self, geometry: Geometry) -> None:
-        """Size the charts for ``geometry`` (the layout docks the column, app/layout.py)."""
+        """Size the charts for ``geometry`` (the layout docks the column, app/tab/layout.py)."""
         self.geometry = geometry
         self._apply_sizes()
 

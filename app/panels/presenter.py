@@ -2,7 +2,7 @@
 
 Every control is this tab's own (``client.gui``): ``server.gui`` is shared and writable by every
 client, so a student's switch never moves anyone else's. The presenter's scene is mirrored by
-:class:`app.presenter.PresenterHub`; this panel only shows its state and asks the session
+:class:`app.tab.presenter.PresenterHub`; this panel only shows its state and asks the session
 (``ctx.actions``) to present, follow or copy.
 """
 
@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import viser
 
-from ..form import set_value
 from .base import Panel, PanelContext
+from .form import set_value
 
 __all__ = ["PresenterPanel", "FOLLOW_LABEL", "RUN_LABEL", "COPY_LABEL", "PRESENT_LABEL", "STOP_LABEL"]
 

@@ -17,8 +17,8 @@ from wmr_core.errors import ScenarioError
 from wmr_core.fields import field_specs
 from wmr_core.plants import PLANTS, Robustness
 
-from ..form import Handle, set_value
 from .base import Panel, PanelContext
+from .form import Handle, set_value
 from .vehicle import OptionalField
 
 #: The plant kind the "can slide" switch selects, and the one it returns to.

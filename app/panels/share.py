@@ -1,8 +1,8 @@
 """The share link's controls, under the ``Run`` marker: the run's ``Fingerprint``, ``Copy link``
-and the ``Share link`` box (app/share.py makes the link; docs/share-link.md).
+and the ``Share link`` box (app/tab/share.py makes the link; docs/share-link.md).
 
 The link is made after each run and each change of the pins, so the page script
-(app/page_assets/share.js) copies it within the click itself (browsers allow the clipboard only
+(app/server/page_assets/share.js) copies it within the click itself (browsers allow the clipboard only
 then, and only on https or localhost); the box holds the same text, selectable, for a page on a
 LAN address. A tab opened from a link shows, beside the fingerprint, whether its run reproduced
 the sender's.
@@ -20,14 +20,14 @@ import viser
 from wmr_core import Scenario
 from wmr_core.presets import PRESETS
 
-from .. import share
-from ..form import set_value
-from ..geometry import RUN_LAST_ORDER
+from ..tab import share
+from ..views.geometry import RUN_LAST_ORDER
 from .base import Panel, PanelContext
+from .form import set_value
 
 if TYPE_CHECKING:
-    from ..overlay import PinnedRun
-    from ..view import RunView
+    from ..scene.overlay import PinnedRun
+    from ..views.run import RunView
 
 __all__ = ["SharePanel", "page_base"]
 
@@ -70,7 +70,7 @@ class SharePanel(Panel):
             hint="8 hex digits of the run's rounded results: equal on every computer that reproduces the run",
         )
         # Right under Run (the layout's "Lecture layout" checkbox comes next), and with Run to the
-        # controls' end in the lecture layout (app/layout.py).
+        # controls' end in the lecture layout (app/tab/layout.py).
         run = getattr(ctx.actions, "run_text", None)  # the session's Run marker
         self._run_order = float(run.order) if run is not None else None
         if self._run_order is not None:
@@ -153,7 +153,7 @@ class SharePanel(Panel):
             raise ValueError(f"Copy link: {self.error or 'no run on screen yet'}")
         if self.base is None:
             raise ValueError("Copy link: the page's address is not known yet; try again in a moment")
-        notify = getattr(self.ctx.actions, "notify", None)  # the session's (app/session.py)
+        notify = getattr(self.ctx.actions, "notify", None)  # the session's (app/tab/session.py)
         if notify is None:
             return
         if self.secure:

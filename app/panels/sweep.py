@@ -1,6 +1,6 @@
 """Sweep folder: a λ fan or a Monte Carlo study of the tab's scenario, drawn in the 3D view and charted.
 
-Choose a numeric field of the scenario (:func:`app.sweep_view.sweep_parameters`), its range and
+Choose a numeric field of the scenario (:func:`app.views.sweep.sweep_parameters`), its range and
 the number of runs (a grid), or a seeded Monte Carlo over the payload and the lateral start
 offset; ``Run sweep`` runs it on the server's sweep lane (:attr:`SweepHost.sweep_executor`), one
 run at a time, ``Cancel sweep`` stops it (the finished runs are kept and drawn). The 3D view shows
@@ -8,8 +8,8 @@ the fan (one line-segments node per run under ``/sweep/``, coloured by the swept
 colour bar), the charts each metric against the swept value, ``Load run`` puts a run's scenario
 into the form (the tab's normal run path) and ``Download sweep CSV`` sends the table.
 
-Bounded per tab: at most :data:`app.sweep_view.MAX_RUNS` runs, the fan within
-:data:`app.sweep_view.FAN_BYTES`; a new sweep cancels the tab's running one.
+Bounded per tab: at most :data:`app.views.sweep.MAX_RUNS` runs, the fan within
+:data:`app.views.sweep.FAN_BYTES`; a new sweep cancels the tab's running one.
 """
 
 from __future__ import annotations
@@ -30,10 +30,9 @@ from wmr_core.errors import ScenarioError, describe_error
 from wmr_core.sweep import SweepProgress, SweepTable, sweep
 from wmr_core.sweep.definition import point_data
 
-from ..colors import LIMIT_HEX, series_hex
-from ..form import set_value
-from ..overlay import OverlayPath, PathLayer
-from ..sweep_view import (
+from ..scene.overlay import OverlayPath, PathLayer
+from ..views.colors import LIMIT_HEX, series_hex
+from ..views.sweep import (
     CHARTS,
     FAN_POINTS,
     MAX_RUNS,
@@ -44,6 +43,7 @@ from ..sweep_view import (
     sweep_parameters,
 )
 from .base import Panel, PanelContext
+from .form import set_value
 
 __all__ = ["SweepPanel", "SweepHost", "MODES", "NO_RUN", "PROGRESS_INTERVAL_S", "SWEEP_NICE"]
 
@@ -57,7 +57,7 @@ NO_RUN = "(choose a run)"
 PROGRESS_INTERVAL_S = 0.1
 #: How much lower a sweep's own thread runs when the host has no lane (Linux nice).
 SWEEP_NICE = 10
-#: The chart series' colours (app/colors.py): the metrics as the run on screen's series 0, 1, 2 (its
+#: The chart series' colours (app/views/colors.py): the metrics as the run on screen's series 0, 1, 2 (its
 #: hue family; the second one dashed too), the reference curve dashed in the limit's grey.
 _SERIES_COLORS = tuple(series_hex(0, i) for i in range(3))
 _REFERENCE_COLOR = LIMIT_HEX
@@ -109,7 +109,7 @@ class SweepPanel(Panel):
         self.table: SweepTable | None = None
         self.view: SweepView | None = None
         self.base: dict[str, Any] = {}
-        # The fan draws through the lab's one overlay layer (app/overlay.py): a re-run of the same
+        # The fan draws through the lab's one overlay layer (app/scene/overlay.py): a re-run of the same
         # sweep sends only the paths that changed.
         self.fan = PathLayer(self.host.client.scene, "/sweep")
         self.closed = False

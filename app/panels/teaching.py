@@ -6,8 +6,8 @@ what a lecturer reaches for in a demo, and the lecture layout keeps it. Loading 
 through the session's worker like any other run; when that run is published, the Teaching folder
 shows what the preset demonstrates and, for the paper's worked examples, the paper's predicted
 torques beside the simulated ones (docs/physics.md §5a, §5b; made with the run's view:
-:func:`app.numbers_view.comparison_markdown`). "Reset all" returns the tab to the
-server's start scenario and makes the browser forget the one it saved (app/store.py).
+:func:`app.views.numbers.comparison_markdown`). "Reset all" returns the tab to the
+server's start scenario and makes the browser forget the one it saved (app/tab/store.py).
 """
 
 from __future__ import annotations
@@ -19,11 +19,11 @@ import viser
 from wmr_core.errors import ScenarioError
 from wmr_core.presets import PRESETS
 
-from ..static_files import read_static_text
+from ..server.static_files import read_static_text
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
-    from ..view import RunView
+    from ..views.run import RunView
 
 __all__ = ["PresetsPanel", "TeachingPanel"]
 

@@ -13,11 +13,11 @@ from wmr_core import Scenario
 from wmr_core.fields import field_spec
 from wmr_core.trajectories import TRAJECTORIES
 
-from ..form import Handle, add_field_control, set_value, trajectory_kinds
 from .base import Panel, PanelContext
+from .form import Handle, add_field_control, set_value, trajectory_kinds
 
 if TYPE_CHECKING:
-    from ..view import RunView
+    from ..views.run import RunView
 
 #: A GUI limit (the model takes up to wmr_core.trajectories.MAX_WAYPOINTS): gizmos stay usable.
 GUI_MAX_WAYPOINTS = 24

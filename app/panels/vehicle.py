@@ -18,8 +18,8 @@ from wmr_core import Scenario, VehicleParams
 from wmr_core.fields import field_spec
 from wmr_core.plants import PLANTS
 
-from ..form import Guard, Handle, ScenarioForm, add_field_control, set_value
 from .base import Panel, PanelContext
+from .form import Guard, Handle, ScenarioForm, add_field_control, set_value
 from .kinds import KindControls
 
 # The vehicle's fields per sub-folder (labels, ranges and steps come from the fields).

@@ -6,8 +6,8 @@ problem is planar: errors at true scale); "Follow robot" keeps the tricycle in t
 view during playback; "Force arrows" draws the drive and steering torques at the front wheel and the ground's contact
 forces on the wheels;
 "Pin run" keeps the run on screen as an overlay (at most
-:data:`app.overlay.MAX_PINS`, each in its own hue, labelled by what differs), "Clear pins" drops
-them. The camera itself is the session's :class:`app.camera.CameraDirector`.
+:data:`app.scene.overlay.MAX_PINS`, each in its own hue, labelled by what differs), "Clear pins" drops
+them. The camera itself is the session's :class:`app.scene.camera.CameraDirector`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import cast
 
 import viser
 
-from ..overlay import MAX_PINS
+from ..scene.overlay import MAX_PINS
 from .base import Panel, PanelContext, ViewActions
 
 __all__ = ["ViewPanel", "ViewActions"]
@@ -82,7 +82,7 @@ class ViewPanel(Panel):
             actions.clear_pins()
 
     def set_lecture(self, on: bool) -> None:
-        """The lecture layout: the 3D view's legend in larger text (the session's :class:`app.legend.Legend`)."""
+        """The lecture layout: the 3D view's legend in larger text (the session's :class:`app.scene.legend.Legend`)."""
         legend = getattr(self.ctx.actions, "legend", None)
         pinned = getattr(self.ctx.actions, "pinned", None)
         if legend is not None:

@@ -1,0 +1,103 @@
+"""The 3D view's legend: what each colour and dash means, always visible at a corner of the canvas.
+
+It follows the colour rule of :mod:`app.views.colors`: the desired path r_d(t) and the reference pose in
+the desired colour (dashed, translucent), the actual path of the mass centre c(t) of the run on
+screen in ``RUN_HUES[0]`` (drawn wider), each pinned run in its hue, thinner, with the label of what
+differs (:class:`app.scene.overlay.PinnedRun`): a run is never named by its colour alone. :func:`legend_html` is pure; :class:`Legend` shows it in a small
+floating viser panel anchored to the canvas's top-right corner (viser re-resolves the anchor
+when docked panels or the window change, so it stays clear of the docked columns).
+"""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Sequence
+
+import viser
+
+from ..views.colors import CONTACT, DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX, TAU_ALPHA, TAU_F, hex_of
+from .overlay import PinnedRun
+
+__all__ = ["legend_html", "Legend", "LEGEND_WIDTH"]
+
+#: Width of the floating legend [CSS px].
+LEGEND_WIDTH = 290
+
+
+def _swatch(color: str, style: str = "solid", width: int = 4) -> str:
+    return (
+        f'<span style="display:inline-block;width:30px;height:0;border-top:{width}px {style} {color};'
+        f'vertical-align:middle;margin-right:8px"></span>'
+    )
+
+
+def _box(color: str, opacity: float) -> str:
+    return (
+        f'<span style="display:inline-block;width:22px;height:11px;background:{color};opacity:{opacity};'
+        f'vertical-align:middle;margin:0 12px 0 4px;border-radius:2px"></span>'
+    )
+
+
+#: The force arrows' rows (app/scene/view.py's colours), shown while "Force arrows" is on.
+FORCE_ROWS = (
+    (hex_of(TAU_F), "drive torque τ<sub>f</sub> (arrow)"),
+    (hex_of(TAU_ALPHA), "steering torque τ<sub>α</sub> (arrow)"),
+    (hex_of(CONTACT), "ground's contact forces on the wheels"),
+)
+
+
+def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14, forces: bool = False) -> str:
+    """The legend's HTML: one line per colour on screen (the force arrows' too, when ``forces``),
+    then one per pinned run."""
+    rows = [
+        (_swatch(DESIRED_HEX, "dashed"), "desired path r<sub>d</sub>(t)"),
+        (_swatch(RUN_HUES_HEX[0]), "actual path of the mass centre c(t)"),
+        (_box(DESIRED_HEX, 0.3), "reference pose (ghost)"),
+        (_swatch(ERROR_HEX, width=3), "error e = r<sub>d</sub> − c"),
+    ]
+    if forces:
+        rows += [(_swatch(color, width=3), text) for color, text in FORCE_ROWS]
+    for pin in pins:
+        rows.append((_swatch(pin.color, width=3), f"pinned: {html.escape(pin.label)}"))
+    lines = "".join(f'<div style="white-space:nowrap;line-height:1.55">{sw}{text}</div>' for sw, text in rows)
+    return f'<div style="font-size:{font_px}px;padding:2px 4px">{lines}</div>'
+
+
+class Legend:
+    """One tab's legend panel, floating at the canvas's top-right corner."""
+
+    def __init__(self, gui: viser.GuiApi) -> None:
+        self.panel = gui.add_panel()
+        with self.panel.add_tab("Legend"):
+            self.html = gui.add_html(legend_html())
+        # Top-right: the far side of the oblique view (perspective leaves it mostly grid), clear of
+        # the path's near end, where the tricycle starts, and of viser's notifications (top-left).
+        self.panel.float(x=-12, y=12, width=LEGEND_WIDTH)
+        self._content = self.html.content
+        self._font_px = 14
+        self._forces = False
+        self._pins: Sequence[PinnedRun] = ()
+
+    def show(self, pins: Sequence[PinnedRun]) -> None:
+        self._pins = pins
+        content = legend_html(pins, font_px=self._font_px, forces=self._forces)
+        if content != self._content:
+            self.html.content = content
+            self._content = content
+
+    def set_lecture(self, on: bool, pins: Sequence[PinnedRun] = ()) -> None:
+        """Larger text in the lecture layout."""
+        self._font_px = 18 if on else 14
+        self.panel.set_width(LEGEND_WIDTH + (90 if on else 0))
+        self.show(pins)
+
+    def set_forces(self, on: bool) -> None:
+        """List the force arrows (while "Force arrows" is on)."""
+        self._forces = bool(on)
+        self.show(self._pins)
+
+    def remove(self) -> None:
+        try:
+            self.panel.remove()
+        except Exception:  # noqa: BLE001 - already gone with the client
+            pass

@@ -1,0 +1,311 @@
+"""What one run looks like on screen, prepared off the GUI thread: pure functions of the result.
+
+``prepare_view(result)`` turns a :class:`~wmr_core.SimulationResult` into a :class:`RunView`: the
+simplified chart data and the charts' time windows (the chart table, :mod:`app.views.charts`), the
+path segments of the 3D view, the numbers' markdown (:mod:`app.views.numbers`), the playback track
+(poses at a subsample), the notice a run that ended early or drove backwards gets, and the paper
+comparison of a preset run. Nothing here touches viser (tests/test_code_rules.py checks what
+importing it loads): the session publishes a RunView to the panels and the scene in one atomic group.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from wmr_core import SimulationResult, VehicleParams
+from wmr_core.presets import Preset
+
+from . import colors
+from .charts import PlotData
+from .numbers import comparison_markdown, numbers_markdown, numbers_report
+from .simplify import PATH_TOLERANCE_M, ChartPixels, simplified_plot_data, simplify_path
+from .status import RunReport
+
+__all__ = [
+    "PATH_BUDGET",
+    "PLAYBACK_TRACK_HZ",
+    "PathData",
+    "StopMark",
+    "full_desired_xy",
+    "stop_mark",
+    "PlaybackTrack",
+    "Notice",
+    "SlipMarkers",
+    "MAX_SLIP_MARKERS",
+    "slip_markers",
+    "wheel_contact_points",
+    "RunView",
+    "path_data_from_result",
+    "playback_track",
+    "run_notice",
+    "prepare_view",
+    "prepare_run",
+]
+
+PATH_BUDGET = 1500  # points per path sent to the browser
+PLAYBACK_TRACK_HZ = 240.0  # track samples per simulated second: 4 per frame at 0.25x
+
+
+# -- the 3D view's paths ----------------------------------------------------------------------
+@dataclass(frozen=True)
+class PathData:
+    """The desired and actual paths as line segments, the box the camera frames, and where the wheels slide."""
+
+    desired: np.ndarray  # (K, 2, 3) segments
+    actual: np.ndarray
+    center: tuple[float, float]
+    extent: float
+    slips: SlipMarkers | None = None  # where the wheels slide, along the actual path (None: nowhere)
+    stop: StopMark | None = None  # where and why a run that ended early stopped (None: it did not)
+
+
+@dataclass(frozen=True)
+class StopMark:
+    """Where a run that ended early stopped: the position of c [m], the time [s], the status
+    (``"steering_limit"``) and the reason in words."""
+
+    x: float
+    y: float
+    t: float
+    status: str
+    reason: str
+
+    @property
+    def text(self) -> str:
+        """The scene label: ``"stopped at 0.9 s: steering limit"``."""
+        return f"stopped at {self.t:.1f} s: {self.status.replace('_', ' ')}"
+
+
+def full_desired_xy(result: SimulationResult, samples_per_s: float = 100.0) -> np.ndarray:
+    """r_d(t) over the scenario's whole duration ``(N, 2)`` [m]: a run that ended early still shows
+    the whole path it was asked to follow (the recorded r_d stops where the run stopped)."""
+    recorded = np.asarray(result.r_d)[:, :2]
+    if not result.ended_early:
+        return recorded
+    duration = float(result.scenario.duration)
+    n = int(min(max(duration * samples_per_s, 2), 20_000))
+    try:
+        full = np.asarray(result.scenario.trajectory.evaluate(np.linspace(0.0, duration, n))[0])
+    except Exception:  # noqa: BLE001 - a kind that cannot evaluate past the stop: keep what was recorded
+        return recorded
+    return full if full.ndim == 2 and full.shape[1] == 2 else recorded
+
+
+def stop_mark(result: SimulationResult) -> StopMark | None:
+    """The :class:`StopMark` of a run that ended early (its last finite position of c), else None."""
+    if not result.ended_early:
+        return None
+    xy = np.asarray(result.state)[:, :2]
+    ok = np.flatnonzero(np.all(np.isfinite(xy), axis=1))
+    if ok.size == 0:
+        return None
+    i = int(ok[-1])
+    reason = str(result.reason or result.status)
+    return StopMark(float(xy[i, 0]), float(xy[i, 1]), float(np.asarray(result.t)[i]), str(result.status), reason)
+
+
+def _path_points(xy: np.ndarray, z: float, budget: int = PATH_BUDGET) -> np.ndarray:
+    """(N-1, 2, 3) segments of a decimated polyline, non-finite samples dropped."""
+    # Within PATH_TOLERANCE_M (1 mm) of the full-resolution path (app/views/simplify.py); a path that
+    # needs more than ``budget`` points to do so gets a coarser tolerance instead.
+    xy = simplify_path(xy, PATH_TOLERANCE_M, max_points=budget)
+    if len(xy) < 2:
+        xy = np.zeros((2, 2))
+    p = np.column_stack([xy, np.full(len(xy), z)]).astype(np.float32)
+    return np.stack([p[:-1], p[1:]], axis=1)
+
+
+def path_data_from_result(result: SimulationResult, previous: RunView | None = None) -> PathData:
+    """Segments of r_d(t) and of the driven path of c, with their common centre and extent [m].
+
+    ``previous``: the view on screen before this run; its r_d(t) segments are reused when this
+    run asks for the same path (a λ change: no second simplification, and the scene sends nothing)."""
+    # The desired path is drawn wide and low, the actual one thin on top: both stay visible
+    # where they coincide.
+    desired_xy = full_desired_xy(result)
+    if previous is not None and np.array_equal(full_desired_xy(previous.result), desired_xy):
+        desired = previous.paths.desired
+    else:
+        desired = _path_points(desired_xy, 0.004)
+    actual = _path_points(result.state[:, :2], 0.012)
+    allp = np.concatenate([desired.reshape(-1, 3), actual.reshape(-1, 3)])
+    lo, hi = allp[:, :2].min(axis=0), allp[:, :2].max(axis=0)
+    center = (float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2))
+    extent = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
+    return PathData(desired, actual, center, extent, slip_markers(result), stop_mark(result))
+
+
+# -- where the wheels slide (the friction plant, docs/physics.md §11) --------------------------
+#: At most this many slide markers per run (the scene's one point cloud stays small).
+MAX_SLIP_MARKERS = 900
+#: Marker colour per wheel (front, right rear, left rear): app/views/colors.py's slide marks.
+SLIP_RGB = colors.SLIP
+
+
+@dataclass(frozen=True)
+class SlipMarkers:
+    """Ground points where a wheel slides (along the driven path), one colour per wheel."""
+
+    points: np.ndarray  # (K, 3) float32
+    colors: np.ndarray  # (K, 3) uint8
+
+    @property
+    def empty(self) -> bool:
+        return len(self.points) == 0
+
+
+def wheel_contact_points(vehicle: VehicleParams, q: np.ndarray) -> np.ndarray:
+    """Ground points of the (front, right rear, left rear) wheels, shape (3, N, 2), for poses ``q`` (N, ≥3)."""
+    x, y, theta = q[:, 0], q[:, 1], q[:, 2]
+    c, s = np.cos(theta), np.sin(theta)
+    body = ((vehicle.l_f, 0.0), (-vehicle.l_r, -vehicle.d), (-vehicle.l_r, vehicle.d))  # (along e_t, along e_n)
+    return np.stack([np.column_stack((x + a * c - b * s, y + a * s + b * c)) for a, b in body])
+
+
+def slip_markers(result: SimulationResult, budget: int = MAX_SLIP_MARKERS) -> SlipMarkers:
+    """Where each wheel slides (:attr:`~wmr_core.SimulationResult.sliding`), at most ``budget`` markers
+    spread evenly over each wheel's sliding samples; none for a plant that cannot slide."""
+    sliding = np.asarray(result.sliding, dtype=bool)
+    counts = sliding.sum(axis=0)
+    if not counts.any():
+        return SlipMarkers(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8))
+    per_wheel = max(budget // 3, 1)
+    points, colors = [], []
+    for wheel in range(3):
+        idx = np.flatnonzero(sliding[:, wheel])
+        if idx.size > per_wheel:
+            idx = idx[np.linspace(0, idx.size - 1, per_wheel).astype(np.intp)]
+        if idx.size == 0:
+            continue
+        xy = wheel_contact_points(result.scenario.vehicle, np.asarray(result.q)[idx])[wheel]
+        points.append(np.column_stack((xy, np.full(len(xy), 0.02))))
+        colors.append(np.tile(np.array(SLIP_RGB[wheel], np.uint8), (len(xy), 1)))
+    return SlipMarkers(np.concatenate(points).astype(np.float32), np.concatenate(colors))
+
+
+# -- playback ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PlaybackTrack:
+    """What playback and scrubbing draw: the poses at (a subsample of) the run's samples."""
+
+    t: np.ndarray
+    q: np.ndarray
+    r_d: np.ndarray
+    ref_theta: np.ndarray
+    ref_alpha: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+    def index(self, t: float) -> int:
+        """The sample shown at time ``t`` (the first at or after it, clamped to the track)."""
+        return int(np.clip(np.searchsorted(self.t, t), 0, len(self.t) - 1))
+
+
+def playback_track(result: SimulationResult, hz: float = PLAYBACK_TRACK_HZ) -> PlaybackTrack:
+    """Every k-th sample (and the last) so that the track has about ``hz`` samples per second;
+    the ghost pose is derived on those samples only."""
+    t = np.asarray(result.t)
+    n = len(t)
+    sub = result
+    if n > 2:
+        dt = (float(t[-1]) - float(t[0])) / (n - 1)
+        k = int(max(1, math.floor(1.0 / (hz * dt)))) if dt > 0 and math.isfinite(dt) else 1
+        if k > 1:
+            idx = np.arange(0, n, k)
+            if idx[-1] != n - 1:
+                idx = np.append(idx, n - 1)
+            sub = result.subsample(idx)
+    return PlaybackTrack(
+        np.asarray(sub.t),
+        np.ascontiguousarray(sub.q),
+        np.ascontiguousarray(sub.r_d),
+        np.asarray(sub.ref_theta),
+        np.asarray(sub.ref_alpha),
+    )
+
+
+# -- the whole run ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Notice:
+    """A notification a run earns: why it ended early, or that it drove backwards."""
+
+    title: str
+    body: str
+    color: Literal["yellow"] = "yellow"
+
+
+def run_notice(result: SimulationResult) -> Notice | None:
+    """An early end wins over a motion the ground cannot carry, which wins over a reversal.
+
+    A run the rolling model completes while a wheel would slide or lift (docs/physics.md §10) is
+    never shown as a plain success: "Robot would tip" (tipping first), else "Wheel would slide",
+    with the contact figures in words. A reversal is outside the tracking law (docs/physics.md §6.2).
+    """
+    reason = str(result.reason or result.status)
+    contact = result.contact
+    findings = "; ".join(contact.summary_lines())
+    if result.ended_early:
+        return Notice("Run ended early", reason if contact.feasible else f"{reason}; {findings}")
+    if not contact.feasible:
+        title = "Robot would tip" if contact.tips_at is not None else "Wheel would slide"
+        return Notice(title, findings)
+    if result.status == "reversed":  # it ran to the end, but outside the tracking law's validity
+        return Notice("Run drove backwards", reason)
+    return None
+
+
+@dataclass(frozen=True)
+class RunView:
+    """Everything one run puts on screen, and the lean run kept for exports."""
+
+    result: SimulationResult  # the recorded run, derived caches dropped
+    plots: PlotData
+    paths: PathData
+    numbers: str
+    track: PlaybackTrack
+    notice: Notice | None = None
+    comparison: str | None = None  # a preset's paper-vs-simulation table
+
+
+def prepare_view(
+    result: SimulationResult,
+    preset: Preset | None = None,
+    chart_pixels: ChartPixels | None = None,
+    previous: RunView | None = None,
+    numbers: str | None = None,
+) -> RunView:
+    """The :class:`RunView` of one run (everything derived here, off the GUI thread); ``preset``:
+    the preset this run was loaded from (its comparison is shown with the run); ``chart_pixels``:
+    the plot area of each chart (``key -> (width, height)`` px, the tab's layout), to which the
+    charts are simplified (app/views/simplify.py; default: a 1920x1080 window's); ``previous``: the view
+    on screen, whose unchanged parts are reused (:func:`path_data_from_result`); ``numbers``: the
+    Numbers markdown when the caller has it already (the session's
+    :func:`~app.views.numbers.numbers_report`), so the run's summary is not made twice."""
+    return RunView(
+        result=result.lean(),
+        plots=simplified_plot_data(result, chart_pixels),
+        paths=path_data_from_result(result, previous),
+        numbers=numbers_markdown(result.summary()) if numbers is None else numbers,
+        track=playback_track(result),
+        notice=run_notice(result),
+        comparison=None if preset is None else comparison_markdown(preset, result),
+    )
+
+
+def prepare_run(
+    result: SimulationResult,
+    preset: Preset | None = None,
+    chart_pixels: ChartPixels | None = None,
+    previous: RunView | None = None,
+) -> tuple[RunReport, RunView]:
+    """The run's status line and numbers (:func:`~app.views.numbers.numbers_report`) and its
+    :class:`RunView` (:func:`prepare_view`, the numbers made once for both): everything a session
+    publishes, made in the server or in the run worker (app/server/run_process.py)."""
+    report = numbers_report(result)
+    return report, prepare_view(result, preset, chart_pixels, previous, numbers=report.numbers)
