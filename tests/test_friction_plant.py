@@ -57,8 +57,8 @@ def test_friction_opposes_the_slip():
     vehicle = Scenario().vehicle
     cf = friction_constants(vehicle, 0.01)
     for v in (0.001, 0.5):
-        rates, slips, forces, _ = friction_rates(cf, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, 0.0)
-        assert slips[1] == slips[2] == v and slips[0] == 0.0 and rates[9] < 0.0
+        rates, slips, forces, _, _ = friction_rates(cf, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        assert slips[1] == slips[2] == v and slips[0] == slips[3] == slips[4] == 0.0 and rates[9] < 0.0
     limit = vehicle.mu * static_loads(vehicle).sum() / vehicle.m  # μ g for a uniform μ
     np.testing.assert_allclose(-rates[9], limit, rtol=1e-9)  # at α = 0 the lateral row is m v̇ = F_f + F_r
 
@@ -248,32 +248,54 @@ def _line(accel: float, v0: float, duration: float):
 
 
 def _within_circles(r) -> None:
-    """Sample by sample: the front force within μN_f, each rear wheel's lateral force within μN_j, no grip
-    off the ground, and friction power never positive."""
+    """Sample by sample: every wheel's total friction force (along and across it) within μN_j with its
+    loaded N_j, no grip off the ground, and every wheel's friction power never positive."""
     F, N = r.friction_forces, r.plant_loads
     mu = np.asarray(r.scenario.plant_vehicle().wheel_mu)
     assert np.all(N >= 0.0)
-    assert np.all(np.hypot(F[:, 0, 0], F[:, 0, 1]) <= mu[0] * N[:, 0] * (1.0 + 1e-12))
-    assert np.all(np.abs(F[:, 1:, 1]) <= mu[1:] * N[:, 1:] * (1.0 + 1e-12))
-    assert np.all(F[N[:, 0] == 0.0, 0] == 0.0) and np.all(F[:, 1:, 1][N[:, 1:] == 0.0] == 0.0)
-    slips = np.column_stack((r.front_slip_long, r.slip_speed))
-    power = F[:, 0, 0] * slips[:, 0] + F[:, 0, 1] * slips[:, 1] + (F[:, 1, 1] + F[:, 2, 1]) * slips[:, 2]
+    assert np.all(np.hypot(F[:, :, 0], F[:, :, 1]) <= mu * N * (1.0 + 1e-12))
+    assert np.all(F[N == 0.0] == 0.0)
+    across = r.slip_speed[:, [0, 1, 1]]
+    power = F[:, :, 0] * r.slip_long + F[:, :, 1] * across
     assert np.all(power <= 0.0)
-    assert np.nanmax(r.friction_used[:, 0]) <= 1.0 + 1e-12
+    assert np.nanmax(r.friction_used) <= 1.0 + 1e-12
 
 
 def test_the_front_wheel_spins_under_more_drive_than_its_grip():
     """Asked for 2 m/s² at μ = 0.1 the front wheel spins (its contact slips backward) and the robot gains
-    only about μ N_f / m; the controller measures the body's speed u (what the rolling rear wheels'
-    odometry gives), not the spinning wheel's, so it is not misled about its speed, only about grip."""
+    only about μ N_f / m; the controller measures its speed with the idle rear wheels' encoders
+    (docs/physics.md §11), which roll: it is not misled about its speed, only about grip."""
     rigid, r = _line(2.0, 0.5, 2.0)
     _within_circles(r)
     v = r.scenario.plant_vehicle()
     assert r.front_slip_long.min() < -1.0 and r.sliding[:, 0].mean() > 0.9  # spins: r_f φ̇_f far above v_w
     assert r.state[-1, 4] < 0.5 * rigid.state[-1, 4]
     odometry = 0.5 * v.r_w * (r.q_dot[:, 5] + r.q_dot[:, 6])
-    assert np.abs(odometry - r.state[:, 4]).max() < 1e-12
+    assert np.abs(odometry - r.state[:, 4]).max() < 1e-3 and not r.sliding[:, 1:].any()
     assert np.abs(r.energy_residual).max() < 1e-5 * r.kinetic_energy.max()
+
+
+def test_the_controller_measures_the_speed_with_the_rear_wheels_encoders():
+    """docs/physics.md §11: the measured u is ``r_w (φ̇_r + φ̇_l)/2``. In the wheel-slides preset the
+    inner rear wheel lifts at the start and spins on freely: the encoders then misread the speed, and
+    the torques the controller commanded are the tracking law's on that reading, not on the body's u."""
+    from wmr_core.controllers.tracking import tracking_law
+    from wmr_core.presets import PRESETS
+
+    r = simulate(PRESETS.get("wheel-slides").scenario.model_copy(update={"duration": 0.3}))
+    v, ctrl = r.scenario.vehicle, r.scenario.controller
+    odometry = 0.5 * v.r_w * (r.q_dot[:, 5] + r.q_dot[:, 6])
+    k = int(np.argmax(np.abs(odometry - r.state[:, 4])))
+    assert abs(odometry[k] - r.state[k, 4]) > 1e-3
+    c = v.reduced_constants()
+
+    def law(u: float) -> np.ndarray:
+        x, y, theta, alpha, _, alpha_dot = r.state[k, :6]
+        ref = np.ascontiguousarray(r.reference[:, k, :])
+        return np.array(tracking_law(c, ctrl.lam, ctrl.k_s, ctrl.eps, x, y, theta, alpha, u, alpha_dot, ref)[:2])
+
+    np.testing.assert_allclose(r.commanded_tau[k], law(odometry[k]), rtol=1e-9, atol=1e-12)
+    assert np.abs(r.commanded_tau[k] - law(r.state[k, 4])).max() > 1e-6
 
 
 def test_the_front_wheel_turns_against_the_ground_under_more_braking_than_its_grip():

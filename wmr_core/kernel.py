@@ -12,9 +12,10 @@ Cost: a step is bound by trigonometry, divisions and memory traffic. Constant qu
 precomputed in the constants vector, sin and cos of an angle come from one libm ``sincos`` call,
 the controller shares the step's sines and cosines with the first RK4 stage, and the RK4 stages
 are scalars and tuples (kept in registers), not scratch arrays. The friction plant's step
-(docs/physics.md §11 "Integration") is RK4 where its slip is soft and the ROS34PW2 W-method where it
-is stiff (:func:`_friction_w_step`: the friction forces linearised, a 2x2 solve per stage); it
-reuses the rates and trig its slip speeds needed and takes its stage points' trig from
+(docs/physics.md §11 "Integration") is RK4 where its slip is soft and the ROS2 W-method where it
+is stiff (:func:`_friction_w_step`: two stages, the friction forces linearised in a matrix kept
+from step to step while it serves, a 5x5 solve per stage through its stored inverse); it reuses
+the rates and trig its slip speeds needed and takes its stage point's trig from
 :func:`shifted_sincos`; with angle noise, the true angles' trig is shifted back from the
 measured ones the same way. Without limits, noise and the friction plant the loop costs what it did.
 
@@ -57,14 +58,15 @@ __all__ = [
     "N_EXTRA_ROLLING",
     "STIFF_ABOVE",
     "W_GAMMA",
+    "friction_loads",
 ]
 
 STATE_FIELDS = ("x", "y", "theta", "alpha", "u", "alpha_dot", "phi_f", "phi_r", "phi_l")
 N_STATE = 9
 #: The friction plant's state: the 9 above plus the lateral velocity ``v`` of c, the yaw rate ``ω`` and
-#: the front wheel's spin rate ``φ̇_f`` (docs/physics.md §11); the records keep the first 9, the
-#: slip speeds go to ``out_slip`` and the rest to ``out_extra``.
-N_STATE_FRICTION = 12
+#: the three wheels' spin rates ``φ̇_f, φ̇_r, φ̇_l`` (docs/physics.md §11); the records keep the first 9,
+#: the slip speeds go to ``out_slip`` and the rest to ``out_extra``.
+N_STATE_FRICTION = 14
 
 # The controllers' compiled steps, one mode each, are declared in their modules (wmr_core.controllers):
 # MODE_TRACKING (the docs/physics.md §6.2 law on the measured state) and MODE_OPEN_LOOP (the paper's
@@ -175,110 +177,221 @@ def _rk4_steps(c, s, sin_t, cos_t, sin_a, cos_a, tau_f, tau_alpha, h, n_sub, rat
 
 
 @compiled
-def friction_rates(cf, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, v, w, spin, tau_f, tau_alpha):
+def friction_rates(cf, sin_t, cos_t, sin_a, cos_a, u, alpha_dot, v, w, spin_f, spin_r, spin_l, tau_f, tau_alpha):
     """Right-hand side of the friction plant (docs/physics.md §11) under held torques.
 
     Velocities: ``u`` and ``v`` of c along ``e_t`` and ``e_n``, the yaw rate ``w``, ``alpha_dot`` and
-    the front wheel's spin rate ``spin`` (φ̇_f, free: the wheel can spin or lock). The slip speeds
-    are the front contact point's along and across the wheel, ``s1 = v_w − r_f φ̇_f`` with
-    ``v_w = u cosα + (v + l_f ω) sinα`` and ``s2 = −u sinα + (v + l_f ω) cosα``, and the rear
-    axle's across it, ``s3 = v − l_r ω``. The front wheel's force is a friction circle,
-    ``F = −μN tanh(|s|/v_ε) s/|s|`` on ``(s1, s2)``; the rear axle's ``F3 = −μN tanh(s3/v_ε)``.
-    Returns the 12 rates (the 11 of the state rows 0..10 and φ̈_f), the slips and the forces; the
-    friction power ``F1 s1 + F2 s2 + F3 s3`` is never positive.
+    the wheels' spin rates ``spin_f``, ``spin_r``, ``spin_l`` (φ̇_f, φ̇_r, φ̇_l: each wheel can spin or
+    lock; the rear ones are idle). The five slip speeds are the front contact point's along and
+    across the wheel, ``s1 = v_w − r_f φ̇_f`` with ``v_w = u cosα + (v + l_f ω) sinα`` and
+    ``s2 = −u sinα + (v + l_f ω) cosα``, the rear contact points' across the axle, ``s3 = v − l_r ω``
+    (the same at both), and along it, ``s4 = u + d ω − r_w φ̇_r``, ``s5 = u − d ω − r_w φ̇_l``. Each
+    wheel's force is a friction circle ``F = −μN tanh(|s|/v_ε) s/|s|`` on its own slip vector
+    (front ``(s1, s2)``, right ``(s4, s3)``, left ``(s5, s3)``), with the loads of
+    :func:`friction_loads`. Returns the 14 rates of the state, the slips, the forces in slip space
+    ``(F1, F2, F3, F4, F5)`` (``F3`` the two rear lateral forces' sum; the friction power is
+    ``Σ F_i s_i``, never positive), the loads ``(N_f, N_r, N_l)`` and each wheel's circle values
+    ``(g, tanh(|s|/v_ε), |s|)`` (front, right, left; the W-method's slopes come from them).
     """
     l_f = cf[FC.l_f]
     l_r = cf[FC.l_r]
-    m = cf[FC.m]
+    d = cf[FC.d]
+    r_w = cf[FC.r_w]
     inv_ve = cf[FC.inv_v_eps]
     lat = v + l_f * w
     v_w = u * cos_a + lat * sin_a
-    s1 = v_w - cf[FC.r_f] * spin
+    s1 = v_w - cf[FC.r_f] * spin_f
     s2 = -u * sin_a + lat * cos_a
     s3 = v - l_r * w
-    # the forces per unit of each wheel's grip μN (|φ| <= 1)
-    g = _circle_gain(np.sqrt(s1 * s1 + s2 * s2), inv_ve)
-    phi1 = -g * s1
-    phi2 = -g * s2
-    phi3 = -np.tanh(s3 * inv_ve)
-    N_f, N_r, N_l = friction_loads(cf, sin_a, cos_a, phi1, phi2, phi3)
-    grip_f = cf[FC.mu_f] * N_f
-    F1 = grip_f * phi1
-    F2 = grip_f * phi2
-    F3 = cf[FC.mu_r] * (N_r + N_l) * phi3
-    f_u = cos_a * F1 - sin_a * F2 + m * w * v
-    f_v = sin_a * F1 + cos_a * F2 + F3 - m * w * u
-    f_w = l_f * (sin_a * F1 + cos_a * F2) - l_r * F3 - tau_alpha  # α̈ row subtracted
-    u_dot = cf[FC.i11] * f_u + cf[FC.i13] * f_w
-    v_dot = cf[FC.i22] * f_v
-    w_dot = cf[FC.i13] * f_u + cf[FC.i33] * f_w
+    s4 = u + d * w - r_w * spin_r
+    s5 = u - d * w - r_w * spin_l
+    # each wheel's force per unit of its grip μN is −g s, |g s| <= 1
+    m_f = np.sqrt(s1 * s1 + s2 * s2)
+    m_r = np.sqrt(s4 * s4 + s3 * s3)
+    m_l = np.sqrt(s5 * s5 + s3 * s3)
+    g_f, t_f = _circle_gain(m_f, inv_ve)
+    g_r, t_r = _circle_gain(m_r, inv_ve)
+    g_l, t_l = _circle_gain(m_l, inv_ve)
+    loads = friction_loads(cf, sin_a, cos_a, -g_f * s1, -g_f * s2, -g_r * s4, -g_r * s3, -g_l * s5, -g_l * s3)
+    a_f = cf[FC.mu_f] * loads[0] * g_f
+    a_r = cf[FC.mu_r] * loads[1] * g_r
+    a_l = cf[FC.mu_l] * loads[2] * g_l
+    F1 = -a_f * s1
+    F2 = -a_f * s2
+    F3 = -(a_r + a_l) * s3
+    F4 = -a_r * s4
+    F5 = -a_l * s5
+    f_n = sin_a * F1 + cos_a * F2  # the front force across the frame
+    u_dot = (cos_a * F1 - sin_a * F2 + F4 + F5) * cf[FC.inv_m] + w * v
+    v_dot = (f_n + F3) * cf[FC.inv_m] - w * u
+    w_dot = (l_f * f_n - l_r * F3 + d * (F4 - F5) - tau_alpha) * cf[FC.inv_j_w]  # α̈ row subtracted
     alpha_ddot = tau_alpha * cf[FC.inv_j_f1] - w_dot
-    spin_dot = (tau_f - cf[FC.r_f] * F1) * cf[FC.inv_i_f]
+    spin_f_dot = (tau_f - cf[FC.r_f] * F1) * cf[FC.inv_i_f]
+    spin_r_dot = -r_w * F4 * cf[FC.inv_i_r]
+    spin_l_dot = -r_w * F5 * cf[FC.inv_i_l]
     x_dot = u * cos_t - v * sin_t
     y_dot = u * sin_t + v * cos_t
-    pr_dot = (u + cf[FC.d] * w) * cf[FC.inv_r_w]
-    pl_dot = (u - cf[FC.d] * w) * cf[FC.inv_r_w]
-    rates = (x_dot, y_dot, w, alpha_dot, u_dot, alpha_ddot, spin, pr_dot, pl_dot, v_dot, w_dot, spin_dot)
-    return rates, (s1, s2, s3), (F1, F2, F3), (N_f, N_r, N_l)
+    rates = (
+        x_dot,
+        y_dot,
+        w,
+        alpha_dot,
+        u_dot,
+        alpha_ddot,
+        spin_f,
+        spin_r,
+        spin_l,
+        v_dot,
+        w_dot,
+        spin_f_dot,
+        spin_r_dot,
+        spin_l_dot,
+    )
+    circles = (g_f, t_f, m_f, g_r, t_r, m_r, g_l, t_l, m_l)
+    return rates, (s1, s2, s3, s4, s5), (F1, F2, F3, F4, F5), loads, circles
 
 
 @compiled
-def friction_loads(cf, sin_a, cos_a, phi1, phi2, phi3):
+def friction_loads(cf, sin_a, cos_a, p1, p2, p4, p3r, p5, p3l):
     """The normal loads ``(N_f, N_r, N_l)`` [N] of the friction plant under its own friction forces
     (docs/physics.md §10, §11): the balances of the contact report, with the horizontal forces the
     ground applies (``m a_G``) being the friction forces themselves,
 
-    ``N_f = N_f0 − (h/l_a) ΣF_t``, ``N_l − N_r = ΔN_0 − (h/d) ΣF_n``, ``N_r + N_l = m g − N_f``.
+    ``N_f = N_f0 − (h/l_a) ΣF_t``, ``N_l − N_r = ΔN_0 − (h/d) ΣF_n``, ``N_f + N_r + N_l = m g``.
 
-    The forces are the grips times ``φ`` (``F1, F2 = μ_f N_f φ1, φ2`` at the front, ``F3 = μ_r (N_r +
-    N_l) φ3`` on the rear axle), so the front balance is linear in ``N_f`` and solved in closed form
-    (no iteration). A wheel whose load comes out negative lifts: its load is zero (no grip), the
-    rest of the rear load goes to the other rear wheel (the roll-over itself is outside the
-    model; the contact report says the robot tips). The rear wheels' rolling forces (a few newtons)
-    are left out of ``ΣF_t``.
+    Each wheel's force is its grip times ``p`` (front ``μ_f N_f (p1, p2)`` along and across the
+    wheel, right rear ``μ_r N_r (p4, p3r)`` and left rear ``μ_l N_l (p5, p3l)`` along and across the
+    frame), so each balance is linear in the loads. They are solved in closed form, no iteration:
+    first the pitch balance for ``N_f`` (the two rear wheels' longitudinal forces at their mean per
+    unit load: the idle wheels' forces are what spinning them up takes, a few newtons, and equal
+    but for a wheel landing), then the roll balance for the split of the rest, with each rear
+    wheel's own lateral force. :func:`_load_between` keeps each load between 0 and what there is:
+    a wheel whose load would come out negative lifts and has no grip; the roll-over itself is
+    outside the model and the contact report says the robot tips.
     """
     mg = cf[FC.mg]
-    ft = cos_a * phi1 - sin_a * phi2
-    den = 1.0 + cf[FC.h_la] * cf[FC.mu_f] * ft
-    N_f = cf[FC.front_static] / den if den > 1e-9 else mg
-    N_f = min(max(N_f, 0.0), mg)
-    rear = mg - N_f
-    fn = cf[FC.mu_f] * N_f * (sin_a * phi1 + cos_a * phi2) + cf[FC.mu_r] * rear * phi3
-    diff = cf[FC.lateral_static] - cf[FC.h_d] * fn
-    N_r = 0.5 * (rear - diff)
-    N_l = 0.5 * (rear + diff)
-    if N_r < 0.0:
-        N_r, N_l = 0.0, rear
-    elif N_l < 0.0:
-        N_r, N_l = rear, 0.0
-    return N_f, N_r, N_l
+    big_h = cf[FC.h_la]
+    big_d = cf[FC.h_d]
+    mu_f = cf[FC.mu_f]
+    a_f = mu_f * (cos_a * p1 - sin_a * p2)  # the front force along e_t and e_n per unit load
+    b_f = mu_f * (sin_a * p1 + cos_a * p2)
+    a_rear = 0.5 * (cf[FC.mu_r] * p4 + cf[FC.mu_l] * p5)
+    b_r = cf[FC.mu_r] * p3r
+    b_l = cf[FC.mu_l] * p3l
+    n_f = _load_between(1.0 + big_h * (a_f - a_rear), cf[FC.front_static] - big_h * a_rear * mg, mg, 1.0)
+    rear = mg - n_f
+    n_l = _load_between(
+        2.0 + big_d * (b_l - b_r), cf[FC.lateral_static] - big_d * b_f * n_f + rear * (1.0 - big_d * b_r), rear, 2.0
+    )
+    return n_f, rear - n_l, n_l
+
+
+@compiled
+def _load_between(den, num, most, den0):
+    """The load ``x`` of a balance ``den x = num`` kept in ``[0, most]``; ``den0`` is ``den`` without
+    friction. Where the friction forces the load brings raise it nearly as fast as it or faster
+    (``den`` below :data:`LOAD_FEEDBACK_FLOOR` of ``den0``: the robot pitches or rolls over, outside
+    the model) ``den`` is held at that floor, so the load stays a continuous function of the forces."""
+    return min(max(num / max(den, LOAD_FEEDBACK_FLOOR * den0), 0.0), most)
+
+
+#: The smallest share of its frictionless value a load balance's coefficient is given
+#: (:func:`_load_between`; docs/physics.md §11 "Normal loads").
+LOAD_FEEDBACK_FLOOR = 0.2
+
+
+@compiled
+def _load_slopes(cf, sin_a, cos_a, p1, p2, p4, p3r, p5, p3l, loads):
+    """How the loads of :func:`friction_loads` move with the forces per unit grip: ``dN_j/dp`` over
+    ``(p1, p2, p4, p3r, p5, p3l)`` for ``N_f, N_r, N_l`` (zero where a load is held at 0 or at all
+    there is), for the W-method's matrix: at a large ``μ h`` the loads' feedback is stiff too."""
+    mg = cf[FC.mg]
+    big_h = cf[FC.h_la]
+    big_d = cf[FC.h_d]
+    mu_f, mu_r, mu_l = cf[FC.mu_f], cf[FC.mu_r], cf[FC.mu_l]
+    n_f, n_l = loads[0], loads[2]
+    rear = mg - n_f
+    # pitch: den N_f = num, den = 1 + H(a_f − a_rear), num = N_f0 − H a_rear m g
+    den = 1.0 + big_h * (mu_f * (cos_a * p1 - sin_a * p2) - 0.5 * (mu_r * p4 + mu_l * p5))
+    d_f = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if 0.0 < n_f < mg:
+        floor = den <= LOAD_FEEDBACK_FLOOR
+        e = max(den, LOAD_FEEDBACK_FLOOR)
+        k_den = 0.0 if floor else n_f * big_h / e
+        k_num = -big_h * mg / e
+        d_f = (
+            -k_den * mu_f * cos_a,
+            k_den * mu_f * sin_a,
+            0.5 * mu_r * (k_num + k_den),
+            0.0,
+            0.5 * mu_l * (k_num + k_den),
+            0.0,
+        )
+    # roll: den N_l = num, den = 2 + D(b_l − b_r), num = ΔN_0 − D b_f N_f + R (1 − D b_r), R = m g − N_f
+    b_f = mu_f * (sin_a * p1 + cos_a * p2)
+    b_r = mu_r * p3r
+    den = 2.0 + big_d * (mu_l * p3l - b_r)
+    floor = den <= 2.0 * LOAD_FEEDBACK_FLOOR
+    e = max(den, 2.0 * LOAD_FEEDBACK_FLOOR)
+    d_l = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if rear > 0.0 and n_l >= rear:  # the right wheel is off the ground: N_l = R
+        d_l = (-d_f[0], -d_f[1], -d_f[2], -d_f[3], -d_f[4], -d_f[5])
+    elif 0.0 < n_l < rear:
+        c_nf = -(big_d * b_f + 1.0 - big_d * b_r) / e  # num's change per unit N_f, over den
+        d_num = (
+            big_d * mu_f * sin_a * -n_f / e,
+            big_d * mu_f * cos_a * -n_f / e,
+            0.0,
+            -rear * big_d * mu_r / e,
+            0.0,
+            0.0,
+        )
+        d_den = (
+            0.0,
+            0.0,
+            0.0,
+            0.0 if floor else -big_d * mu_r * n_l / e,
+            0.0,
+            0.0 if floor else big_d * mu_l * n_l / e,
+        )
+        d_l = (
+            d_num[0] + c_nf * d_f[0],
+            d_num[1] + c_nf * d_f[1],
+            c_nf * d_f[2],
+            d_num[3] - d_den[3],
+            c_nf * d_f[4],
+            -d_den[5],
+        )
+    d_r = (
+        -d_f[0] - d_l[0],
+        -d_f[1] - d_l[1],
+        -d_f[2] - d_l[2],
+        -d_f[3] - d_l[3],
+        -d_f[4] - d_l[4],
+        -d_f[5] - d_l[5],
+    )
+    if loads[1] <= 0.0:
+        d_r = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return d_f, d_r, d_l
 
 
 @compiled
 def _circle_gain(mag, inv_ve):
-    """``tanh(|s|/v_ε)/|s|`` (its limit ``1/v_ε`` at 0, from the series below 1e-4 of v_ε)."""
+    """``(g, t)``: ``g = tanh(|s|/v_ε)/|s|`` (its limit ``1/v_ε`` at 0, from the series below 1e-4 of
+    v_ε) and ``t = tanh(|s|/v_ε)``, a wheel's force per unit grip being ``−g s``."""
     x = mag * inv_ve
     if x < 1e-4:
-        return inv_ve * (1.0 - x * x / 3.0)
-    return np.tanh(x) / mag
-
-
-@compiled
-def _circle_slope(mag, inv_ve):
-    """``(g, g'/|s|)`` of :func:`_circle_gain` ``g(|s|)``: the slope of the front force is
-    ``−μN (g I + (g'/|s|) s sᵀ)``."""
-    x = mag * inv_ve
-    if x < 1e-3:
-        return inv_ve * (1.0 - x * x / 3.0), inv_ve**3 * (-2.0 / 3.0 + 8.0 * x * x / 15.0)
+        return inv_ve * (1.0 - x * x / 3.0), x * (1.0 - x * x / 3.0)
     t = np.tanh(x)
-    g = t / mag
-    return g, ((1.0 - t * t) * inv_ve - g) / (mag * mag)
+    return t / mag, t
 
 
 @compiled
 def friction_power(slips, forces):
-    """``F1 s1 + F2 s2 + F3 s3`` [W], never positive (docs/physics.md §11)."""
-    return forces[0] * slips[0] + forces[1] * slips[1] + forces[2] * slips[2]
+    """``Σ F_i s_i`` [W] over the five slip speeds, never positive (docs/physics.md §11)."""
+    return (
+        forces[0] * slips[0] + forces[1] * slips[1] + forces[2] * slips[2] + forces[3] * slips[3] + forces[4] * slips[4]
+    )
 
 
 #: Largest angle increment [rad] whose sine and cosine :func:`shifted_sincos` takes from its series.
@@ -287,14 +400,14 @@ SHIFT_SERIES_BELOW = 1e-2
 
 @compiled
 def shifted_sincos(sin0, cos0, x0, d):
-    """``(sin(x0 + d), cos(x0 + d))`` from the trig of ``x0``, for the small increments of an RK4 stage.
+    """``(sin(x0 + d), cos(x0 + d))`` from the trig of ``x0``, for the small increments of a stage.
 
-    Why: a friction step needs the trig of θ and α at three stage points a fraction of a step
-    apart, and libm's ``sincos`` is the step's dearest call. For ``|d| <=``
-    :data:`SHIFT_SERIES_BELOW` the sine and cosine of ``d`` come from their Taylor series (the
-    first omitted terms, ``d⁹/9!`` and ``d¹⁰/10!``, are below 1e-22 of the result) and the angle-sum
-    formulas; the result agrees with ``sincos(x0 + d)`` to a few units in the last place. Larger
-    increments call ``sincos``.
+    Why: a friction step needs the trig of θ and α at stage points a fraction of a step apart,
+    and libm's ``sincos`` is the step's dearest call. For ``|d| <=`` :data:`SHIFT_SERIES_BELOW`
+    the sine and cosine of ``d`` come from their Taylor series (the first omitted terms,
+    ``d⁹/9!`` and ``d¹⁰/10!``, are below 1e-22 of the result) and the angle-sum formulas; the
+    result agrees with ``sincos(x0 + d)`` to a few units in the last place. Larger increments
+    call ``sincos``.
     """
     if abs(d) > SHIFT_SERIES_BELOW:
         return sincos(x0 + d)
@@ -305,7 +418,7 @@ def shifted_sincos(sin0, cos0, x0, d):
 
 
 #: The friction plant's rows of the state (and of its rates).
-_ROWS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11)
+_ROWS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13)
 
 
 @compiled
@@ -314,7 +427,7 @@ def _friction_stage(cf, s, trig, k, g, tau_f, tau_alpha):
     ``(sin θ, cos θ, sin α, cos α)`` of ``s``. Returns the rates and the friction power there."""
     sin_t, cos_t = shifted_sincos(trig[0], trig[1], s[2], g * k[2])
     sin_a, cos_a = shifted_sincos(trig[2], trig[3], s[3], g * k[3])
-    rates, slips, forces, _ = friction_rates(
+    rates, slips, forces, _, _ = friction_rates(
         cf,
         sin_t,
         cos_t,
@@ -325,6 +438,8 @@ def _friction_stage(cf, s, trig, k, g, tau_f, tau_alpha):
         s[9] + g * k[9],
         s[10] + g * k[10],
         s[11] + g * k[11],
+        s[12] + g * k[12],
+        s[13] + g * k[13],
         tau_f,
         tau_alpha,
     )
@@ -334,7 +449,7 @@ def _friction_stage(cf, s, trig, k, g, tau_f, tau_alpha):
 @compiled
 def _friction_rk4(cf, s, trig, k1, p1, tau_f, tau_alpha, h):
     """One classical RK4 step of the friction plant from the rates ``k1`` (friction power ``p1``)
-    at ``s`` (``trig`` its angles'), in place on the 12-state ``s``; returns the friction work."""
+    at ``s`` (``trig`` its angles'), in place on the 14-state ``s``; returns the friction work."""
     k2, p2 = _friction_stage(cf, s, trig, k1, 0.5 * h, tau_f, tau_alpha)
     k3, p3 = _friction_stage(cf, s, trig, k2, 0.5 * h, tau_f, tau_alpha)
     k4, p4 = _friction_stage(cf, s, trig, k3, h, tau_f, tau_alpha)
@@ -344,305 +459,376 @@ def _friction_rk4(cf, s, trig, k1, p1, tau_f, tau_alpha, h):
     return w * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
 
 
-# ROS34PW2 (Rang & Angermann 2005): a Rosenbrock W-method, 4 stages, order 3 with any matrix in
-# place of the Jacobian, L-stable and stiffly accurate (docs/physics.md §11). Coefficients in the
-# form (I − hγJ) k_i = h f(y0 + Σ α_ij k_j) + h J Σ γ_ij k_j,  y1 = y0 + Σ b_i k_i.
-W_GAMMA = 0.435866521508459
-_W_A21 = 0.87173304301691801
-_W_A31 = 0.84457060015369423
-_W_A32 = -0.11299064236484185
-_W_G21 = -0.87173304301691801
-_W_G31 = -0.90338057013044082
-_W_G32 = 0.054180672388095326
-_W_G41 = 0.24212380706095346
-_W_G42 = -1.2232505839045147
-_W_G43 = 0.54526025533510214
-_W_B1 = 0.24212380706095346
-_W_B2 = -1.2232505839045147
-_W_B3 = 1.5452602553351020
-_W_B4 = 0.435866521508459
-# b − b̂ with the embedded order-2 weights b̂ = (0.37810903145819369, −0.096042292212423178, 0.5,
-# 0.2179332607542295): the local error estimate.
-_W_E1 = _W_B1 - 0.37810903145819369
-_W_E2 = _W_B2 + 0.096042292212423178
-_W_E3 = _W_B3 - 0.5
-_W_E4 = _W_B4 - 0.2179332607542295
-#: The state rows the friction forces act on: u, v, ω, φ̇_f, α̇ (α̈ = τ_α/J_f1 − ω̇).
-_VEL = (4, 9, 10, 11, 5)
-#: The friction work's column of the W-method's stages.
-_WORK = 12
+# ROS2 (Verwer, Spee, Blom & Hundsdorfer 1999): a 2-stage Rosenbrock W-method, order 2 with any
+# matrix W in place of the Jacobian, L-stable, its stability function positive on the negative
+# axis (a stiff slip decays without overshoot) (docs/physics.md §11). With K_i = h k_i:
+#   (I − hγW) K1 = h f(y0),  (I − hγW) K2 = h f(y0 + K1) − 2 K1,  y1 = y0 + 3/2 K1 + 1/2 K2;
+# y0 + K1 is of order 1, so ½(K1 + K2) estimates the local error of that (an upper bound of ROS2's).
+W_GAMMA = 1.0 + 0.5 * np.sqrt(2.0)
+#: The velocity rows the friction forces act on, in the W-matrix's order: u, v, ω, φ̇_f, φ̇_r, φ̇_l, α̇
+#: (α̈ = τ_α/J_f1 − ω̇).
+_VEL = (4, 9, 10, 11, 12, 13, 5)
+#: The friction work's column of the W-method's stages (after the 14 state rows).
+_WORK = 14
+#: The W-method's stage rows: the 14 state rows and the friction work.
+N_STAGE = 15
+#: The W-matrix's scratch ``jm`` (5 rows, 16 columns, rebuilt at every step's start by
+#: :func:`_w_matrix`): columns 0-4 the slopes ``K = dF/dσ``, 5-9 the LU factors of ``A``, 10-14 ``W̃``
+#: while ``A`` is formed, 15 ``dP/dσ``; ``ws`` (9 floats): ``sin α, cos α``, ``V_α`` (2) and ``K V_α`` (5).
+N_JM = 16
+N_WS = 20
 
 
 @compiled
-def _friction_jacobian(cf, s, sin_a, cos_a, slips, forces, loads, hg, jm):
-    """The stiff part of the friction plant's Jacobian for the W-method (docs/physics.md §11).
-
-    The friction forces depend on the state only through the three slip speeds ``σ``; their slopes
-    ``K = dF/dσ`` (the front circle's 2x2 block and the rear axle's) are the stiffness. ``σ`` is
-    linear in the velocities ``(u, v, ω, φ̇_f)`` (``Vᵀ``), and the front slips turn with the steering
-    angle too (``∂s1/∂α = s2``, ``∂s2/∂α = −v_w``): through α̇ → α that is a stiff loop as well, and
-    without it the step is neither accurate nor energy-consistent at large ``μN/v_ε``. So ``J`` has,
-    on the velocities, the rank-3 part ``U Ṽᵀ`` (``U = B K``, ``B`` the rates per unit force), the
-    coordinates' exact rows and the friction work's row ``dP/dσ = F + Kᵀσ``. Fills ``jm`` (a (5, 14)
-    scratch): in columns 0..4 rows 0-2 ``Vᵀ`` over the five velocity rows, row 3 ``V_α`` and
-    ``dP/dσ``; ``hγ U (I − hγ ṼᵀU)⁻¹`` (5x3) in columns 5..7, ``U`` in 8..10, ``B`` in 11..13.
-    """
-    l_f = cf[FC.l_f]
-    l_r = cf[FC.l_r]
-    inv_ve = cf[FC.inv_v_eps]
-    r_f = cf[FC.r_f]
-    s1, s2, s3 = slips
-    v_w = s1 + r_f * s[11]
-    # Vᵀ over (u, v, ω, φ̇_f, α̇)
-    jm[0, 0], jm[0, 1], jm[0, 2], jm[0, 3], jm[0, 4] = cos_a, sin_a, l_f * sin_a, -r_f, 0.0
-    jm[1, 0], jm[1, 1], jm[1, 2], jm[1, 3], jm[1, 4] = -sin_a, cos_a, l_f * cos_a, 0.0, 0.0
-    jm[2, 0], jm[2, 1], jm[2, 2], jm[2, 3], jm[2, 4] = 0.0, 1.0, -l_r, 0.0, 0.0
-    jm[3, 0], jm[3, 1], jm[3, 2] = s2, -v_w, 0.0  # V_α
-    # the slopes K = dF/dσ (3x3): F = grip φ(σ), and the grips move with the loads, which the
-    # forces move in turn (friction_loads: dN_f = −(N_f/den) (h/l_a) μ_f d(φ_t))
-    g, c2 = _circle_slope(np.sqrt(s1 * s1 + s2 * s2), inv_ve)
-    p11 = -(g + c2 * s1 * s1)
-    p12 = -c2 * s1 * s2
-    p22 = -(g + c2 * s2 * s2)
-    t3 = np.tanh(s3 * inv_ve)
-    p33 = -inv_ve * (1.0 - t3 * t3)
-    mu_f, mu_r = cf[FC.mu_f], cf[FC.mu_r]
-    n_f, rear = loads[0], loads[1] + loads[2]
-    phi1, phi2, phi3 = g * -s1, g * -s2, -t3
-    n1 = 0.0
-    n2 = 0.0
-    if 0.0 < n_f < cf[FC.mg]:
-        den = 1.0 + cf[FC.h_la] * mu_f * (cos_a * phi1 - sin_a * phi2)
-        scale = -(n_f / den) * cf[FC.h_la] * mu_f
-        n1 = scale * (cos_a * p11 - sin_a * p12)
-        n2 = scale * (cos_a * p12 - sin_a * p22)
-    k00 = mu_f * (n_f * p11 + phi1 * n1)
-    k01 = mu_f * (n_f * p12 + phi1 * n2)
-    k10 = mu_f * (n_f * p12 + phi2 * n1)
-    k11 = mu_f * (n_f * p22 + phi2 * n2)
-    k20 = -mu_r * phi3 * n1
-    k21 = -mu_r * phi3 * n2
-    k22 = mu_r * rear * p33
-    jm[3, 3] = forces[0] + k00 * s1 + k10 * s2 + k20 * s3  # dP/dσ = F + Kᵀσ
-    jm[3, 4] = forces[1] + k01 * s1 + k11 * s2 + k21 * s3
-    jm[4, 4] = forces[2] + k22 * s3
-    # B: the rates of (u, v, ω, φ̇_f, α̇) per unit F1, F2, F3 (columns 11..13)
-    i11, i13, i22, i33 = cf[FC.i11], cf[FC.i13], cf[FC.i22], cf[FC.i33]
-    jm[0, 11], jm[1, 11], jm[2, 11] = i11 * cos_a + i13 * l_f * sin_a, i22 * sin_a, i13 * cos_a + i33 * l_f * sin_a
-    jm[0, 12], jm[1, 12], jm[2, 12] = -i11 * sin_a + i13 * l_f * cos_a, i22 * cos_a, -i13 * sin_a + i33 * l_f * cos_a
-    jm[0, 13], jm[1, 13], jm[2, 13] = -i13 * l_r, i22, -i33 * l_r
-    jm[3, 11], jm[3, 12], jm[3, 13] = -r_f * cf[FC.inv_i_f], 0.0, 0.0
-    jm[4, 11], jm[4, 12], jm[4, 13] = -jm[2, 11], -jm[2, 12], -jm[2, 13]
-    # U = B K (columns 8..10)
-    for r in range(5):
-        jm[r, 8] = jm[r, 11] * k00 + jm[r, 12] * k10 + jm[r, 13] * k20
-        jm[r, 9] = jm[r, 11] * k01 + jm[r, 12] * k11 + jm[r, 13] * k21
-        jm[r, 10] = jm[r, 13] * k22
-    # A = I − hγ ṼᵀU, Ṽ = V with hγ V_α on α̇'s entry
-    a00, a01, a02 = _a_row(jm, 0, hg)
-    a10, a11, a12 = _a_row(jm, 1, hg)
-    a20, a21, a22 = _a_row(jm, 2, hg)
-    # Z = A⁻¹ by Cramer's rule, then hγ U Z (columns 5..7)
-    c00 = a11 * a22 - a12 * a21
-    c01 = a12 * a20 - a10 * a22
-    c02 = a10 * a21 - a11 * a20
-    idet = hg / (a00 * c00 + a01 * c01 + a02 * c02)
-    z00, z10, z20 = c00 * idet, c01 * idet, c02 * idet
-    z01 = (a02 * a21 - a01 * a22) * idet
-    z11 = (a00 * a22 - a02 * a20) * idet
-    z21 = (a01 * a20 - a00 * a21) * idet
-    z02 = (a01 * a12 - a02 * a11) * idet
-    z12 = (a02 * a10 - a00 * a12) * idet
-    z22 = (a00 * a11 - a01 * a10) * idet
-    for r in range(5):
-        u0, u1, u2 = jm[r, 8], jm[r, 9], jm[r, 10]
-        jm[r, 5] = u0 * z00 + u1 * z10 + u2 * z20
-        jm[r, 6] = u0 * z01 + u1 * z11 + u2 * z21
-        jm[r, 7] = u0 * z02 + u1 * z12 + u2 * z22
-
-
-@compiled
-def _a_row(jm, i, hg):
-    """Row ``i`` of ``A = I − hγ ṼᵀU`` (:func:`_friction_jacobian`)."""
-    out0 = 0.0
-    out1 = 0.0
-    out2 = 0.0
-    for r in range(4):
-        out0 += jm[i, r] * jm[r, 8]
-        out1 += jm[i, r] * jm[r, 9]
-        out2 += jm[i, r] * jm[r, 10]
-    out0 += hg * jm[3, i] * jm[4, 8]
-    out1 += hg * jm[3, i] * jm[4, 9]
-    out2 += hg * jm[3, i] * jm[4, 10]
+def _slip_map(cf, sin_a, cos_a, du, dv, dw, df, dr, dl):
+    """``G Δw``: the five slip speeds' change for a change of the velocities ``(u, v, ω, φ̇_f, φ̇_r,
+    φ̇_l)`` at the steering angle of ``sin_a, cos_a`` (the slips are linear in the velocities)."""
+    lat = dv + cf[FC.l_f] * dw
     return (
-        (1.0 if i == 0 else 0.0) - hg * out0,
-        (1.0 if i == 1 else 0.0) - hg * out1,
-        (1.0 if i == 2 else 0.0) - hg * out2,
+        du * cos_a + lat * sin_a - cf[FC.r_f] * df,
+        -du * sin_a + lat * cos_a,
+        dv - cf[FC.l_r] * dw,
+        du + cf[FC.d] * dw - cf[FC.r_w] * dr,
+        du - cf[FC.d] * dw - cf[FC.r_w] * dl,
     )
 
 
 @compiled
-def _add_kinematic_rows(kb, i, cf, trig, scale, a_u, a_v, a_w, a_spin):
-    """``kb[i] += scale L a`` on the rows of ``x, y, θ, φ_f, φ_r, φ_l``: ``L`` is the map from the
-    velocities ``(u, v, ω, φ̇_f)`` to their rates at the step's start (docs/physics.md §11)."""
-    sin_t, cos_t, _, _ = trig
-    kb[i, 0] += scale * (cos_t * a_u - sin_t * a_v)
-    kb[i, 1] += scale * (sin_t * a_u + cos_t * a_v)
-    kb[i, 2] += scale * a_w
-    kb[i, 6] += scale * a_spin
-    kb[i, 7] += scale * (a_u + cf[FC.d] * a_w) * cf[FC.inv_r_w]
-    kb[i, 8] += scale * (a_u - cf[FC.d] * a_w) * cf[FC.inv_r_w]
+def _force_rates(cf, sin_a, cos_a, f1, f2, f3, f4, f5):
+    """``B f``: the rates of the velocities ``(u, v, ω, φ̇_f, φ̇_r, φ̇_l, α̇)`` that the slip-space forces
+    ``f`` cause (``B = M⁻¹ Gᵀ``, and α̈ = −ω̇ besides the steering torque), as in :func:`friction_rates`."""
+    f_n = sin_a * f1 + cos_a * f2
+    w_dot = (cf[FC.l_f] * f_n - cf[FC.l_r] * f3 + cf[FC.d] * (f4 - f5)) * cf[FC.inv_j_w]
+    return (
+        (cos_a * f1 - sin_a * f2 + f4 + f5) * cf[FC.inv_m],
+        (f_n + f3) * cf[FC.inv_m],
+        w_dot,
+        -cf[FC.r_f] * f1 * cf[FC.inv_i_f],
+        -cf[FC.r_w] * f4 * cf[FC.inv_i_r],
+        -cf[FC.r_w] * f5 * cf[FC.inv_i_l],
+        -w_dot,
+    )
 
 
 @compiled
-def _slip_change(jm, g_u, g_v, g_w, g_spin, g_alpha):
-    """``Vᵀ g + V_α g_α``: the change of the three slip speeds for a change ``g`` of the state."""
-    d0 = jm[0, 0] * g_u + jm[0, 1] * g_v + jm[0, 2] * g_w + jm[0, 3] * g_spin + jm[3, 0] * g_alpha
-    d1 = jm[1, 0] * g_u + jm[1, 1] * g_v + jm[1, 2] * g_w + jm[3, 1] * g_alpha
-    d2 = g_v + jm[2, 2] * g_w
-    return d0, d1, d2
+def _circle_slope(mag, g, t, inv_ve):
+    """``g'/|s|`` of a wheel's :func:`_circle_gain` ``g(|s|)`` from its ``g`` and ``t = tanh(|s|/v_ε)``
+    (a series below 1e-3 of v_ε): the slope of its force is ``−μN (g I + (g'/|s|) s sᵀ)``."""
+    x = mag * inv_ve
+    if x < 1e-3:
+        return inv_ve**3 * (-2.0 / 3.0 + 8.0 * x * x / 15.0)
+    return ((1.0 - t * t) * inv_ve - g) / (mag * mag)
 
 
 @compiled
-def _w_stage_finish(kb, i, jm, cf, trig, g, hg, h):
-    """Row ``i`` of ``kb`` holds ``h f(Y_i)``: add ``h J g`` (``g``: the state change ``Σ γ_ij k_j``,
-    13 entries) and solve ``(I − hγJ) k_i = ...`` for ``k_i`` in place, with the ``J`` of
-    :func:`_friction_jacobian` (a 3x3 solve); column 12 is the friction work."""
-    # r_i = h f(Y_i) + h J g
-    d0, d1, d2 = _slip_change(jm, g[4], g[9], g[10], g[11], g[3])
-    for r in range(5):
-        kb[i, _VEL[r]] += h * (jm[r, 8] * d0 + jm[r, 9] * d1 + jm[r, 10] * d2)
-    kb[i, 3] += h * g[5]
-    kb[i, _WORK] += h * (jm[3, 3] * d0 + jm[3, 4] * d1 + jm[4, 4] * d2)
-    _add_kinematic_rows(kb, i, cf, trig, h, g[4], g[9], g[10], g[11])
-    # the velocities: r' = r_w + hγ U V_α r_α, then k_w = r' + hγ U Z Ṽᵀ r'
-    ra = hg * kb[i, 3]
-    for r in range(5):
-        kb[i, _VEL[r]] += ra * (jm[r, 8] * jm[3, 0] + jm[r, 9] * jm[3, 1])
-    q0, q1, q2 = _slip_change(jm, kb[i, 4], kb[i, 9], kb[i, 10], kb[i, 11], hg * kb[i, 5])
-    for r in range(5):
-        kb[i, _VEL[r]] += jm[r, 5] * q0 + jm[r, 6] * q1 + jm[r, 7] * q2
-    # then α, and the rows driven by the solved velocities: k_Q = r_Q + hγ L k_w
-    kb[i, 3] += hg * kb[i, 5]
-    q0, q1, q2 = _slip_change(jm, kb[i, 4], kb[i, 9], kb[i, 10], kb[i, 11], kb[i, 3])
-    kb[i, _WORK] += hg * (jm[3, 3] * q0 + jm[3, 4] * q1 + jm[4, 4] * q2)
-    _add_kinematic_rows(kb, i, cf, trig, hg, kb[i, 4], kb[i, 9], kb[i, 10], kb[i, 11])
+def _w_matrix(cf, sin_a, cos_a, alpha, v_w, slips, forces, loads, circles, hg, jm, ws):
+    """The W-method's matrix at a step's start (docs/physics.md §11 "Integration"): the stiff part of
+    the friction plant's Jacobian, factored for the stage solves of :func:`_w_solve`.
+
+    The friction forces depend on the state only through the five slip speeds ``σ`` (linear in the
+    velocities, ``G``); their slopes ``K = dF/dσ`` (each wheel's circle a 2x2 block, from the gains
+    and tanh values ``circles`` the rates already computed) are the stiffness. The front slips turn
+    with the steering angle too (``∂s1/∂α = s2``, ``∂s2/∂α = −v_w``: ``V_α``), a stiff loop through
+    α̇ → α. On the velocities the stiff part is ``B K Ṽ`` (``B = M⁻¹ Gᵀ`` the rates per unit force,
+    ``Ṽ = G`` with ``hγ V_α`` on α̇); Woodbury turns ``I − hγ B K Ṽ`` into the 5x5
+    ``A = I − hγ W̃ K``, ``W̃ = Ṽ B = G M⁻¹ Gᵀ + hγ V_α B_α̇`` (closed forms), LU-factored here (no
+    pivoting: ``A`` is ``I`` plus a positive semi-definite part in stick). Also ``dP/dσ = F + Kᵀσ``,
+    the friction work's row.
+    """
+    inv_ve = cf[FC.inv_v_eps]
+    s1, s2, s3, s4, s5 = slips
+    # each wheel's force per unit grip p = −g s and its slope P = dp/ds = −(g I + (g'/|s|) s sᵀ)
+    g, c2 = circles[0], _circle_slope(circles[2], circles[0], circles[1], inv_ve)
+    p1, p2 = -g * s1, -g * s2
+    f11, f12, f22 = -(g + c2 * s1 * s1), -c2 * s1 * s2, -(g + c2 * s2 * s2)
+    g, c2 = circles[3], _circle_slope(circles[5], circles[3], circles[4], inv_ve)
+    p4, p3r = -g * s4, -g * s3
+    r44, r43, r33 = -(g + c2 * s4 * s4), -c2 * s4 * s3, -(g + c2 * s3 * s3)
+    g, c2 = circles[6], _circle_slope(circles[8], circles[6], circles[7], inv_ve)
+    p5, p3l = -g * s5, -g * s3
+    l55, l53, l33 = -(g + c2 * s5 * s5), -c2 * s5 * s3, -(g + c2 * s3 * s3)
+    # K (rows: the forces F1..F5, columns: the slips s1..s5; F3 is both rear wheels' lateral force):
+    # the grips times P, plus the forces per unit load times how the loads move with the slips
+    mu_f, mu_r, mu_l = cf[FC.mu_f], cf[FC.mu_r], cf[FC.mu_l]
+    gf, gr, gl = mu_f * loads[0], mu_r * loads[1], mu_l * loads[2]
+    for i in range(5):
+        for j in range(5):
+            jm[i, j] = 0.0
+    jm[0, 0], jm[0, 1], jm[1, 0], jm[1, 1] = gf * f11, gf * f12, gf * f12, gf * f22
+    jm[2, 2] = gr * r33 + gl * l33
+    jm[2, 3], jm[3, 2], jm[3, 3] = gr * r43, gr * r43, gr * r44
+    jm[2, 4], jm[4, 2], jm[4, 4] = gl * l53, gl * l53, gl * l55
+    dn = _load_slopes(cf, sin_a, cos_a, p1, p2, p4, p3r, p5, p3l, loads)
+    for j in range(3):  # dN_j/dσ through p
+        d0, d1, d2, d3, d4, d5 = dn[j]
+        n_s = (
+            d0 * f11 + d1 * f12,
+            d0 * f12 + d1 * f22,
+            d2 * r43 + d3 * r33 + d4 * l53 + d5 * l33,
+            d2 * r44 + d3 * r43,
+            d4 * l55 + d5 * l53,
+        )
+        for k in range(5):
+            if j == 0:
+                jm[0, k] += mu_f * p1 * n_s[k]
+                jm[1, k] += mu_f * p2 * n_s[k]
+            elif j == 1:
+                jm[2, k] += mu_r * p3r * n_s[k]
+                jm[3, k] += mu_r * p4 * n_s[k]
+            else:
+                jm[2, k] += mu_l * p3l * n_s[k]
+                jm[4, k] += mu_l * p5 * n_s[k]
+    # W̃ = G M⁻¹ Gᵀ + hγ V_α B_α̇ (columns 10-14)
+    im, ij, i_f = cf[FC.inv_m], cf[FC.inv_j_w], cf[FC.inv_i_f]
+    l_f, l_r, d, r_f, r_w = cf[FC.l_f], cf[FC.l_r], cf[FC.d], cf[FC.r_f], cf[FC.r_w]
+    fs, fc = l_f * sin_a, l_f * cos_a
+    w = jm[:, 10:15]
+    w[0, 0] = im + ij * fs * fs + i_f * r_f * r_f
+    w[0, 1] = w[1, 0] = ij * fs * fc
+    w[0, 2] = w[2, 0] = im * sin_a - ij * fs * l_r
+    w[0, 3] = w[3, 0] = im * cos_a + ij * fs * d
+    w[0, 4] = w[4, 0] = im * cos_a - ij * fs * d
+    w[1, 1] = im + ij * fc * fc
+    w[1, 2] = w[2, 1] = im * cos_a - ij * fc * l_r
+    w[1, 3] = w[3, 1] = -im * sin_a + ij * fc * d
+    w[1, 4] = w[4, 1] = -im * sin_a - ij * fc * d
+    w[2, 2] = im + ij * l_r * l_r
+    w[2, 3] = w[3, 2] = -ij * l_r * d
+    w[2, 4] = w[4, 2] = ij * l_r * d
+    w[3, 3] = im + ij * d * d + cf[FC.inv_i_r] * r_w * r_w
+    w[3, 4] = w[4, 3] = im - ij * d * d
+    w[4, 4] = im + ij * d * d + cf[FC.inv_i_l] * r_w * r_w
+    va0, va1 = s2, -v_w
+    b_alpha = (-ij * fs, -ij * fc, ij * l_r, -ij * d, ij * d)  # α̈ per unit slip-space force
+    for j in range(5):
+        w[0, j] += hg * va0 * b_alpha[j]
+        w[1, j] += hg * va1 * b_alpha[j]
+    # A = I − hγ W̃ K (columns 5-9), then its LU factors in place (unit lower L, U on and above the diagonal)
+    for i in range(5):
+        for j in range(5):
+            acc = 0.0
+            for k in range(5):
+                acc += w[i, k] * jm[k, j]
+            jm[i, 5 + j] = (1.0 if i == j else 0.0) - hg * acc
+    for p in range(5):
+        inv_pivot = 1.0 / jm[p, 5 + p]
+        jm[p, 5 + p] = inv_pivot  # kept as its reciprocal: the solves multiply
+        for i in range(p + 1, 5):
+            f = jm[i, 5 + p] * inv_pivot
+            jm[i, 5 + p] = f
+            for j in range(p + 1, 5):
+                jm[i, 5 + j] -= f * jm[p, 5 + j]
+    # dP/dσ = F + Kᵀσ (P = Σ F_i σ_i)
+    for j in range(5):
+        acc = forces[j]
+        for i in range(5):
+            acc += jm[i, j] * slips[i]
+        jm[j, 15] = acc
+    ws[0] = sin_a
+    ws[1] = cos_a
+    ws[2] = va0
+    ws[3] = va1
+    for i in range(5):  # K V_α
+        ws[4 + i] = jm[i, 0] * va0 + jm[i, 1] * va1
+    ws[9] = 1.0  # what it was built at (:func:`_w_serves`)
+    ws[10] = hg
+    ws[11] = alpha
+    for j in range(5):
+        ws[12 + j] = slips[j]
+    for j in range(3):
+        ws[17 + j] = loads[j]
 
 
 @compiled
-def _w_stage_rates(cf, s, trig, kb, i, c0, c1, c2, tau_f, tau_alpha, h):
-    """Row ``i`` of ``kb`` := ``h f`` and ``h P`` (friction power) at ``s + c0 k_0 + c1 k_1 + c2 k_2``."""
-    d_t = c0 * kb[0, 2] + c1 * kb[1, 2] + c2 * kb[2, 2]
-    d_a = c0 * kb[0, 3] + c1 * kb[1, 3] + c2 * kb[2, 3]
-    sin_t, cos_t = shifted_sincos(trig[0], trig[1], s[2], d_t)
-    sin_a, cos_a = shifted_sincos(trig[2], trig[3], s[3], d_a)
-    rates, slips, forces, _ = friction_rates(
+def _mat5(jm, z):
+    """``K z`` with the slopes ``K`` of :func:`_w_matrix` (columns 0-4 of ``jm``)."""
+    return (
+        jm[0, 0] * z[0] + jm[0, 1] * z[1] + jm[0, 2] * z[2] + jm[0, 3] * z[3] + jm[0, 4] * z[4],
+        jm[1, 0] * z[0] + jm[1, 1] * z[1] + jm[1, 2] * z[2] + jm[1, 3] * z[3] + jm[1, 4] * z[4],
+        jm[2, 0] * z[0] + jm[2, 1] * z[1] + jm[2, 2] * z[2] + jm[2, 3] * z[3] + jm[2, 4] * z[4],
+        jm[3, 0] * z[0] + jm[3, 1] * z[1] + jm[3, 2] * z[2] + jm[3, 3] * z[3] + jm[3, 4] * z[4],
+        jm[4, 0] * z[0] + jm[4, 1] * z[1] + jm[4, 2] * z[2] + jm[4, 3] * z[3] + jm[4, 4] * z[4],
+    )
+
+
+#: A W-matrix built at an earlier step serves a step (docs/physics.md §11 "Integration") while the
+#: steering angle is within this [rad] of where it was built, ...
+MATRIX_ALPHA = 2e-3
+#: ... every slip speed within this fraction of ``max(v_ε, |slip|)`` there, ...
+MATRIX_SLIP = 0.02
+#: ... and every load within this fraction of ``max(load there, m g / 30)``, for the same step length.
+MATRIX_LOAD = 0.01
+
+
+@compiled
+def _w_serves(cf, ws, hg, alpha, slips, loads):
+    """Whether the W-matrix in ``jm``, ``ws`` (built at an earlier step) serves a step of ``hγ`` from this state."""
+    if ws[9] == 0.0 or ws[10] != hg or abs(alpha - ws[11]) > MATRIX_ALPHA:
+        return False
+    v_eps = 1.0 / cf[FC.inv_v_eps]
+    for j in range(5):
+        old = ws[12 + j]
+        if abs(slips[j] - old) > MATRIX_SLIP * max(v_eps, abs(old)):
+            return False
+    floor = cf[FC.mg] / 30.0
+    for j in range(3):
+        old = ws[17 + j]
+        if abs(loads[j] - old) > MATRIX_LOAD * max(old, floor):
+            return False
+    return True
+
+
+@compiled
+def _lu_solve(jm, q0, q1, q2, q3, q4):
+    """``A⁻¹ q`` with the LU factors of :func:`_w_matrix` (columns 5-9 of ``jm``, the pivots as reciprocals)."""
+    y1 = q1 - jm[1, 5] * q0
+    y2 = q2 - jm[2, 5] * q0 - jm[2, 6] * y1
+    y3 = q3 - jm[3, 5] * q0 - jm[3, 6] * y1 - jm[3, 7] * y2
+    y4 = q4 - jm[4, 5] * q0 - jm[4, 6] * y1 - jm[4, 7] * y2 - jm[4, 8] * y3
+    z4 = y4 * jm[4, 9]
+    z3 = (y3 - jm[3, 9] * z4) * jm[3, 8]
+    z2 = (y2 - jm[2, 8] * z3 - jm[2, 9] * z4) * jm[2, 7]
+    z1 = (y1 - jm[1, 7] * z2 - jm[1, 8] * z3 - jm[1, 9] * z4) * jm[1, 6]
+    z0 = (q0 - jm[0, 6] * z1 - jm[0, 7] * z2 - jm[0, 8] * z3 - jm[0, 9] * z4) * jm[0, 5]
+    return z0, z1, z2, z3, z4
+
+
+@compiled
+def _w_solve(kb, i, jm, ws, cf, trig, hg):
+    """Row ``i`` of ``kb`` holds the right-hand side ``r`` (14 state rows and the friction work):
+    solve ``(I − hγW) k = r`` for ``k`` in place, with the W-matrix of :func:`_w_matrix` (Woodbury:
+    ``k_w = r' + hγ B K A⁻¹ Ṽ r'``, one 5x5 LU solve) and the kinematic rows at the step's start
+    (``trig``)."""
+    sin_a, cos_a, va0, va1 = ws[0], ws[1], ws[2], ws[3]
+    ra = kb[i, 3]
+    # r' = r + hγ B K V_α r_α on the velocities
+    c = hg * ra
+    bk = _force_rates(cf, sin_a, cos_a, c * ws[4], c * ws[5], c * ws[6], c * ws[7], c * ws[8])
+    for r in literal_unroll((0, 1, 2, 3, 4, 5, 6)):
+        kb[i, _VEL[r]] += bk[r]
+    q = _slip_map(cf, sin_a, cos_a, kb[i, 4], kb[i, 9], kb[i, 10], kb[i, 11], kb[i, 12], kb[i, 13])
+    qa = hg * kb[i, 5]
+    z = _lu_solve(jm, q[0] + qa * va0, q[1] + qa * va1, q[2], q[3], q[4])
+    kz = _mat5(jm, z)  # hγ K z
+    bk = _force_rates(cf, sin_a, cos_a, hg * kz[0], hg * kz[1], hg * kz[2], hg * kz[3], hg * kz[4])
+    for r in literal_unroll((0, 1, 2, 3, 4, 5, 6)):
+        kb[i, _VEL[r]] += bk[r]
+    kb[i, 3] = ra + hg * kb[i, 5]  # then α, and the rows the solved velocities drive
+    ds = _slip_map(cf, sin_a, cos_a, kb[i, 4], kb[i, 9], kb[i, 10], kb[i, 11], kb[i, 12], kb[i, 13])
+    ka = kb[i, 3]
+    kb[i, _WORK] += hg * (
+        jm[0, 15] * (ds[0] + va0 * ka)
+        + jm[1, 15] * (ds[1] + va1 * ka)
+        + jm[2, 15] * ds[2]
+        + jm[3, 15] * ds[3]
+        + jm[4, 15] * ds[4]
+    )
+    sin_t, cos_t = trig[0], trig[1]
+    k_u, k_v = kb[i, 4], kb[i, 9]
+    kb[i, 0] += hg * (cos_t * k_u - sin_t * k_v)
+    kb[i, 1] += hg * (sin_t * k_u + cos_t * k_v)
+    kb[i, 2] += hg * kb[i, 10]
+    kb[i, 6] += hg * kb[i, 11]
+    kb[i, 7] += hg * kb[i, 12]
+    kb[i, 8] += hg * kb[i, 13]
+
+
+@compiled
+def _friction_w_step(cf, s, trig, k1, slips, forces, loads, circles, tau_f, tau_alpha, h, kb, jm, ws, rebuild):
+    """One ROS2 step of the friction plant (docs/physics.md §11), in place on the 14-state ``s``.
+
+    ``k1`` are the rates at ``s``, ``slips``, ``forces``, ``loads`` and ``circles`` its slip speeds,
+    forces, loads and the wheels' circle values, ``trig`` its angles' ``(sin θ, cos θ, sin α,
+    cos α)``; ``kb`` is a (2, 15) scratch array, ``jm`` and ``ws`` the W-matrix's
+    (:func:`_w_matrix`, built here from this state). Returns the friction work over the step,
+    integrated alongside as the 15th component (so the energy balance closes to the integration
+    error), and the error measure: above 1 when the embedded estimate of the local error of the
+    energy balance exceeds :data:`W_TOLERANCE` of the kinetic energy, a slip speed's
+    :data:`SLIP_TOLERANCE` of v_ε, or a slip crosses the stiff band ``|σ| < v_ε`` by more than v_ε.
+    """
+    hg = h * W_GAMMA
+    if rebuild or not _w_serves(cf, ws, hg, s[3], slips, loads):
+        _w_matrix(cf, trig[2], trig[3], s[3], slips[0] + cf[FC.r_f] * s[11], slips, forces, loads, circles, hg, jm, ws)
+    for j in literal_unroll(_ROWS):
+        kb[0, j] = h * k1[j]
+    kb[0, _WORK] = h * friction_power(slips, forces)
+    _w_solve(kb, 0, jm, ws, cf, trig, hg)
+    sin_t, cos_t = shifted_sincos(trig[0], trig[1], s[2], kb[0, 2])
+    sin_a, cos_a = shifted_sincos(trig[2], trig[3], s[3], kb[0, 3])
+    rates, slips2, forces2, _, _ = friction_rates(
         cf,
         sin_t,
         cos_t,
         sin_a,
         cos_a,
-        s[4] + c0 * kb[0, 4] + c1 * kb[1, 4] + c2 * kb[2, 4],
-        s[5] + c0 * kb[0, 5] + c1 * kb[1, 5] + c2 * kb[2, 5],
-        s[9] + c0 * kb[0, 9] + c1 * kb[1, 9] + c2 * kb[2, 9],
-        s[10] + c0 * kb[0, 10] + c1 * kb[1, 10] + c2 * kb[2, 10],
-        s[11] + c0 * kb[0, 11] + c1 * kb[1, 11] + c2 * kb[2, 11],
+        s[4] + kb[0, 4],
+        s[5] + kb[0, 5],
+        s[9] + kb[0, 9],
+        s[10] + kb[0, 10],
+        s[11] + kb[0, 11],
+        s[12] + kb[0, 12],
+        s[13] + kb[0, 13],
         tau_f,
         tau_alpha,
     )
     for j in literal_unroll(_ROWS):
-        kb[i, j] = h * rates[j]
-    kb[i, _WORK] = h * friction_power(slips, forces)
-
-
-@compiled
-def _w_finish_with(kb, i, jm, cf, trig, g0, g1, g2, hg, h, g):
-    """:func:`_w_stage_finish` of row ``i`` with ``g = g0 k_0 + g1 k_1 + g2 k_2`` (``g`` a scratch row)."""
-    for j in range(13):
-        g[j] = g0 * kb[0, j] + g1 * kb[1, j] + g2 * kb[2, j]
-    _w_stage_finish(kb, i, jm, cf, trig, g, hg, h)
-
-
-@compiled
-def _friction_w_step(cf, s, trig, k1, p1, slips, forces, loads, tau_f, tau_alpha, h, kb, jm):
-    """One ROS34PW2 step of the friction plant (docs/physics.md §11), in place on the 12-state ``s``.
-
-    ``k1`` are the rates at ``s``, ``p1`` the friction power there, ``slips`` and ``forces`` its slip
-    speeds and friction forces and ``trig`` its angles' ``(sin θ, cos θ, sin α, cos α)``; ``kb`` is a
-    (5, 13) scratch array, ``jm`` a (5, 14) one. The matrix of the W-method is the stiff part of
-    the Jacobian at the step's start (:func:`_friction_jacobian`): the step is stable and accurate
-    however stiff the slip dynamics (``μN/v_ε``, and the front wheel's spin) are, order 3 in the
-    step. Returns the friction work over the step, integrated alongside as the 13th component
-    (so the energy balance closes to the integration error), and the embedded estimate of the
-    step's local error: above 1 when the kinetic energy's exceeds :data:`W_TOLERANCE` of it or a
-    slip speed's :data:`SLIP_TOLERANCE` of v_ε.
-    """
-    hg = h * W_GAMMA
-    _friction_jacobian(cf, s, trig[2], trig[3], slips, forces, loads, hg, jm)
-    g = kb[4]
-    for j in literal_unroll(_ROWS):
-        kb[0, j] = h * k1[j]
-    kb[0, _WORK] = h * p1
-    for j in range(13):
-        g[j] = 0.0
-    _w_stage_finish(kb, 0, jm, cf, trig, g, hg, h)
-    _w_stage_rates(cf, s, trig, kb, 1, _W_A21, 0.0, 0.0, tau_f, tau_alpha, h)
-    _w_finish_with(kb, 1, jm, cf, trig, _W_G21, 0.0, 0.0, hg, h, g)
-    _w_stage_rates(cf, s, trig, kb, 2, _W_A31, _W_A32, 0.0, tau_f, tau_alpha, h)
-    _w_finish_with(kb, 2, jm, cf, trig, _W_G31, _W_G32, 0.0, hg, h, g)
-    _w_stage_rates(cf, s, trig, kb, 3, 0.0, 0.0, 1.0, tau_f, tau_alpha, h)
-    _w_finish_with(kb, 3, jm, cf, trig, _W_G41, _W_G42, _W_G43, hg, h, g)
-    # the local error (embedded estimate) of the kinetic energy, p·δw with the momenta p = M w at the
-    # step's start, relative to the energy, and of the slip speeds, relative to v_ε
-    e = (_W_E1, _W_E2, _W_E3, _W_E4)
-    d = kb[4]
-    for j in literal_unroll(_ROWS):
-        d[j] = e[0] * kb[0, j] + e[1] * kb[1, j] + e[2] * kb[2, j] + e[3] * kb[3, j]
+        kb[1, j] = h * rates[j] - 2.0 * kb[0, j]
+    kb[1, _WORK] = h * friction_power(slips2, forces2) - 2.0 * kb[0, _WORK]
+    _w_solve(kb, 1, jm, ws, cf, trig, hg)
+    # the local error (the embedded order-1 estimate ½(K1 + K2)) of the energy balance, p·δw with the
+    # momenta p at the step's start less the works' errors, relative to the kinetic energy, and of
+    # the slip speeds, relative to v_ε
     p = _friction_momenta(cf, s)
-    energy_err = 0.0
-    for r in range(5):
-        energy_err += p[r] * d[_VEL[r]]
-    d0, d1, d2 = _slip_change(jm, d[4], d[9], d[10], d[11], d[3])
-    slip_err = max(abs(d0), abs(d1), abs(d2)) * cf[FC.inv_v_eps]
-    err = max(abs(energy_err) / (p[5] + 1e-300) / W_TOLERANCE, slip_err / SLIP_TOLERANCE)
-    # a slip speed that crosses the stiff band |σ| < v_ε by more than v_ε in one step (a torque jump
-    # at a rolling start): the linearisation at the step's start does not hold over it
-    c0, c1, c2 = _slip_change(
-        jm,
-        _w_sum(kb, 4),
-        _w_sum(kb, 9),
-        _w_sum(kb, 10),
-        _w_sum(kb, 11),
-        _w_sum(kb, 3),
+    energy_err = -(kb[0, _WORK] + kb[1, _WORK]) - tau_f * (kb[0, 6] + kb[1, 6]) - tau_alpha * (kb[0, 3] + kb[1, 3])
+    for r in literal_unroll((0, 1, 2, 3, 4, 5, 6)):
+        energy_err += p[r] * (kb[0, _VEL[r]] + kb[1, _VEL[r]])
+    energy_err *= 0.5
+    sin_a, cos_a = trig[2], trig[3]
+    e = _slip_map(
+        cf,
+        sin_a,
+        cos_a,
+        kb[0, 4] + kb[1, 4],
+        kb[0, 9] + kb[1, 9],
+        kb[0, 10] + kb[1, 10],
+        kb[0, 11] + kb[1, 11],
+        kb[0, 12] + kb[1, 12],
+        kb[0, 13] + kb[1, 13],
     )
     v_eps = 1.0 / cf[FC.inv_v_eps]
-    for old, change in ((slips[0], c0), (slips[1], c1), (slips[2], c2)):
-        if abs(change) > v_eps and min(abs(old), abs(old + change)) < v_eps:
-            err = max(err, abs(change) / v_eps)
+    slip_err = 0.5 * max(abs(e[0]), abs(e[1]), abs(e[2]), abs(e[3]), abs(e[4])) / v_eps
+    err = max(abs(energy_err) / (p[7] + 1e-300) / W_TOLERANCE, slip_err / SLIP_TOLERANCE)
+    d_alpha = 1.5 * kb[0, 3] + 0.5 * kb[1, 3]
     for j in literal_unroll(_ROWS):
-        s[j] = _flushed(s[j] + _W_B1 * kb[0, j] + _W_B2 * kb[1, j] + _W_B3 * kb[2, j] + _W_B4 * kb[3, j])
-    return _W_B1 * kb[0, _WORK] + _W_B2 * kb[1, _WORK] + _W_B3 * kb[2, _WORK] + _W_B4 * kb[3, _WORK], err
-
-
-@compiled
-def _w_sum(kb, j):
-    """The step's change of state row ``j``: ``Σ b_i k_i``."""
-    return _W_B1 * kb[0, j] + _W_B2 * kb[1, j] + _W_B3 * kb[2, j] + _W_B4 * kb[3, j]
+        s[j] = _flushed(s[j] + 1.5 * kb[0, j] + 0.5 * kb[1, j])
+    # a slip speed that crosses the stiff band |σ| < v_ε by more than v_ε in one step (a torque jump
+    # at a rolling start, a wheel landing): the matrix at the step's start does not hold over it
+    ends = _slip_map(cf, sin_a, cos_a, s[4], s[9], s[10], s[11], s[12], s[13])
+    for j in literal_unroll((0, 1, 2, 3, 4)):
+        old = slips[j]
+        new = ends[j] + d_alpha * (ws[2] if j == 0 else ws[3] if j == 1 else 0.0)
+        change = new - old
+        if abs(change) > v_eps and min(abs(old), abs(new)) < v_eps:
+            err = max(err, abs(change) / v_eps)
+    return 1.5 * kb[0, _WORK] + 0.5 * kb[1, _WORK], err
 
 
 @compiled
 def _friction_momenta(cf, s):
-    """The momenta ``∂T/∂(u, v, ω, φ̇_f, α̇)`` and the kinetic energy ``T`` of the friction plant (§11)."""
-    u, alpha_dot, v, w, spin = s[4], s[5], s[9], s[10], s[11]
+    """The momenta ``∂T/∂w`` over the velocities of :data:`_VEL` (u, v, ω, φ̇_f, φ̇_r, φ̇_l, α̇) and the
+    kinetic energy ``T`` of the friction plant (docs/physics.md §11)."""
+    u, alpha_dot, v, w = s[4], s[5], s[9], s[10]
     m = cf[FC.m]
-    j_f1 = 1.0 / cf[FC.inv_j_f1]
-    p_u = (m + cf[FC.beta]) * u + cf[FC.delta] * w
+    j_f1 = cf[FC.j_f1]
+    p_u = m * u
     p_v = m * v
-    p_w = cf[FC.delta] * u + (cf[FC.j_w] + j_f1) * w + j_f1 * alpha_dot
-    p_spin = cf[FC.r_f] * cf[FC.r_f] * cf[FC.a_f] * spin  # I_f φ̇_f
+    p_w = (cf[FC.j_w] + j_f1) * w + j_f1 * alpha_dot  # J' ω + J_f1 α̇
+    p_f = cf[FC.i_f] * s[11]
+    p_r = cf[FC.i_r] * s[12]
+    p_l = cf[FC.i_l] * s[13]
     p_ad = j_f1 * (w + alpha_dot)
-    energy = 0.5 * (p_u * u + p_v * v + p_w * w + p_spin * spin + p_ad * alpha_dot)
-    return p_u, p_v, p_w, p_spin, p_ad, energy
+    energy = 0.5 * (p_u * u + p_v * v + p_w * w + p_f * s[11] + p_r * s[12] + p_l * s[13] + p_ad * alpha_dot)
+    return p_u, p_v, p_w, p_f, p_r, p_l, p_ad, energy
 
 
 @compiled
@@ -660,59 +846,63 @@ def _clamp_rate(s, rate_max, j_f1, yaw_rate):
 
 @compiled
 def _friction_at(cf, s, tau_f, tau_alpha):
-    """The trig of ``s``, and the rates, slips and forces there."""
+    """The trig of ``s``, and the rates, slips, forces, loads and circle values there."""
     sin_t, cos_t = sincos(s[2])
     sin_a, cos_a = sincos(s[3])
-    rates, slips, forces, loads = friction_rates(
-        cf, sin_t, cos_t, sin_a, cos_a, s[4], s[5], s[9], s[10], s[11], tau_f, tau_alpha
+    rates, slips, forces, loads, circles = friction_rates(
+        cf, sin_t, cos_t, sin_a, cos_a, s[4], s[5], s[9], s[10], s[11], s[12], s[13], tau_f, tau_alpha
     )
-    return (sin_t, cos_t, sin_a, cos_a), rates, slips, forces, loads
+    return (sin_t, cos_t, sin_a, cos_a), rates, slips, forces, loads, circles
 
 
 @compiled
-def _friction_steps(cf, s, trig, k1, slips, forces, loads, tau_f, tau_alpha, h, n_sub, rate_max, kb, jm, stiff, saved):
-    """``n_sub`` steps of the friction plant under held torques, in place on the 12-state ``s``.
+def _friction_steps(
+    cf, s, trig, k1, slips, forces, loads, circles, tau_f, tau_alpha, h, n_sub, rate_max, kb, jm, ws, stiff, saved
+):
+    """``n_sub`` steps of the friction plant under held torques, in place on the 14-state ``s``.
 
-    ``k1``, ``slips``, ``forces`` are the rates, slip speeds and forces at ``s`` and ``trig`` its
-    angles' ``(sin θ, cos θ, sin α, cos α)`` (the caller has them already): the first step reuses
-    them. ``stiff``: ROS34PW2 steps (:func:`_friction_w_step`), each split in 2, 4, ... up to
-    :data:`MAX_SPLIT` parts while its error estimate exceeds its tolerances; else RK4.
-    ``saved`` is a 12-float scratch array. Returns the friction work and the energy the
-    steering-rate limit removed.
+    ``k1``, ``slips``, ``forces``, ``loads``, ``circles`` are the rates, slip speeds, forces, loads
+    and circle values at ``s`` and ``trig`` its angles' ``(sin θ, cos θ, sin α, cos α)`` (the caller
+    has them already): the first step reuses them. ``stiff``: ROS2 steps
+    (:func:`_friction_w_step`), each split in 2, 4, ... up to :data:`MAX_SPLIT` parts while its
+    error measure exceeds 1; else RK4. ``saved`` is a 14-float scratch array. Returns the friction
+    work and the energy the steering-rate limit removed.
     """
-    j_f1 = 1.0 / cf[FC.inv_j_f1]
+    j_f1 = cf[FC.j_f1]
     work = 0.0
     removed = 0.0
     for step in range(n_sub):
         if step > 0:
-            trig, k1, slips, forces, loads = _friction_at(cf, s, tau_f, tau_alpha)
-        p1 = friction_power(slips, forces)
+            trig, k1, slips, forces, loads, circles = _friction_at(cf, s, tau_f, tau_alpha)
         if stiff:
             for j in range(N_STATE_FRICTION):
                 saved[j] = s[j]
             parts = 1
+            rebuild = False
             while True:
                 part_work, err = _friction_w_step(
-                    cf, s, trig, k1, p1, slips, forces, loads, tau_f, tau_alpha, h / parts, kb, jm
+                    cf, s, trig, k1, slips, forces, loads, circles, tau_f, tau_alpha, h / parts, kb, jm, ws, rebuild
                 )
                 for _ in range(parts - 1):
                     if err > 1.0 and parts < MAX_SPLIT:
                         break
-                    trig_p, k1p, slips_p, forces_p, loads_p = _friction_at(cf, s, tau_f, tau_alpha)
+                    trig_p, k1p, slips_p, forces_p, loads_p, circles_p = _friction_at(cf, s, tau_f, tau_alpha)
                     w_part, e_part = _friction_w_step(
                         cf,
                         s,
                         trig_p,
                         k1p,
-                        friction_power(slips_p, forces_p),
                         slips_p,
                         forces_p,
                         loads_p,
+                        circles_p,
                         tau_f,
                         tau_alpha,
                         h / parts,
                         kb,
                         jm,
+                        ws,
+                        rebuild,
                     )
                     part_work += w_part
                     err = max(err, e_part)
@@ -720,10 +910,12 @@ def _friction_steps(cf, s, trig, k1, slips, forces, loads, tau_f, tau_alpha, h, 
                     break
                 for j in range(N_STATE_FRICTION):
                     s[j] = saved[j]
-                parts *= 2
+                if rebuild:  # a fresh matrix did not do: split the step
+                    parts *= 2
+                rebuild = True
             work += part_work
         else:
-            work += _friction_rk4(cf, s, trig, k1, p1, tau_f, tau_alpha, h)
+            work += _friction_rk4(cf, s, trig, k1, friction_power(slips, forces), tau_f, tau_alpha, h)
         removed += _clamp_rate(s, rate_max, j_f1, s[10])
     return work, removed
 
@@ -747,8 +939,9 @@ def plant_off(n: int) -> tuple:
 #: limit (the kinetic energy it changed) and by the held torques (``Σ τ_f Δφ_f + τ_α Δα`` over the
 #: control periods); then, for the friction plant only (a rolling run's array has the three works
 #: only), its lateral velocity ``v``, yaw rate ``ω`` and their rates, the front wheel's spin rate φ̇_f
-#: and its rate, the front contact's longitudinal slip speed ``v_w − r_f φ̇_f`` and the three wheels'
-#: normal loads [N] under the plant's own forces (docs/physics.md §4, §11).
+#: and its rate, the front contact's longitudinal slip speed ``v_w − r_f φ̇_f``, the three wheels'
+#: normal loads [N] under the plant's own forces, the rear wheels' spin rates and their rates, and
+#: the rear contacts' longitudinal slip speeds ``u ± d ω − r_w φ̇_{r,l}`` (docs/physics.md §4, §11).
 EXTRA_FIELDS = (
     "friction_work",
     "rate_limit_work",
@@ -763,18 +956,24 @@ EXTRA_FIELDS = (
     "load_front",
     "load_right",
     "load_left",
+    "spin_right",
+    "spin_left",
+    "spin_right_dot",
+    "spin_left_dot",
+    "slip_long_right",
+    "slip_long_left",
 )
-N_EXTRA = 13
+N_EXTRA = 19
 #: The rolling plant records the first three (the works) only.
 N_EXTRA_ROLLING = 3
 #: Above this ``h λ`` (plant step times the fastest slip mode's rate, ``FC.stiffness``) the friction
-#: plant steps with the ROS34PW2 W-method instead of RK4 (docs/physics.md §11).
+#: plant steps with the ROS2 W-method instead of RK4 (docs/physics.md §11).
 STIFF_ABOVE = 1.0
 #: A W-method step whose embedded estimate of the kinetic energy's local error exceeds this
 #: fraction of the energy is split in two, four, ... parts (docs/physics.md §11).
-W_TOLERANCE = 1e-9
+W_TOLERANCE = 1e-7
 #: ... and one whose estimate of the slip speeds' local error exceeds this fraction of v_ε.
-SLIP_TOLERANCE = 0.1
+SLIP_TOLERANCE = 0.3
 #: The most parts a W-method step is split into.
 MAX_SPLIT = 64
 
@@ -857,16 +1056,19 @@ def run_loop(
         s[i] = _flushed(state0[i])
     friction = plant_mode == PLANT_FRICTION
     stiff = friction and h * c_fric[FC.stiffness] > STIFF_ABOVE
-    kb = np.zeros((5, 13))  # the W-method's stages and a scratch row
-    jm = np.zeros((5, 14))  # its Jacobian's parts
+    kb = np.zeros((2, N_STAGE))  # the W-method's stages
+    jm = np.zeros((5, N_JM))  # its matrix
+    ws = np.zeros(N_WS)
     saved = np.zeros(N_STATE_FRICTION)
     friction_work = 0.0
     rate_work = 0.0
     torque_work = 0.0
-    if friction:  # starts rolling: v = l_r ω, ω = u tanα / l_f+l_r (docs/physics.md §1)
+    if friction:  # starts rolling: v = l_r ω, ω = u tanα / l_f+l_r, the wheels roll (docs/physics.md §1)
         s[10] = s[4] * np.tan(s[3]) / (c_fric[FC.l_f] + c_fric[FC.l_r])
         s[9] = c_fric[FC.l_r] * s[10]
         s[11] = (s[4] * np.cos(s[3]) + (s[9] + c_fric[FC.l_f] * s[10]) * np.sin(s[3])) / c_fric[FC.r_f]
+        s[12] = (s[4] + c_fric[FC.d] * s[10]) / c_fric[FC.r_w]
+        s[13] = (s[4] - c_fric[FC.d] * s[10]) / c_fric[FC.r_w]
     noisy = noise.shape[0] > 1
     tau_f_max, tau_alpha_max, rate_max = limits[0], limits[1], limits[2]
     m = s.copy()  # what the controller measures
@@ -889,6 +1091,8 @@ def run_loop(
         else:
             for i in range(6):
                 m[i] = s[i]
+        if friction:  # the speed from the idle rear wheels' encoders (docs/physics.md §11)
+            m[4] += 0.5 * c_fric[FC.r_w] * (s[12] + s[13]) - s[4]
         sin_t, cos_t = sincos(m[2])
         sin_a, cos_a = sincos(m[3])
         # The true angles' trig: the measured one where no noise moved them, else shifted back by the
@@ -928,8 +1132,21 @@ def run_loop(
         out_tau[k, 1] = tau_alpha
         phi_f0, alpha0 = s[6], s[3]
         if friction:
-            rates, slips, forces, loads = friction_rates(
-                c_fric, p_sin_t, p_cos_t, p_sin_a, p_cos_a, s[4], s[5], s[9], s[10], s[11], tau_f, tau_alpha
+            rates, slips, forces, loads, circles = friction_rates(
+                c_fric,
+                p_sin_t,
+                p_cos_t,
+                p_sin_a,
+                p_cos_a,
+                s[4],
+                s[5],
+                s[9],
+                s[10],
+                s[11],
+                s[12],
+                s[13],
+                tau_f,
+                tau_alpha,
             )
             out_extra[k, 10] = loads[0]
             out_extra[k, 11] = loads[1]
@@ -944,6 +1161,12 @@ def run_loop(
             out_extra[k, 7] = s[11]
             out_extra[k, 8] = rates[11]
             out_extra[k, 9] = slips[0]
+            out_extra[k, 13] = s[12]
+            out_extra[k, 14] = s[13]
+            out_extra[k, 15] = rates[12]
+            out_extra[k, 16] = rates[13]
+            out_extra[k, 17] = slips[3]
+            out_extra[k, 18] = slips[4]
             if k < n:
                 trig = (p_sin_t, p_cos_t, p_sin_a, p_cos_a)
                 work, removed = _friction_steps(
@@ -954,6 +1177,7 @@ def run_loop(
                     slips,
                     forces,
                     loads,
+                    circles,
                     tau_f,
                     tau_alpha,
                     h,
@@ -961,6 +1185,7 @@ def run_loop(
                     rate_max,
                     kb,
                     jm,
+                    ws,
                     stiff,
                     saved,
                 )

@@ -34,6 +34,8 @@ ENDED_EARLY_STATUSES = frozenset({"not_finite", "steering_limit"})
 
 #: The columns of ``state`` that make ``q`` (x, y, theta, alpha, phi_f, phi_r, phi_l).
 _Q_COLUMNS = np.array([0, 1, 2, 3, 6, 7, 8])
+#: The columns of a friction run's ``extra`` with the wheels' longitudinal slip speeds (front, right, left).
+_SLIP_LONG_COLUMNS = np.array([9, 17, 18])
 
 
 class _derived:
@@ -156,16 +158,16 @@ class SimulationResult:
     def sliding(self) -> np.ndarray:
         """Whether each wheel (front, right rear, left rear) slides at each sample, shape (N, 3) bool.
 
-        A wheel slides when its slip speed (the front wheel's along and across it together) exceeds
+        A wheel slides when its slip speed (along and across the wheel together: its circle's) exceeds
         ``SLIDE_FACTOR v_ε`` (its friction force is then 99.5 % of μN, docs/physics.md §11); never for a
         plant without a slip speed ``v_eps``.
         """
         v_eps = getattr(self.scenario.plant, "v_eps", None)
-        if v_eps is None:
+        if v_eps is None or not self.slides:
             return np.zeros((self.t.size, 3), dtype=bool)
-        front = np.hypot(self.slip_speed[:, 0], self.front_slip_long) > SLIDE_FACTOR * v_eps  # the circle's
-        rear = np.abs(self.slip_speed[:, 1]) > SLIDE_FACTOR * v_eps
-        return np.column_stack((front, rear, rear))  # both rear wheels share the axle's slip
+        lateral = self.slip_speed
+        along = self.slip_long
+        return np.hypot(along, np.column_stack((lateral[:, 0], lateral[:, 1], lateral[:, 1]))) > SLIDE_FACTOR * v_eps
 
     @property
     def front_slip_long(self) -> np.ndarray:
@@ -175,6 +177,16 @@ class SimulationResult:
             return np.zeros(self.t.size)
         assert self.extra is not None
         return self.extra[:, 9]
+
+    @property
+    def slip_long(self) -> np.ndarray:
+        """Each wheel's contact point's slip speed along the wheel [m/s], shape (N, 3) (front, right rear,
+        left rear: ``v_w − r_f φ̇_f``, ``u ± d ω − r_w φ̇_{r,l}``; < 0: the wheel spins, > 0: it locks or
+        brakes; docs/physics.md §11); zeros for the rigid plant."""
+        if not self.slides:
+            return np.zeros((self.t.size, 3))
+        assert self.extra is not None
+        return np.take(self.extra, _SLIP_LONG_COLUMNS, axis=1)
 
     @property
     def plant_loads(self) -> np.ndarray | None:
@@ -189,9 +201,8 @@ class SimulationResult:
     @_derived
     def friction_forces(self) -> np.ndarray | None:
         """The friction plant's ground forces per wheel in the wheel's plane [N], shape (N, 3, 2):
-        ``[sample, wheel, (along, across)]`` (front: the friction circle's; rear: the rolling force
-        the tied spin needs, ``−(I/r_w²)(u̇ ± d ω̇)``, and the lateral force, the axle's shared by the
-        loads; docs/physics.md §11); None for the rigid plant."""
+        ``[sample, wheel, (along, across)]``, each wheel's friction circle ``−μN tanh(|s|/v_ε) s/|s|``
+        on its own slip vector with the plant's own load (docs/physics.md §11); None for the rigid plant."""
         if not self.slides:
             return None
         v = self.scenario.plant_vehicle()
@@ -200,28 +211,19 @@ class SimulationResult:
         plant = self.scenario.plant
         assert isinstance(plant, FrictionPlant)
         inv_ve = 1.0 / plant.v_eps
-        mu_f, mu_r, mu_l = v.wheel_mu
-        s1, s2, s3 = self.front_slip_long, self.slip_speed[:, 0], self.slip_speed[:, 1]
-        mag = np.hypot(s1, s2)
+        along = self.slip_long
+        across = self.slip_speed[:, [0, 1, 1]]  # both rear contacts slip alike across the axle
+        mag = np.hypot(along, across)
         x = mag * inv_ve
         gain = np.where(x < 1e-4, inv_ve * (1.0 - x * x / 3.0), np.tanh(x) / np.where(mag > 0.0, mag, 1.0))
-        out = np.empty((self.t.size, 3, 2))
-        out[:, 0, 0] = -mu_f * loads[:, 0] * gain * s1
-        out[:, 0, 1] = -mu_f * loads[:, 0] * gain * s2
-        phi3 = -np.tanh(s3 * inv_ve)
-        u_dot, omega_dot = self.nu_dot[:, 0], self.extra[:, 6]
-        out[:, 1, 0] = -v.I_r / v.r_w**2 * (u_dot + v.d * omega_dot)
-        out[:, 2, 0] = -v.I_l / v.r_w**2 * (u_dot - v.d * omega_dot)
-        out[:, 1, 1] = mu_r * loads[:, 1] * phi3
-        out[:, 2, 1] = mu_l * loads[:, 2] * phi3
-        return out
+        grip = np.asarray(v.wheel_mu)[None, :] * loads * gain
+        return np.stack((-grip * along, -grip * across), axis=-1)
 
     @_derived
     def friction_used(self) -> np.ndarray | None:
         """The share of its grip each wheel used, ``|F|/(μN)`` with the plant's own forces and loads, shape
-        (N, 3): at most 1 at the front (the friction circle); a lifted wheel uses none (0). The rear
-        wheels' rolling force is outside their circle (docs/physics.md §11), so theirs can pass 1 by its
-        share. None for the rigid plant, whose contact report gives the demand only."""
+        (N, 3): at most 1 at every wheel (its friction circle, docs/physics.md §11); a lifted wheel uses
+        none (0). None for the rigid plant, whose contact report gives the demand only."""
         forces, loads = self.friction_forces, self.plant_loads
         if forces is None or loads is None:
             return None
@@ -263,9 +265,9 @@ class SimulationResult:
                 u * st + lat * ct,
                 omega,
                 alpha_dot,
-                self.extra[:, 7],  # the front wheel spins freely (docs/physics.md §11)
-                (u + v.d * omega) / v.r_w,
-                (u - v.d * omega) / v.r_w,
+                self.extra[:, 7],  # every wheel spins freely (docs/physics.md §11)
+                self.extra[:, 13],
+                self.extra[:, 14],
             )
         )
 
@@ -289,8 +291,8 @@ class SimulationResult:
                 omega_dot,
                 alpha_ddot,
                 self.extra[:, 8],
-                (u_dot + v.d * omega_dot) / v.r_w,
-                (u_dot - v.d * omega_dot) / v.r_w,
+                self.extra[:, 15],
+                self.extra[:, 16],
             )
         )
 
