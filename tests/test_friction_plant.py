@@ -334,3 +334,58 @@ def test_the_contact_report_of_a_friction_run():
 
     assert peak_friction_used(r) == pytest.approx(np.nanmax(r.friction_used)) and time_slid(r) > 0.1
     assert np.isnan(peak_friction_used(simulate(Scenario(duration=0.5))))
+
+
+#: Sliding runs whose every wheel is checked against its circle sample by sample (docs/physics.md §11).
+CIRCLE_RUNS = {
+    "λ = 10": {"controller": {"lam": 10.0}, "duration": 2.0},
+    "λ = 10, μ = 0.2": {"controller": {"lam": 10.0}, "vehicle": {"mu": 0.2}, "duration": 2.0},
+    "μ = 0.05, default circle": {"vehicle": {"mu": 0.05}, "duration": 5.0},
+    "λ = 10, μ = 5, v_ε = 3 mm/s": {
+        "controller": {"lam": 10.0},
+        "vehicle": {"mu": 5.0},
+        "plant": {"kind": "friction", "v_eps": 3e-3},
+        "duration": 2.0,
+    },
+}
+
+
+@pytest.mark.parametrize("name", CIRCLE_RUNS)
+def test_every_wheel_stays_within_its_friction_circle(name: str) -> None:
+    """Each wheel's total friction force (along and across) ≤ μN_j with its loaded N_j, its friction
+    power ≤ 0, sample by sample; the energy balance closes (docs/physics.md §11)."""
+    changes = {"plant": {"kind": "friction"}, **CIRCLE_RUNS[name]}
+    r = simulate(Scenario(**changes))
+    assert r.t.size > 1000
+    _within_circles(r)
+    assert np.abs(r.energy_residual).max() < 1e-5 * r.kinetic_energy.max()
+
+
+def test_on_a_slippery_circle_every_wheel_slides_and_is_reported():
+    """μ = 0.05 on the default circle: all three wheels slide; the contact report, the summary lines and
+    the sweep metrics name each wheel, the rear ones too (their slips are their own)."""
+    from wmr_core.sweep.metrics import peak_friction_used, time_slid
+
+    r = simulate(Scenario(plant={"kind": "friction"}, vehicle={"mu": 0.05}, duration=5.0))
+    assert r.sliding.mean(axis=0).min() > 0.9
+    for wheel in r.contact.wheels:
+        assert wheel.time_slid is not None and wheel.time_slid > 3.0 and wheel.peak_used <= 1.0 + 1e-12
+        assert any(line.startswith(f"{wheel.wheel} wheel slid for") for line in r.contact.summary_lines())
+    lines = r.summary()["robustness"]["lines"]
+    assert any(line.startswith("right rear wheel slides") for line in lines)
+    assert any(line.startswith("left rear wheel slides") for line in lines)
+    assert time_slid(r) > 3.0 and peak_friction_used(r) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_in_stick_the_rear_circles_split_the_lateral_force_by_load():
+    """docs/physics.md §10, §11: on the default circle in steady state (t > 10 s) the two rear wheels'
+    lateral forces are in the ratio of their loads and both use 0.290 of their grip; a 50/50 split of
+    the same force would ask 0.504 of the inner (right) wheel."""
+    r = simulate(Scenario(plant={"kind": "friction"}))
+    steady = r.t > 10.0
+    F, N, used = r.friction_forces[steady], r.plant_loads[steady], r.friction_used[steady]
+    np.testing.assert_allclose(F[:, 1, 1] / F[:, 2, 1], N[:, 1] / N[:, 2], rtol=1e-9)
+    assert _near(used[:, 1].mean(), "0.290") and _near(used[:, 2].mean(), "0.290")
+    mu = r.scenario.vehicle.mu
+    half = np.hypot(F[:, 1, 0], 0.5 * (F[:, 1, 1] + F[:, 2, 1])) / (mu * N[:, 1])
+    assert _near(half.mean(), "0.504")

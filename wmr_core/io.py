@@ -161,13 +161,18 @@ RESULT_COLUMNS = (
     "demand_front",
     "demand_rear_right",
     "demand_rear_left",
+    # the friction plant's share of its grip each wheel used, |F|/(μN) <= 1 (docs/physics.md §11); empty
+    # (nan) for a rolling run
+    "used_front",
+    "used_rear_right",
+    "used_rear_left",
 )
 
 
 #: Each CSV column's unit, in the order of :data:`RESULT_COLUMNS` (the ``# units:`` header line).
 RESULT_UNITS = (
     "s", "m", "m", "rad", "rad", "rad", "rad", "rad", "m/s", "rad/s", "m", "m", "m", "m", "m", "m",
-    "N m", "N m", "N", "N", "N", "N", "N", "J", "W", "1", "1", "1",
+    "N m", "N m", "N", "N", "N", "N", "N", "J", "W", "1", "1", "1", "1", "1", "1",
 )  # fmt: skip
 
 
@@ -235,6 +240,7 @@ def result_table(result: SimulationResult) -> np.ndarray:
             result.kinetic_energy,
             result.power,
             contact_samples(result).demand.T,  # compiled, about 1 ms for 20 000 samples
+            np.full((result.t.size, 3), np.nan) if result.friction_used is None else result.friction_used,
         ]
     )
 

@@ -655,7 +655,7 @@ def _mat5(jm, z):
 #: steering angle is within this [rad] of where it was built, ...
 MATRIX_ALPHA = 2e-3
 #: ... every slip speed within this fraction of ``max(v_ε, |slip|)`` there, ...
-MATRIX_SLIP = 0.02
+MATRIX_SLIP = 0.05
 #: ... and every load within this fraction of ``max(load there, m g / 30)``, for the same step length.
 MATRIX_LOAD = 0.01
 

@@ -95,13 +95,13 @@ class SimulationResult:
         ``tau_f, tau_alpha`` the controller asked for; ``tau`` is what the plant got after the
         actuator limits (docs/physics.md §11). None: the same as ``tau``.
     slip : ndarray, shape (N, 2), or None
-        Lateral slip speeds of the front wheel and of the rear axle [m/s] (docs/physics.md §11);
-        zero for the rigid plant, None: not recorded (zero).
-    extra : ndarray, shape (N, 13) or (N, 3), or None
+        Lateral slip speeds of the front wheel and of the rear contacts (both alike) [m/s]
+        (docs/physics.md §11); zero for the rigid plant, None: not recorded (zero).
+    extra : ndarray, shape (N, 19) or (N, 3), or None
         The kernel's further records (:data:`wmr_core.kernel.EXTRA_FIELDS`): the work done up to each
         sample by friction, by the steering-rate limit and by the torques [J]; for the friction plant
-        also its lateral velocity ``v``, yaw rate ``ω`` and their rates, the front wheel's spin rate and
-        its rate, the front longitudinal slip speed and the three loads. None: not recorded.
+        also its lateral velocity ``v``, yaw rate ``ω`` and their rates, the wheels' spin rates and
+        their rates, the longitudinal slip speeds and the three loads. None: not recorded.
     """
 
     scenario: Scenario
@@ -151,7 +151,8 @@ class SimulationResult:
 
     @property
     def slip_speed(self) -> np.ndarray:
-        """Lateral slip speeds ``(front, rear axle)`` [m/s], shape (N, 2); zeros for the rigid plant."""
+        """Lateral slip speeds ``(front, rear)`` [m/s], shape (N, 2) (both rear contacts slip alike
+        across the axle, ``v − l_r ω``); zeros for the rigid plant."""
         return np.zeros((self.t.size, 2)) if self.slip is None else self.slip
 
     @_derived
@@ -470,8 +471,8 @@ class SimulationResult:
             slides = self.sliding[:, j]
             first = float(self.t[np.argmax(slides)]) if slides.any() else None
             wheels[name] = {"slides": bool(slides.any()), "time_sliding": float(slides.sum() * dt), "first": first}
-            if first is not None and name != "left":  # the rear wheels share the axle's slip: say it once
-                who = "front wheel" if name == "front" else "rear axle"
+            if first is not None:
+                who = "front wheel" if name == "front" else f"{name} rear wheel"
                 line = f"{who} slides for {slides.sum() * dt * 1e3:.0f} ms from t = {first:.2f} s"
                 used = self.friction_used
                 if used is not None:

@@ -52,8 +52,8 @@ def robustness_rows(robustness: dict[str, Any]) -> list[tuple[str, str]]:
     (the friction plant) and each torque was saturated (actuator limits); none when nothing happened."""
     rows = []
     for name, wheel in robustness.get("sliding", {}).items():
-        if wheel.get("slides") and name != "left":  # the rear wheels share the axle's slip
-            who = "front wheel" if name == "front" else "rear axle"
+        if wheel.get("slides"):
+            who = "front wheel" if name == "front" else f"{name} rear wheel"
             rows.append((f"Slides, {who}", f"{_ms(wheel.get('time_sliding'))} from t = {float(wheel['first']):.2f} s"))
     if rows:
         rows.append(("Peak lateral slip speed", _fmt(robustness.get("peak_slip_speed"), "m/s")))

@@ -128,13 +128,14 @@ class Demand:
 @dataclass(frozen=True)
 class Used:
     """The share of its grip a wheel used in a friction run, ``|F|/(μN)`` with the plant's own forces
-    and loads (docs/physics.md §11): at most 1 at the front. A rolling run has none (NaN: no curve)."""
+    and loads (docs/physics.md §11): at most 1 at every wheel. ``wheels`` more than one: the larger
+    share at each sample. A rolling run has none (NaN: no curve)."""
 
-    wheel: int  # index into wmr_core.contact.WHEELS
+    wheels: tuple[int, ...]  # indices into wmr_core.contact.WHEELS
 
     def __call__(self, result: SimulationResult) -> np.ndarray:
         used = result.friction_used
-        return np.full(result.t.size, np.nan) if used is None else used[:, self.wheel]
+        return np.full(result.t.size, np.nan) if used is None else used[:, list(self.wheels)].max(axis=1)
 
 
 @dataclass(frozen=True)
@@ -328,12 +329,12 @@ PLOTS: tuple[PlotSpec, ...] = (
         # Each wheel's demand against the limit 1 (docs/physics.md §10); like the forces it follows
         # the accelerations, torques and steering rate, so it is decimated by them.
         # (dimensionless: the export's columns carry the unit "1")
-        # A friction run also draws the friction the front wheel used in the plant (its circle: at most
+        # A friction run also draws the friction the wheels used in the plant (their circles: at most
         # 1): the demand is then what rolling would have needed for its motion (docs/physics.md §11).
-        # (One more series only: a run's hue family has five members, app/colors.py.)
+        # (The front, and the rear wheel that used more: a run's hue family has five members, app/colors.py.)
         _series(tuple((f"{wheel} |F|/(μN)", "1", Demand(i)) for i, wheel in enumerate(WHEELS)))
         + (SeriesSpec("limit 1 (slides above)", "1", Constant(1.0), LIMIT_HEX, dash=True),)
-        + _series((("front friction used", "1", Used(0)),), first=3),
+        + _series((("front friction used", "1", Used((0,))), ("rear friction used", "1", Used((1, 2)))), first=3),
         drivers=(
             Source("nu_dot", 0),
             Source("nu_dot", 1),

@@ -216,8 +216,8 @@ def peak_friction_demand(result: SimulationResult) -> float:
 
 @METRICS.metric(label="peak friction used |F|/(μN)", unit="")
 def peak_friction_used(result: SimulationResult) -> float:
-    """Largest share of its grip any wheel used in a friction run (at most 1 at the front wheel's
-    circle; docs/physics.md §11); nan for a rolling run, which reports the demand only."""
+    """Largest share of its grip any wheel used in a friction run (at most 1: every wheel's friction
+    circle, docs/physics.md §11); nan for a rolling run, which reports the demand only."""
     used = result.friction_used
     return float(np.nanmax(used)) if used is not None and used.size else math.nan
 
