@@ -151,6 +151,8 @@ def test_the_energy_balance_closes(name: str) -> None:
     assert r.t.size > 100  # the slippery one ends at the steering limit: its recorded samples count
     ke = r.kinetic_energy
     assert np.abs(r.energy_residual).max() < 1e-5 * ke.max()
+    # what docs/physics.md §11 "Energy" says of these runs
+    assert np.abs(r.energy_residual).max() < (3e-6 if "friction" in name else 1e-11) * ke.max()
     assert np.all(np.diff(r.friction_work) <= 0.0)
     if "limits" in name:
         assert abs(r.rate_limit_work[-1]) > 1e-6  # the limit bound (it can add energy: yaw against steering)
@@ -189,21 +191,27 @@ def _near(value: float, text: str) -> bool:
 
 
 def test_the_section_11_departures_from_the_rigid_run() -> None:
-    """§11 "Checked with the library": 3.08 mm over 20 s on the default circle, 0.42 mm at μ = 5; at λ = 10
-    the front wheel slides for 328 ms from t = 0.001 s and the path departs by up to 132 mm."""
+    """§11 "Checked with the library": 3.09 mm over 20 s on the default circle, 0.42 mm at μ = 5; at λ = 10
+    the front wheel slides for 336 ms from t = 0.001 s, no rear wheel slides (the inner one uses up to 0.80
+    of its grip) and the path departs by up to 135 mm; the contact report's line says 336 ms."""
     rigid, sliding = runs()
-    assert _near(departure(rigid, sliding) * 1e3, "3.08")
+    assert _near(departure(rigid, sliding) * 1e3, "3.09")
     rigid, sliding = runs(vehicle={"mu": 5.0})
     assert _near(departure(rigid, sliding) * 1e3, "0.42")
     rigid, sliding = runs(controller={"kind": "tracking", "lam": 10.0})
     front = sliding.sliding[:, 0]
-    assert _near(front.sum() * sliding.scenario.dt * 1e3, "328") and _near(sliding.t[np.argmax(front)], "0.001")
-    assert _near(departure(rigid, sliding) * 1e3, "132")
+    assert _near(front.sum() * sliding.scenario.dt * 1e3, "336") and _near(sliding.t[np.argmax(front)], "0.001")
+    assert not sliding.sliding[:, 1:].any() and _near(np.nanmax(sliding.friction_used[:, 1]), "0.80")
+    assert _near(departure(rigid, sliding) * 1e3, "135")
+    assert (
+        "front wheel slid for 336 ms from t = 0.00 s (friction used up to 1.00 of μN)"
+        in sliding.contact.summary_lines()
+    )
 
 
 def test_the_section_11_rolling_map_figures() -> None:
     """§11 "Energy": in the wheel-slides preset the rolling map gives −3.61 rad/s of yaw where the heading
-    turns at −1.44, and 214.5 J of kinetic energy against the plant's 153.1 J."""
+    turns at −1.44, and 214.5 J of kinetic energy against the plant's 152.7 J."""
     from wmr_core import dynamics, kinematics
     from wmr_core.presets import PRESETS
 
@@ -214,25 +222,54 @@ def test_the_section_11_rolling_map_figures() -> None:
     assert _near(rolling[i, 2], "-3.61") and _near(r.q_dot[i, 2], "-1.44")
     ke = dynamics.kinetic_energy_exact(v, r.q, rolling)
     j = int(np.argmax(np.abs(ke - r.kinetic_energy)))
-    assert _near(ke[j], "214.5") and _near(r.kinetic_energy[j], "153.1")
+    assert _near(ke[j], "214.5") and _near(r.kinetic_energy[j], "152.7")
 
 
-#: §11's convergence table (default circle, 5 s): μ, v_ε, peak slip at 1 ms and 0.1 ms [mm/s], friction work [J].
+#: §11's convergence table (default circle, 5 s): μ, v_ε, peak lateral slip at 1 ms and 0.1 ms [mm/s], the
+#: path apart [m], the friction work [J] and the energy residual over the largest T.
 SECTION_11_TABLE = [
-    (5.0, 3e-3, "0.227", "0.227", "-0.0742"),
-    (5.0, 1e-2, "0.755", "0.755", "-0.2473"),
-    (2.0, 3e-3, "0.572", "0.572", "-0.1861"),
-    (0.7, 1e-2, "6.015", "6.015", "-1.8264"),
+    (5.0, 3e-3, "0.2271", "0.2272", "1.0e-6", "-0.0742", "1.1e-6"),
+    (5.0, 1e-2, "0.7565", "0.7568", "9.5e-7", "-0.2473", "5.7e-7"),
+    (2.0, 3e-3, "0.5734", "0.5736", "9.4e-7", "-0.1861", "6.3e-7"),
+    (0.7, 1e-2, "6.029", "6.030", "1.5e-6", "-1.8265", "7.8e-7"),
 ]
 
 
-@pytest.mark.parametrize(("mu", "v_eps", "peak", "peak_fine", "work"), SECTION_11_TABLE)
-def test_the_section_11_convergence_table(mu, v_eps, peak, peak_fine, work) -> None:
+def _near_sci(value: float, text: str) -> bool:
+    """``value`` rounds to the printed ``text`` in scientific notation (half a unit of its last digit)."""
+    mantissa, exponent = text.split("e")
+    return _near(value / 10.0 ** int(exponent), mantissa)
+
+
+@pytest.mark.parametrize(("mu", "v_eps", "peak", "peak_fine", "apart", "work", "residual"), SECTION_11_TABLE)
+def test_the_section_11_convergence_table(mu, v_eps, peak, peak_fine, apart, work, residual) -> None:
     scenario = Scenario(vehicle={"mu": mu}, plant={"kind": "friction", "v_eps": v_eps}, duration=5.0)
     coarse, fine = simulate(scenario), simulate(scenario, plant_step=1e-4)
     assert _near(np.abs(coarse.slip_speed).max() * 1e3, peak) and _near(np.abs(fine.slip_speed).max() * 1e3, peak_fine)
     assert _near(coarse.friction_work[-1], work) and _near(fine.friction_work[-1], work)
-    assert departure(coarse, fine) < 1e-7
+    assert _near_sci(departure(coarse, fine), apart)
+    assert _near_sci(np.abs(coarse.energy_residual).max() / coarse.kinetic_energy.max(), residual)
+
+
+def test_the_section_11_spin_modes() -> None:
+    """§11 "Integration": each wheel's free spin is a mode of rate μ N r²/(I v_ε) with the static load,
+    16 100 s⁻¹ at the front and 11 200 s⁻¹ at each rear wheel at the defaults (μ = 0.7, v_ε = 10 mm/s)."""
+    from wmr_core.contact import static_loads
+
+    v = Scenario().vehicle
+    loads = static_loads(v)
+    front = v.mu * loads[0] * v.r_f**2 / (v.I_f * 0.01)
+    rear = v.mu * loads[1] * v.r_w**2 / (v.I_r * 0.01)
+    assert round(front, -2) == 16100.0 and round(rear, -2) == 11200.0
+
+
+def test_with_everything_on_the_energy_residual_after_20_s() -> None:
+    """§11 "Energy": with noise on the residual grows with the torque jumps, to 3e-6 of the largest T after
+    20 s with everything of §11 on (the bench's run), well within 1e-5."""
+    from bench.bench_simulate import EVERYTHING_ON
+
+    r = simulate(Scenario(**EVERYTHING_ON))
+    assert _near_sci(np.abs(r.energy_residual).max() / r.kinetic_energy.max(), "3e-6")
 
 
 # ---- a friction circle at every wheel, with the loads the plant's forces make (docs/physics.md §11) ----

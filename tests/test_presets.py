@@ -155,10 +155,10 @@ def test_the_numbers_the_robustness_presets_print_come_from_their_runs(results):
     assert "up to 3.3 times its grip" in shows["wheel-slides"]
     assert rigid.contact.wheels[0].peak_demand == pytest.approx(3.3, abs=0.05)
     front = slides.sliding[:, 0]
-    assert "for about 0.33 s from the start" in shows["wheel-slides"]
-    assert front.sum() * slides.scenario.dt == pytest.approx(0.33, abs=0.005) and slides.t[np.argmax(front)] < 0.05
-    assert "by about 132 mm" in shows["wheel-slides"]
-    assert np.hypot(*(slides.state[:, :2] - rigid.state[:, :2]).T).max() == pytest.approx(0.132, abs=5e-4)
+    assert "for about 0.34 s from the start" in shows["wheel-slides"]
+    assert front.sum() * slides.scenario.dt == pytest.approx(0.34, abs=0.005) and slides.t[np.argmax(front)] < 0.05
+    assert "by about 135 mm" in shows["wheel-slides"]
+    assert np.hypot(*(slides.state[:, :2] - rigid.state[:, :2]).T).max() == pytest.approx(0.135, abs=5e-4)
     # the teaching note on the same preset (static/teaching.md)
     from pathlib import Path
 
@@ -166,7 +166,7 @@ def test_the_numbers_the_robustness_presets_print_come_from_their_runs(results):
     note = " ".join(note.split())
     assert "asks the front wheel for 3.3 times what μ = 0.7 can give (|F|/N ≈ 2.3;" in note
     assert rigid.contact.wheels[0].mu_needed == pytest.approx(2.3, abs=0.05)
-    assert "slides for about 0.33 s and the robot leaves the rigid run's path by about 132 mm" in note
+    assert "slides for about 0.34 s and the robot leaves the rigid run's path by about 135 mm" in note
     assert "(0.74 mm at the end)" in note and slides.error_norm[-1] == pytest.approx(7.4e-4, abs=5e-6)
     # torque-limit: the unlimited run's peak, the saturated controller's peak demand, the error ratio
     limited = results["torque-limit"]

@@ -186,8 +186,8 @@ PRESETS.register(
         name="wheel-slides",
         title="λ too aggressive: the wheel slides",
         shows="λ = 10 on the default circle asks the front wheel for up to 3.3 times its grip (the rigid run's "
-        "|F|/(μN) with the load transfer at h = 0.3 m): on the friction plant it slides for about 0.33 s from the "
-        "start and the robot leaves the rigid run's path by about 132 mm (docs/physics.md §11)",
+        "|F|/(μN) with the load transfer at h = 0.3 m): on the friction plant it slides for about 0.34 s from the "
+        "start and the robot leaves the rigid run's path by about 135 mm (docs/physics.md §11)",
         scenario=_scenario(plant={"kind": "friction"}, controller={"kind": "tracking", "lam": 10.0}, duration=20.0),
     )
 )
