@@ -173,7 +173,7 @@ def test_the_demand_plot_is_contact_samples_at_its_kept_samples():
         assert np.array_equal(shown[finite], demand[finite])
         assert np.isnan(shown[~finite]).all()  # a lifted wheel's infinite demand is a gap
     assert np.all(series[3] == 1.0) and spec.series[3].dash  # the limit, dashed
-    assert np.isnan(series[4]).all() and np.isnan(series[5]).all()  # a rolling run used no friction of its own
+    assert np.isnan(series[4]).all()  # a rolling run used no friction of its own
     data = plot_data_from_result(result)
     assert len(data.demand[0]) <= POINT_BUDGET + 2
 
@@ -182,13 +182,12 @@ def test_the_demand_plot_of_a_friction_run_draws_the_friction_used():
     """docs/physics.md §11: beside the demand (what rolling would need) the friction the plant used."""
     result = simulate(_circle(10.0, duration=1.0).model_copy(update={"plant": FrictionPlant()}))
     spec = next(p for p in PLOTS if p.key == "demand")
-    assert spec.series[4].label == "front friction used" and spec.series[5].label == "rear friction used"
+    assert spec.series[4].label == "friction used (most used wheel)" and len(spec.series) == 5
     idx = kept_indices(result, spec)
     _, *series = plot_series(result, spec)
     used = result.friction_used[idx]
-    assert np.array_equal(series[4], used[:, 0]) and np.nanmax(series[4]) <= 1.0 + 1e-12
-    assert np.array_equal(series[5], np.maximum(used[:, 1], used[:, 2])) and np.nanmax(series[5]) <= 1.0 + 1e-12
-    assert np.nanmax(series[5]) > 0.5  # the rear wheels' circles carry the turn (docs/physics.md §11)
+    assert np.array_equal(series[4], used.max(axis=1)) and np.nanmax(series[4]) <= 1.0 + 1e-12
+    assert (series[4] > used[:, 0]).any()  # where a rear wheel used more than the front (docs/physics.md §11)
     assert np.nanmax(series[0]) > 1.0  # the demand of its motion exceeds the grip where it slid
 
 

@@ -99,8 +99,8 @@ def test_noise_is_numpys_standard_normal_stream_scaled():
 
 @pytest.mark.parametrize("plant", ["rigid", "friction"])
 def test_substeps_converge_with_limits_and_noise(monkeypatch, plant):
-    """Four RK4 steps per control period agree with one (the plant's error is O(h⁴)): each step's first
-    stage is the state's own rates, never those of the step before."""
+    """Four steps per control period agree with one (RK4's error is O(h⁴), the friction plant's ROS2 O(h²),
+    docs/physics.md §11): each step's first stage is the state's own rates, never those of the step before."""
     scenario = Scenario(
         duration=2.0,
         plant={"kind": plant},
@@ -112,5 +112,5 @@ def test_substeps_converge_with_limits_and_noise(monkeypatch, plant):
     four = simulate(scenario)
     if plant == "friction":
         assert one.sliding[:, 0].any()
-    assert np.abs(four.state[:, :2] - one.state[:, :2]).max() < 1e-6
+    assert np.abs(four.state[:, :2] - one.state[:, :2]).max() < (1e-5 if plant == "friction" else 1e-6)
     assert np.abs(four.state[:, :2] - one.state[:, :2]).max() > 0.0  # it did step differently

@@ -330,11 +330,12 @@ PLOTS: tuple[PlotSpec, ...] = (
         # the accelerations, torques and steering rate, so it is decimated by them.
         # (dimensionless: the export's columns carry the unit "1")
         # A friction run also draws the friction the wheels used in the plant (their circles: at most
-        # 1): the demand is then what rolling would have needed for its motion (docs/physics.md §11).
-        # (The front, and the rear wheel that used more: a run's hue family has five members, app/colors.py.)
+        # 1), at each sample the most used wheel's: the demand is then what rolling would have needed
+        # for its motion (docs/physics.md §11). (One series: member 4 of a run's hue family is too
+        # close to the limit's colour, app/colors.py.)
         _series(tuple((f"{wheel} |F|/(μN)", "1", Demand(i)) for i, wheel in enumerate(WHEELS)))
         + (SeriesSpec("limit 1 (slides above)", "1", Constant(1.0), LIMIT_HEX, dash=True),)
-        + _series((("front friction used", "1", Used((0,))), ("rear friction used", "1", Used((1, 2)))), first=3),
+        + _series((("friction used (most used wheel)", "1", Used((0, 1, 2))),), first=3),
         drivers=(
             Source("nu_dot", 0),
             Source("nu_dot", 1),
