@@ -553,7 +553,7 @@ class WheelContact:
         Sum of the sample intervals with a negative load [s].
     peak_used, time_slid, first_slid : float or None
         A friction run only (docs/physics.md §11): the largest share of its grip the wheel used in
-        the plant (``|F|/(μN)`` with the plant's own forces and loads, at most 1 at the front), the time
+        the plant (``|F|/(μN)`` with the plant's own forces and loads, at most 1 at every wheel), the time
         it slid and when it first slid. None for a rolling run. The demand above is then what the
         rolling (rigid) closed forms need for the recorded motion: it can exceed 1 where the plant slid.
     """
