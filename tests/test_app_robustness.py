@@ -189,10 +189,12 @@ def test_the_demand_plot_of_a_friction_run_draws_the_friction_used():
     """docs/physics.md §11: beside the demand (what rolling would need) the friction the plant used."""
     result = simulate(_circle(10.0, duration=1.0).model_copy(update={"plant": FrictionPlant()}))
     spec = next(p for p in PLOTS if p.key == "demand")
-    assert spec.series[4].label == "front friction used"
+    assert spec.series[4].label == "friction used (most used wheel)" and len(spec.series) == 5
     idx = kept_indices(result, spec)
     _, *series = plot_series(result, spec)
-    assert np.array_equal(series[4], result.friction_used[idx, 0]) and np.nanmax(series[4]) <= 1.0 + 1e-12
+    used = result.friction_used[idx]
+    assert np.array_equal(series[4], used.max(axis=1)) and np.nanmax(series[4]) <= 1.0 + 1e-12
+    assert (series[4] > used[:, 0]).any()  # where a rear wheel used more than the front (docs/physics.md §11)
     assert np.nanmax(series[0]) > 1.0  # the demand of its motion exceeds the grip where it slid
 
 

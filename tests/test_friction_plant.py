@@ -57,8 +57,8 @@ def test_friction_opposes_the_slip():
     vehicle = Scenario().vehicle
     cf = friction_constants(vehicle, 0.01)
     for v in (0.001, 0.5):
-        rates, slips, forces, _ = friction_rates(cf, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, 0.0)
-        assert slips[1] == slips[2] == v and slips[0] == 0.0 and rates[9] < 0.0
+        rates, slips, forces, _, _ = friction_rates(cf, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        assert slips[1] == slips[2] == v and slips[0] == slips[3] == slips[4] == 0.0 and rates[9] < 0.0
     limit = vehicle.mu * static_loads(vehicle).sum() / vehicle.m  # μ g for a uniform μ
     np.testing.assert_allclose(-rates[9], limit, rtol=1e-9)  # at α = 0 the lateral row is m v̇ = F_f + F_r
 
@@ -151,6 +151,8 @@ def test_the_energy_balance_closes(name: str) -> None:
     assert r.t.size > 100  # the slippery one ends at the steering limit: its recorded samples count
     ke = r.kinetic_energy
     assert np.abs(r.energy_residual).max() < 1e-5 * ke.max()
+    # what docs/physics.md §11 "Energy" says of these runs
+    assert np.abs(r.energy_residual).max() < (3e-6 if "friction" in name else 1e-11) * ke.max()
     assert np.all(np.diff(r.friction_work) <= 0.0)
     if "limits" in name:
         assert abs(r.rate_limit_work[-1]) > 1e-6  # the limit bound (it can add energy: yaw against steering)
@@ -189,21 +191,27 @@ def _near(value: float, text: str) -> bool:
 
 
 def test_the_section_11_departures_from_the_rigid_run() -> None:
-    """§11 "Checked with the library": 3.08 mm over 20 s on the default circle, 0.42 mm at μ = 5; at λ = 10
-    the front wheel slides for 328 ms from t = 0.001 s and the path departs by up to 132 mm."""
+    """§11 "Checked with the library": 3.09 mm over 20 s on the default circle, 0.42 mm at μ = 5; at λ = 10
+    the front wheel slides for 336 ms from t = 0.001 s, no rear wheel slides (the inner one uses up to 0.80
+    of its grip) and the path departs by up to 135 mm; the contact report's line says 336 ms."""
     rigid, sliding = runs()
-    assert _near(departure(rigid, sliding) * 1e3, "3.08")
+    assert _near(departure(rigid, sliding) * 1e3, "3.09")
     rigid, sliding = runs(vehicle={"mu": 5.0})
     assert _near(departure(rigid, sliding) * 1e3, "0.42")
     rigid, sliding = runs(controller={"kind": "tracking", "lam": 10.0})
     front = sliding.sliding[:, 0]
-    assert _near(front.sum() * sliding.scenario.dt * 1e3, "328") and _near(sliding.t[np.argmax(front)], "0.001")
-    assert _near(departure(rigid, sliding) * 1e3, "132")
+    assert _near(front.sum() * sliding.scenario.dt * 1e3, "336") and _near(sliding.t[np.argmax(front)], "0.001")
+    assert not sliding.sliding[:, 1:].any() and _near(np.nanmax(sliding.friction_used[:, 1]), "0.80")
+    assert _near(departure(rigid, sliding) * 1e3, "135")
+    assert (
+        "front wheel slid for 336 ms from t = 0.00 s (friction used up to 1.00 of μN)"
+        in sliding.contact.summary_lines()
+    )
 
 
 def test_the_section_11_rolling_map_figures() -> None:
     """§11 "Energy": in the wheel-slides preset the rolling map gives −3.61 rad/s of yaw where the heading
-    turns at −1.44, and 214.5 J of kinetic energy against the plant's 153.1 J."""
+    turns at −1.44, and 214.5 J of kinetic energy against the plant's 152.7 J."""
     from wmr_core import dynamics, kinematics
     from wmr_core.presets import PRESETS
 
@@ -214,25 +222,54 @@ def test_the_section_11_rolling_map_figures() -> None:
     assert _near(rolling[i, 2], "-3.61") and _near(r.q_dot[i, 2], "-1.44")
     ke = dynamics.kinetic_energy_exact(v, r.q, rolling)
     j = int(np.argmax(np.abs(ke - r.kinetic_energy)))
-    assert _near(ke[j], "214.5") and _near(r.kinetic_energy[j], "153.1")
+    assert _near(ke[j], "214.5") and _near(r.kinetic_energy[j], "152.7")
 
 
-#: §11's convergence table (default circle, 5 s): μ, v_ε, peak slip at 1 ms and 0.1 ms [mm/s], friction work [J].
+#: §11's convergence table (default circle, 5 s): μ, v_ε, peak lateral slip at 1 ms and 0.1 ms [mm/s], the
+#: path apart [m], the friction work [J] and the energy residual over the largest T.
 SECTION_11_TABLE = [
-    (5.0, 3e-3, "0.227", "0.227", "-0.0742"),
-    (5.0, 1e-2, "0.755", "0.755", "-0.2473"),
-    (2.0, 3e-3, "0.572", "0.572", "-0.1861"),
-    (0.7, 1e-2, "6.015", "6.015", "-1.8264"),
+    (5.0, 3e-3, "0.2271", "0.2272", "1.0e-6", "-0.0742", "1.1e-6"),
+    (5.0, 1e-2, "0.7565", "0.7568", "9.5e-7", "-0.2473", "5.7e-7"),
+    (2.0, 3e-3, "0.5734", "0.5736", "9.4e-7", "-0.1861", "6.3e-7"),
+    (0.7, 1e-2, "6.029", "6.030", "1.5e-6", "-1.8265", "7.8e-7"),
 ]
 
 
-@pytest.mark.parametrize(("mu", "v_eps", "peak", "peak_fine", "work"), SECTION_11_TABLE)
-def test_the_section_11_convergence_table(mu, v_eps, peak, peak_fine, work) -> None:
+def _near_sci(value: float, text: str) -> bool:
+    """``value`` rounds to the printed ``text`` in scientific notation (half a unit of its last digit)."""
+    mantissa, exponent = text.split("e")
+    return _near(value / 10.0 ** int(exponent), mantissa)
+
+
+@pytest.mark.parametrize(("mu", "v_eps", "peak", "peak_fine", "apart", "work", "residual"), SECTION_11_TABLE)
+def test_the_section_11_convergence_table(mu, v_eps, peak, peak_fine, apart, work, residual) -> None:
     scenario = Scenario(vehicle={"mu": mu}, plant={"kind": "friction", "v_eps": v_eps}, duration=5.0)
     coarse, fine = simulate(scenario), simulate(scenario, plant_step=1e-4)
     assert _near(np.abs(coarse.slip_speed).max() * 1e3, peak) and _near(np.abs(fine.slip_speed).max() * 1e3, peak_fine)
     assert _near(coarse.friction_work[-1], work) and _near(fine.friction_work[-1], work)
-    assert departure(coarse, fine) < 1e-7
+    assert _near_sci(departure(coarse, fine), apart)
+    assert _near_sci(np.abs(coarse.energy_residual).max() / coarse.kinetic_energy.max(), residual)
+
+
+def test_the_section_11_spin_modes() -> None:
+    """§11 "Integration": each wheel's free spin is a mode of rate μ N r²/(I v_ε) with the static load,
+    16 100 s⁻¹ at the front and 11 200 s⁻¹ at each rear wheel at the defaults (μ = 0.7, v_ε = 10 mm/s)."""
+    from wmr_core.contact import static_loads
+
+    v = Scenario().vehicle
+    loads = static_loads(v)
+    front = v.mu * loads[0] * v.r_f**2 / (v.I_f * 0.01)
+    rear = v.mu * loads[1] * v.r_w**2 / (v.I_r * 0.01)
+    assert round(front, -2) == 16100.0 and round(rear, -2) == 11200.0
+
+
+def test_with_everything_on_the_energy_residual_after_20_s() -> None:
+    """§11 "Energy": with noise on the residual grows with the torque jumps, to 3e-6 of the largest T after
+    20 s with everything of §11 on (the bench's run), well within 1e-5."""
+    from bench.bench_simulate import EVERYTHING_ON
+
+    r = simulate(Scenario(**EVERYTHING_ON))
+    assert _near_sci(np.abs(r.energy_residual).max() / r.kinetic_energy.max(), "3e-6")
 
 
 # ---- a friction circle at every wheel, with the loads the plant's forces make (docs/physics.md §11) ----
@@ -248,32 +285,54 @@ def _line(accel: float, v0: float, duration: float):
 
 
 def _within_circles(r) -> None:
-    """Sample by sample: the front force within μN_f, each rear wheel's lateral force within μN_j, no grip
-    off the ground, and friction power never positive."""
+    """Sample by sample: every wheel's total friction force (along and across it) within μN_j with its
+    loaded N_j, no grip off the ground, and every wheel's friction power never positive."""
     F, N = r.friction_forces, r.plant_loads
     mu = np.asarray(r.scenario.plant_vehicle().wheel_mu)
     assert np.all(N >= 0.0)
-    assert np.all(np.hypot(F[:, 0, 0], F[:, 0, 1]) <= mu[0] * N[:, 0] * (1.0 + 1e-12))
-    assert np.all(np.abs(F[:, 1:, 1]) <= mu[1:] * N[:, 1:] * (1.0 + 1e-12))
-    assert np.all(F[N[:, 0] == 0.0, 0] == 0.0) and np.all(F[:, 1:, 1][N[:, 1:] == 0.0] == 0.0)
-    slips = np.column_stack((r.front_slip_long, r.slip_speed))
-    power = F[:, 0, 0] * slips[:, 0] + F[:, 0, 1] * slips[:, 1] + (F[:, 1, 1] + F[:, 2, 1]) * slips[:, 2]
+    assert np.all(np.hypot(F[:, :, 0], F[:, :, 1]) <= mu * N * (1.0 + 1e-12))
+    assert np.all(F[N == 0.0] == 0.0)
+    across = r.slip_speed[:, [0, 1, 1]]
+    power = F[:, :, 0] * r.slip_long + F[:, :, 1] * across
     assert np.all(power <= 0.0)
-    assert np.nanmax(r.friction_used[:, 0]) <= 1.0 + 1e-12
+    assert np.nanmax(r.friction_used) <= 1.0 + 1e-12
 
 
 def test_the_front_wheel_spins_under_more_drive_than_its_grip():
     """Asked for 2 m/s² at μ = 0.1 the front wheel spins (its contact slips backward) and the robot gains
-    only about μ N_f / m; the controller measures the body's speed u (what the rolling rear wheels'
-    odometry gives), not the spinning wheel's, so it is not misled about its speed, only about grip."""
+    only about μ N_f / m; the controller measures its speed with the idle rear wheels' encoders
+    (docs/physics.md §11), which roll: it is not misled about its speed, only about grip."""
     rigid, r = _line(2.0, 0.5, 2.0)
     _within_circles(r)
     v = r.scenario.plant_vehicle()
     assert r.front_slip_long.min() < -1.0 and r.sliding[:, 0].mean() > 0.9  # spins: r_f φ̇_f far above v_w
     assert r.state[-1, 4] < 0.5 * rigid.state[-1, 4]
     odometry = 0.5 * v.r_w * (r.q_dot[:, 5] + r.q_dot[:, 6])
-    assert np.abs(odometry - r.state[:, 4]).max() < 1e-12
+    assert np.abs(odometry - r.state[:, 4]).max() < 1e-3 and not r.sliding[:, 1:].any()
     assert np.abs(r.energy_residual).max() < 1e-5 * r.kinetic_energy.max()
+
+
+def test_the_controller_measures_the_speed_with_the_rear_wheels_encoders():
+    """docs/physics.md §11: the measured u is ``r_w (φ̇_r + φ̇_l)/2``. In the wheel-slides preset the
+    inner rear wheel lifts at the start and spins on freely: the encoders then misread the speed, and
+    the torques the controller commanded are the tracking law's on that reading, not on the body's u."""
+    from wmr_core.controllers.tracking import tracking_law
+    from wmr_core.presets import PRESETS
+
+    r = simulate(PRESETS.get("wheel-slides").scenario.model_copy(update={"duration": 0.3}))
+    v, ctrl = r.scenario.vehicle, r.scenario.controller
+    odometry = 0.5 * v.r_w * (r.q_dot[:, 5] + r.q_dot[:, 6])
+    k = int(np.argmax(np.abs(odometry - r.state[:, 4])))
+    assert abs(odometry[k] - r.state[k, 4]) > 1e-3
+    c = v.reduced_constants()
+
+    def law(u: float) -> np.ndarray:
+        x, y, theta, alpha, _, alpha_dot = r.state[k, :6]
+        ref = np.ascontiguousarray(r.reference[:, k, :])
+        return np.array(tracking_law(c, ctrl.lam, ctrl.k_s, ctrl.eps, x, y, theta, alpha, u, alpha_dot, ref)[:2])
+
+    np.testing.assert_allclose(r.commanded_tau[k], law(odometry[k]), rtol=1e-9, atol=1e-12)
+    assert np.abs(r.commanded_tau[k] - law(r.state[k, 4])).max() > 1e-6
 
 
 def test_the_front_wheel_turns_against_the_ground_under_more_braking_than_its_grip():
@@ -312,3 +371,58 @@ def test_the_contact_report_of_a_friction_run():
 
     assert peak_friction_used(r) == pytest.approx(np.nanmax(r.friction_used)) and time_slid(r) > 0.1
     assert np.isnan(peak_friction_used(simulate(Scenario(duration=0.5))))
+
+
+#: Sliding runs whose every wheel is checked against its circle sample by sample (docs/physics.md §11).
+CIRCLE_RUNS = {
+    "λ = 10": {"controller": {"lam": 10.0}, "duration": 2.0},
+    "λ = 10, μ = 0.2": {"controller": {"lam": 10.0}, "vehicle": {"mu": 0.2}, "duration": 2.0},
+    "μ = 0.05, default circle": {"vehicle": {"mu": 0.05}, "duration": 5.0},
+    "λ = 10, μ = 5, v_ε = 3 mm/s": {
+        "controller": {"lam": 10.0},
+        "vehicle": {"mu": 5.0},
+        "plant": {"kind": "friction", "v_eps": 3e-3},
+        "duration": 2.0,
+    },
+}
+
+
+@pytest.mark.parametrize("name", CIRCLE_RUNS)
+def test_every_wheel_stays_within_its_friction_circle(name: str) -> None:
+    """Each wheel's total friction force (along and across) ≤ μN_j with its loaded N_j, its friction
+    power ≤ 0, sample by sample; the energy balance closes (docs/physics.md §11)."""
+    changes = {"plant": {"kind": "friction"}, **CIRCLE_RUNS[name]}
+    r = simulate(Scenario(**changes))
+    assert r.t.size > 1000
+    _within_circles(r)
+    assert np.abs(r.energy_residual).max() < 1e-5 * r.kinetic_energy.max()
+
+
+def test_on_a_slippery_circle_every_wheel_slides_and_is_reported():
+    """μ = 0.05 on the default circle: all three wheels slide; the contact report, the summary lines and
+    the sweep metrics name each wheel, the rear ones too (their slips are their own)."""
+    from wmr_core.sweep.metrics import peak_friction_used, time_slid
+
+    r = simulate(Scenario(plant={"kind": "friction"}, vehicle={"mu": 0.05}, duration=5.0))
+    assert r.sliding.mean(axis=0).min() > 0.9
+    for wheel in r.contact.wheels:
+        assert wheel.time_slid is not None and wheel.time_slid > 3.0 and wheel.peak_used <= 1.0 + 1e-12
+        assert any(line.startswith(f"{wheel.wheel} wheel slid for") for line in r.contact.summary_lines())
+    lines = r.summary().robustness.lines
+    assert any(line.startswith("right rear wheel slides") for line in lines)
+    assert any(line.startswith("left rear wheel slides") for line in lines)
+    assert time_slid(r) > 3.0 and peak_friction_used(r) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_in_stick_the_rear_circles_split_the_lateral_force_by_load():
+    """docs/physics.md §10, §11: on the default circle in steady state (t > 10 s) the two rear wheels'
+    lateral forces are in the ratio of their loads and both use 0.290 of their grip; a 50/50 split of
+    the same force would ask 0.504 of the inner (right) wheel."""
+    r = simulate(Scenario(plant={"kind": "friction"}))
+    steady = r.t > 10.0
+    F, N, used = r.friction_forces[steady], r.plant_loads[steady], r.friction_used[steady]
+    np.testing.assert_allclose(F[:, 1, 1] / F[:, 2, 1], N[:, 1] / N[:, 2], rtol=1e-9)
+    assert _near(used[:, 1].mean(), "0.290") and _near(used[:, 2].mean(), "0.290")
+    mu = r.scenario.vehicle.mu
+    half = np.hypot(F[:, 1, 0], 0.5 * (F[:, 1, 1] + F[:, 2, 1])) / (mu * N[:, 1])
+    assert _near(half.mean(), "0.504")

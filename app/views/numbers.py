@@ -61,8 +61,8 @@ def robustness_rows(robustness: RobustnessSummary) -> list[tuple[str, str]]:
     friction plant) and each torque was saturated (actuator limits); none when nothing happened."""
     rows = []
     for name, wheel in robustness.sliding.items():
-        if wheel.slides and wheel.first is not None and name != "left":  # the rear wheels share the axle's slip
-            who = "front wheel" if name == "front" else "rear axle"
+        if wheel.slides and wheel.first is not None:
+            who = "front wheel" if name == "front" else f"{name} rear wheel"
             rows.append((f"Slides, {who}", f"{_ms(wheel.time_sliding)} from t = {wheel.first:.2f} s"))
     if rows:
         rows.append(("Peak lateral slip speed", approx_zero(robustness.peak_slip_speed, "m/s")))
