@@ -3,12 +3,16 @@
 The ellipse below exists only in this test. Registered, the scenario validates it, ``simulate``
 tracks it, the JSON schema and the CLI's ``--trajectory`` list it and the GUI's field specs
 describe it; after the ``with`` block it is an unknown kind again, an error naming the field.
+In the library the same class is a module of ``wmr_core/trajectories/`` decorated
+``@TRAJECTORIES.register`` and imported by the package's ``__init__``, as the built-in kinds are.
 """
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
+import pkgutil
 from typing import Any, Literal
 
 import numpy as np
@@ -127,3 +131,16 @@ def test_the_base_class_forward_check_rejects_a_stop():
         with pytest.raises(ValueError, match=r"trajectory: the pendulum reference speed falls to"):
             Pendulum().check_forward(3.0, scenario.vehicle)
         Pendulum().check_forward(math.pi / 2 - 0.1, scenario.vehicle)  # forward all the way
+
+
+def test_each_built_in_kind_is_one_module_of_the_package():
+    """The obvious place: ``wmr_core/trajectories/<kind>.py``, every one imported (so registered) by
+    the package, nothing else there but the base module."""
+    import wmr_core.trajectories as package
+
+    modules = {info.name for info in pkgutil.iter_modules(package.__path__)}
+    assert modules == {"base", *TRAJECTORIES.kinds()}
+    for kind in TRAJECTORIES.kinds():
+        cls = TRAJECTORIES.get(kind)
+        assert cls.__module__ == f"wmr_core.trajectories.{kind}"
+        assert getattr(importlib.import_module(cls.__module__), cls.__name__) is getattr(package, cls.__name__)
