@@ -84,6 +84,7 @@ SCENARIO = st.fixed_dictionaries(
         "payload": EXTREME_FLOATS,
         "steering_limit": EXTREME_FLOATS,
         "plant_model": st.sampled_from(["paper", "exact", "other", ""]),
+        "schema_version": st.one_of(st.sampled_from([0, 1, 2, -1]), ANY_VALUE),
         "controller": st.fixed_dictionaries(
             {},
             optional={

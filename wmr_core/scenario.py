@@ -6,22 +6,23 @@ is rejected at the edge with a message naming the field. ``Scenario()`` is the l
 ε = 1e-3, 1 kHz control, ``reference`` initial steering rate, rigid plant reporting the exact model.
 
 The controller and the plant are each one of the registered kinds (:mod:`wmr_core.controllers`,
-:mod:`wmr_core.plants`), tagged by ``kind``. Older files load unchanged: a controller without
-``kind`` is ``"tracking"``, an open-loop controller's unused ``k_s`` and ``eps`` are dropped
-(:data:`wmr_core.controllers.open_loop.LEGACY_KEYS`), and ``"plant_model": m`` is
-``"plant": {"kind": "rigid", "model": m}``.
+:mod:`wmr_core.plants`), tagged by ``kind``. Older shapes load unchanged: :class:`Scenario` first
+passes any mapping through :func:`wmr_core.migrate.migrate` (a controller without ``kind`` is
+``"tracking"``, ``"plant_model": m`` is ``"plant": {"kind": "rigid", "model": m}``, ...).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from .controllers import CONTROLLERS, ControllerConfig, ModelName, TrackingController, with_default_kind
+from .controllers import CONTROLLERS, ControllerConfig, ModelName, TrackingController
 from .errors import ScenarioError
 from .fields import quantity
+from .migrate import VERSION_KEY, json_schema_property, migrate
 from .params import VehicleParams
 from .plants import PLANTS, PlantConfig, RigidPlant, Robustness
 from .trajectories import TRAJECTORIES, CircleTrajectory, Trajectory
@@ -37,12 +38,14 @@ MAX_PLANT_STEP = 1e-3
 #: Largest initial steering rate |α̇(t0)| a user may give [rad/s].
 MAX_STEERING_RATE = 100.0
 
-#: The plant kind a plant given without ``kind`` is.
-DEFAULT_PLANT_KIND = "rigid"
-
 
 class _Frozen(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
+
+
+def _list_schema_version(schema: dict[str, Any]) -> None:
+    """The scenario's JSON schema lists the version key that :func:`~wmr_core.migrate.migrate` accepts."""
+    schema["properties"][VERSION_KEY] = json_schema_property()
 
 
 class InitialError(_Frozen):
@@ -107,6 +110,8 @@ class InitialError(_Frozen):
 class Scenario(_Frozen):
     """One closed-loop run: vehicle, reference, controller, start, plant, payload and limits."""
 
+    model_config = ConfigDict(frozen=True, extra="forbid", json_schema_extra=_list_schema_version)
+
     vehicle: VehicleParams = VehicleParams()
     trajectory: Trajectory = CircleTrajectory()
     controller: ControllerConfig = TrackingController()
@@ -134,27 +139,9 @@ class Scenario(_Frozen):
 
     @model_validator(mode="before")
     @classmethod
-    def _plant_model_key(cls, data: Any) -> Any:
-        """Files from before the plant kinds say ``"plant_model": m``: that is the rigid plant reporting ``m``."""
-        if isinstance(data, dict) and "plant_model" in data:
-            if "plant" in data:
-                raise ScenarioError("plant_model", "give either plant or the older plant_model, not both")
-            model = data["plant_model"]
-            data = {key: value for key, value in data.items() if key != "plant_model"}
-            data["plant"] = {"kind": DEFAULT_PLANT_KIND, "model": model}
-        return data
-
-    @field_validator("controller", mode="before")
-    @classmethod
-    def _controller_kind(cls, value: Any) -> Any:
-        return with_default_kind(value)
-
-    @field_validator("plant", mode="before")
-    @classmethod
-    def _plant_kind(cls, value: Any) -> Any:
-        if isinstance(value, dict) and "kind" not in value:
-            return {"kind": DEFAULT_PLANT_KIND, **value}
-        return value
+    def _migrate(cls, data: Any) -> Any:
+        """Older shapes (and a stated ``schema_version``) become the current one: :func:`wmr_core.migrate.migrate`."""
+        return migrate(data) if isinstance(data, Mapping) else data
 
     @model_validator(mode="after")
     def _within_budget(self) -> Scenario:
