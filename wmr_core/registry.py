@@ -8,22 +8,27 @@ schema, the CLI's choices, the GUI's dropdowns and the simulation's dispatch.
 
 Registration is scoped where it must be undone (tests): ``with REGISTRY.registered(MyKind): ...``
 adds a kind and removes it on exit, rebuilding the models that embed the union both times.
+
+What a kind declares on its class (a controller's label, hue, regulated point) is read through
+live views, :meth:`Registry.view` (``kind -> value``) and :meth:`Registry.selection` (the kinds a
+test accepts), which read the registry on every access: a kind registered later is in them.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from typing import Annotated, Any, Generic, TypeVar, Union
+from typing import Annotated, Any, Generic, TypeVar, Union, overload
 
 from pydantic import BaseModel, Field, GetCoreSchemaHandler
 from pydantic_core import CoreSchema
 
 from .errors import ScenarioError
 
-__all__ = ["Registry"]
+__all__ = ["Registry", "KindView", "KindSelection"]
 
 M = TypeVar("M", bound=BaseModel)
+V = TypeVar("V")
 
 
 class Registry(Generic[M]):
@@ -99,6 +104,14 @@ class Registry(Generic[M]):
         """A validated instance of ``kind`` (defaults for everything not given)."""
         return self.get(kind).model_validate(values)
 
+    def view(self, read: Callable[[type[M]], V]) -> KindView[M, V]:
+        """A live read-only mapping ``kind -> read(cls)`` over the registered kinds."""
+        return KindView(self, read)
+
+    def selection(self, keep: Callable[[type[M]], bool]) -> KindSelection[M]:
+        """The registered kinds whose class ``keep`` accepts, in registration order, read live."""
+        return KindSelection(self, keep)
+
     # -- the pydantic field -------------------------------------------------------------------
     def field(self) -> _RegistryUnion:
         """Annotation metadata: ``x: Annotated[Base, REGISTRY.field()]`` validates as the
@@ -113,6 +126,52 @@ class Registry(Generic[M]):
     def _rebuild(self) -> None:
         for model in self._dependents:
             model.model_rebuild(force=True)
+
+
+class KindView(Mapping[str, V], Generic[M, V]):
+    """:meth:`Registry.view`: ``kind -> read(cls)``, read from the registry on every access."""
+
+    def __init__(self, registry: Registry[M], read: Callable[[type[M]], V]) -> None:
+        self._registry = registry
+        self._read = read
+
+    def __getitem__(self, kind: str) -> V:
+        if kind not in self._registry:
+            raise KeyError(kind)
+        return self._read(self._registry.get(kind))
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._registry.kinds())
+
+    def __len__(self) -> int:
+        return len(self._registry.kinds())
+
+    def __repr__(self) -> str:
+        return f"KindView({dict(self)!r})"
+
+
+class KindSelection(Sequence[str], Generic[M]):
+    """:meth:`Registry.selection`: the kinds whose class ``keep`` accepts, read on every access."""
+
+    def __init__(self, registry: Registry[M], keep: Callable[[type[M]], bool]) -> None:
+        self._registry = registry
+        self._keep = keep
+
+    def _kinds(self) -> tuple[str, ...]:
+        return tuple(kind for kind in self._registry.kinds() if self._keep(self._registry.get(kind)))
+
+    @overload
+    def __getitem__(self, index: int) -> str: ...
+    @overload
+    def __getitem__(self, index: slice) -> Sequence[str]: ...
+    def __getitem__(self, index: int | slice) -> str | Sequence[str]:
+        return self._kinds()[index]
+
+    def __len__(self) -> int:
+        return len(self._kinds())
+
+    def __repr__(self) -> str:
+        return f"KindSelection({self._kinds()!r})"
 
 
 class _RegistryUnion:
