@@ -174,10 +174,8 @@ def main() -> int:
         run_loop(
             c,
             c,
-            inputs.mode,
-            inputs.lam,
-            inputs.k_s,
-            inputs.eps,
+            int(inputs.mode),
+            inputs.gains,
             inputs.ref,
             state0,
             inputs.planned,

@@ -1,8 +1,10 @@
-"""Controllers side by side (docs/physics.md §12): the four controllers on one scenario, and fair metrics.
+"""Controllers side by side (docs/physics.md §12): the compared controllers on one scenario, and fair metrics.
 
-:func:`compare` runs the tracking law, the paper's open-loop route, pure pursuit and Stanley on the same
-scenario (same vehicle, reference, start, plant and control rate; each controller's own gains at their
-defaults) and measures each at the point it regulates and at the mass centre c:
+:func:`compare` runs the registered controllers that declare themselves compared (:data:`COMPARED`:
+the tracking law, the paper's open-loop route, pure pursuit and Stanley, and any kind registered
+later) on the same scenario (same vehicle, reference, start, plant and control rate; each
+controller's own gains at their defaults) and measures each at the point it regulates (its class's
+``regulated`` and ``regulated_offset()``) and at the mass centre c:
 
 * ``xte_reg``: the signed distance of the regulated point from the path (> 0 left of the direction of travel);
 * ``xte_c``: the same for the mass centre c (the paper's point);
@@ -19,6 +21,7 @@ import argparse
 import csv
 import io
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,16 +50,12 @@ __all__ = [
     "run_compare",
 ]
 
-#: The controllers compared, in the table's order.
-COMPARED = ("tracking", "open_loop", "pure_pursuit", "stanley")
+#: The controllers compared, in the table's order: the registered kinds whose class says
+#: ``compared`` (read from :data:`~wmr_core.controllers.CONTROLLERS` on every access).
+COMPARED = CONTROLLERS.selection(lambda cls: cls.compared)
 
-#: The point each controller regulates.
-REGULATED = {
-    "tracking": "mass centre c",
-    "open_loop": "mass centre c",
-    "pure_pursuit": "rear-axle midpoint",
-    "stanley": "front contact",
-}
+#: The point each controller regulates, in words (each class's ``regulated``, read live).
+REGULATED = CONTROLLERS.view(lambda cls: cls.regulated)
 
 #: The metrics table's columns (name, unit).
 COLUMNS = (
@@ -119,25 +118,19 @@ def scenario_for(scenario: Scenario, kind: str) -> Scenario:
 
 
 def trace(result: SimulationResult) -> Trace:
-    """The run's :class:`Trace` (docs/physics.md §12 "Metrics")."""
+    """The run's :class:`Trace` (docs/physics.md §12 "Metrics"): the controller says where its
+    regulated point is and whether it has a look-ahead point."""
     scenario = result.scenario
     ctrl = scenario.controller
-    vehicle = scenario.vehicle
     table = path_table_for(scenario)
-    gains = np.zeros((1, 6))
     states = np.ascontiguousarray(result.state)
-    ahead = 0.0
-    l_r = l_f = 0.0
-    if ctrl.kind == "pure_pursuit":
-        gains[0, :2] = ctrl.gains()  # type: ignore[attr-defined]  # a GeometricController
-        ahead, l_r = 1.0, vehicle.l_r
-    elif ctrl.kind == "stanley":
-        l_f = vehicle.l_f
-    planned = np.vstack([gains, table])
+    offset = float(ctrl.regulated_offset(scenario.vehicle))
+    look = ctrl.look_ahead()
+    look0, look_v = (0.0, 0.0) if look is None else (float(look[0]), float(look[1]))
     reg = np.empty((states.shape[0], 6))
-    trace_points(planned, ahead, l_r, l_f, states, reg)
+    trace_points(table, offset, look is not None, look0, look_v, states, reg)
     at_c = np.empty((states.shape[0], 6))
-    trace_points(planned, 0.0, 0.0, 0.0, states, at_c)
+    trace_points(table, 0.0, False, 0.0, 0.0, states, at_c)
     s_d = scenario.trajectory.arc_length(result.t)
     return Trace(reg[:, :2].copy(), reg[:, 3].copy(), at_c[:, 3].copy(), at_c[:, 2] - s_d, reg[:, 4:6].copy())
 
@@ -166,7 +159,7 @@ def metrics(result: SimulationResult, tr: Trace) -> dict[str, float | str]:
     }
 
 
-def compare(scenario: Scenario, kinds: tuple[str, ...] = COMPARED) -> list[Comparison]:
+def compare(scenario: Scenario, kinds: Sequence[str] = COMPARED) -> list[Comparison]:
     """Run each controller of ``kinds`` on ``scenario``; one :class:`Comparison` each, in order."""
     out = []
     for kind in kinds:
@@ -221,7 +214,7 @@ def add_compare_arguments(parser: argparse.ArgumentParser) -> None:
         "scenario",
         nargs="?",
         type=Path,
-        help="scenario JSON file (default: the lab's default scenario); its controller is replaced by each of the four",
+        help="scenario JSON file (default: the lab's default scenario); its controller is replaced by each compared one",
     )
     parser.add_argument("--preset", choices=PRESETS.names(), help=PRESETS.help_text())
     parser.add_argument("--out", "-o", metavar="FILE.csv", help="also write the metrics table as CSV to this file")

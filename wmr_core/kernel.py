@@ -24,15 +24,20 @@ Set ``NUMBA_DISABLE_JIT=1`` to run the same source as plain Python (debugging, c
 
 from __future__ import annotations
 
-import numpy as np
-from numba import literal_unroll
+import types
+from collections.abc import Callable
+from typing import cast
 
-from ._jit import compiled
+import numpy as np
+from numba import literal_unroll, njit
+
+from ._jit import JIT_OPTIONS, compiled, uncompiled
 from ._sincos import sincos
-from .controllers.open_loop import MODE_OPEN_LOOP, planned_torque
-from .controllers.pure_pursuit import MODE_PURE_PURSUIT, pure_pursuit_step
-from .controllers.stanley import MODE_STANLEY, stanley_step
-from .controllers.tracking import MODE_TRACKING, tracking_law_trig
+from .controllers.modes import Mode
+from .controllers.open_loop import MODE_OPEN_LOOP, open_loop_step
+from .controllers.pure_pursuit import pure_pursuit_step
+from .controllers.stanley import stanley_step
+from .controllers.tracking import MODE_TRACKING, tracking_step
 from .plants.friction import FC, PLANT_FRICTION
 from .reduced import RC, accelerations_from_trig, rates_from_trig
 
@@ -47,6 +52,9 @@ __all__ = [
     "FLUSH_BELOW",
     "flush_tiny",
     "STATUS_UNKNOWN_MODE",
+    "NO_STEP",
+    "controller_step",
+    "loop_with",
     "run_loop",
     "N_STATE_FRICTION",
     "friction_rates",
@@ -68,9 +76,8 @@ N_STATE = 9
 #: the slip speeds go to ``out_slip`` and the rest to ``out_extra``.
 N_STATE_FRICTION = 14
 
-# The controllers' compiled steps, one mode each, are declared in their modules (wmr_core.controllers):
-# MODE_TRACKING (the docs/physics.md §6.2 law on the measured state) and MODE_OPEN_LOOP (the paper's
-# route: torques computed on the planned state, fed forward, docs/physics.md §9).
+# The controllers' compiled steps are declared in their modules (wmr_core.controllers), one
+# wmr_core.controllers.modes.Mode each; controller_step below dispatches on it.
 
 STATUS_COMPLETED = 0
 STATUS_NOT_FINITE = 1
@@ -979,14 +986,64 @@ SLIP_TOLERANCE = 0.3
 MAX_SPLIT = 64
 
 
+#: What :func:`controller_step` returns as the path progress for a mode it has no step for.
+NO_STEP = -1
+
+
+@compiled
+def controller_step(mode, c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
+    """The controller's torques at control instant ``k``: one dispatch line per compiled step.
+
+    Every step has this signature after ``mode``: the controller's constants ``c``, its ``gains``
+    vector, ``ref`` and ``planned`` (:class:`~wmr_core.controllers.KernelInputs`), the measured state
+    ``m`` (``x, y, θ, α, u, α̇`` first) and its trig, the instant ``k`` of ``n``, and the path
+    ``progress`` (the table row a geometric tracker's search starts from); it returns ``(τ_f, τ_α,
+    progress)``. A mode without a step returns progress :data:`NO_STEP`.
+    """
+    if mode == Mode.TRACKING:
+        return tracking_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
+    if mode == Mode.OPEN_LOOP:
+        return open_loop_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
+    if mode == Mode.PURE_PURSUIT:
+        return pure_pursuit_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
+    if mode == Mode.STANLEY:
+        return stanley_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
+    return np.nan, np.nan, NO_STEP
+
+
+def loop_with(mode: int, step: Callable[..., tuple[float, float, int]]) -> Callable[..., tuple[int, int]]:
+    """:func:`run_loop` with one more dispatch line: ``mode`` runs ``step`` (a compiled function of
+    :func:`controller_step`'s step signature), every other mode the shipped dispatch.
+
+    For a controller whose step the shipped kernel has no line for (one outside this package, the
+    extension test). The variant is :func:`run_loop`'s own code with :func:`controller_step`
+    replaced, compiled on its first call in each process (as long as run_loop's own first compile)
+    and not kept in numba's disk cache, which keys a function by its source: the variant shares
+    run_loop's. ``mode`` must be none of :class:`~wmr_core.controllers.modes.Mode`'s.
+    """
+    taken = {int(member): member for member in Mode}
+    if mode in taken:
+        raise ValueError(f"mode {mode} is taken by Mode.{taken[mode].name}")
+    shipped = controller_step
+    options = {**JIT_OPTIONS, "cache": False}
+
+    def dispatch(mode_, c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
+        if mode_ == mode:
+            return step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
+        return shipped(mode_, c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
+
+    source = cast(types.FunctionType, uncompiled(run_loop))
+    scope = {**source.__globals__, "controller_step": njit(**options)(dispatch)}
+    variant = types.FunctionType(source.__code__, scope, source.__name__, source.__defaults__, source.__closure__)
+    return cast(Callable[..., tuple[int, int]], njit(**options)(variant))
+
+
 @compiled
 def run_loop(
     c_plant,
     c_ctrl,
     mode,
-    lam,
-    k_s,
-    eps,
+    gains,
     ref,
     state0,
     planned,
@@ -1011,19 +1068,21 @@ def run_loop(
     c_plant, c_ctrl : ndarray
         Reduced constants of the plant and of the controller's model.
     mode : int
-        The controller's compiled step: :data:`MODE_TRACKING` or :data:`MODE_OPEN_LOOP`; any other
-        value records nothing and returns :data:`STATUS_UNKNOWN_MODE`.
-    lam, k_s, eps : float
-        Controller gains (see :func:`wmr_core.controllers.tracking.tracking_law`).
+        The controller's compiled step, a :class:`~wmr_core.controllers.modes.Mode`
+        (:func:`controller_step`); a mode without a step records nothing and returns
+        :data:`STATUS_UNKNOWN_MODE`.
+    gains : ndarray, shape (G,)
+        The step's gains vector (:meth:`wmr_core.controllers.ControllerBase.gains`).
     ref : ndarray, shape (4, n + 1, 2)
         Reference position and its first three derivatives at each control instant; for the
         open-loop route the planned path ``r_c`` of eq. (19).
     state0 : ndarray, shape (9,)
         Initial plant state.
-    planned : ndarray, shape (2n + 1, 6)
-        Open-loop mode: the planned state ``x, y, theta, alpha, u, alpha_dot`` along eq. (19),
-        from the kinematics (1)-(5), at the control instants and the midpoints between them
-        (``ref`` then holds the plan at the same 2n + 1 times). Ignored in tracking mode.
+    planned : ndarray, shape (P, 6)
+        The step's table: for the open-loop route the planned state ``x, y, theta, alpha, u,
+        alpha_dot`` along eq. (19), from the kinematics (1)-(5), at the control instants and the
+        midpoints between them (``ref`` then holds the plan at the same 2n + 1 times); for the
+        geometric trackers the path table. Ignored in tracking mode.
     dt : float
         Control period; torques are held over it (zero-order hold).
     n_sub : int
@@ -1073,7 +1132,7 @@ def run_loop(
     noisy = noise.shape[0] > 1
     tau_f_max, tau_alpha_max, rate_max = limits[0], limits[1], limits[2]
     m = s.copy()  # what the controller measures
-    progress = 1  # the geometric trackers' path-table row: each search starts where the last ended
+    progress = 0  # the geometric trackers' path-table row: each search starts where the last ended
     for k in range(n + 1):
         for i in range(N_STATE):
             out_state[k, i] = s[i]
@@ -1103,22 +1162,10 @@ def run_loop(
             p_sin_t, p_cos_t = shifted_sincos(sin_t, cos_t, m[2], s[2] - m[2])
         if m[3] != s[3]:
             p_sin_a, p_cos_a = shifted_sincos(sin_a, cos_a, m[3], s[3] - m[3])
-        # One dispatch line per controller kind's compiled step (wmr_core.controllers).
-        if mode == MODE_TRACKING:
-            tau_f, tau_alpha, _ = tracking_law_trig(
-                c_ctrl, lam, k_s, eps, m[0], m[1], sin_t, cos_t, sin_a, cos_a, m[4], m[5], ref[:, k]
-            )
-        elif mode == MODE_OPEN_LOOP:
-            tau_f, tau_alpha = planned_torque(c_ctrl, lam, eps, planned, ref, k, n)
-        elif mode == MODE_PURE_PURSUIT:
-            tau_f, tau_alpha, progress = pure_pursuit_step(
-                c_ctrl, planned, m[0], m[1], sin_t, cos_t, sin_a, cos_a, m[3], m[4], m[5], ref[:, k], progress
-            )
-        elif mode == MODE_STANLEY:
-            tau_f, tau_alpha, progress = stanley_step(
-                c_ctrl, planned, m[0], m[1], sin_t, cos_t, sin_a, cos_a, m[3], m[4], m[5], ref[:, k], progress
-            )
-        else:
+        tau_f, tau_alpha, progress = controller_step(
+            mode, c_ctrl, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress
+        )
+        if progress == NO_STEP:
             return 0, STATUS_UNKNOWN_MODE
         if not (np.isfinite(tau_f) and np.isfinite(tau_alpha)):
             return k, STATUS_NOT_FINITE

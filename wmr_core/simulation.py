@@ -182,13 +182,12 @@ def simulate(scenario: Scenario, *, plant_step: float | None = None) -> Simulati
     plant_mode, c_fric = scenario.plant.kernel_plant(scenario.vehicle, scenario.payload)
     out_extra = np.empty((n + 1, N_EXTRA if plant_mode == PLANT_FRICTION else N_EXTRA_ROLLING))
     robust = scenario.robustness
-    n_recorded, status = run_loop(
+    loop = run_loop if inputs.loop is None else inputs.loop
+    n_recorded, status = loop(
         scenario.plant.constants(scenario.vehicle, scenario.payload),
         scenario.vehicle.reduced_constants(),
-        inputs.mode,
-        inputs.lam,
-        inputs.k_s,
-        inputs.eps,
+        int(inputs.mode),
+        inputs.gains,
         kernel_ref,
         state0,
         planned,

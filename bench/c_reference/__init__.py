@@ -175,12 +175,13 @@ def prepare(scenario: Scenario) -> LoopInputs:
     derivs = np.ascontiguousarray(scenario.trajectory.evaluate(t), dtype=np.float64)
     flush_tiny(derivs.reshape(-1))  # as simulate() hands the kernel its reference
     state0, _, _ = initial_conditions(scenario, derivs[:, 0])
+    lam, k_s, eps = (float(g) for g in ctrl.gains())
     return LoopInputs(
         c_plant=np.ascontiguousarray(scenario.plant.constants(scenario.vehicle, scenario.payload)),
         c_ctrl=np.ascontiguousarray(scenario.vehicle.reduced_constants()),
-        lam=float(ctrl.lam),
-        k_s=float(ctrl.k_s),
-        eps=float(ctrl.eps),
+        lam=lam,
+        k_s=k_s,
+        eps=eps,
         ref=derivs,
         state0=np.ascontiguousarray(state0, dtype=np.float64),
         dt=float(scenario.dt),
@@ -197,10 +198,8 @@ def run_numba(inputs: LoopInputs, out: tuple[np.ndarray, np.ndarray, np.ndarray]
     n_recorded, status = run_loop(
         inputs.c_plant,
         inputs.c_ctrl,
-        MODE_TRACKING,
-        inputs.lam,
-        inputs.k_s,
-        inputs.eps,
+        int(MODE_TRACKING),
+        np.array([inputs.lam, inputs.k_s, inputs.eps]),
         inputs.ref,
         inputs.state0,
         _NO_PLAN,

@@ -9,10 +9,31 @@ field). Today's kinds, in the GUI's order:
 * ``"pure_pursuit"`` (:mod:`.pure_pursuit`) and ``"stanley"`` (:mod:`.stanley`): geometric path trackers
   with a computed-torque inner loop (docs/physics.md §12).
 
-Adding a controller: a module here with a class deriving :class:`ControllerBase` (a literal
-``kind``, its parameters declared with :func:`wmr_core.fields.quantity`, and
-:meth:`~ControllerBase.kernel_inputs`), decorated ``@CONTROLLERS.register``, imported below; a
-new compiled step also gets its ``MODE_*`` and one dispatch line in :func:`wmr_core.kernel.run_loop`.
+Adding a controller is its module: a class deriving :class:`ControllerBase`, decorated
+``@CONTROLLERS.register``, with a literal ``kind``, its parameters declared with
+:func:`wmr_core.fields.quantity`, and on the class what the lab shows of it: ``label`` (the GUI's
+controller list, the comparison's legend and table), ``hue`` (a palette name app/colors.py
+resolves), ``regulated`` and :meth:`~ControllerBase.regulated_offset` (the point the comparison
+measures), :meth:`~ControllerBase.look_ahead`, ``compared`` (whether :func:`wmr_core.compare.compare`
+runs it), :meth:`~ControllerBase.ideal_lambda` (its designed λ, if any), :meth:`~ControllerBase.gains`
+(the compiled step's gains vector) and :meth:`~ControllerBase.kernel_inputs`. The GUI's list, the
+comparison (its table, hues and legend), ``warm_up`` and the CLI's ``--controller`` read the
+registry, so nothing else lists the kind.
+
+Its compiled step has the signature of :func:`wmr_core.kernel.controller_step` after ``mode``
+(``c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress -> τ_f, τ_α, progress``).
+numba compiles the loop with its branches known and keeps it in its disk cache, so a step reaches
+the loop in one of two ways:
+
+* in this package: a member of :class:`~wmr_core.controllers.modes.Mode` (``@unique``: a clash is an
+  error at import) and ONE dispatch line in :func:`wmr_core.kernel.controller_step`; the module is
+  imported below (the registration order is the GUI's);
+* outside it (a plug-in, ``tests/test_extension_controller.py``): ``kernel_inputs`` returns
+  ``KernelInputs(..., loop=loop_with(mode, step))`` with a mode none of :class:`Mode`'s;
+  :func:`wmr_core.kernel.loop_with` is :func:`~wmr_core.kernel.run_loop`'s own code with that one
+  line added, compiled once per process and not cached on disk. A dispatch line in the shipped
+  kernel for a controller it does not ship would make the lab depend on a test. A controller that
+  reuses a shipped step (its own preparation of ``ref`` and ``planned``) needs neither.
 """
 
 from __future__ import annotations
@@ -20,6 +41,7 @@ from __future__ import annotations
 from typing import Annotated, Any
 
 from .base import CONTROLLERS, ControllerBase, KernelInputs, ModelName
+from .modes import Mode
 
 # Importing a kind's module registers it; the registration order is the GUI's.
 # isort: split
@@ -40,6 +62,7 @@ __all__ = [
     "ControllerConfig",
     "DEFAULT_KIND",
     "KernelInputs",
+    "Mode",
     "ModelName",
     "TrackingController",
     "OpenLoopController",

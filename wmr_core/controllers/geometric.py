@@ -12,14 +12,15 @@ dynamics the tracking law uses (:func:`wmr_core.reduced.torques_from_trig`):
 
 The kernel gets the path as a table (:meth:`wmr_core.trajectories.TrajectoryBase.path_table`, rows
 ``s, x, y, ψ, κ, t`` at uniform arc length, from the trajectory's own formulas), in the ``planned``
-argument of :func:`wmr_core.kernel.run_loop`, whose row 0 holds the step's six gains. The search for the
-nearest row starts where the last one ended (monotone progress, amortised O(1) per step).
+argument of :func:`wmr_core.kernel.run_loop`, and the six gains (the steering law's two, then ``k_u,
+ω, ζ`` and the steering command limit) in its ``gains`` vector. The search for the nearest row
+starts where the last one ended (monotone progress, amortised O(1) per step).
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -28,6 +29,7 @@ from ..fields import quantity
 from ..reduced import RC, torques_from_trig
 from ..trajectories import MIN_SPEED, PATH_TABLE_PER_METRE
 from .base import ControllerBase, KernelInputs
+from .modes import Mode
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -53,6 +55,9 @@ def _inner(label: str, default: float, unit: str, hint: str, hi: float, gui_max:
 class GeometricController(ControllerBase):
     """A steering law on the path's geometry with the speed profile and the computed-torque inner loop (§12)."""
 
+    #: The kernel's mode of the kind's step (each kind sets its own).
+    kernel_mode: ClassVar[Mode]
+
     k_u: float = _inner("k_u", 5.0, "1/s", "speed loop gain: u̇* = u̇_d + k_u (u_d − u)", 1000.0, 50.0, 0.5)
     omega_alpha: float = _inner("ω_α", 20.0, "rad/s", "steering servo bandwidth ω", 1000.0, 100.0, 1.0)
     zeta_alpha: float = _inner("ζ_α", 1.0, "", "steering servo damping ζ", 10.0, 3.0, 0.05)
@@ -72,13 +77,14 @@ class GeometricController(ControllerBase):
         """α̇* of the steering servo: it commands no rate of its own (α̇_ref = 0)."""
         return 0.0
 
-    def gains(self) -> tuple[float, float]:
-        """The steering law's two gains (row 0, columns 0 and 1, of the kernel's table)."""
+    def steering_gains(self) -> tuple[float, float]:
+        """The steering law's two gains (the first two of :meth:`gains`)."""
         raise NotImplementedError(f"controller kind {self.kind!r} has no steering gains")
 
-    def mode(self) -> int:
-        """The kernel's ``MODE_*`` of this kind's step."""
-        raise NotImplementedError(f"controller kind {self.kind!r} has no compiled step")
+    def gains(self) -> np.ndarray:
+        """The steering law's two gains, then the inner loop's ``k_u, ω_α, ζ_α`` and the command limit."""
+        g0, g1 = self.steering_gains()
+        return np.array([g0, g1, self.k_u, self.omega_alpha, self.zeta_alpha, self.max_steer])
 
     def kernel_inputs(
         self,
@@ -89,11 +95,8 @@ class GeometricController(ControllerBase):
         e0: np.ndarray,
         e0_dot: np.ndarray,
     ) -> KernelInputs:
-        """The gains row and the path table in ``planned``; the sampled reference (for u_d, u̇_d) in ``ref``."""
-        g0, g1 = self.gains()
-        gains = np.array([[g0, g1, self.k_u, self.omega_alpha, self.zeta_alpha, self.max_steer]])
-        table = path_table_for(scenario)
-        return KernelInputs(self.mode(), 0.0, 0.0, 0.0, derivs, np.vstack([gains, table]))
+        """The path table in ``planned``; the sampled reference (for u_d, u̇_d) in ``ref``."""
+        return KernelInputs(self.kernel_mode, self.gains(), derivs, path_table_for(scenario))
 
 
 def path_table_for(scenario: Scenario, per_metre: float = PATH_TABLE_PER_METRE) -> np.ndarray:
@@ -118,14 +121,14 @@ def _dist2(planned, j, px, py):
 
 @compiled
 def project(planned, px, py, j0):
-    """The point's projection on the path table (rows 1.. of ``planned``), searched from row ``j0``.
+    """The point's projection on the path table ``planned``, searched from row ``j0``.
 
     Walks to the locally nearest row (forward first: progress is monotone in normal driving), then
     projects on its two chords. Returns ``j, s, lateral, ψ, κ``: the nearest row, the projection's arc
     length, the signed distance (> 0 left of the path's direction), and ψ, κ interpolated there.
     """
     n = planned.shape[0]
-    j = min(max(j0, 1), n - 1)
+    j = min(max(j0, 0), n - 1)
     d = _dist2(planned, j, px, py)
     while j + 1 < n:
         dn = _dist2(planned, j + 1, px, py)
@@ -133,7 +136,7 @@ def project(planned, px, py, j0):
             break
         j += 1
         d = dn
-    while j - 1 >= 1:
+    while j - 1 >= 0:
         dp = _dist2(planned, j - 1, px, py)
         if dp >= d:
             break
@@ -141,7 +144,7 @@ def project(planned, px, py, j0):
         d = dp
     best = np.inf
     s = lateral = psi = kappa = 0.0
-    for a in range(max(j - 1, 1), min(j + 1, n - 1)):
+    for a in range(max(j - 1, 0), min(j + 1, n - 1)):
         ax, ay = planned[a, 1], planned[a, 2]
         dx, dy = planned[a + 1, 1] - ax, planned[a + 1, 2] - ay
         chord2 = dx * dx + dy * dy
@@ -163,7 +166,7 @@ def project(planned, px, py, j0):
 def point_at(planned, s_target, j):
     """The path point at arc length ``s_target`` (interpolated on the chord; straight on past the table's end)."""
     n = planned.shape[0]
-    j = min(max(j, 1), n - 2)
+    j = min(max(j, 0), n - 2)
     while j + 2 < n and planned[j + 1, 0] <= s_target:
         j += 1
     ds = planned[j + 1, 0] - planned[j, 0]
@@ -185,10 +188,9 @@ def speed_profile(ref_k):
 
 
 @compiled
-def inner_torques(c, planned, sin_a, cos_a, alpha, u, alpha_dot, alpha_ref, ref_k):
+def inner_torques(c, gains, sin_a, cos_a, alpha, u, alpha_dot, alpha_ref, ref_k):
     """The inner loop: speed profile and steering servo to ``ν̇*``, then ``τ = B⁻¹(M_r ν̇* + h)`` (§12)."""
-    g = planned[0]
-    k_u, w, zeta, max_steer = g[2], g[3], g[4], g[5]
+    k_u, w, zeta, max_steer = gains[2], gains[3], gains[4], gains[5]
     alpha_ref = min(max(alpha_ref, -max_steer), max_steer)
     u_d, u_dot_d = speed_profile(ref_k)
     u_dot_star = u_dot_d + k_u * (u_d - u)
@@ -198,23 +200,23 @@ def inner_torques(c, planned, sin_a, cos_a, alpha, u, alpha_dot, alpha_ref, ref_
 
 
 @compiled
-def trace_points(planned, ahead, l_r, l_f, states, out):
+def trace_points(planned, offset, ahead, look0, look_v, states, out):
     """For every recorded state: the regulated point and its projection, with the kernel's own search.
 
-    ``ahead`` > 0 (pure pursuit) regulates the rear-axle midpoint and also writes its look-ahead point
-    at ``s + L0 + k_v u``; otherwise the point ``c + l_f e_t`` (``l_f = 0``: the mass centre c).
-    ``out`` rows: point x, y, projection s, lateral, look-ahead x, y (NaN without one).
+    The point is ``c + offset e_t`` (0: the mass centre c); ``ahead`` (pure pursuit) also writes its
+    look-ahead point at ``s + look0 + look_v u``. ``out`` rows: point x, y, projection s, lateral,
+    look-ahead x, y (NaN without one).
     """
-    j = 1
+    j = 0
     for k in range(states.shape[0]):
         x, y, theta, u = states[k, 0], states[k, 1], states[k, 2], states[k, 4]
         ct, st = math.cos(theta), math.sin(theta)
-        px = x - l_r * ct + l_f * ct
-        py = y - l_r * st + l_f * st
+        px = x + offset * ct
+        py = y + offset * st
         j, s, lateral, _, _ = project(planned, px, py, j)
         out[k, 0], out[k, 1], out[k, 2], out[k, 3] = px, py, s, lateral
-        if ahead > 0.0:
-            gx, gy = point_at(planned, s + planned[0, 0] + planned[0, 1] * max(u, 0.0), j)
+        if ahead:
+            gx, gy = point_at(planned, s + look0 + look_v * max(u, 0.0), j)
             out[k, 4], out[k, 5] = gx, gy
         else:
             out[k, 4], out[k, 5] = np.nan, np.nan

@@ -4,7 +4,7 @@ The route plans the closed-loop error curve (19) once at t0, ``r_c(t) = r_d(t) +
 the kinematics (1)-(5) along it (the planned state), and feeds forward the torques of the tracking
 law's lines 1-9 and 11 computed on that planned state, with ``r_d`` replaced by ``r_c``, ``k_s = 0``
 and ε ≈ 0 (:data:`OPEN_LOOP_EPS`). It has no feedback: it is exact only with a perfect model and a
-consistent start.
+consistent start. :func:`open_loop_step` is the kernel's step (:data:`Mode.OPEN_LOOP`).
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from ..errors import ScenarioError, describe_error
 from ..fields import quantity
 from ..reference import reference_pose
 from .base import CONTROLLERS, ControllerBase, KernelInputs
+from .modes import Mode
 from .tracking import LAM, TrackingController, steering_rate_target, tracking_law
 
 if TYPE_CHECKING:
@@ -34,10 +35,11 @@ __all__ = [
     "ideal_error_norm",
     "PlannedPath",
     "planned_torque",
+    "open_loop_step",
 ]
 
-#: The kernel's mode of this step: torques computed on the planned state, fed forward.
-MODE_OPEN_LOOP = 1
+#: The kernel's mode of this step (an alias of :data:`Mode.OPEN_LOOP`, the name callers used).
+MODE_OPEN_LOOP = Mode.OPEN_LOOP
 
 #: The open-loop route's regulariser: the ε = 0 of docs/physics.md §9, except that α̇* = N D/(D² + ε²) is then
 #: 0/0 at rest (the paper's example 1); 1e-9 changes nothing where D is not ~0.
@@ -53,6 +55,9 @@ LEGACY_KEYS = ("k_s", "eps")
 @CONTROLLERS.register
 class OpenLoopController(ControllerBase):
     """The paper's route: plan (19) once, feed forward the torques on the planned state (§9)."""
+
+    label = "open-loop plan (paper §4)"
+    hue = "purple"
 
     kind: Literal["open_loop"] = "open_loop"
     lam: float = quantity(2.0, **LAM)
@@ -74,6 +79,10 @@ class OpenLoopController(ControllerBase):
 
     def ideal_lambda(self) -> float | None:
         return self.lam
+
+    def gains(self) -> np.ndarray:
+        """``λ`` and the route's ``ε`` (:data:`OPEN_LOOP_EPS`)."""
+        return np.array([self.lam, OPEN_LOOP_EPS])
 
     def steering_rate_target(self, c_ctrl: np.ndarray, state0: np.ndarray, ref0: np.ndarray) -> float:
         """α̇*(t0) of §6.2 line 4 with ε ≈ 0: at t0 the plan (19) gives the same
@@ -100,7 +109,7 @@ class OpenLoopController(ControllerBase):
         # reference_pose reads only evaluate() and velocity() (its Path protocol), which the plan has
         pose = reference_pose(plan, scenario.vehicle, t_plan, theta0=float(state0[2]))
         planned = np.column_stack([pose.r, pose.theta, pose.alpha, pose.u, pose.alpha_dot])
-        return KernelInputs(MODE_OPEN_LOOP, self.lam, 0.0, OPEN_LOOP_EPS, plan.evaluate(t_plan), planned)
+        return KernelInputs(Mode.OPEN_LOOP, self.gains(), plan.evaluate(t_plan), planned)
 
 
 def planned_error(t: np.ndarray, lam: float, e0: np.ndarray, e0_dot: np.ndarray) -> np.ndarray:
@@ -182,3 +191,11 @@ def planned_torque(c, lam, eps, planned, ref, k, n):
     f1, a1 = _plan_torque_at(c, lam, eps, planned, ref, 2 * k + 1)
     f2, a2 = _plan_torque_at(c, lam, eps, planned, ref, 2 * k + 2)
     return (f0 + 4.0 * f1 + f2) / 6.0, (a0 + 4.0 * a1 + a2) / 6.0
+
+
+@compiled
+def open_loop_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
+    """The kernel's step (:func:`wmr_core.kernel.controller_step`): period ``k``'s feed-forward
+    torque from the plan (gains ``λ, ε``); the measured state is not read (no feedback)."""
+    tau_f, tau_alpha = planned_torque(c, gains[0], gains[1], planned, ref, k, n)
+    return tau_f, tau_alpha, progress

@@ -10,18 +10,22 @@ The speed and the torques come from :mod:`.geometric` (speed profile, computed-t
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from .._jit import compiled
 from ..fields import quantity
 from ..reduced import RC
 from .base import CONTROLLERS
 from .geometric import GeometricController, inner_torques, point_at, project
+from .modes import Mode
+
+if TYPE_CHECKING:
+    from ..params import VehicleParams
 
 __all__ = ["MODE_PURE_PURSUIT", "PurePursuitController", "pure_pursuit_step"]
 
-#: The kernel's mode of this step.
-MODE_PURE_PURSUIT = 2
+#: The kernel's mode of this step (an alias of :data:`Mode.PURE_PURSUIT`, the name callers used).
+MODE_PURE_PURSUIT = Mode.PURE_PURSUIT
 
 _L_A = RC.l_a
 _L_R = RC.l_r
@@ -30,6 +34,11 @@ _L_R = RC.l_r
 @CONTROLLERS.register
 class PurePursuitController(GeometricController):
     """Pure pursuit of the rear-axle midpoint (docs/physics.md §12)."""
+
+    label = "pure pursuit"
+    hue = "green"
+    regulated = "rear-axle midpoint"
+    kernel_mode = Mode.PURE_PURSUIT
 
     kind: Literal["pure_pursuit"] = "pure_pursuit"
     lookahead: float = quantity(
@@ -55,24 +64,31 @@ class PurePursuitController(GeometricController):
         step=0.05,
     )
 
-    def gains(self) -> tuple[float, float]:
+    def steering_gains(self) -> tuple[float, float]:
         return self.lookahead, self.k_v
 
-    def mode(self) -> int:
-        return MODE_PURE_PURSUIT
+    def regulated_offset(self, vehicle: VehicleParams) -> float:
+        """The rear-axle midpoint, ``c − l_r e_t``."""
+        return -vehicle.l_r
+
+    def look_ahead(self) -> tuple[float, float] | None:
+        return self.lookahead, self.k_v
 
 
 @compiled
-def pure_pursuit_step(c, planned, x, y, st, ct, sin_a, cos_a, alpha, u, alpha_dot, ref_k, j0):
-    """One control step: ``(tau_f, tau_alpha, j)``, ``j`` the nearest table row (the next search's start)."""
+def pure_pursuit_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
+    """The kernel's step (:func:`wmr_core.kernel.controller_step`) on the path table ``planned``:
+    ``(tau_f, tau_alpha, j)``, ``j`` the nearest table row (the next search's start)."""
+    x, y, alpha, u, alpha_dot = m[0], m[1], m[3], m[4], m[5]
+    st, ct = sin_t, cos_t
     l_r = c[_L_R]
     px = x - l_r * ct
     py = y - l_r * st
-    j, s_near, _, _, _ = project(planned, px, py, j0)
-    gx, gy = point_at(planned, s_near + planned[0, 0] + planned[0, 1] * max(u, 0.0), j)
+    j, s_near, _, _, _ = project(planned, px, py, progress)
+    gx, gy = point_at(planned, s_near + gains[0] + gains[1] * max(u, 0.0), j)
     dx, dy = gx - px, gy - py
     l_d = math.sqrt(dx * dx + dy * dy)
     sin_eta = (ct * dy - st * dx) / l_d if l_d > 0.0 else 0.0
     alpha_ref = math.atan(2.0 * c[_L_A] * sin_eta / l_d) if l_d > 0.0 else 0.0
-    tau_f, tau_alpha = inner_torques(c, planned, sin_a, cos_a, alpha, u, alpha_dot, alpha_ref, ref_k)
+    tau_f, tau_alpha = inner_torques(c, gains, sin_a, cos_a, alpha, u, alpha_dot, alpha_ref, ref[:, k])
     return tau_f, tau_alpha, j

@@ -12,6 +12,7 @@ a static state feedback evaluated at the control instants from the measured
 The torques come from the controller's own model (its constants vector ``c``, see
 :func:`wmr_core.reduced.reduced_torques`), which may differ from the plant's. The paper's
 open-loop route (:mod:`wmr_core.controllers.open_loop`) reuses the same law on its plan.
+:func:`tracking_step` is the law in the kernel's step signature (:data:`Mode.TRACKING`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from .._sincos import sincos
 from ..fields import quantity
 from ..reduced import RC, torques_from_trig
 from .base import CONTROLLERS, ControllerBase, KernelInputs
+from .modes import Mode
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
@@ -34,14 +36,15 @@ __all__ = [
     "TrackingController",
     "tracking_law",
     "tracking_law_trig",
+    "tracking_step",
     "steering_rate_target",
     "LAM",
     "K_S",
     "EPS",
 ]
 
-#: The kernel's mode of this step: the docs/physics.md §6.2 law on the measured state.
-MODE_TRACKING = 0
+#: The kernel's mode of this step (an alias of :data:`Mode.TRACKING`, the name callers used).
+MODE_TRACKING = Mode.TRACKING
 
 _INV_L_A = RC.inv_l_a
 _L_R = RC.l_r
@@ -84,6 +87,9 @@ EPS: dict[str, Any] = {
 class TrackingController(ControllerBase):
     """The law of docs/physics.md §6.2 on the measured state (the lab's default controller)."""
 
+    label = "closed-loop tracking"
+    hue = "blue"
+
     kind: Literal["tracking"] = "tracking"
     lam: float = quantity(2.0, **LAM)
     k_s: float = quantity(30.0, **K_S)
@@ -91,6 +97,10 @@ class TrackingController(ControllerBase):
 
     def ideal_lambda(self) -> float | None:
         return self.lam
+
+    def gains(self) -> np.ndarray:
+        """``λ, k_s, ε``."""
+        return np.array([self.lam, self.k_s, self.eps])
 
     def steering_rate_target(self, c_ctrl: np.ndarray, state0: np.ndarray, ref0: np.ndarray) -> float:
         """α̇*(t0) of §6.2 line 4 with this controller's ε (it does not depend on the measured α̇)."""
@@ -106,12 +116,22 @@ class TrackingController(ControllerBase):
         e0_dot: np.ndarray,
     ) -> KernelInputs:
         """The law tracks the sampled reference itself; there is no plan."""
-        return KernelInputs(MODE_TRACKING, self.lam, self.k_s, self.eps, derivs)
+        return KernelInputs(Mode.TRACKING, self.gains(), derivs)
 
 
 def steering_rate_target(c: np.ndarray, lam: float, eps: float, state0: np.ndarray, ref0: np.ndarray) -> float:
     """α̇* of §6.2 line 4 at the state ``state0`` against ``ref0`` (shape (4, 2)), with gains λ, ε."""
     return float(tracking_law(c, lam, 0.0, eps, *state0[:6], np.ascontiguousarray(ref0))[2])
+
+
+@compiled
+def tracking_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
+    """The kernel's step (:func:`wmr_core.kernel.controller_step`): the law at instant ``k`` on the
+    measured state ``m``, gains ``λ, k_s, ε``; no plan, no path progress."""
+    tau_f, tau_alpha, _ = tracking_law_trig(
+        c, gains[0], gains[1], gains[2], m[0], m[1], sin_t, cos_t, sin_a, cos_a, m[4], m[5], ref[:, k]
+    )
+    return tau_f, tau_alpha, progress
 
 
 @compiled
