@@ -9,10 +9,12 @@ controls below the dropdown are those of the new kind's fields (numbers declared
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import viser
 
+from wmr_core.controllers import CONTROLLERS
 from wmr_core.registry import Registry
 
 from .form import Guard, Handle, ScenarioForm, literal_options, set_value
@@ -20,14 +22,10 @@ from .form import Guard, Handle, ScenarioForm, literal_options, set_value
 __all__ = ["KindControls", "KIND_LABELS", "kind_label"]
 
 #: Plain names of the registered kinds in the dropdowns (the schema's ``kind`` strings stay as they
-#: are: they are interface in files and on the command line). A kind not listed shows its own name.
-KIND_LABELS: dict[str, dict[str, str]] = {
-    "controller": {
-        "tracking": "closed-loop tracking",
-        "open_loop": "open-loop plan (paper §4)",
-        "pure_pursuit": "pure pursuit",
-        "stanley": "Stanley",
-    },
+#: are: they are interface in files and on the command line). A controller's is its class's label
+#: (read from the registry); a kind not listed shows its own name.
+KIND_LABELS: dict[str, Mapping[str, str]] = {
+    "controller": CONTROLLERS.view(lambda cls: cls.display_label()),
     "plant": {
         "rigid": "rolling without slip (rigid)",
         "friction": "wheels can slide (friction)",

@@ -49,6 +49,8 @@ __all__ = [
     "RUN_FAMILIES",
     "RUN_HUES",
     "RUN_HUES_HEX",
+    "NAMED_HUES",
+    "named_hue",
     "ERROR",
     "ERROR_HEX",
     "LIMIT",
@@ -79,6 +81,16 @@ RUN_FAMILIES: tuple[tuple[RGB, ...], ...] = (
 )
 #: The run on screen first, then the pinned runs (at most four), in order: member 0 of each family.
 RUN_HUES: tuple[RGB, ...] = tuple(family[0] for family in RUN_FAMILIES)
+#: The hues a controller class names (its ``hue``, wmr_core/controllers/base.py; the core knows the
+#: names, not the colours): the pinned runs' hues, so the comparison draws its controllers as runs
+#: 1..4, and a member of the last family for a kind that names none of these.
+NAMED_HUES: dict[str, RGB] = {
+    "blue": RUN_FAMILIES[1][0],
+    "purple": RUN_FAMILIES[2][0],
+    "green": RUN_FAMILIES[3][0],
+    "brown": RUN_FAMILIES[4][0],
+    "dark brown": RUN_FAMILIES[4][1],
+}
 #: The error e = r_d − c drawn as a segment in the 3D view (the start error, the playback error).
 ERROR: RGB = (222, 108, 126)  # salmon pink
 #: The force arrows ("Force arrows"): the drive torque τ_f, the steering torque τ_α, and the
@@ -101,6 +113,14 @@ DESIRED_HEX = hex_of(DESIRED)
 RUN_HUES_HEX = tuple(hex_of(c) for c in RUN_HUES)
 ERROR_HEX = hex_of(ERROR)
 LIMIT_HEX = hex_of(LIMIT)
+
+
+def named_hue(name: str) -> RGB:
+    """The colour of a palette name of :data:`NAMED_HUES`; an unknown name is a ``KeyError`` listing them."""
+    try:
+        return NAMED_HUES[name]
+    except KeyError:
+        raise KeyError(f"no hue named {name!r}; the palette's names: {', '.join(NAMED_HUES)}") from None
 
 
 def run_hue(slot: int) -> RGB:

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmr_core.compare import COLUMNS, REGULATED, Comparison, table_csv
+from wmr_core.controllers import CONTROLLERS
 
 from . import colors
 from .charts import nice_step, y_range
@@ -64,24 +65,14 @@ __all__ = [
     "view_bytes",
 ]
 
-#: Each controller's hue: the lab's colour rule (app/views/colors.py) draws the four controllers as runs
-#: 1..4, in this order, beside the run on screen (run 0): their hues stay apart under colour-vision
-#: deficiencies as the pinned runs' do, and every path and series is named in the legend.
-HUES: dict[str, tuple[int, int, int]] = {
-    kind: colors.run_hue(slot)
-    for slot, kind in enumerate(("tracking", "open_loop", "pure_pursuit", "stanley"), start=1)
-}
-#: A hue for a controller kind not listed in :data:`HUES` (a kind registered later): a member of the
-#: last run's family (dark brown), named in the legend like the others.
-OTHER_HUE = colors.series_color(len(HUES), 1)
+#: Each controller's hue, the palette name its class declares (``hue``, read from the registry):
+#: the lab's colour rule (app/views/colors.py) draws the four shipped controllers as runs 1..4 beside
+#: the run on screen (run 0), so their hues stay apart under colour-vision deficiencies as the pinned
+#: runs' do; every path and series is named in the legend.
+HUES = CONTROLLERS.view(lambda cls: colors.named_hue(cls.hue))
 
-#: Each controller's name in the legend and the charts.
-LABELS: dict[str, str] = {
-    "tracking": "tracking law (the paper's)",
-    "open_loop": "open-loop route (the paper's)",
-    "pure_pursuit": "pure pursuit",
-    "stanley": "Stanley",
-}
+#: Each controller's name in the legend and the charts: its class's label, the GUI's controller list's.
+LABELS = CONTROLLERS.view(lambda cls: cls.display_label())
 
 #: Most points of each overlaid path.
 OVERLAY_POINTS = 500
@@ -178,7 +169,7 @@ def hex_color(rgb: tuple[int, int, int]) -> str:
 
 
 def _hue(kind: str) -> tuple[int, int, int]:
-    return HUES.get(kind, OTHER_HUE)
+    return HUES[kind]
 
 
 def _label(kind: str) -> str:
