@@ -42,7 +42,7 @@ def run_stem(scenario: Scenario, run: int | None = None, tab: int | None = None)
         parts.append(f"R{_num(radius)}")
     elif waypoints is not None:
         parts.append(f"{len(waypoints)}wp")
-    lam = getattr(scenario.controller, "lam", None)
+    lam = scenario.controller.ideal_lambda()
     kind = str(getattr(scenario.controller, "kind", ""))
     if lam is not None:
         parts.append(f"lam{_num(lam)}")

@@ -140,7 +140,7 @@ def replay_title(scenario: Scenario, run: int | None = None) -> str:
     elif waypoints is not None:
         words[0] += f" ({len(waypoints)} waypoints)"
     controller = str(getattr(scenario.controller, "kind", "") or "").replace("_", " ")
-    lam = getattr(scenario.controller, "lam", None)
+    lam = scenario.controller.ideal_lambda()
     words.append(" ".join(w for w in (controller, f"λ = {float(lam):g} 1/s" if lam is not None else "") if w))
     if run is not None:
         words.append(f"run {int(run)}")

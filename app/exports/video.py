@@ -87,7 +87,7 @@ def _slot(pin: ExportPin) -> int:
 def legend_entries(result: SimulationResult, pins: Sequence[ExportPin] = ()) -> tuple[LegendEntry, ...]:
     """What the video's legend says, in order: the desired path, this run's path (with its λ), the
     error segment, then each pinned run in its hue, as the 3D view's legend names them."""
-    lam = getattr(result.scenario.controller, "lam", None)
+    lam = result.scenario.controller.ideal_lambda()
     this = "this run" + (f", λ = {float(lam):g}" if lam is not None else "")
     out = [
         LegendEntry(DESIRED, True, "desired path r_d(t)"),
@@ -302,7 +302,7 @@ def render_frames(
     _legend_band(trail, placed, top, legend_font)
     trail_draw = ImageDraw.Draw(trail)
     actual_px = view.px(q[:, :2])
-    lam = getattr(result.scenario.controller, "lam", None)
+    lam = result.scenario.controller.ideal_lambda()
     lam_text = f"   {'λ' if greek else 'lambda'} = {lam:g} 1/s" if lam is not None else ""
     t_end = float(t[-1]) if len(t) else 0.0
     last = 0
