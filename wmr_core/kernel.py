@@ -53,7 +53,7 @@ __all__ = [
     "flush_tiny",
     "STATUS_UNKNOWN_MODE",
     "NO_STEP",
-    "controller_step",
+    "unlisted_step",
     "loop_with",
     "run_loop",
     "N_STATE_FRICTION",
@@ -77,7 +77,7 @@ N_STATE = 9
 N_STATE_FRICTION = 14
 
 # The controllers' compiled steps are declared in their modules (wmr_core.controllers), one
-# wmr_core.controllers.modes.Mode each; controller_step below dispatches on it.
+# wmr_core.controllers.modes.Mode each; run_loop dispatches on it, one line per step.
 
 STATUS_COMPLETED = 0
 STATUS_NOT_FINITE = 1
@@ -986,37 +986,29 @@ SLIP_TOLERANCE = 0.3
 MAX_SPLIT = 64
 
 
-#: What :func:`controller_step` returns as the path progress for a mode it has no step for.
+#: What :func:`unlisted_step` returns as the path progress for a mode it has no step for.
 NO_STEP = -1
 
 
 @compiled
-def controller_step(mode, c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
-    """The controller's torques at control instant ``k``: one dispatch line per compiled step.
+def unlisted_step(mode, c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
+    """The step of a mode :func:`run_loop` has no dispatch line for: none here (progress :data:`NO_STEP`).
 
-    Every step has this signature after ``mode``: the controller's constants ``c``, its ``gains``
+    Its arguments after ``mode`` are every step's: the controller's constants ``c``, its ``gains``
     vector, ``ref`` and ``planned`` (:class:`~wmr_core.controllers.KernelInputs`), the measured state
     ``m`` (``x, y, θ, α, u, α̇`` first) and its trig, the instant ``k`` of ``n``, and the path
-    ``progress`` (the table row a geometric tracker's search starts from); it returns ``(τ_f, τ_α,
-    progress)``. A mode without a step returns progress :data:`NO_STEP`.
+    ``progress`` (the table row a geometric tracker's search starts from); a step returns ``(τ_f,
+    τ_α, progress)``. :func:`loop_with` puts a step here.
     """
-    if mode == Mode.TRACKING:
-        return tracking_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
-    if mode == Mode.OPEN_LOOP:
-        return open_loop_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
-    if mode == Mode.PURE_PURSUIT:
-        return pure_pursuit_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
-    if mode == Mode.STANLEY:
-        return stanley_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
     return np.nan, np.nan, NO_STEP
 
 
 def loop_with(mode: int, step: Callable[..., tuple[float, float, int]]) -> Callable[..., tuple[int, int]]:
     """:func:`run_loop` with one more dispatch line: ``mode`` runs ``step`` (a compiled function of
-    :func:`controller_step`'s step signature), every other mode the shipped dispatch.
+    the step signature, :func:`unlisted_step`), every other mode what run_loop runs.
 
     For a controller whose step the shipped kernel has no line for (one outside this package, the
-    extension test). The variant is :func:`run_loop`'s own code with :func:`controller_step`
+    extension test). The variant is :func:`run_loop`'s own code with :func:`unlisted_step`
     replaced, compiled on its first call in each process (as long as run_loop's own first compile)
     and not kept in numba's disk cache, which keys a function by its source: the variant shares
     run_loop's. ``mode`` must be none of :class:`~wmr_core.controllers.modes.Mode`'s.
@@ -1024,16 +1016,15 @@ def loop_with(mode: int, step: Callable[..., tuple[float, float, int]]) -> Calla
     taken = {int(member): member for member in Mode}
     if mode in taken:
         raise ValueError(f"mode {mode} is taken by Mode.{taken[mode].name}")
-    shipped = controller_step
     options = {**JIT_OPTIONS, "cache": False}
 
     def dispatch(mode_, c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
         if mode_ == mode:
             return step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
-        return shipped(mode_, c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress)
+        return np.nan, np.nan, NO_STEP
 
     source = cast(types.FunctionType, uncompiled(run_loop))
-    scope = {**source.__globals__, "controller_step": njit(**options)(dispatch)}
+    scope = {**source.__globals__, "unlisted_step": njit(**options)(dispatch)}
     variant = types.FunctionType(source.__code__, scope, source.__name__, source.__defaults__, source.__closure__)
     return cast(Callable[..., tuple[int, int]], njit(**options)(variant))
 
@@ -1068,9 +1059,8 @@ def run_loop(
     c_plant, c_ctrl : ndarray
         Reduced constants of the plant and of the controller's model.
     mode : int
-        The controller's compiled step, a :class:`~wmr_core.controllers.modes.Mode`
-        (:func:`controller_step`); a mode without a step records nothing and returns
-        :data:`STATUS_UNKNOWN_MODE`.
+        The controller's compiled step, a :class:`~wmr_core.controllers.modes.Mode` (one dispatch
+        line each); a mode without a step records nothing and returns :data:`STATUS_UNKNOWN_MODE`.
     gains : ndarray, shape (G,)
         The step's gains vector (:meth:`wmr_core.controllers.ControllerBase.gains`).
     ref : ndarray, shape (4, n + 1, 2)
@@ -1162,11 +1152,30 @@ def run_loop(
             p_sin_t, p_cos_t = shifted_sincos(sin_t, cos_t, m[2], s[2] - m[2])
         if m[3] != s[3]:
             p_sin_a, p_cos_a = shifted_sincos(sin_a, cos_a, m[3], s[3] - m[3])
-        tau_f, tau_alpha, progress = controller_step(
-            mode, c_ctrl, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress
-        )
-        if progress == NO_STEP:
-            return 0, STATUS_UNKNOWN_MODE
+        # One dispatch line per compiled step, here in the loop: a dispatch function of their own,
+        # one call deeper, made the default run's loop measurably slower (bench/bench_simulate.py).
+        if mode == Mode.TRACKING:
+            tau_f, tau_alpha, progress = tracking_step(
+                c_ctrl, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress
+            )
+        elif mode == Mode.OPEN_LOOP:
+            tau_f, tau_alpha, progress = open_loop_step(
+                c_ctrl, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress
+            )
+        elif mode == Mode.PURE_PURSUIT:
+            tau_f, tau_alpha, progress = pure_pursuit_step(
+                c_ctrl, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress
+            )
+        elif mode == Mode.STANLEY:
+            tau_f, tau_alpha, progress = stanley_step(
+                c_ctrl, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress
+            )
+        else:
+            tau_f, tau_alpha, progress = unlisted_step(
+                mode, c_ctrl, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress
+            )
+            if progress == NO_STEP:
+                return 0, STATUS_UNKNOWN_MODE
         if not (np.isfinite(tau_f) and np.isfinite(tau_alpha)):
             return k, STATUS_NOT_FINITE
         tau_f = _flushed(tau_f)

@@ -20,13 +20,13 @@ runs it), :meth:`~ControllerBase.ideal_lambda` (its designed λ, if any), :meth:
 comparison (its table, hues and legend), ``warm_up`` and the CLI's ``--controller`` read the
 registry, so nothing else lists the kind.
 
-Its compiled step has the signature of :func:`wmr_core.kernel.controller_step` after ``mode``
+Its compiled step has the signature of :func:`wmr_core.kernel.unlisted_step` after ``mode``
 (``c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress -> τ_f, τ_α, progress``).
 numba compiles the loop with its branches known and keeps it in its disk cache, so a step reaches
 the loop in one of two ways:
 
 * in this package: a member of :class:`~wmr_core.controllers.modes.Mode` (``@unique``: a clash is an
-  error at import) and ONE dispatch line in :func:`wmr_core.kernel.controller_step`; the module is
+  error at import) and ONE dispatch line in :func:`wmr_core.kernel.run_loop`; the module is
   imported below (the registration order is the GUI's);
 * outside it (a plug-in, ``tests/test_extension_controller.py``): ``kernel_inputs`` returns
   ``KernelInputs(..., loop=loop_with(mode, step))`` with a mode none of :class:`Mode`'s;

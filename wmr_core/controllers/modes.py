@@ -1,6 +1,6 @@
 """The kernel's controller modes: one number per compiled step, each listed once, checked when imported.
 
-:func:`wmr_core.kernel.controller_step` dispatches on these (one line per member), and a controller's
+:func:`wmr_core.kernel.run_loop` dispatches on these (one line per member), and a controller's
 :meth:`~wmr_core.controllers.ControllerBase.kernel_inputs` names its member. ``@unique`` makes a
 clash (two steps given one number, which would silently run the other controller) a ``ValueError``
 at import time. numba compiles the members as integer constants.

@@ -195,7 +195,7 @@ def planned_torque(c, lam, eps, planned, ref, k, n):
 
 @compiled
 def open_loop_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
-    """The kernel's step (:func:`wmr_core.kernel.controller_step`): period ``k``'s feed-forward
+    """The kernel's step (:func:`wmr_core.kernel.run_loop` dispatches on :data:`Mode`): period ``k``'s feed-forward
     torque from the plan (gains ``λ, ε``); the measured state is not read (no feedback)."""
     tau_f, tau_alpha = planned_torque(c, gains[0], gains[1], planned, ref, k, n)
     return tau_f, tau_alpha, progress

@@ -77,7 +77,7 @@ class PurePursuitController(GeometricController):
 
 @compiled
 def pure_pursuit_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
-    """The kernel's step (:func:`wmr_core.kernel.controller_step`) on the path table ``planned``:
+    """The kernel's step (:func:`wmr_core.kernel.run_loop` dispatches on :data:`Mode`) on the path table ``planned``:
     ``(tau_f, tau_alpha, j)``, ``j`` the nearest table row (the next search's start)."""
     x, y, alpha, u, alpha_dot = m[0], m[1], m[3], m[4], m[5]
     st, ct = sin_t, cos_t

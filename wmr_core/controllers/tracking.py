@@ -126,7 +126,7 @@ def steering_rate_target(c: np.ndarray, lam: float, eps: float, state0: np.ndarr
 
 @compiled
 def tracking_step(c, gains, ref, planned, m, sin_t, cos_t, sin_a, cos_a, k, n, progress):
-    """The kernel's step (:func:`wmr_core.kernel.controller_step`): the law at instant ``k`` on the
+    """The kernel's step (:func:`wmr_core.kernel.run_loop` dispatches on :data:`Mode`): the law at instant ``k`` on the
     measured state ``m``, gains ``λ, k_s, ε``; no plan, no path progress."""
     tau_f, tau_alpha, _ = tracking_law_trig(
         c, gains[0], gains[1], gains[2], m[0], m[1], sin_t, cos_t, sin_a, cos_a, m[4], m[5], ref[:, k]
