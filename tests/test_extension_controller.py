@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from app import colors
-from app.compare_view import HUES, LABELS, table_markdown
 from app.panels import ControllerPanel
+from app.views import colors
+from app.views.compare import HUES, LABELS, table_markdown
 from tests.app_fakes import open_session
 from tests.proportional_steering import MODE, ProportionalSteering, proportional_step
 from wmr_core import CONTROLLERS, LineTrajectory, Scenario, ScenarioError, simulate

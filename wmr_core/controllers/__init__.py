@@ -12,7 +12,7 @@ field). Today's kinds, in the GUI's order:
 Adding a controller is its module: a class deriving :class:`ControllerBase`, decorated
 ``@CONTROLLERS.register``, with a literal ``kind``, its parameters declared with
 :func:`wmr_core.fields.quantity`, and on the class what the lab shows of it: ``label`` (the GUI's
-controller list, the comparison's legend and table), ``hue`` (a palette name app/colors.py
+controller list, the comparison's legend and table), ``hue`` (a palette name app/views/colors.py
 resolves), ``regulated`` and :meth:`~ControllerBase.regulated_offset` (the point the comparison
 measures), :meth:`~ControllerBase.look_ahead`, ``compared`` (whether :func:`wmr_core.compare.compare`
 runs it), :meth:`~ControllerBase.ideal_lambda` (its designed λ, if any), :meth:`~ControllerBase.gains`

@@ -79,7 +79,7 @@ class ControllerBase(BaseModel):
     #: The kind's name in the GUI's controller list, the comparison's legend and table (the
     #: ``kind`` string stays what files and the command line say); empty: the kind itself.
     label: ClassVar[str] = ""
-    #: The comparison's hue: a palette name that app/colors.py resolves (``"blue"``, ...); the
+    #: The comparison's hue: a palette name that app/views/colors.py resolves (``"blue"``, ...); the
     #: default, a member of the last run's family, is for a kind that picks none.
     hue: ClassVar[str] = "dark brown"
     #: The point the law regulates, in words (the comparison's table and its markers).
