@@ -213,3 +213,126 @@ def test_noisy_encoders_preset_has_an_error_floor_above_the_noiseless_run(result
 def test_tips_over_preset_tips_and_a_low_mass_centre_does_not(results):
     assert results["tips-over"].contact.tips_at is not None
     assert simulate(_without("tips-over", vehicle={"h": 0.1})).contact.tips_at is None
+
+
+def _claims(results) -> dict[str, list[str]]:
+    """Every figure each preset's words print, formatted again from its run (or its scenario): a run
+    that drifts from its text, or a figure added to the text and not here, fails below."""
+    from app.views.status import error_floor, format_length
+
+    def sc(name: str) -> Scenario:
+        return PRESETS.get(name).scenario
+
+    def floor(name: str) -> str:
+        f = error_floor(results[name])
+        assert f is not None
+        return (
+            f"floor of {format_length(f.median)} (median of the last {f.seconds:.0f} s, peaks {format_length(f.peak)}"
+        )
+
+    def settled(name: str) -> float:
+        from app.views.status import settled_after
+
+        at = settled_after(results[name].t, results[name].error_norm)
+        assert at is not None
+        return at
+
+    ex1 = results["paper-example-1"]
+    tau1 = ex1.tau[len(ex1.tau) // 10 :]
+    fast, slow = results["lambda-fast"], results["lambda-slow"]
+    e0_fast, lam_fast = float(fast.error_norm[0]), 8.0
+    v = sc("lambda-fast").vehicle
+    default_start = simulate(variant("lambda-fast", initial=Scenario().initial.model_dump()))
+    assert default_start.contact.tips_at is not None  # "the ground cannot carry that: a rear wheel lifts"
+    drift = results["open-loop-drift"]
+    noise = sc("noisy-encoders").robustness
+    tips = results["tips-over"].contact
+    lifted = next(w for w in tips.wheels if w.lifts_at is not None)
+    circle = sc("tips-over").trajectory
+    assert sc("lambda-fast").controller.lam == lam_fast and sc("lambda-slow").controller.lam == 0.5
+    assert float(np.abs(tau1[:, 1]).max()) < 1e-6  # "τ_α = 0"
+    return {
+        "paper-example-1": [
+            f"a = {sc('paper-example-1').trajectory.accel:g} m/s²",
+            f"= {np.median(tau1[:, 0]):.2f} N m and τ_α = 0",
+        ],
+        "paper-example-2": [
+            f"R = {sc('paper-example-2').trajectory.radius:g} m at ω = {sc('paper-example-2').trajectory.omega:g} rad/s"
+        ],
+        "lambda-slow": [
+            f"|e| < 1 mm only after {settled('lambda-slow'):.1f} s",
+            f"2 % of e0 at 5.83/λ = {5.83 / 0.5:.1f} s",
+            f"τ_f peaks at {np.abs(slow.tau[:, 0]).max():.2f} N m",
+        ],
+        "lambda-fast": [
+            f"from {e0_fast * 1e3:.0f} mm off",
+            f"|e| < 1 mm after {settled('lambda-fast'):.1f} s",
+            f"2 % of e0 at 5.83/λ = {5.83 / lam_fast:.2f} s",
+            f"τ_f peaks at {np.abs(fast.tau[:, 0]).max():.1f} N m",
+            f"λ² e0 = {lam_fast**2 * e0_fast:.1f} m/s²",
+            f"μ g = {v.mu * v.g:.1f} m/s²",
+            f"from the default {Scenario().initial.lateral:g} m offset λ² e0 = {lam_fast**2 * Scenario().initial.lateral:.0f} m/s²",
+        ],
+        "unknown-payload": [f"a {sc('unknown-payload').payload:g} kg payload", floor("unknown-payload")],
+        "open-loop-drift": [
+            "α̇(0) = 0",
+            f"|e| grows to {format_length(float(drift.error_norm[-1]))} at {drift.t[-1]:.0f} s",
+        ],
+        "wheel-slides": [
+            "for about 0.34 s",
+            "by about 135 mm",
+            f"λ = {sc('wheel-slides').controller.lam:g}",
+            "up to 3.3 times",
+            f"h = {sc('wheel-slides').vehicle.h:g} m",
+        ],
+        "torque-limit": [
+            f"saturates at {sc('torque-limit').robustness.tau_f_max:g} N m",
+            "needs up to 1.8 N m",
+            "asks for up to 3.7 N m",
+            "the first 5 s is about 1.5x",
+        ],
+        "noisy-encoders": [
+            f"({noise.noise_position * 1e3:g} mm, {noise.noise_heading * 1e3:g} mrad, {noise.noise_speed:g} m/s)",
+            floor("noisy-encoders"),
+        ],
+        "tips-over": [
+            f"{sc('tips-over').vehicle.h:g} m high on R = {circle.radius:g} m at ω = {circle.omega:g} rad/s",
+            "(4 m/s², 0.41 g sideways)",
+            f"the {lifted.wheel} wheel lifts from t = {lifted.lifts_at:.2f} s and stays off the ground for "
+            f"{lifted.time_lifted:.2f} s",
+        ],
+    }
+
+
+#: Formulas in the words: digits that are not measured figures.
+_FORMULAS = ("e0(1+λt)e^(−λt)", "5.83/λ", "2 % of e0", "λ² e0", "M_uu(0)", "e0")
+
+
+def test_every_figure_in_every_presets_words_is_recomputed_from_its_run(results):
+    """Each preset's words state its claim as numbers, each formatted again here from the run
+    (wheel-slides', torque-limit's and tips-over's finer figures are recomputed in the test above)."""
+    import re
+
+    claims = _claims(results)
+    assert set(claims) == set(PRESETS.names())
+    for preset in PRESETS:
+        text = preset.shows
+        for phrase in claims[preset.name]:
+            assert phrase in text, (preset.name, phrase, text)
+            text = text.replace(phrase, " ")
+        text = re.sub(r"docs/physics\.md( §[\d.a-z]+(, §[\d.a-z]+)*)?( robustness)?", " ", text)
+        for formula in _FORMULAS:
+            text = text.replace(formula, " ")
+        assert not re.search(r"\d", text), (preset.name, "a figure no test recomputes", text)
+
+
+def test_presets_bring_their_own_view_and_comparison():
+    """The view a preset opens with is data on the Preset (the session applies it in one place)."""
+    fast, slides = PRESETS.get("lambda-fast"), PRESETS.get("wheel-slides")
+    assert fast.time_window == "transient" and slides.time_window == "transient" and slides.plan_view
+    assert PRESETS.get("noisy-encoders").log_error and PRESETS.get("unknown-payload").log_error
+    (rigid,) = slides.comparison()
+    assert rigid.plant.kind == "rigid" and rigid.controller == slides.scenario.controller
+    assert all(p.comparison() == () for p in PRESETS if p is not slides)
+    # λ = 8 is feasible from the preset's start (the text says why the default start is not)
+    assert simulate(fast.scenario).contact.feasible

@@ -9,9 +9,11 @@ import pytest
 
 from app.views.numbers import numbers_markdown, numbers_report
 from app.views.status import (
+    ErrorFloor,
     RunFacts,
     RunReport,
     approx_zero,
+    error_floor,
     facts_from_result,
     format_length,
     run_report,
@@ -84,6 +86,8 @@ def test_format_length() -> None:
     assert format_length(0.0123) == "12 mm"
     assert format_length(0.0056) == "5.6 mm"
     assert format_length(3e-13) == "≈ 0 m"
+    assert format_length(6.5e-4) == "0.65 mm"  # not "6.5e+02 µm"
+    assert format_length(4.2e-5) == "42 µm" and format_length(5e-7) == "500 nm" and format_length(2e-9) == "2 nm"
 
 
 def test_approx_zero_prints_round_off_as_zero_with_the_exact_value_as_hint() -> None:
@@ -183,8 +187,29 @@ def test_a_friction_run_says_rolling_would_need_more_grip():
     line = "front wheel exceeds friction for 184 ms from t = 0.00 s (peak 4.5: needs μ ≥ 3.1, has 0.7)"
     plant = ("front wheel slides for 328 ms from t = 0.00 s (friction used up to 1.00 of μN)",)
     sliding = status_sentence(facts(feasible=False, contact_lines=(line,), plant_slides=True, plant_lines=plant))
-    assert sliding.startswith("rolling would need more grip: front wheel exceeds friction")
-    assert "in the plant: front wheel slides for 328 ms" in sliding
+    # the slide the wheels made leads; what rolling would have needed follows
+    assert sliding.startswith("in the plant: front wheel slides for 328 ms")
+    assert "; rolling would need more grip: front wheel exceeds friction" in sliding
     assert status_sentence(facts(feasible=False, contact_lines=(line,))).startswith("wheel would slide: ")
     r = simulate(Scenario(plant={"kind": "friction"}, controller={"lam": 10.0}, duration=0.5))
     assert facts_from_result(r).plant_slides and not facts_from_result(simulate(Scenario(duration=0.5))).plant_slides
+
+
+def test_a_disturbed_run_is_measured_by_its_floor_not_a_threshold():
+    """Noise or a payload the controller cannot see leaves an error floor: the status says where |e|
+    hovers (the median of the run's last quarter) and why, never "< 1 mm after" a chance crossing."""
+    floor = ErrorFloor(median=6.5e-4, peak=1.4e-3, seconds=5.0, cause="sensor noise")
+    line = status_sentence(facts(floor=floor, settled_at=17.1, final_error=7e-4))
+    assert (
+        line
+        == "tracking: |e| hovers at a floor of 0.65 mm (median of the last 5 s, peaks 1.4 mm), not zero: sensor noise"
+    )
+    noisy = simulate(Scenario(robustness={"noise_position": 0.005, "seed": 1}, duration=8.0))
+    got = error_floor(noisy)
+    assert got is not None and got.cause == "sensor noise" and got.seconds == pytest.approx(2.0)
+    late = noisy.error_norm[noisy.t >= 6.0]
+    assert got.median == pytest.approx(np.median(late)) and got.peak == pytest.approx(late.max())
+    assert "hovers at a floor of" in run_report(noisy).headline
+    payload = error_floor(simulate(Scenario(payload=5.0, duration=2.0)))
+    assert payload is not None and payload.cause == "a 5 kg payload the controller does not know"
+    assert error_floor(simulate(Scenario(duration=2.0))) is None  # nothing the controller cannot see

@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from .errors import ScenarioError
 from .scenario import Scenario
@@ -38,6 +38,20 @@ class Preset:
         The run.
     paper_torques : tuple of float, optional
         The paper's predicted ``(τ_f, τ_α)`` [N m], for presets that reproduce a worked example.
+    time_window : {"whole", "transient"}
+        The charts' time window the preset opens with: a fast transient is framed, not left as a
+        sliver of a long axis.
+    plan_view : bool
+        Open in Plan view (looking straight down: the paths' departure at true scale).
+    log_error : bool
+        Draw the error chart on a log axis: an error floor of millimetres shows beside the metres of
+        the start.
+    pin_rigid : bool
+        Pin the same scenario on the rigid plant beside the run (:meth:`comparison`): a friction
+        preset brings the run it departs from.
+
+    The GUI applies the view fields in one place when the preset is loaded (app/tab/session.py);
+    the command lines ignore them.
     """
 
     name: str
@@ -45,6 +59,16 @@ class Preset:
     shows: str
     scenario: Scenario
     paper_torques: tuple[float, float] | None = None
+    time_window: Literal["whole", "transient"] = "whole"
+    plan_view: bool = False
+    log_error: bool = False
+    pin_rigid: bool = False
+
+    def comparison(self) -> tuple[Scenario, ...]:
+        """The scenarios the preset pins beside its run: the rigid plant's run when ``pin_rigid``."""
+        if not self.pin_rigid:
+            return ()
+        return (Scenario.model_validate({**self.scenario.model_dump(), "plant": {"kind": "rigid"}}),)
 
 
 class PresetRegistry:
@@ -125,7 +149,8 @@ PRESETS.register(
     Preset(
         name="paper-example-1",
         title="Paper example 1: line from rest",
-        shows="the paper's example (a): from rest at a = 0.5 m/s², τ_f = r_f M_uu(0) a and τ_α = 0 (docs/physics.md §5a)",
+        shows="the paper's example (a): from rest at a = 0.5 m/s², τ_f = r_f M_uu(0) a = 2.95 N m and τ_α = 0 "
+        "(docs/physics.md §5a)",
         # From rest the tracking law needs ε >= 0.05 m/s (docs/physics.md §6.2, §9 "Trajectories").
         scenario=_scenario(
             trajectory={"kind": "line", "v0": 0.0, "accel": 0.5},
@@ -140,7 +165,8 @@ PRESETS.register(
     Preset(
         name="paper-example-2",
         title="Paper example 2: circle R = 2 m",
-        shows="the paper's example (b): steady turning on R = 2 m at ω = 1 rad/s needs zero torques (docs/physics.md §5b)",
+        shows="the paper's example (b): steady turning on R = 2 m at ω = 1 rad/s needs zero torques "
+        "(docs/physics.md §5b)",
         scenario=_scenario(trajectory={"kind": "circle", "radius": 2.0, "omega": 1.0}, initial=_ON_PATH, duration=20.0),
         paper_torques=(0.0, 0.0),
     )
@@ -149,7 +175,8 @@ PRESETS.register(
     Preset(
         name="lambda-slow",
         title="λ slow (λ = 0.5)",
-        shows="a small λ: the error e0(1+λt)e^(−λt) decays slowly, with gentle torques and steering (docs/physics.md §6.2)",
+        shows="a small λ: the error e0(1+λt)e^(−λt) decays slowly, |e| < 1 mm only after 15.8 s (ideal law: "
+        "2 % of e0 at 5.83/λ = 11.7 s), with gentle torques: τ_f peaks at 0.28 N m (docs/physics.md §6.2)",
         scenario=_scenario(controller={"kind": "tracking", "lam": 0.5}, duration=30.0),
     )
 )
@@ -157,17 +184,28 @@ PRESETS.register(
     Preset(
         name="lambda-fast",
         title="λ fast (λ = 8)",
-        shows="a large λ: the error decays within a second, paid for with large torques and steering (docs/physics.md §6.2)",
-        scenario=_scenario(controller={"kind": "tracking", "lam": 8.0}, duration=30.0),
+        shows="a large λ from 50 mm off the default circle: |e| < 1 mm after 0.8 s (ideal law: 2 % of e0 at "
+        "5.83/λ = 0.73 s), paid for with torques: τ_f peaks at 2.8 N m. The start asks for about λ² e0 = 3.2 m/s², "
+        "within what the ground gives (μ g = 6.9 m/s²); from the default 0.3 m offset λ² e0 = 19 m/s², and the "
+        "ground cannot carry that: a rear wheel lifts (docs/physics.md §6.2, §10)",
+        # 50 mm, not the default 0.3 m: λ = 8 from 0.3 m needs 25 N m and tips the robot at the start
+        scenario=_scenario(
+            controller={"kind": "tracking", "lam": 8.0},
+            initial={"lateral": 0.05, "longitudinal": 0.0, "heading": 0.0},
+            duration=5.0,
+        ),
+        time_window="transient",
     )
 )
 PRESETS.register(
     Preset(
         name="unknown-payload",
         title="Unknown payload (20 kg on the spline)",
-        shows="a 20 kg payload the controller does not know: the error no longer decays to zero "
+        shows="a 20 kg payload the controller does not know: the error no longer decays to zero but hovers "
+        "at a floor of 0.97 mm (median of the last 5 s, peaks 3.4 mm; the log error axis shows it) "
         "(docs/physics.md §6.3 robustness)",
         scenario=_scenario(trajectory={"kind": "spline"}, payload=20.0, duration=20.0),
+        log_error=True,
     )
 )
 PRESETS.register(
@@ -175,7 +213,7 @@ PRESETS.register(
         name="open-loop-drift",
         title="Open-loop drift (the paper's route)",
         shows="the paper's open-loop route from α̇(0) = 0 on the circle: the steering error is never corrected "
-        "and |e| grows to metres (docs/physics.md §6.3)",
+        "and |e| grows to 8.2 m at 20 s (docs/physics.md §6.3)",
         scenario=_scenario(controller={"kind": "open_loop"}, initial={"steering_rate": "reference"}, duration=20.0),
     )
 )
@@ -185,10 +223,14 @@ PRESETS.register(
     Preset(
         name="wheel-slides",
         title="λ too aggressive: the wheel slides",
-        shows="λ = 10 on the default circle asks the front wheel for up to 3.3 times its grip (the rigid run's "
-        "|F|/(μN) with the load transfer at h = 0.3 m): on the friction plant it slides for about 0.34 s from the "
-        "start and the robot leaves the rigid run's path by about 135 mm (docs/physics.md §11)",
+        shows="the front wheel slides for about 0.34 s from the start and the robot leaves the rigid run's path "
+        "(pinned beside it) by about 135 mm: λ = 10 on the default circle asks the front wheel for up to 3.3 "
+        "times its grip (the rigid run's |F|/(μN) with the load transfer at h = 0.3 m) (docs/physics.md §11)",
         scenario=_scenario(plant={"kind": "friction"}, controller={"kind": "tracking", "lam": 10.0}, duration=20.0),
+        # the rigid run pinned beside it, from above, over the first 6/λ s: the departure at true scale
+        time_window="transient",
+        plan_view=True,
+        pin_rigid=True,
     )
 )
 PRESETS.register(
@@ -206,7 +248,8 @@ PRESETS.register(
         name="noisy-encoders",
         title="Noisy encoders: the error floor rises to millimetres",
         shows="encoder and odometry noise (5 mm, 5 mrad, 0.02 m/s) on the measured state: the error no longer "
-        "decays to zero but hovers at a floor set by the noise and λ (docs/physics.md §11)",
+        "decays to zero but hovers at a floor of 0.65 mm (median of the last 5 s, peaks 1.4 mm; the log error "
+        "axis shows it) set by the noise and λ (docs/physics.md §11)",
         scenario=_scenario(
             robustness={
                 "noise_position": 0.005,
@@ -218,6 +261,7 @@ PRESETS.register(
             },
             duration=20.0,
         ),
+        log_error=True,
     )
 )
 PRESETS.register(
@@ -225,7 +269,8 @@ PRESETS.register(
         name="tips-over",
         title="Tips over: high mass centre on a tight fast circle",
         shows="the mass centre 0.8 m high on R = 1 m at ω = 2 rad/s (4 m/s², 0.41 g sideways): a rear "
-        "wheel's load goes negative: the contact report says the tricycle tips (docs/physics.md §10)",
+        "wheel's load goes negative: the right rear wheel lifts from t = 0.00 s and stays off the ground for "
+        "10.00 s: the tricycle tips (docs/physics.md §10)",
         scenario=_scenario(
             vehicle={"h": 0.8, "mu": 2.0},
             trajectory={"kind": "circle", "radius": 1.0, "omega": 2.0},

@@ -26,6 +26,7 @@ from ..views.charts import (
     WINDOWS,
     Y_INCRS,
     SeriesSpec,
+    log_range,
     merge_on_union,
     shown_window,
     union_range,
@@ -41,6 +42,7 @@ from ..views.geometry import (
     Geometry,
 )
 from .base import Panel, PanelContext
+from .form import set_value
 
 if TYPE_CHECKING:
     from ..scene.overlay import PinnedRun
@@ -186,14 +188,32 @@ class PlotsPanel(Panel):
             hint="the whole run, or its transient: the first 6/λ s (where the error decays)",
         )
         self.time_window.on_update(self.ctx.guard(lambda _e: self._render()))
+        self.log_error = gui.add_checkbox(
+            "log error axis",
+            False,
+            hint="draw the tracking error on a log axis: a floor of millimetres shows beside the metres of the start",
+        )
+        self.log_error.on_update(self.ctx.guard(lambda _e: self._log_changed()))
 
     # -- scales -------------------------------------------------------------------------
     @staticmethod
-    def _scales(x: tuple[float, float], y: tuple[float, float]) -> dict[str, uplot.Scale]:
-        return {
-            "x": uplot.Scale(time=False, auto=False, range=(float(x[0]), float(x[1]))),
-            "y": uplot.Scale(auto=False, range=(float(y[0]), float(y[1]))),
-        }
+    def _scales(x: tuple[float, float], y: tuple[float, float], *, log: bool = False) -> dict[str, uplot.Scale]:
+        y_scale = uplot.Scale(auto=False, range=(float(y[0]), float(y[1])))
+        if log:
+            y_scale["distr"] = 3
+            y_scale["log"] = 10
+        return {"x": uplot.Scale(time=False, auto=False, range=(float(x[0]), float(x[1]))), "y": y_scale}
+
+    def _log_changed(self) -> None:
+        self._locked.pop("error", None)  # a locked linear range means nothing on a log axis
+        self._render()
+
+    def set_view(self, window: str, log_error: bool) -> None:
+        """Open the charts in the time window ``window`` (one of :data:`WINDOWS`), the error chart on a
+        log axis when ``log_error`` (a preset's own view, app/tab/session.py); each control's own
+        callback redraws."""
+        set_value(self.time_window, window)
+        set_value(self.log_error, bool(log_error))
 
     def _lock_changed(self) -> None:
         if not self.lock.value:
@@ -244,6 +264,7 @@ class PlotsPanel(Panel):
         its own in this column (``on``), or show them again; the run's data keep being updated."""
         self.covered = bool(on)
         self.playhead.visible = self.lock.visible = self.time_window.visible = not self.covered
+        self.log_error.visible = not self.covered
         self._apply_sizes()
 
     # -- enlarge ----------------------------------------------------------------------------
@@ -320,12 +341,13 @@ class PlotsPanel(Panel):
                         )
                     )
             merged = merge_on_union(runs)
-            y = y_range(merged[1:], spec.min_span, spec.nonneg)
+            log = key == "error" and bool(self.log_error.value)
+            y = log_range(merged[1:]) if log else y_range(merged[1:], spec.min_span, spec.nonneg)
             if self.lock.value:
                 y = union_range(self._locked.get(key), y)
                 self._locked[key] = y
             self._put_prop(handle, key, "series", uplot_series(specs))
-            self._put_prop(handle, key, "scales", self._scales(x, y))
+            self._put_prop(handle, key, "scales", self._scales(x, y, log=log))
             self._put_prop(handle, key, "data", merged)
         self._put_prop(
             self.playhead,

@@ -581,7 +581,22 @@ class Session:
         """Load the preset ``name`` into the form; its run goes through the worker like any other."""
         preset = PRESETS.get(name, field="preset")
         self.form.load(preset.scenario, rerun=False)
+        self._apply_preset_view(preset)
         self._request_run(preset)
+
+    def _apply_preset_view(self, preset: Preset) -> None:
+        """A preset's own view and comparison (data on :class:`~wmr_core.presets.Preset`), all in this
+        one place: the charts' time window and error axis, Plan view, and the runs it pins beside
+        its own (a preset that brings a comparison replaces the pins; one that does not keeps them,
+        so λ runs pinned from other presets stay)."""
+        window = charts.WINDOWS[1] if preset.time_window == "transient" else charts.WINDOWS[0]
+        self.panel(PlotsPanel).set_view(window, preset.log_error)
+        set_value(self.panel(ViewPanel).plan, preset.plan_view)  # its callback turns the camera
+        comparison = preset.comparison()
+        if comparison:
+            with self._lock:
+                self.pins.clear()
+            self._pin_shared(comparison)
 
     # -- presenter mode (app/tab/presenter.py) ----------------------------------------------
     def exclusive(self) -> threading.RLock:

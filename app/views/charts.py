@@ -16,6 +16,7 @@ its data (:func:`chart_windows`, :attr:`PlotData.windows`).
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -50,6 +51,8 @@ __all__ = [
     "WINDOWS",
     "Window",
     "chart_windows",
+    "LOG_DECADES",
+    "log_range",
     "shown_window",
     "PIN_SERIES",
     "DISPLAY_ORDER",
@@ -514,6 +517,26 @@ def y_range(
     if nonneg and lo_d >= 0.0:
         lo = 0.0
     return (lo, hi if hi > lo else lo + max(min_span, 1e-300))
+
+
+#: A log axis spans at most this many decades below its top: round-off (1e-14 m) would otherwise
+#: push the floor a preset is about into a thin band at the top.
+LOG_DECADES = 4
+
+
+def log_range(ys: tuple[np.ndarray, ...] | list[np.ndarray], decades: int = LOG_DECADES) -> tuple[float, float]:
+    """The y axis of a log chart drawing ``ys``: whole decades from below the smallest positive value
+    (but at most ``decades`` below the top's decade) to above the largest. NaNs and values <= 0 are
+    ignored (a log axis cannot draw them)."""
+    values = [np.asarray(y, dtype=np.float64) for y in ys]
+    positive = [y[np.isfinite(y) & (y > 0.0)] for y in values]
+    positive = [y for y in positive if y.size]
+    if not positive:
+        return (1e-3, 1.0)
+    top = math.ceil(math.log10(max(float(y.max()) for y in positive)) - 1e-9)
+    bottom = math.floor(math.log10(min(float(y.min()) for y in positive)) + 1e-9)
+    bottom = min(max(bottom, top - decades), top - 1)
+    return (float(f"1e{bottom}"), float(f"1e{top}"))
 
 
 def union_range(a: tuple[float, float] | None, b: tuple[float, float]) -> tuple[float, float]:

@@ -6,6 +6,10 @@ error ``e0(1+λt)e^(−λt)`` falls to 2 % of ``e0`` at ``t ≈ 5.83/λ`` (docs/
 controls:
 
 * ``tracking: |e| < 1 mm after 3.9 s (ideal law: 2 % of e0 at 5.83/λ = 2.9 s)``
+* ``tracking: |e| hovers at a floor of 0.65 mm (median of the last 5 s, peaks 1.4 mm), not zero:
+  sensor noise`` -- a run with something the controller cannot see (sensor noise, a payload it does
+  not know, docs/physics.md §6.3, §11) is measured by its floor, not by a 1 mm threshold it crosses
+  by chance (:func:`error_floor`)
 * ``open loop drifted: |e| = 8.2 m at 20 s``
 * ``stopped at 0.9 s: steering limit``
 * ``reversed at 3.1 s: drove backwards, where the tracking law does not hold``
@@ -27,12 +31,16 @@ from typing import Any
 
 import numpy as np
 
-from wmr_core import RunSummary, SimulationResult
+from wmr_core import RunSummary, Scenario, SimulationResult
 from wmr_core.sweep.metrics import SETTLING_FRACTION, ideal_settling_time, settling_time
 
 __all__ = [
     "TRACKED_BELOW",
     "ZERO_BELOW",
+    "FLOOR_SHARE",
+    "ErrorFloor",
+    "error_floor",
+    "floor_cause",
     "RunFacts",
     "RunReport",
     "approx_zero",
@@ -50,8 +58,21 @@ TRACKED_BELOW = 1e-3
 #: Magnitudes below this print as "≈ 0" in the numbers (round-off of an exact result), per unit.
 ZERO_BELOW = {"m": 1e-9, "N m": 1e-9, "m/s": 1e-9, "s": 1e-9, "": 1e-9}
 
+#: The floor of a disturbed run is measured over this last share of it (its steady state).
+FLOOR_SHARE = 0.25
+
 #: Plain words for the statuses of a run that stopped early (:data:`wmr_core.results.STATUSES`).
 STOP_CAUSES = {"steering_limit": "steering limit", "not_finite": "the simulation diverged (not finite)"}
+
+
+@dataclass(frozen=True)
+class ErrorFloor:
+    """Where the error of a disturbed run hovers: over the last :data:`FLOOR_SHARE` of the run."""
+
+    median: float  # median |e| [m]
+    peak: float  # largest |e| [m]
+    seconds: float  # the span measured [s]
+    cause: str  # what the controller cannot see, in words ("sensor noise", "a 20 kg payload it does not know")
 
 
 @dataclass(frozen=True)
@@ -71,6 +92,7 @@ class RunFacts:
     contact_lines: tuple[str, ...] = ()
     plant_slides: bool = False  # a friction plant: the wheels slide in the plant (docs/physics.md §11)
     plant_lines: tuple[str, ...] = ()  # what the plant did that the paper's controller is not told (§11)
+    floor: ErrorFloor | None = None  # a disturbed run's steady error (None: nothing disturbs it)
 
 
 @dataclass(frozen=True)
@@ -86,7 +108,7 @@ class RunReport:
 
 
 def format_length(v: float) -> str:
-    """A length for a lecture hall: ``8.2 m``, ``12 mm``, ``0.5 µm``, ``≈ 0 m``."""
+    """A length for a lecture hall: ``8.2 m``, ``12 mm``, ``0.65 mm``, ``42 µm``, ``0.5 nm``, ``≈ 0 m``."""
     a = abs(v)
     if not math.isfinite(v):
         return "not finite"
@@ -94,9 +116,11 @@ def format_length(v: float) -> str:
         return "≈ 0 m"
     if a >= 1.0:
         return f"{v:.2g} m" if a < 10 else f"{v:.0f} m"
-    if a >= 1e-3:
+    if a >= 1e-4:  # 0.65 mm, not 6.5e+02 µm
         return f"{v * 1e3:.2g} mm" if a < 1e-2 else f"{v * 1e3:.0f} mm"
-    return f"{v * 1e6:.2g} µm"
+    if a >= 1e-6:
+        return f"{v * 1e6:.2g} µm" if a < 1e-5 else f"{v * 1e6:.0f} µm"
+    return f"{v * 1e9:.2g} nm" if a < 1e-8 else f"{v * 1e9:.0f} nm"
 
 
 def approx_zero(value: Any, unit: str, digits: int = 4) -> str:
@@ -124,6 +148,30 @@ def settled_after(t: np.ndarray, e: np.ndarray, below: float = TRACKED_BELOW) ->
     return float(t[last + 1]) if last + 1 < len(t) else None
 
 
+def floor_cause(scenario: Scenario) -> str | None:
+    """What in ``scenario`` the controller cannot see and so cannot drive the error to zero against:
+    sensor noise, a payload it does not know (the payload is in the plant only); None when nothing."""
+    causes = []
+    if scenario.robustness.noisy:
+        causes.append("sensor noise")
+    if scenario.payload > 0.0:
+        causes.append(f"a {scenario.payload:.3g} kg payload the controller does not know")
+    return " and ".join(causes) or None
+
+
+def error_floor(result: SimulationResult) -> ErrorFloor | None:
+    """The error floor of a run disturbed by what its controller cannot see (:func:`floor_cause`):
+    the median and the peak of |e| over the last :data:`FLOOR_SHARE` of the run; None when nothing
+    disturbs it, or for the open loop (which never corrects an error at all)."""
+    cause = floor_cause(result.scenario)
+    t = np.asarray(result.t)
+    if cause is None or result.scenario.controller.kind == "open_loop" or len(t) < 2:
+        return None
+    start = float(t[-1]) - FLOOR_SHARE * (float(t[-1]) - float(t[0]))
+    late = np.asarray(result.error_norm)[t >= start]
+    return ErrorFloor(float(np.median(late)), float(late.max()), float(t[-1]) - start, cause)
+
+
 def facts_from_result(result: SimulationResult, summary: RunSummary | None = None) -> RunFacts:
     """The :class:`RunFacts` of one run (its error series and ``summary()``)."""
     if summary is None:
@@ -144,6 +192,7 @@ def facts_from_result(result: SimulationResult, summary: RunSummary | None = Non
         contact_lines=tuple(str(line) for line in contact.summary_lines()),
         plant_slides=bool(result.slides),
         plant_lines=summary.robustness.lines,
+        floor=error_floor(result),
     )
 
 
@@ -157,6 +206,12 @@ def _tracking(f: RunFacts) -> str:
         if f.final_error >= TRACKED_BELOW:
             return f"open loop drifted: |e| = {format_length(f.final_error)} at {_seconds(f.t_end)}"
         return f"open loop: |e| < 1 mm at {_seconds(f.t_end)}"
+    if f.floor is not None:
+        floor = f.floor
+        return (
+            f"tracking: |e| hovers at a floor of {format_length(floor.median)} (median of the last "
+            f"{_seconds(floor.seconds)}, peaks {format_length(floor.peak)}), not zero: {floor.cause}"
+        )
     if f.settled_at is None:
         return f"tracking: |e| = {format_length(f.final_error)} at {_seconds(f.t_end)}, not below 1 mm"
     when = "throughout" if f.settled_at <= 0.0 else f"after {f.settled_at:.1f} s"
@@ -187,12 +242,17 @@ def status_sentence(f: RunFacts) -> str:
     elif f.status == "reversed":
         at = f" at {f.reversed_at:.1f} s" if f.reversed_at is not None else ""
         parts.append(f"reversed{at}: drove backwards, where the tracking law does not hold")
+    plant = ""
+    if f.plant_lines:
+        plant = "in the plant: " + ", ".join(f.plant_lines).replace("tau_f", "τ_f").replace("tau_alpha", "τ_α")
+    if f.plant_slides and plant:  # what the wheels did comes before what rolling would have needed
+        parts.append(plant)
     if not f.feasible:
         parts.append(_contact(f))
     if f.status not in STOP_CAUSES:
         parts.append(_tracking(f))
-    if f.plant_lines:
-        parts.append("in the plant: " + ", ".join(f.plant_lines).replace("tau_f", "τ_f").replace("tau_alpha", "τ_α"))
+    if plant and not f.plant_slides:
+        parts.append(plant)
     return "; ".join(parts)
 
 

@@ -1,0 +1,46 @@
+"""A preset's own view and comparison, applied by the session in one place (app/tab/session.py):
+the charts' time window and log error axis, Plan view, the rigid run pinned beside wheel-slides."""
+
+from __future__ import annotations
+
+from app.panels.plots import PlotsPanel
+from app.panels.view_controls import ViewPanel
+from app.views.charts import WINDOWS
+from tests.app_fakes import open_session
+from tests.helpers import wait_for
+from wmr_core import Scenario
+from wmr_core.presets import PRESETS
+
+
+def _load(session, name: str) -> None:
+    session.load_preset(name)
+    assert session.wait_idle(30)
+    wait_for(lambda: session.current is not None and session.current.scenario == PRESETS.get(name).scenario, 30, name)
+
+
+def test_each_preset_opens_in_its_own_view(viser_server):
+    session, _client = open_session(viser_server, Scenario(duration=1.0))
+    try:
+        plots, view = session.panel(PlotsPanel), session.panel(ViewPanel)
+        _load(session, "noisy-encoders")
+        assert plots.log_error.value and plots.time_window.value == WINDOWS[0] and not view.plan.value
+        scales = plots.handles["error"].scales
+        assert scales["y"]["distr"] == 3 and scales["y"]["range"][0] > 0  # a log axis, whole decades
+        assert "distr" not in plots.handles["torques"].scales["y"]  # only the error chart
+        assert session.pinned() == []  # nothing pinned by a preset that brings no comparison
+
+        _load(session, "wheel-slides")
+        assert plots.time_window.value == WINDOWS[1] and view.plan.value and session.camera.plan
+        assert not plots.log_error.value and "distr" not in plots.handles["error"].scales["y"]
+        (rigid,) = session.pinned()
+        assert rigid.view.result.scenario.plant.kind == "rigid" and "rigid" in rigid.label, rigid.label
+        lam = PRESETS.get("wheel-slides").scenario.controller.lam
+        assert plots.handles["error"].scales["x"]["range"] == (0.0, 6.0 / lam)  # the transient, framed
+
+        _load(session, "lambda-fast")  # brings no comparison: the rigid pin stays, the view is its own
+        assert plots.time_window.value == WINDOWS[1] and not view.plan.value and not session.camera.plan
+        assert len(session.pinned()) == 1
+        _load(session, "wheel-slides")  # its comparison replaces the pins, never piles up
+        assert len(session.pinned()) == 1
+    finally:
+        session.close()
