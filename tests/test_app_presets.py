@@ -44,3 +44,27 @@ def test_each_preset_opens_in_its_own_view(viser_server):
         assert len(session.pinned()) == 1
     finally:
         session.close()
+
+
+def test_the_lifted_wheel_and_the_slide_marks_are_drawn_and_in_the_legend(viser_server):
+    """tips-over: the lifted wheel drawn in its colour with a label while it is off the ground, and
+    the legend says so; wheel-slides: the legend names the slide dots the 3D view draws."""
+    session, _client = open_session(viser_server, Scenario(duration=1.0))
+    try:
+        assert not session.scene.nodes["/tricycle/rear_right/lifted"].visible  # the default run stays down
+        _load(session, "tips-over")
+        track = session.current.view.track
+        assert track.lifted is not None and track.lifted[:, 1].all() and not track.lifted[:, 0].any()
+        session.scrub(0.5)
+        nodes = session.scene.nodes
+        assert nodes["/tricycle/rear_right/lifted"].visible and nodes["/tricycle/lift_label_1"].visible
+        assert not nodes["/tricycle/rear_left/lifted"].visible
+        assert "right rear wheel lifted" in nodes["/tricycle/lift_label_1"].text
+        assert "right rear wheel in this colour: lifted (tips)" in session.legend.html.content
+
+        _load(session, "wheel-slides")
+        legend = session.legend.html.content
+        assert "dots: where the front wheel slides" in legend and "pinned:" in legend
+        assert session.scene.slips.visible
+    finally:
+        session.close()

@@ -12,13 +12,20 @@ from __future__ import annotations
 
 import html
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
+import numpy as np
 import viser
 
-from ..views.colors import CONTACT, DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX, TAU_ALPHA, TAU_F, hex_of
+from wmr_core.contact import WHEELS
+
+from ..views.colors import CONTACT, DESIRED_HEX, ERROR_HEX, RUN_HUES_HEX, SLIP, TAU_ALPHA, TAU_F, hex_of
 from .overlay import PinnedRun
 
-__all__ = ["legend_html", "Legend", "LEGEND_WIDTH"]
+if TYPE_CHECKING:
+    from ..views.run import RunView
+
+__all__ = ["legend_html", "run_marks", "Legend", "LEGEND_WIDTH"]
 
 #: Width of the floating legend [CSS px].
 LEGEND_WIDTH = 290
@@ -46,9 +53,40 @@ FORCE_ROWS = (
 )
 
 
-def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14, forces: bool = False) -> str:
-    """The legend's HTML: one line per colour on screen (the force arrows' too, when ``forces``),
-    then one per pinned run."""
+#: A legend row of a run's own marks: (the colour "#rrggbb", its words as HTML).
+Mark = tuple[str, str]
+
+
+def _dot(color: str) -> str:
+    return (
+        f'<span style="display:inline-block;width:12px;height:12px;border-radius:6px;background:{color};'
+        f'vertical-align:middle;margin:0 17px 0 9px"></span>'
+    )
+
+
+def run_marks(view: RunView) -> tuple[Mark, ...]:
+    """The marks the run on screen draws beyond its paths, one row each: where each wheel slid (the
+    friction plant's dots, app/views/run.py) and each wheel that lifts (drawn in its colour while it
+    is off the ground, app/scene/view.py)."""
+    marks: list[Mark] = []
+    sliding = np.asarray(view.result.sliding, dtype=bool).reshape(-1, len(WHEELS))
+    slid = [bool(sliding[:, w].any()) for w in range(len(WHEELS))]
+    lifted = view.track.lifted
+    lifts = [lifted is not None and bool(lifted[:, w].any()) for w in range(len(WHEELS))]
+    for w, wheel in enumerate(WHEELS):
+        if slid[w]:
+            marks.append((hex_of(SLIP[w]), f"dots: where the {wheel} wheel slides"))
+    for w, wheel in enumerate(WHEELS):
+        if lifts[w]:
+            marks.append((hex_of(SLIP[w]), f"{wheel} wheel in this colour: lifted (tips)"))
+    return tuple(marks)
+
+
+def legend_html(
+    pins: Sequence[PinnedRun] = (), *, font_px: int = 14, forces: bool = False, marks: Sequence[Mark] = ()
+) -> str:
+    """The legend's HTML: one line per colour on screen (the force arrows' too, when ``forces``;
+    the run's own slide and lift marks, ``marks``), then one per pinned run."""
     rows = [
         (_swatch(DESIRED_HEX, "dashed"), "desired path r<sub>d</sub>(t)"),
         (_swatch(RUN_HUES_HEX[0]), "actual path of the mass centre c(t)"),
@@ -57,6 +95,7 @@ def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14, forces: bo
     ]
     if forces:
         rows += [(_swatch(color, width=3), text) for color, text in FORCE_ROWS]
+    rows += [(_dot(color), html.escape(text)) for color, text in marks]
     for pin in pins:
         rows.append((_swatch(pin.color, width=3), f"pinned: {html.escape(pin.label)}"))
     lines = "".join(f'<div style="white-space:nowrap;line-height:1.55">{sw}{text}</div>' for sw, text in rows)
@@ -77,10 +116,11 @@ class Legend:
         self._font_px = 14
         self._forces = False
         self._pins: Sequence[PinnedRun] = ()
+        self._marks: tuple[Mark, ...] = ()
 
     def show(self, pins: Sequence[PinnedRun]) -> None:
         self._pins = pins
-        content = legend_html(pins, font_px=self._font_px, forces=self._forces)
+        content = legend_html(pins, font_px=self._font_px, forces=self._forces, marks=self._marks)
         if content != self._content:
             self.html.content = content
             self._content = content
@@ -90,6 +130,11 @@ class Legend:
         self._font_px = 18 if on else 14
         self.panel.set_width(LEGEND_WIDTH + (90 if on else 0))
         self.show(pins)
+
+    def set_marks(self, marks: Sequence[Mark]) -> None:
+        """List the run on screen's own marks (:func:`run_marks`)."""
+        self._marks = tuple(marks)
+        self.show(self._pins)
 
     def set_forces(self, on: bool) -> None:
         """List the force arrows (while "Force arrows" is on)."""

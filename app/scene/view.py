@@ -24,6 +24,7 @@ import numpy as np
 import viser
 
 from wmr_core import VehicleParams
+from wmr_core.contact import WHEELS
 
 if TYPE_CHECKING:
     from wmr_core import SimulationResult
@@ -210,6 +211,7 @@ class SceneView:
         if self.root:
             self._root_node = scene.add_frame(self.root, show_axes=False)
         self._geometry: tuple[float, ...] | None = None
+        self._lift_shown: tuple[bool, ...] = (False, False, False)  # the wheels drawn lifted (show_lift)
         self.waypoint_handles: list[viser.TransformControlsHandle] = []
         # A tab's (or a whole server's) lighting; a shared tree under a root uses the tab's. Not in
         # self.nodes: hiding this tree while a tab follows a presenter leaves the light on.
@@ -478,6 +480,37 @@ class SceneView:
             )
         self._wheel("/tricycle/rear_right", (-l_r, -d, r_w), r_w, TYRE_RGB)
         self._wheel("/tricycle/rear_left", (-l_r, d, r_w), r_w, TYRE_RGB)
+        # A wheel off the ground (the tricycle tips, docs/physics.md §10): its tyre in its wheel's
+        # slide colour, and a label saying so, shown only while it is lifted (show_lift).
+        lift_wheels = (
+            ("/tricycle/steer/wheel", "/tricycle/steer", (0.0, 0.0, 0.0), r_f, 0.07),
+            ("/tricycle/rear_right", "/tricycle", (-l_r, -d, r_w), r_w, 0.05),
+            ("/tricycle/rear_left", "/tricycle", (-l_r, d, r_w), r_w, 0.05),
+        )
+        for w, (wheel, parent, (x, y, z), radius, width) in enumerate(lift_wheels):
+            self._add(
+                f"{wheel}/lifted",
+                s.add_cylinder(
+                    self._n(f"{wheel}/lifted"),
+                    radius=radius * 1.08,
+                    height=width * 1.4,
+                    color=colors.SLIP[w],
+                    wxyz=_Q_AXLE,
+                    visible=False,
+                ),
+            )
+            self._add(
+                f"{parent}/lift_label_{w}",
+                s.add_label(
+                    self._n(f"{parent}/lift_label_{w}"),
+                    f"⚠ {WHEELS[w]} wheel lifted",
+                    position=(x, y, z + radius + 0.12),
+                    anchor="bottom-center",
+                    font_screen_scale=1.2,
+                    visible=False,
+                ),
+            )
+        self._lift_shown = (False, False, False)
         for name in CONTACT_ARROWS:
             self._add(
                 name,
@@ -695,6 +728,23 @@ class SceneView:
     def show_pins(self, pins: Sequence[PinnedRun]) -> None:
         """Draw the pinned runs' actual paths, each in its own hue (app/scene/overlay.py)."""
         self.pins.show(pin_paths(pins))
+
+    def show_lift(self, lifted: Sequence[bool]) -> None:
+        """Draw each wheel that is off the ground now (front, right rear, left rear) lifted: its tyre
+        in its slide colour with a label; only a change is sent."""
+        shown = tuple(bool(x) for x in lifted)
+        if shown == self._lift_shown:
+            return
+        parents = ("/tricycle/steer", "/tricycle", "/tricycle")
+        wheels = ("/tricycle/steer/wheel", "/tricycle/rear_right", "/tricycle/rear_left")
+        for w, on in enumerate(shown):
+            if on == self._lift_shown[w]:
+                continue
+            for name in (f"{wheels[w]}/lifted", f"{parents[w]}/lift_label_{w}"):
+                node = self.nodes.get(name)
+                if node is not None:
+                    node.visible = on
+        self._lift_shown = shown
 
     def show_slips(self, slips: SlipMarkers | None) -> None:
         """Mark where each wheel slid (hidden for a run in which none did)."""

@@ -294,6 +294,7 @@ class PresenterHub:
         self.broadcast.show_pose(
             tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t if slow else None, slow=slow
         )
+        self.broadcast.show_lift(tr.lifted_at(i))  # sends only a change
 
     def scenario(self) -> Scenario:
         """The scenario of the presenter's run on show (ValueError when there is none)."""

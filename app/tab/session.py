@@ -39,7 +39,7 @@ from ..panels.plots import PlotsPanel
 from ..panels.share import SharePanel
 from ..panels.view_controls import ViewPanel
 from ..scene.camera import PHONE_VISIBLE_TOP, Box, CameraDirector
-from ..scene.legend import Legend
+from ..scene.legend import Legend, run_marks
 from ..scene.overlay import PinnedRun, Pins
 from ..scene.view import SceneView
 from ..server.worker import LatestWinsWorker, SessionSlot, SimPool
@@ -366,6 +366,7 @@ class Session:
                 self.scene.show_paths(view.paths)
                 self.scene.show_track(view.track)
                 self.scene.show_torques(view.result.t, view.result.tau, view.result)
+                self.legend.set_marks(run_marks(view))
                 self._show_pins(run.scenario)
                 if run.report is not None and NumbersPanel not in self.mirrored:  # first: its show() then skips
                     self.panel(NumbersPanel).show_report(run.report)
@@ -655,6 +656,7 @@ class Session:
         tr = run.view.track
         i = tr.index(t)
         self.scene.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t, slow=slow_ui)
+        self.scene.show_lift(tr.lifted_at(i))
         self.camera.robot_at(float(tr.q[i, 0]), float(tr.q[i, 1]), force=slow_ui or not self.player.playing)
         if slow_ui:
             for panel in self.panels.values():

@@ -197,6 +197,16 @@ class PlaybackTrack:
     r_d: np.ndarray
     ref_theta: np.ndarray
     ref_alpha: np.ndarray
+    #: Which wheels (front, right rear, left rear) are off the ground at each sample, shape (N, 3):
+    #: their load is negative (docs/physics.md §10). None: no wheel lifts in the run.
+    lifted: np.ndarray | None = None
+
+    def lifted_at(self, i: int) -> tuple[bool, bool, bool]:
+        """Which wheels are lifted at sample ``i``."""
+        if self.lifted is None:
+            return (False, False, False)
+        row = self.lifted[i]
+        return (bool(row[0]), bool(row[1]), bool(row[2]))
 
     @property
     def duration(self) -> float:
@@ -221,12 +231,16 @@ def playback_track(result: SimulationResult, hz: float = PLAYBACK_TRACK_HZ) -> P
             if idx[-1] != n - 1:
                 idx = np.append(idx, n - 1)
             sub = result.subsample(idx)
+    lifted = None
+    if result.contact.tips_at is not None:  # the loads at the track's samples only
+        lifted = np.ascontiguousarray(np.asarray(sub.contact_at_samples.loads).T < 0.0)
     return PlaybackTrack(
         np.asarray(sub.t),
         np.ascontiguousarray(sub.q),
         np.ascontiguousarray(sub.r_d),
         np.asarray(sub.ref_theta),
         np.asarray(sub.ref_alpha),
+        lifted,
     )
 
 
