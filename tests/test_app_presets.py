@@ -60,7 +60,7 @@ def test_the_lifted_wheel_and_the_slide_marks_are_drawn_and_in_the_legend(viser_
         assert nodes["/tricycle/rear_right/lifted"].visible and nodes["/tricycle/lift_label_1"].visible
         assert not nodes["/tricycle/rear_left/lifted"].visible
         assert "right rear wheel lifted" in nodes["/tricycle/lift_label_1"].text
-        assert "right rear wheel in this colour: lifted (tips)" in session.legend.html.content
+        assert "right rear wheel lifted (tips)" in session.legend.html.content
 
         _load(session, "wheel-slides")
         legend = session.legend.html.content

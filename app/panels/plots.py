@@ -27,6 +27,7 @@ from ..views.charts import (
     Y_INCRS,
     SeriesSpec,
     log_range,
+    log_ticks,
     merge_on_union,
     shown_window,
     union_range,
@@ -204,6 +205,15 @@ class PlotsPanel(Panel):
             y_scale["log"] = 10
         return {"x": uplot.Scale(time=False, auto=False, range=(float(x[0]), float(x[1]))), "y": y_scale}
 
+    def _error_axes(self, log: tuple[float, float] | None) -> tuple[uplot.Axis, uplot.Axis]:
+        """The error chart's axes; on a log axis over ``log`` its y ticks are the decades, labelled."""
+        x, y = axes_for(self.specs["error"].y_label, self.lecture)
+        if log is not None:
+            splits, labels = log_ticks(log)
+            y["splits"] = splits
+            y["values"] = labels
+        return x, y
+
     def _log_changed(self) -> None:
         self._locked.pop("error", None)  # a locked linear range means nothing on a log axis
         self._render()
@@ -253,6 +263,7 @@ class PlotsPanel(Panel):
         self._put_prop(self.playhead, "playhead", "height", PLAYHEAD_HEIGHT[self.lecture])
         for key, handle in self.handles.items():
             self._put_prop(handle, key, "axes", axes_for(self.specs[key].y_label, self.lecture))
+        self._render()  # a log axis keeps its decade ticks
 
     def apply_geometry(self, geometry: Geometry) -> None:
         """Size the charts for ``geometry`` (the layout docks the column, app/tab/layout.py)."""
@@ -347,6 +358,8 @@ class PlotsPanel(Panel):
                 y = union_range(self._locked.get(key), y)
                 self._locked[key] = y
             self._put_prop(handle, key, "series", uplot_series(specs))
+            if key == "error":
+                self._put_prop(handle, key, "axes", self._error_axes(y if log else None))
             self._put_prop(handle, key, "scales", self._scales(x, y, log=log))
             self._put_prop(handle, key, "data", merged)
         self._put_prop(

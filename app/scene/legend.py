@@ -78,7 +78,7 @@ def run_marks(view: RunView) -> tuple[Mark, ...]:
             marks.append((hex_of(SLIP[w]), f"dots: where the {wheel} wheel slides"))
     for w, wheel in enumerate(WHEELS):
         if lifts[w]:
-            marks.append((hex_of(SLIP[w]), f"{wheel} wheel in this colour: lifted (tips)"))
+            marks.append((hex_of(SLIP[w]), f"{wheel} wheel lifted (tips)"))
     return tuple(marks)
 
 

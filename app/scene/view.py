@@ -503,7 +503,7 @@ class SceneView:
                 f"{parent}/lift_label_{w}",
                 s.add_label(
                     self._n(f"{parent}/lift_label_{w}"),
-                    f"⚠ {WHEELS[w]} wheel lifted",
+                    f"{WHEELS[w]} wheel lifted",
                     position=(x, y, z + radius + 0.12),
                     anchor="bottom-center",
                     font_screen_scale=1.2,

@@ -53,6 +53,7 @@ __all__ = [
     "chart_windows",
     "LOG_DECADES",
     "log_range",
+    "log_ticks",
     "shown_window",
     "PIN_SERIES",
     "DISPLAY_ORDER",
@@ -537,6 +538,14 @@ def log_range(ys: tuple[np.ndarray, ...] | list[np.ndarray], decades: int = LOG_
     bottom = math.floor(math.log10(min(float(y.min()) for y in positive)) + 1e-9)
     bottom = min(max(bottom, top - decades), top - 1)
     return (float(f"1e{bottom}"), float(f"1e{top}"))
+
+
+def log_ticks(y: tuple[float, float]) -> tuple[tuple[float, ...], tuple[str, ...]]:
+    """The ticks of a log axis over ``y`` (whole decades, :func:`log_range`): one per decade with its
+    label (``0.0001``, not the ``0`` uPlot's own three-decimal labels would print)."""
+    lo, hi = (round(math.log10(v)) for v in y)
+    values = tuple(float(f"1e{k}") for k in range(lo, hi + 1))
+    return values, tuple(f"{v:g}" for v in values)
 
 
 def union_range(a: tuple[float, float] | None, b: tuple[float, float]) -> tuple[float, float]:

@@ -478,6 +478,22 @@ def chart_candidates(
     return sorted_unique(np.concatenate(parts))
 
 
+def _log_indices(
+    arrays: tuple[np.ndarray, ...], width: float, height: float, windows: Sequence[tuple[float, float]]
+) -> np.ndarray:
+    """The samples the error chart's series need on its log axis (:func:`app.views.charts.log_range`:
+    at most :data:`~app.views.charts.LOG_DECADES` decades below the top, lower values drawn at its
+    foot), within the tolerance in decades-per-pixel: an error floor of millimetres under a start of
+    0.3 m is a few pixels on the linear axis, and half its height on the log one."""
+    finite = [y[np.isfinite(y)] for y in arrays[1:]]
+    top = max((float(y.max()) for y in finite if y.size), default=0.0)
+    if not top > 0.0:
+        return np.zeros(0, np.intp)
+    foot = top * 10.0 ** -(charts.LOG_DECADES + 1)
+    logs = [np.log10(np.maximum(np.nan_to_num(y, nan=foot), foot)) for y in arrays[1:]]
+    return chart_indices(arrays[0], logs, width, height, windows=windows).indices
+
+
 def simplified_plot_data(
     result: SimulationResult, chart_pixels: ChartPixels | None = None, plots: tuple[PlotSpec, ...] | None = None
 ) -> PlotData:
@@ -513,6 +529,9 @@ def simplified_plot_data(
             y_min_span=spec.min_span,
             windows=windows,
         )
-        series[spec.key] = tuple(np.ascontiguousarray(a[kept.indices]) for a in arrays)
+        indices = kept.indices
+        if spec.key == "error":  # the error chart can be drawn on a log axis: hold its shape there too
+            indices = sorted_unique(np.concatenate((indices, _log_indices(arrays, width, height, windows))))
+        series[spec.key] = tuple(np.ascontiguousarray(a[indices]) for a in arrays)
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows)
