@@ -336,3 +336,21 @@ def test_presets_bring_their_own_view_and_comparison():
     assert all(p.comparison() == () for p in PRESETS if p is not slides)
     # λ = 8 is feasible from the preset's start (the text says why the default start is not)
     assert simulate(fast.scenario).contact.feasible
+
+
+def test_the_teaching_notes_floors_are_the_runs(results):
+    """static/teaching.md quotes the status line's floor of noisy-encoders and unknown-payload."""
+    from pathlib import Path
+
+    from app.views.status import error_floor, format_length, status_sentence
+    from app.views.status import facts_from_result as facts
+
+    note = Path(__file__).resolve().parents[1].joinpath("static", "teaching.md").read_text(encoding="utf-8")
+    note = " ".join(note.split())
+    noisy, payload = error_floor(results["noisy-encoders"]), error_floor(results["unknown-payload"])
+    assert noisy is not None and payload is not None
+    line = status_sentence(facts(results["noisy-encoders"]))
+    assert f'"{line}"' in note  # the status line quoted whole
+    assert f"a floor of about {format_length(noisy.median)} (the median of the last {noisy.seconds:.0f} s;" in note
+    assert f"peaks of about {format_length(noisy.peak)})" in note
+    assert f"a floor of about {format_length(payload.median)}, the median of the last {payload.seconds:.0f} s" in note
