@@ -26,6 +26,8 @@ from ..views.charts import (
     WINDOWS,
     Y_INCRS,
     SeriesSpec,
+    log_range,
+    log_ticks,
     merge_on_union,
     shown_window,
     union_range,
@@ -41,6 +43,7 @@ from ..views.geometry import (
     Geometry,
 )
 from .base import Panel, PanelContext
+from .form import set_value
 
 if TYPE_CHECKING:
     from ..scene.overlay import PinnedRun
@@ -186,14 +189,41 @@ class PlotsPanel(Panel):
             hint="the whole run, or its transient: the first 6/λ s (where the error decays)",
         )
         self.time_window.on_update(self.ctx.guard(lambda _e: self._render()))
+        self.log_error = gui.add_checkbox(
+            "log error axis",
+            False,
+            hint="draw the tracking error on a log axis: a floor of millimetres shows beside the metres of the start",
+        )
+        self.log_error.on_update(self.ctx.guard(lambda _e: self._log_changed()))
 
     # -- scales -------------------------------------------------------------------------
     @staticmethod
-    def _scales(x: tuple[float, float], y: tuple[float, float]) -> dict[str, uplot.Scale]:
-        return {
-            "x": uplot.Scale(time=False, auto=False, range=(float(x[0]), float(x[1]))),
-            "y": uplot.Scale(auto=False, range=(float(y[0]), float(y[1]))),
-        }
+    def _scales(x: tuple[float, float], y: tuple[float, float], *, log: bool = False) -> dict[str, uplot.Scale]:
+        y_scale = uplot.Scale(auto=False, range=(float(y[0]), float(y[1])))
+        if log:
+            y_scale["distr"] = 3
+            y_scale["log"] = 10
+        return {"x": uplot.Scale(time=False, auto=False, range=(float(x[0]), float(x[1]))), "y": y_scale}
+
+    def _error_axes(self, log: tuple[float, float] | None) -> tuple[uplot.Axis, uplot.Axis]:
+        """The error chart's axes; on a log axis over ``log`` its y ticks are the decades, labelled."""
+        x, y = axes_for(self.specs["error"].y_label, self.lecture)
+        if log is not None:
+            splits, labels = log_ticks(log)
+            y["splits"] = splits
+            y["values"] = labels
+        return x, y
+
+    def _log_changed(self) -> None:
+        self._locked.pop("error", None)  # a locked linear range means nothing on a log axis
+        self._render()
+
+    def set_view(self, window: str, log_error: bool) -> None:
+        """Open the charts in the time window ``window`` (one of :data:`WINDOWS`), the error chart on a
+        log axis when ``log_error`` (a preset's own view, app/tab/session.py); each control's own
+        callback redraws."""
+        set_value(self.time_window, window)
+        set_value(self.log_error, bool(log_error))
 
     def _lock_changed(self) -> None:
         if not self.lock.value:
@@ -233,6 +263,7 @@ class PlotsPanel(Panel):
         self._put_prop(self.playhead, "playhead", "height", PLAYHEAD_HEIGHT[self.lecture])
         for key, handle in self.handles.items():
             self._put_prop(handle, key, "axes", axes_for(self.specs[key].y_label, self.lecture))
+        self._render()  # a log axis keeps its decade ticks
 
     def apply_geometry(self, geometry: Geometry) -> None:
         """Size the charts for ``geometry`` (the layout docks the column, app/tab/layout.py)."""
@@ -244,6 +275,7 @@ class PlotsPanel(Panel):
         its own in this column (``on``), or show them again; the run's data keep being updated."""
         self.covered = bool(on)
         self.playhead.visible = self.lock.visible = self.time_window.visible = not self.covered
+        self.log_error.visible = not self.covered
         self._apply_sizes()
 
     # -- enlarge ----------------------------------------------------------------------------
@@ -320,12 +352,15 @@ class PlotsPanel(Panel):
                         )
                     )
             merged = merge_on_union(runs)
-            y = y_range(merged[1:], spec.min_span, spec.nonneg)
+            log = key == "error" and bool(self.log_error.value)
+            y = log_range(merged[1:]) if log else y_range(merged[1:], spec.min_span, spec.nonneg)
             if self.lock.value:
                 y = union_range(self._locked.get(key), y)
                 self._locked[key] = y
             self._put_prop(handle, key, "series", uplot_series(specs))
-            self._put_prop(handle, key, "scales", self._scales(x, y))
+            if key == "error":
+                self._put_prop(handle, key, "axes", self._error_axes(y if log else None))
+            self._put_prop(handle, key, "scales", self._scales(x, y, log=log))
             self._put_prop(handle, key, "data", merged)
         self._put_prop(
             self.playhead,
