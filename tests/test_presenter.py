@@ -349,8 +349,13 @@ def test_wrong_codes_slow_a_tab_down(viser_server: Any) -> None:
     now = [100.0]
     hub.clock = lambda: now[0]
     told: list[str] = []
-    tab = SimpleNamespace(id=1, current=None, notify=lambda title, *_a, **_k: told.append(title))
-    other = SimpleNamespace(id=2, current=None, notify=lambda title, *_a, **_k: told.append(title))
+
+    def fake_tab(n: int) -> SimpleNamespace:
+        return SimpleNamespace(
+            id=n, current=None, panels={}, pinned=lambda: [], notify=lambda title, *_a, **_k: told.append(title)
+        )
+
+    tab, other = fake_tab(1), fake_tab(2)
     with pytest.raises(ValueError, match="wrong passcode; nothing changed$"):
         hub.claim(tab, "guess 1")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="next try counts in 1 s"):

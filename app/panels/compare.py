@@ -59,6 +59,9 @@ class CompareHost(Protocol):
 
     def panel(self, cls: type[PlotsPanel]) -> PlotsPanel: ...
 
+    def compare_shown(self, view: CompareView | None, shown: dict[str, bool]) -> None:
+        """The comparison on screen changed (None: cleared); a presenter's followers see it too."""
+
 
 #: The comparison's charts in the charts column: width over height (the column's width sets both);
 #: taller on a phone, where the column is narrow, so the y axis's label fits beside the plot.
@@ -229,6 +232,7 @@ class CompareControllersPanel(Panel):
                 self.clear_button.disabled = False
                 self._put_in_column(True)
             client.flush()
+        self.host.compare_shown(view, dict(self.shown))
 
     def _draw(self, view: CompareView) -> None:
         scene = self.host.client.scene
@@ -370,6 +374,19 @@ class CompareControllersPanel(Panel):
                 node.visible = bool(on)
             if self.view is not None and not self.closed:
                 self._render_charts(self.view)
+            view, shown = self.view, dict(self.shown)
+        self.host.compare_shown(view, shown)
+
+    def mirror_legend(self, legend: str | None) -> None:
+        """Show the presenter's comparison legend (None: this tab's own again); its paths are in
+        the presenter's broadcast scene."""
+        with self._lock:
+            if self.closed:
+                return
+            own = self.view.legend if self.view is not None else None
+            text = legend if legend is not None else own
+            self.legend.content = text or ""
+            self.legend.visible = bool(text)
 
     def show_in_column(self, on: bool) -> None:
         """The comparison in the charts column (``on``) in place of the run's charts, or the run's back."""
@@ -410,6 +427,7 @@ class CompareControllersPanel(Panel):
                 self.status.content = "_no comparison shown_"
                 self.csv_button.disabled = self.clear_button.disabled = True
             client.flush()
+        self.host.compare_shown(None, {})
 
     def download_csv(self) -> None:
         view = self.view

@@ -41,6 +41,7 @@ from ..views.geometry import (
     Geometry,
 )
 from .base import Panel, PanelContext
+from .form import set_value
 
 if TYPE_CHECKING:
     from ..scene.overlay import PinnedRun
@@ -219,6 +220,16 @@ class PlotsPanel(Panel):
             return
         self._pins = pins
         self._render()
+
+    @property
+    def time_window_value(self) -> str:
+        """The ``Time window`` chosen (a follower shows the presenter's)."""
+        return str(self.time_window.value)
+
+    def set_window(self, window: str) -> None:
+        """Choose ``Time window`` ``window`` (one of its options); the charts are drawn again."""
+        if window in WINDOWS and self.time_window.value != window:
+            set_value(self.time_window, window)
 
     def set_time(self, t: float, *, scrubbed: bool = False) -> None:
         """Move the playback marker: a 2-point vertical line (4 floats on the wire)."""

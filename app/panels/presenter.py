@@ -13,7 +13,7 @@ import viser
 from .base import Panel, PanelContext
 from .form import set_value
 
-__all__ = ["PresenterPanel", "FOLLOW_LABEL", "RUN_LABEL", "COPY_LABEL", "PRESENT_LABEL", "STOP_LABEL"]
+__all__ = ["PresenterPanel", "whose_run_text", "FOLLOW_LABEL", "RUN_LABEL", "COPY_LABEL", "PRESENT_LABEL", "STOP_LABEL"]
 
 FOLLOW_LABEL = "Follow presenter"
 RUN_LABEL = "Presenter run"
@@ -21,6 +21,16 @@ COPY_LABEL = "Copy presenter's scenario"
 PRESENT_LABEL = "Present"
 STOP_LABEL = "Stop presenting"
 WAITING = "(waiting for the presenter)"
+
+
+def whose_run_text(presenter_marker: str | None, presenter_tab: int | None, own_marker: str, camera: str) -> str:
+    """The follower's line under ``Presenter run``: whose run is on screen, and where its own went."""
+    who = "the presenter" if presenter_tab is None else f"the presenter (tab {presenter_tab})"
+    shown = f"run {presenter_marker}" if presenter_marker else "no run yet"
+    return (
+        f"**On screen: {who}'s {shown}**, with its pins, sweep, comparison and camera ({camera}). "
+        f"Your own run {own_marker} stays in `Run`: switch off {FOLLOW_LABEL} to see it."
+    )
 
 
 class PresenterPanel(Panel):
@@ -55,6 +65,8 @@ class PresenterPanel(Panel):
                 visible=False,
                 hint="the presenter's run on your screen: #<n> λ=<value> (your own run stays in 'Run')",
             )
+            # Whose run is on screen, in words: the field above is easy to misread beside Run.
+            self.whose = gui.add_markdown("", visible=False)
             self.copy = gui.add_button(COPY_LABEL, disabled=not self.enabled, icon=viser.Icon.COPY)
             # The lecturer's part, folded: students need only the switch and the copy button.
             with gui.add_folder("Lecturer", expand_by_default=False, visible=self.enabled):
@@ -103,6 +115,12 @@ class PresenterPanel(Panel):
         if on:
             set_value(self.presenter_run, marker or WAITING)
         self.presenter_run.visible = on
+        self.whose.visible = on
+
+    def set_whose(self, text: str) -> None:
+        """The line that says whose run is on screen (see :func:`whose_run_text`)."""
+        if self.whose.content != text:
+            self.whose.content = text
 
     def set_presenter_run(self, marker: str) -> None:
         """The presenter's run ``#<n> λ=<value>`` is now on this tab's screen."""

@@ -76,6 +76,14 @@ class SweepHost(Protocol):
 
     def notify(self, title: str, body: str, color: Literal["red", "yellow", "green"] = "red") -> None: ...
 
+    def sweep_shown(self, view: SweepView) -> None:
+        """A sweep was drawn (a presenter's followers see it too)."""
+
+
+def fan_paths(view: SweepView) -> list[OverlayPath]:
+    """The fan of ``view``: one path per run, in its colour (a tab's own scene or the presenter's)."""
+    return [OverlayPath(f"run_{path.index:04d}", path.segments, path.color, 2.0) for path in view.fan]
+
 
 def _chart_series(labels: tuple[str, ...], x_label: str, reference: bool) -> tuple[uplot.Series, ...]:
     out = [uplot.Series(label=x_label)]
@@ -108,6 +116,7 @@ class SweepPanel(Panel):
         self.last_progress: SweepProgress | None = None  # the newest, unthrottled (tools, tests)
         self.table: SweepTable | None = None
         self.view: SweepView | None = None
+        self.mirroring = False  # the charts show the presenter's sweep (this tab follows it)
         self.base: dict[str, Any] = {}
         # The fan draws through the lab's one overlay layer (app/scene/overlay.py): a re-run of the same
         # sweep sends only the paths that changed.
@@ -273,7 +282,7 @@ class SweepPanel(Panel):
         if p.done < p.total and now - self._last_progress < PROGRESS_INTERVAL_S:
             return
         self._last_progress = now
-        if not self.closed:
+        if not self.closed and not self.mirroring:
             eta = f", about {p.eta:.0f} s left" if p.eta is not None else ""
             _set_progress(self.progress, 100.0 * p.done / max(1, p.total))
             self.status.content = f"{p.done} of {p.total} runs{eta}"
@@ -309,28 +318,61 @@ class SweepPanel(Panel):
                 if table is not None and view is not None:
                     self.table, self.view = table, view
                     self._draw(view)
-                    self.status.content = view.summary
+                    if not self.mirroring:
+                        self.status.content = view.summary
                     _set_progress(self.progress, 100.0 * len(table) / max(1, table.total))
                 self.run_button.disabled = False
                 self.cancel_button.disabled = True
             client.flush()
+        if view is not None:
+            self.host.sweep_shown(view)
 
     def _draw(self, view: SweepView) -> None:
-        self.fan.show(OverlayPath(f"run_{path.index:04d}", path.segments, path.color, 2.0) for path in view.fan)
-        self.colorbar.visible = self.colorbar_text.visible = bool(view.fan)
-        self.colorbar_text.content = f"{view.x_label}: **{view.low:.4g}** (dark) … **{view.high:.4g}** (green)"
+        self.fan.show(fan_paths(view))
+        if not self.mirroring:
+            self._draw_charts(view)
+        self.chooser.options = (NO_RUN, *view.run_labels)
+        set_value(self.chooser, NO_RUN)
+        self.chooser.disabled = not view.run_labels
+        self.csv_button.disabled = False
+
+    def _draw_charts(self, view: SweepView | None) -> None:
+        """The colour bar's text and the metric charts of ``view`` (None: hidden)."""
+        self.colorbar.visible = self.colorbar_text.visible = view is not None and bool(view.fan)
+        if view is not None:
+            self.colorbar_text.content = f"{view.x_label}: **{view.low:.4g}** (dark) … **{view.high:.4g}** (green)"
         for spec in CHARTS:
-            data = view.charts[spec.key]
             handle = self.charts[spec.key]
+            if view is None:
+                handle.visible = False
+                continue
+            data = view.charts[spec.key]
             handle.series = _chart_series(
                 data.labels, view.x_label, bool(spec.reference) and len(data.labels) > len(spec.metrics)
             )
             handle.data = data.arrays if data.arrays[0].size else (np.zeros(0),) * len(data.arrays)
             handle.visible = bool(data.arrays[0].size)
-        self.chooser.options = (NO_RUN, *view.run_labels)
-        set_value(self.chooser, NO_RUN)
-        self.chooser.disabled = not view.run_labels
-        self.csv_button.disabled = False
+
+    def mirror(self, view: SweepView | None) -> None:
+        """Show the presenter's sweep ``view`` in this tab's charts and status (its fan is in the
+        presenter's broadcast scene); this tab's own sweep keeps running and is kept."""
+        with self._lock:
+            if self.closed:
+                return
+            self.mirroring = True
+            self._draw_charts(view)
+            self.status.content = (
+                f"The presenter's sweep: {view.summary}" if view is not None else "_the presenter has run no sweep_"
+            )
+
+    def end_mirror(self) -> None:
+        """This tab's own sweep (or none) in the charts and status again."""
+        with self._lock:
+            if self.closed or not self.mirroring:
+                return
+            self.mirroring = False
+            self._draw_charts(self.view)
+            self.status.content = self.view.summary if self.view is not None else "_no sweep yet_"
 
     @property
     def fan_nodes(self) -> dict[str, viser.LineSegmentsHandle]:

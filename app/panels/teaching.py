@@ -96,6 +96,15 @@ class TeachingPanel(Panel):
         if view.comparison is not None:
             self.comparison.content = view.comparison
 
+    @property
+    def text(self) -> str:
+        """What the loaded preset shows, as on screen (a follower mirrors the presenter's)."""
+        return str(self.comparison.content)
+
+    def set_text(self, text: str) -> None:
+        if self.comparison.content != text:
+            self.comparison.content = text
+
     def set_lecture(self, on: bool) -> None:
         """The notes are the lecturer's own reading: hidden in the lecture layout (what a preset
         shows stays)."""

@@ -330,6 +330,7 @@ class CameraDirector:
         self._last_follow = 0.0
         self._set_at = -math.inf  # when we last moved the camera (time.monotonic)
         self.moves = 0  # camera moves sent
+        self.frames = 0  # framings (a run, Frame path, Plan view): a presenter's followers frame with it
 
     # -- reading the client's camera ---------------------------------------------------
     def _viewport(self) -> tuple[float, float, tuple[int, int]]:
@@ -383,6 +384,7 @@ class CameraDirector:
             self._set_visible = visible
             self.framed = target
             self._apply(pose, size)
+            self.frames += 1
             return pose
 
     def show_run(self, box: Box) -> bool:

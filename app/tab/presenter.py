@@ -35,17 +35,23 @@ import numpy as np
 import viser
 
 from ..panels.base import Panel
+from ..panels.compare import CompareControllersPanel
 from ..panels.numbers import NumbersPanel
 from ..panels.plots import PlotsPanel
-from ..panels.presenter import PresenterPanel
-from ..scene.camera import Box, frame_box
+from ..panels.presenter import PresenterPanel, whose_run_text
+from ..panels.sweep import SweepPanel, fan_paths
+from ..panels.teaching import TeachingPanel
+from ..scene.camera import Box, CameraDirector
+from ..scene.overlay import OverlayPath, PathLayer, PinnedRun
 from ..scene.view import SceneView
 from .run_marker import marker_lam, run_marker
 
 if TYPE_CHECKING:
     from wmr_core import Scenario
 
-    from .session import PublishedRun, Session
+    from ..views.compare import CompareView
+    from ..views.sweep import SweepView
+    from .session import Color, PublishedRun, Session
 
 __all__ = ["ROOT", "PLOTS_HZ", "ENV_CODE", "PresenterHub", "presenter_code_from", "wrong_code_delay"]
 
@@ -56,7 +62,13 @@ PLOTS_HZ = 2.0  # the followers' charts and Presenter run field: at most this of
 ENV_CODE = "WMR_PRESENTER_CODE"
 #: The panels a follower shows the presenter's run in (its charts, its status line and numbers);
 #: the tab's own runs skip them meanwhile and are shown again when it stops following.
-MIRRORED: tuple[type[Panel], ...] = (PlotsPanel, NumbersPanel)
+MIRRORED: tuple[type[Panel], ...] = (PlotsPanel, NumbersPanel, TeachingPanel)
+#: What else a follower mirrors, each with a version the pump compares with what it sent.
+ITEMS = ("pins", "sweep", "compare", "camera", "window", "teaching")
+#: The presenter's newest toasts kept for the pump (older ones a follower missed are dropped).
+MAX_TOASTS = 8
+TOAST_PREFIX = "Presenter: "
+
 #: Wrong passcodes slow a tab down: after its n-th wrong code in a row it waits
 #: ``wrong_code_delay(n)`` seconds before a code counts again (a class cannot guess it in a minute).
 WRONG_CODE_DELAY_S = 1.0
@@ -87,6 +99,7 @@ class _Shown:
     lam: float
     run: PublishedRun
     t: float
+    tab: int | None = None  # the presenting tab
 
     @property
     def marker(self) -> str:
@@ -103,7 +116,13 @@ class _Follower:
         self.sent_t: float | None = None
         self.hidden: list[Any] = []  # own nodes this follower hid
         self.camera: tuple[tuple[float, float, float], ...] | None = None
-        self.kind: str | None = None  # the trajectory kind its camera was framed for
+        # The presenter's camera on this tab's canvas (its aspect): the tab's own director keeps its own run.
+        self.director = CameraDirector(session.client.camera, visible_top=session.camera.visible_top)
+        self.sent: dict[str, int] = {}  # item -> the version last sent
+        self.toast_seq = 0  # the presenter's toasts up to this one were shown (or predate following)
+        self.own_window: str | None = None  # the tab's own Time window and teaching text, given back
+        self.own_teaching: str | None = None
+        self.whose = ""
 
 
 def _show_run(s: Session, run: PublishedRun) -> None:
@@ -113,6 +132,21 @@ def _show_run(s: Session, run: PublishedRun) -> None:
         numbers.show_report(run.report)
     numbers.show(run.view)
     s.panel(PlotsPanel).show(run.view)
+
+
+def _camera_words(camera: tuple[bool, bool, int, Box | None] | None) -> str:
+    """The presenter's camera mode in words, for the follower's line."""
+    plan, follow = (camera[0], camera[1]) if camera is not None else (False, False)
+    view = "Plan view" if plan else "oblique view"
+    return f"{view}, Follow robot" if follow else view
+
+
+def _newest_per_title(toasts: list[tuple[int, str, str, Color]]) -> list[tuple[int, str, str, Color]]:
+    """One toast per title, its newest text (a follower that missed a few sees where they ended)."""
+    newest: dict[str, tuple[int, str, str, Color]] = {}
+    for toast in toasts:
+        newest[toast[1]] = toast
+    return sorted(newest.values())
 
 
 def _own_top_level(s: Session) -> list[Any]:
@@ -157,10 +191,25 @@ class PresenterHub:
         self._pump: threading.Thread | None = None
         self.frames_broadcast = 0
         self.broadcast: SceneView | None = None
+        # What the presenter shows besides its run, each with a version (ITEMS): the pump sends a
+        # follower an item again only when its version moved.
+        self._version: dict[str, int] = dict.fromkeys(ITEMS, 0)
+        self._pins: tuple[PinnedRun, ...] = ()
+        self._sweep: SweepView | None = None
+        self._compare: CompareView | None = None
+        self._camera: tuple[bool, bool, int, Box | None] | None = None  # plan, follow, framings, box
+        self._window: str | None = None
+        self._teaching: str | None = None
+        self._toasts: list[tuple[int, str, str, Color]] = []
+        self._toast_seq = 0
+        self._fan: PathLayer | None = None
+        self._compared: PathLayer | None = None
         if code is not None:  # the root and its hiding leave in one group: nobody ever sees it
             with server.atomic():
                 self.broadcast = SceneView(server.scene, root=ROOT)
                 self.broadcast.root_visible = False
+                self._fan = PathLayer(server.scene, f"{ROOT}/sweep")
+                self._compared = PathLayer(server.scene, f"{ROOT}/compare")
 
     @property
     def enabled(self) -> bool:
@@ -236,13 +285,26 @@ class PresenterHub:
             if old is session:
                 return
             # One toast per title (app/tab/notices.py): each event its own title.
-            session.notify("You are presenting", "Followers see this tab's scene and charts.", color="green")
+            session.notify(
+                "You are presenting", "Followers see this tab's scene and charts.", color="green", mirror=False
+            )
             if old is not None:
                 old.notify("Presenter changed", f"Tab {session.id} took over as presenter.", color="yellow")
             run = session.current
             if run is not None:
                 self.published(session, run, session.play_time)
+            self._take_extras(session)
             self._tell_everyone()
+
+    def _take_extras(self, session: Session) -> None:
+        """A new presenter: what it shows besides its run (pins, sweep, comparison) replaces the
+        previous presenter's."""
+        self.pins(session, session.pinned())
+        sweep = session.panels.get(SweepPanel)
+        self.sweep(session, sweep.view if isinstance(sweep, SweepPanel) else None)
+        compare = session.panels.get(CompareControllersPanel)
+        if isinstance(compare, CompareControllersPanel):
+            self.compare(session, compare.view, dict(compare.shown))
 
     def release(self, session: Session) -> None:
         """``session`` stops presenting (followers keep its last scene)."""
@@ -264,8 +326,94 @@ class PresenterHub:
                 self._pose(run, t, slow=True)
             self.server.flush()
         with self._lock:
-            self._shown = _Shown(run.n, marker_lam(run.scenario), run, t)
+            self._shown = _Shown(run.n, marker_lam(run.scenario), run, t, session.id)
         self._ensure_pump()
+
+    # -- what the presenter shows besides its run (the sessions' hooks) ---------------------
+    def _bump(self, item: str) -> None:
+        self._version[item] += 1
+
+    def pins(self, session: Session, pins: list[PinnedRun]) -> None:
+        """The presenter's pinned runs changed (or were labelled again): drawn once into the
+        broadcast scene; the followers' charts and legends get them from the pump."""
+        if self.presenter is not session or self.broadcast is None:
+            return
+        new = tuple(pins)
+        old = self._pins
+        if len(new) == len(old) and all(
+            a.view is b.view and (a.label, a.slot, a.color) == (b.label, b.slot, b.color)
+            for a, b in zip(new, old, strict=True)
+        ):
+            return
+        with self._draw_lock:
+            with self.server.atomic():
+                self.broadcast.show_pins(new)
+            self.server.flush()
+        with self._lock:
+            self._pins = new
+            self._bump("pins")
+        self._ensure_pump()
+
+    def sweep(self, session: Session, view: SweepView | None) -> None:
+        """The presenter drew a sweep: its fan once into the broadcast scene, its charts by the pump."""
+        if self.presenter is not session or self._fan is None:
+            return
+        with self._draw_lock:
+            with self.server.atomic():
+                self._fan.show(fan_paths(view) if view is not None else ())
+            self.server.flush()
+        with self._lock:
+            self._sweep = view
+            self._bump("sweep")
+        self._ensure_pump()
+
+    def compare(self, session: Session, view: CompareView | None, shown: dict[str, bool]) -> None:
+        """The presenter's controller comparison (None: cleared; ``shown``: each controller ticked):
+        its paths once into the broadcast scene, its legend by the pump."""
+        if self.presenter is not session or self._compared is None:
+            return
+        paths = () if view is None else view.paths
+        with self._draw_lock:
+            with self.server.atomic():
+                self._compared.show(
+                    OverlayPath(p.kind, p.segments, p.color, 3.0) for p in paths if shown.get(p.kind, True)
+                )
+            self.server.flush()
+        with self._lock:
+            self._compare = view
+            self._bump("compare")
+        self._ensure_pump()
+
+    def notice(self, session: Session, title: str, body: str, color: Color) -> None:
+        """The presenter was shown a toast: its followers are shown it too (by the pump)."""
+        if self.presenter is not session:
+            return
+        with self._lock:
+            self._toast_seq += 1
+            self._toasts.append((self._toast_seq, title, body, color))
+            del self._toasts[:-MAX_TOASTS]
+        self._ensure_pump()
+
+    def _sample(self) -> None:
+        """Read what the presenter's GUI shows that no hook reports (its camera mode and framings,
+        the Time window, the teaching text); a change moves the item's version."""
+        p = self.presenter
+        if p is None or p.closed:
+            return
+        cam = p.camera
+        camera = (bool(cam.plan), bool(cam.follow), int(cam.frames), cam.box)
+        window = p.panel(PlotsPanel).time_window_value
+        teaching = p.panel(TeachingPanel).text
+        with self._lock:
+            if camera[:3] != (self._camera or (None, None, None))[:3]:
+                self._camera = camera
+                self._bump("camera")
+            if window != self._window:
+                self._window = window
+                self._bump("window")
+            if teaching != self._teaching:
+                self._teaching = teaching
+                self._bump("teaching")
 
     def frame(self, session: Session, t: float, slow: bool = True) -> None:
         """The presenter's playback time moved to ``t``: one pose update for the whole class."""
@@ -279,7 +427,14 @@ class PresenterHub:
         self.frames_broadcast += 1
         with self._lock:
             if self._shown is shown:
-                self._shown = _Shown(shown.n, shown.lam, shown.run, t)
+                self._shown = _Shown(shown.n, shown.lam, shown.run, t, shown.tab)
+            followers = list(self._followers.values()) if slow and session.camera.follow else []
+        if followers:  # Follow robot: each follower's camera too (at the slow frames' 15 Hz at most)
+            q = shown.run.view.track.q[shown.run.view.track.index(t)]
+            connected = self.server.get_clients()
+            for f in followers:
+                if f.director.follow and f.session.id in connected and not f.session.closed:
+                    f.director.robot_at(float(q[0]), float(q[1]))
 
     def _pose(self, run: PublishedRun, t: float, *, slow: bool) -> None:
         """The pose at ``t`` (the tricycle, the ghost, the path markers); on the presenter's slow
@@ -337,6 +492,10 @@ class PresenterHub:
                 f.camera = (tuple(cam.position), tuple(cam.look_at), tuple(cam.up_direction))
             except Exception:  # noqa: BLE001 - a camera not yet known: nothing to give back
                 f.camera = None
+            f.own_window = s.panel(PlotsPanel).time_window_value
+            f.own_teaching = s.panel(TeachingPanel).text
+            with self._lock:
+                f.toast_seq = self._toast_seq  # toasts shown before it followed are not replayed
             s.set_mirrored(MIRRORED, True)
             with s.client.atomic():
                 f.frame = s.client.scene.add_frame(ROOT, show_axes=False, visible=True)
@@ -358,7 +517,7 @@ class PresenterHub:
         s = f.session
         with s.exclusive():
             s.set_mirrored(MIRRORED, False)
-            if s.closed:
+            if not self._connected(s):
                 return
             with s.client.atomic():
                 if f.frame is not None:
@@ -369,10 +528,23 @@ class PresenterHub:
                         h.visible = True
                 if s.current is not None:  # nodes that hide themselves for some runs decide again
                     s.scene.show_slips(s.current.view.paths.slips)
-                # The tab's own charts and numbers, as they were: its run and its playback time.
+                # The tab's own charts and numbers, as they were: its run and its playback time,
+                # its pins, sweep, comparison legend, Time window and teaching text.
+                plots, teaching = s.panel(PlotsPanel), s.panel(TeachingPanel)
+                if f.own_window is not None:
+                    plots.set_window(f.own_window)
+                s.show_own_pins()
                 if s.current is not None:
                     _show_run(s, s.current)
-                    s.panel(PlotsPanel).set_time(s.play_time)
+                    plots.set_time(s.play_time)
+                own_text = s.current.view.comparison if s.current is not None else None
+                teaching.set_text(own_text if own_text is not None else (f.own_teaching or ""))
+                sweep = s.panels.get(SweepPanel)
+                if isinstance(sweep, SweepPanel):
+                    sweep.end_mirror()
+                compare = s.panels.get(CompareControllersPanel)
+                if isinstance(compare, CompareControllersPanel):
+                    compare.mirror_legend(None)
                 if f.camera is not None:
                     pos, look, up = f.camera
                     s.client.camera.up_direction = up
@@ -382,49 +554,82 @@ class PresenterHub:
             s.client.flush()
 
     def _deliver(self, f: _Follower, shown: _Shown | None) -> None:
-        """Bring one follower's charts and Presenter run field up to ``shown`` (its lock only)."""
+        """Bring one follower up to ``shown`` and the presenter's other items (its lock only): its
+        charts and numbers, the Presenter run field and the line under it, the pins in its charts
+        and legend, the sweep's charts, the comparison's legend, the camera, the Time window, the
+        teaching text and the toasts. Each is sent only when it changed since it was last sent."""
         if shown is None:
             return
         s = f.session
+        with self._lock:
+            version = dict(self._version)
+            items = (self._pins, self._sweep, self._compare, self._camera, self._window, self._teaching)
+            toasts = [t for t in self._toasts if t[0] > f.toast_seq]
+        pins, sweep, compare, camera, window, teaching = items
+        changed = {k for k, v in version.items() if f.sent.get(k) != v}
         new_run = f.sent_n != shown.n
-        if not new_run and f.sent_t is not None and math.isclose(f.sent_t, shown.t, abs_tol=1e-9):
+        whose = whose_run_text(shown.marker, shown.tab, str(s.run_text.value), _camera_words(camera))
+        moved = f.sent_t is None or not math.isclose(f.sent_t, shown.t, abs_tol=1e-9)
+        if not (new_run or moved or changed or toasts or whose != f.whose):
             return
         with s.exclusive():
-            if s.closed or f.session.id not in self._followers:
+            if not self._connected(s) or f.session.id not in self._followers:
                 return
             plots = s.panel(PlotsPanel)
             with s.client.atomic():
+                if "window" in changed and window is not None:
+                    plots.set_window(window)
+                if "pins" in changed:
+                    plots.show_pins(pins)
+                    s.legend.show(pins)
                 if new_run:
                     _show_run(s, shown.run)
-                    self._frame_camera(s, shown.run)
-                plots.set_time(shown.t)
+                if "teaching" in changed and teaching is not None:
+                    s.panel(TeachingPanel).set_text(teaching)
+                if "sweep" in changed:
+                    panel = s.panels.get(SweepPanel)
+                    if isinstance(panel, SweepPanel):
+                        panel.mirror(sweep)
+                if "compare" in changed:
+                    cpanel = s.panels.get(CompareControllersPanel)
+                    if isinstance(cpanel, CompareControllersPanel):
+                        cpanel.mirror_legend(compare.legend if compare is not None else "")
+                if new_run or "camera" in changed:
+                    self._aim_camera(f, shown, camera)
+                if moved or new_run:
+                    plots.set_time(shown.t)
+            presenter_panel = s.panel(PresenterPanel)
             if new_run:
-                s.panel(PresenterPanel).set_presenter_run(shown.marker)  # last: the run is on screen
+                presenter_panel.set_presenter_run(shown.marker)  # last: the run is on screen
+            presenter_panel.set_whose(whose)
             s.client.flush()
-        f.sent_n, f.sent_t = shown.n, shown.t
+        for _seq, title, body, color in _newest_per_title(toasts):
+            s.notify(TOAST_PREFIX + title, body, color=color, mirror=False)
+        f.sent_n, f.sent_t, f.whose = shown.n, shown.t, whose
+        f.sent.update(version)
+        if toasts:
+            f.toast_seq = toasts[-1][0]
 
-    def _frame_camera(self, s: Session, run: PublishedRun) -> None:
-        """Frame the presenter's paths when they are first shown to a follower or change kind.
+    @staticmethod
+    def _aim_camera(f: _Follower, shown: _Shown, camera: tuple[bool, bool, int, Box | None] | None) -> None:
+        """Point the follower's camera as the presenter's: Plan view or oblique, Follow robot or the
+        presenter's framing (a new run, Frame path), for this tab's own canvas.
 
-        Set on the client's camera directly, not through the tab's CameraDirector, which keeps
-        the tab's own run: it then takes the view as moved by the user and leaves it alone, and
-        the pose saved when following began is given back when it ends."""
-        f = self._followers.get(s.id)
-        kind = run.scenario.trajectory.kind
-        if f is None or f.kind == kind:
+        Set through the follower's own :class:`CameraDirector` of the mirror, not the tab's, which
+        keeps the tab's own run; the pose saved when following began is given back when it ends."""
+        plan, follow, _framings, box = camera if camera is not None else (False, False, 0, None)
+        d = f.director
+        d.plan = plan
+        d.follow = follow
+        tr = shown.run.view.track
+        if follow:
+            q = tr.q[tr.index(shown.t)]
+            d.robot_at(float(q[0]), float(q[1]), force=True)
             return
-        f.kind = kind
-        paths = run.view.paths
-        box = Box.around(np.concatenate([paths.desired.reshape(-1, 3), paths.actual.reshape(-1, 3)]))
-        cam = s.client.camera
-        try:
-            w, h, fov = int(cam.image_width), int(cam.image_height), float(cam.fov)
-        except (AssertionError, AttributeError, TypeError, ValueError):  # no camera message yet
-            w, h, fov = 1600, 900, math.radians(50.0)
-        pose = frame_box(box, w / h if w > 0 and h > 0 else 16 / 9, fov)
-        cam.up_direction = np.asarray(pose.up)
-        cam.position = np.asarray(pose.position)
-        cam.look_at = np.asarray(pose.look_at)  # after the position: viser keeps the offset otherwise
+        if box is None:
+            paths = shown.run.view.paths
+            box = Box.around(np.concatenate([paths.desired.reshape(-1, 3), paths.actual.reshape(-1, 3)]))
+        d.frame(box)
 
     def _ensure_pump(self) -> None:
         with self._lock:
@@ -439,6 +644,7 @@ class PresenterHub:
 
     def _pump_once(self) -> None:
         """One tick (its own frame: no follower outlives it in a local of the loop)."""
+        self._sample()
         with self._lock:
             shown = self._shown
             followers = list(self._followers.values())
@@ -449,7 +655,17 @@ class PresenterHub:
                 log.debug("presenter mirror to %s failed", f.session.id, exc_info=True)
 
     # -- status ---------------------------------------------------------------------------
+    def _connected(self, s: Session) -> bool:
+        """Whether ``s``'s browser is still connected. A tab's session is closed by the server's
+        disconnect callback, on a worker thread, after viser has closed its connection: until then
+        its handles still exist, but what they queue is never delivered (viser warns "Queued a
+        GuiUpdateMessage on a closed connection"). viser drops a client from ``get_clients()`` at
+        once, so a tab that left is never updated."""
+        return not s.closed and s.id in self.server.get_clients()
+
     def _tell_status(self, s: Session) -> None:
+        if not self._connected(s):
+            return
         try:
             s.panel(PresenterPanel).set_status(self.status(s), presenting=self.presenter is s)
         except Exception:  # the tab may be gone

@@ -56,6 +56,8 @@ from .store import MemoryStorage, ScenarioStore, Storage
 
 if TYPE_CHECKING:
     from ..server.run_process import RunProcess
+    from ..views.compare import CompareView
+    from ..views.sweep import SweepView
     from .presenter import PresenterHub
 
 __all__ = ["Session", "PublishedRun", "Job", "run_marker", "marker_lam"]
@@ -270,11 +272,15 @@ class Session:
         return found
 
     # -- error handling -------------------------------------------------------------------
-    def notify(self, title: str, body: str, color: Color = "red") -> None:
+    def notify(self, title: str, body: str, color: Color = "red", *, mirror: bool = True) -> None:
+        """Show a toast (one per title, app/tab/notices.py); a presenter's are mirrored to its
+        followers unless ``mirror`` is False (a toast about presenting itself)."""
         self.notifications.append((title, body))
         del self.notifications[:-50]
         if self.closed:
             return
+        if mirror and self.hub is not None:
+            self.hub.notice(self, title, body, color)
         try:
             self._notices.show(title, body, color=color)
         except Exception:
@@ -504,11 +510,29 @@ class Session:
         """Draw the pins (labelled against ``scenario``) in the 3D view, the legend and the charts."""
         pins = self.pins.pinned(scenario)
         self.scene.show_pins(pins)
-        self.legend.show(pins)
         self.panel(ViewPanel).set_pin_count(len(pins))
-        self.panel(PlotsPanel).show_pins(pins)
+        if PlotsPanel not in self.mirrored:  # a follower's charts and legend show the presenter's pins
+            self.legend.show(pins)
+            self.panel(PlotsPanel).show_pins(pins)
         if SharePanel in self.panels:  # the pins travel with the share link
             self.panel(SharePanel).show_pins(pins)
+        if self.hub is not None:  # a presenter's pins, drawn once for its followers
+            self.hub.pins(self, pins)
+
+    def show_own_pins(self) -> None:
+        """Draw this tab's own pins again (a follower that stops following)."""
+        with self._lock:
+            self._show_pins(self.current.scenario if self.current is not None else None)
+
+    def sweep_shown(self, view: SweepView) -> None:
+        """The Sweep panel drew a sweep: a presenter's followers see it too."""
+        if self.hub is not None:
+            self.hub.sweep(self, view)
+
+    def compare_shown(self, view: CompareView | None, shown: dict[str, bool]) -> None:
+        """The comparison on screen changed: a presenter's followers see it too."""
+        if self.hub is not None:
+            self.hub.compare(self, view, shown)
 
     def sync_waypoints(self) -> None:
         """Show the spline's waypoints as gizmos (none for another kind).
