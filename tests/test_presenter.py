@@ -399,3 +399,199 @@ def test_an_empty_presenter_code_is_refused_in_one_line(capsys: pytest.CaptureFi
     assert main(["--port", "0", "--presenter-code", "  "]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--presenter-code" in err[0] and "empty" in err[0]
+
+
+class CameraModel:
+    """The camera pose a browser would have been told last (position, look-at)."""
+
+    def __init__(self, client: ViserClient) -> None:
+        self.position: np.ndarray | None = None
+        self.look_at: np.ndarray | None = None
+        self.moves = 0
+        client.add_frame_listener(self._on_frame)
+
+    def _on_frame(self, _info: Any, messages: list[dict]) -> None:
+        for m in messages:
+            if m.get("type") == "SetCameraPositionMessage":
+                self.position = np.asarray(m["position"], float)
+                self.moves += 1
+            elif m.get("type") == "SetCameraLookAtMessage":
+                self.look_at = np.asarray(m["look_at"], float)
+
+    def straight_down(self) -> bool:
+        p, look = self.position, self.look_at
+        return p is not None and look is not None and np.allclose(p[:2], look[:2], atol=1e-6) and p[2] > look[2]
+
+
+def test_a_follower_sees_the_presenters_pins_sweep_comparison_camera_window_toasts_and_teaching(
+    lab: LabServer,
+) -> None:
+    """Each item a follower mirrors beyond the run, checked on the wire: the pins (in the
+    broadcast scene, its charts and its legend), the Time window, the camera (Plan view, Follow
+    robot, Frame path), a toast, the teaching text, the sweep (fan and charts), the comparison
+    (paths and legend), the line saying whose run is on screen; unfollowing gives its own back."""
+    from app.panels.compare import CompareControllersPanel
+    from app.panels.presenter import PresenterPanel
+    from app.panels.sweep import MAX_RUNS, SweepPanel
+    from app.panels.teaching import TeachingPanel
+    from app.views.charts import WINDOWS
+
+    def prop(c: ViserClient, handle: Any, name: str) -> Any:
+        el = c.gui.get(handle._impl.uuid)
+        return None if el is None else el.props.get(name)
+
+    def series_labels(c: ViserClient) -> list[str]:
+        out = []
+        for e in c.gui.values():
+            if e.type == "GuiUplotMessage" and e.props.get("title"):
+                out += [str(s.get("label", "")) for s in e.props.get("series") or ()]
+        return out
+
+    async def main() -> None:
+        p, _p_scene = await connect(lab, "presenter")
+        f, f_scene = await connect(lab, "follower")
+        f_cam = CameraModel(f)
+        try:
+            ps, fs = session_of(lab, p), session_of(lab, f)
+            own_window = f.value("Time window")
+            await become_presenter(lab, p)
+            await until(lambda: lab.presenter.presenter is ps, "the presenter")
+            await f.set_value(FOLLOW_LABEL, True)
+            await until(lambda: marker(f, RUN_LABEL), "the presenter's run on the follower")
+
+            # Pins: the presenter pins its λ=2 run and runs λ=3 beside it.
+            await p.click("Pin run")
+            await until(lambda: len(ps.pins.pinned(None)) == 1, "the presenter's pin")
+            await p.set_value(LAM, 3.0)
+            await until(lambda: (marker(p) or (0, 0))[1] == 3.0, "the presenter's λ=3 run")
+            pin = ps.pinned()[0]
+            want = np.array(pin.view.paths.actual, np.float32)
+
+            def pin_drawn() -> bool:
+                points = (f_scene.get(f"{ROOT}/pins/pin{pin.slot}") or {}).get("points")
+                return points is not None and same_points(np.reshape(points, want.shape)[..., :2], want[..., :2])
+
+            await until(pin_drawn, "the pin's path in the broadcast scene")
+            await until(lambda: any(pin.label in label for label in series_labels(f)), "the pin in the charts")
+            legend = lambda c, s: prop(c, s.legend.html, "content")  # noqa: E731
+            await until(lambda: legend(f, fs) == legend(p, ps) and pin.label in str(legend(f, fs)), "the legend")
+            assert not fs.pins.pinned(None)  # the follower's own pins: none, as before
+
+            # Time window.
+            await p.set_value("Time window", WINDOWS[1])
+            await until(lambda: f.value("Time window") == WINDOWS[1], "the presenter's Time window")
+
+            # Camera: Plan view, then Follow robot (the camera moves with the tricycle), Frame path.
+            await p.set_value("Plan view", True)
+            await until(f_cam.straight_down, "the follower's camera in plan view")
+            whose = lambda: str(prop(f, fs.panel(PresenterPanel).whose, "_markdown") or "")  # noqa: E731
+            await until(lambda: "Plan view" in whose(), "Plan view named in the whose-run line")
+            await p.set_value("Follow robot", True)
+            await until(lambda: "Follow robot" in whose(), "Follow robot named")
+            moves = f_cam.moves
+            play = p.element("Play", type="GuiButtonMessage").uuid
+            await p.click(play)
+            await until(lambda: f_cam.moves > moves + 3, "the follower's camera following the robot")
+            await p.click(play)
+            await p.set_value("Follow robot", False)
+            await until(lambda: "Follow robot" not in whose(), "Follow robot off")
+            # Frame path: the follower frames again (the same pose as a follower that did not move
+            # its view has: viser sends no camera message for it).
+            director = lab.presenter._followers[fs.id].director
+            framings = director.frames
+            await p.click("Frame path")
+            await until(lambda: director.frames > framings, "Frame path on the follower")
+            assert f_cam.straight_down()
+
+            # The whose-run line names the presenter's run and the follower's own.
+            await until(lambda: f"run {run_marker_of(ps)}" in whose(), "the presenter's run named")
+            assert f.value("Run") in whose() and f"tab {ps.id}" in whose()
+
+            # A toast: the presenter pins the same run twice.
+            await p.click("Pin run")
+            await p.click("Pin run")
+            await until(lambda: any("Presenter: Pin run" in str(n) for n in f.notifications), "the toast")
+
+            # Teaching text: a preset's.
+            await p.set_value("Preset", "Paper example 1: line from rest")
+            await p.click("Load preset")
+            teach = lambda c, s: prop(c, s.panel(TeachingPanel).comparison, "_markdown")  # noqa: E731
+            await until(lambda: "Paper example 1" in str(teach(p, ps)), "the presenter's teaching text")
+            await until(lambda: teach(f, fs) == teach(p, ps), "the teaching text on the follower")
+
+            # Sweep: the fan in the broadcast scene, the charts on the follower.
+            await p.set_value(f"Sweep runs (≤ {MAX_RUNS})", 2)
+            await until(lambda: int(ps.panel(SweepPanel).runs.value) == 2, "2 sweep runs")
+            await p.click("Run sweep")
+            await until(lambda: ps.panel(SweepPanel).view is not None, "the presenter's sweep", timeout=120)
+            await until(lambda: f_scene.get(f"{ROOT}/sweep/run_0000") is not None, "the fan in the broadcast scene")
+            sweep_f, sweep_p = fs.panel(SweepPanel), ps.panel(SweepPanel)
+            await until(
+                lambda: all(
+                    prop(f, sweep_f.charts[k], "visible") == prop(p, sweep_p.charts[k], "visible")
+                    and same_points(prop(f, sweep_f.charts[k], "data"), np.ravel(prop(p, sweep_p.charts[k], "data")))
+                    for k in sweep_p.charts
+                ),
+                "the sweep's charts on the follower",
+            )
+            assert "presenter's sweep" in str(prop(f, sweep_f.status, "_markdown"))
+            assert sweep_f.view is None  # the follower's own: still none
+
+            # Comparison: the paths in the broadcast scene, the legend on the follower.
+            await p.click("Compare controllers")
+            cmp_p, cmp_f = ps.panel(CompareControllersPanel), fs.panel(CompareControllersPanel)
+            await until(lambda: cmp_p.view is not None, "the presenter's comparison", timeout=120)
+            for path in cmp_p.view.paths:
+                await until(lambda k=path.kind: f_scene.get(f"{ROOT}/compare/{k}") is not None, f"{path.kind}'s path")
+            await until(
+                lambda: (
+                    prop(f, cmp_f.legend, "_markdown") == prop(p, cmp_p.legend, "_markdown")
+                    and prop(f, cmp_f.legend, "visible")
+                ),
+                "the comparison's legend on the follower",
+            )
+            kind = cmp_p.view.paths[-1].kind
+            cmp_p.set_shown(kind, False)  # unticked: its path leaves the broadcast scene
+            await until(lambda: f_scene.get(f"{ROOT}/compare/{kind}") is None, "the unticked path removed")
+
+            # Unfollow: the follower's own pins (none), window, teaching text and sweep state.
+            await f.set_value(FOLLOW_LABEL, False)
+            await until(lambda: not lab.presenter.is_following(fs), "unfollowed")
+            await until(lambda: f.value("Time window") == own_window, "the own Time window")
+            await until(lambda: "pinned" not in str(legend(f, fs)), "the own legend")
+            await until(lambda: "Paper example" not in str(teach(f, fs)), "the own teaching text")
+            await until(lambda: "no sweep" in str(prop(f, sweep_f.status, "_markdown")), "the own sweep status")
+            await until(lambda: not prop(f, cmp_f.legend, "visible"), "the own comparison (none)")
+        finally:
+            await p.close()
+            await f.close()
+
+    run(main(), timeout=400.0)
+
+
+def run_marker_of(s: Any) -> str:
+    from app.tab.run_marker import marker_lam, run_marker
+
+    return run_marker(s.current.n, marker_lam(s.current.scenario))
+
+
+def test_tabs_that_left_are_not_updated(viser_server: Any) -> None:
+    """A tab whose browser has gone (viser dropped it from its clients) but whose session is not
+    closed yet is not updated: viser would warn that the update is queued on a closed connection."""
+    from types import SimpleNamespace
+
+    from app.panels.presenter import PresenterPanel
+
+    told: list[str] = []
+    panel = SimpleNamespace(set_status=lambda text, **_k: told.append(text))
+    gone = SimpleNamespace(id=10_000, closed=False, panel=lambda cls: panel if cls is PresenterPanel else None)
+    hub = PresenterHub(viser_server, CODE)
+    try:
+        assert gone.id not in viser_server.get_clients()
+        hub.join(gone)  # type: ignore[arg-type]
+        hub._tell_everyone()
+        assert told == []
+        gone.closed = True
+        hub.leave(gone)  # type: ignore[arg-type]
+    finally:
+        hub.stop()
