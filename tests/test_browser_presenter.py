@@ -136,3 +136,84 @@ def test_follow_shows_the_presenters_paths_and_unfollow_gives_the_own_view_back(
         loop.run(presenter.close())
         loop.close()
         tab.close()
+
+
+SHOTS = Path("/tmp/shots-h24m")
+SIZES = ((1920, 1080), (1366, 768), (390, 844))
+
+
+def test_a_followers_page_shows_the_presenters_pins_camera_and_whose_run(lab: Any, new_page: Any) -> None:
+    """The presenter pins its run, changes λ and switches on Plan view; the student's page then
+    shows the pin in its legend and chart legends, looks straight down, and says in words whose
+    run is on screen (the presenter's, by number and λ) beside the student's own ``Run``."""
+    SHOTS.mkdir(exist_ok=True)
+    tab = Tab(lab, new_page)
+    own = tab.session
+    page = tab.page
+    own_marker = tab.run_marker()
+    loop = Loop()
+    presenter = ViserClient(f"ws://127.0.0.1:{lab.port}", name="presenter")
+    try:
+        loop.run(presenter.connect())
+        loop.run(presenter.wait_for_value("Run", lambda v: parse_run_marker(v) is not None, timeout=60))
+        loop.run(presenter.set_value("Passcode", CODE))
+        loop.run(presenter.click(PRESENT_LABEL))
+        wait_for(lambda: lab.presenter.presenter is not None, 30, "the presenter")
+        ps = lab.presenter.presenter
+        loop.run(presenter.click("Pin run"))
+        wait_for(lambda: len(ps.pins.pinned(None)) == 1, 30, "the presenter's pin")
+        loop.run(presenter.set_value("λ [1/s]", 4.0))
+        wait_for(lambda: float(ps.current.scenario.controller.lam) == 4.0, 60, "the presenter's λ=4 run")
+        loop.run(presenter.set_value("Plan view", True))
+        wait_for(lambda: ps.camera.plan, 30, "the presenter's Plan view")
+        pin = ps.pinned()[0]
+
+        page.get_by_text(FOLLOW_LABEL, exact=True).first.click()
+        wait_for(lambda: lab.presenter.is_following(own), 30, "following")
+        want = f"#{ps.current.n} λ=4"
+        field = tab.row(RUN_LABEL).locator("input")
+        wait_for(lambda: field.input_value() == want, 30, "the Presenter run field")
+
+        # Whose run, in words, next to Presenter run: the presenter's by number and λ, the own one.
+        line = page.locator("p").filter(has_text="On screen:").first
+        wait_for(lambda: line.is_visible() and "Plan view" in line.inner_text(), 30, "the whose-run line")
+        text = line.inner_text()
+        assert f"run {want} of the presenter (tab {ps.id})" in text, text
+        assert f"Your own run {own_marker} stays in Run" in text, text
+        assert tab.run_marker() == own_marker  # Run is still the tab's own run
+
+        # The presenter's pin: in the 3D legend and in the charts' legends, by what differs.
+        wait_for(lambda: page.get_by_text(f"pinned: {pin.label}", exact=True).first.is_visible(), 30, "the legend")
+        legends = page.locator(".u-legend")
+        wait_for(lambda: pin.label in " ".join(legends.all_inner_texts()), 30, "the pin in a chart legend")
+
+        # The camera mode: the browser's camera looks straight down (it reports its pose back).
+        def straight_down() -> bool:
+            cam = own.client.camera
+            try:
+                pos, look = np.asarray(cam.position), np.asarray(cam.look_at)
+            except AssertionError:  # no camera message from the browser yet
+                return False
+            return bool(np.allclose(pos[:2], look[:2], atol=1e-3) and pos[2] > look[2] + 0.5)
+
+        wait_for(straight_down, 30, "the browser's camera in plan view")
+        director = lab.presenter._followers[own.id].director
+
+        def framed_for_layout() -> bool:
+            """Framed for the canvas's part the layout leaves uncovered (a phone's bottom sheet)."""
+            return abs(director._set_visible - own.camera.visible_top()) < 0.02
+
+        for w, h in SIZES:
+            framings = director.frames
+            page.set_viewport_size({"width": w, "height": h})
+            # The presenter's view framed again for this canvas (the student did not move it).
+            wait_for(
+                lambda n=framings: director.frames > n and straight_down() and framed_for_layout(),
+                30,
+                f"the view framed for {w}x{h}",
+            )
+            page.screenshot(path=str(SHOTS / f"follower_{w}x{h}.png"))
+    finally:
+        loop.run(presenter.close())
+        loop.close()
+        tab.close()

@@ -26,9 +26,9 @@ WAITING = "(waiting for the presenter)"
 def whose_run_text(presenter_marker: str | None, presenter_tab: int | None, own_marker: str, camera: str) -> str:
     """The follower's line under ``Presenter run``: whose run is on screen, and where its own went."""
     who = "the presenter" if presenter_tab is None else f"the presenter (tab {presenter_tab})"
-    shown = f"run {presenter_marker}" if presenter_marker else "no run yet"
+    shown = f"run {presenter_marker} of {who}" if presenter_marker else f"no run of {who} yet"
     return (
-        f"**On screen: {who}'s {shown}**, with its pins, sweep, comparison and camera ({camera}). "
+        f"**On screen: {shown}**, with its pins, sweep, comparison and camera ({camera}). "
         f"Your own run {own_marker} stays in `Run`: switch off {FOLLOW_LABEL} to see it."
     )
 

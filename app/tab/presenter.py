@@ -237,6 +237,13 @@ class PresenterHub:
     def is_following(self, session: Session) -> bool:
         return session.id in self._followers
 
+    def viewport_changed(self, session: Session) -> None:
+        """A follower's canvas changed size (or its camera moved): the mirror's camera frames the
+        presenter's view again for it, unless the student moved the view."""
+        f = self._followers.get(session.id)
+        if f is not None and self._connected(session):
+            f.director.viewport_changed()
+
     @property
     def follower_count(self) -> int:
         return len(self._followers)
@@ -650,6 +657,10 @@ class PresenterHub:
             followers = list(self._followers.values())
         for f in followers:
             try:
+                # The layout docks its panels after a canvas change (a phone's bottom sheet covers
+                # the canvas's lower part): frame again for what is left, unless the student moved the view.
+                if self._connected(f.session):
+                    f.director.viewport_changed()
                 self._deliver(f, shown)
             except Exception:  # one broken tab must not stop the others' mirror
                 log.debug("presenter mirror to %s failed", f.session.id, exc_info=True)

@@ -426,6 +426,9 @@ class Session:
         self._camera_kind = None
 
     def _camera_moved(self, _camera: object) -> None:
+        if self.hub is not None and self.hub.is_following(self):  # the presenter's view, for the new canvas
+            self.hub.viewport_changed(self)
+            return
         self.camera.viewport_changed()
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
