@@ -126,14 +126,24 @@ async def measure(url: str, sut: Any, mon: ProcMonitor, n: int, seconds: float) 
         t_conn = time.perf_counter()
         followers = list(await asyncio.gather(*(open_client(url, f"f{i}") for i in range(n))))
         out["connect_s"] = time.perf_counter() - t_conn
+        b_follow = [cnt.bytes for _, cnt in followers]
         await asyncio.gather(*(c.set_value(FOLLOW, True) for c, _ in followers))
         marker = p.value("Run")
         await wait(lambda: all(c.value(PRESENTER_RUN) == marker for c, _ in followers), "every follower's marker")
         await asyncio.sleep(1.0)
+        # What switching on Follow costs a follower (the presenter's charts, numbers, pins, camera ...
+        # sent to its own GUI once), then what it receives each second while the presenter is paused.
+        out["kib_follow_per_follower"] = (
+            statistics.median(cnt.bytes - b for (_, cnt), b in zip(followers, b_follow)) / 1024
+        )
+        b_idle = [cnt.bytes for _, cnt in followers]
         t0 = time.perf_counter()
         await asyncio.sleep(seconds / 2)
         t1 = time.perf_counter()
         out["cpu_followers_idle"] = mon.summary(t0, t1).get("cpu_mean", float("nan"))
+        out["kib_per_s_per_follower_idle"] = (
+            statistics.median(cnt.bytes - b for (_, cnt), b in zip(followers, b_idle)) / (t1 - t0) / 1024
+        )
 
         # C: N followers, playing; a late joiner half-way.
         await p.click(play)
@@ -205,7 +215,9 @@ def main(argv: list[str] | None = None) -> int:
             f"min {r['fps_min']:.1f}  median {r['fps_median']:.1f}  max {r['fps_max']:.1f}",
         ),
         ("server's broadcast frames/s", f"{r['server_fps']:.1f}"),
-        ("per follower", f"{r['kib_per_s_per_follower']:.1f} KiB/s"),
+        ("per follower, playing", f"{r['kib_per_s_per_follower']:.1f} KiB/s"),
+        ("per follower, paused", f"{r['kib_per_s_per_follower_idle']:.2f} KiB/s"),
+        ("per follower, switching on Follow", f"{r['kib_follow_per_follower']:.0f} KiB once"),
         ("machine load (1 min)", f"{r['loadavg_1min']:.1f} on {os.cpu_count()} cores"),
         ("this bench's own CPU", f"{r['bench_cpu']:.0f}% (its {r['followers'] + 2} clients decode every frame)"),
         ("late joiner", f"{r['late_marker']} (presenter {r['marker']}), {r['late_fps']:.1f} fps"),

@@ -14,6 +14,17 @@ replayed. What cannot be broadcast (the charts, the ``Presenter run`` field: ``s
 shared and writable by every client, so it is no read-only mirror) is sent to each follower's own
 GUI by one pump thread, at most :data:`PLOTS_HZ` times a second.
 
+Beyond its run, status and playback a follower mirrors (:data:`ITEMS`): the pinned runs (their
+paths drawn once into the broadcast scene, the follower's charts and legend by the pump), the
+sweep (its fan broadcast, its charts by the pump), the controller comparison (its paths broadcast,
+its legend by the pump), the camera (Plan view, Follow robot and each framing, Frame path
+included, aimed by a :class:`~app.scene.camera.CameraDirector` of the follower's own for its
+canvas), the ``Time window``, the teaching text and the presenter's toasts (titled
+"Presenter: ..."). The pins, sweep and comparison are reported by the presenter's session; the
+camera, window and teaching text are read from the presenter's GUI by the pump. Each item has a
+version, and a follower is sent an item again only when its version moved. A line under
+``Presenter run`` says whose run is on screen; ``Run`` stays the tab's own run (tools read it).
+
 One presenter at a time: a tab that gives the right code takes over from the previous presenter
 (the lecturer reloaded, or moved to another laptop; the old tab is told). Locks: the hub's own
 lock only guards its fields and is never held while a session's lock is taken; a session calls

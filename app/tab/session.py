@@ -531,11 +531,15 @@ class Session:
         """The Sweep panel drew a sweep: a presenter's followers see it too."""
         if self.hub is not None:
             self.hub.sweep(self, view)
+            if self.mirrored:  # a follower's own fan stays hidden under the presenter's
+                self.hub.hide_own(self)
 
     def compare_shown(self, view: CompareView | None, shown: dict[str, bool]) -> None:
         """The comparison on screen changed: a presenter's followers see it too."""
         if self.hub is not None:
             self.hub.compare(self, view, shown)
+            if self.mirrored:  # a follower's own comparison paths stay hidden
+                self.hub.hide_own(self)
 
     def sync_waypoints(self) -> None:
         """Show the spline's waypoints as gizmos (none for another kind).
