@@ -473,7 +473,10 @@ def test_a_follower_sees_the_presenters_pins_sweep_comparison_camera_window_toas
 
             await until(pin_drawn, "the pin's path in the broadcast scene")
             await until(lambda: any(pin.label in label for label in series_labels(f)), "the pin in the charts")
-            legend = lambda c, s: prop(c, s.legend.html, "content")  # noqa: E731
+
+            def legend(c: ViserClient, s: Any) -> Any:
+                return prop(c, s.legend.html, "content")
+
             await until(lambda: legend(f, fs) == legend(p, ps) and pin.label in str(legend(f, fs)), "the legend")
             assert not fs.pins.pinned(None)  # the follower's own pins: none, as before
 
@@ -484,7 +487,10 @@ def test_a_follower_sees_the_presenters_pins_sweep_comparison_camera_window_toas
             # Camera: Plan view, then Follow robot (the camera moves with the tricycle), Frame path.
             await p.set_value("Plan view", True)
             await until(f_cam.straight_down, "the follower's camera in plan view")
-            whose = lambda: str(prop(f, fs.panel(PresenterPanel).whose, "_markdown") or "")  # noqa: E731
+
+            def whose() -> str:
+                return str(prop(f, fs.panel(PresenterPanel).whose, "_markdown") or "")
+
             await until(lambda: "Plan view" in whose(), "Plan view named in the whose-run line")
             await p.set_value("Follow robot", True)
             await until(lambda: "Follow robot" in whose(), "Follow robot named")
@@ -515,7 +521,10 @@ def test_a_follower_sees_the_presenters_pins_sweep_comparison_camera_window_toas
             # Teaching text: a preset's.
             await p.set_value("Preset", "Paper example 1: line from rest")
             await p.click("Load preset")
-            teach = lambda c, s: prop(c, s.panel(TeachingPanel).comparison, "_markdown")  # noqa: E731
+
+            def teach(c: ViserClient, s: Any) -> Any:
+                return prop(c, s.panel(TeachingPanel).comparison, "_markdown")
+
             await until(lambda: "Paper example 1" in str(teach(p, ps)), "the presenter's teaching text")
             await until(lambda: teach(f, fs) == teach(p, ps), "the teaching text on the follower")
 
