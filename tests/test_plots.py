@@ -253,3 +253,32 @@ def test_the_layout_follows_the_canvas_but_not_a_pixel_ratio_change(plots_sessio
     layout.canvas_changed((1366 - g2.plots_width - g2.controls_width, 768))
     assert abs(layout.window[0] - 1366) <= 0.08 * 1366 and layout.window[1] == 768
     assert layout.geometry.chart_width >= 400
+
+
+def test_the_run_on_screen_is_named_beside_its_pins_with_a_table_and_a_symlog_axis(plots_session):
+    from app.panels.plots import PlotsPanel
+    from app.scene.overlay import PinnedRun
+    from app.views.run import prepare_view
+    from app.views.run_table import run_table_markdown
+    from wmr_core import Scenario, simulate
+
+    panel = plots_session.panel(PlotsPanel)
+    other = prepare_view(simulate(Scenario(duration=4.0, controller={"kind": "tracking", "lam": 8.0})))
+    panel.show_pins((PinnedRun("λ = 8", 1, RUN_HUES_HEX[1], other),), "λ = 2")
+    labels = [s["label"] for s in panel.handles["torques"].series]
+    assert labels[1:] == ["τ_f λ = 2", "τ_α λ = 2", "τ_f λ = 8", "τ_α λ = 8"]
+    assert [s["label"] for s in panel.handles["error"].series][1:] == ["|e| λ = 2", "ideal e(t) (19)", "|e| λ = 8"]
+    # the table: the run on screen first, each row recomputed from its run
+    mine = plots_session.current.view.row
+    assert panel.table.visible
+    assert panel.table.content.endswith(run_table_markdown([("λ = 2 (on screen)", mine), ("λ = 8", other.row)]))
+    # the symlog torque axis: arcsinh, ±100 N m around λ = 8's ~25 N m peak, linear below 0.01 N m
+    assert panel.handles["torques"].scales["y"].get("distr") is None
+    panel.symlog.value = True
+    panel._render()  # what the checkbox's callback does
+    y = panel.handles["torques"].scales["y"]
+    assert (y["distr"], y["range"], y["asinh"]) == (4, (-100.0, 100.0), 0.01)
+    assert panel.handles["error"].scales["y"].get("distr") is None  # the torques only
+    panel.show_pins((), "")
+    assert not panel.table.visible
+    assert [s["label"] for s in panel.handles["torques"].series][1:3] == ["τ_f drive", "τ_α steering"]

@@ -20,14 +20,17 @@ import viser.uplot as uplot
 
 from ..views import charts
 from ..views.charts import (
+    AUTO_WINDOW,
     DISPLAY_ORDER,
     PIN_SERIES,
+    SYMLOG_CHARTS,
     TIME_LABEL,
-    WINDOWS,
+    TIME_WINDOW_OPTIONS,
     Y_INCRS,
     SeriesSpec,
     merge_on_union,
     shown_window,
+    symlog_scale,
     union_range,
     y_range,
 )
@@ -40,6 +43,7 @@ from ..views.geometry import (
     Y_AXIS_TICKS_PX,
     Geometry,
 )
+from ..views.run_table import run_table_markdown
 from .base import Panel, PanelContext
 
 if TYPE_CHECKING:
@@ -101,6 +105,11 @@ def _digest(value: object) -> bytes:
 _EMPTY2 = (np.array([0.0, 1.0]),)
 
 
+def _named(s: SeriesSpec, name: str) -> SeriesSpec:
+    """``s`` labelled with its run's name: ``"τ_f λ = 0.5"`` (the label's first word, then the name)."""
+    return SeriesSpec(f"{s.label.split(' ')[0]} {name}", s.unit, s.source, s.color, s.dash, s.pattern, s.width, s.style)
+
+
 def _same_pins(a: tuple[PinnedRun, ...], b: tuple[PinnedRun, ...]) -> bool:
     """The same pinned runs, labels and colours (each run's view by identity: it never changes)."""
     return len(a) == len(b) and all(
@@ -111,7 +120,8 @@ def _same_pins(a: tuple[PinnedRun, ...], b: tuple[PinnedRun, ...]) -> bool:
 class PlotsPanel(Panel):
     """The charts of one client in a column of their own (a viser panel, tab "Plots"), sized by
     :class:`app.tab.layout.ScreenLayout`: one uPlot chart per entry of :data:`~app.views.charts.PLOTS`, a playhead strip
-    on the charts' time axis, an enlarge button per chart, "lock y-axes" and "Time window"."""
+    on the charts' time axis, an enlarge button per chart, "Time window" above the charts, and under
+    the first two "lock y-axes", "symlog torque axis" and the table of the runs on screen."""
 
     def __init__(self, ctx: PanelContext) -> None:
         super().__init__(ctx)
@@ -124,6 +134,7 @@ class PlotsPanel(Panel):
         self.enlarged: str | None = None
         self._view: RunView | None = None
         self._pins: tuple[PinnedRun, ...] = ()
+        self._current = ""  # the run on screen's name beside the pins (app/views/run_names.py)
         self._locked: dict[str, tuple[float, float]] = {}
         self._sent: dict[tuple[str, str], bytes] = {}
         self.handles: dict[str, viser.GuiUplotHandle] = {}
@@ -133,6 +144,15 @@ class PlotsPanel(Panel):
         self.tab = self.window.add_tab("Plots", viser.Icon.CHART_LINE)  # other views may add to the column
         with self.tab:
             self.lecture_css = gui.add_html(LECTURE_CSS, visible=False)
+            # above the charts: a run's transient is framed or not before the eye reaches them
+            self.time_window = gui.add_dropdown(
+                "Time window",
+                TIME_WINDOW_OPTIONS,
+                initial_value=AUTO_WINDOW,
+                hint="the whole run, or its transient: the first 6/λ s (where the error decays); auto: the "
+                "transient when it is under 15 % of the run",
+            )
+            self.time_window.on_update(self.ctx.guard(lambda _e: self._render()))
             x_axis, y_axis = axes_for("", False, y_visible=False)
             self.playhead = gui.add_uplot(
                 data=(np.array([0.0, 0.0]), np.array([0.0, 1.0])),
@@ -179,21 +199,23 @@ class PlotsPanel(Panel):
             hint="keep each chart's y range when a control changes (it only grows), so runs compare by eye",
         )
         self.lock.on_update(self.ctx.guard(lambda _e: self._lock_changed()))
-        self.time_window = gui.add_dropdown(
-            "Time window",
-            WINDOWS,
-            initial_value=WINDOWS[0],
-            hint="the whole run, or its transient: the first 6/λ s (where the error decays)",
+        self.symlog = gui.add_checkbox(
+            "symlog torque axis",
+            False,
+            hint="a symmetric log torque axis: λ = 8's tens of N m and λ = 0.5's tenths both readable",
         )
-        self.time_window.on_update(self.ctx.guard(lambda _e: self._render()))
+        self.symlog.on_update(self.ctx.guard(lambda _e: self._render()))
+        self.table = gui.add_markdown("", visible=False)
 
     # -- scales -------------------------------------------------------------------------
     @staticmethod
-    def _scales(x: tuple[float, float], y: tuple[float, float]) -> dict[str, uplot.Scale]:
-        return {
-            "x": uplot.Scale(time=False, auto=False, range=(float(x[0]), float(x[1]))),
-            "y": uplot.Scale(auto=False, range=(float(y[0]), float(y[1]))),
-        }
+    def _scales(x: tuple[float, float], y: tuple[float, float], linear: float | None = None) -> dict[str, uplot.Scale]:
+        """The x and y scales; ``linear``: a symmetric log (arcsinh) y axis, linear within ±linear."""
+        y_scale = uplot.Scale(auto=False, range=(float(y[0]), float(y[1])))
+        if linear is not None:
+            y_scale["distr"] = 4
+            y_scale["asinh"] = float(linear)
+        return {"x": uplot.Scale(time=False, auto=False, range=(float(x[0]), float(x[1]))), "y": y_scale}
 
     def _lock_changed(self) -> None:
         if not self.lock.value:
@@ -211,13 +233,15 @@ class PlotsPanel(Panel):
         self._view = view
         self._render()
 
-    def show_pins(self, pins: Sequence[PinnedRun]) -> None:
+    def show_pins(self, pins: Sequence[PinnedRun], current: str = "") -> None:
         """Draw each pinned run's curves (error, torques, steering) in its colour, labelled with its
-        label, on the union of its and the current run's times."""
+        label, on the union of its and the current run's times; ``current``: the run on screen's
+        name beside them (its curves carry it too)."""
         pins = tuple(pins)
-        if _same_pins(pins, self._pins):  # a run's publish asks every time; its show() then draws
+        if _same_pins(pins, self._pins) and current == self._current:  # a publish asks every time
             return
         self._pins = pins
+        self._current = current
         self._render()
 
     def set_time(self, t: float, *, scrubbed: bool = False) -> None:
@@ -244,6 +268,8 @@ class PlotsPanel(Panel):
         its own in this column (``on``), or show them again; the run's data keep being updated."""
         self.covered = bool(on)
         self.playhead.visible = self.lock.visible = self.time_window.visible = not self.covered
+        self.symlog.visible = not self.covered
+        self._show_table()
         self._apply_sizes()
 
     # -- enlarge ----------------------------------------------------------------------------
@@ -271,6 +297,22 @@ class PlotsPanel(Panel):
             if button.label != label:
                 button.label = label
 
+    # -- the runs' table ------------------------------------------------------------------------
+    def _show_table(self) -> None:
+        """The table of the run on screen and its pins (app/views/run_table.py), while there are pins."""
+        view = self._view
+        rows = []
+        if view is not None and view.row is not None:
+            rows.append((f"{self._current or 'this run'} (on screen)", view.row))
+            rows += [(p.label, p.view.row) for p in self._pins if p.view is not None and p.view.row is not None]
+        table = run_table_markdown(rows) if len(rows) > 1 else ""
+        content = f"**Runs on screen**\n\n{table}" if table else ""
+        if self.table.content != content:
+            self.table.content = content
+        visible = bool(content) and not self.covered
+        if self.table.visible != visible:
+            self.table.visible = visible
+
     # -- drawing ------------------------------------------------------------------------------
     def _put_prop(self, handle: viser.GuiUplotHandle, key: str, prop: str, value: object) -> bool:
         """Assign ``handle.<prop> = value`` unless it equals what this chart last sent."""
@@ -288,7 +330,8 @@ class PlotsPanel(Panel):
         data = view.plots
         pins = [p for p in self._pins if p.view is not None]
         duration = max([data.duration] + [p.view.plots.duration for p in pins])
-        x = shown_window(self.time_window.value, data, duration)
+        x = shown_window(self.time_window.value, data, duration, [p.view.plots for p in pins])
+        self._show_table()
         for key, arrays in data.all().items():
             handle = self.handles.get(key)
             if handle is None:
@@ -297,35 +340,30 @@ class PlotsPanel(Panel):
             # a series that is one gap (the commanded torques without actuator limits) is left out,
             # so the legend names only what is drawn
             drawn = [i for i, y in enumerate(arrays[1:]) if np.isfinite(y).any()] or [0]
-            specs = [spec.series[i] for i in drawn]
-            runs = [(arrays[0],) + tuple(arrays[1 + i] for i in drawn)]
             wanted = PIN_SERIES.get(key, ())
+            named = self._current if pins and wanted else ""
+            specs = [_named(spec.series[i], named) if named and i in wanted else spec.series[i] for i in drawn]
+            runs = [(arrays[0],) + tuple(arrays[1 + i] for i in drawn)]
             for pin in pins if wanted else ():
                 theirs = pin.view.plots.series.get(key)
                 if theirs is None:
                     continue
                 runs.append((theirs[0],) + tuple(theirs[1 + i] for i in wanted))
-                for i in wanted:
-                    s = spec.series[i].styled(pin.slot)
-                    specs.append(
-                        SeriesSpec(
-                            f"{s.label.split(' ')[0]} {pin.label}",
-                            s.unit,
-                            s.source,
-                            s.color,
-                            s.dash,
-                            s.pattern,
-                            s.width,
-                            s.style,
-                        )
-                    )
+                specs += [_named(spec.series[i].styled(pin.slot), pin.label) for i in wanted]
             merged = merge_on_union(runs)
-            y = y_range(merged[1:], spec.min_span, spec.nonneg)
+            linear: float | None = None
+            if key in SYMLOG_CHARTS and self.symlog.value:
+                lo, hi, linear = symlog_scale(merged[1:])
+                y = (lo, hi)
+            else:
+                y = y_range(merged[1:], spec.min_span, spec.nonneg)
             if self.lock.value:
                 y = union_range(self._locked.get(key), y)
                 self._locked[key] = y
+                if linear is not None:  # the lock may have widened it: the same decades below its top
+                    linear = symlog_scale([np.array(y)])[2]
             self._put_prop(handle, key, "series", uplot_series(specs))
-            self._put_prop(handle, key, "scales", self._scales(x, y))
+            self._put_prop(handle, key, "scales", self._scales(x, y, linear))
             self._put_prop(handle, key, "data", merged)
         self._put_prop(
             self.playhead,

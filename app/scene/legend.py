@@ -3,9 +3,11 @@
 It follows the colour rule of :mod:`app.views.colors`: the desired path r_d(t) and the reference pose in
 the desired colour (dashed, translucent), the actual path of the mass centre c(t) of the run on
 screen in ``RUN_HUES[0]`` (drawn wider), each pinned run in its hue, thinner, with the label of what
-differs (:class:`app.scene.overlay.PinnedRun`): a run is never named by its colour alone. :func:`legend_html` is pure; :class:`Legend` shows it in a small
-floating viser panel anchored to the canvas's top-right corner (viser re-resolves the anchor
-when docked panels or the window change, so it stays clear of the docked columns).
+differs (:class:`app.scene.overlay.PinnedRun`), and beside pins the run on screen by its own values
+of those fields (:func:`app.views.run_names.current_label`): a run is never named by its colour
+alone. :func:`legend_html` is pure; :class:`Legend` shows it in a small floating viser panel
+anchored to the canvas's top-right corner (viser re-resolves the anchor when docked panels or
+the window change, so it stays clear of the docked columns).
 """
 
 from __future__ import annotations
@@ -46,12 +48,15 @@ FORCE_ROWS = (
 )
 
 
-def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14, forces: bool = False) -> str:
+def legend_html(pins: Sequence[PinnedRun] = (), *, font_px: int = 14, forces: bool = False, current: str = "") -> str:
     """The legend's HTML: one line per colour on screen (the force arrows' too, when ``forces``),
-    then one per pinned run."""
+    then one per pinned run; ``current``: the run on screen's name beside the pins ("λ = 2")."""
+    actual = (
+        f"actual path c(t), on screen: {html.escape(current)}" if current else "actual path of the mass centre c(t)"
+    )
     rows = [
         (_swatch(DESIRED_HEX, "dashed"), "desired path r<sub>d</sub>(t)"),
-        (_swatch(RUN_HUES_HEX[0]), "actual path of the mass centre c(t)"),
+        (_swatch(RUN_HUES_HEX[0]), actual),
         (_box(DESIRED_HEX, 0.3), "reference pose (ghost)"),
         (_swatch(ERROR_HEX, width=3), "error e = r<sub>d</sub> − c"),
     ]
@@ -77,10 +82,14 @@ class Legend:
         self._font_px = 14
         self._forces = False
         self._pins: Sequence[PinnedRun] = ()
+        self._current = ""
 
-    def show(self, pins: Sequence[PinnedRun]) -> None:
+    def show(self, pins: Sequence[PinnedRun], current: str | None = None) -> None:
+        """List ``pins``; ``current``: the run on screen's name beside them (None: as before)."""
         self._pins = pins
-        content = legend_html(pins, font_px=self._font_px, forces=self._forces)
+        if current is not None:
+            self._current = current
+        content = legend_html(pins, font_px=self._font_px, forces=self._forces, current=self._current)
         if content != self._content:
             self.html.content = content
             self._content = content

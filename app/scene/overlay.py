@@ -2,23 +2,21 @@
 
 This module is the one overlay the lab draws through (the lecture screen's "Pin run", the
 controller comparison, the sweeps' fan). A :class:`PinnedRun` is what every consumer reads: its
-label (what differs from the run on screen), its hue (:mod:`app.views.colors`) and its prepared view.
+label (what differs from the run on screen, :mod:`app.views.run_names`), its hue
+(:mod:`app.views.colors`) and its prepared view.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import viser
-from pydantic import BaseModel
-
-from wmr_core.fields import field_specs
 
 from ..views.colors import RGB, hex_of, run_hue
+from ..views.run_names import current_label, pin_label, scenario_diff
 
 if TYPE_CHECKING:
     from wmr_core import Scenario
@@ -49,78 +47,6 @@ class PinnedRun:
     slot: int
     color: str
     view: RunView
-
-
-# -- what differs between two scenarios ---------------------------------------------------------
-def _flatten(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        path = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            out.update(_flatten(value, path + "."))
-        else:
-            out[path] = value
-    return out
-
-
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, float) and isinstance(b, float):
-        return a == b or (math.isnan(a) and math.isnan(b)) or math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
-    return bool(a == b)
-
-
-def scenario_diff(base: Scenario, other: Scenario) -> list[tuple[str, Any]]:
-    """The dotted fields whose value in ``other`` differs from ``base``, with ``other``'s value,
-    in ``model_dump()`` order. A differing ``kind`` (controller, trajectory, plant) stands for its
-    whole group: the parameters of two different kinds do not compare."""
-    a, b = _flatten(base.model_dump()), _flatten(other.model_dump())
-    kinds = {p.rsplit(".", 1)[0] for p in b if p.endswith(".kind") and not _same(a.get(p), b[p])}
-    out: list[tuple[str, Any]] = []
-    for path, value in b.items():
-        head = path.rsplit(".", 1)[0] if "." in path else ""
-        if head in kinds and not path.endswith(".kind"):
-            continue
-        if path not in a or not _same(a[path], value):
-            out.append((path, value))
-    return out
-
-
-def _title(scenario: Scenario, path: str) -> tuple[str, str]:
-    """(label, unit) of a dotted field from its ``quantity()`` declaration, else its own name."""
-    model: Any = scenario
-    parts = path.split(".")
-    for part in parts[:-1]:
-        model = getattr(model, part, None)
-        if not isinstance(model, BaseModel):
-            return parts[-1], ""
-    spec = field_specs(type(model)).get(parts[-1])
-    return (spec.label, spec.unit) if spec is not None else (parts[-1].replace("_", " "), "")
-
-
-def _value_text(value: Any, unit: str) -> str:
-    if isinstance(value, float):
-        text = f"{value:.3g}"
-    elif isinstance(value, list | tuple):
-        text = f"{len(value)} items"
-    else:
-        text = str(value)
-    return f"{text} {unit}" if unit and unit != "1/s" else text
-
-
-def pin_label(current: Scenario, pinned: Scenario, n: int, *, most: int = 2) -> str:
-    """What differs in the pinned run from the run on screen, in words: ``"λ = 0.5"``,
-    ``"open loop"``, ``"payload = 10 kg, λ = 4"``; ``"same as on screen (#3)"`` when nothing does."""
-    words: list[str] = []
-    for path, value in scenario_diff(current, pinned):
-        if path.endswith(".kind"):
-            words.append(str(value).replace("_", " "))
-        else:
-            label, unit = _title(pinned, path)
-            words.append(f"{label} = {_value_text(value, unit)}")
-    if not words:
-        return f"same as on screen (#{n})"
-    more = len(words) - most
-    return ", ".join(words[:most]) + (f" (+{more} more)" if more > 0 else "")
 
 
 # -- the pins of one tab ------------------------------------------------------------------------
@@ -167,6 +93,13 @@ class Pins:
             label = pin_label(current, p.scenario, p.n) if current is not None else f"run #{p.n}"
             out.append(PinnedRun(label, p.slot, hex_of(run_hue(p.slot)), p.view))
         return out
+
+    def current_label(self, current: Scenario | None) -> str:
+        """The run on screen's name beside the pins (:func:`app.views.run_names.current_label`):
+        ``"λ = 2"`` beside ``"λ = 0.5"``; ``""`` without pins."""
+        if current is None or not self._pins:
+            return ""
+        return current_label(current, [p.scenario for p in self._pins])
 
 
 # -- drawing many paths into a scene ------------------------------------------------------------

@@ -503,10 +503,11 @@ class Session:
     def _show_pins(self, scenario: Scenario | None) -> None:
         """Draw the pins (labelled against ``scenario``) in the 3D view, the legend and the charts."""
         pins = self.pins.pinned(scenario)
+        current = self.pins.current_label(scenario)  # the run on screen named beside them: "λ = 2"
         self.scene.show_pins(pins)
-        self.legend.show(pins)
+        self.legend.show(pins, current)
         self.panel(ViewPanel).set_pin_count(len(pins))
-        self.panel(PlotsPanel).show_pins(pins)
+        self.panel(PlotsPanel).show_pins(pins, current)
         if SharePanel in self.panels:  # the pins travel with the share link
             self.panel(SharePanel).show_pins(pins)
 

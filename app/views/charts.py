@@ -16,7 +16,8 @@ its data (:func:`chart_windows`, :attr:`PlotData.windows`).
 from __future__ import annotations
 
 import io
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -48,9 +49,15 @@ __all__ = [
     "x_window",
     "merge_on_union",
     "WINDOWS",
+    "AUTO_WINDOW",
+    "TIME_WINDOW_OPTIONS",
+    "AUTO_SHARE",
     "Window",
     "chart_windows",
+    "auto_window",
     "shown_window",
+    "SYMLOG_CHARTS",
+    "symlog_scale",
     "PIN_SERIES",
     "DISPLAY_ORDER",
     "Y_INCRS",
@@ -477,6 +484,13 @@ def plotted_series_csv(result: SimulationResult, plots: tuple[PlotSpec, ...] | N
 #: e0(1+λt)e^(−λt) is below 2 % of e0 after 5.83/λ s, docs/physics.md §6).
 TRANSIENT_FACTOR = 6.0
 WINDOWS = ("whole run", "transient (first 6/λ s)")
+#: The ``Time window`` option that picks one of :data:`WINDOWS` by itself (:func:`auto_window`).
+AUTO_WINDOW = "auto (transient when short)"
+#: What the ``Time window`` dropdown offers, the automatic choice first (its initial value).
+TIME_WINDOW_OPTIONS = (AUTO_WINDOW, *WINDOWS)
+#: The automatic window is the transient when it spans less than this share of the run (λ = 8's
+#: 0.75 s of a 30 s run would fill 2.5 % of its axis; the default λ = 2's 3 s of 20 s is whole).
+AUTO_SHARE = 0.15
 
 
 def nice_step(span: float) -> float:
@@ -557,11 +571,46 @@ def chart_windows(result: SimulationResult) -> dict[str, Window]:
     return {mode: x_window(duration, mode, lam, t, err) for mode in WINDOWS}
 
 
-def shown_window(mode: str, data: PlotData, duration: float) -> Window:
+def auto_window(runs: Sequence[PlotData], duration: float) -> str:
+    """The mode of :data:`WINDOWS` the automatic ``Time window`` shows for ``runs`` (the run on
+    screen and its pinned runs) on an axis of ``duration`` [s]: the transient when the longest of
+    their transients (6/λ each, :func:`chart_windows`) is under :data:`AUTO_SHARE` of it, else the
+    whole run (a transient that long is readable on the whole run's axis)."""
+    ends = [r.windows[WINDOWS[1]][1] for r in runs if WINDOWS[1] in r.windows]
+    if not ends or duration <= 0.0:
+        return WINDOWS[0]
+    return WINDOWS[1] if max(ends) < AUTO_SHARE * duration else WINDOWS[0]
+
+
+def shown_window(mode: str, data: PlotData, duration: float, pinned: Sequence[PlotData] = ()) -> Window:
     """The time axis the charts show in ``mode``: the whole of ``duration`` (the run's, or the longest
-    of it and its pinned runs'), else the run's own window of that mode (:attr:`PlotData.windows`)."""
+    of it and its pinned runs'), else the run's own window of that mode (:attr:`PlotData.windows`);
+    :data:`AUTO_WINDOW`: the mode :func:`auto_window` picks, its transient the longest of the runs'."""
+    if mode == AUTO_WINDOW:
+        runs = [data, *pinned]
+        if auto_window(runs, duration) == WINDOWS[0]:
+            return x_window(duration, WINDOWS[0])
+        return (0.0, max(r.windows[WINDOWS[1]][1] for r in runs if WINDOWS[1] in r.windows))
     window = data.windows.get(mode)
     return x_window(duration, WINDOWS[0]) if mode == WINDOWS[0] or window is None else window
+
+
+# -- a symmetric log (arcsinh) y axis ------------------------------------------------------------
+#: The charts that offer a symmetric log y axis: λ = 8 peaks at ~25 N m, λ = 0.5 at ~0.3 N m.
+SYMLOG_CHARTS = ("torques",)
+#: Decades the symmetric log axis shows above its linear band around 0.
+SYMLOG_DECADES = 4
+
+
+def symlog_scale(ys: Sequence[np.ndarray]) -> tuple[float, float, float]:
+    """``(lo, hi, linear)`` of a symmetric log axis (uPlot's arcsinh scale) for the series ``ys``:
+    ±the power of ten above the largest |y|, linear within ±``linear`` (that power less
+    :data:`SYMLOG_DECADES` decades), so every run's curve spans decades of its own however
+    small its peak. NaNs (gaps) are ignored."""
+    peaks = [float(np.nanmax(np.abs(y))) for y in ys if np.isfinite(np.asarray(y, dtype=np.float64)).any()]
+    peak = max([p for p in peaks if p > 0.0], default=1.0)
+    top = 10.0 ** math.ceil(math.log10(peak) - 1e-9)
+    return (-top, top, float(f"{top * 10.0**-SYMLOG_DECADES:.12g}"))
 
 
 def merge_on_union(runs: list[tuple[np.ndarray, ...]]) -> tuple[np.ndarray, ...]:

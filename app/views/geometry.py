@@ -59,6 +59,7 @@ _PLAYHEAD_GAP = 14  # under the playhead strip, before the first chart
 # Pixel budgets of the column around the charts, measured on viser 1.1.1's client in Chromium.
 _PANEL_CHROME_X = 34  # the docked column's padding, the chart's border and a scrollbar
 _PANEL_HEADER_Y = 52  # the column's header (its tab title)
+_OPTIONS_Y = 44  # the "Time window" dropdown above the charts
 _PLAYHEAD_Y = {lecture: PLAYHEAD_HEIGHT[lecture] + _PLAYHEAD_GAP for lecture in (False, True)}
 _Y_AXIS = {lecture: Y_AXIS_TICKS_PX[lecture] + AXIS_LABEL_PX[lecture] for lecture in (False, True)}
 _X_AXIS = {lecture: X_AXIS_TICKS_PX[lecture] + AXIS_LABEL_PX[lecture] for lecture in (False, True)}
@@ -152,7 +153,7 @@ def geometry_for(window_width: float, window_height: float, lecture: bool = Fals
     plots = min(plots, w - controls - (w // 3 + 12))  # the 3D view keeps a third
     plots = max(plots, 300)
     chart_w = plots - _PANEL_CHROME_X
-    room = h - _PANEL_HEADER_Y - _PLAYHEAD_Y[lecture] - 2 * chrome
+    room = h - _PANEL_HEADER_Y - _OPTIONS_Y - _PLAYHEAD_Y[lecture] - 2 * chrome
     first = int(max(120, min(chart_w / 1.6, room / 2)))
     other = int(max(140, min(chart_w / 1.6, 0.75 * first)))
     return Geometry((w, h), lecture, False, plots, controls, chart_w, first, other)

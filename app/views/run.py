@@ -22,6 +22,7 @@ from wmr_core.presets import Preset
 from . import colors
 from .charts import PlotData
 from .numbers import comparison_markdown, numbers_markdown, numbers_report
+from .run_table import RunRow, run_row
 from .simplify import PATH_TOLERANCE_M, ChartPixels, simplified_plot_data, simplify_path
 from .status import RunReport
 
@@ -271,6 +272,7 @@ class RunView:
     track: PlaybackTrack
     notice: Notice | None = None
     comparison: str | None = None  # a preset's paper-vs-simulation table
+    row: RunRow | None = None  # its row of the pinned runs' table (app/views/run_table.py)
 
 
 def prepare_view(
@@ -295,6 +297,7 @@ def prepare_view(
         track=playback_track(result),
         notice=run_notice(result),
         comparison=None if preset is None else comparison_markdown(preset, result),
+        row=run_row(result),
     )
 
 
