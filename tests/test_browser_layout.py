@@ -279,3 +279,76 @@ def test_phone_puts_the_3d_view_on_top(screen):
     connected = page.get_by_text("Connected", exact=True).first.bounding_box()
     assert connected is not None and connected["y"] > 844 / 3
     assert page.get_by_text("Plots", exact=True).count() >= 1
+
+
+# -- the λ lesson: named runs, the runs' table, the symlog torque axis ---------------------------
+#: Each chart's legend as the page shows it (its series' label cells, the time axis left out).
+LEGENDS_JS = """() => Object.values((window.__viserTestpoints || {}).uplots || {}).map(w => {
+  const u = w.chart, title = u.root.querySelector('.u-title');
+  return {title: title ? title.textContent : '',
+          labels: Array.from(u.root.querySelectorAll('.u-legend .u-series .u-label')).map(e => e.textContent)};
+})"""
+
+
+@pytest.mark.parametrize("screen", [(1920, 1080, False)], indirect=True, ids=["1920x1080"])
+def test_pinned_lambdas_are_named_tabled_and_read_on_a_symlog_torque_axis(screen):
+    from app.panels import ControllerPanel
+    from app.panels.form import set_value
+    from app.views.run_table import run_row
+
+    session, page = screen.session, screen.page
+    lam = session.panel(ControllerPanel).control("lam")
+
+    def run_with(value: float) -> None:
+        n = session.current.n
+        set_value(lam, value)
+        wait_for(lambda: session.current.n > n, 60, f"the run of λ = {value}")
+        session.wait_idle(30)
+
+    def pin(count: int) -> None:
+        page.get_by_role("button", name="Pin run").first.click()
+        wait_for(lambda: len(session.pins) == count, 10, f"{count} pins")
+
+    run_with(0.5)
+    pin(1)
+    run_with(8.0)
+    pin(2)
+    run_with(2.0)
+    assert [p.label for p in session.pinned()] == ["λ = 0.5", "λ = 8"]
+
+    def legends() -> dict[str, list[str]]:
+        return {c["title"]: c["labels"] for c in page.evaluate(LEGENDS_JS)}
+
+    want = ["τ_f λ = 2", "τ_α λ = 2", "τ_f λ = 0.5", "τ_α λ = 0.5", "τ_f λ = 8", "τ_α λ = 8"]
+    got = poll(legends, lambda g: g.get(TORQUE_TITLE) == want, 60)
+    assert got.get(TORQUE_TITLE) == want, got
+    assert got[ERROR_TITLE] == ["|e| λ = 2", "ideal e(t) (19)", "|e| λ = 0.5", "|e| λ = 8"]
+    # the 3D legend names the run on screen too
+    page.get_by_text("actual path c(t), on screen: λ = 2").first.wait_for(timeout=30_000)
+    for label in ("λ = 0.5", "λ = 8"):
+        assert page.get_by_text(f"pinned: {label}").first.is_visible()
+    # the table: one row per run, its figures those of the runs (recomputed), ⚠ on λ = 8 (it tips)
+    page.get_by_text("Runs on screen").first.wait_for(timeout=30_000)
+    rows = {}
+    for tr in page.locator("table").filter(has_text="2 % settling").first.locator("tbody tr").all():
+        cells = [c.inner_text().strip() for c in tr.locator("td").all()]
+        rows[cells[0]] = cells
+    fast = run_row(next(p for p in session.pinned() if p.label == "λ = 8").view.result)
+    assert set(rows) == {"λ = 2 (on screen)", "λ = 0.5", "λ = 8"}, rows
+    assert rows["λ = 8"][1] == "8" and rows["λ = 8"][4] == f"{fast.peak_tau_f:.3g} N m"
+    assert rows["λ = 8"][3] == f"{5.83 / 8:.3g} s" and rows["λ = 8"][6] == "⚠ tips"
+    assert rows["λ = 0.5"][6] == "ok" and rows["λ = 2 (on screen)"][6] == "ok"
+    # the symlog torque axis: ticks a decade apart, both signs, 25 N m and 0.28 N m on one axis
+    page.get_by_label("symlog torque axis").check()
+
+    def ticks():
+        return screen.chart(TORQUE_TITLE)
+
+    tau = poll(ticks, lambda c: c["yMax"] == 100.0 and c["yMin"] == -100.0, 60)
+    screen.shot("symlog-torques")
+    assert (tau["yMin"], tau["yMax"]) == (-100.0, 100.0), tau
+    labels = [t for t in tau["yTicks"] if t not in ("", "null")]
+    values = sorted(float(t.replace(",", "").replace("−", "-")) for t in labels)
+    positive = [v for v in values if v > 0]
+    assert len(positive) >= 3 and all(b / a >= 9.99 for a, b in zip(positive, positive[1:], strict=False)), labels
+    assert any(v < 0 for v in values) and positive[-1] >= 10.0 and positive[0] <= 0.1, labels
