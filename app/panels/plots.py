@@ -120,8 +120,8 @@ def _same_pins(a: tuple[PinnedRun, ...], b: tuple[PinnedRun, ...]) -> bool:
 class PlotsPanel(Panel):
     """The charts of one client in a column of their own (a viser panel, tab "Plots"), sized by
     :class:`app.tab.layout.ScreenLayout`: one uPlot chart per entry of :data:`~app.views.charts.PLOTS`, a playhead strip
-    on the charts' time axis, an enlarge button per chart, "Time window" above the charts, and under
-    the first two "lock y-axes", "symlog torque axis" and the table of the runs on screen."""
+    on the charts' time axis, an enlarge button per chart, "Time window" and "symlog torque axis" above
+    the charts, and under the first two "lock y-axes" and the table of the runs on screen."""
 
     def __init__(self, ctx: PanelContext) -> None:
         super().__init__(ctx)
@@ -144,7 +144,7 @@ class PlotsPanel(Panel):
         self.tab = self.window.add_tab("Plots", viser.Icon.CHART_LINE)  # other views may add to the column
         with self.tab:
             self.lecture_css = gui.add_html(LECTURE_CSS, visible=False)
-            # above the charts: a run's transient is framed or not before the eye reaches them
+            # above the charts: how the two that carry the lesson are read, before the eye reaches them
             self.time_window = gui.add_dropdown(
                 "Time window",
                 TIME_WINDOW_OPTIONS,
@@ -153,6 +153,12 @@ class PlotsPanel(Panel):
                 "transient when it is under 15 % of the run",
             )
             self.time_window.on_update(self.ctx.guard(lambda _e: self._render()))
+            self.symlog = gui.add_checkbox(
+                "symlog torque axis",
+                False,
+                hint="a symmetric log torque axis: λ = 8's tens of N m and λ = 0.5's tenths both readable",
+            )
+            self.symlog.on_update(self.ctx.guard(lambda _e: self._render()))
             x_axis, y_axis = axes_for("", False, y_visible=False)
             self.playhead = gui.add_uplot(
                 data=(np.array([0.0, 0.0]), np.array([0.0, 1.0])),
@@ -199,12 +205,6 @@ class PlotsPanel(Panel):
             hint="keep each chart's y range when a control changes (it only grows), so runs compare by eye",
         )
         self.lock.on_update(self.ctx.guard(lambda _e: self._lock_changed()))
-        self.symlog = gui.add_checkbox(
-            "symlog torque axis",
-            False,
-            hint="a symmetric log torque axis: λ = 8's tens of N m and λ = 0.5's tenths both readable",
-        )
-        self.symlog.on_update(self.ctx.guard(lambda _e: self._render()))
         self.table = gui.add_markdown("", visible=False)
 
     # -- scales -------------------------------------------------------------------------

@@ -59,7 +59,7 @@ _PLAYHEAD_GAP = 14  # under the playhead strip, before the first chart
 # Pixel budgets of the column around the charts, measured on viser 1.1.1's client in Chromium.
 _PANEL_CHROME_X = 34  # the docked column's padding, the chart's border and a scrollbar
 _PANEL_HEADER_Y = 52  # the column's header (its tab title)
-_OPTIONS_Y = 44  # the "Time window" dropdown above the charts
+_OPTIONS_Y = 76  # above the charts: the "Time window" dropdown and the "symlog torque axis" checkbox
 _PLAYHEAD_Y = {lecture: PLAYHEAD_HEIGHT[lecture] + _PLAYHEAD_GAP for lecture in (False, True)}
 _Y_AXIS = {lecture: Y_AXIS_TICKS_PX[lecture] + AXIS_LABEL_PX[lecture] for lecture in (False, True)}
 _X_AXIS = {lecture: X_AXIS_TICKS_PX[lecture] + AXIS_LABEL_PX[lecture] for lecture in (False, True)}
