@@ -282,3 +282,18 @@ def test_the_run_on_screen_is_named_beside_its_pins_with_a_table_and_a_symlog_ax
     panel.show_pins((), "")
     assert not panel.table.visible
     assert [s["label"] for s in panel.handles["torques"].series][1:3] == ["τ_f drive", "τ_α steering"]
+
+
+def test_the_options_stand_above_the_charts_but_under_the_error_chart_on_a_phone_on_its_side(plots_session):
+    from app.panels.plots import PlotsPanel
+
+    panel, layout = plots_session.panel(PlotsPanel), plots_session.layout
+    options = (panel.time_window, panel.symlog)
+    layout.window = (844, 390)
+    layout.apply()
+    assert layout.geometry.landscape
+    assert all(panel.enlarge_buttons["error"].order < h.order < panel.handles["torques"].order for h in options)
+    layout.window = (1920, 1080)
+    layout.apply()
+    assert all(h.order < panel.playhead.order < panel.handles["error"].order for h in options)
+    assert panel.time_window.label == "Time window" and panel.time_window.value == "auto (transient when short)"

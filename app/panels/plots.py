@@ -135,6 +135,8 @@ class PlotsPanel(Panel):
         self._view: RunView | None = None
         self._pins: tuple[PinnedRun, ...] = ()
         self._current = ""  # the run on screen's name beside the pins (app/views/run_names.py)
+        self._order = order
+        self._top_orders: tuple[float, ...] | None = None  # the options' places above the charts
         self._locked: dict[str, tuple[float, float]] = {}
         self._sent: dict[tuple[str, str], bytes] = {}
         self.handles: dict[str, viser.GuiUplotHandle] = {}
@@ -261,7 +263,20 @@ class PlotsPanel(Panel):
     def apply_geometry(self, geometry: Geometry) -> None:
         """Size the charts for ``geometry`` (the layout docks the column, app/tab/layout.py)."""
         self.geometry = geometry
+        self._place_options(geometry.landscape)
         self._apply_sizes()
+
+    def _place_options(self, landscape: bool) -> None:
+        """The options ("Time window", "symlog torque axis") above the charts, but under the error chart
+        on a phone on its side: there the error chart's plot takes the column's height below the strip."""
+        options = (self.time_window, self.symlog)
+        if self._top_orders is None:
+            self._top_orders = tuple(float(h.order) for h in options)
+        under = float(self.enlarge_buttons[self._order[0]].order)
+        for k, handle in enumerate(options):
+            order = under + 1e-3 * (k + 1) if landscape else self._top_orders[k]
+            if handle.order != order:
+                handle.order = order
 
     def cover(self, on: bool) -> None:
         """Hide the run's charts and their options while another view (app/panels/compare.py) shows
