@@ -81,6 +81,8 @@ __all__ = [
 
 #: A chart's curves stay within half a pixel of the full-resolution ones: what the eye can tell apart.
 CHART_TOLERANCE_PX = 0.5
+#: The share of a chart's tolerance the simplification keeps in reserve (:func:`chart_indices`).
+TOLERANCE_MARGIN = 0.01
 #: A path in the 3D view stays within 1 mm of the full-resolution one.
 PATH_TOLERANCE_M = 1e-3
 #: Min/max buckets per pixel column of a chart's candidates (:func:`chart_candidates`).
@@ -339,7 +341,10 @@ def chart_indices(
     mandatory = mandatory_indices(ys)
     y = busy_rows(y)  # once for every view (a constant or empty series needs no sample)
     x_px, y_px = to_pixels(t, y, width_px, height_px, x_range=x_range, y_min_span=y_min_span, y_data=y_data)
-    first = simplify_series(x_px, y_px, tol_px, mandatory=mandatory, max_points=max_points, skip_idle=False)
+    # aimed 1 % inside tol_px: a chord re-checked for another view (below) may land a rounding's
+    # width past the aim, never past the promise
+    aim = tol_px * (1.0 - TOLERANCE_MARGIN)
+    first = simplify_series(x_px, y_px, aim, mandatory=mandatory, max_points=max_points, skip_idle=False)
     views = [(x_px, y_px, 0)]
     for lo, hi in windows:
         i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)  # one sample either side: the edge segments
