@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from app.panels.plots import PlotsPanel
 from app.panels.view_controls import ViewPanel
-from app.views.charts import WINDOWS
+from app.views.charts import AUTO_WINDOW, WINDOWS
 from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario
@@ -23,7 +23,8 @@ def test_each_preset_opens_in_its_own_view(viser_server):
     try:
         plots, view = session.panel(PlotsPanel), session.panel(ViewPanel)
         _load(session, "noisy-encoders")
-        assert plots.log_error.value and plots.time_window.value == WINDOWS[0] and not view.plan.value
+        # a preset that names no time window opens on the charts' own choice, "auto"
+        assert plots.log_error.value and plots.time_window.value == AUTO_WINDOW and not view.plan.value
         scales = plots.handles["error"].scales
         assert scales["y"]["distr"] == 3 and scales["y"]["range"][0] > 0  # a log axis, whole decades
         assert "distr" not in plots.handles["torques"].scales["y"]  # only the error chart
@@ -42,6 +43,8 @@ def test_each_preset_opens_in_its_own_view(viser_server):
         assert len(session.pinned()) == 1
         _load(session, "wheel-slides")  # its comparison replaces the pins, never piles up
         assert len(session.pinned()) == 1
+        _load(session, "noisy-encoders")  # no window of its own: back to auto, not left on the transient
+        assert plots.time_window.value == AUTO_WINDOW and plots.log_error.value and not view.plan.value
     finally:
         session.close()
 

@@ -230,6 +230,14 @@ def test_the_legend_lists_the_force_arrows_while_they_show() -> None:
     assert "contact forces" in shown and "τ<sub>f</sub>" in shown and "τ<sub>α</sub>" in shown
 
 
+def test_the_legend_names_the_run_on_screen_and_lists_its_marks_together() -> None:
+    from app.scene.legend import legend_html
+
+    shown = legend_html(current="λ = 2", marks=(("#ff0000", "dots: where the front wheel slides"),))
+    assert "actual path c(t), on screen: λ = 2" in shown and "dots: where the front wheel slides" in shown
+    assert shown.index("on screen: λ = 2") < shown.index("dots: where")  # the run's own rows first
+
+
 def test_the_trail_grows_in_small_chunks(viser_server: viser.ViserServer) -> None:
     run = prepare_view(simulate(Scenario(duration=10.0)))
     view = SceneView(viser_server.scene)

@@ -352,7 +352,12 @@ def test_wrong_codes_slow_a_tab_down(viser_server: Any) -> None:
 
     def fake_tab(n: int) -> SimpleNamespace:
         return SimpleNamespace(
-            id=n, current=None, panels={}, pinned=lambda: [], notify=lambda title, *_a, **_k: told.append(title)
+            id=n,
+            current=None,
+            panels={},
+            pinned=lambda: [],
+            current_name=lambda: "",
+            notify=lambda title, *_a, **_k: told.append(title),
         )
 
     tab, other = fake_tab(1), fake_tab(2)

@@ -38,9 +38,10 @@ class Preset:
         The run.
     paper_torques : tuple of float, optional
         The paper's predicted ``(τ_f, τ_α)`` [N m], for presets that reproduce a worked example.
-    time_window : {"whole", "transient"}
+    time_window : {"auto", "whole", "transient"}
         The charts' time window the preset opens with: a fast transient is framed, not left as a
-        sliver of a long axis.
+        sliver of a long axis; ``"auto"`` (a preset that names none): the charts' own choice, the
+        transient when it is short beside the run.
     plan_view : bool
         Open in Plan view (looking straight down: the paths' departure at true scale).
     log_error : bool
@@ -59,7 +60,7 @@ class Preset:
     shows: str
     scenario: Scenario
     paper_torques: tuple[float, float] | None = None
-    time_window: Literal["whole", "transient"] = "whole"
+    time_window: Literal["auto", "whole", "transient"] = "auto"
     plan_view: bool = False
     log_error: bool = False
     pin_rigid: bool = False

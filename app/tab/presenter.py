@@ -206,6 +206,7 @@ class PresenterHub:
         # follower an item again only when its version moved.
         self._version: dict[str, int] = dict.fromkeys(ITEMS, 0)
         self._pins: tuple[PinnedRun, ...] = ()
+        self._current = ""  # the presenter's run named beside its pins (app/views/run_names.py)
         self._sweep: SweepView | None = None
         self._compare: CompareView | None = None
         self._camera: tuple[bool, bool, int, Box | None] | None = None  # plan, follow, framings, box
@@ -317,7 +318,7 @@ class PresenterHub:
     def _take_extras(self, session: Session) -> None:
         """A new presenter: what it shows besides its run (pins, sweep, comparison) replaces the
         previous presenter's."""
-        self.pins(session, session.pinned())
+        self.pins(session, session.pinned(), session.current_name())
         sweep = session.panels.get(SweepPanel)
         self.sweep(session, sweep.view if isinstance(sweep, SweepPanel) else None)
         compare = session.panels.get(CompareControllersPanel)
@@ -351,16 +352,21 @@ class PresenterHub:
     def _bump(self, item: str) -> None:
         self._version[item] += 1
 
-    def pins(self, session: Session, pins: list[PinnedRun]) -> None:
-        """The presenter's pinned runs changed (or were labelled again): drawn once into the
-        broadcast scene; the followers' charts and legends get them from the pump."""
+    def pins(self, session: Session, pins: list[PinnedRun], current: str = "") -> None:
+        """The presenter's pinned runs changed (or were labelled again, or its run on screen is named
+        anew, ``current``): drawn once into the broadcast scene; the followers' charts and legends
+        get them from the pump."""
         if self.presenter is not session or self.broadcast is None:
             return
         new = tuple(pins)
         old = self._pins
-        if len(new) == len(old) and all(
-            a.view is b.view and (a.label, a.slot, a.color) == (b.label, b.slot, b.color)
-            for a, b in zip(new, old, strict=True)
+        if (
+            current == self._current
+            and len(new) == len(old)
+            and all(
+                a.view is b.view and (a.label, a.slot, a.color) == (b.label, b.slot, b.color)
+                for a, b in zip(new, old, strict=True)
+            )
         ):
             return
         with self._draw_lock:
@@ -369,6 +375,7 @@ class PresenterHub:
             self.server.flush()
         with self._lock:
             self._pins = new
+            self._current = current
             self._bump("pins")
         self._ensure_pump()
 
@@ -583,6 +590,7 @@ class PresenterHub:
         with self._lock:
             version = dict(self._version)
             items = (self._pins, self._sweep, self._compare, self._camera, self._window, self._teaching)
+            current = self._current
             toasts = [t for t in self._toasts if t[0] > f.toast_seq]
         pins, sweep, compare, camera, window, teaching = items
         changed = {k for k, v in version.items() if f.sent.get(k) != v}
@@ -599,8 +607,8 @@ class PresenterHub:
                 if "window" in changed and window is not None:
                     plots.set_window(window)
                 if "pins" in changed:
-                    plots.show_pins(pins)
-                    s.legend.show(pins)
+                    plots.show_pins(pins, current)
+                    s.legend.show(pins, current)
                 if new_run:
                     _show_run(s, shown.run)
                 if "teaching" in changed and teaching is not None:

@@ -510,18 +510,23 @@ class Session:
         """The pinned runs, labelled against the run on screen."""
         return self.pins.pinned(self.current.scenario if self.current is not None else None)
 
+    def current_name(self) -> str:
+        """The run on screen's name beside the pins ("λ = 2"; "" without pins)."""
+        return self.pins.current_label(self.current.scenario if self.current is not None else None)
+
     def _show_pins(self, scenario: Scenario | None) -> None:
         """Draw the pins (labelled against ``scenario``) in the 3D view, the legend and the charts."""
         pins = self.pins.pinned(scenario)
+        current = self.pins.current_label(scenario)  # the run on screen named beside them: "λ = 2"
         self.scene.show_pins(pins)
         self.panel(ViewPanel).set_pin_count(len(pins))
         if PlotsPanel not in self.mirrored:  # a follower's charts and legend show the presenter's pins
-            self.legend.show(pins)
-            self.panel(PlotsPanel).show_pins(pins)
+            self.legend.show(pins, current)
+            self.panel(PlotsPanel).show_pins(pins, current)
         if SharePanel in self.panels:  # the pins travel with the share link
             self.panel(SharePanel).show_pins(pins)
         if self.hub is not None:  # a presenter's pins, drawn once for its followers
-            self.hub.pins(self, pins)
+            self.hub.pins(self, pins, current)
 
     def show_own_pins(self) -> None:
         """Draw this tab's own pins again (a follower that stops following)."""
@@ -621,8 +626,7 @@ class Session:
         one place: the charts' time window and error axis, Plan view, and the runs it pins beside
         its own (a preset that brings a comparison replaces the pins; one that does not keeps them,
         so λ runs pinned from other presets stay)."""
-        window = charts.WINDOWS[1] if preset.time_window == "transient" else charts.WINDOWS[0]
-        self.panel(PlotsPanel).set_view(window, preset.log_error)
+        self.panel(PlotsPanel).set_view(charts.PRESET_WINDOWS[preset.time_window], preset.log_error)
         set_value(self.panel(ViewPanel).plan, preset.plan_view)  # its callback turns the camera
         comparison = preset.comparison()
         if comparison:
