@@ -50,7 +50,8 @@ def status_text(tab: Tab) -> str:
 
 def legend_text(tab: Tab) -> str:
     """The 3D view's legend (a floating panel whose rows name the desired path)."""
-    rows = tab.page.locator("div", has_text="desired path r").filter(has_text="actual path of the mass centre")
+    # "reference pose", not "actual path of the mass centre": beside pins that row names the run on screen
+    rows = tab.page.locator("div", has_text="desired path r").filter(has_text="reference pose (ghost)")
     return str(rows.last.inner_text())  # the innermost block holding every row
 
 
@@ -137,6 +138,8 @@ def test_wheel_slides_leads_with_the_slide_beside_the_pinned_rigid_run(tab) -> N
     pinned = [p.label for p in tab.session.pinned()]
     assert len(pinned) == 1 and "rigid" in pinned[0]
     wait_for(lambda: f"pinned: {pinned[0]}" in legend_text(tab), 20, "the rigid run in the legend")
+    current = tab.session.current_name()  # the run on screen, named beside its rigid pin
+    assert current and f"actual path c(t), on screen: {current}" in legend_text(tab)
     chart = error_chart(tab, lambda c: pinned[0] in c["legend"] and c["xmax"] < 1.0)
     assert chart["xmax"] == pytest.approx(0.6)  # the transient, 6/λ
     assert tab.page.get_by_role("checkbox", name="Plan view").is_checked()
