@@ -237,3 +237,46 @@ def test_wmr_lab_sweep_is_a_subcommand(tmp_path: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert len(list(csv.DictReader((tmp_path / "t.csv").open()))) == 2
+
+
+def _lam(lam: float) -> Scenario:
+    return Scenario.model_validate({"controller": {"lam": lam}})
+
+
+def test_friction_demand_near_lift_off_stays_meaningful_per_wheel() -> None:
+    """On the default circle the right rear wheel lifts from λ ≈ 3.9 (docs/sweeps.md): the old
+    metric jumps from about 1 to tens as N -> 0 there, the per-wheel loaded demand stays smooth and
+    the lift is reported as tipping by min_load_fraction and tips_at."""
+    table = sweep(Scenario(), {"controller.lam": [3.5, 3.75, 4.0, 4.25]}, engine="serial")
+    rows = {row["controller.lam"]: row for row in table.rows}
+    # unchanged meaning: the largest |F|/(μN) on the ground, exploding just before the lift
+    assert rows[3.75]["peak_friction_demand"] < 2.0 and rows[4.0]["peak_friction_demand"] > 10.0
+    for lam, row in rows.items():
+        alone = simulate(_lam(lam))
+        assert row["peak_friction_demand"] == alone.contact.peak_demand
+        for w, name in enumerate(("front", "right_rear", "left_rear")):
+            wheel = alone.contact.wheels[w]
+            assert row[f"peak_demand_{name}"] == wheel.peak_loaded_demand <= wheel.peak_demand
+        # the rear wheels' loaded demand stays about half the grip, the front's grows smoothly
+        assert 0.4 < row["peak_demand_right_rear"] < 0.6 and 0.4 < row["peak_demand_left_rear"] < 0.6
+        assert row["min_load_fraction"] == alone.contact.min_load_fraction
+    fronts = [rows[lam]["peak_demand_front"] for lam in sorted(rows)]
+    assert np.all(np.diff(fronts) > 0) and np.max(np.diff(fronts)) < 0.2
+    # the lift is tipping: no wheel lifts at λ = 3.5, the right rear one does at λ = 4
+    assert rows[3.5]["min_load_fraction"] > 0 and math.isnan(rows[3.5]["tips_at"])
+    assert rows[4.0]["min_load_fraction"] < 0 and rows[4.0]["tips_at"] > 0
+    assert simulate(_lam(4.0)).contact.tipping_wheel == "right rear"
+
+
+def test_the_loaded_demand_leaves_out_only_the_unloaded_samples() -> None:
+    """Recomputed at every sample: the peak over the samples with N >= 10 % of the static load."""
+    from wmr_core.contact import UNLOADED_FRACTION, contact_samples, static_loads
+
+    result = simulate(_lam(4.0))
+    samples = contact_samples(result)
+    rest = static_loads(result.scenario.plant_vehicle())
+    for w, wheel in enumerate(result.contact.wheels):
+        loaded = samples.loads[w] >= UNLOADED_FRACTION * rest[w]
+        assert wheel.peak_loaded_demand == pytest.approx(float(np.max(samples.demand[w][loaded])), rel=1e-12)
+        assert wheel.static_load == pytest.approx(rest[w])
+    assert result.contact.wheels[1].unloads and not result.contact.wheels[0].unloads

@@ -48,6 +48,7 @@ __all__ = [
     "contact_samples",
     "WheelContact",
     "ContactReport",
+    "UNLOADED_FRACTION",
     "contact_report",
 ]
 
@@ -65,6 +66,11 @@ DEMAND_MARGIN = 0.1
 LOAD_MARGIN = 0.1
 #: Subsampled peaks per wheel around which every sample is evaluated (the exact peak search).
 PEAK_CANDIDATES = 3
+#: A wheel carrying less than this share of its static load is unloading: it is about to lift, and its
+#: ``|F|/(μN)`` grows without bound as ``N -> 0`` whatever the friction (a tipping, not a friction, story).
+#: The loaded demand (:attr:`WheelContact.peak_loaded_demand`) leaves such samples out. At most
+#: :data:`LOAD_MARGIN`, so every sample near this threshold is evaluated exactly.
+UNLOADED_FRACTION = 0.1
 #: Stand-in for a lifted wheel's infinite demand where a finite number is needed (comparisons, interpolation).
 DEMAND_CAP = 1e12
 
@@ -438,7 +444,7 @@ def _top(values, p, largest):
 
 
 @compiled
-def _refine(n, idx, loads, demand, static, demand_margin, load_margin, peaks):
+def _refine(n, idx, loads, demand, static, demand_margin, load_margin, peaks, unloaded):
     """Every sample to evaluate: ``idx`` plus the stretches between neighbours near a limit, and the peaks."""
     k = idx.size
     flag = np.zeros(max(k - 1, 1), dtype=np.bool_)
@@ -454,7 +460,8 @@ def _refine(n, idx, loads, demand, static, demand_margin, load_margin, peaks):
     # the exact peak search: the stretches beside each wheel's largest demands and smallest loads
     for w in range(3):
         on_ground = np.where(loads[w] > 0.0, np.minimum(demand[w], DEMAND_CAP), np.nan)
-        for j in _top(on_ground, peaks, True) + _top(loads[w], peaks, False):
+        loaded = np.where(loads[w] >= unloaded * static[w], np.minimum(demand[w], DEMAND_CAP), np.nan)
+        for j in _top(on_ground, peaks, True) + _top(loaded, peaks, True) + _top(loads[w], peaks, False):
             flag[min(j, k - 2)] = True
             flag[max(j - 1, 0)] = True
     mark = np.zeros(n, dtype=np.bool_)
@@ -467,12 +474,14 @@ def _refine(n, idx, loads, demand, static, demand_margin, load_margin, peaks):
 
 
 @compiled
-def _figures(t, idx, load, demand):
+def _figures(t, idx, load, demand, floor):
     """One wheel's figures over evaluated samples, each holding until the next evaluated one.
 
-    Returns ``(peak, peak_time, time_above, first_above, min_load, lifts_at, time_lifted)``; nan for none.
+    Returns ``(peak, peak_time, time_above, first_above, min_load, lifts_at, time_lifted, peak_loaded)``
+    (nan for none); ``peak_loaded`` is the peak over the samples with a load of at least ``floor`` > 0.
     """
     peak, peak_time, time_above, first_above = -np.inf, np.nan, 0.0, np.nan
+    peak_loaded = -np.inf
     min_load, lifts_at, time_lifted = np.inf, np.nan, 0.0
     k = idx.size
     for j in range(k):
@@ -491,11 +500,15 @@ def _figures(t, idx, load, demand):
                 first_above = ti
         if N > 0.0 and np.isfinite(D) and peak < D:
             peak, peak_time = D, ti
+        if floor <= N and np.isfinite(D) and peak_loaded < D:
+            peak_loaded = D
     if peak == -np.inf:
         peak = np.nan
+    if peak_loaded == -np.inf:
+        peak_loaded = np.nan
     if min_load == np.inf:
         min_load = np.nan
-    return peak, peak_time, time_above, first_above, min_load, lifts_at, time_lifted
+    return peak, peak_time, time_above, first_above, min_load, lifts_at, time_lifted, peak_loaded
 
 
 # ---- one run ----------------------------------------------------------------------------------
@@ -551,6 +564,12 @@ class WheelContact:
         First time the load was negative (the wheel lifts) [s].
     time_lifted : float
         Sum of the sample intervals with a negative load [s].
+    static_load : float
+        Its normal load at rest [N] (nan when unknown).
+    peak_loaded_demand : float
+        Largest ``|F|/(μN)`` while the wheel carries at least :data:`UNLOADED_FRACTION` of its static
+        load (nan if it never did): the friction demand that stays meaningful as the wheel unloads,
+        where :attr:`peak_demand` grows without bound just before a lift.
     peak_used, time_slid, first_slid : float or None
         A friction run only (docs/physics.md §11): the largest share of its grip the wheel used in
         the plant (``|F|/(μN)`` with the plant's own forces and loads, at most 1 at every wheel), the time
@@ -567,6 +586,8 @@ class WheelContact:
     min_load: float
     lifts_at: float | None
     time_lifted: float = 0.0
+    static_load: float = math.nan
+    peak_loaded_demand: float = math.nan
     peak_used: float | None = None
     time_slid: float | None = None
     first_slid: float | None = None
@@ -575,6 +596,16 @@ class WheelContact:
     def mu_needed(self) -> float:
         """The friction coefficient the wheel needed at its peak, ``max |F|/N``."""
         return self.peak_demand * self.mu
+
+    @property
+    def min_load_fraction(self) -> float:
+        """The smallest normal load as a share of the static load (1 at rest, 0 or less: lifts)."""
+        return self.min_load / self.static_load if self.static_load > 0 else math.nan
+
+    @property
+    def unloads(self) -> bool:
+        """Whether the load fell below :data:`UNLOADED_FRACTION` of the static load (nearly lifts, or lifts)."""
+        return self.min_load_fraction < UNLOADED_FRACTION or self.lifts_at is not None
 
     @property
     def slides(self) -> bool:
@@ -592,6 +623,8 @@ class WheelContact:
             "min_load": _finite_or_none(self.min_load),
             "lifts_at": self.lifts_at,
             "time_lifted": self.time_lifted,
+            "static_load": _finite_or_none(self.static_load),
+            "peak_loaded_demand": _finite_or_none(self.peak_loaded_demand),
             "mu_needed": _finite_or_none(self.mu_needed),
             "peak_used": self.peak_used,
             "time_slid": self.time_slid,
@@ -624,6 +657,16 @@ class ContactReport:
     def peak_demand(self) -> float:
         """The largest demand of any wheel on the ground."""
         return max((w.peak_demand for w in self.wheels if math.isfinite(w.peak_demand)), default=math.nan)
+
+    @property
+    def peak_loaded_demand(self) -> float:
+        """The largest loaded demand of any wheel (:attr:`WheelContact.peak_loaded_demand`)."""
+        return max((w.peak_loaded_demand for w in self.wheels if math.isfinite(w.peak_loaded_demand)), default=math.nan)
+
+    @property
+    def min_load_fraction(self) -> float:
+        """The smallest load of any wheel as a share of its static load (0 or less: a wheel lifts)."""
+        return min((w.min_load_fraction for w in self.wheels if math.isfinite(w.min_load_fraction)), default=math.nan)
 
     @property
     def feasible(self) -> bool:
@@ -701,11 +744,14 @@ def contact_report(result: SimulationResult) -> ContactReport:
         loads, demand = _evaluate(c, state, nu_dot, first)
         static = np.abs(static_loads(v))
         static = np.where(static > 0.0, static, 1.0)
-        idx = _refine(n, first, loads, demand, static, DEMAND_MARGIN, LOAD_MARGIN, PEAK_CANDIDATES)
+        idx = _refine(n, first, loads, demand, static, DEMAND_MARGIN, LOAD_MARGIN, PEAK_CANDIDATES, UNLOADED_FRACTION)
     loads, demand = _evaluate(c, state, nu_dot, idx)
+    at_rest = static_loads(v)
     wheels = []
     for w, name in enumerate(WHEELS):
-        peak, peak_time, above, first_above, min_load, lifts_at, lifted = _figures(t, idx, loads[w], demand[w])
+        floor = UNLOADED_FRACTION * at_rest[w] if at_rest[w] > 0 else math.inf
+        figures = _figures(t, idx, loads[w], demand[w], floor)
+        peak, peak_time, above, first_above, min_load, lifts_at, lifted, peak_loaded = figures
         wheels.append(
             WheelContact(
                 wheel=name,
@@ -717,6 +763,8 @@ def contact_report(result: SimulationResult) -> ContactReport:
                 min_load=float(min_load),
                 lifts_at=_none_if_nan(lifts_at),
                 time_lifted=float(lifted),
+                static_load=float(at_rest[w]),
+                peak_loaded_demand=float(peak_loaded),
             )
         )
     used = result.friction_used

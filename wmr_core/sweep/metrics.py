@@ -21,6 +21,7 @@ from functools import cache
 
 import numpy as np
 
+from ..contact import UNLOADED_FRACTION, WHEELS
 from ..errors import ScenarioError
 from ..results import SimulationResult
 
@@ -210,8 +211,43 @@ def energy(result: SimulationResult) -> float:
 
 @METRICS.metric(label="peak friction demand |F|/(μN)", unit="")
 def peak_friction_demand(result: SimulationResult) -> float:
-    """Largest friction demand of any wheel over the run (1 is the limit μN; docs/physics.md §10)."""
+    """Largest friction demand of any wheel on the ground over the run (1 is the limit μN; docs/physics.md
+    §10). A wheel about to lift has ``N -> 0`` and a demand without bound: the per-wheel ``peak_demand_*`` metrics leave such samples out, and
+    ``min_load_fraction`` and ``tips_at`` report the lift."""
     return float(result.contact.peak_demand)
+
+
+def _loaded_demand(wheel: int) -> Callable[[SimulationResult], float]:
+    """The metric of one wheel's loaded friction demand (:attr:`WheelContact.peak_loaded_demand`)."""
+
+    def demand(result: SimulationResult) -> float:
+        return float(result.contact.wheels[wheel].peak_loaded_demand)
+
+    demand.__name__ = "peak_demand_" + WHEELS[wheel].replace(" ", "_")
+    demand.__doc__ = (
+        f"Largest friction demand |F|/(μN) of the {WHEELS[wheel]} wheel while it carries at least "
+        f"{UNLOADED_FRACTION:.0%} of its static load (docs/physics.md §10): it stays meaningful as the "
+        "wheel unloads, where peak_friction_demand grows without bound just before a lift (tipping)."
+    )
+    return demand
+
+
+for _wheel, _name in enumerate(WHEELS):
+    METRICS.metric(label=f"{_name} wheel friction demand (loaded) |F|/(μN)")(_loaded_demand(_wheel))
+
+
+@METRICS.metric(label="lowest wheel load N/N_rest", unit="")
+def min_load_fraction(result: SimulationResult) -> float:
+    """The smallest normal load of any wheel as a share of its load at rest: 1 on a straight line at
+    constant speed, 0 or less where a wheel lifts (the tricycle tips; docs/physics.md §10)."""
+    return float(result.contact.min_load_fraction)
+
+
+@METRICS.metric(label="first lift-off (tipping)", unit="s")
+def tips_at(result: SimulationResult) -> float:
+    """The first time a wheel lifts (its normal load turns negative) [s]; nan when none does."""
+    when = result.contact.tips_at
+    return math.nan if when is None else float(when)
 
 
 @METRICS.metric(label="peak friction used |F|/(μN)", unit="")
