@@ -5,7 +5,8 @@ the number of runs (a grid), or a seeded Monte Carlo over the payload and the la
 offset; ``Run sweep`` runs it on the server's sweep lane (:attr:`SweepHost.sweep_executor`), one
 run at a time, ``Cancel sweep`` stops it (the finished runs are kept and drawn). The 3D view shows
 the fan (one line-segments node per run under ``/sweep/``, coloured by the swept value, with a
-colour bar), the charts each metric against the swept value, ``Load run`` puts a run's scenario
+colour bar and its ticks floating at the 3D view's bottom-left corner, beside the fan), the charts
+each metric against the swept value (a Monte Carlo study's as a scatter), ``Load run`` puts a run's scenario
 into the form (the tab's normal run path) and ``Download sweep CSV`` sends the table.
 
 Bounded per tab: at most :data:`app.views.sweep.MAX_RUNS` runs, the fan within
@@ -31,14 +32,16 @@ from wmr_core.sweep import SweepProgress, SweepTable, sweep
 from wmr_core.sweep.definition import point_data
 
 from ..scene.overlay import OverlayPath, PathLayer
+from ..views.charts import Y_INCRS
 from ..views.colors import LIMIT_HEX, series_hex
+from ..views.geometry import AXIS_LABEL_PX, CHART_FONT_PX, CHART_PADDING, X_AXIS_TICKS_PX, Y_AXIS_TICKS_PX
 from ..views.sweep import (
     CHARTS,
     FAN_POINTS,
     MAX_RUNS,
+    ChartData,
     SweepParameter,
     SweepView,
-    colorbar_image,
     prepare_sweep_view,
     sweep_parameters,
 )
@@ -58,9 +61,15 @@ PROGRESS_INTERVAL_S = 0.1
 #: How much lower a sweep's own thread runs when the host has no lane (Linux nice).
 SWEEP_NICE = 10
 #: The chart series' colours (app/views/colors.py): the metrics as the run on screen's series 0, 1, 2 (its
-#: hue family; the second one dashed too), the reference curve dashed in the limit's grey.
+#: hue family; the later ones dashed too), the "⚠ tipping" marks its member 3, the reference curve
+#: dashed in the limit's grey.
 _SERIES_COLORS = tuple(series_hex(0, i) for i in range(3))
+_TIPPING_COLOR = series_hex(0, 3)
 _REFERENCE_COLOR = LIMIT_HEX
+_DASHES = ((), (8.0, 5.0), (2.0, 4.0))
+#: The colour bar's floating panel: width [CSS px] and gap from the 3D view's bottom-left corner.
+COLORBAR_WIDTH = 300
+COLORBAR_GAP = 12
 
 
 def _set_progress(bar: GuiProgressBarHandle, percent: float) -> None:
@@ -77,19 +86,43 @@ class SweepHost(Protocol):
     def notify(self, title: str, body: str, color: Literal["red", "yellow", "green"] = "red") -> None: ...
 
 
-def _chart_series(labels: tuple[str, ...], x_label: str, reference: bool) -> tuple[uplot.Series, ...]:
+def _points(color: str, size: float, fill: str) -> uplot.Series_Points:
+    return uplot.Series_Points(show=True, size=size, width=2, stroke=color, fill=fill)
+
+
+def _chart_series(data: ChartData, x_label: str) -> tuple[uplot.Series, ...]:
+    """The series of one chart: the metrics as lines through their points (a scatter's as points
+    only), the tipping marks as open points only, the reference as a dashed line. A series of
+    points only has a line width of 0: uPlot strokes no line then, and its legend marker takes
+    the points' colour (NaN is no gap to uPlot, so gaps could not keep samples apart)."""
     out = [uplot.Series(label=x_label)]
-    for i, label in enumerate(labels):
-        is_ref = reference and i == len(labels) - 1
-        entry = uplot.Series(label=label, stroke=_REFERENCE_COLOR if is_ref else _SERIES_COLORS[i % 3], width=2)
-        if is_ref:
-            entry["dash"] = (6.0, 4.0)
+    kinds = data.kinds or ("metric",) * len(data.labels)
+    for i, (label, kind) in enumerate(zip(data.labels, kinds, strict=True)):
+        if kind == "reference":
+            entry = uplot.Series(label=label, stroke=_REFERENCE_COLOR, width=2, dash=(6.0, 4.0))
+            entry["points"] = {"show": False}
+        elif kind == "tipping":
+            entry = uplot.Series(label=label, stroke=_TIPPING_COLOR, width=0)
+            entry["points"] = _points(_TIPPING_COLOR, 11, "#ffffff")
         else:
-            entry["points"] = {"show": True, "size": 5}
-            if i:
-                entry["dash"] = (8.0, 5.0)
+            color = _SERIES_COLORS[i % 3]
+            entry = uplot.Series(label=label, stroke=color, width=0 if data.scatter else 2)
+            entry["points"] = _points(color, 8 if data.scatter else 5, color)
+            if i % 3 and not data.scatter:
+                entry["dash"] = _DASHES[i % 3]
         out.append(entry)
     return tuple(out)
+
+
+def _axes(x_label: str, y_label: str) -> tuple[uplot.Axis, uplot.Axis]:
+    """The swept value's axis and the metric's, labelled, at the charts' fonts and sizes (app/views/geometry.py)."""
+    px = CHART_FONT_PX[False]
+    font, label_font = f"{px}px system-ui, sans-serif", f"bold {px}px system-ui, sans-serif"
+    size = AXIS_LABEL_PX[False]
+    x = uplot.Axis(label=x_label, font=font, labelFont=label_font, labelSize=size, size=X_AXIS_TICKS_PX[False])
+    y = uplot.Axis(label=y_label, font=font, labelFont=label_font, labelSize=size, size=Y_AXIS_TICKS_PX[False])
+    y["incrs"] = Y_INCRS
+    return x, y
 
 
 class SweepPanel(Panel):
@@ -112,6 +145,11 @@ class SweepPanel(Panel):
         # The fan draws through the lab's one overlay layer (app/scene/overlay.py): a re-run of the same
         # sweep sends only the paths that changed.
         self.fan = PathLayer(self.host.client.scene, "/sweep")
+        # The colour bar floats over the 3D view beside the fan, in a panel of its own made with the
+        # first fan (app/scene/legend.py floats the legend the same way at the top-right).
+        self._gui = gui
+        self.colorbar_panel: viser.PanelHandle | None = None
+        self.colorbar: viser.GuiHtmlHandle | None = None
         self.closed = False
         first = self.parameters.get("controller.lam") or next(iter(self.parameters.values()))
         with gui.add_folder("Sweep", expand_by_default=False):
@@ -136,17 +174,21 @@ class SweepPanel(Panel):
             self.cancel_button = gui.add_button("Cancel sweep", icon=viser.Icon.PLAYER_STOP, disabled=True)
             self.progress = gui.add_progress_bar(0.0, animated=False)
             self.status = gui.add_markdown("_no sweep yet_")
-            self.colorbar = gui.add_image(colorbar_image(), label="colour bar", format="png", visible=False)
             self.colorbar_text = gui.add_markdown("", visible=False)
             self.charts: dict[str, viser.GuiUplotHandle] = {}
             for spec in CHARTS:
+                placeholder = ChartData(
+                    (np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in spec.metrics)), spec.metrics
+                )
                 self.charts[spec.key] = gui.add_uplot(
-                    data=(np.array([0.0, 1.0]), *(np.full(2, np.nan) for _ in spec.metrics)),
-                    series=_chart_series(tuple(spec.metrics), first.title, False),
+                    data=placeholder.arrays,
+                    series=_chart_series(placeholder, first.title),
                     title=spec.title,
                     scales={"x": uplot.Scale(time=False, auto=True)},  # the swept value, not a date
-                    legend=uplot.Legend(show=True),
-                    aspect=1.6,
+                    axes=_axes(first.title, spec.y_label),
+                    legend=uplot.Legend(show=True, live=False),
+                    aspect=1.4,
+                    padding=CHART_PADDING,  # room above the top tick's label
                     visible=False,
                 )
             self.chooser = gui.add_dropdown("Load run", (NO_RUN,), initial_value=NO_RUN, disabled=True)
@@ -239,7 +281,10 @@ class SweepPanel(Panel):
             self._cancel = cancel
             self.base = base.model_dump()
             self._thread = threading.Thread(
-                target=self._run, args=(base, spec, kwargs, color_by, label, lo, hi), name="wmr-sweep-tab", daemon=True
+                target=self._run,
+                args=(base, spec, kwargs, color_by, label, lo, hi, self.mode.value != MODES[0]),
+                name="wmr-sweep-tab",
+                daemon=True,
             )
             _set_progress(self.progress, 0.0)
             self.status.content = f"running {int(self.runs.value)} runs of {label} …"
@@ -256,10 +301,11 @@ class SweepPanel(Panel):
         label: str,
         lo: float,
         hi: float,
+        scatter: bool = False,
     ) -> None:
         try:
             table = sweep(base, spec, **kwargs)
-            view = prepare_sweep_view(table, color_by, label, lo, hi)
+            view = prepare_sweep_view(table, color_by, label, lo, hi, scatter=scatter)
         except Exception as exc:  # reported to the tab; the sweep thread must end cleanly
             log.exception("sweep failed")
             self._finish(None, None)
@@ -317,20 +363,35 @@ class SweepPanel(Panel):
 
     def _draw(self, view: SweepView) -> None:
         self.fan.show(OverlayPath(f"run_{path.index:04d}", path.segments, path.color, 2.0) for path in view.fan)
-        self.colorbar.visible = self.colorbar_text.visible = bool(view.fan)
+        self._show_colorbar(view)
+        self.colorbar_text.visible = bool(view.fan)
         self.colorbar_text.content = f"{view.x_label}: **{view.low:.4g}** (dark) … **{view.high:.4g}** (green)"
         for spec in CHARTS:
             data = view.charts[spec.key]
             handle = self.charts[spec.key]
-            handle.series = _chart_series(
-                data.labels, view.x_label, bool(spec.reference) and len(data.labels) > len(spec.metrics)
-            )
+            handle.series = _chart_series(data, view.x_label)
+            handle.axes = _axes(view.x_label, spec.y_label)
+            handle.scales = {
+                "x": uplot.Scale(time=False, auto=True),
+                "y": uplot.Scale(auto=False, range=data.y_range),
+            }
             handle.data = data.arrays if data.arrays[0].size else (np.zeros(0),) * len(data.arrays)
             handle.visible = bool(data.arrays[0].size)
         self.chooser.options = (NO_RUN, *view.run_labels)
         set_value(self.chooser, NO_RUN)
         self.chooser.disabled = not view.run_labels
         self.csv_button.disabled = False
+
+    def _show_colorbar(self, view: SweepView) -> None:
+        """The colour bar with its ticks in a floating panel at the 3D view's bottom-left corner."""
+        if self.colorbar is None:
+            self.colorbar_panel = self._gui.add_panel()
+            with self.colorbar_panel.add_tab("Sweep colours"):
+                self.colorbar = self._gui.add_html(view.colorbar)
+            self.colorbar_panel.float(x=COLORBAR_GAP, y=-COLORBAR_GAP, width=COLORBAR_WIDTH)
+        elif self.colorbar.content != view.colorbar:
+            self.colorbar.content = view.colorbar
+        self.colorbar.visible = bool(view.fan)
 
     @property
     def fan_nodes(self) -> dict[str, viser.LineSegmentsHandle]:
@@ -339,6 +400,9 @@ class SweepPanel(Panel):
 
     def _clear_fan(self) -> None:
         self.fan.clear()
+        panel, self.colorbar_panel, self.colorbar = self.colorbar_panel, None, None
+        if panel is not None:
+            panel.remove()
 
     # -- a run of the sweep, the table --------------------------------------------------------
     def scenario_of(self, index: int) -> Scenario:
