@@ -623,8 +623,6 @@ class WheelContact:
             "min_load": _finite_or_none(self.min_load),
             "lifts_at": self.lifts_at,
             "time_lifted": self.time_lifted,
-            "static_load": _finite_or_none(self.static_load),
-            "peak_loaded_demand": _finite_or_none(self.peak_loaded_demand),
             "mu_needed": _finite_or_none(self.mu_needed),
             "peak_used": self.peak_used,
             "time_slid": self.time_slid,
