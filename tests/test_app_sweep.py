@@ -239,3 +239,35 @@ def test_parameters_follow_the_controller_kind():
     assert lam.minimum <= lam.low < lam.high <= lam.maximum
     open_loop = sweep_parameters(Scenario.model_validate({"controller": {"kind": "open_loop"}}))
     assert "controller.k_s" not in open_loop and "controller.lam" in open_loop
+
+
+def test_colour_bar_ticks_tipping_marks_and_scatter_series():
+    """Round ticks with both ends; a λ grid marks the runs where a wheel lifts, only those, at the
+    top of the three wheels' loaded demands; a Monte Carlo chart is drawn as points only."""
+    from app.panels.sweep import _chart_series
+    from app.views.sweep import TIPPING_LABEL, colorbar_html, colorbar_ticks, prepare_sweep_view
+
+    assert [t for _, t in colorbar_ticks(1.0, 6.0)] == ["1", "2", "3", "4", "5", "6"]
+    assert [t for _, t in colorbar_ticks(0.0, 10.0)] == ["0", "2", "4", "6", "8", "10"]
+    assert [round(at, 3) for at, _ in colorbar_ticks(0.0, 10.0)] == [0.0, 0.2, 0.4, 0.6, 0.8, 1.0]
+    assert "λ [1/s]" in colorbar_html("λ [1/s]", 1.0, 6.0) and colorbar_html("x", 1, 6).count("wmr-cbar-tick") == 6
+
+    table = sweep(Scenario(duration=4.0), {"controller.lam": [2.0, 3.0, 4.5, 6.0]}, engine="serial")
+    view = prepare_sweep_view(table, "controller.lam", "λ [1/s]", 2.0, 6.0)
+    friction = view.charts["friction"]
+    assert friction.labels == ("front", "right rear", "left rear", TIPPING_LABEL, "limit 1")
+    marks = friction.arrays[4]
+    lifted = table.column("min_load_fraction") <= 0
+    assert list(np.isfinite(marks)) == list(lifted) and lifted.any() and not lifted.all()
+    np.testing.assert_array_equal(marks[lifted], np.max(np.stack(friction.arrays[1:4]), axis=0)[lifted])
+    assert "⚠ tipping: a wheel lifts in" in view.summary
+    lo, hi = friction.y_range
+    assert lo == 0.0 and hi >= np.nanmax(np.stack(friction.arrays[1:]))
+    widths = [s.get("width") for s in _chart_series(friction, "λ [1/s]")[1:]]
+    assert widths == [2, 2, 2, 0, 2]  # the tipping marks are points only
+
+    mc = sweep(
+        Scenario(duration=4.0), {"n": 4, "seed": 1, "fields": {"payload": {"kind": "uniform", "low": 0, "high": 5}}}
+    )
+    scatter = prepare_sweep_view(mc, "payload", "Payload [kg]", 0.0, 5.0, scatter=True).charts["energy"]
+    assert scatter.scatter and all(s.get("width") == 0 for s in _chart_series(scatter, "Payload [kg]")[1:])

@@ -165,7 +165,7 @@ def colorbar_ticks(low: float, high: float, target: int = 5) -> list[tuple[float
     a third of a step of an end gives way to the end's own value)."""
     if not (math.isfinite(low) and math.isfinite(high)) or high <= low:
         return [(0.5, f"{low:.4g}")]
-    raw = (high - low) / max(target - 1, 1)
+    raw = (high - low) / max(target, 1)
     power = 10.0 ** math.floor(math.log10(raw))
     step = next(m * power for m in (1.0, 2.0, 5.0, 10.0) if m * power >= raw * 0.999)
     first = math.ceil(low / step - 1e-9) * step
