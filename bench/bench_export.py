@@ -5,7 +5,7 @@
    of ``--repeats`` runs after one unmeasured warm-up (imports, fonts, the throwaway viser server).
 2. **Slider latency beside exports**: the real lab (``python -m app.server.cli``, started on a free port
    by :func:`bench.common.server_under_test`, or ``--url``) with two websocket tabs speaking viser's
-   protocol (:mod:`bench.viser_ws`). The first tab drags ``λ [1/s]`` every 100 ms for about
+   protocol (:mod:`labharness.viser_ws`). The first tab drags ``λ [1/s]`` every 100 ms for about
    ``--drag-seconds`` and times each change to its ``Run`` marker (:func:`bench.latency.measure`);
    the second presses the Export folder's buttons (replay, GIF, MP4, PNG, SVG in turn) back to back,
    each press waiting for its file to arrive, so the lab's export queue is never idle. The slider
@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from bench.common import ProcMonitor, add_server_args, finish, fmt_pcts, server_under_test
-from bench.viser_ws import FrameInfo, ViserClient, parse_run_marker, summarize_ms
+from labharness.viser_ws import FrameInfo, ViserClient, parse_run_marker, summarize_ms
 
 #: MP4 of the 20 s run at 30 fps and 640x480 must take less than this [s].
 MP4_TARGET_S = 3.0

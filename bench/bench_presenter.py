@@ -1,7 +1,7 @@
 """Presenter mode: one presenter's 60 fps playback mirrored to N followers, and the server's CPU.
 
 Starts the real lab with a passcode (``WMR_PRESENTER_CODE``), connects a presenter over
-websocket (bench/viser_ws.py: real protocol, no browser), which gives the passcode, then runs
+websocket (labharness/viser_ws.py: real protocol, no browser), which gives the passcode, then runs
 these phases and measures the server process's CPU (psutil, % of one core) in each:
 
 A. the presenter alone, playing (its own 60 fps and the broadcast, sent to nobody else);
@@ -37,7 +37,7 @@ from typing import Any
 import psutil
 
 from bench.common import ProcMonitor, add_server_args, finish, server_under_test
-from bench.viser_ws import FrameInfo, ViserClient, parse_run_marker
+from labharness.viser_ws import FrameInfo, ViserClient, parse_run_marker
 
 CODE = "bench-presenter"
 ROOT_NODE = "/presenter/tricycle"

@@ -1,10 +1,10 @@
 """A class on one shared link: the lab and N students' clients behind a rate-limited loopback.
 
-The benchmark makes a network namespace of its own (``bench/netns.py``), whose loopback runs
+The benchmark makes a network namespace of its own (``labharness/netns.py``), whose loopback runs
 at MTU 1500 behind a token-bucket qdisc (``tc qdisc ... tbf rate R burst 256kb latency 1s``),
 and re-runs itself inside it. For each rate (uncapped, 100, 50 and 20 Mbit/s by default) it
 starts a fresh lab (``python -m app.server.cli``, what ``wmr-lab`` serves) on 127.0.0.1 inside the
-namespace and connects ``--sessions`` real websocket clients (``bench/viser_ws.py``). All of
+namespace and connects ``--sessions`` real websocket clients (``labharness/viser_ws.py``). All of
 them cross the one bucket, in both directions, as a classroom's Wi-Fi carries its students.
 
 Each client drags λ as a student does, for ``--seconds``: a *drag* is a run of changes every
@@ -56,8 +56,15 @@ import psutil
 
 from bench.common import REPO, ProcMonitor, distinct_values, fmt_block, server_under_test, values_match
 from bench.load import _lookup
-from bench.netns import NetNamespace, lo_counters_here, netns_exec_prefix, qdisc_drops_here, set_rate_here, unavailable
-from bench.viser_ws import ViserClient, parse_run_marker, percentile
+from labharness.netns import (
+    NetNamespace,
+    lo_counters_here,
+    netns_exec_prefix,
+    qdisc_drops_here,
+    set_rate_here,
+    unavailable,
+)
+from labharness.viser_ws import ViserClient, parse_run_marker, percentile
 
 EXIT_CANNOT_RUN = 3
 SLIDER = "λ [1/s]"

@@ -1,9 +1,9 @@
 """A client that stops reading its socket (a suspended laptop, a background tab) neither grows
 the server's memory without bound nor delays anyone else's runs.
 
-The real lab runs in its own process (``python -m bench.lab_harness``: ``app.server.lab.LabServer``
+The real lab runs in its own process (``python -m labharness.lab_process``: ``app.server.lab.LabServer``
 plus viser's buffer sizes in its counts file), so its RSS is the server's alone. Four real
-websocket clients (:mod:`bench.viser_ws`) connect. The *stuck* one connects through a socket
+websocket clients (:mod:`labharness.viser_ws`) connect. The *stuck* one connects through a socket
 with a tiny receive buffer (``SO_RCVBUF``), presses Play (60 fps of poses for it alone), and
 then stops reading: its transport's reading is paused, so its kernel buffer fills and the
 server's writes to it stall. It can still send, and changes λ every 0.5 s: a new run each time
@@ -42,7 +42,7 @@ import time
 from typing import Any
 
 from bench.common import ProcMonitor, server_under_test, values_match
-from bench.viser_ws import ViserClient, parse_run_marker, percentile
+from labharness.viser_ws import ViserClient, parse_run_marker, percentile
 
 __all__ = ["STUCK_S", "BASELINE_S", "StuckClient", "latency_limit_ms", "measure", "bound_failures", "main"]
 

@@ -98,7 +98,7 @@ SWEEP_DURATION_S = 60.0
 
 async def _keep_sweeping(url: str, stop: asyncio.Event, started: asyncio.Event, counts: dict[str, float]) -> None:
     """A second tab that restarts a 200-run λ sweep of 60 s runs whenever the last one ends."""
-    from bench.viser_ws import ViserClient
+    from labharness.viser_ws import ViserClient
 
     async with ViserClient(url, name="sweeper", replay_timeout=60) as c:
         await c.wait_for_gui("Run sweep", timeout=60)
@@ -139,7 +139,7 @@ async def _latency_with_sweeps(url: str, changes: int) -> tuple[dict[str, Any], 
 def lab_latency(changes: int, no_check: bool) -> int:
     """Slider latency p50/p95 of a lab alone and while another tab sweeps; 0 when p95 <= 100 ms under load."""
     from bench.common import fmt_pcts, server_under_test
-    from bench.viser_ws import summarize_ms
+    from labharness.viser_ws import summarize_ms
 
     args = argparse.Namespace(target="lab", url=None, server_pid=None, server_arg=[], start_timeout=90.0)
     with server_under_test(args) as sut:

@@ -1,12 +1,12 @@
 """Bytes on the wire per run: what viser really sends one tab after a λ change, by message kind.
 
-A real websocket client (:mod:`bench.viser_ws`) connects to a real lab (``app.server.lab.LabServer``,
+A real websocket client (:mod:`labharness.viser_ws`) connects to a real lab (``app.server.lab.LabServer``,
 started in this process on a free port, or ``--url`` of a running one), waits for its first run,
 then changes the ``λ [1/s]`` slider ``--changes`` times. For each change it adds up every frame
 that arrives after the change was sent, up to and including the frame carrying that run's ``Run``
 marker (``#<n> λ=<value>``, which the session sets after everything else of the run), as sent:
 the zstd-compressed msgpack part and the raw numpy buffers after it. Each frame's bytes are split
-among its messages (:func:`bench.viser_ws.frame_breakdown`: a buffer is charged to the message that
+among its messages (:func:`labharness.viser_ws.frame_breakdown`: a buffer is charged to the message that
 references it, the compressed part by msgpack size) and the messages are grouped by kind
 (:func:`message_kind`: uPlot data, line segments, ...).
 
@@ -31,7 +31,7 @@ import sys
 import time
 from typing import Any
 
-from bench.viser_ws import SCENE_CREATE_TYPES, ViserClient, frame_breakdown, parse_run_marker
+from labharness.viser_ws import SCENE_CREATE_TYPES, ViserClient, frame_breakdown, parse_run_marker
 
 __all__ = [
     "TARGET_KIB",
@@ -55,7 +55,7 @@ def message_kind(m: dict[str, Any], gui_types: dict[str, str], scene_types: dict
     """A short name for what one server->client message carries.
 
     ``gui_types``: GUI uuid -> its creation message type; ``scene_types``: scene node name -> its
-    creation message type (the client's model, :class:`bench.viser_ws.ViserClient`).
+    creation message type (the client's model, :class:`labharness.viser_ws.ViserClient`).
     """
     typ = str(m.get("type", "?"))
     if typ == "GuiUpdateMessage":

@@ -38,11 +38,11 @@ TARGETS: dict[str, list[str]] = {
         "--stats-file",
         "{stats}",
     ],
-    # The real lab's LabServer plus a server-side counts file (bench/lab_harness.py).
+    # The real lab's LabServer plus a server-side counts file (labharness/lab_process.py).
     "lab-stats": [
         sys.executable,
         "-m",
-        "bench.lab_harness",
+        "labharness.lab_process",
         "--host",
         "127.0.0.1",
         "--port",

@@ -32,7 +32,7 @@ from bench.common import (
     server_under_test,
     values_match,
 )
-from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms
+from labharness.viser_ws import ViserClient, parse_run_marker, summarize_ms
 
 TARGET_P50_MS = 50.0
 TARGET_P95_MS = 100.0

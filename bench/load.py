@@ -52,7 +52,7 @@ from bench.common import (
     fmt_pcts,
     server_under_test,
 )
-from bench.viser_ws import ViserClient, parse_run_marker, percentile, summarize_ms
+from labharness.viser_ws import ViserClient, parse_run_marker, percentile, summarize_ms
 
 TARGET_P95_MS = 500.0
 DRAIN_LIMIT_S = 2.0

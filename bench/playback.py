@@ -28,7 +28,7 @@ import time
 from typing import Any
 
 from bench.common import ProcMonitor, add_server_args, finish, server_under_test
-from bench.viser_ws import (
+from labharness.viser_ws import (
     GuiElement,
     ViserClient,
     parse_run_marker,

@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench.browser import CHROMIUM, launch_chromium
+from labharness.browser import CHROMIUM, launch_chromium
 
 REPO = Path(__file__).resolve().parents[1]
 

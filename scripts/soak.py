@@ -56,7 +56,7 @@ from bench.common import (
     server_under_test,
     values_match,
 )
-from bench.viser_ws import ViserClient, parse_run_marker, summarize_ms
+from labharness.viser_ws import ViserClient, parse_run_marker, summarize_ms
 
 RSS_GROWTH_LIMIT = 0.10
 

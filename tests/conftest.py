@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 import pytest
 import viser
 
-from bench.browser import CHROMIUM
+from labharness.browser import CHROMIUM
 
 if TYPE_CHECKING:
     from app.server.lab import LabServer
@@ -137,7 +137,7 @@ def _playwright_sync():
 def browser():
     """One headless Chromium context per module. It keeps no state a test relies on: each test
     opens its own pages (``new_page``) on its own server."""
-    from bench.browser import launch_chromium
+    from labharness.browser import launch_chromium
 
     sync_api = _playwright_sync()
     with sync_api.sync_playwright() as p, tempfile.TemporaryDirectory() as profile:

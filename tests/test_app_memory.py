@@ -11,7 +11,7 @@ import pytest
 
 import wmr_core.memory
 from app.server.trimmer import release
-from bench.viser_ws import ViserClient, parse_run_marker
+from labharness.viser_ws import ViserClient, parse_run_marker
 from tests.app_fakes import TimedSimulate
 from tests.helpers import wait_for
 

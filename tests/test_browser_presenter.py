@@ -1,6 +1,6 @@
 """Presenter mode in real headless Chromium: one student tab follows a presenter, then stops.
 
-The presenter is a websocket client (bench/viser_ws.py) that gives the passcode and drives a
+The presenter is a websocket client (labharness/viser_ws.py) that gives the passcode and drives a
 line while the student's own run is the default circle. Following, the student's canvas shows
 the presenter's paths (drawn once into the broadcast scene under /presenter) instead of its own
 and its ``Presenter run`` field the presenter's run; switching off gives the student's own picture
@@ -22,7 +22,7 @@ import pytest
 
 from app.panels.presenter import FOLLOW_LABEL, PRESENT_LABEL, RUN_LABEL
 from app.scene.view import ACTUAL_RGB, DESIRED_RGB
-from bench.viser_ws import ViserClient, parse_run_marker
+from labharness.viser_ws import ViserClient, parse_run_marker
 from tests.helpers import wait_for
 from tests.test_browser import Tab
 

@@ -34,7 +34,7 @@ SIZE = {"width": 1920, "height": 1080}
 @pytest.fixture(scope="module")
 def hd():
     """One headless Chromium context at 1920x1080 for this module."""
-    from bench.browser import launch_chromium
+    from labharness.browser import launch_chromium
     from tests.conftest import _playwright_sync
 
     sync_api = _playwright_sync()

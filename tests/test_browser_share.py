@@ -35,7 +35,7 @@ LAN_HOST = "lab.test"  # resolved to 127.0.0.1 by the browser alone: not a secur
 @pytest.fixture(scope="module")
 def chromium() -> Iterator[Callable[..., Any]]:
     """Factory of fresh browser contexts (each its own profile: nothing shared between them)."""
-    from bench.browser import CHROMIUM, CHROMIUM_FLAGS
+    from labharness.browser import CHROMIUM, CHROMIUM_FLAGS
     from tests.conftest import _playwright_sync
 
     sync_api = _playwright_sync()

@@ -29,7 +29,7 @@ from hypothesis import strategies as st
 from viser._gui_handles import GuiProgressBarHandle
 
 from app.tab.session import Session, marker_lam, run_marker
-from bench.viser_ws import ViserClient, parse_run_marker
+from labharness.viser_ws import ViserClient, parse_run_marker
 from tests.app_fakes import FakeClient
 from tests.helpers import lab_at_baseline, wait_for, wait_for_async
 from wmr_core import Scenario, simulate

@@ -1,4 +1,4 @@
-"""Presenter mode with real websocket clients (bench/viser_ws.py) against a real LabServer.
+"""Presenter mode with real websocket clients (labharness/viser_ws.py) against a real LabServer.
 
 A lecturer's tab gives the passcode and becomes the presenter; students' tabs switch on
 "Follow presenter" and see, read-only, the presenter's scene (drawn once into the broadcast scene
@@ -23,7 +23,7 @@ from app.panels.plots import PlotsPanel
 from app.panels.presenter import COPY_LABEL, FOLLOW_LABEL, PRESENT_LABEL, RUN_LABEL, STOP_LABEL
 from app.server.lab import LabServer
 from app.tab.presenter import ENV_CODE, ROOT, PresenterHub, presenter_code_from, wrong_code_delay
-from bench.viser_ws import ViserClient, parse_run_marker
+from labharness.viser_ws import ViserClient, parse_run_marker
 from tests.helpers import lab_at_baseline, wait_for, wait_for_async
 
 CODE = "lecture-42"

@@ -20,7 +20,7 @@ from app.server.run_process import RunProcess, portable
 from app.views.charts import PLOTS
 from app.views.geometry import DEFAULT_WINDOW, chart_pixels_for
 from app.views.run import prepare_run
-from bench.viser_ws import ViserClient, parse_run_marker
+from labharness.viser_ws import ViserClient, parse_run_marker
 from tests.helpers import wait_for
 from wmr_core import TRAJECTORIES, Scenario, TrajectoryBase, simulate
 

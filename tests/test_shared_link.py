@@ -1,4 +1,4 @@
-"""The shared-link harness (bench/netns.py, bench/bench_shared_link.py), checked for real: a
+"""The shared-link harness (labharness/netns.py, bench/bench_shared_link.py), checked for real: a
 namespace whose loopback really runs at the rate asked for, that is always removed (also on
 Ctrl+C), a short end-to-end benchmark inside one, and the one line it prints where it cannot
 run. The 30-client figures themselves are the benchmark's (docs/performance-history.md, "Shared link").
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from bench import netns
-from bench.netns import NetNamespace, netns_exec_prefix, parse_qdisc_sent, unavailable
+from labharness import netns
+from labharness.netns import NetNamespace, netns_exec_prefix, parse_qdisc_sent, unavailable
 from tests.helpers import wait_for
 
 ROOT = Path(__file__).resolve().parents[1]

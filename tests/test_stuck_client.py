@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from bench.bench_stuck_client import bound_failures, measure, report
-from bench.viser_ws import ViserClient, parse_run_marker
+from labharness.viser_ws import ViserClient, parse_run_marker
 
 RUN = "Run"
 

@@ -32,7 +32,7 @@ from app.server.viser_speedups import (
     installed,
     prop_hints_of,
 )
-from bench.viser_ws import ViserClient
+from labharness.viser_ws import ViserClient
 from tests.helpers import wait_for
 
 PROPS_CLASSES = sorted(

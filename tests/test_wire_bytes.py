@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from bench.bench_wire import LAM_LABEL, TARGET_KIB, bytes_until_marker, measure, message_kind, wait_first_run
-from bench.viser_ws import ViserClient, frame_breakdown
+from labharness.viser_ws import ViserClient, frame_breakdown
 from tests.helpers import wait_for_async
 
 KIB = 1024

@@ -1,4 +1,4 @@
-"""The benchmark websocket client (bench/viser_ws.py) against a small real viser server."""
+"""The benchmark websocket client (labharness/viser_ws.py) against a small real viser server."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from app.tab.session import run_marker
-from bench.viser_ws import ProtocolError, ViserClient, decode_frame, parse_run_marker, summarize_ms
+from labharness.viser_ws import ProtocolError, ViserClient, decode_frame, parse_run_marker, summarize_ms
 from tests.helpers import wait_for
 
 

@@ -1,6 +1,6 @@
 """The ``Run`` marker: the text a tab's ``Run`` field (and a follower's ``Presenter run`` field)
 shows once every update of a run is on screen. Tools and tests parse it
-(``bench.viser_ws.parse_run_marker``), so it is written in this one place."""
+(``labharness.viser_ws.parse_run_marker``), so it is written in this one place."""
 
 from __future__ import annotations
 

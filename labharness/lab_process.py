@@ -6,7 +6,7 @@ lab is changed; the lab's counts come from ``LabServer.stats()`` (what
 ``wmr-lab --stats-file PATH`` writes too); only the sizes of viser's message
 buffers are read from viser's internals.
 
-    python -m bench.lab_harness --port 8080 --stats-file /tmp/lab-stats.json
+    python -m labharness.lab_process --port 8080 --stats-file /tmp/lab-stats.json
 """
 
 from __future__ import annotations
