@@ -17,6 +17,8 @@ from labharness.browser import CHROMIUM
 
 if TYPE_CHECKING:
     from app.server.lab import LabServer
+    from app.tab.session import Session
+    from tests.app_fakes import FakeClient
     from wmr_core import Scenario
 
 #: Length of the short scenarios [s]: a real run takes milliseconds, not the default's tens.
@@ -56,6 +58,29 @@ def other_viser_server() -> Iterator[viser.ViserServer]:
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     yield server
     server.stop()
+
+
+@pytest.fixture()
+def session(viser_server: viser.ViserServer) -> Iterator[Callable[..., tuple[Session, FakeClient]]]:
+    """Factory of tabs: ``session(scenario=None, *, server=None, **kw)`` is
+    :func:`tests.app_fakes.open_session` on ``server`` (default: this test's :func:`viser_server`),
+    a real Session on a fake client with its first run done; every tab it opened is closed after
+    the test. A test with a second tab on :func:`other_viser_server` names that fixture before
+    this one, so the server outlives the tabs on it."""
+    from tests.app_fakes import open_session
+
+    opened: list[Session] = []
+
+    def open_tab(
+        scenario: Scenario | None = None, *, server: viser.ViserServer | None = None, **kw: Any
+    ) -> tuple[Session, FakeClient]:
+        tab, client = open_session(server if server is not None else viser_server, scenario, **kw)
+        opened.append(tab)
+        return tab, client
+
+    yield open_tab
+    for tab in opened:
+        tab.close()
 
 
 # -- viser's "already removed node" warning fails the run --------------------------------------

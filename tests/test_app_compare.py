@@ -42,7 +42,6 @@ from app.views.compare import (
     view_bytes,
     y_scale,
 )
-from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario
 from wmr_core.compare import COLUMNS, COMPARED, compare, table_csv
@@ -67,64 +66,61 @@ def same_row(a: dict, b: dict) -> bool:
     )
 
 
-def test_compare_draws_four_hued_paths_legend_table_and_csv(viser_server):
-    session, client = open_session(viser_server, SCENARIO)
-    panel = session.panel(CompareControllersPanel)
-    try:
-        press(panel.compare_button)
-        assert panel.wait(60) and panel.view is not None
-        paths = [f"/compare/{kind}" for kind in COMPARED]
-        assert all(p in panel.nodes for p in paths)
-        assert all(p in viser_server.scene._handle_from_node_name for p in paths)
-        colors = [node_color(panel.nodes[p]) for p in paths]
-        assert len(set(colors)) == 4 and colors == [HUES[k] for k in COMPARED]
-        for kind in COMPARED:
-            seg = np.asarray(panel.nodes[f"/compare/{kind}"]._impl.props.points)
-            assert seg.shape[1:] == (2, 3) and 10 <= len(seg) < OVERLAY_POINTS
-            assert LABELS[kind] in panel.legend.content and hex_color(HUES[kind]) in panel.legend.content
-            assert f"/compare/{kind}/regulated" in panel.nodes
-        assert "/compare/pure_pursuit/lookahead" in panel.nodes
-        assert panel.legend.visible and panel.table.visible
+def test_compare_draws_four_hued_paths_legend_table_and_csv(session, viser_server):
+    tab, client = session(SCENARIO)
+    panel = tab.panel(CompareControllersPanel)
+    press(panel.compare_button)
+    assert panel.wait(60) and panel.view is not None
+    paths = [f"/compare/{kind}" for kind in COMPARED]
+    assert all(p in panel.nodes for p in paths)
+    assert all(p in viser_server.scene._handle_from_node_name for p in paths)
+    colors = [node_color(panel.nodes[p]) for p in paths]
+    assert len(set(colors)) == 4 and colors == [HUES[k] for k in COMPARED]
+    for kind in COMPARED:
+        seg = np.asarray(panel.nodes[f"/compare/{kind}"]._impl.props.points)
+        assert seg.shape[1:] == (2, 3) and 10 <= len(seg) < OVERLAY_POINTS
+        assert LABELS[kind] in panel.legend.content and hex_color(HUES[kind]) in panel.legend.content
+        assert f"/compare/{kind}/regulated" in panel.nodes
+    assert "/compare/pure_pursuit/lookahead" in panel.nodes
+    assert panel.legend.visible and panel.table.visible
 
-        # the rows are wmr_core.compare's on the same scenario; the CSV is its table_csv
-        alone = [c.metrics for c in compare(SCENARIO)]
-        assert len(panel.view.rows) == 4 and all(same_row(a, b) for a, b in zip(panel.view.rows, alone))
-        for row in alone:
-            assert f"{row['peak |tau_f|']:.4g}" in panel.table.content
-        # a markdown table: every line has one cell per controller plus the metric's name (a literal
-        # '|' in a column name such as 'peak |tau_f|' is escaped, not a cell boundary)
-        lines = panel.table.content.split("\n\n")[0].splitlines()
-        assert len(lines) == 1 + len(COLUMNS)  # the header, the rule, a line per metric but 'controller'
-        assert all(len(re.findall(r"(?<!\\)\|", line)) == len(COMPARED) + 2 for line in lines)
-        press(panel.csv_button)
-        name, data = client.downloads[-1]
-        assert name == CSV_NAME and data.decode() == table_csv(alone)
+    # the rows are wmr_core.compare's on the same scenario; the CSV is its table_csv
+    alone = [c.metrics for c in compare(SCENARIO)]
+    assert len(panel.view.rows) == 4 and all(same_row(a, b) for a, b in zip(panel.view.rows, alone))
+    for row in alone:
+        assert f"{row['peak |tau_f|']:.4g}" in panel.table.content
+    # a markdown table: every line has one cell per controller plus the metric's name (a literal
+    # '|' in a column name such as 'peak |tau_f|' is escaped, not a cell boundary)
+    lines = panel.table.content.split("\n\n")[0].splitlines()
+    assert len(lines) == 1 + len(COLUMNS)  # the header, the rule, a line per metric but 'controller'
+    assert all(len(re.findall(r"(?<!\\)\|", line)) == len(COMPARED) + 2 for line in lines)
+    press(panel.csv_button)
+    name, data = client.downloads[-1]
+    assert name == CSV_NAME and data.decode() == table_csv(alone)
 
-        # the charts: one series per controller, in the paths' hues, within the byte bound
-        for spec in CHARTS:
-            handle = panel.charts[spec.key]
-            assert handle.visible and len(handle.data) == 1 + len(COMPARED)
-            assert handle.scales["x"]["time"] is False  # seconds, not a date axis
-            assert [s["stroke"] for s in handle.series[1:]] == [hex_color(HUES[k]) for k in COMPARED]
-            # the lab's colour rule: the four controllers are runs 1..4, series 0 of each
-            assert [s["stroke"] for s in handle.series[1:]] == [lab_colors.series_hex(r, 0) for r in range(1, 5)]
-        assert view_bytes(panel.view) <= VIEW_BYTES
-        # the drive-torque chart keeps each run's peak (the table's figure)
-        tau = panel.charts["tau_f"].data
-        for y, row in zip(tau[1:], alone):
-            assert np.nanmax(np.abs(y)) == pytest.approx(row["peak |tau_f|"], rel=1e-12)
+    # the charts: one series per controller, in the paths' hues, within the byte bound
+    for spec in CHARTS:
+        handle = panel.charts[spec.key]
+        assert handle.visible and len(handle.data) == 1 + len(COMPARED)
+        assert handle.scales["x"]["time"] is False  # seconds, not a date axis
+        assert [s["stroke"] for s in handle.series[1:]] == [hex_color(HUES[k]) for k in COMPARED]
+        # the lab's colour rule: the four controllers are runs 1..4, series 0 of each
+        assert [s["stroke"] for s in handle.series[1:]] == [lab_colors.series_hex(r, 0) for r in range(1, 5)]
+    assert view_bytes(panel.view) <= VIEW_BYTES
+    # the drive-torque chart keeps each run's peak (the table's figure)
+    tau = panel.charts["tau_f"].data
+    for y, row in zip(tau[1:], alone):
+        assert np.nanmax(np.abs(y)) == pytest.approx(row["peak |tau_f|"], rel=1e-12)
 
-        press(panel.clear_button)
-        assert not panel.nodes
-        assert not any(n.startswith("/compare") for n in viser_server.scene._handle_from_node_name)
-        assert not panel.legend.visible and all(not h.visible for h in panel.charts.values())
-        assert not session.panel(PlotsPanel).covered  # the run's charts are back
-        assert panel.csv_button.disabled and panel.clear_button.disabled
-    finally:
-        session.close()
+    press(panel.clear_button)
+    assert not panel.nodes
+    assert not any(n.startswith("/compare") for n in viser_server.scene._handle_from_node_name)
+    assert not panel.legend.visible and all(not h.visible for h in panel.charts.values())
+    assert not tab.panel(PlotsPanel).covered  # the run's charts are back
+    assert panel.csv_button.disabled and panel.clear_button.disabled
 
 
-def test_comparison_is_one_job_off_the_gui_thread_on_the_pool(viser_server, monkeypatch):
+def test_comparison_is_one_job_off_the_gui_thread_on_the_pool(session, monkeypatch):
     gate = threading.Event()
     calls: list[str] = []
 
@@ -135,47 +131,44 @@ def test_comparison_is_one_job_off_the_gui_thread_on_the_pool(viser_server, monk
 
     monkeypatch.setattr(compare_panel.wcompare, "compare", gated)
     pool = SimPool(2, name="wmr-test-pool")
-    session, client = open_session(viser_server, SCENARIO, pool=pool)
-    panel = session.panel(CompareControllersPanel)
+    tab, client = session(SCENARIO, pool=pool)
+    panel = tab.panel(CompareControllersPanel)
     try:
         press(panel.compare_button)  # returns while the comparison waits: it is not on this thread
         wait_for(lambda: calls, 10, "the comparison to start")
         assert panel.view is None and calls[0].startswith("wmr-test-pool")
         assert calls[0] != threading.current_thread().name
         # the tab's own runs go on meanwhile, on the pool's other thread
-        session.form.changed()
-        assert session.wait_idle(20)
+        tab.form.changed()
+        assert tab.wait_idle(20)
         gate.set()
         assert panel.wait(60) and panel.view is not None
         assert len(calls) == 1 and panel.last_thread == calls[0]
     finally:
         gate.set()
-        session.close()
+        tab.close()
         pool.stop()
     assert not panel.nodes  # the tab left: its overlay went with it
 
 
-def test_a_failed_comparison_is_reported_and_keeps_the_last(viser_server, monkeypatch):
-    session, client = open_session(viser_server, SCENARIO)
-    panel = session.panel(CompareControllersPanel)
-    try:
-        press(panel.compare_button)
-        assert panel.wait(60) and panel.view is not None
-        shown = panel.view
+def test_a_failed_comparison_is_reported_and_keeps_the_last(session, monkeypatch):
+    tab, client = session(SCENARIO)
+    panel = tab.panel(CompareControllersPanel)
+    press(panel.compare_button)
+    assert panel.wait(60) and panel.view is not None
+    shown = panel.view
 
-        def impossible(scenario):
-            raise ValueError("the reference speed falls to 0 m/s")
+    def impossible(scenario):
+        raise ValueError("the reference speed falls to 0 m/s")
 
-        monkeypatch.setattr(compare_panel.wcompare, "compare", impossible)
-        press(panel.compare_button)
-        assert panel.wait(60)
-        assert panel.view is shown and len(panel.nodes) >= 4
-        assert any(t == "Comparison failed" and "falls to 0" in b for t, b in client.notifications)
-        panel.clear()
-        press(panel.csv_button)  # nothing on screen: one clear line, no download
-        assert any("Download comparison (CSV)" in b for _, b in client.notifications)
-    finally:
-        session.close()
+    monkeypatch.setattr(compare_panel.wcompare, "compare", impossible)
+    press(panel.compare_button)
+    assert panel.wait(60)
+    assert panel.view is shown and len(panel.nodes) >= 4
+    assert any(t == "Comparison failed" and "falls to 0" in b for t, b in client.notifications)
+    panel.clear()
+    press(panel.csv_button)  # nothing on screen: one clear line, no download
+    assert any("Download comparison (CSV)" in b for _, b in client.notifications)
 
 
 _FRESH = r"""
@@ -206,52 +199,49 @@ def test_a_first_comparison_after_warm_up_compiles_nothing():
     assert json.loads(done.stdout.strip().splitlines()[-1]) == {}
 
 
-def test_the_comparison_takes_the_chart_column_each_controller_toggles(viser_server):
+def test_the_comparison_takes_the_chart_column_each_controller_toggles(session):
     """In the charts column (the Plots panel's tab, the run's charts covered) until "Show the run's
     charts"; a checkbox per controller hides its series and path and refits the y axes; legends name
     the series (not "--" values), axes carry labels, the y ticks are the scale's, on an axis that holds them."""
-    session, client = open_session(viser_server, SCENARIO)
-    panel = session.panel(CompareControllersPanel)
-    plots = session.panel(PlotsPanel)
-    try:
-        press(panel.compare_button)
-        assert panel.wait(60) and panel.view is not None
-        tab = plots.tab._id
-        assert all(h._impl.parent_container_id == tab for h in panel.charts.values())
-        assert panel.table is not None and panel.table._impl.parent_container_id == tab
-        assert plots.covered and not any(h.visible for h in plots.handles.values())
-        assert all(h.visible for h in panel.charts.values()) and panel.table.visible
-        for key, handle in panel.charts.items():
-            x_axis, y_axis = handle.axes
-            assert x_axis["label"] == "t [s]" and y_axis["label"]
-            assert handle.legend["live"] is False
-            scale = panel.scales[key]
-            assert tuple(y_axis["splits"]) == scale.ticks and tuple(y_axis["values"]) == scale.labels
-            assert y_axis["size"] >= axis_size(scale.labels, 13) and all("e+" not in v for v in scale.labels)
-        # the open-loop route's 15 m drift: a log axis by default, down to the others' millimetres
-        err = panel.charts["xte_c"]
-        assert err.scales["y"]["distr"] == 4 and panel.scales["xte_c"].log
-        assert "1,000" in panel.scales["xte_c"].labels and "100" in panel.scales["xte_c"].labels
+    tab, client = session(SCENARIO)
+    panel = tab.panel(CompareControllersPanel)
+    plots = tab.panel(PlotsPanel)
+    press(panel.compare_button)
+    assert panel.wait(60) and panel.view is not None
+    column = plots.tab._id
+    assert all(h._impl.parent_container_id == column for h in panel.charts.values())
+    assert panel.table is not None and panel.table._impl.parent_container_id == column
+    assert plots.covered and not any(h.visible for h in plots.handles.values())
+    assert all(h.visible for h in panel.charts.values()) and panel.table.visible
+    for key, handle in panel.charts.items():
+        x_axis, y_axis = handle.axes
+        assert x_axis["label"] == "t [s]" and y_axis["label"]
+        assert handle.legend["live"] is False
+        scale = panel.scales[key]
+        assert tuple(y_axis["splits"]) == scale.ticks and tuple(y_axis["values"]) == scale.labels
+        assert y_axis["size"] >= axis_size(scale.labels, 13) and all("e+" not in v for v in scale.labels)
+    # the open-loop route's 15 m drift: a log axis by default, down to the others' millimetres
+    err = panel.charts["xte_c"]
+    assert err.scales["y"]["distr"] == 4 and panel.scales["xte_c"].log
+    assert "1,000" in panel.scales["xte_c"].labels and "100" in panel.scales["xte_c"].labels
 
-        set_value_of(panel.toggles["open_loop"], False)
-        assert panel.nodes["/compare/open_loop"].visible is False
-        shown = [s.get("show", True) for s in err.series[1:]]
-        assert shown == [k != "open_loop" for k in COMPARED]
-        assert not panel.scales["xte_c"].log and panel.scales["xte_c"].hi < 1000  # refit to the three
-        set_value_of(panel.scale_dropdown, SCALES[1])
-        # the lecture layout: 18 px ticks on an axis that holds them, 19 px legends
-        session.layout.switch_lecture(True)
-        for key, handle in panel.charts.items():
-            assert handle.axes[1]["size"] >= axis_size(panel.scales[key].labels, 18)
-        assert panel.css is not None and "19px" in panel.css.content
-        session.layout.switch_lecture(False)
-        press(panel.back_button)  # the run's charts back; the comparison a click away
-        assert not plots.covered and all(h.visible for h in plots.handles.values())
-        assert not any(h.visible for h in panel.charts.values()) and panel.show_button.visible
-        press(panel.show_button)
-        assert plots.covered and all(h.visible for h in panel.charts.values())
-    finally:
-        session.close()
+    set_value_of(panel.toggles["open_loop"], False)
+    assert panel.nodes["/compare/open_loop"].visible is False
+    shown = [s.get("show", True) for s in err.series[1:]]
+    assert shown == [k != "open_loop" for k in COMPARED]
+    assert not panel.scales["xte_c"].log and panel.scales["xte_c"].hi < 1000  # refit to the three
+    set_value_of(panel.scale_dropdown, SCALES[1])
+    # the lecture layout: 18 px ticks on an axis that holds them, 19 px legends
+    tab.layout.switch_lecture(True)
+    for key, handle in panel.charts.items():
+        assert handle.axes[1]["size"] >= axis_size(panel.scales[key].labels, 18)
+    assert panel.css is not None and "19px" in panel.css.content
+    tab.layout.switch_lecture(False)
+    press(panel.back_button)  # the run's charts back; the comparison a click away
+    assert not plots.covered and all(h.visible for h in plots.handles.values())
+    assert not any(h.visible for h in panel.charts.values()) and panel.show_button.visible
+    press(panel.show_button)
+    assert plots.covered and all(h.visible for h in panel.charts.values())
 
 
 def set_value_of(handle, value) -> None:

@@ -39,19 +39,10 @@ from wmr_core import io as wio
 EXPORT_DEADLINE_S = 120.0
 
 
-def _session(server, scenario: Scenario) -> tuple[Session, FakeClient]:
-    client = FakeClient(server)
-    session = Session(cast(viser.ClientHandle, client), scenario)  # what a Session uses of a client
-    assert session.wait_idle(30), "the first run did not finish"
-    return session, client
-
-
 @pytest.fixture()
-def tab(viser_server, short_scenario) -> Iterator[tuple[Session, FakeClient]]:
+def tab(session, short_scenario) -> tuple[Session, FakeClient]:
     """One tab: a real Session on the short default scenario, its first run on screen."""
-    session, client = _session(viser_server, short_scenario)
-    yield session, client
-    session.close()
+    return session(short_scenario)
 
 
 def on_screen(session: Session) -> PublishedRun:
@@ -218,25 +209,20 @@ def test_the_pinned_runs_reach_the_exports(tab, monkeypatch):
 
 
 # -- a missing extra ------------------------------------------------------------------------------
-def test_a_missing_extra_is_a_button_that_says_what_to_install_and_a_notification(
-    viser_server, short_scenario, monkeypatch
-):
+def test_a_missing_extra_is_a_button_that_says_what_to_install_and_a_notification(session, short_scenario, monkeypatch):
     hint = f"MP4 needs imageio-ffmpeg: {exports.MEDIA_HINT}"
     monkeypatch.setattr(exports, "missing_extra", lambda what: hint if what == "mp4" else None)
-    session, client = _session(viser_server, short_scenario)
-    try:
-        panel = session.panel(ExportPanel)
-        button = panel.buttons["mp4"]
-        assert "needs the media extra" in button.label and button.disabled and button.hint == hint
-        assert not panel.buttons["gif"].disabled and "install" not in panel.buttons["gif"].label
-        press(session, "mp4")  # a click that still gets through (an old page) is one notification
-        title, body = session.notifications[-1]
-        assert exports.MEDIA_HINT in body and "imageio-ffmpeg" in body
-        assert client.downloads == []
-        press(session, "gif")  # the others still work
-        _check_file("gif", *_downloaded(client, 1, "gif"), session)
-    finally:
-        session.close()
+    tab, client = session(short_scenario)
+    panel = tab.panel(ExportPanel)
+    button = panel.buttons["mp4"]
+    assert "needs the media extra" in button.label and button.disabled and button.hint == hint
+    assert not panel.buttons["gif"].disabled and "install" not in panel.buttons["gif"].label
+    press(tab, "mp4")  # a click that still gets through (an old page) is one notification
+    title, body = tab.notifications[-1]
+    assert exports.MEDIA_HINT in body and "imageio-ffmpeg" in body
+    assert client.downloads == []
+    press(tab, "gif")  # the others still work
+    _check_file("gif", *_downloaded(client, 1, "gif"), tab)
 
 
 # -- the export queue -----------------------------------------------------------------------------
@@ -294,49 +280,37 @@ def test_a_worker_process_that_cannot_start_leaves_exports_on_a_thread():
 
 
 # -- file names -----------------------------------------------------------------------------------
-def test_two_tabs_running_the_same_scenario_get_different_file_names(viser_server, short_scenario):
+def test_two_tabs_running_the_same_scenario_get_different_file_names(other_viser_server, session, short_scenario):
     # The second tab's fake client sits on a server of its own: a fake client shares its server's
     # scene, and two tabs in one browser each have their own (the client ids differ either way).
-    other = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    a, client_a = _session(viser_server, short_scenario)
-    b, client_b = _session(other, short_scenario)
-    try:
-        assert on_screen(a).scenario == on_screen(b).scenario and on_screen(a).n == on_screen(b).n
-        for session in (a, b):
-            for what in ("csv", "scenario"):
-                press(session, what)
-        (csv_a, data_a), (scen_a, _) = client_a.downloads
-        (csv_b, data_b), (scen_b, _) = client_b.downloads
-        assert data_a == data_b  # the same run ...
-        assert csv_a != csv_b and scen_a != scen_b  # ... under two names
-        for session, name in ((a, csv_a), (b, csv_b)):  # readable: what the run is, its tab, its number
-            assert (
-                name == f"{exports.run_stem(on_screen(session).scenario)}-tab{session.id}-run{on_screen(session).n}.csv"
-            )
-        assert re.fullmatch(r"circle-R[0-9p]+-lam[0-9p]+-tab\d+-run\d+\.csv", csv_a)
-    finally:
-        a.close()
-        b.close()
-        other.stop()
+    a, client_a = session(short_scenario)
+    b, client_b = session(short_scenario, server=other_viser_server)
+    assert on_screen(a).scenario == on_screen(b).scenario and on_screen(a).n == on_screen(b).n
+    for tab in (a, b):
+        for what in ("csv", "scenario"):
+            press(tab, what)
+    (csv_a, data_a), (scen_a, _) = client_a.downloads
+    (csv_b, data_b), (scen_b, _) = client_b.downloads
+    assert data_a == data_b  # the same run ...
+    assert csv_a != csv_b and scen_a != scen_b  # ... under two names
+    for tab, name in ((a, csv_a), (b, csv_b)):  # readable: what the run is, its tab, its number
+        assert name == f"{exports.run_stem(on_screen(tab).scenario)}-tab{tab.id}-run{on_screen(tab).n}.csv"
+    assert re.fullmatch(r"circle-R[0-9p]+-lam[0-9p]+-tab\d+-run\d+\.csv", csv_a)
 
 
-def test_an_exported_scenario_uploaded_in_another_tab_reproduces_the_run_bit_for_bit(viser_server, other_viser_server):
+def test_an_exported_scenario_uploaded_in_another_tab_reproduces_the_run_bit_for_bit(other_viser_server, session):
     """The round trip through the GUI: export the scenario from one tab, upload it into a fresh
     tab (which starts from another scenario), and the recorded series are identical."""
     from wmr_core import SplineTrajectory, TrackingController
 
     scenario = Scenario(duration=2.0, trajectory=SplineTrajectory(), controller=TrackingController(lam=3.5))
-    first, _ = _session(viser_server, scenario)
-    second, _ = _session(other_viser_server, Scenario(duration=1.0))
-    try:
-        data = exports.export_run("scenario", on_screen(first).result, 1).data
-        runs_before = second.run_count
-        second.upload("exported.json", data)
-        assert wait_for(lambda: second.run_count > runs_before and second.wait_idle(0.1), 60, "the uploaded run")
-        mine, theirs = on_screen(first).result, on_screen(second).result
-        assert on_screen(second).scenario == on_screen(first).scenario
-        assert np.array_equal(theirs.t, mine.t)
-        assert np.array_equal(theirs.state, mine.state) and np.array_equal(theirs.tau, mine.tau)
-    finally:
-        first.close()
-        second.close()
+    first, _ = session(scenario)
+    second, _ = session(Scenario(duration=1.0), server=other_viser_server)
+    data = exports.export_run("scenario", on_screen(first).result, 1).data
+    runs_before = second.run_count
+    second.upload("exported.json", data)
+    assert wait_for(lambda: second.run_count > runs_before and second.wait_idle(0.1), 60, "the uploaded run")
+    mine, theirs = on_screen(first).result, on_screen(second).result
+    assert on_screen(second).scenario == on_screen(first).scenario
+    assert np.array_equal(theirs.t, mine.t)
+    assert np.array_equal(theirs.state, mine.state) and np.array_equal(theirs.tau, mine.tau)

@@ -19,7 +19,6 @@ from app.tab.session import Session
 from app.views.charts import PLOTS, POINT_BUDGET, kept_indices, plot_data_from_result, plot_series
 from app.views.numbers import numbers_markdown, numbers_report
 from app.views.run import MAX_SLIP_MARKERS, SLIP_RGB, slip_markers, wheel_contact_points
-from tests.app_fakes import open_session
 from wmr_core import Scenario, VehicleParams, simulate
 from wmr_core.contact import contact_samples
 from wmr_core.controllers import TrackingController
@@ -45,70 +44,61 @@ def _scenario(session: Session) -> Scenario:
 
 
 # -- controls built from the fields (issue 9) -----------------------------------------------------
-def test_vehicle_controls_are_the_vehicle_fields(viser_server, short_scenario):
-    session, _ = open_session(viser_server, short_scenario)
-    try:
-        vehicle = session.panel(VehiclePanel)
-        specs = field_specs(VehicleParams)
-        assert set(vehicle.sliders) == set(specs)  # every numeric field, the contact ones included
-        for name, spec in specs.items():
-            control = vehicle.sliders[name]
-            assert control.label == spec.title
-            assert _span(control) == (spec.gui_min, spec.gui_max), name
-        assert vehicle.sliders["m1"].label == "Frame mass m1 [kg]"  # today's labels
-        assert vehicle.payload.label == "Payload [kg]" and _span(vehicle.payload) == (0.0, 100.0)
-        initial = session.panel(InitialErrorPanel)
-        for name, spec in field_specs(InitialError).items():
-            assert getattr(initial, name).label == spec.title
-            assert _span(getattr(initial, name)) == (spec.gui_min, spec.gui_max)
-        duration = session.trajectory.duration
-        assert (duration.label, *_span(duration), _step(duration)) == ("Duration [s]", 1.0, 60.0, 0.5)
-    finally:
-        session.close()
+def test_vehicle_controls_are_the_vehicle_fields(session, short_scenario):
+    tab, _ = session(short_scenario)
+    vehicle = tab.panel(VehiclePanel)
+    specs = field_specs(VehicleParams)
+    assert set(vehicle.sliders) == set(specs)  # every numeric field, the contact ones included
+    for name, spec in specs.items():
+        control = vehicle.sliders[name]
+        assert control.label == spec.title
+        assert _span(control) == (spec.gui_min, spec.gui_max), name
+    assert vehicle.sliders["m1"].label == "Frame mass m1 [kg]"  # today's labels
+    assert vehicle.payload.label == "Payload [kg]" and _span(vehicle.payload) == (0.0, 100.0)
+    initial = tab.panel(InitialErrorPanel)
+    for name, spec in field_specs(InitialError).items():
+        assert getattr(initial, name).label == spec.title
+        assert _span(getattr(initial, name)) == (spec.gui_min, spec.gui_max)
+    duration = tab.trajectory.duration
+    assert (duration.label, *_span(duration), _step(duration)) == ("Duration [s]", 1.0, 60.0, 0.5)
 
 
-def test_a_fields_declared_range_shows_in_its_control(viser_server, short_scenario, monkeypatch):
+def test_a_fields_declared_range_shows_in_its_control(session, short_scenario, monkeypatch):
     """Change the declaration, not the panel: the control follows (the panel repeats no range)."""
     for model, name in ((VehicleParams, "l_f"), (InitialError, "heading"), (Scenario, "duration")):
         extra = model.model_fields[name].json_schema_extra
         assert isinstance(extra, dict)
         monkeypatch.setitem(extra, "gui_max", 1.25)
         monkeypatch.setitem(extra, "label", f"changed {name}")
-    session, _ = open_session(viser_server, short_scenario)
-    try:
-        assert _span(session.panel(VehiclePanel).sliders["l_f"])[1] == 1.25
-        assert session.panel(VehiclePanel).sliders["l_f"].label == "changed l_f [m]"
-        assert _span(session.panel(InitialErrorPanel).heading)[1] == 1.25
-        assert session.trajectory.duration.label == "changed duration [s]"
-    finally:
-        session.close()
+    tab, _ = session(short_scenario)
+    assert _span(tab.panel(VehiclePanel).sliders["l_f"])[1] == 1.25
+    assert tab.panel(VehiclePanel).sliders["l_f"].label == "changed l_f [m]"
+    assert _span(tab.panel(InitialErrorPanel).heading)[1] == 1.25
+    assert tab.trajectory.duration.label == "changed duration [s]"
 
 
-def test_vehicle_and_contact_controls_change_the_scenario(viser_server, short_scenario):
-    session, _ = open_session(viser_server, short_scenario)
-    try:
-        vehicle = session.panel(VehiclePanel)
-        set_value(vehicle.sliders["h"], 0.5)
-        set_value(vehicle.sliders["mu"], 0.9)
-        assert session.wait_idle(10)
-        v = _scenario(session).vehicle
-        assert (v.h, v.mu, v.mu_front) == (0.5, 0.9, None)
-        front = vehicle.same_as_mu["mu_front"]
-        assert front.control.disabled and front.control.value == pytest.approx(0.9)  # shows μ while "same as μ"
-        set_value(front.unset, False)
-        set_value(front.control, 0.3)
-        assert session.wait_idle(10)
-        assert _scenario(session).vehicle.wheel_mu == (0.3, 0.9, 0.9)
-        set_value(front.unset, True)
-        assert session.wait_idle(10)
-        assert _scenario(session).vehicle.mu_front is None
-        session.form.load(short_scenario.model_copy(update={"vehicle": VehicleParams(mu_rear=0.4)}))
-        assert session.wait_idle(10)
-        rear = vehicle.same_as_mu["mu_rear"]
-        assert not rear.unset.value and not rear.control.disabled and rear.control.value == pytest.approx(0.4)
-        assert vehicle.same_as_mu["mu_front"].unset.value
-    finally:
-        session.close()
+def test_vehicle_and_contact_controls_change_the_scenario(session, short_scenario):
+    tab, _ = session(short_scenario)
+    vehicle = tab.panel(VehiclePanel)
+    set_value(vehicle.sliders["h"], 0.5)
+    set_value(vehicle.sliders["mu"], 0.9)
+    assert tab.wait_idle(10)
+    v = _scenario(tab).vehicle
+    assert (v.h, v.mu, v.mu_front) == (0.5, 0.9, None)
+    front = vehicle.same_as_mu["mu_front"]
+    assert front.control.disabled and front.control.value == pytest.approx(0.9)  # shows μ while "same as μ"
+    set_value(front.unset, False)
+    set_value(front.control, 0.3)
+    assert tab.wait_idle(10)
+    assert _scenario(tab).vehicle.wheel_mu == (0.3, 0.9, 0.9)
+    set_value(front.unset, True)
+    assert tab.wait_idle(10)
+    assert _scenario(tab).vehicle.mu_front is None
+    tab.form.load(short_scenario.model_copy(update={"vehicle": VehicleParams(mu_rear=0.4)}))
+    assert tab.wait_idle(10)
+    rear = vehicle.same_as_mu["mu_rear"]
+    assert not rear.unset.value and not rear.control.disabled and rear.control.value == pytest.approx(0.4)
+    assert vehicle.same_as_mu["mu_front"].unset.value
 
 
 # -- friction demand and tipping on screen (issue 11 part 1) ----------------------------------------
@@ -117,37 +107,31 @@ def _circle(lam: float, duration: float = 3.0) -> Scenario:
     return Scenario(controller=TrackingController(lam=lam), duration=duration)
 
 
-def test_lambda_10_on_the_default_circle_is_shown_as_sliding_never_as_success(viser_server):
-    session, client = open_session(viser_server, _circle(10.0))
-    try:
-        assert session.current is not None
-        view = session.current.view
-        contact = view.result.contact
-        assert not contact.feasible and contact.wheels[0].slides  # the physics: the front wheel needs μ > 0.7
-        front = contact.wheels[0]
-        numbers = session.panel(NumbersPanel).markdown.content
-        assert f"front | {front.peak_demand:.2f} (above 1 for" in numbers
-        assert "front wheel exceeds friction for" in numbers and "Run completed" not in numbers
-        assert view.notice is not None and view.notice.color == "yellow"
-        assert view.notice.title in ("Wheel would slide", "Robot would tip")
-        assert view.notice.title == ("Robot would tip" if contact.tips_at is not None else "Wheel would slide")
-        assert "front wheel exceeds friction for" in view.notice.body
-        assert (view.notice.title, view.notice.body) in client.notifications
-    finally:
-        session.close()
+def test_lambda_10_on_the_default_circle_is_shown_as_sliding_never_as_success(session):
+    tab, client = session(_circle(10.0))
+    assert tab.current is not None
+    view = tab.current.view
+    contact = view.result.contact
+    assert not contact.feasible and contact.wheels[0].slides  # the physics: the front wheel needs μ > 0.7
+    front = contact.wheels[0]
+    numbers = tab.panel(NumbersPanel).markdown.content
+    assert f"front | {front.peak_demand:.2f} (above 1 for" in numbers
+    assert "front wheel exceeds friction for" in numbers and "Run completed" not in numbers
+    assert view.notice is not None and view.notice.color == "yellow"
+    assert view.notice.title in ("Wheel would slide", "Robot would tip")
+    assert view.notice.title == ("Robot would tip" if contact.tips_at is not None else "Wheel would slide")
+    assert "front wheel exceeds friction for" in view.notice.body
+    assert (view.notice.title, view.notice.body) in client.notifications
 
 
-def test_lambda_2_on_the_default_circle_is_feasible(viser_server):
-    session, client = open_session(viser_server, _circle(2.0))
-    try:
-        assert session.current is not None
-        view = session.current.view
-        assert view.result.contact.feasible
-        numbers = session.panel(NumbersPanel).markdown.content
-        assert "Within friction: peak demand" in numbers and "no wheel lifts" in numbers
-        assert "exceeds friction" not in numbers and view.notice is None and client.notifications == []
-    finally:
-        session.close()
+def test_lambda_2_on_the_default_circle_is_feasible(session):
+    tab, client = session(_circle(2.0))
+    assert tab.current is not None
+    view = tab.current.view
+    assert view.result.contact.feasible
+    numbers = tab.panel(NumbersPanel).markdown.content
+    assert "Within friction: peak demand" in numbers and "no wheel lifts" in numbers
+    assert "exceeds friction" not in numbers and view.notice is None and client.notifications == []
 
 
 def test_a_tip_is_said_once_by_the_status_line_and_the_numbers_give_its_figures():
@@ -199,33 +183,30 @@ def test_the_demand_plot_of_a_friction_run_draws_the_friction_used():
 
 
 # -- the Robustness folder (issue 11 parts 2, 3) ------------------------------------------------------
-def test_robustness_controls_change_the_scenario(viser_server, short_scenario):
-    session, _ = open_session(viser_server, short_scenario)
-    try:
-        panel = session.panel(RobustnessPanel)
-        specs = field_specs(Robustness)
-        assert set(panel.controls) == set(specs)  # every declared field has its control, labelled by it
-        assert all(panel.controls[name].label == spec.title for name, spec in specs.items())
-        limit = panel.limits["tau_f_max"]
-        assert limit.unset.value and limit.control.disabled  # unlimited by default
-        set_value(limit.unset, False)
-        set_value(limit.control, 2.5)
-        set_value(panel.noise["noise_position"], 0.01)
-        set_value(panel.seed, 7)
-        assert session.wait_idle(10)
-        r = _scenario(session).robustness
-        assert (r.tau_f_max, r.noise_position, r.seed) == (2.5, 0.01, 7)
-        assert session.current is not None and np.abs(session.current.result.tau[:, 0]).max() <= 2.5
-        set_value(panel.sliding, True)
-        assert session.wait_idle(10)
-        assert _scenario(session).plant.kind == "friction"
-        assert session.panel(VehiclePanel).plant.selected_kind == "friction"  # the Vehicle folder follows
-        session.form.load(short_scenario)
-        assert session.wait_idle(10)
-        assert not panel.sliding.value and panel.limits["tau_f_max"].unset.value
-        assert _scenario(session).robustness == Robustness()
-    finally:
-        session.close()
+def test_robustness_controls_change_the_scenario(session, short_scenario):
+    tab, _ = session(short_scenario)
+    panel = tab.panel(RobustnessPanel)
+    specs = field_specs(Robustness)
+    assert set(panel.controls) == set(specs)  # every declared field has its control, labelled by it
+    assert all(panel.controls[name].label == spec.title for name, spec in specs.items())
+    limit = panel.limits["tau_f_max"]
+    assert limit.unset.value and limit.control.disabled  # unlimited by default
+    set_value(limit.unset, False)
+    set_value(limit.control, 2.5)
+    set_value(panel.noise["noise_position"], 0.01)
+    set_value(panel.seed, 7)
+    assert tab.wait_idle(10)
+    r = _scenario(tab).robustness
+    assert (r.tau_f_max, r.noise_position, r.seed) == (2.5, 0.01, 7)
+    assert tab.current is not None and np.abs(tab.current.result.tau[:, 0]).max() <= 2.5
+    set_value(panel.sliding, True)
+    assert tab.wait_idle(10)
+    assert _scenario(tab).plant.kind == "friction"
+    assert tab.panel(VehiclePanel).plant.selected_kind == "friction"  # the Vehicle folder follows
+    tab.form.load(short_scenario)
+    assert tab.wait_idle(10)
+    assert not panel.sliding.value and panel.limits["tau_f_max"].unset.value
+    assert _scenario(tab).robustness == Robustness()
 
 
 def test_a_torque_limit_shows_commanded_dashed_beside_applied(viser_server, short_scenario):
@@ -240,7 +221,7 @@ def test_a_torque_limit_shows_commanded_dashed_beside_applied(viser_server, shor
     assert np.isnan(unlimited[2]).all() and np.isnan(unlimited[3]).all()  # no limit: nothing extra drawn
 
 
-def test_slide_markers_follow_the_sliding_wheels_and_stay_bounded(viser_server):
+def test_slide_markers_follow_the_sliding_wheels_and_stay_bounded(session):
     sliding = Scenario(controller=TrackingController(lam=10.0), plant={"kind": "friction"}, duration=3.0)
     result = simulate(sliding)
     assert result.sliding.any()  # precondition: the friction plant slides at λ = 10 (docs/physics.md §11)
@@ -252,14 +233,11 @@ def test_slide_markers_follow_the_sliding_wheels_and_stay_bounded(viser_server):
         near = np.hypot(*(wheels[wheel][result.sliding[:, wheel]] - point[:2]).T).min()
         assert near < 1e-5  # each marker sits on its wheel's track where that wheel slides
     assert slip_markers(simulate(_circle(10.0))).empty  # the rigid plant never slides
-    session, _ = open_session(viser_server, sliding)
-    try:
-        assert session.scene.slips.visible and 0 < len(session.scene.slips.points) <= MAX_SLIP_MARKERS
-        session.form.load(_circle(2.0))
-        assert session.wait_idle(10)
-        assert not session.scene.slips.visible
-    finally:
-        session.close()
+    tab, _ = session(sliding)
+    assert tab.scene.slips.visible and 0 < len(tab.scene.slips.points) <= MAX_SLIP_MARKERS
+    tab.form.load(_circle(2.0))
+    assert tab.wait_idle(10)
+    assert not tab.scene.slips.visible
 
 
 # -- exports (issue 11 part 1) ----------------------------------------------------------------------

@@ -15,22 +15,9 @@ from app.panels import ControllerPanel, VehiclePanel
 from app.server.worker import LatestWinsWorker
 from app.tab.session import Session, run_marker
 from app.views.charts import FORCE_SIGNS, PLOTS, POINT_BUDGET, decimate_indices, plot_data_from_result
-from tests.app_fakes import FakeClient, TimedSimulate, open_session
+from tests.app_fakes import FakeClient, TimedSimulate
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate
-
-
-@pytest.fixture()
-def server(viser_server):
-    """This test's own viser server (the fake client shares its server-wide GUI and scene)."""
-    return viser_server
-
-
-def make_session(server, scenario=None, **kw):
-    """:func:`tests.app_fakes.open_session` with a recording simulate (``timed=`` to pass one)."""
-    timed = kw.pop("timed", None) or TimedSimulate()
-    session, client = open_session(server, scenario, simulate_fn=timed, **kw)
-    return session, client, timed
 
 
 # -- worker -----------------------------------------------------------------------------
@@ -84,102 +71,87 @@ def test_plot_data_within_budget():
 
 
 # -- sessions ---------------------------------------------------------------------------
-def test_session_first_run_and_marker(server):
-    session, client, timed = make_session(server)
-    try:
-        assert session.current is not None
-        assert session.run_text.value == run_marker(session.current.n, 2.0) == "#1 λ=2"
-        assert len(timed.calls) == 1
-    finally:
-        session.close()
+def test_session_first_run_and_marker(session):
+    timed = TimedSimulate()
+    tab, client = session(simulate_fn=timed)
+    assert tab.current is not None
+    assert tab.run_text.value == run_marker(tab.current.n, 2.0) == "#1 λ=2"
+    assert len(timed.calls) == 1
 
 
-def test_slider_burst_coalesces_and_newest_wins(server):
+def test_slider_burst_coalesces_and_newest_wins(session):
     timed = TimedSimulate(delay=0.05)
-    session, client, _ = make_session(server, timed=timed)
-    try:
-        values = [round(2.0 + 0.1 * i, 1) for i in range(1, 21)]
-        lam = session.panel(ControllerPanel).control("lam")
-        for v in values:  # 20 quick moves of λ, as the browser would send while dragging
-            lam.value = v
-        assert session.wait_idle(10)
-        assert session.current.scenario.controller.lam == pytest.approx(values[-1])
-        assert session.run_text.value == run_marker(session.current.n, values[-1])
-        assert len(timed.calls) < len(values)  # stale requests were not computed
-        assert session.stale_dropped >= len(values) - len(timed.calls)
-    finally:
-        session.close()
+    tab, client = session(simulate_fn=timed)
+    values = [round(2.0 + 0.1 * i, 1) for i in range(1, 21)]
+    lam = tab.panel(ControllerPanel).control("lam")
+    for v in values:  # 20 quick moves of λ, as the browser would send while dragging
+        lam.value = v
+    assert tab.wait_idle(10)
+    assert tab.current.scenario.controller.lam == pytest.approx(values[-1])
+    assert tab.run_text.value == run_marker(tab.current.n, values[-1])
+    assert len(timed.calls) < len(values)  # stale requests were not computed
+    assert tab.stale_dropped >= len(values) - len(timed.calls)
 
 
-def test_a_change_while_the_session_is_being_built_is_run_not_lost(server, monkeypatch):
+def test_a_change_while_the_session_is_being_built_is_run_not_lost(session, monkeypatch):
     """A tab can move a control the moment it appears, before its session has a worker: that
     change is the first run, with no error (it was an "Internal error" and a lost change)."""
     from app.tab import layout
 
     real = layout.ScreenLayout.for_session
 
-    def build_layout(session, **kw):  # the controls exist, the worker does not yet
-        session.form.set(("controller", "lam"), 3.3)
-        return real(session, **kw)
+    def build_layout(tab, **kw):  # the controls exist, the worker does not yet
+        tab.form.set(("controller", "lam"), 3.3)
+        return real(tab, **kw)
 
     monkeypatch.setattr(layout.ScreenLayout, "for_session", staticmethod(build_layout))
     start = Scenario(duration=2.0)
-    session, client, timed = make_session(server, start, precomputed=(start, simulate(start)))
-    try:
-        assert session.current is not None and session.current.scenario.controller.lam == 3.3
-        assert session.run_text.value == run_marker(session.current.n, 3.3)
-        assert [c.controller.lam for c in timed.calls] == [3.3]  # the precomputed start run was not shown
-        assert not any(title == "Internal error" for title, _ in client.notifications)
-    finally:
-        session.close()
+    timed = TimedSimulate()
+    tab, client = session(start, precomputed=(start, simulate(start)), simulate_fn=timed)
+    assert tab.current is not None and tab.current.scenario.controller.lam == 3.3
+    assert tab.run_text.value == run_marker(tab.current.n, 3.3)
+    assert [c.controller.lam for c in timed.calls] == [3.3]  # the precomputed start run was not shown
+    assert not any(title == "Internal error" for title, _ in client.notifications)
 
 
-def test_impossible_scenario_notifies_and_keeps_last_run(server):
+def test_impossible_scenario_notifies_and_keeps_last_run(session):
     """A circle with R <= l_r is refused by the real simulate (docs/physics.md §5b)."""
-    session, client, _ = make_session(server, Scenario.model_validate({"trajectory": {"kind": "line"}}))
-    try:
-        session.trajectory.kind.value = "circle"
-        assert session.wait_idle(5)
-        good = session.current
-        assert good.scenario.trajectory.kind == "circle"
-        assert good.scenario.vehicle.l_r > 0.2
-        session.trajectory.param("circle", "radius").value = 0.2
-        assert session.wait_idle(5)
-        assert session.current is good  # the last good run stays
-        assert session.run_text.value == run_marker(good.n, good.scenario.controller.lam)
-        assert any("l_r" in body for _, body in client.notifications)
-        # the slider snaps back to the last good value, and R's slider starts above l_r
-        radius = session.trajectory.param("circle", "radius")
-        assert radius.value == pytest.approx(good.scenario.trajectory.radius)
-        assert session.form.scenario() == good.scenario
-        assert radius.min is not None and radius.min > good.scenario.vehicle.l_r
-    finally:
-        session.close()
+    tab, client = session(Scenario.model_validate({"trajectory": {"kind": "line"}}))
+    tab.trajectory.kind.value = "circle"
+    assert tab.wait_idle(5)
+    good = tab.current
+    assert good.scenario.trajectory.kind == "circle"
+    assert good.scenario.vehicle.l_r > 0.2
+    tab.trajectory.param("circle", "radius").value = 0.2
+    assert tab.wait_idle(5)
+    assert tab.current is good  # the last good run stays
+    assert tab.run_text.value == run_marker(good.n, good.scenario.controller.lam)
+    assert any("l_r" in body for _, body in client.notifications)
+    # the slider snaps back to the last good value, and R's slider starts above l_r
+    radius = tab.trajectory.param("circle", "radius")
+    assert radius.value == pytest.approx(good.scenario.trajectory.radius)
+    assert tab.form.scenario() == good.scenario
+    assert radius.min is not None and radius.min > good.scenario.vehicle.l_r
 
 
-def test_invalid_value_is_reported_not_submitted(server):
-    session, client, timed = make_session(server)
-    try:
-        before = len(timed.calls)
-        session.form.set(("controller", "lam"), float("nan"))
-        assert session.wait_idle(5)
-        assert len(timed.calls) == before
-        assert client.notifications and client.notifications[-1][0] == "Invalid scenario"
-        assert session.invalid_inputs == 1
-        assert session.form.state["controller"]["lam"] == session.current.scenario.controller.lam  # snapped back
-    finally:
-        session.close()
+def test_invalid_value_is_reported_not_submitted(session):
+    timed = TimedSimulate()
+    tab, client = session(simulate_fn=timed)
+    before = len(timed.calls)
+    tab.form.set(("controller", "lam"), float("nan"))
+    assert tab.wait_idle(5)
+    assert len(timed.calls) == before
+    assert client.notifications and client.notifications[-1][0] == "Invalid scenario"
+    assert tab.invalid_inputs == 1
+    assert tab.form.state["controller"]["lam"] == tab.current.scenario.controller.lam  # snapped back
 
 
-def test_callback_exception_is_not_lost(server):
-    session, client, _ = make_session(server)
-    try:
-        wrapped = session.guard(lambda: 1 / 0)
-        wrapped()
-        assert client.notifications[-1][0] == "Internal error"
-        assert "ZeroDivisionError" in client.notifications[-1][1]
-    finally:
-        session.close()
+def test_callback_exception_is_not_lost(session):
+    tab, client = session()
+    wrapped = tab.guard(lambda: 1 / 0)
+    wrapped()
+    assert client.notifications[-1][0] == "Internal error"
+    assert "ZeroDivisionError" in client.notifications[-1][1]
 
 
 @pytest.mark.parametrize(
@@ -192,88 +164,81 @@ def test_callback_exception_is_not_lost(server):
     ],
     ids=["malformed", "not-utf8", "invalid-field", "oversized"],
 )
-def test_bad_upload_changes_nothing(server, content, expected):
-    session, client, timed = make_session(server)
-    try:
-        before, calls = session.current, len(timed.calls)
-        session.guard(session.upload)("bad.json", content)
-        assert session.wait_idle(5)
-        assert session.current is before and len(timed.calls) == calls
-        assert expected in client.notifications[-1][1]
-    finally:
-        session.close()
+def test_bad_upload_changes_nothing(session, content, expected):
+    timed = TimedSimulate()
+    tab, client = session(simulate_fn=timed)
+    before, calls = tab.current, len(timed.calls)
+    tab.guard(tab.upload)("bad.json", content)
+    assert tab.wait_idle(5)
+    assert tab.current is before and len(timed.calls) == calls
+    assert expected in client.notifications[-1][1]
 
 
-def test_waypoint_drag_and_add_remove_rerun(server):
-    session, client, timed = make_session(server)
-    try:
-        session.trajectory.kind.value = "spline"
-        assert session.wait_idle(5)
-        n_wp = len(session.trajectory.waypoints)
-        assert len(session.scene.waypoint_handles) == n_wp
-        session.trajectory.move_waypoint(2, 8.0, -2.0)
-        assert session.wait_idle(5)
-        assert tuple(session.current.scenario.trajectory.waypoints[2]) == (8.0, -2.0)
-        session.trajectory.add_waypoint()
-        assert session.wait_idle(5)
-        assert len(session.current.scenario.trajectory.waypoints) == n_wp + 1
-        assert len(session.scene.waypoint_handles) == n_wp + 1
-        session.trajectory.remove_waypoint()
-        assert session.wait_idle(5)
-        assert len(session.current.scenario.trajectory.waypoints) == n_wp
-        session.trajectory.kind.value = "line"
-        assert session.wait_idle(5)
-        assert session.scene.waypoint_handles == []
-    finally:
-        session.close()
+def test_waypoint_drag_and_add_remove_rerun(session):
+    timed = TimedSimulate()
+    tab, client = session(simulate_fn=timed)
+    tab.trajectory.kind.value = "spline"
+    assert tab.wait_idle(5)
+    n_wp = len(tab.trajectory.waypoints)
+    assert len(tab.scene.waypoint_handles) == n_wp
+    tab.trajectory.move_waypoint(2, 8.0, -2.0)
+    assert tab.wait_idle(5)
+    assert tuple(tab.current.scenario.trajectory.waypoints[2]) == (8.0, -2.0)
+    tab.trajectory.add_waypoint()
+    assert tab.wait_idle(5)
+    assert len(tab.current.scenario.trajectory.waypoints) == n_wp + 1
+    assert len(tab.scene.waypoint_handles) == n_wp + 1
+    tab.trajectory.remove_waypoint()
+    assert tab.wait_idle(5)
+    assert len(tab.current.scenario.trajectory.waypoints) == n_wp
+    tab.trajectory.kind.value = "line"
+    assert tab.wait_idle(5)
+    assert tab.scene.waypoint_handles == []
 
 
-def test_vehicle_reset_and_payload(server):
-    session, client, timed = make_session(server)
-    vehicle = session.panel(VehiclePanel)
-    try:
-        vehicle.sliders["l_f"].value = 0.6
-        vehicle.payload.value = 10.0
-        assert session.wait_idle(5)
-        assert session.current.scenario.vehicle.l_f == pytest.approx(0.6)
-        assert session.current.scenario.payload == pytest.approx(10.0)
-        vehicle.reset_to_defaults()
-        assert session.wait_idle(5)
-        assert session.current.scenario.vehicle.l_f == pytest.approx(0.4)
-        assert session.current.scenario.payload == 0.0
-        assert vehicle.sliders["l_f"].value == pytest.approx(0.4)
-    finally:
-        session.close()
+def test_vehicle_reset_and_payload(session):
+    timed = TimedSimulate()
+    tab, client = session(simulate_fn=timed)
+    vehicle = tab.panel(VehiclePanel)
+    vehicle.sliders["l_f"].value = 0.6
+    vehicle.payload.value = 10.0
+    assert tab.wait_idle(5)
+    assert tab.current.scenario.vehicle.l_f == pytest.approx(0.6)
+    assert tab.current.scenario.payload == pytest.approx(10.0)
+    vehicle.reset_to_defaults()
+    assert tab.wait_idle(5)
+    assert tab.current.scenario.vehicle.l_f == pytest.approx(0.4)
+    assert tab.current.scenario.payload == 0.0
+    assert vehicle.sliders["l_f"].value == pytest.approx(0.4)
 
 
-def test_playback_streams_and_scrub(server):
-    session, client, timed = make_session(server, playback_fps=200.0)
-    try:
-        session.toggle_play()
-        wait_for(lambda: session.play_time > 0.2, 10, "playback past 0.2 s")
-        session.toggle_play()
-        assert not session.playing
-        session.scrub(3.0)
-        assert session.play_time == 3.0
-        pos = session.scene.pose_nodes["/tricycle"].position
-        track = session.current.view.track
-        i = int(np.searchsorted(track.t, 3.0))
-        assert track.t[i] == pytest.approx(3.0, abs=1.0 / 240)  # the track's samples, ~240 per second
-        assert pos[0] == pytest.approx(track.q[i, 0])
-        j = int(np.searchsorted(session.current.result.t, track.t[i]))
-        assert track.q[i, 0] == session.current.result.q[j, 0]  # the track is the run, subsampled
-    finally:
-        session.close()
+def test_playback_streams_and_scrub(session):
+    timed = TimedSimulate()
+    tab, client = session(playback_fps=200.0, simulate_fn=timed)
+    tab.toggle_play()
+    wait_for(lambda: tab.play_time > 0.2, 10, "playback past 0.2 s")
+    tab.toggle_play()
+    assert not tab.playing
+    tab.scrub(3.0)
+    assert tab.play_time == 3.0
+    pos = tab.scene.pose_nodes["/tricycle"].position
+    track = tab.current.view.track
+    i = int(np.searchsorted(track.t, 3.0))
+    assert track.t[i] == pytest.approx(3.0, abs=1.0 / 240)  # the track's samples, ~240 per second
+    assert pos[0] == pytest.approx(track.q[i, 0])
+    j = int(np.searchsorted(tab.current.result.t, track.t[i]))
+    assert track.q[i, 0] == tab.current.result.q[j, 0]  # the track is the run, subsampled
 
 
-def test_close_stops_threads_and_removes_nodes(server):
-    session, client, timed = make_session(server)
-    assert session.node_count() > 5
-    session.close()
-    wait_for(lambda: not session.threads_alive, 10, "the session's threads to end")  # joined with a timeout
-    assert session.node_count() == 0
+def test_close_stops_threads_and_removes_nodes(session):
+    timed = TimedSimulate()
+    tab, client = session(simulate_fn=timed)
+    assert tab.node_count() > 5
+    tab.close()
+    wait_for(lambda: not tab.threads_alive, 10, "the session's threads to end")  # joined with a timeout
+    assert tab.node_count() == 0
     # A late request after close is ignored, nothing raises.
-    session.form.set(("controller", "lam"), 3.0)
+    tab.form.set(("controller", "lam"), 3.0)
     assert len(timed.calls) == 1
 
 
@@ -358,201 +323,174 @@ def test_a_session_built_from_a_non_default_scenario_starts_cleanly(viser_server
 
 
 # -- controls built from the models' fields ------------------------------------------------
-def test_controller_controls_are_built_from_the_kinds_fields(server, short_scenario):
+def test_controller_controls_are_built_from_the_kinds_fields(session, short_scenario):
     """Each control of the Controller folder is one quantity() field of the selected kind: its
     label is the field's title with unit, its range the field's GUI range, its hint the field's."""
     from wmr_core.controllers import CONTROLLERS
     from wmr_core.fields import field_specs
 
-    session, client, _ = make_session(server, short_scenario)
-    try:
-        panel = session.panel(ControllerPanel)
-        # plain names in the dropdown, one per registered kind (the schema's kind strings stay)
-        assert tuple(panel.kinds.kind_of(o) for o in panel.kind.options) == CONTROLLERS.kinds()
-        assert panel.kinds.label_of("open_loop") == "open-loop plan (paper §4)"
-        specs = field_specs(CONTROLLERS.get("tracking"))
-        assert set(specs) <= set(panel.kinds.controls)
-        for name, spec in specs.items():
-            control = panel.control(name)
-            assert control.label == spec.title
-            assert control.hint == spec.hint
-            assert (control.min, control.max) == (spec.gui_min, spec.gui_max)
-        lam = panel.control("lam")
-        assert lam.label == "λ [1/s]" and lam.max < specs["lam"].maximum  # the slider spans less than the model takes
-    finally:
-        session.close()
+    tab, client = session(short_scenario)
+    panel = tab.panel(ControllerPanel)
+    # plain names in the dropdown, one per registered kind (the schema's kind strings stay)
+    assert tuple(panel.kinds.kind_of(o) for o in panel.kind.options) == CONTROLLERS.kinds()
+    assert panel.kinds.label_of("open_loop") == "open-loop plan (paper §4)"
+    specs = field_specs(CONTROLLERS.get("tracking"))
+    assert set(specs) <= set(panel.kinds.controls)
+    for name, spec in specs.items():
+        control = panel.control(name)
+        assert control.label == spec.title
+        assert control.hint == spec.hint
+        assert (control.min, control.max) == (spec.gui_min, spec.gui_max)
+    lam = panel.control("lam")
+    assert lam.label == "λ [1/s]" and lam.max < specs["lam"].maximum  # the slider spans less than the model takes
 
 
-def test_switching_controller_kind_rebuilds_its_controls_and_carries_shared_values(server, short_scenario):
+def test_switching_controller_kind_rebuilds_its_controls_and_carries_shared_values(session, short_scenario):
     from wmr_core.controllers import CONTROLLERS
     from wmr_core.fields import field_specs
 
-    session, client, timed = make_session(server, short_scenario)
-    try:
-        panel = session.panel(ControllerPanel)
-        panel.control("lam").value = 3.0
-        panel.control("rate_hz").value = 500.0
-        assert session.wait_idle(10)
-        panel.kind.value = panel.kinds.label_of("open_loop")
-        assert session.wait_idle(10)
-        controller = session.current.scenario.controller
-        assert controller.kind == "open_loop"
-        # The whole dict is the new kind's: its defaults, with the values both kinds have carried over.
-        assert controller.lam == 3.0 and controller.rate_hz == 500.0
-        expected = CONTROLLERS.get("open_loop")(lam=3.0, rate_hz=500.0, model=controller.model)
-        assert controller == expected
-        own = set(field_specs(CONTROLLERS.get("open_loop")))
-        assert own <= set(panel.kinds.controls) and "k_s" not in panel.kinds.controls
-        assert session.notifications == []
-        # Back: tracking's own parameters come back at their defaults.
-        panel.kind.value = panel.kinds.label_of("tracking")
-        assert session.wait_idle(10)
-        back = session.current.scenario.controller
-        assert back.kind == "tracking" and back.lam == 3.0 and back.k_s == CONTROLLERS.get("tracking")().k_s
-        assert "k_s" in panel.kinds.controls
-    finally:
-        session.close()
+    timed = TimedSimulate()
+    tab, client = session(short_scenario, simulate_fn=timed)
+    panel = tab.panel(ControllerPanel)
+    panel.control("lam").value = 3.0
+    panel.control("rate_hz").value = 500.0
+    assert tab.wait_idle(10)
+    panel.kind.value = panel.kinds.label_of("open_loop")
+    assert tab.wait_idle(10)
+    controller = tab.current.scenario.controller
+    assert controller.kind == "open_loop"
+    # The whole dict is the new kind's: its defaults, with the values both kinds have carried over.
+    assert controller.lam == 3.0 and controller.rate_hz == 500.0
+    expected = CONTROLLERS.get("open_loop")(lam=3.0, rate_hz=500.0, model=controller.model)
+    assert controller == expected
+    own = set(field_specs(CONTROLLERS.get("open_loop")))
+    assert own <= set(panel.kinds.controls) and "k_s" not in panel.kinds.controls
+    assert tab.notifications == []
+    # Back: tracking's own parameters come back at their defaults.
+    panel.kind.value = panel.kinds.label_of("tracking")
+    assert tab.wait_idle(10)
+    back = tab.current.scenario.controller
+    assert back.kind == "tracking" and back.lam == 3.0 and back.k_s == CONTROLLERS.get("tracking")().k_s
+    assert "k_s" in panel.kinds.controls
 
 
-def test_an_uploaded_scenario_of_another_controller_kind_rebuilds_the_folder(server, short_scenario):
+def test_an_uploaded_scenario_of_another_controller_kind_rebuilds_the_folder(session, short_scenario):
     from wmr_core import io as wio
 
-    session, client, _ = make_session(server, short_scenario)
-    try:
-        other = Scenario.model_validate(
-            {**short_scenario.model_dump(), "controller": {"kind": "open_loop", "lam": 1.5}}
-        )
-        session.upload("ol.json", wio.scenario_to_json(other).encode())
-        assert session.wait_idle(10)
-        panel = session.panel(ControllerPanel)
-        assert panel.kinds.selected_kind == "open_loop" and panel.kinds.built_kind == "open_loop"
-        assert panel.control("lam").value == 1.5
-        assert session.current.scenario.controller.kind == "open_loop"
-    finally:
-        session.close()
+    tab, client = session(short_scenario)
+    other = Scenario.model_validate({**short_scenario.model_dump(), "controller": {"kind": "open_loop", "lam": 1.5}})
+    tab.upload("ol.json", wio.scenario_to_json(other).encode())
+    assert tab.wait_idle(10)
+    panel = tab.panel(ControllerPanel)
+    assert panel.kinds.selected_kind == "open_loop" and panel.kinds.built_kind == "open_loop"
+    assert panel.control("lam").value == 1.5
+    assert tab.current.scenario.controller.kind == "open_loop"
 
 
-def test_trajectory_parameters_are_built_from_each_kinds_fields(server, short_scenario):
+def test_trajectory_parameters_are_built_from_each_kinds_fields(session, short_scenario):
     from wmr_core.fields import field_specs
     from wmr_core.trajectories import TRAJECTORIES
 
-    session, client, _ = make_session(server, short_scenario)
-    try:
-        assert tuple(session.trajectory.kind.options) == TRAJECTORIES.kinds()
-        for kind in TRAJECTORIES.kinds():
-            specs = field_specs(TRAJECTORIES.get(kind))
-            assert set(session.trajectory.params[kind]) == set(specs)
-            for name, spec in specs.items():
-                assert session.trajectory.param(kind, name).label == spec.title
-    finally:
-        session.close()
+    tab, client = session(short_scenario)
+    assert tuple(tab.trajectory.kind.options) == TRAJECTORIES.kinds()
+    for kind in TRAJECTORIES.kinds():
+        specs = field_specs(TRAJECTORIES.get(kind))
+        assert set(tab.trajectory.params[kind]) == set(specs)
+        for name, spec in specs.items():
+            assert tab.trajectory.param(kind, name).label == spec.title
 
 
-def test_plant_model_binds_to_the_plant_kind(server, short_scenario):
+def test_plant_model_binds_to_the_plant_kind(session, short_scenario):
     from wmr_core.plants import PLANTS
 
-    session, client, _ = make_session(server, short_scenario)
-    try:
-        plant = session.panel(VehiclePanel).plant
-        assert tuple(plant.kind_of(o) for o in plant.kind.options) == PLANTS.kinds()
-        plant.controls["model"].value = "paper"
-        assert session.wait_idle(10)
-        assert session.current.scenario.plant.model == "paper"
-        assert session.current.scenario.plant_model == "paper"
-    finally:
-        session.close()
+    tab, client = session(short_scenario)
+    plant = tab.panel(VehiclePanel).plant
+    assert tuple(plant.kind_of(o) for o in plant.kind.options) == PLANTS.kinds()
+    plant.controls["model"].value = "paper"
+    assert tab.wait_idle(10)
+    assert tab.current.scenario.plant.model == "paper"
+    assert tab.current.scenario.plant_model == "paper"
 
 
-def test_the_gui_waypoint_limit_is_its_own(server):
+def test_the_gui_waypoint_limit_is_its_own(session):
     from app.panels.trajectory import GUI_MAX_WAYPOINTS
     from wmr_core.trajectories import MAX_WAYPOINTS
 
     assert GUI_MAX_WAYPOINTS < MAX_WAYPOINTS  # a GUI limit, below the model's
-    session, client, _ = make_session(server, Scenario.model_validate({"trajectory": {"kind": "spline"}}))
-    try:
-        while len(session.trajectory.waypoints) < GUI_MAX_WAYPOINTS:
-            session.trajectory.add_waypoint()
-        session.guard(session.trajectory.add_waypoint)()
-        assert f"at most {GUI_MAX_WAYPOINTS} waypoints" in client.notifications[-1][1]
-    finally:
-        session.close()
+    tab, client = session(Scenario.model_validate({"trajectory": {"kind": "spline"}}))
+    while len(tab.trajectory.waypoints) < GUI_MAX_WAYPOINTS:
+        tab.trajectory.add_waypoint()
+    tab.guard(tab.trajectory.add_waypoint)()
+    assert f"at most {GUI_MAX_WAYPOINTS} waypoints" in client.notifications[-1][1]
 
 
 # -- presets through the worker -------------------------------------------------------------
-def test_a_preset_runs_once_on_the_worker_and_its_comparison_comes_from_that_run(server, short_scenario):
+def test_a_preset_runs_once_on_the_worker_and_its_comparison_comes_from_that_run(session, short_scenario):
     """Loading a preset simulates it once, on the worker (it once ran on the GUI thread and
     again on the worker); the comparison shown is that run's."""
     from app.panels import TeachingPanel
     from wmr_core.presets import PRESETS
 
-    session, client, timed = make_session(server, short_scenario)
-    try:
-        preset = PRESETS.get("paper-example-1")
-        before = len(timed.calls)
-        gui_thread = threading.get_ident()
-        seen: list[int] = []
-        timed.run = lambda s: (seen.append(threading.get_ident()), simulate(s))[1]
-        session.load_preset("paper-example-1")
-        assert session.wait_idle(20)
-        assert timed.calls[before:] == [preset.scenario]
-        assert seen and gui_thread not in seen
-        assert session.current.scenario == preset.scenario
-        text = session.panel(TeachingPanel).comparison.content
-        tau = session.current.result.tau
-        sim_f = float(np.median(tau[len(tau) // 10 :, 0]))
-        assert preset.title in text and f"{sim_f:.4g}" in text  # the worker's run, not a second one
-        assert sim_f == pytest.approx(preset.paper_torques[0], rel=0.05)  # docs/physics.md §5a
-    finally:
-        session.close()
+    timed = TimedSimulate()
+    tab, client = session(short_scenario, simulate_fn=timed)
+    preset = PRESETS.get("paper-example-1")
+    before = len(timed.calls)
+    gui_thread = threading.get_ident()
+    seen: list[int] = []
+    timed.run = lambda s: (seen.append(threading.get_ident()), simulate(s))[1]
+    tab.load_preset("paper-example-1")
+    assert tab.wait_idle(20)
+    assert timed.calls[before:] == [preset.scenario]
+    assert seen and gui_thread not in seen
+    assert tab.current.scenario == preset.scenario
+    text = tab.panel(TeachingPanel).comparison.content
+    tau = tab.current.result.tau
+    sim_f = float(np.median(tau[len(tau) // 10 :, 0]))
+    assert preset.title in text and f"{sim_f:.4g}" in text  # the worker's run, not a second one
+    assert sim_f == pytest.approx(preset.paper_torques[0], rel=0.05)  # docs/physics.md §5a
 
 
 # -- the view, the plot table and its exports -----------------------------------------------
-def test_the_view_is_prepared_from_the_result_and_the_session_keeps_the_lean_run(server, short_scenario):
+def test_the_view_is_prepared_from_the_result_and_the_session_keeps_the_lean_run(session, short_scenario):
     # app/views/run.py is pure (no viser): tests/test_code_rules.py checks what importing it loads
-    session, client, _ = make_session(server, short_scenario)
-    try:
-        run = session.current
-        assert "multipliers" not in vars(run.result) and "error_norm" not in vars(run.result)  # caches dropped
-        view = run.view
-        assert view.track.duration == pytest.approx(float(run.result.t[-1]))
-        np.testing.assert_array_equal(view.paths.actual[0, 0, :2], run.result.state[0, :2].astype(np.float32))
-        assert view.notice is None and "Within friction: peak demand" in view.numbers
-        # The camera framed the paths (the real ClientHandle's camera, the fake's the same attributes):
-        # it looks at the middle of their box (app/scene/camera.py; the docked panels are beside the canvas).
-        assert client.camera.look_at[0] == pytest.approx(view.paths.center[0], abs=1e-6)
-        assert client.camera.look_at[1] == pytest.approx(view.paths.center[1], abs=1e-6)
-    finally:
-        session.close()
+    tab, client = session(short_scenario)
+    run = tab.current
+    assert "multipliers" not in vars(run.result) and "error_norm" not in vars(run.result)  # caches dropped
+    view = run.view
+    assert view.track.duration == pytest.approx(float(run.result.t[-1]))
+    np.testing.assert_array_equal(view.paths.actual[0, 0, :2], run.result.state[0, :2].astype(np.float32))
+    assert view.notice is None and "Within friction: peak demand" in view.numbers
+    # The camera framed the paths (the real ClientHandle's camera, the fake's the same attributes):
+    # it looks at the middle of their box (app/scene/camera.py; the docked panels are beside the canvas).
+    assert client.camera.look_at[0] == pytest.approx(view.paths.center[0], abs=1e-6)
+    assert client.camera.look_at[1] == pytest.approx(view.paths.center[1], abs=1e-6)
 
 
-def test_the_plotted_series_csv_reads_the_plot_table(server, short_scenario):
+def test_the_plotted_series_csv_reads_the_plot_table(session, short_scenario):
     import csv
     import io
 
     from app.views.charts import plot_series
 
-    session, client, _ = make_session(server, short_scenario)
-    try:
-        session.download("plots")
-        name, content = client.downloads[-1]
-        assert name.endswith("-plots.csv")
-        rows = list(csv.reader(io.StringIO(content.decode())))
-        header, body = rows[0], np.array(rows[1:], dtype=float)
-        expected = ["t [s]"] + [s.column for spec in PLOTS for s in spec.series]
-        assert header == expected
-        assert all("[" in c and c.endswith("]") for c in header)  # every column has its unit
-        assert len(body) == len(session.current.result.t)
-        col = 1
-        for spec in PLOTS:
-            arrays = plot_series(session.current.result, spec, decimate=False)
-            for a in arrays[1:]:
-                np.testing.assert_allclose(body[:, col], a, rtol=1e-11, atol=1e-12)
-                col += 1
-    finally:
-        session.close()
+    tab, client = session(short_scenario)
+    tab.download("plots")
+    name, content = client.downloads[-1]
+    assert name.endswith("-plots.csv")
+    rows = list(csv.reader(io.StringIO(content.decode())))
+    header, body = rows[0], np.array(rows[1:], dtype=float)
+    expected = ["t [s]"] + [s.column for spec in PLOTS for s in spec.series]
+    assert header == expected
+    assert all("[" in c and c.endswith("]") for c in header)  # every column has its unit
+    assert len(body) == len(tab.current.result.t)
+    col = 1
+    for spec in PLOTS:
+        arrays = plot_series(tab.current.result, spec, decimate=False)
+        for a in arrays[1:]:
+            np.testing.assert_allclose(body[:, col], a, rtol=1e-11, atol=1e-12)
+            col += 1
 
 
-def test_adding_a_plot_is_one_entry_in_the_table(server, short_scenario, monkeypatch):
+def test_adding_a_plot_is_one_entry_in_the_table(session, short_scenario, monkeypatch):
     """A new PlotSpec in PLOTS gets its chart, its decimated data and its export columns."""
     import app.views.charts as plots
     from app.panels import PlotsPanel
@@ -564,22 +502,19 @@ def test_adding_a_plot_is_one_entry_in_the_table(server, short_scenario, monkeyp
         (plots.SeriesSpec("T kinetic", "J", plots.Source("kinetic_energy"), "#1f77b4"),),
     )
     monkeypatch.setattr(plots, "PLOTS", (*plots.PLOTS, extra))  # undone after the test
-    session, client, _ = make_session(server, short_scenario)
-    try:
-        panel = session.panel(PlotsPanel)
-        assert panel.handles["energy"].title == "Kinetic energy [J]"
-        data = session.current.plots
-        assert len(data.energy) == 2
-        result = simulate(short_scenario)
-        idx = np.searchsorted(result.t, data.energy[0])
-        np.testing.assert_allclose(data.energy[1], result.kinetic_energy[idx])
-        session.download("plots")
-        assert "T kinetic [J]" in client.downloads[-1][1].decode().splitlines()[0]
-    finally:
-        session.close()
+    tab, client = session(short_scenario)
+    panel = tab.panel(PlotsPanel)
+    assert panel.handles["energy"].title == "Kinetic energy [J]"
+    data = tab.current.plots
+    assert len(data.energy) == 2
+    result = simulate(short_scenario)
+    idx = np.searchsorted(result.t, data.energy[0])
+    np.testing.assert_allclose(data.energy[1], result.kinetic_energy[idx])
+    tab.download("plots")
+    assert "T kinetic [J]" in client.downloads[-1][1].decode().splitlines()[0]
 
 
-def test_adding_a_panel_is_one_entry_in_the_list(server, short_scenario, monkeypatch):
+def test_adding_a_panel_is_one_entry_in_the_list(session, short_scenario, monkeypatch):
     """A Panel subclass in PANELS is built by every session, shown each run and told the time."""
     import app.panels
     from app.panels import Panel
@@ -598,14 +533,11 @@ def test_adding_a_panel_is_one_entry_in_the_list(server, short_scenario, monkeyp
             self.times.append(t)
 
     monkeypatch.setattr(app.panels, "PANELS", (*app.panels.PANELS, RunCounter))  # undone after the test
-    session, client, _ = make_session(server, short_scenario)
-    try:
-        counter = session.panel(RunCounter)
-        assert counter.text.content == f"{len(session.current.result.t)} samples"
-        session.scrub(0.5)
-        assert counter.times[-1] == 0.5
-    finally:
-        session.close()
+    tab, client = session(short_scenario)
+    counter = tab.panel(RunCounter)
+    assert counter.text.content == f"{len(tab.current.result.t)} samples"
+    tab.scrub(0.5)
+    assert counter.times[-1] == 0.5
 
 
 def test_the_session_formats_errors_with_the_one_formatter():
@@ -653,13 +585,13 @@ def test_the_player_runs_to_the_end_and_stops_or_loops():
     assert not player.alive
 
 
-def test_a_value_the_model_cannot_take_snaps_its_control_back(server, short_scenario):
+def test_a_value_the_model_cannot_take_snaps_its_control_back(session, viser_server, short_scenario):
     """A control's converter that refuses a value (a fractional seed, say): one clear line, and the
     control shows the form's last good value again (app/panels/form.py)."""
     from wmr_core.errors import ScenarioError
 
-    session, client, _ = make_session(server, short_scenario)
-    handle = server.gui.add_slider("snap-back test [s]", min=0.0, max=10.0, step=1.0, initial_value=1.0)
+    tab, client = session(short_scenario)
+    handle = viser_server.gui.add_slider("snap-back test [s]", min=0.0, max=10.0, step=1.0, initial_value=1.0)
     try:
 
         def to_model(value: float) -> float:
@@ -667,15 +599,15 @@ def test_a_value_the_model_cannot_take_snaps_its_control_back(server, short_scen
                 raise ScenarioError("duration", "at most 5 s in this test")
             return float(value)
 
-        session.form.bind(handle, "duration", to_model=to_model, guard=session.guard)
-        good = session.form.state["duration"]
+        tab.form.bind(handle, "duration", to_model=to_model, guard=tab.guard)
+        good = tab.form.state["duration"]
         handle.value = 7.0
         assert client.notifications and "at most 5 s" in client.notifications[-1][1]
-        assert handle.value == good == session.form.state["duration"]
+        assert handle.value == good == tab.form.state["duration"]
     finally:
-        session.form.unbind([handle])
+        tab.form.unbind([handle])
         handle.remove()
-        session.close()
+        tab.close()
 
 
 def test_pool_runs_settled_sessions_first_and_defers_a_drag_at_most_max_defer():

@@ -27,7 +27,6 @@ from app.views.sweep import (
     fan_paths,
     sweep_parameters,
 )
-from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate
 from wmr_core.sweep import METRICS, ideal_settling_time, sweep
@@ -47,160 +46,141 @@ def node_color(handle) -> tuple[int, ...]:
     return tuple(int(c) for c in np.asarray(handle._impl.props.colors).reshape(-1)[:3])
 
 
-def test_lambda_sweep_draws_one_path_per_run_coloured_by_lambda(viser_server):
-    session, client = open_session(viser_server, Scenario(duration=8.0))
-    panel = session.panel(SweepPanel)
-    try:
-        grid(panel, "controller.lam", 1.0, 5.0, 5)
-        panel.start()
-        assert panel.wait(30)
-        table = panel.table
-        assert table is not None and table.complete and len(table) == 5
-        names = sorted(panel.fan_nodes)
-        assert names == [f"/sweep/run_{i:04d}" for i in range(5)]
-        lams = table.column("controller.lam")
-        assert np.all(np.diff(lams) > 0)
-        colors = [node_color(panel.fan_nodes[n]) for n in names]
-        # The colour map's ends at the range's ends, the stops in between in order.
-        assert colors[0] == tuple(COLORMAP[0].astype(int)) and colors[-1] == tuple(COLORMAP[-1].astype(int))
-        assert [tuple(c) for c in colors_for(lams, 1.0, 5.0)] == colors
-        # Each path is its run's driven path: it starts at the start offset of every run.
-        for n in names:
-            seg = np.asarray(panel.fan_nodes[n]._impl.props.points)
-            assert seg.shape[1:] == (2, 3) and len(seg) >= 10
-        assert panel.colorbar.visible and "1" in panel.colorbar_text.content and "5" in panel.colorbar_text.content
-        assert panel.chooser.options[0] == NO_RUN and len(panel.chooser.options) == 6
-    finally:
-        session.close()
+def test_lambda_sweep_draws_one_path_per_run_coloured_by_lambda(session):
+    tab, client = session(Scenario(duration=8.0))
+    panel = tab.panel(SweepPanel)
+    grid(panel, "controller.lam", 1.0, 5.0, 5)
+    panel.start()
+    assert panel.wait(30)
+    table = panel.table
+    assert table is not None and table.complete and len(table) == 5
+    names = sorted(panel.fan_nodes)
+    assert names == [f"/sweep/run_{i:04d}" for i in range(5)]
+    lams = table.column("controller.lam")
+    assert np.all(np.diff(lams) > 0)
+    colors = [node_color(panel.fan_nodes[n]) for n in names]
+    # The colour map's ends at the range's ends, the stops in between in order.
+    assert colors[0] == tuple(COLORMAP[0].astype(int)) and colors[-1] == tuple(COLORMAP[-1].astype(int))
+    assert [tuple(c) for c in colors_for(lams, 1.0, 5.0)] == colors
+    # Each path is its run's driven path: it starts at the start offset of every run.
+    for n in names:
+        seg = np.asarray(panel.fan_nodes[n]._impl.props.points)
+        assert seg.shape[1:] == (2, 3) and len(seg) >= 10
+    assert panel.colorbar.visible and "1" in panel.colorbar_text.content and "5" in panel.colorbar_text.content
+    assert panel.chooser.options[0] == NO_RUN and len(panel.chooser.options) == 6
+    tab.close()
     assert not panel.fan_nodes  # the tab left: its fan went with it
 
 
-def test_table_rows_equal_single_simulate_metrics(viser_server):
+def test_table_rows_equal_single_simulate_metrics(session):
     base = Scenario(duration=8.0)
-    session, client = open_session(viser_server, base)
-    panel = session.panel(SweepPanel)
-    try:
-        grid(panel, "controller.lam", 1.0, 6.0, 3)
-        panel.start()
-        assert panel.wait(30)
-        table = panel.table
-        assert table is not None and "peak_friction_demand" in table.metrics
-        for row in table.rows:
-            alone = simulate(
-                base.model_copy(
-                    update={"controller": base.controller.model_copy(update={"lam": row["controller.lam"]})}
-                )
-            )
-            for name in table.metrics:
-                want = METRICS[name](alone)
-                assert row[name] == pytest.approx(want, rel=0, abs=0) or (math.isnan(want) and math.isnan(row[name]))
-            assert row["peak_friction_demand"] == alone.contact.peak_demand
-        # The settling chart holds the ideal law 5.83/λ beside the runs, sorted by λ.
-        settle = chart_data(table, "controller.lam", CHARTS[0])
-        assert settle.labels[-1] == "ideal 5.83/λ"
-        np.testing.assert_allclose(settle.arrays[-1], ideal_settling_time(settle.arrays[0]))
-        friction = chart_data(table, "controller.lam", next(c for c in CHARTS if c.key == "friction"))
-        assert np.all(friction.arrays[-1] == 1.0) and friction.labels[-1] == "limit 1"
-        # The CSV download is the table.
-        session.guard(panel.download_csv)()
-        name, data = client.downloads[-1]
-        assert name == "wmr-sweep.csv" and data.decode() == table.to_csv()
-    finally:
-        session.close()
-
-
-def test_cancel_keeps_finished_rows(viser_server):
-    session, client = open_session(viser_server, Scenario(duration=60.0))
-    panel = session.panel(SweepPanel)
-    try:
-        grid(panel, "controller.lam", 1.0, 8.0, MAX_RUNS)
-        panel.start()
-        wait_for(lambda: panel.last_progress is not None and panel.last_progress.done >= 3, 30, "three rows")
-        panel.cancel()
-        assert panel.wait(30)
-        table = panel.table
-        assert table is not None and not table.complete
-        assert 3 <= len(table) < MAX_RUNS
-        assert len(panel.fan_nodes) == len(table)
-        assert "cancelled" in panel.status.content
-        assert not panel.run_button.disabled and panel.cancel_button.disabled
-        assert not any(title == "Sweep failed" for title, _ in client.notifications)
-    finally:
-        session.close()
-
-
-def test_choosing_a_run_loads_its_scenario(viser_server):
-    session, client = open_session(viser_server, Scenario(duration=8.0))
-    panel = session.panel(SweepPanel)
-    try:
-        grid(panel, "controller.lam", 1.0, 4.0, 4)
-        panel.start()
-        assert panel.wait(30)
-        row = panel.table.rows[2]
-        runs_before = session.run_count
-        panel.chooser.value = panel.chooser.options[3]  # run #2
-        assert session.wait_idle(10)
-        assert session.run_count == runs_before + 1
-        assert session.current.scenario.controller.lam == pytest.approx(row["controller.lam"])
-        assert session.panel(ControllerPanel).control("lam").value == pytest.approx(row["controller.lam"])
-    finally:
-        session.close()
-
-
-def test_monte_carlo_over_payload_and_offset(viser_server):
-    session, client = open_session(viser_server, Scenario(duration=6.0))
-    panel = session.panel(SweepPanel)
-    try:
-        panel.mode.value = MODES[1]
-        assert not panel.parameter.visible and panel.payload_max.visible
-        panel.payload_max.value = 8.0
-        panel.runs.value = 6
-        panel.start()
-        assert panel.wait(30)
-        table = panel.table
-        assert table.parameters == ("payload", "initial.lateral") and len(table) == 6
-        payload = table.column("payload")
-        assert np.all((payload >= 0) & (payload < 8.0)) and len(set(payload)) == 6
-        again = sweep(
-            Scenario(duration=6.0),
-            {
-                "n": 6,
-                "seed": 1,
-                "fields": {
-                    "payload": {"kind": "uniform", "low": 0.0, "high": 8.0},
-                    "initial.lateral": {"kind": "normal", "mean": 0.3, "std": 0.05},
-                },
-            },
-            engine="serial",
+    tab, client = session(base)
+    panel = tab.panel(SweepPanel)
+    grid(panel, "controller.lam", 1.0, 6.0, 3)
+    panel.start()
+    assert panel.wait(30)
+    table = panel.table
+    assert table is not None and "peak_friction_demand" in table.metrics
+    for row in table.rows:
+        alone = simulate(
+            base.model_copy(update={"controller": base.controller.model_copy(update={"lam": row["controller.lam"]})})
         )
-        assert again.to_csv() == table.to_csv()  # seeded: the same study anywhere
-        assert len(panel.fan_nodes) == 6
-    finally:
-        session.close()
+        for name in table.metrics:
+            want = METRICS[name](alone)
+            assert row[name] == pytest.approx(want, rel=0, abs=0) or (math.isnan(want) and math.isnan(row[name]))
+        assert row["peak_friction_demand"] == alone.contact.peak_demand
+    # The settling chart holds the ideal law 5.83/λ beside the runs, sorted by λ.
+    settle = chart_data(table, "controller.lam", CHARTS[0])
+    assert settle.labels[-1] == "ideal 5.83/λ"
+    np.testing.assert_allclose(settle.arrays[-1], ideal_settling_time(settle.arrays[0]))
+    friction = chart_data(table, "controller.lam", next(c for c in CHARTS if c.key == "friction"))
+    assert np.all(friction.arrays[-1] == 1.0) and friction.labels[-1] == "limit 1"
+    # The CSV download is the table.
+    tab.guard(panel.download_csv)()
+    name, data = client.downloads[-1]
+    assert name == "wmr-sweep.csv" and data.decode() == table.to_csv()
 
 
-def test_bad_range_is_one_line_naming_the_control(viser_server):
-    session, client = open_session(viser_server)
-    panel = session.panel(SweepPanel)
-    try:
-        grid(panel, "controller.lam", 5.0, 2.0, 5)
-        session.guard(panel.start)()
-        assert client.notifications[-1][0] == "Invalid input"
-        assert "Sweep to" in client.notifications[-1][1] and "greater than" in client.notifications[-1][1]
-        grid(panel, "controller.lam", 0.5, 500.0, 5)
-        session.guard(panel.start)()
-        body = client.notifications[-1][1]
-        assert "Sweep to" in body and "between" in body
-        assert not panel.running and panel.table is None
-    finally:
-        session.close()
+def test_cancel_keeps_finished_rows(session):
+    tab, client = session(Scenario(duration=60.0))
+    panel = tab.panel(SweepPanel)
+    grid(panel, "controller.lam", 1.0, 8.0, MAX_RUNS)
+    panel.start()
+    wait_for(lambda: panel.last_progress is not None and panel.last_progress.done >= 3, 30, "three rows")
+    panel.cancel()
+    assert panel.wait(30)
+    table = panel.table
+    assert table is not None and not table.complete
+    assert 3 <= len(table) < MAX_RUNS
+    assert len(panel.fan_nodes) == len(table)
+    assert "cancelled" in panel.status.content
+    assert not panel.run_button.disabled and panel.cancel_button.disabled
+    assert not any(title == "Sweep failed" for title, _ in client.notifications)
 
 
-def test_second_tab_slider_not_blocked_by_a_long_sweep(viser_server, other_viser_server):
+def test_choosing_a_run_loads_its_scenario(session):
+    tab, client = session(Scenario(duration=8.0))
+    panel = tab.panel(SweepPanel)
+    grid(panel, "controller.lam", 1.0, 4.0, 4)
+    panel.start()
+    assert panel.wait(30)
+    row = panel.table.rows[2]
+    runs_before = tab.run_count
+    panel.chooser.value = panel.chooser.options[3]  # run #2
+    assert tab.wait_idle(10)
+    assert tab.run_count == runs_before + 1
+    assert tab.current.scenario.controller.lam == pytest.approx(row["controller.lam"])
+    assert tab.panel(ControllerPanel).control("lam").value == pytest.approx(row["controller.lam"])
+
+
+def test_monte_carlo_over_payload_and_offset(session):
+    tab, client = session(Scenario(duration=6.0))
+    panel = tab.panel(SweepPanel)
+    panel.mode.value = MODES[1]
+    assert not panel.parameter.visible and panel.payload_max.visible
+    panel.payload_max.value = 8.0
+    panel.runs.value = 6
+    panel.start()
+    assert panel.wait(30)
+    table = panel.table
+    assert table.parameters == ("payload", "initial.lateral") and len(table) == 6
+    payload = table.column("payload")
+    assert np.all((payload >= 0) & (payload < 8.0)) and len(set(payload)) == 6
+    again = sweep(
+        Scenario(duration=6.0),
+        {
+            "n": 6,
+            "seed": 1,
+            "fields": {
+                "payload": {"kind": "uniform", "low": 0.0, "high": 8.0},
+                "initial.lateral": {"kind": "normal", "mean": 0.3, "std": 0.05},
+            },
+        },
+        engine="serial",
+    )
+    assert again.to_csv() == table.to_csv()  # seeded: the same study anywhere
+    assert len(panel.fan_nodes) == 6
+
+
+def test_bad_range_is_one_line_naming_the_control(session):
+    tab, client = session()
+    panel = tab.panel(SweepPanel)
+    grid(panel, "controller.lam", 5.0, 2.0, 5)
+    tab.guard(panel.start)()
+    assert client.notifications[-1][0] == "Invalid input"
+    assert "Sweep to" in client.notifications[-1][1] and "greater than" in client.notifications[-1][1]
+    grid(panel, "controller.lam", 0.5, 500.0, 5)
+    tab.guard(panel.start)()
+    body = client.notifications[-1][1]
+    assert "Sweep to" in body and "between" in body
+    assert not panel.running and panel.table is None
+
+
+def test_second_tab_slider_not_blocked_by_a_long_sweep(other_viser_server, session):
     pool = SimPool(2)
     lane = ThreadPoolExecutor(1, "test-sweep-lane")
-    a, _ = open_session(viser_server, Scenario(duration=60.0), pool=pool, sweep_executor=lane)
-    b, _ = open_session(other_viser_server, Scenario(duration=20.0), pool=pool, sweep_executor=lane)
+    a, _ = session(Scenario(duration=60.0), pool=pool, sweep_executor=lane)
+    b, _ = session(Scenario(duration=20.0), pool=pool, sweep_executor=lane, server=other_viser_server)
     try:
         sweeping = a.panel(SweepPanel)
         grid(sweeping, "controller.lam", 1.0, 8.0, MAX_RUNS)

@@ -156,27 +156,18 @@ def test_the_fingerprint_changes_with_the_run(run) -> None:  # type: ignore[no-u
 PAGE = json.dumps({"base": "http://127.0.0.2:8080/", "secure": False})
 
 
-@pytest.fixture(scope="module")
-def server():  # type: ignore[no-untyped-def]
-    import viser
-
-    s = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    yield s
-    s.stop()
-
-
-def _tab(server, items: dict[str, str], start: Scenario | None = None):  # type: ignore[no-untyped-def]
+def _tab(session, items: dict[str, str], start: Scenario | None = None):  # type: ignore[no-untyped-def]
+    """A tab (the ``session`` fixture's) whose browser storage holds ``items``, once it has read them."""
     from app.tab.store import MemoryStorage
-    from tests.app_fakes import open_session
 
     storage = MemoryStorage()
     storage.items.update(items)
-    session, _ = open_session(server, start or Scenario(duration=1.0), storage=storage, wait=None)
-    session.store.ready.wait(10)
-    return session, storage
+    tab, _ = session(start or Scenario(duration=1.0), storage=storage, wait=None)
+    tab.store.ready.wait(10)
+    return tab, storage
 
 
-def test_a_tab_opened_from_a_link_runs_it_with_its_pins_and_says_it_reproduced(server) -> None:  # type: ignore[no-untyped-def]
+def test_a_tab_opened_from_a_link_runs_it_with_its_pins_and_says_it_reproduced(session) -> None:  # type: ignore[no-untyped-def]
     from app.panels.share import SharePanel
     from app.tab.store import LINK_KEY, PAGE_KEY, STORAGE_KEY
     from tests.helpers import wait_for
@@ -185,19 +176,16 @@ def test_a_tab_opened_from_a_link_runs_it_with_its_pins_and_says_it_reproduced(s
     pins = (sent.model_copy(update={"payload": 5.0}),)
     value = encode(sent, pins=pins, fingerprint=fingerprint(simulate(sent)))
     saved = Scenario(duration=2.0).model_dump_json()
-    session, storage = _tab(server, {PAGE_KEY: PAGE, LINK_KEY: value, STORAGE_KEY: saved})
-    try:
-        panel = session.panel(SharePanel)
-        wait_for(lambda: session.current is not None and session.current.scenario == sent, 20, "the link's run")
-        wait_for(lambda: len(session.pinned()) == 1, 20, "the link's pin")
-        assert LINK_KEY not in storage.items  # read once: a reload does not apply it again
-        wait_for(lambda: panel.fingerprint.value.endswith("(same as the link's)"), 10, "the check")
-        assert panel.url is not None and panel.url.startswith("http://127.0.0.2:8080/?lab=1.")
-        back = decode(panel.url.split("?lab=", 1)[1])
-        assert back.scenario == sent and back.pins == pins and back.fingerprint == panel.fingerprint.value[:8]
-        assert panel.box.value == panel.url
-    finally:
-        session.close()
+    tab, storage = _tab(session, {PAGE_KEY: PAGE, LINK_KEY: value, STORAGE_KEY: saved})
+    panel = tab.panel(SharePanel)
+    wait_for(lambda: tab.current is not None and tab.current.scenario == sent, 20, "the link's run")
+    wait_for(lambda: len(tab.pinned()) == 1, 20, "the link's pin")
+    assert LINK_KEY not in storage.items  # read once: a reload does not apply it again
+    wait_for(lambda: panel.fingerprint.value.endswith("(same as the link's)"), 10, "the check")
+    assert panel.url is not None and panel.url.startswith("http://127.0.0.2:8080/?lab=1.")
+    back = decode(panel.url.split("?lab=", 1)[1])
+    assert back.scenario == sent and back.pins == pins and back.fingerprint == panel.fingerprint.value[:8]
+    assert panel.box.value == panel.url
 
 
 @pytest.mark.parametrize(
@@ -209,28 +197,25 @@ def test_a_tab_opened_from_a_link_runs_it_with_its_pins_and_says_it_reproduced(s
     ],
 )
 def test_a_bad_link_opens_the_start_scenario_with_one_line_and_keeps_the_saved_one(
-    server,  # type: ignore[no-untyped-def]
+    session,  # type: ignore[no-untyped-def]
     value: str,
     words: str,
 ) -> None:
     from app.tab.store import LINK_KEY, PAGE_KEY, STORAGE_KEY
 
     saved = Scenario(duration=2.0).model_dump_json()
-    session, storage = _tab(server, {PAGE_KEY: PAGE, LINK_KEY: value, STORAGE_KEY: saved})
-    try:
-        assert session.wait_idle(20)
-        assert session.current is not None and session.current.scenario == session.start_scenario
-        assert [t for t, _ in session.notifications] == ["Share link not opened"]
-        body = session.notifications[0][1]
-        assert words in body and body.endswith("the lab opened its default scenario.") and "\n" not in body
-        session.store.save_later(session.start_scenario)  # the start run: the saved one stays
-        session.store.flush()
-        assert storage.items[STORAGE_KEY] == saved and LINK_KEY not in storage.items
-    finally:
-        session.close()
+    tab, storage = _tab(session, {PAGE_KEY: PAGE, LINK_KEY: value, STORAGE_KEY: saved})
+    assert tab.wait_idle(20)
+    assert tab.current is not None and tab.current.scenario == tab.start_scenario
+    assert [t for t, _ in tab.notifications] == ["Share link not opened"]
+    body = tab.notifications[0][1]
+    assert words in body and body.endswith("the lab opened its default scenario.") and "\n" not in body
+    tab.store.save_later(tab.start_scenario)  # the start run: the saved one stays
+    tab.store.flush()
+    assert storage.items[STORAGE_KEY] == saved and LINK_KEY not in storage.items
 
 
-def test_a_preset_link_loads_the_preset_and_the_fingerprint_follows_run(server) -> None:  # type: ignore[no-untyped-def]
+def test_a_preset_link_loads_the_preset_and_the_fingerprint_follows_run(session) -> None:  # type: ignore[no-untyped-def]
     from app.panels import TeachingPanel
     from app.panels.share import FINGERPRINT_AFTER_RUN, SharePanel
     from app.tab.store import LINK_KEY, PAGE_KEY
@@ -238,18 +223,15 @@ def test_a_preset_link_loads_the_preset_and_the_fingerprint_follows_run(server) 
     from tests.helpers import wait_for
 
     preset = PRESETS["torque-limit"]
-    session, _ = _tab(server, {PAGE_KEY: PAGE, LINK_KEY: encode(preset.scenario, preset=preset.name)})
-    try:
-        wait_for(lambda: session.current is not None and session.current.scenario == preset.scenario, 30, "the run")
-        assert session.wait_idle(20)
-        panel = session.panel(SharePanel)
-        assert decode(panel.url.split("?lab=", 1)[1]).preset == preset.name  # type: ignore[union-attr]
-        assert preset.title in session.panel(TeachingPanel).comparison.content  # loaded as the preset
-        run_order = session.run_text.order
-        assert panel.fingerprint.order == pytest.approx(run_order + FINGERPRINT_AFTER_RUN)
-        session.layout.switch_lecture(True)
-        assert panel.fingerprint.order == pytest.approx(RUN_LAST_ORDER + FINGERPRINT_AFTER_RUN)
-        session.layout.switch_lecture(False)
-        assert panel.fingerprint.order == pytest.approx(run_order + FINGERPRINT_AFTER_RUN)
-    finally:
-        session.close()
+    tab, _ = _tab(session, {PAGE_KEY: PAGE, LINK_KEY: encode(preset.scenario, preset=preset.name)})
+    wait_for(lambda: tab.current is not None and tab.current.scenario == preset.scenario, 30, "the run")
+    assert tab.wait_idle(20)
+    panel = tab.panel(SharePanel)
+    assert decode(panel.url.split("?lab=", 1)[1]).preset == preset.name  # type: ignore[union-attr]
+    assert preset.title in tab.panel(TeachingPanel).comparison.content  # loaded as the preset
+    run_order = tab.run_text.order
+    assert panel.fingerprint.order == pytest.approx(run_order + FINGERPRINT_AFTER_RUN)
+    tab.layout.switch_lecture(True)
+    assert panel.fingerprint.order == pytest.approx(RUN_LAST_ORDER + FINGERPRINT_AFTER_RUN)
+    tab.layout.switch_lecture(False)
+    assert panel.fingerprint.order == pytest.approx(run_order + FINGERPRINT_AFTER_RUN)

@@ -5,10 +5,8 @@ from __future__ import annotations
 import threading
 
 import pytest
-import viser
 
 from app.tab.store import STORAGE_KEY, MemoryStorage, ScenarioStore, decode, encode
-from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate
 
@@ -80,39 +78,24 @@ def test_a_browser_that_does_not_answer_keeps_the_start_scenario(error: Exceptio
     assert found == [] and store.ready.is_set()
 
 
-@pytest.fixture(scope="module")
-def server():  # type: ignore[no-untyped-def]
-    s = viser.ViserServer(port=0, verbose=False)
-    yield s
-    s.stop()
-
-
-def test_a_session_restores_the_saved_scenario_and_saves_each_good_run(server) -> None:  # type: ignore[no-untyped-def]
+def test_a_session_restores_the_saved_scenario_and_saves_each_good_run(session) -> None:  # type: ignore[no-untyped-def]
     saved = Scenario.model_validate({"duration": 2.0, "controller": {"kind": "tracking", "lam": 4.5}})
     storage = SlowStorage(encode(saved))
     storage.gate.set()
-    session, _ = open_session(server, Scenario(duration=2.0), storage=storage, wait=None, simulate_fn=simulate)
-    try:
-        wait_for(lambda: session.current is not None and session.current.scenario == saved, 20, "the restored run")
-        assert session.form.scenario() == saved
-        session.form.set(("controller", "lam"), 1.5)
-        wait_for(lambda: decode(storage.items.get(STORAGE_KEY)) == session.form.scenario(), 20, "the save")
-        session.reset_all()
-        wait_for(
-            lambda: session.current is not None and session.current.scenario == session.start_scenario, 20, "reset"
-        )
-        assert session.form.scenario() == Scenario(duration=2.0)
-    finally:
-        session.close()
+    tab, _ = session(Scenario(duration=2.0), storage=storage, wait=None, simulate_fn=simulate)
+    wait_for(lambda: tab.current is not None and tab.current.scenario == saved, 20, "the restored run")
+    assert tab.form.scenario() == saved
+    tab.form.set(("controller", "lam"), 1.5)
+    wait_for(lambda: decode(storage.items.get(STORAGE_KEY)) == tab.form.scenario(), 20, "the save")
+    tab.reset_all()
+    wait_for(lambda: tab.current is not None and tab.current.scenario == tab.start_scenario, 20, "reset")
+    assert tab.form.scenario() == Scenario(duration=2.0)
 
 
-def test_a_session_edited_before_the_browser_answers_keeps_its_edit(server) -> None:  # type: ignore[no-untyped-def]
+def test_a_session_edited_before_the_browser_answers_keeps_its_edit(session) -> None:  # type: ignore[no-untyped-def]
     storage = SlowStorage(encode(Scenario(duration=3.0)))
-    session, _ = open_session(server, Scenario(duration=2.0), storage=storage, wait=None, simulate_fn=simulate)
-    try:
-        session.form.set(("controller", "lam"), 2.5)
-        storage.gate.set()
-        wait_for(lambda: session.store.ready.is_set(), 10, "the restore")
-        assert session.form.scenario().duration == 2.0 and session.form.scenario().controller.lam == 2.5
-    finally:
-        session.close()
+    tab, _ = session(Scenario(duration=2.0), storage=storage, wait=None, simulate_fn=simulate)
+    tab.form.set(("controller", "lam"), 2.5)
+    storage.gate.set()
+    wait_for(lambda: tab.store.ready.is_set(), 10, "the restore")
+    assert tab.form.scenario().duration == 2.0 and tab.form.scenario().controller.lam == 2.5
