@@ -38,6 +38,7 @@ import psutil
 
 from bench.common import ProcMonitor, add_server_args, finish, server_under_test
 from labharness.viser_ws import FrameInfo, ViserClient, parse_run_marker
+from labharness.wait import wait_for_async
 
 CODE = "bench-presenter"
 ROOT_NODE = "/presenter/tricycle"
@@ -68,13 +69,7 @@ class PoseCounter:
 
 
 async def wait(pred: Any, what: str, timeout: float = 120.0) -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        await asyncio.sleep(0.05)
-    raise TimeoutError(what)
+    return await wait_for_async(pred, timeout, what, 0.05)
 
 
 async def open_client(url: str, name: str) -> tuple[ViserClient, PoseCounter]:

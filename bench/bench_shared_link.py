@@ -65,6 +65,7 @@ from labharness.netns import (
     unavailable,
 )
 from labharness.viser_ws import ViserClient, parse_run_marker, percentile
+from labharness.wait import wait_for_async
 
 EXIT_CANNOT_RUN = 3
 SLIDER = "λ [1/s]"
@@ -242,13 +243,12 @@ async def quiet_update_bytes(url: str, changes: int, timeout: float) -> dict[str
 async def _sessions_closed_when(stats_fn: Any, n_open: int, timeout: float = 10.0) -> int | None:
     """The lab's count of closed sessions once exactly ``n_open`` are open (the probe's and the
     quiet client's sessions closed), so a session closed later is one the load lost."""
-    deadline = time.monotonic() + timeout
-    st = stats_fn() or {}
-    while time.monotonic() < deadline:
+
+    def settled() -> dict[str, Any] | None:
         st = stats_fn() or {}
-        if st.get("sessions") == n_open and st.get("sessions_closing") == 0:
-            break
-        await asyncio.sleep(0.1)
+        return st if st.get("sessions") == n_open and st.get("sessions_closing") == 0 else None
+
+    st = await wait_for_async(settled, timeout, "the probe's sessions closed", 0.1, fail=False) or stats_fn() or {}
     v = st.get("sessions_closed")
     return v if isinstance(v, int) else None
 

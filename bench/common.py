@@ -21,6 +21,8 @@ from typing import Any
 
 import psutil
 
+from labharness.wait import wait_for
+
 REPO = Path(__file__).resolve().parents[1]
 
 #: How each target is started; ``{port}`` is replaced by a free port.
@@ -116,14 +118,12 @@ class ServerUnderTest:
 
     def wait_stats(self, pred, timeout: float) -> dict[str, Any] | None:
         """Poll stats() until pred(stats) holds or timeout; returns the last stats."""
-        deadline = time.monotonic() + timeout
-        st = self.stats()
-        while time.monotonic() < deadline:
+
+        def held() -> dict[str, Any] | None:
             st = self.stats()
-            if st is not None and pred(st):
-                return st
-            time.sleep(0.1)
-        return st
+            return st if st is not None and pred(st) else None
+
+        return wait_for(held, timeout, "the lab's counts", 0.1, fail=False) or self.stats()
 
     @property
     def port(self) -> int:
@@ -179,21 +179,17 @@ def server_under_test(args: argparse.Namespace) -> Iterator[ServerUnderTest]:
         stats_path=stats_path if "{stats}" in TARGETS[args.target] else None,
     )
     try:
-        deadline = time.monotonic() + args.start_timeout
-        while True:
-            if proc.poll() is not None:
-                raise RuntimeError(
-                    f"server exited with {proc.returncode} before listening: {' '.join(cmd)}\n" + sut.log_tail()
-                )
-            ports = _listening_ports(proc.pid)
-            if ports:
-                # viser silently moves to the next port when one is busy.
-                chosen = port if port in ports else min(ports)
-                sut.url = f"ws://127.0.0.1:{chosen}"
-                break
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"server did not listen within {args.start_timeout} s\n" + sut.log_tail())
-            time.sleep(0.1)
+        ports = wait_for(
+            lambda: _listening_ports(proc.pid) or proc.poll() is not None, args.start_timeout, "a port", 0.1, fail=False
+        )
+        if proc.poll() is not None:
+            raise RuntimeError(
+                f"server exited with {proc.returncode} before listening: {' '.join(cmd)}\n" + sut.log_tail()
+            )
+        if not ports:
+            raise RuntimeError(f"server did not listen within {args.start_timeout} s\n" + sut.log_tail())
+        # viser silently moves to the next port when one is busy.
+        sut.url = f"ws://127.0.0.1:{port if port in ports else min(ports)}"
         sut.started_in = time.perf_counter() - t0
         yield sut
     finally:

@@ -22,8 +22,9 @@ import re
 import shutil
 import signal
 import subprocess
-import time
 from collections.abc import Iterator
+
+from labharness.wait import wait_for
 
 __all__ = [
     "NetNamespace",
@@ -113,11 +114,9 @@ class NetNamespace:
         for pid in left:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGTERM)
-        deadline = time.monotonic() + grace_s
-        while left and time.monotonic() < deadline:
-            time.sleep(0.1)
-            left = self.pids()
-        for pid in left:
+        if left:
+            wait_for(lambda: not self.pids(), grace_s, "the processes inside to end", 0.1, fail=False)
+        for pid in self.pids() if left else []:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
         _run(["ip", "netns", "del", self.name], check=False)

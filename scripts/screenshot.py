@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from labharness.browser import CHROMIUM, launch_chromium
+from labharness.wait import wait_for
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -78,18 +79,20 @@ def main() -> int:
             page.get_by_text("Connected", exact=True).first.wait_for(timeout=60_000)
             page.wait_for_function("Object.keys((window.__viserTestpoints||{}).uplots||{}).length >= 3", timeout=60_000)
             # Close the software-rendering toast (it may appear late), then let SwiftShader paint.
-            deadline = time.monotonic() + 20
-            quiet_since = time.monotonic()
-            while time.monotonic() < deadline and time.monotonic() - quiet_since < 3:
+            quiet_since = [time.monotonic()]
+
+            def closed_for_3_s() -> bool:
                 buttons = page.locator("button.mantine-Notification-closeButton").all()
                 if buttons:
-                    quiet_since = time.monotonic()
+                    quiet_since[0] = time.monotonic()
                 for button in buttons:
                     try:
                         button.click(timeout=2000)
                     except Exception:  # noqa: BLE001 - a toast that closed by itself: nothing to click
                         pass
-                page.wait_for_timeout(300)
+                return time.monotonic() - quiet_since[0] >= 3
+
+            wait_for(closed_for_3_s, 20, "no toast for 3 s", 0.3, fail=False)
             # The toast is an artefact of headless software WebGL, not of the lab: keep it off the picture.
             page.add_style_tag(content=".mantine-Notifications-root{display:none !important}")
             page.wait_for_timeout(3000)

@@ -57,6 +57,7 @@ from bench.common import (
     values_match,
 )
 from labharness.viser_ws import ViserClient, parse_run_marker, summarize_ms
+from labharness.wait import wait_for_async
 
 RSS_GROWTH_LIMIT = 0.10
 
@@ -269,9 +270,13 @@ async def soak(a: argparse.Namespace, sut, mon: ProcMonitor) -> dict[str, Any]:
                 a.settle,
             ),
         )
-    deadline = time.monotonic() + a.settle
-    while time.monotonic() < deadline and (mon.threads() > threads0 or count_established(sut.pid, sut.port) > conns0):
-        await asyncio.sleep(0.2)
+    await wait_for_async(
+        lambda: mon.threads() <= threads0 and count_established(sut.pid, sut.port) <= conns0,
+        a.settle,
+        "the threads and connections back at their baseline",
+        0.2,
+        fail=False,
+    )
     threads1 = mon.threads()
     conns1 = count_established(sut.pid, sut.port)
     rss_left = mon.rss_mb()

@@ -15,7 +15,6 @@ import subprocess
 import sys
 import tempfile
 import threading
-import time
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from pathlib import Path
@@ -67,9 +66,7 @@ def hold_until(started: str, release: str, timeout: float) -> None:
     """A job for the export worker: say it started (the file ``started``), then wait until the file
     ``release`` exists (files, because the worker is another process) or ``timeout`` s pass."""
     Path(started).touch()
-    deadline = time.monotonic() + timeout
-    while not os.path.exists(release) and time.monotonic() < deadline:
-        time.sleep(0.01)  # polled until the test releases it, within a deadline
+    wait_for(Path(release).exists, timeout, "the test to release the queue", 0.01, fail=False)
 
 
 @contextlib.contextmanager

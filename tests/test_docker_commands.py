@@ -27,6 +27,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import wait_for
+
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
@@ -143,18 +145,22 @@ def _start(installed, port: int, *extra: str) -> subprocess.Popen:
 START_TIMEOUT_S = 300.0
 
 
+def _healthy(port: int) -> bool:
+    """The image's HEALTHCHECK command passes against 127.0.0.1:``port``."""
+    return subprocess.run(_healthcheck_command(port), capture_output=True, timeout=10).returncode == 0
+
+
 def test_start_command_serves_and_passes_healthcheck(installed):
     port = free_port()
     proc = _start(installed, port)
     try:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        ok = False
-        while time.monotonic() < deadline and proc.poll() is None:
-            if subprocess.run(_healthcheck_command(port), timeout=10).returncode == 0:
-                ok = True
-                break
-            time.sleep(0.25)
-        assert ok, (
+        ok = wait_for(
+            lambda: proc.poll() is not None or _healthy(port),
+            START_TIMEOUT_S,
+            "the healthcheck",
+            0.25,
+        )
+        assert ok and proc.poll() is None, (
             f"healthcheck never passed; rc={proc.poll()} stderr={proc.stderr.read() if proc.poll() is not None else ''}"
         )
         # It serves the app from the installed package, not from the clone.
@@ -363,17 +369,17 @@ def _pid1(unshare: subprocess.Popen, timeout: float = 30) -> int:
     """The host PID of the namespace's PID 1 once it runs the Dockerfile's init with a child."""
     psutil = pytest.importorskip("psutil")
     init = _json_line("ENTRYPOINT")[0]
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and unshare.poll() is None:
-        try:
-            for child in psutil.Process(unshare.pid).children():
-                if child.exe() == init and child.children():
-                    return child.pid
-        except psutil.Error:
-            pass
-        time.sleep(0.01)
-    err = unshare.stderr.read() if unshare.poll() is not None and unshare.stderr else ""
-    raise AssertionError(f"no {init} with a child under unshare; rc={unshare.poll()}\n{err}")
+
+    def init_with_a_child() -> int | None:
+        if unshare.poll() is not None:
+            return -1
+        return next((c.pid for c in psutil.Process(unshare.pid).children() if c.exe() == init and c.children()), None)
+
+    pid = wait_for(init_with_a_child, timeout, f"{init} with a child under unshare", 0.01)
+    if pid == -1:
+        err = unshare.stderr.read() if unshare.stderr else ""
+        raise AssertionError(f"no {init} with a child under unshare; rc={unshare.poll()}\n{err}")
+    return pid
 
 
 def _image_command(port: int) -> str:
@@ -407,19 +413,16 @@ def test_read_only_start_reuses_the_build_time_kernels_and_stops_as_pid_1(contai
     errors.start()
     try:
         init = _pid1(proc)
-        ok = False
-        while time.monotonic() < started + START_TIMEOUT_S and proc.poll() is None:
-            if subprocess.run(_healthcheck_command(port), capture_output=True, timeout=10).returncode == 0:
-                ok = True
-                break
-            time.sleep(0.1)
+        ok = wait_for(lambda: proc.poll() is not None or _healthy(port), START_TIMEOUT_S, "the healthcheck", 0.1)
+        ok = ok and proc.poll() is None
         serving_after = time.monotonic() - started
-        while (
-            time.monotonic() < started + START_TIMEOUT_S
-            and proc.poll() is None
-            and not any("WMR Trajectory Lab:" in line for line in lines)
-        ):
-            time.sleep(0.05)
+        wait_for(
+            lambda: proc.poll() is not None or any("WMR Trajectory Lab:" in line for line in lines),
+            max(started + START_TIMEOUT_S - time.monotonic(), 0.0),
+            "the lab's address line",
+            0.05,
+            fail=False,
+        )
         alive = proc.poll() is None
         os.kill(init, signal.SIGTERM)  # what `docker stop` sends, to the container's PID 1
         stopped = time.monotonic()

@@ -17,11 +17,12 @@ import socket
 import subprocess
 import sys
 import threading
-import time
 import urllib.request
 from pathlib import Path
 
 import pytest
+
+from tests.helpers import wait_for
 
 pytestmark = pytest.mark.slow
 
@@ -57,14 +58,16 @@ START_TIMEOUT_S = 300.0
 
 
 def _serves(port: int, proc: subprocess.Popen, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline and proc.poll() is None:
-        try:
-            with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as reply:
-                return reply.status == 200 and b"<html" in reply.read().lower()
-        except OSError:
-            time.sleep(0.2)
-    return False
+    """Whether the lab's first answer is its page (an OSError, nothing listening yet, is "not yet")."""
+
+    def first_answer() -> tuple[bool] | None:
+        if proc.poll() is not None:
+            return (False,)
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as reply:
+            return (reply.status == 200 and b"<html" in reply.read().lower(),)
+
+    answer = wait_for(first_answer, timeout, "the lab's page", 0.2, fail=False)
+    return answer is not None and answer[0]
 
 
 @pytest.mark.parametrize("writable_tmp", [True, False], ids=["temporary-cache", "no-cache"])
@@ -100,9 +103,13 @@ def test_lab_starts_from_a_read_only_install(tmp_path, writable_tmp):
     try:
         # SIGTERM only once the lab says it is ready: viser answers HTTP a moment before the lab
         # has set its own handlers, and stopping during start-up has tests of its own (test_app_cli).
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while time.monotonic() < deadline and proc.poll() is None and not any(READY in line for line in lines):
-            time.sleep(0.05)
+        wait_for(
+            lambda: proc.poll() is not None or any(READY in line for line in lines),
+            START_TIMEOUT_S,
+            "the lab to say it is ready",
+            0.05,
+            fail=False,
+        )
         served = _serves(port, proc, timeout=30)
         alive = proc.poll() is None  # still serving: it did not die after answering
     finally:
