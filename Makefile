@@ -1,7 +1,9 @@
 # The README's two set-up commands:
 #   make run                 # creates .venv, installs the lab, starts it on its default scenario
 #   make test                # installs the test, distributed and media extras (and Debian's chromium and tini), runs `make check` and the suite
-# `make check` alone runs the lint, format and type checks.
+# `make check` alone runs the lint, format and type checks; `make test-fast` runs them and the fast
+# tier, the tests without a browser or long waits (the markers are set in tests/conftest.py).
+# `make test` runs in stages, each failing the run: the checks, the fast tier, then the rest.
 # Pass options through ARGS:  make run ARGS="--port 9000"   make test ARGS="-q tests/test_params.py"
 #
 # Why a virtual environment: current distributions (Debian 12, Ubuntu 23.04+, Fedora 38+) refuse
@@ -22,16 +24,27 @@ CHROMIUM := /usr/bin/chromium
 # tini: the Docker image's PID 1; tests/test_docker_commands.py runs the image's ENTRYPOINT with it.
 TINI := /usr/bin/tini
 
-.PHONY: run test check
+# The fast tier's marker expression; the last stage of `make test` is its complement.
+FAST_TIER := not browser and not slow
+# numba keeps compiled kernels in .numba_cache, not in __pycache__ beside the sources.
+PYTEST := NUMBA_CACHE_DIR="$${NUMBA_CACHE_DIR:-$(CURDIR)/.numba_cache}" $(PY) -m pytest
+# pytest's status 5, no test selected, passes a stage of `make test`: ARGS may name tests of one tier only.
+NONE_SELECTED_OK := || [ $$? -eq 5 ]
+
+.PHONY: run test test-fast check
 
 # A lab that exits non-zero makes make exit 2 (GNU make cannot pass a recipe's status on); its
 # "Error N" line gives the lab's status N, and .venv/bin/wmr-lab returns it directly.
 run: $(VENV)/.installed
 	$(VENV)/bin/wmr-lab $(ARGS)
 
-# numba keeps compiled kernels in .numba_cache, not in __pycache__ beside the sources.
-test: $(VENV)/.installed-test $(CHROMIUM) $(TINI) check
-	NUMBA_CACHE_DIR="$${NUMBA_CACHE_DIR:-$(CURDIR)/.numba_cache}" $(PY) -m pytest $(ARGS)
+# The checks come before Chromium's and tini's installs, so a lint error fails in seconds.
+test: $(VENV)/.installed-test check $(CHROMIUM) $(TINI)
+	$(PYTEST) -m "$(FAST_TIER)" $(ARGS) $(NONE_SELECTED_OK)
+	$(PYTEST) -m "not ($(FAST_TIER))" $(ARGS) $(NONE_SELECTED_OK)
+
+test-fast: $(VENV)/.installed-test check
+	$(PYTEST) -m "$(FAST_TIER)" $(ARGS)
 
 # The static checks that `make test` (and so CI) runs before the suite: ruff's lint and format
 # checks and mypy, all configured in pyproject.toml ([tool.ruff], [tool.mypy]).

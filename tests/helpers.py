@@ -7,9 +7,13 @@ sleep, so a slow or busy machine only makes a test slower, not wrong.
 
 from __future__ import annotations
 
+import os
+import re
+from pathlib import Path
+
 from labharness.wait import wait_for, wait_for_async
 
-__all__ = ["lab_at_baseline", "wait_for", "wait_for_async"]
+__all__ = ["lab_at_baseline", "own_make_env", "wait_for", "wait_for_async"]
 
 
 def lab_at_baseline(stats: dict) -> bool:
@@ -25,3 +29,12 @@ def lab_at_baseline(stats: dict) -> bool:
         and stats["pool_busy"] == 0
         and stats["session_objects"] == 0
     )
+
+
+def own_make_env(**env: str) -> dict[str, str]:
+    """This environment for a ``make`` a test starts, plus ``env``, without what a surrounding
+    ``make test ARGS=...`` hands its recipes: its flags and its command-line variables, which GNU
+    make exports (an ``ARGS`` or ``VENV`` from outside would win over the Makefile's ``?=``)."""
+    makefile = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
+    outer = {"MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES", *re.findall(r"^(\w+) \?=", makefile, re.M)}
+    return {**{k: v for k, v in os.environ.items() if k not in outer}, **env}

@@ -32,7 +32,7 @@ import pytest
 import app.server.cli as app_cli
 import wmr_core.cli as core_cli
 from app.exports import hints
-from tests.helpers import wait_for
+from tests.helpers import own_make_env, wait_for
 from wmr_core.controllers import CONTROLLERS
 from wmr_core.errors import ScenarioError
 from wmr_core.io import MAX_SCENARIO_BYTES
@@ -723,7 +723,9 @@ def test_make_run_reports_the_lab_s_status_as_the_readme_says(tmp_path):
     lab = venv / "bin" / "wmr-lab"
     lab.write_text("#!/bin/sh\nexit 4\n")
     lab.chmod(0o755)
-    proc = subprocess.run(["make", "--no-print-directory", "run"], cwd=tmp_path, capture_output=True, text=True)
+    proc = subprocess.run(
+        ["make", "--no-print-directory", "run"], cwd=tmp_path, env=own_make_env(), capture_output=True, text=True
+    )
     assert proc.returncode == 2 and re.search(r"\[Makefile:\d+: run\] Error 4", proc.stderr), proc.stderr
     assert "make exits 2" in MAKEFILE or "make exit 2" in MAKEFILE
     assert "`make run` ends with make's" in " ".join(CLI_DOC.split())

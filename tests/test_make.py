@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import own_make_env
+
 REPO = Path(__file__).resolve().parents[1]
 MAKEFILE = (REPO / "Makefile").read_text()
 # One quick test, without the conftest (whose session fixture would compile every kernel afresh
@@ -31,7 +33,7 @@ def _make(cwd: Path, *args: str, **env: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         ["make", "--no-print-directory", *args],
         cwd=cwd,
-        env={**os.environ, **env},
+        env=own_make_env(**env),
         capture_output=True,
         text=True,
         timeout=900,
@@ -116,25 +118,70 @@ def test_run_starts_the_lab_from_the_venv_and_passes_args(tmp_path):
     assert dry.stdout.split() == [".venv/bin/wmr-lab", "--port", "9000"]  # installed: no pip
 
 
-@needs_make
-def test_test_runs_the_lint_format_and_type_checks_before_the_suite(tmp_path):
-    tomllib = pytest.importorskip("tomllib")
+def _dry_venv(tmp_path: Path) -> None:
+    """This Makefile beside an installed-looking venv, so a dry run prints only the recipes asked for."""
     (tmp_path / "Makefile").write_text(MAKEFILE)
     (tmp_path / "pyproject.toml").write_text("")
     venv = tmp_path / ".venv"
     (venv / "bin").mkdir(parents=True)
     for name in ("bin/python", ".build-backend", ".installed", ".installed-test"):
         (venv / name).touch()
-    dry = _make(tmp_path, "-n", "test", "CHROMIUM=/bin/sh")  # an existing file: no browser install
+
+
+def _pytest_stages(lines: list[str]) -> list[str]:
+    return [line for line in lines if "-m pytest" in line]
+
+
+CHECKS = [
+    ".venv/bin/python -m ruff check .",
+    ".venv/bin/python -m ruff format --check .",
+    ".venv/bin/python -m mypy",
+]
+
+
+@needs_make
+def test_test_runs_the_checks_then_the_fast_tier_then_the_rest(tmp_path):
+    tomllib = pytest.importorskip("tomllib")
+    _dry_venv(tmp_path)
+    # No Chromium or tini at these paths: their installs are in the dry run, after the checks.
+    dry = _make(tmp_path, "-n", "test", "CHROMIUM=/nonexistent/chromium", "TINI=/nonexistent/tini", "ARGS=-q -x")
     assert dry.returncode == 0, dry.stderr
     lines = dry.stdout.splitlines()
-    checks = [
-        ".venv/bin/python -m ruff check .",
-        ".venv/bin/python -m ruff format --check .",
-        ".venv/bin/python -m mypy",
-    ]
-    assert [line for line in lines if line in checks] == checks
-    assert lines.index(checks[-1]) < next(i for i, line in enumerate(lines) if "-m pytest" in line)
+    assert [line for line in lines if line in CHECKS] == CHECKS
+    first_install = next(i for i, line in enumerate(lines) if "apt-get install" in line)
+    assert lines.index(CHECKS[-1]) < first_install, "a lint error should fail before Chromium is installed"
+    fast, rest = _pytest_stages(lines)
+    assert lines.index(CHECKS[-1]) < lines.index(fast)
+    # The stages are the fast tier and its complement, each with ARGS; selecting nothing passes.
+    tier = re.search(r'-m "([^"]+)"', fast).group(1)
+    assert tier == "not browser and not slow"
+    assert f'-m "not ({tier})"' in rest
+    for stage in (fast, rest):
+        assert stage.split(" || ")[0].endswith(" -q -x") and stage.endswith("|| [ $? -eq 5 ]"), stage
     # The checkers are in the test extras, which make installs for `make check`.
     extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]["test"]
     assert {re.split(r"[<>=]", e)[0] for e in extras} >= {"ruff", "mypy"}
+    # The markers the tiers select on are registered (pytest warns of an unknown one, and -m
+    # would select on a typo silently).
+    markers = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]["markers"]
+    assert {m.split(":")[0] for m in markers} >= {"browser", "slow"}
+
+
+@needs_make
+def test_test_fast_runs_the_checks_and_the_fast_tier_only(tmp_path):
+    _dry_venv(tmp_path)
+    dry = _make(tmp_path, "-n", "test-fast", "CHROMIUM=/nonexistent/chromium", "ARGS=-q")
+    assert dry.returncode == 0, dry.stderr
+    lines = dry.stdout.splitlines()
+    assert [line for line in lines if line in CHECKS] == CHECKS
+    assert not any("apt-get" in line for line in lines), "the fast tier needs no browser"
+    (fast,) = _pytest_stages(lines)
+    assert fast.endswith('-m "not browser and not slow" -q'), fast  # a selection of nothing fails here
+
+
+def test_a_pytest_stage_that_selects_nothing_passes_and_a_failing_one_fails(tmp_path):
+    """The stage's shell: status 5 (nothing selected) passes, any other failure fails."""
+    line = re.search(r"^NONE_SELECTED_OK := (.*)$", MAKEFILE, re.M).group(1).replace("$$", "$")
+    for status, ok in ((0, True), (5, True), (1, False), (2, False)):
+        done = subprocess.run(["sh", "-c", f"sh -c 'exit {status}' {line}"], timeout=10)
+        assert (done.returncode == 0) is ok, status
