@@ -1,12 +1,15 @@
 """The lecture screen in a real headless Chromium, measured from the page (DOM boxes, the uPlot
 instances' own scales and fonts), not from the server's numbers.
 
+One page per window size and layout serves the module's tests of that size (a page of the lab
+takes tens of seconds to settle in software WebGL): a test that changes what the others read (the
+lecture switch, the y-axis lock) puts it back, and a test that reads a run loads its own first.
 Screenshots of every state go to tests/artifacts/ (ignored by git) for a reviewer.
 """
 
 from __future__ import annotations
 
-import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -87,12 +90,14 @@ class Screen:
 
 def poll(measure, ok, timeout: float = 90.0, interval: float = 0.5):
     """The last of ``measure()`` once ``ok`` holds (or at the deadline: the caller's asserts say why)."""
-    deadline = time.monotonic() + timeout
-    while True:
-        got = measure()
-        if ok(got) or time.monotonic() > deadline:
-            return got
-        time.sleep(interval)
+    last = []
+
+    def accepted():
+        last[:] = [measure()]
+        return ok(last[0])
+
+    wait_for(accepted, timeout, "the layout", interval, fail=False)
+    return last[0] if last else measure()  # a measure() that always raised raises here
 
 
 def inside(box: dict[str, Any], size: tuple[int, int]) -> bool:
@@ -104,13 +109,37 @@ def inside(box: dict[str, Any], size: tuple[int, int]) -> bool:
     )
 
 
+Config = tuple[int, int, bool]  # window width and height, the lab's lecture layout
+
+
+@pytest.fixture(scope="module")
+def screens(browser) -> Iterator[Callable[[Config], Screen]]:
+    """The module's pages, one per configuration, each on a lab of its own, opened at first use."""
+    from app.server.lab import LabServer
+
+    opened: dict[Config, Screen] = {}
+
+    def get(config: Config) -> Screen:
+        if config not in opened:
+            width, height, lecture = config
+            lab = LabServer("127.0.0.1", 0, warm_up=False, lecture=lecture)
+            try:
+                opened[config] = Screen(lab, browser, (width, height))
+            except BaseException:
+                lab.stop()
+                raise
+        return opened[config]
+
+    yield get
+    for s in opened.values():
+        s.close()
+        s.lab.stop()
+
+
 @pytest.fixture()
-def screen(make_lab, browser, request):
-    """A page of ``request.param = (width, height, lecture)`` on its own lab."""
-    width, height, lecture = request.param
-    s = Screen(make_lab(lecture=lecture), browser, (width, height))
-    yield s
-    s.close()
+def screen(screens, request) -> Screen:
+    """The page of ``request.param = (width, height, lecture)``."""
+    return screens(request.param)
 
 
 # -- layout ---------------------------------------------------------------------------------
@@ -169,10 +198,12 @@ def test_lecture_layout_has_big_chart_text_and_keeps_the_run_field(screen):
         or run.bounding_box()["y"] > page.get_by_text("Path", exact=True).first.bounding_box()["y"]
     )
 
-    # switching it off in the page gives the normal text back
+    # switching it off in the page gives the normal text back, and on again the big text
     page.get_by_label("Lecture layout").uncheck()
     small = poll(screen.charts, lambda cs: all(max(c["axisPx"]) < 18 for c in cs if c["title"]), 30)
     assert all(max(c["axisPx"]) < 18 for c in small if c["title"])
+    page.get_by_label("Lecture layout").check()
+    assert big(poll(screen.charts, big, 30)), "the lecture layout did not come back"
 
 
 # -- honest scales ------------------------------------------------------------------------------
@@ -228,6 +259,7 @@ def test_lock_y_axes_keeps_the_range_across_a_lambda_change(screen):
         want = float(np.nanmax(np.abs(session.current.plots.torques[1])))
         return poll(lambda: screen.chart(TORQUE_TITLE), lambda c: abs(max(abs(c["dataLo"]), c["dataHi"]) - want) < 1e-6)
 
+    session.reset_all()  # from the start scenario, whichever run the page showed before
     before = rerun(4.0)
     unlocked = rerun(1.0)
     assert (unlocked["yMin"], unlocked["yMax"]) != (before["yMin"], before["yMax"]), "λ = 1 and 4 differ unlocked"
@@ -240,6 +272,8 @@ def test_lock_y_axes_keeps_the_range_across_a_lambda_change(screen):
     screen.shot("locked")
     assert (again["yMin"], again["yMax"]) == (locked["yMin"], locked["yMax"]), "the y range moved while locked"
     assert again["yMin"] <= again["dataLo"] and again["dataHi"] <= again["yMax"]
+    screen.page.get_by_label("lock y-axes").uncheck()  # as the page was, for the next test
+    wait_for(lambda: not session.panel(PlotsPanel).lock.value, 15, "the lock unchecked on the server")
 
 
 # -- enlarge ------------------------------------------------------------------------------------

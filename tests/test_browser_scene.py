@@ -6,6 +6,10 @@ with the camera the browser itself reports (``client.camera``: position, look-at
 canvas size) through :func:`app.scene.camera.project`, then looks at the pixels there. Software WebGL
 paints a few frames a second, so every pixel check polls screenshots until it holds or its
 deadline passes. Screenshots are saved under ``tests/artifacts/``.
+
+One page serves the tests of one tab (a page of the lab takes tens of seconds to settle in software
+WebGL): each starts from :meth:`Screen.restart`, the state a fresh page opens in; the pins and the
+two tabs of Frame path get pages of their own.
 """
 
 from __future__ import annotations
@@ -134,12 +138,49 @@ class Screen:
         target.scroll_into_view_if_needed(timeout=60_000)
         target.click(timeout=60_000)
 
+    def restart(self) -> None:
+        """Back to what a fresh page shows: the start scenario's run framed, no pins, Follow robot
+        off, the playhead at 0 s."""
+        session = self.session
+        if len(session.pins):
+            session.clear_pins()
+        session.scrub(0.0)
+        if session.current is None or session.current.scenario != session.start_scenario:
+            n = session.current.n if session.current is not None else 0
+            session.reset_all()
+            self.wait_run(n)
+        session.frame_path()  # Follow robot off too
+        self.close_toasts()
+
     def close(self) -> None:
         self.page.close()
 
 
+@pytest.fixture(scope="module")
+def shared_screen(hd):
+    """The module's page, on a lab of its own."""
+    from app.server.lab import LabServer
+
+    lab = LabServer("127.0.0.1", 0, warm_up=False)
+    try:
+        s = Screen(lab, hd)
+    except BaseException:
+        lab.stop()
+        raise
+    yield s
+    s.close()
+    lab.stop()
+
+
 @pytest.fixture()
-def screen(lab, hd):
+def screen(shared_screen):
+    shared_screen.restart()
+    return shared_screen
+
+
+@pytest.fixture()
+def fresh_screen(lab, hd):
+    """A page of its own, for a test whose pixels depend on the order the page drew its nodes in."""
     s = Screen(lab, hd)
     yield s
     s.close()
@@ -248,7 +289,10 @@ def test_both_path_colours_visible_along_a_converged_stretch(screen):
 
 
 # -- pins -------------------------------------------------------------------------------------
-def test_pinning_two_runs_shows_both_hues_in_the_3d_view_and_the_charts(screen):
+def test_pinning_two_runs_shows_both_hues_in_the_3d_view_and_the_charts(fresh_screen):
+    # A pinned path lies on the run's path where both converged; on a page that drew pins before,
+    # the first pin's hue was found hidden under the run's.
+    screen = fresh_screen
     session = screen.session
     lam = session.panel(ControllerPanel).control("lam")
     screen.click("Pin run")
