@@ -121,10 +121,11 @@ def test_the_loopback_runs_at_the_rate_asked_for_and_the_namespace_goes():
         assert "rate 20Mbit" in ns.tc("qdisc", "show", "dev", "lo")
         capped = mbit(6)  # about 2.5 s at 20 Mbit/s
         ns.set_rate(None)
-        uncapped = mbit(64)
         # The payload's share of 20 Mbit/s (headers and ACKs cross the same bucket), never above it.
         assert 10.0 < capped <= 20.5, capped
-        assert uncapped > 5 * capped, (uncapped, capped)
+        # Uncapped is loopback's default again: no token bucket (how fast it then runs is the
+        # machine's, a figure for bench/bench_shared_link.py, not a check here).
+        assert "tbf" not in ns.tc("qdisc", "show", "dev", "lo")
         # The MTU stays 1500 (a 64 KiB loopback MTU stalls a tbf bucket for ever).
         link = subprocess.run([*netns_exec_prefix(name), "ip", "link", "show", "lo"], capture_output=True, text=True)
         assert "mtu 1500" in link.stdout
