@@ -113,8 +113,8 @@ async def become_presenter(lab: LabServer, c: ViserClient, code: str = CODE) -> 
 
 
 def same_points(a: Any, b: np.ndarray) -> bool:
-    """Arrays arrive flat (their shape is the message's business): compare the values."""
-    return a is not None and np.asarray(a).size == b.size and np.allclose(np.ravel(a), np.ravel(b))
+    """Arrays arrive flat (their shape is the message's business): compare the values (a gap, NaN, equals a gap)."""
+    return a is not None and np.asarray(a).size == b.size and np.allclose(np.ravel(a), np.ravel(b), equal_nan=True)
 
 
 @pytest.fixture()
