@@ -39,7 +39,7 @@ from ..panels.plots import PlotsPanel
 from ..panels.share import SharePanel
 from ..panels.view_controls import ViewPanel
 from ..scene.camera import PHONE_VISIBLE_TOP, Box, CameraDirector
-from ..scene.legend import Legend
+from ..scene.legend import Legend, run_marks
 from ..scene.overlay import PinnedRun, Pins
 from ..scene.view import SceneView
 from ..server.worker import LatestWinsWorker, SessionSlot, SimPool
@@ -56,6 +56,8 @@ from .store import MemoryStorage, ScenarioStore, Storage
 
 if TYPE_CHECKING:
     from ..server.run_process import RunProcess
+    from ..views.compare import CompareView
+    from ..views.sweep import SweepView
     from .presenter import PresenterHub
 
 __all__ = ["Session", "PublishedRun", "Job", "run_marker", "marker_lam"]
@@ -270,11 +272,15 @@ class Session:
         return found
 
     # -- error handling -------------------------------------------------------------------
-    def notify(self, title: str, body: str, color: Color = "red") -> None:
+    def notify(self, title: str, body: str, color: Color = "red", *, mirror: bool = True) -> None:
+        """Show a toast (one per title, app/tab/notices.py); a presenter's are mirrored to its
+        followers unless ``mirror`` is False (a toast about presenting itself)."""
         self.notifications.append((title, body))
         del self.notifications[:-50]
         if self.closed:
             return
+        if mirror and self.hub is not None:
+            self.hub.notice(self, title, body, color)
         try:
             self._notices.show(title, body, color=color)
         except Exception:
@@ -366,6 +372,7 @@ class Session:
                 self.scene.show_paths(view.paths)
                 self.scene.show_track(view.track)
                 self.scene.show_torques(view.result.t, view.result.tau, view.result)
+                self.legend.set_marks(run_marks(view))
                 self._show_pins(run.scenario)
                 if run.report is not None and NumbersPanel not in self.mirrored:  # first: its show() then skips
                     self.panel(NumbersPanel).show_report(run.report)
@@ -420,6 +427,9 @@ class Session:
         self._camera_kind = None
 
     def _camera_moved(self, _camera: object) -> None:
+        if self.hub is not None and self.hub.is_following(self):  # the presenter's view, for the new canvas
+            self.hub.viewport_changed(self)
+            return
         self.camera.viewport_changed()
 
     def wait_idle(self, timeout: float = 10.0) -> bool:
@@ -500,15 +510,42 @@ class Session:
         """The pinned runs, labelled against the run on screen."""
         return self.pins.pinned(self.current.scenario if self.current is not None else None)
 
+    def current_name(self) -> str:
+        """The run on screen's name beside the pins ("λ = 2"; "" without pins)."""
+        return self.pins.current_label(self.current.scenario if self.current is not None else None)
+
     def _show_pins(self, scenario: Scenario | None) -> None:
         """Draw the pins (labelled against ``scenario``) in the 3D view, the legend and the charts."""
         pins = self.pins.pinned(scenario)
+        current = self.pins.current_label(scenario)  # the run on screen named beside them: "λ = 2"
         self.scene.show_pins(pins)
-        self.legend.show(pins)
         self.panel(ViewPanel).set_pin_count(len(pins))
-        self.panel(PlotsPanel).show_pins(pins)
+        if PlotsPanel not in self.mirrored:  # a follower's charts and legend show the presenter's pins
+            self.legend.show(pins, current)
+            self.panel(PlotsPanel).show_pins(pins, current)
         if SharePanel in self.panels:  # the pins travel with the share link
             self.panel(SharePanel).show_pins(pins)
+        if self.hub is not None:  # a presenter's pins, drawn once for its followers
+            self.hub.pins(self, pins, current)
+
+    def show_own_pins(self) -> None:
+        """Draw this tab's own pins again (a follower that stops following)."""
+        with self._lock:
+            self._show_pins(self.current.scenario if self.current is not None else None)
+
+    def sweep_shown(self, view: SweepView) -> None:
+        """The Sweep panel drew a sweep: a presenter's followers see it too."""
+        if self.hub is not None:
+            self.hub.sweep(self, view)
+            if self.mirrored:  # a follower's own fan stays hidden under the presenter's
+                self.hub.hide_own(self)
+
+    def compare_shown(self, view: CompareView | None, shown: dict[str, bool]) -> None:
+        """The comparison on screen changed: a presenter's followers see it too."""
+        if self.hub is not None:
+            self.hub.compare(self, view, shown)
+            if self.mirrored:  # a follower's own comparison paths stay hidden
+                self.hub.hide_own(self)
 
     def sync_waypoints(self) -> None:
         """Show the spline's waypoints as gizmos (none for another kind).
@@ -581,7 +618,21 @@ class Session:
         """Load the preset ``name`` into the form; its run goes through the worker like any other."""
         preset = PRESETS.get(name, field="preset")
         self.form.load(preset.scenario, rerun=False)
+        self._apply_preset_view(preset)
         self._request_run(preset)
+
+    def _apply_preset_view(self, preset: Preset) -> None:
+        """A preset's own view and comparison (data on :class:`~wmr_core.presets.Preset`), all in this
+        one place: the charts' time window and error axis, Plan view, and the runs it pins beside
+        its own (a preset that brings a comparison replaces the pins; one that does not keeps them,
+        so λ runs pinned from other presets stay)."""
+        self.panel(PlotsPanel).set_view(charts.PRESET_WINDOWS[preset.time_window], preset.log_error)
+        set_value(self.panel(ViewPanel).plan, preset.plan_view)  # its callback turns the camera
+        comparison = preset.comparison()
+        if comparison:
+            with self._lock:
+                self.pins.clear()
+            self._pin_shared(comparison)
 
     # -- presenter mode (app/tab/presenter.py) ----------------------------------------------
     def exclusive(self) -> threading.RLock:
@@ -640,6 +691,7 @@ class Session:
         tr = run.view.track
         i = tr.index(t)
         self.scene.show_pose(tr.q[i], tr.r_d[i], float(tr.ref_theta[i]), float(tr.ref_alpha[i]), t, slow=slow_ui)
+        self.scene.show_lift(tr.lifted_at(i))
         self.camera.robot_at(float(tr.q[i, 0]), float(tr.q[i, 1]), force=slow_ui or not self.player.playing)
         if slow_ui:
             for panel in self.panels.values():

@@ -81,6 +81,8 @@ __all__ = [
 
 #: A chart's curves stay within half a pixel of the full-resolution ones: what the eye can tell apart.
 CHART_TOLERANCE_PX = 0.5
+#: The share of a chart's tolerance the simplification keeps in reserve (:func:`chart_indices`).
+TOLERANCE_MARGIN = 0.01
 #: A path in the 3D view stays within 1 mm of the full-resolution one.
 PATH_TOLERANCE_M = 1e-3
 #: Min/max buckets per pixel column of a chart's candidates (:func:`chart_candidates`).
@@ -339,7 +341,10 @@ def chart_indices(
     mandatory = mandatory_indices(ys)
     y = busy_rows(y)  # once for every view (a constant or empty series needs no sample)
     x_px, y_px = to_pixels(t, y, width_px, height_px, x_range=x_range, y_min_span=y_min_span, y_data=y_data)
-    first = simplify_series(x_px, y_px, tol_px, mandatory=mandatory, max_points=max_points, skip_idle=False)
+    # aimed 1 % inside tol_px: a chord re-checked for another view (below) may land a rounding's
+    # width past the aim, never past the promise
+    aim = tol_px * (1.0 - TOLERANCE_MARGIN)
+    first = simplify_series(x_px, y_px, aim, mandatory=mandatory, max_points=max_points, skip_idle=False)
     views = [(x_px, y_px, 0)]
     for lo, hi in windows:
         i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)  # one sample either side: the edge segments
@@ -478,6 +483,22 @@ def chart_candidates(
     return sorted_unique(np.concatenate(parts))
 
 
+def _log_indices(
+    arrays: tuple[np.ndarray, ...], width: float, height: float, windows: Sequence[tuple[float, float]]
+) -> np.ndarray:
+    """The samples the error chart's series need on its log axis (:func:`app.views.charts.log_range`:
+    at most :data:`~app.views.charts.LOG_DECADES` decades below the top, lower values drawn at its
+    foot), within the tolerance in decades-per-pixel: an error floor of millimetres under a start of
+    0.3 m is a few pixels on the linear axis, and half its height on the log one."""
+    finite = [y[np.isfinite(y)] for y in arrays[1:]]
+    top = max((float(y.max()) for y in finite if y.size), default=0.0)
+    if not top > 0.0:
+        return np.zeros(0, np.intp)
+    foot = top * 10.0 ** -(charts.LOG_DECADES + 1)
+    logs = [np.log10(np.maximum(np.nan_to_num(y, nan=foot), foot)) for y in arrays[1:]]
+    return chart_indices(arrays[0], logs, width, height, windows=windows).indices
+
+
 def simplified_plot_data(
     result: SimulationResult, chart_pixels: ChartPixels | None = None, plots: tuple[PlotSpec, ...] | None = None
 ) -> PlotData:
@@ -513,6 +534,9 @@ def simplified_plot_data(
             y_min_span=spec.min_span,
             windows=windows,
         )
-        series[spec.key] = tuple(np.ascontiguousarray(a[kept.indices]) for a in arrays)
+        indices = kept.indices
+        if spec.key == "error":  # the error chart can be drawn on a log axis: hold its shape there too
+            indices = sorted_unique(np.concatenate((indices, _log_indices(arrays, width, height, windows))))
+        series[spec.key] = tuple(np.ascontiguousarray(a[indices]) for a in arrays)
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows)
