@@ -107,6 +107,18 @@ class Page:
             )
         )
 
+    def folders_marked(self) -> bool:
+        """Every folder header on the page has been made a focusable button by lab.js's last pass."""
+        return bool(
+            self.page.evaluate(
+                "() => [...document.querySelectorAll('.mantine-Paper-root > svg.tabler-icon-chevron-up,"
+                " .mantine-Paper-root > svg.tabler-icon-chevron-down')]"
+                ".map(c => c.parentElement)"
+                ".filter(h => h.parentElement && h.parentElement.classList.contains('mantine-Paper-root'))"
+                ".every(h => h.hasAttribute('data-wmr-folder'))"
+            )
+        )
+
     def click_folders(self, expanded: bool) -> None:
         """Set every visible folder open (or closed) with clicks (set-up, not what a test checks);
         a folder's inner folders show when it opens, so this goes round until none is left."""
@@ -221,6 +233,9 @@ def test_keyboard_alone_opens_every_folder_changes_lambda_and_plays(desktop: Pag
         if f["folder"] and f["expanded"] == "false":
             page.keyboard.press("Enter" if opened % 2 == 0 else " ")
             wait_for(lambda: tab.focused()["expanded"] == "true", 10, f"the {f['name']} folder open")
+            # lab.js makes a folder header focusable in its pass 120 ms after the DOM changed: the
+            # next Tab waits for the folders the opening showed, as a person's next key would.
+            wait_for(tab.folders_marked, 10, f"the folders inside {f['name']} focusable")
             opened += 1
     assert tab.folders(False) == []
     assert opened >= 8, stops  # Presenter's Lecturer, Initial error, Vehicle, Robustness, Sweep, ...
