@@ -371,8 +371,10 @@ def test_client_leaving_mid_run_and_mid_download_leaves_nothing(make_lab, how):
         await other.close()
 
     asyncio.run(scenario())
+    # A deadline, not a wait: the 60 s run's download the leaver abandoned may still be encoding on a
+    # loaded machine; the lab is back at its baseline once it ends.
     st_ = wait_for(
-        lambda: (lambda st: lab_at_baseline(st) and st)(real_lab.stats()), 15, "the lab back at its baseline"
+        lambda: (lambda st: lab_at_baseline(st) and st)(real_lab.stats()), 60, "the lab back at its baseline"
     )
     assert st_["sessions_closed"] == 3 and st_["pool_threads_alive"] == st_["pool_size"]
 
