@@ -276,6 +276,16 @@ MULTIPLIER_LABELS = tuple(label for _, label in MULTIPLIER_SERIES)
 FORCE_SIGNS = np.array([sign for sign, _ in MULTIPLIER_SERIES])
 
 #: Every chart of the lab, in display order. Adding a plot is one entry here.
+#: What the contact forces and the friction demand follow: the accelerations, the torques and the
+#: steering rate (their closed forms are derived at these series' extremes).
+FORCE_DRIVERS: tuple[Source, ...] = (
+    Source("nu_dot", 0),
+    Source("nu_dot", 1),
+    Source("tau", 0),
+    Source("tau", 1),
+    Source("nu", 1),
+)
+
 PLOTS: tuple[PlotSpec, ...] = (
     PlotSpec(
         "torques",
@@ -312,13 +322,7 @@ PLOTS: tuple[PlotSpec, ...] = (
         ),
         # Closed forms on q, q_dot, q_ddot: a uniform grid plus the extremes of what they follow
         # (the accelerations, the torques and the steering rate), derived there only.
-        drivers=(
-            Source("nu_dot", 0),
-            Source("nu_dot", 1),
-            Source("tau", 0),
-            Source("tau", 1),
-            Source("nu", 1),
-        ),
+        drivers=FORCE_DRIVERS,
         budget=POINT_BUDGET // 2,
         uniform=POINT_BUDGET // 2,
         short="contact forces",
@@ -346,13 +350,7 @@ PLOTS: tuple[PlotSpec, ...] = (
         _series(tuple((f"{wheel} |F|/(μN)", "1", Demand(i)) for i, wheel in enumerate(WHEELS)))
         + (SeriesSpec("limit 1 (slides above)", "1", Constant(1.0), LIMIT_HEX, dash=True),)
         + _series((("friction used (most used wheel)", "1", Used((0, 1, 2))),), first=3),
-        drivers=(
-            Source("nu_dot", 0),
-            Source("nu_dot", 1),
-            Source("tau", 0),
-            Source("tau", 1),
-            Source("nu", 1),
-        ),
+        drivers=FORCE_DRIVERS,
         budget=POINT_BUDGET // 2,
         uniform=POINT_BUDGET // 2,
         short="friction demand",
