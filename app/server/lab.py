@@ -21,6 +21,7 @@ from ..panels.sweep import SWEEP_NICE, SweepPanel
 from ..tab.presenter import PresenterHub
 from ..tab.session import Session
 from .page import serving_lab_page
+from .prompt_stop import install as install_prompt_stop
 from .run_process import RunProcess
 from .sockets import limit_unsent
 from .trimmer import Trimmer, freeze_startup_objects
@@ -68,6 +69,7 @@ class LabServer:
         from wmr_core import Scenario
 
         wmr_core.memory.keep_freed_memory()  # before the first run, which then reuses its pages
+        install_prompt_stop()  # a stop does not wait 10 s for a browser's idle preconnection
         install_viser_speedups()  # viser's handles evaluate their type hints once per class (app/server/viser_speedups.py)
         if simulate_fn is None:
             simulate_fn = wmr_core.simulate
