@@ -58,6 +58,44 @@ def test_the_worker_prepares_what_the_server_would(worker):
     np.testing.assert_array_equal(view.track.q, want.track.q)
     np.testing.assert_array_equal(view.result.state, want.result.state)
     assert view.result.scenario == scenario
+    # Copied out of the shared segment: the next run may overwrite it, and nothing aliases it.
+    assert view.result.state.flags.writeable and view.result.state.flags.owndata is False
+    before = view.result.state.copy()
+    assert worker.prepare(Scenario(duration=6.0, controller={"lam": 1.5}), None, PIXELS) is not None
+    np.testing.assert_array_equal(view.result.state, before)
+    hops = worker.stats.per_run_ms()
+    assert set(hops) == {"out", "work", "back", "unpack"} and all(v >= 0.0 for v in hops.values())
+    assert hops["work"] > 0.0
+
+
+def test_a_run_too_big_for_its_segment_crosses_in_band_and_the_segment_grows(worker):
+    from app.server import run_process
+
+    scenario = Scenario(duration=45.0)  # about 11.5 MB of buffers: more than a new segment holds
+    inline = worker.stats.inline
+    done = worker.prepare(scenario, None, PIXELS)
+    assert done is not None and worker.stats.inline == inline + 1
+    np.testing.assert_array_equal(done[1].result.state, simulate(scenario).state)
+    assert max(s.size for s in worker._segments) > run_process.SEGMENT_BYTES
+    again = worker.prepare(scenario, None, PIXELS)  # and the next one fits
+    assert again is not None and worker.stats.inline == inline + 1
+    np.testing.assert_array_equal(again[1].result.state, done[1].result.state)
+
+
+def test_the_worker_is_used_only_under_load(worker):
+    """A lone run (load 1: its own) is left to the server; with another running or waiting, the
+    worker takes it."""
+    load = [1]
+    worker.load = lambda: load[0]
+    try:
+        in_server, prepared = worker.stats.in_server, worker.stats.prepared
+        assert worker.prepare(Scenario(duration=2.0), None, PIXELS) is None
+        assert worker.stats.in_server == in_server + 1 and worker.stats.prepared == prepared
+        load[0] = 3
+        assert worker.prepare(Scenario(duration=2.0), None, PIXELS) is not None
+        assert worker.stats.in_server == in_server + 1 and worker.stats.prepared == prepared + 1
+    finally:
+        worker.load = None
 
 
 def test_a_refused_scenario_comes_back_as_a_value_error_with_the_reason(worker):
@@ -107,16 +145,21 @@ def test_a_worker_that_dies_is_replaced_and_no_run_is_lost():
 
 
 def test_a_lab_with_a_run_worker_serves_its_runs_from_it_and_stops_it(make_lab):
+    """A lone tab's runs are prepared in the server (the worker pays only under load); under load
+    (the lab's ``load`` seen as two runs) they come from the worker."""
     lab = make_lab(run_process=True)
     rp = lab.run_process
     assert rp is not None and rp.wait_ready(180)
     pid = rp.pid
+    assert lab._run_load() == 0  # nothing running, nothing waiting
 
     async def main() -> None:
         async with ViserClient(f"ws://127.0.0.1:{lab.port}") as c:
             slider = await c.wait_for_gui("λ [1/s]", timeout=30)
             await c.wait_for_gui("Run", timeout=30)
-            for lam in (2.7, 3.3):
+            for lam in (2.7, 3.3, 3.6, 3.9):
+                if lam == 3.6:
+                    rp.load = lambda: 2  # as if another tab's run were running
                 await c.set_value(slider.uuid, lam)
                 await c.wait_until(
                     lambda lam=lam: (m := parse_run_marker(c.value("Run"))) is not None and abs(m[1] - lam) < 1e-9,
@@ -125,6 +168,7 @@ def test_a_lab_with_a_run_worker_serves_its_runs_from_it_and_stops_it(make_lab):
                 )
 
     asyncio.run(main())
+    assert rp.stats.in_server >= 2 and lab.stats()["runs_idle_in_server"] >= 2
     assert rp.stats.prepared >= 2 and lab.stats()["runs_in_worker"] >= 2
     lab.stop()
     assert pid is not None

@@ -140,6 +140,13 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: on with two cores or more)",
     )
     parser.add_argument(
+        "--run-workers",
+        type=int,
+        default=1,
+        metavar="N",
+        help="worker processes for --run-process (default: 1)",
+    )
+    parser.add_argument(
         "--stats-file",
         metavar="PATH",
         help="write server-side counts (sessions, scene nodes, threads, runs) as JSON to PATH every 0.25 s",
@@ -197,6 +204,8 @@ def _serve(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, signal.default_int_handler)
     if args.workers is not None and not 0 <= args.workers <= 64:
         return invalid("--workers", f"must be between 0 and 64, got {args.workers}")
+    if not 1 <= args.run_workers <= 64:
+        return invalid("--run-workers", f"must be between 1 and 64, got {args.run_workers}")
     if not args.host.strip():  # an unset $HOST: the socket would serve every interface
         return invalid("--host", "must not be empty; give 127.0.0.1 (this machine only) or 0.0.0.0 (every interface)")
     if not 0 <= args.port <= 65535:
@@ -241,6 +250,7 @@ def _serve(args: argparse.Namespace) -> int:
             presenter_code=presenter_code,
             lecture=args.lecture,
             run_process=args.run_process if args.run_process is not None else (os.cpu_count() or 1) >= 2,
+            run_workers=args.run_workers,
         )
     except ValueError as exc:
         return _fail(f"the start scenario is not possible: {describe_error(exc)}", EXIT_BAD_SCENARIO)

@@ -58,12 +58,14 @@ class LabServer:
         lecture: bool = False,
         presenter_code: str | None = None,
         run_process: bool = False,
+        run_workers: int = 1,
     ) -> None:
         """``workers``: simulation threads shared by all sessions (default: one per core);
         0 gives every session its own thread instead. ``presenter_code``: the passcode that makes
         a tab the presenter (app/tab/presenter.py); None leaves presenter mode off. ``run_process``:
         prepare the runs in a worker process of their own (app/server/run_process.py; the command line's
-        default on a machine with two cores or more)."""
+        default on a machine with two cores or more) when more than one run is running or waiting;
+        ``run_workers``: how many such processes."""
         import wmr_core
         import wmr_core.memory
         from wmr_core import Scenario
@@ -102,7 +104,8 @@ class LabServer:
         # Started before viser's threads exist; it loads its kernels while the server starts. Not
         # where numba cannot cache: the worker would compile every kernel again at each start.
         cached = bool(JIT_OPTIONS["cache"])
-        self.run_process = RunProcess() if run_process and cached and simulate_fn is wmr_core.simulate else None
+        wanted = run_process and cached and simulate_fn is wmr_core.simulate
+        self.run_process = RunProcess(self._run_load, run_workers) if wanted else None
         with serving_lab_page():  # the lab's title, stylesheet and script in viser's page (app/server/page.py)
             self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
         self.server.gui.configure_theme(
@@ -115,6 +118,12 @@ class LabServer:
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
         freeze_startup_objects()  # keeps the Trimmer's gc passes short
+
+    def _run_load(self) -> int:
+        """Runs in the pool's threads or waiting for one: the run worker's rule (run_process.py).
+        Without a shared pool (``workers=0``) the server cannot tell: every run goes to the worker."""
+        pool = self.pool
+        return 2 if pool is None else pool.busy + pool.ready_len
 
     # -- clients --------------------------------------------------------------------------
     def _on_connect(self, client: viser.ClientHandle) -> None:
@@ -239,6 +248,8 @@ class LabServer:
             "failed_runs": failed_open + closed["failed_runs"],
             "runs_open": runs_open,
             "runs_in_worker": self.run_process.stats.prepared if self.run_process is not None else 0,
+            "runs_idle_in_server": self.run_process.stats.in_server if self.run_process is not None else 0,
+            "run_worker_hops_ms": self.run_process.stats.per_run_ms() if self.run_process is not None else {},
             "run_worker_pid": self.run_process.pid if self.run_process is not None else None,
             "presenter_followers": self.presenter.follower_count,
             "presenter_frames": self.presenter.frames_broadcast,
