@@ -21,11 +21,16 @@ headers and acknowledgements included) and the websocket bytes per run, the serv
 RSS, and the qdisc's drops. Before the load, one quiet client measures a default run's update
 (the websocket frames from a λ change up to its ``Run`` marker), capped at 40 KiB.
 
-Targets: at 50 Mbit/s the p95 from a drag's last change to its run on screen
-≤ 500 ms and no drag unanswered; at 20 Mbit/s nobody disconnected and p95 ≤ 1.5 s; at every
-rate every client connects. The uncapped and 100 Mbit/s figures are reported only.
+After the rates, a crowd of ``--crowd`` clients (60) on the uncapped loopback: there the server,
+not the link, sets the latency. Every case prints the process CPU (the lab and its run worker
+together) per run delivered, i.e. per ``Run`` marker a client received.
 
-    sudo python -m bench.bench_shared_link              # 30 clients, 30 s, four rates
+Targets (issue 26): at 50 Mbit/s the p95 from a drag's last change to its run on screen
+≤ 150 ms, no drag unanswered and ≤ 15 ms of process CPU per run delivered; at 20 Mbit/s nobody
+disconnected and p95 ≤ 1.5 s; the crowd's p95 ≤ 500 ms; in every case every client connects.
+The uncapped and 100 Mbit/s figures of the class are reported only.
+
+    sudo python -m bench.bench_shared_link              # 30 clients, 30 s, four rates, the crowd
     python -m bench.bench_shared_link --sessions 5 --seconds 5 --rates 20 --no-check
 
 Exit status: 0 when every target held (or ``--no-check``); 1 when one was missed; 3 when it
@@ -71,11 +76,22 @@ EXIT_CANNOT_RUN = 3
 SLIDER = "λ [1/s]"
 RUN = "Run"
 
-#: rate (Mbit/s; None: uncapped) -> (p95 limit in ms or None, unanswered must be 0, nobody may disconnect)
-TARGETS: dict[float | None, tuple[float | None, bool, bool]] = {
-    50.0: (500.0, True, True),
-    20.0: (1500.0, False, True),
+
+@dataclasses.dataclass(frozen=True)
+class Target:
+    p95_ms: float | None  # the p95 limit, ms (None: none)
+    all_answered: bool  # unanswered drags must be 0
+    nobody_disconnected: bool
+    cpu_ms_per_run: float | None = None  # process CPU per run delivered, ms (None: reported only)
+
+
+#: rate (Mbit/s; None: uncapped) -> the class's target there
+TARGETS: dict[float | None, Target] = {
+    50.0: Target(150.0, True, True, cpu_ms_per_run=15.0),
+    20.0: Target(1500.0, False, True),
 }
+#: the crowd's (``--crowd`` clients on the uncapped loopback)
+CROWD_TARGET = Target(500.0, False, False)
 
 
 @dataclasses.dataclass
@@ -340,9 +356,10 @@ def summarize(r: dict[str, Any], a: Any) -> dict[str, Any]:
     }
 
 
-def _ms_per_run(s: dict[str, Any]) -> float:
-    """The server's CPU time per run it computed during the load."""
-    runs = s.get("runs_computed")
+def _ms_per_run(s: dict[str, Any], runs_key: str = "runs_computed") -> float:
+    """The process CPU time (the lab and its run worker) per run computed during the load, or
+    per run delivered (``runs_key="markers"``: the ``Run`` markers the clients received)."""
+    runs = s.get(runs_key)
     if not isinstance(runs, int) or runs <= 0:
         return math.nan
     return float(s["cpu_mean"]) / 100.0 * float(s["seconds"]) / runs * 1e3
@@ -369,21 +386,25 @@ def parse_rates(text: str) -> list[float | None]:
     return out
 
 
-def check(rate: float | None, s: dict[str, Any]) -> list[str]:
-    """The targets this rate missed (one line each); every rate needs every client connected."""
+def crowd_name(n: int) -> str:
+    return f"uncapped, {n} clients"
+
+
+def check(name: str, t: Target | None, s: dict[str, Any]) -> list[str]:
+    """The targets the case ``name`` missed (one line each); every case needs every client connected."""
     missed = []
     if s["connected"] < s["clients"]:
-        missed.append(f"{rate_name(rate)}: {s['connected']}/{s['clients']} clients connected")
-    t = TARGETS.get(rate)
+        missed.append(f"{name}: {s['connected']}/{s['clients']} clients connected")
     if t is None:
         return missed
-    p95_limit, all_answered, nobody_disconnected = t
-    if p95_limit is not None and not (s["p95_ms"] <= p95_limit):
-        missed.append(f"{rate_name(rate)}: p95 {s['p95_ms']:.0f} ms > {p95_limit:.0f} ms")
-    if all_answered and s["unanswered"] > 0:
-        missed.append(f"{rate_name(rate)}: {s['unanswered']} drags unanswered after {s['answer_timeout']:g} s")
-    if nobody_disconnected and s["disconnected_clients"] > 0:
-        missed.append(f"{rate_name(rate)}: {s['disconnected_clients']} clients disconnected")
+    if t.p95_ms is not None and not (s["p95_ms"] <= t.p95_ms):
+        missed.append(f"{name}: p95 {s['p95_ms']:.0f} ms > {t.p95_ms:.0f} ms")
+    if t.all_answered and s["unanswered"] > 0:
+        missed.append(f"{name}: {s['unanswered']} drags unanswered after {s['answer_timeout']:g} s")
+    if t.nobody_disconnected and s["disconnected_clients"] > 0:
+        missed.append(f"{name}: {s['disconnected_clients']} clients disconnected")
+    if t.cpu_ms_per_run is not None and not (_ms_per_run(s, "markers") <= t.cpu_ms_per_run):
+        missed.append(f"{name}: {_ms_per_run(s, 'markers'):.1f} ms of CPU per run delivered > {t.cpu_ms_per_run:g} ms")
     return missed
 
 
@@ -410,7 +431,7 @@ def measure_rate(rate: float | None, a: Any, seed: int, quiet: bool) -> dict[str
         asyncio.run(_close_all(r["students"]))
     s = summarize(r, a)
     s.update(
-        rate=rate_name(rate),
+        rate=rate_name(rate) if a.sessions == a.class_sessions else crowd_name(a.sessions),
         seconds=r["t_end"] - r["t_start"],
         answer_timeout=a.answer_timeout,
         server_sessions=stats.get("sessions"),
@@ -484,7 +505,8 @@ def report(results: list[dict[str, Any]], a: Any) -> list[tuple[str, Any]]:
             (
                 "  server",
                 f"CPU {s['cpu_mean']:.0f}% (200% = both cores) for {s['runs_computed']} runs computed "
-                f"({_ms_per_run(s):.0f} ms of CPU each; the clients' process {s['generator_cpu']:.0f}%), RSS {s['rss_before_mb']:.0f} -> max "
+                f"({_ms_per_run(s):.0f} ms of CPU each, {_ms_per_run(s, 'markers'):.1f} ms per run delivered; "
+                f"the clients' process {s['generator_cpu']:.0f}%), RSS {s['rss_before_mb']:.0f} -> max "
                 f"{s['rss_max_mb']:.0f} MiB; isolation {s['cross']} foreign / {s['unknown']} unknown markers; "
                 f"load average {s['load1']:.1f}",
             ),
@@ -502,21 +524,26 @@ def inside(a: Any) -> int:
         print(f"bench_shared_link: net.ipv4.tcp_notsent_lowat = {a.sysctl_notsent_lowat} in the namespace")
     results = []
     missed: list[str] = []
-    for i, rate in enumerate(rates):
-        print(f"bench_shared_link: {rate_name(rate)} ...", flush=True)
-        s = measure_rate(rate, a, a.seed + i, quiet=(i == 0))
+    a.class_sessions = a.sessions
+    cases: list[tuple[str, float | None, int, Target | None]] = [
+        (rate_name(rate), rate, a.sessions, TARGETS.get(rate)) for rate in rates
+    ]
+    if a.crowd > 0:
+        cases.append((crowd_name(a.crowd), None, a.crowd, CROWD_TARGET))
+    for i, (name, rate, sessions, target) in enumerate(cases):
+        print(f"bench_shared_link: {name} ...", flush=True)
+        s = measure_rate(rate, argparse.Namespace(**{**vars(a), "sessions": sessions}), a.seed + i, quiet=(i == 0))
         results.append(s)
-        missed += check(rate, s)
-        print(fmt_block(f"shared link: {rate_name(rate)}", report([s], a)[2:]), flush=True)
+        missed += check(name, target, s)
+        print(fmt_block(f"shared link: {name}", report([s], a)[2:]), flush=True)
     set_rate_here(None)
     rows = report(results, a)
-    for rate in rates:
-        t = TARGETS.get(rate)
+    for name, _rate, _n, t in cases:
         if t is None:
             continue
-        rmiss = [m for m in missed if m.startswith(rate_name(rate) + ":")]
-        rows.append((f"target at {rate_name(rate)}", "PASS" if not rmiss else "FAIL: " + "; ".join(rmiss)))
-    other = [m for m in missed if not any(m.startswith(rate_name(r) + ":") for r in TARGETS)]
+        rmiss = [m for m in missed if m.startswith(name + ":")]
+        rows.append((f"target at {name}", "PASS" if not rmiss else "FAIL: " + "; ".join(rmiss)))
+    other = [m for m in missed if not any(m.startswith(c[0] + ":") for c in cases if c[3] is not None)]
     if other:
         rows.append(("target every client connects", "FAIL: " + "; ".join(other)))
     print(fmt_block(f"shared link: {a.sessions} clients", rows), flush=True)
@@ -556,6 +583,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seconds", type=float, default=30.0, help="dragging time per rate (default 30)")
     ap.add_argument("--interval", type=float, default=0.05, help="seconds between a drag's changes (default 0.05)")
     ap.add_argument("--rates", default="none,100,50,20", help="Mbit/s, comma-separated; 'none' is uncapped")
+    ap.add_argument("--crowd", type=int, default=60, help="then this many clients uncapped (default 60; 0: skip)")
     ap.add_argument("--drag-min", type=float, default=1.0, help="shortest drag, s")
     ap.add_argument("--drag-max", type=float, default=2.5, help="longest drag, s")
     ap.add_argument("--pause-min", type=float, default=0.2, help="shortest look between drags, s")
@@ -583,6 +611,7 @@ def validate(a: Any) -> None:
             raise SystemExit(f"bench_shared_link: {msg}")
 
     need(1 <= a.sessions <= 200, f"--sessions {a.sessions}; allowed: 1..200")
+    need(0 <= a.crowd <= 200, f"--crowd {a.crowd}; allowed: 0..200")
     need(1.0 <= a.seconds <= 600.0, f"--seconds {a.seconds:g}; allowed: 1..600")
     need(0.01 <= a.interval <= 1.0, f"--interval {a.interval:g}; allowed: 0.01..1 s")
     need(0 < a.drag_min <= a.drag_max <= 30, "--drag-min/--drag-max: allowed 0 < min <= max <= 30 s")

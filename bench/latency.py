@@ -10,7 +10,8 @@ the marker after every other scene and plot message of the run).
     python -m bench.latency                 # the real lab, 100 changes
     python -m bench.latency --url ws://127.0.0.1:8080 --server-pid 1234
 
-Targets: p50 <= 50 ms, p95 <= 100 ms.  Exit status 0 when met.
+Target (issue 26): p95 <= 20 ms, a lone tab as fast as in-process. Exit status 0 when met;
+the earlier targets (p50 <= 50 ms, p95 <= 100 ms) are reported beside it.
 """
 
 from __future__ import annotations
@@ -34,8 +35,10 @@ from bench.common import (
 )
 from labharness.viser_ws import ViserClient, parse_run_marker, summarize_ms
 
-TARGET_P50_MS = 50.0
-TARGET_P95_MS = 100.0
+TARGET_P95_MS = 20.0
+#: the earlier targets, reported only
+OLD_P50_MS = 50.0
+OLD_P95_MS = 100.0
 
 
 async def wait_first_run(c: ViserClient, timeout: float) -> Any:
@@ -145,9 +148,8 @@ def main(argv: list[str] | None = None) -> int:
         alive = sut.alive()
         proc = mon.summary(t0, t1)
     s = summarize_ms(r["lat"])
-    ok50 = s["p50"] <= TARGET_P50_MS
     ok95 = s["p95"] <= TARGET_P95_MS
-    ok = ok50 and ok95 and r["timeouts"] == 0 and alive and s["n"] > 0
+    ok = ok95 and r["timeouts"] == 0 and alive and s["n"] > 0
     rows = [
         ("server", f"{a.url or a.target} ({sut.url}), started in {sut.started_in:.1f} s"),
         ("slider λ", f"min {r['slider']['min']} max {r['slider']['max']} step {r['slider']['step']}"),
@@ -164,8 +166,9 @@ def main(argv: list[str] | None = None) -> int:
             f"mean {proc.get('cpu_mean', float('nan')):.0f}%  max {proc.get('cpu_max', float('nan')):.0f}% (100% = one core)",
         ),
         ("server RSS", f"{proc.get('rss_last_mb', float('nan')):.0f} MiB"),
-        ("target p50 <= 50 ms", "PASS" if ok50 else "FAIL"),
-        ("target p95 <= 100 ms", "PASS" if ok95 else "FAIL"),
+        ("target p95 <= 20 ms", "PASS" if ok95 else "FAIL"),
+        ("earlier p50 <= 50 ms", "PASS" if s["p50"] <= OLD_P50_MS else "FAIL"),
+        ("earlier p95 <= 100 ms", "PASS" if s["p95"] <= OLD_P95_MS else "FAIL"),
     ]
     payload = {"summary": s, **{k: v for k, v in r.items() if k not in ("lat", "server_part", "wire_part")}}
     return finish(a, "slider-to-screen latency, 1 client", rows, payload, ok=ok, alive=alive, log_tail=sut.log_tail())

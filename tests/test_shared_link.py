@@ -138,15 +138,17 @@ def test_a_short_benchmark_in_a_namespace_of_its_own(tmp_path):
     before = _namespaces()
     out = tmp_path / "shl.json"
     cmd = [sys.executable, "-m", "bench.bench_shared_link", "--sessions", "3", "--seconds", "3"]
-    cmd += ["--rates", "none,20", "--no-check", "--json", str(out)]
+    cmd += ["--rates", "none,20", "--crowd", "4", "--no-check", "--json", str(out)]
     proc = subprocess.run(cmd, cwd=ROOT, env=_bench_env(), capture_output=True, text=True, timeout=300)
     print(proc.stdout[-3000:])
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "=== shared link: 3 clients ===" in proc.stdout
     results = json.loads(out.read_text())["results"]
-    assert [r["rate"] for r in results] == ["uncapped", "20 Mbit/s"]
+    assert [r["rate"] for r in results] == ["uncapped", "20 Mbit/s", "uncapped, 4 clients"]
+    assert "ms per run delivered" in proc.stdout and "target at uncapped, 4 clients" in proc.stdout
     for r in results:
-        assert r["connected"] == 3 and r["disconnected_clients"] == 0, r
+        assert r["connected"] == r["clients"] == (4 if r is results[-1] else 3), r
+        assert r["disconnected_clients"] == 0, r
         assert r["answered"] >= 1 and r["markers"] >= 1 and r["cross"] == 0 and r["unknown"] == 0, r
         assert r["wire_kib_per_run"] > 1.0, r
     assert results[0]["quiet"]["ws_bytes_median"] > 1000
