@@ -443,6 +443,9 @@ def measure_rate(rate: float | None, a: Any, seed: int, quiet: bool) -> dict[str
         rss_before_mb=rss0,
         rss_max_mb=proc.get("rss_max_mb", math.nan),
         qdisc_drops=qdisc_drops_here() - d0,
+        runs_in_worker=stats.get("runs_in_worker"),
+        runs_idle_in_server=stats.get("runs_idle_in_server"),
+        run_worker_hops_ms=stats.get("run_worker_hops_ms"),
         quiet=q,
         load1=os.getloadavg()[0],
     )
@@ -511,6 +514,14 @@ def report(results: list[dict[str, Any]], a: Any) -> list[tuple[str, Any]]:
                 f"load average {s['load1']:.1f}",
             ),
         ]
+        if s.get("run_worker_hops_ms"):
+            rows.append(
+                (
+                    "  run worker",
+                    f"{s['runs_in_worker']} runs in the worker, {s['runs_idle_in_server']} in the idle server; "
+                    "ms per run " + ", ".join(f"{k} {v:.1f}" for k, v in s["run_worker_hops_ms"].items()),
+                )
+            )
         if s["errors"]:
             rows.append(("  errors", str(s["errors"])))
     return rows
