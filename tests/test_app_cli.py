@@ -213,7 +213,10 @@ def test_bad_scenario_file_exits_clearly(tmp_path, capsys):
     assert "cannot use scenario" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("args, field", [(("--workers", "99"), "--workers"), (("--port", "70000"), "--port")])
+@pytest.mark.parametrize(
+    "args, field",
+    [(("--workers", "99"), "--workers"), (("--run-workers", "0"), "--run-workers"), (("--port", "70000"), "--port")],
+)
 def test_bad_option_is_invalid_input_naming_it(args, field):
     line = assert_one_clear_line(wmr_lab(*args), EXIT_BAD_SCENARIO)
     assert line.startswith(f"wmr-lab: invalid value: {field}: must be between")
