@@ -25,7 +25,7 @@ After the rates, a crowd of ``--crowd`` clients (60) on the uncapped loopback: t
 not the link, sets the latency. Every case prints the process CPU (the lab and its run worker
 together) per run delivered, i.e. per ``Run`` marker a client received.
 
-Targets (issue 26): at 50 Mbit/s the p95 from a drag's last change to its run on screen
+Targets: at 50 Mbit/s the p95 from a drag's last change to its run on screen
 ≤ 150 ms, no drag unanswered and ≤ 15 ms of process CPU per run delivered; at 20 Mbit/s nobody
 disconnected and p95 ≤ 1.5 s; the crowd's p95 ≤ 500 ms; in every case every client connects.
 The uncapped and 100 Mbit/s figures of the class are reported only.

@@ -10,7 +10,7 @@ the marker after every other scene and plot message of the run).
     python -m bench.latency                 # the real lab, 100 changes
     python -m bench.latency --url ws://127.0.0.1:8080 --server-pid 1234
 
-Target (issue 26): p95 <= 20 ms, a lone tab as fast as in-process. Exit status 0 when met;
+Target: p95 <= 20 ms, a lone tab as fast as in-process. Exit status 0 when met;
 the earlier targets (p50 <= 50 ms, p95 <= 100 ms) are reported beside it.
 """
 
