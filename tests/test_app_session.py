@@ -15,6 +15,7 @@ from app.panels import ControllerPanel, VehiclePanel
 from app.server.worker import LatestWinsWorker
 from app.tab.session import Session, run_marker
 from app.views.charts import FORCE_SIGNS, PLOTS, POINT_BUDGET, decimate_indices, plot_data_from_result
+from app.views.run import playback_track, prepare_run
 from tests.app_fakes import FakeClient, TimedSimulate
 from tests.helpers import wait_for
 from wmr_core import Scenario, simulate
@@ -59,6 +60,38 @@ def test_decimation_keeps_budget_and_peaks():
     assert len(idx) <= POINT_BUDGET + 2
     assert 12345 in idx and idx[0] == 0 and idx[-1] == 20000
     assert np.all(np.diff(idx) > 0)
+
+
+def test_decimation_is_numpys_block_argmin_argmax():
+    """The compiled pass marks what np.argmin/np.argmax of the blocks pick: non-finite as 0, ties to the first."""
+    rng = np.random.default_rng(3)
+    n, size = 5003, 17
+    y = np.round(rng.normal(size=n), 1)  # many ties
+    y[rng.random(n) < 0.05] = np.nan
+    y[rng.random(n) < 0.02] = -np.inf
+    t = np.arange(n, dtype=float)
+    idx = decimate_indices(t, [y], budget=3 * (n // size))
+    width = int(np.ceil(n / (n // size)))  # the block size decimate_indices picks
+    m = (n // width) * width
+    block = np.where(np.isfinite(y[:m]), y[:m], 0.0).reshape(-1, width)
+    base = np.arange(0, m, width)
+    parts = (np.arange(0, n, width), [n - 1], base + block.argmin(axis=1), base + block.argmax(axis=1))
+    np.testing.assert_array_equal(idx, np.unique(np.concatenate(parts)))
+
+
+def test_playback_track_reuses_the_ghost_pose_of_the_same_reference():
+    base = Scenario(duration=2.0)
+    shown = prepare_run(simulate(base))[1]
+    faster = simulate(base.model_copy(update={"controller": base.controller.model_copy(update={"lam": 4.0})}))
+    reused = playback_track(faster, previous=shown)
+    fresh = playback_track(faster)
+    assert reused.ref_theta is shown.track.ref_theta  # a λ change: the reference did not move
+    np.testing.assert_array_equal(reused.ref_theta, fresh.ref_theta)
+    np.testing.assert_array_equal(reused.ref_alpha, fresh.ref_alpha)
+    wider = base.model_copy(update={"trajectory": base.trajectory.model_copy(update={"radius": 3.0})})
+    other = playback_track(simulate(wider), previous=shown)
+    assert other.ref_theta is not shown.track.ref_theta
+    np.testing.assert_array_equal(other.ref_theta, playback_track(simulate(wider)).ref_theta)
 
 
 def test_plot_data_within_budget():

@@ -20,9 +20,11 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from wmr_core import SimulationResult
+from wmr_core._jit import JIT_OPTIONS
 from wmr_core.contact import WHEELS
 
 from .colors import DESIRED_HEX, LIMIT_HEX, RUN_HUES_HEX, series_hex
@@ -66,6 +68,7 @@ __all__ = [
     "DISPLAY_ORDER",
     "Y_INCRS",
     "sorted_unique",
+    "union_indices",
     "decimate_indices",
     "kept_indices",
     "plot_series",
@@ -372,6 +375,15 @@ def sorted_unique(indices: np.ndarray) -> np.ndarray:
     return a[keep]
 
 
+def union_indices(parts: Sequence[np.ndarray], n: int) -> np.ndarray:
+    """The distinct values of index arrays all within ``[0, n)``, sorted: :func:`sorted_unique` of
+    their concatenation, by marking them in ``n`` flags (no sort: cheaper for the sets here)."""
+    keep = np.zeros(n, dtype=np.bool_)
+    for part in parts:
+        keep[part] = True
+    return np.flatnonzero(keep)
+
+
 def decimate_indices(t: np.ndarray, ys: list[np.ndarray], budget: int = POINT_BUDGET) -> np.ndarray:
     """Sorted sample indices (at most ~``budget``) keeping each bucket's first sample and each
     series' min and max in that bucket, plus the last sample. Non-finite values are ignored."""
@@ -382,14 +394,35 @@ def decimate_indices(t: np.ndarray, ys: list[np.ndarray], budget: int = POINT_BU
     buckets = max(budget // per_bucket, 2)
     size = int(np.ceil(n / buckets))
     m = (n // size) * size
-    idx = [np.arange(0, n, size), np.array([n - 1])]
-    base = np.arange(0, m, size)
+    keep = np.zeros(n, dtype=np.bool_)  # marks, not a sort of the index lists: n is small
+    keep[::size] = True
+    keep[-1] = True
     for y in ys:
-        y = np.asarray(y, dtype=np.float64)
-        block = np.where(np.isfinite(y[:m]), y[:m], 0.0).reshape(-1, size)
-        idx.append(base + np.argmin(block, axis=1))
-        idx.append(base + np.argmax(block, axis=1))
-    return sorted_unique(np.concatenate(idx))
+        _mark_block_extremes(np.ascontiguousarray(y, dtype=np.float64), size, m // size, keep)
+    return np.flatnonzero(keep)
+
+
+# The library's decorator options (its cache falls back on a read-only install: wmr_core/_jit.py).
+@numba.njit(**JIT_OPTIONS)
+def _mark_block_extremes(y: np.ndarray, size: int, blocks: int, keep: np.ndarray) -> None:  # pragma: no cover
+    """Mark in ``keep`` each block's (of ``size`` samples) minimum and maximum, a non-finite value
+    counted as 0 and the first of equal values winning: ``np.argmin``/``np.argmax`` of the blocks
+    in one pass, without their masked copy."""
+    for b in range(blocks):
+        i0 = b * size
+        v = y[i0] if math.isfinite(y[i0]) else 0.0
+        lo = hi = v
+        ilo = ihi = i0
+        for i in range(i0 + 1, i0 + size):
+            v = y[i] if math.isfinite(y[i]) else 0.0
+            if v < lo:
+                lo = v
+                ilo = i
+            if v > hi:
+                hi = v
+                ihi = i
+        keep[ilo] = True
+        keep[ihi] = True
 
 
 def _clean(a: np.ndarray) -> np.ndarray:

@@ -171,8 +171,7 @@ def slip_markers(result: SimulationResult, budget: int = MAX_SLIP_MARKERS) -> Sl
     """Where each wheel slides (:attr:`~wmr_core.SimulationResult.sliding`), at most ``budget`` markers
     spread evenly over each wheel's sliding samples; none for a plant that cannot slide."""
     sliding = np.asarray(result.sliding, dtype=bool)
-    counts = sliding.sum(axis=0)
-    if not counts.any():
+    if not sliding.any():  # a bool array's any(), not its per-wheel sums: a rigid run's are all False
         return SlipMarkers(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint8))
     per_wheel = max(budget // 3, 1)
     points, colors = [], []
@@ -218,9 +217,14 @@ class PlaybackTrack:
         return int(np.clip(np.searchsorted(self.t, t), 0, len(self.t) - 1))
 
 
-def playback_track(result: SimulationResult, hz: float = PLAYBACK_TRACK_HZ) -> PlaybackTrack:
+def playback_track(
+    result: SimulationResult, hz: float = PLAYBACK_TRACK_HZ, previous: RunView | None = None
+) -> PlaybackTrack:
     """Every k-th sample (and the last) so that the track has about ``hz`` samples per second;
-    the ghost pose is derived on those samples only."""
+    the ghost pose is derived on those samples only.
+
+    ``previous``: the view on screen before this run; its ghost pose is reused when this run follows
+    the same path with the same vehicle at the same times (a λ change: the reference does not move)."""
     t = np.asarray(result.t)
     n = len(t)
     sub = result
@@ -235,14 +239,22 @@ def playback_track(result: SimulationResult, hz: float = PLAYBACK_TRACK_HZ) -> P
     lifted = None
     if result.contact.tips_at is not None:  # the loads at the track's samples only
         lifted = np.ascontiguousarray(np.asarray(sub.contact_at_samples.loads).T < 0.0)
+    t_sub = np.asarray(sub.t)
+    ref_theta, ref_alpha = _ghost_pose(sub, t_sub, previous)
     return PlaybackTrack(
-        np.asarray(sub.t),
-        np.ascontiguousarray(sub.q),
-        np.ascontiguousarray(sub.r_d),
-        np.asarray(sub.ref_theta),
-        np.asarray(sub.ref_alpha),
-        lifted,
+        t_sub, np.ascontiguousarray(sub.q), np.ascontiguousarray(sub.r_d), ref_theta, ref_alpha, lifted
     )
+
+
+def _ghost_pose(sub: SimulationResult, t: np.ndarray, previous: RunView | None) -> tuple[np.ndarray, np.ndarray]:
+    """θ_d and α_d at the track's samples: a function of the path, the vehicle and the times only
+    (:func:`wmr_core.reference.reference_pose`), so the previous track's when those are the same."""
+    if previous is not None:
+        before, now = previous.result.scenario, sub.scenario
+        track = previous.track
+        if before.trajectory == now.trajectory and before.vehicle == now.vehicle and np.array_equal(track.t, t):
+            return track.ref_theta, track.ref_alpha
+    return np.asarray(sub.ref_theta), np.asarray(sub.ref_alpha)
 
 
 # -- the whole run ----------------------------------------------------------------------------
@@ -308,7 +320,7 @@ def prepare_view(
         plots=simplified_plot_data(result, chart_pixels),
         paths=path_data_from_result(result, previous),
         numbers=numbers_markdown(result.summary()) if numbers is None else numbers,
-        track=playback_track(result),
+        track=playback_track(result, previous=previous),
         notice=run_notice(result),
         comparison=None if preset is None else comparison_markdown(preset, result),
         row=run_row(result),

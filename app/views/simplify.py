@@ -55,6 +55,7 @@ from .charts import (
     decimate_indices,
     plot_series,
     sorted_unique,
+    union_indices,
 )
 from .geometry import DEFAULT_WINDOW, chart_pixels_for
 
@@ -374,7 +375,7 @@ def chart_indices(
             room = max(max_points - len(kept), 16)  # the chart's cap holds for all its views together
             s = simplify_series(vx, vy, tol, mandatory=local, max_points=room + len(local), skip_idle=False)
             tol = max(tol, s.tolerance)
-            grown = sorted_unique(np.concatenate((kept, s.indices + i0)))
+            grown = union_indices((kept, s.indices + i0), n)
             done = {v} if len(grown) > len(kept) else done | {v}
             kept = grown
     return Simplified(kept, tol)
@@ -480,7 +481,7 @@ def chart_candidates(
         i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
         if i1 > i0:
             parts += view(i0, i1)
-    return sorted_unique(np.concatenate(parts))
+    return union_indices(parts, n)
 
 
 def _log_indices(
@@ -521,7 +522,7 @@ def simplified_plot_data(
         key = (spec.drivers or spec.key, pixels(spec.key)[0])
         if key not in found:
             found[key] = chart_candidates(result, spec, pixels(spec.key)[0], windows)
-    sub = result.subsample(sorted_unique(np.concatenate(list(found.values()))))
+    sub = result.subsample(union_indices(list(found.values()), len(t)))
     series: dict[str, tuple[np.ndarray, ...]] = {}
     for spec in specs:
         width, height = pixels(spec.key)
@@ -536,7 +537,7 @@ def simplified_plot_data(
         )
         indices = kept.indices
         if spec.key == "error":  # the error chart can be drawn on a log axis: hold its shape there too
-            indices = sorted_unique(np.concatenate((indices, _log_indices(arrays, width, height, windows))))
+            indices = union_indices((indices, _log_indices(arrays, width, height, windows)), len(arrays[0]))
         series[spec.key] = tuple(np.ascontiguousarray(a[indices]) for a in arrays)
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows)
