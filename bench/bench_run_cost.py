@@ -161,6 +161,7 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=10)
     ap.add_argument("--profile", type=int, default=0, help="cProfile this many runs instead; print the top")
     ap.add_argument("--top", type=int, default=35)
+    ap.add_argument("--profile-out", default="", help="also write the profile's stats to this file")
     args = ap.parse_args()
 
     from app.server.lab import LabServer
@@ -187,7 +188,8 @@ def main() -> None:
             for i, lam in enumerate(lams[args.warmup : args.warmup + args.profile]):
                 one(i, lam)
             prof.disable()
-            prof.dump_stats("/tmp/h26p.prof")
+            if args.profile_out:
+                prof.dump_stats(args.profile_out)
             pstats.Stats(prof).sort_stats("cumulative").print_stats(args.top)
             pstats.Stats(prof).sort_stats("tottime").print_stats(args.top)
             return

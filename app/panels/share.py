@@ -113,7 +113,10 @@ class SharePanel(Panel):
 
     def show_pins(self, pins: Sequence[PinnedRun]) -> None:
         """The pinned runs changed: they travel with the link."""
-        self._pins = tuple(p.view.result.scenario for p in pins)
+        scenarios = tuple(p.view.result.scenario for p in pins)
+        if len(scenarios) == len(self._pins) and all(a is b for a, b in zip(scenarios, self._pins, strict=True)):
+            return  # a publish asks every run: the same pins make the same link
+        self._pins = scenarios
         self._refresh()
 
     # -- the link ----------------------------------------------------------------------------
