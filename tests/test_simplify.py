@@ -16,6 +16,7 @@ from app.views.charts import chart_windows
 from app.views.simplify import (
     CHART_TOLERANCE_PX,
     PATH_TOLERANCE_M,
+    busy_rows,
     chart_candidates,
     chart_indices,
     data_range,
@@ -409,3 +410,28 @@ def test_the_point_cap_holds_for_a_chart_with_a_window() -> None:
     assert len(s.indices) <= 1000 + 16 + 4  # the cap, the room a window always gets, the peaks
     x_px, y_px = to_pixels(t, [noise], 600, 300)
     assert max_deviation(x_px, y_px[0], s.indices) <= s.tolerance + 1e-9
+
+
+def test_one_pass_scan_answers_as_the_three_functions():
+    """chart_indices' compiled scan gives data_range, mandatory_indices and busy_rows' answers."""
+    from app.views.simplify import _scan_rows
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        k, n = int(rng.integers(0, 5)), int(rng.integers(3, 400))
+        y = np.round(rng.normal(size=(k, n)), 1)  # ties
+        for s in range(k):
+            kind = rng.integers(0, 5)
+            if kind == 1:
+                y[s] = 0.5  # constant
+            elif kind == 2:
+                y[s, rng.random(n) < 0.2] = np.nan
+            elif kind == 3:
+                y[s, rng.random(n) < 0.1] = rng.choice([np.inf, -np.inf])
+            elif kind == 4:
+                y[s] = np.nan  # never finite
+        marks, busy = np.zeros(n, bool), np.zeros(k, bool)
+        lo, hi = _scan_rows(y, marks, busy)
+        assert ((lo, hi) if lo <= hi else (0.0, 1.0)) == data_range(y)
+        np.testing.assert_array_equal(np.flatnonzero(marks), mandatory_indices(list(y)))
+        np.testing.assert_array_equal(y[busy], busy_rows(y))

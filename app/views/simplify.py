@@ -245,6 +245,44 @@ def mandatory_indices(ys: Sequence[np.ndarray]) -> np.ndarray:
     return sorted_unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.intp)
 
 
+@numba.njit(**JIT_OPTIONS)
+def _scan_rows(y: np.ndarray, marks: np.ndarray, busy: np.ndarray) -> tuple[float, float]:  # pragma: no cover
+    """One pass over the series ``y`` (k, n): marks each row's :func:`mandatory_indices` in ``marks``
+    and its :func:`busy_rows` test in ``busy``, and returns :func:`data_range`'s finite (min, max)
+    (min > max: no finite value). The first of equal extremes wins, as ``argmin``/``nanargmin`` pick."""
+    k, n = y.shape
+    lo_all = np.inf
+    hi_all = -np.inf
+    for s in range(k):
+        row = y[s]
+        lo = np.inf
+        hi = -np.inf
+        ilo = -1
+        ihi = -1
+        finite_count = 0
+        for i in range(n):
+            v = row[i]
+            if math.isfinite(v):
+                finite_count += 1
+                if ilo < 0 or v < lo:
+                    lo = v
+                    ilo = i
+                if ihi < 0 or v > hi:
+                    hi = v
+                    ihi = i
+            if i + 1 < n and math.isfinite(v) != math.isfinite(row[i + 1]):
+                marks[i] = True  # both sides of a gap's edge
+                marks[i + 1] = True
+        if finite_count == 0:
+            continue
+        marks[ilo] = True
+        marks[ihi] = True
+        busy[s] = hi > lo or finite_count < n
+        lo_all = min(lo_all, lo)
+        hi_all = max(hi_all, hi)
+    return lo_all, hi_all
+
+
 @dataclass(frozen=True)
 class Simplified:
     """The kept sample indices and the tolerance they meet (in the units the simplification used)."""
@@ -289,7 +327,10 @@ def to_pixels(
     widened to ``y_min_span`` about its middle) to ``height_px``. Returns ``(x_px (n,), y_px (k, n))``,
     non-finite values kept."""
     t = np.asarray(t, dtype=np.float64)
-    y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, len(t)))
+    if isinstance(ys, np.ndarray) and ys.ndim == 2:  # stacked already (chart_indices): no copy
+        y = np.asarray(ys, dtype=np.float64)
+    else:
+        y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, len(t)))
     x0, x1 = (float(t[0]), float(t[-1])) if x_range is None else (float(x_range[0]), float(x_range[1]))
     x_span = x1 - x0 if x1 > x0 else 1.0
     lo, hi = data_range(y) if y_data is None else y_data
@@ -336,11 +377,16 @@ def chart_indices(
         return Simplified(np.arange(n), 0.0)
     t = np.asarray(t, dtype=np.float64)
     y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, n))
-    y_data = data_range(y)
     if max_points is None:
         max_points = max(int(4 * width_px), 16)
-    mandatory = mandatory_indices(ys)
-    y = busy_rows(y)  # once for every view (a constant or empty series needs no sample)
+    # data_range, mandatory_indices and busy_rows of y in one compiled pass (the same answers)
+    marks = np.zeros(n, dtype=np.bool_)
+    busy = np.zeros(len(y), dtype=np.bool_)
+    lo, hi = _scan_rows(y, marks, busy)
+    y_data = (float(lo), float(hi)) if lo <= hi else (0.0, 1.0)
+    mandatory = np.flatnonzero(marks)
+    if not busy.all():  # once for every view (a constant or empty series needs no sample)
+        y = np.ascontiguousarray(y[busy])
     x_px, y_px = to_pixels(t, y, width_px, height_px, x_range=x_range, y_min_span=y_min_span, y_data=y_data)
     # aimed 1 % inside tol_px: a chord re-checked for another view (below) may land a rounding's
     # width past the aim, never past the promise
