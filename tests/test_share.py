@@ -235,3 +235,15 @@ def test_a_preset_link_loads_the_preset_and_the_fingerprint_follows_run(session)
     assert panel.fingerprint.order == pytest.approx(RUN_LAST_ORDER + FINGERPRINT_AFTER_RUN)
     tab.layout.switch_lecture(False)
     assert panel.fingerprint.order == pytest.approx(run_order + FINGERPRINT_AFTER_RUN)
+
+
+def test_fingerprint_from_the_views_error_ends_is_the_same():
+    """The panel hashes the error's ends its view carries (not derived again): the same digits."""
+    from app.views.run import prepare_run
+
+    slides = next(p for p in PRESETS if p.name == "wheel-slides").scenario.model_copy(update={"duration": 0.5})
+    for scenario in (Scenario(duration=1.0), slides):
+        view = prepare_run(simulate(scenario))[1]
+        assert view.error_ends is not None
+        assert fingerprint(view.result, view.error_ends) == fingerprint(view.result)
+        assert fingerprint_figures(view.result, view.error_ends) == fingerprint_figures(view.result)

@@ -106,7 +106,7 @@ class SharePanel(Panel):
 
     def show(self, view: RunView) -> None:
         result = view.result
-        fp = share.fingerprint(result)
+        fp = share.fingerprint(result, view.error_ends)  # the error's ends from the view: not derived again
         self._scenario, self._fingerprint = result.scenario, fp
         set_value(self.fingerprint, self._fingerprint_text(result.scenario, fp))
         self._refresh()

@@ -247,13 +247,16 @@ def _figure(x: float) -> str:
     return "0" if float(text) == 0 else text
 
 
-def fingerprint_figures(result: SimulationResult) -> str:
+def fingerprint_figures(result: SimulationResult, error: tuple[float, float] | None = None) -> str:
     """The rounded figures the fingerprint hashes, as one line (``name=value;...``): how the run
     ended, its samples and end time, the final pose, the final and peak tracking error and the
-    peak torques. ``result`` keeps no derived cache of this (a lean run stays lean)."""
+    peak torques. ``result`` keeps no derived cache of this (a lean run stays lean). ``error``: the
+    final and peak |e| when the caller has them (:attr:`app.views.run.RunView.error_ends`)."""
     result = result.lean()  # a copy: the derived series computed here go with it
     q = np.asarray(result.q)
-    e = np.asarray(result.error_norm)
+    if error is None:
+        e = np.asarray(result.error_norm)
+        error = (e[-1], np.max(e)) if len(e) else (math.nan, math.nan)
     tau = np.asarray(result.tau)
     last = q[-1] if len(q) else np.full(4, np.nan)
     figures = {
@@ -262,8 +265,8 @@ def fingerprint_figures(result: SimulationResult) -> str:
         "y": last[1],
         "theta": last[2],
         "alpha": last[3],
-        "e_final": e[-1] if len(e) else math.nan,
-        "e_peak": np.max(e) if len(e) else math.nan,
+        "e_final": error[0],
+        "e_peak": error[1],
         "tau_f_peak": np.max(np.abs(tau[:, 0])) if len(tau) else math.nan,
         "tau_alpha_peak": np.max(np.abs(tau[:, 1])) if len(tau) else math.nan,
     }
@@ -271,7 +274,7 @@ def fingerprint_figures(result: SimulationResult) -> str:
     return ";".join([head] + [f"{name}={_figure(value)}" for name, value in figures.items()])
 
 
-def fingerprint(result: SimulationResult) -> str:
+def fingerprint(result: SimulationResult, error: tuple[float, float] | None = None) -> str:
     """Eight hex digits that identify the run's result across CPUs and numba builds (see the
-    module docstring)."""
-    return hashlib.sha256(fingerprint_figures(result).encode("ascii")).hexdigest()[:8]
+    module docstring); ``error``: as :func:`fingerprint_figures` takes it."""
+    return hashlib.sha256(fingerprint_figures(result, error).encode("ascii")).hexdigest()[:8]

@@ -45,6 +45,7 @@ __all__ = [
     "run_notice",
     "prepare_view",
     "prepare_run",
+    "error_ends",
 ]
 
 PATH_BUDGET = 1500  # points per path sent to the browser
@@ -299,6 +300,8 @@ class RunView:
     notice: Notice | None = None
     comparison: str | None = None  # a preset's paper-vs-simulation table
     row: RunRow | None = None  # its row of the pinned runs' table (app/views/run_table.py)
+    #: The final and peak |e| [m] (the share fingerprint's, app/tab/share.py); None: not made.
+    error_ends: tuple[float, float] | None = None
 
 
 def prepare_view(
@@ -324,7 +327,15 @@ def prepare_view(
         notice=run_notice(result),
         comparison=None if preset is None else comparison_markdown(preset, result),
         row=run_row(result),
+        error_ends=error_ends(result),
     )
+
+
+def error_ends(result: SimulationResult) -> tuple[float, float] | None:
+    """The final and peak tracking error |e| [m] of a run (None: no samples), from the run's own
+    error series (its summary's, already derived where the view is made)."""
+    e = np.asarray(result.error_norm)
+    return (float(e[-1]), float(np.max(e))) if len(e) else None
 
 
 def prepare_run(
