@@ -258,3 +258,12 @@ def test_the_trail_grows_in_small_chunks(viser_server: viser.ViserServer) -> Non
     assert drawn[-1, 1, 0] == pytest.approx(tr.q[tr.index(5.0), 0], abs=0.1)  # it ends at the robot
     at(2.0)  # scrubbed back: the later chunks hide
     assert sum(c.visible for c in view.trail_chunks) == 2
+
+
+def test_spread_indices_are_the_unique_floored_linspace():
+    from app.scene.view import spread_indices
+
+    for k in (2, 3, 200, 1600):
+        for n in (k + 1, k + 2, 2 * k - 1, 2 * k, 20_001, 1_000_003):
+            expected = np.unique(np.linspace(0, n - 1, k).astype(np.intp))
+            np.testing.assert_array_equal(spread_indices(n, k), expected)

@@ -191,6 +191,12 @@ def _geometry_key(vehicle: VehicleParams) -> tuple[float, ...]:
     return (vehicle.r_f, vehicle.r_w, vehicle.l_f, vehicle.l_r, vehicle.d)
 
 
+def spread_indices(n: int, k: int) -> np.ndarray:
+    """``k`` sample indices spread evenly over ``n > k`` samples, first and last included, increasing:
+    ``np.unique`` of the floored ``linspace`` without its sort (floored steps of more than 1 never repeat)."""
+    return np.linspace(0, n - 1, k).astype(np.intp)
+
+
 class SceneView:
     """Owns every scene node of one client (all under ``client.scene``), or of a shared scene
     drawn under ``root`` (a presenter's scene in ``server.scene`` under ``"/presenter"``).
@@ -644,7 +650,7 @@ class SceneView:
         ok = np.all(np.isfinite(xy), axis=1) & np.isfinite(t)
         t, xy = t[ok], xy[ok]
         if len(t) > TRAIL_POINTS:
-            idx = np.unique(np.linspace(0, len(t) - 1, TRAIL_POINTS).astype(np.intp))
+            idx = spread_indices(len(t), TRAIL_POINTS)
             t, xy = t[idx], xy[idx]
         self._trail_t, self._trail_xy = t, xy
         self._trail_shown = -1
@@ -656,7 +662,7 @@ class SceneView:
         t, tau = np.asarray(t, dtype=np.float64), np.asarray(tau, dtype=np.float64).reshape(len(t), -1)[:, :2]
         idx = np.arange(len(t))
         if len(t) > 8 * TRAIL_POINTS:
-            idx = np.unique(np.linspace(0, len(t) - 1, 8 * TRAIL_POINTS).astype(np.intp))
+            idx = spread_indices(len(t), 8 * TRAIL_POINTS)
             t, tau = t[idx], tau[idx]
         self._tau_idx = idx
         self._force_run, self._forces = result, None
