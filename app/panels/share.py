@@ -106,14 +106,17 @@ class SharePanel(Panel):
 
     def show(self, view: RunView) -> None:
         result = view.result
-        fp = share.fingerprint(result)
+        fp = share.fingerprint(result, view.error_ends)  # the error's ends from the view: not derived again
         self._scenario, self._fingerprint = result.scenario, fp
         set_value(self.fingerprint, self._fingerprint_text(result.scenario, fp))
         self._refresh()
 
     def show_pins(self, pins: Sequence[PinnedRun]) -> None:
         """The pinned runs changed: they travel with the link."""
-        self._pins = tuple(p.view.result.scenario for p in pins)
+        scenarios = tuple(p.view.result.scenario for p in pins)
+        if len(scenarios) == len(self._pins) and all(a is b for a, b in zip(scenarios, self._pins, strict=True)):
+            return  # a publish asks every run: the same pins make the same link
+        self._pins = scenarios
         self._refresh()
 
     # -- the link ----------------------------------------------------------------------------

@@ -55,6 +55,7 @@ from .charts import (
     decimate_indices,
     plot_series,
     sorted_unique,
+    union_indices,
 )
 from .geometry import DEFAULT_WINDOW, chart_pixels_for
 
@@ -244,6 +245,44 @@ def mandatory_indices(ys: Sequence[np.ndarray]) -> np.ndarray:
     return sorted_unique(np.concatenate(out)) if out else np.zeros(0, dtype=np.intp)
 
 
+@numba.njit(**JIT_OPTIONS)
+def _scan_rows(y: np.ndarray, marks: np.ndarray, busy: np.ndarray) -> tuple[float, float]:  # pragma: no cover
+    """One pass over the series ``y`` (k, n): marks each row's :func:`mandatory_indices` in ``marks``
+    and its :func:`busy_rows` test in ``busy``, and returns :func:`data_range`'s finite (min, max)
+    (min > max: no finite value). The first of equal extremes wins, as ``argmin``/``nanargmin`` pick."""
+    k, n = y.shape
+    lo_all = np.inf
+    hi_all = -np.inf
+    for s in range(k):
+        row = y[s]
+        lo = np.inf
+        hi = -np.inf
+        ilo = -1
+        ihi = -1
+        finite_count = 0
+        for i in range(n):
+            v = row[i]
+            if math.isfinite(v):
+                finite_count += 1
+                if ilo < 0 or v < lo:
+                    lo = v
+                    ilo = i
+                if ihi < 0 or v > hi:
+                    hi = v
+                    ihi = i
+            if i + 1 < n and math.isfinite(v) != math.isfinite(row[i + 1]):
+                marks[i] = True  # both sides of a gap's edge
+                marks[i + 1] = True
+        if finite_count == 0:
+            continue
+        marks[ilo] = True
+        marks[ihi] = True
+        busy[s] = hi > lo or finite_count < n
+        lo_all = min(lo_all, lo)
+        hi_all = max(hi_all, hi)
+    return lo_all, hi_all
+
+
 @dataclass(frozen=True)
 class Simplified:
     """The kept sample indices and the tolerance they meet (in the units the simplification used)."""
@@ -288,7 +327,10 @@ def to_pixels(
     widened to ``y_min_span`` about its middle) to ``height_px``. Returns ``(x_px (n,), y_px (k, n))``,
     non-finite values kept."""
     t = np.asarray(t, dtype=np.float64)
-    y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, len(t)))
+    if isinstance(ys, np.ndarray) and ys.ndim == 2:  # stacked already (chart_indices): no copy
+        y = np.asarray(ys, dtype=np.float64)
+    else:
+        y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, len(t)))
     x0, x1 = (float(t[0]), float(t[-1])) if x_range is None else (float(x_range[0]), float(x_range[1]))
     x_span = x1 - x0 if x1 > x0 else 1.0
     lo, hi = data_range(y) if y_data is None else y_data
@@ -335,11 +377,16 @@ def chart_indices(
         return Simplified(np.arange(n), 0.0)
     t = np.asarray(t, dtype=np.float64)
     y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, n))
-    y_data = data_range(y)
     if max_points is None:
         max_points = max(int(4 * width_px), 16)
-    mandatory = mandatory_indices(ys)
-    y = busy_rows(y)  # once for every view (a constant or empty series needs no sample)
+    # data_range, mandatory_indices and busy_rows of y in one compiled pass (the same answers)
+    marks = np.zeros(n, dtype=np.bool_)
+    busy = np.zeros(len(y), dtype=np.bool_)
+    lo, hi = _scan_rows(y, marks, busy)
+    y_data = (float(lo), float(hi)) if lo <= hi else (0.0, 1.0)
+    mandatory = np.flatnonzero(marks)
+    if not busy.all():  # once for every view (a constant or empty series needs no sample)
+        y = np.ascontiguousarray(y[busy])
     x_px, y_px = to_pixels(t, y, width_px, height_px, x_range=x_range, y_min_span=y_min_span, y_data=y_data)
     # aimed 1 % inside tol_px: a chord re-checked for another view (below) may land a rounding's
     # width past the aim, never past the promise
@@ -374,7 +421,7 @@ def chart_indices(
             room = max(max_points - len(kept), 16)  # the chart's cap holds for all its views together
             s = simplify_series(vx, vy, tol, mandatory=local, max_points=room + len(local), skip_idle=False)
             tol = max(tol, s.tolerance)
-            grown = sorted_unique(np.concatenate((kept, s.indices + i0)))
+            grown = union_indices((kept, s.indices + i0), n)
             done = {v} if len(grown) > len(kept) else done | {v}
             kept = grown
     return Simplified(kept, tol)
@@ -480,7 +527,7 @@ def chart_candidates(
         i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
         if i1 > i0:
             parts += view(i0, i1)
-    return sorted_unique(np.concatenate(parts))
+    return union_indices(parts, n)
 
 
 def _log_indices(
@@ -521,7 +568,7 @@ def simplified_plot_data(
         key = (spec.drivers or spec.key, pixels(spec.key)[0])
         if key not in found:
             found[key] = chart_candidates(result, spec, pixels(spec.key)[0], windows)
-    sub = result.subsample(sorted_unique(np.concatenate(list(found.values()))))
+    sub = result.subsample(union_indices(list(found.values()), len(t)))
     series: dict[str, tuple[np.ndarray, ...]] = {}
     for spec in specs:
         width, height = pixels(spec.key)
@@ -536,7 +583,7 @@ def simplified_plot_data(
         )
         indices = kept.indices
         if spec.key == "error":  # the error chart can be drawn on a log axis: hold its shape there too
-            indices = sorted_unique(np.concatenate((indices, _log_indices(arrays, width, height, windows))))
+            indices = union_indices((indices, _log_indices(arrays, width, height, windows)), len(arrays[0]))
         series[spec.key] = tuple(np.ascontiguousarray(a[indices]) for a in arrays)
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows)
