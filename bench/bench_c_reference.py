@@ -10,10 +10,14 @@ process after a warm-up:
 * the compiled numba loop alone (``run_loop`` on the prepared inputs);
 * the C loop alone (the same inputs, through ctypes; a call costs a few microseconds).
 
-The loops write into preallocated records; freed memory is kept for reuse as the lab server runs
-(the process opts in with ``wmr_core.keep_freed_memory()``). Prints medians, best times and the ratios simulate/C and
-loop/C. The exit status is 1 only when the C loop disagrees with the kernel (there is no speed
-target here: ``bench/bench_simulate.py`` has it).
+It times them twice, each time interleaved with the two loops: first the plain call, as a library
+user makes it (the process has not touched its allocator; glibc's defaults), then after opting in
+with ``wmr_core.keep_freed_memory()`` as the lab server runs (the opt-in cannot be undone in a
+process, so the plain call comes first; each ratio is against the C loop timed in the same phase).
+Prints medians, best times and the ratios simulate/C and loop/C of both phases, and whether the
+plain call meets its target (median at most 1.3x the C loop, issue 26). The exit status is 1 only
+when the C loop disagrees with the kernel (the speed is reported, not enforced: a shared machine's
+noise would make it flaky).
 
 Usage: ``python -m bench.bench_c_reference [--repeats N] [--json FILE]``
 """
@@ -39,6 +43,8 @@ from bench.c_reference import (
 from bench.common import finish
 from wmr_core import Scenario, keep_freed_memory, simulate, warm_up
 
+#: The plain call's target: its median at most this many times the C loop's (issue 26).
+PLAIN_TARGET = 1.3
 #: Largest accepted difference of the recorded state, per column relative to max(1, its magnitude).
 MATCH_TOLERANCE = 1e-9
 
@@ -87,8 +93,7 @@ def main() -> int:
     print("compiled: " + " ".join(command or []))  # into a temporary name, then renamed atomically
     print(f"library: {library}")
 
-    compile_s = warm_up()
-    kept = keep_freed_memory()  # as the lab server runs (warm_up leaves the allocator alone)
+    compile_s = warm_up()  # warm_up leaves the allocator alone: the plain call is timed first
     c_loop = CReferenceLoop(library)
     scenario = Scenario()
     inputs = prepare(scenario)
@@ -111,22 +116,42 @@ def main() -> int:
         "loop": lambda: run_numba(inputs, loop_out),
         "C": lambda: c_loop.run(inputs, c_loop_out),
     }
-    _interleaved(fns, args.warm_up)
-    times = _interleaved(fns, args.repeats)
-    med = {k: statistics.median(v) * 1e3 for k, v in times.items()}
-    best = {k: min(v) * 1e3 for k, v in times.items()}
+    phases: dict[str, dict[str, list[float]]] = {}
+    for phase in ("plain", "opt-in"):
+        if phase == "opt-in":
+            kept = keep_freed_memory()  # as the lab server runs
+        _interleaved(fns, args.warm_up)
+        phases[phase] = _interleaved(fns, args.repeats)
+    med = {p: {k: statistics.median(v) * 1e3 for k, v in times.items()} for p, times in phases.items()}
+    best = {p: {k: min(v) * 1e3 for k, v in times.items()} for p, times in phases.items()}
+    ratio_med = {p: {"simulate/C": m["simulate"] / m["C"], "loop/C": m["loop"] / m["C"]} for p, m in med.items()}
+    ratio_best = {p: {"simulate/C": b["simulate"] / b["C"], "loop/C": b["loop"] / b["C"]} for p, b in best.items()}
+    plain_met = ratio_med["plain"]["simulate/C"] <= PLAIN_TARGET
+
+    def timing(phase: str, name: str) -> str:
+        return f"median {med[phase][name]:7.3f} ms   best {best[phase][name]:7.3f} ms"
+
+    def ratios(phase: str, name: str) -> str:
+        return f"median {ratio_med[phase][name]:.2f}x   best {ratio_best[phase][name]:.2f}x"
 
     rows = [
         ("scenario", "Scenario(): 20 s circle R = 2 m, 1 kHz, exact plant, RK4 at 1 ms"),
         ("compile or cache load (warm_up)", f"{compile_s:.3f} s"),
-        ("freed memory kept for reuse", str(kept)),
         ("C matches numba (state)", f"{'yes' if same else 'NO'}, max relative difference {diffs[0]:.3g}"),
-        ("simulate(Scenario())", f"median {med['simulate']:7.3f} ms   best {best['simulate']:7.3f} ms"),
-        ("numba loop alone", f"median {med['loop']:7.3f} ms   best {best['loop']:7.3f} ms"),
-        ("C loop (gcc -O2)", f"median {med['C']:7.3f} ms   best {best['C']:7.3f} ms"),
-        ("simulate / C", f"median {med['simulate'] / med['C']:.2f}x   best {best['simulate'] / best['C']:.2f}x"),
-        ("numba loop / C", f"median {med['loop'] / med['C']:.2f}x   best {best['loop'] / best['C']:.2f}x"),
-        ("calls each (interleaved)", str(args.repeats)),
+        ("plain call (glibc defaults)", ""),
+        ("  simulate(Scenario())", timing("plain", "simulate")),
+        ("  numba loop alone", timing("plain", "loop")),
+        ("  C loop (gcc -O2)", timing("plain", "C")),
+        ("  simulate / C", ratios("plain", "simulate/C")),
+        ("  numba loop / C", ratios("plain", "loop/C")),
+        (f"  target simulate / C <= {PLAIN_TARGET}x", "met" if plain_met else "NOT met"),
+        (f"opt-in (keep_freed_memory: {kept})", ""),
+        ("  simulate(Scenario())", timing("opt-in", "simulate")),
+        ("  numba loop alone", timing("opt-in", "loop")),
+        ("  C loop (gcc -O2)", timing("opt-in", "C")),
+        ("  simulate / C", ratios("opt-in", "simulate/C")),
+        ("  numba loop / C", ratios("opt-in", "loop/C")),
+        ("calls each (interleaved, per phase)", str(args.repeats)),
     ]
     payload = {
         "gcc": _gcc_version(gcc),
@@ -134,10 +159,18 @@ def main() -> int:
         "library": str(library),
         "repeats": args.repeats,
         "match": {"same": same, "state": diffs[0], "torques": diffs[1], "nu_dot": diffs[2]},
-        "median_ms": med,
-        "best_ms": best,
-        "ratio_median": {"simulate/C": med["simulate"] / med["C"], "loop/C": med["loop"] / med["C"]},
-        "ratio_best": {"simulate/C": best["simulate"] / best["C"], "loop/C": best["loop"] / best["C"]},
+        "freed_memory_kept": kept,
+        "plain_target": PLAIN_TARGET,
+        "plain_target_met": plain_met,
+        # the opt-in phase under the keys the earlier single-phase output used
+        "median_ms": med["opt-in"],
+        "best_ms": best["opt-in"],
+        "ratio_median": ratio_med["opt-in"],
+        "ratio_best": ratio_best["opt-in"],
+        "phases": {
+            p: {"median_ms": med[p], "best_ms": best[p], "ratio_median": ratio_med[p], "ratio_best": ratio_best[p]}
+            for p in phases
+        },
     }
     return finish(args, "simulate beside the C reference loop", rows, payload, ok=same, alive=True, log_tail="")
 
