@@ -95,6 +95,24 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     return state0, e0, e0_dot
 
 
+def _records(rows: int, widths: tuple[int, ...]) -> list[np.ndarray]:
+    """Fresh C-contiguous ``(rows, w)`` float arrays, one per width, carved from one allocation.
+
+    Why one: glibc serves a large array with a fresh ``mmap`` whose every page faults on first
+    touch, and after freeing one it raises its mmap threshold to that size and keeps up to twice
+    it of freed heap. One block per run (rather than six arrays) lets the next run's block and the
+    sampled reference come from the memory the last run freed, with glibc's default settings: no
+    fresh pages, no allocator opt-in (:mod:`wmr_core.memory`). Each run's block is its own: a result
+    a caller keeps holds its block, which no later run writes.
+    """
+    block = np.empty(rows * sum(widths))
+    out, start = [], 0
+    for w in widths:
+        out.append(block[start : start + rows * w].reshape(rows, w))
+        start += rows * w
+    return out
+
+
 def _kernel_input(a: np.ndarray) -> np.ndarray:
     """``a`` as a C-contiguous float array with its tiny entries set to zero (see
     :data:`wmr_core.kernel.FLUSH_BELOW`): the compiled loop then never reads a subnormal float."""
@@ -173,14 +191,11 @@ def simulate(scenario: Scenario, *, plant_step: float | None = None) -> Simulati
 
     inputs = ctrl.kernel_inputs(scenario, t, derivs, state0, e0, e0_dot)
     kernel_ref, planned = _kernel_input(inputs.ref), _kernel_input(inputs.planned)
-    out_state = np.empty((n + 1, N_STATE))
-    out_tau = np.empty((n + 1, 2))
-    out_nu_dot = np.empty((n + 1, 2))
-    out_cmd = np.empty((n + 1, 2))
-    out_slip = np.empty((n + 1, 2))
     substeps = scenario.substeps if plant_step is None else max(1, int(math.ceil(dt / plant_step - 1e-9)))
     plant_mode, c_fric = scenario.plant.kernel_plant(scenario.vehicle, scenario.payload)
-    out_extra = np.empty((n + 1, N_EXTRA if plant_mode == PLANT_FRICTION else N_EXTRA_ROLLING))
+    out_state, out_tau, out_nu_dot, out_cmd, out_slip, out_extra = _records(
+        n + 1, (N_STATE, 2, 2, 2, 2, N_EXTRA if plant_mode == PLANT_FRICTION else N_EXTRA_ROLLING)
+    )
     robust = scenario.robustness
     loop = run_loop if inputs.loop is None else inputs.loop
     n_recorded, status = loop(
