@@ -15,11 +15,13 @@ The controller is dispatched once: its config prepares the kernel's inputs
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 
 import numpy as np
 
+from ._jit import compiled
 from .errors import ScenarioError
 from .kernel import (
     N_EXTRA,
@@ -32,11 +34,13 @@ from .kernel import (
     flush_tiny,
     run_loop,
 )
+from .params import VehicleParams
 from .plants.friction import PLANT_FRICTION
 from .reduced import coordinate_rates
 from .reference import path_frame, reference_pose
 from .results import SimulationResult
 from .scenario import Scenario
+from .trajectories import TrajectoryBase
 
 __all__ = ["simulate", "initial_conditions", "first_reversal", "REVERSE_TOLERANCE"]
 
@@ -53,6 +57,37 @@ _STATUS_NAMES = {
 #: 1e-6 m/s is far above that and far below any real reversal: backing at it for the longest
 #: run (600 s) moves the robot 0.6 mm.
 REVERSE_TOLERANCE = 1e-6
+
+
+@functools.lru_cache(maxsize=64)
+def _start_on_reference(
+    trajectory: TrajectoryBase, vehicle: VehicleParams
+) -> tuple[float, float, float, float, float, float]:
+    """``θ_d, α_d, u_d, α̇_d`` of the reference pose at t0 and the path's unit tangent there.
+
+    A pure function of two frozen models, kept for the runs that follow: a slider drag changes the
+    controller, not the path, and the pose at one instant costs as much as a short run's loop.
+    Models equal field by field give one entry (two that differ only in the sign of a zero would
+    share it; no such pair is a different path).
+    """
+    pose = reference_pose(trajectory, vehicle, np.zeros(1))
+    tangent, _ = path_frame(trajectory, 0.0)
+    return (
+        float(pose.theta[0]),
+        float(pose.alpha[0]),
+        float(pose.u[0]),
+        float(pose.alpha_dot[0]),
+        float(tangent[0]),
+        float(tangent[1]),
+    )
+
+
+def _start_pose(trajectory: TrajectoryBase, vehicle: VehicleParams) -> tuple[float, float, float, float, float, float]:
+    """:func:`_start_on_reference`, cached when both models hash (a kind with a list field may not)."""
+    try:
+        return _start_on_reference(trajectory, vehicle)
+    except TypeError:  # unhashable: compute it each time
+        return _start_on_reference.__wrapped__(trajectory, vehicle)
 
 
 def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -73,16 +108,14 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     """
     vehicle = scenario.vehicle
     init = scenario.initial
-    pose = reference_pose(scenario.trajectory, vehicle, np.zeros(1))
-    tangent, normal = path_frame(scenario.trajectory, 0.0)
+    theta_d, alpha, u, alpha_dot_d, t_x, t_y = _start_pose(scenario.trajectory, vehicle)
+    tangent, normal = np.array([t_x, t_y]), np.array([-t_y, t_x])
     position = ref0[0] + init.longitudinal * tangent + init.lateral * normal
-    theta = float(pose.theta[0]) + init.heading
-    alpha = float(pose.alpha[0])
-    u = float(pose.u[0])
+    theta = theta_d + init.heading
     state0 = np.array([position[0], position[1], theta, alpha, u, 0.0, 0.0, 0.0, 0.0])
 
     if init.steering_rate == "reference":
-        state0[5] = float(pose.alpha_dot[0])
+        state0[5] = alpha_dot_d
     elif init.steering_rate == "consistent":  # the controller's own α̇*(t0) (docs/physics.md §6.2 line 4)
         state0[5] = scenario.controller.steering_rate_target(vehicle.reduced_constants(), state0, ref0)
     else:
@@ -129,8 +162,17 @@ def first_reversal(u: np.ndarray) -> int | None:
     u : ndarray, shape (N,)
         The recorded forward speed [m/s]; non-finite samples never count.
     """
-    below = np.isfinite(u) & (u < -REVERSE_TOLERANCE)  # a diverged -inf is not a reversal
-    return int(np.argmax(below)) if below.any() else None
+    k = _first_below(np.ascontiguousarray(u, dtype=np.float64), -REVERSE_TOLERANCE)
+    return None if k < 0 else int(k)
+
+
+@compiled
+def _first_below(u, limit):
+    """The first index with a finite ``u[k] < limit``, or -1: one pass, no temporaries, stops there."""
+    for k in range(u.shape[0]):
+        if u[k] < limit and np.isfinite(u[k]):  # a diverged -inf is not a reversal
+            return k
+    return -1
 
 
 def _reversal_words(t: np.ndarray, u: np.ndarray, k: int) -> str:

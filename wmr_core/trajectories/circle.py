@@ -100,7 +100,8 @@ class CircleTrajectory(TrajectoryBase):
         """``r, r', r'', r'''`` at times ``t`` (closed form); shape ``(4, *t.shape, 2)``."""
         t = as_time_array(t)
         R, w = self.radius, self.omega
-        c, s = np.cos(w * t), np.sin(w * t)
+        wt = w * t
+        c, s = np.cos(wt), np.sin(wt)
         # written into one preallocated array: the kernel samples 20 001 instants per run
         out = np.empty((4,) + t.shape + (2,))
         np.multiply(R, 1.0 - c, out=out[0, ..., 0])
