@@ -7,6 +7,8 @@ exact plant, RK4 at 1 ms, zero-order hold; docs/physics.md §9), then times, int
 process after a warm-up:
 
 * ``simulate(Scenario())``, the whole call the lab makes;
+* ``simulate`` on a path no earlier call had (a circle a nanometre wider each call): the call
+  when the library's cache of the last sampled paths misses;
 * the compiled numba loop alone (``run_loop`` on the prepared inputs);
 * the C loop alone (the same inputs, through ctypes; a call costs a few microseconds).
 
@@ -111,8 +113,14 @@ def main() -> int:
     )
 
     loop_out, c_loop_out = inputs.outputs(), inputs.outputs()
+    # a path no earlier call had: what a call pays when wmr_core's cache of the last paths misses
+    fresh_paths = iter(
+        Scenario(trajectory={"kind": "circle", "radius": 2.0 + 1e-9 * (i + 1)})
+        for i in range(2 * (args.warm_up + args.repeats))
+    )
     fns = {
         "simulate": lambda: simulate(scenario),
+        "simulate, new path": lambda: simulate(next(fresh_paths)),
         "loop": lambda: run_numba(inputs, loop_out),
         "C": lambda: c_loop.run(inputs, c_loop_out),
     }
@@ -124,8 +132,8 @@ def main() -> int:
         phases[phase] = _interleaved(fns, args.repeats)
     med = {p: {k: statistics.median(v) * 1e3 for k, v in times.items()} for p, times in phases.items()}
     best = {p: {k: min(v) * 1e3 for k, v in times.items()} for p, times in phases.items()}
-    ratio_med = {p: {"simulate/C": m["simulate"] / m["C"], "loop/C": m["loop"] / m["C"]} for p, m in med.items()}
-    ratio_best = {p: {"simulate/C": b["simulate"] / b["C"], "loop/C": b["loop"] / b["C"]} for p, b in best.items()}
+    ratio_med = {p: {f"{k}/C": v / m["C"] for k, v in m.items() if k != "C"} for p, m in med.items()}
+    ratio_best = {p: {f"{k}/C": v / b["C"] for k, v in b.items() if k != "C"} for p, b in best.items()}
     plain_met = ratio_med["plain"]["simulate/C"] <= PLAIN_TARGET
 
     def timing(phase: str, name: str) -> str:
@@ -140,16 +148,20 @@ def main() -> int:
         ("C matches numba (state)", f"{'yes' if same else 'NO'}, max relative difference {diffs[0]:.3g}"),
         ("plain call (glibc defaults)", ""),
         ("  simulate(Scenario())", timing("plain", "simulate")),
+        ("  simulate, a new path each call", timing("plain", "simulate, new path")),
         ("  numba loop alone", timing("plain", "loop")),
         ("  C loop (gcc -O2)", timing("plain", "C")),
         ("  simulate / C", ratios("plain", "simulate/C")),
+        ("  simulate, new path / C", ratios("plain", "simulate, new path/C")),
         ("  numba loop / C", ratios("plain", "loop/C")),
         (f"  target simulate / C <= {PLAIN_TARGET}x", "met" if plain_met else "NOT met"),
         (f"opt-in (keep_freed_memory: {kept})", ""),
         ("  simulate(Scenario())", timing("opt-in", "simulate")),
+        ("  simulate, a new path each call", timing("opt-in", "simulate, new path")),
         ("  numba loop alone", timing("opt-in", "loop")),
         ("  C loop (gcc -O2)", timing("opt-in", "C")),
         ("  simulate / C", ratios("opt-in", "simulate/C")),
+        ("  simulate, new path / C", ratios("opt-in", "simulate, new path/C")),
         ("  numba loop / C", ratios("opt-in", "loop/C")),
         ("calls each (interleaved, per phase)", str(args.repeats)),
     ]

@@ -101,3 +101,16 @@ def test_the_plain_call_takes_no_fresh_pages_with_glibc_defaults() -> None:
     assert done.returncode == 0, done.stderr
     medians = json.loads(done.stdout.strip().splitlines()[-1])
     assert max(medians.values()) < 50, f"page faults per run (by runs kept): {medians}"
+
+
+def test_writing_into_a_kept_result_changes_no_later_run() -> None:
+    """The sampled reference and the start pose are kept for the next runs: a caller that writes
+    into its result's arrays must not reach them."""
+    first = simulate(Scenario(duration=1.0))
+    reference, t, state = first.reference.copy(), first.t.copy(), first.state.copy()
+    for a in (first.reference, first.t, first.state):
+        a[...] = 99.0
+    again = simulate(Scenario(duration=1.0))
+    np.testing.assert_array_equal(again.reference, reference)
+    np.testing.assert_array_equal(again.t, t)
+    np.testing.assert_array_equal(again.state, state)

@@ -90,6 +90,39 @@ def _start_pose(trajectory: TrajectoryBase, vehicle: VehicleParams) -> tuple[flo
         return _start_on_reference.__wrapped__(trajectory, vehicle)
 
 
+#: The longest run whose sampled reference is kept for the runs that follow (60 s at 1 kHz, 3.8 MB);
+#: with :data:`_KEPT_REFERENCES` entries at most about 15 MB stay cached.
+_KEPT_REFERENCE_SAMPLES = 60_001
+_KEPT_REFERENCES = 4
+
+
+@functools.lru_cache(maxsize=_KEPT_REFERENCES)
+def _kept_reference(trajectory: TrajectoryBase, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``t = k dt`` for k = 0..n and the reference sampled there, read-only (never handed out)."""
+    t = np.arange(n + 1) * dt
+    derivs = trajectory.evaluate(t)
+    t.flags.writeable = derivs.flags.writeable = False
+    return t, derivs
+
+
+def sampled_reference(trajectory: TrajectoryBase, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The control instants ``t`` (k dt, k = 0..n) and ``trajectory.evaluate(t)``, as fresh arrays.
+
+    A pure function of a frozen model and the grid, so the last few are kept and copied (a copy
+    costs a fraction of the sines and cosines; a slider drag changes the controller, not the
+    path). The caller owns what it gets: a kept result never shares the cached arrays.
+    """
+    if n + 1 <= _KEPT_REFERENCE_SAMPLES:
+        try:
+            t, derivs = _kept_reference(trajectory, n, dt)
+        except TypeError:  # an unhashable model: sample it each time
+            pass
+        else:
+            return t.copy(), derivs.copy()
+    t = np.arange(n + 1) * dt
+    return t, trajectory.evaluate(t)
+
+
 def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The start state on the reference's kinematic state, displaced in the path frame (docs/physics.md §9).
 
@@ -227,8 +260,7 @@ def simulate(scenario: Scenario, *, plant_step: float | None = None) -> Simulati
 
     n = scenario.n_control_steps
     dt = scenario.dt
-    t = np.arange(n + 1) * dt
-    derivs = scenario.trajectory.evaluate(t)
+    t, derivs = sampled_reference(scenario.trajectory, n, dt)
     state0, e0, e0_dot = initial_conditions(scenario, derivs[:, 0])
 
     inputs = ctrl.kernel_inputs(scenario, t, derivs, state0, e0, e0_dot)
