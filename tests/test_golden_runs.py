@@ -4,6 +4,10 @@ tests/golden/simulate_digests.json holds, for each run below, the SHA-256 of eac
 dtype, shape and bytes) and the run's status, reason and reversal time, written by main's code before
 the kernel's outputs moved into one block (issue 26). Any change to a recorded bit fails here.
 Regenerate only for a change meant to alter the numbers: ``python tests/test_golden_runs.py --write``.
+
+The digests hold on the platform they were written on: another CPU or libm may round a sine
+differently in the last bit. The file also holds a digest of the math functions a run calls; where
+it differs, the comparison is skipped (it says so) instead of failing on a rounding of the platform.
 """
 
 from __future__ import annotations
@@ -14,10 +18,12 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
 from wmr_core import Scenario, simulate
+from wmr_core._sincos import sincos
 from wmr_core.presets import PRESETS
 from wmr_core.results import SimulationResult
 
@@ -70,20 +76,45 @@ def digests(result: SimulationResult) -> dict[str, object]:
     return out
 
 
+def platform_digest() -> str:
+    """SHA-256 of NumPy's and the compiled kernel's transcendental functions on a grid of arguments."""
+    x = np.linspace(-40.0, 40.0, 100_001)
+    h = hashlib.sha256()
+    for f in (np.sin, np.cos, np.exp, np.tanh, np.arctan):
+        h.update(f(x).tobytes())
+    h.update(np.arctan2(x, x[::-1]).tobytes() + np.hypot(x, x[::-1]).tobytes())
+    h.update(_compiled_sincos(x).tobytes())  # the kernel's libm call
+    return h.hexdigest()
+
+
+@numba.njit(cache=False)
+def _compiled_sincos(x: np.ndarray) -> np.ndarray:
+    out = np.empty((x.size, 2))
+    for i in range(x.size):
+        out[i, 0], out[i, 1] = sincos(x[i])
+    return out
+
+
+def _golden(name: str) -> object:
+    table = json.loads(GOLDEN.read_text(encoding="utf-8"))
+    if table["_platform"] != platform_digest():
+        pytest.skip("this platform's math functions round differently from the one the digests were written on")
+    return table[name]
+
+
 @pytest.mark.parametrize("name", list(RUNS))
 def test_the_records_are_bit_identical_to_main_s(name: str) -> None:
-    golden = json.loads(GOLDEN.read_text(encoding="utf-8"))[name]
-    assert digests(simulate(RUNS[name]())) == golden
+    assert digests(simulate(RUNS[name]())) == _golden(name)
 
 
 def test_a_finer_plant_step_is_bit_identical_too() -> None:
-    golden = json.loads(GOLDEN.read_text(encoding="utf-8"))["default_plant_step_1e-4"]
-    assert digests(simulate(Scenario(duration=0.5), plant_step=1e-4)) == golden
+    assert digests(simulate(Scenario(duration=0.5), plant_step=1e-4)) == _golden("default_plant_step_1e-4")
 
 
 def _write() -> None:
     table = {name: digests(simulate(make())) for name, make in RUNS.items()}
     table["default_plant_step_1e-4"] = digests(simulate(Scenario(duration=0.5), plant_step=1e-4))
+    table["_platform"] = platform_digest()
     GOLDEN.write_text(json.dumps(table, indent=1) + "\n", encoding="utf-8")
 
 
