@@ -5,10 +5,11 @@ warm-up that compiles or loads the numba kernel), simulated seconds per wall sec
 control step, and a breakdown: the compiled loop alone, and the derived series (multipliers,
 energy, power, ghost pose) that the result computes on first access.
 
-Each run allocates about 3.5 MB of fresh arrays; with glibc's defaults that memory goes back to the
-system between runs and page-faults in again (docs/performance-history.md). The lab server opts in
-to keeping freed memory for reuse (``wmr_core.keep_freed_memory()``); the script reports both and checks
-the second.
+Each run allocates about 4.5 MB of fresh arrays (its records in one block, the sampled reference and
+the times); with glibc's defaults the next run reuses what the last one freed (one block raises
+glibc's dynamic mmap and trim thresholds to its size, ``wmr_core.simulation._records``). The lab
+server also opts in to keeping freed memory for reuse (``wmr_core.keep_freed_memory()``); the script
+reports both and checks the second.
 
 Long runs: a 600 s line against thirty 20 s lines (the same simulated time). On a line the error
 decays towards exact zeros, and without the kernel's flush to zero (``wmr_core.kernel.FLUSH_BELOW``)
