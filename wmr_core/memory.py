@@ -1,9 +1,13 @@
 """Keep freed memory in the process for reuse (glibc), so that a run pays no fresh page faults.
 
-Why: one default run allocates about 3.5 MB of arrays (the sampled reference and the records)
-and frees the previous run's as many. glibc returns such memory to the operating system, so every
-run touches fresh pages, and page faults are expensive in a virtual machine
-(``bench/bench_simulate.py`` prints a run's time both ways; docs/performance-history.md).
+Why: one default run allocates about 4.5 MB of arrays (the sampled reference and the records)
+and frees the previous run's as many. With glibc's defaults a run reuses that memory as long as
+its largest array (the records' one block, :func:`wmr_core.simulation._records`) is the largest
+the process freed lately: glibc then serves it from the heap and keeps up to twice it of freed
+heap. Where that heuristic does not hold (runs of very different lengths, other large arrays
+freed in between), glibc returns the memory to the operating system, every run touches fresh
+pages, and page faults are expensive in a virtual machine (``bench/bench_simulate.py`` and
+``bench/bench_c_reference.py`` print a run's time both ways; docs/performance-history.md).
 
 It is an explicit opt-in for the whole process: a library must not change its host's allocator
 behind its back, so nothing in :mod:`wmr_core` calls :func:`keep_freed_memory` (not even
