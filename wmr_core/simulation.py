@@ -195,7 +195,7 @@ def first_reversal(u: np.ndarray) -> int | None:
     u : ndarray, shape (N,)
         The recorded forward speed [m/s]; non-finite samples never count.
     """
-    k = _first_below(np.ascontiguousarray(u, dtype=np.float64), -REVERSE_TOLERANCE)
+    k = _first_below(np.asarray(u, dtype=np.float64), -REVERSE_TOLERANCE)  # a column of the records: no copy
     return None if k < 0 else int(k)
 
 
