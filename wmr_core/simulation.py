@@ -15,11 +15,13 @@ The controller is dispatched once: its config prepares the kernel's inputs
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 
 import numpy as np
 
+from ._jit import compiled
 from .errors import ScenarioError
 from .kernel import (
     N_EXTRA,
@@ -32,11 +34,13 @@ from .kernel import (
     flush_tiny,
     run_loop,
 )
+from .params import VehicleParams
 from .plants.friction import PLANT_FRICTION
 from .reduced import coordinate_rates
 from .reference import path_frame, reference_pose
 from .results import SimulationResult
 from .scenario import Scenario
+from .trajectories import TrajectoryBase
 
 __all__ = ["simulate", "initial_conditions", "first_reversal", "REVERSE_TOLERANCE"]
 
@@ -53,6 +57,70 @@ _STATUS_NAMES = {
 #: 1e-6 m/s is far above that and far below any real reversal: backing at it for the longest
 #: run (600 s) moves the robot 0.6 mm.
 REVERSE_TOLERANCE = 1e-6
+
+
+@functools.lru_cache(maxsize=64)
+def _start_on_reference(
+    trajectory: TrajectoryBase, vehicle: VehicleParams
+) -> tuple[float, float, float, float, float, float]:
+    """``θ_d, α_d, u_d, α̇_d`` of the reference pose at t0 and the path's unit tangent there.
+
+    A pure function of two frozen models, kept for the runs that follow: a slider drag changes the
+    controller, not the path, and the pose at one instant costs as much as a short run's loop.
+    Models equal field by field give one entry (two that differ only in the sign of a zero would
+    share it; no such pair is a different path).
+    """
+    pose = reference_pose(trajectory, vehicle, np.zeros(1))
+    tangent, _ = path_frame(trajectory, 0.0)
+    return (
+        float(pose.theta[0]),
+        float(pose.alpha[0]),
+        float(pose.u[0]),
+        float(pose.alpha_dot[0]),
+        float(tangent[0]),
+        float(tangent[1]),
+    )
+
+
+def _start_pose(trajectory: TrajectoryBase, vehicle: VehicleParams) -> tuple[float, float, float, float, float, float]:
+    """:func:`_start_on_reference`, cached when both models hash (a kind with a list field may not)."""
+    try:
+        return _start_on_reference(trajectory, vehicle)
+    except TypeError:  # unhashable: compute it each time
+        return _start_on_reference.__wrapped__(trajectory, vehicle)
+
+
+#: The longest run whose sampled reference is kept for the runs that follow (60 s at 1 kHz, 3.8 MB);
+#: with :data:`_KEPT_REFERENCES` entries at most about 15 MB stay cached.
+_KEPT_REFERENCE_SAMPLES = 60_001
+_KEPT_REFERENCES = 4
+
+
+@functools.lru_cache(maxsize=_KEPT_REFERENCES)
+def _kept_reference(trajectory: TrajectoryBase, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """``t = k dt`` for k = 0..n and the reference sampled there, read-only (never handed out)."""
+    t = np.arange(n + 1) * dt
+    derivs = trajectory.evaluate(t)
+    t.flags.writeable = derivs.flags.writeable = False
+    return t, derivs
+
+
+def sampled_reference(trajectory: TrajectoryBase, n: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """The control instants ``t`` (k dt, k = 0..n) and ``trajectory.evaluate(t)``, as fresh arrays.
+
+    A pure function of a frozen model and the grid, so the last few are kept and copied (a copy
+    costs a fraction of the sines and cosines; a slider drag changes the controller, not the
+    path). The caller owns what it gets: a kept result never shares the cached arrays.
+    """
+    if n + 1 <= _KEPT_REFERENCE_SAMPLES:
+        try:
+            t, derivs = _kept_reference(trajectory, n, dt)
+        except TypeError:  # an unhashable model: sample it each time
+            pass
+        else:
+            return t.copy(), derivs.copy()
+    t = np.arange(n + 1) * dt
+    return t, trajectory.evaluate(t)
 
 
 def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -73,16 +141,14 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     """
     vehicle = scenario.vehicle
     init = scenario.initial
-    pose = reference_pose(scenario.trajectory, vehicle, np.zeros(1))
-    tangent, normal = path_frame(scenario.trajectory, 0.0)
+    theta_d, alpha, u, alpha_dot_d, t_x, t_y = _start_pose(scenario.trajectory, vehicle)
+    tangent, normal = np.array([t_x, t_y]), np.array([-t_y, t_x])
     position = ref0[0] + init.longitudinal * tangent + init.lateral * normal
-    theta = float(pose.theta[0]) + init.heading
-    alpha = float(pose.alpha[0])
-    u = float(pose.u[0])
+    theta = theta_d + init.heading
     state0 = np.array([position[0], position[1], theta, alpha, u, 0.0, 0.0, 0.0, 0.0])
 
     if init.steering_rate == "reference":
-        state0[5] = float(pose.alpha_dot[0])
+        state0[5] = alpha_dot_d
     elif init.steering_rate == "consistent":  # the controller's own α̇*(t0) (docs/physics.md §6.2 line 4)
         state0[5] = scenario.controller.steering_rate_target(vehicle.reduced_constants(), state0, ref0)
     else:
@@ -93,6 +159,24 @@ def initial_conditions(scenario: Scenario, ref0: np.ndarray) -> tuple[np.ndarray
     e0 = position - ref0[0]
     e0_dot = np.array([x_dot, y_dot]) - ref0[1]
     return state0, e0, e0_dot
+
+
+def _records(rows: int, widths: tuple[int, ...]) -> list[np.ndarray]:
+    """Fresh C-contiguous ``(rows, w)`` float arrays, one per width, carved from one allocation.
+
+    Why one: glibc serves a large array with a fresh ``mmap`` whose every page faults on first
+    touch, and after freeing one it raises its mmap threshold to that size and keeps up to twice
+    it of freed heap. One block per run (rather than six arrays) lets the next run's block and the
+    sampled reference come from the memory the last run freed, with glibc's default settings: no
+    fresh pages, no allocator opt-in (:mod:`wmr_core.memory`). Each run's block is its own: a result
+    a caller keeps holds its block, which no later run writes.
+    """
+    block = np.empty(rows * sum(widths))
+    out, start = [], 0
+    for w in widths:
+        out.append(block[start : start + rows * w].reshape(rows, w))
+        start += rows * w
+    return out
 
 
 def _kernel_input(a: np.ndarray) -> np.ndarray:
@@ -111,8 +195,17 @@ def first_reversal(u: np.ndarray) -> int | None:
     u : ndarray, shape (N,)
         The recorded forward speed [m/s]; non-finite samples never count.
     """
-    below = np.isfinite(u) & (u < -REVERSE_TOLERANCE)  # a diverged -inf is not a reversal
-    return int(np.argmax(below)) if below.any() else None
+    k = _first_below(np.asarray(u, dtype=np.float64), -REVERSE_TOLERANCE)  # a column of the records: no copy
+    return None if k < 0 else int(k)
+
+
+@compiled
+def _first_below(u, limit):
+    """The first index with a finite ``u[k] < limit``, or -1: one pass, no temporaries, stops there."""
+    for k in range(u.shape[0]):
+        if u[k] < limit and np.isfinite(u[k]):  # a diverged -inf is not a reversal
+            return k
+    return -1
 
 
 def _reversal_words(t: np.ndarray, u: np.ndarray, k: int) -> str:
@@ -167,20 +260,16 @@ def simulate(scenario: Scenario, *, plant_step: float | None = None) -> Simulati
 
     n = scenario.n_control_steps
     dt = scenario.dt
-    t = np.arange(n + 1) * dt
-    derivs = scenario.trajectory.evaluate(t)
+    t, derivs = sampled_reference(scenario.trajectory, n, dt)
     state0, e0, e0_dot = initial_conditions(scenario, derivs[:, 0])
 
     inputs = ctrl.kernel_inputs(scenario, t, derivs, state0, e0, e0_dot)
     kernel_ref, planned = _kernel_input(inputs.ref), _kernel_input(inputs.planned)
-    out_state = np.empty((n + 1, N_STATE))
-    out_tau = np.empty((n + 1, 2))
-    out_nu_dot = np.empty((n + 1, 2))
-    out_cmd = np.empty((n + 1, 2))
-    out_slip = np.empty((n + 1, 2))
     substeps = scenario.substeps if plant_step is None else max(1, int(math.ceil(dt / plant_step - 1e-9)))
     plant_mode, c_fric = scenario.plant.kernel_plant(scenario.vehicle, scenario.payload)
-    out_extra = np.empty((n + 1, N_EXTRA if plant_mode == PLANT_FRICTION else N_EXTRA_ROLLING))
+    out_state, out_tau, out_nu_dot, out_cmd, out_slip, out_extra = _records(
+        n + 1, (N_STATE, 2, 2, 2, 2, N_EXTRA if plant_mode == PLANT_FRICTION else N_EXTRA_ROLLING)
+    )
     robust = scenario.robustness
     loop = run_loop if inputs.loop is None else inputs.loop
     n_recorded, status = loop(
