@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from app.panels.plots import PlotsPanel
 from app.panels.view_controls import ViewPanel
-from app.views.charts import AUTO_WINDOW, WINDOWS
+from app.views.charts import AUTO_WINDOW, PLOTS, WINDOWS
 from tests.app_fakes import open_session
 from tests.helpers import wait_for
 from wmr_core import Scenario
@@ -45,6 +45,19 @@ def test_each_preset_opens_in_its_own_view(viser_server):
         assert len(session.pinned()) == 1
         _load(session, "noisy-encoders")  # no window of its own: back to auto, not left on the transient
         assert plots.time_window.value == AUTO_WINDOW and plots.log_error.value and not view.plan.value
+
+        # tips-over brings the demand chart (its lift drawn) above the error chart, sized as the first
+        first = plots.handles["error"].order
+        _load(session, "tips-over")
+        assert plots.handles["demand"].order < first < plots.handles["torques"].order
+        assert plots.handles["demand"].order < plots.enlarge_buttons["demand"].order < first
+        assert plots.handles["demand"].height == plots.handles["error"].height
+        labels = [s["label"] for s in plots.handles["demand"].series]
+        assert "⚠ right rear wheel lifted (load < 0) from 0.00 s" in labels and not any(
+            "front wheel" in x for x in labels
+        )
+        _load(session, "noisy-encoders")  # a preset without charts of its own: the column as built
+        assert plots.handles["error"].order == first and plots.handles["demand"].order > first
     finally:
         session.close()
 
@@ -71,3 +84,8 @@ def test_the_lifted_wheel_and_the_slide_marks_are_drawn_and_in_the_legend(viser_
         assert session.scene.slips.visible
     finally:
         session.close()
+
+
+def test_the_charts_a_preset_brings_to_the_top_are_charts_of_the_lab():
+    keys = {spec.key for spec in PLOTS}
+    assert all(set(p.top_charts) <= keys for p in PRESETS), [p.top_charts for p in PRESETS]

@@ -144,3 +144,48 @@ def test_wheel_slides_leads_with_the_slide_beside_the_pinned_rigid_run(tab) -> N
     assert chart["xmax"] == pytest.approx(0.6)  # the transient, 6/λ
     assert tab.page.get_by_role("checkbox", name="Plan view").is_checked()
     shot(tab, "wheel-slides")
+
+
+#: The friction-demand chart (the wheels' loads: a lift is drawn there) as the page lays it out.
+DEMAND_CHART_JS = """() => { const w = Object.values((window.__viserTestpoints || {}).uplots || {}).find(
+    w => (w.chart.root.querySelector('.u-title') || {}).textContent === 'Friction demand |F|/(μN)');
+  if (!w) return null; const u = w.chart, over = u.root.querySelector('.u-over');
+  const r = over.getBoundingClientRect(), mid = [r.left + r.width / 2, r.top + r.height / 2];
+  const hit = document.elementFromPoint(mid[0], mid[1]);
+  const error = Object.values(window.__viserTestpoints.uplots).find(
+    w => (w.chart.root.querySelector('.u-title') || {}).textContent === 'Tracking error [m]');
+  return {top: r.top, bottom: r.bottom, left: r.left, right: r.right, width: r.width, height: r.height,
+          seen: !!hit && u.root.contains(hit), vw: window.innerWidth, vh: window.innerHeight,
+          above_error: !!error && r.top < error.chart.root.querySelector('.u-over').getBoundingClientRect().top,
+          legend: (u.root.querySelector('.u-legend') || {}).textContent || ''}; }"""
+
+
+@pytest.mark.parametrize("size", [(1920, 1080), (1366, 768), (390, 844)], ids=lambda s: f"{s[0]}x{s[1]}")
+def test_tips_over_opens_with_the_load_chart_on_screen_naming_the_lift(tab, size) -> None:  # type: ignore[no-untyped-def]
+    """The lift is where the eye is: the demand chart (each wheel's load, the lift drawn from the time
+    a load crosses zero) opens at the top of the column, its plot area on screen without scrolling
+    on a desktop (above the error chart, reachable by scrolling the column on a phone), its legend
+    naming the lifted wheel and when it lifted."""
+    tab.page.set_viewport_size({"width": size[0], "height": size[1]})
+    load(tab, "tips-over")
+    lifts = tab.session.current.result.contact.wheels[1].lifts_at
+    assert lifts is not None
+    words = f"⚠ right rear wheel lifted (load < 0) from {lifts:.2f} s"
+    chart = wait_for(
+        lambda: (lambda c: c if c is not None and words in c["legend"] and c["above_error"] else None)(
+            tab.page.evaluate(DEMAND_CHART_JS)
+        ),
+        20,
+        "the demand chart above the error chart, naming the lift",
+    )
+    shot(tab, f"tips-over-{size[0]}x{size[1]}")
+    assert "front wheel lifted" not in chart["legend"] and "left rear wheel lifted" not in chart["legend"]
+    if size[0] >= 1000:
+        assert chart["height"] > 80 and chart["width"] > 200
+        assert (
+            chart["top"] >= 0
+            and chart["bottom"] <= chart["vh"]
+            and chart["left"] >= 0
+            and chart["right"] <= chart["vw"]
+        )
+        assert chart["seen"], "the plot area is covered"

@@ -50,6 +50,10 @@ class Preset:
     pin_rigid : bool
         Pin the same scenario on the rigid plant beside the run (:meth:`comparison`): a friction
         preset brings the run it departs from.
+    top_charts : tuple of str
+        The charts (by key: ``"demand"``, the wheels' friction demand and lifts) the preset opens at
+        the top of the chart column, above the error chart: the chart that carries its point is on
+        screen without scrolling.
 
     The GUI applies the view fields in one place when the preset is loaded (app/tab/session.py);
     the command lines ignore them.
@@ -64,6 +68,7 @@ class Preset:
     plan_view: bool = False
     log_error: bool = False
     pin_rigid: bool = False
+    top_charts: tuple[str, ...] = ()
 
     def comparison(self) -> tuple[Scenario, ...]:
         """The scenarios the preset pins beside its run: the rigid plant's run when ``pin_rigid``."""
@@ -278,6 +283,7 @@ PRESETS.register(
             initial=_ON_PATH,
             duration=10.0,
         ),
+        top_charts=("demand",),  # where the lift is drawn, on screen beside the lifted wheel
     )
 )
 

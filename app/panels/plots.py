@@ -27,6 +27,7 @@ from ..views.charts import (
     TIME_LABEL,
     TIME_WINDOW_OPTIONS,
     Y_INCRS,
+    Lifted,
     SeriesSpec,
     log_range,
     log_ticks,
@@ -113,6 +114,16 @@ def _named(s: SeriesSpec, name: str) -> SeriesSpec:
     return SeriesSpec(f"{s.label.split(' ')[0]} {name}", s.unit, s.source, s.color, s.dash, s.pattern, s.width, s.style)
 
 
+def _lift_marked(s: SeriesSpec, t: np.ndarray, y: np.ndarray) -> SeriesSpec:
+    """A lifted wheel's series labelled with the time its load crosses zero ("⚠ right rear wheel
+    lifted (load < 0) from 0.00 s"); any other series as it is."""
+    if not isinstance(s.source, Lifted):
+        return s
+    off = np.isfinite(y)
+    when = f" from {float(t[off][0]):.2f} s" if off.any() else ""
+    return SeriesSpec(f"⚠ {s.label}{when}", s.unit, s.source, s.color, s.dash, s.pattern, s.width, s.style)
+
+
 def _same_pins(a: tuple[PinnedRun, ...], b: tuple[PinnedRun, ...]) -> bool:
     """The same pinned runs, labels and colours (each run's view by identity: it never changes)."""
     return len(a) == len(b) and all(
@@ -141,6 +152,8 @@ class PlotsPanel(Panel):
         self._current = ""  # the run on screen's name beside the pins (app/views/run_names.py)
         self._order = order
         self._top_orders: tuple[float, ...] | None = None  # the options' places above the charts
+        self._chart_orders: dict[str, tuple[float, float]] | None = None  # each chart's and button's, as built
+        self.top: tuple[str, ...] = ()  # the charts brought to the top (bring_to_top)
         self._locked: dict[str, tuple[float, float]] = {}
         self._sent: dict[tuple[str, str], bytes] = {}
         self.handles: dict[str, viser.GuiUplotHandle] = {}
@@ -248,12 +261,34 @@ class PlotsPanel(Panel):
         self._locked.pop("error", None)  # a locked linear range means nothing on a log axis
         self._render()
 
-    def set_view(self, window: str, log_error: bool) -> None:
+    def set_view(self, window: str, log_error: bool, top: Sequence[str] = ()) -> None:
         """Open the charts in the time window ``window`` (one of :data:`TIME_WINDOW_OPTIONS`), the error
-        chart on a log axis when ``log_error`` (a preset's own view, app/tab/session.py); each control's
-        own callback redraws."""
+        chart on a log axis when ``log_error``, the charts ``top`` (keys) first in the column, the
+        others in their own order (a preset's own view, app/tab/session.py); each control's own
+        callback redraws."""
         set_value(self.time_window, window)
         set_value(self.log_error, bool(log_error))
+        self.bring_to_top(top)
+
+    def bring_to_top(self, keys: Sequence[str]) -> None:
+        """Put the charts ``keys`` (with their enlarge buttons) at the top of the column, in that order,
+        above the first chart of :data:`DISPLAY_ORDER`; the rest keep their places (none: the column
+        as it was built)."""
+        if self._chart_orders is None:
+            self._chart_orders = {
+                k: (float(h.order), float(self.enlarge_buttons[k].order)) for k, h in self.handles.items()
+            }
+        first = self._chart_orders[self._order[0]][0]
+        top = [k for k in keys if k in self.handles]
+        self.top = tuple(top)
+        for key, (chart, button) in self._chart_orders.items():
+            if key in top:  # between the playhead strip and the first chart (orders are 1 apart)
+                chart = first - 0.5 + 0.1 * top.index(key) / len(top)
+                button = chart + 0.01
+            for handle, order in ((self.handles[key], chart), (self.enlarge_buttons[key], button)):
+                if handle.order != order:
+                    handle.order = order
+        self._apply_sizes()
 
     def _lock_changed(self) -> None:
         if not self.lock.value:
@@ -351,7 +386,8 @@ class PlotsPanel(Panel):
             spec = self.specs[key]
             visible = (big is None or key == big) and not self.covered
             handle.visible = visible
-            height = g.enlarged_height if big == key else g.chart_height(key)
+            # a chart brought to the top is sized as the first charts are: on screen with the first
+            height = g.enlarged_height if big == key else g.chart_height(self._order[0] if key in self.top else key)
             self._put_prop(handle, key, "height", height)
             label = "Show all charts" if big == key else f"Enlarge {spec.short or spec.title}"
             button = self.enlarge_buttons[key]
@@ -404,7 +440,12 @@ class PlotsPanel(Panel):
             drawn = [i for i, y in enumerate(arrays[1:]) if np.isfinite(y).any()] or [0]
             wanted = PIN_SERIES.get(key, ())
             named = self._current if pins and wanted else ""
-            specs = [_named(spec.series[i], named) if named and i in wanted else spec.series[i] for i in drawn]
+            specs = [
+                _named(spec.series[i], named)
+                if named and i in wanted
+                else _lift_marked(spec.series[i], arrays[0], arrays[1 + i])
+                for i in drawn
+            ]
             runs = [(arrays[0],) + tuple(arrays[1 + i] for i in drawn)]
             for pin in pins if wanted else ():
                 theirs = pin.view.plots.series.get(key)

@@ -623,10 +623,12 @@ class Session:
 
     def _apply_preset_view(self, preset: Preset) -> None:
         """A preset's own view and comparison (data on :class:`~wmr_core.presets.Preset`), all in this
-        one place: the charts' time window and error axis, Plan view, and the runs it pins beside
+        one place: the charts' time window, error axis and the charts on top, Plan view, and the runs it pins beside
         its own (a preset that brings a comparison replaces the pins; one that does not keeps them,
         so λ runs pinned from other presets stay)."""
-        self.panel(PlotsPanel).set_view(charts.PRESET_WINDOWS[preset.time_window], preset.log_error)
+        self.panel(PlotsPanel).set_view(
+            charts.PRESET_WINDOWS[preset.time_window], preset.log_error, top=preset.top_charts
+        )
         set_value(self.panel(ViewPanel).plan, preset.plan_view)  # its callback turns the camera
         comparison = preset.comparison()
         if comparison:

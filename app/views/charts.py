@@ -25,12 +25,14 @@ import numpy as np
 from wmr_core import SimulationResult
 from wmr_core.contact import WHEELS
 
-from .colors import DESIRED_HEX, LIMIT_HEX, RUN_HUES_HEX, series_hex
+from .colors import CONTACT, DESIRED_HEX, LIMIT_HEX, RUN_HUES_HEX, SLIP, hex_of, series_hex
 
 __all__ = [
     "Source",
     "Demand",
     "Used",
+    "Lifted",
+    "LIFT_LABEL",
     "Constant",
     "Commanded",
     "Feed",
@@ -146,6 +148,26 @@ class Used:
     def __call__(self, result: SimulationResult) -> np.ndarray:
         used = result.friction_used
         return np.full(result.t.size, np.nan) if used is None else used[:, list(self.wheels)].max(axis=1)
+
+
+#: The lifted wheels' colours in the demand chart: the rear wheels' as the 3D view draws them lifted
+#: (app/scene/view.py); the front's lift red is too near the run's own reds there (tests/test_colors.py),
+#: so it is drawn in the contact forces' plum.
+LIFT_COLORS = (CONTACT, SLIP[1], SLIP[2])
+#: A lifted wheel's series label (its wheel first): the charts add the time it lifts.
+LIFT_LABEL = "{wheel} wheel lifted (load < 0)"
+
+
+@dataclass(frozen=True)
+class Lifted:
+    """Where a wheel is off the ground (its normal load negative: the tricycle tips, docs/physics.md
+    §10): 0 there, a gap elsewhere, so a run whose wheels all stay down draws (and names) nothing and
+    a lift is a bar along the demand chart's floor from the time the load crosses zero."""
+
+    wheel: int  # index into wmr_core.contact.WHEELS
+
+    def __call__(self, result: SimulationResult) -> np.ndarray:
+        return np.where(result.contact_at_samples.loads[self.wheel] < 0.0, 0.0, np.nan)
 
 
 @dataclass(frozen=True)
@@ -349,7 +371,12 @@ PLOTS: tuple[PlotSpec, ...] = (
         # close to the limit's colour, app/views/colors.py.)
         _series(tuple((f"{wheel} |F|/(μN)", "1", Demand(i)) for i, wheel in enumerate(WHEELS)))
         + (SeriesSpec("limit 1 (slides above)", "1", Constant(1.0), LIMIT_HEX, dash=True),)
-        + _series((("friction used (most used wheel)", "1", Used((0, 1, 2))),), first=3),
+        + _series((("friction used (most used wheel)", "1", Used((0, 1, 2))),), first=3)
+        # a lifted wheel's demand is a gap (no load): where it is off the ground, in a colour of its own
+        + tuple(
+            SeriesSpec(LIFT_LABEL.format(wheel=wheel), "1", Lifted(i), hex_of(rgb), width=6.0)
+            for i, (wheel, rgb) in enumerate(zip(WHEELS, LIFT_COLORS, strict=True))
+        ),
         drivers=FORCE_DRIVERS,
         budget=POINT_BUDGET // 2,
         uniform=POINT_BUDGET // 2,
