@@ -160,12 +160,53 @@ DEMAND_CHART_JS = """() => { const w = Object.values((window.__viserTestpoints |
           legend: (u.root.querySelector('.u-legend') || {}).textContent || ''}; }"""
 
 
+#: The boxes of the toast titled ``title`` and of the 3D legend (the floating panel naming the
+#: desired path), and whether each box's centre shows that element (nothing drawn over it).
+BOXES_JS = """(title) => {
+  const toast = [...document.querySelectorAll('.mantine-Notification-root')].find(
+    n => (n.textContent || '').includes(title));
+  const rows = [...document.querySelectorAll('div')].filter(
+    d => (d.textContent || '').includes('desired path r') && (d.textContent || '').includes('reference pose'));
+  const legend = rows[rows.length - 1];
+  if (!toast || !legend) return null;
+  const box = e => { const r = e.getBoundingClientRect();
+    const hit = document.elementFromPoint(r.left + r.width / 2, r.top + r.height / 2);
+    return {left: r.left, top: r.top, right: r.right, bottom: r.bottom, seen: !!hit && e.contains(hit)}; };
+  return {toast: box(toast), legend: box(legend), vw: window.innerWidth, vh: window.innerHeight};
+}"""
+
+
+def toast_and_legend_apart(tab: Tab, title: str) -> None:
+    """The toast titled ``title`` and the 3D legend both on screen, their boxes apart: viser puts the
+    toasts at the view's top-left, the lab its legend at the top-right, and at 1366x768 the canvas is
+    narrower than both (the page's CSS moves the toasts to the view's foot, app/server/page_assets)."""
+    boxes = wait_for(
+        lambda: (lambda b: b if b is not None and b["toast"]["bottom"] > b["toast"]["top"] + 20 else None)(
+            tab.page.evaluate(BOXES_JS, title)
+        ),
+        20,
+        f"the {title!r} toast and the legend",
+    )
+    toast, legend = boxes["toast"], boxes["legend"]
+    apart = (
+        toast["right"] <= legend["left"]
+        or legend["right"] <= toast["left"]
+        or toast["bottom"] <= legend["top"]
+        or legend["bottom"] <= toast["top"]
+    )
+    assert apart, f"the toast {toast} covers the legend {legend}"
+    for name, b in (("toast", toast), ("legend", legend)):
+        assert b["left"] >= 0 and b["top"] >= 0 and b["right"] <= boxes["vw"] and b["bottom"] <= boxes["vh"], name
+        assert b["seen"], f"the {name} is covered"
+
+
 @pytest.mark.parametrize("size", [(1920, 1080), (1366, 768), (390, 844)], ids=lambda s: f"{s[0]}x{s[1]}")
 def test_tips_over_opens_with_the_load_chart_on_screen_naming_the_lift(tab, size) -> None:  # type: ignore[no-untyped-def]
     """The lift is where the eye is: the demand chart (each wheel's load, the lift drawn from the time
     a load crosses zero) opens at the top of the column, its plot area on screen without scrolling
     on a desktop (above the error chart, reachable by scrolling the column on a phone), its legend
-    naming the lifted wheel and when it lifted."""
+    naming the lifted wheel and when it lifted. On a desktop the "Robot would tip" toast leaves the 3D
+    legend readable."""
     tab.page.set_viewport_size({"width": size[0], "height": size[1]})
     load(tab, "tips-over")
     lifts = tab.session.current.result.contact.wheels[1].lifts_at
@@ -189,3 +230,4 @@ def test_tips_over_opens_with_the_load_chart_on_screen_naming_the_lift(tab, size
             and chart["right"] <= chart["vw"]
         )
         assert chart["seen"], "the plot area is covered"
+        toast_and_legend_apart(tab, "Robot would tip")
