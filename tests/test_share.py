@@ -235,3 +235,49 @@ def test_a_preset_link_loads_the_preset_and_the_fingerprint_follows_run(session)
     assert panel.fingerprint.order == pytest.approx(RUN_LAST_ORDER + FINGERPRINT_AFTER_RUN)
     tab.layout.switch_lecture(False)
     assert panel.fingerprint.order == pytest.approx(run_order + FINGERPRINT_AFTER_RUN)
+
+
+@pytest.mark.parametrize("name", ["wheel-slides", "noisy-encoders", "tips-over"])
+def test_a_link_made_from_a_preset_run_reopens_its_view(other_viser_server, session, name: str) -> None:  # type: ignore[no-untyped-def]
+    """What the student saw: a link made (by the Copy link panel) after choosing the preset opens a new
+    tab on the preset's own view, as choosing it does: time window, log error axis, Plan view, the
+    charts on top, and the rigid run pinned beside it (from the link's pins, not twice)."""
+    from app.panels.plots import PlotsPanel
+    from app.panels.share import SharePanel
+    from app.panels.view_controls import ViewPanel
+    from app.tab.store import LINK_KEY, PAGE_KEY
+    from app.views.charts import AUTO_WINDOW, PRESET_WINDOWS
+    from tests.helpers import wait_for
+
+    preset = PRESETS[name]
+    from app.tab.store import MemoryStorage
+
+    storage = MemoryStorage()
+    storage.items[PAGE_KEY] = PAGE
+    student, _ = session(Scenario(duration=1.0), server=other_viser_server, storage=storage, wait=None)
+    student.store.ready.wait(10)
+    student.load_preset(name)
+    wait_for(lambda: student.current is not None and student.current.scenario == preset.scenario, 30, "its run")
+    wait_for(lambda: len(student.pinned()) == len(preset.comparison()), 30, "its comparison")
+    url = wait_for(
+        lambda: (lambda u: u if u and decode(u.split("?lab=", 1)[1]).pins == preset.comparison() else None)(
+            student.panel(SharePanel).url
+        ),
+        20,
+        "the link with the pins",
+    )
+    tab, _ = _tab(session, {PAGE_KEY: PAGE, LINK_KEY: url.split("?lab=", 1)[1]})
+    wait_for(lambda: tab.current is not None and tab.current.scenario == preset.scenario, 30, "the link's run")
+    assert tab.wait_idle(20)
+    plots, view = tab.panel(PlotsPanel), tab.panel(ViewPanel)
+    assert plots.time_window.value == PRESET_WINDOWS[preset.time_window]
+    assert preset.time_window != "auto" or plots.time_window.value == AUTO_WINDOW
+    assert plots.log_error.value == preset.log_error and view.plan.value == preset.plan_view
+    assert plots.top == preset.top_charts
+    wait_for(lambda: [p.view.result.scenario for p in tab.pinned()] == list(preset.comparison()), 30, "the pins")
+    # the same view as the student's, control by control
+    assert (plots.time_window.value, plots.log_error.value, view.plan.value) == (
+        student.panel(PlotsPanel).time_window.value,
+        student.panel(PlotsPanel).log_error.value,
+        student.panel(ViewPanel).plan.value,
+    )

@@ -236,6 +236,8 @@ class Session:
         if self.form.scenario_or_none() == self.start_scenario:  # not edited since it connected
             if preset is not None and preset.scenario == shared.scenario:
                 self.form.load(preset.scenario, rerun=False)
+                # the preset's view, as choosing it gives; its comparison is among the link's pins
+                self._apply_preset_view(preset, comparison=False)
                 self._request_run(preset)
             elif shared.scenario != self.start_scenario:
                 self.form.load(shared.scenario)
@@ -621,20 +623,21 @@ class Session:
         self._apply_preset_view(preset)
         self._request_run(preset)
 
-    def _apply_preset_view(self, preset: Preset) -> None:
+    def _apply_preset_view(self, preset: Preset, *, comparison: bool = True) -> None:
         """A preset's own view and comparison (data on :class:`~wmr_core.presets.Preset`), all in this
         one place: the charts' time window, error axis and the charts on top, Plan view, and the runs it pins beside
         its own (a preset that brings a comparison replaces the pins; one that does not keeps them,
-        so λ runs pinned from other presets stay)."""
+        so λ runs pinned from other presets stay). ``comparison`` False: the view only (a share
+        link brings the pins the student had)."""
         self.panel(PlotsPanel).set_view(
             charts.PRESET_WINDOWS[preset.time_window], preset.log_error, top=preset.top_charts
         )
         set_value(self.panel(ViewPanel).plan, preset.plan_view)  # its callback turns the camera
-        comparison = preset.comparison()
-        if comparison:
+        pinned = preset.comparison() if comparison else ()
+        if pinned:
             with self._lock:
                 self.pins.clear()
-            self._pin_shared(comparison)
+            self._pin_shared(pinned)
 
     # -- presenter mode (app/tab/presenter.py) ----------------------------------------------
     def exclusive(self) -> threading.RLock:
