@@ -564,9 +564,34 @@ def test_a_follower_sees_the_presenters_pins_sweep_comparison_camera_window_toas
                 ),
                 "the comparison's legend on the follower",
             )
+
+            # ... and its charts and table in the follower's charts column, in place of the run's
+            def compare_charts_alike() -> bool:
+                return bool(cmp_f.charts) and all(
+                    prop(f, cmp_f.charts[k], "visible")
+                    and same_points(prop(f, cmp_f.charts[k], "data"), np.ravel(prop(p, cmp_p.charts[k], "data")))
+                    and prop(f, cmp_f.charts[k], "series") == prop(p, cmp_p.charts[k], "series")
+                    for k in cmp_p.charts
+                )
+
+            await until(compare_charts_alike, "the comparison's charts on the follower")
+            table = prop(p, cmp_p.table, "_markdown")
+            assert "Stanley" in str(table) or "stanley" in str(table).lower()
+            await until(
+                lambda: prop(f, cmp_f.table, "_markdown") == table and prop(f, cmp_f.table, "visible"), "its table"
+            )
+            assert cmp_f.view is None and not prop(f, fs.panel(PlotsPanel).handles["error"], "visible")
             kind = cmp_p.view.paths[-1].kind
-            cmp_p.set_shown(kind, False)  # unticked: its path leaves the broadcast scene
+            cmp_p.set_shown(kind, False)  # unticked: its path leaves the broadcast scene, its series the charts
             await until(lambda: f_scene.get(f"{ROOT}/compare/{kind}") is None, "the unticked path removed")
+            await until(compare_charts_alike, "the unticked controller's series hidden on the follower too")
+            cmp_p.show_in_column(False)  # the presenter's run's charts back: the follower's too
+            await until(
+                lambda: (
+                    not prop(f, cmp_f.table, "visible") and prop(f, fs.panel(PlotsPanel).handles["error"], "visible")
+                ),
+                "the run's charts back on the follower",
+            )
 
             # Unfollow: the follower's own pins (none), window, teaching text and sweep state.
             await f.set_value(FOLLOW_LABEL, False)
@@ -576,6 +601,7 @@ def test_a_follower_sees_the_presenters_pins_sweep_comparison_camera_window_toas
             await until(lambda: "Paper example" not in str(teach(f, fs)), "the own teaching text")
             await until(lambda: "no sweep" in str(prop(f, sweep_f.status, "_markdown")), "the own sweep status")
             await until(lambda: not prop(f, cmp_f.legend, "visible"), "the own comparison (none)")
+            assert all(not prop(f, h, "visible") for h in cmp_f.charts.values())
         finally:
             await p.close()
             await f.close()

@@ -157,6 +157,11 @@ class CompareControllersPanel(Panel):
         self.lecture = False
         self.in_column = False  # the comparison has the charts column
         self.shown: dict[str, bool] = {}  # each controller ticked
+        # a follower of a presenter (app/tab/presenter.py): the presenter's comparison on screen
+        self.mirroring = False
+        self.mirrored: CompareView | None = None
+        self._mirror_shown: dict[str, bool] = {}
+        self._mirror_column = True
         self.charts: dict[str, viser.GuiUplotHandle] = {}
         self.toggles: dict[str, viser.GuiCheckboxHandle] = {}
         self.scales: dict[str, YScale] = {}  # each chart's y axis as last sent (tests, tools)
@@ -230,7 +235,10 @@ class CompareControllersPanel(Panel):
                 self.status.content = view.summary
                 self.csv_button.disabled = False
                 self.clear_button.disabled = False
-                self._put_in_column(True)
+                if self.mirroring:  # a follower's own comparison waits behind the presenter's
+                    self._show_mirror()
+                else:
+                    self._put_in_column(True)
             client.flush()
         self.host.compare_shown(view, dict(self.shown))
 
@@ -332,10 +340,12 @@ class CompareControllersPanel(Panel):
             for element in self._column:
                 element.visible = self.in_column
 
-    def _render_charts(self, view: CompareView) -> None:
+    def _render_charts(self, view: CompareView, ticked: dict[str, bool] | None = None) -> None:
+        """Draw ``view``'s charts, each controller shown as ``ticked`` says (default: this tab's boxes)."""
+        ticked = self.shown if ticked is None else ticked
         mode = str(self.scale_dropdown.value) if self.scale_dropdown is not None else SCALES[0]
         for chart in view.charts:
-            shown = tuple(self.shown.get(k, True) for k in chart.kinds) if chart.kinds else (True,) * len(chart.labels)
+            shown = tuple(ticked.get(k, True) for k in chart.kinds) if chart.kinds else (True,) * len(chart.labels)
             scale = y_scale(chart, shown, mode)
             self.scales[chart.key] = scale
             handle = self.charts[chart.key]
@@ -345,7 +355,7 @@ class CompareControllersPanel(Panel):
             if handle.aspect != aspect:
                 handle.aspect = aspect
         if self.header is not None:
-            hidden = [LABELS.get(k, k) for k, on in self.shown.items() if not on]
+            hidden = [LABELS.get(k, k) for k, on in ticked.items() if not on]
             self.header.content = (
                 f"**Compare controllers** ({len(view.paths)} controllers; untick one to hide it, "
                 "the table is below the charts)" + (f". Hidden: {', '.join(hidden)}." if hidden else "")
@@ -357,10 +367,13 @@ class CompareControllersPanel(Panel):
 
     def _rerender(self) -> None:
         with self._lock:
-            view = self.view
-            if view is None or self.closed:
+            if self.closed:
                 return
-            self._render_charts(view)
+            if self.mirroring:
+                if self.mirrored is not None:
+                    self._render_charts(self.mirrored, self._mirror_shown)
+            elif self.view is not None:
+                self._render_charts(self.view)
 
     def set_shown(self, kind: str, on: bool) -> None:
         """Show (``on``) or hide one controller: its series in every chart (the y axes refit) and its path."""
@@ -372,28 +385,70 @@ class CompareControllersPanel(Panel):
             node = self.nodes.get(f"/compare/{kind}")
             if node is not None:
                 node.visible = bool(on)
-            if self.view is not None and not self.closed:
+            if self.view is not None and not self.closed and not self.mirroring:
                 self._render_charts(self.view)
             view, shown = self.view, dict(self.shown)
         self.host.compare_shown(view, shown)
 
-    def mirror_legend(self, legend: str | None) -> None:
-        """Show the presenter's comparison legend (None: this tab's own again); its paths are in
-        the presenter's broadcast scene."""
+    def _show_legend(self, text: str | None) -> None:
+        self.legend.content = text or ""
+        self.legend.visible = bool(text)
+
+    def mirror(self, view: CompareView | None, shown: dict[str, bool], in_column: bool = True) -> None:
+        """A follower: show the presenter's comparison ``view`` (None: it shows none), each controller
+        as the presenter ticked it (``shown``): its legend, and its charts and table in this tab's
+        charts column while the presenter has them there (``in_column``); its paths are in the
+        presenter's broadcast scene. This tab's own comparison is kept (:meth:`end_mirror`)."""
         with self._lock:
             if self.closed:
                 return
-            own = self.view.legend if self.view is not None else None
-            text = legend if legend is not None else own
-            self.legend.content = text or ""
-            self.legend.visible = bool(text)
+            self.mirroring = True
+            self.mirrored = view
+            self._mirror_shown = dict(shown)
+            self._mirror_column = bool(in_column)
+            self._show_mirror()
+
+    def _show_mirror(self) -> None:
+        view = self.mirrored
+        self._show_legend(view.legend if view is not None else None)
+        if view is None:
+            self._put_in_column(False)
+            return
+        self._fill(view, self._mirror_shown)
+        self._put_in_column(self._mirror_column)
+        self.show_button.visible = False  # the presenter decides what the column shows
+
+    def _fill(self, view: CompareView, ticked: dict[str, bool] | None = None) -> None:
+        """``view``'s charts and table in the column's part (built for it if need be)."""
+        self._build_column(view)
+        for chart in view.charts:
+            self.charts[chart.key].data = chart.arrays
+        self._render_charts(view, ticked)
+        assert self.table is not None
+        self.table.content = view.table
+
+    def end_mirror(self) -> None:
+        """This tab's own comparison (or none) in the legend, charts and table again."""
+        with self._lock:
+            if self.closed or not self.mirroring:
+                return
+            self.mirroring = False
+            self.mirrored = None
+            own = self.view
+            self._show_legend(own.legend if own is not None else None)
+            if own is not None:
+                self._fill(own)
+            self._put_in_column(own is not None)
 
     def show_in_column(self, on: bool) -> None:
-        """The comparison in the charts column (``on``) in place of the run's charts, or the run's back."""
+        """The comparison in the charts column (``on``) in place of the run's charts, or the run's back
+        (a presenter's followers follow)."""
         with self._lock:
-            if self.closed:
+            if self.closed or self.mirroring:
                 return
             self._put_in_column(bool(on) and self.view is not None)
+            view, shown = self.view, dict(self.shown)
+        self.host.compare_shown(view, shown)
 
     def _put_in_column(self, on: bool) -> None:
         self.in_column = on
@@ -408,8 +463,7 @@ class CompareControllersPanel(Panel):
             self.lecture = bool(on)
             if self.css is not None:
                 self.css.content = column_css(self.lecture)
-            if self.view is not None and not self.closed:
-                self._render_charts(self.view)
+        self._rerender()
 
     def _remove_nodes(self) -> None:
         for name in sorted(self.nodes, key=len, reverse=True):  # the markers before their path
@@ -423,7 +477,10 @@ class CompareControllersPanel(Panel):
                 self._remove_nodes()
                 self.view = None
                 self.legend.visible = False
-                self._put_in_column(False)
+                if self.mirroring:  # the presenter's stays
+                    self._show_mirror()
+                else:
+                    self._put_in_column(False)
                 self.status.content = "_no comparison shown_"
                 self.csv_button.disabled = self.clear_button.disabled = True
             client.flush()

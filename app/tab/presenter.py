@@ -17,7 +17,7 @@ GUI by one pump thread, at most :data:`PLOTS_HZ` times a second.
 Beyond its run, status and playback a follower mirrors (:data:`ITEMS`): the pinned runs (their
 paths drawn once into the broadcast scene, the follower's charts and legend by the pump), the
 sweep (its fan broadcast, its charts by the pump), the controller comparison (its paths broadcast,
-its legend by the pump), the camera (Plan view, Follow robot and each framing, Frame path
+its legend, and its charts and table while the presenter has them in the charts column, by the pump), the camera (Plan view, Follow robot and each framing, Frame path
 included, aimed by a :class:`~app.scene.camera.CameraDirector` of the follower's own for its
 canvas), the ``Time window``, the teaching text and the presenter's toasts (titled
 "Presenter: ..."). The pins, sweep and comparison are reported by the presenter's session; the
@@ -209,6 +209,7 @@ class PresenterHub:
         self._current = ""  # the presenter's run named beside its pins (app/views/run_names.py)
         self._sweep: SweepView | None = None
         self._compare: CompareView | None = None
+        self._compare_shown: tuple[dict[str, bool], bool] = ({}, True)  # ticked, and in the charts column
         self._camera: tuple[bool, bool, int, Box | None] | None = None  # plan, follow, framings, box
         self._window: str | None = None
         self._teaching: str | None = None
@@ -404,8 +405,11 @@ class PresenterHub:
                     OverlayPath(p.kind, p.segments, p.color, 3.0) for p in paths if shown.get(p.kind, True)
                 )
             self.server.flush()
+        panel = session.panels.get(CompareControllersPanel)
+        in_column = panel.in_column if isinstance(panel, CompareControllersPanel) else True
         with self._lock:
             self._compare = view
+            self._compare_shown = (dict(shown), in_column)
             self._bump("compare")
         self._ensure_pump()
 
@@ -570,7 +574,7 @@ class PresenterHub:
                     sweep.end_mirror()
                 compare = s.panels.get(CompareControllersPanel)
                 if isinstance(compare, CompareControllersPanel):
-                    compare.mirror_legend(None)
+                    compare.end_mirror()
                 if f.camera is not None:
                     pos, look, up = f.camera
                     s.client.camera.up_direction = up
@@ -590,6 +594,7 @@ class PresenterHub:
         with self._lock:
             version = dict(self._version)
             items = (self._pins, self._sweep, self._compare, self._camera, self._window, self._teaching)
+            compare_shown, compare_in_column = self._compare_shown
             current = self._current
             toasts = [t for t in self._toasts if t[0] > f.toast_seq]
         pins, sweep, compare, camera, window, teaching = items
@@ -620,7 +625,7 @@ class PresenterHub:
                 if "compare" in changed:
                     cpanel = s.panels.get(CompareControllersPanel)
                     if isinstance(cpanel, CompareControllersPanel):
-                        cpanel.mirror_legend(compare.legend if compare is not None else "")
+                        cpanel.mirror(compare, compare_shown, compare_in_column)
                 if new_run or "camera" in changed:
                     self._aim_camera(f, shown, camera)
                 if moved or new_run:
