@@ -354,3 +354,33 @@ def test_the_teaching_notes_floors_are_the_runs(results):
     assert f"a floor of about {format_length(noisy.median)} (the median of the last {noisy.seconds:.0f} s;" in note
     assert f"peaks of about {format_length(noisy.peak)})" in note
     assert f"a floor of about {format_length(payload.median)}, the median of the last {payload.seconds:.0f} s" in note
+
+
+def test_the_teaching_notes_reading_of_the_charts_is_the_labs(results):
+    """static/teaching.md's "Reading the charts": the auto window's rule and its two examples, the
+    lift's legend words on tips-over, and the presenter's whose-run line, recomputed."""
+    from pathlib import Path
+
+    from app.panels.presenter import whose_run_text
+    from app.views import charts
+
+    note = Path(__file__).resolve().parents[1].joinpath("static", "teaching.md").read_text(encoding="utf-8")
+    note = " ".join(note.split())
+    assert charts.TRANSIENT_FACTOR == 6.0 and charts.AUTO_SHARE == 0.15
+    assert "the first 6/λ s, when it is under 15 % of the run" in note
+    end = charts.x_window(20.0, charts.WINDOWS[1], 4.0)[1]  # λ = 4 on 20 s: the transient
+    assert f"λ = 4 on a 20 s run opens on its first {end:g} s ({100 * end / 20.0:g} % of the run)" in note
+    assert end < charts.AUTO_SHARE * 20.0
+    slow = PRESETS.get("lambda-slow").scenario
+    end = charts.x_window(slow.duration, charts.WINDOWS[1], slow.controller.lam)[1]
+    assert f"λ = 0.5 on {slow.duration:g} s (lambda-slow) shows all of it (its {end:g} s transient is" in note
+    assert f"{100 * end / slow.duration:g} % of the run)" in note and end >= charts.AUTO_SHARE * slow.duration
+    lifts = results["tips-over"].contact.wheels[1].lifts_at
+    assert lifts is not None
+    label = charts.LIFT_LABEL.format(wheel="right rear")
+    assert f'("⚠ {label} from {lifts:.2f} s")' in note and PRESETS.get("tips-over").top_charts == ("demand",)
+    line = whose_run_text("#3 λ=4", None, "#1 λ=2", "free camera")
+    assert (
+        line.startswith("**On screen: run #3 λ=4 of the presenter**")
+        and "On screen: run #3 λ=4 of the presenter" in note
+    )
