@@ -3,12 +3,13 @@
 Run from the repository root (it imports ``bench``):
 
     python -m scripts.screenshot --lecture             # -> static/screenshot.png (the README's)
-    python -m scripts.screenshot --out shot.png --trajectory spline --size 1366x768
+    python -m scripts.screenshot --out shot.png --trajectory spline --size 1366x768 --pins ""
     python -m scripts.screenshot --out phone.png --size 390x844
 
 Starts the lab in-process on a free loopback port, opens it in Debian's Chromium, waits until
 the run is on screen and the 3D view has painted the paths, optionally starts playback, and
-saves a full-window PNG.
+saves a full-window PNG. By default it first pins the runs at λ = 1 and λ = 4 beside the λ = 2 run
+(``--pins``): the picture shows each run named by its λ in the legends and the runs table.
 """
 
 from __future__ import annotations
@@ -36,6 +37,14 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _lams(text: str) -> tuple[float, ...]:
+    """``"1,4"`` -> ``(1.0, 4.0)``; ``""`` -> ``()``."""
+    try:
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected λ values separated by commas, e.g. 1,4, got {text!r}") from None
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(REPO / "static" / "screenshot.png"))
@@ -46,6 +55,12 @@ def main() -> int:
     ap.add_argument("--preset", help="load this preset (wmr_core.presets) before the screenshot")
     ap.add_argument("--size", type=_size, help="WIDTHxHEIGHT, e.g. 1920x1080 or 390x844 (overrides --width/--height)")
     ap.add_argument("--time", type=float, default=2.5, help="playback time shown [s]")
+    ap.add_argument(
+        "--pins",
+        type=_lams,
+        default=(1.0, 4.0),
+        help='pin a run at each of these λ first, comma-separated (default "1,4"; "" for none)',
+    )
     ap.add_argument("--chromium", default=CHROMIUM)
     args = ap.parse_args()
     if args.size is not None:
@@ -53,6 +68,7 @@ def main() -> int:
 
     from playwright.sync_api import sync_playwright
 
+    from app.panels.controller import ControllerPanel
     from app.panels.form import set_value
     from app.server.lab import LabServer
 
@@ -72,6 +88,25 @@ def main() -> int:
             if args.preset:
                 session.load_preset(args.preset)
                 session.wait_idle(20)
+            if args.pins:  # each pinned run named by its λ beside the run on screen
+                lam = session.panel(ControllerPanel).control("lam")
+                final = float(lam.value)
+
+                def run_at(value: float) -> None:
+                    set_value(lam, value)
+                    session.wait_idle(20)
+
+                    def done() -> bool:
+                        run = session.current
+                        return run is not None and run.scenario.controller.ideal_lambda() == value
+
+                    wait_for(done, 30, f"the λ = {value:g} run")
+
+                for value in args.pins:
+                    run_at(value)
+                    session.pin_run()
+                run_at(final)
+                wait_for(lambda: len(session.pinned()) == len(args.pins), 30, "the pinned runs")
             session.reframe_next_run()  # frame the camera on the chosen path
             session.form.changed()
             session.wait_idle(20)
