@@ -10,6 +10,7 @@ joins, and a chart of the lateral offset each sample drew. Screenshots go to tes
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from typing import Any
 
@@ -209,3 +210,38 @@ def test_the_pixel_check_sees_the_lines_of_a_grid(sweep_page):
     )
     energy = next(c for c in charts if c["title"] == "energy used [J]")["series"][0]
     assert energy["mids"] >= 2 and energy["lined"] == energy["mids"], repr(energy)
+
+
+#: The colour bar's text sizes and whether anything is drawn over its ticks.
+COLORBAR_TEXT_JS = """() => { const bar = document.querySelector('.wmr-cbar'); if (!bar) return null;
+  bar.scrollIntoView({block: 'center'});
+  const px = e => parseFloat(getComputedStyle(e).fontSize);
+  const ticks = [...bar.querySelectorAll('.wmr-cbar-tick')].map(t => { const r = t.getBoundingClientRect();
+    const hit = document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2);
+    return {left: r.left, right: r.right, top: r.top, bottom: r.bottom, px: px(t), seen: !!hit && bar.contains(hit)}; });
+  return {title_px: px(bar.querySelector('.wmr-cbar-title')), ticks: ticks, vw: window.innerWidth, vh: window.innerHeight}; }"""
+
+
+def test_the_colour_bar_is_readable_on_a_phone(sweep_page):
+    """390x844: viser folds the floating "Sweep colours" panel into the phone's bottom sheet, at the foot
+    of the sticky charts; the page opens it once (app/server/page_assets/lab.js), so scrolling the
+    charts down shows the colour bar: its ticks on screen, apart, 12 px or more and not covered."""
+    page, panel = sweep_page
+    page.set_viewport_size({"width": 390, "height": 844})
+    page.get_by_text("Sweep", exact=True).first.click()  # open the folder as a user would
+    panel.mode.value = MODES[0]
+    panel.parameter.value = panel.parameters["controller.lam"].option
+    panel.low.value, panel.high.value, panel.runs.value = 1.0, 6.0, 4
+    panel.start()
+    wait_for(lambda: panel.view is not None and not panel.running, 120, "the sweep")
+    bar = poll(
+        lambda: page.evaluate(COLORBAR_TEXT_JS),
+        lambda b: bool(b and b["ticks"] and all(t["right"] > t["left"] for t in b["ticks"])),
+        30,
+    )
+    shot(page, "lambda-390x844")
+    ticks = bar["ticks"]
+    assert all(t["left"] >= 0 and t["right"] <= bar["vw"] and t["top"] >= 0 and t["bottom"] <= bar["vh"] for t in ticks)
+    assert all(a["right"] <= b["left"] for a, b in itertools.pairwise(ticks)), ticks
+    assert bar["title_px"] >= 12 and all(t["px"] >= 12 for t in ticks), bar
+    assert all(t["seen"] for t in ticks), ticks

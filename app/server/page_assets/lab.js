@@ -393,6 +393,17 @@
         schedule();
       }
     }
+    // the sweep's colour bar (a floating panel on a desktop) is folded in the sheet: open it once
+    var bar = document.querySelector(".wmr-cbar");
+    var barSection = bar && bar.closest(".mantine-Tabs-root");
+    if (barSection && !barSection.getAttribute("data-wmr-opened")) {
+      var barHeader = barSection.querySelector(":scope > [role=button]");
+      var barBody = barHeader && barHeader.nextElementSibling;
+      if (barHeader && barBody) {
+        barSection.setAttribute("data-wmr-opened", "1");
+        if (barBody.style.display === "none") barHeader.click();
+      }
+    }
     var scroller = sheet.closest(".mantine-ScrollArea-viewport");
     if (scroller) {
       // what focus scrolls to lands below the sticky charts, not under them
