@@ -138,7 +138,7 @@ def test_follow_shows_the_presenters_paths_and_unfollow_gives_the_own_view_back(
         tab.close()
 
 
-SHOTS = Path("/tmp/shots-h24m")
+SHOTS = Path("/tmp/shots-h24r")
 SIZES = ((1920, 1080), (1366, 768), (390, 844))
 
 
@@ -198,6 +198,21 @@ def test_a_followers_page_shows_the_presenters_pins_camera_and_whose_run(lab: An
 
         wait_for(straight_down, 30, "the browser's camera in plan view")
         director = lab.presenter._followers[own.id].director
+
+        # The presenter's comparison: its charts and table in the student's charts column.
+        from app.panels.compare import CompareControllersPanel
+
+        loop.run(presenter.click("Compare controllers"))
+        compare = ps.panel(CompareControllersPanel)
+        wait_for(lambda: compare.view is not None, 120, "the presenter's comparison")
+        assert compare.view is not None
+        titles = [c.title for c in compare.view.charts]
+        shown = page.locator(".u-title")
+        wait_for(lambda: set(titles) <= set(shown.all_inner_texts()), 30, "the comparison's charts on the page")
+        first = page.locator(".uplot").filter(has=page.locator(".u-title", has_text=titles[0])).first
+        wait_for(lambda: first.is_visible(), 30, "a comparison chart shown")
+        table = page.locator("table").filter(has_text="Stanley").first
+        wait_for(lambda: table.count() > 0 and "pure pursuit" in table.inner_text().lower(), 30, "its table")
 
         def framed_for_layout() -> bool:
             """Framed for the canvas's part the layout leaves uncovered (a phone's bottom sheet)."""
