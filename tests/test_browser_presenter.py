@@ -139,6 +139,20 @@ def test_follow_shows_the_presenters_paths_and_unfollow_gives_the_own_view_back(
 
 
 SHOTS = Path("/tmp/shots-h24r")
+
+#: Open folders whose header (on the folder's border, with a background) covers the top of the
+#: folder's first line of text: ``"Presenter: The lecturer is …"`` each.
+FOLDER_FIRST_LINES_JS = """() => [...document.querySelectorAll('[data-wmr-folder][aria-expanded="true"]')].map(h => {
+  const body = h.nextElementSibling; if (!body) return null;
+  const walker = document.createTreeWalker(body, NodeFilter.SHOW_TEXT,
+    {acceptNode: n => n.textContent.trim() ? NodeFilter.FILTER_ACCEPT : NodeFilter.FILTER_REJECT});
+  const first = walker.nextNode(); if (!first) return null;
+  const range = document.createRange(); range.selectNodeContents(first);
+  const line = range.getClientRects()[0], head = h.getBoundingClientRect();
+  if (!line || line.width === 0 || head.height === 0) return null;
+  return line.top < head.bottom - 1 && line.left < head.right && line.right > head.left
+    ? `${h.textContent.trim()}: ${first.textContent.trim().slice(0, 40)}` : null;
+}).filter(x => x)"""
 SIZES = ((1920, 1080), (1366, 768), (390, 844))
 
 
@@ -228,6 +242,9 @@ def test_a_followers_page_shows_the_presenters_pins_camera_and_whose_run(lab: An
                 f"the view framed for {w}x{h}",
             )
             page.screenshot(path=str(SHOTS / f"follower_{w}x{h}.png"))
+            if w < 600:  # a phone's 44 px folder headers: the first line of each folder starts below its header
+                covered = page.evaluate(FOLDER_FIRST_LINES_JS)
+                assert covered == [], covered
     finally:
         loop.run(presenter.close())
         loop.close()
