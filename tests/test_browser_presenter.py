@@ -138,7 +138,21 @@ def test_follow_shows_the_presenters_paths_and_unfollow_gives_the_own_view_back(
         tab.close()
 
 
-SHOTS = Path("/tmp/shots-h24m")
+SHOTS = Path("/tmp/shots-h24r")
+
+#: Open folders whose header (on the folder's border, with a background) covers the top of the
+#: folder's first line of text: ``"Presenter: The lecturer is …"`` each.
+FOLDER_FIRST_LINES_JS = """() => [...document.querySelectorAll('[data-wmr-folder][aria-expanded="true"]')].map(h => {
+  const body = h.nextElementSibling; if (!body) return null;
+  const walker = document.createTreeWalker(body, NodeFilter.SHOW_TEXT,
+    {acceptNode: n => n.textContent.trim() ? NodeFilter.FILTER_ACCEPT : NodeFilter.FILTER_REJECT});
+  const first = walker.nextNode(); if (!first) return null;
+  const range = document.createRange(); range.selectNodeContents(first);
+  const line = range.getClientRects()[0], head = h.getBoundingClientRect();
+  if (!line || line.width === 0 || head.height === 0) return null;
+  return line.top < head.bottom - 1 && line.left < head.right && line.right > head.left
+    ? `${h.textContent.trim()}: ${first.textContent.trim().slice(0, 40)}` : null;
+}).filter(x => x)"""
 SIZES = ((1920, 1080), (1366, 768), (390, 844))
 
 
@@ -199,6 +213,21 @@ def test_a_followers_page_shows_the_presenters_pins_camera_and_whose_run(lab: An
         wait_for(straight_down, 30, "the browser's camera in plan view")
         director = lab.presenter._followers[own.id].director
 
+        # The presenter's comparison: its charts and table in the student's charts column.
+        from app.panels.compare import CompareControllersPanel
+
+        loop.run(presenter.click("Compare controllers"))
+        compare = ps.panel(CompareControllersPanel)
+        wait_for(lambda: compare.view is not None, 120, "the presenter's comparison")
+        assert compare.view is not None
+        titles = [c.title for c in compare.view.charts]
+        shown = page.locator(".u-title")
+        wait_for(lambda: set(titles) <= set(shown.all_inner_texts()), 30, "the comparison's charts on the page")
+        first = page.locator(".uplot").filter(has=page.locator(".u-title", has_text=titles[0])).first
+        wait_for(lambda: first.is_visible(), 30, "a comparison chart shown")
+        table = page.locator("table").filter(has_text="Stanley").first
+        wait_for(lambda: table.count() > 0 and "pure pursuit" in table.inner_text().lower(), 30, "its table")
+
         def framed_for_layout() -> bool:
             """Framed for the canvas's part the layout leaves uncovered (a phone's bottom sheet)."""
             return abs(director._set_visible - own.camera.visible_top()) < 0.02
@@ -213,6 +242,9 @@ def test_a_followers_page_shows_the_presenters_pins_camera_and_whose_run(lab: An
                 f"the view framed for {w}x{h}",
             )
             page.screenshot(path=str(SHOTS / f"follower_{w}x{h}.png"))
+            if w < 600:  # a phone's 44 px folder headers: the first line of each folder starts below its header
+                covered = page.evaluate(FOLDER_FIRST_LINES_JS)
+                assert covered == [], covered
     finally:
         loop.run(presenter.close())
         loop.close()
