@@ -17,7 +17,7 @@ user makes it (the process has not touched its allocator; glibc's defaults), the
 with ``wmr_core.keep_freed_memory()`` as the lab server runs (the opt-in cannot be undone in a
 process, so the plain call comes first; each ratio is against the C loop timed in the same phase).
 Prints medians, best times and the ratios simulate/C and loop/C of both phases, and whether the
-plain call meets its target (median at most 1.3x the C loop, issue 26). The exit status is 1 only
+plain call meets its target (median at most 1.3x the C loop). The exit status is 1 only
 when the C loop disagrees with the kernel (the speed is reported, not enforced: a shared machine's
 noise would make it flaky).
 
@@ -45,7 +45,7 @@ from bench.c_reference import (
 from bench.common import finish
 from wmr_core import Scenario, keep_freed_memory, simulate, warm_up
 
-#: The plain call's target: its median at most this many times the C loop's (issue 26).
+#: The plain call's target: its median at most this many times the C loop's (docs/performance.md).
 PLAIN_TARGET = 1.3
 #: Largest accepted difference of the recorded state, per column relative to max(1, its magnitude).
 MATCH_TOLERANCE = 1e-9

@@ -173,7 +173,8 @@ def test_the_demand_plot_of_a_friction_run_draws_the_friction_used():
     """docs/physics.md §11: beside the demand (what rolling would need) the friction the plant used."""
     result = simulate(_circle(10.0, duration=1.0).model_copy(update={"plant": FrictionPlant()}))
     spec = next(p for p in PLOTS if p.key == "demand")
-    assert spec.series[4].label == "friction used (most used wheel)" and len(spec.series) == 5
+    assert spec.series[4].label == "friction used (most used wheel)"
+    assert len(spec.series) == 8 and all("lifted" in s.label for s in spec.series[5:])  # then each wheel's lift bar
     idx = kept_indices(result, spec)
     _, *series = plot_series(result, spec)
     used = result.friction_used[idx]
