@@ -105,15 +105,16 @@ class SharePanel(Panel):
             set_value(self.fingerprint, self._fingerprint_text(self._scenario, self._fingerprint))
 
     def show(self, view: RunView) -> None:
-        result = view.result
-        fp = share.fingerprint(result, view.error_ends)  # the error's ends from the view: not derived again
-        self._scenario, self._fingerprint = result.scenario, fp
-        set_value(self.fingerprint, self._fingerprint_text(result.scenario, fp))
+        fp = view.fingerprint  # a worker's view has it: its run is not here (app/views/run.py LazyRun)
+        if fp is None:
+            fp = share.fingerprint(view.result, view.error_ends)  # the error's ends from the view
+        self._scenario, self._fingerprint = view.scenario, fp
+        set_value(self.fingerprint, self._fingerprint_text(view.scenario, fp))
         self._refresh()
 
     def show_pins(self, pins: Sequence[PinnedRun]) -> None:
         """The pinned runs changed: they travel with the link."""
-        scenarios = tuple(p.view.result.scenario for p in pins)
+        scenarios = tuple(p.view.scenario for p in pins)
         if len(scenarios) == len(self._pins) and all(a is b for a, b in zip(scenarios, self._pins, strict=True)):
             return  # a publish asks every run: the same pins make the same link
         self._pins = scenarios

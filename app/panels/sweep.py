@@ -237,7 +237,7 @@ class SweepPanel(Panel):
 
     def show(self, view: Any) -> None:
         """A run was published: follow the scenario's kinds in the parameter list (quietly)."""
-        found = sweep_parameters(view.result.scenario)  # the run's kinds (the form may be mid-edit)
+        found = sweep_parameters(view.scenario)  # the run's kinds (the form may be mid-edit)
         if tuple(found) == tuple(self.parameters):
             return
         path = str(self.parameter.value).split(":", 1)[0]  # may be a value never offered: never raise here

@@ -123,7 +123,7 @@ class TrajectoryPanel(Panel):
     # -- constraints ------------------------------------------------------------------------
     def show(self, view: RunView) -> None:
         """R's slider starts above the vehicle's l_r (a circle needs R > l_r, docs/physics.md §5b)."""
-        self.follow_l_r(float(view.result.scenario.vehicle.l_r))
+        self.follow_l_r(float(view.scenario.vehicle.l_r))
 
     def follow_l_r(self, l_r: float) -> None:
         """Set the circle radius slider's minimum to the first step above ``l_r`` [m]."""

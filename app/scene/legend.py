@@ -16,7 +16,6 @@ import html
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-import numpy as np
 import viser
 
 from wmr_core.contact import WHEELS
@@ -71,8 +70,7 @@ def run_marks(view: RunView) -> tuple[Mark, ...]:
     friction plant's dots, app/views/run.py) and each wheel that lifts (drawn in its colour while it
     is off the ground, app/scene/view.py)."""
     marks: list[Mark] = []
-    sliding = np.asarray(view.result.sliding, dtype=bool).reshape(-1, len(WHEELS))
-    slid = [bool(sliding[:, w].any()) for w in range(len(WHEELS))]
+    slid = view.slid
     lifted = view.track.lifted
     lifts = [lifted is not None and bool(lifted[:, w].any()) for w in range(len(WHEELS))]
     for w, wheel in enumerate(WHEELS):

@@ -655,17 +655,30 @@ class SceneView:
         self._trail_t, self._trail_xy = t, xy
         self._trail_shown = -1
 
-    def show_torques(self, t: np.ndarray, tau: np.ndarray, result: SimulationResult | None = None) -> None:
+    def show_torques(
+        self,
+        t: np.ndarray,
+        tau: np.ndarray,
+        result: SimulationResult | None = None,
+        *,
+        idx: np.ndarray | None = None,
+        forces: np.ndarray | None = None,
+    ) -> None:
         """The run's applied torques ``tau`` (N, 2: τ_f, τ_α) [N m] at times ``t`` [s], for the
         force arrows (kept at most :data:`TRAIL_POINTS` × 8 samples); ``result``: the run, whose
-        contact forces the arrows draw too (derived at those samples, once the arrows are on)."""
+        contact forces the arrows draw too (derived at those samples, once the arrows are on).
+        ``idx``: the run's samples ``t`` and ``tau`` are at, already spread
+        (:class:`~app.views.run.ArrowSamples`); ``forces``: the multipliers λ1..λ5 at those samples
+        (a run prepared in the worker, whose view does not carry the run)."""
         t, tau = np.asarray(t, dtype=np.float64), np.asarray(tau, dtype=np.float64).reshape(len(t), -1)[:, :2]
-        idx = np.arange(len(t))
-        if len(t) > 8 * TRAIL_POINTS:
-            idx = spread_indices(len(t), 8 * TRAIL_POINTS)
-            t, tau = t[idx], tau[idx]
+        if idx is None:
+            idx = np.arange(len(t))
+            if len(t) > 8 * TRAIL_POINTS:
+                idx = spread_indices(len(t), 8 * TRAIL_POINTS)
+                t, tau = t[idx], tau[idx]
         self._tau_idx = idx
-        self._force_run, self._forces = result, None
+        self._force_run = result
+        self._forces = None if forces is None else np.asarray(forces, dtype=np.float64) * FORCE_SIGNS
         self._tau_t, self._tau = t, tau
         finite = np.where(np.isfinite(tau), np.abs(tau), 0.0)
         peak = finite.max(axis=0) if len(finite) else np.ones(2)

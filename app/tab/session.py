@@ -373,7 +373,8 @@ class Session:
                 self.scene.ensure_vehicle(run.scenario.vehicle, run.scenario.payload)
                 self.scene.show_paths(view.paths)
                 self.scene.show_track(view.track)
-                self.scene.show_torques(view.result.t, view.result.tau, view.result)
+                arrows = view.arrows  # never view.result here: a worker's view would simulate it again
+                self.scene.show_torques(arrows.t, arrows.tau, view.kept, idx=arrows.idx, forces=arrows.forces)
                 self.legend.set_marks(run_marks(view))
                 self._show_pins(run.scenario)
                 if run.report is not None and NumbersPanel not in self.mirrored:  # first: its show() then skips

@@ -10,13 +10,15 @@ importing it loads): the session publishes a RunView to the panels and the scene
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import threading
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from wmr_core import SimulationResult, VehicleParams
+from wmr_core import Scenario, SimulationResult, VehicleParams
 from wmr_core.presets import Preset
 
 from . import colors
@@ -40,6 +42,10 @@ __all__ = [
     "slip_markers",
     "wheel_contact_points",
     "RunView",
+    "LazyRun",
+    "ArrowSamples",
+    "ARROW_SAMPLES",
+    "arrow_samples",
     "path_data_from_result",
     "playback_track",
     "run_notice",
@@ -129,7 +135,8 @@ def path_data_from_result(result: SimulationResult, previous: RunView | None = N
     # The desired path is drawn wide and low, the actual one thin on top: both stay visible
     # where they coincide.
     desired_xy = full_desired_xy(result)
-    if previous is not None and np.array_equal(full_desired_xy(previous.result), desired_xy):
+    kept = None if previous is None else previous.kept  # a worker's view has no run to compare with
+    if previous is not None and kept is not None and np.array_equal(full_desired_xy(kept), desired_xy):
         desired = previous.paths.desired
     else:
         desired = _path_points(desired_xy, 0.004)
@@ -251,7 +258,7 @@ def _ghost_pose(sub: SimulationResult, t: np.ndarray, previous: RunView | None) 
     """θ_d and α_d at the track's samples: a function of the path, the vehicle and the times only
     (:func:`wmr_core.reference.reference_pose`), so the previous track's when those are the same."""
     if previous is not None:
-        before, now = previous.result.scenario, sub.scenario
+        before, now = previous.scenario, sub.scenario
         track = previous.track
         if before.trajectory == now.trajectory and before.vehicle == now.vehicle and np.array_equal(track.t, t):
             return track.ref_theta, track.ref_alpha
@@ -288,20 +295,110 @@ def run_notice(result: SimulationResult) -> Notice | None:
     return None
 
 
+#: At most this many samples of the torques (and contact forces) for the scene's force arrows.
+ARROW_SAMPLES = 1600
+
+
+@dataclass(frozen=True)
+class ArrowSamples:
+    """What the scene's force arrows draw: the applied torques at (at most :data:`ARROW_SAMPLES`)
+    samples ``idx`` of the run, and the contact multipliers λ1..λ5 [N] at those samples (None: the
+    scene derives them from the run it keeps, once the arrows are on)."""
+
+    t: np.ndarray  # (K,) [s]
+    tau: np.ndarray  # (K, 2): τ_f, τ_α [N m]
+    idx: np.ndarray  # (K,) the run's sample indices
+    forces: np.ndarray | None = None  # (K, 5) SimulationResult.multipliers at idx
+
+
+def arrow_samples(result: SimulationResult, with_forces: bool = False) -> ArrowSamples:
+    """The :class:`ArrowSamples` of ``result``, evenly spread, first and last included; with the
+    contact forces derived at those samples when ``with_forces`` (a view without its run)."""
+    t = np.asarray(result.t, dtype=np.float64)
+    tau = np.asarray(result.tau, dtype=np.float64).reshape(len(t), -1)[:, :2]
+    idx = np.arange(len(t))
+    if len(t) > ARROW_SAMPLES:
+        idx = np.linspace(0, len(t) - 1, ARROW_SAMPLES).astype(np.intp)
+        t, tau = t[idx], tau[idx]
+    forces = None
+    if with_forces:
+        try:
+            forces = np.ascontiguousarray(result.subsample(idx).multipliers, dtype=np.float64)
+        except Exception:  # noqa: BLE001 - no arrows rather than a lost run (the scene draws none)
+            forces = np.zeros((len(t), 5))
+    return ArrowSamples(np.ascontiguousarray(t), np.ascontiguousarray(tau), idx, forces)
+
+
+class LazyRun:
+    """The run of a view made in the run worker (app/server/run_process.py), which does not carry
+    it back: simulated again from its scenario the first time something asks (an export, a pin, a
+    share link), once, thread-safe. ``simulate`` is deterministic (seeded noise), so the arrays are
+    bit-identical to the worker's run; ``wall_time``: the worker's run's, which the run simulated
+    again reports (its exports are the same files). Crosses a pickle as these two only."""
+
+    def __init__(self, scenario: Scenario, wall_time: float = math.nan) -> None:
+        self.scenario = scenario
+        self.wall_time = float(wall_time)
+        self._lock = threading.Lock()
+        self._result: SimulationResult | None = None
+
+    def __reduce__(self) -> tuple[type[LazyRun], tuple[Scenario, float]]:
+        return (LazyRun, (self.scenario, self.wall_time))
+
+    def peek(self) -> SimulationResult | None:
+        """The run if it was simulated again already, else None (never simulates)."""
+        return self._result
+
+    def get(self) -> SimulationResult:
+        """The lean run (simulated on the first call)."""
+        result = self._result
+        if result is None:
+            with self._lock:
+                result = self._result
+                if result is None:
+                    import wmr_core  # looked up at call time: the module's simulate, as the server's
+
+                    again = wmr_core.simulate(self.scenario)
+                    wall = again.wall_time if math.isnan(self.wall_time) else self.wall_time
+                    result = self._result = dataclasses.replace(again, wall_time=wall)  # lean: a fresh instance
+        return result
+
+
 @dataclass(frozen=True)
 class RunView:
-    """Everything one run puts on screen, and the lean run kept for exports."""
+    """Everything one run puts on screen, and the lean run kept for exports (:attr:`result`)."""
 
-    result: SimulationResult  # the recorded run, derived caches dropped
+    #: The recorded run, derived caches dropped; or, for a view made in the run worker, the
+    #: :class:`LazyRun` that simulates it again when asked. Read it as :attr:`result`.
+    run: SimulationResult | LazyRun
+    scenario: Scenario  # the run's (the trajectory and sweep panels, the ghost pose's reuse)
     plots: PlotData
     paths: PathData
     numbers: str
     track: PlaybackTrack
+    arrows: ArrowSamples  # the force arrows' samples
+    slid: tuple[bool, bool, bool] = (False, False, False)  # which wheels slide (the legend's marks)
     notice: Notice | None = None
     comparison: str | None = None  # a preset's paper-vs-simulation table
     row: RunRow | None = None  # its row of the pinned runs' table (app/views/run_table.py)
     #: The final and peak |e| [m] (the share fingerprint's, app/tab/share.py); None: not made.
     error_ends: tuple[float, float] | None = None
+    #: The share fingerprint (app/tab/share.py), made where the run was (the worker's); None: the
+    #: share panel makes it from :attr:`result`.
+    fingerprint: str | None = None
+
+    @property
+    def result(self) -> SimulationResult:
+        """The lean run (for exports, pins and share links): never read per run, since for a
+        worker's view the first read simulates it again (:class:`LazyRun`)."""
+        run = self.run
+        return run if isinstance(run, SimulationResult) else run.get()
+
+    @property
+    def kept(self) -> SimulationResult | None:
+        """The run when this view holds it already (None: a worker's view not yet asked for it)."""
+        run = self.run
+        return run if isinstance(run, SimulationResult) else run.peek()
 
 
 def prepare_view(
@@ -310,6 +407,7 @@ def prepare_view(
     chart_pixels: ChartPixels | None = None,
     previous: RunView | None = None,
     numbers: str | None = None,
+    keep: bool = True,
 ) -> RunView:
     """The :class:`RunView` of one run (everything derived here, off the GUI thread); ``preset``:
     the preset this run was loaded from (its comparison is shown with the run); ``chart_pixels``:
@@ -317,9 +415,16 @@ def prepare_view(
     charts are simplified (app/views/simplify.py; default: a 1920x1080 window's); ``previous``: the view
     on screen, whose unchanged parts are reused (:func:`path_data_from_result`); ``numbers``: the
     Numbers markdown when the caller has it already (the session's
-    :func:`~app.views.numbers.numbers_report`), so the run's summary is not made twice."""
+    :func:`~app.views.numbers.numbers_report`), so the run's summary is not made twice; ``keep``:
+    False in the run worker, whose view carries a :class:`LazyRun` instead of the run (what crosses
+    back to the server is what it publishes) and the force arrows' contact forces already derived."""
+    sliding = np.asarray(result.sliding, dtype=bool).reshape(-1, 3)
+    slid = (bool(sliding[:, 0].any()), bool(sliding[:, 1].any()), bool(sliding[:, 2].any()))
     return RunView(
-        result=result.lean(),
+        run=result.lean() if keep else LazyRun(result.scenario, result.wall_time),
+        scenario=result.scenario,
+        arrows=arrow_samples(result, with_forces=not keep),
+        slid=slid,
         plots=simplified_plot_data(result, chart_pixels),
         paths=path_data_from_result(result, previous),
         numbers=numbers_markdown(result.summary()) if numbers is None else numbers,
@@ -343,9 +448,11 @@ def prepare_run(
     preset: Preset | None = None,
     chart_pixels: ChartPixels | None = None,
     previous: RunView | None = None,
+    keep: bool = True,
 ) -> tuple[RunReport, RunView]:
     """The run's status line and numbers (:func:`~app.views.numbers.numbers_report`) and its
     :class:`RunView` (:func:`prepare_view`, the numbers made once for both): everything a session
-    publishes, made in the server or in the run worker (app/server/run_process.py)."""
+    publishes, made in the server or in the run worker (app/server/run_process.py; ``keep``: False
+    there, :func:`prepare_view`)."""
     report = numbers_report(result)
-    return report, prepare_view(result, preset, chart_pixels, previous, numbers=report.numbers)
+    return report, prepare_view(result, preset, chart_pixels, previous, numbers=report.numbers, keep=keep)
