@@ -8,6 +8,7 @@ own through ``LabServer(run_process=True)`` and drives it with a real websocket 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import os
 import signal
 from typing import Any, Literal
@@ -16,13 +17,15 @@ import numpy as np
 import psutil
 import pytest
 
+from app import exports
 from app.server.run_process import RunProcess, portable
+from app.tab.share import fingerprint
 from app.views.charts import PLOTS
 from app.views.geometry import DEFAULT_WINDOW, chart_pixels_for
-from app.views.run import prepare_run
+from app.views.run import LazyRun, prepare_run
 from labharness.viser_ws import ViserClient, parse_run_marker
 from tests.helpers import wait_for
-from wmr_core import TRAJECTORIES, Scenario, TrajectoryBase, simulate
+from wmr_core import TRAJECTORIES, Scenario, SimulationResult, TrajectoryBase, simulate
 
 PIXELS = {spec.key: chart_pixels_for(DEFAULT_WINDOW[0], DEFAULT_WINDOW[1], spec.key) for spec in PLOTS}
 
@@ -56,30 +59,59 @@ def test_the_worker_prepares_what_the_server_would(worker):
     np.testing.assert_array_equal(view.paths.actual, want.paths.actual)
     np.testing.assert_array_equal(view.paths.desired, want.paths.desired)
     np.testing.assert_array_equal(view.track.q, want.track.q)
-    np.testing.assert_array_equal(view.result.state, want.result.state)
-    assert view.result.scenario == scenario
-    # Copied out of the shared segment: the next run may overwrite it, and nothing aliases it.
-    assert view.result.state.flags.writeable and view.result.state.flags.owndata is False
-    before = view.result.state.copy()
-    assert worker.prepare(Scenario(duration=6.0, controller={"lam": 1.5}), None, PIXELS) is not None
-    np.testing.assert_array_equal(view.result.state, before)
+    # What the publish reads instead of the run: the arrows' samples (with their contact forces,
+    # derived in the worker), which wheels slide, the scenario, the share fingerprint.
+    np.testing.assert_array_equal(view.arrows.idx, want.arrows.idx)
+    np.testing.assert_array_equal(view.arrows.tau, want.arrows.tau)
+    assert want.arrows.forces is None and view.arrows.forces is not None
+    np.testing.assert_array_equal(view.arrows.forces, want.result.subsample(want.arrows.idx).multipliers)
+    assert view.slid == want.slid and view.scenario == scenario
+    assert view.fingerprint == fingerprint(want.result, want.error_ends)
+    # The run did not cross: it is simulated again here when asked, once, the same arrays.
+    assert view.kept is None and want.kept is want.result
+    _same_runs(view.result, want.result)
+    assert view.kept is view.result
     hops = worker.stats.per_run_ms()
-    assert set(hops) == {"out", "work", "back", "unpack"} and all(v >= 0.0 for v in hops.values())
+    assert set(hops) == {"out", "work", "back"} and all(v >= 0.0 for v in hops.values())
     assert hops["work"] > 0.0
 
 
-def test_a_run_too_big_for_its_segment_crosses_in_band_and_the_segment_grows(worker):
-    from app.server import run_process
+def _same_runs(a: SimulationResult, b: SimulationResult) -> None:
+    """Every recorded array of ``a`` bit-identical to ``b``'s, and the same scenario and status."""
+    assert a.scenario == b.scenario and a.status == b.status and a.reason == b.reason
+    arrays = [f.name for f in dataclasses.fields(SimulationResult) if isinstance(getattr(b, f.name), np.ndarray)]
+    assert {"t", "state", "tau"} <= set(arrays)
+    for name in arrays:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
-    scenario = Scenario(duration=45.0)  # about 11.5 MB of buffers: more than a new segment holds
-    inline = worker.stats.inline
-    done = worker.prepare(scenario, None, PIXELS)
-    assert done is not None and worker.stats.inline == inline + 1
-    np.testing.assert_array_equal(done[1].result.state, simulate(scenario).state)
-    assert max(s.size for s in worker._segments) > run_process.SEGMENT_BYTES
-    again = worker.prepare(scenario, None, PIXELS)  # and the next one fits
-    assert again is not None and worker.stats.inline == inline + 1
-    np.testing.assert_array_equal(again[1].result.state, done[1].result.state)
+
+def test_a_lazy_run_crosses_as_its_scenario_and_simulates_once_for_all_threads(monkeypatch):
+    import pickle
+    import threading
+
+    import wmr_core
+
+    scenario = Scenario(duration=2.0)
+    lazy = pickle.loads(pickle.dumps(LazyRun(scenario, 0.25), protocol=5))
+    assert isinstance(lazy, LazyRun) and lazy.scenario == scenario and lazy.peek() is None
+    assert lazy.wall_time == 0.25
+    calls: list[Scenario] = []
+    real = wmr_core.simulate
+
+    def counted(s: Scenario) -> SimulationResult:
+        calls.append(s)
+        return real(s)
+
+    monkeypatch.setattr(wmr_core, "simulate", counted)
+    got: list[SimulationResult] = []
+    threads = [threading.Thread(target=lambda: got.append(lazy.get())) for _ in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join(60)
+    assert len(calls) == 1 and len(got) == 4 and all(r is got[0] for r in got) and lazy.peek() is got[0]
+    _same_runs(got[0], real(scenario))
+    assert got[0].wall_time == 0.25
 
 
 def test_the_worker_is_used_only_under_load(worker):
@@ -144,14 +176,55 @@ def test_a_worker_that_dies_is_replaced_and_no_run_is_lost():
     assert rp.pid is None
 
 
-def test_a_lab_with_a_run_worker_serves_its_runs_from_it_and_stops_it(make_lab):
+def test_a_lab_with_a_run_worker_serves_its_runs_from_it_and_stops_it(make_lab, monkeypatch):
     """A lone tab's runs are prepared in the server (the worker pays only under load); under load
-    (the lab's ``load`` seen as two runs) they come from the worker."""
+    (the lab's ``load`` seen as two runs) they come from the worker, and publishing them simulates
+    nothing in the server: their run is simulated again only when an export, a pin or a share link
+    asks, once, and gives the same files as the run made in the server."""
+    import wmr_core
+
     lab = make_lab(run_process=True)
     rp = lab.run_process
     assert rp is not None and rp.wait_ready(180)
     pid = rp.pid
     assert lab._run_load() == 0  # nothing running, nothing waiting
+
+    simulated: list[Scenario] = []
+    sessions: list[Any] = []
+
+    def count_simulations_in_the_server() -> None:
+        """From here on, every simulate in this (the server's) process is counted: the session's
+        own and the one the views' LazyRun looks up."""
+        [session] = lab.sessions.values()
+        sessions.append(session)
+        for owner, name in ((session, "_simulate"), (wmr_core, "simulate")):
+            real = getattr(owner, name)
+
+            def counted(s: Scenario, real: Any = real) -> SimulationResult:
+                simulated.append(s)
+                return real(s)
+
+            monkeypatch.setattr(owner, name, counted)
+
+    def check_the_worker_run_on_screen() -> None:
+        """While the tab is open: the run on screen came from the worker without simulating here,
+        and its exports, pins and share fingerprint are those of the run made in the server."""
+        [session] = sessions
+        run = session.current
+        assert run is not None and abs(run.scenario.controller.lam - 3.9) < 1e-9
+        assert simulated == [] and run.view.kept is None  # published, and nothing simulated here
+        # The same run made in the server (this module's simulate is not counted), with the
+        # worker's wall time, which the run simulated again reports as its own.
+        want = dataclasses.replace(simulate(run.scenario), wall_time=run.view.run.wall_time)
+        assert want.wall_time > 0.0
+        session.pin_run()
+        pins = exports.export_pins(session.pinned())
+        for what in ("csv", "json", "plots"):
+            got = exports.export_run(what, run.result, run.n, tab=session.id, pins=pins)
+            assert got.data == exports.export_run(what, want, run.n, tab=session.id).data, what
+        _same_runs(pins[0].result, want)
+        assert fingerprint(run.result) == run.view.fingerprint == fingerprint(want)
+        assert simulated == [run.scenario]  # once, for all of them
 
     async def main() -> None:
         async with ViserClient(f"ws://127.0.0.1:{lab.port}") as c:
@@ -160,12 +233,14 @@ def test_a_lab_with_a_run_worker_serves_its_runs_from_it_and_stops_it(make_lab):
             for lam in (2.7, 3.3, 3.6, 3.9):
                 if lam == 3.6:
                     rp.load = lambda: 2  # as if another tab's run were running
+                    count_simulations_in_the_server()
                 await c.set_value(slider.uuid, lam)
                 await c.wait_until(
                     lambda lam=lam: (m := parse_run_marker(c.value("Run"))) is not None and abs(m[1] - lam) < 1e-9,
                     timeout=30,
                     what=f"the run of λ={lam}",
                 )
+            check_the_worker_run_on_screen()
 
     asyncio.run(main())
     assert rp.stats.in_server >= 2 and lab.stats()["runs_idle_in_server"] >= 2

@@ -14,15 +14,15 @@ fast as without a worker: :meth:`RunProcess.prepare` sends a run to the worker o
 is above one, i.e. when another session is running or waiting too. Then the GIL, not the cores,
 is the limit, and the worker's core pays for the round trip (docs/performance.md).
 
-What crosses: the scenario, the preset, the charts' pixel sizes and the name of a shared-memory
-segment out; back, the run's report and view (the lean run and what the server publishes) as a
-pickle of protocol 5 whose numpy buffers (about 5 MB for a 20 s run) are written out of band into
-that segment: a header of a few kB goes through the pipe, and the server copies the buffers out
-of the segment in one ``memcpy`` (the in-band pickle of the same objects took 14-16 ms to write,
-the pipe's 5 MB and the read a few more). The segments are the server's, one per run in flight,
-reused from run to run and grown when a run does not fit (that run then crosses in band).
-:class:`RunProcessStats` adds up each hop of the round trip (to the worker, the work, back, the
-copy out) so the hand-overs can be read off ``LabServer.stats()``.
+What crosses: the scenario, the preset and the charts' pixel sizes out; back, a plain pickle
+through the pipe of the run's report and view: what the server publishes, already decimated
+(the charts, the paths, the playback track, the force arrows' samples, which wheels slide, the share
+fingerprint), about 0.6 MB for a 20 s run. The run itself does not cross: the view carries a
+:class:`~app.views.run.LazyRun`, which simulates it again in the server the first time an export,
+a pin or a share link asks for it (simulate is deterministic: the same arrays). With the run gone a
+shared-memory segment no longer paid against the plain pickle, so there is none.
+:class:`RunProcessStats` adds up each hop of the round trip (to the worker, the work, back) so
+the hand-overs can be read off ``LabServer.stats()``.
 
 A run that cannot go there runs in the server as before (:meth:`RunProcess.prepare` returns
 None): until the worker has loaded its kernels, after it died (a new one is started), and for a
@@ -42,11 +42,10 @@ when the server ends without stopping it (killed).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
-import mmap
 import multiprocessing
 import os
-import pickle
 import signal
 import threading
 import time
@@ -54,7 +53,6 @@ from collections.abc import Callable
 from concurrent.futures import CancelledError, Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
-from multiprocessing.shared_memory import SharedMemory
 from typing import TYPE_CHECKING
 
 from wmr_core._jit import WORKER_ENV  # marks the worker's environment
@@ -66,7 +64,7 @@ if TYPE_CHECKING:
     from ..views.run import RunView
     from ..views.status import RunReport
 
-__all__ = ["Packed", "RunProcess", "RunProcessStats", "portable", "prepare_in_worker", "unpack"]
+__all__ = ["Prepared", "RunProcess", "RunProcessStats", "portable", "prepare_in_worker"]
 
 log = logging.getLogger(__name__)
 
@@ -108,78 +106,27 @@ def _ready() -> bool:
     return True
 
 
-#: Bytes a new segment holds: a 20 s run's buffers (about 5 MB) with room to spare.
-SEGMENT_BYTES = 8 << 20
-#: No segment grows past this (a run longer than a few minutes crosses in band, as it did).
-MAX_SEGMENT_BYTES = 256 << 20
-_ALIGN = 64  # each buffer starts on a cache line (numpy reads it where it lies)
-
-#: The worker's open segments by name (the server's few, reused; the oldest closed past 8).
-_attached: dict[str, SharedMemory] = {}
-
-
 @dataclass(frozen=True)
-class Packed:
-    """A prepared run as it crosses back: ``header`` is the pickle (protocol 5) of the report and
-    view with every numpy buffer out of band, laid in the segment at ``offsets`` with ``sizes``;
-    ``inline`` holds the run itself when it did not fit (``needed``: the bytes it would take).
-    ``started``/``ended``: the worker's ``time.monotonic()`` (the system's clock, as the server's)
-    when it took the run and when it had packed it."""
+class Prepared:
+    """A prepared run as it crosses back: the report and view, and the worker's ``time.monotonic()``
+    (the system's clock, as the server's) when it took the run and when it had prepared it."""
 
-    header: bytes | None
-    offsets: tuple[int, ...]
-    sizes: tuple[int, ...]
-    inline: tuple[RunReport, RunView] | None
-    needed: int
+    report: RunReport
+    view: RunView
     started: float
     ended: float
 
 
-def _bytes_of(shm: SharedMemory) -> memoryview:
-    buf = shm.buf
-    assert buf is not None, "a closed segment"
-    return buf
-
-
-def _segment(name: str) -> SharedMemory:
-    shm = _attached.pop(name, None)
-    if shm is None:
-        shm = SharedMemory(name)
-        while len(_attached) >= 8:
-            _attached.pop(next(iter(_attached))).close()
-    _attached[name] = shm  # the newest last
-    return shm
-
-
-def _pack(done: tuple[RunReport, RunView], name: str, capacity: int, started: float) -> Packed:
-    """``done`` written into the segment ``name`` (in the worker), or in band if it does not fit."""
-    buffers: list[pickle.PickleBuffer] = []
-    header = pickle.dumps(done, protocol=5, buffer_callback=buffers.append)
-    raws = [b.raw() for b in buffers]
-    offsets, end = [], 0
-    for raw in raws:
-        offsets.append(end)
-        end += -(-raw.nbytes // _ALIGN) * _ALIGN
-    if end > capacity:
-        return Packed(None, (), (), done, end, started, time.monotonic())
-    buf = _bytes_of(_segment(name))
-    for raw, at in zip(raws, offsets, strict=True):
-        buf[at : at + raw.nbytes] = raw
-    del buf
-    return Packed(header, tuple(offsets), tuple(r.nbytes for r in raws), None, end, started, time.monotonic())
-
-
-def prepare_in_worker(
-    scenario: Scenario, preset: Preset | None, pixels: Pixels | None, segment: tuple[str, int] | None = None
-) -> tuple[RunReport, RunView] | Packed:
-    """One run, simulated and prepared for the screen (in the worker process); with ``segment``
-    (a shared-memory segment's name and bytes) packed into it (module docstring).
+def prepare_in_worker(scenario: Scenario, preset: Preset | None, pixels: Pixels | None) -> Prepared:
+    """One run, simulated and prepared for the screen (in the worker process): a view without the
+    run (module docstring), with the share fingerprint made here from it.
 
     Raises ``ValueError`` with the reason in words (:func:`wmr_core.errors.describe_error`) for a
     scenario the simulation refuses: a plain one, which crosses back whatever the original was."""
     from wmr_core import simulate
     from wmr_core.errors import describe_error
 
+    from ..tab.share import fingerprint
     from ..views.run import prepare_run
 
     started = time.monotonic()
@@ -187,20 +134,9 @@ def prepare_in_worker(
         result = simulate(scenario)
     except ValueError as exc:
         raise ValueError(describe_error(exc)) from None
-    done = prepare_run(result, preset, None if pixels is None else pixels.__getitem__)
-    return done if segment is None else _pack(done, segment[0], segment[1], started)
-
-
-def unpack(packed: Packed, shm: SharedMemory) -> tuple[RunReport, RunView]:
-    """The run of ``packed`` (in the server): its buffers copied out of ``shm`` in one block, so
-    the segment is free for the next run and nothing on screen aliases it."""
-    if packed.inline is not None:
-        return packed.inline
-    assert packed.header is not None
-    block = memoryview(bytearray(_bytes_of(shm)[: packed.needed]))
-    buffers = [block[at : at + n] for at, n in zip(packed.offsets, packed.sizes, strict=True)]
-    done: tuple[RunReport, RunView] = pickle.loads(packed.header, buffers=buffers)
-    return done
+    report, view = prepare_run(result, preset, None if pixels is None else pixels.__getitem__, keep=False)
+    view = dataclasses.replace(view, fingerprint=fingerprint(result, view.error_ends))
+    return Prepared(report, view, started, time.monotonic())
 
 
 def portable(scenario: Scenario) -> bool:
@@ -216,26 +152,16 @@ class RunProcessStats:
     declined: int = 0  # runs left to the server (worker not ready, not portable)
     restarts: int = 0  # workers started again after one died
     in_server: int = 0  # runs left to the server because it was idle (it pays only under load)
-    inline: int = 0  # runs that did not fit their segment and crossed in band
     # Seconds summed over the worker's runs, hop by hop (module docstring):
     out_s: float = 0.0  # submit -> the worker takes the run (executor thread, feeder, pipe, unpickle)
-    work_s: float = 0.0  # simulate, prepare, pack (in the worker)
-    back_s: float = 0.0  # the worker's packed run -> the server's thread has its future
-    unpack_s: float = 0.0  # the copy out of the segment and the header's unpickling
+    work_s: float = 0.0  # simulate, prepare (in the worker)
+    back_s: float = 0.0  # the worker's prepared run -> the server's thread has it (pickle, pipe, unpickle)
 
     def per_run_ms(self) -> dict[str, float]:
         """The hops' mean milliseconds per run the worker prepared."""
         n = max(self.prepared, 1)
-        hops = {"out": self.out_s, "work": self.work_s, "back": self.back_s, "unpack": self.unpack_s}
+        hops = {"out": self.out_s, "work": self.work_s, "back": self.back_s}
         return {k: round(v * 1e3 / n, 3) for k, v in hops.items()}
-
-
-def _release(shm: SharedMemory) -> None:
-    shm.close()
-    try:
-        shm.unlink()
-    except FileNotFoundError:
-        pass
 
 
 class RunProcess:
@@ -249,8 +175,6 @@ class RunProcess:
         self.workers = max(1, int(workers))
         self._lock = threading.Lock()
         self._stopped = False
-        self._free: list[SharedMemory] = []  # segments no run is using
-        self._segments: list[SharedMemory] = []  # every segment, to unlink at the end
         self._executor: ProcessPoolExecutor | None = None
         self._ready: Future[bool] | None = None
         self._start()
@@ -308,63 +232,24 @@ class RunProcess:
         if executor is None or not self.ready or not portable(scenario):
             self.stats.declined += 1
             return None
-        shm = self._take_segment()
+        submitted = time.monotonic()
         try:
-            submitted = time.monotonic()
-            try:
-                packed = executor.submit(prepare_in_worker, scenario, preset, pixels, (shm.name, shm.size)).result()
-            except BrokenProcessPool:
-                log.warning("the run worker died; starting another, this run is prepared in the server")
-                self._restart(executor)
-                self.stats.declined += 1
-                return None
-            except (RuntimeError, CancelledError):  # shut down meanwhile (the server is stopping)
-                self.stats.declined += 1
-                return None
-            returned = time.monotonic()
-            assert isinstance(packed, Packed)
-            done = unpack(packed, shm)
-            stats = self.stats
-            stats.prepared += 1
-            stats.out_s += packed.started - submitted
-            stats.work_s += packed.ended - packed.started
-            stats.back_s += returned - packed.ended
-            stats.unpack_s += time.monotonic() - returned
-            if packed.inline is not None:
-                stats.inline += 1
-                shm = self._grown(shm, packed.needed)
-            return done
-        finally:
-            self._give_back(shm)
-
-    def _take_segment(self) -> SharedMemory:
-        with self._lock:
-            if self._free:
-                return self._free.pop()
-            shm = SharedMemory(create=True, size=SEGMENT_BYTES)
-            self._segments.append(shm)
-            return shm
-
-    def _grown(self, shm: SharedMemory, needed: int) -> SharedMemory:
-        """A segment for runs of ``needed`` bytes in place of ``shm`` (or ``shm``: past the cap)."""
-        size = -(-needed * 5 // 4 // mmap.PAGESIZE) * mmap.PAGESIZE
-        if size > MAX_SEGMENT_BYTES:
-            return shm
-        bigger = SharedMemory(create=True, size=size)
-        with self._lock:
-            self._segments.remove(shm)
-            self._segments.append(bigger)
-        _release(shm)
-        return bigger
-
-    def _give_back(self, shm: SharedMemory) -> None:
-        with self._lock:
-            if self._stopped:
-                if shm in self._segments:
-                    self._segments.remove(shm)
-                _release(shm)
-            else:
-                self._free.append(shm)
+            prepared = executor.submit(prepare_in_worker, scenario, preset, pixels).result()
+        except BrokenProcessPool:
+            log.warning("the run worker died; starting another, this run is prepared in the server")
+            self._restart(executor)
+            self.stats.declined += 1
+            return None
+        except (RuntimeError, CancelledError):  # shut down meanwhile (the server is stopping)
+            self.stats.declined += 1
+            return None
+        returned = time.monotonic()
+        stats = self.stats
+        stats.prepared += 1
+        stats.out_s += prepared.started - submitted
+        stats.work_s += prepared.ended - prepared.started
+        stats.back_s += returned - prepared.ended
+        return prepared.report, prepared.view
 
     def _restart(self, broken: ProcessPoolExecutor) -> None:
         with self._lock:
@@ -379,10 +264,6 @@ class RunProcess:
         with self._lock:
             self._stopped = True
             executor, self._executor = self._executor, None
-            idle, self._free = self._free, []
-            for shm in idle:  # a segment a run is still using goes when that run gives it back
-                self._segments.remove(shm)
-                _release(shm)
         if executor is None:
             return
         processes = list((getattr(executor, "_processes", None) or {}).values())
