@@ -28,6 +28,7 @@ from tests.helpers import lab_at_baseline, wait_for, wait_for_async
 
 CODE = "lecture-42"
 LAM = "λ [1/s]"
+LOG_ERROR = "log error axis"
 TIMEOUT = 60.0  # the machine is shared: generous deadlines, never fixed sleeps
 
 
@@ -488,6 +489,13 @@ def test_a_follower_sees_the_presenters_pins_sweep_comparison_camera_window_toas
             # Time window.
             await p.set_value("Time window", WINDOWS[1])
             await until(lambda: f.value("Time window") == WINDOWS[1], "the presenter's Time window")
+            # The rest of the charts' view: the log error axis and the charts a preset brings to the top.
+            own_log = f.value(LOG_ERROR)
+            await p.set_value(LOG_ERROR, not own_log)
+            await until(lambda: f.value(LOG_ERROR) == (not own_log), "the presenter's log error axis")
+            with ps.exclusive():  # as a preset's own view does (tips-over)
+                ps.panel(PlotsPanel).bring_to_top(("demand",))
+            await until(lambda: fs.panel(PlotsPanel).top == ("demand",), "the presenter's charts on top")
 
             # Camera: Plan view, then Follow robot (the camera moves with the tricycle), Frame path.
             await p.set_value("Plan view", True)
@@ -597,6 +605,8 @@ def test_a_follower_sees_the_presenters_pins_sweep_comparison_camera_window_toas
             await f.set_value(FOLLOW_LABEL, False)
             await until(lambda: not lab.presenter.is_following(fs), "unfollowed")
             await until(lambda: f.value("Time window") == own_window, "the own Time window")
+            await until(lambda: f.value(LOG_ERROR) == own_log, "the own error axis")
+            assert fs.panel(PlotsPanel).top == ()  # its own charts' order back
             await until(lambda: "pinned" not in str(legend(f, fs)), "the own legend")
             await until(lambda: "Paper example" not in str(teach(f, fs)), "the own teaching text")
             await until(lambda: "no sweep" in str(prop(f, sweep_f.status, "_markdown")), "the own sweep status")

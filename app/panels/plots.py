@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import hashlib
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -54,7 +55,17 @@ if TYPE_CHECKING:
     from ..scene.overlay import PinnedRun
     from ..views.run import RunView
 
-__all__ = ["PLAYHEAD_HEX", "LECTURE_CSS", "axes_for", "uplot_series", "PlotsPanel"]
+__all__ = ["PLAYHEAD_HEX", "LECTURE_CSS", "ChartView", "axes_for", "uplot_series", "PlotsPanel"]
+
+
+@dataclass(frozen=True)
+class ChartView:
+    """How the charts are shown, besides their runs (:meth:`PlotsPanel.chart_view`)."""
+
+    window: str  # one of TIME_WINDOW_OPTIONS
+    log_error: bool
+    top: tuple[str, ...]  # chart keys brought to the top
+
 
 PLAYHEAD_HEX = "#e03131"
 LECTURE_CSS = (
@@ -321,6 +332,19 @@ class PlotsPanel(Panel):
     def time_window_value(self) -> str:
         """The ``Time window`` chosen (a follower shows the presenter's)."""
         return str(self.time_window.value)
+
+    def chart_view(self) -> ChartView:
+        """What a presenter's class must see as it does: the ``Time window``, the log error axis
+        and the charts brought to the top (a preset's own view)."""
+        return ChartView(self.time_window_value, bool(self.log_error.value), self.top)
+
+    def set_chart_view(self, view: ChartView) -> None:
+        """Show the charts as ``view`` says (a follower, and the follower given its own back)."""
+        self.set_window(view.window)
+        if bool(self.log_error.value) != view.log_error:
+            set_value(self.log_error, view.log_error)
+        if self.top != view.top:
+            self.bring_to_top(view.top)
 
     def set_window(self, window: str) -> None:
         """Choose ``Time window`` ``window`` (one of its options); the charts are drawn again."""

@@ -19,7 +19,7 @@ paths drawn once into the broadcast scene, the follower's charts and legend by t
 sweep (its fan broadcast, its charts by the pump), the controller comparison (its paths broadcast,
 its legend, and its charts and table while the presenter has them in the charts column, by the pump), the camera (Plan view, Follow robot and each framing, Frame path
 included, aimed by a :class:`~app.scene.camera.CameraDirector` of the follower's own for its
-canvas), the ``Time window``, the teaching text and the presenter's toasts (titled
+canvas), the charts' view (``Time window``, the log error axis, the charts a preset brings to the top), the teaching text and the presenter's toasts (titled
 "Presenter: ..."). The pins, sweep and comparison are reported by the presenter's session; the
 camera, window and teaching text are read from the presenter's GUI by the pump. Each item has a
 version, and a follower is sent an item again only when its version moved. A line under
@@ -48,7 +48,7 @@ import viser
 from ..panels.base import Panel
 from ..panels.compare import CompareControllersPanel
 from ..panels.numbers import NumbersPanel
-from ..panels.plots import PlotsPanel
+from ..panels.plots import ChartView, PlotsPanel
 from ..panels.presenter import PresenterPanel, whose_run_text
 from ..panels.sweep import SweepPanel, fan_paths
 from ..panels.teaching import TeachingPanel
@@ -131,7 +131,7 @@ class _Follower:
         self.director = CameraDirector(session.client.camera, visible_top=session.camera.visible_top)
         self.sent: dict[str, int] = {}  # item -> the version last sent
         self.toast_seq = 0  # the presenter's toasts up to this one were shown (or predate following)
-        self.own_window: str | None = None  # the tab's own Time window and teaching text, given back
+        self.own_window: ChartView | None = None  # the tab's own chart view (window, log axis, top), given back
         self.own_teaching: str | None = None
         self.whose = ""
 
@@ -211,7 +211,7 @@ class PresenterHub:
         self._compare: CompareView | None = None
         self._compare_shown: tuple[dict[str, bool], bool] = ({}, True)  # ticked, and in the charts column
         self._camera: tuple[bool, bool, int, Box | None] | None = None  # plan, follow, framings, box
-        self._window: str | None = None
+        self._window: ChartView | None = None  # its Time window, log error axis, charts on top
         self._teaching: str | None = None
         self._toasts: list[tuple[int, str, str, Color]] = []
         self._toast_seq = 0
@@ -431,7 +431,7 @@ class PresenterHub:
             return
         cam = p.camera
         camera = (bool(cam.plan), bool(cam.follow), int(cam.frames), cam.box)
-        window = p.panel(PlotsPanel).time_window_value
+        window = p.panel(PlotsPanel).chart_view()
         teaching = p.panel(TeachingPanel).text
         with self._lock:
             if camera[:3] != (self._camera or (None, None, None))[:3]:
@@ -522,7 +522,7 @@ class PresenterHub:
                 f.camera = (tuple(cam.position), tuple(cam.look_at), tuple(cam.up_direction))
             except Exception:  # noqa: BLE001 - a camera not yet known: nothing to give back
                 f.camera = None
-            f.own_window = s.panel(PlotsPanel).time_window_value
+            f.own_window = s.panel(PlotsPanel).chart_view()
             f.own_teaching = s.panel(TeachingPanel).text
             with self._lock:
                 f.toast_seq = self._toast_seq  # toasts shown before it followed are not replayed
@@ -562,7 +562,7 @@ class PresenterHub:
                 # its pins, sweep, comparison legend, Time window and teaching text.
                 plots, teaching = s.panel(PlotsPanel), s.panel(TeachingPanel)
                 if f.own_window is not None:
-                    plots.set_window(f.own_window)
+                    plots.set_chart_view(f.own_window)
                 s.show_own_pins()
                 if s.current is not None:
                     _show_run(s, s.current)
@@ -610,7 +610,7 @@ class PresenterHub:
             plots = s.panel(PlotsPanel)
             with s.client.atomic():
                 if "window" in changed and window is not None:
-                    plots.set_window(window)
+                    plots.set_chart_view(window)
                 if "pins" in changed:
                     plots.show_pins(pins, current)
                     s.legend.show(pins, current)
