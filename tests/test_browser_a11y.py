@@ -93,6 +93,19 @@ class Page:
             )
 
         wait_for(laid_out, 30, f"the {size} {'lecture ' if lecture else ''}layout")
+        # The click leaves the pointer on the switch, whose hint then fades in as a tooltip (and
+        # stays, as the GUI the switch rebuilt no longer has the element it left): axe measures a
+        # tooltip caught mid-fade as low contrast, so wait for its fade to end.
+        wait_for(self.tooltips_settled, 10, "tooltips shown in full or gone")
+
+    def tooltips_settled(self) -> bool:
+        """No tooltip (Mantine's, role=tooltip) is mid-transition: each one on the page is opaque."""
+        return bool(
+            self.page.evaluate(
+                "() => [...document.querySelectorAll('[role=tooltip]')].filter(e => e.getClientRects().length)"
+                ".every(e => getComputedStyle(e).opacity === '1')"
+            )
+        )
 
     def folders(self, expanded: bool | None = None) -> list[str]:
         """The visible folder headers' names (those open or closed only, when asked)."""
@@ -220,6 +233,9 @@ def test_keyboard_alone_opens_every_folder_changes_lambda_and_plays(desktop: Pag
     tab.set_layout((1366, 768), False)
     tab.click_folders(expanded=False)  # the set-up; from here on only keys
     page.evaluate("() => document.activeElement && document.activeElement.blur()")
+    # lab.js marks folder headers focusable in a pass after the DOM changed (closing folders changed
+    # it): a header not yet marked is not a Tab stop, and the walk would meet its folder a lap late.
+    wait_for(tab.folders_marked, 10, "every folder header focusable")
 
     # Tab through the page, opening each folder on the way (Enter and Space, by turns).
     stops: list[dict[str, str]] = []
@@ -241,7 +257,7 @@ def test_keyboard_alone_opens_every_folder_changes_lambda_and_plays(desktop: Pag
     assert opened >= 8, stops  # Presenter's Lecturer, Initial error, Vehicle, Robustness, Sweep, ...
     names = [s["name"] for s in stops]
     first_chart_button = min(i for i, n in enumerate(names) if n.startswith(("Enlarge", "Data table")))
-    assert names.index(LAM) < first_chart_button, "the controls come before the chart buttons"
+    assert names.index(LAM) < first_chart_button, f"the controls come before the chart buttons: {names}"
     assert all(s["name"] for s in stops), [s for s in stops if not s["name"]]
     assert page.get_by_label("Passcode").get_attribute("type") == "password"
 
