@@ -22,6 +22,7 @@ from viser import _messages
 from app.server import viser_speedups
 from app.server.viser_speedups import (
     _ORIGINAL_CAST,
+    _ORIGINAL_PRODUCER,
     _ORIGINAL_SERIALIZE,
     _ORIGINAL_SET_POSE,
     InlineCallback,
@@ -33,6 +34,7 @@ from app.server.viser_speedups import (
     prop_hints_of,
 )
 from labharness.viser_ws import ViserClient
+from labharness.wait import wait_for_async
 from tests.helpers import wait_for
 
 PROPS_CLASSES = sorted(
@@ -322,3 +324,101 @@ def test_a_fresh_interpreter_skips_them_and_logs_why():
         env={**os.environ, viser_speedups.ENV_SWITCH: "0"},
     )
     assert off.stdout.split() == ["False"] and "WMR_VISER_SPEEDUPS=0" in off.stderr
+
+
+class _Socket:
+    """A websocket that records what a producer sends it."""
+
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+
+    async def send(self, data: bytes) -> None:
+        self.sent.append(data)
+
+
+def _produce(
+    producer: typing.Any, persistent: bool, windows: list[list[_messages.Message]], clients: int
+) -> list[_Socket]:
+    """Run ``producer`` for ``clients`` senders of one buffer (persistent: the broadcast one) while
+    ``windows`` are pushed, one flush each; the sockets hold what each sender sent."""
+    from viser.infra._async_message_buffer import AsyncMessageBuffer
+
+    async def main() -> list[_Socket]:
+        buffer = AsyncMessageBuffer(asyncio.get_running_loop(), persistent_messages=persistent)
+        sockets = [_Socket() for _ in range(clients)]
+        tasks = [asyncio.create_task(producer(s, buffer, i)) for i, s in enumerate(sockets)]
+        for k, window in enumerate(windows, start=1):
+            buffer.atomic_start()
+            for m in window:
+                buffer.push(m)
+            buffer.atomic_end()
+            buffer.flush()
+            await wait_for_async(lambda k=k: all(len(s.sent) >= k for s in sockets), 10, "every sender's window")
+        buffer.set_done()
+        await asyncio.wait_for(asyncio.gather(*tasks), 10)
+        return sockets
+
+    return asyncio.run(main())
+
+
+def _decoded(frame: bytes) -> typing.Any:
+    """A frame's messages, their arrays as (dtype, lists): comparable with ``==``."""
+    from labharness.viser_ws import decode_frame
+
+    def plain(x: typing.Any) -> typing.Any:
+        if isinstance(x, np.ndarray):
+            return (str(x.dtype), x.tolist())
+        if isinstance(x, dict):
+            return {k: plain(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [plain(v) for v in x]
+        return x
+
+    return plain(decode_frame(frame)[0])
+
+
+def _windows() -> list[list[_messages.Message]]:
+    out = []
+    for k in range(3):
+        pose = _messages.SetPositionMessage(name="/tricycle", position=(0.5 * k, -2.5, 0.0))
+        props = _messages.LineSegmentsProps(
+            points=np.full((1, 2, 3), k, dtype=np.float32),
+            thickness=2.0,
+            colors=np.zeros((1, 2, 3), dtype=np.uint8),
+            scale=1.0,
+            thickness_units="screen",
+        )
+        segment = _messages.LineSegmentsMessage(name=f"/error{k}", props=props)
+        for m in (pose, segment):
+            m.owner = "server"
+        out.append([pose, segment])
+    return out
+
+
+def test_a_broadcast_window_is_encoded_once_for_every_client_and_as_viser_encodes_it(monkeypatch):
+    """Three senders of the broadcast buffer send the very same bytes for each window, encoded once,
+    and they decode to what viser's own sender sends (its messages and their arrays)."""
+    windows = _windows()
+    encoded: list[int] = []
+    real = viser_speedups._encode_window
+    monkeypatch.setattr(viser_speedups, "_encode_window", lambda w, z: encoded.append(len(w)) or real(w, z))
+    ours = _produce(viser_speedups._message_producer, True, windows, 3)
+    assert [len(s.sent) for s in ours] == [3, 3, 3]
+    for k in range(3):
+        assert ours[0].sent[k] is ours[1].sent[k] is ours[2].sent[k]
+    assert len(encoded) == 3  # once per window, not per client
+    theirs = _produce(_ORIGINAL_PRODUCER, True, windows, 1)
+    assert [_decoded(f) for f in ours[0].sent] == [_decoded(f) for f in theirs[0].sent]
+    positions = [m["position"] for f in ours[0].sent for m in _decoded(f) if m["type"] == "SetPositionMessage"]
+    assert positions == [[0.0, -2.5, 0.0], [0.5, -2.5, 0.0], [1.0, -2.5, 0.0]]
+
+
+def test_a_clients_own_buffer_is_encoded_for_it_alone(monkeypatch):
+    encoded: list[int] = []
+    real = viser_speedups._encode_window
+    monkeypatch.setattr(viser_speedups, "_encode_window", lambda w, z: encoded.append(len(w)) or real(w, z))
+    windows = _windows()
+    ours = _produce(viser_speedups._message_producer, False, windows, 1)
+    theirs = _produce(_ORIGINAL_PRODUCER, False, windows, 1)
+    assert len(encoded) == 3
+    assert [_decoded(f) for f in ours[0].sent] == [_decoded(f) for f in theirs[0].sent]

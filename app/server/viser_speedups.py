@@ -20,11 +20,15 @@ for work whose answer never changes or that does nothing:
   dict itself (``_message_producer``), so one pose update of the presenter's broadcast scene was
   serialized once per follower, 30 times a frame at 60 frames a second. Here a pose update keeps
   its dict after the first (it holds no array and never changes once queued).
+* **A broadcast frame encoded per client.** Each client's sender packs and compresses every
+  window of the broadcast scene it sends itself, so a presenter's frame was encoded once per
+  follower. Here the sender of the broadcast buffer keeps its last few encoded frames, and a
+  follower whose window holds the very same messages sends those bytes (:func:`_message_producer`).
 * **``np.allclose`` per pose.** A node's ``position`` and ``wxyz`` setters test whether the value
   changed with ``np.allclose``, slow for three floats; a playing tab sets about twenty a frame.
   Here the same test runs on the floats in Python.
 
-:class:`InlineCallback` is a sixth saving, opt-in per callback: a GUI update callback viser runs
+:class:`InlineCallback` is a seventh saving, opt-in per callback: a GUI update callback viser runs
 on its event loop instead of handing it to its thread pool (a submission and a thread hand-over
 per message), for the slider bindings whose work is a dictionary write and a queued run.
 
@@ -37,20 +41,27 @@ methods are still the ones it was written against, and says in one log line when
 
 from __future__ import annotations
 
+import collections
 import functools
 import logging
 import math
 import os
+import time
 import typing
 from typing import Any
 
+import msgspec.msgpack
 import numpy as np
 import numpy.typing as npt
 import viser
+import zstandard
 from viser import _assignable_props_api as props_api
 from viser import _gui_api, _messages, _scene_handles
 from viser._scene_api import cast_vector
+from viser.infra import _infra
 from viser.infra import _messages as infra_messages
+from viser.infra._async_message_buffer import AsyncMessageBuffer
+from websockets.asyncio.server import ServerConnection
 
 __all__ = ["WRITTEN_FOR", "InlineCallback", "install", "installed", "prop_hints_of", "skip_reason"]
 
@@ -71,6 +82,10 @@ _ORIGINAL_CAST = props_api.AssignablePropsBase._cast_value_recursive
 _ORIGINAL_CREATE_INPUT = _gui_api.GuiApi._create_gui_input
 _ORIGINAL_SERIALIZE = infra_messages.Message.as_serializable_dict
 _ORIGINAL_SET_POSE = _scene_handles._set_pose_vector
+_ORIGINAL_PRODUCER = _infra._message_producer
+#: Encoded broadcast frames a sender keeps for the other clients' senders: a follower a few frames
+#: behind the others still finds its window here.
+SHARED_FRAMES = 8
 #: Pose updates: the messages of a playback frame, made anew for every change and never changed
 #: once queued. A broadcast one (presenter mode) is serialized by every follower's connection.
 _POSE_MESSAGES = (_messages.SetPositionMessage, _messages.SetOrientationMessage)
@@ -196,6 +211,80 @@ def _set_pose_vector(
     queue(make_message(value_cast))
 
 
+def _encode_window(outgoing: typing.Sequence[infra_messages.Message], zstd: zstandard.ZstdCompressor) -> bytes:
+    """One window as viser's ``_message_producer`` puts it on the wire (its docstring: the
+    zstd-compressed msgpack, then the raw buffers, 8-byte aligned)."""
+    binary_buffers: list[memoryview] = []
+    serialized = tuple(message.as_serializable_dict(binary_buffers) for message in outgoing)
+    inner = msgspec.msgpack.encode(
+        {
+            "messages": serialized,
+            "timestampSec": time.perf_counter(),
+            "binaryBufferLengths": tuple(b.nbytes for b in binary_buffers),
+        }
+    )
+    compressed = zstd.compress(inner)
+    parts: list[bytes | memoryview] = [
+        len(inner).to_bytes(8, "little"),
+        len(compressed).to_bytes(8, "little"),
+        compressed,
+    ]
+    _infra._append_aligned_buffers(parts, binary_buffers, 16 + len(compressed))
+    return b"".join(parts)
+
+
+#: A kept frame: the messages of a window (held, so their identities stay theirs) and their bytes.
+SharedFrames = collections.deque[tuple[tuple[infra_messages.Message, ...], bytes]]
+
+
+def _shared_frame(
+    frames: SharedFrames, outgoing: typing.Sequence[infra_messages.Message], zstd: zstandard.ZstdCompressor
+) -> bytes:
+    """The bytes of ``outgoing``: a kept frame of the very same messages, else encoded and kept.
+
+    The messages are compared by identity: a queued message never changes, and the kept tuple
+    holds them, so an identity cannot be reused while its frame is kept. Every sender runs on the
+    server's one event loop, so the deque needs no lock."""
+    window = tuple(outgoing)
+    for kept, data in frames:
+        if len(kept) == len(window) and all(a is b for a, b in zip(kept, window, strict=True)):
+            return data
+    data = _encode_window(window, zstd)
+    frames.append((window, data))
+    return data
+
+
+async def _message_producer(
+    websocket: ServerConnection,
+    buffer: AsyncMessageBuffer,
+    client_id: int,
+    backlog_done_message: infra_messages.Message | None = None,
+) -> None:
+    """viser's ``_message_producer`` (the loop that sends one client the windows of one buffer),
+    sending a window of the broadcast buffer (the persistent one) that another client's sender
+    has just encoded as those bytes: encoded once for the class. A client's own buffer is
+    encoded as before. Its ``timestampSec`` is the first encoding's, which the browser reads only
+    to pace the frames it receives."""
+    window_generator = buffer.window_generator(client_id, backlog_done_message=backlog_done_message)
+    zstd = zstandard.ZstdCompressor(level=1)
+    frames: SharedFrames | None = None
+    if buffer.persistent_messages:
+        frames = buffer.__dict__.setdefault("_wmr_frames", collections.deque(maxlen=SHARED_FRAMES))
+    try:
+        while not buffer.done:
+            try:
+                outgoing = await window_generator.__anext__()
+            except StopAsyncIteration:
+                break
+            if frames is None:
+                data = _encode_window(outgoing, zstd)
+            else:
+                data = _shared_frame(frames, outgoing, zstd)
+            await websocket.send(data)
+    finally:
+        await window_generator.aclose()
+
+
 def installed() -> bool:
     """True once :func:`install` has replaced viser's methods."""
     return props_api.AssignablePropsBase._cast_value_recursive is _cast_value_recursive
@@ -216,13 +305,14 @@ def skip_reason(version: str | None = None) -> str | None:
         or _ORIGINAL_CAST.__qualname__ != "AssignablePropsBase._cast_value_recursive"
         or _ORIGINAL_SERIALIZE.__qualname__ != "Message.as_serializable_dict"
         or _ORIGINAL_SET_POSE.__qualname__ != "_set_pose_vector"
+        or _ORIGINAL_PRODUCER.__qualname__ != "_message_producer"
     ):
         return f"viser {version}'s methods are not the ones they replace"
     return None
 
 
 def install() -> bool:
-    """Replace viser's five functions (idempotent); True when they are in place.
+    """Replace viser's six functions (idempotent); True when they are in place.
 
     Skipped, with one log line that says why, on another viser than :data:`WRITTEN_FOR`, when the
     methods they replace changed, or when ``WMR_VISER_SPEEDUPS=0``."""
@@ -240,4 +330,5 @@ def install() -> bool:
     _gui_api.GuiApi._create_gui_input = _create_gui_input  # type: ignore[method-assign]
     infra_messages.Message.as_serializable_dict = _serialize_once  # type: ignore[method-assign]
     _scene_handles._set_pose_vector = _set_pose_vector
+    _infra._message_producer = _message_producer
     return True
