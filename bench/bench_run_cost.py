@@ -10,6 +10,11 @@ is in this process too: its share is printed separately as "client").
 
     python -m bench.bench_run_cost --runs 100
     python -m bench.bench_run_cost --profile 30   # cProfile of the run steps, top functions
+
+Then ``--changes`` λ changes sent back to back, each taken in as a dragging student's is (the
+websocket frame, viser's message handling, the form's write and the latest-wins submission) but
+none run: the server CPU of taking in one change, which a class pays about fifteen times per run
+it is delivered under load (docs/performance.md "Capacity: the next step").
 """
 
 from __future__ import annotations
@@ -155,6 +160,35 @@ class ClientThread:
         self.thread.join(5)
 
 
+def change_cost(session: Any, client: ClientThread, n: int) -> float:
+    """Server CPU [s] per λ change taken in (frame, message, callback, form, submission), with the
+    session's submissions counted instead of run: the process CPU less the client thread's."""
+    taken: list[object] = []
+    session.wait_idle(30)
+    slot = session.worker
+    submit = slot.submit
+    slot.submit = taken.append  # the session's slot, this benchmark's only: the changes queue no run
+    lam = client.client.find("λ [1/s]")[0].uuid
+    values = [round(1.0 + 0.01 * (i % 500), 2) for i in range(n)]  # each differs from the one before
+
+    async def send_all() -> None:
+        for v in values:
+            await client.client.set_value(lam, v)
+
+    try:
+        c0, p0 = client.thread_cpu(), time.process_time()
+        client.call(send_all())
+        deadline = time.monotonic() + 60
+        while len(taken) < n and time.monotonic() < deadline:
+            time.sleep(0.005)  # the server's loop takes the changes in on its own thread
+        p1, c1 = time.process_time(), client.thread_cpu()
+    finally:
+        slot.submit = submit
+    if len(taken) < n:
+        raise SystemExit(f"only {len(taken)} of {n} changes reached the session in 60 s")
+    return ((p1 - p0) - (c1 - c0)) / n
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=100)
@@ -162,6 +196,7 @@ def main() -> None:
     ap.add_argument("--profile", type=int, default=0, help="cProfile this many runs instead; print the top")
     ap.add_argument("--top", type=int, default=35)
     ap.add_argument("--profile-out", default="", help="also write the profile's stats to this file")
+    ap.add_argument("--changes", type=int, default=1000, help="changes taken in without a run (0: skip)")
     args = ap.parse_args()
 
     from app.server.lab import LabServer
@@ -224,6 +259,9 @@ def main() -> None:
         )
         server = [(p - c) * 1e3 for p, c in zip(process, client_cpu, strict=True)]
         print(f"  {'server total':22s} {statistics.median(server):7.2f} {statistics.fmean(server):7.2f}")
+        if args.changes:
+            per_change = change_cost(session, client, args.changes)
+            print(f"{args.changes} changes taken in without a run: {per_change * 1e3:.3f} ms of server CPU each")
     finally:
         client.close()
         lab.stop()
