@@ -10,7 +10,7 @@ import weakref
 import pytest
 
 import wmr_core.memory
-from app.server.trimmer import release
+from app.server.trimmer import Trimmer, release
 from labharness.viser_ws import ViserClient, parse_run_marker
 from tests.app_fakes import TimedSimulate
 from tests.helpers import wait_for
@@ -64,3 +64,30 @@ def test_the_lab_server_opts_in_to_keeping_freed_memory(make_lab, monkeypatch):
     monkeypatch.setattr(wmr_core.memory, "keep_freed_memory", lambda *a, **k: calls.append(a) or real(*a, **k))
     make_lab(simulate_fn=TimedSimulate(), warm_up=False)
     assert calls, "LabServer did not call wmr_core.memory.keep_freed_memory()"
+
+
+class _Cycle:
+    """An object in a reference cycle: only the cyclic collector frees it."""
+
+    def __init__(self) -> None:
+        self.me = self
+
+
+def test_the_trimmer_collects_a_closed_session_that_became_garbage_after_its_pass():
+    """A session held by something else (an abandoned download) when its close asked for a pass
+    becomes garbage later; while the owner says one lingers, the trimmer collects it unasked."""
+    import gc
+
+    held = [_Cycle()]
+    alive = weakref.ref(held[0])
+    trimmer = Trimmer(interval=0.05, min_gap=0.0, lingering=lambda: alive() is not None)
+    gc.disable()  # only the trimmer's pass may free it, not one an allocation here triggers
+    try:
+        trimmer.request()  # the close's pass: the object is still held
+        wait_for(lambda: trimmer.count >= 1, 10, "the pass the close asked for")
+        assert alive() is not None
+        held.clear()  # the download ends: now it is garbage, in a cycle
+        wait_for(lambda: alive() is None and trimmer.count >= 2, 10, "the lingering object collected by a pass")
+    finally:
+        gc.enable()
+        trimmer.stop()

@@ -372,11 +372,17 @@ def test_client_leaving_mid_run_and_mid_download_leaves_nothing(make_lab, how):
 
     asyncio.run(scenario())
     # A deadline, not a wait: the 60 s run's download the leaver abandoned may still be encoding on a
-    # loaded machine; the lab is back at its baseline once it ends.
-    st_ = wait_for(
-        lambda: (lambda st: lab_at_baseline(st) and st)(real_lab.stats()), 60, "the lab back at its baseline"
-    )
-    assert st_["sessions_closed"] == 3 and st_["pool_threads_alive"] == st_["pool_size"]
+    # loaded machine; the lab is back at its baseline once it ends and the trimmer has collected the
+    # session that download held (app/server/trimmer.py: it collects again while one lingers).
+    last: dict = {}
+
+    def back() -> bool:
+        last.clear()
+        last.update(real_lab.stats())
+        return lab_at_baseline(last)
+
+    assert wait_for(back, 60, "the lab back at its baseline", fail=False), f"not at its baseline after 60 s: {last}"
+    assert last["sessions_closed"] == 3 and last["pool_threads_alive"] == last["pool_size"]
 
 
 # -- test isolation -----------------------------------------------------------------------

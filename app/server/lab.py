@@ -100,7 +100,8 @@ class LabServer:
         self.sweep_lane = ThreadPoolExecutor(
             1, "wmr-sweep-lane", initializer=lower_thread_priority, initargs=(SWEEP_NICE,)
         )
-        self.trimmer = Trimmer()  # frees closed sessions and returns freed heap to the OS
+        # frees closed sessions (also one a download still held when it closed) and returns freed heap to the OS
+        self.trimmer = Trimmer(lingering=self._closed_session_lingers)
         # Started before viser's threads exist; it loads its kernels while the server starts. Not
         # where numba cannot cache: the worker would compile every kernel again at each start.
         cached = bool(JIT_OPTIONS["cache"])
@@ -190,6 +191,11 @@ class LabServer:
             self._closed_totals["stale_dropped"] += session.stale_dropped
             self._closed_totals["failed_runs"] += session.failed_runs
         self.trimmer.request()
+
+    def _closed_session_lingers(self) -> bool:
+        """True while a closed session is still in memory (it waits for the cyclic collector)."""
+        with self._lock:
+            return len(self._session_objects) > len(self.sessions) + self._closing
 
     def session(self, client_id: int) -> Session | None:
         with self._lock:

@@ -15,7 +15,10 @@ Two things keep memory that is no longer used:
 
 The :class:`Trimmer` runs the collector only after a session closes (throttled): a full pass
 with 30 live sessions holds the interpreter lock long enough (docs/performance-history.md) to be
-a stall every session's runs wait through, and between closes it finds nothing to free. It hands
+a stall every session's runs wait through, and between closes it finds nothing to free. A closed
+session that something still held when that pass ran (an abandoned download still encoding)
+becomes garbage later, with no close left to ask for a pass: while its owner says one lingers, the
+trimmer runs the collector again every interval. It hands
 free heap pages back every few seconds (``malloc_trim`` releases the lock), so a run pays at most
 one round of page faults per interval.
 """
@@ -25,6 +28,7 @@ from __future__ import annotations
 import gc
 import threading
 import time
+from collections.abc import Callable
 
 from wmr_core.memory import release_freed_memory
 
@@ -49,11 +53,15 @@ def release() -> None:
 
 class Trimmer:
     """On a daemon thread: :func:`release` on request (a session closed; at most every ``min_gap``
-    s), and free heap pages back to the OS every ``interval`` s."""
+    s), and free heap pages back to the OS every ``interval`` s. ``lingering``: True while a closed
+    session is still in memory; each interval then runs :func:`release` as if requested."""
 
-    def __init__(self, interval: float = 10.0, min_gap: float = 1.0) -> None:
+    def __init__(
+        self, interval: float = 10.0, min_gap: float = 1.0, lingering: Callable[[], bool] | None = None
+    ) -> None:
         self.interval = interval
         self.min_gap = min_gap
+        self._lingering = lingering
         self.count = 0
         self._last = 0.0
         self._lock = threading.Lock()
@@ -78,7 +86,7 @@ class Trimmer:
             self._wake.clear()
             if self._stop.is_set():
                 return
-            if not self._collect:
+            if not self._collect and not (self._lingering is not None and self._lingering()):
                 release_freed_memory()
                 continue
             gap = self.min_gap - (time.monotonic() - self._last)
