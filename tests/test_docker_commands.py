@@ -150,7 +150,8 @@ def _healthy(port: int) -> bool:
     return subprocess.run(_healthcheck_command(port), capture_output=True, timeout=10).returncode == 0
 
 
-def test_start_command_serves_and_passes_healthcheck(installed):
+def test_start_command_serves_and_passes_healthcheck(installed, image_build):
+    # image_build: the image's build step compiles beside this start (see the fixture)
     port = free_port()
     proc = _start(installed, port)
     try:
@@ -235,11 +236,14 @@ def _unshare_ok() -> str | None:
 
 
 @pytest.fixture(scope="module")
-def container(installed):
-    """The scratch install laid out as the image: built (the Dockerfile's build step) once."""
+def image_build(installed):
+    """The scratch install laid out as the image, its build step (the Dockerfile's, compiling every
+    kernel) started and not waited for: ``test_start_command_serves_and_passes_healthcheck`` asks
+    for it first, so the build compiles on one core while that start compiles on the other. The
+    reason instead when namespaces cannot be made here."""
     why_not = _unshare_ok()
     if why_not:
-        pytest.skip(why_not)
+        return {"skip": why_not}
     base = installed["base"]
     os.chmod(base, 0o755)  # mktemp's 0700 would keep the other user out of the whole install
     bin_dir = base / "bin"
@@ -268,9 +272,24 @@ def container(installed):
             lab.update(other)
     # The image's build step, as its user: the cache directory is writable then.
     build = _namespace(lab, _build_step(), tmp=_fresh_tmp(base, "build-tmp"), read_only=False, as_user=False)
-    done = subprocess.run(build, env=env, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr
-    lab["cache"] = _cache_files(base / IMAGE_CACHE.rsplit("/", 1)[1])
+    log = base / "build.log"  # a file, not a pipe: nobody reads the build while it runs
+    with log.open("w") as out:
+        proc = subprocess.Popen(build, env=env, stdout=out, stderr=subprocess.STDOUT, text=True)
+    yield {"lab": lab, "proc": proc, "log": log}
+    if proc.poll() is None:  # a run that never asked for the container
+        proc.kill()
+        proc.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def container(image_build):
+    """The scratch install laid out as the image: built (the Dockerfile's build step) once."""
+    if "skip" in image_build:
+        pytest.skip(image_build["skip"])
+    lab, proc = image_build["lab"], image_build["proc"]
+    proc.wait(timeout=600)
+    assert proc.returncode == 0, image_build["log"].read_text()
+    lab["cache"] = _cache_files(lab["base"] / IMAGE_CACHE.rsplit("/", 1)[1])
     assert any(name.endswith(".nbc") for name in lab["cache"]), "the build step cached nothing"
     return lab
 

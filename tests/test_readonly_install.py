@@ -70,53 +70,79 @@ def _serves(port: int, proc: subprocess.Popen, timeout: float) -> bool:
     return answer is not None and answer[0]
 
 
-@pytest.mark.parametrize("writable_tmp", [True, False], ids=["temporary-cache", "no-cache"])
-def test_lab_starts_from_a_read_only_install(tmp_path, writable_tmp):
+class _Start:
+    """One lab started from the read-only install in a namespace of its own, its stdout read as it comes."""
+
+    def __init__(self, tmp_path: Path, writable_tmp: bool) -> None:
+        home = Path(os.path.expanduser("~"))
+        self.tmpdir = tmp_path / "tmp"
+        self.tmpdir.mkdir(parents=True)
+        read_only = [REPO, home] + ([] if writable_tmp else [Path("/tmp"), Path("/var/tmp")])
+        mounts = " && ".join(
+            f"mount --bind {shlex.quote(str(p))} {shlex.quote(str(p))} && mount -o remount,ro,bind {shlex.quote(str(p))}"
+            for p in read_only
+        )
+        self.port = _free_port()
+        # The check that the mounts really are read-only runs inside the namespace, before the lab.
+        check = f"! touch {shlex.quote(str(REPO / 'wmr_core' / '.probe'))} 2>/dev/null"
+        serve = f"exec {shlex.quote(sys.executable)} -m app.server.cli --host 127.0.0.1 --port {self.port}"
+        env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONDONTWRITEBYTECODE")}
+        env["TMPDIR"] = str(self.tmpdir)
+        self.proc = subprocess.Popen(
+            ["unshare", "-m", "sh", "-c", f"{mounts} && {check} && {serve}"],
+            cwd=REPO,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self.lines: list[str] = []  # its stdout as it comes; the lab prints its address once it is ready
+        self.reader = threading.Thread(
+            target=lambda: self.lines.extend(iter(self.proc.stdout.readline, "")), daemon=True
+        )
+        self.reader.start()
+
+    def stop(self) -> str:
+        """Stop it (if it still runs); its standard error."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        self.proc.wait(timeout=30)
+        self.reader.join(timeout=30)
+        return self.proc.stderr.read()
+
+
+@pytest.fixture(scope="module")
+def starts(tmp_path_factory):
+    """Both starts at once, each compiling every kernel on a core of its own: the two tests
+    then take the time of one. Keyed by ``writable_tmp``."""
     why_not = _unshare_works()
     if why_not:
         pytest.skip(why_not)
-    home = Path(os.path.expanduser("~"))
-    tmpdir = tmp_path / "tmp"
-    tmpdir.mkdir()
-    read_only = [REPO, home] + ([] if writable_tmp else [Path("/tmp"), Path("/var/tmp")])
-    mounts = " && ".join(
-        f"mount --bind {shlex.quote(str(p))} {shlex.quote(str(p))} && mount -o remount,ro,bind {shlex.quote(str(p))}"
-        for p in read_only
-    )
-    port = _free_port()
-    # The check that the mounts really are read-only runs inside the namespace, before the lab.
-    check = f"! touch {shlex.quote(str(REPO / 'wmr_core' / '.probe'))} 2>/dev/null"
-    serve = f"exec {shlex.quote(sys.executable)} -m app.server.cli --host 127.0.0.1 --port {port}"
-    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONDONTWRITEBYTECODE")}
-    env["TMPDIR"] = str(tmpdir)
-    proc = subprocess.Popen(
-        ["unshare", "-m", "sh", "-c", f"{mounts} && {check} && {serve}"],
-        cwd=REPO,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    lines: list[str] = []  # its stdout as it comes; the lab prints its address once it is ready
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
-    reader.start()
+    base = tmp_path_factory.mktemp("readonly")
+    started = {w: _Start(base / ("writable" if w else "none"), w) for w in (True, False)}
+    yield started
+    for start in started.values():
+        start.stop()
+
+
+@pytest.mark.parametrize("writable_tmp", [True, False], ids=["temporary-cache", "no-cache"])
+def test_lab_starts_from_a_read_only_install(starts, writable_tmp):
+    start = starts[writable_tmp]
+    proc, tmpdir = start.proc, start.tmpdir
     try:
         # SIGTERM only once the lab says it is ready: viser answers HTTP a moment before the lab
         # has set its own handlers, and stopping during start-up has tests of its own (test_app_cli).
         wait_for(
-            lambda: proc.poll() is not None or any(READY in line for line in lines),
+            lambda: proc.poll() is not None or any(READY in line for line in start.lines),
             START_TIMEOUT_S,
             "the lab to say it is ready",
             0.05,
             fail=False,
         )
-        served = _serves(port, proc, timeout=30)
+        served = _serves(start.port, proc, timeout=30)
         alive = proc.poll() is None  # still serving: it did not die after answering
     finally:
-        proc.terminate()
-        proc.wait(timeout=30)
-        reader.join(timeout=30)
-        err = proc.stderr.read()
+        err = start.stop()
     assert served and alive, f"the lab did not serve from a read-only install; rc={proc.returncode}\n{err}"
     assert "cannot cache function" not in err
     lines = [line for line in err.splitlines() if FALLBACK in line]
