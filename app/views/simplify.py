@@ -52,8 +52,6 @@ from .charts import (
     PlotSpec,
     Window,
     chart_windows,
-    decimate_indices,
-    plot_series,
     sorted_unique,
     union_indices,
 )
@@ -351,7 +349,7 @@ def data_range(y: np.ndarray) -> tuple[float, float]:
 
 def chart_indices(
     t: np.ndarray,
-    ys: Sequence[np.ndarray],
+    ys: Sequence[np.ndarray] | np.ndarray,
     width_px: float,
     height_px: float,
     *,
@@ -364,67 +362,184 @@ def chart_indices(
     """The samples one chart of ``width_px`` x ``height_px`` keeps so that each series stays within
     ``tol_px`` pixels of its full-resolution curve (the union any series needs; peaks and gaps kept).
 
-    ``max_points`` defaults to four per pixel column (about the old decimation's budget).
+    ``max_points`` defaults to four per pixel column (about the old decimation's budget). ``ys``:
+    the series, or them stacked already (k, n).
 
     ``windows``: other time ranges the chart can show across its full width (the plots panel's
     "transient (first 6/λ s)" window, :func:`app.views.charts.x_window`), on the same y range. The
     samples then hold within ``tol_px`` in every one of them: each view's RDP runs with the samples
     the others keep as mandatory, until a round adds none (adding vertices to an RDP result can
     move a chord away from the samples under it, so the views are checked again, not just merged).
+
+    One compiled call (:func:`_chart_kernel`) does the scan, the pixel transform, every view's RDP
+    and the tolerance doubling: the same float operations in the same order as :func:`to_pixels`,
+    :func:`simplify_series` and :func:`_scan_rows`, so the same samples, without a chart's dozens of
+    Python calls and temporaries.
     """
     n = len(t)
     if n <= 2:
         return Simplified(np.arange(n), 0.0)
-    t = np.asarray(t, dtype=np.float64)
-    y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, n))
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    if isinstance(ys, np.ndarray) and ys.ndim == 2:
+        y = np.ascontiguousarray(ys, dtype=np.float64)
+    else:
+        y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, n))
     if max_points is None:
         max_points = max(int(4 * width_px), 16)
-    # data_range, mandatory_indices and busy_rows of y in one compiled pass (the same answers)
-    marks = np.zeros(n, dtype=np.bool_)
-    busy = np.zeros(len(y), dtype=np.bool_)
-    lo, hi = _scan_rows(y, marks, busy)
-    y_data = (float(lo), float(hi)) if lo <= hi else (0.0, 1.0)
-    mandatory = np.flatnonzero(marks)
-    if not busy.all():  # once for every view (a constant or empty series needs no sample)
-        y = np.ascontiguousarray(y[busy])
-    x_px, y_px = to_pixels(t, y, width_px, height_px, x_range=x_range, y_min_span=y_min_span, y_data=y_data)
-    # aimed 1 % inside tol_px: a chord re-checked for another view (below) may land a rounding's
-    # width past the aim, never past the promise
+    x0, x1 = (float(t[0]), float(t[-1])) if x_range is None else (float(x_range[0]), float(x_range[1]))
+    win = np.array(windows, dtype=np.float64).reshape(-1, 2)
+    # aimed 1 % inside tol_px: a chord re-checked for another view may land a rounding's width past
+    # the aim, never past the promise
     aim = tol_px * (1.0 - TOLERANCE_MARGIN)
-    first = simplify_series(x_px, y_px, aim, mandatory=mandatory, max_points=max_points, skip_idle=False)
-    views = [(x_px, y_px, 0)]
-    for lo, hi in windows:
-        i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)  # one sample either side: the edge segments
-        i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
-        if i1 - i0 >= 2 and hi > lo:
-            wx, wy = to_pixels(
-                t[i0 : i1 + 1],
-                y[:, i0 : i1 + 1],
-                width_px,
-                height_px,
-                x_range=(lo, hi),
-                y_min_span=y_min_span,
-                y_data=y_data,
-            )
-            views.append((wx, wy, i0))
-    if len(views) == 1:
-        return first
-    kept, tol = first.indices, first.tolerance
-    done = {0}  # the views the kept samples satisfy (the whole run's, so far)
-    for _ in range(8 * len(views)):  # the set only grows: one or two rounds in practice
-        if len(done) == len(views):
-            break
-        for v, (vx, vy, i0) in enumerate(views):
-            if v in done:
-                continue
-            local = kept[(kept >= i0) & (kept < i0 + vx.size)] - i0
-            room = max(max_points - len(kept), 16)  # the chart's cap holds for all its views together
-            s = simplify_series(vx, vy, tol, mandatory=local, max_points=room + len(local), skip_idle=False)
-            tol = max(tol, s.tolerance)
-            grown = union_indices((kept, s.indices + i0), n)
-            done = {v} if len(grown) > len(kept) else done | {v}
-            kept = grown
-    return Simplified(kept, tol)
+    kept, tol = _chart_kernel(
+        t, y, float(width_px), float(height_px), x0, x1, float(y_min_span), win, float(aim), int(max_points)
+    )
+    return Simplified(kept, float(tol))
+
+
+@numba.njit(**JIT_OPTIONS)
+def _pixels(
+    t: np.ndarray,
+    y: np.ndarray,
+    busy: np.ndarray,
+    i0: int,
+    i1: int,
+    x0: float,
+    x1: float,
+    width: float,
+    height: float,
+    lo: float,
+    hi: float,
+    y_min_span: float,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """:func:`to_pixels` of the samples ``i0..i1`` of ``t`` and of the ``busy`` rows of ``y``, on
+    the x range ``(x0, x1)`` and the data range ``(lo, hi)``: the same operations in the same order."""
+    x_span = x1 - x0 if x1 > x0 else 1.0
+    span = max(hi - lo, y_min_span)
+    if not span > 0.0 or not math.isfinite(span):
+        span = max(abs(lo), 1.0)
+    m = i1 - i0 + 1
+    sx = width / x_span
+    x_px = np.empty(m, np.float64)
+    for i in range(m):
+        x_px[i] = (t[i0 + i] - x0) * sx
+    mid = 0.5 * (lo + hi)
+    base = mid - 0.5 * span
+    sy = height / span
+    kb = 0
+    for s in range(busy.size):
+        if busy[s]:
+            kb += 1
+    y_px = np.empty((kb, m), np.float64)
+    r = 0
+    for s in range(busy.size):
+        if busy[s]:
+            for i in range(m):
+                y_px[r, i] = (y[s, i0 + i] - base) * sy
+            r += 1
+    return x_px, y_px
+
+
+@numba.njit(**JIT_OPTIONS)
+def _simplify_marks(
+    xs: np.ndarray, ys: np.ndarray, mandatory: np.ndarray, tol: float, max_points: int
+) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
+    """:func:`simplify_series` (``skip_idle=False``) as marks: ``mandatory`` holds the samples kept
+    always (the ends are added); returns the kept samples' marks and the tolerance they meet."""
+    n = xs.size
+    keep = np.empty(n, np.bool_)
+    while True:
+        cap = -1 if tol > 1e12 else max_points
+        keep[:] = mandatory
+        keep[0] = True
+        keep[n - 1] = True
+        if ys.shape[0] == 0 or _rdp_kernel(xs, ys, keep, tol, cap):
+            return keep, tol
+        tol *= 2.0  # the pass stopped as soon as it passed max_points
+
+
+@numba.njit(**JIT_OPTIONS)
+def _chart_kernel(
+    t: np.ndarray,
+    y: np.ndarray,
+    width: float,
+    height: float,
+    x0: float,
+    x1: float,
+    y_min_span: float,
+    windows: np.ndarray,
+    aim: float,
+    max_points: int,
+) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
+    """:func:`chart_indices` of the stacked series ``y`` (k, n): the kept sample indices and the
+    tolerance they meet (see there)."""
+    n = t.size
+    marks = np.zeros(n, np.bool_)
+    busy = np.zeros(y.shape[0], np.bool_)
+    lo, hi = _scan_rows(y, marks, busy)
+    if not lo <= hi:
+        lo, hi = 0.0, 1.0
+    x_px, y_px = _pixels(t, y, busy, 0, n - 1, x0, x1, width, height, lo, hi, y_min_span)
+    kept, tol = _simplify_marks(x_px, y_px, marks, aim, max_points)
+    count = 0
+    for i in range(n):
+        if kept[i]:
+            count += 1
+    views_x = [x_px]
+    views_y = [y_px]
+    starts = [0]
+    for w in range(windows.shape[0]):
+        wlo = windows[w, 0]
+        whi = windows[w, 1]
+        i0 = max(np.searchsorted(t, wlo, "left") - 1, 0)  # one sample either side: the edge segments
+        i1 = min(np.searchsorted(t, whi, "right"), n - 1)
+        if i1 - i0 >= 2 and whi > wlo:
+            wx, wy = _pixels(t, y, busy, i0, i1, wlo, whi, width, height, lo, hi, y_min_span)
+            views_x.append(wx)
+            views_y.append(wy)
+            starts.append(i0)
+    nv = len(views_x)
+    if nv > 1:
+        done = np.zeros(nv, np.bool_)  # the views the kept samples satisfy (the whole run's, so far)
+        done[0] = True
+        n_done = 1
+        for _ in range(8 * nv):  # the set only grows: one or two rounds in practice
+            if n_done == nv:
+                break
+            for v in range(nv):
+                if done[v]:
+                    continue
+                vx = views_x[v]
+                i0 = starts[v]
+                m = vx.size
+                local = kept[i0 : i0 + m]
+                n_local = 0
+                for i in range(m):
+                    if local[i]:
+                        n_local += 1
+                room = max(max_points - count, 16)  # the chart's cap holds for all its views together
+                got, tol_v = _simplify_marks(vx, views_y[v], local, tol, room + n_local)
+                tol = max(tol, tol_v)
+                added = 0
+                for i in range(m):
+                    if got[i] and not kept[i0 + i]:
+                        kept[i0 + i] = True
+                        added += 1
+                count += added
+                if added > 0:
+                    done[:] = False
+                    done[v] = True
+                    n_done = 1
+                else:
+                    done[v] = True
+                    n_done += 1
+    out = np.empty(count, np.intp)
+    j = 0
+    for i in range(n):
+        if kept[i]:
+            out[j] = i
+            j += 1
+    return out, tol
 
 
 def simplify_path(xy: np.ndarray, tol: float = PATH_TOLERANCE_M, max_points: int | None = 20_000) -> np.ndarray:
@@ -505,29 +620,81 @@ def chart_candidates(
     moves by less than a pixel column's worth of its drivers, so the chart still holds within
     :data:`CHART_TOLERANCE_PX` of the full-resolution curve (tests/test_simplify.py checks that
     against every sample)."""
+    keep = np.zeros(len(result.t), dtype=np.bool_)
+    _mark_candidates(result, spec, width_px, windows, keep)
+    return np.flatnonzero(keep)
+
+
+def _mark_candidates(
+    result: SimulationResult, spec: PlotSpec, width_px: float, windows: Sequence[tuple[float, float]], keep: np.ndarray
+) -> None:
+    """Mark :func:`chart_candidates` in ``keep`` (one flag per sample of ``result``), so the charts'
+    candidates are united without an index array each."""
     t = np.asarray(result.t, dtype=np.float64)
     n = len(t)
     columns = max(int(width_px), 1)
     if n <= (CANDIDATE_GRID_PER_PX + 1) * columns:
-        return np.arange(n)
+        keep[:] = True
+        return
     drivers = spec.drivers or tuple(series.source for series in spec.series)
-    ys = [np.asarray(d(result), dtype=np.float64) for d in drivers]
+    ys = [np.asarray(d(result), dtype=np.float64) for d in drivers]  # columns as they are: no copy
     per_bucket = 1 + 2 * max(len(ys), 1)
-
-    def view(i0: int, i1: int) -> list[np.ndarray]:
-        span = slice(i0, i1 + 1)
-        return [
-            i0 + decimate_indices(t[span], [y[span] for y in ys], CANDIDATE_BUCKETS_PER_PX * columns * per_bucket),
-            np.linspace(i0, i1, min(CANDIDATE_GRID_PER_PX * columns, i1 - i0 + 1)).astype(np.intp),
-        ]
-
-    parts = view(0, n - 1)
+    budget = CANDIDATE_BUCKETS_PER_PX * columns * per_bucket
+    views = [(0, n - 1)]
     for lo, hi in windows:
         i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)
         i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
         if i1 > i0:
-            parts += view(i0, i1)
-    return union_indices(parts, n)
+            views.append((i0, i1))
+    for i0, i1 in views:  # decimate_indices(t[i0 : i1 + 1], ...) and a grid, marked in place
+        nv = i1 - i0 + 1
+        if nv <= budget:
+            keep[i0 : i1 + 1] = True
+        else:
+            size = int(np.ceil(nv / max(budget // per_bucket, 2)))
+            keep[i0 : i1 + 1 : size] = True
+            keep[i1] = True
+            for y in ys:
+                _mark_extremes(y, i0, nv // size, size, keep)
+        _mark_grid(i0, i1, min(CANDIDATE_GRID_PER_PX * columns, nv), keep)
+
+
+@numba.njit(**JIT_OPTIONS)
+def _mark_extremes(y: np.ndarray, i0: int, blocks: int, size: int, keep: np.ndarray) -> None:  # pragma: no cover
+    """:func:`app.views.charts._mark_block_extremes` of ``y[i0:]`` (any stride: a column of the
+    run's arrays is read in place), marked at their indices in ``y``: each block's minimum and
+    maximum, a non-finite value counted as 0 and the first of equal values winning."""
+    for b in range(blocks):
+        j0 = i0 + b * size
+        v = y[j0] if math.isfinite(y[j0]) else 0.0
+        lo = v
+        hi = v
+        ilo = j0
+        ihi = j0
+        for i in range(j0 + 1, j0 + size):
+            v = y[i] if math.isfinite(y[i]) else 0.0
+            if v < lo:
+                lo = v
+                ilo = i
+            if v > hi:
+                hi = v
+                ihi = i
+        keep[ilo] = True
+        keep[ihi] = True
+
+
+@numba.njit(**JIT_OPTIONS)
+def _mark_grid(i0: int, i1: int, num: int, keep: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Mark ``np.linspace(i0, i1, num).astype(np.intp)`` (``i1 > i0``) in ``keep``: numpy's float
+    operations (``j * step + start``, the last one ``i1`` exactly), truncated as ``astype`` does."""
+    if num < 2:
+        keep[i0] = True
+        return
+    step = float(i1 - i0) / (num - 1)
+    start = float(i0)
+    for j in range(num - 1):
+        keep[int(j * step + start)] = True
+    keep[i1] = True
 
 
 def _log_indices(
@@ -544,6 +711,13 @@ def _log_indices(
     foot = top * 10.0 ** -(charts.LOG_DECADES + 1)
     logs = [np.log10(np.maximum(np.nan_to_num(y, nan=foot), foot)) for y in arrays[1:]]
     return chart_indices(arrays[0], logs, width, height, windows=windows).indices
+
+
+def _cleaned(a: np.ndarray) -> np.ndarray:
+    """``a`` (a fresh array) with its non-finite values replaced by NaN in place, as
+    :func:`app.views.charts.plot_series` cleans a series (a gap)."""
+    a[~np.isfinite(a)] = np.nan
+    return a
 
 
 def simplified_plot_data(
@@ -563,27 +737,26 @@ def simplified_plot_data(
     windows = other_windows(run_windows)
     # One candidate set for every chart, so the run is subsampled once and each derived series
     # (the multipliers feed two charts) is evaluated once, on the union.
-    found: dict[tuple[object, ...], np.ndarray] = {}
+    marks = np.zeros(len(t), dtype=np.bool_)
+    found: set[tuple[object, ...]] = set()
     for spec in specs:
         key = (spec.drivers or spec.key, pixels(spec.key)[0])
         if key not in found:
-            found[key] = chart_candidates(result, spec, pixels(spec.key)[0], windows)
-    sub = result.subsample(union_indices(list(found.values()), len(t)))
+            found.add(key)
+            _mark_candidates(result, spec, pixels(spec.key)[0], windows, marks)
+    sub = result.subsample(np.flatnonzero(marks))
+    sub_t = np.asarray(sub.t, dtype=np.float64)
     series: dict[str, tuple[np.ndarray, ...]] = {}
     for spec in specs:
         width, height = pixels(spec.key)
-        arrays = plot_series(sub, spec, decimate=False)
-        kept = chart_indices(
-            arrays[0],
-            arrays[1:],
-            width,
-            height,
-            y_min_span=spec.min_span,
-            windows=windows,
-        )
-        indices = kept.indices
+        # plot_series' arrays, not yet cleaned: inf and NaN are alike non-finite to the simplification,
+        # so only the kept samples are cleaned (the same values, without a copy of every series)
+        raw = [np.asarray(s.source(sub), dtype=np.float64) for s in spec.series]
+        y = np.vstack(raw) if raw else np.zeros((0, len(sub_t)))
+        indices = chart_indices(sub_t, y, width, height, y_min_span=spec.min_span, windows=windows).indices
         if spec.key == "error":  # the error chart can be drawn on a log axis: hold its shape there too
-            indices = union_indices((indices, _log_indices(arrays, width, height, windows)), len(arrays[0]))
-        series[spec.key] = tuple(np.ascontiguousarray(a[indices]) for a in arrays)
+            arrays = (sub_t, *(_cleaned(row.copy()) for row in y))  # its log takes the cleaned values
+            indices = union_indices((indices, _log_indices(arrays, width, height, windows)), len(sub_t))
+        series[spec.key] = (np.take(sub_t, indices),) + tuple(_cleaned(np.take(row, indices)) for row in y)
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows)
