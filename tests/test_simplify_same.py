@@ -120,3 +120,29 @@ def test_chart_indices_as_before(
     now = simplify.chart_indices(t, ys, w, h, **kwargs)
     np.testing.assert_array_equal(now.indices, before.indices)
     assert now.tolerance == before.tolerance
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(3, 500), k=st.integers(1, 3), seed=st.integers(0, 2**31 - 1), cap=st.sampled_from([-1, 5, 30]))
+def test_rdp_keep_as_before(n: int, k: int, seed: int, cap: int) -> None:
+    """The one RDP kernel (charts, paths, rdp_keep) keeps what the previous one kept, gaps included."""
+    rng = np.random.default_rng(seed)
+    xs = np.cumsum(rng.uniform(0.0, 1.0, n))
+    ys = np.cumsum(rng.normal(size=(k, n)), axis=1)
+    ys[rng.random((k, n)) < 0.03] = np.nan
+    if rng.random() < 0.2:
+        xs[int(rng.integers(0, n))] = np.nan
+    before = frozen.rdp_keep(xs, ys, 0.5, max_keep=cap)
+    now = simplify.rdp_keep(xs, ys, 0.5, max_keep=cap)
+    assert (before is None) == (now is None)
+    if before is not None and now is not None:
+        np.testing.assert_array_equal(now, before)
+
+
+def test_the_paths_keep_the_same_points() -> None:
+    for name in ("default", "paper-example-2"):
+        xy = np.asarray(RUNS[name].state)[:, :2]
+        before = frozen.simplify_series(
+            xy[:, 0], xy[:, 1], simplify.PATH_TOLERANCE_M, max_points=20_000, skip_idle=False
+        )
+        assert _same(simplify.simplify_path(xy), xy[before.indices])

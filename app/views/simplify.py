@@ -96,38 +96,34 @@ PATH_FULL_RESOLUTION_MAX = 100_000
 # The library's decorator options (its cache falls back on a read-only install: wmr_core/_jit.py).
 @numba.njit(**JIT_OPTIONS, fastmath={"contract", "arcp", "reassoc", "nsz"})
 def _rdp_kernel(
-    xs: np.ndarray, ys: np.ndarray, keep: np.ndarray, tol: float, max_keep: int
+    xs: np.ndarray,
+    ys: np.ndarray,
+    off: int,
+    keep: np.ndarray,
+    tol: float,
+    max_keep: int,
+    clean: np.ndarray,
 ) -> bool:  # pragma: no cover - compiled
     """Mark in ``keep`` (in place) the samples RDP needs so that every series ``s`` (the polyline
-    ``xs, ys[s]``: the series share one x array) is within ``tol`` of the chord of each interval
+    ``xs, ys[s, off : off + m]`` of the m samples of ``xs``: the series share one x array; ``off``
+    lets a chart's window read the whole run's rows) is within ``tol`` of the chord of each interval
     between kept samples.
 
-    ``keep`` holds the mandatory samples on entry (at least the first and last). A series whose
-    value at either end of an interval is not finite is skipped on that interval: the mandatory gap
-    samples make its interior all non-finite too. Returns False (``keep`` then incomplete) as soon
-    as more than ``max_keep`` samples would be kept (``max_keep`` < 0: no limit). (``fastmath``
-    without its no-NaN/no-inf flags: the finiteness tests stay exact.)
+    ``keep`` (m flags) holds the mandatory samples on entry (at least the first and last). A series
+    whose value at either end of an interval is not finite is skipped on that interval: the
+    mandatory gap samples make its interior all non-finite too. ``clean``: the rows without a
+    non-finite value (:func:`_clean_rows`), which skip the per-sample test. Returns False (``keep``
+    then incomplete) as soon as more than ``max_keep`` samples would be kept (``max_keep`` < 0: no
+    limit). (``fastmath`` without its no-NaN/no-inf flags: the finiteness tests stay exact.)
     """
-    k, n = ys.shape
+    k = ys.shape[0]
+    n = xs.size
     tol2 = tol * tol
     stack = np.empty(2 * n + 2, np.int64)
-    x_clean = True
-    for i in range(n):
-        if not math.isfinite(xs[i]):
-            x_clean = False
-            break
-    clean = np.empty(k, np.bool_)  # a series without non-finite values skips the per-sample test
-    for s in range(k):
-        c = x_clean
-        for i in range(n):
-            if not c or not math.isfinite(ys[s, i]):
-                c = False
-                break
-        clean[s] = c
     top = 0
     prev = -1
     count = 0
-    for i in range(n):  # the intervals between consecutive mandatory samples, as the first work
+    for i in range(n):
         if keep[i]:
             count += 1
             if prev >= 0 and i - prev > 1:
@@ -143,20 +139,19 @@ def _rdp_kernel(
         best_d2 = tol2
         for s in range(k):
             xa = xs[a]
-            ya = ys[s, a]
+            ya = ys[s, off + a]
             xb = xs[b]
-            yb = ys[s, b]
+            yb = ys[s, off + b]
             if not (math.isfinite(xa) and math.isfinite(ya) and math.isfinite(xb) and math.isfinite(yb)):
                 continue
             dx = xb - xa
             dy = yb - ya
             length2 = dx * dx + dy * dy
             inv = 1.0 / length2 if length2 > 0.0 else 0.0
-            yrow = ys[s]
             cl = clean[s]
             for i in range(a + 1, b):
                 px = xs[i] - xa
-                py = yrow[i] - ya
+                py = ys[s, off + i] - ya
                 if not cl and not (math.isfinite(px) and math.isfinite(py)):
                     continue
                 u = min(max((px * dx + py * dy) * inv, 0.0), 1.0)  # the nearest point of the chord
@@ -180,6 +175,26 @@ def _rdp_kernel(
                 stack[top + 1] = b
                 top += 2
     return True
+
+
+@numba.njit(**JIT_OPTIONS)
+def _clean_rows(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Which rows of ``ys`` (and ``xs`` with them) hold only finite values (:func:`_rdp_kernel`'s
+    ``clean``; a chart's window is clean where the whole run is)."""
+    x_clean = True
+    for i in range(xs.size):
+        if not math.isfinite(xs[i]):
+            x_clean = False
+            break
+    clean = np.empty(ys.shape[0], np.bool_)
+    for s in range(ys.shape[0]):
+        c = x_clean
+        for i in range(ys.shape[1]):
+            if not c or not math.isfinite(ys[s, i]):
+                c = False
+                break
+        clean[s] = c
+    return clean
 
 
 def rdp_keep(
@@ -208,7 +223,7 @@ def rdp_keep(
         keep[np.asarray(mandatory, dtype=np.intp)] = True
     if skip_idle:
         ys = busy_rows(ys)
-    if ys.shape[0] and not _rdp_kernel(xs, ys, keep, float(tol), int(max_keep)):
+    if ys.shape[0] and not _rdp_kernel(xs, ys, 0, keep, float(tol), int(max_keep), _clean_rows(xs, ys)):
         return None
     return np.flatnonzero(keep)
 
@@ -402,8 +417,6 @@ def _pixels(
     t: np.ndarray,
     y: np.ndarray,
     busy: np.ndarray,
-    i0: int,
-    i1: int,
     x0: float,
     x1: float,
     width: float,
@@ -412,17 +425,12 @@ def _pixels(
     hi: float,
     y_min_span: float,
 ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """:func:`to_pixels` of the samples ``i0..i1`` of ``t`` and of the ``busy`` rows of ``y``, on
-    the x range ``(x0, x1)`` and the data range ``(lo, hi)``: the same operations in the same order."""
-    x_span = x1 - x0 if x1 > x0 else 1.0
+    """:func:`to_pixels` of ``t`` and of the ``busy`` rows of ``y`` on the x range ``(x0, x1)`` and
+    the data range ``(lo, hi)``: the same operations in the same order."""
+    x_px = _x_pixels(t, 0, t.size - 1, x0, x1, width)
     span = max(hi - lo, y_min_span)
     if not span > 0.0 or not math.isfinite(span):
         span = max(abs(lo), 1.0)
-    m = i1 - i0 + 1
-    sx = width / x_span
-    x_px = np.empty(m, np.float64)
-    for i in range(m):
-        x_px[i] = (t[i0 + i] - x0) * sx
     mid = 0.5 * (lo + hi)
     base = mid - 0.5 * span
     sy = height / span
@@ -430,22 +438,42 @@ def _pixels(
     for s in range(busy.size):
         if busy[s]:
             kb += 1
-    y_px = np.empty((kb, m), np.float64)
+    n = t.size
+    y_px = np.empty((kb, n), np.float64)
     r = 0
     for s in range(busy.size):
         if busy[s]:
-            for i in range(m):
-                y_px[r, i] = (y[s, i0 + i] - base) * sy
+            for i in range(n):
+                y_px[r, i] = (y[s, i] - base) * sy
             r += 1
     return x_px, y_px
 
 
 @numba.njit(**JIT_OPTIONS)
+def _x_pixels(t: np.ndarray, i0: int, i1: int, x0: float, x1: float, width: float) -> np.ndarray:  # pragma: no cover
+    """:func:`to_pixels`' x of the samples ``i0..i1`` of ``t`` on the x range ``(x0, x1)``. A
+    window's y pixels are the whole run's (the same y range), so only its x is computed again."""
+    x_span = x1 - x0 if x1 > x0 else 1.0
+    sx = width / x_span
+    x_px = np.empty(i1 - i0 + 1, np.float64)
+    for i in range(i1 - i0 + 1):
+        x_px[i] = (t[i0 + i] - x0) * sx
+    return x_px
+
+
+@numba.njit(**JIT_OPTIONS)
 def _simplify_marks(
-    xs: np.ndarray, ys: np.ndarray, mandatory: np.ndarray, tol: float, max_points: int
+    xs: np.ndarray,
+    ys: np.ndarray,
+    off: int,
+    mandatory: np.ndarray,
+    tol: float,
+    max_points: int,
+    clean: np.ndarray,
 ) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
-    """:func:`simplify_series` (``skip_idle=False``) as marks: ``mandatory`` holds the samples kept
-    always (the ends are added); returns the kept samples' marks and the tolerance they meet."""
+    """:func:`simplify_series` (``skip_idle=False``) of the view ``xs``, ``ys[:, off:]`` as marks:
+    ``mandatory`` holds the samples kept always (the ends are added); returns the kept samples'
+    marks and the tolerance they meet."""
     n = xs.size
     keep = np.empty(n, np.bool_)
     while True:
@@ -453,7 +481,7 @@ def _simplify_marks(
         keep[:] = mandatory
         keep[0] = True
         keep[n - 1] = True
-        if ys.shape[0] == 0 or _rdp_kernel(xs, ys, keep, tol, cap):
+        if ys.shape[0] == 0 or _rdp_kernel(xs, ys, off, keep, tol, cap, clean):
             return keep, tol
         tol *= 2.0  # the pass stopped as soon as it passed max_points
 
@@ -479,14 +507,14 @@ def _chart_kernel(
     lo, hi = _scan_rows(y, marks, busy)
     if not lo <= hi:
         lo, hi = 0.0, 1.0
-    x_px, y_px = _pixels(t, y, busy, 0, n - 1, x0, x1, width, height, lo, hi, y_min_span)
-    kept, tol = _simplify_marks(x_px, y_px, marks, aim, max_points)
+    x_px, y_px = _pixels(t, y, busy, x0, x1, width, height, lo, hi, y_min_span)
+    clean = _clean_rows(x_px, y_px)
+    kept, tol = _simplify_marks(x_px, y_px, 0, marks, aim, max_points, clean)
     count = 0
     for i in range(n):
         if kept[i]:
             count += 1
     views_x = [x_px]
-    views_y = [y_px]
     starts = [0]
     for w in range(windows.shape[0]):
         wlo = windows[w, 0]
@@ -494,9 +522,7 @@ def _chart_kernel(
         i0 = max(np.searchsorted(t, wlo, "left") - 1, 0)  # one sample either side: the edge segments
         i1 = min(np.searchsorted(t, whi, "right"), n - 1)
         if i1 - i0 >= 2 and whi > wlo:
-            wx, wy = _pixels(t, y, busy, i0, i1, wlo, whi, width, height, lo, hi, y_min_span)
-            views_x.append(wx)
-            views_y.append(wy)
+            views_x.append(_x_pixels(t, i0, i1, wlo, whi, width))
             starts.append(i0)
     nv = len(views_x)
     if nv > 1:
@@ -518,7 +544,7 @@ def _chart_kernel(
                     if local[i]:
                         n_local += 1
                 room = max(max_points - count, 16)  # the chart's cap holds for all its views together
-                got, tol_v = _simplify_marks(vx, views_y[v], local, tol, room + n_local)
+                got, tol_v = _simplify_marks(vx, y_px, i0, local, tol, room + n_local, clean)
                 tol = max(tol, tol_v)
                 added = 0
                 for i in range(m):
