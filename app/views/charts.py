@@ -357,7 +357,8 @@ PLOTS: tuple[PlotSpec, ...] = (
         "steering",
         "Steering angle α [rad] and speed u [m/s]",
         "α [rad], u [m/s]",
-        _series((("α steering [rad]", "rad", Source("q", 3)), ("u speed [m/s]", "m/s", Source("nu", 0)))),
+        # α read in place from the state (its column 3, as q's): ``result.q`` copies the run's pose
+        _series((("α steering [rad]", "rad", Source("state", 3)), ("u speed [m/s]", "m/s", Source("nu", 0)))),
         short="steering and speed",
         min_span=0.1,
     ),
