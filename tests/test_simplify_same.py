@@ -24,12 +24,14 @@ from wmr_core.presets import PRESETS
 
 
 def _with_gap(result: SimulationResult) -> SimulationResult:
-    """The run with a NaN gap in its recorded torques and wheel rates (as a run's record can hold)."""
+    """The run with NaN gaps (and an infinity) in its recorded torques, pose and rates."""
     n = len(result.t)
     tau = np.array(result.tau, dtype=np.float64)
     state = np.array(result.state, dtype=np.float64)
     tau[n // 3 : n // 3 + 400] = np.nan
+    tau[n // 3 + 600, 0] = np.inf  # cleaned to a gap
     state[n // 2 : n // 2 + 50, 3:] = np.nan
+    state[n // 4 : n // 4 + 30, :2] = np.nan  # a gap in the error chart (and on its log axis)
     return dataclasses.replace(result, tau=tau, state=state)
 
 
@@ -66,7 +68,7 @@ def test_every_chart_keeps_the_same_samples_as_before(name: str, layout: str) ->
         for i, (a, b) in enumerate(zip(arrays, now.series[key])):
             assert _same(a, b), f"{key} array {i}: {len(a)} samples before, {len(b)} now"
     if name == "default with gaps":
-        assert np.isnan(now.series["torques"][1]).any()  # the gap reached a chart
+        assert np.isnan(now.series["torques"][1]).any() and np.isnan(now.series["error"][1]).any()
 
 
 @pytest.mark.parametrize("name", ["default", "default with gaps"])

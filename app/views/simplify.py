@@ -724,19 +724,20 @@ def _mark_grid(i0: int, i1: int, num: int, keep: np.ndarray) -> None:  # pragma:
 
 
 def _log_indices(
-    arrays: tuple[np.ndarray, ...], width: float, height: float, windows: Sequence[tuple[float, float]]
+    t: np.ndarray, y: np.ndarray, width: float, height: float, windows: Sequence[tuple[float, float]]
 ) -> np.ndarray:
-    """The samples the error chart's series need on its log axis (:func:`app.views.charts.log_range`:
-    at most :data:`~app.views.charts.LOG_DECADES` decades below the top, lower values drawn at its
-    foot), within the tolerance in decades-per-pixel: an error floor of millimetres under a start of
-    0.3 m is a few pixels on the linear axis, and half its height on the log one."""
-    finite = [y[np.isfinite(y)] for y in arrays[1:]]
-    top = max((float(y.max()) for y in finite if y.size), default=0.0)
+    """The samples the error chart's series ``y`` (k, n) need on its log axis
+    (:func:`app.views.charts.log_range`: at most :data:`~app.views.charts.LOG_DECADES` decades
+    below the top, lower values and gaps drawn at its foot), within the tolerance in
+    decades-per-pixel: an error floor of millimetres under a start of 0.3 m is a few pixels on the
+    linear axis, and half its height on the log one."""
+    finite = np.isfinite(y)
+    top = float(y[finite].max()) if finite.any() else 0.0
     if not top > 0.0:
         return np.zeros(0, np.intp)
     foot = top * 10.0 ** -(charts.LOG_DECADES + 1)
-    logs = [np.log10(np.maximum(np.nan_to_num(y, nan=foot), foot)) for y in arrays[1:]]
-    return chart_indices(arrays[0], logs, width, height, windows=windows).indices
+    logs = np.log10(np.maximum(np.where(finite, y, foot), foot))
+    return chart_indices(t, logs, width, height, windows=windows).indices
 
 
 def _cleaned(a: np.ndarray) -> np.ndarray:
@@ -781,8 +782,8 @@ def simplified_plot_data(
         y = np.vstack(raw) if raw else np.zeros((0, len(sub_t)))
         indices = chart_indices(sub_t, y, width, height, y_min_span=spec.min_span, windows=windows).indices
         if spec.key == "error":  # the error chart can be drawn on a log axis: hold its shape there too
-            arrays = (sub_t, *(_cleaned(row.copy()) for row in y))  # its log takes the cleaned values
-            indices = union_indices((indices, _log_indices(arrays, width, height, windows)), len(sub_t))
-        series[spec.key] = (np.take(sub_t, indices),) + tuple(_cleaned(np.take(row, indices)) for row in y)
+            indices = union_indices((indices, _log_indices(sub_t, y, width, height, windows)), len(sub_t))
+        kept = _cleaned(np.take(y, indices, axis=1))  # the kept samples of every series in one gather
+        series[spec.key] = (np.take(sub_t, indices), *kept)
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows)
