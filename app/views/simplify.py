@@ -402,12 +402,19 @@ def chart_indices(
     if max_points is None:
         max_points = max(int(4 * width_px), 16)
     x0, x1 = (float(t[0]), float(t[-1])) if x_range is None else (float(x_range[0]), float(x_range[1]))
-    win = np.array(windows, dtype=np.float64).reshape(-1, 2)
+    views: list[tuple[float, float, int, int]] = []
+    for lo, hi in windows:
+        i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)  # one sample either side: the edge segments
+        i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
+        if i1 - i0 >= 2 and hi > lo:
+            views.append((float(lo), float(hi), i0, i1))
+    win = np.array([v[:2] for v in views], dtype=np.float64).reshape(-1, 2)
+    spans = np.array([v[2:] for v in views], dtype=np.int64).reshape(-1, 2)
     # aimed 1 % inside tol_px: a chord re-checked for another view may land a rounding's width past
     # the aim, never past the promise
     aim = tol_px * (1.0 - TOLERANCE_MARGIN)
     kept, tol = _chart_kernel(
-        t, y, float(width_px), float(height_px), x0, x1, float(y_min_span), win, float(aim), int(max_points)
+        t, y, float(width_px), float(height_px), x0, x1, float(y_min_span), win, spans, float(aim), int(max_points)
     )
     return Simplified(kept, float(tol))
 
@@ -427,7 +434,8 @@ def _pixels(
 ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
     """:func:`to_pixels` of ``t`` and of the ``busy`` rows of ``y`` on the x range ``(x0, x1)`` and
     the data range ``(lo, hi)``: the same operations in the same order."""
-    x_px = _x_pixels(t, 0, t.size - 1, x0, x1, width)
+    x_px = np.empty(t.size, np.float64)
+    _x_pixels(t, np.int64(0), t.size - 1, x0, x1, width, x_px)  # int64 (not the literal 0: one compilation)
     span = max(hi - lo, y_min_span)
     if not span > 0.0 or not math.isfinite(span):
         span = max(abs(lo), 1.0)
@@ -450,15 +458,15 @@ def _pixels(
 
 
 @numba.njit(**JIT_OPTIONS)
-def _x_pixels(t: np.ndarray, i0: int, i1: int, x0: float, x1: float, width: float) -> np.ndarray:  # pragma: no cover
-    """:func:`to_pixels`' x of the samples ``i0..i1`` of ``t`` on the x range ``(x0, x1)``. A
-    window's y pixels are the whole run's (the same y range), so only its x is computed again."""
+def _x_pixels(
+    t: np.ndarray, i0: int, i1: int, x0: float, x1: float, width: float, x_px: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """:func:`to_pixels`' x of the samples ``i0..i1`` of ``t`` on the x range ``(x0, x1)``, into
+    ``x_px``. A window's y pixels are the whole run's (the same y range): only its x is its own."""
     x_span = x1 - x0 if x1 > x0 else 1.0
     sx = width / x_span
-    x_px = np.empty(i1 - i0 + 1, np.float64)
     for i in range(i1 - i0 + 1):
         x_px[i] = (t[i0 + i] - x0) * sx
-    return x_px
 
 
 @numba.njit(**JIT_OPTIONS)
@@ -478,7 +486,8 @@ def _simplify_marks(
     keep = np.empty(n, np.bool_)
     while True:
         cap = -1 if tol > 1e12 else max_points
-        keep[:] = mandatory
+        for i in range(n):  # a loop, not keep[:] = mandatory: numba compiles it far faster
+            keep[i] = mandatory[i]
         keep[0] = True
         keep[n - 1] = True
         if ys.shape[0] == 0 or _rdp_kernel(xs, ys, off, keep, tol, cap, clean):
@@ -496,11 +505,13 @@ def _chart_kernel(
     x1: float,
     y_min_span: float,
     windows: np.ndarray,
+    spans: np.ndarray,
     aim: float,
     max_points: int,
 ) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
     """:func:`chart_indices` of the stacked series ``y`` (k, n): the kept sample indices and the
-    tolerance they meet (see there)."""
+    tolerance they meet (see there). ``windows`` (m, 2): the other views' x ranges [s], ``spans``
+    (m, 2): their first and last samples."""
     n = t.size
     marks = np.zeros(n, np.bool_)
     busy = np.zeros(y.shape[0], np.bool_)
@@ -509,22 +520,18 @@ def _chart_kernel(
         lo, hi = 0.0, 1.0
     x_px, y_px = _pixels(t, y, busy, x0, x1, width, height, lo, hi, y_min_span)
     clean = _clean_rows(x_px, y_px)
-    kept, tol = _simplify_marks(x_px, y_px, 0, marks, aim, max_points, clean)
+    kept, tol = _simplify_marks(x_px, y_px, np.int64(0), marks, aim, max_points, clean)  # as above
     count = 0
     for i in range(n):
         if kept[i]:
             count += 1
-    views_x = [x_px]
-    starts = [0]
-    for w in range(windows.shape[0]):
-        wlo = windows[w, 0]
-        whi = windows[w, 1]
-        i0 = max(np.searchsorted(t, wlo, "left") - 1, 0)  # one sample either side: the edge segments
-        i1 = min(np.searchsorted(t, whi, "right"), n - 1)
-        if i1 - i0 >= 2 and whi > wlo:
-            views_x.append(_x_pixels(t, i0, i1, wlo, whi, width))
-            starts.append(i0)
-    nv = len(views_x)
+    nv = windows.shape[0] + 1  # view 0: the whole run; view v: window v - 1
+    offsets = np.zeros(nv + 1, np.int64)  # the windows' x pixels, one after the other in one array
+    for w in range(nv - 1):
+        offsets[w + 2] = offsets[w + 1] + spans[w, 1] - spans[w, 0] + 1
+    wx = np.empty(offsets[nv], np.float64)
+    for w in range(nv - 1):
+        _x_pixels(t, spans[w, 0], spans[w, 1], windows[w, 0], windows[w, 1], width, wx[offsets[w + 1] : offsets[w + 2]])
     if nv > 1:
         done = np.zeros(nv, np.bool_)  # the views the kept samples satisfy (the whole run's, so far)
         done[0] = True
@@ -535,8 +542,12 @@ def _chart_kernel(
             for v in range(nv):
                 if done[v]:
                     continue
-                vx = views_x[v]
-                i0 = starts[v]
+                if v == 0:
+                    vx = x_px
+                    i0 = 0
+                else:
+                    vx = wx[offsets[v] : offsets[v + 1]]
+                    i0 = spans[v - 1, 0]
                 m = vx.size
                 local = kept[i0 : i0 + m]
                 n_local = 0
@@ -553,8 +564,8 @@ def _chart_kernel(
                         added += 1
                 count += added
                 if added > 0:
-                    done[:] = False
-                    done[v] = True
+                    for u in range(nv):
+                        done[u] = u == v
                     n_done = 1
                 else:
                     done[v] = True
