@@ -273,19 +273,22 @@ def _scan_rows(y: np.ndarray, marks: np.ndarray, busy: np.ndarray) -> tuple[floa
         ilo = -1
         ihi = -1
         finite_count = 0
+        prev = n == 0 or math.isfinite(row[0])
         for i in range(n):
             v = row[i]
-            if math.isfinite(v):
+            f = math.isfinite(v)
+            if f:
                 finite_count += 1
-                if ilo < 0 or v < lo:
+                if v < lo:  # lo starts at inf: the first finite value sets it (and ilo)
                     lo = v
                     ilo = i
-                if ihi < 0 or v > hi:
+                if v > hi:
                     hi = v
                     ihi = i
-            if i + 1 < n and math.isfinite(v) != math.isfinite(row[i + 1]):
-                marks[i] = True  # both sides of a gap's edge
-                marks[i + 1] = True
+            if f != prev:
+                marks[i - 1] = True  # both sides of a gap's edge
+                marks[i] = True
+            prev = f
         if finite_count == 0:
             continue
         marks[ilo] = True
@@ -431,9 +434,10 @@ def _pixels(
     lo: float,
     hi: float,
     y_min_span: float,
-) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
     """:func:`to_pixels` of ``t`` and of the ``busy`` rows of ``y`` on the x range ``(x0, x1)`` and
-    the data range ``(lo, hi)``: the same operations in the same order."""
+    the data range ``(lo, hi)``: the same operations in the same order; and which pixel rows are
+    all finite (:func:`_clean_rows`)."""
     x_px = np.empty(t.size, np.float64)
     _x_pixels(t, np.int64(0), t.size - 1, x0, x1, width, x_px)  # int64 (not the literal 0: one compilation)
     span = max(hi - lo, y_min_span)
@@ -447,14 +451,22 @@ def _pixels(
         if busy[s]:
             kb += 1
     n = t.size
+    x_clean = True
+    for i in range(n):
+        x_clean = x_clean and math.isfinite(x_px[i])
     y_px = np.empty((kb, n), np.float64)
+    clean = np.empty(kb, np.bool_)  # _clean_rows(x_px, y_px), found as the pixels are written
     r = 0
     for s in range(busy.size):
         if busy[s]:
+            c = x_clean
             for i in range(n):
-                y_px[r, i] = (y[s, i] - base) * sy
+                v = (y[s, i] - base) * sy
+                y_px[r, i] = v
+                c = c and math.isfinite(v)
+            clean[r] = c
             r += 1
-    return x_px, y_px
+    return x_px, y_px, clean
 
 
 @numba.njit(**JIT_OPTIONS)
@@ -518,8 +530,7 @@ def _chart_kernel(
     lo, hi = _scan_rows(y, marks, busy)
     if not lo <= hi:
         lo, hi = 0.0, 1.0
-    x_px, y_px = _pixels(t, y, busy, x0, x1, width, height, lo, hi, y_min_span)
-    clean = _clean_rows(x_px, y_px)
+    x_px, y_px, clean = _pixels(t, y, busy, x0, x1, width, height, lo, hi, y_min_span)
     kept, tol = _simplify_marks(x_px, y_px, np.int64(0), marks, aim, max_points, clean)  # as above
     count = 0
     for i in range(n):
