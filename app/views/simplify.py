@@ -796,12 +796,15 @@ def simplified_plot_data(
     sub = result.subsample(np.flatnonzero(marks))
     sub_t = np.asarray(sub.t, dtype=np.float64)
     series: dict[str, tuple[np.ndarray, ...]] = {}
+    # one stack for every chart's series in turn (each chart's kept samples are copied out of it)
+    stack = np.empty((max((len(spec.series) for spec in specs), default=0), len(sub_t)))
     for spec in specs:
         width, height = pixels(spec.key)
         # plot_series' arrays, not yet cleaned: inf and NaN are alike non-finite to the simplification,
         # so only the kept samples are cleaned (the same values, without a copy of every series)
-        raw = [np.asarray(s.source(sub), dtype=np.float64) for s in spec.series]
-        y = np.vstack(raw) if raw else np.zeros((0, len(sub_t)))
+        y = stack[: len(spec.series)]
+        for row, s in zip(y, spec.series):
+            row[:] = s.source(sub)
         indices = chart_indices(sub_t, y, width, height, y_min_span=spec.min_span, windows=windows).indices
         if spec.key == "error":  # the error chart can be drawn on a log axis: hold its shape there too
             indices = union_indices((indices, _log_indices(sub_t, y, width, height, windows)), len(sub_t))
