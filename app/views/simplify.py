@@ -31,6 +31,11 @@ tolerance there too: each window is a view of its own, re-checked until no view 
 derived series are evaluated there only; a path of more than :data:`PATH_FULL_RESOLUTION_MAX`
 samples is simplified from evenly spaced ones: bounded time and memory (docs/performance-history.md
 "Bytes per run").
+
+A chart is one compiled call (:func:`chart_indices`: its scan, pixels, views and tolerance doubling)
+and the charts' candidates are marked in one flag array, with the same float operations in the same
+order as the separate steps they replaced: tests/test_simplify_same.py holds them to the very same
+samples as a frozen copy of those steps.
 """
 
 from __future__ import annotations
@@ -180,7 +185,7 @@ def _rdp_kernel(
 @numba.njit(**JIT_OPTIONS)
 def _clean_rows(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """Which rows of ``ys`` (and ``xs`` with them) hold only finite values (:func:`_rdp_kernel`'s
-    ``clean``; a chart's window is clean where the whole run is)."""
+    ``clean`` for :func:`rdp_keep`; a chart's are found by :func:`_pixels`)."""
     x_clean = True
     for i in range(xs.size):
         if not math.isfinite(xs[i]):
