@@ -759,11 +759,13 @@ def _log_indices(
     decades-per-pixel: an error floor of millimetres under a start of 0.3 m is a few pixels on the
     linear axis, and half its height on the log one."""
     finite = np.isfinite(y)
-    top = float(y[finite].max()) if finite.any() else 0.0
+    top = float(np.max(y, where=finite, initial=-np.inf))  # -inf: no finite value
     if not top > 0.0:
         return np.zeros(0, np.intp)
     foot = top * 10.0 ** -(charts.LOG_DECADES + 1)
-    logs = np.log10(np.maximum(np.where(finite, y, foot), foot))
+    logs = np.full_like(y, foot)  # log10(max(y, foot)), the foot for a gap: in one array
+    np.maximum(y, foot, out=logs, where=finite)
+    np.log10(logs, out=logs)
     return chart_indices(t, logs, width, height, windows=windows).indices
 
 
