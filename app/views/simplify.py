@@ -31,6 +31,11 @@ tolerance there too: each window is a view of its own, re-checked until no view 
 derived series are evaluated there only; a path of more than :data:`PATH_FULL_RESOLUTION_MAX`
 samples is simplified from evenly spaced ones: bounded time and memory (docs/performance-history.md
 "Bytes per run").
+
+A chart is one compiled call (:func:`chart_indices`: its scan, pixels, views and tolerance doubling)
+and the charts' candidates are marked in one flag array, with the same float operations in the same
+order as the separate steps they replaced: tests/test_simplify_same.py holds them to the very same
+samples as a frozen copy of those steps.
 """
 
 from __future__ import annotations
@@ -52,8 +57,6 @@ from .charts import (
     PlotSpec,
     Window,
     chart_windows,
-    decimate_indices,
-    plot_series,
     sorted_unique,
     union_indices,
 )
@@ -98,38 +101,34 @@ PATH_FULL_RESOLUTION_MAX = 100_000
 # The library's decorator options (its cache falls back on a read-only install: wmr_core/_jit.py).
 @numba.njit(**JIT_OPTIONS, fastmath={"contract", "arcp", "reassoc", "nsz"})
 def _rdp_kernel(
-    xs: np.ndarray, ys: np.ndarray, keep: np.ndarray, tol: float, max_keep: int
+    xs: np.ndarray,
+    ys: np.ndarray,
+    off: int,
+    keep: np.ndarray,
+    tol: float,
+    max_keep: int,
+    clean: np.ndarray,
 ) -> bool:  # pragma: no cover - compiled
     """Mark in ``keep`` (in place) the samples RDP needs so that every series ``s`` (the polyline
-    ``xs, ys[s]``: the series share one x array) is within ``tol`` of the chord of each interval
+    ``xs, ys[s, off : off + m]`` of the m samples of ``xs``: the series share one x array; ``off``
+    lets a chart's window read the whole run's rows) is within ``tol`` of the chord of each interval
     between kept samples.
 
-    ``keep`` holds the mandatory samples on entry (at least the first and last). A series whose
-    value at either end of an interval is not finite is skipped on that interval: the mandatory gap
-    samples make its interior all non-finite too. Returns False (``keep`` then incomplete) as soon
-    as more than ``max_keep`` samples would be kept (``max_keep`` < 0: no limit). (``fastmath``
-    without its no-NaN/no-inf flags: the finiteness tests stay exact.)
+    ``keep`` (m flags) holds the mandatory samples on entry (at least the first and last). A series
+    whose value at either end of an interval is not finite is skipped on that interval: the
+    mandatory gap samples make its interior all non-finite too. ``clean``: the rows without a
+    non-finite value (:func:`_clean_rows`), which skip the per-sample test. Returns False (``keep``
+    then incomplete) as soon as more than ``max_keep`` samples would be kept (``max_keep`` < 0: no
+    limit). (``fastmath`` without its no-NaN/no-inf flags: the finiteness tests stay exact.)
     """
-    k, n = ys.shape
+    k = ys.shape[0]
+    n = xs.size
     tol2 = tol * tol
     stack = np.empty(2 * n + 2, np.int64)
-    x_clean = True
-    for i in range(n):
-        if not math.isfinite(xs[i]):
-            x_clean = False
-            break
-    clean = np.empty(k, np.bool_)  # a series without non-finite values skips the per-sample test
-    for s in range(k):
-        c = x_clean
-        for i in range(n):
-            if not c or not math.isfinite(ys[s, i]):
-                c = False
-                break
-        clean[s] = c
     top = 0
     prev = -1
     count = 0
-    for i in range(n):  # the intervals between consecutive mandatory samples, as the first work
+    for i in range(n):
         if keep[i]:
             count += 1
             if prev >= 0 and i - prev > 1:
@@ -145,20 +144,19 @@ def _rdp_kernel(
         best_d2 = tol2
         for s in range(k):
             xa = xs[a]
-            ya = ys[s, a]
+            ya = ys[s, off + a]
             xb = xs[b]
-            yb = ys[s, b]
+            yb = ys[s, off + b]
             if not (math.isfinite(xa) and math.isfinite(ya) and math.isfinite(xb) and math.isfinite(yb)):
                 continue
             dx = xb - xa
             dy = yb - ya
             length2 = dx * dx + dy * dy
             inv = 1.0 / length2 if length2 > 0.0 else 0.0
-            yrow = ys[s]
             cl = clean[s]
             for i in range(a + 1, b):
                 px = xs[i] - xa
-                py = yrow[i] - ya
+                py = ys[s, off + i] - ya
                 if not cl and not (math.isfinite(px) and math.isfinite(py)):
                     continue
                 u = min(max((px * dx + py * dy) * inv, 0.0), 1.0)  # the nearest point of the chord
@@ -182,6 +180,26 @@ def _rdp_kernel(
                 stack[top + 1] = b
                 top += 2
     return True
+
+
+@numba.njit(**JIT_OPTIONS)
+def _clean_rows(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Which rows of ``ys`` (and ``xs`` with them) hold only finite values (:func:`_rdp_kernel`'s
+    ``clean`` for :func:`rdp_keep`; a chart's are found by :func:`_pixels`)."""
+    x_clean = True
+    for i in range(xs.size):
+        if not math.isfinite(xs[i]):
+            x_clean = False
+            break
+    clean = np.empty(ys.shape[0], np.bool_)
+    for s in range(ys.shape[0]):
+        c = x_clean
+        for i in range(ys.shape[1]):
+            if not c or not math.isfinite(ys[s, i]):
+                c = False
+                break
+        clean[s] = c
+    return clean
 
 
 def rdp_keep(
@@ -210,7 +228,7 @@ def rdp_keep(
         keep[np.asarray(mandatory, dtype=np.intp)] = True
     if skip_idle:
         ys = busy_rows(ys)
-    if ys.shape[0] and not _rdp_kernel(xs, ys, keep, float(tol), int(max_keep)):
+    if ys.shape[0] and not _rdp_kernel(xs, ys, 0, keep, float(tol), int(max_keep), _clean_rows(xs, ys)):
         return None
     return np.flatnonzero(keep)
 
@@ -260,19 +278,22 @@ def _scan_rows(y: np.ndarray, marks: np.ndarray, busy: np.ndarray) -> tuple[floa
         ilo = -1
         ihi = -1
         finite_count = 0
+        prev = n == 0 or math.isfinite(row[0])
         for i in range(n):
             v = row[i]
-            if math.isfinite(v):
+            f = math.isfinite(v)
+            if f:
                 finite_count += 1
-                if ilo < 0 or v < lo:
+                if v < lo:  # lo starts at inf: the first finite value sets it (and ilo)
                     lo = v
                     ilo = i
-                if ihi < 0 or v > hi:
+                if v > hi:
                     hi = v
                     ihi = i
-            if i + 1 < n and math.isfinite(v) != math.isfinite(row[i + 1]):
-                marks[i] = True  # both sides of a gap's edge
-                marks[i + 1] = True
+            if f != prev:
+                marks[i - 1] = True  # both sides of a gap's edge
+                marks[i] = True
+            prev = f
         if finite_count == 0:
             continue
         marks[ilo] = True
@@ -351,7 +372,7 @@ def data_range(y: np.ndarray) -> tuple[float, float]:
 
 def chart_indices(
     t: np.ndarray,
-    ys: Sequence[np.ndarray],
+    ys: Sequence[np.ndarray] | np.ndarray,
     width_px: float,
     height_px: float,
     *,
@@ -364,67 +385,214 @@ def chart_indices(
     """The samples one chart of ``width_px`` x ``height_px`` keeps so that each series stays within
     ``tol_px`` pixels of its full-resolution curve (the union any series needs; peaks and gaps kept).
 
-    ``max_points`` defaults to four per pixel column (about the old decimation's budget).
+    ``max_points`` defaults to four per pixel column (about the old decimation's budget). ``ys``:
+    the series, or them stacked already (k, n).
 
     ``windows``: other time ranges the chart can show across its full width (the plots panel's
     "transient (first 6/λ s)" window, :func:`app.views.charts.x_window`), on the same y range. The
     samples then hold within ``tol_px`` in every one of them: each view's RDP runs with the samples
     the others keep as mandatory, until a round adds none (adding vertices to an RDP result can
     move a chord away from the samples under it, so the views are checked again, not just merged).
+
+    One compiled call (:func:`_chart_kernel`) does the scan, the pixel transform, every view's RDP
+    and the tolerance doubling: the same float operations in the same order as :func:`to_pixels`,
+    :func:`simplify_series` and :func:`_scan_rows`, so the same samples, without a chart's dozens of
+    Python calls and temporaries.
     """
     n = len(t)
     if n <= 2:
         return Simplified(np.arange(n), 0.0)
-    t = np.asarray(t, dtype=np.float64)
-    y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, n))
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    if isinstance(ys, np.ndarray) and ys.ndim == 2:
+        y = np.ascontiguousarray(ys, dtype=np.float64)
+    else:
+        y = np.vstack([np.asarray(s, dtype=np.float64) for s in ys]) if len(ys) else np.zeros((0, n))
     if max_points is None:
         max_points = max(int(4 * width_px), 16)
-    # data_range, mandatory_indices and busy_rows of y in one compiled pass (the same answers)
-    marks = np.zeros(n, dtype=np.bool_)
-    busy = np.zeros(len(y), dtype=np.bool_)
-    lo, hi = _scan_rows(y, marks, busy)
-    y_data = (float(lo), float(hi)) if lo <= hi else (0.0, 1.0)
-    mandatory = np.flatnonzero(marks)
-    if not busy.all():  # once for every view (a constant or empty series needs no sample)
-        y = np.ascontiguousarray(y[busy])
-    x_px, y_px = to_pixels(t, y, width_px, height_px, x_range=x_range, y_min_span=y_min_span, y_data=y_data)
-    # aimed 1 % inside tol_px: a chord re-checked for another view (below) may land a rounding's
-    # width past the aim, never past the promise
-    aim = tol_px * (1.0 - TOLERANCE_MARGIN)
-    first = simplify_series(x_px, y_px, aim, mandatory=mandatory, max_points=max_points, skip_idle=False)
-    views = [(x_px, y_px, 0)]
+    x0, x1 = (float(t[0]), float(t[-1])) if x_range is None else (float(x_range[0]), float(x_range[1]))
+    views: list[tuple[float, float, int, int]] = []
     for lo, hi in windows:
         i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)  # one sample either side: the edge segments
         i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
         if i1 - i0 >= 2 and hi > lo:
-            wx, wy = to_pixels(
-                t[i0 : i1 + 1],
-                y[:, i0 : i1 + 1],
-                width_px,
-                height_px,
-                x_range=(lo, hi),
-                y_min_span=y_min_span,
-                y_data=y_data,
-            )
-            views.append((wx, wy, i0))
-    if len(views) == 1:
-        return first
-    kept, tol = first.indices, first.tolerance
-    done = {0}  # the views the kept samples satisfy (the whole run's, so far)
-    for _ in range(8 * len(views)):  # the set only grows: one or two rounds in practice
-        if len(done) == len(views):
-            break
-        for v, (vx, vy, i0) in enumerate(views):
-            if v in done:
-                continue
-            local = kept[(kept >= i0) & (kept < i0 + vx.size)] - i0
-            room = max(max_points - len(kept), 16)  # the chart's cap holds for all its views together
-            s = simplify_series(vx, vy, tol, mandatory=local, max_points=room + len(local), skip_idle=False)
-            tol = max(tol, s.tolerance)
-            grown = union_indices((kept, s.indices + i0), n)
-            done = {v} if len(grown) > len(kept) else done | {v}
-            kept = grown
-    return Simplified(kept, tol)
+            views.append((float(lo), float(hi), i0, i1))
+    win = np.array([v[:2] for v in views], dtype=np.float64).reshape(-1, 2)
+    spans = np.array([v[2:] for v in views], dtype=np.int64).reshape(-1, 2)
+    # aimed 1 % inside tol_px: a chord re-checked for another view may land a rounding's width past
+    # the aim, never past the promise
+    aim = tol_px * (1.0 - TOLERANCE_MARGIN)
+    kept, tol = _chart_kernel(
+        t, y, float(width_px), float(height_px), x0, x1, float(y_min_span), win, spans, float(aim), int(max_points)
+    )
+    return Simplified(kept, float(tol))
+
+
+@numba.njit(**JIT_OPTIONS)
+def _pixels(
+    t: np.ndarray,
+    y: np.ndarray,
+    busy: np.ndarray,
+    x0: float,
+    x1: float,
+    width: float,
+    height: float,
+    lo: float,
+    hi: float,
+    y_min_span: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """:func:`to_pixels` of ``t`` and of the ``busy`` rows of ``y`` on the x range ``(x0, x1)`` and
+    the data range ``(lo, hi)``: the same operations in the same order; and which pixel rows are
+    all finite (:func:`_clean_rows`)."""
+    x_px = np.empty(t.size, np.float64)
+    _x_pixels(t, np.int64(0), t.size - 1, x0, x1, width, x_px)  # int64 (not the literal 0: one compilation)
+    span = max(hi - lo, y_min_span)
+    if not span > 0.0 or not math.isfinite(span):
+        span = max(abs(lo), 1.0)
+    mid = 0.5 * (lo + hi)
+    base = mid - 0.5 * span
+    sy = height / span
+    kb = 0
+    for s in range(busy.size):
+        if busy[s]:
+            kb += 1
+    n = t.size
+    x_clean = True
+    for i in range(n):
+        x_clean = x_clean and math.isfinite(x_px[i])
+    y_px = np.empty((kb, n), np.float64)
+    clean = np.empty(kb, np.bool_)  # _clean_rows(x_px, y_px), found as the pixels are written
+    r = 0
+    for s in range(busy.size):
+        if busy[s]:
+            c = x_clean
+            for i in range(n):
+                v = (y[s, i] - base) * sy
+                y_px[r, i] = v
+                c = c and math.isfinite(v)
+            clean[r] = c
+            r += 1
+    return x_px, y_px, clean
+
+
+@numba.njit(**JIT_OPTIONS)
+def _x_pixels(
+    t: np.ndarray, i0: int, i1: int, x0: float, x1: float, width: float, x_px: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """:func:`to_pixels`' x of the samples ``i0..i1`` of ``t`` on the x range ``(x0, x1)``, into
+    ``x_px``. A window's y pixels are the whole run's (the same y range): only its x is its own."""
+    x_span = x1 - x0 if x1 > x0 else 1.0
+    sx = width / x_span
+    for i in range(i1 - i0 + 1):
+        x_px[i] = (t[i0 + i] - x0) * sx
+
+
+@numba.njit(**JIT_OPTIONS)
+def _simplify_marks(
+    xs: np.ndarray,
+    ys: np.ndarray,
+    off: int,
+    mandatory: np.ndarray,
+    tol: float,
+    max_points: int,
+    clean: np.ndarray,
+) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
+    """:func:`simplify_series` (``skip_idle=False``) of the view ``xs``, ``ys[:, off:]`` as marks:
+    ``mandatory`` holds the samples kept always (the ends are added); returns the kept samples'
+    marks and the tolerance they meet."""
+    n = xs.size
+    keep = np.empty(n, np.bool_)
+    while True:
+        cap = -1 if tol > 1e12 else max_points
+        for i in range(n):  # a loop, not keep[:] = mandatory: numba compiles it far faster
+            keep[i] = mandatory[i]
+        keep[0] = True
+        keep[n - 1] = True
+        if ys.shape[0] == 0 or _rdp_kernel(xs, ys, off, keep, tol, cap, clean):
+            return keep, tol
+        tol *= 2.0  # the pass stopped as soon as it passed max_points
+
+
+@numba.njit(**JIT_OPTIONS)
+def _chart_kernel(
+    t: np.ndarray,
+    y: np.ndarray,
+    width: float,
+    height: float,
+    x0: float,
+    x1: float,
+    y_min_span: float,
+    windows: np.ndarray,
+    spans: np.ndarray,
+    aim: float,
+    max_points: int,
+) -> tuple[np.ndarray, float]:  # pragma: no cover - compiled
+    """:func:`chart_indices` of the stacked series ``y`` (k, n): the kept sample indices and the
+    tolerance they meet (see there). ``windows`` (m, 2): the other views' x ranges [s], ``spans``
+    (m, 2): their first and last samples."""
+    n = t.size
+    marks = np.zeros(n, np.bool_)
+    busy = np.zeros(y.shape[0], np.bool_)
+    lo, hi = _scan_rows(y, marks, busy)
+    if not lo <= hi:
+        lo, hi = 0.0, 1.0
+    x_px, y_px, clean = _pixels(t, y, busy, x0, x1, width, height, lo, hi, y_min_span)
+    kept, tol = _simplify_marks(x_px, y_px, np.int64(0), marks, aim, max_points, clean)  # as above
+    count = 0
+    for i in range(n):
+        if kept[i]:
+            count += 1
+    nv = windows.shape[0] + 1  # view 0: the whole run; view v: window v - 1
+    offsets = np.zeros(nv + 1, np.int64)  # the windows' x pixels, one after the other in one array
+    for w in range(nv - 1):
+        offsets[w + 2] = offsets[w + 1] + spans[w, 1] - spans[w, 0] + 1
+    wx = np.empty(offsets[nv], np.float64)
+    for w in range(nv - 1):
+        _x_pixels(t, spans[w, 0], spans[w, 1], windows[w, 0], windows[w, 1], width, wx[offsets[w + 1] : offsets[w + 2]])
+    if nv > 1:
+        done = np.zeros(nv, np.bool_)  # the views the kept samples satisfy (the whole run's, so far)
+        done[0] = True
+        n_done = 1
+        for _ in range(8 * nv):  # the set only grows: one or two rounds in practice
+            if n_done == nv:
+                break
+            for v in range(nv):
+                if done[v]:
+                    continue
+                if v == 0:
+                    vx = x_px
+                    i0 = 0
+                else:
+                    vx = wx[offsets[v] : offsets[v + 1]]
+                    i0 = spans[v - 1, 0]
+                m = vx.size
+                local = kept[i0 : i0 + m]
+                n_local = 0
+                for i in range(m):
+                    if local[i]:
+                        n_local += 1
+                room = max(max_points - count, 16)  # the chart's cap holds for all its views together
+                got, tol_v = _simplify_marks(vx, y_px, i0, local, tol, room + n_local, clean)
+                tol = max(tol, tol_v)
+                added = 0
+                for i in range(m):
+                    if got[i] and not kept[i0 + i]:
+                        kept[i0 + i] = True
+                        added += 1
+                count += added
+                if added > 0:
+                    for u in range(nv):
+                        done[u] = u == v
+                    n_done = 1
+                else:
+                    done[v] = True
+                    n_done += 1
+    out = np.empty(count, np.intp)
+    j = 0
+    for i in range(n):
+        if kept[i]:
+            out[j] = i
+            j += 1
+    return out, tol
 
 
 def simplify_path(xy: np.ndarray, tol: float = PATH_TOLERANCE_M, max_points: int | None = 20_000) -> np.ndarray:
@@ -505,45 +673,107 @@ def chart_candidates(
     moves by less than a pixel column's worth of its drivers, so the chart still holds within
     :data:`CHART_TOLERANCE_PX` of the full-resolution curve (tests/test_simplify.py checks that
     against every sample)."""
+    keep = np.zeros(len(result.t), dtype=np.bool_)
+    _mark_candidates(result, spec, width_px, windows, keep)
+    return np.flatnonzero(keep)
+
+
+def _mark_candidates(
+    result: SimulationResult, spec: PlotSpec, width_px: float, windows: Sequence[tuple[float, float]], keep: np.ndarray
+) -> None:
+    """Mark :func:`chart_candidates` in ``keep`` (one flag per sample of ``result``), so the charts'
+    candidates are united without an index array each."""
     t = np.asarray(result.t, dtype=np.float64)
     n = len(t)
     columns = max(int(width_px), 1)
     if n <= (CANDIDATE_GRID_PER_PX + 1) * columns:
-        return np.arange(n)
+        keep[:] = True
+        return
     drivers = spec.drivers or tuple(series.source for series in spec.series)
-    ys = [np.asarray(d(result), dtype=np.float64) for d in drivers]
+    ys = [np.asarray(d(result), dtype=np.float64) for d in drivers]  # columns as they are: no copy
     per_bucket = 1 + 2 * max(len(ys), 1)
-
-    def view(i0: int, i1: int) -> list[np.ndarray]:
-        span = slice(i0, i1 + 1)
-        return [
-            i0 + decimate_indices(t[span], [y[span] for y in ys], CANDIDATE_BUCKETS_PER_PX * columns * per_bucket),
-            np.linspace(i0, i1, min(CANDIDATE_GRID_PER_PX * columns, i1 - i0 + 1)).astype(np.intp),
-        ]
-
-    parts = view(0, n - 1)
+    budget = CANDIDATE_BUCKETS_PER_PX * columns * per_bucket
+    views = [(0, n - 1)]
     for lo, hi in windows:
         i0 = max(int(np.searchsorted(t, lo, "left")) - 1, 0)
         i1 = min(int(np.searchsorted(t, hi, "right")), n - 1)
         if i1 > i0:
-            parts += view(i0, i1)
-    return union_indices(parts, n)
+            views.append((i0, i1))
+    for i0, i1 in views:  # decimate_indices(t[i0 : i1 + 1], ...) and a grid, marked in place
+        nv = i1 - i0 + 1
+        if nv <= budget:
+            keep[i0 : i1 + 1] = True
+        else:
+            size = int(np.ceil(nv / max(budget // per_bucket, 2)))
+            keep[i0 : i1 + 1 : size] = True
+            keep[i1] = True
+            for y in ys:
+                _mark_extremes(y, i0, nv // size, size, keep)
+        _mark_grid(i0, i1, min(CANDIDATE_GRID_PER_PX * columns, nv), keep)
+
+
+@numba.njit(**JIT_OPTIONS)
+def _mark_extremes(y: np.ndarray, i0: int, blocks: int, size: int, keep: np.ndarray) -> None:  # pragma: no cover
+    """:func:`app.views.charts._mark_block_extremes` of ``y[i0:]`` (any stride: a column of the
+    run's arrays is read in place), marked at their indices in ``y``: each block's minimum and
+    maximum, a non-finite value counted as 0 and the first of equal values winning."""
+    for b in range(blocks):
+        j0 = i0 + b * size
+        v = y[j0] if math.isfinite(y[j0]) else 0.0
+        lo = v
+        hi = v
+        ilo = j0
+        ihi = j0
+        for i in range(j0 + 1, j0 + size):
+            v = y[i] if math.isfinite(y[i]) else 0.0
+            if v < lo:
+                lo = v
+                ilo = i
+            if v > hi:
+                hi = v
+                ihi = i
+        keep[ilo] = True
+        keep[ihi] = True
+
+
+@numba.njit(**JIT_OPTIONS)
+def _mark_grid(i0: int, i1: int, num: int, keep: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Mark ``np.linspace(i0, i1, num).astype(np.intp)`` (``i1 > i0``) in ``keep``: numpy's float
+    operations (``j * step + start``, the last one ``i1`` exactly), truncated as ``astype`` does."""
+    if num < 2:
+        keep[i0] = True
+        return
+    step = float(i1 - i0) / (num - 1)
+    start = float(i0)
+    for j in range(num - 1):
+        keep[int(j * step + start)] = True
+    keep[i1] = True
 
 
 def _log_indices(
-    arrays: tuple[np.ndarray, ...], width: float, height: float, windows: Sequence[tuple[float, float]]
+    t: np.ndarray, y: np.ndarray, width: float, height: float, windows: Sequence[tuple[float, float]]
 ) -> np.ndarray:
-    """The samples the error chart's series need on its log axis (:func:`app.views.charts.log_range`:
-    at most :data:`~app.views.charts.LOG_DECADES` decades below the top, lower values drawn at its
-    foot), within the tolerance in decades-per-pixel: an error floor of millimetres under a start of
-    0.3 m is a few pixels on the linear axis, and half its height on the log one."""
-    finite = [y[np.isfinite(y)] for y in arrays[1:]]
-    top = max((float(y.max()) for y in finite if y.size), default=0.0)
+    """The samples the error chart's series ``y`` (k, n) need on its log axis
+    (:func:`app.views.charts.log_range`: at most :data:`~app.views.charts.LOG_DECADES` decades
+    below the top, lower values and gaps drawn at its foot), within the tolerance in
+    decades-per-pixel: an error floor of millimetres under a start of 0.3 m is a few pixels on the
+    linear axis, and half its height on the log one."""
+    finite = np.isfinite(y)
+    top = float(np.max(y, where=finite, initial=-np.inf))  # -inf: no finite value
     if not top > 0.0:
         return np.zeros(0, np.intp)
     foot = top * 10.0 ** -(charts.LOG_DECADES + 1)
-    logs = [np.log10(np.maximum(np.nan_to_num(y, nan=foot), foot)) for y in arrays[1:]]
-    return chart_indices(arrays[0], logs, width, height, windows=windows).indices
+    logs = np.full_like(y, foot)  # log10(max(y, foot)), the foot for a gap: in one array
+    np.maximum(y, foot, out=logs, where=finite)
+    np.log10(logs, out=logs)
+    return chart_indices(t, logs, width, height, windows=windows).indices
+
+
+def _cleaned(a: np.ndarray) -> np.ndarray:
+    """``a`` (a fresh array) with its non-finite values replaced by NaN in place, as
+    :func:`app.views.charts.plot_series` cleans a series (a gap)."""
+    a[~np.isfinite(a)] = np.nan
+    return a
 
 
 def simplified_plot_data(
@@ -563,27 +793,29 @@ def simplified_plot_data(
     windows = other_windows(run_windows)
     # One candidate set for every chart, so the run is subsampled once and each derived series
     # (the multipliers feed two charts) is evaluated once, on the union.
-    found: dict[tuple[object, ...], np.ndarray] = {}
+    marks = np.zeros(len(t), dtype=np.bool_)
+    found: set[tuple[object, ...]] = set()
     for spec in specs:
         key = (spec.drivers or spec.key, pixels(spec.key)[0])
         if key not in found:
-            found[key] = chart_candidates(result, spec, pixels(spec.key)[0], windows)
-    sub = result.subsample(union_indices(list(found.values()), len(t)))
+            found.add(key)
+            _mark_candidates(result, spec, pixels(spec.key)[0], windows, marks)
+    sub = result.subsample(np.flatnonzero(marks))
+    sub_t = np.asarray(sub.t, dtype=np.float64)
     series: dict[str, tuple[np.ndarray, ...]] = {}
+    # one stack for every chart's series in turn (each chart's kept samples are copied out of it)
+    stack = np.empty((max((len(spec.series) for spec in specs), default=0), len(sub_t)))
     for spec in specs:
         width, height = pixels(spec.key)
-        arrays = plot_series(sub, spec, decimate=False)
-        kept = chart_indices(
-            arrays[0],
-            arrays[1:],
-            width,
-            height,
-            y_min_span=spec.min_span,
-            windows=windows,
-        )
-        indices = kept.indices
+        # plot_series' arrays, not yet cleaned: inf and NaN are alike non-finite to the simplification,
+        # so only the kept samples are cleaned (the same values, without a copy of every series)
+        y = stack[: len(spec.series)]
+        for row, s in zip(y, spec.series):
+            row[:] = s.source(sub)
+        indices = chart_indices(sub_t, y, width, height, y_min_span=spec.min_span, windows=windows).indices
         if spec.key == "error":  # the error chart can be drawn on a log axis: hold its shape there too
-            indices = union_indices((indices, _log_indices(arrays, width, height, windows)), len(arrays[0]))
-        series[spec.key] = tuple(np.ascontiguousarray(a[indices]) for a in arrays)
+            indices = union_indices((indices, _log_indices(sub_t, y, width, height, windows)), len(sub_t))
+        kept = _cleaned(np.take(y, indices, axis=1))  # the kept samples of every series in one gather
+        series[spec.key] = (np.take(sub_t, indices), *kept)
     duration = float(t[-1]) if len(t) else 0.0
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows)
