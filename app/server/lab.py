@@ -20,6 +20,7 @@ from wmr_core.sweep.engines import lower_thread_priority
 from ..panels.sweep import SWEEP_NICE, SweepPanel
 from ..tab.presenter import PresenterHub
 from ..tab.session import Session
+from ..views.run import prepare_run
 from .page import serving_lab_page
 from .prompt_stop import install as install_prompt_stop
 from .run_process import RunProcess
@@ -83,6 +84,8 @@ class LabServer:
         t0 = time.perf_counter()
         self.initial_result = simulate_fn(self.scenario)  # raises for an impossible start scenario
         self.initial_run_s = time.perf_counter() - t0
+        if warm_up:  # the view's kernels too (app/views/simplify.py), so the first tab compiles none
+            prepare_run(self.initial_result, None, None, None)
 
         self.sessions: dict[int, Session] = {}
         # Every Session object still in memory (open, closing, or closed and not yet freed).

@@ -99,7 +99,10 @@ def _worker_start(parent: int) -> None:
     _end_with_parent(parent)
     import wmr_core
 
+    from ..views.run import prepare_run
+
     wmr_core.warm_up()
+    prepare_run(wmr_core.simulate(wmr_core.Scenario()), None, None, keep=False)  # the view's kernels too
 
 
 def _ready() -> bool:
