@@ -10,6 +10,7 @@ the run itself.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -81,3 +82,30 @@ def test_the_summary_is_read_by_attribute():
     assert summary.robustness.saturated_time["tau_f"] > 0  # the limit acts
     assert any(line.startswith("tau_f saturated for") for line in summary.robustness.lines)
     assert summary.contact.feasible == result.contact.feasible and summary.samples == result.t.size
+
+
+def test_a_run_stopped_at_its_first_sample_says_what_is_known() -> None:
+    """A steering limit below the start's |α| stops the run at its first sample: no torque, load or
+    force was computed there. Its JSON is strict (no NaN, no raise), the unknown figures are null, the
+    Numbers table says "not known" and never reads "nan", "within friction" or a zero saturation."""
+    from app.views.numbers import numbers_report
+
+    result = simulate(Scenario(duration=3.0, steering_limit=0.05))
+    assert result.t.size == 1 and result.ended_early
+    document = json.loads(result_to_json(result))  # allow_nan=False: raised before
+    summary = document["summary"]
+    assert summary["peak_tau_f"] is None and summary["peak_tau_alpha"] is None
+    assert summary["robustness"]["peak_slip_speed"] is None and summary["robustness"]["lines"] == []
+    assert summary["final_error"] == pytest.approx(float(result.error_norm[0]))
+    assert summary["contact"]["lines"] == [
+        "friction and tipping not known: no loads were computed (the run took no step)"
+    ]
+    numbers = numbers_report(result).numbers
+    assert "nan" not in numbers.lower() and "within friction" not in numbers.lower()
+    assert "saturated" not in numbers.lower() and "off the ground" not in numbers
+    cells = [re.split(r"(?<!\\)\|", line)[1:-1] for line in numbers.splitlines() if line.startswith("| ")]
+    assert all(len(row) == 2 for row in cells)  # the reason's |alpha| is escaped: two cells a row
+    rows = {key.strip(): value.strip() for key, value in cells}
+    assert rows["Peak drive torque τ_f"] == "not known (the run took no step)"
+    assert rows["Tips at"] == "not known (no loads computed)"
+    assert rows["Ended early"].startswith("\\|alpha\\| exceeded the steering limit")

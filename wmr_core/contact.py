@@ -640,6 +640,11 @@ class ContactReport:
     samples: int  # samples of the run
 
     @property
+    def known(self) -> bool:
+        """Whether any wheel's loads were computed (False for a run stopped at its first sample)."""
+        return any(math.isfinite(w.min_load) for w in self.wheels)
+
+    @property
     def tips_at(self) -> float | None:
         """First time any wheel lifts [s], or None."""
         times = [w.lifts_at for w in self.wheels if w.lifts_at is not None]
@@ -691,6 +696,8 @@ class ContactReport:
                     f"{w.wheel} wheel slid for {_duration(w.time_slid)} from t = {w.first_slid:.2f} s "
                     f"(friction used up to {w.peak_used:.2f} of μN)"
                 )
+        if not lines and not self.known:
+            lines.append("friction and tipping not known: no loads were computed (the run took no step)")
         if not lines:
             worst = max(self.wheels, key=lambda w: w.peak_demand if math.isfinite(w.peak_demand) else -1.0)
             lines.append(

@@ -236,8 +236,9 @@ class SimulationResult:
 
     @_derived
     def saturated(self) -> np.ndarray:
-        """Whether the applied ``tau_f, tau_alpha`` differ from the commanded ones, shape (N, 2) bool."""
-        return self.commanded_tau != self.tau
+        """Whether the applied ``tau_f, tau_alpha`` differ from the commanded ones, shape (N, 2) bool
+        (never where no torque was computed: the NaN first sample of a run that stopped there)."""
+        return (self.commanded_tau != self.tau) & np.isfinite(self.tau)
 
     @property
     def r_d(self) -> np.ndarray:

@@ -9,6 +9,7 @@ and how long the actuators saturated are a :class:`RobustnessSummary` (§11).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,7 +48,7 @@ class RobustnessSummary:
         return {
             "sliding": {name: wheel.as_dict() for name, wheel in self.sliding.items()},
             "saturated_time": dict(self.saturated_time),
-            "peak_slip_speed": self.peak_slip_speed,
+            "peak_slip_speed": _finite_or_none(self.peak_slip_speed),
             "lines": list(self.lines),
         }
 
@@ -79,7 +80,8 @@ class RunSummary:
     robustness: RobustnessSummary
 
     def as_dict(self) -> dict[str, Any]:
-        """The summary as JSON-safe data (non-finite figures as None where the report says so)."""
+        """The summary as JSON-safe data: a figure the run never computed (NaN, a run stopped at its
+        first sample) is None, so strict JSON (``allow_nan=False``) can carry it."""
         return {
             "status": self.status,
             "ended_early": self.ended_early,
@@ -87,12 +89,17 @@ class RunSummary:
             "reversed_at": self.reversed_at,
             "t_end": self.t_end,
             "samples": self.samples,
-            "final_error": self.final_error,
-            "peak_error": self.peak_error,
-            "peak_tau_f": self.peak_tau_f,
-            "peak_tau_alpha": self.peak_tau_alpha,
-            "peak_alpha": self.peak_alpha,
+            "final_error": _finite_or_none(self.final_error),
+            "peak_error": _finite_or_none(self.peak_error),
+            "peak_tau_f": _finite_or_none(self.peak_tau_f),
+            "peak_tau_alpha": _finite_or_none(self.peak_tau_alpha),
+            "peak_alpha": _finite_or_none(self.peak_alpha),
             "wall_time": self.wall_time,
             "contact": self.contact.as_dict(),
             "robustness": self.robustness.as_dict(),
         }
+
+
+def _finite_or_none(x: float) -> float | None:
+    """A figure as JSON: None for one that is not known (NaN) or not finite."""
+    return float(x) if math.isfinite(x) else None

@@ -35,6 +35,8 @@ __all__ = [
 
 def _demand(wheel: WheelContact) -> str:
     """A wheel's peak demand and how long it was above 1: ``"2.4 (above 1 for 65 ms from t = 0.10 s)"``."""
+    if not math.isfinite(wheel.min_load):
+        return "not known (no loads computed)"
     if not math.isfinite(wheel.peak_demand):
         return "– (off the ground)"
     text = f"{wheel.peak_demand:.2f}"
@@ -52,7 +54,12 @@ def contact_rows(contact: ContactReport) -> list[tuple[str, str]]:
     """The Numbers rows of the ground's report: each wheel's peak demand (and time above 1), tipping."""
     rows = [(f"Friction \\|F\\|/(μN), {w.wheel}", _demand(w)) for w in contact.wheels]
     tips_at = contact.tips_at
-    tips = "no wheel lifts" if tips_at is None else f"t = {tips_at:.2f} s ({contact.tipping_wheel} lifts)"
+    if not contact.known:
+        tips = "not known (no loads computed)"
+    elif tips_at is None:
+        tips = "no wheel lifts"
+    else:
+        tips = f"t = {tips_at:.2f} s ({contact.tipping_wheel} lifts)"
     return rows + [("Tips at", tips)]
 
 
@@ -85,21 +92,31 @@ def findings_text(summary: RunSummary) -> str:
     return " ".join(f"{sentence}." for sentence in sentences)
 
 
+def _cell(text: str) -> str:
+    """Words in a table cell: a bar (the reason's ``|alpha|``) would end the cell early."""
+    return text.replace("|", "\\|")
+
+
+def _torque(peak: float) -> str:
+    """A peak torque, or what is known of it: a run stopped at its first sample computed none."""
+    return approx_zero(peak, "N m") if math.isfinite(peak) else "not known (the run took no step)"
+
+
 def numbers_markdown(summary: RunSummary, extra_rows: Sequence[tuple[str, str]] = ()) -> str:
     """The Numbers table of a run's summary (``extra_rows`` after the errors: the settling time)
     and its findings in words (:func:`findings_text`). A run that ended early or drove backwards
     gets the simulation's reason as its first row."""
     rows: list[tuple[str, str]] = []
     if summary.ended_early:
-        rows.append(("Ended early", summary.reason or summary.status))
+        rows.append(("Ended early", _cell(summary.reason or summary.status)))
     elif summary.status == "reversed":
-        rows.append(("Reversed", summary.reason or summary.status))
+        rows.append(("Reversed", _cell(summary.reason or summary.status)))
     rows += [
         ("Final error \\|e\\|", approx_zero(summary.final_error, "m")),
         ("Peak error \\|e\\|", approx_zero(summary.peak_error, "m")),
         *extra_rows,
-        ("Peak drive torque τ_f", approx_zero(summary.peak_tau_f, "N m")),
-        ("Peak steering torque τ_α", approx_zero(summary.peak_tau_alpha, "N m")),
+        ("Peak drive torque τ_f", _torque(summary.peak_tau_f)),
+        ("Peak steering torque τ_α", _torque(summary.peak_tau_alpha)),
         *contact_rows(summary.contact),
         *robustness_rows(summary.robustness),
     ]
