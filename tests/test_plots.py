@@ -314,3 +314,37 @@ def test_the_log_error_axis_and_the_symlog_torque_axis_work_together(plots_sessi
     panel.log_error.value = False
     panel._render()
     assert "distr" not in panel.handles["error"].scales["y"] and panel.handles["torques"].scales["y"]["distr"] == 4
+
+
+@pytest.mark.parametrize("size", [(1920, 1080), (1366, 768), (390, 844)])
+def test_each_chart_is_simplified_for_the_height_it_is_drawn_at(plots_session, size):
+    """The tips-over preset brings its load chart to the top, drawn as tall as the first charts; an
+    enlarged chart is drawn taller still. The pixels its samples are simplified for
+    (``layout.chart_pixels``, what the session hands the simplification) are the drawn box's less its
+    axes: they were the chart's own shorter size, so its curves could stray past half a pixel."""
+    from app.panels.plots import PlotsPanel
+    from wmr_core.presets import PRESETS
+
+    layout, panel = plots_session.layout, plots_session.panel(PlotsPanel)
+    layout.window = size
+    layout.apply()
+    g = layout.geometry
+    chrome = g.first_height - g.plot_area("error")[1]  # the x axis and the top padding, every chart alike
+
+    def drawn(key: str) -> tuple[int, int]:
+        return (g.plot_area(key)[0], int(panel.handles[key].height) - chrome)
+
+    preset = PRESETS.get("tips-over")
+    assert preset.top_charts == ("demand",)
+    panel.set_view(panel.time_window_value, False, top=preset.top_charts)
+    assert int(panel.handles["demand"].height) == g.first_height
+    for spec in panel.specs.values():
+        assert layout.chart_pixels(spec.key) == drawn(spec.key), spec.key
+    if not g.phone:
+        assert layout.chart_pixels("demand")[1] > g.plot_area("demand")[1]  # taller than its own size
+    panel._toggle_enlarge("steering")  # what its Enlarge button does
+    assert layout.chart_pixels("steering") == drawn("steering") and drawn("steering")[1] > g.plot_area("error")[1]
+    panel._toggle_enlarge("steering")
+    panel.set_view(panel.time_window_value, False)
+    for spec in panel.specs.values():
+        assert layout.chart_pixels(spec.key) == drawn(spec.key) == g.plot_area(spec.key), spec.key

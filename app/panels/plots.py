@@ -410,9 +410,7 @@ class PlotsPanel(Panel):
             spec = self.specs[key]
             visible = (big is None or key == big) and not self.covered
             handle.visible = visible
-            # a chart brought to the top is sized as the first charts are: on screen with the first
-            height = g.enlarged_height if big == key else g.chart_height(self._order[0] if key in self.top else key)
-            self._put_prop(handle, key, "height", height)
+            self._put_prop(handle, key, "height", g.drawn_height(key, self.top, big))
             label = "Show all charts" if big == key else f"Enlarge {spec.short or spec.title}"
             button = self.enlarge_buttons[key]
             button.visible = visible

@@ -12,6 +12,7 @@ applies a :class:`Geometry` to a client.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 __all__ = [
@@ -114,11 +115,19 @@ class Geometry:
         grown = int(self.first_height * 1.3)
         return grown if self.phone else max(grown, self.window[1] - _ENLARGED_CHROME_Y)
 
-    def plot_area(self, key: str) -> tuple[int, int]:
-        """The pixels a curve of chart ``key`` is drawn in: the uPlot box minus its axes and padding."""
+    def drawn_height(self, key: str, top: Sequence[str] = (), enlarged: str | None = None) -> int:
+        """The uPlot height chart ``key`` is drawn at: the enlarged chart's, a chart brought to the top
+        (``top``: a preset's view) as the first charts are, on screen with them, else its own."""
+        if key == enlarged:
+            return self.enlarged_height
+        return self.first_height if key in top else self.chart_height(key)
+
+    def plot_area(self, key: str, top: Sequence[str] = (), enlarged: str | None = None) -> tuple[int, int]:
+        """The pixels a curve of chart ``key`` is drawn in: the uPlot box (:meth:`drawn_height`, with
+        the charts ``top`` and the ``enlarged`` one) minus its axes and padding."""
         return (
             max(self.chart_width - self.y_axis - _RIGHT_PAD, 1),
-            max(self.chart_height(key) - self.x_axis - _TOP_PAD, 1),
+            max(self.drawn_height(key, top, enlarged) - self.x_axis - _TOP_PAD, 1),
         )
 
 
