@@ -10,6 +10,7 @@ is in this process too: its share is printed separately as "client").
 
     python -m bench.bench_run_cost --runs 100
     python -m bench.bench_run_cost --profile 30   # cProfile of the run steps, top functions
+    python -m bench.bench_run_cost --pause 0.1    # the machine idle 0.1 s before each run, as a person's changes leave it
 
 Then ``--changes`` λ changes sent back to back, each taken in as a dragging student's is (the
 websocket frame, viser's message handling, the form's write and the latest-wins submission) but
@@ -197,6 +198,9 @@ def main() -> None:
     ap.add_argument("--top", type=int, default=35)
     ap.add_argument("--profile-out", default="", help="also write the profile's stats to this file")
     ap.add_argument("--changes", type=int, default=1000, help="changes taken in without a run (0: skip)")
+    ap.add_argument(
+        "--pause", type=float, default=0.0, help="seconds idle before each timed run (default 0: back to back)"
+    )
     args = ap.parse_args()
 
     from app.server.lab import LabServer
@@ -236,6 +240,8 @@ def main() -> None:
             sim = lab.simulate_fn
             session._simulate = clock.wrap("simulate", sim)
             for i, lam in enumerate(lams[args.warmup : args.warmup + args.runs]):
+                if args.pause > 0:
+                    time.sleep(args.pause)  # idle, as between a person's changes; not timed
                 c0, p0, t0 = client.thread_cpu(), time.process_time(), time.thread_time()
                 one(i, lam)
                 t1, p1, c1 = time.thread_time(), time.process_time(), client.thread_cpu()
