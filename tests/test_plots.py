@@ -255,6 +255,23 @@ def test_the_layout_follows_the_canvas_but_not_a_pixel_ratio_change(plots_sessio
     assert layout.geometry.chart_width >= 400
 
 
+def test_a_phone_turned_on_its_side_and_back_is_a_phone_again(plots_session):
+    """On its side the plots column is docked beside the canvas; upright again viser docks nothing,
+    so the canvas is the whole 390 px window, not a 769 px one with the column beside it."""
+    layout = plots_session.layout
+    layout.window = (390, 844)  # a phone's tab: its first camera message came before the layout
+    layout.apply()
+    assert layout.geometry.phone
+    layout.canvas_changed((844, 390))  # on its side: the estimate first, then the canvas beside the column
+    g = layout.geometry
+    assert g.landscape and g.plots_width is not None
+    layout.canvas_changed((844 - g.plots_width, 390))
+    assert layout.geometry.landscape
+    layout.canvas_changed((390, 844))  # upright again
+    assert layout.geometry.phone and layout.window == (390, 844)
+    assert layout.chart_pixels("error") == chart_pixels_for(390, 844, "error")
+
+
 def test_the_run_on_screen_is_named_beside_its_pins_with_a_table_and_a_symlog_axis(plots_session):
     from app.panels.plots import PlotsPanel
     from app.scene.overlay import PinnedRun

@@ -30,7 +30,14 @@ import viser
 
 from ..panels.form import set_value
 from ..panels.plots import PlotsPanel
-from ..views.geometry import DEFAULT_WINDOW, RUN_LAST_ORDER, Geometry, geometry_for, window_from_canvas
+from ..views.geometry import (
+    DEFAULT_WINDOW,
+    PHONE_WIDTH,
+    RUN_LAST_ORDER,
+    Geometry,
+    geometry_for,
+    window_from_canvas,
+)
 
 __all__ = ["RELAYOUT_FRACTION", "PHONE_CSS", "ScreenLayout"]
 
@@ -159,24 +166,22 @@ class ScreenLayout:
             self.relayouts += 1
             window = self.plots.window
             main = self.client.gui.main_panel
-            if g.landscape and g.plots_width is not None:
+            docking = _docking(g)
+            if docking is not None and docking[1] == 0:  # a phone on its side: the controls folded
                 window.dock_left()
-                window.set_width(g.plots_width)
+                window.set_width(docking[0])
                 main.dock_right()
                 main.minimize()
                 self._minimized = True
-                self._docked = (g.plots_width, 0)
-            elif g.phone or g.plots_width is None or g.controls_width is None:
-                self._docked = None
-            else:
+            elif docking is not None:
                 if self._minimized:
                     main.expand()
                     self._minimized = False
                 window.dock_left()
-                window.set_width(g.plots_width)
+                window.set_width(docking[0])
                 main.dock_right()
-                main.set_width(g.controls_width)
-                self._docked = (g.plots_width, g.controls_width)
+                main.set_width(docking[1])
+            self._docked = docking
             self.plots.apply_geometry(g)
         if self._on_change is not None:
             self._on_change(g)
@@ -191,6 +196,11 @@ class ScreenLayout:
         return (w, h) if w > 0 and h > 0 else None
 
     def _camera_moved(self, _camera: Any) -> None:
+        self.follow_canvas()
+
+    def follow_canvas(self) -> None:
+        """Re-lay out for the canvas size of the client's newest camera message, if it changed (a
+        camera handler that frames for the layout calls this first: viser runs handlers in turn)."""
         canvas = self._read_canvas()
         if canvas is None or canvas == self._canvas:
             return
@@ -208,12 +218,30 @@ class ScreenLayout:
             return False  # the client's adaptive device-pixel ratio changed, not the window
         guesses = [window_from_canvas(*canvas, self._docked)]
         if self._docked is not None:  # a message sent before our docking reached the client
-            guesses.append(window_from_canvas(*canvas, None))
+            bare = window_from_canvas(*canvas, None)
+            # A phone on its side turned upright again: viser docks nothing below its phone
+            # breakpoint, so the canvas is the whole window; the plots column docked beside it
+            # would make a window no longer on its side, which this layout would not fold.
+            folded = self._docked[1] == 0
+            if folded and bare[0] < PHONE_WIDTH and not geometry_for(*guesses[0], self.lecture).landscape:
+                guesses.insert(0, bare)
+            else:
+                guesses.append(bare)
         if any(_close(g, self.window) for g in guesses):
             return False
         self.window = guesses[0]
         self.apply()
         return True
+
+
+def _docking(g: Geometry) -> tuple[int, int] | None:
+    """The widths :meth:`ScreenLayout.apply` docks for ``g``: (plots, controls), the controls 0
+    when folded (a phone on its side), None when nothing is docked (a phone)."""
+    if g.landscape and g.plots_width is not None:
+        return (g.plots_width, 0)
+    if g.phone or g.plots_width is None or g.controls_width is None:
+        return None
+    return (g.plots_width, g.controls_width)
 
 
 def _close(a: tuple[int, int], b: tuple[int, int]) -> bool:

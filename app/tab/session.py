@@ -430,6 +430,11 @@ class Session:
         self._camera_kind = None
 
     def _camera_moved(self, _camera: object) -> None:
+        # The layout first: the camera frames above a phone's bottom sheet only once the layout
+        # knows the canvas is a phone's again (this handler was registered before the layout's).
+        layout = getattr(self, "layout", None)
+        if layout is not None:
+            layout.follow_canvas()
         if self.hub is not None and self.hub.is_following(self):  # the presenter's view, for the new canvas
             self.hub.viewport_changed(self)
             return
