@@ -306,6 +306,34 @@ def test_keyboard_alone_opens_every_folder_changes_lambda_and_plays(desktop: Pag
     tab.shot("keyboard")
 
 
+def test_a_clicked_controls_hint_goes_once_the_pointer_leaves(desktop: Page) -> None:
+    """Clicking "Lecture layout" focuses it and rebuilds the controls under the pointer: its hint
+    (a Mantine tooltip, shown on hover and on focus) used to stay over the Run field after the
+    pointer left. Now it goes; a keyboard focus would keep it (lab.js: :focus-visible)."""
+    tab = desktop
+    page = tab.page
+    tab.set_layout((1366, 768), False)
+    hint = "big chart text"
+
+    def tips() -> list[str]:
+        return list(
+            page.evaluate(
+                "() => [...document.querySelectorAll('[role=tooltip]')].filter(e => e.getClientRects().length)"
+                ".map(e => e.textContent)"
+            )
+        )
+
+    for lecture in (True, False):  # on (the controls rebuilt), then off again (the Run field moves back)
+        box = page.get_by_label("Lecture layout")
+        box.hover()
+        wait_for(lambda: any(hint in t for t in tips()), 10, "the switch's hint on hover")
+        box.click()
+        wait_for(lambda lecture=lecture: tab.session.layout.lecture == lecture, 30, "the layout switched")
+        page.mouse.move(700, 400)  # into the 3D view
+        page.mouse.move(720, 420)
+        wait_for(lambda: not any(hint in t for t in tips()), 10, "the hint gone once the pointer left")
+
+
 def test_charts_and_the_3d_view_have_text_alternatives(desktop: Page) -> None:
     tab = desktop
     page = tab.page

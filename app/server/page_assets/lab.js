@@ -711,6 +711,43 @@
     true
   );
 
+  // -- tooltips left behind ----------------------------------------------------------------
+  // A control's tooltip (its hint) opens on hover and on focus. A mouse click focuses the control,
+  // so its tooltip stayed after the pointer left, over the controls below, until focus moved on;
+  // and when the server rebuilt the controls under the pointer (the Lecture layout switch moves
+  // the Run field) the control now in its place never heard the pointer leave. On a pointer move,
+  // a tooltip whose control is neither under the pointer nor focused from the keyboard
+  // (:focus-visible, where the hint is what a keyboard user reads) gets the leave it missed.
+  function releaseTooltips() {
+    var tips = document.querySelectorAll('[role="tooltip"]');
+    for (var i = 0; i < tips.length; i++) {
+      var id = tips[i].id;
+      if (!id) continue;
+      var anchors = document.querySelectorAll("[aria-describedby]");
+      for (var j = 0; j < anchors.length; j++) {
+        var a = anchors[j];
+        if (a.getAttribute("aria-describedby") !== id || a.matches(":hover")) continue;
+        var focused = document.activeElement;
+        if (focused && a.contains(focused) && focused.matches(":focus-visible")) continue;
+        a.dispatchEvent(new MouseEvent("mouseleave", { relatedTarget: document.body }));
+      }
+    }
+  }
+  var releasing = false;
+  window.addEventListener(
+    "pointermove",
+    function () {
+      if (releasing || !document.querySelector('[role="tooltip"]')) return;
+      releasing = true;
+      window.requestAnimationFrame(function () {
+        releasing = false;
+        releaseTooltips();
+      });
+    },
+    { passive: true, capture: true }
+  );
+  LAB.releaseTooltips = releaseTooltips;
+
   // -- the passes --------------------------------------------------------------------------
   function pass() {
     PASSES++;
