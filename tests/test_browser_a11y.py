@@ -93,9 +93,9 @@ class Page:
             )
 
         wait_for(laid_out, 30, f"the {size} {'lecture ' if lecture else ''}layout")
-        # The click leaves the pointer on the switch, whose hint then fades in as a tooltip (and
-        # stays, as the GUI the switch rebuilt no longer has the element it left): axe measures a
-        # tooltip caught mid-fade as low contrast, so wait for its fade to end.
+        # The click leaves the pointer on the switch, whose hint then fades in as a tooltip (it
+        # stays while the pointer is there): axe measures a tooltip caught mid-fade as low
+        # contrast, so wait for its fade to end.
         wait_for(self.tooltips_settled, 10, "tooltips shown in full or gone")
 
     def tooltips_settled(self) -> bool:
