@@ -426,22 +426,25 @@ def decimate_indices(t: np.ndarray, ys: list[np.ndarray], budget: int = POINT_BU
     keep[::size] = True
     keep[-1] = True
     for y in ys:
-        _mark_block_extremes(np.ascontiguousarray(y, dtype=np.float64), size, m // size, keep)
+        mark_block_extremes(np.ascontiguousarray(y, dtype=np.float64), 0, m // size, size, keep)
     return np.flatnonzero(keep)
 
 
 # The library's decorator options (its cache falls back on a read-only install: wmr_core/_jit.py).
 @numba.njit(**JIT_OPTIONS)
-def _mark_block_extremes(y: np.ndarray, size: int, blocks: int, keep: np.ndarray) -> None:  # pragma: no cover
-    """Mark in ``keep`` each block's (of ``size`` samples) minimum and maximum, a non-finite value
-    counted as 0 and the first of equal values winning: ``np.argmin``/``np.argmax`` of the blocks
-    in one pass, without their masked copy."""
+def mark_block_extremes(y: np.ndarray, i0: int, blocks: int, size: int, keep: np.ndarray) -> None:  # pragma: no cover
+    """Mark in ``keep`` the minimum and maximum of each of ``blocks`` blocks of ``size`` samples of
+    ``y`` from ``i0`` on, at their indices in ``y`` (any stride: a column of a run's arrays is read
+    in place), a non-finite value counted as 0 and the first of equal values winning:
+    ``np.argmin``/``np.argmax`` of the blocks in one pass, without their masked copy."""
     for b in range(blocks):
-        i0 = b * size
-        v = y[i0] if math.isfinite(y[i0]) else 0.0
-        lo = hi = v
-        ilo = ihi = i0
-        for i in range(i0 + 1, i0 + size):
+        j0 = i0 + b * size
+        v = y[j0] if math.isfinite(y[j0]) else 0.0
+        lo = v
+        hi = v
+        ilo = j0
+        ihi = j0
+        for i in range(j0 + 1, j0 + size):
             v = y[i] if math.isfinite(y[i]) else 0.0
             if v < lo:
                 lo = v

@@ -57,6 +57,7 @@ from .charts import (
     PlotSpec,
     Window,
     chart_windows,
+    mark_block_extremes,
     sorted_unique,
     union_indices,
 )
@@ -708,32 +709,8 @@ def _mark_candidates(
             keep[i0 : i1 + 1 : size] = True
             keep[i1] = True
             for y in ys:
-                _mark_extremes(y, i0, nv // size, size, keep)
+                mark_block_extremes(y, i0, nv // size, size, keep)
         _mark_grid(i0, i1, min(CANDIDATE_GRID_PER_PX * columns, nv), keep)
-
-
-@numba.njit(**JIT_OPTIONS)
-def _mark_extremes(y: np.ndarray, i0: int, blocks: int, size: int, keep: np.ndarray) -> None:  # pragma: no cover
-    """:func:`app.views.charts._mark_block_extremes` of ``y[i0:]`` (any stride: a column of the
-    run's arrays is read in place), marked at their indices in ``y``: each block's minimum and
-    maximum, a non-finite value counted as 0 and the first of equal values winning."""
-    for b in range(blocks):
-        j0 = i0 + b * size
-        v = y[j0] if math.isfinite(y[j0]) else 0.0
-        lo = v
-        hi = v
-        ilo = j0
-        ihi = j0
-        for i in range(j0 + 1, j0 + size):
-            v = y[i] if math.isfinite(y[i]) else 0.0
-            if v < lo:
-                lo = v
-                ilo = i
-            if v > hi:
-                hi = v
-                ihi = i
-        keep[ilo] = True
-        keep[ihi] = True
 
 
 @numba.njit(**JIT_OPTIONS)
