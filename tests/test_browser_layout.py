@@ -328,7 +328,6 @@ LEGENDS_JS = """() => Object.values((window.__viserTestpoints || {}).uplots || {
 def test_pinned_lambdas_are_named_tabled_and_read_on_a_symlog_torque_axis(screen):
     from app.panels import ControllerPanel
     from app.panels.form import set_value
-    from app.views.run_table import run_row
 
     session, page = screen.session, screen.page
     lam = session.panel(ControllerPanel).control("lam")
@@ -343,6 +342,18 @@ def test_pinned_lambdas_are_named_tabled_and_read_on_a_symlog_torque_axis(screen
         page.get_by_role("button", name="Pin run").first.click()
         wait_for(lambda: len(session.pins) == count, 10, f"{count} pins")
 
+    try:
+        _pinned_lambdas(screen, run_with, pin)
+    finally:  # the module's page is shared: the next test (in any order) starts without pins or symlog
+        page.get_by_label("symlog torque axis").uncheck()
+        session.clear_pins()
+        wait_for(lambda: len(session.pins) == 0, 10, "no pins")
+
+
+def _pinned_lambdas(screen: Screen, run_with: Callable[[float], None], pin: Callable[[int], None]) -> None:
+    from app.views.run_table import run_row
+
+    session, page = screen.session, screen.page
     run_with(0.5)
     pin(1)
     run_with(8.0)
