@@ -98,6 +98,22 @@ class Page:
         # contrast, so wait for its fade to end.
         wait_for(self.tooltips_settled, 10, "tooltips shown in full or gone")
 
+    def pointer_away(self, size: tuple[int, int]) -> None:
+        """Move the pointer onto the 3D view's top, where no control is, and wait until no hint is
+        shown: a hint fading out after the pointer left (lab.js releases a clicked control's) is
+        what axe would measure as low contrast."""
+        self.page.mouse.move(size[0] // 2, 40)
+        self.page.mouse.move(size[0] // 2 + 5, 45)
+        wait_for(
+            lambda: (
+                not self.page.evaluate(
+                    "() => [...document.querySelectorAll('[role=tooltip]')].some(e => e.getClientRects().length)"
+                )
+            ),
+            10,
+            "no hint on screen",
+        )
+
     def tooltips_settled(self) -> bool:
         """No tooltip (Mantine's, role=tooltip) is mid-transition: each one on the page is opaque."""
         return bool(
@@ -222,6 +238,7 @@ def test_axe_finds_no_serious_or_critical_violation(tab: Page, size: tuple[int, 
     tab.click_folders(expanded=True)
     wait_for(tab.named, 20, "every slider named")
     assert tab.page.title() == TITLE
+    tab.pointer_away(size)  # the clicks' hints gone, not caught mid-fade
     results = Axe().run(tab.page)
     tab.shot(f"axe-{size[0]}x{size[1]}{'-lecture' if lecture else ''}")
     assert serious(results) == []
