@@ -172,7 +172,8 @@ class Page:
         )
 
     def focused(self) -> dict[str, str]:
-        """The focused element's role, name, aria-expanded, whether it is a folder, and how many
+        """The focused element's role, name, aria-expanded, whether it is a folder, whether its
+        chevron shows it open (``shown``: what lab.js's pass makes aria-expanded say), and how many
         visible folders are closed (one round trip per Tab press)."""
         return dict(
             self.page.evaluate(
@@ -183,6 +184,8 @@ class Page:
                                  || e.textContent.trim().slice(0, 80),
                            expanded: e.getAttribute('aria-expanded') || '',
                            folder: e.hasAttribute('data-wmr-folder') ? '1' : '',
+                           shown: (() => { const c = e.querySelector(':scope > svg.tabler-icon-chevron-up');
+                                           return c && c.style.display !== 'none' ? 'true' : 'false'; })(),
                            closed: String([...document.querySelectorAll(
                                '[data-wmr-folder][aria-expanded=false]:not([aria-disabled])')]
                                .filter(f => f.getClientRects().length).length)}; }"""
@@ -260,6 +263,11 @@ def test_keyboard_alone_opens_every_folder_changes_lambda_and_plays(desktop: Pag
     for _ in range(700):
         page.keyboard.press("Tab")
         f = tab.focused()
+        if f["folder"] and f["expanded"] != f["shown"]:
+            # lab.js's pass after a change of the page has not yet told this header's state (on a busy
+            # machine it runs late): a screen reader hears it once it has, and so does the walk
+            wait_for(lambda: (g := tab.focused())["expanded"] == g["shown"], 10, f"the {f['name']} state told")
+            f = tab.focused()
         if stops and f["name"] == stops[0]["name"] and f["closed"] == "0":
             break  # round the page once, nothing left closed
         stops.append(f)

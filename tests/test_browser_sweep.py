@@ -234,9 +234,11 @@ def test_the_colour_bar_is_readable_on_a_phone(sweep_page):
     panel.low.value, panel.high.value, panel.runs.value = 1.0, 6.0, 4
     panel.start()
     wait_for(lambda: panel.view is not None and not panel.running, 120, "the sweep")
+    # until every tick is laid out and uncovered: on a busy machine the bottom sheet can still be
+    # scrolling and laying out when the ticks first appear
     bar = poll(
         lambda: page.evaluate(COLORBAR_TEXT_JS),
-        lambda b: bool(b and b["ticks"] and all(t["right"] > t["left"] for t in b["ticks"])),
+        lambda b: bool(b and b["ticks"] and all(t["right"] > t["left"] and t["seen"] for t in b["ticks"])),
         30,
     )
     shot(page, "lambda-390x844")
