@@ -30,9 +30,6 @@ FAST_TIER := not browser and not slow
 PYTEST := NUMBA_CACHE_DIR="$${NUMBA_CACHE_DIR:-$(CURDIR)/.numba_cache}" $(PY) -m pytest
 # pytest's status 5, no test selected, passes a stage of `make test`: ARGS may name tests of one tier only.
 NONE_SELECTED_OK := || [ $$? -eq 5 ]
-# The rest runs in JOBS pytest-xdist processes: the browser tests in one, one after another, and
-# each other file whole in either (tests/conftest.py groups them); JOBS=0 runs it in this one.
-JOBS := 2
 
 .PHONY: run test test-fast check
 
@@ -44,7 +41,7 @@ run: $(VENV)/.installed
 # The checks come before Chromium's and tini's installs, so a lint error fails in seconds.
 test: $(VENV)/.installed-test check $(CHROMIUM) $(TINI)
 	$(PYTEST) -m "$(FAST_TIER)" $(ARGS) $(NONE_SELECTED_OK)
-	$(PYTEST) -m "not ($(FAST_TIER))" -n $(JOBS) --dist loadgroup $(ARGS) $(NONE_SELECTED_OK)
+	$(PYTEST) -m "not ($(FAST_TIER))" $(ARGS) $(NONE_SELECTED_OK)
 
 test-fast: $(VENV)/.installed-test check
 	$(PYTEST) -m "$(FAST_TIER)" $(ARGS)

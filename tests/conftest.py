@@ -196,15 +196,10 @@ def _is_slow(item: pytest.Item) -> bool:
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
-        browser = item.path.name.startswith("test_browser") or BROWSER_FIXTURES & set(getattr(item, "fixturenames", ()))
-        if browser:
+        if item.path.name.startswith("test_browser") or BROWSER_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.browser)
         if _is_slow(item):
             item.add_marker(pytest.mark.slow)
-        # `make test` runs the rest in two xdist processes with --dist loadgroup: the browser tests
-        # one after another in one of them (one Chromium at a time on two cores), and every other
-        # file whole in one process (its module fixtures, such as an image build, made once)
-        item.add_marker(pytest.mark.xdist_group("browser" if browser else item.path.name))
 
 
 # -- viser's "already removed node" warning fails the run --------------------------------------

@@ -156,7 +156,6 @@ def test_test_runs_the_checks_then_the_fast_tier_then_the_rest(tmp_path):
     tier = re.search(r'-m "([^"]+)"', fast).group(1)
     assert tier == "not browser and not slow"
     assert f'-m "not ({tier})"' in rest
-    assert " -n 2 --dist loadgroup " in rest  # the rest in two xdist processes (tests/conftest.py groups)
     for stage in (fast, rest):
         assert stage.split(" || ")[0].endswith(" -q -x") and stage.endswith("|| [ $? -eq 5 ]"), stage
     # The checkers are in the test extras, which make installs for `make check`.
