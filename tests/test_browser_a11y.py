@@ -163,6 +163,16 @@ class Page:
             interval=0.3,
         )
 
+    def folder_content_shown(self) -> bool:
+        """The focused folder header's content (its Paper's other child) is laid out with a height."""
+        return bool(
+            self.page.evaluate(
+                "() => { const h = document.activeElement, p = h && h.parentElement; if (!p) return false;"
+                " return [...p.children].some(c => c !== h && c.getClientRects().length > 0"
+                " && c.getBoundingClientRect().height > 0); }"
+            )
+        )
+
     def named(self) -> bool:
         """The lab's script has named every slider (its pass runs after each change of the page)."""
         return bool(
@@ -274,6 +284,9 @@ def test_keyboard_alone_opens_every_folder_changes_lambda_and_plays(desktop: Pag
         if f["folder"] and f["expanded"] == "false":
             page.keyboard.press("Enter" if opened % 2 == 0 else " ")
             wait_for(lambda: tab.focused()["expanded"] == "true", 10, f"the {f['name']} folder open")
+            # its chevron turns at once, its content shows a frame or more later (on a busy machine much
+            # later): a Tab before that skips the content, where a person would wait to see it
+            wait_for(tab.folder_content_shown, 10, f"the {f['name']} folder's content")
             # lab.js makes a folder header focusable in its pass 120 ms after the DOM changed: the
             # next Tab waits for the folders the opening showed, as a person's next key would.
             wait_for(tab.folders_marked, 10, f"the folders inside {f['name']} focusable")
