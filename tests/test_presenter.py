@@ -645,3 +645,74 @@ def test_tabs_that_left_are_not_updated(viser_server: Any) -> None:
         hub.leave(gone)  # type: ignore[arg-type]
     finally:
         hub.stop()
+
+
+def test_a_followers_compare_boxes_are_the_presenters_greyed_and_come_back_live(lab: LabServer) -> None:
+    """A follower shows the presenter's comparison, whose paths are in the broadcast scene every
+    follower shares: its controller boxes show the presenter's ticks, disabled, with a line saying
+    whose they are (they looked live and did nothing); unfollowing gives back its own, live."""
+    from app.panels.compare import MIRROR_HINT, CompareControllersPanel
+
+    def prop(c: ViserClient, handle: Any, name: str) -> Any:
+        el = c.gui.get(handle._impl.uuid)
+        return None if el is None else el.props.get(name)
+
+    def ticked(c: ViserClient, box: Any) -> Any:
+        el = c.gui.get(box._impl.uuid)
+        return None if el is None else el.value
+
+    async def main() -> None:
+        p, _ = await connect(lab, "presenter")
+        f, _ = await connect(lab, "follower")
+        try:
+            ps, fs = session_of(lab, p), session_of(lab, f)
+            cmp_p, cmp_f = ps.panel(CompareControllersPanel), fs.panel(CompareControllersPanel)
+            await f.click("Compare controllers")  # the follower's own comparison first, all ticked
+            await until(lambda: cmp_f.view is not None, "the follower's own comparison", timeout=120)
+            kinds = [path.kind for path in cmp_f.view.paths]
+            await until(lambda: all(prop(f, cmp_f.toggles[k], "disabled") is False for k in kinds), "live boxes")
+            await become_presenter(lab, p)
+            await until(lambda: lab.presenter.presenter is ps, "the presenter")
+            await p.click("Compare controllers")
+            await until(lambda: cmp_p.view is not None, "the presenter's comparison", timeout=120)
+            hidden = kinds[-1]
+            cmp_p.set_shown(hidden, False)  # the presenter unticks one
+            await f.set_value(FOLLOW_LABEL, True)
+
+            def greyed_as_the_presenter_ticked() -> bool:
+                return all(
+                    prop(f, cmp_f.toggles[k], "disabled") is True
+                    and ticked(f, cmp_f.toggles[k]) == (k != hidden)
+                    and MIRROR_HINT in str(prop(f, cmp_f.toggles[k], "hint"))
+                    for k in kinds
+                )
+
+            await until(greyed_as_the_presenter_ticked, "the follower's boxes: the presenter's, disabled")
+            assert MIRROR_HINT in str(prop(f, cmp_f.header, "_markdown"))
+            assert prop(f, cmp_f.toggles[kinds[0]], "visible")  # in the column, where the student looks
+            cmp_p.set_shown(hidden, True)  # the presenter ticks it again: the follower's box follows
+            await until(lambda: ticked(f, cmp_f.toggles[hidden]) is True, "the presenter's tick")
+            cmp_p.set_shown(kinds[0], False)
+            await until(lambda: ticked(f, cmp_f.toggles[kinds[0]]) is False, "the presenter's untick")
+
+            await f.set_value(FOLLOW_LABEL, False)
+            await until(lambda: not lab.presenter.is_following(fs), "unfollowed")
+
+            def own_and_live() -> bool:
+                return all(
+                    prop(f, cmp_f.toggles[k], "disabled") is False
+                    and ticked(f, cmp_f.toggles[k]) is True
+                    and MIRROR_HINT not in str(prop(f, cmp_f.toggles[k], "hint"))
+                    for k in kinds
+                )
+
+            await until(own_and_live, "the follower's own boxes, live")
+            assert MIRROR_HINT not in str(prop(f, cmp_f.header, "_markdown"))
+            await f.set_value(cmp_f.toggles[hidden]._impl.uuid, False)  # and they act again
+            await until(lambda: cmp_f.shown.get(hidden) is False, "the follower's own untick")
+            assert "Hidden:" in str(cmp_f.header.content)
+        finally:
+            await p.close()
+            await f.close()
+
+    run(main(), timeout=400.0)

@@ -38,10 +38,12 @@ from .base import Panel, PanelContext
 from .form import set_value
 from .plots import PlotsPanel, axes_for
 
-__all__ = ["CompareControllersPanel", "CompareHost", "CSV_NAME", "ROOT"]
+__all__ = ["CompareControllersPanel", "CompareHost", "CSV_NAME", "MIRROR_HINT", "ROOT"]
 
 log = logging.getLogger(__name__)
 
+#: The column's words on a follower's greyed controller boxes.
+MIRROR_HINT = "the presenter ticks which are shown: stop following to compare your own"
 #: The downloaded table's file name.
 CSV_NAME = "wmr-compare.csv"
 #: The overlay's root node in the 3D view.
@@ -164,6 +166,8 @@ class CompareControllersPanel(Panel):
         self._mirror_column = True
         self.charts: dict[str, viser.GuiUplotHandle] = {}
         self.toggles: dict[str, viser.GuiCheckboxHandle] = {}
+        self._toggle_hints: dict[str, str] = {}  # each box's own hint (a follower's say whose they are)
+        self._syncing = False  # the boxes are being set to what is drawn (:meth:`_sync_toggles`)
         self.scales: dict[str, YScale] = {}  # each chart's y axis as last sent (tests, tools)
         self._column: list[Any] = []  # every element of the column's part
         self.header: viser.GuiMarkdownHandle | None = None
@@ -310,13 +314,10 @@ class CompareControllersPanel(Panel):
                 self._column += [self.header, self.back_button, self.scale_dropdown]
             order = max(float(h.order) for h in self._column)
             for kind in missing:
-                box = gui.add_checkbox(
-                    LABELS.get(kind, kind),
-                    True,
-                    order=at(),
-                    hint=f"show this controller's series and path (its colour {hex_color(view.paths[kinds.index(kind)].color)})",
-                )
-                box.on_update(guard(lambda _e, k=kind, b=box: self.set_shown(k, bool(b.value))))
+                hint = f"show this controller's series and path (its colour {hex_color(view.paths[kinds.index(kind)].color)})"
+                self._toggle_hints[kind] = hint
+                box = gui.add_checkbox(LABELS.get(kind, kind), True, order=at(), hint=hint)
+                box.on_update(guard(lambda _e, k=kind, b=box: self._box_changed(k, bool(b.value))))
                 self.toggles[kind] = box
                 self._column.append(box)
             for chart in view.charts:
@@ -354,12 +355,34 @@ class CompareControllersPanel(Panel):
             aspect = self._aspect()
             if handle.aspect != aspect:
                 handle.aspect = aspect
+        self._sync_toggles(ticked)
         if self.header is not None:
             hidden = [LABELS.get(k, k) for k, on in ticked.items() if not on]
+            if self.mirroring:  # the boxes are the presenter's, greyed (:meth:`_sync_toggles`)
+                lead = f"**The presenter's comparison** ({len(view.paths)} controllers; {MIRROR_HINT}"
+            else:
+                lead = f"**Compare controllers** ({len(view.paths)} controllers; untick one to hide it"
             self.header.content = (
-                f"**Compare controllers** ({len(view.paths)} controllers; untick one to hide it, "
-                "the table is below the charts)" + (f". Hidden: {', '.join(hidden)}." if hidden else "")
+                lead + ", the table is below the charts)" + (f". Hidden: {', '.join(hidden)}." if hidden else "")
             )
+
+    def _sync_toggles(self, ticked: dict[str, bool]) -> None:
+        """The controllers' boxes say what is drawn: a follower's show the presenter's ticks, disabled
+        (the paths are in the presenter's broadcast scene, shared by every follower: a box could hide a
+        follower's series but never its path); this tab's own ticks and live boxes when it leads."""
+        for kind, box in self.toggles.items():
+            on = bool(ticked.get(kind, True))
+            if bool(box.value) != on:
+                # viser calls the box's callback in this thread, which holds self._lock: it must not
+                # take the tick for this tab's own (:meth:`_box_changed`)
+                self._syncing = True
+                try:
+                    set_value(box, on)
+                finally:
+                    self._syncing = False
+            if bool(box.disabled) != self.mirroring:
+                box.disabled = self.mirroring
+                box.hint = f"the presenter's comparison: {MIRROR_HINT}" if self.mirroring else self._toggle_hints[kind]
 
     def _aspect(self) -> float:
         geometry = getattr(self.host.panel(PlotsPanel), "geometry", None)
@@ -374,6 +397,12 @@ class CompareControllersPanel(Panel):
                     self._render_charts(self.mirrored, self._mirror_shown)
             elif self.view is not None:
                 self._render_charts(self.view)
+
+    def _box_changed(self, kind: str, on: bool) -> None:
+        """A controller's box changed: this tab's own tick, unless the box is being set to what a
+        mirror draws (then this runs inside :meth:`_sync_toggles`, under the lock)."""
+        if not self._syncing:
+            self.set_shown(kind, on)
 
     def set_shown(self, kind: str, on: bool) -> None:
         """Show (``on``) or hide one controller: its series in every chart (the y axes refit) and its path."""
@@ -434,6 +463,7 @@ class CompareControllersPanel(Panel):
                 return
             self.mirroring = False
             self.mirrored = None
+            self._sync_toggles(self.shown)  # its own ticks, live again
             own = self.view
             self._show_legend(own.legend if own is not None else None)
             if own is not None:
