@@ -315,6 +315,54 @@ def test_phone_puts_the_3d_view_on_top(screen):
     assert page.get_by_text("Plots", exact=True).count() >= 1
 
 
+#: The sticky charts pane's bottom and the top of the first folder title below it, in the sheet.
+PANE_JS = """() => { const pane = document.querySelector('[data-wmr-plots-pane][data-wmr-scrolled]');
+  if (!pane) return null;
+  const bottom = pane.getBoundingClientRect().bottom;
+  const tops = [...document.querySelectorAll('[data-wmr-folder]')].map(e => e.getBoundingClientRect().top)
+    .filter(t => t >= bottom - 40);
+  return {bottom, title: tops.length ? Math.min(...tops) : null}; }"""
+
+
+def test_phone_3d_strip_shows_the_scene_down_to_the_sheet_and_titles_clear_the_charts(browser):
+    from app.server.lab import LabServer
+
+    # a lab with a presenter code: its Presenter folder is the first thing below the charts
+    lab = LabServer("127.0.0.1", 0, warm_up=False, presenter_code="strip")
+    try:
+        screen = Screen(lab, browser, (390, 844))
+        try:
+            _phone_strip(screen)
+        finally:
+            screen.close()
+    finally:
+        lab.stop()
+
+
+def _phone_strip(screen: Screen) -> None:
+    from PIL import Image
+
+    page = screen.page
+    seen: list[Any] = [None]
+
+    def settled(p: Any) -> bool:  # the same twice, half a second apart: the pane has opened
+        steady, seen[0] = p == seen[0], p
+        return steady and p is not None and p["title"] is not None
+
+    pane = poll(lambda: page.evaluate(PANE_JS), settled)
+    assert pane and pane["title"] is not None, "the charts pane never opened and scrolled to the error chart"
+    # the first folder's title (drawn half above its border) starts below the sticky charts, not under them
+    assert pane["title"] >= pane["bottom"] - 0.5, pane
+    sheet = page.get_by_text("Connected", exact=True).first.bounding_box()
+    assert sheet is not None
+    image = np.asarray(Image.open(screen.shot("phone-strip")).convert("L"))
+    # every row of the strip above the sheet crosses the grid or the paths: a row of white alone is
+    # something painted over the 3D view (the charts' background showed there as a white band)
+    strip = image[20 : int(sheet["y"]) - 30]
+    blank = [20 + i for i, row in enumerate(strip) if int(row.min()) >= 250]
+    assert not blank, f"rows {blank[0]}..{blank[-1]} of the 3D strip are blank white"
+
+
 # -- the λ lesson: named runs, the runs' table, the symlog torque axis ---------------------------
 #: Each chart's legend as the page shows it (its series' label cells, the time axis left out).
 LEGENDS_JS = """() => Object.values((window.__viserTestpoints || {}).uplots || {}).map(w => {
