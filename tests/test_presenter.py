@@ -709,8 +709,11 @@ def test_a_followers_compare_boxes_are_the_presenters_greyed_and_come_back_live(
             await until(own_and_live, "the follower's own boxes, live")
             assert MIRROR_HINT not in str(prop(f, cmp_f.header, "_markdown"))
             await f.set_value(cmp_f.toggles[hidden]._impl.uuid, False)  # and they act again
-            await until(lambda: cmp_f.shown.get(hidden) is False, "the follower's own untick")
-            assert "Hidden:" in str(cmp_f.header.content)
+            # the tick is taken first, the header is written after it (under the panel's lock)
+            await until(
+                lambda: cmp_f.shown.get(hidden) is False and "Hidden:" in str(cmp_f.header.content),
+                "the follower's own untick, in its header",
+            )
         finally:
             await p.close()
             await f.close()
