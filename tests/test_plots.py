@@ -365,3 +365,29 @@ def test_each_chart_is_simplified_for_the_height_it_is_drawn_at(plots_session, s
     panel.set_view(panel.time_window_value, False)
     for spec in panel.specs.values():
         assert layout.chart_pixels(spec.key) == drawn(spec.key) == g.plot_area(spec.key), spec.key
+
+
+def test_an_enlarged_chart_is_simplified_again_for_its_new_size_and_back(plots_session):
+    """The run on screen was simplified for the charts' sizes when it was made: an enlarged chart
+    gets its samples again for the taller plot area, not at the next run, and its own ones back."""
+    from app.panels.plots import PlotsPanel
+    from app.views.simplify import simplified_plot_data
+    from tests.helpers import wait_for
+
+    layout, panel = plots_session.layout, plots_session.panel(PlotsPanel)
+
+    def shown() -> int:
+        return len(panel.handles["steering"].data[0])  # its samples in the page (no pins: the run's)
+
+    def made_for_now() -> int:
+        return len(simplified_plot_data(plots_session.current.result, layout.chart_pixels).steering[0])
+
+    small = shown()
+    assert small == made_for_now()
+    panel._toggle_enlarge("steering")  # what its Enlarge button does
+    big = made_for_now()
+    assert big > small  # a taller plot area holds its half pixel with more samples
+    wait_for(lambda: shown() == big, 20, "the enlarged chart's own samples")
+    assert len(plots_session.current.view.plots.steering[0]) == big  # what a pin of it would take
+    panel._toggle_enlarge("steering")
+    wait_for(lambda: shown() == small, 20, "the chart's samples at its own size")

@@ -159,6 +159,7 @@ class PlotsPanel(Panel):
         self.geometry: Geometry | None = None  # once laid out (app/tab/layout.py)
         self.enlarged: str | None = None
         self._view: RunView | None = None
+        self._sizes: dict[str, tuple[int, int]] | None = None  # each chart's plot area [px], as drawn now
         self._pins: tuple[PinnedRun, ...] = ()
         self._current = ""  # the run on screen's name beside the pins (app/views/run_names.py)
         self._order = order
@@ -406,6 +407,15 @@ class PlotsPanel(Panel):
         if g is None:
             return
         big = self.enlarged
+        # The run on screen was simplified for the plot areas it was made for: a chart drawn taller
+        # (enlarged, brought to the top, a bigger window) would show its curves off by more than the
+        # half pixel the simplification promises, until the next run; the session simplifies it again.
+        sizes = {key: g.plot_area(key, self.top, big) for key in self.handles}
+        if sizes != self._sizes:
+            resized = self._sizes is not None and self._view is not None
+            self._sizes = sizes
+            if resized:
+                self.ctx.actions.charts_resized()
         for key, handle in self.handles.items():
             spec = self.specs[key]
             visible = (big is None or key == big) and not self.covered

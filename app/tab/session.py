@@ -13,6 +13,7 @@ two runs never mix on screen; presets go through the worker like every other run
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import threading
@@ -46,6 +47,7 @@ from ..server.worker import LatestWinsWorker, SessionSlot, SimPool
 from ..views import charts
 from ..views.charts import PlotData
 from ..views.run import PathData, RunView, prepare_run
+from ..views.simplify import simplified_plot_data
 from ..views.status import RunReport
 from . import share
 from .layout import ScreenLayout
@@ -188,6 +190,7 @@ class Session:
             name=f"wmr-play-{self.id}",
         )
         self._pool = pool  # also serves the tab's other one-job tasks (job_slot)
+        self._refit: SessionSlot | None = None  # charts_resized's, made at its first use
         self.worker: SessionSlot
         if pool is not None:  # the server's shared pool
             self.worker = pool.slot(self._run_job, self._job_crashed, name=f"wmr-sim-{self.id}")
@@ -555,6 +558,37 @@ class Session:
             if self.mirrored:  # a follower's own comparison paths stay hidden
                 self.hub.hide_own(self)
 
+    def charts_resized(self) -> None:
+        """The charts' plot areas changed (a chart enlarged or brought to the top, the window, the
+        lecture layout): the run on screen is simplified again for them (app/views/simplify.py), off
+        the GUI thread, newest first. A follower's charts are the presenter's."""
+        run = self.current
+        if run is None or self.closed or PlotsPanel in self.mirrored:
+            return
+        with self._lock:
+            if self._refit is None:
+                self._refit = self.job_slot(self._refit_charts, self._refit_failed, "wmr-charts")
+            slot = self._refit
+        slot.submit(run)
+
+    def _refit_charts(self, run: PublishedRun) -> None:
+        layout = getattr(self, "layout", None)
+        if layout is None or self.closed or self.current is not run:
+            return  # a newer run is on screen, made for the charts' sizes now
+        plots = simplified_plot_data(run.view.result, layout.chart_pixels)
+        with self._lock:
+            if self.closed or self.current is not run or PlotsPanel in self.mirrored:
+                return
+            view = dataclasses.replace(run.view, plots=plots)
+            self.current = dataclasses.replace(run, view=view)
+            with self.client.atomic():
+                self.panel(PlotsPanel).show(view)
+            self.client.flush()
+
+    def _refit_failed(self, _run: PublishedRun, exc: BaseException) -> None:
+        # the charts keep the samples they had: drawn a little coarser, never wrong in kind
+        log.warning("session %s: the charts could not be simplified again: %s", self.id, exc)
+
     def sync_waypoints(self) -> None:
         """Show the spline's waypoints as gizmos (none for another kind).
 
@@ -740,6 +774,8 @@ class Session:
         if self.hub is not None:
             self.hub.leave(self)
         self.worker.stop()
+        if self._refit is not None:
+            self._refit.stop()
         self.player.close()
         for panel in self.panels.values():  # panels with threads of their own (a sweep) stop them
             close = getattr(panel, "close", None)
