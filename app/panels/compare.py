@@ -35,7 +35,7 @@ from ..views.charts import TIME_LABEL
 from ..views.compare import LABELS, SCALES, CompareChart, CompareView, YScale, hex_color, prepare_compare_view, y_scale
 from ..views.geometry import CHART_PADDING
 from .base import Panel, PanelContext
-from .form import set_value
+from .form import QuietSetter, set_value
 from .plots import PlotsPanel, axes_for
 
 __all__ = ["CompareControllersPanel", "CompareHost", "CSV_NAME", "MIRROR_HINT", "ROOT"]
@@ -167,7 +167,7 @@ class CompareControllersPanel(Panel):
         self.charts: dict[str, viser.GuiUplotHandle] = {}
         self.toggles: dict[str, viser.GuiCheckboxHandle] = {}
         self._toggle_hints: dict[str, str] = {}  # each box's own hint (a follower's say whose they are)
-        self._syncing = False  # the boxes are being set to what is drawn (:meth:`_sync_toggles`)
+        self._syncing = QuietSetter()  # sets the boxes to what is drawn (:meth:`_sync_toggles`)
         self.scales: dict[str, YScale] = {}  # each chart's y axis as last sent (tests, tools)
         self._column: list[Any] = []  # every element of the column's part
         self.header: viser.GuiMarkdownHandle | None = None
@@ -375,11 +375,7 @@ class CompareControllersPanel(Panel):
             if bool(box.value) != on:
                 # viser calls the box's callback in this thread, which holds self._lock: it must not
                 # take the tick for this tab's own (:meth:`_box_changed`)
-                self._syncing = True
-                try:
-                    set_value(box, on)
-                finally:
-                    self._syncing = False
+                self._syncing.set(box, on)
             if bool(box.disabled) != self.mirroring:
                 box.disabled = self.mirroring
                 box.hint = f"the presenter's comparison: {MIRROR_HINT}" if self.mirroring else self._toggle_hints[kind]
@@ -401,7 +397,7 @@ class CompareControllersPanel(Panel):
     def _box_changed(self, kind: str, on: bool) -> None:
         """A controller's box changed: this tab's own tick, unless the box is being set to what a
         mirror draws (then this runs inside :meth:`_sync_toggles`, under the lock)."""
-        if not self._syncing:
+        if not self._syncing.active:
             self.set_shown(kind, on)
 
     def set_shown(self, kind: str, on: bool) -> None:

@@ -42,6 +42,7 @@ __all__ = [
     "add_field_control",
     "literal_options",
     "set_value",
+    "QuietSetter",
     "trajectory_kinds",
     "MAX_SLIDER_STEPS",
 ]
@@ -58,6 +59,28 @@ Guard = Callable[[Callable[..., Any]], Callable[..., Any]]
 def set_value(handle: viser.GuiInputHandle[T], value: T) -> None:
     """Assign a control's value (viser's own setter; its stubs show the property as read-only)."""
     handle.value = value  # type: ignore[misc]  # viser declares the setter on a base mypy does not see
+
+
+class QuietSetter:
+    """Sets a control's value from the server so that the control's own callback can tell it from a
+    user's change: viser calls a control's update callbacks in the thread that assigns its value,
+    so while :meth:`set` assigns, :attr:`active` is True in that thread only (a user's change,
+    handled on another thread at that moment, is still taken)."""
+
+    def __init__(self) -> None:
+        self._local = threading.local()
+
+    @property
+    def active(self) -> bool:
+        """True inside :meth:`set`, in the thread that calls it: the callback is the server's own."""
+        return bool(getattr(self._local, "active", False))
+
+    def set(self, handle: viser.GuiInputHandle[T], value: T) -> None:
+        self._local.active = True
+        try:
+            set_value(handle, value)
+        finally:
+            self._local.active = False
 
 
 def trajectory_kinds() -> tuple[str, ...]:

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 import viser
 
 from .base import Panel, PanelContext
-from .form import set_value
+from .form import QuietSetter
 
 if TYPE_CHECKING:
     from ..views.run import RunView
@@ -26,7 +26,7 @@ class PlaybackPanel(Panel):
             self.time = gui.add_slider("Time [s]", min=0.0, max=20.0, step=0.01, initial_value=0.0)
             self.speed_choice = gui.add_dropdown("Speed", options=SPEEDS, initial_value="1x")
             self.loop = gui.add_checkbox("Loop", initial_value=True)
-        self._setting_time = False
+        self._setting_time = QuietSetter()  # the player moves the slider: not a user's scrub
 
         @self.play.on_click
         @guard
@@ -36,7 +36,7 @@ class PlaybackPanel(Panel):
         @self.time.on_update
         @guard
         def _(_event: viser.GuiEvent) -> None:
-            if not self._setting_time:
+            if not self._setting_time.active:
                 actions.scrub(float(self.time.value))
 
     def set_lecture(self, on: bool) -> None:
@@ -64,8 +64,4 @@ class PlaybackPanel(Panel):
         """Move the slider without treating it as a user scrub (not while the user moves it)."""
         if scrubbed:
             return
-        self._setting_time = True
-        try:
-            set_value(self.time, round(float(t), 2))
-        finally:
-            self._setting_time = False
+        self._setting_time.set(self.time, round(float(t), 2))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import viser
 
 from .base import Panel, PanelContext
-from .form import set_value
+from .form import QuietSetter, set_value
 
 __all__ = ["PresenterPanel", "whose_run_text", "FOLLOW_LABEL", "RUN_LABEL", "COPY_LABEL", "PRESENT_LABEL", "STOP_LABEL"]
 
@@ -42,7 +42,7 @@ class PresenterPanel(Panel):
         self.enabled = bool(actions.presenter_enabled())
         self.following = False
         self._presenting = False
-        self._setting = False  # the hub sets the switch: not a user's change
+        self._setting = QuietSetter()  # the hub sets the switch: not a user's change
         # With presenter mode on, the folder comes first (a student on a phone finds the switch
         # without scrolling); off, it stays last, folded, in its place in PANELS.
         order = 0.0 if self.enabled else None
@@ -77,7 +77,7 @@ class PresenterPanel(Panel):
 
         @self.follow.on_update
         def _(_event: viser.GuiEvent) -> None:
-            if self._setting:
+            if self._setting.active:
                 return
             on = bool(self.follow.value)
             guard(actions.follow_presenter)(on)
@@ -100,11 +100,7 @@ class PresenterPanel(Panel):
                 actions.present(code)
 
     def _set_follow(self, on: bool) -> None:
-        self._setting = True
-        try:
-            set_value(self.follow, on)
-        finally:
-            self._setting = False
+        self._setting.set(self.follow, on)
 
     # -- told by the hub ------------------------------------------------------------------
     def set_following(self, on: bool, marker: str | None) -> None:
