@@ -143,9 +143,8 @@ class ScreenLayout:
             self._canvas = canvas
             self.window = window_from_canvas(*canvas)
         self.apply()
-        on_update = getattr(getattr(client, "camera", None), "on_update", None)
-        if on_update is not None:
-            on_update(self._camera_moved)
+        # No camera handler of its own: the session's calls follow_canvas() first, so the camera is
+        # framed for the layout the new canvas makes (viser runs a client's handlers in turn).
 
     # -- the public API -------------------------------------------------------------------
     def chart_pixels(self, key: str) -> tuple[int, int]:
@@ -195,12 +194,9 @@ class ScreenLayout:
             return None  # no camera message yet (or a test double)
         return (w, h) if w > 0 and h > 0 else None
 
-    def _camera_moved(self, _camera: Any) -> None:
-        self.follow_canvas()
-
     def follow_canvas(self) -> None:
-        """Re-lay out for the canvas size of the client's newest camera message, if it changed (a
-        camera handler that frames for the layout calls this first: viser runs handlers in turn)."""
+        """Re-lay out for the canvas size of the client's newest camera message, if it changed (the
+        session's camera handler calls this first, then frames for the layout)."""
         canvas = self._read_canvas()
         if canvas is None or canvas == self._canvas:
             return

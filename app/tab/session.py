@@ -433,8 +433,8 @@ class Session:
         self._camera_kind = None
 
     def _camera_moved(self, _camera: object) -> None:
-        # The layout first: the camera frames above a phone's bottom sheet only once the layout
-        # knows the canvas is a phone's again (this handler was registered before the layout's).
+        # The layout first (it has no camera handler of its own): the camera frames above a phone's
+        # bottom sheet only once the layout knows the canvas is a phone's again.
         layout = getattr(self, "layout", None)
         if layout is not None:
             layout.follow_canvas()
