@@ -3,7 +3,8 @@
 #   make test                # installs the test, distributed and media extras (and Debian's chromium and tini), runs `make check` and the suite
 # `make check` alone runs the lint, format and type checks; `make test-fast` runs them and the fast
 # tier, the tests without a browser or long waits (the markers are set in tests/conftest.py).
-# `make test` runs in stages, each failing the run: the checks, the fast tier, then the rest.
+# `make test` runs in stages, each failing the run: the checks, the fast tier, then the rest (the
+# browser tests beside the other slow ones, then the tests that load both cores, alone).
 # Pass options through ARGS:  make run ARGS="--port 9000"   make test ARGS="-q tests/test_params.py"
 #
 # Why a virtual environment: current distributions (Debian 12, Ubuntu 23.04+, Fedora 38+) refuse
@@ -30,6 +31,11 @@ FAST_TIER := not browser and not slow
 PYTEST := NUMBA_CACHE_DIR="$${NUMBA_CACHE_DIR:-$(CURDIR)/.numba_cache}" $(PY) -m pytest
 # pytest's status 5, no test selected, passes a stage of `make test`: ARGS may name tests of one tier only.
 NONE_SELECTED_OK := || [ $$? -eq 5 ]
+# The rest of the suite: most of its tests wait on a browser, a server or a subprocess, so the
+# browser tests run beside the other slow ones, in a second pytest (its report is printed when both
+# are done); then the tests marked `alone`, which load both cores themselves, by themselves.
+BESIDE := not ($(FAST_TIER)) and not alone
+BROWSER_LOG := $(VENV)/.browser-tests.log
 
 .PHONY: run test test-fast check
 
@@ -41,7 +47,12 @@ run: $(VENV)/.installed
 # The checks come before Chromium's and tini's installs, so a lint error fails in seconds.
 test: $(VENV)/.installed-test check $(CHROMIUM) $(TINI)
 	$(PYTEST) -m "$(FAST_TIER)" $(ARGS) $(NONE_SELECTED_OK)
-	$(PYTEST) -m "not ($(FAST_TIER))" $(ARGS) $(NONE_SELECTED_OK)
+	failed=0; \
+	$(PYTEST) -m "$(BESIDE) and browser" -o cache_dir=$(VENV)/.pytest-browser $(ARGS) >$(BROWSER_LOG) 2>&1 & browser=$$!; \
+	$(PYTEST) -m "$(BESIDE) and not browser" $(ARGS) $(NONE_SELECTED_OK) || failed=1; \
+	wait $$browser $(NONE_SELECTED_OK) || failed=1; \
+	cat $(BROWSER_LOG); exit $$failed
+	$(PYTEST) -m "alone" $(ARGS) $(NONE_SELECTED_OK)
 
 test-fast: $(VENV)/.installed-test check
 	$(PYTEST) -m "$(FAST_TIER)" $(ARGS)

@@ -99,6 +99,14 @@ SLOW_FILES: dict[str, str] = {
     "test_sweep_dask.py": "starts Dask clusters",
 }
 
+#: Slow files whose tests load both cores themselves (an image build, a compile of every kernel),
+#: and why: ``make test`` runs them by themselves (the ``alone`` marker), after the other
+#: slow tests, which run beside the browser tests.
+ALONE_FILES: dict[str, str] = {
+    "test_docker_commands.py": "builds the wheel and compiles every kernel, two starts at a time",
+    "test_readonly_install.py": "compiles every kernel afresh, two starts at a time",
+}
+
 #: Tests (``file::name``, every parametrisation) that took a second or more each in a
 #: ``pytest --durations=0`` of the rest on a 2-core machine beside other work: most start a fresh
 #: interpreter (the CLI, a lab, an export worker), the others run many hypothesis examples or
@@ -200,6 +208,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.browser)
         if _is_slow(item):
             item.add_marker(pytest.mark.slow)
+        if item.path.name in ALONE_FILES and item.get_closest_marker("slow") is not None:
+            item.add_marker(pytest.mark.alone)
 
 
 # -- viser's "already removed node" warning fails the run --------------------------------------

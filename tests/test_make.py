@@ -8,6 +8,7 @@ without build isolation, so that once installed nothing needs the network. The r
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import shutil
@@ -150,14 +151,25 @@ def test_test_runs_the_checks_then_the_fast_tier_then_the_rest(tmp_path):
     assert [line for line in lines if line in CHECKS] == CHECKS
     first_install = next(i for i, line in enumerate(lines) if "apt-get install" in line)
     assert lines.index(CHECKS[-1]) < first_install, "a lint error should fail before Chromium is installed"
-    fast, rest = _pytest_stages(lines)
-    assert lines.index(CHECKS[-1]) < lines.index(fast)
-    # The stages are the fast tier and its complement, each with ARGS; selecting nothing passes.
+    fast, browser, beside, alone = _pytest_stages(lines)
+    assert lines.index(CHECKS[-1]) < lines.index(fast) < lines.index(browser) < lines.index(alone)
     tier = re.search(r'-m "([^"]+)"', fast).group(1)
     assert tier == "not browser and not slow"
-    assert f'-m "not ({tier})"' in rest
-    for stage in (fast, rest):
-        assert stage.split(" || ")[0].endswith(" -q -x") and stage.endswith("|| [ $? -eq 5 ]"), stage
+    # The browser tests in the background beside the other slow ones; make waits for both.
+    assert browser.rstrip(" \\").endswith("& browser=$!;") and "wait $browser" in lines[lines.index(beside) + 1]
+    # Each stage with ARGS; selecting nothing passes.
+    for stage in (fast, browser, beside, alone):
+        assert " -q -x" in stage, stage
+    for stage in (fast, beside, alone):
+        assert "|| [ $? -eq 5 ]" in stage, stage
+    # Together the stages select every test once: each combination of the markers in one stage.
+    stages = [re.search(r'-m "([^"]+)"', stage).group(1) for stage in (fast, browser, beside, alone)]
+    for marks in itertools.product((False, True), repeat=3):
+        names = dict(zip(("browser", "slow", "alone"), marks, strict=True))
+        if names["alone"] and not names["slow"]:
+            continue  # conftest marks a test alone only when it is slow
+        chosen = [expr for expr in stages if eval(expr, {}, names)]  # pytest -m is Python syntax
+        assert len(chosen) == 1, (names, chosen)
     # The checkers are in the test extras, which make installs for `make check`.
     extras = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["optional-dependencies"]["test"]
     assert {re.split(r"[<>=]", e)[0] for e in extras} >= {"ruff", "mypy"}
