@@ -243,40 +243,51 @@ def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
         15,
         "a spline run with gizmos",
     )
+    # The spline's run and its framing (app/scene/camera.py) done first: on a busy machine a run
+    # published after our camera move framed the path again, and the drag missed the gizmo.
+    assert session.wait_idle(30)
     x0, y0 = session.trajectory.waypoints[1]
     # Look straight down on waypoint 1 so world -> pixel is a plain scale.
     height = 6.0
     cam = session.client.camera
     canvas = page.locator("canvas").first
-    before = np.frombuffer(canvas.screenshot(), dtype=np.uint8)
+
+    def gray() -> np.ndarray:
+        from PIL import Image
+
+        return np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("L"), dtype=float)
+
+    before = gray()
 
     def look_down() -> None:
         cam.up_direction = (0.0, 1.0, 0.0)
         cam.position = (x0, y0, height)
         cam.look_at = (x0, y0, 0.0)
 
-    look_down()
+    shots: list[np.ndarray] = []
 
-    def repainted():  # the view from above looks nothing like the oblique start view
-        from PIL import Image
-
+    def from_above() -> bool:
+        """The view from above, repainted (nothing like the oblique start view) and still."""
         # The lab frames the run again when the canvas changes size soon after its own framing
         # (app/scene/camera.py): on a busy machine that can come after our move; then look down again.
         if np.linalg.norm(np.subtract(cam.position, (x0, y0, height))) > 1e-6:
             look_down()
+            shots.clear()
+            return False
+        shots.append(gray())
+        new = shots[-1].shape == before.shape and np.mean(np.abs(shots[-1] - before)) > 3.0
+        return new and len(shots) >= 2 and np.mean(np.abs(shots[-1] - shots[-2])) < 1.0
 
-        a = np.asarray(Image.open(io.BytesIO(before.tobytes())).convert("L"), dtype=float)
-        b = np.asarray(Image.open(io.BytesIO(canvas.screenshot())).convert("L"), dtype=float)
-        return a.shape == b.shape and np.mean(np.abs(a - b)) > 3.0
-
-    wait_for(repainted, 20, "the canvas repainted from the new camera", 0.3)
-    canvas.screenshot()  # and one more frame with it
+    look_down()
+    wait_for(from_above, 20, "the canvas repainted from the new camera, and still", 0.3)
     box = page.locator("canvas").first.bounding_box()
     px_per_m = (box["height"] / 2) / (height * math.tan(cam.fov / 2))
     cx, cy = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
     scale = 0.6  # SceneView's gizmo scale (world units)
     moved = None
     for frac in (0.75, 0.55, 0.9, 0.4):  # grab the gizmo's x arrow somewhere along its length
+        shots.clear()
+        wait_for(from_above, 20, "the view from above before a drag", 0.3)
         gx = cx + frac * scale * px_per_m
         page.mouse.move(gx, cy)
         page.mouse.down()
@@ -290,7 +301,7 @@ def test_dragging_a_waypoint_gizmo_with_the_mouse(tab):
             break
         except AssertionError:
             continue
-    assert moved, "the gizmo did not move under the mouse"
+    assert moved, f"the gizmo did not move under the mouse (camera at {cam.position}, looking at {cam.look_at})"
     assert moved[1] == pytest.approx(y0, abs=0.05)  # dragged along x only
     wait_for(
         lambda: session.current.scenario.trajectory.waypoints[1][0] > x0 + 0.05, 15, "a run with the dragged waypoint"
