@@ -565,7 +565,9 @@ class Session:
         run = self.current
         if run is None or self.closed or PlotsPanel in self.mirrored:
             return
-        with self._lock:
+        with self._lock:  # close() reads the slot under it, after it set closed
+            if self.closed:
+                return
             if self._refit is None:
                 self._refit = self.job_slot(self._refit_charts, self._refit_failed, "wmr-charts")
             slot = self._refit
@@ -774,8 +776,10 @@ class Session:
         if self.hub is not None:
             self.hub.leave(self)
         self.worker.stop()
-        if self._refit is not None:
-            self._refit.stop()
+        with self._lock:
+            refit = self._refit
+        if refit is not None:
+            refit.stop()
         self.player.close()
         for panel in self.panels.values():  # panels with threads of their own (a sweep) stop them
             close = getattr(panel, "close", None)
