@@ -252,13 +252,12 @@ def fingerprint_figures(result: SimulationResult, error: tuple[float, float] | N
     ended, its samples and end time, the final pose, the final and peak tracking error and the
     peak torques. ``result`` keeps no derived cache of this (a lean run stays lean). ``error``: the
     final and peak |e| when the caller has them (:attr:`app.views.run.RunView.error_ends`)."""
-    result = result.lean()  # a copy: the derived series computed here go with it
-    q = np.asarray(result.q)
     if error is None:
-        e = np.asarray(result.error_norm)
+        e = np.asarray(result.lean().error_norm)  # on a copy: the derived series go with it
         error = (e[-1], np.max(e)) if len(e) else (math.nan, math.nan)
     tau = np.asarray(result.tau)
-    last = q[-1] if len(q) else np.full(4, np.nan)
+    state = np.asarray(result.state)  # the pose (x, y, θ, α) is its first four columns, as in q
+    last = state[-1, :4] if len(state) else np.full(4, np.nan)
     figures = {
         "t_end": result.t[-1] if len(result.t) else math.nan,
         "x": last[0],
