@@ -94,6 +94,32 @@ def test_playback_track_reuses_the_ghost_pose_of_the_same_reference():
     np.testing.assert_array_equal(other.ref_theta, playback_track(simulate(wider)).ref_theta)
 
 
+def test_the_run_worker_reuses_the_last_views_path_and_ghost_for_any_tab():
+    """In the run worker a tab has no view of its own on screen: the worker reuses its last view's
+    desired path and ghost pose, whichever tab's run that was, where the next run shares them."""
+    import pickle
+
+    from app.server import run_process
+
+    base = Scenario(duration=2.0)
+    lam4 = base.model_copy(update={"controller": base.controller.model_copy(update={"lam": 4.0})})
+    wider = base.model_copy(update={"trajectory": base.trajectory.model_copy(update={"radius": 3.0})})
+    run_process._previous = None
+    try:
+        first = run_process.prepare_in_worker(base, None, None).view
+        second = run_process.prepare_in_worker(lam4, None, None).view  # another tab's λ change
+        assert second.track.ref_theta is first.track.ref_theta and second.paths.desired is first.paths.desired
+        third = run_process.prepare_in_worker(wider, None, None).view  # another path: its own
+        assert third.track.ref_theta is not second.track.ref_theta
+        for scenario, view in ((lam4, second), (wider, third)):  # what crosses is a fresh view's
+            fresh = prepare_run(simulate(scenario), keep=False)[1]
+            np.testing.assert_array_equal(view.track.ref_theta, fresh.track.ref_theta)
+            np.testing.assert_array_equal(view.paths.desired, fresh.paths.desired)
+            assert pickle.loads(pickle.dumps(view)).run.scenario == scenario  # the run stays behind
+    finally:
+        run_process._previous = None
+
+
 def test_plot_data_within_budget():
     res = simulate(Scenario())  # 20 s at 1 kHz: 20001 samples
     assert len(res.t) > 10 * POINT_BUDGET

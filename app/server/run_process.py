@@ -120,6 +120,13 @@ class Prepared:
     ended: float
 
 
+#: In the worker: the last view it prepared, with its (lean) run. The next run, whichever tab's,
+#: reuses what it shares with it (the desired path's segments, the ghost pose: a class drags λ on
+#: one path), as a tab reuses its own view on screen; :func:`app.views.run.prepare_view` compares
+#: value by value what it reuses, so a view never takes another run's parts.
+_previous: RunView | None = None
+
+
 def prepare_in_worker(scenario: Scenario, preset: Preset | None, pixels: Pixels | None) -> Prepared:
     """One run, simulated and prepared for the screen (in the worker process): a view without the
     run (module docstring), with the share fingerprint made here from it.
@@ -137,8 +144,11 @@ def prepare_in_worker(scenario: Scenario, preset: Preset | None, pixels: Pixels 
         result = simulate(scenario)
     except ValueError as exc:
         raise ValueError(describe_error(exc)) from None
-    report, view = prepare_run(result, preset, None if pixels is None else pixels.__getitem__, keep=False)
+    global _previous
+    shapes = None if pixels is None else pixels.__getitem__
+    report, view = prepare_run(result, preset, shapes, previous=_previous, keep=False)
     view = dataclasses.replace(view, fingerprint=fingerprint(result, view.error_ends))
+    _previous = dataclasses.replace(view, run=result.lean())  # its run: the desired path is compared
     return Prepared(report, view, started, time.monotonic())
 
 
