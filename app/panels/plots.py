@@ -402,6 +402,15 @@ class PlotsPanel(Panel):
         self.enlarged = None if self.enlarged == key else key
         self._apply_sizes()
 
+    def plot_area(self, key: str) -> tuple[int, int]:
+        """``(width, height)`` [px] chart ``key``'s curves are drawn in as laid out now (the charts
+        brought to the top and the enlarged one drawn taller): what the run's charts are simplified
+        for (the layout's ``chart_pixels``), and what :meth:`_apply_sizes` tells the session of."""
+        g = self.geometry
+        if g is None:
+            raise RuntimeError("the plots panel is not laid out yet (app/tab/layout.py lays it out first)")
+        return g.plot_area(key, self.top, self.enlarged)
+
     def _apply_sizes(self) -> None:
         g = self.geometry
         if g is None:
@@ -410,7 +419,7 @@ class PlotsPanel(Panel):
         # The run on screen was simplified for the plot areas it was made for: a chart drawn taller
         # (enlarged, brought to the top, a bigger window) would show its curves off by more than the
         # half pixel the simplification promises, until the next run; the session simplifies it again.
-        sizes = {key: g.plot_area(key, self.top, big) for key in self.handles}
+        sizes = {key: self.plot_area(key) for key in self.handles}
         if sizes != self._sizes:
             resized = self._sizes is not None and self._view is not None
             self._sizes = sizes

@@ -51,10 +51,10 @@ class Resizable(Protocol):
     """What the layout drives in the plots panel (:class:`app.panels.plots.PlotsPanel`)."""
 
     window: viser.PanelHandle
-    top: tuple[str, ...]  # the charts brought to the top: drawn as the first charts are
-    enlarged: str | None  # the chart enlarged, or None
 
     def apply_geometry(self, geometry: Geometry) -> None: ...
+
+    def plot_area(self, key: str) -> tuple[int, int]: ...
 
 
 class LectureSession(Protocol):
@@ -150,7 +150,7 @@ class ScreenLayout:
     def chart_pixels(self, key: str) -> tuple[int, int]:
         """``(width, height)`` [px] of the area chart ``key``'s curves are drawn in, as laid out now
         (a chart a preset brought to the top, or the enlarged one, is drawn taller than its own size)."""
-        return self.geometry.plot_area(key, self.plots.top, self.plots.enlarged)
+        return self.plots.plot_area(key)
 
     def set_lecture(self, on: bool) -> None:
         """Switch the lecture layout (bigger chart text: the charts' chrome grows) and re-lay out."""
