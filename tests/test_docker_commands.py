@@ -261,9 +261,13 @@ def image_build(installed):
     env.update(image_env)
     env.update(NUMBA_CACHE_DIR=IMAGE_CACHE, PYTHONPATH=f"{ROOT}/site", PATH=f"{ROOT}/bin:{env['PATH']}")
     assert image_env["NUMBA_CACHE_DIR"] and image_env["MPLCONFIGDIR"].startswith("/tmp/")
-    lab = {"base": base, "env": env, "user": [], "reveal": [], "hidden": set(), "home": str(Path.home()), "uid": 0}
     needed = {sys.prefix, sys.base_prefix, os.path.dirname(os.path.realpath(sys.executable))}
-    reveal = _reveal_steps(base, needed)
+    keep = _kept_under_tmp(needed)
+    for n in range(len(keep)):
+        (base / f"keep-{n}").mkdir(exist_ok=True)
+    lab = {"base": base, "env": env, "user": [], "reveal": [], "hidden": set(), "home": str(Path.home()), "uid": 0}
+    lab["keep"] = keep
+    reveal = _reveal_steps(base, {path for path in needed if not _under_tmp(path)})
     if shutil.which("setpriv") and reveal is not None:
         other = {"user": ["setpriv", f"--reuid={OTHER_UID}", f"--regid={OTHER_UID}", "--clear-groups"]}
         other.update(reveal=reveal[0], hidden=reveal[1], uid=OTHER_UID)
@@ -322,6 +326,18 @@ def _reveal_steps(base: Path, paths: set[str]) -> tuple[list[str], set[str]] | N
     return steps, set(blocked)
 
 
+def _under_tmp(path: str) -> bool:
+    return path == "/tmp" or path.startswith("/tmp/")
+
+
+def _kept_under_tmp(paths: set[str]) -> list[str]:
+    """The outermost of ``paths`` under /tmp. This interpreter stands in for the image's, which
+    lives outside /tmp; a checkout under /tmp (``git clone . "$(mktemp -d)/c"``) has its virtual
+    environment there, so each namespace binds these back, read-only, into its fresh /tmp."""
+    under = sorted(path for path in paths if _under_tmp(path))
+    return [path for path in under if not any(path.startswith(outer.rstrip("/") + "/") for outer in under)]
+
+
 def _fresh_tmp(base: Path, name: str) -> Path:
     """An empty directory to mount as the container's /tmp (docker's --tmpfs is mode 1777)."""
     tmp = base / name
@@ -338,6 +354,8 @@ def _namespace(
     q = shlex.quote
     base = lab["base"]
     steps = [f"mount --bind {q(str(base))} {ROOT}"]
+    kept = list(enumerate(lab["keep"]))
+    steps += [f"mount --bind {q(path)} {ROOT}/keep-{n}" for n, path in kept]  # before /tmp is replaced
     if as_user:
         steps += lab["reveal"]
     else:
@@ -350,6 +368,10 @@ def _namespace(
             steps.append(f"mount --bind {q(path)} {q(path)} && mount -o remount,ro,bind {q(path)}")
     # --tmpfs /tmp: over the original /tmp (where the scratch install is: mounted at ROOT above)
     steps.append(f"mount --bind {q(str(tmp))} /tmp && mount -o remount,bind,rw,nosuid,nodev,noexec /tmp")
+    for n, path in kept:
+        steps.append(
+            f"mkdir -p {q(path)} && mount --bind {ROOT}/keep-{n} {q(path)} && mount -o remount,ro,bind {q(path)}"
+        )
     steps.append(f"cd {ROOT}")
     if read_only:  # the mounts really are read-only (root ignores permission bits, not ro mounts)
         steps.append(f"! touch {IMAGE_CACHE}/probe 2>/dev/null && ! touch {ROOT}/probe 2>/dev/null")
