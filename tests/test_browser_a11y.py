@@ -150,17 +150,33 @@ class Page:
 
     def click_folders(self, expanded: bool) -> None:
         """Set every visible folder open (or closed) with clicks (set-up, not what a test checks);
-        a folder's inner folders show when it opens, so this goes round until none is left."""
-        sel = f"[data-wmr-folder]:not([aria-disabled])[aria-expanded={'false' if expanded else 'true'}]"
-        click_all = (
-            "(sel) => { const todo = [...document.querySelectorAll(sel)].filter(e => e.getClientRects().length);"
-            " todo.forEach(e => e.click()); return todo.length; }"
+        a folder's inner folders show when it opens, so this goes round until none is left.
+
+        One folder at a time, by its chevron (viser's own state), waiting for the chevron to turn
+        before the next: aria-expanded is lab.js's, told in a pass after the page changed, and on a
+        busy machine a second round read a folder clicked already as still to click, and clicked it
+        back."""
+        want = "chevron-up" if expanded else "chevron-down"
+        click_one = (
+            "(want) => { const h = [...document.querySelectorAll('[data-wmr-folder]:not([aria-disabled])')]"
+            ".find(e => e.getClientRects().length && !e.querySelector(':scope > svg.tabler-icon-' + want));"
+            " if (!h) return false; h.setAttribute('data-wmr-clicked', '1'); h.click(); return true; }"
         )
+        turned = (
+            "(want) => { const h = document.querySelector('[data-wmr-clicked]');"
+            " if (!h || !h.isConnected || h.querySelector(':scope > svg.tabler-icon-' + want)) {"
+            " if (h) h.removeAttribute('data-wmr-clicked'); return true; } return false; }"
+        )
+        for _ in range(100):
+            if not self.page.evaluate(click_one, want):
+                break
+            wait_for(lambda: self.page.evaluate(turned, want), 20, "the clicked folder's chevron turned", 0.05)
+        wait_for(self.folders_marked, 20, "every folder header marked")
         wait_for(
-            lambda: self.page.evaluate(click_all, sel) == 0,
-            60,
-            f"every folder {'open' if expanded else 'closed'}",
-            interval=0.3,
+            lambda: self.folders(expanded=not expanded) == [],
+            20,
+            f"every folder told {'open' if expanded else 'closed'}",
+            interval=0.2,
         )
 
     def folder_content_shown(self) -> bool:
@@ -290,12 +306,15 @@ def test_keyboard_alone_opens_every_folder_changes_lambda_and_plays(desktop: Pag
             # lab.js makes a folder header focusable in its pass 120 ms after the DOM changed: the
             # next Tab waits for the folders the opening showed, as a person's next key would.
             wait_for(tab.folders_marked, 10, f"the folders inside {f['name']} focusable")
+            # the same pass names the sliders the opening showed: one met before it is heard without
+            # its name, and a person hears the name before the next key
+            wait_for(tab.named, 10, f"the sliders inside {f['name']} named")
             opened += 1
     assert tab.folders(False) == []
     assert opened >= 8, stops  # Presenter's Lecturer, Initial error, Vehicle, Robustness, Sweep, ...
     names = [s["name"] for s in stops]
     first_chart_button = min(i for i, n in enumerate(names) if n.startswith(("Enlarge", "Data table")))
-    assert names.index(LAM) < first_chart_button, f"the controls come before the chart buttons: {names}"
+    assert LAM in names and names.index(LAM) < first_chart_button, f"the controls before the chart buttons: {stops}"
     assert all(s["name"] for s in stops), [s for s in stops if not s["name"]]
     assert page.get_by_label("Passcode").get_attribute("type") == "password"
 
