@@ -178,6 +178,22 @@ def test_consistent_start_reproduces_the_ideal_error_curve(traj, lam):
     assert np.abs(r.error_norm - ideal).max() < 3e-4
 
 
+def test_the_ideal_error_norm_is_the_norm_of_eq_19_bit_for_bit():
+    """Column by column (the charts' cost, docs/performance.md), the same values as the norm of the
+    error vector (19) over its pairs, for starts from micrometres to metres and ė0 ≠ 0."""
+    from wmr_core.controllers.open_loop import ideal_error_norm
+
+    rng = np.random.default_rng(19)
+    for _ in range(60):
+        t = np.sort(rng.uniform(0.0, 60.0, int(rng.integers(1, 5000))))
+        lam = float(rng.uniform(0.01, 20.0))
+        e0 = rng.normal(size=2) * 10.0 ** rng.uniform(-6.0, 1.0)
+        e0_dot = rng.normal(size=2) * rng.uniform(0.0, 3.0)
+        A, B = e0[None, :], (e0_dot + lam * e0)[None, :]
+        norm = np.linalg.norm(np.exp(-lam * t[:, None]) * (A + B * t[:, None]), axis=-1)
+        assert np.array_equal(ideal_error_norm(t, lam, e0, e0_dot), norm)
+
+
 @pytest.mark.parametrize(
     "lam, printed",
     [

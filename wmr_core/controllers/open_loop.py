@@ -134,11 +134,16 @@ def ideal_error_norm(t: np.ndarray, lam: float, e0: np.ndarray, e0_dot: np.ndarr
     """``|e(t)|`` of eq. (19); ``e0 (1 + λt) exp(-λt)`` when ``ė0 = 0`` (docs/physics.md §9).
 
     ``e(t)`` alone, as :func:`planned_error`'s first row (the same floating-point operations),
-    without its three derivatives: a chart evaluates it at every sample of a run."""
-    t = np.asarray(t, dtype=float)[:, None]
-    A = np.asarray(e0, dtype=float)[None, :]
-    B = np.asarray(e0_dot, dtype=float)[None, :] + lam * A
-    return np.linalg.norm(np.exp(-lam * t) * (A + B * t), axis=-1)
+    without its three derivatives: a chart evaluates it at every sample of a run. Column by column
+    and the norm as ``sqrt(x² + y²)``: the same values as ``np.linalg.norm(e, axis=-1)`` bit for bit
+    (tests/test_simulation.py), about four times faster than its reduction over pairs."""
+    t = np.asarray(t, dtype=float)
+    A = np.asarray(e0, dtype=float)
+    B = np.asarray(e0_dot, dtype=float) + lam * A
+    decay = np.exp(-lam * t)
+    ex = decay * (A[0] + B[0] * t)
+    ey = decay * (A[1] + B[1] * t)
+    return np.sqrt(ex * ex + ey * ey)
 
 
 class PlannedPath:
