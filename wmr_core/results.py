@@ -470,22 +470,31 @@ class SimulationResult:
         dt = float(self.t[1] - self.t[0]) if self.t.size > 1 else 0.0
         wheels = {}
         lines = []
+        # one pass over all the (N, 3) and (N, 2) flags, then a column at a time only where something
+        # happened (a rolling run, the lab's usual one, has nothing to find in any column)
+        sliding = self.sliding
+        slid = bool(sliding.any())
         for j, name in enumerate(("front", "right", "left")):
-            slides = self.sliding[:, j]
-            first = float(self.t[np.argmax(slides)]) if slides.any() else None
-            wheels[name] = WheelSliding(bool(slides.any()), float(slides.sum() * dt), first)
-            if first is not None:
-                who = "front wheel" if name == "front" else f"{name} rear wheel"
-                line = f"{who} slides for {slides.sum() * dt * 1e3:.0f} ms from t = {first:.2f} s"
-                used = self.friction_used
-                if used is not None:
-                    line += f" (friction used up to {np.nanmax(used[:, j]):.2f} of μN)"
-                lines.append(line)
+            slides = sliding[:, j]
+            if not (slid and slides.any()):
+                wheels[name] = WheelSliding(False, 0.0, None)
+                continue
+            first = float(self.t[np.argmax(slides)])
+            wheels[name] = WheelSliding(True, float(slides.sum() * dt), first)
+            who = "front wheel" if name == "front" else f"{name} rear wheel"
+            line = f"{who} slides for {slides.sum() * dt * 1e3:.0f} ms from t = {first:.2f} s"
+            used = self.friction_used
+            if used is not None:
+                line += f" (friction used up to {np.nanmax(used[:, j]):.2f} of μN)"
+            lines.append(line)
         sat = self.saturated
+        saturated = bool(sat.any())
         torques = {}
         for j, name in enumerate(("tau_f", "tau_alpha")):
-            torques[name] = float(sat[:, j].sum() * dt)
-            if sat[:, j].any():
-                lines.append(f"{name} saturated for {sat[:, j].sum() * dt:.2f} s")
-        peak_slip = float(np.abs(self.slip_speed).max()) if self.t.size else 0.0
+            count = sat[:, j].sum() if saturated else 0
+            torques[name] = float(count * dt)
+            if count > 0:
+                lines.append(f"{name} saturated for {count * dt:.2f} s")
+        # the rigid plant's slip speeds are zeros (slip_speed): not made to find their largest
+        peak_slip = float(np.abs(self.slip).max()) if self.t.size and self.slip is not None else 0.0
         return RobustnessSummary(wheels, torques, peak_slip, tuple(lines))
