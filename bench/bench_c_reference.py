@@ -21,7 +21,11 @@ plain call meets its target (median at most 1.3x the C loop). The exit status is
 when the C loop disagrees with the kernel (the speed is reported, not enforced: a shared machine's
 noise would make it flaky).
 
-Usage: ``python -m bench.bench_c_reference [--repeats N] [--json FILE]``
+``--pause S``: the machine idles S seconds before each timed call (not timed), as the 0.1 s between
+``bench.latency``'s changes leaves it: on the 2-core virtual machine of docs/performance.md the C
+loop itself is slower after such an idle, which no code of the lab's can change.
+
+Usage: ``python -m bench.bench_c_reference [--repeats N] [--pause S] [--json FILE]``
 """
 
 from __future__ import annotations
@@ -56,8 +60,9 @@ def _gcc_version(gcc: str) -> str:
     return done.stdout.splitlines()[0] if done.returncode == 0 and done.stdout else gcc
 
 
-def _interleaved(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
-    """``repeats`` timed calls of each function, one of each per round, in a rotating order.
+def _interleaved(fns: dict[str, Callable[[], object]], repeats: int, pause: float = 0.0) -> dict[str, list[float]]:
+    """``repeats`` timed calls of each function, one of each per round, in a rotating order, each
+    after ``pause`` idle seconds (not timed).
 
     Interleaving spreads the VM's slow spells over all three instead of one.
     """
@@ -65,6 +70,8 @@ def _interleaved(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str
     times: dict[str, list[float]] = {name: [] for name in names}
     for i in range(repeats):
         for name in names[i % len(names) :] + names[: i % len(names)]:
+            if pause > 0:
+                time.sleep(pause)
             start = time.perf_counter()
             fns[name]()
             times[name].append(time.perf_counter() - start)
@@ -75,6 +82,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=200, help="timed calls of each (default 200)")
     parser.add_argument("--warm-up", type=int, default=20, help="untimed calls of each first (default 20)")
+    parser.add_argument(
+        "--pause", type=float, default=0.0, help="idle seconds before each timed call (default 0: back to back)"
+    )
     parser.add_argument("--json", default=None, help="also write the figures to this file")
     parser.add_argument("--no-check", action="store_true", help="report only, exit 0")
     args = parser.parse_args()
@@ -129,7 +139,7 @@ def main() -> int:
         if phase == "opt-in":
             kept = keep_freed_memory()  # as the lab server runs
         _interleaved(fns, args.warm_up)
-        phases[phase] = _interleaved(fns, args.repeats)
+        phases[phase] = _interleaved(fns, args.repeats, args.pause)
     med = {p: {k: statistics.median(v) * 1e3 for k, v in times.items()} for p, times in phases.items()}
     best = {p: {k: min(v) * 1e3 for k, v in times.items()} for p, times in phases.items()}
     ratio_med = {p: {f"{k}/C": v / m["C"] for k, v in m.items() if k != "C"} for p, m in med.items()}
@@ -164,12 +174,14 @@ def main() -> int:
         ("  simulate, new path / C", ratios("opt-in", "simulate, new path/C")),
         ("  numba loop / C", ratios("opt-in", "loop/C")),
         ("calls each (interleaved, per phase)", str(args.repeats)),
+        ("idle before each timed call", f"{args.pause:g} s"),
     ]
     payload = {
         "gcc": _gcc_version(gcc),
         "command": command,
         "library": str(library),
         "repeats": args.repeats,
+        "pause_s": args.pause,
         "match": {"same": same, "state": diffs[0], "torques": diffs[1], "nu_dot": diffs[2]},
         "freed_memory_kept": kept,
         "plain_target": PLAIN_TARGET,
