@@ -23,7 +23,9 @@ RSS, and the qdisc's drops. Before the load, one quiet client measures a default
 
 After the rates, a crowd of ``--crowd`` clients (60) on the uncapped loopback: there the server,
 not the link, sets the latency. Every case prints the process CPU (the lab and its run worker
-together) per run delivered, i.e. per ``Run`` marker a client received.
+together) per run delivered, i.e. per ``Run`` marker a client received, and the server's part of
+it by what its threads do (app/server/thread_cpu.py: the event loop, the run pool, the process
+pool's I/O threads, the rest), from the lab's stats before and after the load.
 
 Targets: at 50 Mbit/s the p95 from a drag's last change to its run on screen
 ≤ 150 ms, no drag unanswered and ≤ 15 ms of process CPU per run delivered; at 20 Mbit/s nobody
@@ -297,7 +299,8 @@ async def class_on_link(url: str, a: Any, seed: int, stats_fn: Any) -> dict[str,
     connect_s = time.perf_counter() - t_c0
     live = [s for s in students if s.client is not None and not s.client.closed]
     closed_before = await _sessions_closed_when(stats_fn, len(live))
-    runs_before = (stats_fn() or {}).get("runs")
+    before = stats_fn() or {}
+    runs_before = before.get("runs")
     me = psutil.Process()
     cpu0 = sum(me.cpu_times()[:2])
     b0, p0 = lo_counters_here()
@@ -306,7 +309,8 @@ async def class_on_link(url: str, a: Any, seed: int, stats_fn: Any) -> dict[str,
     t_end = time.perf_counter()
     b1, p1 = lo_counters_here()
     gen_cpu = (sum(me.cpu_times()[:2]) - cpu0) / max(1e-9, t_end - t_start + 0.3) * 100.0
-    runs_after = (stats_fn() or {}).get("runs")
+    after = stats_fn() or {}
+    runs_after = after.get("runs")
     still_open = sum(1 for s in live if s.client is not None and not s.client.closed)
     return {
         "students": students,
@@ -322,7 +326,15 @@ async def class_on_link(url: str, a: Any, seed: int, stats_fn: Any) -> dict[str,
         if isinstance(runs_after, int) and isinstance(runs_before, int)
         else None,
         "generator_cpu": gen_cpu,
+        "thread_cpu_s": _difference(before.get("thread_cpu_s"), after.get("thread_cpu_s")),
     }
+
+
+def _difference(before: dict[str, float] | None, after: dict[str, float] | None) -> dict[str, float] | None:
+    """The server's CPU by thread role (LabServer.stats) used between two snapshots [s]."""
+    if not before or not after:
+        return None
+    return {role: after[role] - before.get(role, 0.0) for role in after}
 
 
 def summarize(r: dict[str, Any], a: Any) -> dict[str, Any]:
@@ -446,6 +458,7 @@ def measure_rate(rate: float | None, a: Any, seed: int, quiet: bool) -> dict[str
         runs_in_worker=stats.get("runs_in_worker"),
         runs_idle_in_server=stats.get("runs_idle_in_server"),
         run_worker_hops_ms=stats.get("run_worker_hops_ms"),
+        thread_cpu_s=r.get("thread_cpu_s"),
         quiet=q,
         load1=os.getloadavg()[0],
     )
@@ -520,6 +533,17 @@ def report(results: list[dict[str, Any]], a: Any) -> list[tuple[str, Any]]:
                     "  run worker",
                     f"{s['runs_in_worker']} runs in the worker, {s['runs_idle_in_server']} in the idle server; "
                     "ms per run " + ", ".join(f"{k} {v:.1f}" for k, v in s["run_worker_hops_ms"].items()),
+                )
+            )
+        roles, delivered = s.get("thread_cpu_s"), s.get("markers")
+        if roles and delivered:
+            rows.append(
+                (
+                    "  server threads",
+                    "ms of CPU per run delivered: "
+                    + ", ".join(
+                        f"{role.replace('_', ' ')} {seconds * 1e3 / delivered:.1f}" for role, seconds in roles.items()
+                    ),
                 )
             )
         if s["errors"]:

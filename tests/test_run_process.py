@@ -19,6 +19,7 @@ import pytest
 
 from app import exports
 from app.server.run_process import RunProcess, portable
+from app.server.thread_cpu import ROLES
 from app.tab.share import fingerprint
 from app.views.charts import PLOTS
 from app.views.geometry import DEFAULT_WINDOW, chart_pixels_for
@@ -245,6 +246,11 @@ def test_a_lab_with_a_run_worker_serves_its_runs_from_it_and_stops_it(make_lab, 
     asyncio.run(main())
     assert rp.stats.in_server >= 2 and lab.stats()["runs_idle_in_server"] >= 2
     assert rp.stats.prepared >= 2 and lab.stats()["runs_in_worker"] >= 2
+    # the server's CPU by thread role (app/server/thread_cpu.py): the loop took the changes in, the
+    # pool prepared and published the runs, the process pool's threads carried the worker's
+    roles = lab.stats()["thread_cpu_s"]
+    assert set(roles) == set(ROLES)
+    assert roles["event_loop"] > 0 and roles["pool"] > 0 and roles["worker_io"] > 0, roles
     lab.stop()
     assert pid is not None
     wait_for(lambda: not psutil.pid_exists(pid), 10, "the worker to end with the server")

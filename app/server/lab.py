@@ -25,6 +25,7 @@ from .page import serving_lab_page
 from .prompt_stop import install as install_prompt_stop
 from .run_process import RunProcess
 from .sockets import limit_unsent
+from .thread_cpu import thread_cpu_by_role
 from .trimmer import Trimmer, freeze_startup_objects
 from .viser_speedups import install as install_viser_speedups
 from .worker import SimPool
@@ -119,9 +120,15 @@ class LabServer:
             brand_color=(30, 110, 255),
         )
         self.presenter = PresenterHub(self.server, presenter_code)
+        # which thread is viser's event loop (it is unnamed): stats() tells its CPU apart
+        self._loop_ident: int | None = None
+        self.server.get_event_loop().call_soon_threadsafe(self._note_loop_thread)
         self.server.on_client_connect(self._on_connect)
         self.server.on_client_disconnect(self._on_disconnect)
         freeze_startup_objects()  # keeps the Trimmer's gc passes short
+
+    def _note_loop_thread(self) -> None:
+        self._loop_ident = threading.get_ident()
 
     def _run_load(self) -> int:
         """Runs in the pool's threads or waiting for one: the run worker's rule (run_process.py).
@@ -263,6 +270,9 @@ class LabServer:
             "presenter_followers": self.presenter.follower_count,
             "presenter_frames": self.presenter.frames_broadcast,
             "stale_dropped_open": dropped_open,
+            # seconds of CPU by thread role (app/server/thread_cpu.py): two snapshots' difference
+            # over the runs delivered between them is a run's server-side cost, role by role
+            "thread_cpu_s": thread_cpu_by_role(self._loop_ident),
         }
         return out
 
