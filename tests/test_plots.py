@@ -391,3 +391,48 @@ def test_an_enlarged_chart_is_simplified_again_for_its_new_size_and_back(plots_s
     assert len(plots_session.current.view.plots.steering[0]) == big  # what a pin of it would take
     panel._toggle_enlarge("steering")
     wait_for(lambda: shown() == small, 20, "the chart's samples at its own size")
+
+
+def test_a_run_made_before_a_chart_was_enlarged_is_simplified_again_once_it_shows(plots_session, monkeypatch):
+    """A run being prepared when a chart is enlarged was simplified for the chart's old plot area:
+    once on screen it gets its samples again for the new one (a refit of the run on screen before it
+    would have left it so)."""
+    import threading
+
+    import app.tab.session as session_mod
+    from app.panels.plots import PlotsPanel
+    from app.tab.session import Job
+    from app.views.simplify import simplified_plot_data
+    from tests.helpers import wait_for
+
+    layout, panel = plots_session.layout, plots_session.panel(PlotsPanel)
+    prepared, release = threading.Event(), threading.Event()
+    original = session_mod.prepare_run
+
+    def held(*args, **kwargs):
+        out = original(*args, **kwargs)  # simplified for the plot areas of now
+        prepared.set()
+        assert release.wait(20)
+        return out
+
+    monkeypatch.setattr(session_mod, "prepare_run", held)
+    before = plots_session.current
+    controller = before.scenario.controller.model_copy(update={"lam": 3.0})
+    plots_session.worker.submit(Job(before.scenario.model_copy(update={"controller": controller})))
+    assert prepared.wait(20)
+    own = layout.chart_pixels("steering")
+    panel._toggle_enlarge("steering")  # what its Enlarge button does
+    assert layout.chart_pixels("steering") != own
+    release.set()
+    wait_for(lambda: plots_session.current is not before, 20, "the held run on screen")
+    run = plots_session.current
+    assert run.scenario.controller.lam == 3.0
+    want = len(simplified_plot_data(run.result, layout.chart_pixels).steering[0])
+
+    def refitted() -> bool:
+        now = plots_session.current
+        return now.view.plots.sizes["steering"] == layout.chart_pixels("steering") and (
+            len(panel.handles["steering"].data[0]) == len(now.view.plots.steering[0]) == want
+        )
+
+    wait_for(refitted, 20, "the held run's charts simplified for the enlarged chart")

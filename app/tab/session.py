@@ -394,6 +394,8 @@ class Session:
                     self._frame_camera(run.scenario.trajectory.kind, view.paths)
             set_value(self.run_text, run_marker(run.n, marker_lam(run.scenario)))
             self.client.flush()
+            if PlotsPanel not in self.mirrored and self._charts_stale(run):  # made before a resize
+                self.charts_resized()
             self.last_latency_s = time.perf_counter() - submitted  # request -> marker queued
             self.store.save_later(run.scenario)  # debounced; nothing before this tab's restore finished
             if self.hub is not None:  # the presenter's run, drawn once into the broadcast scene
@@ -561,9 +563,9 @@ class Session:
     def charts_resized(self) -> None:
         """The charts' plot areas changed (a chart enlarged or brought to the top, the window, the
         lecture layout): the run on screen is simplified again for them (app/views/simplify.py), off
-        the GUI thread, newest first. A follower's charts are the presenter's."""
-        run = self.current
-        if run is None or self.closed or PlotsPanel in self.mirrored:
+        the GUI thread, newest first. A follower's charts are the presenter's. A run published
+        after this but made for the old sizes (it was being prepared) is refitted too (``_publish``)."""
+        if self.current is None or self.closed or PlotsPanel in self.mirrored:
             return
         with self._lock:  # close() reads the slot under it, after it set closed
             if self.closed:
@@ -571,12 +573,21 @@ class Session:
             if self._refit is None:
                 self._refit = self.job_slot(self._refit_charts, self._refit_failed, "wmr-charts")
             slot = self._refit
-        slot.submit(run)
+        slot.submit(None)  # the job refits the run on screen when it runs, whichever that is then
 
-    def _refit_charts(self, run: PublishedRun) -> None:
+    def _charts_stale(self, run: PublishedRun | None) -> bool:
+        """Whether ``run``'s charts were simplified for plot areas other than the layout's now."""
         layout = getattr(self, "layout", None)
-        if layout is None or self.closed or self.current is not run:
-            return  # a newer run is on screen, made for the charts' sizes now
+        if run is None or layout is None:
+            return False
+        sizes = run.view.plots.sizes
+        return any(layout.chart_pixels(key) != size for key, size in sizes.items())
+
+    def _refit_charts(self, _job: None) -> None:
+        run = self.current
+        layout = getattr(self, "layout", None)
+        if layout is None or self.closed or run is None or not self._charts_stale(run):
+            return  # made for the charts' sizes now (a newer run, or refitted already)
         plots = simplified_plot_data(run.view.result, layout.chart_pixels)
         with self._lock:
             if self.closed or self.current is not run or PlotsPanel in self.mirrored:
@@ -587,7 +598,7 @@ class Session:
                 self.panel(PlotsPanel).show(view)
             self.client.flush()
 
-    def _refit_failed(self, _run: PublishedRun, exc: BaseException) -> None:
+    def _refit_failed(self, _job: None, exc: BaseException) -> None:
         # the charts keep the samples they had: drawn a little coarser, never wrong in kind
         log.warning("session %s: the charts could not be simplified again: %s", self.id, exc)
 

@@ -500,6 +500,9 @@ class PlotData:
     n_points: int  # largest series length sent
     #: Each time window of :data:`WINDOWS` for this run (:func:`chart_windows`): made with the data.
     windows: dict[str, Window] = field(default_factory=dict)
+    #: The plot area ``key -> (width, height)`` px each chart was simplified for
+    #: (:func:`app.views.simplify.simplified_plot_data`; empty: not simplified for a screen).
+    sizes: dict[str, tuple[int, int]] = field(default_factory=dict)
 
     def all(self) -> dict[str, tuple[np.ndarray, ...]]:
         return self.series

@@ -795,4 +795,5 @@ def simplified_plot_data(
         kept = _cleaned(np.take(y, indices, axis=1))  # the kept samples of every series in one gather
         series[spec.key] = (np.take(sub_t, indices), *kept)
     duration = float(t[-1]) if len(t) else 0.0
-    return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows)
+    sizes = {spec.key: (int(pixels(spec.key)[0]), int(pixels(spec.key)[1])) for spec in specs}
+    return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows, sizes)
