@@ -436,3 +436,26 @@ def test_a_run_made_before_a_chart_was_enlarged_is_simplified_again_once_it_show
         )
 
     wait_for(refitted, 20, "the held run's charts simplified for the enlarged chart")
+
+
+def test_a_pinned_run_is_simplified_again_with_the_run_on_screen(plots_session):
+    """A pin's curves were simplified for the charts' sizes when it was made: an enlarged chart
+    draws the pin with the samples of its new plot area too, as it does the run on screen."""
+    from app.panels.plots import PlotsPanel
+    from app.views.simplify import simplified_plot_data
+    from tests.helpers import wait_for
+
+    layout, panel = plots_session.layout, plots_session.panel(PlotsPanel)
+    plots_session.pin_run()  # the run on screen, pinned: the chart draws the two on one time axis
+    [before] = plots_session.pinned()
+    panel._toggle_enlarge("steering")  # what its Enlarge button does
+    want = len(simplified_plot_data(before.view.result, layout.chart_pixels).steering[0])
+    assert want != len(before.view.plots.steering[0])
+
+    def refitted() -> bool:
+        [pin] = plots_session.pinned()
+        return pin.view.plots.sizes["steering"] == layout.chart_pixels("steering") and (
+            len(pin.view.plots.steering[0]) == want == len(panel.handles["steering"].data[0])
+        )
+
+    wait_for(refitted, 20, "the pinned run's samples for the enlarged chart, drawn")

@@ -9,7 +9,7 @@ label (what differs from the run on screen, :mod:`app.views.run_names`), its hue
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -85,6 +85,19 @@ class Pins:
 
     def clear(self) -> None:
         self._pins.clear()
+
+    def views(self) -> list[tuple[int, RunView]]:
+        """Each pin's run number and view, oldest first."""
+        return [(p.n, p.view) for p in self._pins]
+
+    def replace(self, n: int, old: RunView, new: RunView) -> bool:
+        """Put ``new`` in place of pin ``n``'s view while that is still ``old`` (its charts made again
+        for other plot areas); False when pin ``n`` is gone or holds another view."""
+        for i, p in enumerate(self._pins):
+            if p.n == n and p.view is old:
+                self._pins[i] = replace(p, view=new)
+                return True
+        return False
 
     def pinned(self, current: Scenario | None) -> list[PinnedRun]:
         """The pins, oldest first, each labelled by what differs from ``current``."""

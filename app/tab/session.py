@@ -575,27 +575,51 @@ class Session:
             slot = self._refit
         slot.submit(None)  # the job refits the run on screen when it runs, whichever that is then
 
-    def _charts_stale(self, run: PublishedRun | None) -> bool:
-        """Whether ``run``'s charts were simplified for plot areas other than the layout's now."""
+    def _stale(self, view: RunView) -> bool:
+        """Whether ``view``'s charts were simplified for plot areas other than the layout's now."""
         layout = getattr(self, "layout", None)
-        if run is None or layout is None:
+        if layout is None:
             return False
-        sizes = run.view.plots.sizes
-        return any(layout.chart_pixels(key) != size for key, size in sizes.items())
+        return any(layout.chart_pixels(key) != size for key, size in view.plots.sizes.items())
+
+    def _charts_stale(self, run: PublishedRun | None) -> bool:
+        return run is not None and self._stale(run.view)
 
     def _refit_charts(self, _job: None) -> None:
-        run = self.current
+        """The run on screen and the pins, simplified again for the plot areas of now where theirs
+        are others (made before a resize); off the GUI thread, then shown under the lock if still
+        on screen (a newer run, a pin dropped meanwhile: nothing of theirs is touched)."""
         layout = getattr(self, "layout", None)
-        if layout is None or self.closed or run is None or not self._charts_stale(run):
+        if layout is None or self.closed:
+            return
+        with self._lock:
+            run, pins = self.current, self.pins.views()
+        stale_run = run is not None and self._stale(run.view)
+        stale_pins = [(n, view) for n, view in pins if self._stale(view)]
+        if run is None or not (stale_run or stale_pins):
             return  # made for the charts' sizes now (a newer run, or refitted already)
-        plots = simplified_plot_data(run.view.result, layout.chart_pixels)
+        plots = simplified_plot_data(run.view.result, layout.chart_pixels) if stale_run else None
+        refits = [
+            (
+                n,
+                view,
+                plots
+                if view is run.view and plots is not None
+                else simplified_plot_data(view.result, layout.chart_pixels),
+            )
+            for n, view in stale_pins  # the run on screen pinned: its charts once
+        ]
         with self._lock:
             if self.closed or self.current is not run or PlotsPanel in self.mirrored:
                 return
-            view = dataclasses.replace(run.view, plots=plots)
-            self.current = dataclasses.replace(run, view=view)
             with self.client.atomic():
-                self.panel(PlotsPanel).show(view)
+                if plots is not None:
+                    view = dataclasses.replace(run.view, plots=plots)
+                    self.current = dataclasses.replace(run, view=view)
+                    self.panel(PlotsPanel).show(view)
+                replaced = [self.pins.replace(n, old, dataclasses.replace(old, plots=new)) for n, old, new in refits]
+                if any(replaced):
+                    self._show_pins(run.scenario)
             self.client.flush()
 
     def _refit_failed(self, _job: None, exc: BaseException) -> None:
