@@ -610,16 +610,16 @@ class Session:
             for n, view in stale_pins  # the run on screen pinned: its charts once
         ]
         with self._lock:
-            if self.closed or self.current is not run or PlotsPanel in self.mirrored:
+            if self.closed or PlotsPanel in self.mirrored:
                 return
             with self.client.atomic():
-                if plots is not None:
+                if plots is not None and self.current is run:  # else a newer run is on screen
                     view = dataclasses.replace(run.view, plots=plots)
                     self.current = dataclasses.replace(run, view=view)
                     self.panel(PlotsPanel).show(view)
                 replaced = [self.pins.replace(n, old, dataclasses.replace(old, plots=new)) for n, old, new in refits]
-                if any(replaced):
-                    self._show_pins(run.scenario)
+                if any(replaced) and self.current is not None:
+                    self._show_pins(self.current.scenario)
             self.client.flush()
 
     def _refit_failed(self, _job: None, exc: BaseException) -> None:
