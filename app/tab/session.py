@@ -394,7 +394,7 @@ class Session:
                     self._frame_camera(run.scenario.trajectory.kind, view.paths)
             set_value(self.run_text, run_marker(run.n, marker_lam(run.scenario)))
             self.client.flush()
-            if PlotsPanel not in self.mirrored and self._charts_stale(run):  # made before a resize
+            if PlotsPanel not in self.mirrored and self._stale(run.view):  # made before a resize
                 self.charts_resized()
             self.last_latency_s = time.perf_counter() - submitted  # request -> marker queued
             self.store.save_later(run.scenario)  # debounced; nothing before this tab's restore finished
@@ -581,9 +581,6 @@ class Session:
         if layout is None:
             return False
         return any(layout.chart_pixels(key) != size for key, size in view.plots.sizes.items())
-
-    def _charts_stale(self, run: PublishedRun | None) -> bool:
-        return run is not None and self._stale(run.view)
 
     def _refit_charts(self, _job: None) -> None:
         """The run on screen and the pins, simplified again for the plot areas of now where theirs

@@ -782,8 +782,10 @@ def simplified_plot_data(
     series: dict[str, tuple[np.ndarray, ...]] = {}
     # one stack for every chart's series in turn (each chart's kept samples are copied out of it)
     stack = np.empty((max((len(spec.series) for spec in specs), default=0), len(sub_t)))
+    sizes: dict[str, tuple[int, int]] = {}
     for spec in specs:
         width, height = pixels(spec.key)
+        sizes[spec.key] = (int(width), int(height))
         # plot_series' arrays, not yet cleaned: inf and NaN are alike non-finite to the simplification,
         # so only the kept samples are cleaned (the same values, without a copy of every series)
         y = stack[: len(spec.series)]
@@ -795,5 +797,4 @@ def simplified_plot_data(
         kept = _cleaned(np.take(y, indices, axis=1))  # the kept samples of every series in one gather
         series[spec.key] = (np.take(sub_t, indices), *kept)
     duration = float(t[-1]) if len(t) else 0.0
-    sizes = {spec.key: (int(pixels(spec.key)[0]), int(pixels(spec.key)[1])) for spec in specs}
     return PlotData(series, duration, max((len(a[0]) for a in series.values()), default=0), run_windows, sizes)
