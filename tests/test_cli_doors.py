@@ -675,6 +675,32 @@ def test_sigterm_is_handled_before_the_parser_imports_the_core(monkeypatch, main
     assert seen == [expected]
 
 
+def test_a_start_up_interrupt_lost_in_a_finalizer_prints_no_traceback(monkeypatch):
+    """A SIGTERM during start-up raises KeyboardInterrupt wherever the main thread is; inside a
+    finalizer (an import's module-lock callback) Python reports it as "Exception ignored in ...
+    Traceback" and goes on, the flag noting it (CI saw that traceback once). Only that one is kept
+    quiet; any other unraisable still reaches the hook before it."""
+    seen: list[type] = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: seen.append(u.exc_type))
+    hook = app_cli._quiet_lost_interrupts(sys.unraisablehook)
+    monkeypatch.setattr(sys, "unraisablehook", hook)
+
+    class Raises:
+        def __init__(self, exc: type[BaseException]) -> None:
+            self.exc = exc
+
+        def __del__(self) -> None:
+            raise self.exc
+
+    monkeypatch.setattr(app_cli, "_INTERRUPTED_IN_START_UP", threading.Event())
+    app_cli._INTERRUPTED_IN_START_UP.set()
+    Raises(KeyboardInterrupt)  # dropped at once: its __del__ raises inside a finalizer
+    Raises(ValueError)
+    app_cli._INTERRUPTED_IN_START_UP.clear()
+    Raises(KeyboardInterrupt)  # not ours: a start-up signal would have set the flag
+    assert seen == [ValueError, KeyboardInterrupt]
+
+
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
 def test_sigterm_during_start_up_gives_130():
     proc = subprocess.Popen(

@@ -39,6 +39,8 @@ import signal
 import socket
 import sys
 import threading
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["main", "build_parser", "port_is_free", "bind_advice", "check_stats_file"]
 
@@ -289,14 +291,28 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 #: Set by a Ctrl+C or SIGTERM during start-up. Its KeyboardInterrupt can be lost (raised inside a
-#: finalizer, which Python reports and ignores), and start-up would then go on to serve: _serve
-#: looks at this flag once its own handlers are set.
+#: finalizer, which Python ignores, and would report but for _quiet_lost_interrupts), and start-up
+#: would then go on to serve: _serve looks at this flag once its own handlers are set.
 _INTERRUPTED_IN_START_UP = threading.Event()
 
 
 def _interrupt_start_up(signum: int, frame: object) -> None:
     _INTERRUPTED_IN_START_UP.set()
     raise KeyboardInterrupt
+
+
+def _quiet_lost_interrupts(previous: Callable[[Any], object]) -> Callable[[Any], object]:
+    """``sys.unraisablehook`` for start-up: the KeyboardInterrupt of :func:`_interrupt_start_up`
+    lost in a finalizer (an import's module-lock callback, say) is not printed as a traceback, since
+    the flag above has noted it and start-up ends with 130; anything else goes to ``previous``."""
+
+    def hook(unraisable: Any) -> None:
+        if unraisable.exc_type is KeyboardInterrupt and _INTERRUPTED_IN_START_UP.is_set():
+            return
+        previous(unraisable)
+
+    hook.quiets_lost_interrupts = True  # type: ignore[attr-defined]  # installed once per process
+    return hook
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -309,6 +325,8 @@ def main(argv: list[str] | None = None) -> int:
         _INTERRUPTED_IN_START_UP.clear()  # a call before this one (in-process tests) left it set
         signal.signal(signal.SIGINT, _interrupt_start_up)
         signal.signal(signal.SIGTERM, _interrupt_start_up)
+        if not getattr(sys.unraisablehook, "quiets_lost_interrupts", False):
+            sys.unraisablehook = _quiet_lost_interrupts(sys.unraisablehook)
     try:  # the parser already imports the core (numba): all of start-up is under this guard
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl+C during start-up (imports, kernel warm-up): no traceback
