@@ -306,8 +306,10 @@ class SimulationResult:
 
     @_derived
     def error_norm(self) -> np.ndarray:
-        """``|e|`` [m]."""
-        return np.hypot(self.error[:, 0], self.error[:, 1])
+        """``|e|`` [m]: the components a column at a time, the same floats as :attr:`error`'s (an
+        (N, 2) subtraction loops over rows of two), which the run's summary then need not make."""
+        r, r_d = self.state, self.r_d
+        return np.hypot(r[:, 0] - r_d[:, 0], r[:, 1] - r_d[:, 1])
 
     @_derived
     def ideal_error_norm(self) -> np.ndarray:

@@ -24,6 +24,8 @@ from typing import Protocol
 
 import numpy as np
 
+from ..views.columns import column_bounds, finite_rows
+
 __all__ = [
     "ELEVATION",
     "FOLLOW_HZ",
@@ -75,10 +77,10 @@ class Box:
     def around(cls, points: np.ndarray) -> Box:
         """The box of the finite points ``(N, >=2)`` (a 1 m box at the origin when there are none)."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, np.shape(points)[-1])[:, :2]
-        p = p[np.all(np.isfinite(p), axis=1)]
+        p = p[finite_rows(p)]
         if len(p) == 0:
             return cls(-0.5, 0.5, -0.5, 0.5)
-        lo, hi = p.min(axis=0), p.max(axis=0)
+        lo, hi = column_bounds(p)
         if len(p) > FRAME_POINTS:
             p = p[np.linspace(0, len(p) - 1, FRAME_POINTS).astype(np.intp)]
         return cls(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), p)

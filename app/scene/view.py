@@ -31,6 +31,7 @@ if TYPE_CHECKING:
 
 from ..views import colors
 from ..views.charts import FORCE_SIGNS
+from ..views.columns import column_bounds, finite_rows
 from ..views.run import PathData, PlaybackTrack, SlipMarkers, StopMark
 from .overlay import PathLayer, PinnedRun, pin_paths
 
@@ -605,7 +606,11 @@ class SceneView:
         top, the labelled start error, the slide markers, and where an early end stopped."""
         # A λ change leaves r_d(t) as it was: neither dashed again nor resent (the dashing's
         # time and the path's bytes, every run).
-        span = np.ptp(paths.desired[:, :, :2].reshape(-1, 2), axis=0) if len(paths.desired) else np.zeros(2)
+        if len(paths.desired):
+            lo, hi = column_bounds(paths.desired[:, :, :2].reshape(-1, 2))
+            span = hi - lo
+        else:
+            span = np.zeros(2)
         dash = max(float(span.max()), 1.0) / DASHES_PER_EXTENT  # of r_d alone: the same for every λ
         last = self._desired_drawn
         if last is None or last[1] != dash or not (last[0] is paths.desired or np.array_equal(last[0], paths.desired)):
@@ -647,7 +652,7 @@ class SceneView:
         """The run's playback track: keep at most :data:`TRAIL_POINTS` of its positions of c for
         the trail (drawn from the next frame on)."""
         t, xy = np.asarray(track.t), np.asarray(track.q)[:, :2]
-        ok = np.all(np.isfinite(xy), axis=1) & np.isfinite(t)
+        ok = finite_rows(xy) & np.isfinite(t)
         t, xy = t[ok], xy[ok]
         if len(t) > TRAIL_POINTS:
             idx = spread_indices(len(t), TRAIL_POINTS)
@@ -681,7 +686,7 @@ class SceneView:
         self._forces = None if forces is None else np.asarray(forces, dtype=np.float64) * FORCE_SIGNS
         self._tau_t, self._tau = t, tau
         finite = np.where(np.isfinite(tau), np.abs(tau), 0.0)
-        peak = finite.max(axis=0) if len(finite) else np.ones(2)
+        peak = column_bounds(finite)[1] if len(finite) else np.ones(2)
         self._tau_peak = (max(float(peak[0]), 1e-9), max(float(peak[1]), 1e-9))
 
     def set_force_arrows(self, on: bool) -> None:

@@ -23,6 +23,7 @@ from wmr_core.presets import Preset
 
 from . import colors
 from .charts import PlotData
+from .columns import column_bounds, finite_rows
 from .numbers import comparison_markdown, numbers_markdown, numbers_report
 from .run_table import RunRow, run_row
 from .simplify import PATH_TOLERANCE_M, ChartPixels, simplified_plot_data, simplify_path
@@ -108,7 +109,7 @@ def stop_mark(result: SimulationResult) -> StopMark | None:
     if not result.ended_early:
         return None
     xy = np.asarray(result.state)[:, :2]
-    ok = np.flatnonzero(np.all(np.isfinite(xy), axis=1))
+    ok = np.flatnonzero(finite_rows(xy))
     if ok.size == 0:
         return None
     i = int(ok[-1])
@@ -142,7 +143,7 @@ def path_data_from_result(result: SimulationResult, previous: RunView | None = N
         desired = _path_points(desired_xy, 0.004)
     actual = _path_points(result.state[:, :2], 0.012)
     allp = np.concatenate([desired.reshape(-1, 3), actual.reshape(-1, 3)])
-    lo, hi = allp[:, :2].min(axis=0), allp[:, :2].max(axis=0)
+    lo, hi = column_bounds(allp[:, :2])
     center = (float((lo[0] + hi[0]) / 2), float((lo[1] + hi[1]) / 2))
     extent = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0))
     return PathData(desired, actual, center, extent, slip_markers(result), stop_mark(result))
