@@ -286,3 +286,66 @@ def test_a_killed_server_leaves_no_worker(tmp_path):
         10,
         "the worker to end",
     )
+
+
+def test_two_workers_take_two_runs_at_once_and_a_stop_frees_a_waiting_run():
+    """With two processes, two threads' runs are prepared side by side, one in each; the CPU the
+    server's threads spend carrying them is counted. A stop while runs are being prepared, or wait
+    in a worker's socket behind another, returns each to the server (None) at once."""
+    import threading
+    import time
+
+    rp = RunProcess(workers=2)
+    try:
+        assert rp.wait_ready(180)
+        pids = {p.pid for p in rp._current.processes}  # type: ignore[union-attr]
+        assert len(pids) == 2
+        scenarios = [Scenario(duration=4.0 + i) for i in range(2)]
+        got: dict[int, Any] = {}
+        threads = [
+            threading.Thread(target=lambda i=i: got.update({i: rp.prepare(scenarios[i], None, PIXELS)}))
+            for i in range(2)
+        ]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join(120)
+        assert sorted(got) == [0, 1] and all(v is not None for v in got.values())
+        for i in range(2):
+            assert got[i][1].scenario == scenarios[i]
+            np.testing.assert_array_equal(got[i][1].track.q, prepare_run(simulate(scenarios[i]))[1].track.q)
+        assert rp.stats.prepared == 2 and rp.stats.io_cpu_s > 0.0
+        # Three long runs for two workers: one waits behind another. The stop frees all three.
+        long = [Scenario(duration=598.0 + i) for i in range(3)]
+        late: dict[int, Any] = {}
+        threads = [
+            threading.Thread(target=lambda i=i: late.update({i: rp.prepare(long[i], None, PIXELS)})) for i in range(3)
+        ]
+        for th in threads:
+            th.start()
+        wait_for(lambda: rp._current.held == 3, 30, "the three runs in the workers")  # type: ignore[union-attr]
+        stopped = time.monotonic()
+        rp.stop()
+        for th in threads:
+            th.join(30)
+        assert not any(th.is_alive() for th in threads)
+        assert time.monotonic() - stopped < 10.0
+        assert late == {0: None, 1: None, 2: None} and rp.stats.restarts == 0
+        for pid in pids:
+            wait_for(
+                lambda pid=pid: not psutil.pid_exists(pid) or psutil.Process(pid).status() == psutil.STATUS_ZOMBIE, 10
+            )
+    finally:
+        rp.stop()
+
+
+def test_an_exception_that_cannot_cross_crosses_as_its_words():
+    from app.server.run_process import _crossing
+
+    class Local(Exception):  # defined in a function: pickle cannot find it by name
+        pass
+
+    plain = ValueError("l_r too long")
+    assert _crossing(plain) is plain
+    crossed = _crossing(Local("no pickle"))
+    assert type(crossed) is RuntimeError and str(crossed) == "Local: no pickle"

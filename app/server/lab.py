@@ -272,7 +272,9 @@ class LabServer:
             "stale_dropped_open": dropped_open,
             # seconds of CPU by thread role (app/server/thread_cpu.py): two snapshots' difference
             # over the runs delivered between them is a run's server-side cost, role by role
-            "thread_cpu_s": thread_cpu_by_role(self._loop_ident),
+            "thread_cpu_s": thread_cpu_by_role(
+                self._loop_ident, worker_io_s=self.run_process.stats.io_cpu_s if self.run_process is not None else 0.0
+            ),
         }
         return out
 

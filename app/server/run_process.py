@@ -15,14 +15,20 @@ is above one, i.e. when another session is running or waiting too. Then the GIL,
 is the limit, and the worker's core pays for the round trip (docs/performance.md).
 
 What crosses: the scenario, the preset and the charts' pixel sizes out; back, a plain pickle
-through the pipe of the run's report and view: what the server publishes, already decimated
+through the worker's own socket pair of the run's report and view: what the server publishes, already decimated
 (the charts, the paths, the playback track, the force arrows' samples, which wheels slide, the share
 fingerprint), about 0.6 MB for a 20 s run. The run itself does not cross: the view carries a
 :class:`~app.views.run.LazyRun`, which simulates it again in the server the first time an export,
 a pin or a share link asks for it (simulate is deterministic: the same arrays). With the run gone a
 shared-memory segment no longer paid against the plain pickle, so there is none.
 :class:`RunProcessStats` adds up each hop of the round trip (to the worker, the work, back) so
-the hand-overs can be read off ``LabServer.stats()``.
+the hand-overs can be read off ``LabServer.stats()``, and the CPU the server's threads spend on it.
+
+The run pool's thread that asks for a run writes it to an idle worker's socket and reads the
+answer itself: no thread in between, in either process. ``concurrent.futures.ProcessPoolExecutor``,
+which the lab used before, hands each job to a feeder thread and each answer to a manager thread;
+those hand-overs were a third of the server's CPU for a worker's run (docs/performance.md
+"Capacity: the next step").
 
 A run that cannot go there runs in the server as before (:meth:`RunProcess.prepare` returns
 None): until the worker has loaded its kernels, after it died (a new one is started), and for a
@@ -46,14 +52,16 @@ import dataclasses
 import logging
 import multiprocessing
 import os
+import pickle
 import signal
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import CancelledError, Future, ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import Future
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
+from typing import TYPE_CHECKING, Any
 
 from wmr_core._jit import WORKER_ENV  # marks the worker's environment
 
@@ -105,8 +113,34 @@ def _worker_start(parent: int) -> None:
     prepare_run(wmr_core.simulate(wmr_core.Scenario()), None, None, keep=False)  # the view's kernels too
 
 
-def _ready() -> bool:
-    return True
+def _serve(conn: Connection, parent: int) -> None:
+    """The worker process: load the kernels, say so, then answer each run the server writes
+    (:func:`prepare_in_worker`'s arguments) until the server closes its end or ends."""
+    try:
+        _worker_start(parent)
+    except BaseException as exc:  # noqa: BLE001 - crosses to the server, which gives this start up
+        conn.send(("failed", _crossing(exc)))
+        return
+    conn.send(("ready", None))
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        try:
+            reply: tuple[str, Any] = ("done", prepare_in_worker(*job))
+        except BaseException as exc:  # noqa: BLE001 - raised in the server, as the run there would
+            reply = ("raised", _crossing(exc))
+        conn.send(reply)
+
+
+def _crossing(exc: BaseException) -> BaseException:
+    """``exc`` if it survives a pickle, else a ``RuntimeError`` with its type and words."""
+    try:
+        pickle.loads(pickle.dumps(exc))
+    except Exception:  # noqa: BLE001 - any failure to cross: its words cross instead
+        return RuntimeError(f"{type(exc).__name__}: {exc}")
+    return exc
 
 
 @dataclass(frozen=True)
@@ -166,9 +200,10 @@ class RunProcessStats:
     restarts: int = 0  # workers started again after one died
     in_server: int = 0  # runs left to the server because it was idle (it pays only under load)
     # Seconds summed over the worker's runs, hop by hop (module docstring):
-    out_s: float = 0.0  # submit -> the worker takes the run (executor thread, feeder, pipe, unpickle)
+    out_s: float = 0.0  # submit -> the worker takes the run (waiting for an idle worker, pickle, socket, unpickle)
     work_s: float = 0.0  # simulate, prepare (in the worker)
-    back_s: float = 0.0  # the worker's prepared run -> the server's thread has it (pickle, pipe, unpickle)
+    back_s: float = 0.0  # the worker's prepared run -> the server's thread has it (pickle, socket, unpickle)
+    io_cpu_s: float = 0.0  # the server threads' CPU writing the runs and reading them back
 
     def per_run_ms(self) -> dict[str, float]:
         """The hops' mean milliseconds per run the worker prepared."""
@@ -177,8 +212,136 @@ class RunProcessStats:
         return {k: round(v * 1e3 / n, 3) for k, v in hops.items()}
 
 
+class _Gone(Exception):
+    """The workers were stopped, or one of them died: this run is the server's."""
+
+
+#: Runs each worker holds at once: the one it prepares and one waiting in its socket, so it starts
+#: the next the moment it has sent one back (a worker waiting for the server's thread to read its
+#: answer and write the next run delivered a tenth fewer runs in the class).
+QUEUED_PER_WORKER = 2
+
+
+@dataclass
+class _Lane:
+    """A worker's end of its socket pair and the runs in it: answers come back in the order the
+    runs were written, so each thread reads its own when its turn (``ticket``) comes."""
+
+    conn: Connection
+    written: int = 0  # runs written so far
+    read: int = 0  # answers read so far
+
+    @property
+    def held(self) -> int:
+        return self.written - self.read
+
+
+class _Workers:
+    """One start of the worker processes, each with its end of a socket pair; they are started,
+    loaded and replaced together (:meth:`RunProcess._restart`), as a process pool is."""
+
+    def __init__(self, count: int) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self.processes: list[BaseProcess] = []
+        self._lanes: list[_Lane] = []
+        self._cond = threading.Condition()
+        self._closed = False
+        self._loaded = False
+        self.ready: Future[bool] = Future()
+        # The child inherits the signal mask of the thread that starts it: with SIGINT blocked
+        # there, a Ctrl+C before it ignores SIGINT itself does not reach it. And the environment,
+        # which marks it as the worker.
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        os.environ[WORKER_ENV] = "1"
+        try:
+            for i in range(count):
+                ours, theirs = ctx.Pipe(duplex=True)
+                process = ctx.Process(
+                    target=_serve, args=(theirs, os.getpid()), name=f"wmr-run-worker-{i}", daemon=True
+                )
+                process.start()
+                theirs.close()
+                self.processes.append(process)
+                self._lanes.append(_Lane(ours))
+        finally:
+            del os.environ[WORKER_ENV]
+            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+        threading.Thread(target=self._await_ready, name="wmr-run-worker-start", daemon=True).start()
+
+    def _await_ready(self) -> None:
+        """Each worker says when its kernels are loaded; then it takes runs."""
+        try:
+            for lane in self._lanes:
+                kind, value = lane.conn.recv()
+                if kind != "ready":
+                    raise value
+        except BaseException as exc:  # noqa: BLE001 - a worker that failed to start: never ready
+            if isinstance(exc, (EOFError, OSError)):
+                exc = RuntimeError("the run worker ended while it loaded its kernels")
+            self.ready.set_exception(exc)
+            return
+        with self._cond:
+            self._loaded = True
+            self._cond.notify_all()
+        self.ready.set_result(True)
+
+    def _free_lane(self) -> _Lane | None:
+        """The lane holding the fewest runs, if it has room (the caller holds the condition)."""
+        lane = min(self._lanes, key=lambda lane: lane.held)
+        return lane if self._loaded and lane.held < QUEUED_PER_WORKER else None
+
+    @property
+    def held(self) -> int:
+        """Runs written to the workers and not yet read back (tests)."""
+        with self._cond:
+            return sum(lane.held for lane in self._lanes)
+
+    def call(self, job: tuple[Any, ...]) -> tuple[Prepared, float]:
+        """``prepare_in_worker(*job)`` in a worker (waiting while every worker holds
+        :data:`QUEUED_PER_WORKER` runs), and the CPU this thread spent writing the job and reading
+        the answer. Raises what the worker raised, or :class:`_Gone`."""
+        cpu = 0.0
+        try:
+            with self._cond:
+                self._cond.wait_for(lambda: self._closed or self._free_lane() is not None)
+                lane = self._free_lane()
+                if self._closed or lane is None:
+                    raise _Gone
+                ticket = lane.written
+                started = time.thread_time()
+                lane.conn.send(job)  # under the condition: the runs enter the socket in ticket order
+                cpu += time.thread_time() - started
+                lane.written += 1
+                self._cond.wait_for(lambda: self._closed or lane.read == ticket)
+                if self._closed:
+                    raise _Gone
+            started = time.thread_time()
+            kind, value = lane.conn.recv()  # this thread's turn: the others wait for theirs
+            cpu += time.thread_time() - started
+        except (EOFError, OSError, pickle.PickleError) as exc:  # died, or stopped meanwhile
+            self.close()
+            raise _Gone from exc
+        with self._cond:
+            lane.read += 1
+            self._cond.notify_all()
+        if kind != "done":
+            raise value
+        return value, cpu
+
+    def close(self, timeout: float = 0.0) -> None:
+        """No more runs; end the workers (also one still loading its kernels: no waiting for that)."""
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        for process in self.processes:
+            if process.is_alive():
+                process.terminate()
+        for process in self.processes:
+            process.join(timeout)
+
+
 class RunProcess:
-    """One worker process that prepares runs (module docstring); thread-safe."""
+    """The run worker processes that prepare runs (module docstring); thread-safe."""
 
     def __init__(self, load: Callable[[], int] | None = None, workers: int = 1) -> None:
         """``load``: the runs the server has running or waiting, this one's included (module
@@ -188,48 +351,31 @@ class RunProcess:
         self.workers = max(1, int(workers))
         self._lock = threading.Lock()
         self._stopped = False
-        self._executor: ProcessPoolExecutor | None = None
-        self._ready: Future[bool] | None = None
-        self._start()
-
-    def _start(self) -> None:
-        """A new worker (the caller holds the lock, or is the constructor)."""
-        ctx = multiprocessing.get_context("spawn")
-        executor = ProcessPoolExecutor(self.workers, mp_context=ctx, initializer=_worker_start, initargs=(os.getpid(),))
-        # The child inherits the signal mask of the thread that starts it (at this first submit):
-        # with SIGINT blocked there, a Ctrl+C before its initializer runs does not reach it. And
-        # the environment, which marks it as the worker.
-        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        os.environ[WORKER_ENV] = "1"
-        try:
-            ready = executor.submit(_ready)
-        finally:
-            del os.environ[WORKER_ENV]
-            signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
-        self._executor, self._ready = executor, ready
+        self._current: _Workers | None = _Workers(self.workers)
 
     @property
     def ready(self) -> bool:
         """True once the worker has started and loaded its kernels."""
-        ready = self._ready
-        return ready is not None and ready.done() and ready.exception() is None and not self._stopped
+        current = self._current
+        if current is None or self._stopped or not current.ready.done() or current.ready.cancelled():
+            return False
+        return current.ready.exception() is None
 
     def wait_ready(self, timeout: float = 120.0) -> bool:
         """Block until the worker is ready (tests, tools); False on timeout or failure."""
-        ready = self._ready
-        if ready is None:
+        current = self._current
+        if current is None:
             return False
         try:
-            return bool(ready.result(timeout))
+            return bool(current.ready.result(timeout))
         except Exception:  # noqa: BLE001 - a worker that failed to start: not ready
             return False
 
     @property
     def pid(self) -> int | None:
-        """The worker's process id (None before it started)."""
-        executor = self._executor
-        processes = getattr(executor, "_processes", None) or {}
-        return next(iter(processes), None)
+        """The (first) worker's process id (None once stopped)."""
+        current = self._current
+        return None if current is None else current.processes[0].pid
 
     def prepare(
         self, scenario: Scenario, preset: Preset | None, pixels: Pixels | None
@@ -241,19 +387,17 @@ class RunProcess:
         if load is not None and load() <= 1:
             self.stats.in_server += 1
             return None
-        executor = self._executor
-        if executor is None or not self.ready or not portable(scenario):
+        current = self._current
+        if current is None or not self.ready or not portable(scenario):
             self.stats.declined += 1
             return None
         submitted = time.monotonic()
         try:
-            prepared = executor.submit(prepare_in_worker, scenario, preset, pixels).result()
-        except BrokenProcessPool:
-            log.warning("the run worker died; starting another, this run is prepared in the server")
-            self._restart(executor)
-            self.stats.declined += 1
-            return None
-        except (RuntimeError, CancelledError):  # shut down meanwhile (the server is stopping)
+            prepared, io_cpu = current.call((scenario, preset, pixels))
+        except _Gone:
+            if not self._stopped:
+                log.warning("the run worker died; starting another, this run is prepared in the server")
+                self._restart(current)
             self.stats.declined += 1
             return None
         returned = time.monotonic()
@@ -262,26 +406,21 @@ class RunProcess:
         stats.out_s += prepared.started - submitted
         stats.work_s += prepared.ended - prepared.started
         stats.back_s += returned - prepared.ended
+        stats.io_cpu_s += io_cpu
         return prepared.report, prepared.view
 
-    def _restart(self, broken: ProcessPoolExecutor) -> None:
+    def _restart(self, broken: _Workers) -> None:
         with self._lock:
-            if self._stopped or self._executor is not broken:
-                return  # stopping, or another thread restarted it already
-            broken.shutdown(wait=False, cancel_futures=True)
+            if self._stopped or self._current is not broken:
+                return  # stopping, or another thread restarted them already
+            broken.close()
             self.stats.restarts += 1
-            self._start()
+            self._current = _Workers(self.workers)
 
     def stop(self, timeout: float = 5.0) -> None:
-        """End the worker now (a run it was preparing is dropped: the server is stopping)."""
+        """End the workers now (a run one was preparing is dropped: the server is stopping)."""
         with self._lock:
             self._stopped = True
-            executor, self._executor = self._executor, None
-        if executor is None:
-            return
-        processes = list((getattr(executor, "_processes", None) or {}).values())
-        for process in processes:  # also one still loading its kernels: do not wait for that
-            process.terminate()
-        executor.shutdown(wait=False, cancel_futures=True)
-        for process in processes:
-            process.join(timeout)
+            current, self._current = self._current, None
+        if current is not None:
+            current.close(timeout)
