@@ -68,6 +68,31 @@ def test_restore_never_blocks_and_saving_waits_for_it() -> None:
     assert STORAGE_KEY not in storage.items  # closed: nothing more
 
 
+def test_one_saver_thread_serves_a_tab_and_ends_with_it() -> None:
+    """A drag's runs each ask for a save: one thread writes them, the newest after the delay, and
+    it ends when the store closes (a thread per save cost each run a thread's start)."""
+    storage = SlowStorage()
+    storage.gate.set()
+    store = ScenarioStore(storage, delay=0.05, name="wmr-store-test")
+    store.restore(lambda _s: None).join(5)
+
+    def savers() -> list[threading.Thread]:
+        return [t for t in threading.enumerate() if t.name == "wmr-store-test-save"]
+
+    for i in range(20):
+        store.save_later(Scenario(duration=5.0 + i))
+    assert len(savers()) == 1
+    wait_for(lambda: store.saves == 1, 5, "the drag's last value saved")
+    assert storage.writes == [encode(Scenario(duration=24.0))]
+    store.save_later(Scenario(duration=30.0))  # later, the same thread again
+    wait_for(lambda: store.saves == 2, 5, "the second save")
+    assert len(savers()) == 1
+    store.save_later(Scenario(duration=31.0))
+    store.close()  # a pending save is dropped, and the saver ends
+    wait_for(lambda: not savers(), 5, "the saver to end")
+    assert store.saves == 2
+
+
 @pytest.mark.parametrize("error", [TimeoutError("no answer"), RuntimeError("client left")])
 def test_a_browser_that_does_not_answer_keeps_the_start_scenario(error: Exception) -> None:
     storage = SlowStorage(encode(Scenario(duration=5.0)), error=error)

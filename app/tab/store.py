@@ -24,6 +24,7 @@ from __future__ import annotations
 import inspect
 import logging
 import threading
+import time
 import weakref
 from collections.abc import Callable
 from typing import Protocol
@@ -114,7 +115,7 @@ class ScenarioStore:
     delay : float
         The save debounce [s].
     name : str
-        Name of the reader and timer threads (for debugging).
+        Name of the reader and saver threads (for debugging).
     """
 
     def __init__(self, storage: Storage, *, delay: float = SAVE_DELAY_S, name: str = "wmr-store") -> None:
@@ -122,7 +123,9 @@ class ScenarioStore:
         self._delay = delay
         self._name = name
         self._lock = threading.Lock()
-        self._timer: threading.Timer | None = None
+        self._wake = threading.Condition(self._lock)
+        self._saver: threading.Thread | None = None  # started with the first save; ends with the store
+        self._due = 0.0  # when the pending scenario is written (time.monotonic)
         self._pending: str | None = None
         self._saved: str | None = None  # what the browser holds, as far as this tab knows
         self._closed = False
@@ -194,23 +197,41 @@ class ScenarioStore:
             return
         text = encode(scenario)
         with self._lock:
-            if text == self._hold:
+            if text == self._hold or self._closed:
                 return
             self._hold = None
             self._pending = text
-            if self._timer is not None:
-                self._timer.cancel()
-            self._timer = threading.Timer(self._delay, self._flush)
-            self._timer.name = f"{self._name}-save"
-            self._timer.daemon = True
-            self._timer.start()
+            self._due = time.monotonic() + self._delay
+            # One saver thread for the tab's life: a timer thread per run cost every run a thread's start.
+            if self._saver is None:
+                self._saver = threading.Thread(target=self._save_loop, name=f"{self._name}-save", daemon=True)
+                self._saver.start()
+            else:
+                self._wake.notify()
 
-    def _flush(self) -> None:
-        with self._lock:
-            text, self._pending, self._timer = self._pending, None, None
-            if text is None or text == self._saved or self._closed:
-                return
-            self._saved = text
+    def _save_loop(self) -> None:
+        """The saver: writes the pending scenario once :attr:`delay` has passed since the newest one,
+        until the store closes."""
+        while True:
+            with self._lock:
+                while not self._closed and (self._pending is None or time.monotonic() < self._due):
+                    self._wake.wait(None if self._pending is None else max(self._due - time.monotonic(), 0.0))
+                if self._closed:
+                    return
+                text = self._take()
+            self._write(text)
+
+    def _take(self) -> str | None:
+        """The pending scenario's text to write, if the browser does not hold it (the caller holds the lock)."""
+        text, self._pending = self._pending, None
+        if text is None or text == self._saved or self._closed:
+            return None
+        self._saved = text
+        return text
+
+    def _write(self, text: str | None) -> None:
+        if text is None:
+            return
         try:
             self._storage.set_item(STORAGE_KEY, text)
             self.saves += 1
@@ -226,16 +247,13 @@ class ScenarioStore:
     def flush(self) -> None:
         """Write a pending save now (tests, and before a reset)."""
         with self._lock:
-            if self._timer is not None:
-                self._timer.cancel()
-        self._flush()
+            text = self._take()
+        self._write(text)
 
     def clear(self) -> None:
         """Forget the saved scenario in the browser ("Reset all") and any pending save."""
         with self._lock:
-            if self._timer is not None:
-                self._timer.cancel()
-            self._timer, self._pending, self._saved = None, None, None
+            self._pending, self._saved = None, None
         try:
             self._storage.remove_item(STORAGE_KEY)
         except Exception:
@@ -249,9 +267,8 @@ class ScenarioStore:
         ``wait`` seconds for it, and the tab is freed with its session."""
         with self._lock:
             self._closed = True
-            if self._timer is not None:
-                self._timer.cancel()
-            self._timer = None
+            self._pending = None
+            self._wake.notify()
         reader = self._reader
         if reader is not None and reader is not threading.current_thread():
             reader.join(wait)
