@@ -349,3 +349,32 @@ def test_an_exception_that_cannot_cross_crosses_as_its_words():
     assert _crossing(plain) is plain
     crossed = _crossing(Local("no pickle"))
     assert type(crossed) is RuntimeError and str(crossed) == "Local: no pickle"
+
+
+def test_an_answer_that_cannot_be_read_ends_the_workers_and_the_next_start_serves(monkeypatch):
+    """A failure to read an answer (here its unpickling) leaves the socket out of step: the run goes
+    to the server, the workers are replaced, and the new ones serve the next run."""
+    import multiprocessing.connection as mpc
+
+    rp = RunProcess()
+    try:
+        assert rp.wait_ready(180)
+        first = rp.pid
+        real = mpc._ForkingPickler.loads  # type: ignore[attr-defined]
+        failed: list[int] = []
+
+        def loads_once(data: Any, *a: Any, **k: Any) -> Any:
+            if not failed:
+                failed.append(1)
+                raise ValueError("not an answer")
+            return real(data, *a, **k)
+
+        monkeypatch.setattr(mpc._ForkingPickler, "loads", loads_once)  # type: ignore[attr-defined]
+        assert rp.prepare(Scenario(duration=2.0), None, PIXELS) is None
+        assert failed == [1] and rp.stats.restarts == 1 and rp.stats.declined == 1
+        assert rp.wait_ready(180) and rp.pid not in (None, first)
+        done = rp.prepare(Scenario(duration=2.0), None, PIXELS)
+        assert done is not None and done[1].scenario == Scenario(duration=2.0)
+        wait_for(lambda: not psutil.pid_exists(first) or psutil.Process(first).status() == psutil.STATUS_ZOMBIE, 10)
+    finally:
+        rp.stop()

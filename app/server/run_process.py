@@ -24,8 +24,8 @@ shared-memory segment no longer paid against the plain pickle, so there is none.
 :class:`RunProcessStats` adds up each hop of the round trip (to the worker, the work, back) so
 the hand-overs can be read off ``LabServer.stats()``, and the CPU the server's threads spend on it.
 
-The run pool's thread that asks for a run writes it to an idle worker's socket and reads the
-answer itself: no thread in between, in either process. ``concurrent.futures.ProcessPoolExecutor``,
+The run pool's thread that asks for a run writes it to a worker's socket (the one holding the
+fewest runs) and reads the answer itself: no thread in between, in either process. ``concurrent.futures.ProcessPoolExecutor``,
 which the lab used before, hands each job to a feeder thread and each answer to a manager thread;
 those hand-overs were a third of the server's CPU for a worker's run (docs/performance.md
 "Capacity: the next step").
@@ -300,33 +300,47 @@ class _Workers:
         """``prepare_in_worker(*job)`` in a worker (waiting while every worker holds
         :data:`QUEUED_PER_WORKER` runs), and the CPU this thread spent writing the job and reading
         the answer. Raises what the worker raised, or :class:`_Gone`."""
-        cpu = 0.0
-        try:
-            with self._cond:
-                self._cond.wait_for(lambda: self._closed or self._free_lane() is not None)
-                lane = self._free_lane()
-                if self._closed or lane is None:
-                    raise _Gone
-                ticket = lane.written
-                started = time.thread_time()
-                lane.conn.send(job)  # under the condition: the runs enter the socket in ticket order
-                cpu += time.thread_time() - started
-                lane.written += 1
-                self._cond.wait_for(lambda: self._closed or lane.read == ticket)
-                if self._closed:
-                    raise _Gone
+        with self._cond:
+            self._cond.wait_for(lambda: self._closed or self._free_lane() is not None)
+            lane = self._free_lane()
+            if self._closed or lane is None:
+                raise _Gone
+            ticket = lane.written
             started = time.thread_time()
+            # Under the condition: the runs enter the socket in ticket order. Any failure to write
+            # or read (the worker died, or was stopped; an answer that does not unpickle) ends
+            # these workers: the socket could no longer be trusted to be in step.
+            try:
+                lane.conn.send(job)
+            except Exception as exc:
+                self._close_soon()
+                raise _Gone from exc
+            cpu = time.thread_time() - started
+            lane.written += 1
+            self._cond.wait_for(lambda: self._closed or lane.read == ticket)
+            if self._closed:
+                raise _Gone
+        started = time.thread_time()
+        try:
             kind, value = lane.conn.recv()  # this thread's turn: the others wait for theirs
-            cpu += time.thread_time() - started
-        except (EOFError, OSError, pickle.PickleError) as exc:  # died, or stopped meanwhile
+        except Exception as exc:
             self.close()
             raise _Gone from exc
+        cpu += time.thread_time() - started
         with self._cond:
             lane.read += 1
             self._cond.notify_all()
         if kind != "done":
             raise value
         return value, cpu
+
+    def _close_soon(self) -> None:
+        """:meth:`close` from a thread that holds the condition: mark closed now, end the processes."""
+        self._closed = True
+        self._cond.notify_all()
+        for process in self.processes:
+            if process.is_alive():
+                process.terminate()
 
     def close(self, timeout: float = 0.0) -> None:
         """No more runs; end the workers (also one still loading its kernels: no waiting for that)."""
@@ -357,7 +371,7 @@ class RunProcess:
     def ready(self) -> bool:
         """True once the worker has started and loaded its kernels."""
         current = self._current
-        if current is None or self._stopped or not current.ready.done() or current.ready.cancelled():
+        if current is None or self._stopped or not current.ready.done():
             return False
         return current.ready.exception() is None
 
@@ -394,10 +408,9 @@ class RunProcess:
         submitted = time.monotonic()
         try:
             prepared, io_cpu = current.call((scenario, preset, pixels))
-        except _Gone:
+        except _Gone as gone:
             if not self._stopped:
-                log.warning("the run worker died; starting another, this run is prepared in the server")
-                self._restart(current)
+                self._restart(current, gone.__cause__)
             self.stats.declined += 1
             return None
         returned = time.monotonic()
@@ -409,10 +422,13 @@ class RunProcess:
         stats.io_cpu_s += io_cpu
         return prepared.report, prepared.view
 
-    def _restart(self, broken: _Workers) -> None:
+    def _restart(self, broken: _Workers, why: BaseException | None) -> None:
         with self._lock:
             if self._stopped or self._current is not broken:
                 return  # stopping, or another thread restarted them already
+            log.warning(
+                "the run worker failed (%s); starting another, this run is prepared in the server", why or "it ended"
+            )
             broken.close()
             self.stats.restarts += 1
             self._current = _Workers(self.workers)
