@@ -701,6 +701,31 @@ def test_a_start_up_interrupt_lost_in_a_finalizer_prints_no_traceback(monkeypatc
     assert seen == [ValueError, KeyboardInterrupt]
 
 
+def test_an_interrupt_that_surfaces_as_another_error_still_gives_130(monkeypatch):
+    """A start-up signal raised inside an extension's import can come out as that import's own
+    error (numpy's ImportError): once the signal is noted, start-up ends with 130, no traceback;
+    the same error without a signal is raised as it is."""
+
+    def interrupted_import(_argv: object) -> int:
+        app_cli._INTERRUPTED_IN_START_UP.set()  # what the handler does first
+        raise ImportError('PyCapsule_Import could not import module "datetime"')
+
+    def broken_import(_argv: object) -> int:
+        raise ImportError("no module named numpy")
+
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    monkeypatch.setattr(app_cli, "_INTERRUPTED_IN_START_UP", threading.Event())
+    try:
+        monkeypatch.setattr(app_cli, "_main", interrupted_import)
+        assert app_cli.main([]) == app_cli.EXIT_INTERRUPTED
+        monkeypatch.setattr(app_cli, "_main", broken_import)
+        with pytest.raises(ImportError, match="numpy"):
+            app_cli.main([])
+    finally:  # main() set start-up's handlers
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+
+
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
 def test_sigterm_during_start_up_gives_130():
     proc = subprocess.Popen(

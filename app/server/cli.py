@@ -331,6 +331,13 @@ def main(argv: list[str] | None = None) -> int:
         return _main(argv)
     except KeyboardInterrupt:  # Ctrl+C during start-up (imports, kernel warm-up): no traceback
         return EXIT_INTERRUPTED
+    except Exception:
+        # The interrupt can surface as another error: raised inside an extension module's import,
+        # numpy's turns it into an ImportError ("PyCapsule_Import could not import module
+        # 'datetime'"). Once a start-up signal is noted, that is the interrupt, and it ends with 130.
+        if _INTERRUPTED_IN_START_UP.is_set():
+            return EXIT_INTERRUPTED
+        raise
 
 
 def _main(argv: list[str] | None) -> int:
