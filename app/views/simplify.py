@@ -61,6 +61,7 @@ from .charts import (
     sorted_unique,
     union_indices,
 )
+from .columns import finite_rows
 from .geometry import DEFAULT_WINDOW, chart_pixels_for
 
 __all__ = [
@@ -600,7 +601,7 @@ def simplify_path(xy: np.ndarray, tol: float = PATH_TOLERANCE_M, max_points: int
     """The points of the planar path ``xy`` (N, 2) [m] kept within ``tol`` of it (non-finite
     samples dropped first, as the 3D view draws only the finite ones)."""
     xy = np.asarray(xy, dtype=np.float64)
-    finite = np.isfinite(xy[:, 0]) & np.isfinite(xy[:, 1])  # cheaper than all(axis=1) on (N, 2)
+    finite = finite_rows(xy)
     if not finite.all():
         xy = xy[finite]
     if len(xy) <= 2:
