@@ -345,11 +345,7 @@ class _Workers:
     def close(self, timeout: float = 0.0) -> None:
         """No more runs; end the workers (also one still loading its kernels: no waiting for that)."""
         with self._cond:
-            self._closed = True
-            self._cond.notify_all()
-        for process in self.processes:
-            if process.is_alive():
-                process.terminate()
+            self._close_soon()
         for process in self.processes:
             process.join(timeout)
 
